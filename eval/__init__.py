@@ -1,0 +1,1 @@
+"""Evaluation: simulator, harness, command line."""

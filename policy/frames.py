@@ -1,0 +1,74 @@
+"""Frame conventions of the four-sensor ToF deck.
+
+A *frame set* is a float array of shape (4, 8, 8) in metres:
+
+- axis 0, the sensor, in the order front, left, back, right (``SENSOR_ANGLES``:
+  0, 90, 180, 270 deg, counter-clockwise from the drone's front);
+- axis 1, the row: row 0 is the top row, row 7 the bottom row;
+- axis 2, the column: column 0 is the leftmost as seen from the drone looking
+  out through that sensor.
+
+An invalid zone is NaN. Angles are in radians and counter-clockwise positive
+(the body frame is x forward, y left, z up), so column 0 has the largest
+(most counter-clockwise) angle: ``COLUMN_ANGLES[j] = (3.5 - j) * ZONE_ANGLE``.
+Likewise row 0 looks up: ``ROW_ANGLES[i] = (3.5 - i) * ZONE_ANGLE`` is the
+elevation of row ``i``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+N_SENSORS = 4
+N_ROWS = 8
+N_COLS = 8
+FRAME_SHAPE = (N_SENSORS, N_ROWS, N_COLS)
+
+FRONT, LEFT, BACK, RIGHT = range(N_SENSORS)
+SENSOR_NAMES = ("front", "left", "back", "right")
+# Sensor yaw in the body frame (thesis Table 4.1), rad.
+SENSOR_ANGLES = np.deg2rad([0.0, 90.0, 180.0, 270.0])
+
+FOV = np.deg2rad(45.0)
+ZONE_ANGLE = FOV / N_COLS  # 5.625 deg
+# Column azimuth within a sensor, rad; column 0 is leftmost (CCW-most).
+COLUMN_ANGLES = (3.5 - np.arange(N_COLS)) * ZONE_ANGLE
+# Row elevation within a sensor, rad; row 0 looks up.
+ROW_ANGLES = (3.5 - np.arange(N_ROWS)) * ZONE_ANGLE
+
+# Azimuth of every one of the 32 columns in the body frame, shape (4, 8), rad in [0, 2 pi).
+BODY_COLUMN_ANGLES = np.mod(SENSOR_ANGLES[:, None] + COLUMN_ANGLES[None, :], 2 * np.pi)
+
+
+def sanitize(frames, max_range: float = 4.0) -> np.ndarray:
+    """Return a clean (4, 8, 8) float array: every zone that is not a finite
+    distance in ``(0, max_range]`` becomes NaN.
+
+    Accepts anything: ``None``, wrong shapes, -1 markers (the thesis's invalid
+    value), infinities, strings. A missing or malformed frame set becomes an
+    all-invalid one, so the policy never sees garbage and never crashes on it.
+
+    Parameters
+    ----------
+    frames : array_like or None
+        Candidate frame set of shape (4, 8, 8) in metres.
+    max_range : float
+        Readings beyond this are treated as invalid (m).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (4, 8, 8), float64, NaN where invalid.
+    """
+    out = np.full(FRAME_SHAPE, np.nan)
+    if frames is None:
+        return out
+    try:
+        arr = np.asarray(frames, dtype=float)
+    except (TypeError, ValueError):
+        return out
+    if arr.shape != FRAME_SHAPE:
+        return out
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(arr) & (arr > 0.0) & (arr <= max_range)
+    out[ok] = arr[ok]
+    return out
