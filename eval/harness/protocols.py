@@ -1,0 +1,218 @@
+"""The eight test protocols of the thesis (thesis-notes section 3) as cells.
+
+A *protocol* is one of the thesis's experiments; a *cell* is one setting of it
+(a focus radius, an approach speed) run with one policy variant. The thesis's
+own numbers live beside each protocol so the report can put them next to the
+simulated ones.
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from policy.types import Variant
+
+
+class Metric(enum.Enum):
+    """How the thesis scored a protocol."""
+
+    BINARY = "binary"  # success / failure per run (detection, focus)
+    CRASH_SPEED = "crash_speed"  # crash or not per approach speed -> threshold
+    FLIGHT_TIME = "flight_time"  # total flight time over total possible time
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One setting of one protocol, run with one policy.
+
+    Attributes
+    ----------
+    protocol : str
+        Protocol id (``"detection"``, ``"focus"``, ...).
+    cell : str
+        Cell id within the protocol (``"r2.0"``, ``"v1.75"``, ``"default"``).
+    policy : str
+        Policy variant name (a :class:`policy.types.Variant` value such as
+        ``"avoid"``, or another controller name such as ``"mpc"``).
+    params : dict
+        Scenario parameters of the cell (``radius``, ``approach_speed``, ...).
+        Not part of the hash: ``(protocol, cell)`` already names them.
+    """
+
+    protocol: str
+    cell: str
+    policy: str
+    params: dict = field(default_factory=dict, hash=False)
+
+    @property
+    def key(self) -> tuple[str, str, str]:
+        """Canonical sort and identity key ``(protocol, cell, policy)``."""
+        return (self.protocol, self.cell, self.policy)
+
+    def with_policy(self, policy: str) -> "Cell":
+        """The same conditions run with another policy (paired comparisons)."""
+        return Cell(self.protocol, self.cell, policy, dict(self.params))
+
+
+@dataclass(frozen=True)
+class BinaryResult:
+    """Thesis count of successes out of trials for one cell."""
+
+    successes: int
+    trials: int
+
+    @property
+    def rate(self) -> float:
+        return self.successes / self.trials
+
+
+@dataclass(frozen=True)
+class CrashSpeedResult:
+    """Thesis crash-speed finding, read off its Figure 5.4 (only drawn there).
+
+    Attributes
+    ----------
+    safe_up_to : float
+        Highest approach speed (m/s) with no crash at all.
+    crashes_from : float
+        Speed (m/s) from which crashes occur regularly.
+    outliers : tuple of float
+        Isolated crash speeds below ``safe_up_to`` (avoid-wall: 1.6 m/s).
+    """
+
+    safe_up_to: float
+    crashes_from: float
+    outliers: tuple[float, ...] = ()
+
+    @property
+    def threshold_range(self) -> tuple[float, float]:
+        """Speed range that contains the thesis's 50 % crash speed."""
+        return (self.safe_up_to, self.crashes_from)
+
+
+@dataclass(frozen=True)
+class FlightTimeResult:
+    """Thesis per-flight times (s) and the possible time of each flight (s)."""
+
+    times: tuple[float, ...]
+    possible: float
+
+    @property
+    def ratio(self) -> float:
+        return float(np.sum(self.times) / (self.possible * len(self.times)))
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """One thesis experiment.
+
+    Attributes
+    ----------
+    id : str
+        Protocol id, also the scenario family name.
+    description : str
+        The setup in one sentence.
+    metric : Metric
+        How the thesis scored it.
+    policies : tuple of str
+        Policy variants the thesis ran it with.
+    cells : dict
+        Cell id -> scenario parameters, in thesis order.
+    thesis : dict
+        Cell id -> thesis result (``BinaryResult``, ``FlightTimeResult``); for
+        crash-speed protocols one ``CrashSpeedResult`` under ``"*"``.
+    default_runs : int
+        Monte-Carlo runs per cell for a full reproduction.
+    extra_cells : dict
+        Harder cells beyond the thesis's range (comparison with other
+        controllers); not part of the reproduction by default.
+    """
+
+    id: str
+    description: str
+    metric: Metric
+    policies: tuple[str, ...]
+    cells: dict
+    thesis: dict
+    default_runs: int = 100
+    extra_cells: dict = field(default_factory=dict)
+
+    def make_cells(self, policy: str | None = None, extended: bool = False) -> list[Cell]:
+        """The protocol's cells for one policy (default: each thesis policy)."""
+        policies = self.policies if policy is None else (policy,)
+        table = dict(self.cells)
+        if extended:
+            table.update(self.extra_cells)
+        return [Cell(self.id, c, p, dict(params)) for p in policies for c, params in table.items()]
+
+
+def _speed_cells(lo: float, hi: float, step: float = 0.25) -> dict:
+    speeds = np.round(np.arange(lo, hi + step / 2, step), 2)
+    return {f"v{v:.2f}": {"approach_speed": float(v)} for v in speeds}
+
+
+_SEARCH, _FOCUS = Variant.SEARCH_ONLY.value, Variant.FOCUS_ONLY.value
+_AVOID, _FULL = Variant.AVOID_ONLY.value, Variant.FULL.value
+_STOP_THROUGH = CrashSpeedResult(safe_up_to=2.2, crashes_from=2.5)
+
+
+def _avoid(pid: str, description: str, thesis: CrashSpeedResult) -> Protocol:
+    return Protocol(
+        pid, description, Metric.CRASH_SPEED, (_AVOID,),
+        cells=_speed_cells(1.0, 3.0), thesis={"*": thesis}, default_runs=20,
+        extra_cells=_speed_cells(3.25, 4.0),
+    )
+
+
+PROTOCOLS: dict[str, Protocol] = {p.id: p for p in (
+    Protocol(
+        "detection", "Hover rotating at 25 deg/s; a person approaches at a random moment.",
+        Metric.BINARY, (_SEARCH,),
+        cells={"default": {"yaw_rate_deg": 25.0}},
+        thesis={"default": BinaryResult(8, 10)},
+    ),
+    Protocol(
+        "focus", "A person circles the drone at a fixed radius, ~2 m/s, with sudden reversals.",
+        Metric.BINARY, (_FOCUS,),
+        cells={f"r{r:.1f}": {"radius": r, "speed": 2.0} for r in (3.0, 2.0, 1.0, 0.5)},
+        thesis={"r3.0": BinaryResult(0, 5), "r2.0": BinaryResult(5, 5),
+                "r1.0": BinaryResult(5, 5), "r0.5": BinaryResult(1, 5)},
+    ),
+    _avoid("avoid-stop", "A person walks at the drone and stops at its start point.", _STOP_THROUGH),
+    _avoid("avoid-through", "A person walks at the drone and on to a wall behind it.", _STOP_THROUGH),
+    _avoid("avoid-wall", "The drone hovers close in front of a wall; a person comes at it.",
+           CrashSpeedResult(safe_up_to=1.6, crashes_from=1.9, outliers=(1.6,))),
+    Protocol(
+        "open-space", "7 x 7 m room, one person chases for 120 s at ~1.5 m/s mean.",
+        Metric.FLIGHT_TIME, (_FULL,),
+        cells={"default": {"room": (7.0, 7.0), "duration": 120.0, "pursuer_speed": 1.5}},
+        thesis={"default": FlightTimeResult((120.0,) * 6 + (90.0,) + (120.0,) * 3, 120.0)},
+    ),
+    Protocol(
+        "maze", "Small maze, a person chases for 120 s.",
+        Metric.FLIGHT_TIME, (_AVOID,),
+        cells={"default": {"duration": 120.0}},
+        thesis={"default": FlightTimeResult((51.0, 120.0, 90.0, 65.0, 50.0, 34.0, 95.0,
+                                             54.0, 69.0, 28.0), 120.0)},
+    ),
+    Protocol(
+        "cage", "3 x 3 m cardboard cage, 2.5 m/s mean and 3 m/s peaks, 60 s.",
+        Metric.FLIGHT_TIME, (_AVOID,),
+        cells={"default": {"room": (3.0, 3.0), "duration": 60.0, "pursuer_speed": 2.5,
+                           "pursuer_peak_speed": 3.0}},
+        thesis={"default": FlightTimeResult((60.0, 60.0, 10.0, 34.0, 45.0, 60.0, 60.0,
+                                             55.0, 45.0, 60.0), 60.0)},
+    ),
+)}
+
+
+def all_cells(protocols=None, policy: str | None = None, extended: bool = False) -> list[Cell]:
+    """Cells of the named protocols (default all eight), each with its thesis
+    policy or with ``policy`` when given."""
+    ids = list(PROTOCOLS) if protocols is None else list(protocols)
+    unknown = [p for p in ids if p not in PROTOCOLS]
+    if unknown:
+        raise KeyError(f"unknown protocol(s) {unknown}; known: {list(PROTOCOLS)}")
+    return [c for pid in ids for c in PROTOCOLS[pid].make_cells(policy, extended)]

@@ -1,0 +1,241 @@
+"""Results that last: one Parquet row per run, chunk files plus a manifest.
+
+Layout of a results directory::
+
+    manifest.json          what produced the data, and a checksum per chunk
+    chunks/part-*.parquet  one file per finished chunk of runs
+    quarantine/            corrupt or unlisted chunks moved aside, never read
+
+Every file is written to a temporary name in the same directory, flushed and
+``os.replace``-d into place, so a kill leaves either the old or the new file.
+A chunk counts only once the manifest lists it with its SHA-256; a chunk whose
+bytes, size or Parquet footer disagree is reported and moved to
+``quarantine/`` and its runs are redone.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+FORMAT = "catchme-results/1"
+
+SCHEMA = pa.schema([
+    ("protocol", pa.string()), ("cell", pa.string()), ("policy", pa.string()),
+    ("run_index", pa.int32()), ("seed", pa.int64()),
+    ("outcome", pa.string()), ("success", pa.bool_()),
+    ("flight_time", pa.float64()), ("possible_time", pa.float64()),
+    ("min_separation", pa.float64()), ("compute_time_per_step", pa.float64()),
+    ("message", pa.string()), ("extra", pa.string()), ("params", pa.string()),
+    ("settings_hash", pa.string()), ("code_version", pa.string()),
+    ("wall_time", pa.float64()),
+])
+
+#: Canonical row order of every chunk and of every table read back.
+SORT_KEY = ("protocol", "cell", "policy", "run_index")
+#: Identity of a finished run for resuming.
+RUN_KEY = ("protocol", "cell", "policy", "run_index", "seed", "settings_hash")
+#: Columns measured on the machine; they differ between executions.
+TIMING_COLUMNS = ("wall_time", "compute_time_per_step")
+
+
+class ManifestMismatch(ValueError):
+    """The results directory was produced by an incompatible sweep."""
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A chunk that was not read, and why."""
+
+    name: str
+    reason: str
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` via a temporary file and ``os.replace``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def rows_to_table(rows: list[dict]) -> pa.Table:
+    """Rows as a table in canonical order."""
+    rows = sorted(rows, key=lambda r: tuple(r[k] for k in SORT_KEY))
+    return pa.Table.from_pylist(rows, schema=SCHEMA)
+
+
+class ResultStore:
+    """A results directory (see module docstring).
+
+    Parameters
+    ----------
+    root : path-like
+        The directory; created if missing.
+    identity : dict
+        Keys that must agree with an existing manifest (e.g. ``master_seed``);
+        a mismatch raises :class:`ManifestMismatch` instead of mixing sweeps.
+    meta : dict, optional
+        Descriptive fields stored in (and refreshed in) the manifest.
+    """
+
+    def __init__(self, root, identity: dict, meta: dict | None = None):
+        self.root = Path(root)
+        self.chunk_dir = self.root / "chunks"
+        self.manifest_path = self.root / "manifest.json"
+        self.chunk_dir.mkdir(parents=True, exist_ok=True)
+        if self.manifest_path.exists():
+            try:
+                self.manifest = json.loads(self.manifest_path.read_text())
+            except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+                raise ManifestMismatch(f"{self.manifest_path} is unreadable ({exc}); "
+                                       "move it aside to start over") from exc
+            for k, v in identity.items():
+                if self.manifest.get(k) != v:
+                    raise ManifestMismatch(f"{self.root}: manifest has {k}={self.manifest.get(k)!r}, "
+                                           f"this sweep {v!r}; use another --out directory")
+        else:
+            self.manifest = {"format": FORMAT, "created": _now(), **identity, "chunks": {}}
+        self.manifest.update(meta or {})
+        self._save_manifest()
+
+    # ---------------------------------------------------------------- writing
+    def _save_manifest(self) -> None:
+        self.manifest["updated"] = _now()
+        text = json.dumps(self.manifest, indent=1, sort_keys=True, default=str)
+        atomic_write_bytes(self.manifest_path, text.encode())
+
+    def write_chunk(self, rows: list[dict]) -> str:
+        """Write one chunk atomically and list it in the manifest; returns its name."""
+        table = rows_to_table(rows)
+        keys = "\n".join("|".join(str(r) for r in k) for k in zip(*(table[c].to_pylist() for c in RUN_KEY)))
+        name = f"part-{hashlib.sha256(keys.encode()).hexdigest()[:20]}.parquet"
+        sink = pa.BufferOutputStream()
+        pq.write_table(table, sink, compression="zstd")
+        data = sink.getvalue().to_pybytes()
+        atomic_write_bytes(self.chunk_dir / name, data)
+        self.manifest["chunks"][name] = {"sha256": hashlib.sha256(data).hexdigest(),
+                                         "bytes": len(data), "rows": table.num_rows}
+        self._save_manifest()
+        return name
+
+    def update_meta(self, **fields) -> None:
+        self.manifest.update(fields)
+        self._save_manifest()
+
+    # ---------------------------------------------------------------- checking
+    def verify(self, quarantine: bool = True) -> tuple[list[str], list[Problem]]:
+        """Check every chunk against the manifest.
+
+        Returns the good chunk names and the problems found. With
+        ``quarantine``, bad or unlisted chunks are moved to ``quarantine/``
+        and dropped from the manifest so their runs get redone.
+        """
+        good, problems = [], []
+        for name, info in sorted(self.manifest["chunks"].items()):
+            reason = self._check(self.chunk_dir / name, info)
+            (problems.append(Problem(name, reason)) if reason else good.append(name))
+        listed = set(self.manifest["chunks"])
+        for path in sorted(self.chunk_dir.iterdir()):
+            if path.name.endswith(".tmp"):
+                if quarantine:
+                    path.unlink()  # an interrupted write, never listed
+            elif path.name not in listed:
+                problems.append(Problem(path.name, "not listed in the manifest (interrupted write?)"))
+        if quarantine and problems:
+            qdir = self.root / "quarantine"
+            qdir.mkdir(exist_ok=True)
+            for p in problems:
+                src = self.chunk_dir / p.name
+                if src.exists():
+                    os.replace(src, qdir / p.name)
+                self.manifest["chunks"].pop(p.name, None)
+            self._save_manifest()
+        for p in problems:
+            warnings.warn(f"results chunk {p.name}: {p.reason}; not read"
+                          + ("; moved to quarantine/, its runs will be redone" if quarantine else ""),
+                          stacklevel=2)
+        return good, problems
+
+    @staticmethod
+    def _check(path: Path, info: dict) -> str | None:
+        if not path.exists():
+            return "listed in the manifest but missing"
+        if path.stat().st_size != info["bytes"]:
+            return f"size {path.stat().st_size} != {info['bytes']} bytes (partial file?)"
+        if sha256_file(path) != info["sha256"]:
+            return "SHA-256 differs from the manifest (corrupt file)"
+        try:
+            meta = pq.read_metadata(path)
+        except Exception as exc:  # noqa: BLE001 - any footer error means unreadable
+            return f"Parquet footer unreadable ({exc})"
+        if meta.num_rows != info["rows"]:
+            return f"{meta.num_rows} rows != {info['rows']} in the manifest"
+        return None
+
+    # ---------------------------------------------------------------- reading
+    def read(self, strict: bool = False) -> pa.Table:
+        """All verified rows in canonical order.
+
+        Parameters
+        ----------
+        strict : bool
+            Raise instead of warning (and quarantining) when a chunk is bad.
+        """
+        good, problems = self.verify(quarantine=not strict)
+        if strict and problems:
+            raise OSError("; ".join(f"{p.name}: {p.reason}" for p in problems))
+        tables = [pq.read_table(self.chunk_dir / n, schema=SCHEMA) for n in good]
+        table = pa.concat_tables(tables) if tables else SCHEMA.empty_table()
+        return table.sort_by([(k, "ascending") for k in SORT_KEY])
+
+    def done_keys(self, table: pa.Table | None = None) -> set[tuple]:
+        """Run keys (:data:`RUN_KEY`) of every finished run."""
+        table = self.read() if table is None else table
+        return set(zip(*(table[c].to_pylist() for c in RUN_KEY)))
+
+
+def open_results(root, strict: bool = True) -> pa.Table:
+    """Read a results directory without any identity check (for reports)."""
+    store = ResultStore.__new__(ResultStore)
+    store.root = Path(root)
+    store.chunk_dir = store.root / "chunks"
+    store.manifest_path = store.root / "manifest.json"
+    store.manifest = json.loads(store.manifest_path.read_text())
+    return store.read(strict=strict)
+
+
+def comparable_rows(table: pa.Table, drop=TIMING_COLUMNS) -> list[dict]:
+    """Rows without the machine-measured columns, NaN as None: equal runs give
+    equal lists (``pyarrow.Table.equals`` treats NaN as unequal)."""
+    rows = table.drop_columns([c for c in drop if c in table.column_names]).to_pylist()
+    return [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()}
+            for r in rows]
+
+
+def _now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%S%z")
