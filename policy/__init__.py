@@ -4,3 +4,25 @@ from policy.frames import (
     SENSOR_NAMES, ZONE_ANGLE, sanitize,
 )
 from policy.types import HOVER, Command, Perception, State, TrackedObject, Variant
+from policy.settings import HeuristicSettings
+from policy.clustering import (
+    ClusterFeatures, Label, approach_angle, cluster, cluster_features, is_angled_wall, outer_center,
+)
+from policy.moving import MovingObjectDetector
+from policy.focus import FocusPID, focus_error
+from policy.avoidance import (
+    BLIND, N_SEGMENTS, SEGMENT_ANGLES, SEGMENT_WIDTH, Decision, column_poc, decide, poc,
+    polar_segments, smooth,
+)
+from policy.perception import Perceiver
+from policy.heuristic import HeuristicPolicy
+
+__all__ = [
+    "BLIND", "BODY_COLUMN_ANGLES", "COLUMN_ANGLES", "FRAME_SHAPE", "HOVER", "N_SEGMENTS",
+    "ROW_ANGLES", "SEGMENT_ANGLES", "SEGMENT_WIDTH", "SENSOR_ANGLES", "SENSOR_NAMES",
+    "ZONE_ANGLE", "ClusterFeatures", "Command", "Decision", "FocusPID", "HeuristicPolicy",
+    "HeuristicSettings", "Label", "MovingObjectDetector", "Perceiver", "Perception", "State",
+    "TrackedObject", "Variant", "approach_angle", "cluster", "cluster_features", "column_poc",
+    "decide", "focus_error", "is_angled_wall", "outer_center", "poc", "polar_segments",
+    "sanitize", "smooth",
+]

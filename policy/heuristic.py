@@ -1,0 +1,149 @@
+"""The thesis's heuristic control policy: perception, focus PID and basic
+avoidance behind one ``step(frames, yaw, t) -> Command``."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from policy import avoidance as av
+from policy.focus import FocusPID, focus_error
+from policy.perception import Perceiver
+from policy.settings import HeuristicSettings
+from policy.types import Command, Perception, State, Variant
+
+FRAME_PERIOD = 1.0 / 15.0  # VL53L5CX at 8x8: 15 Hz
+
+
+class HeuristicPolicy:
+    """The heuristic of thesis chapter 4.
+
+    Parameters
+    ----------
+    settings : HeuristicSettings, optional
+    variant : Variant or str
+        ``FULL`` (SEARCH/FOCUS + avoidance), ``SEARCH_ONLY`` (rotate, switch to
+        FOCUS, then hold), ``FOCUS_ONLY`` (SEARCH/FOCUS with the yaw PID, no
+        translation) or ``AVOID_ONLY`` (basic avoidance alone, no rotation).
+
+    Notes
+    -----
+    Bad input never crashes ``step``: an invalid frame set is all-invalid, a
+    non-finite yaw is replaced by the last good one, a non-finite or
+    non-increasing time advances the last one by a frame period. The command is
+    always finite and within ``max_speed`` and ``max_yaw_rate``.
+    """
+
+    def __init__(self, settings: HeuristicSettings | None = None, variant: Variant | str = Variant.FULL):
+        self.settings = settings or HeuristicSettings()
+        self.variant = Variant(variant)
+        self.perceiver = Perceiver(self.settings, detect=self.variant is not Variant.AVOID_ONLY)
+        self.focus = FocusPID(self.settings)
+        self.reset()
+
+    def reset(self) -> None:
+        self.perceiver.reset()
+        self.focus.reset()
+        self._yaw = 0.0
+        self._t: float | None = None
+        self._segment: int | None = None
+        self.perception: Perception | None = None
+        self.decision: av.Decision | None = None
+        self.command = Command()
+
+    @property
+    def state(self) -> State:
+        return self.perceiver.state
+
+    def _clean_inputs(self, yaw, t) -> tuple[float, float]:
+        try:
+            yaw = float(yaw)
+        except (TypeError, ValueError):
+            yaw = math.nan
+        try:
+            t = float(t)
+        except (TypeError, ValueError):
+            t = math.nan
+        if math.isfinite(yaw):
+            self._yaw = yaw
+        if not math.isfinite(t) or (self._t is not None and t <= self._t):
+            t = FRAME_PERIOD if self._t is None else self._t + FRAME_PERIOD
+        self._t = t
+        return self._yaw, t
+
+    def _yaw_rate(self, p: Perception) -> float:
+        s, v = self.settings, self.variant
+        if v is Variant.AVOID_ONLY:
+            return 0.0
+        if self.state is State.SEARCH:
+            self.focus.reset()
+            return s.search_yaw_rate
+        if v is Variant.SEARCH_ONLY:
+            return 0.0
+        feat = self.perceiver.focus_features
+        if feat is None:  # lost for now: keep turning the way the object went
+            return self.focus.output
+        return self.focus.update(focus_error(feat.center_col, s), self._t)
+
+    def _avoid(self) -> bool:
+        v = self.variant
+        if v is Variant.AVOID_ONLY:
+            return True
+        if v is not Variant.FULL:
+            return False
+        return self.state is State.FOCUS or self.settings.avoid_in_search
+
+    def step(self, frames, yaw, t) -> Command:
+        """One control step at a new frame set.
+
+        Parameters
+        ----------
+        frames : array_like, shape (4, 8, 8)
+            Distances (m), NaN (or any invalid value) for invalid zones.
+        yaw : float
+            The drone's yaw estimate (rad, CCW).
+        t : float
+            Frame time (s).
+
+        Returns
+        -------
+        Command
+            Body-frame vx, vy (m/s) and yaw rate (rad/s).
+        """
+        s = self.settings
+        yaw, t = self._clean_inputs(yaw, t)
+        p = self.perceiver.update(frames, yaw, t)
+        yaw_rate = self._yaw_rate(p)
+        vx = vy = 0.0
+        if self._avoid():
+            d = av.decide(p.smoothed, self._segment, s)
+            self._segment = d.segment
+            self.decision = d
+            vx, vy = av.escape_velocity(d.segment, s.escape_speed)
+        else:
+            self._segment, self.decision = None, None
+        speed = math.hypot(vx, vy)
+        if speed > s.max_speed:
+            vx, vy = vx * s.max_speed / speed, vy * s.max_speed / speed
+        yaw_rate = float(np.clip(yaw_rate, -s.max_yaw_rate, s.max_yaw_rate))
+        cmd = Command(vx, vy, yaw_rate)
+        if not all(math.isfinite(x) for x in (vx, vy, yaw_rate)):  # defensive: never emit NaN
+            cmd = Command()
+        self.perception, self.command = p, cmd
+        return cmd
+
+    def diagnostics(self) -> dict:
+        """The last step's internals, for logs and plots."""
+        p, d = self.perception, self.decision
+        tr = p.tracked if p is not None else None
+        return {
+            "state": self.state.value,
+            "moving_sensor": self.perceiver.moving_sensor,
+            "just_detected": self.perceiver.just_detected,
+            "smoothed": None if p is None else p.smoothed.copy(),
+            "max_poc": None if d is None else d.max_poc,
+            "min_segment": None if d is None else d.min_segment,
+            "segment": None if d is None else d.segment,
+            "tracked_bearing": None if tr is None else tr.bearing,
+            "tracked_distance": None if tr is None else tr.distance,
+        }

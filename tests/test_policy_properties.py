@@ -1,0 +1,66 @@
+"""Property tests: any input gives a finite, bounded command and no exception."""
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings as hsettings, strategies as st
+from hypothesis.extra.numpy import arrays
+
+from policy import HeuristicPolicy, HeuristicSettings, Variant, sanitize
+
+S = HeuristicSettings()
+zone = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True, width=64),
+    st.sampled_from([np.nan, -1.0, 0.0, 1e300, -1e300, np.inf, -np.inf]),
+    st.floats(0.05, 4.0),
+)
+frame_sets = arrays(np.float64, (4, 8, 8), elements=zone)
+times = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(0, 1e6))
+
+
+def assert_bounded(cmd):
+    assert all(math.isfinite(x) for x in (cmd.vx, cmd.vy, cmd.yaw_rate))
+    assert math.hypot(cmd.vx, cmd.vy) <= S.max_speed + 1e-12
+    assert abs(cmd.yaw_rate) <= S.max_yaw_rate + 1e-12
+
+
+@pytest.mark.parametrize("variant", list(Variant))
+@hsettings(max_examples=60, deadline=None)
+@given(seq=st.lists(st.tuples(frame_sets, times, times), min_size=1, max_size=6))
+def test_any_frames_give_bounded_command(variant, seq):
+    pol = HeuristicPolicy(variant=variant)
+    for frames, yaw, t in seq:
+        assert_bounded(pol.step(frames, yaw, t))
+
+
+@pytest.mark.parametrize("variant", list(Variant))
+@pytest.mark.parametrize("frames", [
+    None, [], "garbage", np.zeros((4, 8)), np.full((4, 8, 8), np.nan), np.full((4, 8, 8), -1.0),
+    np.full((4, 8, 8), np.inf), np.full((4, 8, 8), 1e9), np.zeros((4, 8, 8)), np.full((4, 8, 8), 0.01),
+    [[["a"] * 8] * 8] * 4,
+])
+def test_malformed_frames(variant, frames):
+    pol = HeuristicPolicy(variant=variant)
+    for k in range(20):
+        assert_bounded(pol.step(frames, 0.1 * k, k / 15))
+
+
+def test_sanitize_makes_invalid_nan():
+    f = np.full((4, 8, 8), 1.0)
+    f[0, 0, :5] = [-1.0, np.inf, 0.0, 5.0, np.nan]
+    out = sanitize(f)
+    assert np.isnan(out[0, 0, :5]).all() and (out[0, 0, 5:] == 1.0).all() and out.shape == (4, 8, 8)
+    assert np.isnan(sanitize(np.zeros((3, 8, 8)))).all()
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("smoothing_window", 4, "smoothing_window: must be odd"),
+    ("queue_length", 1, "queue_length"),
+    ("max_speed", -1.0, "max_speed: must be positive"),
+    ("poc_min_weight", 1.5, "poc_min_weight"),
+    ("escape_speed", float("nan"), "escape_speed: must be finite"),
+    ("avoid_rows", (8,), "avoid_rows"),
+])
+def test_bad_settings_name_the_field(field, value, match):
+    with pytest.raises(ValueError, match=match):
+        HeuristicSettings(**{field: value})
