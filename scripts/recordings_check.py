@@ -71,6 +71,63 @@ def driver_ranges(name: str) -> tuple[np.ndarray, np.ndarray]:
     return t, r.reshape(-1, 8, 8)
 
 
+# ------------------------------------------------------------ file facts
+def file_facts():
+    """Facts about the files the loader relies on (printed in section 0)."""
+    root = data_root()
+    rep, frames, lines, zero = 0, 0, 0, 0
+    a0 = None
+    for n in list_runs():
+        group = next(g for g in GROUPS if g[0] == n[0])
+        raw = np.loadtxt(root / group / n / "state_ToF.csv", delimiter=",", dtype=np.int64)
+        blocks = raw[: len(raw) // 65 * 65].reshape(-1, 65, 3)
+        gaps = np.diff(blocks[:, 0, 0])
+        rep += int((gaps == 0).sum())
+        frames += len(blocks)
+        lines += len(raw)
+        zero += int(((blocks[:, 1:, 1] == 0) & (blocks[:, 1:, 2] == 0)).sum())
+        if n == "A0":
+            a0 = (int((gaps == 0).sum()), int(((gaps >= 130) & (gaps <= 136)).sum()))
+    vbat = sum("pm.vbatMV" in (root / next(g for g in GROUPS if g[0] == n[0]) / n /
+                               "state_Crazyflie_group01.csv").open().readline() for n in list_runs())
+    with_vicon = [n for n in list_runs() if load_run(n).vicon is not None]
+    return dict(rep=rep, frames=frames, lines=lines, zero=zero, a0=a0, vbat=vbat,
+                with_vicon=with_vicon, nruns=len(list_runs()))
+
+
+def yaw_agreement(names=ROTATE, turning_deg_s=10.0):
+    """Per Rotate run: median Vicon-minus-onboard yaw (deg) at frame times and
+    the median onboard yaw rate while turning (deg/s)."""
+    out = {}
+    for n in names:
+        rec = load_run(n)
+        d = rec.vicon["Drone"]
+        idx = np.clip(np.searchsorted(d.t, rec.t), 0, len(d.t) - 1)
+        diff = np.angle(np.exp(1j * (quat_yaw(d.quat[idx]) - rec.yaw_at(rec.t))))
+        rate = np.rad2deg(np.gradient(np.unwrap(rec.attitude.yaw), rec.attitude.t))
+        out[n] = (np.rad2deg(np.median(diff)), np.median(rate[np.abs(rate) > turning_deg_s]))
+    return out
+
+
+def bottom_row_floor(name="A3", h_lo=0.3, h_hi=0.45):
+    """Median canonical bottom-row reading in low hover far from the panel, the
+    median height, and the nominal floor depth and slant range of row 7."""
+    rec = load_run(name)
+    pos, _ = pose_at(rec.vicon["Drone"], rec.t)
+    far = rec.vicon["Surface"].pos[:, 0].mean() - pos[:, 0] > 2.5
+    m = (pos[:, 2] > h_lo) & (pos[:, 2] < h_hi) & far
+    h = np.median(pos[m, 2])
+    el = -ROW_ANGLES[7]
+    return np.nanmedian(rec.frames[m, 7]), h, h / np.tan(el), h / np.sin(el), int(m.sum())
+
+
+def poisson_interval(k, minutes):
+    """Exact (Garwood) 95 % interval of a Poisson rate, per minute."""
+    from scipy.stats import chi2
+    lo = chi2.ppf(0.025, 2 * k) / 2 if k > 0 else 0.0
+    return lo / minutes, chi2.ppf(0.975, 2 * k + 2) / 2 / minutes
+
+
 # ------------------------------------------------------------ orientation
 def floor_rows(names=APPROACH_VICON, h_lo=0.25, h_hi=0.5, min_panel=2.5, short=1.5):
     """Per driver row, the fraction of valid zones closer than ``short`` metres
@@ -316,11 +373,26 @@ def main() -> int:
     print(f"data: {root}")
     print(f"mapping in policy/recordings.py: flip_rows={DRIVER_FLIP_ROWS} flip_cols={DRIVER_FLIP_COLS}")
 
+    print("\n== 0. File facts")
+    ff = file_facts()
+    print(f"  {ff['nruns']} runs, {ff['frames']} frames, {ff['lines']} ToF lines; "
+          f"repeated frame stamps: {ff['rep']} ({ff['rep'] / ff['frames']:.1%}); "
+          f"A0: {ff['a0'][0]} repeats, {ff['a0'][1]} gaps of 130-136 ms")
+    print(f"  zone lines with 0 targets and status 0: {ff['zero']}")
+    print(f"  attitude files with a pm.vbatMV column: {ff['vbat']}")
+    print(f"  runs with Vicon data: {ff['with_vicon']}")
+    for n, (off, rate) in yaw_agreement().items():
+        print(f"  {n}: median Vicon - onboard yaw {off:+.1f} deg; median yaw rate while turning {rate:.0f} deg/s")
+
     print("\n== 1. Rows: floor in low hover (Approach runs with Vicon, 0.25-0.5 m high, panel > 2.5 m)")
     frac, nf = floor_rows()
     print(f"frames: {nf}")
     for i, f in enumerate(frac):
         print(f"  driver row {i}: fraction of valid zones < 1.5 m = {f:.3f}")
+
+    med, h, dep, sl, nb = bottom_row_floor()
+    print(f"  A3 low hover ({nb} frames, median height {h:.2f} m): bottom row median {med:.2f} m; "
+          f"nominal row-7 floor depth {dep:.2f} m, slant {sl:.2f} m")
 
     print("\n== 2. Columns: panel bearing from Vicon (Rotate runs), near zones (< 1.3 m) in driver rows 2-5")
     for n, d in panel_columns().items():
@@ -352,6 +424,11 @@ def main() -> int:
               f"{a[key]['rms']:.4f} m, median |residual| {a[key]['mae']:.4f} m")
 
     print("\n== 4. Moving-object detector (front sensor, HeuristicSettings() defaults, reset after each hit)")
+    import hashlib
+    pol = Path(__file__).resolve().parents[1] / "policy"
+    for f in ("moving.py", "clustering.py", "settings.py"):
+        if (pol / f).is_file():
+            print(f"  policy/{f} sha1 {hashlib.sha1((pol / f).read_bytes()).hexdigest()[:10]}")
     try:
         runs = list_runs()
         objects = [n for n in runs if n.startswith("O")]
@@ -364,7 +441,9 @@ def main() -> int:
         print(f"  {n:4s} {r['minutes']:5.2f} {r['count']:4d} {r['per_min']:8.2f} "
               f"{r['air_minutes']:7.2f} {r['air_count']:7d} {r['air_per_min']:7.2f}")
     c, m, pm = pooled(rows, ROTATE)
-    print(f"  Rotate pooled: {c} false detections in {m:.2f} min = {pm:.2f} per min")
+    lo, hi = poisson_interval(c, m)
+    print(f"  Rotate pooled: {c} false detections in {m:.2f} min = {pm:.2f} per min "
+          f"(95 % Poisson interval {lo:.1f}-{hi:.1f} per min)")
     static = [n for n in objects if n != "O16"]
     c, m, pm = pooled(rows, static)
     print(f"  Object runs without people pooled: {c} in {m:.2f} min = {pm:.2f} per min")

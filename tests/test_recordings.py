@@ -230,9 +230,9 @@ def test_ranges_are_perpendicular_depth():
         assert abs(c["measured"] - c["depth"]) < abs(c["measured"] - c["slant"])
 
 
-# Reported in docs/recordings.md: 9 false detections in 1.17 min on R0 + R1
-# (7.66 per minute). Margin: one detection (+0.85 per minute).
-ROTATE_FALSE_REPORTED = 9
+# Reported in docs/recordings.md: 7 false detections in 1.17 min on R0 + R1
+# (5.96 per minute). Margin: one detection (+0.85 per minute, limit 6.8).
+ROTATE_FALSE_REPORTED = 7
 ROTATE_FALSE_MARGIN = 1
 
 
