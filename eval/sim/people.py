@@ -1,0 +1,269 @@
+"""People: scripted walkers and chasers, planar kinematics with limits.
+
+A person is a vertical cylinder (thesis-notes section 4: radius 0.20-0.23 m,
+1.75 m tall). Every behaviour produces a desired heading and speed; one
+kinematic step turns them into motion under an acceleration limit and a
+turn-rate limit, then keeps the cylinder out of the walls.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from eval.sim.planner import GridPlanner
+from eval.sim.world import World, segment_distance, segments_block
+
+
+@dataclass(frozen=True)
+class PersonParams:
+    """Body and kinematic limits of one person; sources on each line."""
+
+    radius: float = 0.21  # m, thesis-notes 4 (shoulder width 355-465 mm)
+    height: float = 1.75  # m, thesis-notes 4
+    accel: float = 3.0  # m/s^2, "a few m/s^2" (thesis-notes 4)
+    turn_rate: float = math.radians(240.0)  # rad/s heading-change limit; choice
+    reaction: float = 0.3  # s, delay of what a chaser sees; "a few tenths" (notes 4)
+
+
+class Person:
+    """Common kinematics; subclasses set ``desired(t, drone_xy)``.
+
+    Parameters
+    ----------
+    start : sequence of float
+        Start (x, y), m.
+    heading : float
+        Initial heading (rad).
+    params : PersonParams
+        Body and limits.
+    world : World
+        Walls to respect.
+    """
+
+    def __init__(self, start, heading, params: PersonParams, world: World):
+        self.p = params
+        self.world = world
+        self.x, self.y = float(start[0]), float(start[1])
+        self.heading = float(heading)
+        self.speed = 0.0
+
+    @property
+    def xy(self):
+        return (self.x, self.y)
+
+    @property
+    def velocity(self):
+        return (self.speed * math.cos(self.heading), self.speed * math.sin(self.heading))
+
+    def cylinder(self):
+        """(x, y, radius, z_top) for the ray caster."""
+        return (self.x, self.y, self.p.radius, self.p.height)
+
+    def desired(self, t, drone_xy):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def step(self, t, dt, drone_xy):
+        """Advance by ``dt`` toward the behaviour's desired heading and speed."""
+        want_heading, want_speed = self.desired(t, drone_xy)
+        err = _wrap(want_heading - self.heading)
+        # Sharp turns need slowing: people do not turn on the spot at speed.
+        want_speed *= max(0.0, math.cos(min(abs(err), math.pi / 2)))
+        lim = self.p.turn_rate * dt
+        self.heading = _wrap(self.heading + min(max(err, -lim), lim))
+        dv = self.p.accel * dt
+        self.speed = min(max(want_speed, self.speed - dv), self.speed + dv)
+        nx = self.x + self.speed * math.cos(self.heading) * dt
+        ny = self.y + self.speed * math.sin(self.heading) * dt
+        self.x, self.y = self._respect_walls(nx, ny)
+
+    def _respect_walls(self, nx, ny):
+        seg = self.world.seg
+        if not len(seg):
+            return nx, ny
+        if segments_block(seg, self.xy, (nx, ny)):
+            self.speed = 0.0  # never step through a wall
+            return self.x, self.y
+        # Push the cylinder out of any wall it overlaps.
+        for _ in range(2):
+            d = segment_distance((nx, ny), seg)
+            k = int(np.argmin(d))
+            if d[k] >= self.p.radius:
+                break
+            p, q = seg[k]
+            e = q - p
+            s = np.clip(np.dot((nx, ny) - p, e) / max(np.dot(e, e), 1e-12), 0, 1)
+            c = p + s * e
+            n = np.array([nx, ny]) - c
+            nn = np.linalg.norm(n)
+            n = n / nn if nn > 1e-9 else np.array([-e[1], e[0]]) / np.linalg.norm(e)
+            nx, ny = c + n * self.p.radius
+        return float(nx), float(ny)
+
+
+class Approach(Person):
+    """Walk along a line at a set speed, then stop at a point or carry on to a wall.
+
+    Parameters
+    ----------
+    start, target : sequence of float
+        Where the walk starts and the point it aims at (the drone's start), m.
+    speed : float
+        Walking speed (m/s): the avoidance tests' variable.
+    t_start : float
+        When the walk begins (s).
+    through : bool
+        False: stop at ``target`` (avoid-stop); True: keep the line until the
+        next wall (avoid-through).
+    """
+
+    def __init__(self, start, target, speed, t_start, through, params, world):
+        d = np.subtract(target, start)
+        super().__init__(start, math.atan2(d[1], d[0]), params, world)
+        self.target = np.asarray(target, float)
+        self.v = float(speed)
+        self.t_start = float(t_start)
+        self.through = bool(through)
+        self.dir = math.atan2(d[1], d[0])
+
+    def desired(self, t, drone_xy):
+        if t < self.t_start:
+            return self.dir, 0.0
+        if self.through:
+            # Stop a body radius plus a little before the next wall on the line.
+            ahead = _free_ahead(self.world, self.xy, self.dir) - self.p.radius - 0.05
+        else:
+            ahead = float(np.dot(self.target - self.xy, (math.cos(self.dir), math.sin(self.dir))))
+        # Brake so as to stop at the point: v = sqrt(2 a d).
+        return self.dir, min(self.v, math.sqrt(2 * self.p.accel * max(ahead, 0.0)))
+
+
+class Circle(Person):
+    """Circle a centre at a fixed radius, reversing direction at random moments.
+
+    Parameters
+    ----------
+    centre : sequence of float
+        Centre of the circle (the drone's start), m.
+    radius : float
+        Circle radius (m): the focus test's variable (0.5, 1, 2, 3 m).
+    speed : float
+        Walking speed along the circle (m/s); the thesis: about 2 m/s.
+    angle : float
+        Start angle on the circle (rad).
+    reversal_interval : float
+        Mean time between reversals (s); exponential draws.
+    rng : numpy.random.Generator
+        Source of the reversal times.
+    """
+
+    def __init__(self, centre, radius, speed, angle, reversal_interval, rng, params, world):
+        c = np.asarray(centre, float)
+        start = c + radius * np.array([math.cos(angle), math.sin(angle)])
+        super().__init__(start, angle + math.pi / 2, params, world)
+        self.c, self.r, self.v = c, float(radius), float(speed)
+        self.sense = 1.0
+        self.rng = rng
+        self.mean_rev = float(reversal_interval)
+        self.next_rev = float(rng.exponential(self.mean_rev))
+
+    def desired(self, t, drone_xy):
+        if t >= self.next_rev:
+            self.sense = -self.sense
+            self.next_rev = t + float(self.rng.exponential(self.mean_rev))
+        ang = math.atan2(self.y - self.c[1], self.x - self.c[0])
+        # Tangent plus a radial correction that holds the radius.
+        rad_err = math.hypot(self.x - self.c[0], self.y - self.c[1]) - self.r
+        return ang + self.sense * (math.pi / 2 + math.atan(2.0 * rad_err)), self.v
+
+    def step(self, t, dt, drone_xy):
+        # A reversal is a stop-and-go on the spot, not a U-turn arc.
+        want_heading, want_speed = self.desired(t, drone_xy)
+        if abs(_wrap(want_heading - self.heading)) > math.pi / 2:
+            self.speed -= self.p.accel * dt
+            if self.speed <= 0:
+                self.speed = 0.0
+                self.heading = want_heading
+            nx = self.x + self.speed * math.cos(self.heading) * dt
+            ny = self.y + self.speed * math.sin(self.heading) * dt
+            self.x, self.y = self._respect_walls(nx, ny)
+            return
+        super().step(t, dt, drone_xy)
+
+
+class Chaser(Person):
+    """Pursue the drone as seen ``reaction`` seconds ago, around walls.
+
+    Parameters
+    ----------
+    start : sequence of float
+        Start (x, y), m.
+    mean_speed, peak_speed : float
+        Speed profile (m/s): the desired speed is redrawn every
+        ``speed_period`` s, uniform in [2 mean - peak, peak] (mean ``mean_speed``).
+    speed_period : float
+        Seconds between speed redraws; choice.
+    t_start : float
+        When the chase begins (s).
+    rng : numpy.random.Generator
+        Source of the speed draws.
+    planner : GridPlanner or None
+        Shortest paths through free space when the drone is not in sight.
+    """
+
+    def __init__(self, start, mean_speed, peak_speed, speed_period, t_start, rng,
+                 params, world, planner: GridPlanner | None):
+        super().__init__(start, 0.0, params, world)
+        self.mean, self.peak = float(mean_speed), float(max(peak_speed, mean_speed))
+        self.period = float(speed_period)
+        self.t_start = float(t_start)
+        self.rng = rng
+        self.planner = planner
+        self.history: list[tuple[float, float, float]] = []
+        self.next_draw = 0.0
+        self.v = self.mean
+        self.wp, self.replan_at = None, 0.0
+
+    def desired(self, t, drone_xy):
+        self.history.append((t, drone_xy[0], drone_xy[1]))
+        # What the person reacts to: the drone as it was `reaction` ago.
+        while len(self.history) > 1 and self.history[1][0] <= t - self.p.reaction:
+            self.history.pop(0)
+        _, gx, gy = self.history[0]
+        if t >= self.next_draw:
+            lo = max(2 * self.mean - self.peak, 0.0)
+            self.v = float(self.rng.uniform(lo, self.peak))
+            self.next_draw = t + self.period
+        if t < self.t_start:
+            return self.heading, 0.0
+        goal = (gx, gy)
+        if self.planner is not None and t >= self.replan_at:
+            # Re-plan at 10 Hz (a choice): people do not re-think every 10 ms.
+            blocked = segments_block(self.world.seg, self.xy, goal)
+            self.wp = self.planner.waypoint(self.xy, goal) if blocked else None
+            self.replan_at = t + 0.1
+        if self.wp is not None:
+            goal = self.wp
+        return math.atan2(goal[1] - self.y, goal[0] - self.x), self.v
+
+
+def _free_ahead(world: World, xy, heading):
+    """Floor-plan distance from ``xy`` along ``heading`` to the first wall (m)."""
+    seg = world.seg
+    if not len(seg):
+        return math.inf
+    d = np.array([math.cos(heading), math.sin(heading)])
+    p = seg[:, 0]
+    e = seg[:, 1] - p
+    den = d[0] * e[:, 1] - d[1] * e[:, 0]
+    w = p - np.asarray(xy, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / den
+        s = (w[:, 0] * d[1] - w[:, 1] * d[0]) / den
+    u = np.where((u > 0) & (s >= 0) & (s <= 1), u, np.inf)
+    return float(u.min())
+
+
+def _wrap(a):
+    return (a + math.pi) % (2 * math.pi) - math.pi

@@ -1,0 +1,228 @@
+"""The episode runner: policy in the loop at the sensor's frame rate.
+
+Timing (all on one fixed physics clock of ``flight.dt``):
+
+- a frame set is captured every 1/15 s from the drone's pose at that step;
+- it reaches the policy ``latency`` later (drawn per run);
+- the policy's command becomes the held setpoint from the next physics step
+  on (the thesis's 4-10 ms of compute fit inside one 10 ms step);
+- people move every physics step; collisions are checked after each step.
+
+Determinism: one ``numpy.random.SeedSequence(seed)`` spawns the generators of
+the parameter draws, the sensor noise and the people, so a seed fixes the
+whole trajectory bit for bit (for a deterministic policy).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from eval.sim import flight as fm
+from eval.sim.people import Approach, Chaser, Circle
+from eval.sim.planner import GridPlanner
+from eval.sim.scenario import Scenario
+from eval.sim.sensor import ToFDeck
+from eval.sim.world import segment_distance
+
+OUTCOMES = ("survived", "caught", "crash_wall", "motors_stopped")
+
+
+@dataclass
+class Trajectory:
+    """Log of one episode.
+
+    Attributes
+    ----------
+    scenario, seed : str, int
+        What was run.
+    params : dict
+        The per-run draws (flight parameters, frame latency).
+    t : numpy.ndarray
+        Physics times (s), shape (N,).
+    pose : numpy.ndarray
+        (x, y, z, yaw, tilt_x, tilt_y) per physics step, shape (N, 6).
+    velocity : numpy.ndarray
+        World (vx, vy) per physics step, m/s, shape (N, 2).
+    people : numpy.ndarray
+        Person (x, y) per physics step, shape (N, P, 2).
+    frame_t : numpy.ndarray
+        Times the frame sets reached the policy (s), shape (F,).
+    frames : numpy.ndarray
+        The frame sets (m, NaN invalid), float32, shape (F, 4, 8, 8).
+    commands : numpy.ndarray
+        The policy's (vx, vy, yaw_rate) answers, shape (F, 3).
+    diagnostics : list of dict
+        ``policy.diagnostics()`` after each step, when the policy has it.
+    events : list of tuple
+        (time, kind, detail).
+    outcome : str
+        One of ``OUTCOMES``.
+    flight_time : float
+        Time until the crash or the end (s).
+    min_separation : float
+        Smallest distance from the drone's centre to a person's surface (m);
+        ``inf`` without people.
+    crash_point : tuple or None
+        Drone (x, y) at the crash.
+    """
+
+    scenario: str
+    seed: int
+    params: dict
+    t: np.ndarray
+    pose: np.ndarray
+    velocity: np.ndarray
+    people: np.ndarray
+    frame_t: np.ndarray
+    frames: np.ndarray
+    commands: np.ndarray
+    diagnostics: list = field(default_factory=list)
+    events: list = field(default_factory=list)
+    outcome: str = "survived"
+    flight_time: float = 0.0
+    min_separation: float = math.inf
+    crash_point: tuple | None = None
+
+    def summary(self) -> dict:
+        """JSON-ready digest of the run."""
+        return {
+            "scenario": self.scenario, "seed": self.seed, "outcome": self.outcome,
+            "flight_time": self.flight_time, "min_separation": self.min_separation,
+            "crash_point": self.crash_point, "params": self.params,
+            "events": [list(e) for e in self.events], "n_frames": int(len(self.frame_t)),
+        }
+
+
+def build_people(sc: Scenario, rng: np.random.Generator):
+    """Instantiate the scenario's people (behaviour objects) for one run."""
+    out = []
+    planner = None
+    for spec in sc.people:
+        o = spec.options
+        if spec.behaviour == "chase":
+            if planner is None:
+                planner = GridPlanner(sc.world, clearance=spec.params.radius + 0.05)
+            out.append(Chaser(o["start"], o["mean_speed"], o["peak_speed"], o["speed_period"],
+                              rng.uniform(*o["t_start"]), rng, spec.params, sc.world, planner))
+        elif spec.behaviour == "approach":
+            out.append(Approach(o["start"], o["target"] or sc.start, o["speed"],
+                                rng.uniform(*o["t_start"]), o["through"], spec.params, sc.world))
+        else:
+            ang = math.radians(rng.uniform(*o["angle_deg"]))
+            out.append(Circle(o["centre"] or sc.start, o["circle_radius"], o["speed"], ang,
+                              o["reversal_interval"], rng, spec.params, sc.world))
+    return out
+
+
+def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
+                log_frames: bool = True) -> Trajectory:
+    """Fly one episode.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        What to fly (see :func:`eval.sim.scenario.load`).
+    policy : object
+        Anything with ``step(frames, yaw, t) -> policy.Command`` (``None``
+        means no setpoint sent: the held one ages toward the watchdog).
+        ``reset()`` and ``diagnostics()`` are used when present.
+    seed : int
+        Seeds every random draw of the run.
+    progress : bool
+        Show a tqdm bar over simulated time.
+    log_frames : bool
+        Keep the frame sets in the log (memory: 1 KB a frame).
+
+    Returns
+    -------
+    Trajectory
+    """
+    sc = scenario
+    r_par, r_sen, r_ppl = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3))
+    fp = fm.sample_params(sc.flight, r_par, sc.randomise)
+    latency = float(r_par.uniform(*sc.latency_range))
+    sp = replace(sc.sensor, latency=latency)
+    deck = ToFDeck(sp)
+    people = build_people(sc, r_ppl)
+    if hasattr(policy, "reset"):
+        policy.reset()
+    diag_fn = getattr(policy, "diagnostics", None)
+    world = sc.world
+    walls_at_height = (world.zlo <= sc.height) & (world.zhi >= sc.height)
+    wall_seg = world.seg[walls_at_height]
+    cap = [sc.capture_radius if sc.capture_radius is not None else p.p.radius + sc.drone_radius
+           for p in people]
+
+    s = fm.initial_state(sc.start[0], sc.start[1], sc.height, sc.yaw)
+    dt = fp.dt
+    n = int(round(sc.duration / dt))
+    period = 1.0 / sp.rate
+    next_capture = 0.0
+    pending = []
+    cmd, fresh = (0.0, 0.0, 0.0), False
+    ts, poses, vels, ppl = [], [], [], []
+    f_t, f_sets, cmds, diags, events = [], [], [], [], []
+    outcome, crash, min_sep = "survived", None, math.inf
+    steps = range(n)
+    if progress:
+        from tqdm import tqdm
+        steps = tqdm(steps, unit="step", desc=sc.name, mininterval=0.5)
+    t = 0.0
+    for k in steps:
+        t = k * dt
+        if t >= next_capture - 1e-9:
+            cyl = np.array([p.cylinder() for p in people]) if people else None
+            frames = deck.measure(world, (s.x, s.y, s.z, s.yaw, s.tx, s.ty), cyl, r_sen)
+            pending.append((t + latency, frames))
+            next_capture += period
+        while pending and pending[0][0] <= t + 1e-9:
+            frames = pending.pop(0)[1]
+            c = policy.step(frames, s.yaw, t)
+            if c is not None:
+                cmd, fresh = (float(c.vx), float(c.vy), float(c.yaw_rate)), True
+            f_t.append(t)
+            if log_frames:
+                f_sets.append(frames.astype(np.float32))
+            cmds.append((np.nan,) * 3 if c is None else cmd)
+            if callable(diag_fn):
+                diags.append(dict(diag_fn()))
+        s = fm.step(s, fp, cmd, fresh)
+        fresh = False
+        for p in people:
+            p.step(t, dt, (s.x, s.y))
+        ts.append(t + dt)
+        poses.append((s.x, s.y, s.z, s.yaw, s.tx, s.ty))
+        vels.append((s.vx, s.vy))
+        ppl.append([p.xy for p in people])
+        # Collisions, after the step.
+        for p, r in zip(people, cap):
+            d = math.hypot(s.x - p.x, s.y - p.y)
+            min_sep = min(min_sep, d - p.p.radius)
+            if d < r and outcome == "survived":
+                outcome = "caught"
+        if outcome == "survived" and len(wall_seg):
+            if segment_distance((s.x, s.y), wall_seg).min() < sc.drone_radius:
+                outcome = "crash_wall"
+        if outcome == "survived" and fm.motors_stopped(s, fp):
+            outcome = "motors_stopped"
+        if outcome != "survived":
+            crash = (s.x, s.y)
+            events.append((t + dt, outcome, f"drone at ({s.x:.2f}, {s.y:.2f})"))
+            break
+    flight_time = ts[-1] if ts else 0.0
+    if outcome == "survived":
+        flight_time = sc.duration
+    params = {k: getattr(fp, k) for k in sorted(sc.randomise)}
+    params["latency"] = latency
+    n_ppl = len(people)
+    return Trajectory(
+        scenario=sc.name, seed=int(seed), params=params,
+        t=np.array(ts), pose=np.array(poses).reshape(-1, 6), velocity=np.array(vels).reshape(-1, 2),
+        people=np.array(ppl, float).reshape(len(ts), n_ppl, 2),
+        frame_t=np.array(f_t), frames=np.array(f_sets, np.float32).reshape(-1, 4, 8, 8),
+        commands=np.array(cmds, float).reshape(-1, 3), diagnostics=diags, events=events,
+        outcome=outcome, flight_time=float(flight_time), min_separation=float(min_sep),
+        crash_point=None if crash is None else tuple(map(float, crash)),
+    )

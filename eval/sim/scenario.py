@@ -1,0 +1,328 @@
+"""Scenario files (TOML): room, drone, people, sensor and flight parameters.
+
+Every field is checked; a bad one raises :class:`ScenarioError` naming it,
+e.g. ``people[0].mean_speed: expected a number, got "fast"``. Unknown fields
+are errors too (a typo must not silently fall back to a default). The format
+is documented in docs/simulator.md; angles in files are in degrees (keys end
+in ``_deg``), everything else SI.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+
+import numpy as np
+
+from eval.sim.flight import RANDOMISED, FlightParams
+from eval.sim.people import PersonParams
+from eval.sim.sensor import SensorParams
+from eval.sim.world import World, box_faces
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+DEFAULT_SCENARIO = "open-space"
+BEHAVIOURS = ("chase", "approach", "circle")
+
+
+class ScenarioError(ValueError):
+    """A scenario file is malformed; the message names the field."""
+
+
+@dataclass(frozen=True)
+class PersonSpec:
+    """One person: behaviour name, its options, body and limits."""
+
+    behaviour: str
+    options: dict
+    params: PersonParams
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A parsed scenario; see docs/simulator.md for the file format."""
+
+    name: str
+    world: World
+    start: tuple
+    yaw: float
+    height: float
+    duration: float
+    people: tuple = ()
+    description: str = ""
+    variant: str = "full"
+    drone_radius: float = 0.07  # m, CF2.1 motor axis 46 mm from centre + 23 mm prop
+    capture_radius: float | None = None  # m; None: person radius + drone radius
+    sensor: SensorParams = field(default_factory=SensorParams)
+    flight: FlightParams = field(default_factory=FlightParams)
+    randomise: dict = field(default_factory=lambda: dict(RANDOMISED))
+    latency_range: tuple = (0.03, 0.07)  # s, frame latency per run; choice
+    source: str = ""
+
+
+def _show(v):
+    return f'"{v}"' if isinstance(v, str) else repr(v)
+
+
+class _Table:
+    """Typed access to one TOML table that remembers its path."""
+
+    def __init__(self, data, path):
+        if not isinstance(data, dict):
+            raise ScenarioError(f"{path or 'file'}: expected a table, got {_show(data)}")
+        self.d, self.path, self.used = data, path, set()
+
+    def _name(self, key):
+        return f"{self.path}.{key}" if self.path else key
+
+    def has(self, key):
+        return key in self.d
+
+    def get(self, key, default):
+        self.used.add(key)
+        if key not in self.d:
+            if default is _REQUIRED:
+                raise ScenarioError(f"{self._name(key)}: missing required field")
+            return default
+        return self.d[key]
+
+    def num(self, key, default=None, lo=-math.inf, hi=math.inf, required=False):
+        if not required and key not in self.d:
+            self.used.add(key)
+            return default
+        v = self.get(key, _REQUIRED)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ScenarioError(f"{self._name(key)}: expected a number, got {_show(v)}")
+        if not lo <= v <= hi or not math.isfinite(v):
+            raise ScenarioError(f"{self._name(key)}: {v} is outside [{lo}, {hi}]")
+        return float(v)
+
+    def num_or_range(self, key, default, lo=-math.inf, hi=math.inf):
+        """A number, or [low, high] drawn per run; returned as (low, high)."""
+        v = self.get(key, default)
+        if isinstance(v, list):
+            if len(v) != 2:
+                raise ScenarioError(f"{self._name(key)}: expected [low, high], got {_show(v)}")
+            a = _Table({"low": v[0], "high": v[1]}, self._name(key))
+            r = (a.num("low", required=True, lo=lo, hi=hi), a.num("high", required=True, lo=lo, hi=hi))
+            if r[0] > r[1]:
+                raise ScenarioError(f"{self._name(key)}: low {r[0]} above high {r[1]}")
+            return r
+        x = _Table({key: v}, self.path).num(key, required=True, lo=lo, hi=hi)
+        return (x, x)
+
+    def vec(self, key, n, default=None, required=False):
+        if not required and key not in self.d:
+            self.used.add(key)
+            return default
+        v = self.get(key, _REQUIRED)
+        if not isinstance(v, list) or len(v) != n:
+            raise ScenarioError(f"{self._name(key)}: expected a list of {n} numbers, got {_show(v)}")
+        t = _Table({str(i): x for i, x in enumerate(v)}, self._name(key))
+        return tuple(t.num(str(i), required=True) for i in range(n))
+
+    def text(self, key, default=None, choices=None, required=False):
+        v = self.get(key, _REQUIRED if required else default)
+        if not isinstance(v, str):
+            raise ScenarioError(f"{self._name(key)}: expected a string, got {_show(v)}")
+        if choices and v not in choices:
+            raise ScenarioError(f"{self._name(key)}: expected one of {', '.join(choices)}, got {_show(v)}")
+        return v
+
+    def table(self, key):
+        return _Table(self.get(key, {}), self._name(key))
+
+    def tables(self, key):
+        v = self.get(key, [])
+        if not isinstance(v, list):
+            raise ScenarioError(f"{self._name(key)}: expected an array of tables, got {_show(v)}")
+        return [_Table(x, f"{self._name(key)}[{i}]") for i, x in enumerate(v)]
+
+    def done(self):
+        extra = sorted(set(self.d) - self.used)
+        if extra:
+            raise ScenarioError(f"{self._name(extra[0])}: unknown field")
+
+
+_REQUIRED = object()
+
+
+def load(spec) -> Scenario:
+    """Load a scenario from a path or a shipped name (``eval/scenarios/NAME.toml``).
+
+    Parameters
+    ----------
+    spec : str or pathlib.Path
+        File path, or the stem of a shipped scenario.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        When the file is missing, is not TOML, or a field is bad.
+    """
+    path = Path(spec)
+    if not path.exists():
+        shipped = SCENARIO_DIR / f"{spec}.toml"
+        if not shipped.exists():
+            names = ", ".join(sorted(p.stem for p in SCENARIO_DIR.glob("*.toml")))
+            raise ScenarioError(f"{spec}: no such file or shipped scenario (shipped: {names})")
+        path = shipped
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{path}: not valid TOML: {e}") from None
+    return parse(data, source=str(path))
+
+
+def parse(data: dict, source: str = "") -> Scenario:
+    """Build a :class:`Scenario` from a parsed TOML document (see :func:`load`)."""
+    top = _Table(data, "")
+    name = top.text("name", default=Path(source).stem or "scenario")
+    desc = top.text("description", default="")
+    variant = top.text("variant", default="full", choices=("full", "search", "focus", "avoid"))
+    duration = top.num("duration", required=True, lo=0.0, hi=3600.0)
+    world = _world(top.table("room"))
+    dr = top.table("drone")
+    start = dr.vec("start", 2, required=True)
+    yaw = math.radians(dr.num("yaw_deg", 0.0))
+    height = dr.num("height", 1.0, lo=0.05, hi=10.0)
+    radius = dr.num("radius", 0.07, lo=0.0, hi=1.0)
+    dr.done()
+    cap = top.num("capture_radius", None, lo=0.0, hi=5.0)
+    people = tuple(_person(t) for t in top.tables("people"))
+    sensor = _params(top.table("sensor"), SensorParams, {"depth_mode": str})
+    flight = _params(top.table("flight"), FlightParams, {})
+    rnd = top.table("randomise")
+    randomise = dict(RANDOMISED)
+    latency = (0.03, 0.07)
+    for key in list(rnd.d):
+        if key == "latency":
+            latency = rnd.num_or_range(key, None, lo=0.0, hi=1.0)
+        elif key in {f.name for f in fields(FlightParams)}:
+            randomise[key] = rnd.num_or_range(key, None, lo=0.0)
+        else:
+            rnd.get(key, None)
+            raise ScenarioError(f"randomise.{key}: unknown field (flight parameters or latency)")
+    rnd.done()
+    top.done()
+    if not world.bounds[0] <= start[0] <= world.bounds[2] or not world.bounds[1] <= start[1] <= world.bounds[3]:
+        raise ScenarioError(f"drone.start: {start} is outside the room {world.bounds}")
+    return Scenario(name=name, world=world, start=start, yaw=yaw, height=height,
+                    duration=duration, people=people, description=desc, variant=variant,
+                    drone_radius=radius, capture_radius=cap, sensor=sensor, flight=flight,
+                    randomise=randomise, latency_range=latency, source=source)
+
+
+def _world(t: _Table) -> World:
+    segs = []
+    refl = []
+    zlo, zhi = [], []
+    floor = t.num("floor", 0.0)
+    ceiling = t.num("ceiling", 3.0, lo=0.0)
+    if t.has("ceiling") and t.d["ceiling"] == 0:
+        ceiling = None  # 0: no ceiling (a hall far higher than the range)
+    wall_r = t.num("wall_reflectance", 0.8, lo=0.0, hi=1.0)
+    top = ceiling if ceiling is not None else floor + 3.0
+    rect = t.vec("rectangle", 4, None)
+    if rect is not None:
+        x0, y0, x1, y1 = rect
+        if x1 <= x0 or y1 <= y0:
+            raise ScenarioError(f"room.rectangle: expected [xmin, ymin, xmax, ymax], got {list(rect)}")
+        c = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+        for i in range(4):
+            segs.append((c[i], c[(i + 1) % 4]))
+            refl.append(wall_r), zlo.append(floor), zhi.append(top)
+    for i, w in enumerate(t.get("walls", [])):
+        wt = _Table({f"walls[{i}]": w}, "room").vec(f"walls[{i}]", 4, required=True)
+        segs.append(((wt[0], wt[1]), (wt[2], wt[3])))
+        refl.append(wall_r), zlo.append(floor), zhi.append(top)
+    tops, top_r = [], []
+    for b in t.tables("boxes"):
+        centre = b.vec("centre", 2, required=True)
+        size = b.vec("size", 3, required=True)
+        if min(size) <= 0:
+            raise ScenarioError(f"{b.path}.size: expected positive sizes, got {list(size)}")
+        r = b.num("reflectance", wall_r, lo=0.0, hi=1.0)
+        s4, tp = box_faces(centre, size, math.radians(b.num("yaw_deg", 0.0)), floor)
+        b.done()
+        for s in s4:
+            segs.append((tuple(s[0]), tuple(s[1])))
+            refl.append(r), zlo.append(floor), zhi.append(floor + size[2])
+        tops.append(tp), top_r.append(r)
+    fr = t.num("floor_reflectance", 0.5, lo=0.0, hi=1.0)
+    cr = t.num("ceiling_reflectance", 0.7, lo=0.0, hi=1.0)
+    t.done()
+    if not segs:
+        raise ScenarioError("room: needs a rectangle or walls")
+    seg = np.array(segs, float)
+    pts = seg.reshape(-1, 2)
+    bounds = (*pts.min(0), *pts.max(0))
+    return World(seg=seg, zlo=np.array(zlo), zhi=np.array(zhi), reflectance=np.array(refl),
+                 tops=np.array(tops).reshape(-1, 6), top_reflectance=np.array(top_r),
+                 floor=floor, ceiling=ceiling, floor_reflectance=fr, ceiling_reflectance=cr,
+                 bounds=tuple(float(b) for b in bounds))
+
+
+_PERSON_OPTIONS = {
+    # behaviour: {option: kind}; kind "num", "range" (number or [lo, hi]), "vec2", "bool"
+    "chase": {"start": "vec2", "mean_speed": "num", "peak_speed": "num", "speed_period": "num",
+              "t_start": "range"},
+    "approach": {"start": "vec2", "target": "vec2", "speed": "num", "t_start": "range",
+                 "through": "bool"},
+    "circle": {"centre": "vec2", "circle_radius": "num", "speed": "num", "angle_deg": "range",
+               "reversal_interval": "num"},
+}
+_PERSON_DEFAULTS = {
+    "chase": {"mean_speed": 1.5, "peak_speed": 2.0, "speed_period": 2.0, "t_start": (0.0, 0.0)},
+    "approach": {"target": None, "speed": 1.5, "t_start": (0.0, 0.0), "through": False},
+    "circle": {"centre": None, "speed": 2.0, "angle_deg": (0.0, 360.0), "reversal_interval": 4.0},
+}
+
+
+def _person(t: _Table) -> PersonSpec:
+    beh = t.text("behaviour", choices=BEHAVIOURS, required=True)
+    opts = dict(_PERSON_DEFAULTS[beh])
+    for key, kind in _PERSON_OPTIONS[beh].items():
+        if not t.has(key):
+            if key not in opts:
+                raise ScenarioError(f"{t.path}.{key}: missing required field")
+            continue
+        if kind == "vec2":
+            opts[key] = t.vec(key, 2)
+        elif kind == "range":
+            opts[key] = t.num_or_range(key, None)
+        elif kind == "bool":
+            v = t.get(key, None)
+            if not isinstance(v, bool):
+                raise ScenarioError(f"{t.path}.{key}: expected true or false, got {_show(v)}")
+            opts[key] = v
+        else:
+            opts[key] = t.num(key, lo=0.0)
+    body = {}
+    for f in fields(PersonParams):
+        key = f.name + ("_deg" if f.name == "turn_rate" else "")
+        if t.has(key):
+            v = t.num(key, lo=0.0)
+            body[f.name] = math.radians(v) if key.endswith("_deg") else v
+    t.done()
+    return PersonSpec(beh, opts, replace(PersonParams(), **body))
+
+
+def _params(t: _Table, cls, kinds):
+    vals = {}
+    names = {f.name: f for f in fields(cls)}
+    for key in list(t.d):
+        if key not in names:
+            continue  # left unused: done() reports it
+        if kinds.get(key) is str:
+            vals[key] = t.text(key)
+        elif key == "subrays":
+            vals[key] = int(t.num(key, lo=1, hi=9))
+        else:
+            vals[key] = t.num(key)
+    t.done()
+    return replace(cls(), **vals)

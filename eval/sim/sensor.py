@@ -1,0 +1,217 @@
+"""The four VL53L5CX sensors of the deck: ray geometry, noise, validity.
+
+Geometry. Each sensor sits ``offset`` metres from the body centre along its
+own axis (yaw 0, 90, 180, 270 deg; thesis-notes section 1: 2-2.5 cm). A zone
+is a square of the sensor's image plane: its sub-rays have the tangents of
+their azimuth and elevation spread evenly over the zone (a flat SPAD array
+behind a lens; a choice). Row 0 looks up, column 0 is leftmost (CCW-most),
+as :mod:`policy.frames` fixes.
+
+Reading. Closest-target mode: a zone reports the nearest sub-ray hit whose
+target is within range. ``depth_mode`` picks what is reported: "perpendicular"
+(the hit's depth along the sensor axis) or "slant" (distance along the ray).
+
+Noise and validity (per zone, independent). Range noise is Gaussian with
+sigma = ``noise_abs + noise_rel * d``. The range limit of a target scales with
+the square root of its reflectance (the return signal falls as reflectance
+/ d^2): ``limit = range_white * sqrt(rho / 0.88)``, 0.88 being the datasheet's
+white target. Beyond ``limit`` a zone is invalid; approaching it, the valid
+probability falls smoothly over ``limit_width``. On top, every zone drops
+out with probability ``p_dropout``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from policy.frames import N_COLS, N_ROWS, SENSOR_ANGLES, ZONE_ANGLE
+from eval.sim.world import NONE, PERSON, World, cast
+
+WHITE = 0.88  # reflectance of the datasheet's white target
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """Sensor-model parameters; each default's source is on its line."""
+
+    rate: float = 15.0  # Hz, VL53L5CX 8x8 maximum (datasheet, thesis)
+    latency: float = 0.05  # s, frame capture to policy; choice (integration ~1/2 frame + I2C)
+    offset: float = 0.0225  # m, sensor from body centre (thesis-notes 1: 2-2.5 cm)
+    subrays: int = 3  # sub-rays per zone side (3x3); choice
+    depth_mode: str = "perpendicular"  # notes 1: several sources; see docs/recordings.md
+    noise_abs: float = 0.01  # m, range noise floor; choice, refit in docs/simulator.md
+    noise_rel: float = 0.02  # range noise per metre; datasheet +-5 % (dark) as ~2.5 sigma
+    range_white: float = 3.5  # m, white target in the dark (datasheet via thesis-notes 1)
+    limit_width: float = 0.25  # m, width of the validity fall-off before the limit; choice
+    p_dropout: float = 0.02  # probability a zone is invalid at random; choice
+    min_range: float = 0.02  # m, nearer hits are invalid (datasheet minimum ranging)
+    person_reflectance: float = 0.35  # clothing; gives ~2.2 m, thesis focus test fails at 3 m
+
+
+def zone_directions(subrays: int = 3) -> np.ndarray:
+    """Unit sub-ray directions in one sensor's frame (x out, y left, z up).
+
+    Parameters
+    ----------
+    subrays : int
+        Sub-rays per zone side.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (8, 8, subrays**2, 3); axis 0 row (0 top), axis 1 column (0 left).
+    """
+    half = np.tan(N_COLS / 2 * ZONE_ANGLE)
+    # Tangent grid of the image plane: zone edges evenly spaced in tan().
+    edges = np.linspace(half, -half, N_COLS + 1)
+    frac = (np.arange(subrays) + 0.5) / subrays
+    cen = edges[:-1, None] + (edges[1:, None] - edges[:-1, None]) * frac[None, :]
+    ty = cen[None, :, None, :, None]  # column -> y tangent
+    tz = cen[:, None, :, None, None]  # row -> z tangent
+    ty, tz = np.broadcast_arrays(ty, tz)
+    v = np.stack([np.ones_like(ty), ty, tz], axis=-1)[..., 0, :]
+    v = v.reshape(N_ROWS, N_COLS, subrays * subrays, 3)
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+class ToFDeck:
+    """The four sensors, precomputed for fast casting.
+
+    Parameters
+    ----------
+    params : SensorParams
+        Sensor-model parameters.
+    """
+
+    def __init__(self, params: SensorParams):
+        self.p = params
+        local = zone_directions(params.subrays)  # (8, 8, S, 3)
+        c, s = np.cos(SENSOR_ANGLES), np.sin(SENSOR_ANGLES)
+        rot = np.zeros((4, 3, 3))
+        rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1], rot[:, 2, 2] = c, -s, s, c, 1
+        self.body_dirs = np.einsum("kij,rcsj->krcsi", rot, local)  # (4, 8, 8, S, 3)
+        self.axes = rot[:, :, 0]  # sensor boresights in the body frame, (4, 3)
+        self.body_origins = self.axes * params.offset  # (4, 3)
+        self.n_sub = local.shape[2]
+
+    def ideal(self, world: World, pose, people=None):
+        """Noise-free frame set: closest in-range sub-ray hit per zone.
+
+        Parameters
+        ----------
+        world : World
+            Static geometry.
+        pose : sequence of float
+            (x, y, z, yaw, tilt_x, tilt_y): position (m), yaw (rad), and the
+            tilts (rad) toward +x and +y world that the flight model reports.
+        people : numpy.ndarray or None
+            Cylinders (x, y, radius, z_top), shape (P, 4).
+
+        Returns
+        -------
+        dist : numpy.ndarray
+            Reported distance per zone (m), NaN when no in-range target, (4, 8, 8).
+        limit : numpy.ndarray
+            Range limit of the reported target (m), (4, 8, 8); ``inf`` where NaN.
+        """
+        x, y, z, yaw, tx, ty = pose
+        r = attitude_matrix(yaw, tx, ty)
+        dirs = self.body_dirs.reshape(-1, 3) @ r.T
+        org = np.repeat(self.body_origins @ r.T, N_ROWS * N_COLS * self.n_sub, axis=0)
+        org += (x, y, z)
+        t, cls, refl = cast(world, org, dirs, people)
+        refl = np.where(cls == PERSON, self.p.person_reflectance, refl)
+        limit = self.p.range_white * np.sqrt(np.where(cls == NONE, 0.0, refl) / WHITE)
+        if self.p.depth_mode == "perpendicular":
+            axis = np.repeat(self.axes @ r.T, N_ROWS * N_COLS * self.n_sub, axis=0)
+            t = t * np.einsum("ij,ij->i", dirs, axis)
+        elif self.p.depth_mode != "slant":
+            raise ValueError(f"sensor.depth_mode: expected 'perpendicular' or 'slant', "
+                             f"got {self.p.depth_mode!r}")
+        shape = (4, N_ROWS, N_COLS, self.n_sub)
+        t = t.reshape(shape)
+        limit = limit.reshape(shape)
+        t = np.where((t <= limit) & (t >= self.p.min_range), t, np.inf)
+        k = np.argmin(t, axis=-1)[..., None]
+        dist = np.take_along_axis(t, k, -1)[..., 0]
+        lim = np.take_along_axis(limit, k, -1)[..., 0]
+        bad = ~np.isfinite(dist)
+        dist[bad] = np.nan
+        lim[bad] = np.inf
+        return dist, lim
+
+    def measure(self, world: World, pose, people, rng: np.random.Generator):
+        """One noisy frame set, NaN invalid (see module docstring).
+
+        Parameters
+        ----------
+        world, pose, people
+            As for :meth:`ideal`.
+        rng : numpy.random.Generator
+            Source of the noise.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (4, 8, 8), m.
+        """
+        d, lim = self.ideal(world, pose, people)
+        return corrupt(d, lim, self.p, rng)
+
+
+def corrupt(d, limit, p: SensorParams, rng: np.random.Generator):
+    """Apply range noise, the soft range limit and random dropouts.
+
+    Parameters
+    ----------
+    d : numpy.ndarray
+        Ideal distances (m), NaN where no target.
+    limit : numpy.ndarray
+        Range limit of each zone's target (m).
+    p : SensorParams
+        Noise and validity parameters.
+    rng : numpy.random.Generator
+        Random source; always draws the same number of values for a shape,
+        so the stream stays aligned whatever the scene.
+
+    Returns
+    -------
+    numpy.ndarray
+        Noisy distances, NaN invalid, same shape as ``d``.
+    """
+    noise = rng.standard_normal(d.shape)
+    u = rng.random(d.shape)
+    out = d + noise * (p.noise_abs + p.noise_rel * np.nan_to_num(d))
+    with np.errstate(invalid="ignore", over="ignore"):
+        # Logistic fall-off centred half a width before the limit.
+        z = (limit - 0.5 * p.limit_width - d) / max(p.limit_width / 4, 1e-9)
+        p_valid = (1 - p.p_dropout) / (1 + np.exp(-np.clip(z, -50, 50)))
+        ok = np.isfinite(d) & (d <= limit) & (u < p_valid) & (out > p.min_range)
+    return np.where(ok, out, np.nan)
+
+
+def attitude_matrix(yaw, tilt_x, tilt_y):
+    """Body-to-world rotation: yaw about z, then the thrust tilt.
+
+    Parameters
+    ----------
+    yaw : float
+        Heading (rad, CCW).
+    tilt_x, tilt_y : float
+        World-frame tilt (rad) of the thrust axis toward +x and +y; a drone
+        accelerating forward pitches nose down, so the front sensors look
+        down (why the tilt matters for the floor readings).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (3, 3).
+    """
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    ca, sa = np.cos(tilt_x), np.sin(tilt_x)
+    ry = np.array([[ca, 0, sa], [0, 1, 0], [-sa, 0, ca]])  # z toward +x
+    cb, sb = np.cos(tilt_y), np.sin(tilt_y)
+    rx = np.array([[1, 0, 0], [0, cb, sb], [0, -sb, cb]])  # z toward +y
+    return ry @ rx @ rz

@@ -1,0 +1,222 @@
+"""Static geometry of a room and vectorised ray casting against it.
+
+The world frame is x, y on the floor (m), z up. Walls are vertical
+rectangles: a floor-plan segment extruded between two heights. A box is four
+such faces plus a horizontal top; people are vertical cylinders, passed to
+:func:`cast` per call because they move. The floor (z = ``floor``) and the
+ceiling (z = ``ceiling``, ``None`` for none) are infinite planes.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# Target class of a ray hit; indexes the reflectance table of the sensor model.
+NONE, WALL, FLOOR, CEILING, PERSON = -1, 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
+class World:
+    """A room: vertical faces, horizontal box tops, floor and ceiling.
+
+    Attributes
+    ----------
+    seg : numpy.ndarray
+        Face floor-plan segments, shape (W, 2, 2): start and end (x, y), m.
+    zlo, zhi : numpy.ndarray
+        Bottom and top height of each face (m), shape (W,).
+    reflectance : numpy.ndarray
+        Reflectance (0..1) of each face, shape (W,); sets the sensor's range
+        limit on it.
+    tops : numpy.ndarray
+        Box tops as (cx, cy, half_x, half_y, yaw, z), shape (T, 6).
+    top_reflectance : numpy.ndarray
+        Reflectance of each box top, shape (T,).
+    floor, ceiling : float, float or None
+        Heights of the floor and ceiling planes (m).
+    floor_reflectance, ceiling_reflectance : float
+        Their reflectances.
+    bounds : tuple
+        (xmin, ymin, xmax, ymax) of all faces, m; used by planners and plots.
+    """
+
+    seg: np.ndarray
+    zlo: np.ndarray
+    zhi: np.ndarray
+    reflectance: np.ndarray
+    tops: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    top_reflectance: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    floor: float = 0.0
+    ceiling: float | None = 3.0
+    floor_reflectance: float = 0.3
+    ceiling_reflectance: float = 0.7
+    bounds: tuple = (0.0, 0.0, 1.0, 1.0)
+
+
+def box_faces(centre, size, yaw=0.0, zlo=0.0):
+    """Return the four vertical faces of a box as segments and its top.
+
+    Parameters
+    ----------
+    centre : sequence of float
+        Floor-plan centre (x, y), m.
+    size : sequence of float
+        Extent (sx, sy, sz), m; sz is the height above ``zlo``.
+    yaw : float
+        Rotation of the box about z (rad, CCW).
+    zlo : float
+        Height of the box's bottom (m).
+
+    Returns
+    -------
+    segments : numpy.ndarray
+        Shape (4, 2, 2).
+    top : numpy.ndarray
+        (cx, cy, half_x, half_y, yaw, z_top), shape (6,).
+    """
+    cx, cy = centre
+    hx, hy = size[0] / 2, size[1] / 2
+    c, s = np.cos(yaw), np.sin(yaw)
+    local = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
+    corners = local @ np.array([[c, s], [-s, c]]) + [cx, cy]
+    segs = np.stack([corners, np.roll(corners, -1, axis=0)], axis=1)
+    return segs, np.array([cx, cy, hx, hy, yaw, zlo + size[2]])
+
+
+def cast(world: World, origins, dirs, people=None):
+    """Cast rays and return the first hit of each.
+
+    Parameters
+    ----------
+    world : World
+        The static geometry.
+    origins : numpy.ndarray
+        Ray origins, shape (R, 3), m.
+    dirs : numpy.ndarray
+        Unit ray directions, shape (R, 3).
+    people : numpy.ndarray or None
+        Cylinders as rows (x, y, radius, z_top), shape (P, 4); bottoms on the floor.
+
+    Returns
+    -------
+    t : numpy.ndarray
+        Distance along the ray to the first hit (m), ``inf`` when none, shape (R,).
+    cls : numpy.ndarray
+        Target class (``WALL``, ``FLOOR``, ``CEILING``, ``PERSON``; ``NONE``), shape (R,).
+    refl : numpy.ndarray
+        Reflectance of the hit surface (NaN when none), shape (R,).
+    """
+    o = np.asarray(origins, float)
+    d = np.asarray(dirs, float)
+    n = o.shape[0]
+    t = np.full(n, np.inf)
+    cls = np.full(n, NONE)
+    refl = np.full(n, np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # Floor and ceiling planes.
+        tf = np.where(d[:, 2] < 0, (world.floor - o[:, 2]) / d[:, 2], np.inf)
+        _take(t, cls, refl, tf, FLOOR, world.floor_reflectance)
+        if world.ceiling is not None:
+            tc = np.where(d[:, 2] > 0, (world.ceiling - o[:, 2]) / d[:, 2], np.inf)
+            _take(t, cls, refl, tc, CEILING, world.ceiling_reflectance)
+        # Vertical faces: solve o + t d = p + s (q - p) in the floor plan, (R, W).
+        if len(world.seg):
+            p = world.seg[:, 0]
+            e = world.seg[:, 1] - p
+            dx, dy = d[:, 0:1], d[:, 1:2]
+            den = dx * e[:, 1] - dy * e[:, 0]
+            wx = p[:, 0] - o[:, 0:1]
+            wy = p[:, 1] - o[:, 1:2]
+            tw = (wx * e[:, 1] - wy * e[:, 0]) / den
+            sw = (wx * dy - wy * dx) / den
+            z = o[:, 2:3] + tw * d[:, 2:3]
+            ok = (tw > 1e-9) & (sw >= 0) & (sw <= 1) & (z >= world.zlo) & (z <= world.zhi)
+            tw = np.where(ok, tw, np.inf)
+            j = np.argmin(tw, axis=1)
+            tj = tw[np.arange(n), j]
+            _take(t, cls, refl, tj, WALL, world.reflectance[j])
+        # Box tops: horizontal rectangles.
+        for k, (cx, cy, hx, hy, yaw, zt) in enumerate(world.tops):
+            tt = np.where(d[:, 2] < 0, (zt - o[:, 2]) / d[:, 2], np.inf)
+            px = o[:, 0] + tt * d[:, 0] - cx
+            py = o[:, 1] + tt * d[:, 1] - cy
+            c, s = np.cos(yaw), np.sin(yaw)
+            inside = (np.abs(c * px + s * py) <= hx) & (np.abs(-s * px + c * py) <= hy)
+            tt = np.where(inside & (tt > 0), tt, np.inf)
+            _take(t, cls, refl, tt, WALL, world.top_reflectance[k])
+        # People: vertical cylinders, hit from outside only (inside is a crash).
+        if people is not None and len(people):
+            pp = np.asarray(people, float)
+            a = d[:, 0:1] ** 2 + d[:, 1:2] ** 2
+            fx = o[:, 0:1] - pp[:, 0]
+            fy = o[:, 1:2] - pp[:, 1]
+            b = fx * d[:, 0:1] + fy * d[:, 1:2]
+            c2 = fx * fx + fy * fy - pp[:, 2] ** 2
+            disc = b * b - a * c2
+            tp = (-b - np.sqrt(disc)) / a
+            z = o[:, 2:3] + tp * d[:, 2:3]
+            ok = (disc >= 0) & (tp > 0) & (c2 > 0) & (z >= world.floor) & (z <= pp[:, 3])
+            tp = np.where(ok, tp, np.inf).min(axis=1)
+            _take(t, cls, refl, tp, PERSON, np.nan)
+    return t, cls, refl
+
+
+def _take(t, cls, refl, tnew, k, r):
+    """Keep, in place, the nearer of the current and the new hits."""
+    better = tnew < t
+    t[better] = tnew[better]
+    cls[better] = k
+    refl[better] = r[better] if np.ndim(r) else r
+
+
+def segment_distance(point, seg):
+    """Floor-plan distance from a point to each segment.
+
+    Parameters
+    ----------
+    point : sequence of float
+        (x, y), m.
+    seg : numpy.ndarray
+        Segments, shape (W, 2, 2).
+
+    Returns
+    -------
+    numpy.ndarray
+        Distances (m), shape (W,).
+    """
+    p = seg[:, 0]
+    e = seg[:, 1] - p
+    w = np.asarray(point, float) - p
+    ee = np.maximum((e * e).sum(axis=1), 1e-12)
+    s = np.clip((w * e).sum(axis=1) / ee, 0.0, 1.0)
+    r = w - s[:, None] * e
+    return np.hypot(r[:, 0], r[:, 1])
+
+
+def segments_block(seg, a, b):
+    """Whether the straight floor-plan path from ``a`` to ``b`` crosses any segment.
+
+    Parameters
+    ----------
+    seg : numpy.ndarray
+        Segments, shape (W, 2, 2).
+    a, b : sequence of float
+        End points (x, y), m.
+
+    Returns
+    -------
+    bool
+    """
+    if not len(seg):
+        return False
+    a = np.asarray(a, float)
+    d = np.asarray(b, float) - a
+    p = seg[:, 0]
+    e = seg[:, 1] - p
+    den = d[0] * e[:, 1] - d[1] * e[:, 0]
+    w = p - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / den
+        s = (w[:, 0] * d[1] - w[:, 1] * d[0]) / den
+    return bool(np.any((u >= 0) & (u <= 1) & (s >= 0) & (s <= 1)))

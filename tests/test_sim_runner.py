@@ -1,0 +1,129 @@
+"""Episode runner: determinism, collisions, pursuers, watchdog, logging."""
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from eval.sim import load, run_episode
+from eval.sim.people import Chaser, PersonParams
+from eval.sim.planner import GridPlanner
+from eval.sim.world import segments_block
+from policy import Command
+
+
+class Const:
+    """Constant body-frame command; counts steps as its diagnostics."""
+
+    def __init__(self, vx=0.0, vy=0.0, r=0.0):
+        self.c, self.n = Command(vx, vy, r), 0
+
+    def reset(self):
+        self.n = 0
+
+    def step(self, frames, yaw, t):
+        assert frames.shape == (4, 8, 8)
+        self.n += 1
+        return self.c
+
+    def diagnostics(self):
+        return {"n": self.n}
+
+
+class Silent:
+    def step(self, frames, yaw, t):
+        return None
+
+
+def short(name, duration, people=True):
+    sc = load(name)
+    return replace(sc, duration=duration, people=sc.people if people else ())
+
+
+@pytest.mark.parametrize("name", ["open-space", "maze", "focus"])
+def test_same_seed_same_trajectory_bit_for_bit(name):
+    sc = short(name, 6.0)
+    a = run_episode(sc, Const(0.3, 0.1, 0.4), seed=7)
+    b = run_episode(sc, Const(0.3, 0.1, 0.4), seed=7)
+    for f in ("t", "pose", "velocity", "people", "frame_t", "frames", "commands"):
+        assert np.array_equal(getattr(a, f), getattr(b, f), equal_nan=True), f
+    assert a.params == b.params and a.events == b.events
+    c = run_episode(sc, Const(0.3, 0.1, 0.4), seed=8)
+    assert not np.array_equal(a.frames, c.frames, equal_nan=True)
+
+
+def test_frames_at_15_hz_with_latency():
+    tr = run_episode(short("open-space", 3.0, people=False), Const(), seed=1)
+    assert len(tr.frame_t) == pytest.approx(3.0 * 15, abs=1)
+    assert np.diff(tr.frame_t).mean() == pytest.approx(1 / 15, abs=0.005)
+    assert tr.frame_t[0] == pytest.approx(tr.params["latency"], abs=0.011)
+    assert [d["n"] for d in tr.diagnostics] == list(range(1, len(tr.frame_t) + 1))
+
+
+@pytest.mark.parametrize("cmd, outcome", [
+    (Const(1.0, 0, 0), "crash_wall"),  # straight into the wall ahead
+    (Const(0, 0, 0), "survived"),
+    (Silent(), "motors_stopped"),  # never a setpoint: watchdog after 2 s
+])
+def test_outcomes_without_people(cmd, outcome):
+    tr = run_episode(short("open-space", 8.0, people=False), cmd, seed=2)
+    assert tr.outcome == outcome
+    if outcome == "crash_wall":
+        x, y = tr.crash_point
+        assert x == pytest.approx(7.0 - 0.07, abs=0.05) and tr.flight_time < 8.0
+    assert tr.min_separation == math.inf
+
+
+@pytest.mark.parametrize("name", ["avoid-stop", "avoid-through", "avoid-wall", "detection"])
+def test_hovering_drone_is_hit_by_the_approach(name):
+    tr = run_episode(load(name), Const(), seed=3)
+    assert tr.outcome == "caught"
+    assert tr.min_separation < 0.1
+
+
+def test_circler_keeps_radius_and_reverses():
+    tr = run_episode(short("focus", 20.0), Const(), seed=4)
+    p = tr.people[:, 0, :] - tr.pose[:1, :2]
+    r = np.hypot(p[:, 0], p[:, 1])
+    assert np.abs(r[200:] - 2.0).max() < 0.15
+    ang = np.unwrap(np.arctan2(p[:, 1], p[:, 0]))
+    dirs = np.sign(np.diff(ang)[::50])
+    assert (dirs > 0).any() and (dirs < 0).any()
+    assert tr.outcome == "survived"
+
+
+def test_chaser_limits_and_catch():
+    sc = short("open-space", 20.0)
+    tr = run_episode(sc, Const(), seed=5)
+    assert tr.outcome == "caught"
+    v = np.diff(tr.people[:, 0, :], axis=0) / 0.01
+    speed = np.hypot(v[:, 0], v[:, 1])
+    assert speed.max() <= sc.people[0].options["peak_speed"] + 1e-6
+    acc = np.abs(np.diff(speed)) / 0.01
+    assert acc.max() <= PersonParams().accel + 1e-6
+
+
+def test_chaser_goes_around_maze_walls():
+    sc = short("maze", 30.0)
+    tr = run_episode(sc, Const(), seed=6)
+    assert tr.outcome == "caught"  # the hovering drone is reached around the walls
+    path = tr.people[:, 0, :]
+    crossings = [segments_block(sc.world.seg, path[i], path[i + 1]) for i in range(0, len(path) - 1)]
+    assert not any(crossings)
+
+
+def test_planner_shortest_path_around_wall():
+    sc = load("maze")
+    g = GridPlanner(sc.world, clearance=0.26)
+    f = g.field((0.6, 3.0))
+    i, j = g.index((5.4, 3.0))
+    # Around the inner square through the outer ring: at least 2 * (2.4 + 4.8) / 2 m.
+    assert 7.0 < f[i, j] < 9.0
+    assert not g.free[g.index((1.2, 3.0))]
+
+
+def test_summary_is_json():
+    tr = run_episode(short("cage", 3.0), Const(), seed=1)
+    s = json.loads(json.dumps(tr.summary()))
+    assert s["scenario"] == "cage" and s["seed"] == 1 and "latency" in s["params"]
