@@ -291,8 +291,7 @@ def run_detector(rec, settings=None):
     Returns the frame indices of the detections; after each one the
     detector is reset, as the policy does on entering FOCUS.
     """
-    from policy.moving import MovingObjectDetector
-    from policy.settings import HeuristicSettings
+    from policy import HeuristicSettings, MovingObjectDetector
 
     settings = settings or HeuristicSettings()
     det = MovingObjectDetector(settings)
