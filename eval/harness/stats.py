@@ -1,0 +1,300 @@
+"""Statistics of a reproduction, from scipy.stats and statsmodels.
+
+Rates get Wilson or exact (Clopper-Pearson) intervals; simulated counts are
+tested against the thesis's counts with Fisher's and Boschloo's exact tests;
+two policies on the same seeds are compared pairwise (exact McNemar for
+success, Wilcoxon signed-rank and a paired bootstrap for flight times); crash
+against approach speed gets a logistic fit whose speed at a given crash
+probability comes with a delta-method and a profile-likelihood interval.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import optimize, stats
+from statsmodels.stats.contingency_tables import mcnemar
+from statsmodels.stats.proportion import proportion_confint
+
+_METHODS = {"wilson": "wilson", "exact": "beta", "clopper-pearson": "beta"}
+
+
+@dataclass(frozen=True)
+class Rate:
+    """A success rate ``k / n`` with a ``1 - alpha`` interval."""
+
+    k: int
+    n: int
+    lo: float
+    hi: float
+    method: str
+
+    @property
+    def rate(self) -> float:
+        return self.k / self.n if self.n else math.nan
+
+
+def rate_interval(k: int, n: int, alpha: float = 0.05, method: str = "wilson") -> Rate:
+    """Interval for a binomial rate.
+
+    Parameters
+    ----------
+    k, n : int
+        Successes and trials.
+    alpha : float
+        One minus the confidence level.
+    method : {"wilson", "exact"}
+        Wilson score or exact Clopper-Pearson (``"clopper-pearson"`` too).
+    """
+    if n == 0:
+        return Rate(k, n, math.nan, math.nan, method)
+    lo, hi = proportion_confint(k, n, alpha=alpha, method=_METHODS[method])
+    return Rate(int(k), int(n), float(lo), float(hi), method)
+
+
+@dataclass(frozen=True)
+class CountComparison:
+    """Exact tests of H0 "same success probability" for two independent counts."""
+
+    fisher_p: float
+    boschloo_p: float
+    odds_ratio: float
+
+
+def compare_counts(k_sim: int, n_sim: int, k_ref: int, n_ref: int,
+                   alternative: str = "two-sided") -> CountComparison:
+    """Fisher and Boschloo exact tests of simulated vs reference (thesis) counts.
+
+    ``alternative="greater"`` means the simulated rate is higher. Boschloo's
+    two-sided p is twice the smaller one-sided p (scipy's convention).
+    """
+    table = np.array([[k_sim, k_ref], [n_sim - k_sim, n_ref - k_ref]])  # columns are samples
+    fisher = stats.fisher_exact(table, alternative=alternative)
+    if table.sum(axis=1).min() == 0:  # all successes or all failures in both: no evidence
+        return CountComparison(1.0, 1.0, float(fisher.statistic))
+    bosch = stats.boschloo_exact(table, alternative=alternative)
+    return CountComparison(float(fisher.pvalue), float(min(1.0, bosch.pvalue)), float(fisher.statistic))
+
+
+@dataclass(frozen=True)
+class McNemar:
+    """Exact McNemar test on paired binary outcomes.
+
+    Attributes
+    ----------
+    only_a, only_b : int
+        Pairs where only policy A (only B) succeeded: the discordant pairs.
+    pvalue : float
+        Exact two-sided binomial p on the discordant pairs.
+    """
+
+    only_a: int
+    only_b: int
+    pvalue: float
+
+
+def mcnemar_exact(success_a, success_b) -> McNemar:
+    """Exact McNemar test for two policies run on the same seeds (paired)."""
+    a, b = np.asarray(success_a, bool), np.asarray(success_b, bool)
+    if a.shape != b.shape:
+        raise ValueError("paired outcomes must have the same length")
+    table = [[np.sum(a & b), np.sum(a & ~b)], [np.sum(~a & b), np.sum(~a & ~b)]]
+    only_a, only_b = int(table[0][1]), int(table[1][0])
+    p = 1.0 if only_a + only_b == 0 else float(mcnemar(table, exact=True).pvalue)
+    return McNemar(only_a, only_b, p)
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A point estimate with a ``1 - alpha`` interval."""
+
+    estimate: float
+    lo: float
+    hi: float
+
+
+def _bootstrap(data, statistic, seed, n_resamples, alpha, paired) -> Interval:
+    est = float(statistic(*data))
+    if all(np.ptp(d) == 0 for d in data) or len(data[0]) < 2:
+        return Interval(est, est, est)  # no variability to resample
+    res = stats.bootstrap(data, statistic, paired=paired, vectorized=False, n_resamples=n_resamples,
+                          confidence_level=1 - alpha, method="percentile",
+                          rng=np.random.default_rng(seed))
+    return Interval(est, float(res.confidence_interval.low), float(res.confidence_interval.high))
+
+
+def flight_time_ratio(times, possible, alpha: float = 0.05, n_resamples: int = 2000,
+                      seed: int = 0) -> Interval:
+    """The thesis's long-test metric, total flight time over total possible
+    time, with a percentile bootstrap interval over flights."""
+    t, p = np.asarray(times, float), np.broadcast_to(np.asarray(possible, float), np.shape(times))
+    return _bootstrap((t, np.array(p)), lambda t, p: np.sum(t) / np.sum(p), seed, n_resamples, alpha,
+                      paired=True)
+
+
+@dataclass(frozen=True)
+class FlightTimeComparison:
+    """Simulated vs thesis flight times (independent samples).
+
+    Attributes
+    ----------
+    difference : Interval
+        Simulated minus thesis flight-time ratio, bootstrap interval.
+    permutation_p : float
+        Two-sided permutation test of the difference in mean per-flight
+        fraction of possible time (exact under ties, unlike Mann-Whitney's
+        normal approximation, which matters: most flights last the full time).
+    """
+
+    difference: Interval
+    permutation_p: float
+
+
+def compare_flight_times(sim_times, sim_possible, ref_times, ref_possible, alpha: float = 0.05,
+                         n_resamples: int = 2000, seed: int = 0) -> FlightTimeComparison:
+    """Compare simulated flight times with the thesis's flights."""
+    fs = np.asarray(sim_times, float) / np.asarray(sim_possible, float)
+    fr = np.asarray(ref_times, float) / np.asarray(ref_possible, float)
+    diff = _bootstrap((fs, fr), lambda a, b: np.mean(a) - np.mean(b), seed, n_resamples, alpha,
+                      paired=False)
+    if np.ptp(np.r_[fs, fr]) == 0:
+        return FlightTimeComparison(diff, 1.0)
+    perm = stats.permutation_test((fs, fr), lambda a, b, axis: np.mean(a, axis) - np.mean(b, axis),
+                                  vectorized=True, n_resamples=n_resamples, rng=np.random.default_rng(seed))
+    return FlightTimeComparison(diff, float(perm.pvalue))
+
+
+@dataclass(frozen=True)
+class PairedFlightTimes:
+    """Policy A vs policy B flight times on the same seeds.
+
+    Attributes
+    ----------
+    ratio : Interval
+        Total flight time of A over that of B, paired bootstrap interval.
+    wilcoxon_p : float
+        Two-sided Wilcoxon signed-rank test of the per-seed differences
+        (zero differences dropped; 1.0 when all are zero).
+    n_pairs : int
+    """
+
+    ratio: Interval
+    wilcoxon_p: float
+    n_pairs: int
+
+
+def paired_flight_times(times_a, times_b, alpha: float = 0.05, n_resamples: int = 2000,
+                        seed: int = 0) -> PairedFlightTimes:
+    """Paired comparison of two policies' flight times (same seeds, same order)."""
+    a, b = np.asarray(times_a, float), np.asarray(times_b, float)
+    if a.shape != b.shape:
+        raise ValueError("paired flight times must have the same length")
+    ratio = _bootstrap((a, b), lambda a, b: np.sum(a) / np.sum(b), seed, n_resamples, alpha, paired=True)
+    d = a - b
+    p = 1.0 if not np.any(d) else float(stats.wilcoxon(a, b, zero_method="wilcox").pvalue)
+    return PairedFlightTimes(ratio, p, len(a))
+
+
+@dataclass(frozen=True)
+class CrashSpeed:
+    """Logistic fit ``P(crash) = 1 / (1 + exp(-(b0 + b1 v)))`` and the speed at
+    probability ``p``.
+
+    Attributes
+    ----------
+    p : float
+        The crash probability the speed refers to (0.5: the threshold).
+    speed : float
+        Estimated speed (m/s) at crash probability ``p``.
+    delta : tuple of float
+        Delta-method ``1 - alpha`` interval.
+    profile : tuple of float
+        Profile-likelihood interval (may be one-sided infinite).
+    b0, b1 : float
+        Logistic coefficients; NaN when ``separated``.
+    separated : bool
+        Crashes and non-crashes do not overlap in speed: no finite MLE. Then
+        ``speed`` is the midpoint of the gap and both intervals are the gap
+        between the fastest safe and the slowest crash run.
+    """
+
+    p: float
+    speed: float
+    delta: tuple[float, float]
+    profile: tuple[float, float]
+    b0: float
+    b1: float
+    separated: bool
+
+
+def _loglik(b0, b1, v, y):
+    eta = b0 + b1 * v
+    return float(np.sum(y * eta - np.logaddexp(0.0, eta)))
+
+
+def crash_speed(speeds, crashed, p: float = 0.5, alpha: float = 0.05) -> CrashSpeed:
+    """Crash-speed threshold from crash/no-crash runs at several speeds.
+
+    Parameters
+    ----------
+    speeds : array_like
+        Approach speed (m/s) of each run.
+    crashed : array_like of bool
+        Whether the run crashed.
+    p : float
+        Crash probability of the reported speed.
+    alpha : float
+        One minus the confidence level.
+    """
+    import statsmodels.api as sm
+
+    v, y = np.asarray(speeds, float), np.asarray(crashed, float)
+    if v.shape != y.shape or v.size == 0:
+        raise ValueError("speeds and crashed must be non-empty and of equal length")
+    safe, crash = v[y == 0], v[y == 1]
+    if safe.size == 0 or crash.size == 0 or crash.min() >= safe.max():
+        lo = safe.max() if safe.size else -math.inf
+        hi = crash.min() if crash.size else math.inf
+        mid = 0.5 * (lo + hi) if math.isfinite(lo + hi) else (lo if math.isfinite(lo) else hi)
+        return CrashSpeed(p, float(mid), (float(lo), float(hi)), (float(lo), float(hi)),
+                          math.nan, math.nan, True)
+    fit = sm.Logit(y, sm.add_constant(v, has_constant="add")).fit(disp=0)
+    (b0, b1), cov = fit.params, fit.cov_params()
+    lp = math.log(p / (1 - p))
+    est = (lp - b0) / b1
+    grad = np.array([-1.0 / b1, -(lp - b0) / b1**2])
+    se = math.sqrt(float(grad @ cov @ grad))
+    z = stats.norm.ppf(1 - alpha / 2)
+    profile = _profile_interval(v, y, lp, est, fit.llf, stats.chi2.ppf(1 - alpha, 1), se)
+    return CrashSpeed(p, float(est), (est - z * se, est + z * se), profile, float(b0), float(b1), False)
+
+
+def _profile_interval(v, y, lp, est, llf, crit, se):
+    """Speeds ``s`` whose constrained fit (logit = lp + b1 (v - s)) is within
+    ``crit / 2`` log-likelihood of the MLE."""
+
+    def prof(s):
+        res = optimize.minimize_scalar(lambda b1: -_loglik(lp - b1 * s, b1, v, y))
+        return -res.fun
+
+    def gap(s):
+        return 2.0 * (llf - prof(s)) - crit
+
+    bounds = []
+    for sign in (-1.0, 1.0):
+        step, far = max(se, 1e-3), est
+        for _ in range(60):  # expand until the deviance crosses, else unbounded
+            far = est + sign * step
+            if gap(far) > 0:
+                bounds.append(optimize.brentq(gap, *sorted((est, far)), xtol=1e-6))
+                break
+            step *= 1.6
+        else:
+            bounds.append(sign * math.inf)
+    return (float(bounds[0]), float(bounds[1]))
+
+
+def consistent(p_value: float, alpha: float = 0.05) -> bool:
+    """Verdict: no evidence against equality at level ``alpha``."""
+    return bool(p_value >= alpha)

@@ -1,0 +1,124 @@
+"""Statistics against textbook values and independent computations."""
+import math
+
+import numpy as np
+import pytest
+from scipy import optimize, stats as sps
+
+from eval.harness import stats
+
+
+def test_wilson_and_clopper_pearson_textbook():
+    # 8/10 (the thesis's detection count): standard tabulated 95 % intervals
+    w = stats.rate_interval(8, 10)
+    assert (w.lo, w.hi) == pytest.approx((0.4902, 0.9433), abs=1e-4) and w.rate == 0.8
+    cp = stats.rate_interval(8, 10, method="exact")
+    assert (cp.lo, cp.hi) == pytest.approx((0.4439, 0.9748), abs=1e-4)
+    # 0/5: Clopper-Pearson upper bound 1 - 0.025**(1/5)
+    assert stats.rate_interval(0, 5, method="exact").hi == pytest.approx(1 - 0.025 ** 0.2)
+    # Wilson by its closed form
+    k, n, z = 1, 5, sps.norm.ppf(0.975)
+    ph = k / n
+    c = (ph + z * z / (2 * n)) / (1 + z * z / n)
+    h = z / (1 + z * z / n) * math.sqrt(ph * (1 - ph) / n + z * z / (4 * n * n))
+    r = stats.rate_interval(k, n)
+    assert (r.lo, r.hi) == pytest.approx((c - h, c + h))
+
+
+def test_fisher_lady_tasting_tea():
+    r = stats.compare_counts(3, 4, 1, 4)
+    assert r.fisher_p == pytest.approx(34 / 70)
+    assert stats.compare_counts(3, 4, 1, 4, alternative="greater").fisher_p == pytest.approx(17 / 70)
+
+
+def _boschloo_greater_bruteforce(x1, n1, x2, n2):
+    """sup over the common rate of P(Fisher one-sided p <= observed)."""
+    def fisher_p(a, b):  # P(X >= a), X hypergeometric with the table's margins
+        return sps.hypergeom.sf(a - 1, n1 + n2, a + b, n1)
+    obs = fisher_p(x1, x2)
+    a, b = np.meshgrid(np.arange(n1 + 1), np.arange(n2 + 1), indexing="ij")
+    extreme = np.vectorize(fisher_p)(a, b) <= obs * (1 + 1e-12)
+    best = 0.0
+    for pi in np.linspace(0, 1, 2001):
+        prob = sps.binom.pmf(a, n1, pi) * sps.binom.pmf(b, n2, pi)
+        best = max(best, prob[extreme].sum())
+    return best
+
+
+def test_boschloo_matches_bruteforce_and_beats_fisher():
+    r = stats.compare_counts(6, 7, 1, 5, alternative="greater")
+    assert r.boschloo_p == pytest.approx(_boschloo_greater_bruteforce(6, 7, 1, 5), rel=1e-3)
+    assert r.boschloo_p <= r.fisher_p
+    # degenerate: both all successes -> no evidence either way
+    assert stats.compare_counts(100, 100, 5, 5).boschloo_p == 1.0
+
+
+def test_mcnemar_exact_binomial():
+    a = np.r_[np.ones(10), np.ones(1), np.zeros(6), np.zeros(3)].astype(bool)
+    b = np.r_[np.ones(10), np.zeros(1), np.ones(6), np.zeros(3)].astype(bool)
+    r = stats.mcnemar_exact(a, b)
+    assert (r.only_a, r.only_b) == (1, 6)
+    assert r.pvalue == pytest.approx(2 * (1 + 7) / 2**7)  # 2 P(Bin(7, 1/2) <= 1)
+    assert stats.mcnemar_exact(a, a).pvalue == 1.0
+
+
+def test_paired_flight_times_wilcoxon_exact_and_bootstrap():
+    b = np.array([60.0, 70, 80, 90, 100, 110])
+    a = b + np.array([1.0, 2, 3, 4, 5, 6])
+    r = stats.paired_flight_times(a, b)
+    assert r.wilcoxon_p == pytest.approx(2 / 2**6)  # all six differences positive, exact
+    assert r.ratio.estimate == pytest.approx(a.sum() / b.sum())
+    assert 1.0 < r.ratio.lo <= r.ratio.estimate <= r.ratio.hi
+    same = stats.paired_flight_times(b, b)
+    assert same.wilcoxon_p == 1.0 and (same.ratio.lo, same.ratio.hi) == (1.0, 1.0)
+
+
+def test_flight_time_ratio_and_thesis_comparison():
+    open_space = [120.0] * 9 + [90.0]
+    r = stats.flight_time_ratio(open_space, 120.0)
+    assert r.estimate == pytest.approx(0.975) and r.lo < 0.975 <= r.hi <= 1.0
+    c = stats.compare_flight_times(np.full(100, 120.0), 120.0, open_space, 120.0, seed=1)
+    # exact one-sided p: the single short flight falls among the 10 thesis flights
+    # (10/110); scipy's two-sided p doubles it; Monte-Carlo tolerance
+    assert c.permutation_p == pytest.approx(20 / 110, abs=0.025)
+    assert c.difference.lo <= 0.025 <= c.difference.hi
+
+
+def _independent_logit(v, y):
+    nll = lambda b: -np.sum(y * (b[0] + b[1] * v) - np.logaddexp(0, b[0] + b[1] * v))
+    res = optimize.minimize(nll, [0.0, 0.0], method="BFGS")
+    return res.x
+
+
+def test_crash_speed_logistic_delta_and_profile():
+    rng = np.random.default_rng(3)
+    v = np.repeat(np.arange(1.0, 3.01, 0.25), 30)
+    y = rng.random(v.size) < 1 / (1 + np.exp(-(v - 2.3) / 0.2))
+    r = stats.crash_speed(v, y)
+    b = _independent_logit(v, y.astype(float))
+    assert (r.b0, r.b1) == pytest.approx(b, rel=1e-3)
+    assert r.speed == pytest.approx(-b[0] / b[1], rel=1e-3)
+    assert r.delta[0] < 2.3 < r.delta[1] and r.profile[0] < r.speed < r.profile[1]
+    # profile and delta agree for a well-determined fit
+    assert r.profile == pytest.approx(r.delta, abs=0.03)
+    # speed at 10 % crash probability lies below the threshold
+    assert stats.crash_speed(v, y, p=0.1).speed < r.speed
+
+
+def test_crash_speed_coverage_of_delta_interval():
+    rng = np.random.default_rng(11)
+    v = np.repeat(np.arange(1.0, 3.01, 0.25), 20)
+    hits = 0
+    for _ in range(60):
+        y = rng.random(v.size) < 1 / (1 + np.exp(-(v - 2.2) / 0.25))
+        lo, hi = stats.crash_speed(v, y).delta
+        hits += lo < 2.2 < hi
+    assert hits >= 50  # nominal 95 % of 60 = 57
+
+
+def test_crash_speed_separated_data():
+    v = np.repeat([1.0, 2.0, 2.5, 3.0], 5)
+    r = stats.crash_speed(v, v > 2.2)
+    assert r.separated and r.speed == 2.25 and r.delta == (2.0, 2.5)
+    none = stats.crash_speed(v, np.zeros(v.size, bool))
+    assert none.separated and none.delta == (3.0, math.inf)
