@@ -78,6 +78,8 @@ class HeuristicSettings:
     lost_frames : int
         *choice*, 10 (thesis-notes). FOCUS falls back to SEARCH after this many
         frames (0.67 s at 15 Hz) without the object in the moving-object sensor.
+        While lost, the focus keeps its last yaw-rate output (*choice*: the
+        object most likely left the view the way it was going).
     focus_gate : float
         *choice*, 1.0 m. In FOCUS, an object cluster whose distance differs from
         the last focused distance by more than this is not the object.
