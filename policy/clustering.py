@@ -18,6 +18,8 @@ from policy.settings import HeuristicSettings
 _ALL = (1 << 64) - 1
 _NOT_COL0 = sum(1 << (8 * r + c) for r in range(8) for c in range(1, 8))  # may receive a left shift
 _NOT_COL7 = sum(1 << (8 * r + c) for r in range(8) for c in range(7))  # may receive a right shift
+_COL_BITS = [sum(1 << (8 * r + c) for r in range(8)) for c in range(8)]
+_ROW_BITS = [0xFF << (8 * r) for r in range(8)]
 _DEFAULT = HeuristicSettings()
 
 
@@ -47,26 +49,37 @@ def cluster(frame, margin: float = _DEFAULT.cluster_margin) -> np.ndarray:
         The cluster; all False when the frame has no valid zone. Invalid zones
         never join (NaN compares False, unlike the thesis's -1 markers).
     """
-    d = np.asarray(frame, dtype=float)
-    valid = np.isfinite(d) & (d > 0)
-    if not valid.any():
-        return np.zeros(d.shape, dtype=bool)
-    dv = np.where(valid, d, np.inf)
-    seed = np.unravel_index(np.argmin(dv), d.shape)
-    allowed = _to_bits(dv < dv[seed] + margin)
-    grown = 1 << int(seed[0] * N_COLS + seed[1])
+    d = np.asarray(frame, dtype=float).reshape(1, N_ROWS * N_COLS)
+    bits, _, _ = _cluster_bits(d, margin)
+    return _from_bits(bits[0]).reshape(N_ROWS, N_COLS)
+
+
+def _cluster_bits(flat: np.ndarray, margin: float):
+    """Clusters of n frames at once: flat (n, 64) -> (bits per frame, seed
+    index per frame, closest distance per frame); bits 0 if nothing is valid."""
+    valid = np.isfinite(flat) & (flat > 0)
+    dv = np.where(valid, flat, np.inf)
+    seeds = dv.argmin(axis=1)
+    closest = dv[np.arange(len(dv)), seeds]
+    packed = np.packbits(dv < (closest + margin)[:, None], axis=1, bitorder="little")
+    out = []
+    for k in range(len(dv)):
+        if not np.isfinite(closest[k]):
+            out.append(0)
+            continue
+        allowed = int.from_bytes(packed[k].tobytes(), "little")
+        out.append(_grow(allowed, 1 << int(seeds[k])))
+    return out, seeds, closest
+
+
+def _grow(allowed: int, grown: int) -> int:
+    """4-connected flood fill on a 64-bit mask (bit 8 r + c is zone (r, c))."""
     while True:
         nxt = grown | (((grown << 1) & _NOT_COL0) | ((grown >> 1) & _NOT_COL7)
                        | ((grown << N_COLS) & _ALL) | (grown >> N_COLS)) & allowed
         if nxt == grown:
-            break
+            return grown
         grown = nxt
-    return _from_bits(grown).reshape(d.shape)
-
-
-def _to_bits(mask: np.ndarray) -> int:
-    """Row-major bool (8, 8) -> int, bit 8 r + c for zone (r, c)."""
-    return int.from_bytes(np.packbits(mask.ravel(), bitorder="little").tobytes(), "little")
 
 
 def _from_bits(bits: int) -> np.ndarray:
@@ -85,11 +98,11 @@ def outer_center(lo: int, hi: int) -> int:
     return int(np.floor(mid)) if mid < 4 else int(np.ceil(mid))
 
 
-def _span_center(counts: np.ndarray, min_zones: int) -> int:
-    idx = np.flatnonzero(counts >= min_zones)
-    if idx.size == 0:  # a thin cluster: fall back to any zone (the thesis is silent)
-        idx = np.flatnonzero(counts > 0)
-    return outer_center(int(idx[0]), int(idx[-1]))
+def _span_center(counts: list[int], min_zones: int) -> int:
+    idx = [i for i, n in enumerate(counts) if n >= min_zones]
+    if not idx:  # a thin cluster: fall back to any zone (the thesis is silent)
+        idx = [i for i, n in enumerate(counts) if n > 0]
+    return outer_center(idx[0], idx[-1])
 
 
 def approach_angle(d1, d2, a):
@@ -175,24 +188,36 @@ class ClusterFeatures:
 
 def cluster_features(frame, settings: HeuristicSettings = _DEFAULT) -> ClusterFeatures | None:
     """Cluster one sensor frame and label the cluster; None if nothing is valid."""
-    d = np.asarray(frame, dtype=float)
-    mask = cluster(d, settings.cluster_margin)
-    size = int(mask.sum())
-    if size == 0:
-        return None
-    dv = np.where(mask, d, np.inf)
-    seed = tuple(int(i) for i in np.unravel_index(np.argmin(dv), d.shape))
-    col = _span_center(mask.sum(axis=0), settings.center_min_zones)
-    row = _span_center(mask.sum(axis=1), settings.center_min_zones)
-    if size > settings.wall_fraction * N_ROWS * N_COLS:
-        label = Label.WALL
-    elif row == N_ROWS - 1:
-        label = Label.FLOOR
-    elif row == 0:
-        label = Label.CEILING
-    elif is_angled_wall(d, seed, settings):
-        label = Label.ANGLED_WALL
-    else:
-        label = Label.OBJECT
-    vals = d[mask]
-    return ClusterFeatures(mask, size, col, row, float(vals.min()), float(vals.mean()), seed, label)
+    d = np.asarray(frame, dtype=float).reshape(1, N_ROWS, N_COLS)
+    return cluster_features_all(d, settings)[0]
+
+
+def cluster_features_all(frames: np.ndarray, settings: HeuristicSettings = _DEFAULT) -> list[ClusterFeatures | None]:
+    """``cluster_features`` of every sensor of a frame set (n, 8, 8) at once."""
+    d = np.asarray(frames, dtype=float)
+    flat = d.reshape(len(d), N_ROWS * N_COLS)
+    bits, seeds, closest = _cluster_bits(flat, settings.cluster_margin)
+    out: list[ClusterFeatures | None] = []
+    for k, b in enumerate(bits):
+        if b == 0:
+            out.append(None)
+            continue
+        size = b.bit_count()
+        col = _span_center([(b & m).bit_count() for m in _COL_BITS], settings.center_min_zones)
+        row = _span_center([(b & m).bit_count() for m in _ROW_BITS], settings.center_min_zones)
+        seed = divmod(int(seeds[k]), N_COLS)
+        if size > settings.wall_fraction * N_ROWS * N_COLS:
+            label = Label.WALL
+        elif row == N_ROWS - 1:
+            label = Label.FLOOR
+        elif row == 0:
+            label = Label.CEILING
+        elif is_angled_wall(d[k], seed, settings):
+            label = Label.ANGLED_WALL
+        else:
+            label = Label.OBJECT
+        mask = _from_bits(b)
+        mean = float(flat[k][mask].mean())
+        out.append(ClusterFeatures(mask.reshape(N_ROWS, N_COLS), size, col, row, float(closest[k]),
+                                   mean, seed, label))
+    return out

@@ -13,7 +13,7 @@ from collections import deque
 
 import numpy as np
 
-from policy.clustering import ClusterFeatures, cluster_features
+from policy.clustering import ClusterFeatures, cluster_features_all
 from policy.frames import COLUMN_ANGLES, N_SENSORS, SENSOR_ANGLES
 from policy.settings import HeuristicSettings, SpeedEstimate
 
@@ -87,7 +87,7 @@ class MovingObjectDetector:
         object wins (it is the most dangerous).
         """
         if features is None:
-            features = [cluster_features(frames[s], self.settings) for s in range(N_SENSORS)]
+            features = cluster_features_all(frames, self.settings)
         best, best_d = None, np.inf
         for s in range(N_SENSORS):
             speed = self.push(s, features[s], yaw, t)

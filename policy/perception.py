@@ -11,8 +11,8 @@ import math
 import numpy as np
 
 from policy import avoidance as av
-from policy.clustering import ClusterFeatures, cluster_features
-from policy.frames import N_SENSORS, sanitize
+from policy.clustering import ClusterFeatures, cluster_features_all
+from policy.frames import sanitize
 from policy.moving import MovingObjectDetector, object_bearing, world_position
 from policy.settings import HeuristicSettings
 from policy.types import Perception, State, TrackedObject
@@ -91,7 +91,7 @@ class Perceiver:
         tracked = None
         self.just_detected = False
         if self.detect:
-            feats = [cluster_features(f[i], s) for i in range(N_SENSORS)]
+            feats = cluster_features_all(f, s)
             if self.state is State.SEARCH:
                 sensor = self.detector.update(f, yaw, t, feats)
                 if sensor is not None:
