@@ -29,8 +29,9 @@ class SweepSettings:
     ----------
     master_seed : int
         Root of every run seed (see :mod:`eval.harness.seeds`).
-    runs : int or None
-        Runs per cell; ``None`` uses each protocol's ``default_runs``.
+    runs : int, dict or None
+        Runs per cell; a dict maps protocol id to runs; ``None`` (or a protocol
+        missing from the dict) uses the protocol's ``default_runs``.
     chunk_size : int
         Runs per task and per chunk file. Larger: less overhead; smaller: less
         work lost when a sweep is killed.
@@ -42,7 +43,7 @@ class SweepSettings:
     """
 
     master_seed: int = 20230601
-    runs: int | None = None
+    runs: int | dict | None = None
     chunk_size: int = 10
     settings: dict = field(default_factory=dict)
     progress: bool = True
@@ -80,7 +81,8 @@ def plan(cells: list[Cell], sweep: SweepSettings, episode_name: str, version: st
     """Every run of the sweep, in canonical order."""
     specs = []
     for cell in sorted(cells, key=lambda c: c.key):
-        n = sweep.runs if sweep.runs is not None else PROTOCOLS[cell.protocol].default_runs
+        n = sweep.runs.get(cell.protocol) if isinstance(sweep.runs, dict) else sweep.runs
+        n = PROTOCOLS[cell.protocol].default_runs if n is None else n
         h = cell_settings_hash(cell, sweep.settings, episode_name)
         specs += [ep.RunSpec(cell, i, run_seed(sweep.master_seed, cell, i), h, version) for i in range(n)]
     return specs

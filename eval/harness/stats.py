@@ -267,7 +267,7 @@ def crash_speed(speeds, crashed, p: float = 0.5, alpha: float = 0.05) -> CrashSp
     se = math.sqrt(float(grad @ cov @ grad))
     z = stats.norm.ppf(1 - alpha / 2)
     profile = _profile_interval(v, y, lp, est, fit.llf, stats.chi2.ppf(1 - alpha, 1), se)
-    return CrashSpeed(p, float(est), (est - z * se, est + z * se), profile, float(b0), float(b1), False)
+    return CrashSpeed(p, float(est), (float(est - z * se), float(est + z * se)), profile, float(b0), float(b1), False)
 
 
 def _profile_interval(v, y, lp, est, llf, crit, se):

@@ -1,0 +1,166 @@
+"""From result rows to per-protocol statements against the thesis.
+
+:func:`summarise` turns a results table into JSON-ready dicts, one per
+(protocol, policy): the thesis's figure, the simulated one with its interval,
+the test used and a consistency verdict. :func:`compare_policies` gives the
+paired comparison of two policies run on the same seeds.
+"""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pyarrow as pa
+
+from . import stats
+from .episode import ERROR
+from .protocols import PROTOCOLS, Metric
+
+ALPHA = 0.05
+
+
+def _rows(table: pa.Table) -> list[dict]:
+    return table.to_pylist()
+
+
+def _group(rows, *keys):
+    out: dict = {}
+    for r in rows:
+        out.setdefault(tuple(r[k] for k in keys), []).append(r)
+    return out
+
+
+def _cell_order(protocol: str, cell: str) -> int:
+    p = PROTOCOLS[protocol]
+    order = list(p.cells) + list(p.extra_cells)
+    return order.index(cell) if cell in order else len(order)
+
+
+def summarise(table: pa.Table, alpha: float = ALPHA) -> list[dict]:
+    """One summary dict per (protocol, policy) present in ``table``.
+
+    Error rows are counted (``errors``) and left out of every estimate: an
+    error is a harness/simulator failure, not a drone failure.
+    """
+    out = []
+    for (pid, policy), rows in sorted(_group(_rows(table), "protocol", "policy").items(),
+                                      key=lambda kv: (list(PROTOCOLS).index(kv[0][0]), kv[0][1])):
+        proto = PROTOCOLS[pid]
+        ok = [r for r in rows if r["outcome"] != ERROR]
+        head = {"protocol": pid, "policy": policy, "metric": proto.metric.value,
+                "thesis_policy": policy in proto.policies, "runs": len(rows),
+                "errors": len(rows) - len(ok), "description": proto.description}
+        summary = {Metric.BINARY: _binary, Metric.CRASH_SPEED: _crash,
+                   Metric.FLIGHT_TIME: _flight}[proto.metric](proto, ok, alpha)
+        out.append({**head, **summary})
+    return out
+
+
+def _binary(proto, rows, alpha):
+    cells = []
+    for (cell,), rs in sorted(_group(rows, "cell").items(), key=lambda kv: _cell_order(proto.id, kv[0][0])):
+        k, n = sum(bool(r["success"]) for r in rs), len(rs)
+        w = stats.rate_interval(k, n, alpha)
+        entry = {"cell": cell, "params": json.loads(rs[0]["params"]), "successes": k, "n": n,
+                 "rate": w.rate, "wilson": [w.lo, w.hi],
+                 "exact": list(_pair(stats.rate_interval(k, n, alpha, "exact")))}
+        ref = proto.thesis.get(cell)
+        if ref is not None:
+            c = stats.compare_counts(k, n, ref.successes, ref.trials)
+            entry.update(thesis={"successes": ref.successes, "trials": ref.trials, "rate": ref.rate},
+                         fisher_p=c.fisher_p, boschloo_p=c.boschloo_p,
+                         consistent=stats.consistent(c.boschloo_p, alpha))
+        cells.append(entry)
+    return {"cells": cells, "consistent": all(c.get("consistent", True) for c in cells)}
+
+
+def _pair(rate):
+    return rate.lo, rate.hi
+
+
+def _crash(proto, rows, alpha):
+    cells = []
+    speeds, crashed = [], []
+    for (cell,), rs in sorted(_group(rows, "cell").items(), key=lambda kv: _cell_order(proto.id, kv[0][0])):
+        v = json.loads(rs[0]["params"])["approach_speed"]
+        c = [not r["success"] for r in rs]
+        speeds += [v] * len(c)
+        crashed += c
+        w = stats.rate_interval(sum(c), len(c), alpha)
+        cells.append({"cell": cell, "approach_speed": v, "crashes": sum(c), "n": len(c),
+                      "crash_rate": w.rate, "wilson": [w.lo, w.hi]})
+    ref = proto.thesis["*"]
+    result = {"cells": cells, "thesis": {"safe_up_to": ref.safe_up_to, "crashes_from": ref.crashes_from,
+                                         "outliers": list(ref.outliers)}}
+    if not speeds:
+        return {**result, "consistent": None}
+    fit = stats.crash_speed(speeds, crashed, 0.5, alpha)
+    onset = stats.crash_speed(speeds, crashed, 0.1, alpha)
+    lo, hi = ref.threshold_range
+    # the thesis range brackets where crashes begin; consistent if the
+    # simulated 10 %-50 % crash-speed band (with intervals) meets it
+    band = (min(onset.profile[0], fit.profile[0]), max(onset.profile[1], fit.profile[1]))
+    return {**result, "v50": _fit(fit), "v10": _fit(onset),
+            "consistent": bool(band[0] <= hi and band[1] >= lo)}
+
+
+def _fit(f):
+    return {"speed": f.speed, "delta": list(f.delta), "profile": list(f.profile),
+            "b0": f.b0, "b1": f.b1, "separated": f.separated}
+
+
+def _flight(proto, rows, alpha):
+    ref = proto.thesis["default"]
+    t = np.array([r["flight_time"] for r in rows], float)
+    p = np.array([r["possible_time"] for r in rows], float)
+    if not len(t):
+        return {"thesis": {"times": list(ref.times), "ratio": ref.ratio}, "consistent": None}
+    ratio = stats.flight_time_ratio(t, p, alpha)
+    cmp_ = stats.compare_flight_times(t, p, ref.times, ref.possible, alpha)
+    return {"ratio": ratio.estimate, "ratio_ci": [ratio.lo, ratio.hi], "times": t.tolist(),
+            "possible": float(np.nanmax(p)), "thesis": {"times": list(ref.times), "ratio": ref.ratio},
+            "difference_ci": [cmp_.difference.lo, cmp_.difference.hi],
+            "permutation_p": cmp_.permutation_p,
+            "consistent": stats.consistent(cmp_.permutation_p, alpha)}
+
+
+def compare_policies(table: pa.Table, protocol: str, policy_a: str, policy_b: str,
+                     alpha: float = ALPHA) -> dict:
+    """Paired comparison of two policies on the same seeds of one protocol.
+
+    Runs are paired by ``(cell, run_index, seed)``; pairs where either run
+    errored are dropped (and counted).
+    """
+    rows = [r for r in _rows(table) if r["protocol"] == protocol]
+    a = {(r["cell"], r["run_index"], r["seed"]): r for r in rows if r["policy"] == policy_a}
+    b = {(r["cell"], r["run_index"], r["seed"]): r for r in rows if r["policy"] == policy_b}
+    keys = sorted(set(a) & set(b))
+    good = [k for k in keys if a[k]["outcome"] != ERROR and b[k]["outcome"] != ERROR]
+    out = {"protocol": protocol, "a": policy_a, "b": policy_b, "pairs": len(good),
+           "dropped_error_pairs": len(keys) - len(good)}
+    if not good:
+        return out
+    m = stats.mcnemar_exact([a[k]["success"] for k in good], [b[k]["success"] for k in good])
+    out.update(success_a=float(np.mean([a[k]["success"] for k in good])),
+               success_b=float(np.mean([b[k]["success"] for k in good])),
+               only_a=m.only_a, only_b=m.only_b, mcnemar_p=m.pvalue)
+    if PROTOCOLS[protocol].metric is Metric.FLIGHT_TIME:
+        ft = stats.paired_flight_times([a[k]["flight_time"] for k in good],
+                                       [b[k]["flight_time"] for k in good], alpha)
+        out.update(time_ratio=ft.ratio.estimate, time_ratio_ci=[ft.ratio.lo, ft.ratio.hi],
+                   wilcoxon_p=ft.wilcoxon_p)
+    return out
+
+
+def jsonable(obj):
+    """Replace non-finite floats by None so ``json.dumps`` writes valid JSON."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return jsonable(obj.item())
+    return obj

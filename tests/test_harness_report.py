@@ -1,0 +1,57 @@
+"""Analysis and report on toy data: verdicts, paired comparisons, files."""
+import json
+
+import numpy as np
+import pytest
+
+from eval.harness import SweepSettings, all_cells, run_sweep
+from eval.harness.analysis import compare_policies, summarise
+from eval.harness.report import write_report
+
+
+@pytest.fixture(scope="module")
+def toy(tmp_path_factory):
+    cells = all_cells() + all_cells(["open-space", "detection"], policy="mpc")
+    runs = {"avoid-stop": 15, "avoid-through": 15, "avoid-wall": 15}
+    res = run_sweep(cells, "toy", tmp_path_factory.mktemp("toy"),
+                    SweepSettings(runs={**runs, **{p: 40 for p in ("detection", "focus", "open-space", "maze", "cage")}},
+                                  progress=False, chunk_size=50), executor="serial")
+    return res.table
+
+
+def test_summaries_cover_every_protocol_and_policy(toy):
+    s = {(x["protocol"], x["policy"]): x for x in summarise(toy)}
+    assert len(s) == 10 and s[("detection", "mpc")]["thesis_policy"] is False
+    det = s[("detection", "search")]["cells"][0]
+    assert det["thesis"] == {"successes": 8, "trials": 10, "rate": 0.8} and det["n"] == 40
+    wall = s[("avoid-wall", "avoid")]
+    assert 1.6 < wall["v50"]["speed"] < 2.2 and len(wall["cells"]) == 9
+    cage = s[("cage", "avoid")]
+    assert cage["thesis"]["ratio"] == pytest.approx(0.815) and 0 < cage["ratio"] <= 1
+
+
+def test_errors_are_counted_not_estimated(toy):
+    t = toy.to_pylist()
+    t[0] = {**t[0], "outcome": "error", "success": None}
+    import pyarrow as pa
+    s = summarise(pa.Table.from_pylist(t, schema=toy.schema))
+    first = next(x for x in s if x["protocol"] == t[0]["protocol"] and x["policy"] == t[0]["policy"])
+    assert first["errors"] == 1 and sum(c["n"] for c in first["cells"]) == first["runs"] - 1
+
+
+def test_paired_comparison_sees_the_better_policy(toy):
+    c = compare_policies(toy, "detection", "mpc", "search")
+    assert c["pairs"] == 40 and c["only_b"] == 0  # toy mpc wins on the same draws, never loses
+    f = compare_policies(toy, "open-space", "mpc", "full")
+    assert f["time_ratio_ci"][0] >= 1.0 - 1e-12 and "wilcoxon_p" in f
+
+
+def test_report_files(toy, tmp_path):
+    s = summarise(toy)
+    path = write_report(s, tmp_path, [compare_policies(toy, "detection", "mpc", "search")])
+    md = path.read_text()
+    assert "## focus (focus)" in md and "Boschloo" in md and "McNemar" in md
+    assert {p.name for p in (tmp_path / "figures").iterdir()} >= {
+        "avoid_crash_vs_speed.png", "focus_focus_vs_radius.png", "maze_avoid_flight_times.png"}
+    data = json.loads((tmp_path / "summary.json").read_text())
+    assert len(data["protocols"]) == 10 and np.isfinite(data["protocols"][0]["cells"][0]["rate"])
