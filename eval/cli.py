@@ -12,6 +12,7 @@ import sys
 
 COMMAND_MODULES = (
     "eval.demo",
+    "eval.sim_cli",
 )
 
 

@@ -89,7 +89,8 @@ class Trajectory:
         """JSON-ready digest of the run."""
         return {
             "scenario": self.scenario, "seed": self.seed, "outcome": self.outcome,
-            "flight_time": self.flight_time, "min_separation": self.min_separation,
+            "flight_time": self.flight_time,
+            "min_separation": self.min_separation if math.isfinite(self.min_separation) else None,
             "crash_point": self.crash_point, "params": self.params,
             "events": [list(e) for e in self.events], "n_frames": int(len(self.frame_t)),
         }

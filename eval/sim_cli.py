@@ -1,0 +1,126 @@
+"""``catchme sim``: fly one simulated episode and write its log and pictures.
+
+Writes into ``--out``: ``trajectory.npz`` (the arrays of the Trajectory),
+``summary.json`` (outcome, flight time, per-run draws, and what produced it:
+scenario file, policy, seed, git commit), ``topdown.png`` and ``episode.gif``.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from eval.sim.scenario import DEFAULT_SCENARIO
+
+POLICIES = ("heuristic", "hover")
+
+
+class HoverPolicy:
+    """Hover still: the reference without any avoidance."""
+
+    def step(self, frames, yaw, t):
+        from policy import HOVER
+        return HOVER
+
+
+def make_policy(name: str, variant: str):
+    """The policy called ``name`` (``heuristic`` in the scenario's variant, or ``hover``)."""
+    if name == "hover":
+        return HoverPolicy()
+    import policy
+    return policy.HeuristicPolicy(variant=policy.Variant(variant))
+
+
+def _git_commit():
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                              cwd=Path(__file__).resolve().parent, timeout=5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return ""
+
+
+def register(subparsers):
+    """Add the ``sim`` subcommand."""
+    p = subparsers.add_parser("sim", help="fly one simulated episode; write log, plot, animation")
+    p.add_argument("--scenario", default=DEFAULT_SCENARIO,
+                   help=f"scenario file or shipped name (default {DEFAULT_SCENARIO})")
+    p.add_argument("--policy", default="heuristic", choices=POLICIES)
+    p.add_argument("--variant", default=None, choices=("full", "search", "focus", "avoid"),
+                   help="heuristic variant (default: the scenario's)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--duration", type=float, default=None, help="override the scenario's (s)")
+    p.add_argument("--out", default="sim-out", help="output folder (default sim-out)")
+    p.add_argument("--no-gif", action="store_true", help="skip the animation")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from dataclasses import replace
+
+    from eval.sim import load, run_episode
+    from eval.sim.plots import animate, plot_topdown
+    from eval.sim.scenario import ScenarioError
+
+    try:
+        sc = load(args.scenario)
+    except ScenarioError as e:
+        print(f"catchme sim: {e}", file=sys.stderr)
+        return 2
+    if args.duration is not None:
+        sc = replace(sc, duration=args.duration)
+    variant = args.variant or sc.variant
+    pol = make_policy(args.policy, variant)
+    traj = run_episode(sc, pol, args.seed, progress=sys.stderr.isatty())
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    diag_keys = sorted({k for d in traj.diagnostics for k in d})
+    diag = {f"diag_{k}": [_num(d.get(k)) for d in traj.diagnostics] for k in diag_keys}
+    np.savez_compressed(out / "trajectory.npz", t=traj.t, pose=traj.pose, velocity=traj.velocity,
+                        people=traj.people, frame_t=traj.frame_t, frames=traj.frames,
+                        commands=traj.commands, **{k: _stack(v) for k, v in diag.items()})
+    summary = traj.summary()
+    summary["produced_by"] = {
+        "command": "catchme sim " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else "catchme sim",
+        "scenario_file": sc.source, "policy": args.policy, "variant": variant,
+        "seed": args.seed, "duration": sc.duration, "git_commit": _git_commit(),
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json))
+    plot_topdown(traj, sc, out / "topdown.png")
+    if not args.no_gif:
+        animate(traj, sc, out / "episode.gif")
+    print(f"{sc.name} seed {args.seed}: {traj.outcome} after {traj.flight_time:.1f} s "
+          f"(min separation {traj.min_separation:.2f} m) -> {out}/")
+    return 0
+
+
+def _num(v):
+    if v is None:
+        return np.nan
+    if hasattr(v, "value"):
+        return v.value
+    return v
+
+
+def _stack(col):
+    """A diagnostics column as a plain array (npz without pickle): arrays are
+    stacked with NaN where missing, numbers as floats, anything else as text."""
+    shapes = {np.shape(v) for v in col if isinstance(v, np.ndarray)}
+    if len(shapes) == 1:
+        shape = shapes.pop()
+        return np.stack([np.asarray(v, float) if isinstance(v, np.ndarray)
+                         else np.full(shape, np.nan) for v in col])
+    try:
+        return np.array(col, dtype=float)
+    except (TypeError, ValueError):
+        return np.array([str(x) for x in col])
+
+
+def _json(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, float):
+        return o
+    return str(o)
