@@ -13,6 +13,7 @@ import sys
 COMMAND_MODULES = (
     "eval.demo",
     "eval.sim_cli",
+    "eval.reproduce_cli",
 )
 
 

@@ -31,8 +31,23 @@ def outcome_from(trajectory, cell: Cell) -> dict:
     raise NotImplementedError("outcome_from(trajectory, cell) is not wired yet")
 
 
+def wired(cell: Cell) -> tuple[bool, str]:
+    """Whether the hook can run ``cell`` yet, and why not."""
+    try:
+        importlib.import_module("eval.sim")
+        scenario_for(cell)
+    except (ImportError, NotImplementedError) as exc:
+        return False, str(exc)
+    return True, ""
+
+
 def simulator_episode(cell: Cell, seed: int) -> dict:
-    """Episode function running the simulator: ``eval.sim.run_episode``."""
+    """Episode function running the simulator: ``eval.sim.run_episode``.
+
+    Note: ``eval.sim.run_episode(scenario, policy, seed)`` takes a policy
+    *object*; building it from ``cell.policy`` (a variant name) is part of the
+    wiring, e.g. in :func:`scenario_for` or a ``policy_for(cell)`` beside it.
+    """
     try:
         sim = importlib.import_module("eval.sim")
     except ImportError as exc:

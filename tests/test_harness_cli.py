@@ -1,0 +1,27 @@
+"""``catchme reproduce`` end to end on the toy episode."""
+import json
+
+from eval import cli
+from eval.harness import simhook
+
+
+def test_reproduce_quick_toy_json(tmp_path, capsys):
+    rc = cli.main(["reproduce", "--quick", "--episode", "toy", "--protocol", "focus,avoid-wall",
+                   "--policy", "thesis", "--policy", "mpc", "--out", str(tmp_path), "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["runs"] == 2 * (4 * 20 + 9 * 5) and out["computed"] == out["runs"]
+    assert {(s["protocol"], s["policy"]) for s in out["protocols"]} == {
+        ("focus", "focus"), ("focus", "mpc"), ("avoid-wall", "avoid"), ("avoid-wall", "mpc")}
+    assert [c["b"] for c in out["comparisons"]] == ["mpc", "mpc"]
+    assert (tmp_path / "report.md").exists() and (tmp_path / "results" / "manifest.json").exists()
+    # second call resumes: nothing recomputed
+    assert cli.main(["reproduce", "--quick", "--episode", "toy", "--protocol", "focus,avoid-wall",
+                     "--policy", "thesis", "--policy", "mpc", "--out", str(tmp_path), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["computed"] == 0
+
+
+def test_reproduce_says_when_simulator_is_not_wired(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(simhook, "wired", lambda cell: (False, "not yet"))
+    assert cli.main(["reproduce", "--quick", "--out", str(tmp_path)]) == 2
+    assert "not wired" in capsys.readouterr().err
