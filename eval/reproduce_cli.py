@@ -74,7 +74,13 @@ def run(args) -> int:
                   file=sys.stderr)
             return 2
     out = Path(args.out)
-    sweep = SweepSettings(master_seed=args.master_seed, runs=_runs(args), progress=not args.json)
+    settings = {}
+    if args.episode == "sim":
+        from eval.harness import simhook
+
+        settings = simhook.settings()
+    sweep = SweepSettings(master_seed=args.master_seed, runs=_runs(args), settings=settings,
+                          progress=not args.json)
     executor = args.scheduler if args.scheduler else None
     if executor is None and args.workers:
         from eval.harness import LocalExecutor

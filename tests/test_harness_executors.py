@@ -27,6 +27,9 @@ def test_dask_local_cluster_matches_serial(tmp_path, serial_rows):
         with DaskExecutor(cluster) as ex:
             res = run_sweep(CELLS, "toy", tmp_path, SWEEP, executor=ex)
             assert "dask" in ex.describe()
+        # and by scheduler address, as `--scheduler ADDR` does
+        by_addr = run_sweep(CELLS, "toy", tmp_path / "addr", SWEEP, executor=cluster.scheduler_address)
     assert res.computed == len(serial_rows) and comparable_rows(res.table) == serial_rows
+    assert comparable_rows(by_addr.table) == serial_rows
     # the same directory then resumes under another executor with nothing to do
     assert run_sweep(CELLS, "toy", tmp_path, SWEEP, executor="serial").computed == 0

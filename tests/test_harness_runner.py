@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from eval.harness import ERROR, ResultStore, SweepSettings, all_cells, comparable_rows, run_sweep, toy_episode
-from eval.harness.store import ManifestMismatch
+from eval.harness.store import DirectoryBusy, DirectoryLock, ManifestMismatch
 
 CELLS = all_cells(["detection", "focus", "maze"])  # 6 cells
 QUIET = dict(progress=False, chunk_size=4)
@@ -144,3 +144,15 @@ def test_sigkill_midway_then_resume(tmp_path):
     again = subprocess.run([sys.executable, str(script), str(out)], env=env, capture_output=True,
                            text=True, check=True)
     assert again.stdout.split() == [str(60 - done), str(done), "60"]
+
+
+def test_directory_lock_refuses_a_live_owner_and_takes_over_a_dead_one(tmp_path):
+    (tmp_path / ".lock").write_text(str(os.getppid()))  # a live process that is not us
+    with pytest.raises(DirectoryBusy):
+        sweep(tmp_path, runs=1)
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True).stdout.strip()
+    (tmp_path / ".lock").write_text(dead)
+    assert sweep(tmp_path, runs=1).computed == 6 and not (tmp_path / ".lock").exists()
+    with DirectoryLock(tmp_path):
+        assert (tmp_path / ".lock").read_text() == str(os.getpid())

@@ -18,7 +18,7 @@ from .executors import Executor, make_executor
 from .protocols import PROTOCOLS, Cell
 from .provenance import code_version, library_versions, settings_hash
 from .seeds import run_seed
-from .store import ResultStore
+from .store import DirectoryLock, ResultStore
 
 
 @dataclass(frozen=True)
@@ -123,6 +123,12 @@ def run_sweep(cells: list[Cell], episode: str | Callable, out_dir, sweep: SweepS
     SweepResult
     """
     t0 = time.perf_counter()
+    with DirectoryLock(out_dir):
+        table, computed, total, problems = _sweep(cells, episode, out_dir, sweep, executor, command)
+    return SweepResult(table, computed, total - computed, problems, time.perf_counter() - t0)
+
+
+def _sweep(cells, episode, out_dir, sweep, executor, command):
     fn = ep.resolve(episode)
     name = ep.episode_name(fn)
     version = code_version()
@@ -135,8 +141,7 @@ def run_sweep(cells: list[Cell], episode: str | Callable, out_dir, sweep: SweepS
     })
     problems = store.verify()[1]
     done = store.done_keys()
-    todo = [s for s in specs if (s.cell.protocol, s.cell.cell, s.cell.policy, s.run_index, s.seed,
-                                 s.settings_hash) not in done]
+    todo = [s for s in specs if _key(s) not in done]
     chunks = _chunks(todo, max(1, sweep.chunk_size))
     computed = 0
     if chunks:
@@ -156,14 +161,16 @@ def run_sweep(cells: list[Cell], episode: str | Callable, out_dir, sweep: SweepS
             ex.cancel(futures)
             if owned:
                 ex.close()
-    table = _select(store.read(), specs)
-    return SweepResult(table, computed, len(specs) - computed, problems, time.perf_counter() - t0)
+    return _select(store.read(), specs), computed, len(specs), problems
+
+
+def _key(s: ep.RunSpec) -> tuple:
+    return (s.cell.protocol, s.cell.cell, s.cell.policy, s.run_index, s.seed, s.settings_hash)
 
 
 def _select(table: pa.Table, specs: list[ep.RunSpec]) -> pa.Table:
     """The rows of the planned runs only (a directory may hold more)."""
-    wanted = {(s.cell.protocol, s.cell.cell, s.cell.policy, s.run_index, s.seed, s.settings_hash)
-              for s in specs}
+    wanted = {_key(s) for s in specs}
     cols = [table[c].to_pylist() for c in ("protocol", "cell", "policy", "run_index", "seed", "settings_hash")]
     mask = pa.array([k in wanted for k in zip(*cols)], type=pa.bool_())
     return table.filter(mask)

@@ -31,6 +31,13 @@ def outcome_from(trajectory, cell: Cell) -> dict:
     raise NotImplementedError("outcome_from(trajectory, cell) is not wired yet")
 
 
+def settings() -> dict:
+    """Simulator settings the outcomes depend on (calibration file contents,
+    model version, ...), hashed into every run's ``settings_hash`` so that
+    changing them never reuses old rows. To fill in; ``{}`` until then."""
+    return {}
+
+
 def wired(cell: Cell) -> tuple[bool, str]:
     """Whether the hook can run ``cell`` yet, and why not."""
     try:

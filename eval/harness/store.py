@@ -48,6 +48,10 @@ RUN_KEY = ("protocol", "cell", "policy", "run_index", "seed", "settings_hash")
 TIMING_COLUMNS = ("wall_time", "compute_time_per_step")
 
 
+class DirectoryBusy(RuntimeError):
+    """Another live sweep holds the results directory."""
+
+
 class ManifestMismatch(ValueError):
     """The results directory was produced by an incompatible sweep."""
 
@@ -217,6 +221,51 @@ class ResultStore:
         """Run keys (:data:`RUN_KEY`) of every finished run."""
         table = self.read() if table is None else table
         return set(zip(*(table[c].to_pylist() for c in RUN_KEY)))
+
+
+class DirectoryLock:
+    """Exclusive use of a results directory by one sweep (``.lock`` holds the pid).
+
+    A lock left by a killed sweep (its pid no longer alive) is taken over.
+    """
+
+    def __init__(self, root):
+        self.path = Path(root) / ".lock"
+
+    def __enter__(self):
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        for _ in range(2):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            except FileExistsError:
+                pid = self._owner()
+                if pid is not None and pid != os.getpid() and _alive(pid):
+                    raise DirectoryBusy(f"{self.path.parent} is in use by process {pid}") from None
+                self.path.unlink(missing_ok=True)  # stale: its sweep was killed
+                continue
+            with os.fdopen(fd, "w") as f:
+                f.write(str(os.getpid()))
+            return self
+        raise DirectoryBusy(f"could not lock {self.path.parent}")
+
+    def _owner(self):
+        try:
+            return int(self.path.read_text().strip())
+        except (OSError, ValueError):
+            return None
+
+    def __exit__(self, *exc):
+        self.path.unlink(missing_ok=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def open_results(root, strict: bool = True) -> pa.Table:
