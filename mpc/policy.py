@@ -1,0 +1,207 @@
+"""``MpcPolicy``: the heuristic's perception, then one QP per frame that plans
+planar velocity and yaw rate together (same interface as HeuristicPolicy)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mpc.model import NU
+from mpc.packing import pack, wrap
+from mpc.settings import MpcSettings
+from mpc.solver import OsqpSolver, SolveResult
+from policy import avoidance as av
+from policy.frames import SENSOR_ANGLES
+from policy.perception import Perceiver
+from policy.settings import HeuristicSettings
+from policy.types import Command, Perception, State
+
+VARIANTS = ("full", "avoid")
+
+
+class MpcPolicy:
+    """The PoC-histogram MPC (issue 5; docs/mpc.md).
+
+    Parameters
+    ----------
+    settings : MpcSettings, optional
+    variant : {"full", "avoid"}
+        ``full``: detection and focus tracking, the yaw planned to keep the
+        object in view (search rotation in SEARCH). ``avoid``: avoidance alone,
+        no detection (``Perceiver(detect=False)``), yaw held.
+    heuristic_settings : HeuristicSettings, optional
+        For the perception stages, the search rotation rate and the fallback.
+    solver : {"osqp", "c"}
+        ``"c"`` (the generated embedded solver) is issue 6's.
+
+    Notes
+    -----
+    The hover-setpoint interface gives the policy no velocity feedback, so the
+    velocity and yaw-rate estimate is the model's response to the commands sent
+    (an open-loop observer), kept in the world frame with the measured yaw and
+    rotated into the body frame at each frame. On a failed or non-finite solve
+    the command is the heuristic's basic avoidance on the same perception with
+    zero yaw rate; ``diagnostics()["fallbacks"]`` counts these.
+    """
+
+    def __init__(self, settings: MpcSettings | None = None, variant: str = "full",
+                 heuristic_settings: HeuristicSettings | None = None, solver: str = "osqp"):
+        self.settings = settings or MpcSettings()
+        if variant not in VARIANTS:
+            raise ValueError(f"MpcPolicy: variant must be one of {VARIANTS}, got {variant!r}")
+        if solver == "c":
+            raise NotImplementedError("MpcPolicy(solver='c'): the generated C solver is issue 6 (codegen/)")
+        if solver != "osqp":
+            raise ValueError(f"MpcPolicy: unknown solver {solver!r}")
+        self.variant = variant
+        self.heuristic_settings = heuristic_settings or HeuristicSettings()
+        self.perceiver = Perceiver(self.heuristic_settings, detect=variant == "full")
+        self.solver = OsqpSolver(self.settings)
+        self.fallbacks = 0
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything but the counters of a policy's lifetime (fallbacks)."""
+        self.perceiver.reset()
+        self._yaw = 0.0
+        self._t: float | None = None
+        self._v_world = np.zeros(2)
+        self._r = 0.0
+        self._omega = 0.0
+        self._last_obj: tuple | None = None  # (bearing error, omega, yaw, t) at the last sighting
+        self.command = Command()
+        self.perception: Perception | None = None
+        self.result: SolveResult | None = None
+        self.params: np.ndarray | None = None
+        self.used_fallback = False
+
+    @property
+    def state(self) -> State:
+        return self.perceiver.state
+
+    def _clean_inputs(self, yaw, t) -> tuple[float, float, float]:
+        """As HeuristicPolicy: bad yaw keeps the last, bad time advances a frame.
+        Returns (yaw, t, elapsed)."""
+        try:
+            yaw = float(yaw)
+        except (TypeError, ValueError):
+            yaw = math.nan
+        try:
+            t = float(t)
+        except (TypeError, ValueError):
+            t = math.nan
+        if math.isfinite(yaw):
+            self._yaw = yaw
+        dt = self.settings.dt
+        if not math.isfinite(t) or (self._t is not None and t <= self._t):
+            t = dt if self._t is None else self._t + dt
+        elapsed = dt if self._t is None else min(t - self._t, 1.0)
+        self._t = t
+        return self._yaw, t, elapsed
+
+    def _observe(self, yaw: float, elapsed: float) -> tuple[np.ndarray, float]:
+        """Advance the open-loop estimate by the last command; body-frame v, r."""
+        s, c = self.settings, self.command
+        a_v = math.exp(-elapsed / s.tau_v)
+        a_r = math.exp(-elapsed / s.tau_yaw)
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        u_w = np.array([cy * c.vx - sy * c.vy, sy * c.vx + cy * c.vy])
+        self._v_world = a_v * self._v_world + (1 - a_v) * u_w
+        self._r = a_r * self._r + (1 - a_r) * c.yaw_rate
+        vb = np.array([cy * self._v_world[0] + sy * self._v_world[1],
+                       -sy * self._v_world[0] + cy * self._v_world[1]])
+        return vb, self._r
+
+    def _yaw_reference(self, p: Perception, yaw: float, t: float):
+        """(view_on, ref0, ref_rate): what the yaw should follow."""
+        s = self.settings
+        if self.variant == "avoid":
+            return False, 0.0, 0.0
+        if self.state is State.SEARCH:
+            self._last_obj, self._omega = None, 0.0
+            return False, 0.0, self.heuristic_settings.search_yaw_rate
+        tr = p.tracked
+        if tr is not None:
+            pos, vel = np.asarray(tr.position, float), np.asarray(tr.velocity, float)
+            d2 = float(pos @ pos)
+            if d2 > 1e-6 and np.all(np.isfinite(vel)) and np.any(vel != 0.0):
+                w = (pos[0] * vel[1] - pos[1] * vel[0]) / d2
+                w = float(np.clip(w, -s.omega_max, s.omega_max))
+                self._omega += s.omega_filter * (w - self._omega)
+            err = wrap(tr.bearing - SENSOR_ANGLES[tr.sensor])
+            self._last_obj = (err, self._omega, yaw, t)
+            return True, err, self._omega
+        if self._last_obj is not None:  # lost for now: extrapolate the last sighting
+            err, w, yaw0, t0 = self._last_obj
+            return True, wrap(err + w * (t - t0) - (yaw - yaw0)), w
+        return False, 0.0, 0.0
+
+    def _fallback(self, p: Perception) -> Command:
+        d = av.decide(p.smoothed, None, self.heuristic_settings)
+        vx, vy = av.escape_velocity(d.segment, self.heuristic_settings.escape_speed)
+        return Command(vx, vy, 0.0)
+
+    def step(self, frames, yaw, t) -> Command:
+        """One control step at a new frame set.
+
+        Parameters
+        ----------
+        frames : array_like, shape (4, 8, 8)
+            Distances (m), NaN (or any invalid value) for invalid zones.
+        yaw : float
+            The drone's yaw estimate (rad, CCW).
+        t : float
+            Frame time (s).
+
+        Returns
+        -------
+        Command
+            Body-frame vx, vy (m/s) and yaw rate (rad/s), finite and bounded.
+        """
+        s = self.settings
+        yaw, t, elapsed = self._clean_inputs(yaw, t)
+        p = self.perceiver.update(frames, yaw, t)
+        v, r = self._observe(yaw, elapsed)
+        view_on, ref0, ref_rate = self._yaw_reference(p, yaw, t)
+        tr = p.tracked
+        self.params = pack(s, v, r, self.command.as_array(), p.smoothed, p.blind, p.free_distance,
+                           None if tr is None else tr.position, None if tr is None else tr.velocity,
+                           view_on, ref0, ref_rate)
+        res = self.solver.solve(self.params)
+        u = res.z[:NU] if res.ok else None
+        if u is None or not np.all(np.isfinite(u)):
+            self.fallbacks += 1
+            self.used_fallback = True
+            cmd = self._fallback(p)
+        else:
+            self.used_fallback = False
+            cmd = Command(float(u[0]), float(u[1]), float(u[2]))
+        cmd = Command(float(np.clip(cmd.vx, -s.max_speed, s.max_speed)),
+                      float(np.clip(cmd.vy, -s.max_speed, s.max_speed)),
+                      float(np.clip(cmd.yaw_rate, -s.max_yaw_rate, s.max_yaw_rate)))
+        if not all(math.isfinite(x) for x in cmd.as_array()):
+            cmd = Command()
+        self.perception, self.result, self.command = p, res, cmd
+        return cmd
+
+    def diagnostics(self) -> dict:
+        """The last step's internals, for logs and plots."""
+        p, res = self.perception, self.result
+        tr = None if p is None else p.tracked
+        sl = None if self.params is None else self.params
+        return {
+            "state": self.state.value,
+            "moving_sensor": self.perceiver.moving_sensor,
+            "just_detected": self.perceiver.just_detected,
+            "smoothed": None if p is None else p.smoothed.copy(),
+            "tracked_bearing": None if tr is None else tr.bearing,
+            "tracked_distance": None if tr is None else tr.distance,
+            "solve_status": None if res is None else res.status,
+            "solve_iterations": None if res is None else res.iterations,
+            "solve_time": None if res is None else res.solve_time,
+            "slack_obstacle": None if res is None or not res.ok else float(res.z[-2]),
+            "slack_view": None if res is None or not res.ok else float(res.z[-1]),
+            "fallback": self.used_fallback,
+            "fallbacks": self.fallbacks,
+            "params": None if sl is None else sl.copy(),
+        }

@@ -1,0 +1,166 @@
+"""The MPC as a parametric QP, built symbolically with CasADi.
+
+``min_z 1/2 z'Pz + q(p)'z  s.t.  l(p) <= A z <= u(p)`` with P and A constant:
+the parameters p (what the drone knows at a frame, see ``PARAMS``) enter only
+q, l and u, so OSQP's embedded 'vectors' mode and the C solver of issue 6 can
+pose the same QP with fixed matrices. docs/mpc.md has the equations.
+
+Decision ``z = (u_0, ..., u_{N-1}, s_obs, s_view)``: 3N commands and two slacks.
+Rows, in order: command box (3N), slacks >= 0 (2), actuation budget (8 per
+budget step), obstacle half-spaces (n_directions per obstacle step), view
+(2 per view step).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from mpc.model import NU, PSI, PX, PY, R, VX, VY, prediction
+from mpc.settings import MpcSettings
+
+N_SEGMENTS = 32
+SEGMENT_ANGLES = (np.arange(N_SEGMENTS) + 0.5) * 2 * np.pi / N_SEGMENTS  # as policy.avoidance
+
+# Parameter vector layout: name -> length (in this order).
+PARAMS = {
+    "v": 2,          # body-frame velocity estimate (m/s)
+    "r": 1,          # yaw-rate estimate (rad/s)
+    "u_prev": 3,     # previous command (vx, vy, yaw rate)
+    "poc": 32,       # per-segment PoC cost weight in [0, 1] (0 for blind segments)
+    "free": 16,      # per-direction free distance (m), finite
+    "margin": 16,    # per-direction clearance (m)
+    "closing": 16,   # per-direction closing speed of the moving object (m/s, >= 0)
+    "view_on": 1,    # 1: view rows active (an object in focus), 0: rows at +-inf
+    "ref0": 1,       # yaw reference now (rad): the object's bearing from its sensor centre
+    "ref_rate": 1,   # yaw reference rate (rad/s): object's angular velocity / search rate
+}
+
+
+def param_slices() -> dict[str, slice]:
+    """Where each named parameter lives in the parameter vector."""
+    out, i = {}, 0
+    for name, n in PARAMS.items():
+        out[name] = slice(i, i + n)
+        i += n
+    return out
+
+
+N_PARAMS = sum(PARAMS.values())
+
+
+def direction_angles(settings: MpcSettings) -> np.ndarray:
+    """The fixed body-frame half-space normals' angles, one per group of segments."""
+    g = N_SEGMENTS // settings.n_directions
+    return SEGMENT_ANGLES.reshape(settings.n_directions, g).mean(axis=1)
+
+
+@dataclass(frozen=True)
+class QpLayout:
+    """Sizes and row offsets of the QP."""
+
+    n: int
+    m: int
+    rows: dict  # block name -> slice of rows
+
+
+def layout(settings: MpcSettings) -> QpLayout:
+    s = settings
+    n = NU * s.horizon + 2
+    sizes = {"box": NU * s.horizon, "slack": 2, "budget": 8 * len(s.budget_steps),
+             "obstacle": s.n_directions * len(s.obstacle_steps), "view": 2 * len(s.view_steps)}
+    rows, i = {}, 0
+    for k, v in sizes.items():
+        rows[k] = slice(i, i + v)
+        i += v
+    return QpLayout(n, i, rows)
+
+
+def build(settings: MpcSettings | None = None) -> ca.Function:
+    """CasADi Function ``mpc_qp: p -> (P, q, A, l, u)``.
+
+    P and A do not depend on p (``tests/test_mpc_qp.py`` checks it
+    symbolically and numerically); P is the full symmetric Hessian.
+    """
+    s = settings or MpcSettings()
+    pred = prediction(s)
+    lay = layout(s)
+    nn, inf = s.horizon, s.inf_bound
+    z = ca.SX.sym("z", lay.n)
+    p = ca.SX.sym("p", N_PARAMS)
+    sl = param_slices()
+    P = {k: p[v] for k, v in sl.items()}
+    U = z[: NU * nn]
+    s_obs, s_view = z[NU * nn], z[NU * nn + 1]
+    x0 = ca.vertcat(0, 0, P["v"][0], P["v"][1], 0, P["r"])
+
+    def state(k):
+        return ca.mtimes(ca.DM(pred.phi[k]), x0) + ca.mtimes(ca.DM(pred.gamma[k]), U)
+
+    def u_at(k):
+        return U[NU * k: NU * (k + 1)]
+
+    ref = lambda k: P["ref0"] + P["ref_rate"] * k * s.dt  # noqa: E731
+    xs = [state(k) for k in range(nn + 1)]
+
+    # Cost.
+    J = 0
+    for k in range(1, nn):
+        J += s.w_v * (xs[k][VX] ** 2 + xs[k][VY] ** 2) + s.w_psi * (xs[k][PSI] - ref(k)) ** 2
+    e_n = ca.vertcat(xs[nn][PSI] - ref(nn), xs[nn][R] - P["ref_rate"])
+    J += float(pred.p_v[0, 0]) * (xs[nn][VX] ** 2 + xs[nn][VY] ** 2)
+    J += ca.mtimes([e_n.T, ca.DM(pred.p_yaw), e_n])
+    prev = P["u_prev"]
+    for k in range(nn):
+        u = u_at(k)
+        du = u - prev
+        J += s.w_u * (u[0] ** 2 + u[1] ** 2) + s.w_r * (u[2] - P["ref_rate"]) ** 2
+        J += s.w_du * (du[0] ** 2 + du[1] ** 2) + s.w_dr * du[2] ** 2
+        prev = u
+    # Linear PoC cost: displacement toward a segment costs its PoC.
+    n_seg = np.stack([np.cos(SEGMENT_ANGLES), np.sin(SEGMENT_ANGLES)], axis=1)  # (32, 2)
+    g_poc = ca.mtimes(ca.DM(n_seg.T), P["poc"])  # (2,)
+    for k in range(1, nn + 1):
+        J += s.w_poc / nn * (g_poc[0] * xs[k][PX] + g_poc[1] * xs[k][PY])
+    J += s.w_slack_obs * s_obs + s.w_slack_obs2 * s_obs ** 2
+    J += s.w_slack_view * s_view + s.w_slack_view2 * s_view ** 2
+
+    # Constraints: rows g, lower and upper bounds lb, ub.
+    g, lb, ub = [], [], []
+    umax = [s.max_speed, s.max_speed, s.max_yaw_rate]
+    for k in range(nn):
+        for i in range(NU):
+            g.append(U[NU * k + i]); lb.append(-umax[i]); ub.append(umax[i])  # noqa: E702
+    g += [s_obs, s_view]; lb += [0, 0]; ub += [inf, inf]  # noqa: E702
+    amax_dv = s.max_accel * s.tau_v  # |a| <= a_max  <=>  |u - v| <= a_max tau_v
+    for k in s.budget_steps:
+        u = u_at(k)
+        for sx in (1, -1):
+            for sy in (1, -1):
+                for sr in (1, -1):
+                    g.append(sx * (u[0] - xs[k][VX]) / amax_dv + sy * (u[1] - xs[k][VY]) / amax_dv
+                             + sr * u[2] / s.max_yaw_rate)
+                    lb.append(-inf); ub.append(1.0)  # noqa: E702
+    ang = direction_angles(s)
+    for k in s.obstacle_steps:
+        for j in range(s.n_directions):
+            g.append(np.cos(ang[j]) * xs[k][PX] + np.sin(ang[j]) * xs[k][PY] - s_obs)
+            lb.append(-inf)
+            ub.append(P["free"][j] - P["margin"][j] - P["closing"][j] * k * s.dt)
+    on = P["view_on"][0] > 0.5
+    for k in s.view_steps:
+        g.append(xs[k][PSI] + s_view); lb.append(ca.if_else(on, ref(k) - s.half_view, -inf)); ub.append(inf)  # noqa: E702
+        g.append(xs[k][PSI] - s_view); lb.append(-inf); ub.append(ca.if_else(on, ref(k) + s.half_view, inf))  # noqa: E702
+    g = ca.vertcat(*g)
+    assert g.shape[0] == lay.m
+    Hs = ca.hessian(J, z)[0]
+    q = ca.substitute(ca.gradient(J, z), z, ca.DM.zeros(lay.n))
+    A = ca.jacobian(g, z)
+    g0 = ca.substitute(g, z, ca.DM.zeros(lay.n))
+    lo = ca.vertcat(*lb) - g0
+    up = ca.vertcat(*ub) - g0
+    # Keep infinite rows at exactly +-inf_bound after the shift by g0.
+    lo = ca.if_else(ca.vertcat(*lb) <= -inf, -inf, lo)
+    up = ca.if_else(ca.vertcat(*ub) >= inf, inf, up)
+    return ca.Function("mpc_qp", [p], [Hs, q, A, lo, up], ["p"], ["P", "q", "A", "l", "u"])

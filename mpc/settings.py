@@ -1,0 +1,180 @@
+"""Every parameter of the MPC, in one documented dataclass.
+
+The shapes of the QP (horizon, which steps carry which constraint rows) are
+settings too: the embedded solver of issue 6 is generated from the same
+settings, so shrinking a tuple here shrinks the C.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+FRAME_PERIOD = 1.0 / 15.0  # VL53L5CX at 8x8: 15 Hz, the control period
+
+
+@dataclass(frozen=True)
+class MpcSettings:
+    """Parameters of the PoC-histogram MPC (docs/mpc.md has the equations).
+
+    Attributes
+    ----------
+    horizon : int
+        N = 10 steps of ``dt``: 0.67 s, about the 0.5 s the drone needs to settle a
+        velocity step, so a plan sees the end of its own manoeuvre. 3N command
+        variables plus two slacks: 32 variables.
+    dt : float
+        1/15 s, the ToF frame period: one QP per frame set.
+    tau_v : float
+        0.28 s, first-order velocity response (command -> body velocity). The
+        flight model's loop is second order (wn ~5 rad/s, damping ~0.6); a first
+        order lag with the same 63 % rise time keeps the state per axis at one
+        velocity, so the only state estimate needed is the velocity itself.
+    tau_yaw : float
+        0.17 s, first-order yaw-rate response (thesis-notes section 4).
+    max_speed : float
+        1.5 m/s, box bound on each commanded velocity component (the heuristic's
+        bound).
+    max_yaw_rate : float
+        200 deg/s (rad/s), box bound on the commanded yaw rate (heuristic's bound).
+    max_accel : float
+        g tan(20 deg) = 3.57 m/s^2, tilt-limited acceleration (firmware tilt limit).
+    budget_steps : tuple of int
+        (0, 1, 2). Steps k whose rows enforce the shared actuation budget
+        ``|a_x|/a_max + |a_y|/a_max + |r|/r_max <= 1`` (8 rows a step, the
+        sign combinations of the L1 norm), with ``a = (u - v)/tau_v`` the
+        model's acceleration at the start of the step. The first step is the
+        command that flies; the next two keep the plan honest about it. Later
+        steps are re-planned before they fly.
+    obstacle_steps : tuple of int
+        (5, 10). Predicted positions p_k constrained by the obstacle half-spaces.
+        Within 0.67 s a trajectory along one direction is nearly monotone; the
+        midpoint catches the overshoot of a plan that reverses (at most about
+        0.13 m from 1.5 m/s with tau_v 0.28 s, within the margins).
+    view_steps : tuple of int
+        (2, 4, 6, 8, 10). Steps with the soft view rows (2 a step).
+    n_directions : int
+        16 fixed body-frame half-space normals, one per pair of adjacent 11.25 deg
+        segments (each pair is wholly seen or wholly blind). 32 directions would
+        double the obstacle rows for little gain at the ToF's angular resolution.
+    margin : float
+        0.35 m, clearance kept from static obstacles: the drone's 0.05 m radius,
+        range noise (~10 % of 1-2 m) and the midpoint overshoot.
+    margin_moving : float
+        0.6 m, clearance kept from the moving object, applied to directions within
+        ``moving_sector`` of its bearing: a person reaches and reacts in tenths of
+        a second (thesis-notes section 4).
+    moving_sector : float
+        50 deg (rad). Directions within it of the tracked object's bearing get
+        ``margin_moving`` and the object's predicted closing speed.
+    range_cap : float
+        4.0 m: a free distance of inf ("nothing seen in range") counts as this.
+    blind_free : float
+        1.5 m, cap on a blind direction's free distance; it is also at most its
+        two seen neighbours' (an obstacle larger than the 45 deg wedge shows in
+        them). Blind means unknown, so the cap stays moderate.
+    half_view : float
+        15 deg (rad), the bearing error from the sensor's centre the view rows
+        allow before the slack pays. The sensor sees +-22.5 deg; the rest is the
+        object's own width (a 0.22 m person spans ~25 deg at 1 m).
+    omega_max : float
+        6 rad/s, clip on the object's estimated angular velocity (a person at
+        0.4 m running at 2.4 m/s); beyond it the estimate is noise.
+    omega_filter : float
+        0.5, exponential smoothing factor of the angular velocity estimate (the
+        weight of the new finite difference). Bearings are quantised to 5.6 deg
+        columns, so raw differences jump.
+    w_v : float
+        0.5, stage weight on the predicted speed squared: hover when nothing threatens.
+    w_u : float
+        0.2, stage weight on the commanded velocity squared.
+    w_du : float
+        1.0, weight on velocity command increments squared: the smoothness that
+        replaces the thesis's regularisation step (no flip-flopping between
+        near-equal directions, since turning costs). 3.0 halved the first
+        escape command against a person at 1.2 m.
+    w_dr : float
+        0.05, weight on yaw-rate command increments squared (rad/s).
+    w_r : float
+        0.02, weight on the yaw-rate command's deviation from the reference rate.
+    w_psi : float
+        40.0, weight on the predicted yaw's deviation from its reference (rad^2):
+        the object's predicted bearing in FOCUS, the search rotation in SEARCH.
+    w_poc : float
+        15.0, weight of the linear PoC cost ``(w_poc / N) sum_k g . p_k`` with
+        ``g = sum_j poc_j n_j``. Tuned so that a person at 1.2 m in front
+        walking in at 1 m/s (four segments at PoC 0.8) gives a first command of
+        about 0.9 m/s backwards, a wall at 1 m (PoC 0.75) about 0.85 m/s away;
+        4.0 gave 0.2 m/s, too timid against a 2 m/s pursuer.
+    w_slack_obs, w_slack_obs2 : float
+        1000, 1000: linear and quadratic penalty on the obstacle slack. The slack
+        only exists so the QP stays feasible when the drone is already inside a
+        margin (it must then back out as fast as the limits allow).
+    w_slack_view, w_slack_view2 : float
+        20, 200: linear and quadratic penalty on the view slack (rad).
+    inf_bound : float
+        1e30, OSQP's infinity; finite in float32 (for the C of issue 6).
+    osqp_max_iter : int
+        4000. Python only: OSQP stops earlier at its tolerances.
+    osqp_eps_abs, osqp_eps_rel : float
+        1e-5, 1e-5. Tight enough that the KKT residual tests mean something.
+    osqp_rho : float
+        0.1, OSQP's initial step (adaptive rho stays on in Python).
+    """
+
+    horizon: int = 10
+    dt: float = FRAME_PERIOD
+    tau_v: float = 0.28
+    tau_yaw: float = 0.17
+    max_speed: float = 1.5
+    max_yaw_rate: float = math.radians(200.0)
+    max_accel: float = 9.81 * math.tan(math.radians(20.0))
+    budget_steps: tuple[int, ...] = (0, 1, 2)
+    obstacle_steps: tuple[int, ...] = (5, 10)
+    view_steps: tuple[int, ...] = (2, 4, 6, 8, 10)
+    n_directions: int = 16
+    margin: float = 0.35
+    margin_moving: float = 0.6
+    moving_sector: float = math.radians(50.0)
+    range_cap: float = 4.0
+    blind_free: float = 1.5
+    half_view: float = math.radians(15.0)
+    omega_max: float = 6.0
+    omega_filter: float = 0.5
+    w_v: float = 0.5
+    w_u: float = 0.2
+    w_du: float = 1.0
+    w_dr: float = 0.05
+    w_r: float = 0.02
+    w_psi: float = 40.0
+    w_poc: float = 15.0
+    w_slack_obs: float = 1000.0
+    w_slack_obs2: float = 1000.0
+    w_slack_view: float = 20.0
+    w_slack_view2: float = 200.0
+    inf_bound: float = 1e30
+    osqp_max_iter: int = 4000
+    osqp_eps_abs: float = 1e-5
+    osqp_eps_rel: float = 1e-5
+    osqp_rho: float = 0.1
+
+    def __post_init__(self):
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, float) and not math.isfinite(v):
+                raise ValueError(f"MpcSettings.{f.name}: must be finite, got {v}")
+        if self.horizon < 2:
+            raise ValueError("MpcSettings.horizon: at least 2")
+        for name in ("dt", "tau_v", "tau_yaw", "max_speed", "max_yaw_rate", "max_accel"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"MpcSettings.{name}: must be positive")
+        if any(not 0 <= k < self.horizon for k in self.budget_steps):
+            raise ValueError("MpcSettings.budget_steps: steps in 0..N-1")
+        for name in ("obstacle_steps", "view_steps"):
+            if any(not 1 <= k <= self.horizon for k in getattr(self, name)):
+                raise ValueError(f"MpcSettings.{name}: steps in 1..N")
+        if 32 % self.n_directions:
+            raise ValueError("MpcSettings.n_directions: must divide the 32 segments")
+
+    def to_dict(self) -> dict:
+        """Plain-dict form, for logs and settings hashes."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
