@@ -120,7 +120,7 @@ KILL_SCRIPT = textwrap.dedent("""
     import sys, time
     from eval.harness import SweepSettings, all_cells, run_sweep, toy_episode
     def slow(cell, seed):
-        time.sleep(0.02)
+        time.sleep(0.04)  # ~2.4 s in all: time to kill it midway on a loaded machine
         return toy_episode(cell, seed)
     res = run_sweep(all_cells(["detection", "focus", "maze"]), slow, sys.argv[1],
                     SweepSettings(runs=10, progress=False, chunk_size=4), executor="serial")
