@@ -47,7 +47,7 @@ class FlightParams:
     tilt_max: float = 20.0  # deg, firmware rLimit/pLimit
     i_limit: float = 20.0  # deg, cap on ki * integral; choice (anti wind-up)
     tau_att: float = 1.0 / 6.0  # s, attitude lag: 1 / firmware roll/pitch attitude kp 6
-    drag: float = 0.3  # 1/s, linear aerodynamic drag; choice, see docs/simulator.md
+    drag: float = 0.13  # 1/s, linear drag: tilt held at steady speed in the recordings
     tau_yaw: float = 0.17  # s, yaw lag time constant (notes 4, estimate)
     yaw_rate_max: float = math.radians(360.0)  # rad/s, choice
     yaw_accel_max: float = math.radians(1000.0)  # rad/s^2, choice: makes reversals slow
@@ -57,10 +57,12 @@ class FlightParams:
 
 
 # Uncertain parameters drawn per run, uniform in these ranges (choice: about
-# +-20 % around the gain-derived estimates of thesis-notes section 4).
+# +-25 % around the gain-derived estimates of thesis-notes section 4; tau_att
+# reaches down to 0.11 s because recorded speed steps rise a little faster
+# than the 1/6 s lag gives, drag spans the recorded 0.13 1/s; docs/simulator.md).
 RANDOMISED = {
-    "tau_att": (0.13, 0.21),
-    "drag": (0.15, 0.45),
+    "tau_att": (0.11, 0.21),
+    "drag": (0.07, 0.2),
     "tau_yaw": (0.13, 0.22),
 }
 

@@ -56,7 +56,7 @@ class Scenario:
     sensor: SensorParams = field(default_factory=SensorParams)
     flight: FlightParams = field(default_factory=FlightParams)
     randomise: dict = field(default_factory=lambda: dict(RANDOMISED))
-    latency_range: tuple = (0.03, 0.07)  # s, frame latency per run; choice
+    latency_range: tuple = (0.07, 0.10)  # s, frame latency per run: around the fitted 0.085 s
     source: str = ""
 
 
@@ -198,7 +198,7 @@ def parse(data: dict, source: str = "") -> Scenario:
     flight = _params(top.table("flight"), FlightParams, {})
     rnd = top.table("randomise")
     randomise = dict(RANDOMISED)
-    latency = (0.03, 0.07)
+    latency = (0.07, 0.10)
     for key in list(rnd.d):
         if key == "latency":
             latency = rnd.num_or_range(key, None, lo=0.0, hi=1.0)

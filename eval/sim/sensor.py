@@ -16,8 +16,14 @@ sigma = ``noise_abs + noise_rel * d``. The range limit of a target scales with
 the square root of its reflectance (the return signal falls as reflectance
 / d^2): ``limit = range_white * sqrt(rho / 0.88)``, 0.88 being the datasheet's
 white target. Beyond ``limit`` a zone is invalid; approaching it, the valid
-probability falls smoothly over ``limit_width``. On top, every zone drops
+probability falls smoothly over ``limit_width``. Close to the sensor it
+falls too (``near_drop`` at 0 m, linearly back to none at ``near_range``:
+seen on the recorded panel, see docs/simulator.md). On top, every zone drops
 out with probability ``p_dropout``.
+
+The noise and validity defaults are the fit to the real Approach recordings
+(``python scripts/validate_sensor.py``; docs/simulator.md), so the
+tests in tests/test_sim_validate.py fail if either drifts.
 """
 from __future__ import annotations
 
@@ -36,15 +42,17 @@ class SensorParams:
     """Sensor-model parameters; each default's source is on its line."""
 
     rate: float = 15.0  # Hz, VL53L5CX 8x8 maximum (datasheet, thesis)
-    latency: float = 0.05  # s, frame capture to policy; choice (integration ~1/2 frame + I2C)
+    latency: float = 0.085  # s, scene to policy: fitted stamp delay vs Vicon (docs/simulator.md)
     offset: float = 0.0225  # m, sensor from body centre (thesis-notes 1: 2-2.5 cm)
     subrays: int = 3  # sub-rays per zone side (3x3); choice
     depth_mode: str = "perpendicular"  # notes 1: several sources; see docs/recordings.md
-    noise_abs: float = 0.01  # m, range noise floor; choice, refit in docs/simulator.md
-    noise_rel: float = 0.02  # range noise per metre; datasheet +-5 % (dark) as ~2.5 sigma
+    noise_abs: float = 0.005  # m, range noise floor; fitted (docs/simulator.md)
+    noise_rel: float = 0.008  # range noise per metre of range; fitted (docs/simulator.md)
     range_white: float = 3.5  # m, white target in the dark (datasheet via thesis-notes 1)
-    limit_width: float = 0.25  # m, width of the validity fall-off before the limit; choice
-    p_dropout: float = 0.02  # probability a zone is invalid at random; choice
+    limit_width: float = 0.55  # m, width of the validity fall-off before the limit; fitted
+    p_dropout: float = 0.015  # probability a zone is invalid at random; fitted
+    near_drop: float = 0.70  # invalid probability at 0 m of the near-range loss; fitted
+    near_range: float = 0.95  # m, where the near-range loss ends; fitted
     min_range: float = 0.02  # m, nearer hits are invalid (datasheet minimum ranging)
     person_reflectance: float = 0.35  # clothing; gives ~2.2 m, thesis focus test fails at 3 m
 
@@ -184,11 +192,35 @@ def corrupt(d, limit, p: SensorParams, rng: np.random.Generator):
     u = rng.random(d.shape)
     out = d + noise * (p.noise_abs + p.noise_rel * np.nan_to_num(d))
     with np.errstate(invalid="ignore", over="ignore"):
-        # Logistic fall-off centred half a width before the limit.
-        z = (limit - 0.5 * p.limit_width - d) / max(p.limit_width / 4, 1e-9)
-        p_valid = (1 - p.p_dropout) / (1 + np.exp(-np.clip(z, -50, 50)))
-        ok = np.isfinite(d) & (d <= limit) & (u < p_valid) & (out > p.min_range)
+        p_valid = valid_probability(d, limit, p.p_dropout, p.limit_width, p.near_drop, p.near_range)
+        ok = np.isfinite(d) & (u < p_valid) & (out > p.min_range)
     return np.where(ok, out, np.nan)
+
+
+def valid_probability(d, limit, p_dropout, width, near_drop, near_range):
+    """Probability that a zone with a target at ``d`` (m) reports it.
+
+    Parameters
+    ----------
+    d, limit : array_like
+        Target distance and its range limit (m).
+    p_dropout : float
+        Random loss on the plateau.
+    width : float
+        Width of the logistic fall-off, centred half a width before ``limit`` (m).
+    near_drop, near_range : float
+        Near-range loss: ``near_drop`` at 0 m, falling linearly to 0 at ``near_range`` (m).
+
+    Returns
+    -------
+    numpy.ndarray
+    """
+    d = np.asarray(d, float)
+    with np.errstate(invalid="ignore", over="ignore"):
+        z = (limit - 0.5 * width - d) / max(width / 4, 1e-9)
+        far = 1 / (1 + np.exp(-np.clip(z, -50, 50)))
+        near = near_drop * np.clip((near_range - d) / max(near_range, 1e-9), 0, 1)
+        return np.where(d <= limit, (1 - p_dropout) * (1 - near) * far, 0.0)
 
 
 def attitude_matrix(yaw, tilt_x, tilt_y):

@@ -1,0 +1,367 @@
+"""Check the sensor and flight models against the real recordings.
+
+Sensor (Approach runs A0-A4, A6, A7, with Vicon): for every zone, the Vicon
+poses of the drone and the panel (``Surface``) predict what the front sensor
+should read; readings are compared zone by zone where the zone's centre ray
+meets the panel's core (clear of its edges by half a zone footprint plus
+``EDGE_MARGIN``) and the floor is farther than the panel. The panel is taken
+as the vertical plane through the Surface centroid, facing the drone, with the
+extent ``PANEL_Y`` x ``PANEL_Z`` measured from the data (docs/simulator.md).
+
+Flight (all runs with onboard estimates): accelerations, tilts, the tilt
+needed to hold a speed (drag), speed-step rise times.
+
+Everything here is deterministic; ``scripts/validate_sensor.py`` prints it.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from eval.sim.flight import G
+from eval.sim.sensor import valid_probability, zone_directions
+
+APPROACH_RUNS = ("A0", "A1", "A2", "A3", "A4", "A6", "A7")  # A5: no Vicon file
+PANEL_Y = (-0.30, 0.30)  # m, panel extent across, about the Surface centroid (data)
+PANEL_Z = (0.05, 0.50)  # m, panel extent in height above the floor (data)
+EDGE_MARGIN = 0.03  # m, extra clearance from the panel's edges; choice
+SENSOR_OFFSET = 0.0225  # m, deck geometry (thesis-notes 1)
+DIST_BINS = (0.2, 0.4, 0.6, 0.8, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5, 2.75, 3.0, 3.5, 4.0)
+
+
+def quat_to_matrix(q):
+    """Rotation matrices (..., 3, 3) from quaternions (..., 4) ordered (w, x, y, z)."""
+    q = np.asarray(q, float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+@dataclass
+class PanelZones:
+    """Zone readings on the panel's core, with their geometric predictions.
+
+    Attributes
+    ----------
+    reading : numpy.ndarray
+        Sensor reading (m), NaN invalid, shape (K,).
+    depth, slant : numpy.ndarray
+        Predicted perpendicular depth and slant range of the zone's centre ray (m).
+    col : numpy.ndarray
+        Zone column (0-7).
+    run : numpy.ndarray
+        Run name of each zone.
+    """
+
+    reading: np.ndarray
+    depth: np.ndarray
+    slant: np.ndarray
+    col: np.ndarray
+    run: np.ndarray
+
+
+def panel_zones(recordings, delay: float) -> PanelZones:
+    """Collect the panel-core zones of Approach recordings.
+
+    Parameters
+    ----------
+    recordings : sequence of policy.recordings.Recording
+        Approach runs with Vicon ``Drone`` and ``Surface``.
+    delay : float
+        The frame's timestamp minus the time of the pose it saw (s); fitted
+        by :func:`fit_delay`.
+
+    Returns
+    -------
+    PanelZones
+    """
+    u = zone_directions(1)[:, :, 0, :].reshape(64, 3)
+    cols = np.tile(np.arange(8), 8)
+    out = []
+    for rec in recordings:
+        d, s = rec.vicon["Drone"], rec.vicon["Surface"]
+        t = rec.t - delay
+        ok = (t >= d.t[0]) & (t <= d.t[-1])
+        t, f = t[ok], rec.frames[ok].reshape(-1, 64)
+        pos = np.stack([np.interp(t, d.t, d.pos[:, k]) for k in range(3)], 1)
+        j = np.clip(np.searchsorted(d.t, t), 0, len(d.t) - 1)
+        rot = quat_to_matrix(d.quat[j])
+        face_x, face_y = np.median(s.pos[:, 0]), np.median(s.pos[:, 1])
+        o = pos + rot[:, :, 0] * SENSOR_OFFSET
+        dirs = np.einsum("nij,kj->nki", rot, u)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slant = (face_x - o[:, None, 0]) / dirs[:, :, 0]
+            hy = o[:, None, 1] + slant * dirs[:, :, 1] - face_y
+            hz = o[:, None, 2] + slant * dirs[:, :, 2]
+            depth = slant * np.einsum("nki,ni->nk", dirs, rot[:, :, 0])
+            floor = np.where(dirs[:, :, 2] < 0, -o[:, None, 2] / dirs[:, :, 2], np.inf)
+        m = np.abs(depth) * math.tan(math.radians(2.8125)) + EDGE_MARGIN
+        core = ((hy > PANEL_Y[0] + m) & (hy < PANEL_Y[1] - m) & (hz > PANEL_Z[0] + m)
+                & (hz < PANEL_Z[1] - m) & (floor > 1.3 * slant) & (slant > 0.1))
+        out.append((f[core], depth[core], slant[core], np.broadcast_to(cols, f.shape)[core],
+                    np.full(core.sum(), rec.name)))
+    return PanelZones(*(np.concatenate(x) for x in zip(*out)))
+
+
+def _mad(e):
+    return 1.4826 * float(np.median(np.abs(e - np.median(e)))) if len(e) else math.nan
+
+
+def fit_delay(recordings, grid=np.arange(0.0, 0.2001, 0.005), max_depth=2.5):
+    """The timestamp delay that makes the readings agree best with the poses.
+
+    Returns
+    -------
+    delay : float
+        Grid value minimising the robust spread (MAD) of reading - depth (s).
+    spreads : numpy.ndarray
+        The MAD at every grid value (m).
+    """
+    spreads = []
+    for dl in grid:
+        z = panel_zones(recordings, float(dl))
+        e = (z.reading - z.depth)[np.isfinite(z.reading) & (z.depth < max_depth)]
+        spreads.append(_mad(e))
+    spreads = np.array(spreads)
+    return float(grid[int(np.argmin(spreads))]), spreads
+
+
+def distance_table(z: PanelZones, bins=DIST_BINS, mode="depth"):
+    """Per distance bin: zones, valid fraction, bias, robust spread, outliers.
+
+    Parameters
+    ----------
+    z : PanelZones
+        The zones.
+    bins : sequence of float
+        Bin edges of the predicted distance (m).
+    mode : str
+        "depth" (perpendicular) or "slant": which prediction to compare with.
+
+    Returns
+    -------
+    list of dict
+        Keys lo, hi, mid, n, valid, bias, sigma, outliers (|e - median| > 0.2 m).
+    """
+    pred = z.depth if mode == "depth" else z.slant
+    rows = []
+    for lo, hi in zip(bins[:-1], bins[1:]):
+        sel = (pred >= lo) & (pred < hi)
+        v = z.reading[sel]
+        e = (v - pred[sel])[np.isfinite(v)]
+        med = float(np.median(e)) if len(e) else math.nan
+        rows.append({"lo": lo, "hi": hi, "mid": float(np.mean(pred[sel])) if sel.any() else (lo + hi) / 2,
+                     "n": int(sel.sum()), "valid": float(np.isfinite(v).mean()) if sel.any() else math.nan,
+                     "bias": med, "sigma": _mad(e),
+                     "outliers": float((np.abs(e - med) > 0.2).mean()) if len(e) else math.nan})
+    return rows
+
+
+def fit_noise(rows, min_n=100, max_mid=3.0):
+    """Weighted least squares of sigma = a + b d over the bins.
+
+    Returns
+    -------
+    (a, b) : tuple of float
+        ``noise_abs`` (m) and ``noise_rel`` (1).
+    rms : float
+        Weighted RMS residual of the fit (m).
+    """
+    r = [x for x in rows if x["n"] >= min_n and x["mid"] <= max_mid and np.isfinite(x["sigma"])]
+    d = np.array([x["mid"] for x in r])
+    s = np.array([x["sigma"] for x in r])
+    w = np.sqrt([x["n"] for x in r])
+    a = np.stack([np.ones_like(d), d], 1)
+    coef, *_ = np.linalg.lstsq(a * w[:, None], s * w, rcond=None)
+    res = s - a @ coef
+    return (float(coef[0]), float(coef[1])), float(np.sqrt(np.average(res ** 2, weights=w ** 2)))
+
+
+def validity_model(d, p_dropout, limit, width, near_drop, near_range):
+    """Valid probability at distance ``d`` (m): the simulator's own
+    :func:`eval.sim.sensor.valid_probability`, one target of range limit ``limit``."""
+    return valid_probability(d, limit, p_dropout, width, near_drop, near_range)
+
+
+def fit_validity(rows, min_n=50):
+    """Fit :func:`validity_model` to the binned valid fractions (binomial weights).
+
+    Returns
+    -------
+    params : dict
+        p_dropout, limit, width, near_drop, near_range.
+    rms : float
+        Weighted RMS residual of the valid fraction.
+    """
+    r = [x for x in rows if x["n"] >= min_n]
+    d = np.array([x["mid"] for x in r])
+    v = np.array([x["valid"] for x in r])
+    w = np.sqrt([x["n"] for x in r])
+
+    def resid(p):
+        return (validity_model(d, *p) - v) * w
+
+    x0 = [0.05, 3.2, 0.6, 0.5, 0.8]
+    lo, hi = [0.0, 1.0, 0.05, 0.0, 0.05], [0.5, 5.0, 2.5, 1.0, 2.0]
+    sol = least_squares(resid, x0, bounds=(lo, hi))
+    names = ("p_dropout", "limit", "width", "near_drop", "near_range")
+    res = validity_model(d, *sol.x) - v
+    return dict(zip(names, map(float, sol.x))), float(np.sqrt(np.average(res ** 2, weights=w ** 2)))
+
+
+def mode_comparison(z: PanelZones, max_depth=1.5):
+    """Robust spread of reading - prediction for depth vs slant, edge columns only.
+
+    Returns
+    -------
+    dict
+        mode -> (offset, MAD) in m, on columns 0, 1, 6, 7 where the two differ most.
+    """
+    edge = np.isin(z.col, (0, 1, 6, 7)) & np.isfinite(z.reading) & (z.depth < max_depth)
+    out = {}
+    for mode, pred in (("depth", z.depth), ("slant", z.slant)):
+        e = z.reading[edge] - pred[edge]
+        out[mode] = (float(np.median(e)), _mad(e))
+    out["n"] = int(edge.sum())
+    return out
+
+
+def _cross(t, v, level, i, step):
+    """Time where v crosses ``level`` walking from index i by ``step`` (linear)."""
+    j = i
+    while 0 < j < len(v) - 1 and (v[j] - level) * (v[i] - level) > 0:
+        j += step
+    a, b = (j - step, j) if step > 0 else (j, j - step)
+    if v[b] == v[a]:
+        return float(t[j])
+    return float(t[a] + (level - v[a]) * (t[b] - t[a]) / (v[b] - v[a]))
+
+
+def speed_steps(t, v, low=0.15, cross=0.4, min_plateau=0.5):
+    """Speed steps from rest in a speed trace: (t10, t90, plateau) each.
+
+    A step: |v| crosses ``cross`` upward, was below ``low`` 0.5 s before, and
+    its plateau (median |v| 0.6-1.2 s after the crossing) exceeds ``min_plateau``.
+    """
+    v = np.abs(np.asarray(v, float))
+    out = []
+    for i in np.nonzero((v[:-1] < cross) & (v[1:] >= cross))[0] + 1:
+        before = v[(t > t[i] - 0.7) & (t < t[i] - 0.5)]
+        after = v[(t > t[i] + 0.6) & (t < t[i] + 1.2)]
+        if not len(before) or not len(after) or before.max() >= low:
+            continue
+        pl = float(np.median(after))
+        if pl < min_plateau:
+            continue
+        out.append((_cross(t, v, 0.1 * pl, i, -1), _cross(t, v, 0.9 * pl, i, +1), pl))
+    return out
+
+
+def flight_facts(recordings, min_height=0.2):
+    """What the onboard estimates say about the flight response.
+
+    Airborne samples (onboard height above ``min_height``; the log runs at
+    about 14 Hz): acceleration by central differences of the onboard
+    velocity, tilt from roll and pitch (the per-run hover pitch removed), the
+    slope of forward acceleration against g tan(pitch) (the model has -1: the
+    log's pitch is positive nose up), the drag implied by the pitch held at
+    steady speed, and the 10-90 % rise times of speed steps from rest.
+
+    Returns
+    -------
+    dict
+    """
+    acc, tilt, ax, gtp, vss, tss, steps = [], [], [], [], [], [], []
+    for rec in recordings:
+        s, a = rec.state, rec.attitude
+        if len(s.t) < 20:
+            continue
+        dt = np.gradient(s.t)
+        good = dt > 1e-3
+        axx = np.gradient(s.vx) / np.where(good, dt, np.nan)
+        ayy = np.gradient(s.vy) / np.where(good, dt, np.nan)
+        air = (s.z > min_height) & good
+        air[:2] = air[-2:] = False
+        pitch = np.interp(s.t, a.t, a.pitch)
+        roll = np.interp(s.t, a.t, a.roll)
+        yaw = np.interp(s.t, a.t, np.unwrap(a.yaw))
+        fwd_a = np.cos(yaw) * axx + np.sin(yaw) * ayy
+        fwd_v = np.cos(yaw) * s.vx + np.sin(yaw) * s.vy
+        rest = air & (np.hypot(s.vx, s.vy) < 0.05)
+        if rest.sum() > 5:
+            pitch = pitch - np.median(pitch[rest])
+            roll = roll - np.median(roll[rest])
+        upright = air & (np.abs(pitch) < math.radians(45)) & (np.abs(roll) < math.radians(45))
+        acc.append(np.hypot(axx, ayy)[upright])
+        tilt.append(np.degrees(np.arccos(np.cos(pitch) * np.cos(roll)))[upright])
+        ax.append(fwd_a[upright])
+        gtp.append(G * np.tan(pitch[upright]))
+        steady = upright & (np.abs(fwd_a) < 0.15) & (np.abs(fwd_v) > 0.4)
+        vss.append(fwd_v[steady])
+        tss.append(G * np.tan(pitch[steady]))
+        sp = np.where(air, np.hypot(s.vx, s.vy), 0.0)
+        steps += speed_steps(s.t, sp)
+    acc, tilt, ax, gtp = (np.concatenate(x) for x in (acc, tilt, ax, gtp))
+    vss, tss = np.concatenate(vss), np.concatenate(tss)
+    ok = np.isfinite(ax) & np.isfinite(gtp)
+    slope = float(np.polyfit(gtp[ok], ax[ok], 1)[0])
+    corr = float(np.corrcoef(gtp[ok], ax[ok])[0, 1])
+    okd = np.isfinite(vss) & np.isfinite(tss)
+    # Steady flight: -g tan(pitch) = drag * v (nose-up pitch positive in the log).
+    drag = float(np.sum(-tss[okd] * vss[okd]) / np.sum(vss[okd] ** 2)) if okd.sum() > 10 else math.nan
+    rise = np.array([b - a for a, b, _ in steps])
+    return {
+        "samples": int(len(acc)),
+        "acc_p50": float(np.nanpercentile(acc, 50)), "acc_p99": float(np.nanpercentile(acc, 99)),
+        "acc_max": float(np.nanmax(acc)),
+        "tilt_p99": float(np.nanpercentile(tilt, 99)), "tilt_max": float(np.nanmax(tilt)),
+        "acc_vs_gtanpitch_slope": slope, "acc_vs_gtanpitch_corr": corr,
+        "steady_samples": int(okd.sum()), "drag_from_steady_tilt": drag,
+        "steps": len(steps), "step_plateau_median": float(np.median([p for *_, p in steps])) if steps else math.nan,
+        "rise_10_90_median": float(np.median(rise)) if len(rise) else math.nan,
+        "rise_10_90_iqr": tuple(map(float, np.percentile(rise, [25, 75]))) if len(rise) else (math.nan,) * 2,
+    }
+
+
+def model_step(v=0.75, params=None, sample_dt=None):
+    """The flight model's answer to a body-frame speed step from hover.
+
+    Returns
+    -------
+    dict
+        rise_10_90 (s), peak tilt (deg), peak acceleration (m/s^2), overshoot (fraction).
+    """
+    from eval.sim.flight import FlightParams, initial_state, step
+
+    p = params or FlightParams()
+    s = initial_state(0, 0, 1)
+    vs, tilts, t = [], [], []
+    for k in range(int(3.0 / p.dt)):
+        s = step(s, p, (v, 0.0, 0.0), True)
+        vs.append(s.vx), tilts.append(s.tx), t.append((k + 1) * p.dt)
+    vs, t = np.array(vs), np.array(t)
+    t10 = float(np.interp(0.1 * v, vs[:np.argmax(vs)], t[:np.argmax(vs)]))
+    t90 = float(np.interp(0.9 * v, vs[:np.argmax(vs)], t[:np.argmax(vs)]))
+    acc = np.diff(np.concatenate([[0.0], vs])) / p.dt
+    return {"rise_10_90": t90 - t10, "peak_tilt": math.degrees(max(tilts)),
+            "peak_acc": float(acc.max()), "overshoot": float(vs.max() / v - 1)}
+
+
+# The fit stated in docs/simulator.md (python scripts/validate_sensor.py); the
+# sensor defaults in eval.sim.sensor.SensorParams are these values, and
+# tests/test_sim_validate.py fails when either the data or the model drifts.
+FITTED = {
+    "delay": 0.085,
+    "noise_abs": 0.0051, "noise_rel": 0.0083,
+    "p_dropout": 0.015, "limit": 3.276, "width": 0.550, "near_drop": 0.700, "near_range": 0.947,
+    "rms_noise": 0.0014, "rms_valid": 0.031,
+    "depth_mad": 0.0106, "slant_mad": 0.0198,
+    "drag": 0.131, "rise_10_90_median": 0.345,
+}

@@ -1,0 +1,98 @@
+"""The sensor and flight models against the real recordings (skipped without
+them). The fitted values are those stated in docs/simulator.md."""
+import numpy as np
+import pytest
+
+from eval.sim import validate as v
+from eval.sim.flight import RANDOMISED, FlightParams
+from eval.sim.sensor import SensorParams
+from policy.recordings import data_root, list_runs, load_run
+
+F = v.FITTED
+needs_data = pytest.mark.skipif(
+    data_root() is None,
+    reason="real recordings absent: ../shared/data/matrix-tof-flights (or $CATCHME_DATA) not found")
+
+
+@pytest.fixture(scope="module")
+def approach():
+    return [load_run(n) for n in v.APPROACH_RUNS]
+
+
+@pytest.fixture(scope="module")
+def zones(approach):
+    return v.panel_zones(approach, F["delay"])
+
+
+@pytest.fixture(scope="module")
+def table(zones):
+    return v.distance_table(zones)
+
+
+@pytest.mark.parametrize("name, value", [
+    ("noise_abs", F["noise_abs"]), ("noise_rel", F["noise_rel"]), ("p_dropout", F["p_dropout"]),
+    ("limit_width", F["width"]), ("near_drop", F["near_drop"]), ("near_range", F["near_range"]),
+    ("latency", F["delay"]),
+])
+def test_sensor_defaults_are_the_fit(name, value):
+    assert getattr(SensorParams(), name) == pytest.approx(value, abs=0.005)
+
+
+def test_wall_range_limit_near_the_panel_fit():
+    p = SensorParams()
+    assert p.range_white * np.sqrt(0.8 / 0.88) == pytest.approx(F["limit"], abs=0.1)
+
+
+def test_flight_drag_in_range_of_the_fit():
+    lo, hi = RANDOMISED["drag"]
+    assert lo <= F["drag"] <= hi
+    assert FlightParams().drag == pytest.approx(F["drag"], abs=0.005)
+
+
+@needs_data
+def test_delay(approach):
+    best, spreads = v.fit_delay(approach, grid=np.arange(0.07, 0.1001, 0.005))
+    assert best == pytest.approx(F["delay"], abs=0.006)
+    assert spreads.min() < 0.012
+
+
+@needs_data
+def test_noise_fit(table):
+    (a, b), rms = v.fit_noise(table)
+    assert a == pytest.approx(F["noise_abs"], abs=0.001)
+    assert b == pytest.approx(F["noise_rel"], abs=0.001)
+    assert rms <= F["rms_noise"] + 0.0005
+
+
+@needs_data
+def test_validity_fit(table):
+    p, rms = v.fit_validity(table)
+    for k in ("p_dropout", "limit", "width", "near_drop", "near_range"):
+        assert p[k] == pytest.approx(F[k], abs=0.02), k
+    assert rms <= F["rms_valid"] + 0.005
+
+
+@needs_data
+def test_bias_small_and_constant(table):
+    b = [r["bias"] for r in table if r["n"] >= 100]
+    assert max(abs(x) for x in b) < 0.015
+
+
+@needs_data
+def test_depth_not_slant(zones):
+    m = v.mode_comparison(zones)
+    assert m["depth"][1] == pytest.approx(F["depth_mad"], abs=0.001)
+    assert m["slant"][1] == pytest.approx(F["slant_mad"], abs=0.001)
+    assert SensorParams().depth_mode == "perpendicular"
+
+
+@needs_data
+def test_flight_facts_agree_with_model():
+    f = v.flight_facts([load_run(n) for n in list_runs()])
+    assert f["drag_from_steady_tilt"] == pytest.approx(F["drag"], abs=0.01)
+    assert f["rise_10_90_median"] == pytest.approx(F["rise_10_90_median"], abs=0.01)
+    assert -1.1 < f["acc_vs_gtanpitch_slope"] < -0.85  # a = g tan(tilt); log pitch nose-up positive
+    assert f["tilt_max"] < FlightParams().tilt_max  # never beyond the firmware limit
+    m = v.model_step(0.75)
+    lo, hi = f["rise_10_90_iqr"]
+    assert lo - 0.03 <= m["rise_10_90"] <= hi + 0.03
