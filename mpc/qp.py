@@ -150,8 +150,12 @@ def build(settings: MpcSettings | None = None) -> ca.Function:
             ub.append(P["free"][j] - P["margin"][j] - P["closing"][j] * k * s.dt)
     on = P["view_on"][0] > 0.5
     for k in s.view_steps:
-        g.append(xs[k][PSI] + s_view); lb.append(ca.if_else(on, ref(k) - s.half_view, -inf)); ub.append(inf)  # noqa: E702
-        g.append(xs[k][PSI] - s_view); lb.append(-inf); ub.append(ca.if_else(on, ref(k) + s.half_view, inf))  # noqa: E702
+        g.append(xs[k][PSI] + s_view)  # psi_k >= ref_k - h - s_view
+        lb.append(ca.if_else(on, ref(k) - s.half_view, -inf))
+        ub.append(inf)
+        g.append(xs[k][PSI] - s_view)  # psi_k <= ref_k + h + s_view
+        lb.append(-inf)
+        ub.append(ca.if_else(on, ref(k) + s.half_view, inf))
     g = ca.vertcat(*g)
     assert g.shape[0] == lay.m
     Hs = ca.hessian(J, z)[0]
