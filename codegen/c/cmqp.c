@@ -1,0 +1,106 @@
+/* cmqp: the iteration loop, sanitising and scaling around the generated code. */
+#include "cmqp.h"
+#include "cmqp_gen.h"
+
+#define CMQP_INF 1e30f         /* infinity of the scaled bounds, finite in float */
+#define CMQP_INF_THRESH 1e20f  /* |bound| >= this is infinite */
+#define CMQP_FLT_MAX 3.402823466e38f
+
+/* Warm-start state, scaled: two buffers of (x, z, y), used in turn. */
+static float ws[2][CMQP_N + 2 * CMQP_M];
+static int cur;
+static int n_iters = CMQP_ITERS;
+static float qs[CMQP_N], ls[CMQP_M], us[CMQP_M];
+static float qlu[CMQP_N + 2 * CMQP_M]; /* pack's output */
+static float last_viol;
+static const float *arg[CMQP_SZ_ARG];
+static float *res[CMQP_SZ_RES];
+static int iw[CMQP_SZ_IW + 1];
+static float w[CMQP_SZ_W + 1];
+
+static int finite(float v) { return (v < 0.0f ? -v : v) <= CMQP_FLT_MAX; } /* false for NaN */
+static float clampf(float v, float lo, float hi) { return v < lo ? lo : (v > hi ? hi : v); }
+
+void cmqp_reset(void) {
+  int i;
+  for (i = 0; i < CMQP_N + 2 * CMQP_M; ++i) ws[0][i] = ws[1][i] = 0.0f;
+  cur = 0;
+}
+
+void cmqp_set_iters(int iters) { n_iters = iters < 1 ? 1 : (iters > 10000 ? 10000 : iters); }
+
+float cmqp_last_violation(void) { return last_viol; }
+
+/* One bound: NaN -> dropped, +-1e20 and beyond -> infinite, else clamped. */
+static float bound(float v, float inf, int *status) {
+  if (v != v) { *status |= CMQP_INPUT_FIXED; return inf; }
+  if (v <= -CMQP_INF_THRESH) return -CMQP_INF;
+  if (v >= CMQP_INF_THRESH) return CMQP_INF;
+  if (v < -CMQP_BOUND_MAX || v > CMQP_BOUND_MAX) {
+    *status |= CMQP_INPUT_FIXED;
+    return clampf(v, -CMQP_BOUND_MAX, CMQP_BOUND_MAX);
+  }
+  return v;
+}
+
+int cmqp_solve(const float *q, const float *l, const float *u, float *x) {
+  int i, k, status = CMQP_OK;
+  float *s;
+  for (i = 0; i < CMQP_N; ++i) {
+    float v = q[i];
+    if (!finite(v)) { status |= CMQP_INPUT_FIXED; v = 0.0f; }
+    if (v < -CMQP_BOUND_MAX || v > CMQP_BOUND_MAX) {
+      status |= CMQP_INPUT_FIXED;
+      v = clampf(v, -CMQP_BOUND_MAX, CMQP_BOUND_MAX);
+    }
+    qs[i] = cmqp_qscale[i] * v;
+  }
+  for (i = 0; i < CMQP_M; ++i) {
+    float lo = bound(l[i], -CMQP_INF, &status), hi = bound(u[i], CMQP_INF, &status);
+    if (lo >= CMQP_INF) { status |= CMQP_INPUT_FIXED; lo = -CMQP_INF; } /* l = +inf: dropped */
+    if (hi <= -CMQP_INF) { status |= CMQP_INPUT_FIXED; hi = CMQP_INF; } /* u = -inf: dropped */
+    if (lo > hi) { status |= CMQP_BOUNDS_CROSSED; lo = hi = 0.5f * lo + 0.5f * hi; }
+    ls[i] = lo <= -CMQP_INF ? -CMQP_INF : cmqp_rowscale[i] * lo;
+    us[i] = hi >= CMQP_INF ? CMQP_INF : cmqp_rowscale[i] * hi;
+  }
+  arg[3] = qs; arg[4] = ls; arg[5] = us;
+  for (k = 0; k < n_iters; ++k) {
+    arg[0] = ws[cur]; arg[1] = ws[cur] + CMQP_N; arg[2] = ws[cur] + CMQP_N + CMQP_M;
+    res[0] = ws[cur ^ 1]; res[1] = ws[cur ^ 1] + CMQP_N; res[2] = ws[cur ^ 1] + CMQP_N + CMQP_M;
+    cmqp_iter(arg, res, iw, w, 0);
+    cur ^= 1;
+  }
+  s = ws[cur];
+  for (i = 0; i < CMQP_N + 2 * CMQP_M; ++i)
+    if (!finite(s[i]) || s[i] < -CMQP_INF || s[i] > CMQP_INF) break;
+  if (i < CMQP_N + 2 * CMQP_M) { status |= CMQP_RESET; cmqp_reset(); s = ws[cur]; }
+  arg[0] = s; arg[1] = ls; arg[2] = us; res[0] = &last_viol;
+  cmqp_viol(arg, res, iw, w, 0);
+  if (!(last_viol <= CMQP_VIOL_TOL)) status |= CMQP_NOT_CONVERGED;
+  for (i = 0; i < CMQP_N; ++i) x[i] = cmqp_xscale[i] * s[i];
+  for (k = 0; k < CMQP_NBOX; ++k) {   /* rows a x_j in [l, u]: clamp x_j */
+    int r = cmqp_box_row[k], j = cmqp_box_var[k];
+    float a = cmqp_box_scale[k], lo = a * ls[r], hi = a * us[r];
+    if (a < 0.0f) { float t = lo; lo = hi; hi = t; }
+    x[j] = clampf(x[j], lo, hi);
+  }
+  for (i = 0; i < CMQP_N; ++i) {  /* hard limits: the box rows' hull, whatever the inputs */
+    if (!finite(x[i])) { x[i] = 0.0f; status |= CMQP_RESET; }
+    x[i] = clampf(x[i], cmqp_xlo[i], cmqp_xhi[i]);
+  }
+  return status;
+}
+
+int cmqp_solve_params(const float *p, float *x) {
+  static float ps[CMQP_NP > 0 ? CMQP_NP : 1];
+  int i, status = CMQP_OK;
+  for (i = 0; i < CMQP_NP; ++i) {
+    float v = p[i];
+    if (v != v) { status |= CMQP_INPUT_FIXED; v = cmqp_p_nominal[i]; }
+    if (v < cmqp_p_lo[i] || v > cmqp_p_hi[i]) { status |= CMQP_INPUT_FIXED; v = clampf(v, cmqp_p_lo[i], cmqp_p_hi[i]); }
+    ps[i] = v;
+  }
+  arg[0] = ps; res[0] = qlu; res[1] = qlu + CMQP_N; res[2] = qlu + CMQP_N + CMQP_M;
+  cmqp_pack(arg, res, iw, w, 0);
+  return status | cmqp_solve(qlu, qlu + CMQP_N, qlu + CMQP_N + CMQP_M, x);
+}

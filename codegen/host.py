@@ -1,0 +1,78 @@
+"""ctypes binding of the generated solver built as a host shared library."""
+from __future__ import annotations
+
+import ctypes
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from codegen import build
+from codegen.emit import SOLVER_SOURCES, SolverSpec, generate
+
+_F = ctypes.POINTER(ctypes.c_float)
+
+
+class CSolver:
+    """The generated C solver, in process.
+
+    Parameters
+    ----------
+    spec : SolverSpec
+        Problem and settings to generate from.
+    folder : str or Path, optional
+        Where to write the C and the library (a temporary directory if None).
+    adm : Admm, optional
+        Precomputed solver constants (skips rho tuning).
+    """
+
+    def __init__(self, spec: SolverSpec, folder=None, adm=None):
+        self._tmp = None
+        if folder is None:
+            self._tmp = tempfile.TemporaryDirectory(prefix="cmqp-")
+            folder = self._tmp.name
+        self.folder = Path(folder)
+        self.spec = spec
+        self.meta = generate(spec, self.folder, adm)
+        lib = build.host_library(self.folder, list(SOLVER_SOURCES), self.folder / "libcmqp.so")
+        self.lib = ctypes.CDLL(str(lib))
+        self.lib.cmqp_solve.argtypes = [_F, _F, _F, _F]
+        self.lib.cmqp_solve_params.argtypes = [_F, _F]
+        self.lib.cmqp_last_violation.restype = ctypes.c_float
+        self.n, self.m, self.n_p = spec.problem.n, spec.problem.m, spec.problem.n_p
+
+    @staticmethod
+    def _ptr(a: np.ndarray):
+        return a.ctypes.data_as(_F)
+
+    def _vec(self, v, size: int) -> np.ndarray:
+        v = np.ascontiguousarray(v, dtype=np.float32).ravel()
+        if v.size != size:
+            raise ValueError(f"expected {size} values, got {v.size}")
+        return v
+
+    def solve(self, q, l, u) -> tuple[np.ndarray, int]:
+        """Solve for (q, l, u); return (x, status)."""
+        q, l, u = self._vec(q, self.n), self._vec(l, self.m), self._vec(u, self.m)
+        x = np.zeros(self.n, dtype=np.float32)
+        st = self.lib.cmqp_solve(self._ptr(q), self._ptr(l), self._ptr(u), self._ptr(x))
+        return x.astype(float), int(st)
+
+    def solve_params(self, params) -> tuple[np.ndarray, int]:
+        """Solve from the problem's parameter vector; return (x, status)."""
+        p = self._vec(params, self.n_p)
+        x = np.zeros(self.n, dtype=np.float32)
+        st = self.lib.cmqp_solve_params(self._ptr(p), self._ptr(x))
+        return x.astype(float), int(st)
+
+    def reset(self) -> None:
+        """Cold-start the next solve."""
+        self.lib.cmqp_reset()
+
+    def set_iters(self, iters: int) -> None:
+        """Set the fixed iteration count."""
+        self.lib.cmqp_set_iters(int(iters))
+
+    @property
+    def last_violation(self) -> float:
+        return float(self.lib.cmqp_last_violation())

@@ -1,0 +1,71 @@
+"""The MPC's QP (``mpc.qp.build``) as a ``QpProblem``.
+
+``mpc_qp: p -> (P, q, A, l, u)`` has P and A independent of p; the generator
+takes them at p = 0 and generates ``p -> (q, l, u)`` as C. The parameter
+ranges the C clamps to are set here from the MPC's settings (``PARAM_RANGES``
+in ``mpc.qp`` overrides them if the MPC ever defines it).
+"""
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from codegen.problem import QpProblem
+
+
+def _ranges(settings, params: dict) -> dict:
+    """name -> (lo, hi, nominal), per entry broadcast."""
+    s = settings
+    cap = s.range_cap
+    return {
+        "v": (-2 * s.max_speed, 2 * s.max_speed, 0.0),
+        "r": (-2 * s.max_yaw_rate, 2 * s.max_yaw_rate, 0.0),
+        "u_prev": (np.array([-s.max_speed, -s.max_speed, -s.max_yaw_rate]),
+                   np.array([s.max_speed, s.max_speed, s.max_yaw_rate]), 0.0),
+        "poc": (0.0, 1.0, 0.0),
+        "free": (0.0, cap, cap),
+        "margin": (0.0, cap, s.margin),
+        "closing": (0.0, 10.0, 0.0),
+        "view_on": (0.0, 1.0, 0.0),
+        "ref0": (-math.pi, math.pi, 0.0),
+        "ref_rate": (-2 * s.omega_max, 2 * s.omega_max, 0.0),
+    }
+
+
+def mpc_problem(settings=None) -> QpProblem:
+    """Build the MPC's QP from ``mpc/`` with its default settings."""
+    from mpc import qp
+    from mpc.settings import MpcSettings
+
+    s = settings or MpcSettings()
+    f = qp.build(s)
+    n_p = f.size1_in(0)
+    P, _, A, _, _ = (np.array(v) for v in f(np.zeros(n_p)))
+    p = ca.SX.sym("p", n_p)
+    _, q, _, lo, up = f(p)
+    pack = ca.Function("pack", [p], [q, lo, up], ["p"], ["q", "l", "u"])
+    rng_tab = getattr(qp, "PARAM_RANGES", None) or _ranges(s, qp.PARAMS)
+    lo_p, hi_p, nom = (np.empty(n_p) for _ in range(3))
+    for name, sl in qp.param_slices().items():
+        a, b, c = rng_tab[name]
+        lo_p[sl], hi_p[sl], nom[sl] = a, b, c
+    sl = qp.param_slices()
+
+    def sample(rng: np.random.Generator, k: int) -> np.ndarray:
+        """Plausible frames: random states, histograms, free space and targets."""
+        out = np.empty((k, n_p))
+        out[:, sl["v"]] = rng.uniform(-1.2, 1.2, (k, 2))
+        out[:, sl["r"]] = rng.uniform(-2, 2, (k, 1))
+        out[:, sl["u_prev"]] = rng.uniform(-1, 1, (k, 3)) * [s.max_speed, s.max_speed, s.max_yaw_rate]
+        out[:, sl["poc"]] = rng.uniform(0, 1, (k, 32)) * (rng.uniform(size=(k, 32)) < 0.6)
+        out[:, sl["free"]] = rng.uniform(0.3, s.range_cap, (k, 16))
+        out[:, sl["margin"]] = np.where(rng.uniform(size=(k, 16)) < 0.2, s.margin_moving, s.margin)
+        out[:, sl["closing"]] = rng.exponential(0.5, (k, 16)) * (rng.uniform(size=(k, 16)) < 0.2)
+        out[:, sl["view_on"]] = (rng.uniform(size=(k, 1)) < 0.6).astype(float)
+        out[:, sl["ref0"]] = rng.uniform(-0.4, 0.4, (k, 1))
+        out[:, sl["ref_rate"]] = rng.uniform(-3, 3, (k, 1))
+        return out
+
+    return QpProblem("mpc", P, A, pack, lo_p, hi_p, nom, sample, 3)
