@@ -1,0 +1,149 @@
+"""The harness wired to the real simulator (eval/harness/simhook.py)."""
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from eval.harness import (LocalExecutor, DaskExecutor, PROTOCOLS, ResultStore, SweepSettings, all_cells,
+                          comparable_rows, run_sweep)
+from eval.harness import simhook
+from eval.harness.protocols import Cell
+from eval.sim import Scenario, run_episode
+
+
+def short(cell, duration):
+    return Cell(cell.protocol, cell.cell, cell.policy, {**cell.params, "duration": duration})
+
+
+@pytest.mark.parametrize("pid", list(PROTOCOLS))
+def test_every_cell_builds_a_scenario_and_policy(pid):
+    for cell in PROTOCOLS[pid].make_cells(extended=True):
+        sc = simhook.scenario_for(cell)
+        assert isinstance(sc, Scenario) and sc.name == pid
+        p = cell.params
+        opts = sc.people[0].options
+        if pid == "focus":
+            assert opts["circle_radius"] == p["radius"] and opts["speed"] == p["speed"]
+        if "approach_speed" in p:
+            assert opts["speed"] == p["approach_speed"]
+        if "duration" in p:
+            assert sc.duration == p["duration"]
+        if "pursuer_speed" in p:
+            assert opts["mean_speed"] == p["pursuer_speed"]
+        assert simhook.policy_for(cell).variant.value == cell.policy
+        assert simhook.wired(cell) == (True, "")
+
+
+def test_calibration_reaches_the_people():
+    cell = PROTOCOLS["open-space"].make_cells()[0]
+    sc = simhook.scenario_for(cell, {"chaser_reaction": 0.9, "chaser_accel": 2.0})
+    assert sc.people[0].params.reaction == 0.9 and sc.people[0].params.accel == 2.0
+    focus = simhook.scenario_for(PROTOCOLS["focus"].make_cells()[0], {"circle_reversal_interval": 7.0})
+    assert focus.people[0].options["reversal_interval"] == 7.0
+
+
+def test_unknown_policy_and_lazy_mpc():
+    cell = PROTOCOLS["maze"].make_cells()[0]
+    with pytest.raises(ValueError, match="unknown policy"):
+        simhook.policy_for(cell.with_policy("nope"))
+    try:
+        pol = simhook.policy_for(cell.with_policy("mpc-avoid"))
+    except NotImplementedError:
+        pytest.skip("mpc not importable here")
+    assert hasattr(pol, "step")
+
+
+def _episode(cell, seed):
+    tr = run_episode(simhook.scenario_for(cell), simhook.policy_for(cell), seed, log_frames=False)
+    return tr, simhook.outcome_from(tr, cell)
+
+
+def test_detection_outcome_on_a_real_episode():
+    cell = PROTOCOLS["detection"].make_cells()[0]
+    tr, out = _episode(cell, 12345)
+    assert out["outcome"] in {"detected", "false_detection", "caught", "missed"}
+    if out["success"]:
+        k = next(k for k, d in enumerate(tr.diagnostics) if d["state"] == "focus")
+        assert tr.frame_t[k] == out["detect_time"] < tr.flight_time
+        assert simhook._in_view(tr, tr.diagnostics[k], k)
+
+
+def test_focus_outcomes_on_real_episodes():
+    cells = {c.cell: short(c, 6.0) for c in PROTOCOLS["focus"].make_cells()}
+    _, far = _episode(cells["r3.0"], 1)
+    assert far["outcome"] == "never_detected" and not far["success"]
+    tr, near = _episode(cells["r2.0"], 1)
+    assert near["outcome"] in {"kept", "lost"}
+    if near["outcome"] == "kept":
+        first = near["acquire_time"]
+        after = [d["state"] for t, d in zip(tr.frame_t, tr.diagnostics) if t >= first]
+        assert set(after) == {"focus"}
+
+
+def test_crash_and_flight_time_outcomes():
+    slow = short(PROTOCOLS["avoid-stop"].make_cells()[0], 4.0)
+    _, out = _episode(slow, 3)
+    assert out["success"] == (out["outcome"] == "success") and out["min_separation"] > 0
+    cage = short(PROTOCOLS["cage"].make_cells()[0], 3.0)
+    tr, out = _episode(cage, 3)
+    assert out["possible_time"] == 3.0 and 0 < out["flight_time"] <= 3.0
+    assert out["success"] == (tr.outcome == "survived")
+    assert out["outcome"] == ("success" if out["success"] else tr.outcome)
+
+
+def test_episode_function_reports_compute_time():
+    out = simhook.simulator_episode(short(PROTOCOLS["avoid-wall"].make_cells()[0], 1.0), 5)
+    assert 0 < out["compute_time_per_step"] < 0.1 and out["outcome"]
+
+
+TINY = [short(c, 1.5) for c in all_cells(["avoid-stop"])[:2]] + [short(PROTOCOLS["focus"].make_cells()[1], 1.5)]
+TINY_SWEEP = SweepSettings(runs=2, chunk_size=2, progress=False, settings=simhook.settings())
+
+
+def test_local_pool_and_dask_give_identical_rows(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with LocalExecutor(max_workers=2) as ex:
+        local = run_sweep(TINY, "sim", tmp_path / "local", TINY_SWEEP, executor=ex)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        with DaskExecutor(cluster) as ex:
+            dask = run_sweep(TINY, "sim", tmp_path / "dask", TINY_SWEEP, executor=ex)
+    rows = comparable_rows(local.table)
+    assert len(rows) == 6 and all(r["outcome"] != "error" for r in rows)
+    assert rows == comparable_rows(dask.table)
+
+
+KILL_SCRIPT = textwrap.dedent("""
+    import sys
+    from eval.harness import SweepSettings, all_cells, run_sweep
+    from eval.harness.protocols import Cell
+    cells = [Cell(c.protocol, c.cell, c.policy, {**c.params, "duration": 1.0}) for c in all_cells(["avoid-wall"])]
+    res = run_sweep(cells, "sim", sys.argv[1], SweepSettings(runs=4, progress=False, chunk_size=2),
+                    executor="serial")
+    print(res.computed, res.reused, res.table.num_rows)
+""")
+
+
+def test_kill_and_resume_with_the_simulator(tmp_path):
+    script = tmp_path / "sweep.py"
+    script.write_text(KILL_SCRIPT)
+    out = tmp_path / "res"
+    env = {**os.environ, "PYTHONPATH": os.getcwd() + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    proc = subprocess.Popen([sys.executable, str(script), str(out)], env=env)
+    deadline = time.time() + 40
+    chunks = lambda: list(out.glob("**/*.parquet")) if out.exists() else []  # noqa: E731
+    while time.time() < deadline and proc.poll() is None and len(chunks()) < 3:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    total = 9 * 4
+    done = ResultStore(out, {}).read().num_rows
+    assert 0 < done < total
+    again = subprocess.run([sys.executable, str(script), str(out)], env=env, capture_output=True,
+                           text=True, check=True)
+    assert again.stdout.split() == [str(total - done), str(done), str(total)]
