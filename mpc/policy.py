@@ -12,6 +12,7 @@ from mpc.settings import MpcSettings
 from mpc.solver import OsqpSolver, SolveResult
 from policy import avoidance as av
 from policy.frames import SENSOR_ANGLES
+from policy.inputs import InputGuard
 from policy.perception import Perceiver
 from policy.settings import HeuristicSettings
 from policy.types import Command, Perception, State
@@ -57,14 +58,14 @@ class MpcPolicy:
         self.heuristic_settings = heuristic_settings or HeuristicSettings()
         self.perceiver = Perceiver(self.heuristic_settings, detect=variant == "full")
         self.solver = OsqpSolver(self.settings)
+        self.inputs = InputGuard(self.settings.dt)
         self.fallbacks = 0
         self.reset()
 
     def reset(self) -> None:
         """Forget everything but the counters of a policy's lifetime (fallbacks)."""
         self.perceiver.reset()
-        self._yaw = 0.0
-        self._t: float | None = None
+        self.inputs.reset()
         self._v_world = np.zeros(2)
         self._r = 0.0
         self._omega = 0.0
@@ -78,26 +79,6 @@ class MpcPolicy:
     @property
     def state(self) -> State:
         return self.perceiver.state
-
-    def _clean_inputs(self, yaw, t) -> tuple[float, float, float]:
-        """As HeuristicPolicy: bad yaw keeps the last, bad time advances a frame.
-        Returns (yaw, t, elapsed)."""
-        try:
-            yaw = float(yaw)
-        except (TypeError, ValueError):
-            yaw = math.nan
-        try:
-            t = float(t)
-        except (TypeError, ValueError):
-            t = math.nan
-        if math.isfinite(yaw):
-            self._yaw = yaw
-        dt = self.settings.dt
-        if not math.isfinite(t) or (self._t is not None and t <= self._t):
-            t = dt if self._t is None else self._t + dt
-        elapsed = dt if self._t is None else min(t - self._t, 1.0)
-        self._t = t
-        return self._yaw, t, elapsed
 
     def _observe(self, yaw: float, elapsed: float) -> tuple[np.ndarray, float]:
         """Advance the open-loop estimate by the last command; body-frame v, r."""
@@ -159,7 +140,7 @@ class MpcPolicy:
             Body-frame vx, vy (m/s) and yaw rate (rad/s), finite and bounded.
         """
         s = self.settings
-        yaw, t, elapsed = self._clean_inputs(yaw, t)
+        yaw, t, elapsed = self.inputs.clean(yaw, t)
         p = self.perceiver.update(frames, yaw, t)
         v, r = self._observe(yaw, elapsed)
         view_on, ref0, ref_rate = self._yaw_reference(p, yaw, t)

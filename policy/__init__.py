@@ -16,12 +16,13 @@ from policy.avoidance import (
 )
 from policy.perception import Perceiver
 from policy.heuristic import HeuristicPolicy
+from policy.inputs import InputGuard
 
 __all__ = [
     "BLIND", "BODY_COLUMN_ANGLES", "COLUMN_ANGLES", "FRAME_SHAPE", "HOVER", "N_SEGMENTS",
     "ROW_ANGLES", "SEGMENT_ANGLES", "SEGMENT_WIDTH", "SENSOR_ANGLES", "SENSOR_NAMES",
     "ZONE_ANGLE", "ClusterFeatures", "Command", "Decision", "FocusPID", "HeuristicPolicy",
-    "HeuristicSettings", "Label", "MovingObjectDetector", "Perceiver", "Perception", "State",
+    "HeuristicSettings", "InputGuard", "Label", "MovingObjectDetector", "Perceiver", "Perception", "State",
     "TrackedObject", "Variant", "approach_angle", "cluster", "cluster_features", "column_poc",
     "decide", "focus_error", "is_angled_wall", "outer_center", "poc", "polar_segments",
     "sanitize", "smooth",

@@ -8,6 +8,7 @@ import numpy as np
 
 from policy import avoidance as av
 from policy.focus import FocusPID, focus_error
+from policy.inputs import InputGuard
 from policy.perception import Perceiver
 from policy.settings import HeuristicSettings
 from policy.types import Command, Perception, State, Variant
@@ -39,13 +40,13 @@ class HeuristicPolicy:
         self.variant = Variant(variant)
         self.perceiver = Perceiver(self.settings, detect=self.variant is not Variant.AVOID_ONLY)
         self.focus = FocusPID(self.settings)
+        self.inputs = InputGuard(FRAME_PERIOD)
         self.reset()
 
     def reset(self) -> None:
         self.perceiver.reset()
         self.focus.reset()
-        self._yaw = 0.0
-        self._t: float | None = None
+        self.inputs.reset()
         self._segment: int | None = None
         self.perception: Perception | None = None
         self.decision: av.Decision | None = None
@@ -54,22 +55,6 @@ class HeuristicPolicy:
     @property
     def state(self) -> State:
         return self.perceiver.state
-
-    def _clean_inputs(self, yaw, t) -> tuple[float, float]:
-        try:
-            yaw = float(yaw)
-        except (TypeError, ValueError):
-            yaw = math.nan
-        try:
-            t = float(t)
-        except (TypeError, ValueError):
-            t = math.nan
-        if math.isfinite(yaw):
-            self._yaw = yaw
-        if not math.isfinite(t) or (self._t is not None and t <= self._t):
-            t = FRAME_PERIOD if self._t is None else self._t + FRAME_PERIOD
-        self._t = t
-        return self._yaw, t
 
     def _yaw_rate(self, p: Perception) -> float:
         s, v = self.settings, self.variant
@@ -83,7 +68,7 @@ class HeuristicPolicy:
         feat = self.perceiver.focus_features
         if feat is None:  # lost for now: keep turning the way the object went
             return self.focus.output
-        return self.focus.update(focus_error(feat.center_col, s), self._t)
+        return self.focus.update(focus_error(feat.center_col, s), self.inputs.t)
 
     def _avoid(self) -> bool:
         v = self.variant
@@ -111,7 +96,7 @@ class HeuristicPolicy:
             Body-frame vx, vy (m/s) and yaw rate (rad/s).
         """
         s = self.settings
-        yaw, t = self._clean_inputs(yaw, t)
+        yaw, t, _ = self.inputs.clean(yaw, t)
         p = self.perceiver.update(frames, yaw, t)
         yaw_rate = self._yaw_rate(p)
         vx = vy = 0.0
