@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from eval.sim.planner import GridPlanner
-from eval.sim.world import World, segment_distance, segments_block
+from eval.sim.world import World, crosses, nearest_distance, segment_list
 
 
 @dataclass(frozen=True)
@@ -45,6 +45,7 @@ class Person:
     def __init__(self, start, heading, params: PersonParams, world: World):
         self.p = params
         self.world = world
+        self.segs = segment_list(world.seg)
         self.x, self.y = float(start[0]), float(start[1])
         self.heading = float(heading)
         self.speed = 0.0
@@ -79,26 +80,30 @@ class Person:
         self.x, self.y = self._respect_walls(nx, ny)
 
     def _respect_walls(self, nx, ny):
-        seg = self.world.seg
-        if not len(seg):
+        segs = self.segs
+        if not segs:
             return nx, ny
-        if segments_block(seg, self.xy, (nx, ny)):
+        if crosses(self.x, self.y, nx, ny, segs):
             self.speed = 0.0  # never step through a wall
             return self.x, self.y
-        # Push the cylinder out of any wall it overlaps.
+        r = self.p.radius
+        if nearest_distance(nx, ny, segs) >= r:
+            return nx, ny
+        # Push the cylinder out of the walls it overlaps (nearest first).
         for _ in range(2):
-            d = segment_distance((nx, ny), seg)
-            k = int(np.argmin(d))
-            if d[k] >= self.p.radius:
+            best, bx, by = math.inf, 0.0, 0.0
+            for x0, y0, x1, y1 in segs:
+                ex, ey = x1 - x0, y1 - y0
+                ee = max(ex * ex + ey * ey, 1e-12)
+                s = min(max(((nx - x0) * ex + (ny - y0) * ey) / ee, 0.0), 1.0)
+                cx, cy = x0 + s * ex, y0 + s * ey
+                d = math.hypot(nx - cx, ny - cy)
+                if d < best:
+                    best, bx, by = d, cx, cy
+                    nxn, nyn = ((nx - cx) / d, (ny - cy) / d) if d > 1e-9 else (-ey / math.sqrt(ee), ex / math.sqrt(ee))
+            if best >= r:
                 break
-            p, q = seg[k]
-            e = q - p
-            s = np.clip(np.dot((nx, ny) - p, e) / max(np.dot(e, e), 1e-12), 0, 1)
-            c = p + s * e
-            n = np.array([nx, ny]) - c
-            nn = np.linalg.norm(n)
-            n = n / nn if nn > 1e-9 else np.array([-e[1], e[0]]) / np.linalg.norm(e)
-            nx, ny = c + n * self.p.radius
+            nx, ny = bx + nxn * r, by + nyn * r
         return float(nx), float(ny)
 
 
@@ -240,7 +245,7 @@ class Chaser(Person):
         goal = (gx, gy)
         if self.planner is not None and t >= self.replan_at:
             # Re-plan at 10 Hz (a choice): people do not re-think every 10 ms.
-            blocked = segments_block(self.world.seg, self.xy, goal)
+            blocked = crosses(self.x, self.y, goal[0], goal[1], self.segs)
             self.wp = self.planner.waypoint(self.xy, goal) if blocked else None
             self.replan_at = t + 0.1
         if self.wp is not None:

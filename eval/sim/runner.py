@@ -24,7 +24,7 @@ from eval.sim.people import Approach, Chaser, Circle
 from eval.sim.planner import GridPlanner
 from eval.sim.scenario import Scenario
 from eval.sim.sensor import ToFDeck
-from eval.sim.world import segment_distance
+from eval.sim.world import nearest_distance, segment_list
 
 OUTCOMES = ("survived", "caught", "crash_wall", "motors_stopped")
 
@@ -118,7 +118,7 @@ def build_people(sc: Scenario, rng: np.random.Generator):
 
 
 def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
-                log_frames: bool = True) -> Trajectory:
+                log_frames: bool = True, stop_on_crash: bool = True) -> Trajectory:
     """Fly one episode.
 
     Parameters
@@ -135,6 +135,10 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
         Show a tqdm bar over simulated time.
     log_frames : bool
         Keep the frame sets in the log (memory: 1 KB a frame).
+    stop_on_crash : bool
+        End at the first crash (the thesis's rule). False flies on to the end
+        (benchmarks); the outcome, flight time and crash point stay those of
+        the first crash, and later contacts are not logged as events.
 
     Returns
     -------
@@ -152,7 +156,7 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     diag_fn = getattr(policy, "diagnostics", None)
     world = sc.world
     walls_at_height = (world.zlo <= sc.height) & (world.zhi >= sc.height)
-    wall_seg = world.seg[walls_at_height]
+    wall_seg = segment_list(world.seg[walls_at_height])
     cap = [sc.capture_radius if sc.capture_radius is not None else p.p.radius + sc.drone_radius
            for p in people]
 
@@ -203,18 +207,18 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
             min_sep = min(min_sep, d - p.p.radius)
             if d < r and outcome == "survived":
                 outcome = "caught"
-        if outcome == "survived" and len(wall_seg):
-            if segment_distance((s.x, s.y), wall_seg).min() < sc.drone_radius:
+        if outcome == "survived" and wall_seg:
+            if nearest_distance(s.x, s.y, wall_seg) < sc.drone_radius:
                 outcome = "crash_wall"
         if outcome == "survived" and fm.motors_stopped(s, fp):
             outcome = "motors_stopped"
-        if outcome != "survived":
+        if outcome != "survived" and crash is None:
             crash = (s.x, s.y)
-            events.append((t + dt, outcome, f"drone at ({s.x:.2f}, {s.y:.2f})"))
-            break
-    flight_time = ts[-1] if ts else 0.0
-    if outcome == "survived":
-        flight_time = sc.duration
+            crash_time = t + dt
+            events.append((crash_time, outcome, f"drone at ({s.x:.2f}, {s.y:.2f})"))
+            if stop_on_crash:
+                break
+    flight_time = sc.duration if crash is None else crash_time
     params = {k: getattr(fp, k) for k in sorted(sc.randomise)}
     params["latency"] = latency
     n_ppl = len(people)

@@ -102,6 +102,8 @@ class ToFDeck:
         self.axes = rot[:, :, 0]  # sensor boresights in the body frame, (4, 3)
         self.body_origins = self.axes * params.offset  # (4, 3)
         self.n_sub = local.shape[2]
+        # No target of reflectance <= 1 is seen beyond this (m).
+        self.max_range = params.range_white * np.sqrt(1.0 / WHITE) + 0.1
 
     def ideal(self, world: World, pose, people=None):
         """Noise-free frame set: closest in-range sub-ray hit per zone.
@@ -128,7 +130,7 @@ class ToFDeck:
         dirs = self.body_dirs.reshape(-1, 3) @ r.T
         org = np.repeat(self.body_origins @ r.T, N_ROWS * N_COLS * self.n_sub, axis=0)
         org += (x, y, z)
-        t, cls, refl = cast(world, org, dirs, people)
+        t, cls, refl = cast(world, org, dirs, people, max_range=self.max_range)
         refl = np.where(cls == PERSON, self.p.person_reflectance, refl)
         limit = self.p.range_white * np.sqrt(np.where(cls == NONE, 0.0, refl) / WHITE)
         if self.p.depth_mode == "perpendicular":

@@ -8,6 +8,7 @@ ceiling (z = ``ceiling``, ``None`` for none) are infinite planes.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -84,7 +85,7 @@ def box_faces(centre, size, yaw=0.0, zlo=0.0):
     return segs, np.array([cx, cy, hx, hy, yaw, zlo + size[2]])
 
 
-def cast(world: World, origins, dirs, people=None):
+def cast(world: World, origins, dirs, people=None, max_range=None):
     """Cast rays and return the first hit of each.
 
     Parameters
@@ -97,6 +98,9 @@ def cast(world: World, origins, dirs, people=None):
         Unit ray directions, shape (R, 3).
     people : numpy.ndarray or None
         Cylinders as rows (x, y, radius, z_top), shape (P, 4); bottoms on the floor.
+    max_range : float or None
+        Hits beyond this distance may be missed (faces farther from the
+        origins are skipped); None casts against every face.
 
     Returns
     -------
@@ -121,9 +125,16 @@ def cast(world: World, origins, dirs, people=None):
             tc = np.where(d[:, 2] > 0, (world.ceiling - o[:, 2]) / d[:, 2], np.inf)
             _take(t, cls, refl, tc, CEILING, world.ceiling_reflectance)
         # Vertical faces: solve o + t d = p + s (q - p) in the floor plan, (R, W).
-        if len(world.seg):
-            p = world.seg[:, 0]
-            e = world.seg[:, 1] - p
+        seg, zlo, zhi, wr = world.seg, world.zlo, world.zhi, world.reflectance
+        if max_range is not None and len(seg):
+            # Skip faces no ray can reach: they cost most of the time in big rooms.
+            c = o.mean(axis=0)
+            spread = float(np.abs(o[:, :2] - c[:2]).max())
+            keep = segment_distance(c[:2], seg) <= max_range + spread
+            seg, zlo, zhi, wr = seg[keep], zlo[keep], zhi[keep], wr[keep]
+        if len(seg):
+            p = seg[:, 0]
+            e = seg[:, 1] - p
             dx, dy = d[:, 0:1], d[:, 1:2]
             den = dx * e[:, 1] - dy * e[:, 0]
             wx = p[:, 0] - o[:, 0:1]
@@ -131,11 +142,11 @@ def cast(world: World, origins, dirs, people=None):
             tw = (wx * e[:, 1] - wy * e[:, 0]) / den
             sw = (wx * dy - wy * dx) / den
             z = o[:, 2:3] + tw * d[:, 2:3]
-            ok = (tw > 1e-9) & (sw >= 0) & (sw <= 1) & (z >= world.zlo) & (z <= world.zhi)
+            ok = (tw > 1e-9) & (sw >= 0) & (sw <= 1) & (z >= zlo) & (z <= zhi)
             tw = np.where(ok, tw, np.inf)
             j = np.argmin(tw, axis=1)
             tj = tw[np.arange(n), j]
-            _take(t, cls, refl, tj, WALL, world.reflectance[j])
+            _take(t, cls, refl, tj, WALL, wr[j])
         # Box tops: horizontal rectangles.
         for k, (cx, cy, hx, hy, yaw, zt) in enumerate(world.tops):
             tt = np.where(d[:, 2] < 0, (zt - o[:, 2]) / d[:, 2], np.inf)
@@ -220,3 +231,41 @@ def segments_block(seg, a, b):
         u = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / den
         s = (w[:, 0] * d[1] - w[:, 1] * d[0]) / den
     return bool(np.any((u >= 0) & (u <= 1) & (s >= 0) & (s <= 1)))
+
+
+def segment_list(seg):
+    """Segments as a list of (x0, y0, x1, y1) floats, for the scalar helpers below
+    (for a handful of segments plain Python beats numpy's call overhead)."""
+    return [tuple(map(float, s)) for s in np.asarray(seg, float).reshape(-1, 4)]
+
+
+def nearest_distance(x, y, segs):
+    """Smallest floor-plan distance from (x, y) to the segments of :func:`segment_list` (m)."""
+    best = math.inf
+    for x0, y0, x1, y1 in segs:
+        ex, ey = x1 - x0, y1 - y0
+        wx, wy = x - x0, y - y0
+        ee = ex * ex + ey * ey
+        s = (wx * ex + wy * ey) / ee if ee > 1e-12 else 0.0
+        s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+        dx, dy = wx - s * ex, wy - s * ey
+        d = dx * dx + dy * dy
+        if d < best:
+            best = d
+    return math.sqrt(best)
+
+
+def crosses(ax, ay, bx, by, segs):
+    """Whether the path (ax, ay)-(bx, by) crosses any segment of :func:`segment_list`."""
+    dx, dy = bx - ax, by - ay
+    for x0, y0, x1, y1 in segs:
+        ex, ey = x1 - x0, y1 - y0
+        den = dx * ey - dy * ex
+        if den == 0.0:
+            continue
+        wx, wy = x0 - ax, y0 - ay
+        u = (wx * ey - wy * ex) / den
+        s = (wx * dy - wy * dx) / den
+        if 0.0 <= u <= 1.0 and 0.0 <= s <= 1.0:
+            return True
+    return False
