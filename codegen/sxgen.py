@@ -20,8 +20,13 @@ from codegen.admm import Admm
 GEN_NAME = "cmqp_gen"
 
 
-def sparse_dm(M: np.ndarray) -> ca.DM:
-    """A CasADi DM holding only the nonzeros of ``M``."""
+def sparse_dm(M: np.ndarray, rel: float = 1e-9) -> ca.DM:
+    """A CasADi DM of the entries of ``M`` above ``rel * max|M|``.
+
+    Smaller ones are below float32 resolution in every product (and below
+    float's range, for the KKT inverse's round-off entries).
+    """
+    M = np.where(np.abs(M) > rel * np.abs(M).max(), M, 0.0)
     S = sp.csc_matrix(M)
     S.eliminate_zeros()
     spy = ca.Sparsity(S.shape[0], S.shape[1], S.indptr.tolist(), S.indices.tolist())

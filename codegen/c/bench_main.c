@@ -1,0 +1,80 @@
+/* Test image: solves the embedded instances, prints each result and its
+ * SysTick count, checks against the expected results and exits with the
+ * number of mismatches (0: all agree). */
+#include "instances.h"
+#include "semihost.h"
+
+int solver_solve(const float *q, const float *l, const float *u, float *x);
+int solver_solve_params(const float *p, float *x);
+void solver_reset(void);
+
+#define SYST_CSR (*(volatile unsigned int *)0xE000E010)
+#define SYST_RVR (*(volatile unsigned int *)0xE000E014)
+#define SYST_CVR (*(volatile unsigned int *)0xE000E018)
+
+static char line[32 + 9 * INST_N];
+static float x[INST_N];
+
+static unsigned long long ticks_now(void) { /* down-counter plus wraps, race-free */
+  unsigned int w, c;
+  do { w = systick_wraps; c = SYST_CVR; } while (w != systick_wraps);
+  return ((unsigned long long)w << 24) + (0xFFFFFFu - c);
+}
+
+static char *put_uint(char *p, unsigned long long v) {
+  char tmp[24];
+  int k = 0;
+  do { tmp[k++] = (char)('0' + (int)(v % 10u)); v /= 10u; } while (v);
+  while (k) *p++ = tmp[--k];
+  return p;
+}
+
+static char *put_hex(char *p, unsigned int v) {
+  int k;
+  for (k = 28; k >= 0; k -= 4) *p++ = "0123456789abcdef"[(v >> k) & 0xFu];
+  return p;
+}
+
+static int report(const char *tag, int i, int status, unsigned long long ticks, const float *expect, float tol) {
+  char *p = line;
+  int j, bad = 0;
+  union { float f; unsigned int u; } b;
+  *p++ = tag[0]; *p++ = ' ';
+  p = put_uint(p, (unsigned long long)i); *p++ = ' ';
+  p = put_uint(p, (unsigned long long)status); *p++ = ' ';
+  p = put_uint(p, ticks);
+  for (j = 0; j < INST_N; ++j) {
+    float d = x[j] - expect[j], a = expect[j] < 0.0f ? -expect[j] : expect[j];
+    b.f = x[j];
+    *p++ = ' ';
+    p = put_hex(p, b.u);
+    if (!(d <= tol * (1.0f + a) && -d <= tol * (1.0f + a))) bad = 1;
+  }
+  *p++ = '\n'; *p = 0;
+  sh_write0(line);
+  return bad;
+}
+
+int main(void) {
+  int i, bad = 0;
+  SYST_RVR = 0xFFFFFFu;
+  SYST_CVR = 0u;
+  SYST_CSR = 7u; /* processor clock, interrupt on wrap, enabled */
+  for (i = 0; i < INST_COUNT; ++i) {
+    unsigned long long t0 = ticks_now(), t1;
+    int st = solver_solve(inst_q[i], inst_l[i], inst_u[i], x);
+    t1 = ticks_now();
+    bad += report("r", i, st, t1 - t0, expect_x[i], inst_tol[i]);
+  }
+#if INST_PCOUNT > 0
+  solver_reset();
+  for (i = 0; i < INST_PCOUNT; ++i) {
+    unsigned long long t0 = ticks_now(), t1;
+    int st = solver_solve_params(inst_p[i], x);
+    t1 = ticks_now();
+    bad += report("p", i, st, t1 - t0, expect_px[i], inst_ptol[i]);
+  }
+#endif
+  sh_write0(bad ? "done mismatch\n" : "done ok\n");
+  return bad;
+}

@@ -1,0 +1,7 @@
+/* Semihosting for the test images (never used by the solver). */
+#ifndef SEMIHOST_H
+#define SEMIHOST_H
+void sh_write0(const char *s);
+void sh_exit(int status) __attribute__((noreturn));
+extern volatile unsigned int systick_wraps;
+#endif

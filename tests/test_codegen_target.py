@@ -1,0 +1,77 @@
+"""The generated solver cross-compiled for the Cortex-M4F and run on QEMU's
+netduinoplus2 (STM32F405): same results as the host build, no double."""
+import numpy as np
+import pytest
+
+from codegen import build, target
+from codegen.emit import SolverSpec
+from codegen.host import CSolver
+from codegen.problem import sample_problem
+
+pytestmark = pytest.mark.skipif(
+    not build.have_arm(),
+    reason="arm-none-eabi-gcc or qemu-system-arm missing "
+    "(apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm)")
+
+TOL = 1e-4  # ARM vs host float32, relative to 1 + |x|
+
+
+def bad_instances(pr, rng, k):
+    """(q, l, u) with NaN, infinities and huge values sprinkled in."""
+    q, l, u = (np.array(a) for a in pr.vectors(pr.sample(rng, k)))
+    for a in (q, l, u):
+        for row in a:
+            row[rng.choice(row.size, 3, replace=False)] = rng.choice([np.nan, np.inf, -np.inf, 1e12, -1e12], 3)
+    return q, l, u
+
+
+@pytest.fixture(scope="module")
+def image(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("cmqp_arm")
+    pr = sample_problem()
+    cs = CSolver(SolverSpec(pr, iters=25), folder=folder)
+    rng = np.random.default_rng(11)
+    q, l, u = pr.vectors(pr.sample(rng, 40))
+    bq, bl, bu = bad_instances(pr, rng, 10)
+    q, l, u = np.vstack([q, bq]), np.vstack([l, bl]), np.vstack([u, bu])
+    params = pr.sample(rng, 8)
+    params[4:, [0, 2, 7]] = [np.nan, np.inf, -1e9]
+    cs.reset()
+    host = [cs.solve(q[i], l[i], u[i]) for i in range(len(q))]
+    cs.reset()
+    host_p = [cs.solve_params(p) for p in params]
+    # Bad inputs: only finite and flagged (their iterates amplify rounding).
+    tol = np.r_[np.full(40, TOL), np.full(10, 1e30)]
+    tol_p = np.r_[np.full(4, TOL), np.full(4, 1e30)]
+    target.write_instances(folder, q, l, u, np.array([h[0] for h in host]), tol,
+                           params, np.array([h[0] for h in host_p]), tol_p)
+    elf = target.build_cmqp_image(folder)
+    return folder, elf, host, host_p, target.run_qemu(elf)
+
+
+def test_no_double_precision_helpers(image):
+    _, elf, *_ = image
+    assert build.check_no_double(elf) == []
+
+
+def test_results_match_the_host_build(image):
+    _, _, host, host_p, run = image
+    assert run.returncode == 0, run.output[-2000:]
+    st, x, ins = run.select("r")
+    assert len(st) == len(host)
+    assert np.array_equal(st[:40], [h[1] for h in host[:40]])
+    assert np.allclose(x[:40], [h[0] for h in host[:40]], atol=TOL, rtol=TOL)
+    st_p, x_p, _ = run.select("p")
+    assert np.array_equal(st_p[:4], [h[1] for h in host_p[:4]])
+    box = np.tile([1.5, 1.5, 3.5], 10)  # the sample QP's command box
+    assert np.all(np.abs(np.vstack([x, x_p])) <= box * (1 + 1e-6))
+    assert np.all(np.isfinite(x)) and np.all(np.isfinite(x_p))
+    assert np.all(st[40:] & 1) and np.all(st_p[4:] & 1)  # bad inputs flagged
+    assert 5e3 < ins.mean() < 1e6
+
+
+def test_memory_report(image):
+    folder, elf, *_ = image
+    mem = target.memory(folder, elf, ("cmqp_solve", "cmqp_gen_f0"))
+    assert mem["stack"] > 0 and mem["bss"] < 16 * 1024
+
