@@ -127,3 +127,19 @@ def test_summary_is_json():
     tr = run_episode(short("cage", 3.0), Const(), seed=1)
     s = json.loads(json.dumps(tr.summary()))
     assert s["scenario"] == "cage" and s["seed"] == 1 and "latency" in s["params"]
+
+
+@pytest.mark.parametrize("commit, keeps_heading", [(1.0, True), (0.0, False)])
+def test_chaser_commits_to_a_lunge(commit, keeps_heading):
+    sc = load("open-space")
+    ch = Chaser((1.0, 3.5), 1.5, 1.5, 2.0, 0.0, np.random.default_rng(0), replace(PersonParams(), reaction=0.0),
+                sc.world, None, commit_distance=commit)
+    t = 0.0
+    while math.hypot(ch.x - 3.5, ch.y - 3.5) > 0.9:  # walk at a drone hovering at (3.5, 3.5)
+        ch.step(t, 0.01, (3.5, 3.5))
+        t += 0.01
+    h0 = ch.heading
+    for _ in range(30):  # the drone dodges 1 m sideways
+        ch.step(t, 0.01, (3.5, 4.5))
+        t += 0.01
+    assert (abs(ch.heading - h0) < 1e-9) == keeps_heading

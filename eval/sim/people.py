@@ -215,10 +215,16 @@ class Chaser(Person):
         Source of the speed draws.
     planner : GridPlanner or None
         Shortest paths through free space when the drone is not in sight.
+    commit_distance : float
+        Within this distance of the drone (as seen) the person commits to a
+        straight lunge through where it was, for the time it takes to walk
+        twice this distance, then turns and re-acquires: a person cannot
+        re-aim at a drone dodging at arm's length (choice; 0 gives a pure
+        pursuer that re-aims every step).
     """
 
     def __init__(self, start, mean_speed, peak_speed, speed_period, t_start, rng,
-                 params, world, planner: GridPlanner | None):
+                 params, world, planner: GridPlanner | None, commit_distance: float = 1.0):
         super().__init__(start, 0.0, params, world)
         self.mean, self.peak = float(mean_speed), float(max(peak_speed, mean_speed))
         self.period = float(speed_period)
@@ -229,6 +235,8 @@ class Chaser(Person):
         self.next_draw = 0.0
         self.v = self.mean
         self.wp, self.replan_at = None, 0.0
+        self.commit_distance = float(commit_distance)
+        self.commit_heading, self.commit_until = 0.0, -1.0
 
     def desired(self, t, drone_xy):
         self.history.append((t, drone_xy[0], drone_xy[1]))
@@ -242,7 +250,14 @@ class Chaser(Person):
             self.next_draw = t + self.period
         if t < self.t_start:
             return self.heading, 0.0
+        if t < self.commit_until:
+            return self.commit_heading, self.v
         goal = (gx, gy)
+        dist = math.hypot(gx - self.x, gy - self.y)
+        if dist < self.commit_distance and not crosses(self.x, self.y, gx, gy, self.segs):
+            self.commit_heading = math.atan2(gy - self.y, gx - self.x)
+            self.commit_until = t + 2 * self.commit_distance / max(self.v, 0.1)
+            return self.commit_heading, self.v
         if self.planner is not None and t >= self.replan_at:
             # Re-plan at 10 Hz (a choice): people do not re-think every 10 ms.
             blocked = crosses(self.x, self.y, goal[0], goal[1], self.segs)

@@ -106,7 +106,8 @@ def build_people(sc: Scenario, rng: np.random.Generator):
             if planner is None:
                 planner = GridPlanner(sc.world, clearance=spec.params.radius + 0.05)
             out.append(Chaser(o["start"], o["mean_speed"], o["peak_speed"], o["speed_period"],
-                              rng.uniform(*o["t_start"]), rng, spec.params, sc.world, planner))
+                              rng.uniform(*o["t_start"]), rng, spec.params, sc.world, planner,
+                              o["commit_distance"]))
         elif spec.behaviour == "approach":
             out.append(Approach(o["start"], o["target"] or sc.start, o["speed"],
                                 rng.uniform(*o["t_start"]), o["through"], spec.params, sc.world))

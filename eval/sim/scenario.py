@@ -270,14 +270,15 @@ def _world(t: _Table) -> World:
 _PERSON_OPTIONS = {
     # behaviour: {option: kind}; kind "num", "range" (number or [lo, hi]), "vec2", "bool"
     "chase": {"start": "vec2", "mean_speed": "num", "peak_speed": "num", "speed_period": "num",
-              "t_start": "range"},
+              "t_start": "range", "commit_distance": "num"},
     "approach": {"start": "vec2", "target": "vec2", "speed": "num", "t_start": "range",
                  "through": "bool"},
     "circle": {"centre": "vec2", "circle_radius": "num", "speed": "num", "angle_deg": "range",
                "reversal_interval": "num"},
 }
 _PERSON_DEFAULTS = {
-    "chase": {"mean_speed": 1.5, "peak_speed": 2.0, "speed_period": 2.0, "t_start": (0.0, 0.0)},
+    "chase": {"mean_speed": 1.5, "peak_speed": 2.0, "speed_period": 2.0, "t_start": (0.0, 0.0),
+              "commit_distance": 1.0},
     "approach": {"target": None, "speed": 1.5, "t_start": (0.0, 0.0), "through": False},
     "circle": {"centre": None, "speed": 2.0, "angle_deg": (0.0, 360.0), "reversal_interval": 4.0},
 }
