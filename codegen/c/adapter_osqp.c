@@ -7,7 +7,8 @@ int solver_solve_params(const float *p, float *x);
 void solver_reset(void);
 
 int solver_solve(const float *q, const float *l, const float *u, float *x) {
-  OSQPInt i, n = solver.work->data->n;
+  int i; /* INST_N: the QP size, from instances.h */
+  const int n = OSQP_N;
   osqp_update_data_vec(&solver, q, l, u);
   osqp_solve(&solver);
   for (i = 0; i < n; ++i) x[i] = solver.solution->x[i];

@@ -1,0 +1,35 @@
+"""``catchme codegen``: write the C folder, or benchmark it (``bench``)."""
+from __future__ import annotations
+
+import argparse
+
+
+def _run(args: argparse.Namespace) -> int:
+    if args.action == "bench":
+        from codegen import bench
+        return bench.main(args.problem, args.iters, args.instances, args.json, args.workdir)
+    if not args.out:
+        print("catchme codegen: --out DIR is required (or use 'catchme codegen bench')")
+        return 2
+    from codegen.emit import SolverSpec, generate
+    from codegen.problem import get_problem
+    meta = generate(SolverSpec(get_problem(args.problem), iters=args.iters), args.out)
+    print(f"wrote {args.out}: {meta['problem']} QP, n={meta['n']}, m={meta['m']}, "
+          f"{meta['iters']} iterations, rho {meta['rho']:.3g}; API in cmqp.h, sources {' '.join(meta['sources'])}")
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add the ``codegen`` command."""
+    p = subparsers.add_parser("codegen", help="float32 embedded C solver for the MPC's QP (STM32F405)",
+                              description="Write the self-contained C folder (--out DIR), or "
+                              "'bench': build host and ARM, run QEMU, print the table and write JSON.")
+    p.add_argument("action", nargs="?", choices=("write", "bench"), default="write")
+    p.add_argument("--out", help="folder for the generated C")
+    p.add_argument("--problem", choices=("auto", "mpc", "test"), default="auto",
+                   help="the MPC's QP (auto: when mpc/ provides it) or the documented test QP")
+    p.add_argument("--iters", type=int, default=25, help="fixed ADMM iteration count (default 25)")
+    p.add_argument("--instances", type=int, default=200, help="bench: instances (default 200)")
+    p.add_argument("--json", default="codegen-bench.json", help="bench: JSON output path")
+    p.add_argument("--workdir", help="bench: keep the builds here (default: a temporary directory)")
+    p.set_defaults(func=_run)
