@@ -67,7 +67,8 @@ def test_frames_at_15_hz_with_latency():
     (Silent(), "motors_stopped"),  # never a setpoint: watchdog after 2 s
 ])
 def test_outcomes_without_people(cmd, outcome):
-    tr = run_episode(short("open-space", 8.0, people=False), cmd, seed=2)
+    sc = replace(short("open-space", 8.0, people=False), yaw_range=None)  # facing +x
+    tr = run_episode(sc, cmd, seed=2)
     assert tr.outcome == outcome
     if outcome == "crash_wall":
         x, y = tr.crash_point
@@ -121,6 +122,14 @@ def test_planner_shortest_path_around_wall():
     # Around the inner square through the outer ring: at least 2 * (2.4 + 4.8) / 2 m.
     assert 7.0 < f[i, j] < 9.0
     assert not g.free[g.index((1.2, 3.0))]
+
+
+def test_start_yaw_drawn_per_run():
+    sc = short("cage", 0.5, people=False)
+    yaws = {run_episode(sc, Const(), seed=s).params["start_yaw"] for s in range(3)}
+    assert len(yaws) == 3 and all(0 <= y <= 2 * math.pi for y in yaws)
+    a = run_episode(sc, Const(), seed=1)
+    assert a.pose[0, 3] == pytest.approx(a.params["start_yaw"])
 
 
 def test_summary_is_json():

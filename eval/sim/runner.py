@@ -149,6 +149,7 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     r_par, r_sen, r_ppl = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3))
     fp = fm.sample_params(sc.flight, r_par, sc.randomise)
     latency = float(r_par.uniform(*sc.latency_range))
+    yaw0 = sc.yaw if sc.yaw_range is None else float(r_par.uniform(*sc.yaw_range))
     sp = replace(sc.sensor, latency=latency)
     deck = ToFDeck(sp)
     people = build_people(sc, r_ppl)
@@ -161,7 +162,7 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     cap = [sc.capture_radius if sc.capture_radius is not None else p.p.radius + sc.drone_radius
            for p in people]
 
-    s = fm.initial_state(sc.start[0], sc.start[1], sc.height, sc.yaw)
+    s = fm.initial_state(sc.start[0], sc.start[1], sc.height, yaw0)
     dt = fp.dt
     n = int(round(sc.duration / dt))
     period = 1.0 / sp.rate
@@ -222,6 +223,7 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     flight_time = sc.duration if crash is None else crash_time
     params = {k: getattr(fp, k) for k in sorted(sc.randomise)}
     params["latency"] = latency
+    params["start_yaw"] = yaw0
     n_ppl = len(people)
     return Trajectory(
         scenario=sc.name, seed=int(seed), params=params,

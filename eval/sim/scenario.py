@@ -57,6 +57,7 @@ class Scenario:
     flight: FlightParams = field(default_factory=FlightParams)
     randomise: dict = field(default_factory=lambda: dict(RANDOMISED))
     latency_range: tuple = (0.07, 0.10)  # s, frame latency per run: around the fitted 0.085 s
+    yaw_range: tuple | None = None  # rad, drone start yaw drawn per run; None: ``yaw``
     source: str = ""
 
 
@@ -188,7 +189,9 @@ def parse(data: dict, source: str = "") -> Scenario:
     world = _world(top.table("room"))
     dr = top.table("drone")
     start = dr.vec("start", 2, required=True)
-    yaw = math.radians(dr.num("yaw_deg", 0.0))
+    ylo, yhi = dr.num_or_range("yaw_deg", 0.0)
+    yaw = math.radians(ylo)
+    yaw_range = None if ylo == yhi else (math.radians(ylo), math.radians(yhi))
     height = dr.num("height", 1.0, lo=0.05, hi=10.0)
     radius = dr.num("radius", 0.07, lo=0.0, hi=1.0)
     dr.done()
@@ -214,7 +217,7 @@ def parse(data: dict, source: str = "") -> Scenario:
     return Scenario(name=name, world=world, start=start, yaw=yaw, height=height,
                     duration=duration, people=people, description=desc, variant=variant,
                     drone_radius=radius, capture_radius=cap, sensor=sensor, flight=flight,
-                    randomise=randomise, latency_range=latency, source=source)
+                    randomise=randomise, latency_range=latency, yaw_range=yaw_range, source=source)
 
 
 def _world(t: _Table) -> World:
