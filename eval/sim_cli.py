@@ -15,7 +15,7 @@ import numpy as np
 
 from eval.sim.scenario import DEFAULT_SCENARIO
 
-POLICIES = ("heuristic", "hover")
+POLICIES = ("heuristic", "hover", "mpc")
 
 
 class HoverPolicy:
@@ -27,9 +27,13 @@ class HoverPolicy:
 
 
 def make_policy(name: str, variant: str):
-    """The policy called ``name`` (``heuristic`` in the scenario's variant, or ``hover``)."""
+    """The policy called ``name`` (``heuristic`` in the scenario's variant, ``hover``,
+    or ``mpc``: ``mpc.MpcPolicy``, variant ``avoid`` for the avoid variant, else ``full``)."""
     if name == "hover":
         return HoverPolicy()
+    if name == "mpc":
+        import mpc
+        return mpc.MpcPolicy(variant="avoid" if variant == "avoid" else "full")
     import policy
     return policy.HeuristicPolicy(variant=policy.Variant(variant))
 
@@ -49,7 +53,7 @@ def register(subparsers):
                    help=f"scenario file or shipped name (default {DEFAULT_SCENARIO})")
     p.add_argument("--policy", default="heuristic", choices=POLICIES)
     p.add_argument("--variant", default=None, choices=("full", "search", "focus", "avoid"),
-                   help="heuristic variant (default: the scenario's)")
+                   help="policy variant (default: the scenario's)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--duration", type=float, default=None, help="override the scenario's (s)")
     p.add_argument("--out", default="sim-out", help="output folder (default sim-out)")

@@ -14,6 +14,7 @@ import numpy as np
 
 from mpc.qp import N_PARAMS, N_SEGMENTS, SEGMENT_ANGLES, direction_angles, param_slices
 from mpc.settings import MpcSettings
+from policy.avoidance import BLIND, COLUMN_SEGMENT
 
 _SL = param_slices()
 
@@ -35,6 +36,75 @@ def poc_weights(smoothed, blind) -> np.ndarray:
     if w.size != N_SEGMENTS:
         w = np.ones(N_SEGMENTS)
     return np.where(np.asarray(blind, bool), 0.0, w)
+
+
+def segment_free(column_min) -> np.ndarray:
+    """Per segment, the smallest valid column minimum mapped to it (m), shape (32,).
+
+    ``inf`` where a seen segment's columns saw nothing, NaN for blind segments.
+    (Computed here from ``Perception.column_min``: ``Perception.free_distance``
+    starts its minimum-reduction from -inf and so reads -inf on every seen
+    segment, see docs/mpc.md.)
+    """
+    cm = np.array(column_min, dtype=float)
+    if cm.size != COLUMN_SEGMENT.size:
+        return np.where(BLIND, np.nan, np.inf)
+    cm = np.where(np.isfinite(cm), cm, np.inf).ravel()
+    seg = np.full(N_SEGMENTS, np.inf)
+    np.minimum.at(seg, COLUMN_SEGMENT.ravel(), cm)
+    seg[BLIND] = np.nan
+    return seg
+
+
+def escape_weights(smoothed, free, previous, settings: MpcSettings):
+    """The escape direction and the per-segment weights of the linear cost.
+
+    The direction is the seen segment of least score
+    ``smoothed_j + escape_turn (1 - cos(a_j - a_prev)) / 2
+    - escape_free min(free_j, range_cap) / range_cap
+    + escape_lateral cos^2(a_j - a_threat)``: the thesis's
+    minimum-PoC segment, with a preference for the previous escape direction
+    (hysteresis in place of the regularisation step), for depth, and for
+    leaving at right angles to the nearest threat ``a_threat`` (the segment of
+    largest PoC): an approaching person is escaped sideways, not outrun. The
+    strength is the threat ``T`` = the largest seen smoothed PoC; the weights
+    are ``T`` on the ``escape_width`` segments centred opposite the escape
+    direction, so that ``g = sum_j c_j n_j`` points away from it and the
+    cost ``g . p`` pulls the plan along it. (Feeding the raw PoC histogram
+    instead lets a person in front and a wall behind cancel in ``g``: the
+    drone then backs into the wall instead of leaving sideways.)
+
+    Returns
+    -------
+    weights : numpy.ndarray, shape (32,)
+    segment : int
+        The escape segment (-1: no threat).
+    threat : float
+    """
+    s = settings
+    sm = _finite(smoothed, 1.0, 0.0, 1.0)
+    if sm.size != N_SEGMENTS:
+        return np.zeros(N_SEGMENTS), -1, 0.0
+    seen = ~BLIND
+    threat = float(sm[seen].max())
+    w = np.zeros(N_SEGMENTS)
+    if threat <= s.escape_threshold:
+        return w, -1, threat
+    f = np.array(free, dtype=float).ravel()
+    f = np.where(np.isnan(f), 0.0, f) if f.size == N_SEGMENTS else np.zeros(N_SEGMENTS)
+    depth = np.clip(np.where(np.isposinf(f), s.range_cap, f), 0.0, s.range_cap) / s.range_cap
+    a_threat = SEGMENT_ANGLES[int(np.argmax(np.where(seen, sm, -np.inf)))]
+    score = sm - s.escape_free * depth + s.escape_lateral * np.cos(SEGMENT_ANGLES - a_threat) ** 2
+    if previous is not None and previous >= 0:
+        score = score + s.escape_turn * 0.5 * (1.0 - np.cos(SEGMENT_ANGLES - SEGMENT_ANGLES[previous]))
+    score = np.where(seen, score, np.inf)
+    seg = int(np.argmin(score))
+    strength = (threat - s.escape_threshold) / (1.0 - s.escape_threshold)
+    opp = (seg + N_SEGMENTS // 2) % N_SEGMENTS
+    half = s.escape_width // 2
+    idx = (opp + np.arange(-half, s.escape_width - half)) % N_SEGMENTS
+    w[idx] = strength
+    return w, seg, threat
 
 
 def direction_free(free, blind, settings: MpcSettings) -> np.ndarray:
@@ -88,7 +158,7 @@ def object_terms(tracked_pos, tracked_vel, v_drone, settings: MpcSettings):
 
 
 def pack(settings: MpcSettings, v, r, u_prev, smoothed, blind, free, tracked_pos=None, tracked_vel=None,
-         view_on=False, ref0=0.0, ref_rate=0.0) -> np.ndarray:
+         view_on=False, ref0=0.0, ref_rate=0.0, weights=None) -> np.ndarray:
     """The parameter vector (``mpc.qp.PARAMS`` layout), every entry finite.
 
     Parameters
@@ -108,6 +178,9 @@ def pack(settings: MpcSettings, v, r, u_prev, smoothed, blind, free, tracked_pos
         Whether the view rows are active.
     ref0, ref_rate : float
         Yaw reference: offset now (rad) and rate (rad/s).
+    weights : (32,) array_like, optional
+        Linear-cost weights (``escape_weights``); default the PoC itself
+        (``poc_weights``).
     """
     s = settings
     p = np.zeros(N_PARAMS)
@@ -116,7 +189,8 @@ def pack(settings: MpcSettings, v, r, u_prev, smoothed, blind, free, tracked_pos
     p[_SL["r"]] = _finite([r], 0.0, -2 * s.max_yaw_rate, 2 * s.max_yaw_rate)
     up = _finite(u_prev)[:3]
     p[_SL["u_prev"]] = np.clip(up, [-s.max_speed] * 2 + [-s.max_yaw_rate], [s.max_speed] * 2 + [s.max_yaw_rate])
-    p[_SL["poc"]] = poc_weights(smoothed, blind)
+    w = None if weights is None else _finite(weights, 0.0, 0.0, 1.0)
+    p[_SL["poc"]] = poc_weights(smoothed, blind) if w is None or w.size != N_SEGMENTS else w
     p[_SL["free"]] = direction_free(free, blind, s)
     margin, closing = object_terms(tracked_pos, tracked_vel, v, s)
     p[_SL["margin"]] = margin

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from mpc.model import NU
-from mpc.packing import pack, wrap
+from mpc.packing import escape_weights, pack, segment_free, wrap
 from mpc.settings import MpcSettings
 from mpc.solver import OsqpSolver, SolveResult
 from policy import avoidance as av
@@ -32,8 +32,12 @@ class MpcPolicy:
         no detection (``Perceiver(detect=False)``), yaw held.
     heuristic_settings : HeuristicSettings, optional
         For the perception stages, the search rotation rate and the fallback.
-    solver : {"osqp", "c"}
-        ``"c"`` (the generated embedded solver) is issue 6's.
+        Default: ``HeuristicSettings(avoid_rows=settings.perception_rows)``.
+    solver : {"osqp", "c"} or object
+        ``"osqp"``: ``OsqpSolver``. ``"c"``: the generated embedded C solver
+        (``codegen.policy_solver.CSolverAdapter``, built or taken from its
+        cache; imported only then). An object: anything with
+        ``solve(params) -> SolveResult``.
 
     Notes
     -----
@@ -46,18 +50,23 @@ class MpcPolicy:
     """
 
     def __init__(self, settings: MpcSettings | None = None, variant: str = "full",
-                 heuristic_settings: HeuristicSettings | None = None, solver: str = "osqp"):
+                 heuristic_settings: HeuristicSettings | None = None, solver="osqp"):
         self.settings = settings or MpcSettings()
         if variant not in VARIANTS:
             raise ValueError(f"MpcPolicy: variant must be one of {VARIANTS}, got {variant!r}")
-        if solver == "c":
-            raise NotImplementedError("MpcPolicy(solver='c'): the generated C solver is issue 6 (codegen/)")
-        if solver != "osqp":
-            raise ValueError(f"MpcPolicy: unknown solver {solver!r}")
         self.variant = variant
-        self.heuristic_settings = heuristic_settings or HeuristicSettings()
+        self.heuristic_settings = heuristic_settings or HeuristicSettings(
+            avoid_rows=tuple(self.settings.perception_rows))
         self.perceiver = Perceiver(self.heuristic_settings, detect=variant == "full")
-        self.solver = OsqpSolver(self.settings)
+        if solver == "osqp":
+            self.solver = OsqpSolver(self.settings)
+        elif solver == "c":  # lazy: codegen depends on mpc, and is optional here
+            from codegen.policy_solver import CSolverAdapter
+            self.solver = CSolverAdapter(self.settings)
+        elif hasattr(solver, "solve"):
+            self.solver = solver
+        else:
+            raise ValueError(f"MpcPolicy: unknown solver {solver!r}")
         self.inputs = InputGuard(self.settings.dt)
         self.fallbacks = 0
         self.reset()
@@ -70,6 +79,8 @@ class MpcPolicy:
         self._r = 0.0
         self._omega = 0.0
         self._last_obj: tuple | None = None  # (bearing error, omega, yaw, t) at the last sighting
+        self._escape = -1  # last escape segment (body frame of its frame), -1 none
+        self._escape_yaw = 0.0
         self.command = Command()
         self.perception: Perception | None = None
         self.result: SolveResult | None = None
@@ -117,6 +128,14 @@ class MpcPolicy:
             return True, wrap(err + w * (t - t0) - (yaw - yaw0)), w
         return False, 0.0, 0.0
 
+    def _previous_escape(self, yaw: float) -> int | None:
+        """The last escape segment, re-expressed in the current body frame."""
+        if self._escape < 0:
+            return None
+        from mpc.qp import N_SEGMENTS, SEGMENT_ANGLES
+        a = SEGMENT_ANGLES[self._escape] + self._escape_yaw - yaw
+        return int(np.floor((a % (2 * math.pi)) / (2 * math.pi / N_SEGMENTS))) % N_SEGMENTS
+
     def _fallback(self, p: Perception) -> Command:
         d = av.decide(p.smoothed, None, self.heuristic_settings)
         vx, vy = av.escape_velocity(d.segment, self.heuristic_settings.escape_speed)
@@ -145,9 +164,12 @@ class MpcPolicy:
         v, r = self._observe(yaw, elapsed)
         view_on, ref0, ref_rate = self._yaw_reference(p, yaw, t)
         tr = p.tracked
-        self.params = pack(s, v, r, self.command.as_array(), p.smoothed, p.blind, p.free_distance,
+        free = segment_free(p.column_min)
+        weights, self._escape, _ = escape_weights(p.smoothed, free, self._previous_escape(yaw), s)
+        self._escape_yaw = yaw
+        self.params = pack(s, v, r, self.command.as_array(), p.smoothed, p.blind, free,
                            None if tr is None else tr.position, None if tr is None else tr.velocity,
-                           view_on, ref0, ref_rate)
+                           view_on, ref0, ref_rate, weights)
         res = self.solver.solve(self.params)
         u = res.z[:NU] if res.ok else None
         if u is None or not np.all(np.isfinite(u)):
@@ -182,6 +204,7 @@ class MpcPolicy:
             "solve_time": None if res is None else res.solve_time,
             "slack_obstacle": None if res is None or not res.ok else float(res.z[-2]),
             "slack_view": None if res is None or not res.ok else float(res.z[-1]),
+            "escape_segment": self._escape,
             "fallback": self.used_fallback,
             "fallbacks": self.fallbacks,
             "params": None if sl is None else sl.copy(),

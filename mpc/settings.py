@@ -105,6 +105,32 @@ class MpcSettings:
         walking in at 1 m/s (four segments at PoC 0.8) gives a first command of
         about 0.9 m/s backwards, a wall at 1 m (PoC 0.75) about 0.85 m/s away;
         4.0 gave 0.2 m/s, too timid against a 2 m/s pursuer.
+    perception_rows : tuple of int
+        (0, ..., 6): the rows whose zones enter the PoC histogram and the free
+        distances (``HeuristicSettings.avoid_rows`` of the MPC's perception; the
+        heuristic keeps all eight). Row 7 looks 20 deg down; tilted 20 deg into
+        an escape it sees the floor from 1 m height at ~1.5 m, which reads as an
+        obstacle in the direction of flight and turned the escape direction
+        every few frames in the simulator (focus, open space). Dropping rows 6-7
+        as well cost the pure-focus test at 0.75 m (in view 0.32 -> 0.19,
+        tests/test_mpc_policy.py scene).
+    escape_threshold : float
+        0.2. Largest seen smoothed PoC below which no escape is pulled for; the
+        pull grows as ``(T - threshold) / (1 - threshold)``, so no hard switch.
+    escape_width : int
+        4 segments (45 deg) opposite the escape direction carry the threat as
+        linear-cost weight; 4 at weight 1 give ``|g|`` = 3.9, the magnitude
+        the raw histogram of a person at 1.2 m had when ``w_poc`` was tuned.
+    escape_turn : float
+        0.3, score penalty for turning the escape direction by 180 deg (half as
+        much at 90 deg): the hysteresis that replaces the regularisation step.
+    escape_free : float
+        0.2, score bonus for a segment's free depth (fraction of ``range_cap``):
+        among equally low PoC, fly where there is room.
+    escape_lateral : float
+        0.3, score penalty ``cos^2`` of the angle to the nearest threat: flying
+        straight away from an approaching person loses against any pursuer
+        faster than 1.5 m/s (avoid-through), a sideways step of 0.5 m clears it.
     w_slack_obs, w_slack_obs2 : float
         1000, 1000: linear and quadratic penalty on the obstacle slack. The slack
         only exists so the QP stays feasible when the drone is already inside a
@@ -146,7 +172,13 @@ class MpcSettings:
     w_dr: float = 0.05
     w_r: float = 0.02
     w_psi: float = 40.0
-    w_poc: float = 15.0
+    w_poc: float = 25.0
+    perception_rows: tuple[int, ...] = (0, 1, 2, 3, 4, 5, 6)
+    escape_threshold: float = 0.3
+    escape_width: int = 4
+    escape_turn: float = 1.0
+    escape_free: float = 0.2
+    escape_lateral: float = 0.3
     w_slack_obs: float = 1000.0
     w_slack_obs2: float = 1000.0
     w_slack_view: float = 20.0
@@ -172,6 +204,10 @@ class MpcSettings:
         for name in ("obstacle_steps", "view_steps"):
             if any(not 1 <= k <= self.horizon for k in getattr(self, name)):
                 raise ValueError(f"MpcSettings.{name}: steps in 1..N")
+        if not 0.0 <= self.escape_threshold < 1.0:
+            raise ValueError("MpcSettings.escape_threshold: in [0, 1)")
+        if not 1 <= self.escape_width <= 32:
+            raise ValueError("MpcSettings.escape_width: 1..32 segments")
         if 32 % self.n_directions:
             raise ValueError("MpcSettings.n_directions: must divide the 32 segments")
 

@@ -144,8 +144,10 @@ def policy_for(cell: Cell):
     """The controller named by ``cell.policy``.
 
     Heuristic variants ``search``, ``focus``, ``avoid``, ``full`` build
-    ``policy.HeuristicPolicy``; ``mpc``, ``mpc-full``, ``mpc-avoid`` build
-    ``mpc.MpcPolicy(variant=...)`` (imported lazily: the extension point for
+    ``policy.HeuristicPolicy``; ``mpc-full``, ``mpc-avoid`` build
+    ``mpc.MpcPolicy(variant=...)``, and ``mpc`` the variant matching the
+    protocol's thesis policy (``avoid`` where the thesis ran avoidance only,
+    else ``full``) (imported lazily: the extension point for
     further controllers is :data:`MPC_POLICIES` and this function).
     Detection's ``yaw_rate_deg`` sets the SEARCH yaw rate.
     """
@@ -159,7 +161,13 @@ def policy_for(cell: Cell):
             mpc = importlib.import_module("mpc")
         except ImportError as exc:
             raise NotImplementedError(f"policy {name!r} needs mpc.MpcPolicy: {exc}") from exc
-        return mpc.MpcPolicy(variant=MPC_POLICIES[name])
+        variant = MPC_POLICIES[name]
+        if name == "mpc":  # the MPC's variant nearest the thesis's policy of the protocol
+            from .protocols import PROTOCOLS
+
+            thesis = PROTOCOLS[cell.protocol].policies if cell.protocol in PROTOCOLS else ()
+            variant = "avoid" if thesis == ("avoid",) else "full"
+        return mpc.MpcPolicy(variant=variant)
     try:
         variant = Variant(name)
     except ValueError:
