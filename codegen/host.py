@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import ctypes
+import json
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -11,6 +13,7 @@ from codegen import build
 from codegen.emit import SOLVER_SOURCES, SolverSpec, generate
 
 _F = ctypes.POINTER(ctypes.c_float)
+LIBRARY = "libcmqp.so"
 
 
 class CSolver:
@@ -18,28 +21,42 @@ class CSolver:
 
     Parameters
     ----------
-    spec : SolverSpec
-        Problem and settings to generate from.
+    spec : SolverSpec or None
+        Problem and settings to generate from; None binds the library already
+        built in ``folder`` (see ``load``).
     folder : str or Path, optional
         Where to write the C and the library (a temporary directory if None).
     adm : Admm, optional
         Precomputed solver constants (skips rho tuning).
     """
 
-    def __init__(self, spec: SolverSpec, folder=None, adm=None):
+    def __init__(self, spec: SolverSpec | None, folder=None, adm=None):
         self._tmp = None
         if folder is None:
             self._tmp = tempfile.TemporaryDirectory(prefix="cmqp-")
             folder = self._tmp.name
         self.folder = Path(folder)
         self.spec = spec
-        self.meta = generate(spec, self.folder, adm)
-        lib = build.host_library(self.folder, list(SOLVER_SOURCES), self.folder / "libcmqp.so")
+        if spec is not None:
+            self.meta = generate(spec, self.folder, adm)
+            build.host_library(self.folder, list(SOLVER_SOURCES), self.folder / LIBRARY)
+        else:
+            self.meta = json.loads((self.folder / "cmqp.json").read_text())
+        # A private copy per instance: the workspace is static, so two solvers
+        # loaded from the same file would share one warm start.
+        self._lib_tmp = tempfile.TemporaryDirectory(prefix="cmqp-lib-")
+        lib = Path(self._lib_tmp.name) / LIBRARY
+        shutil.copy(self.folder / LIBRARY, lib)
         self.lib = ctypes.CDLL(str(lib))
         self.lib.cmqp_solve.argtypes = [_F, _F, _F, _F]
         self.lib.cmqp_solve_params.argtypes = [_F, _F]
         self.lib.cmqp_last_violation.restype = ctypes.c_float
-        self.n, self.m, self.n_p = spec.problem.n, spec.problem.m, spec.problem.n_p
+        self.n, self.m, self.n_p = self.meta["n"], self.meta["m"], self.meta["n_p"]
+
+    @classmethod
+    def load(cls, folder) -> "CSolver":
+        """Bind an already generated and built folder (``cmqp.json``, ``libcmqp.so``)."""
+        return cls(None, folder)
 
     @staticmethod
     def _ptr(a: np.ndarray):

@@ -32,8 +32,8 @@ def test_interface():
             assert key in d
         assert d["solve_status"] == "solved" and d["fallbacks"] == 0
         pol.reset()
-    with pytest.raises(NotImplementedError):
-        MpcPolicy(solver="c")
+    with pytest.raises(ValueError):
+        MpcPolicy(solver="qrqp")
     with pytest.raises(ValueError):
         MpcPolicy(variant="focus")
 

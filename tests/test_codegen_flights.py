@@ -1,0 +1,126 @@
+"""The generated C solver on QP instances recorded from simulated flights,
+and flying in the simulator (``MpcPolicy(solver="c")``).
+
+Run as a script to write the recorded instances for the benchmark::
+
+    python tests/test_codegen_flights.py flights.npz
+    catchme codegen bench --recorded flights.npz
+"""
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from codegen.policy_solver import CSolverAdapter  # noqa: E402
+from eval.sim import run_episode, scenario  # noqa: E402
+from mpc.policy import MpcPolicy  # noqa: E402
+from mpc.settings import MpcSettings  # noqa: E402
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "eval" / "scenarios"
+# (scenario, seed): about 1100 frames, every variant, approaches, walls, focus, search.
+FLIGHTS = (("avoid-wall", 0), ("avoid-stop", 0), ("avoid-through", 0), ("focus", 0), ("detection", 0),
+           ("avoid-wall", 1))
+TOL_CMD = 0.1         # C at EQUIV_ITERS vs the policy's OSQP (eps 1e-5): max |du| over the commands
+EQUIV_ITERS = 400
+
+
+def _variant(sc) -> str:
+    return "avoid" if sc.variant == "avoid" else "full"
+
+
+def record(flights=FLIGHTS, solver="osqp", settings=None):
+    """Fly ``flights`` with the MPC; return (params (k, 89), episode (k,), commands (k, 3))."""
+    out, ep, cmd = [], [], []
+    for i, (name, seed) in enumerate(flights):
+        sc = scenario.load(str(SCENARIOS / f"{name}.toml"))
+        pol = MpcPolicy(settings, variant=_variant(sc), solver=solver)
+        tr = run_episode(sc, pol, seed, log_frames=False)
+        rows = [(d["params"], c) for d, c in zip(tr.diagnostics, tr.commands) if d["params"] is not None]
+        out += [r[0] for r in rows]
+        cmd += [r[1] for r in rows]
+        ep += [i] * len(rows)
+    return np.array(out), np.array(ep), np.array(cmd)
+
+
+@pytest.fixture(scope="module")
+def flights():
+    return record()
+
+
+@pytest.fixture(scope="module")
+def csolver(tmp_path_factory):
+    return CSolverAdapter(MpcSettings(), cache_dir=tmp_path_factory.mktemp("cmqp_cache"))
+
+
+def _sequence(solver, params, episode, osqp=None):
+    """Commands solved in order, warm-started within an episode (cold at each start)."""
+    out, ref = [], []
+    for i, p in enumerate(params):
+        if i == 0 or episode[i] != episode[i - 1]:
+            solver.reset()
+        out.append(solver.solve(p).z[:3])
+        if osqp is not None:
+            ref.append(osqp.solve(p).z[:3])
+    return np.array(out), np.array(ref)
+
+
+def test_recorded_enough_instances(flights):
+    params, episode, _ = flights
+    assert len(params) >= 1000 and params.shape[1] == 89
+    assert np.all(np.isfinite(params))
+
+
+def test_c_agrees_with_osqp_on_recorded_instances(flights, csolver):
+    """The C (float32, warm-started in flight order) vs the policy's OSQP solve."""
+    from mpc.solver import OsqpSolver
+    params, episode, _ = flights
+    csolver.set_iters(EQUIV_ITERS)
+    try:
+        xc, xo = _sequence(csolver, params, episode, OsqpSolver(MpcSettings()))
+    finally:
+        csolver.set_iters(int(csolver.c.meta["iters"]))
+    err = np.abs(xc - xo).max(axis=1)
+    assert err.max() < TOL_CMD, f"worst {err.max():.2e} at {int(err.argmax())}, p95 {np.percentile(err, 95):.2e}"
+
+
+def test_policy_flies_the_c_solver(csolver):
+    pol = MpcPolicy(solver=csolver)
+    for k in range(5):
+        cmd = pol.step(np.full((4, 8, 8), 1.5), 0.0, k / 15)
+        assert all(np.isfinite(cmd.as_array()))
+    d = pol.diagnostics()
+    assert d["fallbacks"] == 0 and d["solve_iterations"] == csolver.iters
+    assert d["solve_status"] in ("solved", "not converged")
+
+
+def test_policy_solver_c_resolves_lazily(monkeypatch, tmp_path):
+    monkeypatch.setenv("CATCHME_CODEGEN_CACHE", str(tmp_path))
+    pol = MpcPolicy(variant="avoid", solver="c")
+    assert isinstance(pol.solver, CSolverAdapter)
+    assert Path(pol.solver.folder).parent == tmp_path
+    assert MpcPolicy(variant="avoid", solver="c").solver.folder == pol.solver.folder  # cached build
+
+
+@pytest.mark.parametrize("name,seed", [("avoid-wall", 2), ("avoid-stop", 3), ("focus", 1)])
+def test_closed_loop_outcome_agrees(name, seed, csolver):
+    sc = scenario.load(str(SCENARIOS / f"{name}.toml"))
+    runs = {}
+    for key, solver in (("osqp", "osqp"), ("c", csolver)):
+        if key == "c":
+            csolver.reset()
+        pol = MpcPolicy(variant=_variant(sc), solver=solver)
+        runs[key] = (run_episode(sc, pol, seed, log_frames=False), pol.fallbacks)
+    (to, fo), (tc, fc) = runs["osqp"], runs["c"]
+    assert tc.outcome == to.outcome
+    assert fc == 0
+    assert len(tc.commands) == len(to.commands)
+
+
+if __name__ == "__main__":
+    path = sys.argv[1] if len(sys.argv) > 1 else "flights.npz"
+    params, episode, commands = record()
+    np.savez_compressed(path, params=params, episode=episode, commands=commands)
+    print(f"wrote {path}: {len(params)} instances from {len(FLIGHTS)} flights")
