@@ -102,8 +102,23 @@ class ToFDeck:
         self.axes = rot[:, :, 0]  # sensor boresights in the body frame, (4, 3)
         self.body_origins = self.axes * params.offset  # (4, 3)
         self.n_sub = local.shape[2]
+        # Rays sub-ray major, (S, 4 * 8 * 8): the closest-hit reduction then runs
+        # over the first axis (numpy is slow at many tiny reductions).
+        self.rays = np.moveaxis(self.body_dirs, 3, 0).reshape(-1, 3)
+        self.ray_sensor = np.tile(np.repeat(np.arange(4), N_ROWS * N_COLS), self.n_sub)
         # No target of reflectance <= 1 is seen beyond this (m).
         self.max_range = params.range_white * np.sqrt(1.0 / WHITE) + 0.1
+        # Depth of every ray along its sensor's axis per metre of ray: rotations
+        # keep dot products, so this is fixed in the body frame.
+        self.axis_cos = np.einsum("ri,ri->r", self.rays, self.axes[self.ray_sensor])
+
+    def reach(self, reflectance):
+        """Farthest slant distance (m) at which a surface of ``reflectance`` can
+        be reported: its range limit over the smallest depth per metre of ray."""
+        lim = self.p.range_white * np.sqrt(np.asarray(reflectance, float) / WHITE)
+        if self.p.depth_mode == "perpendicular":
+            lim = lim / self.axis_cos.min()
+        return lim + 0.05
 
     def ideal(self, world: World, pose, people=None):
         """Noise-free frame set: closest in-range sub-ray hit per zone.
@@ -127,25 +142,25 @@ class ToFDeck:
         """
         x, y, z, yaw, tx, ty = pose
         r = attitude_matrix(yaw, tx, ty)
-        dirs = self.body_dirs.reshape(-1, 3) @ r.T
-        org = np.repeat(self.body_origins @ r.T, N_ROWS * N_COLS * self.n_sub, axis=0)
-        org += (x, y, z)
-        t, cls, refl = cast(world, org, dirs, people, max_range=self.max_range)
+        dirs = self.rays @ r.T
+        org4 = self.body_origins @ r.T + (x, y, z)
+        org = org4[self.ray_sensor]
+        t, cls, refl = cast(world, org, dirs, people, reach=self.reach, origin_points=org4)
         refl = np.where(cls == PERSON, self.p.person_reflectance, refl)
         limit = self.p.range_white * np.sqrt(np.where(cls == NONE, 0.0, refl) / WHITE)
         if self.p.depth_mode == "perpendicular":
-            axis = np.repeat(self.axes @ r.T, N_ROWS * N_COLS * self.n_sub, axis=0)
-            t = t * np.einsum("ij,ij->i", dirs, axis)
+            t = t * self.axis_cos
         elif self.p.depth_mode != "slant":
             raise ValueError(f"sensor.depth_mode: expected 'perpendicular' or 'slant', "
                              f"got {self.p.depth_mode!r}")
-        shape = (4, N_ROWS, N_COLS, self.n_sub)
+        shape = (self.n_sub, 4 * N_ROWS * N_COLS)
         t = t.reshape(shape)
         limit = limit.reshape(shape)
         t = np.where((t <= limit) & (t >= self.p.min_range), t, np.inf)
-        k = np.argmin(t, axis=-1)[..., None]
-        dist = np.take_along_axis(t, k, -1)[..., 0]
-        lim = np.take_along_axis(limit, k, -1)[..., 0]
+        k = np.argmin(t, axis=0)
+        cols = np.arange(shape[1])
+        dist = t[k, cols].reshape(4, N_ROWS, N_COLS)
+        lim = limit[k, cols].reshape(4, N_ROWS, N_COLS)
         bad = ~np.isfinite(dist)
         dist[bad] = np.nan
         lim[bad] = np.inf

@@ -85,7 +85,7 @@ def box_faces(centre, size, yaw=0.0, zlo=0.0):
     return segs, np.array([cx, cy, hx, hy, yaw, zlo + size[2]])
 
 
-def cast(world: World, origins, dirs, people=None, max_range=None):
+def cast(world: World, origins, dirs, people=None, max_range=None, reach=None, origin_points=None):
     """Cast rays and return the first hit of each.
 
     Parameters
@@ -101,6 +101,13 @@ def cast(world: World, origins, dirs, people=None, max_range=None):
     max_range : float or None
         Hits beyond this distance may be missed (faces farther from the
         origins are skipped); None casts against every face.
+    reach : callable or None
+        ``reach(reflectance) -> distance``: the farthest a surface of that
+        reflectance can be seen (m). Faces, floor and ceiling out of their
+        own reach are skipped, which is what makes big rooms cheap.
+    origin_points : numpy.ndarray or None
+        The distinct rows of ``origins`` (K, 3) when the caller knows them
+        (the four sensors): saves reductions over all rays.
 
     Returns
     -------
@@ -117,36 +124,48 @@ def cast(world: World, origins, dirs, people=None, max_range=None):
     t = np.full(n, np.inf)
     cls = np.full(n, NONE)
     refl = np.full(n, np.nan)
+    op = o if origin_points is None else np.asarray(origin_points, float)
+    zmin, zmax = float(op[:, 2].min()), float(op[:, 2].max())
     with np.errstate(divide="ignore", invalid="ignore"):
-        # Floor and ceiling planes.
-        tf = np.where(d[:, 2] < 0, (world.floor - o[:, 2]) / d[:, 2], np.inf)
-        _take(t, cls, refl, tf, FLOOR, world.floor_reflectance)
-        if world.ceiling is not None:
+        # Floor and ceiling planes (skipped when nearer than they can be seen
+        # is out of the rays' reach).
+        if reach is None or zmin - world.floor < reach(world.floor_reflectance):
+            tf = np.where(d[:, 2] < 0, (world.floor - o[:, 2]) / d[:, 2], np.inf)
+            _take(t, cls, refl, tf, FLOOR, world.floor_reflectance)
+        if world.ceiling is not None and (reach is None or world.ceiling - zmax < reach(world.ceiling_reflectance)):
             tc = np.where(d[:, 2] > 0, (world.ceiling - o[:, 2]) / d[:, 2], np.inf)
             _take(t, cls, refl, tc, CEILING, world.ceiling_reflectance)
         # Vertical faces: solve o + t d = p + s (q - p) in the floor plan, (R, W).
         seg, zlo, zhi, wr = world.seg, world.zlo, world.zhi, world.reflectance
-        if max_range is not None and len(seg):
+        if (max_range is not None or reach is not None) and len(seg):
             # Skip faces no ray can reach: they cost most of the time in big rooms.
-            c = o.mean(axis=0)
-            spread = float(np.abs(o[:, :2] - c[:2]).max())
-            keep = segment_distance(c[:2], seg) <= max_range + spread
+            c = op.mean(axis=0)
+            spread = float(np.abs(op[:, :2] - c[:2]).max())
+            lim = np.full(len(seg), np.inf if max_range is None else max_range)
+            if reach is not None:
+                lim = np.minimum(lim, reach(wr))
+            keep = segment_distance(c[:2], seg) <= lim + spread
             seg, zlo, zhi, wr = seg[keep], zlo[keep], zhi[keep], wr[keep]
         if len(seg):
+            # Laid out (W, R) so that the reductions over faces run along the
+            # first axis (fast elementwise minima, not R tiny reductions).
             p = seg[:, 0]
             e = seg[:, 1] - p
-            dx, dy = d[:, 0:1], d[:, 1:2]
-            den = dx * e[:, 1] - dy * e[:, 0]
-            wx = p[:, 0] - o[:, 0:1]
-            wy = p[:, 1] - o[:, 1:2]
-            tw = (wx * e[:, 1] - wy * e[:, 0]) / den
+            ex, ey = e[:, 0:1], e[:, 1:2]
+            dx, dy = d[:, 0], d[:, 1]
+            den = dx * ey - dy * ex
+            wx = p[:, 0:1] - o[:, 0]
+            wy = p[:, 1:2] - o[:, 1]
+            tw = (wx * ey - wy * ex) / den
             sw = (wx * dy - wy * dx) / den
-            z = o[:, 2:3] + tw * d[:, 2:3]
-            ok = (tw > 1e-9) & (sw >= 0) & (sw <= 1) & (z >= zlo) & (z <= zhi)
+            z = o[:, 2] + tw * d[:, 2]
+            ok = (tw > 1e-9) & (sw >= 0) & (sw <= 1) & (z >= zlo[:, None]) & (z <= zhi[:, None])
             tw = np.where(ok, tw, np.inf)
-            j = np.argmin(tw, axis=1)
-            tj = tw[np.arange(n), j]
-            _take(t, cls, refl, tj, WALL, wr[j])
+            if len(seg) == 1 or np.ptp(wr) == 0:
+                _take(t, cls, refl, tw.min(axis=0), WALL, wr[0])
+            else:
+                j = np.argmin(tw, axis=0)
+                _take(t, cls, refl, tw[j, np.arange(n)], WALL, wr[j])
         # Box tops: horizontal rectangles.
         for k, (cx, cy, hx, hy, yaw, zt) in enumerate(world.tops):
             tt = np.where(d[:, 2] < 0, (zt - o[:, 2]) / d[:, 2], np.inf)
@@ -156,19 +175,20 @@ def cast(world: World, origins, dirs, people=None, max_range=None):
             inside = (np.abs(c * px + s * py) <= hx) & (np.abs(-s * px + c * py) <= hy)
             tt = np.where(inside & (tt > 0), tt, np.inf)
             _take(t, cls, refl, tt, WALL, world.top_reflectance[k])
-        # People: vertical cylinders, hit from outside only (inside is a crash).
+        # People: vertical cylinders, hit from outside only (inside is a crash);
+        # laid out (P, R) like the faces.
         if people is not None and len(people):
             pp = np.asarray(people, float)
-            a = d[:, 0:1] ** 2 + d[:, 1:2] ** 2
-            fx = o[:, 0:1] - pp[:, 0]
-            fy = o[:, 1:2] - pp[:, 1]
-            b = fx * d[:, 0:1] + fy * d[:, 1:2]
-            c2 = fx * fx + fy * fy - pp[:, 2] ** 2
+            a = d[:, 0] ** 2 + d[:, 1] ** 2
+            fx = o[:, 0] - pp[:, 0:1]
+            fy = o[:, 1] - pp[:, 1:2]
+            b = fx * d[:, 0] + fy * d[:, 1]
+            c2 = fx * fx + fy * fy - pp[:, 2:3] ** 2
             disc = b * b - a * c2
             tp = (-b - np.sqrt(disc)) / a
-            z = o[:, 2:3] + tp * d[:, 2:3]
-            ok = (disc >= 0) & (tp > 0) & (c2 > 0) & (z >= world.floor) & (z <= pp[:, 3])
-            tp = np.where(ok, tp, np.inf).min(axis=1)
+            z = o[:, 2] + tp * d[:, 2]
+            ok = (disc >= 0) & (tp > 0) & (c2 > 0) & (z >= world.floor) & (z <= pp[:, 3:4])
+            tp = np.where(ok, tp, np.inf).min(axis=0)
             _take(t, cls, refl, tp, PERSON, np.nan)
     return t, cls, refl
 
