@@ -57,6 +57,14 @@ def main() -> int:
     print(f"\n## Depth vs slant (edge columns 0, 1, 6, 7; {m['n']} valid zones under 1.5 m)")
     for mode in ("depth", "slant"):
         print(f"{mode}: median offset {m[mode][0]:+.4f} m, MAD {m[mode][1]:.4f} m")
+    print(f"\n## Floor in the low rows (drone 0.25-0.5 m high, panel > 2.5 m ahead; "
+          f"zones reading under 1.5 m)")
+    print("| row | frames | fraction of zones under 1.5 m | measured median (m) | model median (m) |")
+    print("|---|---|---|---|---|")
+    for r in v.floor_rows(recs, delay):
+        if r["near_fraction"] > 0.01:
+            print(f"| {r['row']} | {r['frames']} | {r['near_fraction']:.3f} | {r['measured']:.3f} | "
+                  f"{r['predicted']:.3f} |")
     f_all = v.flight_facts([load_run(n) for n in list_runs()])
     ms = v.model_step(0.75)
     print("\n## Flight (all runs, onboard estimates, airborne)")

@@ -96,3 +96,15 @@ def test_flight_facts_agree_with_model():
     m = v.model_step(0.75)
     lo, hi = f["rise_10_90_iqr"]
     assert lo - 0.03 <= m["rise_10_90"] <= hi + 0.03
+
+
+@needs_data
+def test_floor_rows_known_residual(approach):
+    """The bottom rows see the floor; the closest-sub-ray model reads it
+    0.10-0.17 m short (docs/simulator.md: a doubt, not fitted away)."""
+    rows = {r["row"]: r for r in v.floor_rows(approach, F["delay"])}
+    assert rows[7]["near_fraction"] > 0.7 and rows[2]["near_fraction"] == 0.0
+    assert rows[7]["measured"] == pytest.approx(0.829, abs=0.01)
+    assert rows[7]["predicted"] == pytest.approx(0.730, abs=0.01)
+    for r in (6, 7):
+        assert 0.05 < rows[r]["measured"] - rows[r]["predicted"] < 0.2

@@ -365,3 +365,52 @@ FITTED = {
     "depth_mad": 0.0106, "slant_mad": 0.0198,
     "drag": 0.131, "rise_10_90_median": 0.345,
 }
+
+
+def floor_rows(recordings, delay: float, heights=(0.25, 0.5), panel_beyond=2.5, subrays=3):
+    """The floor in the low rows: measured vs the sensor model's geometry.
+
+    Frames with the drone airborne between ``heights`` (Vicon) and the panel
+    more than ``panel_beyond`` ahead, so that short readings are the floor.
+    The prediction casts the model's sub-rays (``subrays`` x ``subrays`` per
+    zone, closest hit, perpendicular depth) from the Vicon pose at the floor
+    plane z = 0, without range limits.
+
+    Returns
+    -------
+    list of dict
+        Per row 0-7: frames, valid fraction of zones reading under 1.5 m,
+        median measured and median predicted reading of those zones (m).
+    """
+    u = zone_directions(subrays).reshape(64, -1, 3)
+    out_meas, out_pred = [], []
+    for rec in recordings:
+        d, s = rec.vicon["Drone"], rec.vicon["Surface"]
+        t = rec.t - delay
+        ok = (t >= d.t[0]) & (t <= d.t[-1])
+        t, f = t[ok], rec.frames[ok].reshape(-1, 64)
+        pos = np.stack([np.interp(t, d.t, d.pos[:, k]) for k in range(3)], 1)
+        keep = (pos[:, 2] > heights[0]) & (pos[:, 2] < heights[1])
+        keep &= (np.median(s.pos[:, 0]) - pos[:, 0]) > panel_beyond
+        if not keep.any():
+            continue
+        j = np.clip(np.searchsorted(d.t, t[keep]), 0, len(d.t) - 1)
+        rot = quat_to_matrix(d.quat[j])
+        o = pos[keep] + rot[:, :, 0] * SENSOR_OFFSET
+        dirs = np.einsum("nij,zsj->nzsi", rot, u)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slant = np.where(dirs[..., 2] < 0, -o[:, None, None, 2] / dirs[..., 2], np.inf)
+        depth = (slant * u[None, :, :, 0]).min(axis=2)  # u[..., 0]: cos to the axis
+        out_meas.append(f[keep])
+        out_pred.append(depth)
+    meas = np.concatenate(out_meas).reshape(-1, 8, 8)
+    pred = np.concatenate(out_pred).reshape(-1, 8, 8)
+    rows = []
+    for r in range(8):
+        m, p = meas[:, r], pred[:, r]
+        near = np.isfinite(m) & (m < 1.5)
+        both = near & np.isfinite(p)
+        rows.append({"row": r, "frames": int(len(meas)), "near_fraction": float(near.mean()),
+                     "measured": float(np.median(m[both])) if both.any() else math.nan,
+                     "predicted": float(np.median(p[both])) if both.any() else math.nan})
+    return rows
