@@ -152,3 +152,29 @@ def test_chaser_commits_to_a_lunge(commit, keeps_heading):
         ch.step(t, 0.01, (3.5, 4.5))
         t += 0.01
     assert (abs(ch.heading - h0) < 1e-9) == keeps_heading
+
+
+def test_policy_state_events():
+    import policy
+    sc = load("detection")
+    tr = run_episode(sc, policy.HeuristicPolicy(variant=sc.variant), seed=2)
+    kinds = [(k, d) for _, k, d in tr.events]
+    assert kinds[0] == ("policy_state", "search")
+    assert ("policy_state", "focus") in kinds
+
+
+@pytest.mark.parametrize("box_height, outcome", [(0.6, "survived"), (2.0, "crash_wall")])
+def test_boxes_below_flight_height_are_flown_over(box_height, outcome):
+    import tomllib
+    from eval.sim.scenario import SCENARIO_DIR, parse
+    d = tomllib.loads((SCENARIO_DIR / "open-space.toml").read_text())
+    d["people"] = []
+    d["drone"]["yaw_deg"] = 0.0
+    d["duration"] = 4.0
+    d["room"]["boxes"] = [{"centre": [5.0, 3.5], "size": [0.6, 0.6, box_height]}]
+    tr = run_episode(parse(d), Const(0.8, 0, 0), seed=0)
+    assert tr.outcome == outcome
+    if outcome == "crash_wall":
+        assert tr.crash_point[0] == pytest.approx(5.0 - 0.3 - 0.07, abs=0.03)
+    else:  # the box top is seen from above by the low rows
+        assert np.nanmin(tr.frames[-20:, 0, 7]) < 1.2

@@ -56,7 +56,8 @@ class Trajectory:
     diagnostics : list of dict
         ``policy.diagnostics()`` after each step, when the policy has it.
     events : list of tuple
-        (time, kind, detail).
+        (time, kind, detail): ``policy_state`` when the diagnostics' state
+        changes (the first one included), then the crash if any.
     outcome : str
         One of ``OUTCOMES``.
     flight_time : float
@@ -172,6 +173,7 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     ts, poses, vels, ppl = [], [], [], []
     f_t, f_sets, cmds, diags, events = [], [], [], [], []
     outcome, crash, min_sep = "survived", None, math.inf
+    last_state = None
     steps = range(n)
     if progress:
         from tqdm import tqdm
@@ -195,6 +197,10 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
             cmds.append((np.nan,) * 3 if c is None else cmd)
             if callable(diag_fn):
                 diags.append(dict(diag_fn()))
+                state = diags[-1].get("state")
+                if state is not None and state != last_state:
+                    events.append((t, "policy_state", str(state)))
+                    last_state = state
         s = fm.step(s, fp, cmd, fresh)
         fresh = False
         for p in people:
