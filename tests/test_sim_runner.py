@@ -178,3 +178,24 @@ def test_boxes_below_flight_height_are_flown_over(box_height, outcome):
         assert tr.crash_point[0] == pytest.approx(5.0 - 0.3 - 0.07, abs=0.03)
     else:  # the box top is seen from above by the low rows
         assert np.nanmin(tr.frames[-20:, 0, 7]) < 1.2
+
+
+def _digest(name, seed):
+    import hashlib
+    tr = run_episode(short(name, 4.0), Const(0.3, -0.2, 0.5), seed=seed)
+    h = hashlib.sha256()
+    for a in (tr.pose, tr.people, tr.frames, tr.commands):
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def test_same_seed_same_trajectory_across_processes():
+    import subprocess
+    import sys
+    from pathlib import Path
+    here = str(Path(__file__).resolve().parent)
+    code = (f"import sys; sys.path.insert(0, {here!r}); from test_sim_runner import _digest; "
+            "print(_digest('maze', 11))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**__import__("os").environ, "PYTHONHASHSEED": "123"})
+    assert out.stdout.strip() == _digest("maze", 11)
