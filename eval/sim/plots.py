@@ -1,4 +1,4 @@
-"""Pictures of an episode: a top-down PNG and a GIF animation.
+"""Pictures of an episode: a top-down PNG and a GIF animation (Pillow).
 
 The GIF shows, per frame set: the room, the drone with its four sensor
 wedges (45 deg, drawn to ``wedge_range``) and the blind wedges between them,
@@ -14,7 +14,6 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 from matplotlib.patches import Circle, Polygon, Wedge  # noqa: E402
 
 from policy.frames import FOV, SENSOR_ANGLES  # noqa: E402
@@ -64,6 +63,10 @@ def plot_topdown(traj, scenario, path):
 def animate(traj, scenario, path, fps=10, max_frames=400, wedge_range=2.0, trail=3.0):
     """Write the GIF animation to ``path``.
 
+    The static parts (room, axes, ticks) are drawn once; every frame redraws
+    only the moving artists onto a copy of that background (blitting), and
+    Pillow writes the frames: about ten times faster than a full redraw a frame.
+
     Parameters
     ----------
     traj : Trajectory
@@ -82,6 +85,8 @@ def animate(traj, scenario, path, fps=10, max_frames=400, wedge_range=2.0, trail
     trail : float
         Seconds of path drawn behind drone and person.
     """
+    from PIL import Image
+
     if not len(traj.t):
         return
     n_gif = int(min(max_frames, max(2, traj.t[-1] * fps)))
@@ -93,54 +98,67 @@ def animate(traj, scenario, path, fps=10, max_frames=400, wedge_range=2.0, trail
     pax = fig.add_subplot(1, 2, 2, projection="polar")
     pax.set_theta_zero_location("N")  # the drone's front up
     pax.set_ylim(0, 1)
-    n_trail = int(trail / (traj.t[1] - traj.t[0])) if len(traj.t) > 1 else 1
-    drone_line, = ax.plot([], [], color="tab:blue", lw=1)
-    person_lines = [ax.plot([], [], color=PERSON_COLOURS[j % 3], lw=1)[0]
-                    for j in range(traj.people.shape[1])]
-    patches = []
-    title = ax.set_title("", fontsize=9)
-    seg_ang = (np.arange(32) + 0.5) * (2 * np.pi / 32)
-    bars = pax.bar(seg_ang, np.zeros(32), width=2 * np.pi / 32 * 0.9, color="tab:red", alpha=0.8)
     pax.set_title("smoothed PoC, body frame, front up" if has_poc else "no PoC in diagnostics",
                   fontsize=9)
-    ftimes = traj.frame_t
+    n_trail = int(trail / (traj.t[1] - traj.t[0])) if len(traj.t) > 1 else 1
+    dyn = []
 
-    def draw(i):
-        k = idx[i]
-        for p in patches:
-            p.remove()
-        patches.clear()
+    def add(artist):
+        artist.set_animated(True)
+        dyn.append(artist)
+        return artist
+
+    drone_line = add(ax.plot([], [], color="tab:blue", lw=1)[0])
+    half = math.degrees(FOV) / 2
+    wedges = [(add(ax.add_patch(Wedge((0, 0), wedge_range, 0, 1, color="tab:green", alpha=0.18))),
+               add(ax.add_patch(Wedge((0, 0), wedge_range, 0, 1, color="0.5", alpha=0.12))))
+              for _ in SENSOR_ANGLES]
+    body = add(ax.add_patch(Circle((0, 0), scenario.drone_radius, color="tab:blue")))
+    nose = add(ax.plot([], [], color="tab:blue", lw=2)[0])
+    n_people = traj.people.shape[1]
+    p_lines = [add(ax.plot([], [], color=PERSON_COLOURS[j % 3], lw=1)[0]) for j in range(n_people)]
+    p_disks = [add(ax.add_patch(Circle((0, 0), scenario.people[j].params.radius,
+                                       color=PERSON_COLOURS[j % 3], alpha=0.7)))
+               for j in range(n_people)]
+    cross = add(ax.plot([], [], "x", color="k", ms=14, mew=3)[0])
+    title = add(fig.text(0.28, 0.91, "", ha="center", fontsize=9))
+    seg_ang = (np.arange(32) + 0.5) * (2 * np.pi / 32)
+    bars = [add(b) for b in pax.bar(seg_ang, np.zeros(32), width=2 * np.pi / 32 * 0.9,
+                                    color="tab:red", alpha=0.8)]
+    fig.canvas.draw()
+    background = fig.canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for k in idx:
         x, y, _, yaw = traj.pose[k, :4]
         lo = max(0, k - n_trail)
         drone_line.set_data(traj.pose[lo:k + 1, 0], traj.pose[lo:k + 1, 1])
-        for sa in SENSOR_ANGLES:
+        for sa, (w_see, w_blind) in zip(SENSOR_ANGLES, wedges):
             c = math.degrees(yaw + sa)
-            h = math.degrees(FOV) / 2
-            patches.append(ax.add_patch(Wedge((x, y), wedge_range, c - h, c + h,
-                                              color="tab:green", alpha=0.18)))
-            patches.append(ax.add_patch(Wedge((x, y), wedge_range, c + h, c + 90 - h,
-                                              color="0.5", alpha=0.12)))
-        patches.append(ax.add_patch(Circle((x, y), scenario.drone_radius, color="tab:blue")))
-        ex, ey = x + 0.3 * math.cos(yaw), y + 0.3 * math.sin(yaw)
-        patches.append(ax.plot([x, ex], [y, ey], color="tab:blue", lw=2)[0])
-        for j, line in enumerate(person_lines):
-            line.set_data(traj.people[lo:k + 1, j, 0], traj.people[lo:k + 1, j, 1])
-            patches.append(ax.add_patch(Circle(traj.people[k, j], scenario.people[j].params.radius,
-                                               color=PERSON_COLOURS[j % 3], alpha=0.7)))
-        if traj.crash_point is not None and k == len(traj.t) - 1:
-            patches.append(ax.plot(*traj.crash_point, "x", color="k", ms=14, mew=3)[0])
-        f = int(np.searchsorted(ftimes, traj.t[k], side="right")) - 1
+            for w, t1, t2 in ((w_see, c - half, c + half), (w_blind, c + half, c + 90 - half)):
+                w.set_center((x, y))
+                w.set_theta1(t1)
+                w.set_theta2(t2)
+        body.set_center((x, y))
+        nose.set_data([x, x + 0.3 * math.cos(yaw)], [y, y + 0.3 * math.sin(yaw)])
+        for j in range(n_people):
+            p_lines[j].set_data(traj.people[lo:k + 1, j, 0], traj.people[lo:k + 1, j, 1])
+            p_disks[j].set_center(traj.people[k, j])
+        last = traj.crash_point is not None and k == len(traj.t) - 1
+        cross.set_data(*(([traj.crash_point[0]], [traj.crash_point[1]]) if last else ([], [])))
+        f = int(np.searchsorted(traj.frame_t, traj.t[k], side="right")) - 1
         state = ""
         if has_poc and 0 <= f < len(traj.diagnostics):
             d = traj.diagnostics[f]
-            poc = d.get("smoothed")
             state = d.get("state") or ""
+            poc = d.get("smoothed")
             if poc is not None:
                 for b, h in zip(bars, np.asarray(poc, float)):
                     b.set_height(h if np.isfinite(h) else 0.0)
         title.set_text(f"{traj.scenario} seed {traj.seed}  t = {traj.t[k]:.1f} s  {state}")
-        return []
-
-    anim = FuncAnimation(fig, draw, frames=len(idx), blit=False)
-    anim.save(path, writer=PillowWriter(fps=fps))
+        fig.canvas.restore_region(background)
+        for a in dyn:
+            fig.draw_artist(a)
+        rgb = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+        images.append(Image.fromarray(rgb).convert("P", palette=Image.Palette.ADAPTIVE, colors=64))
     plt.close(fig)
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
