@@ -20,7 +20,10 @@ PARAMETERS = {
     "chaser_reaction": "PersonParams.reaction of chasing people (s)",
     "chaser_accel": "PersonParams.accel of chasing people (m/s^2)",
     "chaser_turn_rate_deg": "PersonParams.turn_rate of chasing people (deg/s)",
+    "chaser_commit_distance": "distance within which a chaser commits to a straight lunge (m)",
     "circle_reversal_interval": "mean time between reversals of the focus walker (s)",
+    "circle_lateral_accel": "focus walker's largest centripetal acceleration (m/s^2): "
+                            "speed = min(speed, sqrt(a * radius))",
 }
 
 
@@ -62,8 +65,16 @@ def apply(sc, vals: dict):
                 body["accel"] = float(vals["chaser_accel"])
             if "chaser_turn_rate_deg" in vals:
                 body["turn_rate"] = math.radians(float(vals["chaser_turn_rate_deg"]))
-            p = replace(p, params=replace(p.params, **body))
-        elif p.behaviour == "circle" and "circle_reversal_interval" in vals:
-            p = replace(p, options={**p.options, "reversal_interval": float(vals["circle_reversal_interval"])})
+            opts = dict(p.options)
+            if "chaser_commit_distance" in vals:
+                opts["commit_distance"] = float(vals["chaser_commit_distance"])
+            p = replace(p, options=opts, params=replace(p.params, **body))
+        elif p.behaviour == "circle":
+            o = dict(p.options)
+            if "circle_reversal_interval" in vals:
+                o["reversal_interval"] = float(vals["circle_reversal_interval"])
+            if "circle_lateral_accel" in vals:  # nobody walks a 0.5 m circle at 2 m/s
+                o["speed"] = min(o["speed"], math.sqrt(float(vals["circle_lateral_accel"]) * o["circle_radius"]))
+            p = replace(p, options=o)
         people.append(p)
     return replace(sc, people=tuple(people))

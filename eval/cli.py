@@ -14,6 +14,7 @@ COMMAND_MODULES = (
     "eval.demo",
     "eval.sim_cli",
     "eval.reproduce_cli",
+    "eval.calibrate_cli",
     "codegen.cli",
 )
 

@@ -11,6 +11,7 @@ import pytest
 
 from eval.harness import (LocalExecutor, DaskExecutor, PROTOCOLS, ResultStore, SweepSettings, all_cells,
                           comparable_rows, run_sweep)
+from eval import calibration
 from eval.harness import simhook
 from eval.harness.protocols import Cell
 from eval.sim import Scenario, run_episode
@@ -27,8 +28,10 @@ def test_every_cell_builds_a_scenario_and_policy(pid):
         assert isinstance(sc, Scenario) and sc.name == pid
         p = cell.params
         opts = sc.people[0].options
-        if pid == "focus":
-            assert opts["circle_radius"] == p["radius"] and opts["speed"] == p["speed"]
+        if pid == "focus":  # the calibrated lateral acceleration may cap the speed
+            a = calibration.values().get("circle_lateral_accel", math.inf)
+            assert opts["circle_radius"] == p["radius"]
+            assert opts["speed"] == pytest.approx(min(p["speed"], math.sqrt(a * p["radius"])))
         if "approach_speed" in p:
             assert opts["speed"] == p["approach_speed"]
         if "duration" in p:

@@ -47,7 +47,7 @@ LOST_VIEW_FRAMES = 15
 #: Half the sensor's field of view (rad).
 HALF_FOV = math.radians(22.5)
 #: Names the harness accepts for the MPC (mpc/), mapped to its variant.
-MPC_POLICIES = {"mpc": "full", "mpc-full": "full", "mpc-avoid": "avoid"}
+MPC_POLICIES = {"mpc": "full", "mpc-full": "full", "mpc-avoid": "avoid", "mpc-focus": "focus"}
 
 _SENSOR_ANGLES = np.deg2rad([0.0, 90.0, 180.0, 270.0])
 _SIM_DIR = Path(__file__).resolve().parent.parent / "sim"
@@ -144,10 +144,10 @@ def policy_for(cell: Cell):
     """The controller named by ``cell.policy``.
 
     Heuristic variants ``search``, ``focus``, ``avoid``, ``full`` build
-    ``policy.HeuristicPolicy``; ``mpc-full``, ``mpc-avoid`` build
-    ``mpc.MpcPolicy(variant=...)``, and ``mpc`` the variant matching the
-    protocol's thesis policy (``avoid`` where the thesis ran avoidance only,
-    else ``full``) (imported lazily: the extension point for
+    ``policy.HeuristicPolicy``; ``mpc-full``, ``mpc-avoid``, ``mpc-focus``
+    build ``mpc.MpcPolicy(variant=...)``, and ``mpc`` the variant matching
+    the protocol's thesis policy (``avoid`` where the thesis ran avoidance
+    only, ``focus`` for focus only, else ``full``) (imported lazily: the extension point for
     further controllers is :data:`MPC_POLICIES` and this function).
     Detection's ``yaw_rate_deg`` sets the SEARCH yaw rate.
     """
@@ -166,7 +166,7 @@ def policy_for(cell: Cell):
             from .protocols import PROTOCOLS
 
             thesis = PROTOCOLS[cell.protocol].policies if cell.protocol in PROTOCOLS else ()
-            variant = "avoid" if thesis == ("avoid",) else "full"
+            variant = {("avoid",): "avoid", ("focus",): "focus"}.get(thesis, "full")
         return mpc.MpcPolicy(variant=variant)
     try:
         variant = Variant(name)
