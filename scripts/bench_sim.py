@@ -29,16 +29,24 @@ def main() -> int:
     if args.subrays:
         from dataclasses import replace
         sc = replace(sc, sensor=replace(sc.sensor, subrays=args.subrays))
-    ratios = []
+    ratios, cpu_ratios = [], []
     for seed in range(args.runs):
         pol = policy.HeuristicPolicy(variant=policy.Variant(sc.variant))
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         tr = run_episode(sc, pol, seed, stop_on_crash=False)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         ratios.append(sc.duration / wall)
-        print(f"seed {seed}: {sc.duration:.0f} s simulated in {wall:.2f} s = {ratios[-1]:.0f}x real time "
-              f"({len(tr.frame_t)} frames, first outcome {tr.outcome})")
-    print(f"median {statistics.median(ratios):.0f}x real time over {args.runs} runs")
+        cpu_ratios.append(sc.duration / cpu)
+        print(f"seed {seed}: {sc.duration:.0f} s simulated in {wall:.2f} s wall ({cpu:.2f} s CPU) = "
+              f"{ratios[-1]:.0f}x real time ({cpu_ratios[-1]:.0f}x per CPU second; "
+              f"{len(tr.frame_t)} frames, first outcome {tr.outcome})")
+    print(f"median {statistics.median(ratios):.0f}x real time (wall clock), "
+          f"{statistics.median(cpu_ratios):.0f}x per CPU second, over {args.runs} runs")
+    try:
+        import os
+        print(f"load average while running: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+    except OSError:
+        pass
     prof = cProfile.Profile()
     pol = policy.HeuristicPolicy(variant=policy.Variant(sc.variant))
     prof.enable()
