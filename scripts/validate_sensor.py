@@ -65,6 +65,13 @@ def main() -> int:
         if r["near_fraction"] > 0.01:
             print(f"| {r['row']} | {r['frames']} | {r['near_fraction']:.3f} | {r['measured']:.3f} | "
                   f"{r['predicted']:.3f} |")
+    pc = v.person_counts(load_run("O16"))
+    print(f"\n## A person in front (O16; drone hovering at {pc[0]['height']:.2f} m): "
+          "zones of rows 1-5 under 2.7 m")
+    print("| person distance (m) | frames | recorded mean | model mean |")
+    print("|---|---|---|---|")
+    for r in pc:
+        print(f"| {r['lo']:.2f}-{r['hi']:.2f} | {r['frames']} | {r['measured']:.1f} | {r['model']:.1f} |")
     f_all = v.flight_facts([load_run(n) for n in list_runs()])
     ms = v.model_step(0.75)
     print("\n## Flight (all runs, onboard estimates, airborne)")

@@ -108,3 +108,19 @@ def test_floor_rows_known_residual(approach):
     assert rows[7]["predicted"] == pytest.approx(0.730, abs=0.01)
     for r in (6, 7):
         assert 0.05 < rows[r]["measured"] - rows[r]["predicted"] < 0.2
+
+
+@needs_data
+def test_person_counts_follow_the_recorded_person():
+    """O16: a person walks up to the hovering drone and away; beyond 1.5 m the
+    model's zone counts follow the recorded ones, and close up a person reads
+    in nearly every zone (no near-range loss for people)."""
+    rows = v.person_counts(load_run("O16"))
+    close = rows[0]
+    assert close["measured"] > 35 and close["model"] > 35
+    for r in rows:
+        if r["lo"] >= 1.5 and r["frames"] >= 5:
+            assert abs(r["model"] - r["measured"]) < 2.5, r
+    assert SensorParams().person_near_drop == 0.0
+    assert SensorParams().range_white * np.sqrt(SensorParams().person_reflectance / 0.88) == \
+        pytest.approx(2.5, abs=0.01)

@@ -19,7 +19,8 @@ white target. Beyond ``limit`` a zone is invalid; approaching it, the valid
 probability falls smoothly over ``limit_width``. Close to the sensor it
 falls too (``near_drop`` at 0 m, linearly back to none at ``near_range``:
 seen on the recorded panel, see docs/simulator.md). On top, every zone drops
-out with probability ``p_dropout``.
+out with probability ``p_dropout``. People: range limit and near-range loss
+from the person of recording O16 (``person_reflectance``, ``person_near_drop``).
 
 The noise and validity defaults are the fit to the real Approach recordings
 (``python scripts/validate_sensor.py``; docs/simulator.md), so the
@@ -54,7 +55,8 @@ class SensorParams:
     near_drop: float = 0.70  # invalid probability at 0 m of the near-range loss; fitted
     near_range: float = 0.95  # m, where the near-range loss ends; fitted
     min_range: float = 0.02  # m, nearer hits are invalid (datasheet minimum ranging)
-    person_reflectance: float = 0.35  # clothing; gives ~2.2 m, thesis focus test fails at 3 m
+    person_reflectance: float = 0.45  # range limit 2.5 m: person walking away in O16 (docs/simulator.md)
+    person_near_drop: float = 0.0  # a person close up reads in nearly every zone (O16)
 
 
 def zone_directions(subrays: int = 3) -> np.ndarray:
@@ -140,6 +142,11 @@ class ToFDeck:
         limit : numpy.ndarray
             Range limit of the reported target (m), (4, 8, 8); ``inf`` where NaN.
         """
+        dist, lim, _ = self.ideal_full(world, pose, people)
+        return dist, lim
+
+    def ideal_full(self, world: World, pose, people=None):
+        """As :meth:`ideal`, plus a (4, 8, 8) mask of zones reporting a person."""
         x, y, z, yaw, tx, ty = pose
         r = attitude_matrix(yaw, tx, ty)
         dirs = self.rays @ r.T
@@ -161,10 +168,12 @@ class ToFDeck:
         cols = np.arange(shape[1])
         dist = t[k, cols].reshape(4, N_ROWS, N_COLS)
         lim = limit[k, cols].reshape(4, N_ROWS, N_COLS)
+        person = (cls.reshape(shape)[k, cols] == PERSON).reshape(4, N_ROWS, N_COLS)
         bad = ~np.isfinite(dist)
         dist[bad] = np.nan
         lim[bad] = np.inf
-        return dist, lim
+        person &= ~bad
+        return dist, lim, person
 
     def measure(self, world: World, pose, people, rng: np.random.Generator):
         """One noisy frame set, NaN invalid (see module docstring).
@@ -181,11 +190,11 @@ class ToFDeck:
         numpy.ndarray
             Shape (4, 8, 8), m.
         """
-        d, lim = self.ideal(world, pose, people)
-        return corrupt(d, lim, self.p, rng)
+        d, lim, person = self.ideal_full(world, pose, people)
+        return corrupt(d, lim, self.p, rng, person)
 
 
-def corrupt(d, limit, p: SensorParams, rng: np.random.Generator):
+def corrupt(d, limit, p: SensorParams, rng: np.random.Generator, person=None):
     """Apply range noise, the soft range limit and random dropouts.
 
     Parameters
@@ -199,6 +208,9 @@ def corrupt(d, limit, p: SensorParams, rng: np.random.Generator):
     rng : numpy.random.Generator
         Random source; always draws the same number of values for a shape,
         so the stream stays aligned whatever the scene.
+    person : numpy.ndarray or None
+        Mask of zones whose target is a person (their near-range loss is
+        ``person_near_drop``); None: no person.
 
     Returns
     -------
@@ -209,7 +221,8 @@ def corrupt(d, limit, p: SensorParams, rng: np.random.Generator):
     u = rng.random(d.shape)
     out = d + noise * (p.noise_abs + p.noise_rel * np.nan_to_num(d))
     with np.errstate(invalid="ignore", over="ignore"):
-        p_valid = valid_probability(d, limit, p.p_dropout, p.limit_width, p.near_drop, p.near_range)
+        near = p.near_drop if person is None else np.where(person, p.person_near_drop, p.near_drop)
+        p_valid = valid_probability(d, limit, p.p_dropout, p.limit_width, near, p.near_range)
         ok = np.isfinite(d) & (u < p_valid) & (out > p.min_range)
     return np.where(ok, out, np.nan)
 

@@ -414,3 +414,53 @@ def floor_rows(recordings, delay: float, heights=(0.25, 0.5), panel_beyond=2.5, 
                      "measured": float(np.median(m[both])) if both.any() else math.nan,
                      "predicted": float(np.median(p[both])) if both.any() else math.nan})
     return rows
+
+
+PERSON_BINS = (0.3, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5, 2.75)
+
+
+def person_counts(rec, bins=PERSON_BINS, draws=40, seed=0):
+    """A person in front of a hovering drone (recording O16) vs the model.
+
+    Frames where the drone hovers still (Vicon speed < 0.1 m/s) above 0.6 m
+    and something is nearer than 2.65 m (the static background reads about
+    2.8 m): the nearest reading of rows 1-5 is taken as the person's distance
+    and the zones of rows 1-5 under 2.7 m are counted. The model: the
+    simulator's sensor (defaults, noise included, ``draws`` draws) with a
+    person cylinder (0.21 m, 1.75 m) straight ahead at the bin's middle
+    distance, the drone at the frames' median height. The person is not
+    tracked, so partial views make the recorded counts the smaller ones.
+
+    Returns
+    -------
+    list of dict
+        lo, hi, frames, measured (mean count), model (mean count).
+    """
+    from eval.sim.sensor import SensorParams, ToFDeck
+    from eval.sim.world import World
+
+    d = rec.vicon["Drone"]
+    t = rec.t
+    z = np.interp(t, d.t, d.pos[:, 2])
+    vel = [np.gradient(np.interp(t, d.t, d.pos[:, k]), t) for k in (0, 1)]
+    spd = np.hypot(*vel)
+    f = rec.frames[:, 1:6, :].reshape(len(t), -1)
+    near = np.where(np.isfinite(f), f, np.inf).min(axis=1)
+    cnt = (np.isfinite(f) & (f < 2.7)).sum(axis=1)
+    sel = (z > 0.6) & (spd < 0.1) & (near < 2.65)
+    h = float(np.median(z[sel]))
+    deck = ToFDeck(SensorParams())
+    empty = World(seg=np.zeros((0, 2, 2)), zlo=np.zeros(0), zhi=np.zeros(0),
+                  reflectance=np.zeros(0), ceiling=None, floor=-100.0)
+    rng = np.random.default_rng(seed)
+    out = []
+    for lo, hi in zip(bins[:-1], bins[1:]):
+        s = sel & (near >= lo) & (near < hi)
+        mid = (lo + hi) / 2
+        cyl = np.array([[mid + SENSOR_OFFSET + 0.21, 0.0, 0.21, 1.75]])
+        model = [np.isfinite(deck.measure(empty, (0, 0, h, 0, 0, 0), cyl, rng)[0, 1:6]).sum()
+                 for _ in range(draws)]
+        out.append({"lo": lo, "hi": hi, "frames": int(s.sum()),
+                    "measured": float(cnt[s].mean()) if s.any() else math.nan,
+                    "model": float(np.mean(model)), "height": h})
+    return out
