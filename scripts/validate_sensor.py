@@ -77,6 +77,9 @@ def main() -> int:
     print("\n## Flight (all runs, onboard estimates, airborne)")
     for k, x in f_all.items():
         print(f"- {k}: {np.round(x, 3).tolist() if isinstance(x, tuple) else round(x, 3)}")
+    ys = v.yaw_steps([load_run("R0"), load_run("R1")])
+    print(f"yaw-rate steps from rest (R0, R1): {ys['steps']}, plateau median {ys['plateau_median']:.1f} deg/s, "
+          f"10-90 rise median {ys['rise_10_90_median']:.3f} s; model {ys['model_rise_10_90']:.3f} s")
     print("model 0.75 m/s step (defaults): " + ", ".join(f"{k} {x:.3f}" for k, x in ms.items()))
     lo = v.model_step(0.75, _with(tau_att=0.11))
     hi = v.model_step(0.75, _with(tau_att=0.21))

@@ -124,3 +124,12 @@ def test_person_counts_follow_the_recorded_person():
     assert SensorParams().person_near_drop == 0.0
     assert SensorParams().range_white * np.sqrt(SensorParams().person_reflectance / 0.88) == \
         pytest.approx(2.5, abs=0.01)
+
+
+@needs_data
+def test_yaw_steps_no_faster_than_model():
+    """The pilot's yaw steps (a ramped stick) rise no faster than the model's lag."""
+    y = v.yaw_steps([load_run("R0"), load_run("R1")])
+    assert y["steps"] >= 2
+    assert y["rise_10_90_median"] == pytest.approx(0.455, abs=0.02)
+    assert 0.25 < y["model_rise_10_90"] <= y["rise_10_90_median"]

@@ -464,3 +464,36 @@ def person_counts(rec, bins=PERSON_BINS, draws=40, seed=0):
                     "measured": float(cnt[s].mean()) if s.any() else math.nan,
                     "model": float(np.mean(model)), "height": h})
     return out
+
+
+def yaw_steps(recordings, min_height=0.2):
+    """Yaw-rate steps from rest in the onboard attitude (Rotate runs).
+
+    Returns
+    -------
+    dict
+        steps, plateau median (deg/s), 10-90 % rise median (s), and the
+        model's rise for a commanded step of that plateau (defaults).
+    """
+    from eval.sim.flight import FlightParams, initial_state, step
+
+    steps = []
+    for rec in recordings:
+        a = rec.attitude
+        rate = np.degrees(np.gradient(np.unwrap(a.yaw), a.t))
+        z = np.interp(a.t, rec.state.t, rec.state.z)
+        rate = np.where(z > min_height, np.abs(rate), 0.0)
+        steps += speed_steps(a.t, rate, low=5.0, cross=15.0, min_plateau=30.0)
+    rise = [b - a for a, b, _ in steps]
+    plateau = float(np.median([p for *_, p in steps])) if steps else math.nan
+    p = FlightParams()
+    s = initial_state(0, 0, 1)
+    r, t = [], []
+    for k in range(int(2.0 / p.dt)):
+        s = step(s, p, (0.0, 0.0, math.radians(plateau)), True)
+        r.append(math.degrees(s.yaw_rate)), t.append((k + 1) * p.dt)
+    r, t = np.array(r), np.array(t)
+    model = float(np.interp(0.9 * plateau, r, t) - np.interp(0.1 * plateau, r, t))
+    return {"steps": len(steps), "plateau_median": plateau,
+            "rise_10_90_median": float(np.median(rise)) if rise else math.nan,
+            "model_rise_10_90": model}
