@@ -56,15 +56,57 @@ def segment_free(column_min) -> np.ndarray:
     return seg
 
 
-def escape_weights(smoothed, free, previous, settings: MpcSettings):
+def segment_closing(free, free_prev, v_body, elapsed, previous, settings: MpcSettings) -> np.ndarray:
+    """Per segment, the smoothed speed (m/s, >= 0) at which what it sees approaches.
+
+    ``-(free - free_prev)/elapsed - v . n_j`` (the drone's own motion along
+    the segment taken out), on segments finite in both frames, at least 0,
+    set to 0 above 5 m/s (a jump: something new came into view) and
+    exponentially smoothed (factor ``closing_filter``); zero
+    elsewhere. A static wall reads ~0, a person walking in reads its speed:
+    the avoidance-only variant has no tracked object, and this is how it
+    tells a pursuer from a wall.
+    """
+    s = settings
+    prev = np.zeros(N_SEGMENTS) if previous is None else np.asarray(previous, float)
+    f = np.asarray(free, float)
+    fp = np.asarray(free_prev, float) if free_prev is not None else np.full(N_SEGMENTS, np.nan)
+    if f.size != N_SEGMENTS or fp.size != N_SEGMENTS or not elapsed > 0:
+        return prev
+    v = _finite(v_body, 0.0, -5.0, 5.0)[:2]
+    along = np.cos(SEGMENT_ANGLES) * v[0] + np.sin(SEGMENT_ANGLES) * v[1]
+    ok = np.isfinite(f) & np.isfinite(fp)
+    with np.errstate(invalid="ignore"):
+        raw = np.where(ok, -(f - fp) / elapsed - along, 0.0)
+    raw = np.nan_to_num(raw)
+    raw = np.where(raw > 5.0, 0.0, np.maximum(raw, 0.0))  # a jump is something new in view, not closing
+    return prev + s.closing_filter * (raw - prev)
+
+
+def ttc_threat(free, closing, settings: MpcSettings) -> np.ndarray:
+    """Per-segment threat from the time to contact: ``1 - (free/closing)/ttc_horizon``
+    in [0, 1], zero where nothing closes faster than ``closing_min``."""
+    s = settings
+    f = np.asarray(free, float)
+    c = np.asarray(closing, float)
+    if s.ttc_horizon <= 0 or f.size != N_SEGMENTS or c.size != N_SEGMENTS:
+        return np.zeros(N_SEGMENTS)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ttc = np.where((c > s.closing_min) & np.isfinite(f), np.maximum(f, 0.0) / np.maximum(c, 1e-6), np.inf)
+    return np.clip(1.0 - ttc / s.ttc_horizon, 0.0, 1.0)
+
+
+def escape_weights(smoothed, free, previous, settings: MpcSettings, extra=None):
     """The escape direction and the per-segment weights of the linear cost.
 
     The direction is the seen segment of least score
-    ``smoothed_j + escape_turn (1 - cos(a_j - a_prev)) / 2
+    ``smoothed_j + escape_turn (1 - c_prev) (1 - cos(a_j - a_prev)) / 2
     - escape_free min(free_j, range_cap) / range_cap
     + escape_lateral cos^2(a_j - a_threat)``: the thesis's
     minimum-PoC segment, with a preference for the previous escape direction
-    (hysteresis in place of the regularisation step), for depth, and for
+    ``a_prev`` (hysteresis in place of the regularisation step; scaled by
+    ``1 - c_prev``, the PoC now at that direction (the threat if it is blind),
+    so that a threat appearing ahead releases it), for depth, and for
     leaving at right angles to the nearest threat ``a_threat`` (the segment of
     largest PoC): an approaching person is escaped sideways, not outrun. The
     strength is the threat ``T`` = the largest seen smoothed PoC; the weights
@@ -73,6 +115,9 @@ def escape_weights(smoothed, free, previous, settings: MpcSettings):
     cost ``g . p`` pulls the plan along it. (Feeding the raw PoC histogram
     instead lets a person in front and a wall behind cancel in ``g``: the
     drone then backs into the wall instead of leaving sideways.)
+
+    ``extra`` (optional, shape (32,)): a further per-segment threat in
+    [0, 1] (``ttc_threat``), combined with the PoC by the maximum.
 
     Returns
     -------
@@ -85,6 +130,8 @@ def escape_weights(smoothed, free, previous, settings: MpcSettings):
     sm = _finite(smoothed, 1.0, 0.0, 1.0)
     if sm.size != N_SEGMENTS:
         return np.zeros(N_SEGMENTS), -1, 0.0
+    if extra is not None and np.size(extra) == N_SEGMENTS:  # time-to-contact threat
+        sm = np.maximum(sm, _finite(extra, 0.0, 0.0, 1.0))
     seen = ~BLIND
     threat = float(sm[seen].max())
     w = np.zeros(N_SEGMENTS)
@@ -95,8 +142,9 @@ def escape_weights(smoothed, free, previous, settings: MpcSettings):
     depth = np.clip(np.where(np.isposinf(f), s.range_cap, f), 0.0, s.range_cap) / s.range_cap
     a_threat = SEGMENT_ANGLES[int(np.argmax(np.where(seen, sm, -np.inf)))]
     score = sm - s.escape_free * depth + s.escape_lateral * np.cos(SEGMENT_ANGLES - a_threat) ** 2
-    if previous is not None and previous >= 0:
-        score = score + s.escape_turn * 0.5 * (1.0 - np.cos(SEGMENT_ANGLES - SEGMENT_ANGLES[previous]))
+    if previous is not None and previous >= 0:  # hysteresis, void once the old direction is threatened
+        hold = 1.0 - sm[previous] if seen[previous] else 1.0 - threat
+        score = score + s.escape_turn * hold * 0.5 * (1.0 - np.cos(SEGMENT_ANGLES - SEGMENT_ANGLES[previous]))
     score = np.where(seen, score, np.inf)
     seg = int(np.argmin(score))
     strength = (threat - s.escape_threshold) / (1.0 - s.escape_threshold)
@@ -158,7 +206,7 @@ def object_terms(tracked_pos, tracked_vel, v_drone, settings: MpcSettings):
 
 
 def pack(settings: MpcSettings, v, r, u_prev, smoothed, blind, free, tracked_pos=None, tracked_vel=None,
-         view_on=False, ref0=0.0, ref_rate=0.0, weights=None) -> np.ndarray:
+         view_on=False, ref0=0.0, ref_rate=0.0, weights=None, seg_closing=None) -> np.ndarray:
     """The parameter vector (``mpc.qp.PARAMS`` layout), every entry finite.
 
     Parameters
@@ -181,6 +229,10 @@ def pack(settings: MpcSettings, v, r, u_prev, smoothed, blind, free, tracked_pos
     weights : (32,) array_like, optional
         Linear-cost weights (``escape_weights``); default the PoC itself
         (``poc_weights``).
+    seg_closing : (32,) array_like, optional
+        Per-segment closing speeds (``segment_closing``): per direction the
+        larger of its segments' enters the closing term (with the moving
+        margin where it exceeds ``closing_min``), alongside the tracked object's.
     """
     s = settings
     p = np.zeros(N_PARAMS)
@@ -193,6 +245,10 @@ def pack(settings: MpcSettings, v, r, u_prev, smoothed, blind, free, tracked_pos
     p[_SL["poc"]] = poc_weights(smoothed, blind) if w is None or w.size != N_SEGMENTS else w
     p[_SL["free"]] = direction_free(free, blind, s)
     margin, closing = object_terms(tracked_pos, tracked_vel, v, s)
+    if seg_closing is not None and np.size(seg_closing) == N_SEGMENTS:
+        sc = _finite(seg_closing, 0.0, 0.0, 5.0).reshape(s.n_directions, -1).max(axis=1)
+        margin = np.where(sc > s.closing_min, np.maximum(margin, s.margin_moving), margin)
+        closing = np.maximum(closing, sc)
     p[_SL["margin"]] = margin
     p[_SL["closing"]] = closing
     p[_SL["view_on"]] = 1.0 if view_on else 0.0

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from mpc.model import NU
-from mpc.packing import escape_weights, pack, segment_free, wrap
+from mpc.packing import escape_weights, pack, segment_closing, segment_free, ttc_threat, wrap
 from mpc.settings import MpcSettings
 from mpc.solver import OsqpSolver, SolveResult
 from policy import avoidance as av
@@ -17,7 +17,7 @@ from policy.perception import Perceiver
 from policy.settings import HeuristicSettings
 from policy.types import Command, Perception, State
 
-VARIANTS = ("full", "avoid")
+VARIANTS = ("full", "avoid", "focus")
 
 
 class MpcPolicy:
@@ -26,10 +26,13 @@ class MpcPolicy:
     Parameters
     ----------
     settings : MpcSettings, optional
-    variant : {"full", "avoid"}
+    variant : {"full", "avoid", "focus"}
         ``full``: detection and focus tracking, the yaw planned to keep the
         object in view (search rotation in SEARCH). ``avoid``: avoidance alone,
-        no detection (``Perceiver(detect=False)``), yaw held.
+        no detection (``Perceiver(detect=False)``), yaw held. ``focus``: the
+        counterpart of the heuristic's focus-only variant for the focus test:
+        as ``full`` but without translation (no escape cost, obstacle rows at
+        the range cap, the commanded vx, vy set to 0); only the yaw is planned.
     heuristic_settings : HeuristicSettings, optional
         For the perception stages, the search rotation rate and the fallback.
         Default: ``HeuristicSettings(avoid_rows=settings.perception_rows)``.
@@ -57,7 +60,7 @@ class MpcPolicy:
         self.variant = variant
         self.heuristic_settings = heuristic_settings or HeuristicSettings(
             avoid_rows=tuple(self.settings.perception_rows))
-        self.perceiver = Perceiver(self.heuristic_settings, detect=variant == "full")
+        self.perceiver = Perceiver(self.heuristic_settings, detect=variant != "avoid")
         if solver == "osqp":
             self.solver = OsqpSolver(self.settings)
         elif solver == "c":  # lazy: codegen depends on mpc, and is optional here
@@ -78,9 +81,11 @@ class MpcPolicy:
         self._v_world = np.zeros(2)
         self._r = 0.0
         self._omega = 0.0
-        self._last_obj: tuple | None = None  # (bearing error, omega, yaw, t) at the last sighting
+        self._last_obj: tuple | None = None  # (filtered world bearing, t, sensor)
         self._escape = -1  # last escape segment (body frame of its frame), -1 none
         self._escape_yaw = 0.0
+        self._free_prev: np.ndarray | None = None
+        self._closing = np.zeros(32)
         self.command = Command()
         self.perception: Perception | None = None
         self.result: SolveResult | None = None
@@ -105,7 +110,13 @@ class MpcPolicy:
         return vb, self._r
 
     def _yaw_reference(self, p: Perception, yaw: float, t: float):
-        """(view_on, ref0, ref_rate): what the yaw should follow."""
+        """(view_on, ref0, ref_rate): what the yaw should follow.
+
+        In FOCUS an alpha-beta filter tracks the object's world bearing
+        ``yaw + bearing`` (gains ``bearing_alpha``, ``omega_filter``): the
+        reference is the filtered bearing from the sensor's centre and its
+        rate. A frame without the object extrapolates the filter.
+        """
         s = self.settings
         if self.variant == "avoid":
             return False, 0.0, 0.0
@@ -113,20 +124,25 @@ class MpcPolicy:
             self._last_obj, self._omega = None, 0.0
             return False, 0.0, self.heuristic_settings.search_yaw_rate
         tr = p.tracked
+        if self._last_obj is not None:  # predict
+            theta, t0, sensor = self._last_obj
+            theta = theta + self._omega * (t - t0)
         if tr is not None:
-            pos, vel = np.asarray(tr.position, float), np.asarray(tr.velocity, float)
-            d2 = float(pos @ pos)
-            if d2 > 1e-6 and np.all(np.isfinite(vel)) and np.any(vel != 0.0):
-                w = (pos[0] * vel[1] - pos[1] * vel[0]) / d2
-                w = float(np.clip(w, -s.omega_max, s.omega_max))
-                self._omega += s.omega_filter * (w - self._omega)
-            err = wrap(tr.bearing - SENSOR_ANGLES[tr.sensor])
-            self._last_obj = (err, self._omega, yaw, t)
-            return True, err, self._omega
-        if self._last_obj is not None:  # lost for now: extrapolate the last sighting
-            err, w, yaw0, t0 = self._last_obj
-            return True, wrap(err + w * (t - t0) - (yaw - yaw0)), w
-        return False, 0.0, 0.0
+            meas = yaw + tr.bearing
+            if self._last_obj is None or self._last_obj[2] != tr.sensor:
+                theta, self._omega = meas, 0.0
+            else:
+                e = wrap(meas - theta)
+                dt = max(t - self._last_obj[1], 1e-3)
+                theta = theta + s.bearing_alpha * e
+                self._omega = float(np.clip(self._omega + s.omega_filter * e / dt, -s.omega_max, s.omega_max))
+            self._last_obj = (theta, t, tr.sensor)
+        elif self._last_obj is None:
+            return False, 0.0, 0.0
+        else:
+            self._last_obj = (theta, t, self._last_obj[2])
+        sensor = self._last_obj[2]
+        return True, wrap(theta - yaw - SENSOR_ANGLES[sensor]), self._omega
 
     def _previous_escape(self, yaw: float) -> int | None:
         """The last escape segment, re-expressed in the current body frame."""
@@ -164,8 +180,14 @@ class MpcPolicy:
         v, r = self._observe(yaw, elapsed)
         view_on, ref0, ref_rate = self._yaw_reference(p, yaw, t)
         tr = p.tracked
-        free = segment_free(p.column_min)
-        weights, self._escape, _ = escape_weights(p.smoothed, free, self._previous_escape(yaw), s)
+        if self.variant == "focus":  # yaw only: nothing to escape, no obstacle rows
+            free, weights, self._escape = np.full(32, np.inf), np.zeros(32), -1
+        else:
+            free = segment_free(p.column_min)
+            self._closing = segment_closing(free, self._free_prev, v, elapsed, self._closing, s)
+            self._free_prev = free
+            weights, self._escape, _ = escape_weights(p.smoothed, free, self._previous_escape(yaw), s,
+                                                      ttc_threat(free, self._closing, s))
         self._escape_yaw = yaw
         self.params = pack(s, v, r, self.command.as_array(), p.smoothed, p.blind, free,
                            None if tr is None else tr.position, None if tr is None else tr.velocity,
@@ -179,6 +201,8 @@ class MpcPolicy:
         else:
             self.used_fallback = False
             cmd = Command(float(u[0]), float(u[1]), float(u[2]))
+        if self.variant == "focus":
+            cmd = Command(0.0, 0.0, cmd.yaw_rate)
         cmd = Command(float(np.clip(cmd.vx, -s.max_speed, s.max_speed)),
                       float(np.clip(cmd.vy, -s.max_speed, s.max_speed)),
                       float(np.clip(cmd.yaw_rate, -s.max_yaw_rate, s.max_yaw_rate)))

@@ -79,10 +79,19 @@ class MpcSettings:
     omega_max : float
         6 rad/s, clip on the object's estimated angular velocity (a person at
         0.4 m running at 2.4 m/s); beyond it the estimate is noise.
+    bearing_alpha : float
+        0.8, position gain of the alpha-beta filter on the tracked object's
+        world bearing (yaw + bearing), whose output is the yaw reference.
     omega_filter : float
-        0.5, exponential smoothing factor of the angular velocity estimate (the
-        weight of the new finite difference). Bearings are quantised to 5.6 deg
-        columns, so raw differences jump.
+        0.4, rate gain (beta) of that filter (with ``bearing_alpha`` and
+        ``w_psi`` tuned on the simulator's focus test, dev seeds 10000-10005:
+        (0.4, 0.1, 40) kept r = 1 m in 0/6, (0.8, 0.2, 10) 4/5,
+        (0.8, 0.4, 20) 5/5 and 6/6; r = 2 m 5/5 for the last two). Bearings are quantised to 5.6 deg
+        columns: one column per frame reads as 84 deg/s, so the raw finite
+        difference (and the relative-velocity estimate, used before) made the
+        reference rate swing between -130 and +30 deg/s against a person
+        circling at 57 deg/s, and the yaw bang-banged at +-200 deg/s in the
+        simulator's focus test.
     w_v : float
         0.5, stage weight on the predicted speed squared: hover when nothing threatens.
     w_u : float
@@ -97,7 +106,8 @@ class MpcSettings:
     w_r : float
         0.02, weight on the yaw-rate command's deviation from the reference rate.
     w_psi : float
-        40.0, weight on the predicted yaw's deviation from its reference (rad^2):
+        20.0 (40 before the simulator; 40 made the yaw chase the 5.6 deg column
+        jumps of the bearing at +-200 deg/s), weight on the predicted yaw's deviation from its reference (rad^2):
         the object's predicted bearing in FOCUS, the search rotation in SEARCH.
     w_poc : float
         15.0, weight of the linear PoC cost ``(w_poc / N) sum_k g . p_k`` with
@@ -131,6 +141,19 @@ class MpcSettings:
         0.3, score penalty ``cos^2`` of the angle to the nearest threat: flying
         straight away from an approaching person loses against any pursuer
         faster than 1.5 m/s (avoid-through), a sideways step of 0.5 m clears it.
+    ttc_horizon : float
+        1.5 s. Time to contact at which a closing segment starts to count as a
+        threat (``1 - ttc/ttc_horizon``, combined with the PoC by the maximum
+        when choosing the escape direction and its strength); 0 switches it off.
+    closing_filter : float
+        0.5, smoothing factor of the per-segment closing speed (weight of the
+        new finite difference of the free distance).
+    closing_min : float
+        0.5 m/s. Closing speeds below it are noise or the drone's own
+        mismatch. (The per-segment closing speeds enter only the escape choice;
+        fed into the obstacle rows' closing term as well they shrank the
+        half-spaces on noise and cost avoid-through at 2.5 m/s 4 of 8 dev
+        seeds.)
     w_slack_obs, w_slack_obs2 : float
         1000, 1000: linear and quadratic penalty on the obstacle slack. The slack
         only exists so the QP stays feasible when the drone is already inside a
@@ -165,13 +188,14 @@ class MpcSettings:
     blind_free: float = 1.5
     half_view: float = math.radians(15.0)
     omega_max: float = 6.0
-    omega_filter: float = 0.5
+    bearing_alpha: float = 0.8
+    omega_filter: float = 0.4
     w_v: float = 0.5
     w_u: float = 0.2
     w_du: float = 1.0
     w_dr: float = 0.05
     w_r: float = 0.02
-    w_psi: float = 40.0
+    w_psi: float = 20.0
     w_poc: float = 25.0
     perception_rows: tuple[int, ...] = (0, 1, 2, 3, 4, 5, 6)
     escape_threshold: float = 0.3
@@ -179,6 +203,9 @@ class MpcSettings:
     escape_turn: float = 1.0
     escape_free: float = 0.2
     escape_lateral: float = 0.3
+    ttc_horizon: float = 1.5
+    closing_filter: float = 0.5
+    closing_min: float = 0.5
     w_slack_obs: float = 1000.0
     w_slack_obs2: float = 1000.0
     w_slack_view: float = 20.0
