@@ -199,3 +199,19 @@ def test_same_seed_same_trajectory_across_processes():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={**__import__("os").environ, "PYTHONHASHSEED": "123"})
     assert out.stdout.strip() == _digest("maze", 11)
+
+
+class NaNThenTuple:
+    def __init__(self):
+        self.k = 0
+
+    def step(self, frames, yaw, t):
+        self.k += 1
+        return (float("nan"), 0.0, 0.0) if self.k <= 3 else (0.2, 0.0, 0.0)
+
+
+def test_bad_commands_refused_and_tuples_accepted():
+    tr = run_episode(short("open-space", 2.0, people=False), NaNThenTuple(), seed=0)
+    assert [k for _, k, _ in tr.events].count("bad_command") == 3
+    assert np.isfinite(tr.pose).all() and tr.outcome == "survived"
+    assert np.hypot(*tr.velocity[-1]) == pytest.approx(0.2, abs=0.05)

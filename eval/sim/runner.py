@@ -97,6 +97,16 @@ class Trajectory:
         }
 
 
+def _as_command(c):
+    """(vx, vy, yaw_rate) floats from a ``policy.Command``, a 3-sequence, or None."""
+    if c is None:
+        return None
+    if hasattr(c, "vx"):
+        return (float(c.vx), float(c.vy), float(c.yaw_rate))
+    vx, vy, r = c
+    return (float(vx), float(vy), float(r))
+
+
 def build_people(sc: Scenario, rng: np.random.Generator):
     """Instantiate the scenario's people (behaviour objects) for one run."""
     out = []
@@ -128,8 +138,10 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     scenario : Scenario
         What to fly (see :func:`eval.sim.scenario.load`).
     policy : object
-        Anything with ``step(frames, yaw, t) -> policy.Command`` (``None``
-        means no setpoint sent: the held one ages toward the watchdog).
+        Anything with ``step(frames, yaw, t) -> policy.Command`` (or a
+        (vx, vy, yaw_rate) sequence). ``None`` means no setpoint sent: the
+        held one ages toward the watchdog; a non-finite command is refused
+        the same way and logged as a ``bad_command`` event.
         ``reset()`` and ``diagnostics()`` are used when present.
     seed : int
         Seeds every random draw of the run.
@@ -188,9 +200,14 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
             next_capture += period
         while pending and pending[0][0] <= t + 1e-9:
             frames = pending.pop(0)[1]
-            c = policy.step(frames, s.yaw, t)
-            if c is not None:
-                cmd, fresh = (float(c.vx), float(c.vy), float(c.yaw_rate)), True
+            c = _as_command(policy.step(frames, s.yaw, t))
+            if c is None:
+                pass  # no setpoint sent: the held one ages toward the watchdog
+            elif all(math.isfinite(x) for x in c):
+                cmd, fresh = c, True
+            else:
+                events.append((t, "bad_command", repr(c)))
+                c = None
             f_t.append(t)
             if log_frames:
                 f_sets.append(frames.astype(np.float32))
