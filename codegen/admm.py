@@ -53,10 +53,16 @@ class Admm:
         Scaled matrices and the inverse of the KKT reduced matrix (float64).
     D, E, c : numpy.ndarray, numpy.ndarray, float
         Ruiz scaling and cost scaling.
-    rho, sigma, alpha : float
-        ADMM step, proximal weight, relaxation.
+    rho : numpy.ndarray
+        ADMM step per row (m,), constant: K stays constant.
+    sigma, alpha : float
+        Proximal weight, relaxation.
     iters : int
-        Default fixed iteration count.
+        Default fixed iteration count (the bound).
+    tol, check_every : float, int
+        Early termination as the C's (``cmqp_set_tol``): every ``check_every``
+        iterations, stop when ``|dy|/rho`` and ``rho |dz|`` are at most ``tol``
+        on every row; 0 disables it.
     """
 
     Ps: np.ndarray
@@ -65,19 +71,27 @@ class Admm:
     D: np.ndarray
     E: np.ndarray
     c: float
-    rho: float
+    rho: np.ndarray
     sigma: float = 1e-6
     alpha: float = 1.6
     iters: int = 25
+    tol: float = 0.0
+    check_every: int = 5
 
     @classmethod
-    def setup(cls, P: np.ndarray, A: np.ndarray, rho: float, iters: int = 25,
+    def setup(cls, P: np.ndarray, A: np.ndarray, rho, iters: int = 25,
               sigma: float = 1e-6, alpha: float = 1.6) -> "Admm":
+        """Scale, form K with rho (a scalar or one per row) and invert it."""
         D, E, c = ruiz(P, A)
         Ps = c * D[:, None] * P * D
         As = E[:, None] * A * D
-        K = Ps + sigma * np.eye(P.shape[0]) + rho * As.T @ As
+        rho = np.broadcast_to(np.asarray(rho, dtype=float), (A.shape[0],)).copy()
+        K = Ps + sigma * np.eye(P.shape[0]) + As.T @ (rho[:, None] * As)
         return cls(Ps, As, np.linalg.inv(K), D, E, c, rho, sigma, alpha, iters)
+
+    @property
+    def rho_scalar(self) -> bool:
+        return bool(np.all(self.rho == self.rho[0]))
 
     def scale(self, q, l, u):
         """Scaled (q, l, u); infinite bounds stay at +-INF."""
@@ -85,22 +99,34 @@ class Admm:
         us = np.where(u >= INF_THRESH, INF, self.E * u)
         return self.c * self.D * q, ls, us
 
-    def run(self, q, l, u, iters=None, warm=None, dtype=np.float64):
-        """Run the iteration; return (x, (x, z, y) scaled state for a warm start)."""
+    def run(self, q, l, u, iters=None, warm=None, dtype=np.float64, tol=None):
+        """Run the iteration; return (x, (x, z, y) scaled state for a warm start).
+
+        ``self.last_iters`` is the number of iterations run.
+        """
+        tol = self.tol if tol is None else tol
         t = lambda a: np.asarray(a, dtype=dtype)  # noqa: E731
         qs, ls, us = (t(v) for v in self.scale(q, l, u))
         Kinv, As = t(self.Kinv), t(self.As)
-        rho, sig, al = dtype(self.rho), dtype(self.sigma), dtype(self.alpha)
+        rho, sig, al = t(self.rho), dtype(self.sigma), dtype(self.alpha)
+        rinv = t(1 / self.rho)
         n, m = As.shape[1], As.shape[0]
         x, z, y = (t(w) for w in warm) if warm is not None else (t(np.zeros(n)), t(np.zeros(m)), t(np.zeros(m)))
-        for _ in range(self.iters if iters is None else iters):
+        n_it = self.iters if iters is None else iters
+        self.last_iters = n_it
+        for k in range(n_it):
+            z0, y0 = z, y
             xt = Kinv @ (sig * x - qs + As.T @ (rho * z - y))
             zt = As @ xt
             x = al * xt + (1 - al) * x
             zr = al * zt + (1 - al) * z
-            zn = np.minimum(np.maximum(zr + y / rho, ls), us)
+            zn = np.minimum(np.maximum(zr + y * rinv, ls), us)
             y = y + rho * (zr - zn)
             z = zn
+            if tol > 0 and (k + 1) % self.check_every == 0 and k + 1 < n_it \
+                    and np.all(np.abs(z - z0) * rho <= tol) and np.all(np.abs(y - y0) * rinv <= tol):
+                self.last_iters = k + 1
+                break
         xo = self.D * x
         for r, j, a in box_rows(self.As):  # as the C: clamp box-row variables
             lo, hi = sorted((ls[r] * self.D[j] / a, us[r] * self.D[j] / a))
@@ -154,3 +180,58 @@ def tune_rho(problem: QpProblem, iters: int, n_samples: int = 60, seed: int = 0,
         if err < best_err:
             best, best_err = float(rho), err
     return best
+
+
+def sequence_errors(adm: Admm, q, l, u, episode, ref, n_out: int, iters: int | None = None) -> np.ndarray:
+    """Command error per instance, solved in order in float32, warm-started
+    within an episode (cold at each episode's start), against ``ref`` (k, n)."""
+    err, warm = np.empty(len(q)), None
+    for i in range(len(q)):
+        if i == 0 or episode[i] != episode[i - 1]:
+            warm = None
+        x, warm = adm.run(q[i], l[i], u[i], iters=iters, warm=warm, dtype=np.float32)
+        err[i] = np.abs(x[:n_out] - ref[i, :n_out]).max()
+    return err
+
+
+def search_rho(problem: QpProblem, params: np.ndarray, episode: np.ndarray, iters: int,
+               base: float = 0.1, rounds: int = 2, grid=tuple(np.logspace(-2, 2, 9)), log=None):
+    """Per-row rho by coordinate search on recorded sequences of instances.
+
+    Each block of ``problem.row_blocks`` gets a multiplier of ``base`` from
+    ``grid``, one block at a time, then ``base`` itself, for ``rounds``
+    rounds; the objective is ``p99 + 0.2 max`` of the command error of
+    ``sequence_errors`` at ``iters`` against a converged OSQP.
+
+    Returns
+    -------
+    (base, mult) : (float, dict)
+        As ``QpProblem.rho``.
+    """
+    q, l, u = problem.vectors(params)
+    solve = osqp_reference(problem.P, problem.A)
+    ref = np.array([solve(q[i], l[i], u[i])[0] for i in range(len(params))])
+    mult = dict.fromkeys(problem.row_blocks, 1.0)
+
+    def score(b, m):
+        e = sequence_errors(Admm.setup(problem.P, problem.A, problem.rho_rows(b, m), iters),
+                            q, l, u, episode, ref, problem.n_out)
+        return float(np.percentile(e, 99) + 0.2 * e.max())
+
+    best = score(base, mult)
+    for _ in range(rounds):
+        for name in list(mult):
+            for g in grid:
+                trial = {**mult, name: float(g)}
+                v = score(base, trial)
+                if v < best:
+                    best, mult = v, trial
+                    if log:
+                        log(f"{name} x{g:.3g}: {v:.4g}")
+        for b in np.logspace(-2, 1, 7):
+            v = score(float(b), mult)
+            if v < best:
+                best, base = v, float(b)
+                if log:
+                    log(f"base {b:.3g}: {v:.4g}")
+    return base, mult

@@ -18,7 +18,7 @@ from codegen.emit import SolverSpec
 from codegen.host import CSolver
 from codegen.problem import get_problem
 
-CHAIN = ("cmqp_solve_params", "cmqp_solve", "cmqp_gen_f0")  # deepest call chain of a solve
+CHAIN = ("cmqp_solve_params", "cmqp_solve", "cmqp_iter")  # deepest call chain of a solve
 
 
 def _errors(x: np.ndarray, ref: np.ndarray, n_out: int) -> dict:
@@ -34,24 +34,43 @@ def _size_image(folder: Path, builder, q, l, u) -> dict:
     return build.size(builder(folder))
 
 
-def run(problem: str = "auto", iters: int = 25, n: int = 200, seed: int = 0, workdir=None) -> dict:
-    """Build everything in ``workdir`` (a temporary directory if None); return the table."""
+def load_recorded(path) -> np.ndarray:
+    """Parameter vectors recorded from flights (``params`` in an ``.npz``), in flight order."""
+    with np.load(path) as f:
+        return np.asarray(f["params"], dtype=float)
+
+
+def run(problem: str = "auto", iters: int = 20, n: int = 200, seed: int = 0, workdir=None,
+        recorded=None, tol: float = 0.0) -> dict:
+    """Build everything in ``workdir`` (a temporary directory if None); return the table.
+
+    ``recorded``: an ``.npz`` of parameter vectors recorded from flights
+    (``python tests/test_codegen_flights.py FILE``); its first ``n`` are solved
+    in order (warm starts chain as flown). Else ``n`` random instances of the
+    problem's sampler. ``tol``: the C's early-termination tolerance (0: off).
+    """
     import tempfile
     tmp = tempfile.TemporaryDirectory(prefix="cmqp-bench-") if workdir is None else None
     work = Path(tmp.name if tmp else workdir)
     pr = get_problem(problem)
-    spec = SolverSpec(pr, iters=iters)
+    spec = SolverSpec(pr, iters=iters, tol=tol)
     cs = CSolver(spec, folder=work / "cmqp")
-    params = pr.sample(np.random.default_rng(seed), n)
+    params = load_recorded(recorded)[:n] if recorded else pr.sample(np.random.default_rng(seed), n)
+    n = len(params)
     q, l, u = pr.vectors(params)
     ref_solve = osqp_reference(pr.P, pr.A)
     ref = np.array([ref_solve(q[i], l[i], u[i])[0] for i in range(n)])
     cs.reset()
     t0 = time.perf_counter()
-    host = [cs.solve(q[i], l[i], u[i]) for i in range(n)]
+    host, host_iters = [], []
+    for i in range(n):
+        host.append(cs.solve(q[i], l[i], u[i]))
+        host_iters.append(cs.last_iters)
     host_us = (time.perf_counter() - t0) / n * 1e6
     hx = np.array([h[0] for h in host])
-    out = {"problem": pr.name, "n": pr.n, "m": pr.m, "instances": n, "iters": iters,
+    out = {"problem": pr.name, "n": pr.n, "m": pr.m, "instances": n, "iters": iters, "tol": tol,
+           "source": f"recorded {recorded}" if recorded else f"random (seed {seed})",
+           "iters_mean": float(np.mean(host_iters)),
            "rho": cs.meta["rho"], "host_us_per_solve": host_us, "host": _errors(hx, ref, pr.n_out)}
     if not build.have_arm():
         out["arm"] = "skipped: arm-none-eabi-gcc or qemu-system-arm missing"
@@ -91,8 +110,9 @@ def run(problem: str = "auto", iters: int = 25, n: int = 200, seed: int = 0, wor
 
 def table(res: dict) -> str:
     """The result as a plain-text table."""
-    lines = [f"problem {res['problem']} (n={res['n']}, m={res['m']}), {res['instances']} instances, "
-             f"cmqp {res['iters']} iterations, rho {res['rho']:.3g}; host {res['host_us_per_solve']:.0f} us/solve, "
+    lines = [f"problem {res['problem']} (n={res['n']}, m={res['m']}), {res['instances']} {res['source']} instances, "
+             f"cmqp at most {res['iters']} iterations (mean {res['iters_mean']:.1f}, tol {res['tol']:g}), "
+             f"rho {res['rho']}; host {res['host_us_per_solve']:.0f} us/solve, "
              f"host cmd err max {res['host']['cmd_err_max']:.2e}"]
     if isinstance(res.get("arm"), str):
         return "\n".join(lines + [res["arm"]])
@@ -109,8 +129,9 @@ def table(res: dict) -> str:
     return "\n".join(lines)
 
 
-def main(problem: str, iters: int, n: int, json_path: str | None, workdir=None) -> int:
-    res = run(problem, iters, n, workdir=workdir)
+def main(problem: str, iters: int, n: int, json_path: str | None, workdir=None, recorded=None,
+         tol: float = 0.0) -> int:
+    res = run(problem, iters, n, workdir=workdir, recorded=recorded, tol=tol)
     print(table(res))
     if json_path:
         Path(json_path).write_text(json.dumps(res, indent=1))

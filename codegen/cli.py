@@ -7,15 +7,16 @@ import argparse
 def _run(args: argparse.Namespace) -> int:
     if args.action == "bench":
         from codegen import bench
-        return bench.main(args.problem, args.iters, args.instances, args.json, args.workdir)
+        return bench.main(args.problem, args.iters, args.instances, args.json, args.workdir,
+                          args.recorded, args.tol)
     if not args.out:
         print("catchme codegen: --out DIR is required (or use 'catchme codegen bench')")
         return 2
     from codegen.emit import SolverSpec, generate
     from codegen.problem import get_problem
-    meta = generate(SolverSpec(get_problem(args.problem), iters=args.iters), args.out)
+    meta = generate(SolverSpec(get_problem(args.problem), iters=args.iters, tol=args.tol), args.out)
     print(f"wrote {args.out}: {meta['problem']} QP, n={meta['n']}, m={meta['m']}, "
-          f"{meta['iters']} iterations, rho {meta['rho']:.3g}; API in cmqp.h, sources {' '.join(meta['sources'])}")
+          f"{meta['iters']} iterations, rho {meta['rho']}; API in cmqp.h, sources {' '.join(meta['sources'])}")
     return 0
 
 
@@ -28,7 +29,12 @@ def register(subparsers) -> None:
     p.add_argument("--out", help="folder for the generated C")
     p.add_argument("--problem", choices=("auto", "mpc", "test"), default="auto",
                    help="the MPC's QP (auto: when mpc/ provides it) or the documented test QP")
-    p.add_argument("--iters", type=int, default=25, help="fixed ADMM iteration count (default 25)")
+    p.add_argument("--iters", type=int, default=20, help="ADMM iteration bound (default 20)")
+    p.add_argument("--tol", type=float, default=0.0,
+                   help="early-termination tolerance, tested every 5 iterations (default 0: off)")
+    p.add_argument("--recorded", metavar="NPZ",
+                   help="bench: parameter vectors recorded from flights, solved in order "
+                   "(python tests/test_codegen_flights.py NPZ); default: random instances")
     p.add_argument("--instances", type=int, default=200, help="bench: instances (default 200)")
     p.add_argument("--json", default="codegen-bench.json", help="bench: JSON output path")
     p.add_argument("--workdir", help="bench: keep the builds here (default: a temporary directory)")

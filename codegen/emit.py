@@ -30,23 +30,44 @@ class SolverSpec:
     problem : QpProblem
     iters : int
         Default fixed iteration count (``CMQP_ITERS``).
-    rho : float or None
-        ADMM step; None tunes it offline (``admm.tune_rho``).
+    rho : float, array or None
+        ADMM step (a scalar or one per row); None: the problem's per-row rho
+        (``QpProblem.rho``) if it has one, else tuned offline (``admm.tune_rho``).
     bound_max : float
         Finite |q|, |l|, |u| beyond this are clamped (and flagged).
     viol_tol : float
         Row violation above which the status says ``CMQP_NOT_CONVERGED``.
+    tol : float
+        Early-termination tolerance (``CMQP_TOL``, scaled units; 0: off).
+    check_every : int
+        Iterations between termination tests (``CMQP_CHECK_EVERY``).
     """
 
     problem: QpProblem
-    iters: int = 25
+    iters: int = 20
     rho: float | None = None
     bound_max: float = 1e6
     viol_tol: float = 1e-2
+    tol: float = 0.0
+    check_every: int = 5
 
     def admm(self) -> Admm:
-        rho = self.rho if self.rho is not None else tune_rho(self.problem, self.iters)
-        return Admm.setup(self.problem.P, self.problem.A, rho, self.iters)
+        pr = self.problem
+        if self.rho is not None:
+            rho = self.rho
+        elif pr.rho is not None:
+            rho = pr.rho_rows(*pr.rho)
+        else:
+            rho = tune_rho(pr, self.iters)
+        adm = Admm.setup(self.problem.P, self.problem.A, rho, self.iters)
+        adm.tol, adm.check_every = self.tol, self.check_every
+        return adm
+
+
+def rho_text(rho) -> str:
+    """rho as text: one value, or the range of the per-row values."""
+    rho = np.atleast_1d(np.asarray(rho, dtype=float))
+    return f"{rho[0]:.3g}" if np.all(rho == rho[0]) else f"{rho.min():.3g}..{rho.max():.3g} per row"
 
 
 def _arr(name: str, ctype: str, v) -> str:
@@ -81,12 +102,13 @@ def write_data(adm: Admm, spec: SolverSpec, sizes: dict, folder: Path) -> None:
          "#ifndef CMQP_DATA_H", "#define CMQP_DATA_H",
          f"#define CMQP_N {pr.n}", f"#define CMQP_M {pr.m}", f"#define CMQP_NP {pr.n_p}",
          f"#define CMQP_ITERS {spec.iters}", f"#define CMQP_NBOX {len(box)}",
-         f"#define CMQP_BOUND_MAX {spec.bound_max:.9e}f", f"#define CMQP_VIOL_TOL {spec.viol_tol:.9e}f",
+         f"#define CMQP_BOUND_MAX {spec.bound_max:.9e}f",
+         f"#define CMQP_TOL {spec.tol:.9e}f", f"#define CMQP_CHECK_EVERY {max(1, int(spec.check_every))}", f"#define CMQP_VIOL_TOL {spec.viol_tol:.9e}f",
          f"#define CMQP_SZ_ARG {sizes['sz_arg']}", f"#define CMQP_SZ_RES {sizes['sz_res']}",
          f"#define CMQP_SZ_IW {sizes['sz_iw']}", f"#define CMQP_SZ_W {sizes['sz_w']}",
-         f"/* rho {adm.rho:.6g}, sigma {adm.sigma:g}, alpha {adm.alpha:g} */"]
+         f"/* rho {rho_text(adm.rho)}, sigma {adm.sigma:g}, alpha {adm.alpha:g} */"]
     for name, t in (("cmqp_qscale", "float"), ("cmqp_rowscale", "float"), ("cmqp_xscale", "float"),
-                    ("cmqp_box_row", "int"), ("cmqp_box_var", "int"), ("cmqp_box_scale", "float"),
+                    ("cmqp_rho", "float"), ("cmqp_rho_inv", "float"), ("cmqp_box_row", "int"), ("cmqp_box_var", "int"), ("cmqp_box_scale", "float"),
                     ("cmqp_xlo", "float"), ("cmqp_xhi", "float"), ("cmqp_p_lo", "float"), ("cmqp_p_hi", "float"), ("cmqp_p_nominal", "float")):
         h.append(f"extern const {t} {name}[];")
     h.append("#endif\n")
@@ -94,6 +116,7 @@ def write_data(adm: Admm, spec: SolverSpec, sizes: dict, folder: Path) -> None:
     c = ['#include "cmqp_data.h"\n',
          _arr("cmqp_qscale", "float", adm.c * adm.D), _arr("cmqp_rowscale", "float", adm.E),
          _arr("cmqp_xscale", "float", adm.D),
+         _arr("cmqp_rho", "float", adm.rho), _arr("cmqp_rho_inv", "float", 1 / adm.rho),
          _arr("cmqp_box_row", "int", [b[0] for b in box]), _arr("cmqp_box_var", "int", [b[1] for b in box]),
          _arr("cmqp_box_scale", "float", [1 / (adm.E[r] * a) for r, _, a in box]),
          _arr("cmqp_xlo", "float", xlo), _arr("cmqp_xhi", "float", xhi),
@@ -112,7 +135,9 @@ def generate(spec: SolverSpec, folder: str | Path, adm: Admm | None = None) -> d
     for f in ("cmqp.h", "cmqp.c"):
         shutil.copy(C_DIR / f, folder / f)
     meta = {"problem": spec.problem.name, "n": spec.problem.n, "m": spec.problem.m,
-            "n_p": spec.problem.n_p, "iters": spec.iters, "rho": adm.rho, "sigma": adm.sigma,
+            "n_p": spec.problem.n_p, "iters": spec.iters, "rho": rho_text(adm.rho),
+            "rho_rows": [float(r) for r in adm.rho], "sigma": adm.sigma, "tol": spec.tol,
+            "check_every": spec.check_every,
             "alpha": adm.alpha, "sources": list(SOLVER_SOURCES)}
     (folder / "cmqp.json").write_text(json.dumps(meta, indent=1))
     return meta

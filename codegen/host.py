@@ -51,6 +51,7 @@ class CSolver:
         self.lib.cmqp_solve.argtypes = [_F, _F, _F, _F]
         self.lib.cmqp_solve_params.argtypes = [_F, _F]
         self.lib.cmqp_last_violation.restype = ctypes.c_float
+        self.lib.cmqp_set_tol.argtypes = [ctypes.c_float]
         self.n, self.m, self.n_p = self.meta["n"], self.meta["m"], self.meta["n_p"]
 
     @classmethod
@@ -89,6 +90,15 @@ class CSolver:
     def set_iters(self, iters: int) -> None:
         """Set the fixed iteration count."""
         self.lib.cmqp_set_iters(int(iters))
+
+    def set_tol(self, tol: float) -> None:
+        """Set the early-termination tolerance (0: off)."""
+        self.lib.cmqp_set_tol(float(tol))
+
+    @property
+    def last_iters(self) -> int:
+        """Iterations the last solve ran."""
+        return int(self.lib.cmqp_last_iters())
 
     @property
     def last_violation(self) -> float:

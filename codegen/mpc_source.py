@@ -15,6 +15,13 @@ import numpy as np
 from codegen.problem import QpProblem
 
 
+# Per-row rho, (base, block multipliers): coordinate search (``admm.search_rho``)
+# on the instances recorded from simulated flights, warm-started in flight
+# order, at 20 iterations; re-run with
+# ``python tests/test_codegen_flights.py flights.npz --search-rho``.
+RHO = (0.1, {"box": 10.0, "slack": 0.316, "budget": 3.16, "obstacle": 0.316, "view": 0.01})
+
+
 def _ranges(settings, params: dict) -> dict:
     """name -> (lo, hi, nominal), per entry broadcast."""
     s = settings
@@ -68,4 +75,4 @@ def mpc_problem(settings=None) -> QpProblem:
         out[:, sl["ref_rate"]] = rng.uniform(-3, 3, (k, 1))
         return out
 
-    return QpProblem("mpc", P, A, pack, lo_p, hi_p, nom, sample, 3)
+    return QpProblem("mpc", P, A, pack, lo_p, hi_p, nom, sample, 3, dict(qp.layout(s).rows), RHO)

@@ -34,6 +34,11 @@ class QpProblem:
         ``sample(rng, k) -> (k, n_p)`` array of plausible parameter vectors.
     n_out : int
         Leading entries of x that form the command (all of x for a test QP).
+    row_blocks : dict
+        Block name -> slice of rows (for a per-row rho); empty: one block.
+    rho : tuple or None
+        ``(base, {block: multiplier})``, the per-row rho found offline
+        (``admm.search_rho``); None: ``admm.tune_rho`` picks one scalar.
     """
 
     name: str
@@ -45,6 +50,15 @@ class QpProblem:
     p_nominal: np.ndarray
     sample: object = field(repr=False)
     n_out: int = 0
+    row_blocks: dict = field(default_factory=dict)
+    rho: tuple | None = None
+
+    def rho_rows(self, base: float, mult: dict | None = None) -> np.ndarray:
+        """Per-row rho: ``base`` times each block's multiplier (1 if absent)."""
+        r = np.full(self.m, float(base))
+        for name, k in (mult or {}).items():
+            r[self.row_blocks[name]] *= k
+        return r
 
     @property
     def n(self) -> int:

@@ -33,19 +33,66 @@ def sparse_dm(M: np.ndarray, rel: float = 1e-9) -> ca.DM:
     return ca.DM(spy, S.data.tolist())
 
 
+def factor_rows(M: np.ndarray, rel: float = 1e-9) -> tuple[list, np.ndarray]:
+    """Low-rank groups of the rows of ``M`` and the rest.
+
+    Rows with the same nonzero columns form a group; a group of rank r (k rows,
+    s columns) is ``L R`` (SVD, L k x r, R r x s) when ``r s + k r < k s``:
+    the obstacle rows of a step are 16 directions of one predicted position
+    (rank 3 with the slack), the budget rows 8 sign patterns of 3 terms.
+    Returns ``[(rows, cols, L, R), ...]`` and the remaining rows of M (the
+    factored ones zeroed). Products through it cost about half the multiply-adds.
+    """
+    M = np.where(np.abs(M) > rel * np.abs(M).max(), M, 0.0)
+    groups: dict = {}
+    for i, r in enumerate(M):
+        groups.setdefault(tuple(np.flatnonzero(r)), []).append(i)
+    out, rest = [], M.copy()
+    for cols, rows in groups.items():
+        if len(rows) < 2 or not cols:
+            continue
+        sub = M[np.ix_(rows, cols)]
+        U, sv, Vt = np.linalg.svd(sub, full_matrices=False)
+        r = int((sv > 1e-9 * sv[0]).sum())
+        k, n = sub.shape
+        if r * n + k * r < k * n:
+            L, R = U[:, :r] * sv[:r], Vt[:r]
+            out.append((list(rows), list(cols), L, R))
+            rest[rows] = 0.0
+    return out, rest
+
+
+def matvec(M: np.ndarray, v, transpose: bool = False):
+    """``M v`` (or ``M' v``) as SX through the factored row groups of M."""
+    groups, rest = factor_rows(M)
+    out = ca.mtimes(sparse_dm(rest.T if transpose else rest), v)
+    for rows, cols, L, R in groups:
+        if transpose:  # M' v += R' (L' v[rows]) on cols
+            w = ca.mtimes(ca.DM(R.T), ca.mtimes(ca.DM(L.T), v[rows]))
+            for j, c in enumerate(cols):
+                out[c] += w[j]
+        else:
+            w = ca.mtimes(ca.DM(L), ca.mtimes(ca.DM(R), v[cols]))
+            for j, r in enumerate(rows):
+                out[r] += w[j]
+    return out
+
+
 def iteration(adm: Admm) -> ca.Function:
     """``cmqp_iter: (x, z, y, qs, ls, us) -> (x, z, y)``, scaled variables."""
     m, n = adm.As.shape
     x, qs = ca.SX.sym("x", n), ca.SX.sym("qs", n)
     z, y, ls, us = (ca.SX.sym(s, m) for s in ("z", "y", "ls", "us"))
-    As, AsT, Kinv = sparse_dm(adm.As), sparse_dm(adm.As.T), sparse_dm(adm.Kinv)
-    rho, al = adm.rho, adm.alpha
-    rhs = adm.sigma * x - qs + ca.mtimes(AsT, rho * z - y)
+    Kinv = sparse_dm(adm.Kinv)
+    rho = float(adm.rho[0]) if adm.rho_scalar else ca.DM(adm.rho)
+    rinv = 1 / rho if adm.rho_scalar else ca.DM(1 / adm.rho)
+    al = adm.alpha
+    rhs = adm.sigma * x - qs + matvec(adm.As, rho * z - y, transpose=True)
     xt = ca.mtimes(Kinv, rhs)
-    zt = ca.mtimes(As, xt)
+    zt = matvec(adm.As, xt)
     xn = al * xt + (1 - al) * x
     zr = al * zt + (1 - al) * z
-    zn = ca.fmin(ca.fmax(zr + y * (1 / rho), ls), us)
+    zn = ca.fmin(ca.fmax(zr + y * rinv, ls), us)
     yn = y + rho * (zr - zn)
     return ca.Function("cmqp_iter", [x, z, y, qs, ls, us], [xn, zn, yn],
                        ["x", "z", "y", "qs", "ls", "us"], ["xn", "zn", "yn"])

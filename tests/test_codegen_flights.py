@@ -3,7 +3,7 @@ and flying in the simulator (``MpcPolicy(solver="c")``).
 
 Run as a script to write the recorded instances for the benchmark::
 
-    python tests/test_codegen_flights.py flights.npz
+    python tests/test_codegen_flights.py flights.npz [--search-rho ITERS]
     catchme codegen bench --recorded flights.npz
 """
 import sys
@@ -20,15 +20,21 @@ from mpc.policy import MpcPolicy  # noqa: E402
 from mpc.settings import MpcSettings  # noqa: E402
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "eval" / "scenarios"
-# (scenario, seed): about 1100 frames, every variant, approaches, walls, focus, search.
+# (scenario, seed): about 1500 frames: approaches, a wall behind, focus, search.
 FLIGHTS = (("avoid-wall", 0), ("avoid-stop", 0), ("avoid-through", 0), ("focus", 0), ("detection", 0),
-           ("avoid-wall", 1))
-TOL_CMD = 0.1         # C at EQUIV_ITERS vs the policy's OSQP (eps 1e-5): max |du| over the commands
+           ("avoid-wall", 1), ("avoid-stop", 1), ("avoid-through", 1), ("detection", 1))
+# C at EQUIV_ITERS vs the policy's OSQP (eps 1e-5), |du| over the commands (m/s, rad/s):
+# 99 % within TOL_CMD; all within TOL_CMD_MAX (frames with an active view slack
+# converge slowly: one needs about 3000 iterations, see docs/codegen.md).
+TOL_CMD, TOL_CMD_MAX = 1e-2, 1.0
 EQUIV_ITERS = 400
+TOL_ITER = 1e-3      # C (float32) vs the numpy iteration (float64) as flown, max over the commands
 
 
 def _variant(sc) -> str:
-    return "avoid" if sc.variant == "avoid" else "full"
+    """The scenario's variant when the MPC has it, else ``full``."""
+    from mpc.policy import VARIANTS
+    return sc.variant if sc.variant in VARIANTS else "full"
 
 
 def record(flights=FLIGHTS, solver="osqp", settings=None):
@@ -83,7 +89,25 @@ def test_c_agrees_with_osqp_on_recorded_instances(flights, csolver):
     finally:
         csolver.set_iters(int(csolver.c.meta["iters"]))
     err = np.abs(xc - xo).max(axis=1)
-    assert err.max() < TOL_CMD, f"worst {err.max():.2e} at {int(err.argmax())}, p95 {np.percentile(err, 95):.2e}"
+    msg = f"worst {err.max():.2e} at {int(err.argmax())}, p99 {np.percentile(err, 99):.2e}"
+    assert np.percentile(err, 99) < TOL_CMD and err.max() < TOL_CMD_MAX, msg
+
+
+def test_c_is_the_iteration_as_flown(flights, csolver):
+    """At the flown iteration count, the C equals the numpy float64 ADMM."""
+    from codegen.admm import Admm
+    from codegen.mpc_source import mpc_problem
+    params, episode, _ = flights
+    pr = mpc_problem(MpcSettings())
+    adm = Admm.setup(pr.P, pr.A, np.asarray(csolver.c.meta["rho_rows"]), csolver.iters)
+    q, l, u = pr.vectors(params)
+    xc, _ = _sequence(csolver, params, episode)
+    warm, worst = None, 0.0
+    for i in range(len(params)):
+        warm = None if i == 0 or episode[i] != episode[i - 1] else warm
+        x, warm = adm.run(q[i], l[i], u[i], warm=warm)
+        worst = max(worst, float(np.abs(x[:3] - xc[i]).max()))
+    assert worst < TOL_ITER
 
 
 def test_policy_flies_the_c_solver(csolver):
@@ -120,7 +144,15 @@ def test_closed_loop_outcome_agrees(name, seed, csolver):
 
 
 if __name__ == "__main__":
-    path = sys.argv[1] if len(sys.argv) > 1 else "flights.npz"
+    import argparse
+    ap = argparse.ArgumentParser(description="Record MPC instances from simulated flights (for the benchmark).")
+    ap.add_argument("out", nargs="?", default="flights.npz")
+    ap.add_argument("--search-rho", type=int, metavar="ITERS", help="then search the per-row rho at ITERS")
+    a = ap.parse_args()
     params, episode, commands = record()
-    np.savez_compressed(path, params=params, episode=episode, commands=commands)
-    print(f"wrote {path}: {len(params)} instances from {len(FLIGHTS)} flights")
+    np.savez_compressed(a.out, params=params, episode=episode, commands=commands)
+    print(f"wrote {a.out}: {len(params)} instances from {len(FLIGHTS)} flights")
+    if a.search_rho:
+        from codegen.admm import search_rho
+        from codegen.mpc_source import mpc_problem
+        print("RHO =", search_rho(mpc_problem(), params, episode, a.search_rho, log=print))

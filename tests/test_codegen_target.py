@@ -75,3 +75,49 @@ def test_memory_report(image):
     mem = target.memory(folder, elf, ("cmqp_solve", "cmqp_gen_f0"))
     assert mem["stack"] > 0 and mem["bss"] < 16 * 1024
 
+
+
+@pytest.fixture(scope="module")
+def mpc_image(tmp_path_factory):
+    """The MPC's solver on QEMU, fed 100 frames recorded from a simulated
+    flight through ``cmqp_solve_params`` in order (warm starts chain as
+    flown), then bad parameter vectors and bad (q, l, u)."""
+    from codegen.mpc_source import mpc_problem
+    from test_codegen_flights import record  # tests/ is on sys.path (rootdir-less prepend mode)
+    folder = tmp_path_factory.mktemp("cmqp_mpc_arm")
+    pr = mpc_problem()
+    cs = CSolver(SolverSpec(pr), folder=folder)
+    params = record((("avoid-wall", 0),))[0][:100]
+    rng = np.random.default_rng(12)
+    bad = params[rng.choice(len(params), 6, replace=False)].copy()
+    for row in bad:
+        row[rng.choice(row.size, 5, replace=False)] = rng.choice([np.nan, np.inf, -np.inf, 1e12, -5.0], 5)
+    allp = np.vstack([params, bad])
+    q, l, u = pr.vectors(params[:4])
+    bq, bl, bu = bad_instances(pr, rng, 4)
+    q, l, u = np.vstack([q, bq]), np.vstack([l, bl]), np.vstack([u, bu])
+    cs.reset()
+    host = [cs.solve(q[i], l[i], u[i]) for i in range(len(q))]
+    cs.reset()
+    host_p = [cs.solve_params(p) for p in allp]
+    target.write_instances(folder, q, l, u, np.array([h[0] for h in host]), np.r_[np.full(4, TOL), np.full(4, 1e30)],
+                           allp, np.array([h[0] for h in host_p]), np.r_[np.full(100, TOL), np.full(6, 1e30)])
+    elf = target.build_cmqp_image(folder)
+    return pr, host, host_p, target.run_qemu(elf)
+
+
+def test_mpc_recorded_flight_matches_host_on_qemu(mpc_image):
+    pr, host, host_p, run = mpc_image
+    assert run.returncode == 0, run.output[-2000:]
+    st_p, x_p, ins_p = run.select("p")
+    assert np.array_equal(st_p[:100], [h[1] for h in host_p[:100]])
+    assert np.allclose(x_p[:100], [h[0] for h in host_p[:100]], atol=TOL, rtol=TOL)
+    st, x, _ = run.select("r")
+    from mpc.settings import MpcSettings
+    s = MpcSettings()
+    umax = np.tile([s.max_speed, s.max_speed, s.max_yaw_rate], s.horizon)
+    for xs in (x, x_p):
+        assert np.all(np.isfinite(xs))
+        assert np.all(np.abs(xs[:, :umax.size]) <= umax * (1 + 1e-6))
+    assert np.all(st[4:] & 1) and np.all(st_p[100:] & 1)  # bad inputs flagged
+    assert ins_p[:100].max() < 1e6

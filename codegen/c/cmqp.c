@@ -10,6 +10,8 @@
 static float ws[2][CMQP_N + 2 * CMQP_M];
 static int cur;
 static int n_iters = CMQP_ITERS;
+static int last_iters;
+static float tol = CMQP_TOL;
 static float qs[CMQP_N], ls[CMQP_M], us[CMQP_M];
 static float qlu[CMQP_N + 2 * CMQP_M]; /* pack's output */
 static float last_viol;
@@ -28,6 +30,24 @@ void cmqp_reset(void) {
 }
 
 void cmqp_set_iters(int iters) { n_iters = iters < 1 ? 1 : (iters > 10000 ? 10000 : iters); }
+
+void cmqp_set_tol(float t) { tol = t > 0.0f ? t : 0.0f; } /* NaN -> 0: off */
+
+int cmqp_last_iters(void) { return last_iters; }
+
+/* Termination test between two consecutive iterates (scaled): the change of
+ * y over rho (the primal residual of the relaxed step) and rho times the
+ * change of z (a bound on the dual residual's terms), both at most tol. */
+static int converged(const float *s1, const float *s0) {
+  int i;
+  for (i = 0; i < CMQP_M; ++i) {
+    float dz = s1[CMQP_N + i] - s0[CMQP_N + i], dy = s1[CMQP_N + CMQP_M + i] - s0[CMQP_N + CMQP_M + i];
+    dz = (dz < 0.0f ? -dz : dz) * cmqp_rho[i];
+    dy = (dy < 0.0f ? -dy : dy) * cmqp_rho_inv[i];
+    if (!(dz <= tol && dy <= tol)) return 0;
+  }
+  return 1;
+}
 
 float cmqp_last_violation(void) { return last_viol; }
 
@@ -69,7 +89,12 @@ int cmqp_solve(const float *q, const float *l, const float *u, float *x) {
     res[0] = ws[cur ^ 1]; res[1] = ws[cur ^ 1] + CMQP_N; res[2] = ws[cur ^ 1] + CMQP_N + CMQP_M;
     cmqp_iter(arg, res, iw, w, 0);
     cur ^= 1;
+    if (tol > 0.0f && (k + 1) % CMQP_CHECK_EVERY == 0 && k + 1 < n_iters && converged(ws[cur], ws[cur ^ 1])) {
+      ++k;
+      break;
+    }
   }
+  last_iters = k;
   s = ws[cur];
   for (i = 0; i < CMQP_N + 2 * CMQP_M; ++i)
     if (!finite(s[i]) || s[i] < -CMQP_INF || s[i] > CMQP_INF) break;
