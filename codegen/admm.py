@@ -195,28 +195,40 @@ def sequence_errors(adm: Admm, q, l, u, episode, ref, n_out: int, iters: int | N
 
 
 def search_rho(problem: QpProblem, params: np.ndarray, episode: np.ndarray, iters: int,
-               base: float = 0.1, rounds: int = 2, grid=tuple(np.logspace(-2, 2, 9)), log=None):
+               base: float = 0.1, rounds: int = 2, grid=tuple(np.logspace(-2, 2, 9)), log=None,
+               n_random: int = 0, start: dict | None = None):
     """Per-row rho by coordinate search on recorded sequences of instances.
 
     Each block of ``problem.row_blocks`` gets a multiplier of ``base`` from
     ``grid``, one block at a time, then ``base`` itself, for ``rounds``
     rounds; the objective is ``p99 + 0.2 max`` of the command error of
-    ``sequence_errors`` at ``iters`` against a converged OSQP.
+    ``sequence_errors`` at ``iters`` against a converged OSQP, plus the same
+    on ``n_random`` instances of ``problem.sample`` solved in a chain (so a
+    rho tuned on flights does not fail elsewhere). ``start``: initial
+    multipliers.
 
     Returns
     -------
     (base, mult) : (float, dict)
         As ``QpProblem.rho``.
     """
-    q, l, u = problem.vectors(params)
     solve = osqp_reference(problem.P, problem.A)
-    ref = np.array([solve(q[i], l[i], u[i])[0] for i in range(len(params))])
-    mult = dict.fromkeys(problem.row_blocks, 1.0)
+    sets = [(params, episode)]
+    if n_random:
+        sets.append((problem.sample(np.random.default_rng(0), n_random), np.zeros(n_random, int)))
+    data = []
+    for ps, ep in sets:
+        q, l, u = problem.vectors(ps)
+        data.append((q, l, u, ep, np.array([solve(q[i], l[i], u[i])[0] for i in range(len(ps))])))
+    mult = {**dict.fromkeys(problem.row_blocks, 1.0), **(start or {})}
 
     def score(b, m):
-        e = sequence_errors(Admm.setup(problem.P, problem.A, problem.rho_rows(b, m), iters),
-                            q, l, u, episode, ref, problem.n_out)
-        return float(np.percentile(e, 99) + 0.2 * e.max())
+        adm = Admm.setup(problem.P, problem.A, problem.rho_rows(b, m), iters)
+        tot = 0.0
+        for q, l, u, ep, ref in data:
+            e = sequence_errors(adm, q, l, u, ep, ref, problem.n_out)
+            tot += float(np.percentile(e, 99) + 0.2 * e.max())
+        return tot
 
     best = score(base, mult)
     for _ in range(rounds):

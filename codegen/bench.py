@@ -18,6 +18,7 @@ from codegen.emit import SolverSpec
 from codegen.host import CSolver
 from codegen.problem import get_problem
 
+MAX_IMAGE_INSTANCES = 800  # (q, l, u, x) of the MPC's QP are 1 KB an instance; flash is 1 MB
 CHAIN = ("cmqp_solve_params", "cmqp_solve", "cmqp_iter")  # deepest call chain of a solve
 
 
@@ -47,7 +48,8 @@ def run(problem: str = "auto", iters: int = 20, n: int = 200, seed: int = 0, wor
     ``recorded``: an ``.npz`` of parameter vectors recorded from flights
     (``python tests/test_codegen_flights.py FILE``); its first ``n`` are solved
     in order (warm starts chain as flown). Else ``n`` random instances of the
-    problem's sampler. ``tol``: the C's early-termination tolerance (0: off).
+    problem's sampler; at most ``MAX_IMAGE_INSTANCES`` (the test image's
+    flash). ``tol``: the C's early-termination tolerance (0: off).
     """
     import tempfile
     tmp = tempfile.TemporaryDirectory(prefix="cmqp-bench-") if workdir is None else None
@@ -55,6 +57,7 @@ def run(problem: str = "auto", iters: int = 20, n: int = 200, seed: int = 0, wor
     pr = get_problem(problem)
     spec = SolverSpec(pr, iters=iters, tol=tol)
     cs = CSolver(spec, folder=work / "cmqp")
+    n = min(n, MAX_IMAGE_INSTANCES)
     params = load_recorded(recorded)[:n] if recorded else pr.sample(np.random.default_rng(seed), n)
     n = len(params)
     q, l, u = pr.vectors(params)
