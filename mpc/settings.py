@@ -110,11 +110,15 @@ class MpcSettings:
         jumps of the bearing at +-200 deg/s), weight on the predicted yaw's deviation from its reference (rad^2):
         the object's predicted bearing in FOCUS, the search rotation in SEARCH.
     w_poc : float
-        15.0, weight of the linear PoC cost ``(w_poc / N) sum_k g . p_k`` with
-        ``g = sum_j poc_j n_j``. Tuned so that a person at 1.2 m in front
-        walking in at 1 m/s (four segments at PoC 0.8) gives a first command of
-        about 0.9 m/s backwards, a wall at 1 m (PoC 0.75) about 0.85 m/s away;
-        4.0 gave 0.2 m/s, too timid against a 2 m/s pursuer.
+        25.0, weight of the linear escape cost ``(w_poc / N) sum_k g . p_k``
+        with ``g = sum_j c_j n_j`` (``c`` from ``escape_weights``). Parts 1-3
+        had 15 with the raw PoC as ``c``; with the escape weights (at most
+        ``|g|`` = 3.9 from four segments) 15 gave first escape commands of
+        about 1 m/s, 25 drives the escape to the 1.5 m/s bound under a near
+        threat (simulator dev sweeps before commit 827e9bf, previous
+        calibration, four avoid-* cells at 2-3 m/s x 8 dev seeds: 25 with
+        ``escape_turn`` 1.0 survived 32 of 32; 30 with ``escape_turn`` 0.3
+        13 of 32).
     perception_rows : tuple of int
         (0, ..., 6): the rows whose zones enter the PoC histogram and the free
         distances (``HeuristicSettings.avoid_rows`` of the MPC's perception; the
@@ -132,8 +136,14 @@ class MpcSettings:
         linear-cost weight; 4 at weight 1 give ``|g|`` = 3.9, the magnitude
         the raw histogram of a person at 1.2 m had when ``w_poc`` was tuned.
     escape_turn : float
-        0.3, score penalty for turning the escape direction by 180 deg (half as
-        much at 90 deg): the hysteresis that replaces the regularisation step.
+        1.0, score penalty for turning the escape direction by 180 deg (half
+        as much at 90 deg), scaled by ``1 - PoC`` now at the old direction:
+        the hysteresis that replaces the regularisation step. In the
+        simulator (before commit 827e9bf, previous calibration; avoid-through
+        at 2 m/s, dev seeds 10000-10007) 0.3 let the
+        floor seen by a tilted sensor flip the dodge from one side to the
+        other (1 of 8 survived); 0.6 and 1.0 both 8 of 8; 1.0 also kept
+        avoid-wall at 2.5 m/s at 8 of 8 (0.6: 7).
     escape_free : float
         0.2, score bonus for a segment's free depth (fraction of ``range_cap``):
         among equally low PoC, fly where there is room.

@@ -1,13 +1,17 @@
 """Python solve time of the MPC per step with OSQP (warm-started), on the QP
 instances of closed-loop synthetic scenes, plus their KKT residuals.
 
-Run: ``python scripts/bench_mpc.py [--repeats 3] [--json out.json]``.
+Run: ``python scripts/bench_mpc.py [--repeats 3] [--sim] [--json out.json]``.
 
 Instances: the parameter vectors MpcPolicy packed at every frame of the
 approach scene (1.5, 2.5, 3.5 m/s, full and avoid) and the focus scene
 (radius 0.75 and 1 m). Each is re-solved in sequence with one warm-started
 OSQP instance; times are of ``OsqpSolver.solve`` (CasADi evaluation of q, l, u
 plus OSQP update and solve) and of OSQP's own solve alone.
+
+``--sim`` adds the instances of simulator episodes (dev seed 10000, cells as
+the harness builds them): avoid-through at 2.5 m/s and the cage (avoid), focus
+at 1 m (focus), the first 30 s of the open space (full).
 """
 from __future__ import annotations
 
@@ -53,13 +57,36 @@ def instances() -> list[np.ndarray]:
     return out
 
 
+def sim_instances() -> list[np.ndarray]:
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from dataclasses import replace
+
+    from eval.harness import simhook
+    from eval.harness.protocols import PROTOCOLS, Cell
+    from eval.sim import run_episode
+
+    out = []
+    for pid, cid, dur in (("avoid-through", "v2.50", None), ("cage", "default", None),
+                          ("focus", "r1.0", None), ("open-space", "default", 30.0)):
+        proto = PROTOCOLS[pid]
+        cell = Cell(pid, cid, "mpc", dict(proto.cells[cid]))
+        sc = simhook.scenario_for(cell)
+        if dur is not None:
+            sc = replace(sc, duration=dur)
+        pol = _Recorder(variant=simhook.policy_for(cell).variant)
+        run_episode(sc, pol, 10000, log_frames=False)
+        out += pol.recorded
+    return out
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--sim", action="store_true", help="add simulator-episode instances")
     args = ap.parse_args(argv)
     s = MpcSettings()
-    ps = instances()
+    ps = instances() + (sim_instances() if args.sim else [])
     total, iters, prim, dual = [], [], [], []
     for rep in range(args.repeats):
         sol = OsqpSolver(s)

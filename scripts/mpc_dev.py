@@ -1,0 +1,88 @@
+"""Closed-loop development sweeps of the MPC in the simulator, on dev seeds.
+
+Seeds are plain integers from 10000 on, passed straight to
+``eval.sim.run_episode``: disjoint from the harness's evaluation seeds (those
+are spawned from its master seed by ``numpy.random.SeedSequence``), so the
+tuning never sees the comparison's own test. Cells are built exactly as the
+harness builds them (``eval.harness.simhook.scenario_for``, calibration
+included) and scored by its metric (``outcome_from``)::
+
+    python scripts/mpc_dev.py avoid-through/v2.50 cage/default --seeds 8
+    python scripts/mpc_dev.py focus/r1.0 --policy mpc --set bearing_alpha=0.6 --set w_psi=40
+    python scripts/mpc_dev.py maze/default --policy avoid      # the heuristic, same seeds
+
+Prints per cell: success rate, mean flight time, outcomes, fallbacks.
+"""
+from __future__ import annotations
+
+import argparse
+import ast
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+DEV_SEED0 = 10_000
+
+
+def run_cell(spec: str, policy: str, seeds, overrides: dict | None = None) -> list[dict]:
+    """Outcomes of ``policy`` on cell ``protocol/cell`` for each seed."""
+    from eval.harness import simhook
+    from eval.harness.protocols import PROTOCOLS, Cell
+    from eval.sim import run_episode
+
+    pid, cid = spec.split("/")
+    proto = PROTOCOLS[pid]
+    params = {**proto.cells, **proto.extra_cells}[cid]
+    pol_name = proto.policies[0] if policy == "thesis" else policy
+    cell = Cell(pid, cid, pol_name, dict(params))
+    sc = simhook.scenario_for(cell)
+    out = []
+    for seed in seeds:
+        pol = simhook.policy_for(cell)
+        if overrides and hasattr(pol, "settings") and type(pol).__name__ == "MpcPolicy":
+            import mpc
+            pol = mpc.MpcPolicy(replace(pol.settings, **overrides), variant=pol.variant)
+        tr = run_episode(sc, pol, seed, log_frames=False)
+        o = simhook.outcome_from(tr, cell)
+        o["fallbacks"] = getattr(pol, "fallbacks", 0)
+        out.append(o)
+    return out
+
+
+def _value(text: str):
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        return text
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("cells", nargs="+", help="protocol/cell, e.g. avoid-wall/v2.50, cage/default, focus/r1.0")
+    ap.add_argument("--policy", default="mpc", help="harness policy name (mpc, mpc-full, avoid, thesis, ...)")
+    ap.add_argument("--seeds", type=int, default=8, help=f"number of dev seeds from {DEV_SEED0}")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="MpcSettings override (repeatable)")
+    args = ap.parse_args(argv)
+    overrides = {k: _value(v) for k, v in (s.split("=", 1) for s in args.set)}
+    for spec in args.cells:
+        t0 = time.perf_counter()
+        o = run_cell(spec, args.policy, range(DEV_SEED0, DEV_SEED0 + args.seeds), overrides)
+        ok = np.mean([x["success"] for x in o])
+        ft = np.mean([x["flight_time"] for x in o])
+        kinds = {}
+        for x in o:
+            kinds[x["outcome"]] = kinds.get(x["outcome"], 0) + 1
+        print(f"{spec} {args.policy} {overrides or ''}: success {ok:.2f}, mean flight time {ft:.1f} s, "
+              f"{kinds}, fallbacks {sum(x['fallbacks'] for x in o)} ({time.perf_counter() - t0:.0f} s)",
+              flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

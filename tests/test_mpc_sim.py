@@ -1,0 +1,41 @@
+"""The MPC in closed loop in the simulator (eval.sim), short fixed-seed episodes."""
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from eval.sim import load, run_episode  # noqa: E402
+from mpc import MpcPolicy  # noqa: E402
+
+
+def _through(speed):
+    sc = load("avoid-through")
+    p0 = sc.people[0]
+    return replace(sc, people=(replace(p0, options={**p0.options, "speed": speed}),))
+
+
+@pytest.mark.parametrize("seed", [7, 8])
+def test_mpc_avoid_dodges_a_person_walking_through_at_2_5(seed):
+    """Person at 2.5 m/s walking on through the drone's start to the wall behind:
+    the escape direction is sideways (lateral preference, hysteresis), so the
+    drone survives with room to spare; the solver never falls back."""
+    pol = MpcPolicy(variant="avoid")
+    tr = run_episode(_through(2.5), pol, seed, log_frames=False)
+    assert tr.outcome == "survived", (tr.outcome, tr.flight_time)
+    assert tr.min_separation > 0.15
+    assert pol.fallbacks == 0
+    c = np.asarray(tr.commands)
+    assert np.all(np.isfinite(c)) and np.all(np.abs(c[:, :2]) <= pol.settings.max_speed + 1e-9)
+
+
+def test_mpc_focus_variant_never_translates():
+    sc = replace(load("focus"), duration=4.0)
+    pol = MpcPolicy(variant="focus")
+    tr = run_episode(sc, pol, 7, log_frames=False)
+    c = np.asarray(tr.commands)
+    assert np.all(c[:, :2] == 0.0) and np.any(np.abs(c[:, 2]) > 0.1)
+    assert pol.fallbacks == 0
