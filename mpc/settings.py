@@ -102,7 +102,11 @@ class MpcSettings:
         near-equal directions, since turning costs). 3.0 halved the first
         escape command against a person at 1.2 m.
     w_dr : float
-        0.05, weight on yaw-rate command increments squared (rad/s).
+        0.05, weight on yaw-rate command increments squared (rad/s). Too small
+        for the simulator's yaw loop: the +-200 deg/s plan overshoots after a
+        reversal (focus at 2 m, docs/comparison/README.md); 0.5 did better on
+        dev seeds and is the next candidate (docs/mpc.md section 9), kept at
+        0.05 here because the committed comparison ran with it.
     w_r : float
         0.02, weight on the yaw-rate command's deviation from the reference rate.
     w_psi : float
