@@ -14,7 +14,7 @@ import numpy as np
 
 from mpc.qp import N_PARAMS, N_SEGMENTS, SEGMENT_ANGLES, direction_angles, param_slices
 from mpc.settings import MpcSettings
-from policy.avoidance import BLIND, COLUMN_SEGMENT
+from policy.avoidance import BLIND
 
 _SL = param_slices()
 
@@ -36,24 +36,6 @@ def poc_weights(smoothed, blind) -> np.ndarray:
     if w.size != N_SEGMENTS:
         w = np.ones(N_SEGMENTS)
     return np.where(np.asarray(blind, bool), 0.0, w)
-
-
-def segment_free(column_min) -> np.ndarray:
-    """Per segment, the smallest valid column minimum mapped to it (m), shape (32,).
-
-    ``inf`` where a seen segment's columns saw nothing, NaN for blind segments.
-    (Computed here from ``Perception.column_min``: ``Perception.free_distance``
-    starts its minimum-reduction from -inf and so reads -inf on every seen
-    segment, see docs/mpc.md.)
-    """
-    cm = np.array(column_min, dtype=float)
-    if cm.size != COLUMN_SEGMENT.size:
-        return np.where(BLIND, np.nan, np.inf)
-    cm = np.where(np.isfinite(cm), cm, np.inf).ravel()
-    seg = np.full(N_SEGMENTS, np.inf)
-    np.minimum.at(seg, COLUMN_SEGMENT.ravel(), cm)
-    seg[BLIND] = np.nan
-    return seg
 
 
 def segment_closing(free, free_prev, v_body, elapsed, previous, settings: MpcSettings) -> np.ndarray:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from mpc.model import NU
-from mpc.packing import escape_weights, pack, segment_closing, segment_free, ttc_threat, wrap
+from mpc.packing import escape_weights, pack, segment_closing, ttc_threat, wrap
 from mpc.settings import MpcSettings
 from mpc.solver import OsqpSolver, SolveResult
 from policy import avoidance as av
@@ -183,7 +183,7 @@ class MpcPolicy:
         if self.variant == "focus":  # yaw only: nothing to escape, no obstacle rows
             free, weights, self._escape = np.full(32, np.inf), np.zeros(32), -1
         else:
-            free = segment_free(p.column_min)
+            free = p.free_distance
             self._closing = segment_closing(free, self._free_prev, v, elapsed, self._closing, s)
             self._free_prev = free
             weights, self._escape, _ = escape_weights(p.smoothed, free, self._previous_escape(yaw), s,

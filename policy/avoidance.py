@@ -77,10 +77,12 @@ def column_poc(col_min, col_mean, moving_sensor: int | None, settings: Heuristic
 def polar_segments(col_values, blind_value: float = 1.0, reduce=np.maximum) -> np.ndarray:
     """Place the 32 column values in the 32-segment polar array, shape (32,).
 
-    Two columns share each seen segment; the larger PoC counts (*choice*:
-    the conservative one). Blind segments get ``blind_value``.
+    Two columns share each seen segment; ``reduce`` combines them: the larger
+    PoC counts (*choice*: the conservative one), and for distances
+    ``np.minimum`` keeps the nearer. Blind segments get ``blind_value``.
     """
-    seg = np.full(N_SEGMENTS, -np.inf)
+    # Start from the reduction's identity: -inf for a maximum, +inf for a minimum.
+    seg = np.full(N_SEGMENTS, np.inf if reduce is np.minimum else -np.inf)
     reduce.at(seg, COLUMN_SEGMENT.ravel(), np.asarray(col_values, float).ravel())
     seg[BLIND] = blind_value
     return seg

@@ -122,3 +122,15 @@ def test_regularisation_margin(prev_poc, keeps):
     d = decide(h, previous=8)  # margin 0.1: keep 8 unless the minimum is better by more
     assert d.min_segment != 8
     assert (d.segment == 8) == keeps
+
+
+def test_free_distance_is_the_nearer_column_per_segment():
+    from policy.perception import histogram
+    frames = np.full((4, 8, 8), np.nan)
+    frames[0, :, 3] = 1.2  # segment 0
+    frames[0, :, 2] = 2.0  # segment 0 too: the nearer counts
+    frames[1, 4, 0] = 0.8  # left sensor, column 0 -> segment 9
+    free = histogram(frames, None, HeuristicSettings())[-1]
+    assert free[0] == 1.2 and free[9] == 0.8
+    assert free[1] == np.inf  # seen, nothing in range
+    assert np.isnan(free[BLIND]).all()

@@ -20,7 +20,7 @@ static float *res[CMQP_SZ_RES];
 static int iw[CMQP_SZ_IW + 1];
 static float w[CMQP_SZ_W + 1];
 
-static int finite(float v) { return (v < 0.0f ? -v : v) <= CMQP_FLT_MAX; } /* false for NaN */
+static int cmqp_finite(float v) { return (v < 0.0f ? -v : v) <= CMQP_FLT_MAX; } /* false for NaN */
 static float clampf(float v, float lo, float hi) { return v < lo ? lo : (v > hi ? hi : v); }
 
 void cmqp_reset(void) {
@@ -68,7 +68,7 @@ int cmqp_solve(const float *q, const float *l, const float *u, float *x) {
   float *s;
   for (i = 0; i < CMQP_N; ++i) {
     float v = q[i];
-    if (!finite(v)) { status |= CMQP_INPUT_FIXED; v = 0.0f; }
+    if (!cmqp_finite(v)) { status |= CMQP_INPUT_FIXED; v = 0.0f; }
     if (v < -CMQP_BOUND_MAX || v > CMQP_BOUND_MAX) {
       status |= CMQP_INPUT_FIXED;
       v = clampf(v, -CMQP_BOUND_MAX, CMQP_BOUND_MAX);
@@ -97,7 +97,7 @@ int cmqp_solve(const float *q, const float *l, const float *u, float *x) {
   last_iters = k;
   s = ws[cur];
   for (i = 0; i < CMQP_N + 2 * CMQP_M; ++i)
-    if (!finite(s[i]) || s[i] < -CMQP_INF || s[i] > CMQP_INF) break;
+    if (!cmqp_finite(s[i]) || s[i] < -CMQP_INF || s[i] > CMQP_INF) break;
   if (i < CMQP_N + 2 * CMQP_M) { status |= CMQP_RESET; cmqp_reset(); s = ws[cur]; }
   arg[0] = s; arg[1] = ls; arg[2] = us; res[0] = &last_viol;
   cmqp_viol(arg, res, iw, w, 0);
@@ -110,7 +110,7 @@ int cmqp_solve(const float *q, const float *l, const float *u, float *x) {
     x[j] = clampf(x[j], lo, hi);
   }
   for (i = 0; i < CMQP_N; ++i) {  /* hard limits: the box rows' hull, whatever the inputs */
-    if (!finite(x[i])) { x[i] = 0.0f; status |= CMQP_RESET; }
+    if (!cmqp_finite(x[i])) { x[i] = 0.0f; status |= CMQP_RESET; }
     x[i] = clampf(x[i], cmqp_xlo[i], cmqp_xhi[i]);
   }
   return status;

@@ -8,6 +8,12 @@
  * (exactly that many unless the optional termination test stops it earlier),
  * warm-started from the previous call's solution.
  *
+ * Build with -fsingle-precision-constant -fno-math-errno (the generated
+ * cmqp_gen.c holds unsuffixed literals such as 2.: without the first flag
+ * they are double, which -Wdouble-promotion rejects and which the Cortex-M4F
+ * would run in software). catchme builds with
+ * -std=c99 -Wall -Wextra -Werror -Wdouble-promotion and those two flags.
+ *
  * Inputs are sanitised: a NaN or out-of-range q becomes 0 or is clamped to
  * +-CMQP_BOUND_MAX; a bound at or beyond +-1e20 is infinite; a NaN bound, a
  * lower bound of +inf and an upper bound of -inf are dropped (made infinite);
