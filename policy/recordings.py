@@ -434,3 +434,15 @@ def load_run(name_or_path, root=None) -> Recording:
     _freeze(t, frames, status, *vars(state).values(), *vars(att).values())
     return Recording(name=d.name, t=t, frames=frames, raw_status=status, state=state,
                      attitude=att, vicon=read_vicon(d / "state_Vicon.csv"))
+
+
+def quat_to_matrix(q):
+    """Rotation matrices (..., 3, 3) from quaternions (..., 4) ordered (w, x, y, z)."""
+    q = np.asarray(q, float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)

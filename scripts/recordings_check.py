@@ -17,7 +17,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from policy.frames import COLUMN_ANGLES, ROW_ANGLES, sanitize  # noqa: E402
 from policy import recordings  # noqa: E402
 from policy.recordings import (  # noqa: E402
-    DRIVER_FLIP_COLS, DRIVER_FLIP_ROWS, GROUPS, VALID_STATUS, data_root, list_runs, read_tof,
+    DRIVER_FLIP_COLS, DRIVER_FLIP_ROWS, GROUPS, VALID_STATUS, data_root, list_runs, quat_to_matrix, read_tof,
 )
 
 # Recordings are immutable (read-only arrays), so one load per run is enough.
@@ -29,17 +29,6 @@ SENSOR_OFFSET = 0.02  # m, forward sensor ahead of the Vicon body origin (notes:
 
 
 # ---------------------------------------------------------------- geometry
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) from quaternions (..., 4) in w, x, y, z order."""
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
-
-
 def quat_yaw(q: np.ndarray) -> np.ndarray:
     """Yaw (rad, CCW about z up) of quaternions (..., 4) w, x, y, z."""
     w, x, y, z = np.moveaxis(q, -1, 0)

@@ -23,6 +23,7 @@ from scipy.optimize import least_squares
 
 from eval.sim.flight import G
 from eval.sim.sensor import valid_probability, zone_directions
+from policy.recordings import quat_to_matrix
 
 APPROACH_RUNS = ("A0", "A1", "A2", "A3", "A4", "A6", "A7")  # A5: no Vicon file
 PANEL_Y = (-0.30, 0.30)  # m, panel extent across, about the Surface centroid (data)
@@ -30,18 +31,6 @@ PANEL_Z = (0.05, 0.50)  # m, panel extent in height above the floor (data)
 EDGE_MARGIN = 0.03  # m, extra clearance from the panel's edges; choice
 SENSOR_OFFSET = 0.0225  # m, deck geometry (thesis-notes 1)
 DIST_BINS = (0.2, 0.4, 0.6, 0.8, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5, 2.75, 3.0, 3.5, 4.0)
-
-
-def quat_to_matrix(q):
-    """Rotation matrices (..., 3, 3) from quaternions (..., 4) ordered (w, x, y, z)."""
-    q = np.asarray(q, float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
 
 
 @dataclass
