@@ -58,6 +58,9 @@ def register(subparsers):
     p.add_argument("--duration", type=float, default=None, help="override the scenario's (s)")
     p.add_argument("--out", default="sim-out", help="output folder (default sim-out)")
     p.add_argument("--no-gif", action="store_true", help="skip the animation")
+    p.add_argument("--no-calibration", action="store_true",
+                   help="fly the scenario as written, without eval/calibration.toml's person "
+                        "parameters (the harness applies them)")
     p.set_defaults(func=run)
 
 
@@ -73,6 +76,11 @@ def run(args) -> int:
     except ScenarioError as e:
         print(f"catchme sim: {e}", file=sys.stderr)
         return 2
+    # The same person parameters as the harness's cells, so a seed here and
+    # in `catchme reproduce` fly the same episode.
+    from eval import calibration as cal
+    calibration = {} if args.no_calibration else cal.values()
+    sc = cal.apply(sc, calibration)
     if args.duration is not None:
         sc = replace(sc, duration=args.duration)
     variant = args.variant or sc.variant
@@ -89,7 +97,8 @@ def run(args) -> int:
     summary["produced_by"] = {
         "command": "catchme sim " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else "catchme sim",
         "scenario_file": sc.source, "policy": args.policy, "variant": variant,
-        "seed": args.seed, "duration": sc.duration, "git_commit": _git_commit(),
+        "seed": args.seed, "duration": sc.duration, "calibration": calibration,
+        "git_commit": _git_commit(),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json))
     plot_topdown(traj, sc, out / "topdown.png")

@@ -29,3 +29,21 @@ def test_sim_bad_scenario_exit_code(tmp_path, capsys):
     bad.write_text('duration = "long"\n[room]\nrectangle = [0, 0, 3, 3]\n[drone]\nstart = [1, 1]\n')
     assert main(["sim", "--scenario", str(bad), "--out", str(tmp_path / "o")]) == 2
     assert 'duration: expected a number, got "long"' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flag", [[], ["--no-calibration"]])
+def test_sim_applies_the_harness_calibration(tmp_path, flag):
+    from eval import calibration as cal
+    from eval.sim import load, run_episode
+    from policy import HeuristicPolicy
+
+    out = tmp_path / "run"
+    assert main(["sim", "--scenario", "cage", "--seed", "5", "--duration", "4", "--no-gif",
+                 "--out", str(out)] + flag) == 0
+    s = json.loads((out / "summary.json").read_text())
+    vals = {} if flag else cal.values()
+    assert s["produced_by"]["calibration"] == vals
+    sc = cal.apply(load("cage"), vals)
+    from dataclasses import replace
+    ref = run_episode(replace(sc, duration=4.0), HeuristicPolicy(variant=sc.variant), 5)
+    assert s["outcome"] == ref.outcome and s["flight_time"] == pytest.approx(ref.flight_time)
