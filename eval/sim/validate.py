@@ -56,6 +56,17 @@ class PanelZones:
     run: np.ndarray
 
 
+def _frame_poses(rec, delay: float):
+    """A run's frames (n, 64) at their delay-corrected times inside the Vicon
+    track, with the drone's Vicon position (n, 3) interpolated there."""
+    d = rec.vicon["Drone"]
+    t = rec.t - delay
+    ok = (t >= d.t[0]) & (t <= d.t[-1])
+    t, f = t[ok], rec.frames[ok].reshape(-1, 64)
+    pos = np.stack([np.interp(t, d.t, d.pos[:, k]) for k in range(3)], 1)
+    return t, f, pos
+
+
 def panel_zones(recordings, delay: float) -> PanelZones:
     """Collect the panel-core zones of Approach recordings.
 
@@ -76,10 +87,7 @@ def panel_zones(recordings, delay: float) -> PanelZones:
     out = []
     for rec in recordings:
         d, s = rec.vicon["Drone"], rec.vicon["Surface"]
-        t = rec.t - delay
-        ok = (t >= d.t[0]) & (t <= d.t[-1])
-        t, f = t[ok], rec.frames[ok].reshape(-1, 64)
-        pos = np.stack([np.interp(t, d.t, d.pos[:, k]) for k in range(3)], 1)
+        t, f, pos = _frame_poses(rec, delay)
         j = np.clip(np.searchsorted(d.t, t), 0, len(d.t) - 1)
         rot = quat_to_matrix(d.quat[j])
         face_x, face_y = np.median(s.pos[:, 0]), np.median(s.pos[:, 1])
@@ -375,10 +383,7 @@ def floor_rows(recordings, delay: float, heights=(0.25, 0.5), panel_beyond=2.5, 
     out_meas, out_pred = [], []
     for rec in recordings:
         d, s = rec.vicon["Drone"], rec.vicon["Surface"]
-        t = rec.t - delay
-        ok = (t >= d.t[0]) & (t <= d.t[-1])
-        t, f = t[ok], rec.frames[ok].reshape(-1, 64)
-        pos = np.stack([np.interp(t, d.t, d.pos[:, k]) for k in range(3)], 1)
+        t, f, pos = _frame_poses(rec, delay)
         keep = (pos[:, 2] > heights[0]) & (pos[:, 2] < heights[1])
         keep &= (np.median(s.pos[:, 0]) - pos[:, 0]) > panel_beyond
         if not keep.any():
