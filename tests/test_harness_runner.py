@@ -1,11 +1,9 @@
 """Runner and store: errors kept, resume without recomputing, corruption caught."""
 import json
 import os
-import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -13,6 +11,7 @@ import pytest
 
 from eval.harness import ERROR, ResultStore, SweepSettings, all_cells, comparable_rows, run_sweep, toy_episode
 from eval.harness.store import DirectoryBusy, DirectoryLock, ManifestMismatch
+from killresume import kill_midway_then_resume
 
 CELLS = all_cells(["detection", "focus", "maze"])  # 6 cells
 QUIET = dict(progress=False, chunk_size=4)
@@ -129,21 +128,9 @@ KILL_SCRIPT = textwrap.dedent("""
 
 
 def test_sigkill_midway_then_resume(tmp_path):
-    script = tmp_path / "sweep.py"
-    script.write_text(KILL_SCRIPT)
-    out = tmp_path / "res"
-    env = {**os.environ, "PYTHONPATH": os.getcwd() + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    proc = subprocess.Popen([sys.executable, str(script), str(out)], env=env)
-    deadline = time.time() + 30
-    while time.time() < deadline and proc.poll() is None and len(_chunks(out)) < 3:
-        time.sleep(0.02)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    done = ResultStore(out, {}).read().num_rows
+    done, words = kill_midway_then_resume(KILL_SCRIPT, tmp_path, chunks=3, timeout=30)
     assert 0 < done < 60
-    again = subprocess.run([sys.executable, str(script), str(out)], env=env, capture_output=True,
-                           text=True, check=True)
-    assert again.stdout.split() == [str(60 - done), str(done), "60"]
+    assert words == [str(60 - done), str(done), "60"]
 
 
 def test_directory_lock_refuses_a_live_owner_and_takes_over_a_dead_one(tmp_path):

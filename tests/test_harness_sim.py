@@ -1,20 +1,16 @@
 """The harness wired to the real simulator (eval/harness/simhook.py)."""
 import math
-import os
-import signal
-import subprocess
-import sys
 import textwrap
-import time
 
 import pytest
 
-from eval.harness import (LocalExecutor, DaskExecutor, PROTOCOLS, ResultStore, SweepSettings, all_cells,
+from eval.harness import (LocalExecutor, DaskExecutor, PROTOCOLS, SweepSettings, all_cells,
                           comparable_rows, run_sweep)
 from eval import calibration
 from eval.harness import simhook
 from eval.harness.protocols import Cell
 from eval.sim import Scenario, run_episode
+from killresume import kill_midway_then_resume
 
 
 def short(cell, duration):
@@ -133,20 +129,7 @@ KILL_SCRIPT = textwrap.dedent("""
 
 
 def test_kill_and_resume_with_the_simulator(tmp_path):
-    script = tmp_path / "sweep.py"
-    script.write_text(KILL_SCRIPT)
-    out = tmp_path / "res"
-    env = {**os.environ, "PYTHONPATH": os.getcwd() + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    proc = subprocess.Popen([sys.executable, str(script), str(out)], env=env)
-    deadline = time.time() + 40
-    chunks = lambda: list(out.glob("**/*.parquet")) if out.exists() else []  # noqa: E731
-    while time.time() < deadline and proc.poll() is None and len(chunks()) < 3:
-        time.sleep(0.02)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    done, words = kill_midway_then_resume(KILL_SCRIPT, tmp_path, chunks=3, timeout=40)
     total = 9 * 4
-    done = ResultStore(out, {}).read().num_rows
     assert 0 < done < total
-    again = subprocess.run([sys.executable, str(script), str(out)], env=env, capture_output=True,
-                           text=True, check=True)
-    assert again.stdout.split() == [str(total - done), str(done), str(total)]
+    assert words == [str(total - done), str(done), str(total)]
