@@ -65,41 +65,83 @@ def segment_closing(free, free_prev, v_body, elapsed, previous, settings: MpcSet
     return prev + s.closing_filter * (raw - prev)
 
 
-def ttc_threat(free, closing, settings: MpcSettings) -> np.ndarray:
-    """Per-segment threat from the time to contact: ``1 - (free/closing)/ttc_horizon``
-    in [0, 1], zero where nothing closes faster than ``closing_min``."""
+def ttc_threat(free, closing, settings: MpcSettings, v_body=None) -> np.ndarray:
+    """Per-segment threat from the time to contact: ``1 - (free/c)/ttc_horizon``
+    in [0, 1], zero where the object's own closing speed is below ``closing_min``.
+
+    ``c`` is the object's own closing speed plus, when ``ttc_head_on`` is set
+    and ``v_body`` given, the drone's own speed toward it (``max(0, v . n_j)``):
+    a drone flying at a person closes at the sum of the two speeds, and that
+    is the time it has left (maze diagnosis, docs/comparison/maze-diagnosis.md).
+    """
     s = settings
     f = np.asarray(free, float)
     c = np.asarray(closing, float)
     if s.ttc_horizon <= 0 or f.size != N_SEGMENTS or c.size != N_SEGMENTS:
         return np.zeros(N_SEGMENTS)
+    total = c
+    if s.ttc_head_on and v_body is not None:
+        v = _finite(v_body, 0.0, -5.0, 5.0)[:2]
+        total = c + np.maximum(0.0, np.cos(SEGMENT_ANGLES) * v[0] + np.sin(SEGMENT_ANGLES) * v[1])
     with np.errstate(divide="ignore", invalid="ignore"):
-        ttc = np.where((c > s.closing_min) & np.isfinite(f), np.maximum(f, 0.0) / np.maximum(c, 1e-6), np.inf)
+        ttc = np.where((c > s.closing_min) & np.isfinite(f), np.maximum(f, 0.0) / np.maximum(total, 1e-6), np.inf)
     return np.clip(1.0 - ttc / s.ttc_horizon, 0.0, 1.0)
 
 
-def escape_weights(smoothed, free, previous, settings: MpcSettings, extra=None):
+def _ramp(threat: float, threshold: float) -> float:
+    return max(0.0, (threat - threshold) / (1.0 - threshold))
+
+
+def escape_weights(smoothed, free, previous, settings: MpcSettings, extra=None, closing=None):
     """The escape direction and the per-segment weights of the linear cost.
 
     The direction is the seen segment of least score
-    ``smoothed_j + escape_turn (1 - c_prev) (1 - cos(a_j - a_prev)) / 2
+    ``c_j + escape_turn h (1 - cos(a_j - a_prev)) / 2
     - escape_free min(free_j, range_cap) / range_cap
-    + escape_lateral cos^2(a_j - a_threat)``: the thesis's
-    minimum-PoC segment, with a preference for the previous escape direction
-    ``a_prev`` (hysteresis in place of the regularisation step; scaled by
-    ``1 - c_prev``, the PoC now at that direction (the threat if it is blind),
-    so that a threat appearing ahead releases it), for depth, and for
-    leaving at right angles to the nearest threat ``a_threat`` (the segment of
-    largest PoC): an approaching person is escaped sideways, not outrun. The
-    strength is the threat ``T`` = the largest seen smoothed PoC; the weights
-    are ``T`` on the ``escape_width`` segments centred opposite the escape
-    direction, so that ``g = sum_j c_j n_j`` points away from it and the
-    cost ``g . p`` pulls the plan along it. (Feeding the raw PoC histogram
-    instead lets a person in front and a wall behind cancel in ``g``: the
-    drone then backs into the wall instead of leaving sideways.)
+    + escape_lateral cos^2(a_j - a_threat)
+    + escape_closing T_m max(0, cos(a_j - a_m))``, with ``c = max(PoC, extra)``:
+    the thesis's minimum-PoC segment, with a preference for the previous
+    escape direction ``a_prev`` (hysteresis in place of the regularisation
+    step; ``h = 1 - c_prev``, the threat now at that direction (the largest
+    threat if it is blind), so that a threat appearing ahead releases it, and
+    ``h = 0`` when ``a_prev`` lies within ``moving_sector`` of a moving
+    threat), for depth, for leaving at right angles to the nearest threat
+    ``a_threat``, and against flying at a moving threat ``a_m``.
 
-    ``extra`` (optional, shape (32,)): a further per-segment threat in
-    [0, 1] (``ttc_threat``), combined with the PoC by the maximum.
+    Two threats, kept apart because a wall and a pursuer call for different
+    things (docs/comparison/maze-diagnosis.md):
+
+    - moving, ``T_m``: the largest ``extra`` (time-to-contact threat) or
+      PoC on a segment that closes by itself (``closing > closing_min``,
+      widened by ``escape_moving_spread`` segments each side); ``a_m`` its
+      segment. With ``escape_threat_moving`` the lateral preference is taken
+      from it (in a corridor the largest PoC is a side wall, and leaving at
+      right angles to a side wall means along the corridor, either way).
+    - static, ``T_s``: the largest ``c`` over the seen segments.
+
+    The strength is ``max(ramp(T_m, escape_threshold), ramp(T_s,
+    escape_static_threshold))`` with ``ramp(T, t) = (T - t)/(1 - t)``:
+    walls alone pull only when very near (the obstacle rows already keep the
+    margin), a pursuer from ``escape_threshold`` on. With
+    ``escape_static_threshold == escape_threshold``, ``closing`` None and
+    ``escape_closing`` 0 this is the single-threat rule of the first
+    comparison. The weights are the strength on the ``escape_width``
+    segments centred opposite the escape direction, so that
+    ``g = sum_j c_j n_j`` points away from it and the cost ``g . p`` pulls
+    the plan along it. (Feeding the raw PoC histogram instead lets a person
+    in front and a wall behind cancel in ``g``.)
+
+    Parameters
+    ----------
+    smoothed, free : (32,) array_like
+        Smoothed PoC and free distance per segment.
+    previous : int or None
+        The last escape segment in the current body frame.
+    settings : MpcSettings
+    extra : (32,) array_like, optional
+        Time-to-contact threat in [0, 1] (``ttc_threat``).
+    closing : (32,) array_like, optional
+        The segments' own closing speeds (``segment_closing``).
 
     Returns
     -------
@@ -107,29 +149,52 @@ def escape_weights(smoothed, free, previous, settings: MpcSettings, extra=None):
     segment : int
         The escape segment (-1: no threat).
     threat : float
+        The larger of the two threats.
     """
     s = settings
     sm = _finite(smoothed, 1.0, 0.0, 1.0)
     if sm.size != N_SEGMENTS:
         return np.zeros(N_SEGMENTS), -1, 0.0
-    if extra is not None and np.size(extra) == N_SEGMENTS:  # time-to-contact threat
-        sm = np.maximum(sm, _finite(extra, 0.0, 0.0, 1.0))
     seen = ~BLIND
-    threat = float(sm[seen].max())
+    ttc = np.zeros(N_SEGMENTS)
+    if extra is not None and np.size(extra) == N_SEGMENTS:
+        ttc = _finite(extra, 0.0, 0.0, 1.0)
+    c = np.maximum(sm, ttc)
+    if closing is not None and np.size(closing) == N_SEGMENTS:
+        mov = _finite(closing, 0.0, 0.0, 5.0) > s.closing_min
+        for k in range(1, s.escape_moving_spread + 1):
+            mov = mov | np.roll(mov, k) | np.roll(mov, -k)
+    else:
+        mov = ttc > 0.0
+    moving = np.where(seen & mov, c, 0.0)
+    t_move = float(moving.max())
+    t_static = float(c[seen].max())
+    threat = max(t_move, t_static)
+    strength = max(_ramp(t_move, s.escape_threshold),
+                   s.escape_static_gain * _ramp(t_static, s.escape_static_threshold))
     w = np.zeros(N_SEGMENTS)
-    if threat <= s.escape_threshold:
+    if strength <= 0.0:
         return w, -1, threat
     f = np.array(free, dtype=float).ravel()
     f = np.where(np.isnan(f), 0.0, f) if f.size == N_SEGMENTS else np.zeros(N_SEGMENTS)
     depth = np.clip(np.where(np.isposinf(f), s.range_cap, f), 0.0, s.range_cap) / s.range_cap
-    a_threat = SEGMENT_ANGLES[int(np.argmax(np.where(seen, sm, -np.inf)))]
-    score = sm - s.escape_free * depth + s.escape_lateral * np.cos(SEGMENT_ANGLES - a_threat) ** 2
+    pursued = t_move > s.escape_threshold
+    a_move = SEGMENT_ANGLES[int(np.argmax(moving))]
+    if pursued and s.escape_threat_moving:
+        a_threat = a_move
+    else:
+        a_threat = SEGMENT_ANGLES[int(np.argmax(np.where(seen, c, -np.inf)))]
+    score = c - s.escape_free * depth + s.escape_lateral * np.cos(SEGMENT_ANGLES - a_threat) ** 2
+    if pursued and s.escape_closing > 0:
+        score = score + s.escape_closing * t_move * np.maximum(0.0, np.cos(SEGMENT_ANGLES - a_move))
     if previous is not None and previous >= 0:  # hysteresis, void once the old direction is threatened
-        hold = 1.0 - sm[previous] if seen[previous] else 1.0 - threat
-        score = score + s.escape_turn * hold * 0.5 * (1.0 - np.cos(SEGMENT_ANGLES - SEGMENT_ANGLES[previous]))
+        a_prev = SEGMENT_ANGLES[previous]
+        hold = 1.0 - c[previous] if seen[previous] else 1.0 - threat
+        if pursued and s.escape_closing > 0 and math.cos(a_prev - a_move) >= math.cos(s.moving_sector):
+            hold = 0.0
+        score = score + s.escape_turn * hold * 0.5 * (1.0 - np.cos(SEGMENT_ANGLES - a_prev))
     score = np.where(seen, score, np.inf)
     seg = int(np.argmin(score))
-    strength = (threat - s.escape_threshold) / (1.0 - s.escape_threshold)
     opp = (seg + N_SEGMENTS // 2) % N_SEGMENTS
     half = s.escape_width // 2
     idx = (opp + np.arange(-half, s.escape_width - half)) % N_SEGMENTS

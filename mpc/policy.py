@@ -118,8 +118,8 @@ class MpcPolicy:
         rate. A frame without the object extrapolates the filter.
         """
         s = self.settings
-        if self.variant == "avoid":
-            return False, 0.0, 0.0
+        if self.variant == "avoid":  # no detection: hold the heading, or sweep the blind wedges
+            return False, 0.0, s.avoid_yaw_rate
         if self.state is State.SEARCH:
             self._last_obj, self._omega = None, 0.0
             return False, 0.0, self.heuristic_settings.search_yaw_rate
@@ -187,7 +187,7 @@ class MpcPolicy:
             self._closing = segment_closing(free, self._free_prev, v, elapsed, self._closing, s)
             self._free_prev = free
             weights, self._escape, _ = escape_weights(p.smoothed, free, self._previous_escape(yaw), s,
-                                                      ttc_threat(free, self._closing, s))
+                                                      ttc_threat(free, self._closing, s, v), self._closing)
         self._escape_yaw = yaw
         self.params = pack(s, v, r, self.command.as_array(), p.smoothed, p.blind, free,
                            None if tr is None else tr.position, None if tr is None else tr.velocity,

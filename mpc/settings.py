@@ -83,7 +83,7 @@ class MpcSettings:
         0.8, position gain of the alpha-beta filter on the tracked object's
         world bearing (yaw + bearing), whose output is the yaw reference.
     omega_filter : float
-        0.4, rate gain (beta) of that filter (with ``bearing_alpha`` and
+        0.8 (0.4 until the second comparison, see ``w_dr``), rate gain (beta) of that filter (with ``bearing_alpha`` and
         ``w_psi`` tuned on the simulator's focus test, dev seeds 10000-10005:
         (0.4, 0.1, 40) kept r = 1 m in 0/6, (0.8, 0.2, 10) 4/5,
         (0.8, 0.4, 20) 5/5 and 6/6; r = 2 m 5/5 for the last two). Bearings are quantised to 5.6 deg
@@ -102,11 +102,19 @@ class MpcSettings:
         near-equal directions, since turning costs). 3.0 halved the first
         escape command against a person at 1.2 m.
     w_dr : float
-        0.05, weight on yaw-rate command increments squared (rad/s). Too small
-        for the simulator's yaw loop: the +-200 deg/s plan overshoots after a
-        reversal (focus at 2 m, docs/comparison/README.md); 0.5 did better on
-        dev seeds and is the next candidate (docs/mpc.md section 9), kept at
-        0.05 here because the committed comparison ran with it.
+        2.0, weight on yaw-rate command increments squared (rad/s), with
+        ``omega_filter`` 0.8. 0.05 with 0.4 (the first comparison) left the
+        closed yaw loop underdamped in the simulator: after a reversal of the
+        circling person the +-200 deg/s plan overshot and lost it (focus at
+        2 m: 76 of 100 kept against the heuristic's 100). Damping alone costs
+        the 1 m circle, where the close person must stay centred (at an edge
+        column the angled-wall test labels it a wall, 211 of 635 edge-column
+        clusters on one dev run); a quicker rate estimate with more damping
+        keeps both. Focus kept, dev seeds 20000-20029, (w_dr, omega_filter):
+        r = 2 m / 1 m: (0.05, 0.4) 43 / 47 %; (0.5, 0.4) 93 / 30 %;
+        (0.5, 0.6) 70 / 67 %; (1, 0.6) 90 / 73 %; (2, 0.6) 100 / 60 %;
+        (1.5, 0.7) 100 / 73 %; (2, 0.8) 93 / 77 %; (4, 0.8) 93 / 73 %.
+        Leading the bearing by the frame latency (0.1 s) made both worse.
     w_r : float
         0.02, weight on the yaw-rate command's deviation from the reference rate.
     w_psi : float
@@ -133,8 +141,9 @@ class MpcSettings:
         as well cost the pure-focus test at 0.75 m (in view 0.32 -> 0.19,
         tests/test_mpc_policy.py scene).
     escape_threshold : float
-        0.2. Largest seen smoothed PoC below which no escape is pulled for; the
-        pull grows as ``(T - threshold) / (1 - threshold)``, so no hard switch.
+        0.3. Moving threat (time-to-contact threat, or PoC on a segment that
+        closes by itself) below which no escape is pulled for; the pull grows
+        as ``(T - threshold) / (1 - threshold)``, so no hard switch.
     escape_width : int
         4 segments (45 deg) opposite the escape direction carry the threat as
         linear-cost weight; 4 at weight 1 give ``|g|`` = 3.9, the magnitude
@@ -159,6 +168,39 @@ class MpcSettings:
         1.5 s. Time to contact at which a closing segment starts to count as a
         threat (``1 - ttc/ttc_horizon``, combined with the PoC by the maximum
         when choosing the escape direction and its strength); 0 switches it off.
+    ttc_head_on : bool
+        False. Add the drone's own speed toward a closing segment to its
+        closing speed in the time to contact. Not kept: with the settings
+        below the maze flew 12.7 s against 16.6 s without it (24 dev seeds).
+    escape_static_threshold : float
+        0.95. The static threat (largest PoC, walls included) pulls an escape
+        only above this (``escape_threshold`` is the moving threat's). With
+        0.3 for both (the first comparison) the side walls of a 1.2 m
+        corridor (PoC ~0.9) kept the drone escaping in every frame, along the
+        corridor at ~1 m/s, into the chaser head-on
+        (docs/comparison/maze-diagnosis.md). The obstacle rows keep the
+        margin from walls without it. Dev seeds 20000-20059, maze mean flight
+        time: 0.3: 9.3 s (heuristic 14.0 s), 0.5: 12.6 s, 0.7: 12.8 s,
+        0.95: 15.1 s; cage: 8.7, 8.1, 7.0, 6.4 s (heuristic 14.0 s).
+    escape_static_gain : float
+        1.0, factor on the static threat's pull (0.3 with threshold 0.3:
+        maze 10.5 s, cage 7.3 s on the same seeds).
+    escape_threat_moving : bool
+        True: the lateral preference is taken from the moving threat when
+        there is one, not from the largest PoC (in a corridor a side wall).
+    escape_closing : float
+        1.0, score penalty ``T_m max(0, cos(a - a_m))`` on escape directions
+        toward the moving threat ``a_m``; it also voids the hysteresis when
+        the held direction lies within ``moving_sector`` of it.
+    escape_moving_spread : int
+        1 segment each side by which a closing segment's mark is widened (a
+        person spans two to three 11.25 deg segments at 1-2 m).
+    avoid_yaw_rate : float
+        0 rad/s: the avoid variant holds its heading. A constant rotation
+        sweeps the 45 deg blind wedges, where the cage's chaser comes from
+        (60 deg/s: cage 13.6 s against 6.4 s, maze 13.6 s, 60 dev seeds),
+        but turns a person walking in from the front into a blind wedge
+        (avoid-through at 3 m/s: 0 of 30 against 30 of 30). Not kept.
     closing_filter : float
         0.5, smoothing factor of the per-segment closing speed (weight of the
         new finite difference of the free distance).
@@ -203,11 +245,11 @@ class MpcSettings:
     half_view: float = math.radians(15.0)
     omega_max: float = 6.0
     bearing_alpha: float = 0.8
-    omega_filter: float = 0.4
+    omega_filter: float = 0.8
     w_v: float = 0.5
     w_u: float = 0.2
     w_du: float = 1.0
-    w_dr: float = 0.05
+    w_dr: float = 2.0
     w_r: float = 0.02
     w_psi: float = 20.0
     w_poc: float = 25.0
@@ -218,6 +260,13 @@ class MpcSettings:
     escape_free: float = 0.2
     escape_lateral: float = 0.3
     ttc_horizon: float = 1.5
+    ttc_head_on: bool = False
+    escape_static_threshold: float = 0.95
+    escape_static_gain: float = 1.0
+    escape_threat_moving: bool = True
+    escape_closing: float = 1.0
+    escape_moving_spread: int = 1
+    avoid_yaw_rate: float = 0.0
     closing_filter: float = 0.5
     closing_min: float = 0.5
     w_slack_obs: float = 1000.0

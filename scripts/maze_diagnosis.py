@@ -17,9 +17,11 @@ Output: docs/comparison/maze-diagnosis.md quotes it.
 from __future__ import annotations
 
 import argparse
+import ast
 import json
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -176,7 +178,7 @@ def analyse(tr, sc, kind):
     }
 
 
-def run(n_seeds: int, plots: Path | None = None, plot_seeds=()):
+def run(n_seeds: int, plots: Path | None = None, plot_seeds=(), overrides: dict | None = None):
     from eval.harness import simhook
     from eval.harness.protocols import PROTOCOLS, Cell
     from eval.sim import run_episode
@@ -188,6 +190,9 @@ def run(n_seeds: int, plots: Path | None = None, plot_seeds=()):
         sc = simhook.scenario_for(cell)
         for seed in range(DEV_SEED0, DEV_SEED0 + n_seeds):
             pol = simhook.policy_for(cell)
+            if overrides and kind == "mpc":
+                import mpc
+                pol = mpc.MpcPolicy(replace(pol.settings, **overrides), variant=pol.variant)
             tr = run_episode(sc, pol, seed, log_frames=False)
             rows.append(analyse(tr, sc, kind))
             if plots is not None and seed in plot_seeds:
@@ -226,8 +231,11 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path)
     ap.add_argument("--plots", type=Path, help="top-down plots of --plot-seed episodes (calibrated scenario)")
     ap.add_argument("--plot-seed", type=int, action="append", default=[])
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="MpcSettings override for the MPC episodes (repeatable)")
     args = ap.parse_args(argv)
-    rows = run(args.seeds, args.plots, set(args.plot_seed))
+    overrides = {k: ast.literal_eval(v) for k, v in (x.split("=", 1) for x in args.set)}
+    rows = run(args.seeds, args.plots, set(args.plot_seed), overrides)
     cols = ["policy", "seed", "outcome", "flight_time", "end_region", "min_wall_clearance",
             "mean_cmd_speed", "frac_cmd_hover", "frac_escape", "frac_escape_into_wall",
             "frac_escape_toward_person", "frac_close_maxpoc_on_person", "mean_away_speed_close",

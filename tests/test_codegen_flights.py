@@ -27,7 +27,7 @@ FLIGHTS = (("avoid-wall", 0), ("avoid-stop", 0), ("avoid-through", 0), ("focus",
 # 99 % within TOL_CMD; all within TOL_CMD_MAX (frames with an active view slack
 # converge slowly: one needs about 3000 iterations, see docs/codegen.md).
 TOL_CMD, TOL_CMD_MAX = 1e-2, 1.0
-EQUIV_ITERS = 400
+EQUIV_ITERS = 1000   # 400 sufficed before w_dr 2.0 (p99 3.7e-2 with it; 1000: 3.6e-3)
 TOL_ITER = 1e-3      # C (float32) vs the numpy iteration (float64) as flown, max over the commands
 
 
