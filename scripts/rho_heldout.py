@@ -1,0 +1,52 @@
+"""Command error of the embedded ADMM at fixed iterations on held-out flights.
+
+The per-row rho (``codegen.mpc_source.RHO``) is searched on the flights of
+``tests/test_codegen_flights.py``; this flies six others (seeds the search
+never saw), solves their QPs in flight order with warm starts at ``--iters``,
+and prints median / p95 / p99 / max of the command error against OSQP
+converged to 1e-9, for the current rho and any ``--rho`` given as JSON::
+
+    python scripts/rho_heldout.py
+    python scripts/rho_heldout.py --rho '[0.1, {"box": 10, "slack": 0.316, "budget": 3.16, "obstacle": 0.316, "view": 0.01}]'
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
+
+HELD_OUT = (("avoid-wall", 5), ("avoid-stop", 5), ("avoid-through", 5), ("focus", 2), ("detection", 3),
+            ("open-space", 3))
+
+
+def main(argv=None) -> int:
+    from codegen.admm import Admm, osqp_reference, sequence_errors
+    from codegen.mpc_source import RHO, mpc_problem
+    from test_codegen_flights import record
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--rho", action="append", default=[], help="[base, {block: multiplier}] as JSON (repeatable)")
+    ap.add_argument("--iters", type=int, default=20)
+    args = ap.parse_args(argv)
+    params, episode, _ = record(HELD_OUT)
+    prob = mpc_problem()
+    solve = osqp_reference(prob.P, prob.A)
+    q, l, u = prob.vectors(params)
+    ref = np.array([solve(q[i], l[i], u[i])[0] for i in range(len(params))])
+    print(f"{len(params)} held-out frames from {len(HELD_OUT)} flights, {args.iters} iterations")
+    for label, (base, mult) in [("current", RHO)] + [(r, json.loads(r)) for r in args.rho]:
+        adm = Admm.setup(prob.P, prob.A, prob.rho_rows(base, mult), args.iters)
+        e = sequence_errors(adm, q, l, u, episode, ref, prob.n_out)
+        print(f"{label}: median {np.median(e):.2e}, p95 {np.percentile(e, 95):.3f}, "
+              f"p99 {np.percentile(e, 99):.3f}, max {e.max():.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
