@@ -19,7 +19,7 @@ from codegen.problem import QpProblem
 # on the instances recorded from simulated flights, warm-started in flight
 # order, at 20 iterations; re-run with
 # ``python tests/test_codegen_flights.py flights.npz --search-rho``.
-RHO = (0.1, {"box": 31.6, "slack": 100.0, "budget": 10.0, "obstacle": 1.0, "view": 0.0562})
+RHO = (0.1, {"box": 3.16, "slack": 31.6, "budget": 3.16, "obstacle": 1.0, "view": 10.0})
 
 
 def _ranges(settings, params: dict) -> dict:

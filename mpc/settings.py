@@ -57,8 +57,10 @@ class MpcSettings:
         segments (each pair is wholly seen or wholly blind). 32 directions would
         double the obstacle rows for little gain at the ToF's angular resolution.
     margin : float
-        0.35 m, clearance kept from static obstacles: the drone's 0.05 m radius,
-        range noise (~10 % of 1-2 m) and the midpoint overshoot.
+        0.4 m, clearance kept from static obstacles: the drone's 0.05 m radius,
+        range noise (~10 % of 1-2 m), the midpoint overshoot, and the
+        violation the softer obstacle slack (``w_slack_obs``) allows (0.35 m
+        with slack weights 1000).
     margin_moving : float
         0.6 m, clearance kept from the moving object, applied to directions within
         ``moving_sector`` of its bearing: a person reaches and reacts in tenths of
@@ -211,9 +213,17 @@ class MpcSettings:
         half-spaces on noise and cost avoid-through at 2.5 m/s 4 of 8 dev
         seeds.)
     w_slack_obs, w_slack_obs2 : float
-        1000, 1000: linear and quadratic penalty on the obstacle slack. The slack
+        100, 100: linear and quadratic penalty on the obstacle slack. The slack
         only exists so the QP stays feasible when the drone is already inside a
-        margin (it must then back out as fast as the limits allow).
+        margin (it must then back out as fast as the limits allow). 1000, 1000
+        (the first two comparisons) made the QP stiff for a fixed-iteration
+        ADMM (docs/codegen.md: duals ~1000 on the active rows): on the
+        recorded flights at 20 iterations the embedded solver's command error
+        was median 2.5e-3, p95 0.19, max 0.49; with 100, 100 7.9e-5, 0.010,
+        0.25. With the margin 0.35 -> 0.4 m the closed loop on dev seeds
+        20000+ is unchanged within the noise (maze 14.0 -> 15.9 s, p = 0.31;
+        cage 6.4 -> 5.9 s, p = 0.59, 60 seeds; avoid-* at 2-3 m/s all kept,
+        open space, detection, focus 1 m, 30 seeds).
     w_slack_view, w_slack_view2 : float
         20, 200: linear and quadratic penalty on the view slack (rad).
     inf_bound : float
@@ -237,7 +247,7 @@ class MpcSettings:
     obstacle_steps: tuple[int, ...] = (5, 10)
     view_steps: tuple[int, ...] = (2, 4, 6, 8, 10)
     n_directions: int = 16
-    margin: float = 0.35
+    margin: float = 0.4
     margin_moving: float = 0.6
     moving_sector: float = math.radians(50.0)
     range_cap: float = 4.0
@@ -269,8 +279,8 @@ class MpcSettings:
     avoid_yaw_rate: float = 0.0
     closing_filter: float = 0.5
     closing_min: float = 0.5
-    w_slack_obs: float = 1000.0
-    w_slack_obs2: float = 1000.0
+    w_slack_obs: float = 100.0
+    w_slack_obs2: float = 100.0
     w_slack_view: float = 20.0
     w_slack_view2: float = 200.0
     inf_bound: float = 1e30
