@@ -219,8 +219,9 @@ class MpcSettings:
         (the first two comparisons) made the QP stiff for a fixed-iteration
         ADMM (docs/codegen.md: duals ~1000 on the active rows): on the
         recorded flights at 20 iterations the embedded solver's command error
-        was median 2.5e-3, p95 0.19, max 0.49; with 100, 100 7.9e-5, 0.010,
-        0.25. With the margin 0.35 -> 0.4 m the closed loop on dev seeds
+        was median 2.5e-3, p95 0.19, max 0.49; with 100, 100 (and the rho
+        re-searched for them) 1.1e-4, 0.010, 0.23
+        (``python scripts/rho_heldout.py --searched``). With the margin 0.35 -> 0.4 m the closed loop on dev seeds
         20000+ is unchanged within the noise (maze 14.0 -> 15.9 s, p = 0.31;
         cage 6.4 -> 5.9 s, p = 0.59, 60 seeds; avoid-* at 2-3 m/s all kept,
         open space, detection, focus 1 m, 30 seeds).

@@ -4,9 +4,11 @@ The per-row rho (``codegen.mpc_source.RHO``) is searched on the flights of
 ``tests/test_codegen_flights.py``; this flies six others (seeds the search
 never saw), solves their QPs in flight order with warm starts at ``--iters``,
 and prints median / p95 / p99 / max of the command error against OSQP
-converged to 1e-9, for the current rho and any ``--rho`` given as JSON::
+converged to 1e-9, for the current rho and any ``--rho`` given as JSON.
+``--searched`` flies the search's own flights instead (in-sample)::
 
     python scripts/rho_heldout.py
+    python scripts/rho_heldout.py --searched --iters 40
     python scripts/rho_heldout.py --rho '[0.1, {"box": 10, "slack": 0.316, "budget": 3.16, "obstacle": 0.316, "view": 0.01}]'
 """
 from __future__ import annotations
@@ -28,23 +30,26 @@ HELD_OUT = (("avoid-wall", 5), ("avoid-stop", 5), ("avoid-through", 5), ("focus"
 def main(argv=None) -> int:
     from codegen.admm import Admm, osqp_reference, sequence_errors
     from codegen.mpc_source import RHO, mpc_problem
-    from test_codegen_flights import record
+    from test_codegen_flights import FLIGHTS, record
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--rho", action="append", default=[], help="[base, {block: multiplier}] as JSON (repeatable)")
     ap.add_argument("--iters", type=int, default=20)
+    ap.add_argument("--searched", action="store_true", help="the rho search's flights, not the held-out ones")
     args = ap.parse_args(argv)
-    params, episode, _ = record(HELD_OUT)
+    flights = FLIGHTS if args.searched else HELD_OUT
+    params, episode, _ = record(flights)
     prob = mpc_problem()
     solve = osqp_reference(prob.P, prob.A)
     q, l, u = prob.vectors(params)
     ref = np.array([solve(q[i], l[i], u[i])[0] for i in range(len(params))])
-    print(f"{len(params)} held-out frames from {len(HELD_OUT)} flights, {args.iters} iterations")
+    print(f"{len(params)} {'searched' if args.searched else 'held-out'} frames from {len(flights)} flights, "
+          f"{args.iters} iterations")
     for label, (base, mult) in [("current", RHO)] + [(r, json.loads(r)) for r in args.rho]:
         adm = Admm.setup(prob.P, prob.A, prob.rho_rows(base, mult), args.iters)
         e = sequence_errors(adm, q, l, u, episode, ref, prob.n_out)
-        print(f"{label}: median {np.median(e):.2e}, p95 {np.percentile(e, 95):.3f}, "
-              f"p99 {np.percentile(e, 99):.3f}, max {e.max():.2f}")
+        print(f"{label}: median {np.median(e):.2g}, p95 {np.percentile(e, 95):.2g}, "
+              f"p99 {np.percentile(e, 99):.2g}, max {e.max():.2g}")
     return 0
 
 
