@@ -221,10 +221,15 @@ class MpcSettings:
         recorded flights at 20 iterations the embedded solver's command error
         was median 2.5e-3, p95 0.19, max 0.49; with 100, 100 (and the rho
         re-searched for them) 1.1e-4, 0.010, 0.23
-        (``python scripts/rho_heldout.py --searched``). With the margin 0.35 -> 0.4 m the closed loop on dev seeds
-        20000+ is unchanged within the noise (maze 14.0 -> 15.9 s, p = 0.31;
-        cage 6.4 -> 5.9 s, p = 0.59, 60 seeds; avoid-* at 2-3 m/s all kept,
-        open space, detection, focus 1 m, 30 seeds).
+        (``python scripts/rho_heldout.py --searched``). With the margin
+        0.35 -> 0.4 m the closed loop on dev seeds 20000+ is unchanged within
+        the noise: maze 14.0 -> 15.9 s (Wilcoxon p = 0.31), cage 6.4 -> 5.9 s
+        (p = 0.59), 60 seeds; avoid-stop and avoid-through at 2 and 3 m/s,
+        avoid-wall at 2, 2.5 and 3 m/s identical, open space 33.2 -> 31.5 s
+        (p = 0.61), detection 25 -> 24 of 30, focus 1 m 23 -> 25 of 30
+        (McNemar p = 0.62), 30 seeds. ``python scripts/mpc_dev.py CELLS
+        --seed0 20000 --seeds 60 --against margin=0.35 --against
+        w_slack_obs=1000.0 --against w_slack_obs2=1000.0``.
     w_slack_view, w_slack_view2 : float
         20, 200: linear and quadratic penalty on the view slack (rad).
     inf_bound : float

@@ -10,8 +10,14 @@ included) and scored by its metric (``outcome_from``)::
     python scripts/mpc_dev.py avoid-through/v2.50 cage/default --seeds 8
     python scripts/mpc_dev.py focus/r1.0 --policy mpc --set bearing_alpha=0.6 --set w_psi=40
     python scripts/mpc_dev.py maze/default --policy avoid      # the heuristic, same seeds
+    python scripts/mpc_dev.py maze/default --seed0 20000 --seeds 60 --against margin=0.35 \
+        --against w_slack_obs=1000.0 --against w_slack_obs2=1000.0   # paired: current vs those
 
-Prints per cell: success rate, mean flight time, outcomes, fallbacks.
+Prints per cell: success rate, mean flight time, outcomes, fallbacks. With
+``--against`` it flies the cell a second time with those overrides (on top of
+``--set``) on the same seeds and prints the paired tests of the harness
+(``eval.harness.stats``): exact McNemar on success, Wilcoxon signed-rank on
+the flight times.
 """
 from __future__ import annotations
 
@@ -61,26 +67,48 @@ def _value(text: str):
         return text
 
 
+def _summary(o: list[dict]) -> str:
+    kinds = {}
+    for x in o:
+        kinds[x["outcome"]] = kinds.get(x["outcome"], 0) + 1
+    return (f"success {np.mean([x['success'] for x in o]):.2f}, "
+            f"mean flight time {np.mean([x['flight_time'] for x in o]):.1f} s, {kinds}, "
+            f"fallbacks {sum(x['fallbacks'] for x in o)}")
+
+
+def _overrides(items) -> dict:
+    return {k: _value(v) for k, v in (s.split("=", 1) for s in items)}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("cells", nargs="+", help="protocol/cell, e.g. avoid-wall/v2.50, cage/default, focus/r1.0")
     ap.add_argument("--policy", default="mpc", help="harness policy name (mpc, mpc-full, avoid, thesis, ...)")
-    ap.add_argument("--seeds", type=int, default=8, help=f"number of dev seeds from {DEV_SEED0}")
+    ap.add_argument("--seeds", type=int, default=8, help="number of dev seeds")
+    ap.add_argument("--seed0", type=int, default=DEV_SEED0, help=f"first dev seed (default {DEV_SEED0})")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="MpcSettings override (repeatable)")
+    ap.add_argument("--against", action="append", default=[], metavar="FIELD=VALUE",
+                    help="also fly with this override on top of --set, same seeds, paired tests (repeatable)")
     args = ap.parse_args(argv)
-    overrides = {k: _value(v) for k, v in (s.split("=", 1) for s in args.set)}
+    overrides = _overrides(args.set)
+    against = {**overrides, **_overrides(args.against)} if args.against else None
+    seeds = range(args.seed0, args.seed0 + args.seeds)
     for spec in args.cells:
         t0 = time.perf_counter()
-        o = run_cell(spec, args.policy, range(DEV_SEED0, DEV_SEED0 + args.seeds), overrides)
-        ok = np.mean([x["success"] for x in o])
-        ft = np.mean([x["flight_time"] for x in o])
-        kinds = {}
-        for x in o:
-            kinds[x["outcome"]] = kinds.get(x["outcome"], 0) + 1
-        print(f"{spec} {args.policy} {overrides or ''}: success {ok:.2f}, mean flight time {ft:.1f} s, "
-              f"{kinds}, fallbacks {sum(x['fallbacks'] for x in o)} ({time.perf_counter() - t0:.0f} s)",
+        o = run_cell(spec, args.policy, seeds, overrides)
+        print(f"{spec} {args.policy} {overrides or ''}: {_summary(o)} ({time.perf_counter() - t0:.0f} s)",
               flush=True)
+        if against is None:
+            continue
+        from eval.harness.stats import mcnemar_exact, paired_flight_times
+        b = run_cell(spec, args.policy, seeds, against)
+        print(f"{spec} {args.policy} {against}: {_summary(b)}", flush=True)
+        mc = mcnemar_exact([x["success"] for x in o], [x["success"] for x in b])
+        ft = paired_flight_times([x["flight_time"] for x in o], [x["flight_time"] for x in b])
+        print(f"  paired, {ft.n_pairs} seeds from {args.seed0}: success only first {mc.only_a}, only second "
+              f"{mc.only_b}, McNemar p = {mc.pvalue:.2g}; flight time first/second {ft.ratio.estimate:.3f} "
+              f"[{ft.ratio.lo:.3f}, {ft.ratio.hi:.3f}], Wilcoxon p = {ft.wilcoxon_p:.2g}", flush=True)
     return 0
 
 
