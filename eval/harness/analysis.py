@@ -19,6 +19,16 @@ from .protocols import PROTOCOLS, Metric
 
 ALPHA = 0.05
 
+#: Verdicts of a cell or a protocol against the thesis. A verdict must be able
+#: to fail: no valid run is NOT_MEASURED, a test that cannot reject (an
+#: unbounded band, no variability) is NOT_TESTABLE, never CONSISTENT.
+CONSISTENT = "consistent"
+INCONSISTENT = "inconsistent"
+NOT_MEASURED = "not measured"
+NOT_TESTABLE = "not testable"
+NO_REFERENCE = "no thesis reference"
+VERDICTS = (CONSISTENT, INCONSISTENT, NOT_MEASURED, NOT_TESTABLE, NO_REFERENCE)
+
 
 def _rows(table: pa.Table) -> list[dict]:
     return table.to_pylist()

@@ -80,11 +80,16 @@ class CrashSpeedResult:
         Speed (m/s) from which crashes occur regularly.
     outliers : tuple of float
         Isolated crash speeds below ``safe_up_to`` (avoid-wall: 1.6 m/s).
+    runs : tuple of (float, bool)
+        The thesis's own runs behind the figure, ``(approach speed, crashed)``
+        in the thesis's speed units (``plotter/main.py`` assumes 20 ms per Vicon
+        sample; shared/data/thesis-flights/README.md), in the thesis's order.
     """
 
     safe_up_to: float
     crashes_from: float
     outliers: tuple[float, ...] = ()
+    runs: tuple[tuple[float, bool], ...] = ()
 
     @property
     def threshold_range(self) -> tuple[float, float]:
@@ -155,7 +160,18 @@ def _speed_cells(lo: float, hi: float, step: float = 0.25) -> dict:
 
 _SEARCH, _FOCUS = Variant.SEARCH_ONLY.value, Variant.FOCUS_ONLY.value
 _AVOID, _FULL = Variant.AVOID_ONLY.value, Variant.FULL.value
-_STOP_THROUGH = CrashSpeedResult(safe_up_to=2.2, crashes_from=2.5)
+
+
+def _runs(speeds, crashed) -> tuple[tuple[float, bool], ...]:
+    return tuple((float(v), v in crashed) for v in speeds)
+
+
+# Fig. 5.4's per-run points (shared/data/thesis-flights/README.md, from the
+# author's plotter/main.py), thesis speed units.
+_STOP_RUNS = _runs((1.42, 1.68, 1.01, 2.01, 2.78, 1.85, 2.52, 1.86, 1.92, 2.51, 2.18), (2.78, 2.52, 2.51))
+_THROUGH_RUNS = _runs((1.4, 1.93, 0.8, 2.32, 1.75, 1.78, 1.7, 2.22, 2.03, 2.6), (2.32, 2.22, 2.6))
+_WALL_RUNS = ((1.28, False), (1.63, True), (1.23, False), (1.63, False), (1.91, True), (1.41, False),
+              (1.5, False), (1.69, False), (1.88, False), (1.89, False))
 
 
 def _avoid(pid: str, description: str, thesis: CrashSpeedResult) -> Protocol:
@@ -180,10 +196,12 @@ PROTOCOLS: dict[str, Protocol] = {p.id: p for p in (
         thesis={"r3.0": BinaryResult(0, 5), "r2.0": BinaryResult(5, 5),
                 "r1.0": BinaryResult(5, 5), "r0.5": BinaryResult(1, 5)},
     ),
-    _avoid("avoid-stop", "A person walks at the drone and stops at its start point.", _STOP_THROUGH),
-    _avoid("avoid-through", "A person walks at the drone and on to a wall behind it.", _STOP_THROUGH),
+    _avoid("avoid-stop", "A person walks at the drone and stops at its start point.",
+           CrashSpeedResult(safe_up_to=2.2, crashes_from=2.5, runs=_STOP_RUNS)),
+    _avoid("avoid-through", "A person walks at the drone and on to a wall behind it.",
+           CrashSpeedResult(safe_up_to=2.2, crashes_from=2.5, runs=_THROUGH_RUNS)),
     _avoid("avoid-wall", "The drone hovers close in front of a wall; a person comes at it.",
-           CrashSpeedResult(safe_up_to=1.6, crashes_from=1.9, outliers=(1.6,))),
+           CrashSpeedResult(safe_up_to=1.6, crashes_from=1.9, outliers=(1.6,), runs=_WALL_RUNS)),
     Protocol(
         "open-space", "7 x 7 m room, one person chases for 120 s at ~1.5 m/s mean.",
         Metric.FLIGHT_TIME, (_FULL,),

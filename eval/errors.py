@@ -1,0 +1,18 @@
+"""User mistakes: one line on stderr and exit code 2, never a traceback.
+
+Raise :class:`UserError` anywhere below a command; ``eval.cli.main`` prints
+``catchme COMMAND: MESSAGE`` and returns :data:`EXIT_USAGE`. The message says
+what was wrong and what to do instead.
+"""
+from __future__ import annotations
+
+#: Exit code of a user mistake (argparse uses the same).
+EXIT_USAGE = 2
+#: Exit code when runs errored or a cell could not be measured.
+EXIT_FAILED = 1
+#: Exit code after Ctrl-C (128 + SIGINT).
+EXIT_INTERRUPTED = 130
+
+
+class UserError(Exception):
+    """A mistake in what the user asked for (bad value, bad path, busy folder)."""
