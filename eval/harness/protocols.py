@@ -8,7 +8,7 @@ simulated ones.
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -27,6 +27,9 @@ class Metric(enum.Enum):
 class Cell:
     """One setting of one protocol, run with one policy.
 
+    A cell carries everything a worker needs to run it (workers may be other
+    processes or machines that never saw the driver's registrations).
+
     Attributes
     ----------
     protocol : str
@@ -34,26 +37,45 @@ class Cell:
     cell : str
         Cell id within the protocol (``"r2.0"``, ``"v1.75"``, ``"default"``).
     policy : str
-        Policy variant name (a :class:`policy.types.Variant` value such as
-        ``"avoid"``, or another controller name such as ``"mpc"``).
+        Policy label: a registered policy name (``"avoid"``, ``"mpc"``) or a
+        user's label for ``policy_ref``.
     params : dict
         Scenario parameters of the cell (``radius``, ``approach_speed``, ...).
-        Not part of the hash: ``(protocol, cell)`` already names them.
+    scenario : str
+        The scenario: a shipped name or a file path (default: the protocol id).
+    score : str
+        The outcome rule (``eval.harness.simhook.SCORES``): ``detection``,
+        ``focus``, ``survival`` or ``flight_time``.
+    variant : str
+        The heuristic variant the thesis ran in this protocol (policies that
+        adapt to the protocol, such as ``mpc``, read it).
+    policy_ref : str
+        ``"module:Class"`` of a user's policy class; empty for registered names.
     """
 
     protocol: str
     cell: str
     policy: str
     params: dict = field(default_factory=dict, hash=False)
+    scenario: str = ""
+    score: str = ""
+    variant: str = ""
+    policy_ref: str = ""
 
     @property
     def key(self) -> tuple[str, str, str]:
         """Canonical sort and identity key ``(protocol, cell, policy)``."""
         return (self.protocol, self.cell, self.policy)
 
-    def with_policy(self, policy: str) -> "Cell":
+    def with_policy(self, policy: str, policy_ref: str = "") -> "Cell":
         """The same conditions run with another policy (paired comparisons)."""
-        return Cell(self.protocol, self.cell, policy, dict(self.params))
+        return replace(self, policy=policy, params=dict(self.params), policy_ref=policy_ref)
+
+    def describe(self) -> dict:
+        """JSON-ready description (manifest, hashes)."""
+        return {"protocol": self.protocol, "cell": self.cell, "policy": self.policy, "params": self.params,
+                "scenario": self.scenario or self.protocol, "score": self.score, "variant": self.variant,
+                "policy_ref": self.policy_ref}
 
 
 @dataclass(frozen=True)
@@ -133,6 +155,11 @@ class Protocol:
     extra_cells : dict
         Harder cells beyond the thesis's range (comparison with other
         controllers); not part of the reproduction by default.
+    scenario : str
+        Scenario the cells fly: a shipped name or a TOML path (default: ``id``).
+    score : str
+        Outcome rule (default: ``survival`` for binary and crash-speed
+        protocols, ``flight_time`` for flight-time ones).
     """
 
     id: str
@@ -143,14 +170,26 @@ class Protocol:
     thesis: dict
     default_runs: int = 100
     extra_cells: dict = field(default_factory=dict)
+    scenario: str = ""
+    score: str = ""
 
-    def make_cells(self, policy: str | None = None, extended: bool = False) -> list[Cell]:
+    @property
+    def score_rule(self) -> str:
+        if self.score:
+            return self.score
+        return "flight_time" if self.metric is Metric.FLIGHT_TIME else "survival"
+
+    def make_cells(self, policy: str | None = None, extended: bool = False,
+                   policy_ref: str = "") -> list[Cell]:
         """The protocol's cells for one policy (default: each thesis policy)."""
         policies = self.policies if policy is None else (policy,)
         table = dict(self.cells)
         if extended:
             table.update(self.extra_cells)
-        return [Cell(self.id, c, p, dict(params)) for p in policies for c, params in table.items()]
+        variant = self.policies[0] if self.policies else "full"
+        return [Cell(self.id, c, p, dict(params), scenario=self.scenario or self.id, score=self.score_rule,
+                     variant=variant, policy_ref=policy_ref)
+                for p in policies for c, params in table.items()]
 
 
 def _speed_cells(lo: float, hi: float, step: float = 0.25) -> dict:
@@ -187,7 +226,7 @@ PROTOCOLS: dict[str, Protocol] = {p.id: p for p in (
         "detection", "Hover rotating at 25 deg/s; a person approaches at a random moment.",
         Metric.BINARY, (_SEARCH,),
         cells={"default": {"yaw_rate_deg": 25.0}},
-        thesis={"default": BinaryResult(8, 10)},
+        thesis={"default": BinaryResult(8, 10)}, score="detection",
     ),
     Protocol(
         "focus", "A person circles the drone at a fixed radius, ~2 m/s, with sudden reversals.",
@@ -195,6 +234,7 @@ PROTOCOLS: dict[str, Protocol] = {p.id: p for p in (
         cells={f"r{r:.1f}": {"radius": r, "speed": 2.0} for r in (3.0, 2.0, 1.0, 0.5)},
         thesis={"r3.0": BinaryResult(0, 5), "r2.0": BinaryResult(5, 5),
                 "r1.0": BinaryResult(5, 5), "r0.5": BinaryResult(1, 5)},
+        score="focus",
     ),
     _avoid("avoid-stop", "A person walks at the drone and stops at its start point.",
            CrashSpeedResult(safe_up_to=2.2, crashes_from=2.5, runs=_STOP_RUNS)),
