@@ -57,10 +57,10 @@ class Cell:
     cell: str
     policy: str
     params: dict = field(default_factory=dict, hash=False)
-    scenario: str = ""
-    score: str = ""
-    variant: str = ""
-    policy_ref: str = ""
+    scenario: str = field(default="", hash=False)
+    score: str = field(default="", hash=False)
+    variant: str = field(default="", hash=False)
+    policy_ref: str = field(default="", hash=False)
 
     @property
     def key(self) -> tuple[str, str, str]:
