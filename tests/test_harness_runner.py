@@ -62,7 +62,7 @@ def test_interrupted_sweep_resumes_without_recomputing(tmp_path):
     res = sweep(tmp_path)
     assert (res.computed, res.reused, CALLS["n"]) == (60 - 20, 20, 40)
     fresh = run_sweep(CELLS, toy_episode, tmp_path / "fresh", SweepSettings(runs=10, **QUIET), executor="serial")
-    drop = ["wall_time", "settings_hash"]  # the episode function's name is in the hash
+    drop = ["wall_time", "settings_hash", "tree"]  # the episode function (name, source) is in both
     assert comparable_rows(res.table, drop) == comparable_rows(fresh.table, drop)
     CALLS["n"] = 0
     assert sweep(tmp_path).computed == 0 and CALLS["n"] == 0

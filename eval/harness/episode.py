@@ -9,6 +9,7 @@ default to NaN. Extra keys are kept in the row's ``extra`` JSON column.
 from __future__ import annotations
 
 import importlib
+import inspect
 import json
 import math
 import time
@@ -45,6 +46,7 @@ class RunSpec:
     seed: int
     settings_hash: str
     code_version: str
+    tree: str = ""
 
 
 def resolve(episode: str | EpisodeFn) -> EpisodeFn:
@@ -62,6 +64,26 @@ def resolve(episode: str | EpisodeFn) -> EpisodeFn:
 def episode_name(fn: EpisodeFn) -> str:
     """``module:qualname`` of an episode function, for the manifest."""
     return f"{fn.__module__}:{getattr(fn, '__qualname__', repr(fn))}"
+
+
+def dependencies(fn: EpisodeFn, cell: Cell) -> dict:
+    """What the rows of ``cell`` depend on besides the cell itself.
+
+    An episode function may carry ``fn.dependencies(cell) -> dict`` (the
+    simulator's names its sources, scenario, calibration and policy
+    settings). Without it, the source file of the function's module stands in:
+    editing the episode redoes its rows.
+    """
+    own = getattr(fn, "dependencies", None)
+    if callable(own):
+        return dict(own(cell))
+    from .provenance import source_digest
+
+    try:
+        path = inspect.getsourcefile(fn)
+    except TypeError:
+        path = None
+    return {"episode_source": source_digest([path]) if path else episode_name(fn)}
 
 
 def _normalise(raw: dict) -> dict:
@@ -100,7 +122,7 @@ def run_one(episode_fn: EpisodeFn, spec: RunSpec) -> dict:
         "protocol": c.protocol, "cell": c.cell, "policy": c.policy,
         "run_index": spec.run_index, "seed": spec.seed, **out,
         "params": json.dumps(c.params, sort_keys=True),
-        "settings_hash": spec.settings_hash, "code_version": spec.code_version,
+        "settings_hash": spec.settings_hash, "tree": spec.tree, "code_version": spec.code_version,
         "wall_time": time.perf_counter() - t0,
     }
 

@@ -28,18 +28,20 @@ class SweepSettings:
     Attributes
     ----------
     master_seed : int
-        Root of every run seed (see :mod:`eval.harness.seeds`).
+        Root of every run seed (see :mod:`eval.harness.seeds`); >= 0.
     runs : int, dict or None
-        Runs per cell; a dict maps protocol id to runs; ``None`` (or a protocol
-        missing from the dict) uses the protocol's ``default_runs``.
+        Runs per cell (>= 1); a dict maps protocol id to runs; ``None`` (or a
+        protocol missing from the dict) uses the protocol's ``default_runs``.
     chunk_size : int
         Runs per task and per chunk file. Larger: less overhead; smaller: less
         work lost when a sweep is killed.
     settings : dict
-        Simulator settings/calibration the outcomes depend on; part of each
-        run's ``settings_hash`` so changed settings never reuse old rows.
+        Further settings the outcomes depend on; part of each run's tree and
+        ``settings_hash``, so changed settings never reuse old rows.
     progress : bool
         Show a tqdm progress bar.
+    retry_errors : bool
+        Redo runs stored as errors (default). False keeps them as they are.
     """
 
     master_seed: int = 20230601
@@ -47,6 +49,7 @@ class SweepSettings:
     chunk_size: int = 10
     settings: dict = field(default_factory=dict)
     progress: bool = True
+    retry_errors: bool = True
 
 
 @dataclass
@@ -63,6 +66,9 @@ class SweepResult:
         Chunks found bad and redone (:class:`eval.harness.store.Problem`).
     wall_time : float
         Seconds spent in :func:`run_sweep`.
+    stale, retried : int
+        Stored rows retired because what they depend on changed, and stored
+        error rows retired to be run again (both moved to ``superseded/``).
     """
 
     table: pa.Table
@@ -70,23 +76,47 @@ class SweepResult:
     reused: int
     problems: list
     wall_time: float
+    stale: int = 0
+    retried: int = 0
 
 
-def cell_settings_hash(cell: Cell, settings: dict, episode_name: str) -> str:
+def cell_tree(cell: Cell, deps: dict, settings: dict, episode_name: str) -> str:
+    """The digest of everything the rows of ``cell`` depend on except the
+    cell's own parameters: sources, scenario, calibration, policy settings."""
+    return settings_hash("tree", deps, settings, episode_name)
+
+
+def cell_settings_hash(cell: Cell, tree: str) -> str:
     """The hash of everything a run depends on except its seed."""
-    return settings_hash(cell.protocol, cell.cell, cell.policy, cell.params, settings, episode_name)
+    return settings_hash(cell.describe(), tree)
 
 
-def plan(cells: list[Cell], sweep: SweepSettings, episode_name: str, version: str) -> list[ep.RunSpec]:
+def _runs_for(cell: Cell, sweep: SweepSettings) -> int:
+    n = sweep.runs.get(cell.protocol) if isinstance(sweep.runs, dict) else sweep.runs
+    if n is None:
+        n = PROTOCOLS[cell.protocol].default_runs if cell.protocol in PROTOCOLS else 100
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValueError(f"runs per cell must be a whole number >= 1, got {n!r} for {cell.protocol}")
+    return n
+
+
+def plan(cells: list[Cell], sweep: SweepSettings, episode: str | Callable, version: str) -> list[ep.RunSpec]:
     """Every run of the sweep, in canonical order."""
+    fn = ep.resolve(episode)
+    name = ep.episode_name(fn)
+    if isinstance(sweep.master_seed, bool) or not isinstance(sweep.master_seed, int) or sweep.master_seed < 0:
+        raise ValueError(f"master seed must be a whole number >= 0, got {sweep.master_seed!r}")
+    keys = [c.key for c in cells]
+    if len(set(keys)) != len(keys):
+        dup = next(k for k in keys if keys.count(k) > 1)
+        raise ValueError(f"cell {'/'.join(dup)} is planned twice; give each policy one label")
     specs = []
     for cell in sorted(cells, key=lambda c: c.key):
-        n = sweep.runs.get(cell.protocol) if isinstance(sweep.runs, dict) else sweep.runs
-        n = PROTOCOLS[cell.protocol].default_runs if n is None else n
-        h = cell_settings_hash(cell, sweep.settings, episode_name)
-        specs += [ep.RunSpec(cell, i, run_seed(sweep.master_seed, cell, i), h, version) for i in range(n)]
+        n = _runs_for(cell, sweep)
+        tree = cell_tree(cell, ep.dependencies(fn, cell), sweep.settings, name)
+        h = cell_settings_hash(cell, tree)
+        specs += [ep.RunSpec(cell, i, run_seed(sweep.master_seed, cell, i), h, version, tree) for i in range(n)]
     return specs
-
 
 def _chunks(specs: list[ep.RunSpec], size: int) -> list[list[ep.RunSpec]]:
     """Consecutive runs of one cell per chunk (never mixing cells)."""
@@ -124,22 +154,22 @@ def run_sweep(cells: list[Cell], episode: str | Callable, out_dir, sweep: SweepS
     """
     t0 = time.perf_counter()
     with DirectoryLock(out_dir):
-        table, computed, total, problems = _sweep(cells, episode, out_dir, sweep, executor, command)
-    return SweepResult(table, computed, total - computed, problems, time.perf_counter() - t0)
+        table, computed, total, problems, stale, retried = _sweep(cells, episode, out_dir, sweep, executor, command)
+    return SweepResult(table, computed, total - computed, problems, time.perf_counter() - t0, stale, retried)
 
 
 def _sweep(cells, episode, out_dir, sweep, executor, command):
     fn = ep.resolve(episode)
     name = ep.episode_name(fn)
     version = code_version()
-    specs = plan(cells, sweep, name, version)
+    specs = plan(cells, sweep, fn, version)
     store = ResultStore(out_dir, identity={"master_seed": sweep.master_seed}, meta={
         "episode": name, "code_version": version, "versions": library_versions(),
         "command": list(sys.argv if command is None else command), "settings": sweep.settings,
-        "cells": [{"protocol": c.protocol, "cell": c.cell, "policy": c.policy, "params": c.params}
-                  for c in sorted(cells, key=lambda c: c.key)],
+        "cells": [c.describe() for c in sorted(cells, key=lambda c: c.key)],
     })
     problems = store.verify()[1]
+    stale, retried = _retire(store, specs, sweep.retry_errors)
     done = store.done_keys()
     todo = [s for s in specs if _key(s) not in done]
     chunks = _chunks(todo, max(1, sweep.chunk_size))
@@ -150,18 +180,48 @@ def _sweep(cells, episode, out_dir, sweep, executor, command):
         store.update_meta(executor=ex.describe())
         futures = [ex.submit(ep.run_chunk, episode, c) for c in chunks]
         bar = tqdm(total=len(todo), disable=not sweep.progress, unit="run", desc="episodes")
+        finished = False
         try:
             for fut in ex.as_completed(futures):
                 rows = fut.result()
                 store.write_chunk(rows)
                 computed += len(rows)
                 bar.update(len(rows))
+            finished = True
         finally:
             bar.close()
-            ex.cancel(futures)
-            if owned:
-                ex.close()
-    return _select(store.read(), specs), computed, len(specs), problems
+            if finished:
+                ex.cancel(futures)
+                if owned:
+                    ex.close()
+            else:  # interrupted or failed: stop the workers now, not after their tasks
+                (ex.abort if hasattr(ex, "abort") else ex.cancel)(futures)
+                if owned:
+                    ex.close()
+    return _select(store.read(), specs), computed, len(specs), problems, stale, retried
+
+
+def _retire(store: ResultStore, specs: list[ep.RunSpec], retry_errors: bool) -> tuple[int, int]:
+    """Retire stored rows that must not be reused: those of a planned run with
+    another settings hash, those of a planned (protocol, policy) from another
+    tree (so one folder never mixes trees), and error rows when retried."""
+    want = {(s.cell.protocol, s.cell.cell, s.cell.policy, s.run_index, s.seed): s.settings_hash for s in specs}
+    trees = {(s.cell.protocol, s.cell.policy): s.tree for s in specs}
+    counts = {"stale": 0, "retried": 0}
+
+    def drop(r) -> bool:
+        run = (r["protocol"], r["cell"], r["policy"], r["run_index"], r["seed"])
+        tree = trees.get((r["protocol"], r["policy"]))
+        if (run in want and r["settings_hash"] != want[run]) or (tree is not None and r["tree"] != tree):
+            counts["stale"] += 1
+            return True
+        if retry_errors and run in want and r["outcome"] == ep.ERROR:
+            counts["retried"] += 1
+            return True
+        return False
+
+    store.retire(drop)
+    return counts["stale"], counts["retried"]
 
 
 def _key(s: ep.RunSpec) -> tuple:

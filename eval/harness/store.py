@@ -5,6 +5,8 @@ Layout of a results directory::
     manifest.json          what produced the data, and a checksum per chunk
     chunks/part-*.parquet  one file per finished chunk of runs
     quarantine/            corrupt or unlisted chunks moved aside, never read
+    superseded/            chunks whose rows went stale (code, settings or
+                           calibration changed) or were errors retried; kept, never read
 
 Every file is written to a temporary name in the same directory, flushed and
 ``os.replace``-d into place, so a kill leaves either the old or the new file.
@@ -27,7 +29,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-FORMAT = "catchme-results/1"
+FORMAT = "catchme-results/2"
 
 SCHEMA = pa.schema([
     ("protocol", pa.string()), ("cell", pa.string()), ("policy", pa.string()),
@@ -36,7 +38,7 @@ SCHEMA = pa.schema([
     ("flight_time", pa.float64()), ("possible_time", pa.float64()),
     ("min_separation", pa.float64()), ("compute_time_per_step", pa.float64()),
     ("message", pa.string()), ("extra", pa.string()), ("params", pa.string()),
-    ("settings_hash", pa.string()), ("code_version", pa.string()),
+    ("settings_hash", pa.string()), ("tree", pa.string()), ("code_version", pa.string()),
     ("wall_time", pa.float64()),
 ])
 
@@ -54,6 +56,10 @@ class DirectoryBusy(RuntimeError):
 
 class ManifestMismatch(ValueError):
     """The results directory was produced by an incompatible sweep."""
+
+
+class MixedTrees(ValueError):
+    """Rows of one (protocol, policy) come from different source trees or settings."""
 
 
 @dataclass(frozen=True)
@@ -118,6 +124,9 @@ class ResultStore:
             except (json.JSONDecodeError, UnicodeDecodeError) as exc:
                 raise ManifestMismatch(f"{self.manifest_path} is unreadable ({exc}); "
                                        "move it aside to start over") from exc
+            if self.manifest.get("format") != FORMAT:
+                raise ManifestMismatch(f"{self.root} holds results in format {self.manifest.get('format')!r}, "
+                                       f"this catchme writes {FORMAT!r}; use another --out directory")
             for k, v in identity.items():
                 if self.manifest.get(k) != v:
                     raise ManifestMismatch(f"{self.root}: manifest has {k}={self.manifest.get(k)!r}, "
@@ -150,6 +159,34 @@ class ResultStore:
     def update_meta(self, **fields) -> None:
         self.manifest.update(fields)
         self._save_manifest()
+
+    def retire(self, drop) -> int:
+        """Move rows for which ``drop(row) -> bool`` out of the results.
+
+        A chunk with such rows goes whole to ``superseded/`` (nothing is
+        deleted); its other rows are written back as a new chunk. Returns the
+        number of rows retired.
+        """
+        retired = 0
+        for name in sorted(self.manifest["chunks"]):
+            path = self.chunk_dir / name
+            rows = pq.read_table(path, schema=SCHEMA).to_pylist()
+            mask = [bool(drop(r)) for r in rows]
+            if not any(mask):
+                continue
+            kept = [r for r, m in zip(rows, mask) if not m]
+            if kept:
+                self.write_chunk(kept)
+            sdir = self.root / "superseded"
+            sdir.mkdir(exist_ok=True)
+            target = sdir / name
+            if target.exists():
+                target = sdir / f"{path.stem}.{time.time_ns()}{path.suffix}"
+            os.replace(path, target)
+            self.manifest["chunks"].pop(name)
+            self._save_manifest()
+            retired += sum(mask)
+        return retired
 
     # ---------------------------------------------------------------- checking
     def verify(self, quarantine: bool = True) -> tuple[list[str], list[Problem]]:
@@ -274,8 +311,39 @@ def open_results(root, strict: bool = True) -> pa.Table:
     store.root = Path(root)
     store.chunk_dir = store.root / "chunks"
     store.manifest_path = store.root / "manifest.json"
-    store.manifest = json.loads(store.manifest_path.read_text())
+    try:
+        store.manifest = json.loads(store.manifest_path.read_text())
+    except FileNotFoundError:
+        raise ManifestMismatch(f"{store.root}: no manifest.json, not a results folder "
+                               "(give the folder `catchme reproduce --out` wrote, or its results/)") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ManifestMismatch(f"{store.manifest_path} is unreadable ({exc})") from None
+    if store.manifest.get("format") != FORMAT:
+        raise ManifestMismatch(f"{store.root} holds results in format {store.manifest.get('format')!r}; "
+                               f"this catchme reads {FORMAT!r}")
     return store.read(strict=strict)
+
+
+def check_trees(table: pa.Table) -> dict:
+    """The source tree of each (protocol, policy) in ``table``; raises
+    :class:`MixedTrees` when one of them has rows from two trees, or a run twice.
+
+    Returns ``{(protocol, policy): {"tree": digest, "code_versions": {name: rows}}}``.
+    """
+    out: dict = {}
+    seen = set()
+    cols = [table[c].to_pylist() for c in ("protocol", "policy", "cell", "run_index", "tree", "code_version")]
+    for pid, pol, cell, i, tree, ver in zip(*cols):
+        if (pid, pol, cell, i) in seen:
+            raise MixedTrees(f"{pid}/{cell}/{pol} run {i} is stored twice (results from two sweeps were merged); "
+                             "re-run the sweep into this folder to retire the stale rows, or use a fresh --out")
+        seen.add((pid, pol, cell, i))
+        entry = out.setdefault((pid, pol), {"tree": tree, "code_versions": {}})
+        if entry["tree"] != tree:
+            raise MixedTrees(f"rows of {pid} ({pol}) come from two source trees or settings ({entry['tree']} and "
+                             f"{tree}); re-run the sweep into this folder to redo the stale rows, or use a fresh --out")
+        entry["code_versions"][ver] = entry["code_versions"].get(ver, 0) + 1
+    return out
 
 
 def comparable_rows(table: pa.Table, drop=TIMING_COLUMNS) -> list[dict]:
