@@ -4,6 +4,10 @@ A person is a vertical cylinder (thesis-notes section 4: radius 0.20-0.23 m,
 1.75 m tall). Every behaviour produces a desired heading and speed; one
 kinematic step turns them into motion under an acceleration limit and a
 turn-rate limit, then keeps the cylinder out of the walls.
+
+Each behaviour declares its scenario options and builds itself for a run
+(``OPTIONS``, ``DEFAULTS``, ``build``; see :mod:`eval.sim.behaviours`) and is
+registered by name with :func:`~eval.sim.behaviours.register_behaviour`.
 """
 from __future__ import annotations
 
@@ -12,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from eval.sim.behaviours import register_behaviour
 from eval.sim.planner import GridPlanner
 from eval.sim.world import World, crosses, nearest_distance, segment_list
 
@@ -30,6 +35,10 @@ class PersonParams:
 class Person:
     """Common kinematics; subclasses set ``desired(t, drone_xy)``.
 
+    A behaviour subclass also declares ``OPTIONS`` and ``DEFAULTS`` and a
+    ``build`` classmethod (:mod:`eval.sim.behaviours`). What the runner uses:
+    ``step``, ``cylinder``, ``xy``, ``x``, ``y`` and ``p.radius``.
+
     Parameters
     ----------
     start : sequence of float
@@ -41,6 +50,9 @@ class Person:
     world : World
         Walls to respect.
     """
+
+    OPTIONS: dict = {}
+    DEFAULTS: dict = {}
 
     def __init__(self, start, heading, params: PersonParams, world: World):
         self.p = params
@@ -123,6 +135,16 @@ class Approach(Person):
         next wall (avoid-through).
     """
 
+    OPTIONS = {"start": "vec2", "target": "vec2", "speed": "num", "t_start": "range",
+               "through": "bool"}
+    DEFAULTS = {"target": None, "speed": 1.5, "t_start": (0.0, 0.0), "through": False}
+
+    @classmethod
+    def build(cls, o, params, scenario, rng, shared):
+        """One walker for a run; ``target`` defaults to the drone's start."""
+        return cls(o["start"], o["target"] or scenario.start, o["speed"], rng.uniform(*o["t_start"]),
+                   o["through"], params, scenario.world)
+
     def __init__(self, start, target, speed, t_start, through, params, world):
         d = np.subtract(target, start)
         super().__init__(start, math.atan2(d[1], d[0]), params, world)
@@ -162,6 +184,17 @@ class Circle(Person):
     rng : numpy.random.Generator
         Source of the reversal times.
     """
+
+    OPTIONS = {"centre": "vec2", "circle_radius": "num", "speed": "num", "angle_deg": "range",
+               "reversal_interval": "num"}
+    DEFAULTS = {"centre": None, "speed": 2.0, "angle_deg": (0.0, 360.0), "reversal_interval": 4.0}
+
+    @classmethod
+    def build(cls, o, params, scenario, rng, shared):
+        """One circler for a run; ``centre`` defaults to the drone's start."""
+        ang = math.radians(rng.uniform(*o["angle_deg"]))
+        return cls(o["centre"] or scenario.start, o["circle_radius"], o["speed"], ang,
+                   o["reversal_interval"], rng, params, scenario.world)
 
     def __init__(self, centre, radius, speed, angle, reversal_interval, rng, params, world):
         c = np.asarray(centre, float)
@@ -223,6 +256,20 @@ class Chaser(Person):
         pursuer that re-aims every step).
     """
 
+    OPTIONS = {"start": "vec2", "mean_speed": "num", "peak_speed": "num", "speed_period": "num",
+               "t_start": "range", "commit_distance": "num"}
+    DEFAULTS = {"mean_speed": 1.5, "peak_speed": 2.0, "speed_period": 2.0, "t_start": (0.0, 0.0),
+                "commit_distance": 1.0}
+
+    @classmethod
+    def build(cls, o, params, scenario, rng, shared):
+        """One chaser for a run; all chasers of a run share one planner (built for the first)."""
+        if "grid_planner" not in shared:
+            shared["grid_planner"] = GridPlanner(scenario.world, clearance=params.radius + 0.05)
+        return cls(o["start"], o["mean_speed"], o["peak_speed"], o["speed_period"],
+                   rng.uniform(*o["t_start"]), rng, params, scenario.world, shared["grid_planner"],
+                   o["commit_distance"])
+
     def __init__(self, start, mean_speed, peak_speed, speed_period, t_start, rng,
                  params, world, planner: GridPlanner | None, commit_distance: float = 1.0):
         super().__init__(start, 0.0, params, world)
@@ -266,6 +313,12 @@ class Chaser(Person):
         if self.wp is not None:
             goal = self.wp
         return math.atan2(goal[1] - self.y, goal[0] - self.x), self.v
+
+
+# The shipped behaviours, through the same call a plug-in uses.
+register_behaviour("chase", Chaser)
+register_behaviour("approach", Approach)
+register_behaviour("circle", Circle)
 
 
 def _free_ahead(world: World, xy, heading):

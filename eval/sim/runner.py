@@ -20,8 +20,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from eval.sim import flight as fm
-from eval.sim.people import Approach, Chaser, Circle
-from eval.sim.planner import GridPlanner
+from eval.sim.behaviours import behaviour_class
 from eval.sim.scenario import Scenario
 from eval.sim.sensor import ToFDeck
 from eval.sim.world import nearest_distance, segment_list
@@ -108,25 +107,16 @@ def _as_command(c):
 
 
 def build_people(sc: Scenario, rng: np.random.Generator):
-    """Instantiate the scenario's people (behaviour objects) for one run."""
-    out = []
-    planner = None
-    for spec in sc.people:
-        o = spec.options
-        if spec.behaviour == "chase":
-            if planner is None:
-                planner = GridPlanner(sc.world, clearance=spec.params.radius + 0.05)
-            out.append(Chaser(o["start"], o["mean_speed"], o["peak_speed"], o["speed_period"],
-                              rng.uniform(*o["t_start"]), rng, spec.params, sc.world, planner,
-                              o["commit_distance"]))
-        elif spec.behaviour == "approach":
-            out.append(Approach(o["start"], o["target"] or sc.start, o["speed"],
-                                rng.uniform(*o["t_start"]), o["through"], spec.params, sc.world))
-        else:
-            ang = math.radians(rng.uniform(*o["angle_deg"]))
-            out.append(Circle(o["centre"] or sc.start, o["circle_radius"], o["speed"], ang,
-                              o["reversal_interval"], rng, spec.params, sc.world))
-    return out
+    """Instantiate the scenario's people for one run, in file order.
+
+    Each person's behaviour class (:func:`eval.sim.behaviours.behaviour_class`,
+    looked up again here so worker processes resolve ``module:Class`` too)
+    builds it from its options; ``shared`` lets the people of one run share
+    things (the chasers' planner).
+    """
+    shared = {}
+    return [behaviour_class(spec.behaviour).build(dict(spec.options), spec.params, sc, rng, shared)
+            for spec in sc.people]
 
 
 def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,

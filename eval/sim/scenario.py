@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from eval.registry import RegistryError, UnknownNameError, source_files
+from eval.sim.behaviours import BEHAVIOURS, behaviour_class, is_shipped
 from eval.sim.flight import RANDOMISED, FlightParams
 from eval.sim.people import PersonParams
 from eval.sim.sensor import SensorParams
@@ -22,7 +24,6 @@ from eval.sim.world import World, box_faces
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 DEFAULT_SCENARIO = "open-space"
-BEHAVIOURS = ("chase", "approach", "circle")
 
 
 class ScenarioError(ValueError):
@@ -31,7 +32,12 @@ class ScenarioError(ValueError):
 
 @dataclass(frozen=True)
 class PersonSpec:
-    """One person: behaviour name, its options, body and limits."""
+    """One person: behaviour as written (a registered name or ``module:Class``),
+    its options (defaults filled in), body and limits.
+
+    The behaviour stays a string so a scenario pickles to worker processes,
+    which look the class up again (:func:`eval.sim.behaviours.behaviour_class`).
+    """
 
     behaviour: str
     options: dict
@@ -270,27 +276,17 @@ def _world(t: _Table) -> World:
                  bounds=tuple(float(b) for b in bounds))
 
 
-_PERSON_OPTIONS = {
-    # behaviour: {option: kind}; kind "num", "range" (number or [lo, hi]), "vec2", "bool"
-    "chase": {"start": "vec2", "mean_speed": "num", "peak_speed": "num", "speed_period": "num",
-              "t_start": "range", "commit_distance": "num"},
-    "approach": {"start": "vec2", "target": "vec2", "speed": "num", "t_start": "range",
-                 "through": "bool"},
-    "circle": {"centre": "vec2", "circle_radius": "num", "speed": "num", "angle_deg": "range",
-               "reversal_interval": "num"},
-}
-_PERSON_DEFAULTS = {
-    "chase": {"mean_speed": 1.5, "peak_speed": 2.0, "speed_period": 2.0, "t_start": (0.0, 0.0),
-              "commit_distance": 1.0},
-    "approach": {"target": None, "speed": 1.5, "t_start": (0.0, 0.0), "through": False},
-    "circle": {"centre": None, "speed": 2.0, "angle_deg": (0.0, 360.0), "reversal_interval": 4.0},
-}
-
-
 def _person(t: _Table) -> PersonSpec:
-    beh = t.text("behaviour", choices=BEHAVIOURS, required=True)
-    opts = dict(_PERSON_DEFAULTS[beh])
-    for key, kind in _PERSON_OPTIONS[beh].items():
+    ref = t.text("behaviour", required=True)
+    try:
+        cls = behaviour_class(ref)
+    except UnknownNameError:
+        raise ScenarioError(f"{t.path}.behaviour: expected one of {', '.join(BEHAVIOURS.names())} "
+                            f"or \"module:Class\", got {_show(ref)}") from None
+    except RegistryError as e:
+        raise ScenarioError(f"{t.path}.behaviour: {e}") from None
+    opts = dict(cls.DEFAULTS)
+    for key, kind in cls.OPTIONS.items():
         if not t.has(key):
             if key not in opts:
                 raise ScenarioError(f"{t.path}.{key}: missing required field")
@@ -304,6 +300,8 @@ def _person(t: _Table) -> PersonSpec:
             if not isinstance(v, bool):
                 raise ScenarioError(f"{t.path}.{key}: expected true or false, got {_show(v)}")
             opts[key] = v
+        elif kind == "real":
+            opts[key] = t.num(key)
         else:
             opts[key] = t.num(key, lo=0.0)
     body = {}
@@ -313,7 +311,27 @@ def _person(t: _Table) -> PersonSpec:
             v = t.num(key, lo=0.0)
             body[f.name] = math.radians(v) if key.endswith("_deg") else v
     t.done()
-    return PersonSpec(beh, opts, replace(PersonParams(), **body))
+    return PersonSpec(ref, opts, replace(PersonParams(), **body))
+
+
+def behaviour_sources(scenario: Scenario) -> list:
+    """Source files of the scenario's people's behaviours that are not shipped.
+
+    The shipped behaviours live in eval/sim (hashed with it); a plug-in's are
+    the ``.py`` files of its top-level package (see
+    :func:`eval.registry.source_files`), so a changed plug-in redoes runs.
+
+    Returns
+    -------
+    list of pathlib.Path
+        Sorted, without duplicates; empty when only shipped behaviours are used.
+    """
+    files = set()
+    for spec in scenario.people:
+        cls = behaviour_class(spec.behaviour)
+        if not is_shipped(cls):
+            files.update(source_files(cls))
+    return sorted(files)
 
 
 def _params(t: _Table, cls, kinds):

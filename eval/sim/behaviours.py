@@ -1,0 +1,98 @@
+"""The person-behaviour registry: what ``[[people]] behaviour = ...`` names.
+
+A behaviour is a class (normally a subclass of :class:`eval.sim.people.Person`)
+with
+
+- ``OPTIONS``: ``{option: kind}``, the scenario fields it reads; kinds in
+  :data:`OPTION_KINDS`;
+- ``DEFAULTS``: ``{option: value}``; an option without a default is required;
+- ``build(options, params, scenario, rng, shared)``, a classmethod returning
+  one person for one run. ``options`` holds every option (defaults filled in,
+  ranges as ``(low, high)``), ``params`` the person's
+  :class:`~eval.sim.people.PersonParams`, ``rng`` the run's people generator
+  (draw from it, never from elsewhere, so a seed fixes the run), ``shared`` a
+  dict that lives for one run's build (what several people share, e.g. the
+  chasers' path planner).
+
+The shipped ``chase``, ``approach`` and ``circle`` are registered in
+:mod:`eval.sim.people` with :func:`register_behaviour`, like any other.
+Installed plug-ins use the entry point group :data:`ENTRY_POINT_GROUP`; a
+scenario file may also name any importable class as ``"module:Class"``.
+"""
+from __future__ import annotations
+
+from eval.registry import Registry, RegistryError
+
+ENTRY_POINT_GROUP = "catchme.behaviours"
+#: Option kinds: "num" a number >= 0; "real" any finite number; "range" a
+#: number or [low, high] (drawn per run by the behaviour); "vec2" [x, y]; "bool".
+OPTION_KINDS = ("num", "real", "range", "vec2", "bool")
+#: Person fields every behaviour has (PersonParams; turn rate in degrees in files).
+BODY_FIELDS = ("radius", "height", "accel", "turn_rate_deg", "reaction")
+
+BEHAVIOURS = Registry("person behaviour", ENTRY_POINT_GROUP)
+
+
+def check_behaviour(cls, name: str = ""):
+    """Raise ``TypeError`` unless ``cls`` declares valid options and a ``build``."""
+    who = name or getattr(cls, "__qualname__", repr(cls))
+    opts = getattr(cls, "OPTIONS", None)
+    defaults = getattr(cls, "DEFAULTS", {})
+    if not isinstance(opts, dict) or not isinstance(defaults, dict):
+        raise TypeError(f"person behaviour {who}: needs OPTIONS and DEFAULTS dicts")
+    bad = {k: v for k, v in opts.items() if v not in OPTION_KINDS}
+    if bad:
+        raise TypeError(f"person behaviour {who}: option kinds {bad} not in {', '.join(OPTION_KINDS)}")
+    clash = sorted(set(opts) & {"behaviour", *BODY_FIELDS})
+    if clash:
+        raise TypeError(f"person behaviour {who}: options {clash} are reserved for every person")
+    extra = sorted(set(defaults) - set(opts))
+    if extra:
+        raise TypeError(f"person behaviour {who}: DEFAULTS {extra} are not in OPTIONS")
+    if not callable(getattr(cls, "build", None)):
+        raise TypeError(f"person behaviour {who}: needs a build(options, params, scenario, rng, "
+                        "shared) classmethod")
+    return cls
+
+
+def register_behaviour(name: str, cls, *, replace: bool = False):
+    """Register a person behaviour class under ``name``; returns ``cls``.
+
+    Parameters
+    ----------
+    name : str
+        What ``behaviour = "..."`` says in a scenario file.
+    cls : type
+        See the module docstring for what it declares.
+    replace : bool
+        Allow taking over a registered name.
+
+    Raises
+    ------
+    TypeError
+        ``cls`` lacks valid ``OPTIONS``/``DEFAULTS``/``build``.
+    ValueError
+        ``name`` is taken (and not ``replace``) or malformed.
+    """
+    return BEHAVIOURS.register(name, check_behaviour(cls, name), replace=replace)
+
+
+def behaviour_class(ref: str):
+    """The class a scenario's ``behaviour`` string names (a name or ``module:Class``).
+
+    Raises
+    ------
+    eval.registry.RegistryError
+        Unknown name (the message lists the registered ones) or failed import.
+    """
+    import eval.sim.people  # noqa: F401  (registers the shipped behaviours)
+    cls = BEHAVIOURS.resolve(ref)
+    try:
+        return check_behaviour(cls, ref)
+    except TypeError as e:
+        raise RegistryError(str(e)) from None
+
+
+def is_shipped(cls) -> bool:
+    """True for behaviours defined in this package (hashed with eval/sim already)."""
+    return getattr(cls, "__module__", "").startswith("eval.sim.")
