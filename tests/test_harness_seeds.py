@@ -30,8 +30,8 @@ def test_is_a_seedsequence_spawn_child():
 def test_independent_of_order_and_of_the_other_cells(order):
     cells = all_cells(["focus", "avoid-wall"])
     chosen = [cells[i] for i in order]
-    full = {(s.cell.key, s.run_index): s.seed for s in plan(cells, SweepSettings(runs=3), "e", "v")}
-    sub = {(s.cell.key, s.run_index): s.seed for s in plan(chosen[:4], SweepSettings(runs=3), "e", "v")}
+    full = {(s.cell.key, s.run_index): s.seed for s in plan(cells, SweepSettings(runs=3), "toy", "v")}
+    sub = {(s.cell.key, s.run_index): s.seed for s in plan(chosen[:4], SweepSettings(runs=3), "toy", "v")}
     assert all(full[k] == v for k, v in sub.items())
 
 

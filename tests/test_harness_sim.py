@@ -48,7 +48,7 @@ def test_calibration_reaches_the_people():
 
 def test_unknown_policy_and_lazy_mpc():
     cell = PROTOCOLS["maze"].make_cells()[0]
-    with pytest.raises(ValueError, match="unknown policy"):
+    with pytest.raises(KeyError, match="unknown policy"):
         simhook.policy_for(cell.with_policy("nope"))
     try:
         pol = simhook.policy_for(cell.with_policy("mpc-avoid"))

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from eval.registry import Registry
 from policy.types import Variant
 
 
@@ -221,7 +222,38 @@ def _avoid(pid: str, description: str, thesis: CrashSpeedResult) -> Protocol:
     )
 
 
-PROTOCOLS: dict[str, Protocol] = {p.id: p for p in (
+class ProtocolRegistry(Registry):
+    """The protocols by id: a :class:`eval.registry.Registry` that also reads
+    like the dict it replaces (``PROTOCOLS[pid]``, ``.values()``)."""
+
+    def __getitem__(self, pid: str) -> "Protocol":
+        return self.get(pid)
+
+    def values(self) -> list:
+        return [p for _, p in self.items()]
+
+    def keys(self) -> list:
+        return self.names()
+
+
+#: Every protocol a sweep can name: the thesis's eight, then plug-ins
+#: (entry point group ``catchme.protocols``) and :func:`register_protocol` calls.
+PROTOCOLS = ProtocolRegistry("protocol", "catchme.protocols")
+
+
+def register_protocol(protocol: "Protocol", *, replace: bool = False) -> "Protocol":
+    """Register ``protocol`` under its id (``catchme reproduce --protocol ID``).
+
+    Its cells fly ``protocol.scenario`` (a shipped name or a TOML path) with
+    the cell parameters applied by ``eval.harness.simhook.scenario_for``, and
+    are scored by ``protocol.score_rule``.
+    """
+    if not isinstance(protocol, Protocol):
+        raise TypeError(f"expected a Protocol, got {type(protocol).__name__}")
+    return PROTOCOLS.register(protocol.id, protocol, replace=replace)
+
+
+for _p in (
     Protocol(
         "detection", "Hover rotating at 25 deg/s; a person approaches at a random moment.",
         Metric.BINARY, (_SEARCH,),
@@ -263,7 +295,28 @@ PROTOCOLS: dict[str, Protocol] = {p.id: p for p in (
         thesis={"default": FlightTimeResult((60.0, 60.0, 10.0, 34.0, 45.0, 60.0, 60.0,
                                              55.0, 45.0, 60.0), 60.0)},
     ),
-)}
+):
+    register_protocol(_p)
+
+
+def scenario_protocol(path, description: str = "") -> "Protocol":
+    """A protocol for any scenario file: one cell (``default``), the
+    scenario's heuristic variant as its "thesis" policy, flight time over the
+    scenario's duration as its metric, and no thesis reference.
+
+    The id is the scenario's ``name``; it must not be a registered protocol's.
+    """
+    from pathlib import Path
+
+    from eval.sim.scenario import load
+
+    sc = load(path)
+    if sc.name in PROTOCOLS:
+        raise ValueError(f"scenario {path} is named {sc.name!r}, a registered protocol; "
+                         "give it another name (name = \"...\") or use --protocol " + sc.name)
+    return Protocol(sc.name, description or sc.description or f"scenario file {path}", Metric.FLIGHT_TIME,
+                    (sc.variant,), cells={"default": {"duration": sc.duration}}, thesis={}, default_runs=100,
+                    scenario=str(Path(path).resolve()), score="flight_time")
 
 
 def all_cells(protocols=None, policy: str | None = None, extended: bool = False) -> list[Cell]:

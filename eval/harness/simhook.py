@@ -1,9 +1,11 @@
 """The simulator hook: from a harness cell to ``eval.sim`` and back.
 
-:func:`scenario_for` turns a cell into a scenario (the protocol's TOML, the
-cell's parameters, the frozen calibration of :mod:`eval.calibration`),
-:func:`policy_for` builds the controller named by ``cell.policy``, and
-:func:`outcome_from` scores the trajectory with the thesis's metric:
+:func:`scenario_for` turns a cell into a scenario (the cell's scenario TOML,
+the cell's parameters, the frozen calibration of :mod:`eval.calibration`),
+:func:`policy_for` builds the controller named by the cell
+(:mod:`eval.harness.policies`), and :func:`outcome_from` scores the
+trajectory with the cell's outcome rule (:data:`SCORES`; the thesis's
+metrics below, ``survival`` and ``flight_time`` for any other scenario):
 
 detection
     success = the policy switched to FOCUS *with the person in the view of
@@ -19,8 +21,13 @@ focus
     Never acquiring (the thesis's 3 m case) or being touched is a failure.
 avoid-stop, avoid-through, avoid-wall
     success = no crash: not caught, no wall contact, motors not stopped.
-open-space, maze, cage
+open-space, maze, cage (rule ``flight_time``)
     flight time over possible time (the runner ends the episode at the crash).
+
+:func:`dependencies` names what a cell's rows depend on (the sources of
+eval/sim, this hook, the policy's packages and plug-ins, the scenario file,
+the calibration and the policy's settings); the runner puts it in each row's
+tree, so a change to any of them redoes the rows.
 
 Common random numbers: the scenario depends on the cell only and every random
 draw of ``eval.sim.run_episode`` on the seed, so every policy meets the same
@@ -29,8 +36,7 @@ person and the same sensor noise on a given seed.
 from __future__ import annotations
 
 import functools
-import hashlib
-import importlib
+import importlib.util
 import math
 import time
 from dataclasses import replace
@@ -38,7 +44,11 @@ from pathlib import Path
 
 import numpy as np
 
+from eval.registry import Registry, source_files
+
+from . import policies
 from .protocols import Cell
+from .provenance import ROOT, package_files, source_digest
 
 #: Consecutive frames (15 Hz) back in SEARCH after acquisition that count as lost.
 LOST_SEARCH_FRAMES = 0
@@ -46,21 +56,37 @@ LOST_SEARCH_FRAMES = 0
 LOST_VIEW_FRAMES = 15
 #: Half the sensor's field of view (rad).
 HALF_FOV = math.radians(22.5)
-#: Names the harness accepts for the MPC (mpc/), mapped to its variant.
-MPC_POLICIES = {"mpc": "full", "mpc-full": "full", "mpc-avoid": "avoid", "mpc-focus": "focus"}
 
 _SENSOR_ANGLES = np.deg2rad([0.0, 90.0, 180.0, 270.0])
-_SIM_DIR = Path(__file__).resolve().parent.parent / "sim"
+_EVAL = Path(__file__).resolve().parent.parent
+#: Sources every simulated run executes besides the policy's packages.
+HOOK_SOURCES = (_EVAL / "sim", Path(__file__), _EVAL / "harness" / "episode.py",
+                _EVAL / "harness" / "policies.py", _EVAL / "registry.py", _EVAL / "calibration.py")
 
 
 # ----------------------------------------------------------------- scenario
 
 
 @functools.lru_cache(maxsize=None)
-def _base(protocol: str):
+def _base(spec: str, digest: str):
     from eval.sim import load
 
-    return load(protocol)
+    return load(spec)
+
+
+def scenario_path(spec: str) -> Path:
+    """The TOML file of a scenario given as a path or a shipped name."""
+    from eval.sim.scenario import SCENARIO_DIR
+
+    p = Path(spec)
+    return p.resolve() if p.is_file() else SCENARIO_DIR / f"{spec}.toml"
+
+
+def base_scenario(cell: Cell):
+    """The cell's scenario file as written (cached while its bytes are unchanged)."""
+    spec = cell.scenario or cell.protocol
+    path = scenario_path(spec)
+    return _base(spec, source_digest([path]) if path.is_file() else "")
 
 
 def _set_person(sc, i: int, options: dict | None = None, **body):
@@ -91,11 +117,11 @@ def scenario_for(cell: Cell, calibration: dict | None = None):
     """
     from eval import calibration as cal
 
-    sc = _base(cell.protocol)
+    sc = base_scenario(cell)
     p = cell.params
     if "duration" in p:
         sc = replace(sc, duration=float(p["duration"]))
-    if cell.protocol == "focus":
+    if "radius" in p:
         sc = _set_person(sc, 0, {"circle_radius": float(p["radius"]),
                                  "speed": float(p.get("speed", sc.people[0].options["speed"]))})
     elif "approach_speed" in p:
@@ -141,42 +167,8 @@ class TimedPolicy:
 
 
 def policy_for(cell: Cell):
-    """The controller named by ``cell.policy``.
-
-    Heuristic variants ``search``, ``focus``, ``avoid``, ``full`` build
-    ``policy.HeuristicPolicy``; ``mpc-full``, ``mpc-avoid``, ``mpc-focus``
-    build ``mpc.MpcPolicy(variant=...)``, and ``mpc`` the variant matching
-    the protocol's thesis policy (``avoid`` where the thesis ran avoidance
-    only, ``focus`` for focus only, else ``full``) (imported lazily: the extension point for
-    further controllers is :data:`MPC_POLICIES` and this function).
-    Detection's ``yaw_rate_deg`` sets the SEARCH yaw rate.
-    """
-    from policy import HeuristicPolicy
-    from policy.settings import HeuristicSettings
-    from policy.types import Variant
-
-    name = cell.policy
-    if name in MPC_POLICIES:
-        try:
-            mpc = importlib.import_module("mpc")
-        except ImportError as exc:
-            raise NotImplementedError(f"policy {name!r} needs mpc.MpcPolicy: {exc}") from exc
-        variant = MPC_POLICIES[name]
-        if name == "mpc":  # the MPC's variant nearest the thesis's policy of the protocol
-            from .protocols import PROTOCOLS
-
-            thesis = PROTOCOLS[cell.protocol].policies if cell.protocol in PROTOCOLS else ()
-            variant = {("avoid",): "avoid", ("focus",): "focus"}.get(thesis, "full")
-        return mpc.MpcPolicy(variant=variant)
-    try:
-        variant = Variant(name)
-    except ValueError:
-        known = [v.value for v in Variant] + list(MPC_POLICIES)
-        raise ValueError(f"unknown policy {name!r}; known: {known}") from None
-    settings = HeuristicSettings()
-    if "yaw_rate_deg" in cell.params:
-        settings = replace(settings, search_yaw_rate=math.radians(float(cell.params["yaw_rate_deg"])))
-    return HeuristicPolicy(settings, variant)
+    """A fresh controller for one run of ``cell`` (:func:`eval.harness.policies.build_policy`)."""
+    return policies.build_policy(cell)
 
 
 # ------------------------------------------------------------------ outcome
@@ -238,55 +230,100 @@ def _focus(tr) -> dict:
     return {"outcome": "kept", "success": True, "acquire_time": float(tr.frame_t[first])}
 
 
+def _survival(tr, cell: Cell) -> dict:
+    ok = tr.outcome == "survived"
+    return {"outcome": "success" if ok else tr.outcome, "success": ok}
+
+
+def _flight_time(tr, cell: Cell) -> dict:
+    out = _survival(tr, cell)
+    out["possible_time"] = float(cell.params.get("duration", tr.flight_time if out["success"] else math.nan))
+    return out
+
+
+#: Outcome rules by name: ``rule(trajectory, cell) -> dict`` with ``outcome``
+#: and ``success`` (plug-ins: entry point group ``catchme.scores``).
+SCORES = Registry("outcome rule", "catchme.scores")
+SCORES.register("detection", lambda tr, cell: _detection(tr))
+SCORES.register("focus", lambda tr, cell: _focus(tr))
+SCORES.register("survival", _survival)
+SCORES.register("flight_time", _flight_time)
+
+
 def outcome_from(trajectory, cell: Cell) -> dict:
     """Reduce a ``Trajectory`` to an outcome dict (see ``episode.OUTCOME_FIELDS``).
 
-    The per-protocol rules are in the module docstring. Always sets
-    ``min_separation`` and ``flight_time``; long tests also ``possible_time``.
+    The rule is ``cell.score`` (see the module docstring). Always sets
+    ``min_separation`` and ``flight_time``; flight-time rules also ``possible_time``.
     """
     tr = trajectory
     sep = tr.min_separation if math.isfinite(tr.min_separation) else math.nan
     base = {"min_separation": sep, "flight_time": tr.flight_time, "sim_outcome": tr.outcome}
-    if cell.protocol == "detection":
-        return {**base, **_detection(tr)}
-    if cell.protocol == "focus":
-        return {**base, **_focus(tr)}
-    ok = tr.outcome == "survived"
-    out = {**base, "outcome": "success" if ok else tr.outcome, "success": ok}
-    if cell.protocol in ("open-space", "maze", "cage"):
-        out["possible_time"] = float(cell.params.get("duration", tr.flight_time if ok else math.nan))
-    return out
+    return {**base, **SCORES.resolve(score_of(cell))(tr, cell)}
+
+
+def score_of(cell: Cell) -> str:
+    """The cell's outcome rule; a cell built by hand without one gets its
+    registered protocol's rule (else ``survival``)."""
+    if cell.score:
+        return cell.score
+    from .protocols import PROTOCOLS
+
+    return PROTOCOLS[cell.protocol].score_rule if cell.protocol in PROTOCOLS else "survival"
 
 
 # ----------------------------------------------------------------- settings
 
 
-@functools.lru_cache(maxsize=1)
-def _source_digest() -> str:
-    h = hashlib.sha256()
-    files = sorted(_SIM_DIR.glob("*.py")) + sorted((_SIM_DIR.parent / "scenarios").glob("*.toml"))
-    for f in files + [Path(__file__)]:
-        h.update(f.name.encode() + b"\0" + f.read_bytes())
-    return h.hexdigest()[:16]
+def _package_dir(name: str) -> Path:
+    spec = importlib.util.find_spec(name)
+    if spec is None or not spec.submodule_search_locations:
+        raise ValueError(f"package {name!r} is not importable")
+    return Path(list(spec.submodule_search_locations)[0])
+
+
+def dependencies(cell: Cell) -> dict:
+    """Everything the rows of ``cell`` depend on besides its parameters.
+
+    ``sources``: a digest of eval/sim, this hook, the policy's packages
+    (``policy``, ``mpc``, ``codegen`` for the C solver) and plug-in files,
+    the scenario file and the plug-in person behaviours it names;
+    ``calibration``: the values applied; ``policy``: the policy's settings.
+    """
+    from eval import calibration as cal
+    from eval.sim.scenario import behaviour_sources
+
+    entry = policies.entry_for(cell)
+    files = [f for src in HOOK_SOURCES for f in package_files(src)]
+    files += [f for pk in entry.packages for f in package_files(_package_dir(pk))]
+    files += [f for src in entry.sources for f in package_files(src)]
+    path = scenario_path(cell.scenario or cell.protocol)
+    files += [path, *behaviour_sources(base_scenario(cell))]
+    score = SCORES.resolve(score_of(cell))
+    if ":" in score_of(cell):
+        files += source_files(score)
+    return {"sources": source_digest(files), "calibration": cal.values(), "policy": entry.settings_for(cell),
+            "score": score_of(cell)}
 
 
 def settings() -> dict:
-    """What the outcomes depend on besides the code version: the calibration
-    values and a digest of the simulator sources, scenarios and this hook, so
-    that a change to any of them redoes runs instead of reusing stale rows."""
-    from eval import calibration as cal
-
-    return {"calibration": cal.values(), "sim_digest": _source_digest()}
+    """Sweep-wide settings of the simulator episode (none: a cell's
+    :func:`dependencies` say everything)."""
+    return {}
 
 
 def wired(cell: Cell) -> tuple[bool, str]:
-    """Whether the hook can run ``cell`` yet, and why not."""
+    """Whether the hook can run ``cell``, and why not (scenario, policy name,
+    outcome rule: checked before the first run; the policy is not built)."""
+    from eval.registry import RegistryError
+    from eval.sim.scenario import ScenarioError
+
     try:
-        importlib.import_module("eval.sim")
         scenario_for(cell)
-        policy_for(cell)
-    except (ImportError, NotImplementedError, ValueError) as exc:
-        return False, str(exc)
+        policies.entry_for(cell)
+        SCORES.resolve(score_of(cell))
+    except (ImportError, RegistryError, ScenarioError, ValueError, TypeError, KeyError) as exc:
+        return False, str(exc.args[0]) if isinstance(exc, KeyError) and exc.args else str(exc)
     return True, ""
 
 
@@ -301,3 +338,6 @@ def simulator_episode(cell: Cell, seed: int) -> dict:
     pol = TimedPolicy(policy_for(cell))
     tr = run_episode(scenario_for(cell), pol, seed, log_frames=False)
     return {**outcome_from(tr, cell), "compute_time_per_step": pol.mean_step}
+
+
+simulator_episode.dependencies = dependencies
