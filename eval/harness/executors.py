@@ -11,13 +11,34 @@ An :class:`Executor` offers ``submit(fn, *args) -> future`` and
   (or an existing client / ``LocalCluster``).
 
 Work must be picklable and importable by name on the workers.
+
+Failure modes are handled so that the user sees one line, not a hang: an
+unreachable Dask scheduler raises :class:`SchedulerUnreachable` within
+:data:`CONNECT_TIMEOUT` seconds, and local pool workers exit by themselves
+when their driver dies (even by SIGKILL), ignoring Ctrl-C, which is the
+driver's to handle (:meth:`Executor.abort` then stops them at once).
 """
 from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing
 import os
+import signal
+import sys
+import threading
+import time
 from typing import Callable, Iterable, Iterator
+
+from eval.errors import UserError
+
+#: Seconds to wait for a Dask scheduler before giving up.
+CONNECT_TIMEOUT = 5.0
+#: Seconds between a pool worker's checks that its driver is alive.
+WATCH_INTERVAL = 0.5
+
+
+class SchedulerUnreachable(UserError, OSError):
+    """No Dask scheduler answered at the address within :data:`CONNECT_TIMEOUT`."""
 
 
 class Executor:
@@ -34,6 +55,11 @@ class Executor:
     def cancel(self, futures: Iterable) -> None:
         for f in futures:
             f.cancel()
+
+    def abort(self, futures: Iterable) -> None:
+        """Stop now (Ctrl-C, a failure): drop pending work and, where the kind
+        allows, running work too; by default the same as :meth:`cancel`."""
+        self.cancel(futures)
 
     def close(self) -> None:
         pass
@@ -90,10 +116,13 @@ class LocalExecutor(Executor):
     kind = "local"
 
     def __init__(self, max_workers: int | None = None):
+        if max_workers is not None and max_workers < 1:
+            raise ValueError(f"max_workers must be >= 1 (or None: all cores), got {max_workers}")
         self.max_workers = max_workers or os.cpu_count() or 1
         # forkserver: no inherited threads/locks from the driver (tqdm, dask).
         ctx = multiprocessing.get_context("forkserver")
-        self._pool = cf.ProcessPoolExecutor(self.max_workers, mp_context=ctx)
+        self._pool = cf.ProcessPoolExecutor(self.max_workers, mp_context=ctx,
+                                            initializer=_worker_init, initargs=(os.getpid(),))
 
     def submit(self, fn, *args):
         return self._pool.submit(fn, *args)
@@ -104,8 +133,57 @@ class LocalExecutor(Executor):
     def close(self):
         self._pool.shutdown(wait=True, cancel_futures=True)
 
+    def abort(self, futures):
+        """Cancel what has not started and terminate the workers (running tasks are lost)."""
+        self.cancel(futures)
+        procs = list((getattr(self._pool, "_processes", None) or {}).values())
+        for proc in procs:
+            proc.terminate()
+        self._pool.shutdown(wait=False, cancel_futures=True)
+
     def describe(self):
         return f"local process pool ({self.max_workers} workers)"
+
+
+def _worker_init(driver_pid: int) -> None:
+    """Pool-worker initializer: ignore Ctrl-C and exit when the driver dies.
+
+    With the forkserver context the worker's parent is the fork server, and
+    the fork server waits for its workers, so neither notices a SIGKILLed
+    driver on its own; a daemon thread here polls the driver's pid. On Linux
+    the worker also asks for SIGKILL when its parent (the fork server) dies.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1: PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    parent = os.getppid()
+    threading.Thread(target=_watch, args=(driver_pid, parent), daemon=True,
+                     name="catchme-driver-watch").start()
+
+
+def _watch(driver_pid: int, parent: int) -> None:
+    while _alive(driver_pid) and os.getppid() == parent:
+        time.sleep(WATCH_INTERVAL)
+    os._exit(1)  # no cleanup: the results had nowhere to go
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, killed but not yet reaped, does not)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, someone else's: the pid was reused
+        return False
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except (OSError, IndexError):
+        return True  # no /proc (macOS): kill(pid, 0) is all there is
 
 
 class DaskExecutor(Executor):
@@ -124,7 +202,12 @@ class DaskExecutor(Executor):
 
         self._distributed = distributed
         self._own = not isinstance(target, distributed.Client)
-        self.client = distributed.Client(target) if self._own else target
+        if not self._own:
+            self.client = target
+        elif isinstance(target, str):
+            self.client = _connect(distributed, target)
+        else:
+            self.client = distributed.Client(target)
 
     def submit(self, fn, *args):
         # pure=False: identical args must still run (no result deduplication).
@@ -133,12 +216,27 @@ class DaskExecutor(Executor):
     def as_completed(self, futures):
         return self._distributed.as_completed(list(futures))
 
+    def abort(self, futures):
+        self.client.cancel(list(futures))
+
     def close(self):
         if self._own:
             self.client.close()
 
     def describe(self):
         return f"dask ({self.client.scheduler.address})"
+
+
+def _connect(distributed, address: str):
+    """A client on ``address``, or :class:`SchedulerUnreachable` within the timeout."""
+    try:
+        # Dask retries until its timeout; leave room for the client's own start and stop.
+        return distributed.Client(address, timeout=CONNECT_TIMEOUT - 1.0)
+    except (OSError, TimeoutError, ValueError) as e:
+        why = f" ({e})" if isinstance(e, ValueError) else ""
+        raise SchedulerUnreachable(
+            f"cannot reach the Dask scheduler at {address} within {CONNECT_TIMEOUT:g} s{why}; "
+            "start it with `dask scheduler` or drop --scheduler") from None
 
 
 def make_executor(spec=None, max_workers: int | None = None) -> Executor:
