@@ -15,6 +15,10 @@ interval in focus only), so
 each is a small grid of its own. Runs use the harness's per-run seeds (common
 random numbers across grid points). The chosen point is then confirmed with
 ``--confirm`` runs per cell on fresh run indices.
+
+The fit is written only where ``--write FILE`` says; the packaged
+``eval/calibration.toml`` (which the harness uses) changes only when FILE is
+that path.
 """
 from __future__ import annotations
 
@@ -24,14 +28,11 @@ import json
 import math
 import sys
 import time
-from multiprocessing import Pool
 from pathlib import Path
 
-from scipy.stats import binom
-
 from eval import calibration as cal
-from eval.harness import PROTOCOLS
-from eval.harness.seeds import run_seed
+from eval.cli_types import out_dir, out_file, positive_int
+from eval.errors import UserError
 
 MASTER = 20230601
 #: Grid per part: parameter -> candidate values.
@@ -39,21 +40,33 @@ GRID = {
     "open-space": {"chaser_reaction": (0.3, 0.8, 1.5), "chaser_commit_distance": (0.5, 1.0, 2.0)},
     "focus": {"circle_lateral_accel": (1.0, 1.5, 2.0), "circle_reversal_interval": (2.0, 4.0, 8.0)},
 }
-#: The thesis's counts the loss uses: protocol -> cell -> (successes, trials).
-THESIS = {
-    "open-space": {"default": (9, 10)},
-    "focus": {c: (r.successes, r.trials) for c, r in PROTOCOLS["focus"].thesis.items()},
-}
+
+
+def thesis_counts() -> dict:
+    """The thesis's counts the loss uses: protocol -> cell -> (successes, trials)."""
+    from eval.harness import PROTOCOLS
+
+    return {
+        "open-space": {"default": (9, 10)},
+        "focus": {c: (r.successes, r.trials) for c, r in PROTOCOLS["focus"].thesis.items()},
+    }
 
 
 def register(subparsers) -> None:
+    """Add the ``calibrate`` subcommand."""
     p = subparsers.add_parser("calibrate", help="fit the simulator's free parameters (open-space, focus)",
                               description=__doc__)
-    p.add_argument("--runs", type=int, default=10, help="runs per cell and grid point (default %(default)s)")
-    p.add_argument("--confirm", type=int, default=40, help="runs per cell to confirm the chosen point")
-    p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--write", action="store_true", help="write eval/calibration.toml")
-    p.add_argument("--out", default="docs/calibration", help="directory for the fit table and figure")
+    p.add_argument("--runs", type=positive_int, default=10,
+                   help="runs per cell and grid point, >= 1 (default %(default)s)")
+    p.add_argument("--confirm", type=positive_int, default=40,
+                   help="runs per cell to confirm the chosen point, >= 1 (default %(default)s)")
+    p.add_argument("--workers", type=positive_int, default=2, help="worker processes, >= 1 (default 2)")
+    p.add_argument("--write", metavar="FILE", type=out_file, default=None,
+                   help="write the fitted calibration to FILE (`catchme sim --calibration FILE` flies "
+                        "it); the packaged calibration the harness uses changes only if FILE is "
+                        "its path, eval/calibration.toml")
+    p.add_argument("--out", type=out_dir, default=Path("docs/calibration"),
+                   help="directory for the fit table and figure")
     p.set_defaults(func=run)
 
 
@@ -68,6 +81,9 @@ def _episode(args):
 
 
 def _rates(pool, pid, vals, runs, first=0):
+    from eval.harness import PROTOCOLS
+    from eval.harness.seeds import run_seed
+
     cells = PROTOCOLS[pid].make_cells()
     jobs = [(c, vals, run_seed(MASTER, c, i)) for c in cells for i in range(first, first + runs)]
     res = pool.map(_episode, jobs, chunksize=2)
@@ -78,8 +94,10 @@ def _rates(pool, pid, vals, runs, first=0):
 
 def nll(pid: str, successes: dict, runs: int) -> float:
     """Negative log-likelihood of the thesis's counts under the simulated rates."""
+    from scipy.stats import binom
+
     total = 0.0
-    for cell, (k, n) in THESIS[pid].items():
+    for cell, (k, n) in thesis_counts()[pid].items():
         p = (successes[cell] + 0.5) / (runs + 1)
         total -= float(binom.logpmf(k, n, p))
     return total
@@ -87,6 +105,8 @@ def nll(pid: str, successes: dict, runs: int) -> float:
 
 def fit(runs: int, workers: int) -> dict:
     """Grid search per part; returns the grid results and the best point."""
+    from multiprocessing import Pool
+
     out = {}
     with Pool(workers) as pool:
         for pid, grid in GRID.items():
@@ -103,6 +123,9 @@ def fit(runs: int, workers: int) -> dict:
 
 
 def confirm(best: dict, runs: int, first: int, workers: int) -> dict:
+    """Success counts and loss at each part's chosen point, on run indices from ``first``."""
+    from multiprocessing import Pool
+
     with Pool(workers) as pool:
         res = {}
         for pid, b in best.items():
@@ -111,10 +134,23 @@ def confirm(best: dict, runs: int, first: int, workers: int) -> dict:
     return res
 
 
-def write_toml(vals: dict, prov: dict, path=cal.PATH) -> None:
+def write_toml(vals: dict, prov: dict, path) -> None:
+    """Write a calibration file (eval/calibration.toml's format) to ``path``.
+
+    Parameters
+    ----------
+    vals : dict
+        Calibrated values (checked by :func:`eval.calibration.check` first).
+    prov : dict
+        Provenance: JSON-representable scalars.
+    path : str or pathlib.Path
+        Where to write; there is no default, so the packaged file is
+        written only when named.
+    """
+    cal.check({"values": vals}, "fitted calibration")
     lines = ["# Simulator parameters that neither physics nor the recordings fix, fitted on",
              "# the open-space and focus protocols only (docs/calibration.md); every other",
-             "# protocol is out-of-sample. Rewritten by `catchme calibrate --write`.", "[values]"]
+             "# protocol is out-of-sample. Written by `catchme calibrate --write FILE`.", "[values]"]
     lines += [f"{k} = {float(v)!r}  # {cal.PARAMETERS[k]}" for k, v in vals.items()]
     lines += ["", "[provenance]"] + [f"{k} = {json.dumps(v)}" for k, v in prov.items()]
     Path(path).write_text("\n".join(lines) + "\n")
@@ -143,7 +179,12 @@ def run(args) -> int:
     _figure(res, conf, out / "fit.png")
     (out / "fit.md").write_text(table(json.loads((out / "fit.json").read_text())))
     if args.write:
-        write_toml(vals, prov)
+        try:
+            Path(args.write).parent.mkdir(parents=True, exist_ok=True)
+            write_toml(vals, prov, args.write)
+        except OSError as e:
+            raise UserError(f"cannot write {args.write}: {e.strerror}; the fit is in {out}/fit.json") from None
+        print(f"wrote {args.write}", file=sys.stderr)
     print(json.dumps({"values": vals, "confirm": conf, "provenance": prov}, indent=1))
     return 0
 
@@ -164,7 +205,8 @@ def _figure(res, conf, path) -> None:
     a.set(xlabel="chaser reaction (s)", ylim=(-0.03, 1.03), ylabel="simulated share",
           title="open-space (lunge 0.5 / 1 / 2 m: blue / orange / green)")
     a.legend(fontsize=8)
-    radii = list(THESIS["focus"])
+    thesis = thesis_counts()
+    radii = list(thesis["focus"])
     rs = [float(c[1:]) for c in radii]
     for row in res["focus"]["grid"]:
         v = row["values"]
@@ -172,7 +214,7 @@ def _figure(res, conf, path) -> None:
                label=f"a {v['circle_lateral_accel']:g}, rev {v['circle_reversal_interval']:g} s")
     c = conf["focus"]
     b.plot(rs, [c["successes"][x] / c["runs"] for x in radii], "k^-", lw=2, label=f"chosen, {c['runs']} runs")
-    b.plot(rs, [THESIS["focus"][x][0] / 5 for x in radii], "r*", ms=12, label="thesis (of 5)")
+    b.plot(rs, [thesis["focus"][x][0] / 5 for x in radii], "r*", ms=12, label="thesis (of 5)")
     b.set(xlabel="circle radius (m)", ylabel="kept focus", title="focus")
     b.legend(fontsize=5, ncol=2)
     fig.tight_layout()

@@ -13,6 +13,8 @@ import tomllib
 from dataclasses import replace
 from pathlib import Path
 
+from eval.errors import UserError
+
 PATH = Path(__file__).resolve().parent / "calibration.toml"
 
 #: Calibrated parameter -> what it sets (documentation and the fit's bounds).
@@ -27,23 +29,91 @@ PARAMETERS = {
 }
 
 
-@functools.lru_cache(maxsize=4)
-def _read(path: str) -> dict:
-    return tomllib.loads(Path(path).read_text())
+#: Calibrated parameter -> (lowest, highest) accepted value: physically sane,
+#: wide enough for any fit (a file outside them is a mistake, not a finding).
+#: A lowest value of 0 is exclusive for the parameters in :data:`POSITIVE`.
+BOUNDS = {
+    "chaser_reaction": (0.0, 5.0),
+    "chaser_accel": (0.0, 50.0),
+    "chaser_turn_rate_deg": (0.0, 3600.0),
+    "chaser_commit_distance": (0.0, 20.0),
+    "circle_reversal_interval": (0.0, 3600.0),
+    "circle_lateral_accel": (0.0, 50.0),
+}
+POSITIVE = frozenset({"chaser_accel", "chaser_turn_rate_deg", "circle_reversal_interval",
+                      "circle_lateral_accel"})
+_TABLES = ("values", "provenance")
+
+
+class CalibrationError(UserError, ValueError):
+    """A calibration file that is missing, not TOML, or has an unknown key or a bad
+    value; the message names the file and the key. A :class:`~eval.errors.UserError`,
+    so the CLI shows it as one line and exits 2."""
+
+
+@functools.lru_cache(maxsize=8)
+def _read(path: str, stamp: tuple) -> dict:
+    """The checked file; ``stamp`` (mtime, size) makes an edited file be read again."""
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise CalibrationError(f"{path}: not valid TOML: {e}") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise CalibrationError(f"{path}: cannot read it ({e.strerror or e})") from None
+    return check(data, path)
+
+
+def check(data: dict, source: str = "calibration") -> dict:
+    """``data`` (a parsed calibration file) if every key and value is valid.
+
+    Raises
+    ------
+    CalibrationError
+        For an unknown table or parameter, a missing ``[values]`` table, or a
+        value that is not a finite number within :data:`BOUNDS`.
+    """
+    for key in data:
+        if key not in _TABLES:
+            raise CalibrationError(f"{source}: unknown key {key!r}; a calibration file has only "
+                                   "the tables [values] and [provenance]")
+        if not isinstance(data[key], dict):
+            raise CalibrationError(f"{source}: {key} must be a table ([{key}])")
+    if "values" not in data:
+        raise CalibrationError(f"{source}: no [values] table")
+    for key, v in data["values"].items():
+        if key not in PARAMETERS:
+            raise CalibrationError(f"{source}: unknown calibration value values.{key} "
+                                   f"(known: {', '.join(PARAMETERS)})")
+        lo, hi = BOUNDS[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise CalibrationError(f"{source}: values.{key} = {v!r} is not a finite number")
+        if not (lo < v if key in POSITIVE else lo <= v) or v > hi:
+            side = "(" if key in POSITIVE else "["
+            raise CalibrationError(f"{source}: values.{key} = {v!r} is outside {side}{lo:g}, {hi:g}] "
+                                   f"({PARAMETERS[key]})")
+    return data
 
 
 def load(path=PATH) -> dict:
-    """The calibration file: ``{"values": {...}, "provenance": {...}}``."""
-    data = _read(str(path))
-    unknown = set(data.get("values", {})) - set(PARAMETERS)
-    if unknown:
-        raise ValueError(f"{path}: unknown calibration value(s) {sorted(unknown)}")
-    return data
+    """The checked calibration file: ``{"values": {...}, "provenance": {...}}`` (copies).
+
+    Raises
+    ------
+    CalibrationError
+        See :func:`check`; also when the file is missing or is not TOML.
+    """
+    path = Path(path)
+    try:
+        st = path.stat()
+    except OSError:
+        raise CalibrationError(f"{path}: no such calibration file") from None
+    data = _read(str(path), (st.st_mtime_ns, st.st_size))
+    return {"values": dict(data["values"]), "provenance": dict(data.get("provenance", {}))}
 
 
 def values(path=PATH) -> dict:
     """The calibrated values (a copy)."""
-    return dict(load(path)["values"])
+    return load(path)["values"]
 
 
 def apply(sc, vals: dict):
