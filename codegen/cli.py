@@ -2,6 +2,47 @@
 from __future__ import annotations
 
 import argparse
+import math
+import os
+import sys
+from pathlib import Path
+
+# Validators like eval.cli_types's, here because codegen must not import eval
+# (dependency direction policy <- mpc <- codegen <- eval).
+
+
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{n} is not positive; give a whole number >= 1")
+    return n
+
+
+def _nonneg_float(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(x) or x < 0:
+        raise argparse.ArgumentTypeError(f"{text} is not a finite number >= 0")
+    return x
+
+
+def _out_dir(text: str) -> Path:
+    p = Path(text)
+    if p.exists() and not p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a file, not a folder; give a folder path")
+    probe = p
+    while not probe.exists() and probe.parent != probe:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise argparse.ArgumentTypeError(f"{probe} is a file, so {text} cannot be made; give a folder path")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f"{probe} is not writable; give a folder you can write to")
+    return p
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -10,7 +51,7 @@ def _run(args: argparse.Namespace) -> int:
         return bench.main(args.problem, args.iters, args.instances, args.json, args.workdir,
                           args.recorded, args.tol)
     if not args.out:
-        print("catchme codegen: --out DIR is required (or use 'catchme codegen bench')")
+        print("catchme codegen: --out DIR is required (or use 'catchme codegen bench')", file=sys.stderr)
         return 2
     from codegen.emit import SolverSpec, generate
     from codegen.problem import get_problem
@@ -26,16 +67,16 @@ def register(subparsers) -> None:
                               description="Write the self-contained C folder (--out DIR), or "
                               "'bench': build host and ARM, run QEMU, print the table and write JSON.")
     p.add_argument("action", nargs="?", choices=("write", "bench"), default="write")
-    p.add_argument("--out", help="folder for the generated C")
+    p.add_argument("--out", type=_out_dir, help="folder for the generated C (made if missing)")
     p.add_argument("--problem", choices=("auto", "mpc", "test"), default="auto",
                    help="the MPC's QP (auto: when mpc/ provides it) or the documented test QP")
-    p.add_argument("--iters", type=int, default=20, help="ADMM iteration bound (default 20)")
-    p.add_argument("--tol", type=float, default=0.0,
+    p.add_argument("--iters", type=_positive_int, default=20, help="ADMM iteration bound, >= 1 (default 20)")
+    p.add_argument("--tol", type=_nonneg_float, default=0.0,
                    help="early-termination tolerance, tested every 5 iterations (default 0: off)")
     p.add_argument("--recorded", metavar="NPZ",
                    help="bench: parameter vectors recorded from flights, solved in order "
                    "(python tests/test_codegen_flights.py NPZ); default: random instances")
-    p.add_argument("--instances", type=int, default=200, help="bench: instances (default 200)")
+    p.add_argument("--instances", type=_positive_int, default=200, help="bench: instances, >= 1 (default 200)")
     p.add_argument("--json", default="codegen-bench.json", help="bench: JSON output path")
     p.add_argument("--workdir", help="bench: keep the builds here (default: a temporary directory)")
     p.set_defaults(func=_run)

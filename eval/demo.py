@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
+from eval.cli_types import positive_float
 
-from eval.synthetic import render
-from policy import HeuristicPolicy, Variant
-from policy.heuristic import FRAME_PERIOD
+#: The policy's variants (``policy.Variant``), spelt out so that ``--help``
+#: need not import the policy (numpy); tests/test_cli.py checks they agree.
+VARIANTS = ("full", "search", "focus", "avoid")
 
 
 def run_demo(variant: str = "full", speed: float = 1.5, duration: float = 6.0, start_distance: float = 3.0,
@@ -34,6 +34,12 @@ def run_demo(variant: str = "full", speed: float = 1.5, duration: float = 6.0, s
     tau : float
         Time constant of the ideal velocity/yaw-rate follower (s).
     """
+    import numpy as np
+
+    from eval.synthetic import render
+    from policy import HeuristicPolicy, Variant
+    from policy.heuristic import FRAME_PERIOD
+
     policy = HeuristicPolicy(variant=Variant(variant))
     drone = np.array([3.5, 3.5])
     vel = np.zeros(2)
@@ -42,7 +48,7 @@ def run_demo(variant: str = "full", speed: float = 1.5, duration: float = 6.0, s
     goal = drone.copy()
     person = drone + start_distance * np.array([math.cos(b), math.sin(b)])
     rows = []
-    n = int(round(duration / FRAME_PERIOD))
+    n = max(1, int(round(duration / FRAME_PERIOD)))  # at least one frame to show
     for k in range(n):
         t = k * FRAME_PERIOD
         frames = render(drone, yaw, people=[(person[0], person[1], 0.22)])
@@ -91,7 +97,7 @@ def main(args) -> int:
 
 def register(sub) -> None:
     p = sub.add_parser("demo", help="step the heuristic through a built-in synthetic scene, frame by frame")
-    p.add_argument("--variant", default="full", choices=[v.value for v in Variant], help="policy variant")
-    p.add_argument("--speed", type=float, default=1.5, help="person's speed, m/s (default 1.5)")
-    p.add_argument("--duration", type=float, default=6.0, help="scene length, s (default 6)")
+    p.add_argument("--variant", default="full", choices=VARIANTS, help="policy variant")
+    p.add_argument("--speed", type=positive_float, default=1.5, help="person's speed, m/s > 0 (default 1.5)")
+    p.add_argument("--duration", type=positive_float, default=6.0, help="scene length, s > 0 (default 6)")
     p.set_defaults(func=main)

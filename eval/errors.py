@@ -16,3 +16,24 @@ EXIT_INTERRUPTED = 130
 
 class UserError(Exception):
     """A mistake in what the user asked for (bad value, bad path, busy folder)."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C, with how to resume: ``eval.cli.main`` prints one line and returns
+    :data:`EXIT_INTERRUPTED`.
+
+    A command that can be resumed catches :class:`KeyboardInterrupt` and raises
+    ``Interrupted("resume with: catchme reproduce --out DIR")``; or it sets
+    ``args.resume_hint`` before starting work, which ``main`` prints after a
+    plain Ctrl-C. A subclass of :class:`KeyboardInterrupt`, so code that does
+    not know it still treats it as Ctrl-C.
+
+    Parameters
+    ----------
+    hint : str, optional
+        What to run to carry on (one line).
+    """
+
+    def __init__(self, hint: str = ""):
+        super().__init__(hint)
+        self.hint = hint

@@ -2,7 +2,11 @@
 
 Writes into ``--out``: ``trajectory.npz`` (the arrays of the Trajectory),
 ``summary.json`` (outcome, flight time, per-run draws, and what produced it:
-scenario file, policy, seed, git commit), ``topdown.png`` and ``episode.gif``.
+scenario file, policy, seed, calibration file and values, git commit),
+``topdown.png`` and ``episode.gif``.
+
+Every input is checked before the episode starts (bad values are one line
+and exit 2); nothing is written until the episode has been flown.
 """
 from __future__ import annotations
 
@@ -11,9 +15,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
+from eval.cli_types import nonneg_int, out_dir, positive_float
+from eval.errors import UserError
 
-from eval.sim.scenario import DEFAULT_SCENARIO
+#: ``eval.sim.scenario.DEFAULT_SCENARIO``, spelt out so that ``--help`` need
+#: not import the simulator (numpy); tests/test_sim_cli.py checks they agree.
+DEFAULT_SCENARIO = "open-space"
 
 POLICIES = ("heuristic", "hover", "mpc")
 
@@ -54,19 +61,27 @@ def register(subparsers):
     p.add_argument("--policy", default="heuristic", choices=POLICIES)
     p.add_argument("--variant", default=None, choices=("full", "search", "focus", "avoid"),
                    help="policy variant (default: the scenario's)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--duration", type=float, default=None, help="override the scenario's (s)")
-    p.add_argument("--out", default="sim-out", help="output folder (default sim-out)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="episode seed, >= 0 (default 0)")
+    p.add_argument("--duration", type=positive_float, default=None,
+                   help="override the scenario's (s, > 0)")
+    p.add_argument("--out", type=out_dir, default=Path("sim-out"),
+                   help="output folder, made if missing (default sim-out)")
     p.add_argument("--no-gif", action="store_true", help="skip the animation")
-    p.add_argument("--no-calibration", action="store_true",
-                   help="fly the scenario as written, without eval/calibration.toml's person "
-                        "parameters (the harness applies them)")
+    cal = p.add_mutually_exclusive_group()
+    cal.add_argument("--calibration", metavar="FILE", type=Path, default=None,
+                     help="person parameters from this calibration file (eval/calibration.toml's "
+                          "format; default: that packaged file, as the harness uses)")
+    cal.add_argument("--no-calibration", action="store_true",
+                     help="fly the scenario as written, without calibrated person parameters")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from dataclasses import replace
 
+    import numpy as np
+
+    from eval import calibration as cal
     from eval.sim import load, run_episode
     from eval.sim.plots import animate, plot_topdown
     from eval.sim.scenario import ScenarioError
@@ -74,12 +89,13 @@ def run(args) -> int:
     try:
         sc = load(args.scenario)
     except ScenarioError as e:
-        print(f"catchme sim: {e}", file=sys.stderr)
-        return 2
+        msg = str(e) if str(e).startswith(str(args.scenario)) else f"{args.scenario}: {e}"
+        raise UserError(f"--scenario {msg}") from None
     # The same person parameters as the harness's cells, so a seed here and
-    # in `catchme reproduce` fly the same episode.
-    from eval import calibration as cal
-    calibration = {} if args.no_calibration else cal.values()
+    # in `catchme reproduce` fly the same episode. A bad file raises
+    # CalibrationError, a UserError naming the key.
+    cal_file = None if args.no_calibration else Path(args.calibration or cal.PATH)
+    calibration = {} if cal_file is None else cal.values(cal_file)
     sc = cal.apply(sc, calibration)
     if args.duration is not None:
         sc = replace(sc, duration=args.duration)
@@ -87,7 +103,10 @@ def run(args) -> int:
     pol = make_policy(args.policy, variant)
     traj = run_episode(sc, pol, args.seed, progress=sys.stderr.isatty())
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:  # e.g. read-only for root too, which os.access cannot tell
+        raise UserError(f"cannot make {out}: {e.strerror}; give another --out") from None
     diag_keys = sorted({k for d in traj.diagnostics for k in d})
     diag = {f"diag_{k}": [_num(d.get(k)) for d in traj.diagnostics] for k in diag_keys}
     np.savez_compressed(out / "trajectory.npz", t=traj.t, pose=traj.pose, velocity=traj.velocity,
@@ -98,6 +117,7 @@ def run(args) -> int:
         "command": "catchme sim " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else "catchme sim",
         "scenario_file": sc.source, "policy": args.policy, "variant": variant,
         "seed": args.seed, "duration": sc.duration, "calibration": calibration,
+        "calibration_file": None if cal_file is None else str(cal_file.resolve()),
         "git_commit": _git_commit(),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json))
@@ -110,6 +130,8 @@ def run(args) -> int:
 
 
 def _num(v):
+    import numpy as np
+
     if v is None:
         return np.nan
     if hasattr(v, "value"):
@@ -120,6 +142,8 @@ def _num(v):
 def _stack(col):
     """A diagnostics column as a plain array (npz without pickle): arrays are
     stacked with NaN where missing, numbers as floats, anything else as text."""
+    import numpy as np
+
     shapes = {np.shape(v) for v in col if isinstance(v, np.ndarray)}
     if len(shapes) == 1:
         shape = shapes.pop()
@@ -132,6 +156,8 @@ def _stack(col):
 
 
 def _json(o):
+    import numpy as np
+
     if isinstance(o, np.generic):
         return o.item()
     if isinstance(o, float):

@@ -26,3 +26,55 @@ def test_demo_escapes_the_stopping_person(capsys):
     assert min(r["separation"] for r in rows) > 0.3
     assert main(["demo", "--duration", "1"]) == 0
     assert "outcome" in capsys.readouterr().out
+
+
+HEAVY = ("numpy", "scipy", "statsmodels", "pandas", "pyarrow", "matplotlib", "casadi")
+
+
+def test_building_the_parser_imports_nothing_heavy():
+    """``catchme --help`` must start fast (issue 10, point 7): command modules keep
+    numpy & co. inside their command functions. A guard on what is imported, not a timing."""
+    code = ("import sys, eval.cli; eval.cli.build_parser(); "
+            f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert r.stdout.split() == [], f"loaded by build_parser(): {r.stdout.strip()}"
+    assert r.stderr == ""  # no command module failed to import
+
+
+def test_demo_variants_written_out_are_the_policys():
+    from eval import demo
+    from policy import Variant
+
+    assert demo.VARIANTS == tuple(v.value for v in Variant)
+
+
+def test_a_broken_command_module_leaves_the_others(monkeypatch, capsys):
+    import eval.cli as cli
+    monkeypatch.setattr(cli, "COMMAND_MODULES", ("eval.no_such_module", "eval.demo"))
+    try:
+        main(["--help"])
+    except SystemExit as e:
+        assert e.code == 0
+    cap = capsys.readouterr()
+    assert "demo" in cap.out
+    assert cap.err.startswith("catchme: eval.no_such_module failed to import (ModuleNotFoundError")
+
+
+def test_scenarios_lists_every_shipped_file(capsys):
+    from pathlib import Path
+
+    from eval.scenarios_cli import rows
+    shipped = sorted(p.stem for p in (Path(__file__).parent.parent / "eval" / "scenarios").glob("*.toml"))
+    table = rows()
+    assert [r["name"] for r in table] == shipped and not any("error" in r for r in table)
+    cage = next(r for r in table if r["name"] == "cage")
+    assert (cage["duration"], cage["variant"], cage["people"]) == (60.0, "avoid", ["chase"])
+    assert main(["scenarios"]) == 0
+    out = capsys.readouterr().out
+    assert all(name in out for name in shipped)
+    assert "3 x 3 m cardboard cage" in out
+
+
+def test_demo_accepts_a_duration_shorter_than_a_frame(capsys):
+    assert main(["demo", "--duration", "0.01"]) == 0
+    assert "outcome: escaped" in capsys.readouterr().out

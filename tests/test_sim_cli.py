@@ -31,19 +31,46 @@ def test_sim_bad_scenario_exit_code(tmp_path, capsys):
     assert 'duration: expected a number, got "long"' in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("flag", [[], ["--no-calibration"]])
-def test_sim_applies_the_harness_calibration(tmp_path, flag):
+CUSTOM = {"chaser_reaction": 0.3, "chaser_commit_distance": 0.5}
+
+
+@pytest.mark.parametrize("which", ["packaged", "none", "custom"])
+def test_sim_applies_and_records_the_calibration(tmp_path, which):
+    from dataclasses import replace
+
     from eval import calibration as cal
     from eval.sim import load, run_episode
     from policy import HeuristicPolicy
 
+    custom = tmp_path / "my-calibration.toml"
+    custom.write_text("[values]\n" + "".join(f"{k} = {v}\n" for k, v in CUSTOM.items()))
+    flag = {"packaged": [], "none": ["--no-calibration"], "custom": ["--calibration", str(custom)]}[which]
     out = tmp_path / "run"
     assert main(["sim", "--scenario", "cage", "--seed", "5", "--duration", "4", "--no-gif",
                  "--out", str(out)] + flag) == 0
-    s = json.loads((out / "summary.json").read_text())
-    vals = {} if flag else cal.values()
-    assert s["produced_by"]["calibration"] == vals
+    s = json.loads((out / "summary.json").read_text())["produced_by"]
+    vals, path = {"packaged": (cal.values(), str(cal.PATH)), "none": ({}, None),
+                  "custom": (CUSTOM, str(custom.resolve()))}[which]
+    assert s["calibration"] == vals and s["calibration_file"] == path
     sc = cal.apply(load("cage"), vals)
-    from dataclasses import replace
     ref = run_episode(replace(sc, duration=4.0), HeuristicPolicy(variant=sc.variant), 5)
-    assert s["outcome"] == ref.outcome and s["flight_time"] == pytest.approx(ref.flight_time)
+    z = np.load(out / "trajectory.npz")
+    assert np.array_equal(z["people"], ref.people) and np.array_equal(z["pose"], ref.pose)
+
+
+def test_a_custom_calibration_changes_the_flight(tmp_path):
+    """The custom values above do reach the person: the chaser moves differently."""
+    custom = tmp_path / "c.toml"
+    custom.write_text("[values]\n" + "".join(f"{k} = {v}\n" for k, v in CUSTOM.items()))
+    runs = {}
+    for name, flag in (("packaged", []), ("custom", ["--calibration", str(custom)])):
+        assert main(["sim", "--scenario", "cage", "--seed", "5", "--duration", "4", "--no-gif",
+                     "--out", str(tmp_path / name)] + flag) == 0
+        runs[name] = np.load(tmp_path / name / "trajectory.npz")["people"]
+    assert not np.array_equal(runs["packaged"], runs["custom"])
+
+
+def test_default_scenario_written_out_is_the_simulators():
+    from eval.sim.scenario import DEFAULT_SCENARIO
+    from eval.sim_cli import DEFAULT_SCENARIO as CLI_DEFAULT
+    assert CLI_DEFAULT == DEFAULT_SCENARIO
