@@ -116,9 +116,51 @@ def test_crash_speed_coverage_of_delta_interval():
     assert hits >= 50  # nominal 95 % of 60 = 57
 
 
-def test_crash_speed_separated_data():
+def _profile_by_grid(v, y, s, p=0.5):
+    """max over a slope grid (0 .. 1e6 per m/s) of the log-likelihood of the curve with P(s) = p."""
+    lp = math.log(p / (1 - p))
+    b1 = np.r_[0.0, np.geomspace(1e-4, 1e6, 4000)][:, None]
+    eta = lp + b1 * (v - s)
+    return float(np.max(np.sum(y * eta - np.logaddexp(0, eta), axis=1)))
+
+
+@pytest.mark.parametrize("crashes, speed, profile", [
+    # complete separation: the estimate is the gap's middle, the interval the gap
+    ([0, 0, 5, 5], 2.25, (2.0, 2.5)),
+    # no crash: the 50 % speed lies above the fastest tested one, without bound
+    ([0, 0, 0, 0], math.inf, (3.0, math.inf)),
+    # all crashed: below the slowest
+    ([5, 5, 5, 5], -math.inf, (-math.inf, 1.0)),
+    # quasi-complete separation: the mixed cell's speed, a finite interval around it
+    ([0, 2, 5, 5], 2.0, None),
+])
+def test_crash_speed_under_separation(crashes, speed, profile):
     v = np.repeat([1.0, 2.0, 2.5, 3.0], 5)
-    r = stats.crash_speed(v, v > 2.2)
-    assert r.separated and r.speed == 2.25 and r.delta == (2.0, 2.5)
-    none = stats.crash_speed(v, np.zeros(v.size, bool))
-    assert none.separated and none.delta == (3.0, math.inf)
+    y = np.concatenate([[1.0] * k + [0.0] * (5 - k) for k in crashes])
+    r = stats.crash_speed(v, y)
+    assert r.separated and r.speed == speed and all(math.isnan(x) for x in r.delta + (r.b1,))
+    if profile is not None:
+        assert r.profile == pytest.approx(profile, abs=2e-3)
+    # independent check of the finite ends: just inside, the best curve through
+    # (s, 0.5) is within chi2(0.95)/2 of the supremum; just outside it is not
+    sup = max(_profile_by_grid(v, y, s) for s in np.linspace(0.5, 3.5, 301))
+    crit = sps.chi2.ppf(0.95, 1) / 2
+    for end, sign in zip(r.profile, (1, -1)):
+        if math.isfinite(end):
+            assert sup - _profile_by_grid(v, y, end + sign * 0.02) < crit
+            assert sup - _profile_by_grid(v, y, end - sign * 0.02) > crit
+
+
+def test_crash_speed_weak_fit_stays_one_sided_and_flat_slope_gives_none():
+    # the issue's avoid-wall runs: the 10 % point extrapolates below the tested
+    # speeds; its profile interval is open below (never a huge negative number
+    # presented as a bound: the status says "below")
+    v = np.repeat(np.arange(1.0, 3.01, 0.25), 5)
+    y = np.concatenate([[1.0] * k + [0.0] * (5 - k) for k in [2, 0, 2, 1, 2, 3, 4, 3, 1]])
+    r = stats.crash_speed(v, y, p=0.1)
+    assert r.b1 > 0 and r.speed < 1.0 and r.profile[0] < 1.0 < r.profile[1] < 1.2
+    from eval.harness.crashspeed import bound_status
+    assert [bound_status(x, 1.0, 3.0) for x in r.profile] == ["below", "within"]
+    # a falling rate has no crash-speed threshold
+    f = stats.crash_speed(v, v < 2.0)
+    assert f.b1 < 0 and math.isnan(f.speed) and all(math.isnan(x) for x in f.profile)

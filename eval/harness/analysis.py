@@ -90,6 +90,20 @@ def _pair(rate):
 
 
 def _crash(proto, rows, alpha):
+    """Crash against approach speed: the runs in words (``pattern``), the 50 %
+    and 10 % crash speeds with their bound status against the tested speeds
+    (``v50``, ``v10``), the 10 %-50 % band against the thesis's onset range
+    (``band``) and the exact test of the thesis's own runs against the
+    simulated curve (``thesis_runs``); :mod:`.crashspeed` has the methods.
+
+    ``verdict``: NOT_MEASURED without a valid run, NO_REFERENCE without a
+    thesis result; else INCONSISTENT if the band or the runs test fails,
+    CONSISTENT if either passes and neither fails, NOT_TESTABLE if neither
+    can fail. Each test is at level ``alpha``, so the protocol's false-alarm
+    rate is at most ``2 alpha``.
+    """
+    from . import crashspeed as cs
+
     cells = []
     speeds, crashed = [], []
     for (cell,), rs in sorted(_group(rows, "cell").items(), key=lambda kv: _cell_order(proto.id, kv[0][0])):
@@ -100,24 +114,69 @@ def _crash(proto, rows, alpha):
         w = stats.rate_interval(sum(c), len(c), alpha)
         cells.append({"cell": cell, "approach_speed": v, "crashes": sum(c), "n": len(c),
                       "crash_rate": w.rate, "wilson": [w.lo, w.hi]})
-    ref = proto.thesis["*"]
-    result = {"cells": cells, "thesis": {"safe_up_to": ref.safe_up_to, "crashes_from": ref.crashes_from,
-                                         "outliers": list(ref.outliers)}}
+    ref = proto.thesis.get("*")
+    result = {"cells": cells}
+    if ref is not None:
+        result["thesis"] = {"safe_up_to": ref.safe_up_to, "crashes_from": ref.crashes_from,
+                            "outliers": list(ref.outliers), "runs": [[s, c] for s, c in ref.runs],
+                            "speed_scale": "thesis (its speed script assumed 20 ms per Vicon sample)"}
     if not speeds:
-        return {**result, "consistent": None}
-    fit = stats.crash_speed(speeds, crashed, 0.5, alpha)
-    onset = stats.crash_speed(speeds, crashed, 0.1, alpha)
-    lo, hi = ref.threshold_range
-    # the thesis range brackets where crashes begin; consistent if the
-    # simulated 10 %-50 % crash-speed band (with intervals) meets it
-    band = (min(onset.profile[0], fit.profile[0]), max(onset.profile[1], fit.profile[1]))
-    return {**result, "v50": _fit(fit), "v10": _fit(onset),
-            "consistent": bool(band[0] <= hi and band[1] >= lo)}
+        return {**result, "verdict": NOT_MEASURED, "consistent": None}
+    cv, ck, cn = cs.speed_cells(speeds, crashed)
+    tested = (float(cv[0]), float(cv[-1]))
+    pattern = cs.crash_pattern(speeds, crashed, alpha)
+    curve = cs.crash_curve(ck, cn)
+    for c in cells:
+        c["curve"] = float(curve[int(np.searchsorted(cv, c["approach_speed"]))])
+    v50, v10 = cs.crash_speed(speeds, crashed, 0.5, alpha), cs.crash_speed(speeds, crashed, 0.1, alpha)
+    m = pattern.monotonicity
+    result.update(tested_speeds=list(tested),
+                  pattern={"kind": pattern.kind, "words": pattern.words, "safe_up_to": pattern.safe_up_to,
+                           "crash_from": pattern.crash_from, "threshold_describes": pattern.threshold_describes,
+                           "monotone_lr": m.statistic, "monotone_p": m.pvalue,
+                           "largest_drop": list(m.drop) if m.drop else None},
+                  v50=_fit(v50, tested), v10=_fit(v10, tested))
+    if ref is None:
+        return {**result, "verdict": NO_REFERENCE, "consistent": None}
+    verdicts = []
+    if pattern.threshold_describes:
+        b = cs.band_test(v10, v50, tested, ref.threshold_range)
+        band_verdict = {True: INCONSISTENT, False: CONSISTENT, None: NOT_TESTABLE}[b.outcome]
+        why = b.why
+    else:
+        b, band_verdict = None, NOT_TESTABLE
+        why = f"no crash-speed threshold describes the runs ({pattern.kind})"
+    result["band"] = {"lo": b.lo if b else math.nan, "hi": b.hi if b else math.nan,
+                      "status": list(b.status) if b else [cs.UNDEFINED] * 2,
+                      "thesis_range": list(ref.threshold_range), "verdict": band_verdict, "why": why}
+    verdicts.append(band_verdict)
+    if ref.runs:
+        t = cs.thesis_runs_test(cv, ck, cn, ref.runs)
+        if not t.speeds or not t.min_pvalue < alpha:
+            runs_verdict = NOT_TESTABLE
+        else:
+            runs_verdict = INCONSISTENT if t.pvalue < alpha else CONSISTENT
+        result["thesis_runs"] = {"speeds": list(t.speeds), "crashed": list(t.crashed), "left_out": list(t.left_out),
+                                 "prob": list(t.prob), "crashes": t.crashes, "expected": t.expected,
+                                 "loglik_p": t.loglik_p, "count_p": t.count_p, "pvalue": t.pvalue,
+                                 "min_pvalue": t.min_pvalue, "verdict": runs_verdict}
+        verdicts.append(runs_verdict)
+    verdict = (INCONSISTENT if INCONSISTENT in verdicts else CONSISTENT if CONSISTENT in verdicts
+               else NOT_TESTABLE)
+    return {**result, "verdict": verdict, "consistent": {CONSISTENT: True, INCONSISTENT: False}.get(verdict)}
 
 
-def _fit(f):
-    return {"speed": f.speed, "delta": list(f.delta), "profile": list(f.profile),
-            "b0": f.b0, "b1": f.b1, "separated": f.separated}
+def _fit(f, tested):
+    """A crash speed with each value's raw number (non-finite -> None in JSON)
+    and its :func:`.crashspeed.bound_status` against the ``tested`` speeds."""
+    from .crashspeed import bound_status
+
+    def st(x):
+        return bound_status(x, *tested)
+
+    return {"p": f.p, "speed": f.speed, "speed_status": st(f.speed), "delta": list(f.delta),
+            "delta_status": [st(x) for x in f.delta], "profile": list(f.profile),
+            "profile_status": [st(x) for x in f.profile], "b0": f.b0, "b1": f.b1, "separated": f.separated}
 
 
 def _flight(proto, rows, alpha):

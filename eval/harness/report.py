@@ -39,20 +39,143 @@ def _binary_md(s) -> list[str]:
     return lines
 
 
+def _speed(x, status, tested, table=False) -> str:
+    """A speed, or where it lies outside the tested ones: never a number there."""
+    lo, hi = tested
+    if status == "below":
+        return f"<{lo:.2f}" if table else f"below {lo:.2f}"
+    if status == "above":
+        return f">{hi:.2f}" if table else f"above {hi:.2f}"
+    return "-" if status == "undefined" or x is None else f"{x:.2f}"
+
+
+def _speed_ci(vals, status, tested) -> str:
+    """An interval of speeds; wholly outside the tested speeds in words."""
+    lo, hi = tested
+    (a, b), (sa, sb) = vals, status
+    if "undefined" in status:
+        return "undefined"
+    def at(x, s, edge):  # an end inside the tested speeds that rounds to an edge
+        return s == "within" and f"{x:.2f}" == f"{edge:.2f}"
+
+    if sb == "below" or (sa == "below" and at(b, sb, lo)):
+        return f"below {lo:.2f} m/s"
+    if sa == "above" or (sb == "above" and at(a, sa, hi)):
+        return f"above {hi:.2f} m/s"
+    return f"[{_speed(a, sa, tested, True)}, {_speed(b, sb, tested, True)}] m/s"
+
+
+def _pval(x) -> str:
+    return "-" if x is None or not np.isfinite(x) else f"{x:.3g}"
+
+
 def _crash_md(s) -> list[str]:
-    t = s["thesis"]
-    out = [f"Thesis: no crash up to about {t['safe_up_to']} m/s, crashes from {t['crashes_from']} m/s"
-           + (f", outlier crash(es) at {t['outliers']} m/s" if t["outliers"] else "") + "."]
-    if "v50" in s:
+    t = s.get("thesis")
+    out = []
+    if t:
+        runs = t.get("runs") or []
+        hit = [r[0] for r in runs if r[1]]
+        out.append(f"Thesis (Fig. 5.4): no crash up to about {t['safe_up_to']} m/s, crashes from "
+                   f"{t['crashes_from']} m/s" + (f", outlier crash(es) at {t['outliers']} m/s" if t["outliers"] else "")
+                   + (f"; its {len(runs)} runs: {len(hit)} crashed (at {', '.join(f'{v:.2f}' for v in hit)} m/s)"
+                      if runs else "") + ". Thesis speeds are on the thesis's own scale (its speed script assumed "
+                   "20 ms per Vicon sample; not yet corrected).")
+    else:
+        out.append("No thesis reference for this protocol.")
+    if "pattern" not in s:
+        return out + ["", "No valid run: not measured."] + _crash_cells_md(s)
+    tested, pat = s["tested_speeds"], s["pattern"]
+    out += ["", f"Simulated ({sum(c['n'] for c in s['cells'])} runs, {tested[0]:.2f}-{tested[1]:.2f} m/s): "
+                f"**{pat['words']}**."]
+    drop = pat.get("largest_drop")
+    if drop and pat["kind"] != "not monotone":
+        out.append(f"The rate falls from {drop[1]}/{drop[2]} at {drop[0]:.2f} m/s to {drop[4]}/{drop[5]} at "
+                   f"{drop[3]:.2f} m/s, not significantly (isotonic likelihood-ratio permutation p = "
+                   f"{_pval(pat['monotone_p'])}).")
+    out.append("")
+    if pat["threshold_describes"]:
         for key, label in (("v50", "50 %"), ("v10", "10 %")):
             f = s[key]
-            note = " (crashes and non-crashes separated: interval is the gap)" if f["separated"] else ""
-            out.append(f"Simulated speed at {label} crash probability: {f['speed']:.2f} m/s, "
-                       f"profile 95 % {_ci(f['profile'], False)}, delta {_ci(f['delta'], False)}{note}.")
-    out += ["", "| speed (m/s) | crashes/n | crash rate (95 % Wilson) |", "|---|---|---|"]
-    out += [f"| {c['approach_speed']:.2f} | {c['crashes']}/{c['n']} | {_pct(c['crash_rate'])} "
-            f"{_ci(c['wilson'])} |" for c in s["cells"]]
+            line = (f"- Speed at {label} crash probability: {_speed(f['speed'], f['speed_status'], tested)} m/s; "
+                    f"profile 95 % {_speed_ci(f['profile'], f['profile_status'], tested)}")
+            if f["delta_status"] != ["undefined", "undefined"]:
+                line += f", delta 95 % {_speed_ci(f['delta'], f['delta_status'], tested)}"
+            step = pat["kind"] in ("separated", "quasi-separated")
+            out.append(line + (" (outcomes separated by speed: the curve is a step)" if step else "") + ".")
+    else:
+        out.append(f"- No crash-speed threshold: a logistic curve does not describe these runs ({pat['kind']}).")
+    band = s.get("band")
+    if band:
+        r = band["thesis_range"]
+        bt = (f"[{_speed(band['lo'], band['status'][0], tested, True)}, "
+              f"{_speed(band['hi'], band['status'][1], tested, True)}] m/s" if pat["threshold_describes"] else "-")
+        out.append(f"- Band test (simulated 10 %-50 % band {bt} against the thesis's {r[0]}-{r[1]} m/s): "
+                   f"{band['why']}; **{band['verdict']}**.")
+    tr = s.get("thesis_runs")
+    if tr:
+        left = (f"; left out, not extrapolated (outside the tested speeds): "
+                f"{', '.join(f'{v:.2f}' for v in tr['left_out'])} m/s" if tr["left_out"] else "")
+        out.append(f"- Thesis runs against the simulated crash curve: {len(tr['speeds'])} runs tested{left}; "
+                   f"{tr['crashes']} crashed where the curve expects {tr['expected']:.2f}; exact outcome-likelihood "
+                   f"p = {_pval(tr['loglik_p'])}, Poisson-binomial crash-count p = {_pval(tr['count_p'])}, "
+                   f"Bonferroni p = {_pval(tr['pvalue'])} (smallest attainable {_pval(tr['min_pvalue'])}); "
+                   f"**{tr['verdict']}**.")
+    out.append(f"- Verdict: **{s['verdict']}** (inconsistent if either test fails, consistent if one passes "
+               "and neither fails, each at 5 %).")
+    out += _crash_cells_md(s)
+    if tr and tr["speeds"]:
+        out += ["", "| thesis run speed (thesis scale) | outcome | simulated P(crash) |", "|---|---|---|"]
+        out += [f"| {v:.2f} | {'crash' if c else 'safe'} | {q:.3f} |"
+                for v, c, q in zip(tr["speeds"], tr["crashed"], tr["prob"])]
     return out
+
+
+def _crash_cells_md(s) -> list[str]:
+    out = ["", "| speed (m/s) | crashes/n | crash rate (95 % Wilson) | errors | curve for the thesis-runs test |",
+           "|---|---|---|---|---|"]
+    for c in s["cells"]:
+        sim = (f"{c['crashes']}/{c['n']} | {_pct(c['crash_rate'])} {_ci(c['wilson'])}" if c["n"]
+               else "no valid run | -")
+        curve = f"{c['curve']:.3f}" if c.get("curve") is not None else "-"
+        out.append(f"| {c['approach_speed']:.2f} | {sim} | {c.get('errors', 0)} | {curve} |")
+    return out
+
+
+def _crash_figure(summaries, fig_dir, plt) -> dict:
+    """Crash rate against speed per crash-speed protocol (like thesis Fig. 5.4):
+    cell rates with Wilson intervals, the logistic curve only where it
+    describes the runs, and the thesis's own runs as markers at 0 (safe) and
+    1 (crash) on the thesis's speed scale."""
+    crash = [s for s in summaries if s["metric"] == "crash_speed" and any(c["n"] for c in s["cells"])]
+    if not crash:
+        return {}
+    fig, ax = plt.subplots(figsize=(6.5, 4.8))
+    for i, s in enumerate(crash):
+        cells = [c for c in s["cells"] if c["n"]]
+        v = np.array([c["approach_speed"] for c in cells])
+        dodge = 0.025 * (i - (len(crash) - 1) / 2)  # keep overlapping error bars apart
+        r = np.array([c["crash_rate"] for c in cells])
+        err = np.abs(np.array([c["wilson"] for c in cells], float).T - r)
+        line = ax.errorbar(v + dodge, r, yerr=err, fmt="o", capsize=3, label=f"{s['protocol']} ({s['policy']})")
+        color = line[0].get_color()
+        f, pat = s.get("v50"), s.get("pattern") or {}
+        if f and pat.get("kind") == "graded" and f["b1"] is not None and f["b1"] > 0:
+            x = np.linspace(v.min(), v.max(), 200)
+            ax.plot(x, 1 / (1 + np.exp(-(f["b0"] + f["b1"] * x))), color=color, lw=1)
+        t = s.get("thesis")
+        if t:
+            ax.axvspan(t["safe_up_to"], t["crashes_from"], color=color, alpha=0.08)
+            runs = np.array(t.get("runs") or [], float).reshape(-1, 2)
+            y = np.where(runs[:, 1] > 0, 1.04 + 0.03 * i, -0.04 - 0.03 * i)
+            ax.plot(runs[:, 0], y, "|", ms=9, mew=1.5, color=color)
+    ax.plot([], [], "|", color="gray", label="thesis runs (thesis scale): top crash, bottom safe")
+    ax.set(xlabel="approach speed (m/s)", ylabel="crash rate", ylim=(-0.15, 1.15),
+           title="Crash rate vs approach speed (shaded: thesis onset range)")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
+    fig.tight_layout()
+    fig.savefig(Path(fig_dir) / "avoid_crash_vs_speed.png", dpi=120)
+    plt.close(fig)
+    return {(s["protocol"], s["policy"]): "avoid_crash_vs_speed.png" for s in crash}
 
 
 def _flight_md(s) -> list[str]:
@@ -116,28 +239,7 @@ def make_figures(summaries: list[dict], fig_dir) -> dict:
 
     fig_dir = Path(fig_dir)
     names: dict = {}
-    crash = [s for s in summaries if s["metric"] == "crash_speed" and s["cells"]]
-    if crash:
-        fig, ax = plt.subplots(figsize=(6.5, 4))
-        for i, s in enumerate(crash):
-            v = np.array([c["approach_speed"] for c in s["cells"]])
-            dodge = 0.025 * (i - (len(crash) - 1) / 2)  # keep overlapping error bars apart
-            r = np.array([c["crash_rate"] for c in s["cells"]])
-            err = np.abs(np.array([c["wilson"] for c in s["cells"]]).T - r)
-            line = ax.errorbar(v + dodge, r, yerr=err, fmt="o", capsize=3, label=f"{s['protocol']} ({s['policy']})")
-            f = s.get("v50")
-            if f and not f["separated"]:
-                x = np.linspace(v.min(), v.max(), 200)
-                ax.plot(x, 1 / (1 + np.exp(-(f["b0"] + f["b1"] * x))), color=line[0].get_color(), lw=1)
-            t = s["thesis"]
-            ax.axvspan(t["safe_up_to"], t["crashes_from"], color=line[0].get_color(), alpha=0.08)
-        ax.set(xlabel="approach speed (m/s)", ylabel="crash rate",
-               title="Crash rate vs approach speed (shaded: thesis onset range)")
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(fig_dir / "avoid_crash_vs_speed.png", dpi=120)
-        plt.close(fig)
-        names.update({(s["protocol"], s["policy"]): "avoid_crash_vs_speed.png" for s in crash})
+    names.update(_crash_figure(summaries, fig_dir, plt))
     for s in summaries:
         if s["metric"] == "flight_time" and "times" in s:
             fig, ax = plt.subplots(figsize=(5.5, 3.5))

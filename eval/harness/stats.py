@@ -3,9 +3,10 @@
 Rates get Wilson or exact (Clopper-Pearson) intervals; simulated counts are
 tested against the thesis's counts with Fisher's and Boschloo's exact tests;
 two policies on the same seeds are compared pairwise (exact McNemar for
-success, Wilcoxon signed-rank and a paired bootstrap for flight times); crash
-against approach speed gets a logistic fit whose speed at a given crash
-probability comes with a delta-method and a profile-likelihood interval.
+success, Wilcoxon signed-rank and a paired bootstrap for flight times). Crash
+against approach speed (:mod:`.crashspeed`, :func:`crash_speed` re-exported
+here): the runs in words, a logistic threshold with profile-likelihood
+intervals valid under separation, and exact tests of the thesis's own runs.
 """
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize, stats
+from scipy import stats
 from statsmodels.stats.contingency_tables import mcnemar
 from statsmodels.stats.proportion import proportion_confint
 
@@ -196,103 +197,9 @@ def paired_flight_times(times_a, times_b, alpha: float = 0.05, n_resamples: int 
     return PairedFlightTimes(ratio, p, len(a))
 
 
-@dataclass(frozen=True)
-class CrashSpeed:
-    """Logistic fit ``P(crash) = 1 / (1 + exp(-(b0 + b1 v)))`` and the speed at
-    probability ``p``.
-
-    Attributes
-    ----------
-    p : float
-        The crash probability the speed refers to (0.5: the threshold).
-    speed : float
-        Estimated speed (m/s) at crash probability ``p``.
-    delta : tuple of float
-        Delta-method ``1 - alpha`` interval.
-    profile : tuple of float
-        Profile-likelihood interval (may be one-sided infinite).
-    b0, b1 : float
-        Logistic coefficients; NaN when ``separated``.
-    separated : bool
-        Crashes and non-crashes do not overlap in speed: no finite MLE. Then
-        ``speed`` is the midpoint of the gap and both intervals are the gap
-        between the fastest safe and the slowest crash run.
-    """
-
-    p: float
-    speed: float
-    delta: tuple[float, float]
-    profile: tuple[float, float]
-    b0: float
-    b1: float
-    separated: bool
-
-
-def _loglik(b0, b1, v, y):
-    eta = b0 + b1 * v
-    return float(np.sum(y * eta - np.logaddexp(0.0, eta)))
-
-
-def crash_speed(speeds, crashed, p: float = 0.5, alpha: float = 0.05) -> CrashSpeed:
-    """Crash-speed threshold from crash/no-crash runs at several speeds.
-
-    Parameters
-    ----------
-    speeds : array_like
-        Approach speed (m/s) of each run.
-    crashed : array_like of bool
-        Whether the run crashed.
-    p : float
-        Crash probability of the reported speed.
-    alpha : float
-        One minus the confidence level.
-    """
-    import statsmodels.api as sm
-
-    v, y = np.asarray(speeds, float), np.asarray(crashed, float)
-    if v.shape != y.shape or v.size == 0:
-        raise ValueError("speeds and crashed must be non-empty and of equal length")
-    safe, crash = v[y == 0], v[y == 1]
-    if safe.size == 0 or crash.size == 0 or crash.min() >= safe.max():
-        lo = safe.max() if safe.size else -math.inf
-        hi = crash.min() if crash.size else math.inf
-        mid = 0.5 * (lo + hi) if math.isfinite(lo + hi) else (lo if math.isfinite(lo) else hi)
-        return CrashSpeed(p, float(mid), (float(lo), float(hi)), (float(lo), float(hi)),
-                          math.nan, math.nan, True)
-    fit = sm.Logit(y, sm.add_constant(v, has_constant="add")).fit(disp=0)
-    (b0, b1), cov = fit.params, fit.cov_params()
-    lp = math.log(p / (1 - p))
-    est = (lp - b0) / b1
-    grad = np.array([-1.0 / b1, -(lp - b0) / b1**2])
-    se = math.sqrt(float(grad @ cov @ grad))
-    z = stats.norm.ppf(1 - alpha / 2)
-    profile = _profile_interval(v, y, lp, est, fit.llf, stats.chi2.ppf(1 - alpha, 1), se)
-    return CrashSpeed(p, float(est), (float(est - z * se), float(est + z * se)), profile, float(b0), float(b1), False)
-
-
-def _profile_interval(v, y, lp, est, llf, crit, se):
-    """Speeds ``s`` whose constrained fit (logit = lp + b1 (v - s)) is within
-    ``crit / 2`` log-likelihood of the MLE."""
-
-    def prof(s):
-        res = optimize.minimize_scalar(lambda b1: -_loglik(lp - b1 * s, b1, v, y))
-        return -res.fun
-
-    def gap(s):
-        return 2.0 * (llf - prof(s)) - crit
-
-    bounds = []
-    for sign in (-1.0, 1.0):
-        step, far = max(se, 1e-3), est
-        for _ in range(60):  # expand until the deviance crosses, else unbounded
-            far = est + sign * step
-            if gap(far) > 0:
-                bounds.append(optimize.brentq(gap, *sorted((est, far)), xtol=1e-6))
-                break
-            step *= 1.6
-        else:
-            bounds.append(sign * math.inf)
-    return (float(bounds[0]), float(bounds[1]))
+# Crash against speed lives in its own module; re-exported here, where
+# callers have always found it.
+from .crashspeed import CrashSpeed, crash_speed  # noqa: E402,F401
 
 
 def consistent(p_value: float, alpha: float = 0.05) -> bool:
