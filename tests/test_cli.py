@@ -1,6 +1,7 @@
 """The command line."""
 import subprocess
 import sys
+from pathlib import Path
 
 from eval.cli import main
 from eval.demo import run_demo
@@ -36,7 +37,8 @@ def test_building_the_parser_imports_nothing_heavy():
     numpy & co. inside their command functions. A guard on what is imported, not a timing."""
     code = ("import sys, eval.cli; eval.cli.build_parser(); "
             f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules))")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    repo = Path(__file__).resolve().parent.parent
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=repo)
     assert r.stdout.split() == [], f"loaded by build_parser(): {r.stdout.strip()}"
     assert r.stderr == ""  # no command module failed to import
 
@@ -61,8 +63,6 @@ def test_a_broken_command_module_leaves_the_others(monkeypatch, capsys):
 
 
 def test_scenarios_lists_every_shipped_file(capsys):
-    from pathlib import Path
-
     from eval.scenarios_cli import rows
     shipped = sorted(p.stem for p in (Path(__file__).parent.parent / "eval" / "scenarios").glob("*.toml"))
     table = rows()
