@@ -130,7 +130,7 @@ def _crash(proto, rows, alpha):
         c["curve"] = float(curve[int(np.searchsorted(cv, c["approach_speed"]))])
     v50, v10 = cs.crash_speed(speeds, crashed, 0.5, alpha), cs.crash_speed(speeds, crashed, 0.1, alpha)
     m = pattern.monotonicity
-    result.update(tested_speeds=list(tested),
+    result.update(tested_speeds=list(tested), alpha=alpha,
                   pattern={"kind": pattern.kind, "words": pattern.words, "safe_up_to": pattern.safe_up_to,
                            "crash_from": pattern.crash_from, "threshold_describes": pattern.threshold_describes,
                            "monotone_lr": m.statistic, "monotone_p": m.pvalue,

@@ -85,6 +85,7 @@ def _crash_md(s) -> list[str]:
     if "pattern" not in s:
         return out + ["", "No valid run: not measured."] + _crash_cells_md(s)
     tested, pat = s["tested_speeds"], s["pattern"]
+    level = f"{100 * (1 - s.get('alpha', 0.05)):g} %"
     out += ["", f"Simulated ({sum(c['n'] for c in s['cells'])} runs, {tested[0]:.2f}-{tested[1]:.2f} m/s): "
                 f"**{pat['words']}**."]
     drop = pat.get("largest_drop")
@@ -97,9 +98,9 @@ def _crash_md(s) -> list[str]:
         for key, label in (("v50", "50 %"), ("v10", "10 %")):
             f = s[key]
             line = (f"- Speed at {label} crash probability: {_speed(f['speed'], f['speed_status'], tested)} m/s; "
-                    f"profile 95 % {_speed_ci(f['profile'], f['profile_status'], tested)}")
+                    f"profile {level} {_speed_ci(f['profile'], f['profile_status'], tested)}")
             if f["delta_status"] != ["undefined", "undefined"]:
-                line += f", delta 95 % {_speed_ci(f['delta'], f['delta_status'], tested)}"
+                line += f", delta {level} {_speed_ci(f['delta'], f['delta_status'], tested)}"
             step = pat["kind"] in ("separated", "quasi-separated")
             out.append(line + (" (outcomes separated by speed: the curve is a step)" if step else "") + ".")
     else:
@@ -121,7 +122,7 @@ def _crash_md(s) -> list[str]:
                    f"Bonferroni p = {_pval(tr['pvalue'])} (smallest attainable {_pval(tr['min_pvalue'])}); "
                    f"**{tr['verdict']}**.")
     out.append(f"- Verdict: **{s['verdict']}** (inconsistent if either test fails, consistent if one passes "
-               "and neither fails, each at 5 %).")
+               f"and neither fails, each at {100 * s.get('alpha', 0.05):g} %).")
     out += _crash_cells_md(s)
     if tr and tr["speeds"]:
         out += ["", "| thesis run speed (thesis scale) | outcome | simulated P(crash) |", "|---|---|---|"]
