@@ -27,6 +27,8 @@ COMMAND_MODULES = (
     "eval.report_cli",
     "eval.calibrate_cli",
     "codegen.cli",
+    "eval.compare_cli",
+    "eval.bench_cli",
     "eval.scenarios_cli",
 )
 

@@ -21,7 +21,8 @@ def test_reproduce_quick_toy_json(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["computed"] == 0
 
 
-def test_reproduce_says_when_simulator_is_not_wired(tmp_path, capsys, monkeypatch):
+def test_reproduce_checks_every_cell_before_running(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(simhook, "wired", lambda cell: (False, "not yet"))
     assert cli.main(["reproduce", "--quick", "--out", str(tmp_path)]) == 2
-    assert "not wired" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "not yet" in err and len(err.strip().splitlines()) == 1

@@ -41,35 +41,102 @@ def _group(rows, *keys):
     return out
 
 
-def _cell_order(protocol: str, cell: str) -> int:
-    p = PROTOCOLS[protocol]
-    order = list(p.cells) + list(p.extra_cells)
+def _cell_order(proto, cell: str) -> int:
+    if isinstance(proto, str):
+        proto = PROTOCOLS[proto]
+    order = list(proto.cells) + list(proto.extra_cells)
     return order.index(cell) if cell in order else len(order)
 
 
-def summarise(table: pa.Table, alpha: float = ALPHA) -> list[dict]:
+def verdict_of(p_value: float | None, alpha: float = ALPHA) -> str:
+    """CONSISTENT / INCONSISTENT from a test's p-value; NOT_TESTABLE without one."""
+    if p_value is None or not math.isfinite(p_value):
+        return NOT_TESTABLE
+    return CONSISTENT if stats.consistent(p_value, alpha) else INCONSISTENT
+
+
+def combine(verdicts) -> str:
+    """A protocol's verdict from its cells': any INCONSISTENT wins, then
+    NOT_MEASURED (a cell without a valid run), then NOT_TESTABLE; CONSISTENT
+    only when every cell with a reference is; NO_REFERENCE when none has one."""
+    v = [x for x in verdicts if x != NO_REFERENCE]
+    for worst in (INCONSISTENT, NOT_MEASURED, NOT_TESTABLE):
+        if worst in v:
+            return worst
+    return CONSISTENT if v else (NO_REFERENCE if verdicts else NOT_MEASURED)
+
+
+def _as_bool(verdict: str):
+    return {CONSISTENT: True, INCONSISTENT: False}.get(verdict)
+
+
+def protocol_for(pid: str, rows: list[dict], protocols=None):
+    """The protocol of ``pid``: from ``protocols`` (a mapping), the registry,
+    or (a scenario file's protocol no longer registered) rebuilt from its rows."""
+    from .protocols import Protocol
+
+    for source in (protocols or {}), PROTOCOLS:
+        if pid in source:
+            return source[pid]
+    cells = {r["cell"]: json.loads(r["params"]) for r in rows}
+    return Protocol(pid, f"scenario {pid}", Metric.FLIGHT_TIME, (), cells=cells, thesis={})
+
+
+def summarise(table: pa.Table, alpha: float = ALPHA, protocols=None) -> list[dict]:
     """One summary dict per (protocol, policy) present in ``table``.
 
-    Error rows are counted (``errors``) and left out of every estimate: an
-    error is a harness/simulator failure, not a drone failure.
+    Error rows are counted (``errors``, per protocol and per cell) and left out
+    of every estimate: an error is a harness/simulator failure, not a drone
+    failure. A cell whose runs all errored is NOT_MEASURED, and so is its
+    protocol (unless another cell is INCONSISTENT). ``verdict`` is one of
+    :data:`VERDICTS`; ``consistent`` is True / False only for CONSISTENT /
+    INCONSISTENT, else None.
     """
+    groups = _group(_rows(table), "protocol", "policy")
+    order = {pid: i for i, pid in enumerate(PROTOCOLS)}
     out = []
-    for (pid, policy), rows in sorted(_group(_rows(table), "protocol", "policy").items(),
-                                      key=lambda kv: (list(PROTOCOLS).index(kv[0][0]), kv[0][1])):
-        proto = PROTOCOLS[pid]
+    for (pid, policy), rows in sorted(groups.items(), key=lambda kv: (order.get(kv[0][0], len(order)), kv[0])):
+        proto = protocol_for(pid, rows, protocols)
         ok = [r for r in rows if r["outcome"] != ERROR]
         head = {"protocol": pid, "policy": policy, "metric": proto.metric.value,
                 "thesis_policy": policy in proto.policies, "runs": len(rows),
                 "errors": len(rows) - len(ok), "description": proto.description}
         summary = {Metric.BINARY: _binary, Metric.CRASH_SPEED: _crash,
                    Metric.FLIGHT_TIME: _flight}[proto.metric](proto, ok, alpha)
-        out.append({**head, **summary})
+        _cell_errors(proto, summary, rows)
+        cell_verdicts = [c["verdict"] for c in summary.get("cells", []) if "verdict" in c]
+        verdict = summary.get("verdict") or combine(cell_verdicts)
+        if not ok:
+            verdict = NOT_MEASURED
+        elif verdict != INCONSISTENT and NOT_MEASURED in cell_verdicts:
+            verdict = NOT_MEASURED
+        out.append({**head, **summary, "verdict": verdict, "consistent": _as_bool(verdict)})
     return out
+
+
+def _cell_errors(proto, summary: dict, rows: list[dict]) -> None:
+    """Per-cell error counts; cells whose runs all errored appear as NOT_MEASURED."""
+    errors: dict = {}
+    for r in rows:
+        e = errors.setdefault(r["cell"], [0, r["params"], 0])
+        e[0] += r["outcome"] == ERROR
+        e[2] += 1
+    cells = summary.setdefault("cells", [])
+    seen = {c["cell"] for c in cells}
+    for c in cells:
+        c["errors"] = errors.get(c["cell"], [0])[0]
+    for cell, (k, params, n) in errors.items():
+        if cell not in seen and k == n:
+            p = json.loads(params)
+            cells.append({"cell": cell, "params": p, "approach_speed": p.get("approach_speed"), "n": 0,
+                          "errors": k, "successes": 0, "crashes": 0, "rate": None, "crash_rate": None,
+                          "wilson": [None, None], "verdict": NOT_MEASURED})
+    cells.sort(key=lambda c: _cell_order(proto, c["cell"]))
 
 
 def _binary(proto, rows, alpha):
     cells = []
-    for (cell,), rs in sorted(_group(rows, "cell").items(), key=lambda kv: _cell_order(proto.id, kv[0][0])):
+    for (cell,), rs in sorted(_group(rows, "cell").items(), key=lambda kv: _cell_order(proto, kv[0][0])):
         k, n = sum(bool(r["success"]) for r in rs), len(rs)
         w = stats.rate_interval(k, n, alpha)
         entry = {"cell": cell, "params": json.loads(rs[0]["params"]), "successes": k, "n": n,
@@ -79,10 +146,12 @@ def _binary(proto, rows, alpha):
         if ref is not None:
             c = stats.compare_counts(k, n, ref.successes, ref.trials)
             entry.update(thesis={"successes": ref.successes, "trials": ref.trials, "rate": ref.rate},
-                         fisher_p=c.fisher_p, boschloo_p=c.boschloo_p,
-                         consistent=stats.consistent(c.boschloo_p, alpha))
+                         fisher_p=c.fisher_p, boschloo_p=c.boschloo_p, verdict=verdict_of(c.boschloo_p, alpha))
+        else:
+            entry["verdict"] = NO_REFERENCE
+        entry["consistent"] = _as_bool(entry["verdict"])
         cells.append(entry)
-    return {"cells": cells, "consistent": all(c.get("consistent", True) for c in cells)}
+    return {"cells": cells}
 
 
 def _pair(rate):
@@ -180,18 +249,20 @@ def _fit(f, tested):
 
 
 def _flight(proto, rows, alpha):
-    ref = proto.thesis["default"]
+    ref = proto.thesis.get("default")
+    thesis = {"times": list(ref.times), "ratio": ref.ratio} if ref is not None else None
     t = np.array([r["flight_time"] for r in rows], float)
     p = np.array([r["possible_time"] for r in rows], float)
     if not len(t):
-        return {"thesis": {"times": list(ref.times), "ratio": ref.ratio}, "consistent": None}
+        return {"thesis": thesis, "verdict": NOT_MEASURED}
     ratio = stats.flight_time_ratio(t, p, alpha)
+    out = {"ratio": ratio.estimate, "ratio_ci": [ratio.lo, ratio.hi], "times": t.tolist(),
+           "possible": float(np.nanmax(p)), "thesis": thesis}
+    if ref is None:
+        return {**out, "verdict": NO_REFERENCE}
     cmp_ = stats.compare_flight_times(t, p, ref.times, ref.possible, alpha)
-    return {"ratio": ratio.estimate, "ratio_ci": [ratio.lo, ratio.hi], "times": t.tolist(),
-            "possible": float(np.nanmax(p)), "thesis": {"times": list(ref.times), "ratio": ref.ratio},
-            "difference_ci": [cmp_.difference.lo, cmp_.difference.hi],
-            "permutation_p": cmp_.permutation_p,
-            "consistent": stats.consistent(cmp_.permutation_p, alpha)}
+    return {**out, "difference_ci": [cmp_.difference.lo, cmp_.difference.hi],
+            "permutation_p": cmp_.permutation_p, "verdict": verdict_of(cmp_.permutation_p, alpha)}
 
 
 def compare_policies(table: pa.Table, protocol: str, policy_a: str, policy_b: str,
@@ -214,7 +285,10 @@ def compare_policies(table: pa.Table, protocol: str, policy_a: str, policy_b: st
     out.update(success_a=float(np.mean([a[k]["success"] for k in good])),
                success_b=float(np.mean([b[k]["success"] for k in good])),
                only_a=m.only_a, only_b=m.only_b, mcnemar_p=m.pvalue)
-    if PROTOCOLS[protocol].metric is Metric.FLIGHT_TIME:
+    flight = (PROTOCOLS[protocol].metric is Metric.FLIGHT_TIME if protocol in PROTOCOLS
+              else all(r["possible_time"] is not None and math.isfinite(r["possible_time"]) for k in good
+                       for r in (a[k], b[k])))  # a scenario file's protocol: flight time when scored so
+    if flight:
         ft = stats.paired_flight_times([a[k]["flight_time"] for k in good],
                                        [b[k]["flight_time"] for k in good], alpha)
         out.update(time_ratio=ft.ratio.estimate, time_ratio_ci=[ft.ratio.lo, ft.ratio.hi],
@@ -233,3 +307,186 @@ def jsonable(obj):
     if isinstance(obj, np.generic):
         return jsonable(obj.item())
     return obj
+
+
+# ------------------------------------------------------------------ headline
+# The MPC-vs-heuristic tables of docs/comparison (``catchme compare``).
+
+#: Policy name standing for each protocol's thesis variant in :func:`headline`.
+THESIS = "thesis"
+
+
+def thesis_range() -> dict[str, list[str]]:
+    """The thesis's own cells per protocol (no extended speeds), a ``cells`` filter."""
+    return {pid: list(p.cells) for pid, p in PROTOCOLS.items()}
+
+
+def crash_speed_in_words(speeds, crashed) -> dict:
+    """The 50 % crash speed of one policy, or why there is none.
+
+    Returns ``{"speed", "profile", "separated", "b1"}`` when a logistic fit
+    with positive slope puts the 50 % point inside the tested speeds on at
+    least three crashes; else ``speed`` and ``profile`` are None and ``note``
+    says what the runs show ("no crash up to 4.00 m/s", ...).
+    """
+    if not any(crashed):
+        return {"speed": None, "profile": None, "note": f"no crash up to {max(speeds):.2f} m/s"}
+    if all(crashed):
+        return {"speed": None, "profile": None, "note": f"crashed at every speed from {min(speeds):.2f} m/s"}
+    f = stats.crash_speed(speeds, crashed, 0.5)
+    if not (f.b1 > 0 and min(speeds) <= f.speed <= max(speeds)) or sum(crashed) < 3:
+        at = sorted({v for v, c in zip(speeds, crashed) if c})
+        safe_max = max(v for v, c in zip(speeds, crashed) if not c)
+        if sum(crashed) < 3:
+            why = "too few crashes for a fit"
+        elif min(speeds) == max(speeds):
+            why = "one speed only, no fit against speed"
+        elif at[0] >= safe_max:  # separated: no finite logistic fit, say where the outcomes split
+            why = "no logistic fit: " + (f"every run below {safe_max:.2f} m/s safe, every run above it crashed"
+                                         if at[0] == safe_max else
+                                         f"no crash up to {safe_max:.2f} m/s, crashes only from {at[0]:.2f} m/s")
+        elif not f.b1 > 0:
+            why = f"the crash rate does not rise with speed (logistic slope {f.b1:.2f} per m/s)"
+        else:
+            why = f"fitted 50 % point {f.speed:.2f} m/s, outside the tested speeds"
+        return {"speed": None, "profile": None, "b1": f.b1,
+                "note": f"{sum(crashed)} crash(es) in {len(crashed)} runs "
+                        f"(at {', '.join(f'{v:.2f}' for v in at)} m/s); " + why}
+    return {"speed": f.speed, "profile": list(f.profile), "separated": f.separated, "b1": f.b1}
+
+
+def _paired_keys(rows, pid, a, b):
+    ra = {(r["cell"], r["run_index"], r["seed"]): r for r in rows if r["protocol"] == pid and r["policy"] == a}
+    rb = {(r["cell"], r["run_index"], r["seed"]): r for r in rows if r["protocol"] == pid and r["policy"] == b}
+    keys = sorted(k for k in set(ra) & set(rb) if ra[k]["outcome"] != ERROR and rb[k]["outcome"] != ERROR)
+    return keys, ra, rb
+
+
+def _headline(rows, policy_a, policy_b, cells, n_resamples, seed):
+    out = []
+    # One generator for the whole table, in PROTOCOLS order: the published
+    # headline files were drawn this way, so keeping it keeps their digits.
+    rng = np.random.default_rng(seed)
+    for pid, proto in PROTOCOLS.items():
+        a = proto.policies[0] if policy_a == THESIS else policy_a
+        keys, ra, rb = _paired_keys(rows, pid, a, policy_b)
+        if cells is not None:
+            keys = [k for k in keys if k[0] in cells.get(pid, [k[0]])]
+        if not keys:
+            continue
+        sa = np.array([bool(ra[k]["success"]) for k in keys])
+        sb = np.array([bool(rb[k]["success"]) for k in keys])
+        by_cell: dict = {}
+        for i, k in enumerate(keys):
+            by_cell.setdefault(k[0], []).append(i)
+        strata = [np.array(v) for v in by_cell.values()]
+
+        def boot(stat):
+            ci = stats.stratified_bootstrap(strata, stat, n_resamples, ALPHA, rng)
+            return ci.estimate, [ci.lo, ci.hi]
+
+        m = stats.mcnemar_exact(sa.tolist(), sb.tolist())
+        diff, diff_ci = boot(lambda i: sb[i].mean() - sa[i].mean())
+        e = {"protocol": pid, "a": a, "b": policy_b, "pairs": len(keys), "metric": proto.metric.value,
+             "success_a": float(sa.mean()), "success_b": float(sb.mean()),
+             "success_diff": diff, "success_diff_ci": diff_ci,
+             "only_a": m.only_a, "only_b": m.only_b, "mcnemar_p": m.pvalue}
+        if proto.metric is Metric.FLIGHT_TIME:
+            ta = np.array([ra[k]["flight_time"] for k in keys], float)
+            tb = np.array([rb[k]["flight_time"] for k in keys], float)
+            poss = np.array([ra[k]["possible_time"] for k in keys], float)
+            rdiff, rdiff_ci = boot(lambda i: (tb[i].sum() - ta[i].sum()) / poss[i].sum())
+            ratio, ratio_ci = boot(lambda i: tb[i].sum() / ta[i].sum())
+            e.update(ratio_a=float(ta.sum() / poss.sum()), ratio_b=float(tb.sum() / poss.sum()),
+                     ratio_diff=rdiff, ratio_diff_ci=rdiff_ci, time_b_over_a=ratio, time_b_over_a_ci=ratio_ci,
+                     wilcoxon_p=stats.signed_rank_p(tb, ta))
+        if proto.metric is Metric.CRASH_SPEED:
+            sp = [json.loads(ra[k]["params"])["approach_speed"] for k in keys]
+            e.update(v50_a=crash_speed_in_words(sp, (~sa).tolist()),
+                     v50_b=crash_speed_in_words(sp, (~sb).tolist()), speeds=[min(sp), max(sp)])
+        out.append(e)
+    return out
+
+
+def headline(table: pa.Table, policy_a: str = THESIS, policy_b: str = "mpc", cells: dict | None = None,
+             n_resamples: int = 2000, seed: int = 0) -> list[dict]:
+    """Per protocol, policy B against policy A on the same seeds.
+
+    Runs are paired on ``(cell, run_index, seed)``, pairs with an error on
+    either side dropped. Each entry has both success rates, their difference
+    B - A with a paired bootstrap 95 % interval (pairs resampled within
+    cells, :func:`stats.stratified_bootstrap`) and the exact McNemar p; for
+    the long tests also the flight-time ratios (total over possible), their
+    difference and B / A total time with intervals, and the Wilcoxon p; for
+    the crash-speed protocols each policy's 50 % crash speed
+    (:func:`crash_speed_in_words`).
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+        Result rows (``eval.harness.store.open_results``).
+    policy_a, policy_b : str
+        Policy names; ``"thesis"`` is each protocol's thesis variant.
+    cells : dict, optional
+        Protocol id -> cell ids to keep (others of that protocol dropped;
+        protocols not named keep all); :func:`thesis_range` gives the
+        thesis's cells.
+    n_resamples, seed : int
+        Bootstrap resamples, and the seed of the one generator all intervals
+        draw from in protocol order (so an interval depends on the earlier
+        protocols' pairs too, as in the published files).
+
+    Returns
+    -------
+    list of dict
+        One JSON-ready entry per protocol with at least one pair.
+    """
+    return _headline(_rows(table), policy_a, policy_b, cells, n_resamples, seed)
+
+
+def per_cell(table: pa.Table, protocol: str, policy_a: str = THESIS, policy_b: str = "mpc",
+             extra: bool = True, n_resamples: int = 2000, seed: int = 0) -> list[dict]:
+    """:func:`headline` of one protocol, one entry per cell with pairs, the
+    thesis's cells first, then (``extra``) the extra ones; ``protocol`` reads
+    ``"focus r1.0"``. Each cell is a fresh :func:`headline` call."""
+    if protocol not in PROTOCOLS:
+        raise KeyError(f"unknown protocol {protocol!r}; known: {list(PROTOCOLS)}")
+    rows, out = _rows(table), []
+    proto = PROTOCOLS[protocol]
+    for c in [*proto.cells, *(proto.extra_cells if extra else ())]:
+        for e in _headline(rows, policy_a, policy_b, {protocol: [c]}, n_resamples, seed):
+            if e["protocol"] == protocol:
+                out.append({**e, "protocol": f"{protocol} {c}"})
+    return out
+
+
+def _num(x, nd=2):
+    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.{nd}f}"
+
+
+def headline_markdown(entries: list[dict], label_a: str = "heuristic", label_b: str = "MPC") -> str:
+    """The :func:`headline` entries as the Markdown tables of docs/comparison."""
+    lines = [f"| protocol | {label_a} | {label_b} | {label_b} - {label_a} (95 % paired bootstrap) "
+             "| McNemar exact p | pairs |", "|---|---|---|---|---|---|"]
+    for e in entries:
+        if e["metric"] == Metric.FLIGHT_TIME.value:
+            h, m = f"{_num(e['ratio_a'], 3)} (time ratio)", f"{_num(e['ratio_b'], 3)}"
+            d = f"{e['ratio_diff']:+.3f} [{e['ratio_diff_ci'][0]:+.3f}, {e['ratio_diff_ci'][1]:+.3f}]"
+            p = f"{e['mcnemar_p']:.2g} (survival); Wilcoxon {e['wilcoxon_p']:.2g}"
+        else:
+            h, m = f"{e['success_a']:.1%}", f"{e['success_b']:.1%}"
+            d = f"{e['success_diff']:+.1%} [{e['success_diff_ci'][0]:+.1%}, {e['success_diff_ci'][1]:+.1%}]"
+            p = f"{e['mcnemar_p']:.2g}"
+        lines.append(f"| {e['protocol']} | {h} | {m} | {d} | {p} | {e['pairs']} |")
+    cs = [e for e in entries if e["metric"] == Metric.CRASH_SPEED.value]
+    if cs:
+        lines += ["", f"| protocol | speeds | {label_a} 50 % crash speed (m/s, profile 95 %) | {label_b} |",
+                  "|---|---|---|---|"]
+        for e in cs:
+            def v(x):
+                if x["speed"] is None:
+                    return x["note"]
+                return f"{x['speed']:.2f} [{_num(x['profile'][0])}, {_num(x['profile'][1])}]"
+            lines.append(f"| {e['protocol']} | {e['speeds'][0]:.2f}-{e['speeds'][1]:.2f} "
+                         f"| {v(e['v50_a'])} | {v(e['v50_b'])} |")
+    return "\n".join(lines)

@@ -17,6 +17,18 @@ from .analysis import jsonable
 _VERDICT = {True: "consistent", False: "**not consistent**", None: "n/a"}
 
 
+def _verdict(x: dict) -> str:
+    """A summary's or a cell's verdict in words (bold when it is a failure)."""
+    v = x.get("verdict")
+    if v is None:
+        return _VERDICT[x.get("consistent")]
+    return f"**{v}**" if v in ("inconsistent", "not measured") else v
+
+
+def _p(x) -> str:
+    return "-" if x is None or not np.isfinite(x) else f"{x:.3g}"
+
+
 def _pct(x) -> str:
     return "-" if x is None or not np.isfinite(x) else f"{100 * x:.1f} %"
 
@@ -28,14 +40,14 @@ def _ci(pair, pct=True) -> str:
 
 
 def _binary_md(s) -> list[str]:
-    lines = ["| cell | thesis | simulated (95 % Wilson) | Fisher p | Boschloo p | verdict |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| cell | thesis | simulated (95 % Wilson) | errors | Fisher p | Boschloo p | verdict |",
+             "|---|---|---|---|---|---|---|"]
     for c in s["cells"]:
         t = c.get("thesis")
         thesis = f"{t['successes']}/{t['trials']} ({_pct(t['rate'])})" if t else "-"
-        lines.append(f"| {c['cell']} | {thesis} | {c['successes']}/{c['n']} = {_pct(c['rate'])} "
-                     f"{_ci(c['wilson'])} | {c.get('fisher_p', float('nan')):.3g} | "
-                     f"{c.get('boschloo_p', float('nan')):.3g} | {_VERDICT[c.get('consistent')]} |")
+        sim = f"{c['successes']}/{c['n']} = {_pct(c['rate'])} {_ci(c['wilson'])}" if c["n"] else "no valid run"
+        lines.append(f"| {c['cell']} | {thesis} | {sim} | {c.get('errors', 0)} | {_p(c.get('fisher_p'))} | "
+                     f"{_p(c.get('boschloo_p'))} | {_verdict(c)} |")
     return lines
 
 
@@ -182,7 +194,11 @@ def _crash_figure(summaries, fig_dir, plt) -> dict:
 def _flight_md(s) -> list[str]:
     t = s["thesis"]
     if "ratio" not in s:
-        return ["No runs."]
+        return ["No valid run: not measured."]
+    if t is None:
+        return ["| | simulated |", "|---|---|", f"| flights | {len(s['times'])} |",
+                f"| flight time / possible | {_pct(s['ratio'])} {_ci(s['ratio_ci'])} |",
+                "", "No thesis reference for this scenario."]
     return ["| | thesis | simulated |", "|---|---|---|",
             f"| flights | {len(t['times'])} | {len(s['times'])} |",
             f"| flight time / possible | {_pct(t['ratio'])} | {_pct(s['ratio'])} {_ci(s['ratio_ci'])} |",
@@ -190,18 +206,36 @@ def _flight_md(s) -> list[str]:
             f"permutation p = {s['permutation_p']:.3g}."]
 
 
+def _trees_md(trees: dict) -> list[str]:
+    """Where the rows came from: per (protocol, policy) its tree digest and the
+    code versions (git name, exact for dirty trees) that computed its rows."""
+    md = ["Rows by source tree (the digest covers the code, scenario, calibration and policy "
+          "settings they depend on; see eval/harness/README.md):", "",
+          "| protocol | policy | tree | computed by (rows) |", "|---|---|---|---|"]
+    for (pid, pol), t in trees.items():
+        vers = ", ".join(f"`{v}` ({n})" for v, n in sorted(t["code_versions"].items()))
+        md.append(f"| {pid} | {pol} | `{t['tree']}` | {vers} |")
+    return md + [""]
+
+
 def write_report(summaries: list[dict], out_dir, comparisons: list[dict] = (), manifest: dict | None = None,
-                 title: str = "Reproduction of the thesis's tests") -> Path:
-    """Write ``report.md``, ``summary.json`` and ``figures/*.png`` into ``out_dir``."""
+                 title: str = "Reproduction of the thesis's tests", trees: dict | None = None) -> Path:
+    """Write ``report.md``, ``summary.json`` and ``figures/*.png`` into ``out_dir``.
+
+    ``trees`` (:func:`eval.harness.store.check_trees` of the rows) names the
+    exact source tree of every (protocol, policy); the report takes the code's
+    name from the rows, never from the tree that happens to render it.
+    """
     out = Path(out_dir)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     figs = make_figures(summaries, out / "figures")
     md = [f"# {title}", ""]
     if manifest:
-        md += [f"Episode function `{manifest.get('episode')}`, code `{manifest.get('code_version')}`, "
-               f"master seed {manifest.get('master_seed')}.", ""]
+        md += [f"Episode function `{manifest.get('episode')}`, master seed {manifest.get('master_seed')}.", ""]
+    if trees:
+        md += _trees_md(trees)
     md += ["| protocol | policy | runs | errors | verdict |", "|---|---|---|---|---|"]
-    md += [f"| {s['protocol']} | {s['policy']} | {s['runs']} | {s['errors']} | {_VERDICT[s['consistent']]} |"
+    md += [f"| {s['protocol']} | {s['policy']} | {s['runs']} | {s['errors']} | {_verdict(s)} |"
            for s in summaries]
     for s in summaries:
         md += ["", f"## {s['protocol']} ({s['policy']})", "", s["description"], ""]
@@ -226,8 +260,9 @@ def write_report(summaries: list[dict], out_dir, comparisons: list[dict] = (), m
                       f"{c.get('mcnemar_p', float('nan')):.3g} | {tr} | {wp} |")
     path = out / "report.md"
     path.write_text("\n".join(md) + "\n")
-    (out / "summary.json").write_text(json.dumps(jsonable({"protocols": summaries, "comparisons": list(comparisons)}),
-                                                 indent=1, allow_nan=False))
+    tree_list = [{"protocol": k[0], "policy": k[1], **v} for k, v in (trees or {}).items()]
+    (out / "summary.json").write_text(json.dumps(jsonable({"protocols": summaries, "comparisons": list(comparisons),
+                                                           "trees": tree_list}), indent=1, allow_nan=False))
     return path
 
 
@@ -246,8 +281,9 @@ def make_figures(summaries: list[dict], fig_dir) -> dict:
             fig, ax = plt.subplots(figsize=(5.5, 3.5))
             bins = np.linspace(0, s["possible"], 13)
             ax.hist(s["times"], bins=bins, density=True, alpha=0.6, label=f"simulated (n={len(s['times'])})")
-            ax.hist(s["thesis"]["times"], bins=bins, density=True, histtype="step", lw=2,
-                    label=f"thesis (n={len(s['thesis']['times'])})")
+            if s["thesis"]:
+                ax.hist(s["thesis"]["times"], bins=bins, density=True, histtype="step", lw=2,
+                        label=f"thesis (n={len(s['thesis']['times'])})")
             ax.set(xlabel="flight time (s)", ylabel="density", title=f"{s['protocol']}: flight time")
             ax.legend(fontsize=8)
             fig.tight_layout()
@@ -255,11 +291,12 @@ def make_figures(summaries: list[dict], fig_dir) -> dict:
             fig.savefig(fig_dir / name, dpi=120)
             plt.close(fig)
             names[(s["protocol"], s["policy"])] = name
-        if s["protocol"] == "focus" and s["cells"]:
+        measured = [c for c in s.get("cells", []) if c.get("n")]
+        if s["protocol"] == "focus" and measured:
             fig, ax = plt.subplots(figsize=(5, 3.5))
-            rad = np.array([c["params"]["radius"] for c in s["cells"]])
-            r = np.array([c["rate"] for c in s["cells"]])
-            err = np.abs(np.array([c["wilson"] for c in s["cells"]]).T - r)
+            rad = np.array([c["params"]["radius"] for c in measured])
+            r = np.array([c["rate"] for c in measured])
+            err = np.abs(np.array([c["wilson"] for c in measured]).T - r)
             ax.errorbar(rad, r, yerr=err, fmt="o", capsize=3, label="simulated (95 % Wilson)")
             th = [c["thesis"] for c in s["cells"] if "thesis" in c]
             ax.plot([c["params"]["radius"] for c in s["cells"] if "thesis" in c], [t["rate"] for t in th],

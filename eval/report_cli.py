@@ -1,0 +1,75 @@
+"""``catchme report DIR``: re-render the report of a results folder.
+
+Reads ``DIR/results`` (or ``DIR`` itself when it holds ``manifest.json``)
+without writing to it, so a read-only folder works; checks that each
+(protocol, policy) has rows from one source tree; writes ``report.md``,
+``summary.json`` and ``figures/`` into ``--out`` (default: ``DIR``).
+Exit codes as for ``catchme reproduce``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from eval.cli_types import out_dir
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("report", help="re-render the report of a results folder",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("dir", metavar="DIR", help="what `catchme reproduce --out` wrote (or its results/)")
+    p.add_argument("--out", type=out_dir, metavar="OUT", help="where to write the report (default: DIR)")
+    p.set_defaults(func=run)
+
+
+def _protocols(manifest: dict, table) -> list:
+    """The sweep's protocols: registered ids, scenario files still present,
+    else rebuilt from the rows (``analysis.protocol_for``)."""
+    from eval.harness import PROTOCOLS
+    from eval.harness.analysis import protocol_for
+    from eval.harness.protocols import scenario_protocol
+
+    listed = manifest.get("protocols") or [{"id": c["protocol"], "scenario": c.get("scenario", c["protocol"])}
+                                           for c in manifest.get("cells", [])]
+    ids = list(dict.fromkeys([p["id"] for p in listed] + table["protocol"].to_pylist()))
+    scen = {p["id"]: p.get("scenario", "") for p in listed}
+    rows = table.to_pylist()
+    out = []
+    for pid in ids:
+        if pid in PROTOCOLS:
+            out.append(PROTOCOLS[pid])
+        elif Path(scen.get(pid, "")).is_file():
+            out.append(scenario_protocol(scen[pid]))
+        else:
+            out.append(protocol_for(pid, [r for r in rows if r["protocol"] == pid]))
+    return out
+
+
+def run(args) -> int:
+    import json
+
+    from eval.errors import EXIT_FAILED, UserError
+    from eval.harness.store import ManifestMismatch, MixedTrees, open_results
+    from eval.reproduce_cli import render, verdict_exit
+
+    root = Path(args.dir)
+    results = root if (root / "manifest.json").is_file() else root / "results"
+    if not (results / "manifest.json").is_file():
+        raise UserError(f"{root}: no results here (expected {results}/manifest.json); "
+                        "give the folder `catchme reproduce --out` wrote")
+    base = root if results == root / "results" else root.parent
+    out = Path(args.out) if args.out else base
+    if not os.access(out if out.exists() else out.parent, os.W_OK):
+        raise UserError(f"{out} is not writable; give --out for the report")
+    try:
+        table = open_results(results, strict=True)
+        manifest = json.loads((results / "manifest.json").read_text())
+        protocols = _protocols(manifest, table)
+        policies = [tuple(p) for p in manifest.get("policies", [])] or \
+            [(p, "") for p in dict.fromkeys(table["policy"].to_pylist())]
+        summaries, _, path = render(table, out, protocols, policies, results / "manifest.json")
+    except (ManifestMismatch, MixedTrees, OSError) as e:
+        raise UserError(str(e)) from None
+    print(f"{table.num_rows} rows from {results}; report: {path}")
+    return verdict_exit(summaries, EXIT_FAILED)
