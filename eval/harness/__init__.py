@@ -11,13 +11,15 @@ numbers), ``episode`` (hook and row), ``executors`` (local pool / Dask),
 """
 from .episode import ERROR, OUTCOME_FIELDS, toy_episode
 from .executors import DaskExecutor, LocalExecutor, SerialExecutor, make_executor
-from .protocols import PROTOCOLS, Cell, Metric, all_cells
+from .policies import POLICIES, PolicyEntry, register_policy
+from .protocols import PROTOCOLS, Cell, Metric, Protocol, all_cells, register_protocol, scenario_protocol
 from .runner import SweepResult, SweepSettings, run_sweep
 from .seeds import run_seed
 from .store import TIMING_COLUMNS, ResultStore, comparable_rows, open_results
 
 __all__ = [
     "ERROR", "OUTCOME_FIELDS", "toy_episode", "DaskExecutor", "LocalExecutor", "SerialExecutor",
-    "make_executor", "PROTOCOLS", "Cell", "Metric", "all_cells", "SweepResult", "SweepSettings",
+    "make_executor", "PROTOCOLS", "Cell", "Metric", "Protocol", "all_cells", "register_protocol",
+    "scenario_protocol", "POLICIES", "PolicyEntry", "register_policy", "SweepResult", "SweepSettings",
     "run_sweep", "run_seed", "TIMING_COLUMNS", "ResultStore", "comparable_rows", "open_results",
 ]

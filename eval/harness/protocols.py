@@ -279,6 +279,9 @@ for _p in (
         Metric.FLIGHT_TIME, (_FULL,),
         cells={"default": {"room": (7.0, 7.0), "duration": 120.0, "pursuer_speed": 1.5}},
         thesis={"default": FlightTimeResult((120.0,) * 6 + (90.0,) + (120.0,) * 3, 120.0)},
+        # slower chasers (docs/reproduction.md's sensitivity probe), peaks 0.5 m/s above the mean
+        extra_cells={f"chaser-{v:.1f}": {"room": (7.0, 7.0), "duration": 120.0, "pursuer_speed": v,
+                                         "pursuer_peak_speed": v + 0.5} for v in (1.0, 0.7)},
     ),
     Protocol(
         "maze", "Small maze, a person chases for 120 s.",
@@ -294,27 +297,32 @@ for _p in (
                            "pursuer_peak_speed": 3.0}},
         thesis={"default": FlightTimeResult((60.0, 60.0, 10.0, 34.0, 45.0, 60.0, 60.0,
                                              55.0, 45.0, 60.0), 60.0)},
+        # a faster chaser (docs/comparison/cage-3ms.md); the id "v3.0" fixes its seeds
+        extra_cells={"v3.0": {"room": (3.0, 3.0), "duration": 60.0, "pursuer_speed": 3.0,
+                              "pursuer_peak_speed": 3.5}},
     ),
 ):
     register_protocol(_p)
 
 
-def scenario_protocol(path, description: str = "") -> "Protocol":
+def scenario_protocol(path, description: str = "", name: str | None = None) -> "Protocol":
     """A protocol for any scenario file: one cell (``default``), the
     scenario's heuristic variant as its "thesis" policy, flight time over the
     scenario's duration as its metric, and no thesis reference.
 
-    The id is the scenario's ``name``; it must not be a registered protocol's.
+    The id is ``name``, default the scenario's ``name``; it must not be a
+    registered protocol's (seeds and result rows are keyed by it).
     """
     from pathlib import Path
 
     from eval.sim.scenario import load
 
     sc = load(path)
-    if sc.name in PROTOCOLS:
-        raise ValueError(f"scenario {path} is named {sc.name!r}, a registered protocol; "
-                         "give it another name (name = \"...\") or use --protocol " + sc.name)
-    return Protocol(sc.name, description or sc.description or f"scenario file {path}", Metric.FLIGHT_TIME,
+    pid = name or sc.name
+    if pid in PROTOCOLS:
+        raise ValueError(f"scenario {path} is named {pid!r}, a registered protocol; "
+                         "give it another name (name = \"...\") or use --protocol " + pid)
+    return Protocol(pid, description or sc.description or f"scenario file {path}", Metric.FLIGHT_TIME,
                     (sc.variant,), cells={"default": {"duration": sc.duration}}, thesis={}, default_runs=100,
                     scenario=str(Path(path).resolve()), score="flight_time")
 
