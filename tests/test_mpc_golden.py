@@ -11,10 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-from test_mpc_scenes import approach_scene  # noqa: E402
-
-from mpc import MpcPolicy  # noqa: E402
+from eval.scenes import approach_scene
+from mpc import MpcPolicy
 
 GOLDEN = Path(__file__).parent / "golden" / "mpc_approach.npz"
 SCENE = {"speed": 2.5, "duration": 4.0, "start": (6.0, 4.0)}

@@ -1,17 +1,13 @@
 """MpcPolicy: interface, bad inputs, fallback, and the focus scene."""
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-from test_mpc_scenes import focus_scene, in_view_fraction  # noqa: E402
-
-from mpc import MpcPolicy, MpcSettings, pack  # noqa: E402
-from policy import HeuristicPolicy  # noqa: E402
-from policy.avoidance import BLIND  # noqa: E402
+from eval.scenes import focus_scene, in_view_fraction
+from mpc import MpcPolicy, MpcSettings, pack
+from policy import HeuristicPolicy
+from policy.avoidance import BLIND
 
 S = MpcSettings()
 

@@ -192,9 +192,51 @@ def paired_flight_times(times_a, times_b, alpha: float = 0.05, n_resamples: int 
     if a.shape != b.shape:
         raise ValueError("paired flight times must have the same length")
     ratio = _bootstrap((a, b), lambda a, b: np.sum(a) / np.sum(b), seed, n_resamples, alpha, paired=True)
-    d = a - b
-    p = 1.0 if not np.any(d) else float(stats.wilcoxon(a, b, zero_method="wilcox").pvalue)
-    return PairedFlightTimes(ratio, p, len(a))
+    return PairedFlightTimes(ratio, signed_rank_p(a, b), len(a))
+
+
+def signed_rank_p(a, b) -> float:
+    """Two-sided Wilcoxon signed-rank p of paired samples ``a - b`` (zero
+    differences dropped; 1.0 when every difference is zero)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if not np.any(a - b):
+        return 1.0
+    return float(stats.wilcoxon(a, b, zero_method="wilcox").pvalue)
+
+
+def stratified_bootstrap(strata, statistic, n_resamples: int = 2000, alpha: float = 0.05,
+                         rng=0) -> Interval:
+    """Percentile bootstrap of a statistic of paired observations, pairs
+    resampled with replacement within each stratum (e.g. a speed cell, so every
+    resample keeps the design's runs per cell).
+
+    Parameters
+    ----------
+    strata : sequence of int arrays
+        Indices of the observations in each stratum (together, each index once).
+    statistic : callable
+        ``statistic(idx) -> float`` on an index array into the caller's data.
+    n_resamples : int
+    alpha : float
+        One minus the confidence level.
+    rng : int or numpy.random.Generator
+        Seed, or a generator to draw from (then successive calls continue
+        one stream).
+
+    Returns
+    -------
+    Interval
+        ``statistic`` on all observations, and the percentile interval.
+    """
+    strata = [np.asarray(g, int) for g in strata if len(g)]
+    if not strata:
+        raise ValueError("stratified_bootstrap needs at least one non-empty stratum")
+    rng = np.random.default_rng(rng)  # a Generator is returned unaltered
+    vals = [statistic(np.concatenate([g[rng.integers(0, len(g), len(g))] for g in strata]))
+            for _ in range(n_resamples)]
+    est = float(statistic(np.sort(np.concatenate(strata))))
+    return Interval(est, float(np.percentile(vals, 100 * alpha / 2)),
+                    float(np.percentile(vals, 100 - 100 * alpha / 2)))
 
 
 # Crash against speed lives in its own module; re-exported here, where
