@@ -25,3 +25,13 @@ class Hover:
 def always_raises(cell, seed):
     """An episode function that fails every run."""
     raise RuntimeError("this episode always fails")
+
+
+def slow_episode(cell, seed):
+    """The toy episode, 50 ms a run: time to press Ctrl-C midway."""
+    import time
+
+    from eval.harness import toy_episode
+
+    time.sleep(0.05)
+    return toy_episode(cell, seed)

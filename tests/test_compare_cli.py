@@ -134,6 +134,12 @@ def test_stratified_bootstrap_resamples_within_strata():
 def test_crash_speed_in_words(speeds, crashed, expect):
     v = analysis.crash_speed_in_words(speeds, [bool(c) for c in crashed])
     if expect is None:
-        assert 1.0 <= v["speed"] <= 3.0 and v["profile"][0] < v["speed"] < v["profile"][1]
+        lo, hi = v["profile_raw"]
+        assert 1.0 <= v["speed"] <= 3.0 and lo < v["speed"] < hi
+        # a bound outside the tested 1-3 m/s is not shown as a number
+        for x, shown, st in zip(v["profile_raw"], v["profile"], v["profile_status"]):
+            assert (shown == x and 1.0 <= x <= 3.0) if st == "within" else (shown is None and not 1.0 <= x <= 3.0)
+        row = analysis._bound(v, 1)
+        assert row == f">{3:.2f}" if v["profile_status"][1] == "above" else row == f"{hi:.2f}"
     else:
         assert v["speed"] is None and expect in v["note"]

@@ -254,3 +254,37 @@ def test_plugin_policy_through_the_python_api(scenario, tmp_path):
     cells = proto.make_cells() + proto.make_cells("still", policy_ref="plugin_policies:Hover")
     res = _sweep(cells, tmp_path / "api", runs=2)
     assert res.table.num_rows == 4 and set(res.table["policy"].to_pylist()) == {"avoid", "still"}
+
+
+def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import time
+
+    out = tmp_path / "o"
+    here = Path(__file__).parent
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(here.parent), str(here)])}
+    argv = [sys.executable, "-m", "eval.cli", "reproduce", "--episode", "plugin_policies:slow_episode",
+            "--protocol", "focus,maze", "--runs", "30", "--workers", "2", "--out", str(out)]
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and len(list(out.glob("results/chunks/*.parquet"))) < 2:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole foreground group
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    assert "run the same command again to resume" in err.strip().splitlines()[-1]
+    done = ResultStore(out / "results", {}).read().num_rows  # what the interrupted sweep saved
+    again = subprocess.run(argv + ["--json"], env=env, capture_output=True, text=True, timeout=120)
+    res = json.loads(again.stdout)
+    assert again.returncode == 0 and 0 < done < 150 and (res["reused"], res["runs"]) == (done, 150)
+
+
+def test_extra_cells_are_not_pooled_into_the_thesis_figure(tmp_path, capsys):
+    assert cli.main(["reproduce", "--episode", "toy", "--protocol", "cage", "--extended", "--runs", "6",
+                     "--out", str(tmp_path), "--json"]) == 0
+    [cage] = json.loads(capsys.readouterr().out)["protocols"]
+    assert len(cage["times"]) == 6 and [c["cell"] for c in cage["extra_cells"]] == ["v3.0"]
+    assert cage["extra_cells"][0]["n"] == 6 and cage["extra_cells"][0]["verdict"] == "no thesis reference"

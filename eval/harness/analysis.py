@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pyarrow as pa
 
-from . import stats
+from . import crashspeed, stats
 from .episode import ERROR
 from .protocols import PROTOCOLS, Metric
 
@@ -251,6 +251,21 @@ def _fit(f, tested):
 def _flight(proto, rows, alpha):
     ref = proto.thesis.get("default")
     thesis = {"times": list(ref.times), "ratio": ref.ratio} if ref is not None else None
+    # the thesis's cells make the protocol's figure; extra cells (a faster
+    # chaser, slower ones) each get their own ratio and are never pooled in
+    extra = []
+    for (cell,), rs in sorted(_group([r for r in rows if r["cell"] not in proto.cells], "cell").items(),
+                              key=lambda kv: _cell_order(proto, kv[0][0])):
+        ci = stats.flight_time_ratio([r["flight_time"] for r in rs], [r["possible_time"] for r in rs], alpha)
+        extra.append({"cell": cell, "params": json.loads(rs[0]["params"]), "n": len(rs), "ratio": ci.estimate,
+                      "ratio_ci": [ci.lo, ci.hi], "verdict": NO_REFERENCE})
+    rows = [r for r in rows if r["cell"] in proto.cells]
+    if extra:
+        return {**_flight_main(proto, rows, alpha, ref, thesis), "extra_cells": extra}
+    return _flight_main(proto, rows, alpha, ref, thesis)
+
+
+def _flight_main(proto, rows, alpha, ref, thesis):
     t = np.array([r["flight_time"] for r in rows], float)
     p = np.array([r["possible_time"] for r in rows], float)
     if not len(t):
@@ -352,7 +367,12 @@ def crash_speed_in_words(speeds, crashed) -> dict:
         return {"speed": None, "profile": None, "b1": f.b1,
                 "note": f"{sum(crashed)} crash(es) in {len(crashed)} runs "
                         f"(at {', '.join(f'{v:.2f}' for v in at)} m/s); " + why}
-    return {"speed": f.speed, "profile": list(f.profile), "separated": f.separated, "b1": f.b1}
+    lo, hi = min(speeds), max(speeds)
+    # never a bound outside the tested speeds: the raw value stays in profile_raw
+    status = [crashspeed.bound_status(x, lo, hi) for x in f.profile]
+    shown = [x if st == crashspeed.WITHIN else None for x, st in zip(f.profile, status)]
+    return {"speed": f.speed, "profile": shown, "profile_status": status, "profile_raw": list(f.profile),
+            "tested": [lo, hi], "separated": f.separated, "b1": f.b1}
 
 
 def _paired_keys(rows, pid, a, b):
@@ -464,6 +484,16 @@ def _num(x, nd=2):
     return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.{nd}f}"
 
 
+def _bound(x: dict, i: int) -> str:
+    """A profile bound of :func:`crash_speed_in_words`, "<lo" / ">hi" outside the tested speeds."""
+    st = x.get("profile_status", ["within", "within"])[i]
+    if st == crashspeed.BELOW:
+        return f"<{x['tested'][0]:.2f}"
+    if st == crashspeed.ABOVE:
+        return f">{x['tested'][1]:.2f}"
+    return _num(x["profile"][i])
+
+
 def headline_markdown(entries: list[dict], label_a: str = "heuristic", label_b: str = "MPC") -> str:
     """The :func:`headline` entries as the Markdown tables of docs/comparison."""
     lines = [f"| protocol | {label_a} | {label_b} | {label_b} - {label_a} (95 % paired bootstrap) "
@@ -486,7 +516,7 @@ def headline_markdown(entries: list[dict], label_a: str = "heuristic", label_b: 
             def v(x):
                 if x["speed"] is None:
                     return x["note"]
-                return f"{x['speed']:.2f} [{_num(x['profile'][0])}, {_num(x['profile'][1])}]"
+                return f"{x['speed']:.2f} [{_bound(x, 0)}, {_bound(x, 1)}]"
             lines.append(f"| {e['protocol']} | {e['speeds'][0]:.2f}-{e['speeds'][1]:.2f} "
                          f"| {v(e['v50_a'])} | {v(e['v50_b'])} |")
     return "\n".join(lines)

@@ -134,12 +134,19 @@ class LocalExecutor(Executor):
         self._pool.shutdown(wait=True, cancel_futures=True)
 
     def abort(self, futures):
-        """Cancel what has not started and terminate the workers (running tasks are lost)."""
-        self.cancel(futures)
+        """Terminate the workers now; pending and running tasks are lost.
+
+        Futures are not cancelled first: the pool's manager thread then marks
+        them all broken itself (cancelling them before makes Python 3.11's
+        ``terminate_broken`` raise ``InvalidStateError`` in that thread).
+        """
+        manager = getattr(self._pool, "_executor_manager_thread", None)
         procs = list((getattr(self._pool, "_processes", None) or {}).values())
+        self._pool.shutdown(wait=False, cancel_futures=False)
         for proc in procs:
             proc.terminate()
-        self._pool.shutdown(wait=False, cancel_futures=True)
+        if manager is not None:
+            manager.join(timeout=10)
 
     def describe(self):
         return f"local process pool ({self.max_workers} workers)"

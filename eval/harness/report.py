@@ -199,11 +199,17 @@ def _flight_md(s) -> list[str]:
         return ["| | simulated |", "|---|---|", f"| flights | {len(s['times'])} |",
                 f"| flight time / possible | {_pct(s['ratio'])} {_ci(s['ratio_ci'])} |",
                 "", "No thesis reference for this scenario."]
-    return ["| | thesis | simulated |", "|---|---|---|",
-            f"| flights | {len(t['times'])} | {len(s['times'])} |",
-            f"| flight time / possible | {_pct(t['ratio'])} | {_pct(s['ratio'])} {_ci(s['ratio_ci'])} |",
-            "", f"Difference simulated - thesis: 95 % bootstrap {_ci(s['difference_ci'])}; "
-            f"permutation p = {s['permutation_p']:.3g}."]
+    md = ["| | thesis | simulated |", "|---|---|---|",
+          f"| flights | {len(t['times'])} | {len(s['times'])} |",
+          f"| flight time / possible | {_pct(t['ratio'])} | {_pct(s['ratio'])} {_ci(s['ratio_ci'])} |",
+          "", f"Difference simulated - thesis: 95 % bootstrap {_ci(s['difference_ci'])}; "
+          f"permutation p = {s['permutation_p']:.3g}."]
+    if s.get("extra_cells"):
+        md += ["", "Cells beyond the thesis (no reference; not pooled into the figure above):", "",
+               "| cell | parameters | flights | flight time / possible (95 %) |", "|---|---|---|---|"]
+        md += [f"| {c['cell']} | {json.dumps(c['params'])} | {c['n']} | {_pct(c['ratio'])} {_ci(c['ratio_ci'])} |"
+               for c in s["extra_cells"]]
+    return md
 
 
 def _trees_md(trees: dict) -> list[str]:
