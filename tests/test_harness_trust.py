@@ -146,11 +146,37 @@ def test_rows_from_two_trees_are_an_error(scenario, tmp_path, capsys):
     assert len(err) == 1 and "two source trees" in err[0]
 
 
-def test_report_reads_without_writing(tmp_path):
+@pytest.fixture
+def frozen():
+    """Make folders read-only even for root (chattr +i); undone afterwards."""
+    import os
+    import subprocess
+
+    done = []
+
+    def freeze(path):
+        for p in sorted(path.rglob("*"), reverse=True) + [path]:
+            if os.geteuid() == 0:
+                if subprocess.run(["chattr", "+i", str(p)], capture_output=True).returncode:
+                    pytest.skip("running as root and chattr +i is unavailable: no folder is read-only")
+                done.append(p)
+            else:
+                p.chmod(0o555 if p.is_dir() else 0o444)
+    yield freeze
+    for p in reversed(done):
+        subprocess.run(["chattr", "-i", str(p)], check=True)
+
+
+def test_report_reads_a_read_only_folder(tmp_path, frozen, capsys):
     out = tmp_path / "o"
     assert cli.main(["reproduce", "--episode", "toy", "--protocol", "focus", "--runs", "3", "--out", str(out),
                      "--json"]) == 0
     before = {p: p.stat().st_mtime_ns for p in (out / "results").rglob("*")}
+    frozen(out)
+    capsys.readouterr()
+    assert cli.main(["report", str(out)]) == 2  # nowhere to write the report: one line, say --out
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--out" in err[0]
     assert cli.main(["report", str(out), "--out", str(tmp_path / "again")]) == 0
     assert {p: p.stat().st_mtime_ns for p in (out / "results").rglob("*")} == before
     assert (tmp_path / "again" / "report.md").read_text() == (out / "report.md").read_text()
@@ -288,3 +314,13 @@ def test_extra_cells_are_not_pooled_into_the_thesis_figure(tmp_path, capsys):
     [cage] = json.loads(capsys.readouterr().out)["protocols"]
     assert len(cage["times"]) == 6 and [c["cell"] for c in cage["extra_cells"]] == ["v3.0"]
     assert cage["extra_cells"][0]["n"] == 6 and cage["extra_cells"][0]["verdict"] == "no thesis reference"
+
+
+def test_read_only_out_is_one_line(tmp_path, frozen, capsys):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    frozen(ro)
+    with pytest.raises(SystemExit) as e:
+        cli.main(["reproduce", "--episode", "toy", "--protocol", "focus", "--runs", "2", "--out", str(ro / "o")])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "not writable" in err and "Traceback" not in err

@@ -59,6 +59,8 @@ HALF_FOV = math.radians(22.5)
 
 _SENSOR_ANGLES = np.deg2rad([0.0, 90.0, 180.0, 270.0])
 _EVAL = Path(__file__).resolve().parent.parent
+#: Our top-level packages (hashed by name through PolicyEntry.packages).
+OUR_PACKAGES = ("eval", "policy", "mpc", "codegen")
 #: Sources every simulated run executes besides the policy's packages.
 HOOK_SOURCES = (_EVAL / "sim", Path(__file__), _EVAL / "harness" / "episode.py",
                 _EVAL / "harness" / "policies.py", _EVAL / "registry.py", _EVAL / "calibration.py")
@@ -297,6 +299,8 @@ def dependencies(cell: Cell) -> dict:
     files = [f for src in HOOK_SOURCES for f in package_files(src)]
     files += [f for pk in entry.packages for f in package_files(_package_dir(pk))]
     files += [f for src in entry.sources for f in package_files(src)]
+    if getattr(entry.build, "__module__", "").split(".")[0] not in OUR_PACKAGES:
+        files += source_files(entry.build)  # a user's PolicyEntry: the script or package that builds it
     path = scenario_path(cell.scenario or cell.protocol)
     files += [path, *behaviour_sources(base_scenario(cell))]
     score = SCORES.resolve(score_of(cell))
