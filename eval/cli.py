@@ -33,13 +33,22 @@ COMMAND_MODULES = (
 )
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose mistakes are one line on stderr and exit 2
+    (``catchme CMD: error: argument --runs: ...; see catchme CMD --help``), not the
+    usage block; sub-parsers inherit it."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}; see {self.prog} --help\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``catchme`` parser with every command of :data:`COMMAND_MODULES`.
 
     A module that fails to import is left out with a one-line warning on
     stderr, so one broken command does not take ``--help`` and the others down.
     """
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="catchme",
         description="Nano-drone escape from moving obstacles: the thesis heuristic, "
         "an MPC, embedded solver code and a statistical evaluation harness.",

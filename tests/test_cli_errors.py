@@ -112,9 +112,8 @@ def test_user_error_is_one_line_and_exit_2(argv, says, tmp_path, ro_dir, monkeyp
     lines = cap.err.strip().splitlines()
     assert code == EXIT_USAGE
     assert "Traceback" not in cap.err and cap.out == ""
-    # the error is the last line; anything before it is argparse's usage block
-    assert all(s in lines[-1] for s in says), lines[-1]
-    assert all(ln.startswith(("usage:", " ")) for ln in lines[:-1]), lines
+    # one line: argparse's usage block is replaced by a pointer to --help
+    assert len(lines) == 1 and all(s in lines[0] for s in says), lines
     assert _tree(tmp_path) == before
 
 

@@ -277,7 +277,8 @@ class DirectoryLock:
             except FileExistsError:
                 pid = self._owner()
                 if pid is not None and pid != os.getpid() and _alive(pid):
-                    raise DirectoryBusy(f"{self.path.parent} is in use by process {pid}") from None
+                    raise DirectoryBusy(f"{self.path.parent} is in use by process {pid}; wait for that sweep "
+                                        "to finish or use another --out") from None
                 self.path.unlink(missing_ok=True)  # stale: its sweep was killed
                 continue
             with os.fdopen(fd, "w") as f:
