@@ -22,6 +22,9 @@ from eval.cli_types import nonneg_int, out_dir, positive_int
 #: Runs per cell in ``--quick`` mode (crash-speed protocols: per speed step).
 QUICK_RUNS, QUICK_SPEED_RUNS = 20, 5
 THESIS = "thesis"
+#: Labels that stand for the thesis's own policy of each protocol: the
+#: heuristic variant it ran, as flown (``thesis``) or as the prose reads.
+THESIS_LABELS = {THESIS: "", "thesis-written": "-written"}
 #: The thesis's eight protocols, for --help without loading the registry.
 SHIPPED = ("detection", "focus", "avoid-stop", "avoid-through", "avoid-wall", "open-space", "maze", "cage")
 MASTER_SEED = 20230601
@@ -37,9 +40,11 @@ def register(subparsers) -> None:
                    help="also (or, without --protocol, only) run this scenario file as a protocol of its own: "
                         "one cell, flight time over its duration, no thesis reference; repeatable")
     p.add_argument("--policy", action="append", metavar="NAME",
-                   help="policy to run: 'thesis' (the variant the thesis used per protocol, default), a registered "
-                        "name (search, focus, avoid, full, mpc, mpc-full, mpc-avoid, mpc-focus, mpc-c, plug-ins), "
-                        "or LABEL=module:Class for your own class; repeat to compare policies on the same seeds")
+                   help="policy to run: 'thesis' (the heuristic variant the thesis used per protocol, as flown by "
+                        "its C app; default), 'thesis-written' (the same as the thesis's prose reads), a registered "
+                        "name (search, focus, avoid, full and their -written forms, mpc, mpc-full, mpc-avoid, "
+                        "mpc-focus, mpc-c, plug-ins), or LABEL=module:Class for your own class; repeat to compare "
+                        "policies on the same seeds")
     p.add_argument("--runs", type=positive_int, metavar="N", help="runs per cell (default: 100, 20 per speed step)")
     p.add_argument("--quick", action="store_true",
                    help=f"{QUICK_RUNS} runs per cell, {QUICK_SPEED_RUNS} per speed step")
@@ -74,12 +79,12 @@ def parse_policies(values) -> list[tuple[str, str]]:
         if not label or (sep and not ref):
             raise UserError(f"--policy {v!r}: expected NAME or LABEL=module:Class")
         if ref:
-            if ":" in label or label == THESIS or label in POLICIES:
+            if ":" in label or label in THESIS_LABELS or label in POLICIES:
                 raise UserError(f"--policy {v!r}: label {label!r} is taken; pick another LABEL for module:Class")
             cls = import_ref(ref)
             if not callable(cls):
                 raise UserError(f"--policy {v!r}: {ref} is not a class")
-        elif label != THESIS:
+        elif label not in THESIS_LABELS:
             POLICIES.get(label)  # unknown names: one line listing the known ones
         if label in [x[0] for x in out]:
             raise UserError(f"--policy {label!r} given twice")
@@ -121,10 +126,17 @@ def _runs(args, protocols):
     return None
 
 
+def policy_name(label: str, protocol) -> str:
+    """The registered name a label stands for in ``protocol`` (``thesis`` -> its variant)."""
+    if label in THESIS_LABELS:
+        return (protocol.policies[0] if protocol.policies else "full") + THESIS_LABELS[label]
+    return label
+
+
 def plan_cells(protocols, policies, extended: bool) -> list:
     """Every cell: each protocol with each policy label (``thesis``: its own variant)."""
     return [c for label, ref in policies for p in protocols
-            for c in p.make_cells(None if label == THESIS else label, extended, policy_ref=ref)]
+            for c in p.make_cells(policy_name(label, p), extended, policy_ref=ref)]
 
 
 def run(args) -> int:
@@ -204,7 +216,7 @@ def render(table, out: Path, protocols, policies, manifest_path: Path):
     summaries = summarise(table, protocols=by_id)
     comparisons = []
     for p in protocols:
-        names = [p.policies[0] if label == THESIS else label for label, _ in policies]
+        names = [policy_name(label, p) for label, _ in policies]
         for other in dict.fromkeys(names[1:]):
             if other != names[0]:
                 comparisons.append(compare_policies(table, p.id, names[0], other))

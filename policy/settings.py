@@ -18,6 +18,16 @@ class SpeedEstimate(enum.Enum):
     NET = "net"  # first-to-last displacement / time span
 
 
+#: Settings of the C app as flown that differ from the prose reading, by stage:
+#: field name -> value, each with its source (file and name) in a comment.
+#: Clustering, features, gating, detector, focus and the SEARCH/FOCUS machine:
+AS_FLOWN_PERCEPTION: dict = {
+}
+#: PoC histogram, smoothing, decision, regularisation and speed:
+AS_FLOWN_DECISION: dict = {
+}
+
+
 @dataclass(frozen=True)
 class HeuristicSettings:
     """Parameters of the thesis's heuristic policy.
@@ -126,6 +136,20 @@ class HeuristicSettings:
         *choice*, 200 deg/s (in rad/s). Bound on the commanded yaw rate; the
         firmware's rate loop and the thesis's 0.5 m focus failures say the drone
         cannot follow much faster reversals anyway.
+
+    Perception as flown (issue 11; docs/perception.md audit table)
+    ---------------------------------------------------------------
+    (perception settings documented below this line)
+
+    Decision as flown (issue 11; docs/perception.md audit table)
+    -------------------------------------------------------------
+    (decision settings documented below this line)
+
+    Presets
+    -------
+    :meth:`as_written` is the reading of the thesis's prose (the defaults
+    above); :meth:`as_flown` the C app that flew (``c-app/`` of the author's
+    code), bugs that change behaviour included, each behind its own setting.
     """
 
     max_range: float = 4.0
@@ -161,6 +185,19 @@ class HeuristicSettings:
     avoid_rows: tuple[int, ...] = (0, 1, 2, 3, 4, 5, 6, 7)
     max_speed: float = 1.5
     max_yaw_rate: float = math.radians(200.0)
+    # --- perception as flown (issue 11): fields below this line
+    # --- decision as flown (issue 11): fields below this line
+
+    @classmethod
+    def as_written(cls, **overrides) -> "HeuristicSettings":
+        """The thesis's prose, read as docs/perception.md says (the defaults)."""
+        return cls(**overrides)
+
+    @classmethod
+    def as_flown(cls, **overrides) -> "HeuristicSettings":
+        """The C app that flew in the thesis's experiments, rule by rule
+        (:data:`AS_FLOWN_PERCEPTION`, :data:`AS_FLOWN_DECISION`)."""
+        return cls(**{**AS_FLOWN_PERCEPTION, **AS_FLOWN_DECISION, **overrides})
 
     def __post_init__(self):
         for f in fields(self):

@@ -99,7 +99,7 @@ def summarise(table: pa.Table, alpha: float = ALPHA, protocols=None) -> list[dic
         proto = protocol_for(pid, rows, protocols)
         ok = [r for r in rows if r["outcome"] != ERROR]
         head = {"protocol": pid, "policy": policy, "metric": proto.metric.value,
-                "thesis_policy": policy in proto.policies, "runs": len(rows),
+                "thesis_policy": policy.removesuffix("-written") in proto.policies, "runs": len(rows),
                 "errors": len(rows) - len(ok), "description": proto.description}
         summary = {Metric.BINARY: _binary, Metric.CRASH_SPEED: _crash,
                    Metric.FLIGHT_TIME: _flight}[proto.metric](proto, ok, alpha)

@@ -5,8 +5,11 @@ A policy is anything with ``step(frames, yaw, t) -> Command`` (``reset()`` and
 run from its cell, so no state leaks between runs. Shipped names:
 
 ``search``, ``focus``, ``avoid``, ``full``
-    ``policy.HeuristicPolicy`` in that variant (detection's ``yaw_rate_deg``
+    ``policy.HeuristicPolicy`` in that variant with the settings of the C app
+    as flown (``HeuristicSettings.as_flown()``; detection's ``yaw_rate_deg``
     sets the SEARCH rotation);
+``search-written``, ``focus-written``, ``avoid-written``, ``full-written``
+    the same with the reading of the thesis's prose (``as_written()``);
 ``mpc-full``, ``mpc-avoid``, ``mpc-focus``
     ``mpc.MpcPolicy`` in that variant; ``mpc`` picks the variant nearest the
     thesis's policy of the protocol (``cell.variant``);
@@ -158,21 +161,26 @@ def _plain(obj):
 # ------------------------------------------------------------ shipped policies
 
 
-def _heuristic(variant: str) -> PolicyEntry:
+#: Suffix of the heuristic's names for the prose reading (``avoid-written``).
+WRITTEN = "-written"
+
+
+def _heuristic(variant: str, preset: str = "as_flown") -> PolicyEntry:
     def build(cell: Cell):
         from policy import HeuristicPolicy, HeuristicSettings, Variant
 
-        s = HeuristicSettings()
+        s = getattr(HeuristicSettings, preset)()
         if "yaw_rate_deg" in cell.params:
             s = dataclasses.replace(s, search_yaw_rate=math.radians(float(cell.params["yaw_rate_deg"])))
         return HeuristicPolicy(s, Variant(variant))
 
-    return PolicyEntry(build, BASE_PACKAGES, f"the thesis's heuristic, {variant} variant")
+    how = "as flown (the C app)" if preset == "as_flown" else "as the prose reads"
+    return PolicyEntry(build, BASE_PACKAGES, f"the thesis's heuristic {how}, {variant} variant")
 
 
 def _thesis_variant(cell: Cell) -> str:
     if cell.variant:
-        return cell.variant
+        return cell.variant.removesuffix(WRITTEN)
     from .protocols import PROTOCOLS  # a cell built by hand: its registered protocol's
 
     return PROTOCOLS[cell.protocol].policies[0] if cell.protocol in PROTOCOLS else "full"
@@ -208,6 +216,7 @@ def _mpc(variant: str | None, solver: str = "osqp") -> PolicyEntry:
 
 for _v in ("search", "focus", "avoid", "full"):
     register_policy(_v, _heuristic(_v))
+    register_policy(_v + WRITTEN, _heuristic(_v, "as_written"))
 register_policy("mpc", _mpc(None))
 for _v in ("full", "avoid", "focus"):
     register_policy(f"mpc-{_v}", _mpc(_v))
