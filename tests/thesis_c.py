@@ -474,3 +474,164 @@ class ThesisC:
         """focus.c focus_main: the yaw rate (deg/s) it leaves in the setpoint."""
         return self.lib.c_focus_step(_c_frames(frames).ctypes.data_as(_F), _c_dir(moving_sensor),
                                      int(tick_ms), yaw_rate_in)
+
+
+# --- inputs: random (seeded) and recorded -----------------------------------
+def as_float32(frames) -> np.ndarray:
+    """The values the app's float32 buffers hold, as float64 (NaN kept): both
+    sides of the test then read the same numbers."""
+    return np.asarray(frames, dtype=np.float32).astype(np.float64)
+
+
+def random_frames(rng: np.random.Generator, n: int) -> np.ndarray:
+    """n single-sensor (8, 8) frames built to exercise every rule of the app's
+    clustering and gating: a background, 0-3 rectangular blobs, floor or
+    ceiling rows, walls seen at an angle (the three edge-column test), uniform
+    edge columns, invalid zones (from none to all), half of them on the
+    driver's millimetre grid. Distances in (0.01, 3.99) m, the sensor's range."""
+    rows, cols = np.mgrid[0:8, 0:8]
+    out = np.empty((n, 8, 8))
+    for k in range(n):
+        f = rng.uniform(0.3, 3.99) + rng.normal(0, rng.choice([0.0, 0.02, 0.3]), (8, 8))
+        for _ in range(rng.integers(0, 4)):
+            r0, c0 = rng.integers(0, 8, 2)
+            r1, c1 = r0 + rng.integers(1, 8), c0 + rng.integers(1, 8)
+            d = rng.uniform(0.05, 3.5)
+            f[r0:r1, c0:c1] = d + rng.normal(0, rng.choice([0.0, 0.01, 0.1]), f[r0:r1, c0:c1].shape)
+        if rng.random() < 0.3:  # floor (bottom rows) or ceiling (top rows)
+            m = rng.integers(1, 4)
+            sl = slice(8 - m, 8) if rng.random() < 0.7 else slice(0, m)
+            f[sl] = rng.uniform(0.2, 1.5) + 0.05 * rng.normal(size=f[sl].shape)
+        if rng.random() < 0.25:  # a wall seen at an angle: depth linear in the column
+            h, b = rng.uniform(0.3, 2.5), rng.uniform(-1.2, 1.2)
+            ang = (3.5 - cols) * np.deg2rad(5.625)
+            f = np.minimum(f, h / np.maximum(np.cos(b + ang), 0.1)) if rng.random() < 0.5 else \
+                h / np.maximum(np.cos(b + ang), 0.1)
+        if rng.random() < 0.15:  # a uniform edge column (the wall test's first column)
+            c = rng.choice([0, 7])
+            f[:, c] = rng.uniform(0.2, 2.0) + rng.choice([0.0, 0.03]) * rng.random(8)
+        f = np.clip(f, 0.01, 3.99)
+        p_bad = rng.choice([0.0, 0.0, 0.1, 0.4, 0.8, 1.0])
+        f[rng.random((8, 8)) < p_bad] = np.nan
+        if rng.random() < 0.5:
+            f = np.round(f * 1000) / 1000
+        out[k] = f
+    return as_float32(out)
+
+
+def recorded_frames() -> np.ndarray | None:
+    """Every frame of the real VL53L5CX recordings (policy/recordings.py), shape
+    (n, 8, 8), or None when they are absent."""
+    from policy import recordings as R
+    root = R.data_root()
+    if root is None:
+        return None
+    return as_float32(np.concatenate([R.load_run(r, root).frames for r in R.list_runs(root)]))
+
+
+def frame_sets(frames: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
+    """n four-sensor frame sets (n, 4, 8, 8) drawn from single-sensor frames
+    (the recordings hold one sensor: each set takes four frames of random times)."""
+    return frames[rng.integers(0, len(frames), (n, 4))]
+
+
+def poc_storage() -> np.ndarray | None:
+    """PoCStorage.csv of the thesis's flight logs (the Python controller's
+    smoothed 32-segment PoC arrays, -1 blind), shape (n, 32), or None."""
+    d = thesis_logs_dir()
+    if d is None:
+        return None
+    return np.loadtxt(d / "PoCStorage.csv", delimiter=",", skiprows=1)[:, 1:]
+
+
+def _blob_frame(rng, d: float, size: int, background: float | None) -> np.ndarray:
+    """An (8, 8) frame: a size x size blob at distance d over a background
+    (None: invalid zones)."""
+    f = np.full((8, 8), np.nan if background is None else background)
+    if background is not None:
+        f = f + rng.normal(0, 0.01, (8, 8))
+    if size > 0:
+        r, c = rng.integers(0, 9 - size, 2)
+        f[r:r + size, c:c + size] = d + rng.normal(0, 0.005, (size, size))
+    return f
+
+
+def random_sequences(rng: np.random.Generator, n_frames: int) -> list[np.ndarray]:
+    """Sequences of four-sensor frame sets (each (L, 4, 8, 8)) for the detector:
+    per sensor a static, a drifting or a walking object (0-3 m/s at 15 Hz), an
+    object that flickers out (gated away: too small, floor, or nothing), or two
+    objects at different distances taking turns; at least n_frames sets."""
+    out, total = [], 0
+    while total < n_frames:
+        length = int(rng.integers(20, 90))
+        seq = np.empty((length, 4, 8, 8))
+        for s in range(4):
+            kind = rng.integers(0, 5)
+            d = rng.uniform(0.3, 2.8)
+            v = rng.uniform(0.0, 3.0) / 15 * rng.choice([-1, 1])
+            size = int(rng.integers(3, 7))
+            bg = None if rng.random() < 0.4 else rng.uniform(3.2, 3.99)
+            p_gone = rng.choice([0.0, 0.05, 0.3]) if kind != 0 else 0.0
+            d2 = d + rng.uniform(0.3, 1.5)
+            for t in range(length):
+                if kind == 1:  # walking, bouncing inside the range
+                    d += v
+                    if not 0.2 < d < 2.95:
+                        v, d = -v, float(np.clip(d, 0.2, 2.95))
+                elif kind == 2:  # drifting slowly with noise
+                    d = float(np.clip(d + rng.normal(0, 0.03), 0.2, 2.95))
+                elif kind == 3:  # two objects taking turns
+                    d, d2 = (d2, d) if rng.random() < 0.3 else (d, d2)
+                if rng.random() < p_gone:
+                    seq[t, s] = _blob_frame(rng, d, int(rng.choice([0, 2])), bg)
+                else:
+                    seq[t, s] = _blob_frame(rng, min(d, 2.95), size, bg)
+            if kind == 4:  # a sensor without objects: background or nothing
+                seq[:, s] = rng.uniform(3.0, 3.99) if rng.random() < 0.5 else np.nan
+        seq = np.clip(seq, 0.01, 3.99)
+        if rng.random() < 0.5:
+            seq = np.round(seq * 1000) / 1000
+        out.append(as_float32(seq))
+        total += length
+    return out
+
+
+#: Segments the app's histogram never fills (avoidance.c fill_sensor_data with
+#: 11-degree sectors): they stay -1.
+C_BLIND = (3, 4, 5, 11, 12, 13, 19, 20, 21, 27, 28, 29)
+
+
+def random_poc_sequences(rng: np.random.Generator, n_rows: int) -> list[np.ndarray]:
+    """Sequences of smoothed 32-segment PoC arrays (-1 on C_BLIND) for the
+    decision stage: values that wander slowly (so the regularisation's
+    memory matters), jump, sit on the thresholds of the app's rules (0.7, 0.8,
+    0.85, 0.87, 0.95, 0.98, 1) and go quiet for long stretches (the 200-frame
+    FOCUS exit); at least n_rows rows."""
+    marks = np.array([0.7, 0.8, 0.85, 0.87, 0.95, 0.98, 1.0])
+    out, total = [], 0
+    while total < n_rows:
+        length = int(rng.integers(20, 600))
+        x = rng.uniform(0, 1, 32)
+        level = rng.uniform(0.3, 1.0)
+        mode = 0  # 0 free, 1 quiet (nothing above 0.8), 2 crowded (nothing below 0.98)
+        rows = np.empty((length, 32))
+        for t in range(length):
+            if rng.random() < 0.05:
+                level = rng.choice([rng.uniform(0, 0.8), rng.uniform(0.8, 1.0), 1.0])
+            if rng.random() < 0.01:
+                mode = int(rng.choice([0, 1, 2], p=[0.4, 0.5, 0.1]))
+            x = np.clip(x + rng.normal(0, 0.03, 32) + 0.1 * (level - x), 0, 1)
+            if rng.random() < 0.1:
+                x[rng.integers(0, 32)] = rng.uniform(0, 1)
+            row = x.copy()
+            pick = rng.random(32) < 0.05
+            row[pick] = rng.choice(marks, pick.sum())
+            if mode == 1:
+                row = np.minimum(row, rng.choice([0.8, rng.uniform(0.3, 0.8)]))
+            elif mode == 2:
+                row = np.maximum(row, rng.choice([0.98, 1.0]))
+            rows[t] = row
+        rows[:, list(C_BLIND)] = -1.0
+        out.append(rows)
+        total += length
+    return out
