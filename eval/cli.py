@@ -30,6 +30,7 @@ COMMAND_MODULES = (
     "eval.compare_cli",
     "eval.bench_cli",
     "eval.scenarios_cli",
+    "eval.recordings_cli",
 )
 
 

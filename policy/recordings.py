@@ -242,6 +242,29 @@ def list_runs(root=None) -> list[str]:
     return sorted(names, key=_run_key)
 
 
+def run_table(root=None) -> dict[str, dict[str, str]]:
+    """The recorder's own run list, ``runs.csv`` of the folder, by run name.
+
+    Parameters
+    ----------
+    root : path-like, optional
+        Recordings folder; default ``data_root()``.
+
+    Returns
+    -------
+    dict of str to dict
+        Run name -> the row's other columns (``group``, ``description``,
+        ``vicon``); empty when the folder has no ``runs.csv``. Runs listed
+        there need not be present (``list_runs`` says which are).
+    """
+    path = _root(root) / "runs.csv"
+    if not path.is_file():
+        return {}
+    with open(path, newline="") as fh:
+        return {row["run"]: {k: v for k, v in row.items() if k != "run"}
+                for row in csv.DictReader(fh) if row.get("run")}
+
+
 def _read_table(path: Path, ncols: int, header: bool = True) -> list[list[str]]:
     with open(path, newline="") as fh:
         rows = [(i, r) for i, r in enumerate(csv.reader(fh), 1) if r]

@@ -2,17 +2,21 @@
 
 Synthetic-file tests always run; tests on the real recordings skip when the
 folder (``$CATCHME_DATA`` or ``../shared/data/matrix-tof-flights``) is absent.
-The figures pinned here are those of ``python scripts/recordings_check.py``
-quoted in docs/recordings.md.
+The figures pinned here are those of ``catchme recordings check`` and
+``catchme recordings perception`` quoted in docs/recordings.md.
 """
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
+import math
+import re
 
 import numpy as np
 import pytest
 
+from eval import recordings_check as chk
+from eval import recordings_perception as perc
+from eval.cli import main as cli
+from eval.recordings_runs import parse_list, resolve
 from policy import recordings as R
 
 ROOT = R.data_root()
@@ -26,13 +30,9 @@ ATT_HEAD = "timeStamp,stateEstimate.roll,stateEstimate.pitch,stateEstimate.yaw"
 VICON_HEAD = "name,timeStamp,posx,posy,posz,qw,qx,qy,qz"
 
 
-def _check():
-    """The analysis script, imported from its path (scripts/ is no package)."""
-    path = Path(__file__).resolve().parents[1] / "scripts" / "recordings_check.py"
-    spec = importlib.util.spec_from_file_location("recordings_check", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+def _roles():
+    """The default runs per role of the real folder (taken from the folder)."""
+    return resolve(ROOT, {})
 
 
 # ------------------------------------------------------- synthetic files
@@ -191,7 +191,6 @@ def test_real_run_shapes_and_nan(name):
 def test_floor_in_bottom_rows_of_low_hover_frame():
     # A3 hovering 0.3-0.45 m high with the panel more than 2.5 m ahead
     rec = R.load_run("A3")
-    chk = _check()
     pos, _ = chk.pose_at(rec.vicon["Drone"], rec.t)
     far = rec.vicon["Surface"].pos[:, 0].mean() - pos[:, 0] > 2.5
     k = np.flatnonzero((pos[:, 2] > 0.3) & (pos[:, 2] < 0.45) & far)[0]
@@ -202,7 +201,7 @@ def test_floor_in_bottom_rows_of_low_hover_frame():
 
 @needs_data
 def test_floor_rows_statistics():
-    frac, n = _check().floor_rows()
+    frac, n = chk.floor_rows(_roles().approach)
     assert n > 500
     assert frac[6] > 0.95 and frac[7] > 0.95
     assert frac[:4].max() < 0.01
@@ -211,7 +210,7 @@ def test_floor_rows_statistics():
 @needs_data
 @pytest.mark.parametrize("run", ["R0", "R1"])
 def test_panel_side_and_sweep_direction(run):
-    d = _check().panel_columns()[run]
+    d = chk.panel_columns(_roles().rotate)[run]
     assert d["left_lo"] > 3 * d["left_hi"]  # panel left of heading -> low columns
     assert d["right_hi"] > 2 * d["right_lo"]
     assert d["slope"] < -0.05  # centroid column falls as the bearing grows (CCW)
@@ -221,7 +220,7 @@ def test_panel_side_and_sweep_direction(run):
 @needs_data
 def test_ranges_are_perpendicular_depth():
     # reported: edge-column ratio RMS depth 0.0184, slant 0.0469
-    r = _check().range_models()["ratio"]
+    r = chk.range_models(_roles().approach)["ratio"]
     assert r["rms_depth"] < 0.0184 + 0.002
     assert r["rms_slant"] > 0.0469 - 0.005
     assert r["rms_depth"] < 0.5 * r["rms_slant"]
@@ -238,20 +237,161 @@ ROTATE_FALSE_MARGIN = 1
 
 @needs_data
 def test_rotate_false_detection_rate_does_not_rise():
-    pytest.importorskip("policy.moving")
-    chk = _check()
-    rows = chk.detection_table(chk.ROTATE)
-    count, minutes, per_min = chk.pooled(rows, chk.ROTATE)
+    rotate = _roles().rotate
+    rows = chk.detection_table(rotate)
+    count, minutes, per_min = chk.pooled(rows, rotate)
     limit = (ROTATE_FALSE_REPORTED + ROTATE_FALSE_MARGIN) / minutes
     assert per_min <= limit, f"{count} false detections in {minutes:.2f} min on the Rotate runs"
 
 
 @needs_data
 def test_o16_person_is_detected():
-    pytest.importorskip("policy.moving")
-    chk = _check()
     rows = chk.detection_table(["O16"])
     o = rows["O16"]
     assert o["count"] >= 10
     inside = chk.near_in_time(o["rec"].t[o["hits"]], o["rec"].t[chk.person_frames(o["rec"])])
     assert inside.mean() > 0.5  # most detections come while the person is in view
+
+
+# ------------------------------------------------- run roles from the folder
+def _folder(tmp_path, runs, table=None):
+    """A synthetic recordings folder with the given runs (name -> Vicon text)."""
+    for name, vicon in runs.items():
+        group = {"A": "Approach", "R": "Rotate", "O": "Object"}[name[0]]
+        _write_run(tmp_path / group / name, _two_frames(), vicon=vicon)
+    if table:
+        (tmp_path / "runs.csv").write_text("run,group,description,vicon\n" + "".join(
+            f'{n},x,"{d}",Yes\n' for n, d in table.items()))
+    return tmp_path
+
+
+BOTH = "Drone,100,0,0,0.5,1,0,0,0\nSurface,100,3,0,0.3,1,0,0,0\n"
+DRONE = "Drone,100,0,0,0.5,1,0,0,0\n"
+
+
+@pytest.mark.parametrize("text, expected", [
+    (None, None), ("", []), ("A0", ["A0"]), (" A0, R1 ,,O16", ["A0", "R1", "O16"]),
+])
+def test_parse_list(text, expected):
+    assert parse_list(text) == expected
+
+
+@pytest.mark.parametrize("asked, roles, notes", [
+    ({}, {"approach": ["A1"], "rotate": ["R3"], "object": ["O2"], "person": ["O7"]},
+     [r"approach runs without Vicon Drone/Surface: A4"]),
+    ({"approach": ["A0", "A1"], "person": ["O2"]},
+     {"approach": ["A1"], "rotate": ["R3"], "object": ["O2"], "person": []},
+     [r"approach runs not in .*: A0; going on without them", r"person runs without Vicon Drone: O2"]),
+    ({"rotate": [], "object": ["O2", "O2", "O9"]},
+     {"approach": ["A1"], "rotate": [], "object": ["O2"], "person": ["O7"]},
+     [r"object runs not in .*: O9", r"approach runs without Vicon"]),
+])
+def test_roles_come_from_the_folder(tmp_path, asked, roles, notes):
+    root = _folder(tmp_path, {"A1": BOTH, "A4": DRONE, "R3": BOTH, "O2": None, "O7": DRONE},
+                   table={"O7": "a human walks in front", "O2": "chairs"})
+    runs = resolve(root, asked)
+    assert {k: runs.role(k) for k in roles} == roles
+    assert len(runs.notes) == len(notes)
+    for pattern in notes:
+        assert any(re.search(pattern, n) for n in runs.notes), (pattern, runs.notes)
+
+
+def test_no_runs_csv_means_no_person_role(tmp_path):
+    runs = resolve(_folder(tmp_path, {"O2": None, "O7": DRONE}), {})
+    assert runs.person == [] and runs.object == ["O2", "O7"]
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["recordings", "check", "--data", "{tmp}/absent"], r"catchme recordings: recordings folder .*absent not found"),
+    (["recordings", "perception", "--data", "{tmp}", "--presets", "bogus"],
+     r"--presets: unknown preset\(s\) bogus; choose from as_written, as_flown"),
+    (["recordings", "check", "--data", "{tmp}", "--approach", "A7", "--rotate", "", "--object", "",
+      "--person", ""], r"approach runs not in .*: A7.*\n.*no runs left to check"),
+])
+def test_cli_mistakes_are_one_line(tmp_path, capsys, argv, match):
+    _folder(tmp_path, {"O2": None})
+    assert cli([a.replace("{tmp}", str(tmp_path)) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert re.search(match, err), err
+    assert "Traceback" not in err
+
+
+# ---------------------------------------- the commands on a subset of the data
+SUBSET = {"Approach": ["A1", "A2"], "Rotate": ["R1"], "Object": ["O3", "O16"]}
+
+
+@pytest.fixture(scope="module")
+def subset(tmp_path_factory):
+    """A folder with some of the real runs, their files symlinked (no copies)."""
+    root = tmp_path_factory.mktemp("subset")
+    for group, names in SUBSET.items():
+        for n in names:
+            (root / group / n).mkdir(parents=True)
+            for f in (ROOT / group / n).iterdir():
+                (root / group / n / f.name).symlink_to(f)
+    (root / "runs.csv").symlink_to(ROOT / "runs.csv")
+    return root
+
+
+@needs_data
+@pytest.mark.parametrize("command, extra, expect", [
+    ("check", [], [r"== 1\. Rows", r"R1: sweep", r"Rotate pooled: \d+ false", r"O16 \(person\)"]),
+    ("validate-sensor", [], [r"## Panel zones: \d+ zones in 2 runs \(A1, A2\)", r"yaw-rate steps from rest \(R1\)",
+                             r"A person in front \(O16"]),
+    ("perception", ["--presets", "as_written"], [r"\| R1 \| rotate \|", r"\| O16 \| person \|", r"\| \*\*all\*\* \|"]),
+])
+def test_commands_run_on_a_subset_without_a0(subset, capsys, command, extra, expect):
+    code = cli(["recordings", command, "--data", str(subset), "--approach", "A0,A1,A2", *extra])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert err.strip().splitlines() == [f"catchme recordings {command}: approach runs not in {subset}: A0; "
+                                        "going on without them"]
+    for pattern in expect:
+        assert re.search(pattern, out), (pattern, out[-2000:])
+
+
+# ------------------------------------------------ perception, both presets
+@pytest.fixture(scope="module")
+def figs():
+    return perc.figures(_roles())
+
+
+@needs_data
+@pytest.mark.parametrize("preset", perc.PRESETS)
+def test_perception_figures_finite_and_counted(figs, preset):
+    runs = _roles()
+    rows = figs[preset]
+    for role in ("rotate", "object", "person"):
+        count, minutes, per_min = perc._pool(rows, runs.role(role))
+        assert minutes > 0 and math.isfinite(per_min) and count >= 0
+    for n, r in rows.items():
+        assert set(r.counts) >= {"floor_object", "floor_moving", "ceiling_low", "board_merged"}
+        for k, c in r.counts.items():
+            assert 0 <= c <= r.bases[k], (n, k)
+    assert "person_wall" in rows["O16"].counts and rows["O16"].bases["person_wall"] > 0
+    assert any(r.bases["board_merged"] > 0 for r in rows.values())
+
+
+# docs/recordings.md section 4, as_written column (catchme recordings perception):
+# false detections Rotate 7, Object 109, person run 34 (29 in view); label
+# checks over all runs: floor as object, floor as moving, obstacle as ceiling,
+# board merged with floor, close person as wall.
+AS_WRITTEN = {"rotate": 7, "object": 109, "person": 34, "in_view": 29,
+              "floor_object": 175, "floor_moving": 4, "ceiling_low": 267, "board_merged": 27, "person_wall": 14}
+
+
+@needs_data
+def test_as_written_perception_figures_are_pinned(figs):
+    runs, rows = _roles(), figs["as_written"]
+    got = {role: perc._pool(rows, runs.role(role))[0] for role in ("rotate", "object", "person")}
+    got["in_view"] = rows["O16"].person_in_view
+    for k in perc.CHECKS:
+        got[k] = sum(r.counts.get(k, 0) for r in rows.values())
+    assert got == AS_WRITTEN
+
+
+@needs_data
+def test_perception_table_lists_both_presets(figs):
+    lines = perc.tables(_roles(), figs)
+    assert any("cells: as_written / as_flown" in ln for ln in lines)
+    assert any(ln.startswith("| **Rotate pooled (all false)** |") and " / " in ln for ln in lines)

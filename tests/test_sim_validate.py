@@ -3,6 +3,7 @@ them). The fitted values are those stated in docs/simulator.md."""
 import numpy as np
 import pytest
 
+from eval.recordings_runs import resolve
 from eval.sim import validate as v
 from eval.sim.flight import RANDOMISED, FlightParams
 from eval.sim.sensor import SensorParams
@@ -15,8 +16,14 @@ needs_data = pytest.mark.skipif(
 
 
 @pytest.fixture(scope="module")
-def approach():
-    return [load_run(n) for n in v.APPROACH_RUNS]
+def runs():
+    """The runs per role, from the data folder (eval.recordings_runs)."""
+    return resolve(data_root(), {})
+
+
+@pytest.fixture(scope="module")
+def approach(runs):
+    return [load_run(n) for n in runs.approach]
 
 
 @pytest.fixture(scope="module")
@@ -47,6 +54,12 @@ def test_flight_drag_in_range_of_the_fit():
     lo, hi = RANDOMISED["drag"]
     assert lo <= F["drag"] <= hi
     assert FlightParams().drag == pytest.approx(F["drag"], abs=0.005)
+
+
+@needs_data
+def test_default_approach_runs_are_those_with_vicon(runs):
+    assert runs.approach == ["A0", "A1", "A2", "A3", "A4", "A6", "A7"]  # A5 has no Vicon file
+    assert runs.rotate == ["R0", "R1"]
 
 
 @needs_data
@@ -111,11 +124,12 @@ def test_floor_rows_known_residual(approach):
 
 
 @needs_data
-def test_person_counts_follow_the_recorded_person():
-    """O16: a person walks up to the hovering drone and away; beyond 1.5 m the
+def test_person_counts_follow_the_recorded_person(runs):
+    """O16 (the person run): a person walks up to the hovering drone and away; beyond 1.5 m the
     model's zone counts follow the recorded ones, and close up a person reads
     in nearly every zone (no near-range loss for people)."""
-    rows = v.person_counts(load_run("O16"))
+    assert runs.person == ["O16"]
+    rows = v.person_counts(load_run(runs.person[0]))
     close = rows[0]
     assert close["measured"] > 35 and close["model"] > 35
     for r in rows:
@@ -127,9 +141,9 @@ def test_person_counts_follow_the_recorded_person():
 
 
 @needs_data
-def test_yaw_steps_no_faster_than_model():
+def test_yaw_steps_no_faster_than_model(runs):
     """The pilot's yaw steps (a ramped stick) rise no faster than the model's lag."""
-    y = v.yaw_steps([load_run("R0"), load_run("R1")])
+    y = v.yaw_steps([load_run(n) for n in runs.rotate])
     assert y["steps"] >= 2
     assert y["rise_10_90_median"] == pytest.approx(0.455, abs=0.02)
     assert 0.25 < y["model_rise_10_90"] <= y["rise_10_90_median"]

@@ -1,6 +1,7 @@
 """Check the sensor and flight models against the real recordings.
 
-Sensor (Approach runs A0-A4, A6, A7, with Vicon): for every zone, the Vicon
+Sensor (the approach runs with Vicon ``Drone`` and ``Surface``; which
+runs those are comes from the data folder, ``eval.recordings_runs``): for every zone, the Vicon
 poses of the drone and the panel (``Surface``) predict what the front sensor
 should read; readings are compared zone by zone where the zone's centre ray
 meets the panel's core (clear of its edges by half a zone footprint plus
@@ -11,7 +12,8 @@ extent ``PANEL_Y`` x ``PANEL_Z`` measured from the data (docs/simulator.md).
 Flight (all runs with onboard estimates): accelerations, tilts, the tilt
 needed to hold a speed (drag), speed-step rise times.
 
-Everything here is deterministic; ``scripts/validate_sensor.py`` prints it.
+Everything here is deterministic; ``catchme recordings validate-sensor``
+(``eval.sim.validate_report``) prints it.
 """
 from __future__ import annotations
 
@@ -25,7 +27,6 @@ from eval.sim.flight import G
 from eval.sim.sensor import valid_probability, zone_directions
 from policy.recordings import quat_to_matrix
 
-APPROACH_RUNS = ("A0", "A1", "A2", "A3", "A4", "A6", "A7")  # A5: no Vicon file
 PANEL_Y = (-0.30, 0.30)  # m, panel extent across, about the Surface centroid (data)
 PANEL_Z = (0.05, 0.50)  # m, panel extent in height above the floor (data)
 EDGE_MARGIN = 0.03  # m, extra clearance from the panel's edges; choice
@@ -351,7 +352,7 @@ def model_step(v=0.75, params=None, sample_dt=None):
             "peak_acc": float(acc.max()), "overshoot": float(vs.max() / v - 1)}
 
 
-# The fit stated in docs/simulator.md (python scripts/validate_sensor.py); the
+# The fit stated in docs/simulator.md (catchme recordings validate-sensor); the
 # sensor defaults in eval.sim.sensor.SensorParams are these values, and
 # tests/test_sim_validate.py fails when either the data or the model drifts.
 FITTED = {
