@@ -1,0 +1,219 @@
+"""The PoC histogram, every reading of it: column statistics, column PoC,
+polar segments and smoothing, selected by :class:`HeuristicSettings`.
+
+With the prose reading's settings (the defaults) each stage calls the
+functions of :mod:`policy.avoidance` unchanged, so ``as_written`` is bit for
+bit what it was; the C app's and the Python controller's rules (issue 11,
+docs/perception.md audit table) are the other branches. Shapes: a frame set
+is (4, 8, 8) (sensor front/left/back/right, row, column; NaN invalid), the
+per-column arrays are (4, 8), the polar arrays (32,).
+"""
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import numpy as np
+
+from policy import avoidance as av
+from policy.frames import N_SENSORS
+from policy.settings import HeuristicSettings, SegmentCombine, SmoothingKind
+
+N_SEGMENTS = av.N_SEGMENTS
+SENSOR_DEG = (0, 90, 180, 270)  # front, left, back, right (policy.frames order)
+# c-app/avoidance.c fill_sensor_data walks the sensors right, back, left, front
+# and the columns 0..7; only the order within one segment matters (running mean).
+C_SENSOR_ORDER = (3, 2, 1, 0)
+
+
+class Histogram(NamedTuple):
+    """All intermediate arrays of one frame set's PoC histogram.
+
+    column_min, column_mean : (4, 8) float, NaN where the column has no valid zone
+    column_valid : (4, 8) int, number of valid zones per column
+    column_poc : (4, 8) float
+    segments : (32,) float, raw polar PoC, ``blind_poc`` where blind
+    smoothed : (32,) float, smoothed polar PoC, ``blind_poc`` where blind
+    free_distance : (32,) float, nearest column minimum per segment (inf: seen,
+        nothing in range; NaN: blind)
+    blind : (32,) bool, segments no column maps to (and, with the Python
+        controller's smoothing, segments whose window held only zeros)
+    """
+
+    column_min: np.ndarray
+    column_mean: np.ndarray
+    column_valid: np.ndarray
+    column_poc: np.ndarray
+    segments: np.ndarray
+    smoothed: np.ndarray
+    free_distance: np.ndarray
+    blind: np.ndarray
+
+
+@functools.lru_cache(maxsize=16)
+def _segment_map(angles_deg: tuple | None, integer_width: bool) -> tuple[np.ndarray, np.ndarray]:
+    if angles_deg is None and not integer_width:
+        return av.COLUMN_SEGMENT, av.BLIND
+    if angles_deg is None:
+        angles_deg = tuple((3.5 - np.arange(8)) * 5.625)
+    width = 11.0 if integer_width else 11.25
+    seg = np.empty((N_SENSORS, 8), dtype=int)
+    for s in range(N_SENSORS):
+        for j, a in enumerate(angles_deg):
+            ang = (SENSOR_DEG[s] + a) % 360.0  # C: +360 if negative, then % 360
+            seg[s, j] = min(int(ang // width), N_SEGMENTS - 1)  # C: clamp to NR_OF_AREAS-1
+    blind = np.ones(N_SEGMENTS, dtype=bool)
+    blind[seg.ravel()] = False
+    seg.setflags(write=False)
+    blind.setflags(write=False)
+    return seg, blind
+
+
+def segment_map(settings: HeuristicSettings) -> tuple[np.ndarray, np.ndarray]:
+    """Segment of each column, shape (4, 8) int, and the blind mask, shape (32,) bool.
+
+    The prose geometry is :data:`policy.avoidance.COLUMN_SEGMENT`; with
+    ``column_angles_deg`` a column at body angle ``a`` (deg, wrapped to
+    [0, 360)) lies in segment ``min(floor(a / w), 31)``, ``w`` 11 deg with
+    ``sector_integer_width`` (the C's integer SECTOR_ANGLE) else 11.25 deg.
+    """
+    a = settings.column_angles_deg
+    return _segment_map(None if a is None else tuple(float(x) for x in a), settings.sector_integer_width)
+
+
+def column_stats(frames: np.ndarray, settings: HeuristicSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-column min, mean (NaN if no valid zone) and valid count, each (4, 8).
+
+    ``poc_over_driver_rows`` takes "column" ``j`` from driver row ``j``
+    (``frames[s, j, :]``), as the C does; ``avoid_rows`` then selects zones
+    along that row. ``single_precision`` sums float32 distances in order in
+    float32 and divides in double, as helper.c calculate_mean_and_min.
+    """
+    zones = np.swapaxes(frames, 1, 2) if settings.poc_over_driver_rows else frames
+    if not settings.single_precision:
+        col_min, col_mean = av.column_stats(zones, settings.avoid_rows)
+        n = np.isfinite(zones[:, list(settings.avoid_rows), :]).sum(axis=1)
+        return col_min, col_mean, n
+    sub = np.asarray(zones, dtype=np.float32)[:, list(settings.avoid_rows), :]
+    valid = np.isfinite(sub)
+    n = valid.sum(axis=1)
+    # cumsum runs in order (np.sum would pair up); adding 0.0f leaves a float sum unchanged
+    total = np.cumsum(np.where(valid, sub, np.float32(0.0)), axis=1, dtype=np.float32)[:, -1, :]
+    col_min = np.where(valid, sub, np.float32(np.inf)).min(axis=1).astype(float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        col_mean = np.where(n > 0, total.astype(float) / np.maximum(n, 1), np.nan)
+    return np.where(n > 0, col_min, np.nan), col_mean, n
+
+
+def poc_curve(d, moving, settings: HeuristicSettings):
+    """PoC of distances (eq. 4.10-4.13 with the as-flown offset, closed range and cap).
+
+    ``min(1, 1 + offset - d^2/scale)`` inside the range (``|d| <= range`` with
+    ``poc_range_inclusive``, else ``<``); the offset applies to the moving
+    curve only. NaN gives 0. Broadcasts ``d`` and ``moving``.
+    """
+    if settings.poc_moving_offset == 0.0 and not settings.poc_range_inclusive:
+        return av.poc(d, moving, settings)
+    d = np.asarray(d, dtype=float)
+    moving = np.asarray(moving, dtype=bool)
+    scale = np.where(moving, settings.poc_moving_scale, settings.poc_static_scale)
+    rng = np.where(moving, settings.poc_moving_range, settings.poc_static_range)
+    offset = np.where(moving, settings.poc_moving_offset, 0.0)
+    with np.errstate(invalid="ignore"):
+        inside = np.abs(d) <= rng if settings.poc_range_inclusive else np.abs(d) < rng
+        out = np.where(inside, np.minimum(1.0 - d * d / scale + offset, 1.0), 0.0)
+    return np.where(np.isfinite(d), out, 0.0)
+
+
+def column_poc(col_min, col_mean, n_valid, moving_sensor: int | None,
+               settings: HeuristicSettings) -> np.ndarray:
+    """Column PoC ``w_min PoC(min) + w_mean PoC(mean)``, shape (4, 8); a column
+    with fewer than ``column_min_valid`` valid zones gets ``column_default_poc``."""
+    plain = (settings.poc_mean_weight is None and settings.poc_moving_offset == 0.0
+             and not settings.poc_range_inclusive)
+    if plain:
+        cp = av.column_poc(col_min, col_mean, moving_sensor, settings)
+    else:
+        moving = np.zeros((N_SENSORS, 1), dtype=bool)
+        if moving_sensor is not None:
+            moving[moving_sensor] = True
+        w = settings.poc_min_weight
+        wm = 1 - w if settings.poc_mean_weight is None else settings.poc_mean_weight
+        cp = w * poc_curve(col_min, moving, settings) + wm * poc_curve(col_mean, moving, settings)
+    if settings.column_min_valid == 1 and settings.column_default_poc == 0.0:
+        return cp  # the prose: a column without a valid zone already has PoC 0
+    return np.where(np.asarray(n_valid) < settings.column_min_valid, settings.column_default_poc, cp)
+
+
+def polar_segments(col_values, settings: HeuristicSettings, blind_value: float | None = None,
+                   reduce=np.maximum) -> np.ndarray:
+    """Place the (4, 8) column values in the (32,) polar array; blind segments
+    get ``blind_value`` (default ``settings.blind_poc``).
+
+    ``SegmentCombine.MAX`` combines columns sharing a segment with ``reduce``
+    (``np.minimum`` for distances); ``RUNNING_MEAN`` averages each new column
+    with the value so far, in the C's order (only used for PoC values).
+    """
+    seg_of, blind = segment_map(settings)
+    blind_value = settings.blind_poc if blind_value is None else blind_value
+    vals = np.asarray(col_values, dtype=float)
+    if reduce is np.maximum and settings.segment_combine is SegmentCombine.RUNNING_MEAN:
+        out = np.full(N_SEGMENTS, np.nan)
+        for s in C_SENSOR_ORDER:
+            for j in range(8):
+                k, v = seg_of[s, j], vals[s, j]
+                out[k] = v if np.isnan(out[k]) else (out[k] + v) / 2
+    else:
+        out = np.full(N_SEGMENTS, np.inf if reduce is np.minimum else -np.inf)
+        reduce.at(out, seg_of.ravel(), vals.ravel())
+    out[blind] = blind_value
+    return out
+
+
+def _window_max(x: np.ndarray, blind: np.ndarray, reach: int) -> np.ndarray:
+    """Max of the seen values of segments k-reach .. k+reach-1 (circular), per k."""
+    src = np.where(blind, -np.inf, x)
+    idx = (np.arange(N_SEGMENTS)[None, :] + np.arange(-reach, reach)[:, None]) % N_SEGMENTS
+    return src[idx].max(axis=0)
+
+
+def smooth(segments, blind, settings: HeuristicSettings) -> tuple[np.ndarray, np.ndarray]:
+    """Smooth the (32,) polar array; returns (smoothed (32,), blind (32,)).
+
+    ``MEAN_WITH_MAX``: :func:`policy.avoidance.smooth` with
+    ``smoothing_window``. ``C_APP``: ``(x + 2 max(0, m))/3`` with ``m`` the
+    maximum of the unsmoothed seen segments k-reach .. k+reach-1
+    (c-app/avoidance.c smooth_array with helper.c maximum, which starts at 0
+    and so skips the -1 of blind segments). ``PYTHON_CONTROLLER``
+    (basicAvoidance.py smoothArray): the same, but a seen segment whose
+    window's seen values are all 0 becomes blind. Blind segments keep their
+    value (``blind_poc``).
+    """
+    x = np.asarray(segments, dtype=float)
+    blind = np.asarray(blind, dtype=bool)
+    kind = settings.smoothing_kind
+    if kind is SmoothingKind.MEAN_WITH_MAX:
+        out = av.smooth(x, settings.smoothing_window, None if settings.blind_in_smoothing else blind)
+        return out, blind
+    m = _window_max(x, blind, settings.smoothing_reach)
+    out = np.where(blind, x, (x + 2 * np.maximum(m, 0.0)) / 3)
+    if kind is SmoothingKind.PYTHON_CONTROLLER:
+        empty = ~blind & (m <= 0.0)  # the window's seen values sum to 0 (PoC >= 0)
+        blind = blind | empty
+        out = np.where(empty, settings.blind_poc, out)
+    return out, blind
+
+
+def histogram(frames: np.ndarray, moving_sensor: int | None, settings: HeuristicSettings) -> Histogram:
+    """The whole PoC histogram of one sanitised (4, 8, 8) frame set.
+
+    ``moving_sensor`` (0-3 or None) selects the moving-object curve for that
+    sensor's columns.
+    """
+    col_min, col_mean, n = column_stats(frames, settings)
+    cpoc = column_poc(col_min, col_mean, n, moving_sensor, settings)
+    _, blind = segment_map(settings)
+    segments = polar_segments(cpoc, settings)
+    smoothed, blind_out = smooth(segments, blind, settings)
+    free = polar_segments(np.where(np.isfinite(col_min), col_min, np.inf), settings, np.nan, np.minimum)
+    return Histogram(col_min, col_mean, n, cpoc, segments, smoothed, free, blind_out)
