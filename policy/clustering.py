@@ -5,6 +5,12 @@ One cluster per sensor: a flood fill from the closest valid zone over
 component (4-connectivity) of that predicate's mask containing the seed; it is
 grown here on a 64-bit mask (one bit a zone), which needs no recursion and at
 most 64 cheap integer steps.
+
+The C app's reading (``c-app/objects.c``; settings ``cluster_row_wrap``,
+``cluster_invalid_distance``, ``cluster_seed_cap``, ``single_precision``,
+``object_size_min/max``, ``center_rule``, ``angled_wall_test``) is
+:func:`cluster_c` and the same ``cluster_features_all``; docs/perception.md
+has the audit table.
 """
 from __future__ import annotations
 
@@ -12,8 +18,9 @@ import enum
 from dataclasses import dataclass
 
 import numpy as np
+from policy import edge_wall
 from policy.frames import COLUMN_ANGLES, N_COLS, N_ROWS, ZONE_ANGLE
-from policy.settings import HeuristicSettings
+from policy.settings import AngledWallTest, CenterRule, HeuristicSettings
 
 _ALL = (1 << 64) - 1
 _NOT_COL0 = sum(1 << (8 * r + c) for r in range(8) for c in range(1, 8))  # may receive a left shift
@@ -31,6 +38,7 @@ class Label(enum.Enum):
     CEILING = "ceiling"
     WALL = "wall"  # more than wall_fraction of the zones
     ANGLED_WALL = "angled_wall"  # eq. 4.5-4.7 predicts the third column
+    SMALL = "small"  # fewer than object_size_min zones (noise)
 
 
 def cluster(frame, margin: float = _DEFAULT.cluster_margin) -> np.ndarray:
@@ -72,8 +80,71 @@ def _cluster_bits(flat: np.ndarray, margin: float):
     return out, seeds, closest
 
 
-def _grow(allowed: int, grown: int) -> int:
-    """4-connected flood fill on a 64-bit mask (bit 8 r + c is zone (r, c))."""
+def _c_setting(s: HeuristicSettings) -> bool:
+    """Whether the clustering follows the C app (any of its settings is on)."""
+    return (s.cluster_row_wrap or s.cluster_invalid_distance is not None
+            or s.cluster_seed_cap is not None or s.single_precision)
+
+
+def cluster_c(flat, s: HeuristicSettings):
+    """The C's label_nearest_object on n frames at once.
+
+    Parameters
+    ----------
+    flat : numpy.ndarray, shape (n, 64)
+        Distances (m), NaN invalid, driver order (zone 8 r + c).
+    s : HeuristicSettings
+        ``cluster_margin``, ``cluster_row_wrap``, ``cluster_invalid_distance``,
+        ``cluster_seed_cap``, ``single_precision``.
+
+    Returns
+    -------
+    bits : list of int
+        The cluster of each frame as a 64-bit mask (0: empty).
+    seeds : numpy.ndarray of int, shape (n,)
+        The seed zone (C: ``closestPixel``; 32 when nothing is under the cap).
+    closest : numpy.ndarray, shape (n,)
+        The seed's distance (C: ``ObjectDistance``; the cap when nothing is under it).
+    values : numpy.ndarray, shape (n, 64)
+        The values the fill compared: invalid zones at ``cluster_invalid_distance``
+        (inf when None, so they never join).
+    """
+    flat = np.asarray(flat, dtype=float)
+    valid = np.isfinite(flat) & (flat > 0)
+    fill = np.inf if s.cluster_invalid_distance is None else s.cluster_invalid_distance
+    values = np.where(valid, flat, fill)
+    typ = np.float32 if s.single_precision else np.float64
+    v = values.astype(typ)
+    cap = np.inf if s.cluster_seed_cap is None else s.cluster_seed_cap
+    cand = np.where(valid & (v < typ(cap)), v, np.inf)
+    seeds = cand.argmin(axis=1)
+    closest = cand[np.arange(len(cand)), seeds]
+    none = ~np.isfinite(closest)
+    if s.cluster_seed_cap is not None:  # helper.c minimum: argmin starts at 32, min at the cap
+        seeds = np.where(none, 32, seeds)
+        closest = np.where(none, typ(cap), closest)
+    allowed = v < (closest.astype(typ) + typ(s.cluster_margin))[:, None]
+    packed = np.packbits(allowed, axis=1, bitorder="little")
+    bits = []
+    for k in range(len(v)):
+        seed = (1 << int(seeds[k])) & int.from_bytes(packed[k].tobytes(), "little")
+        if not np.isfinite(closest[k]) or seed == 0:
+            bits.append(0)
+            continue
+        bits.append(_grow(int.from_bytes(packed[k].tobytes(), "little"), seed, s.cluster_row_wrap))
+    return bits, seeds, closest.astype(float), values
+
+
+def _grow(allowed: int, grown: int, wrap: bool = False) -> int:
+    """4-connected flood fill on a 64-bit mask (bit 8 r + c is zone (r, c)).
+    ``wrap``: index +-1 crosses row ends, as the C's recursion does."""
+    if wrap:
+        while True:
+            nxt = grown | (((grown << 1) & _ALL) | (grown >> 1)
+                           | ((grown << N_COLS) & _ALL) | (grown >> N_COLS)) & allowed
+            if nxt == grown:
+                return grown
+            grown = nxt
     while True:
         nxt = grown | (((grown << 1) & _NOT_COL0) | ((grown >> 1) & _NOT_COL7)
                        | ((grown << N_COLS) & _ALL) | (grown >> N_COLS)) & allowed
@@ -103,6 +174,66 @@ def _span_center(counts: list[int], min_zones: int) -> int:
     if not idx:  # a thin cluster: fall back to any zone (the thesis is silent)
         idx = [i for i, n in enumerate(counts) if n > 0]
     return outer_center(idx[0], idx[-1])
+
+
+def first_run_center(counts, min_zones: int) -> int:
+    """The C's getCenter (``c-app/objects.c``), also the Python controller's
+    getCenterCol (``python-controller/focus.py``): the first contiguous run of
+    columns (rows) with at least ``min_zones`` zones bounds the centre, rounded
+    outward; with no such column the span is 0..7 (centre 3).
+
+    Parameters
+    ----------
+    counts : sequence of int, length 8
+        Cluster zones per column (or row).
+    """
+    lo, hi, started = 0, len(counts) - 1, False
+    for i, n in enumerate(counts):
+        if n >= min_zones and not started:
+            lo, started = i, True
+        elif n < min_zones and started:
+            hi = i - 1
+            break
+    return outer_center(lo, hi)
+
+
+def center_index(counts, settings: HeuristicSettings = _DEFAULT) -> int:
+    """Centre column (row) of a cluster from its per-column (per-row) zone
+    counts, shape (8,), by ``settings.center_rule``."""
+    counts = [int(n) for n in counts]
+    if settings.center_rule is CenterRule.FIRST_RUN:
+        return first_run_center(counts, settings.center_min_zones)
+    return _span_center(counts, settings.center_min_zones)
+
+
+def label_of(size: int, center_row: int, frame, seed: tuple[int, int],
+             settings: HeuristicSettings = _DEFAULT) -> "Label":
+    """Gate a cluster: size, centre row (floor/ceiling), then the angled-wall test.
+
+    Parameters
+    ----------
+    size : int
+        Zones in the cluster.
+    center_row : int
+    frame : numpy.ndarray, shape (8, 8)
+        The sensor's distances (m), NaN invalid (the wall tests read it).
+    seed : (int, int)
+        Row and column of the closest zone.
+    """
+    s = settings
+    if size < s.object_size_min:
+        return Label.SMALL
+    if size > s.object_size_max or size > s.wall_fraction * N_ROWS * N_COLS:
+        return Label.WALL
+    if center_row == N_ROWS - 1:
+        return Label.FLOOR
+    if center_row == 0:
+        return Label.CEILING
+    if s.angled_wall_test is AngledWallTest.EDGE_COLUMNS:
+        wall = edge_wall.edge_columns_wall(frame, seed[1], s)
+    else:
+        wall = is_angled_wall(frame, seed, s)
+    return Label.ANGLED_WALL if wall else Label.OBJECT
 
 
 def approach_angle(d1, d2, a):
@@ -196,28 +327,22 @@ def cluster_features_all(frames: np.ndarray, settings: HeuristicSettings = _DEFA
     """``cluster_features`` of every sensor of a frame set (n, 8, 8) at once."""
     d = np.asarray(frames, dtype=float)
     flat = d.reshape(len(d), N_ROWS * N_COLS)
-    bits, seeds, closest = _cluster_bits(flat, settings.cluster_margin)
+    if _c_setting(settings):
+        bits, seeds, closest, values = cluster_c(flat, settings)
+    else:
+        (bits, seeds, closest), values = _cluster_bits(flat, settings.cluster_margin), flat
     out: list[ClusterFeatures | None] = []
     for k, b in enumerate(bits):
         if b == 0:
             out.append(None)
             continue
         size = b.bit_count()
-        col = _span_center([(b & m).bit_count() for m in _COL_BITS], settings.center_min_zones)
-        row = _span_center([(b & m).bit_count() for m in _ROW_BITS], settings.center_min_zones)
+        col = center_index([(b & m).bit_count() for m in _COL_BITS], settings)
+        row = center_index([(b & m).bit_count() for m in _ROW_BITS], settings)
         seed = divmod(int(seeds[k]), N_COLS)
-        if size > settings.wall_fraction * N_ROWS * N_COLS:
-            label = Label.WALL
-        elif row == N_ROWS - 1:
-            label = Label.FLOOR
-        elif row == 0:
-            label = Label.CEILING
-        elif is_angled_wall(d[k], seed, settings):
-            label = Label.ANGLED_WALL
-        else:
-            label = Label.OBJECT
+        label = label_of(size, row, d[k], seed, settings)
         mask = _from_bits(b)
-        mean = float(flat[k][mask].mean())
+        mean = float(values[k][mask].mean())  # C: invalid zones in it count at their fill value
         out.append(ClusterFeatures(mask.reshape(N_ROWS, N_COLS), size, col, row, float(closest[k]),
                                    mean, seed, label))
     return out

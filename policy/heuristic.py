@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 
-from policy import avoidance as av
+from policy.decision import Decider, Decision
 from policy.focus import FocusPID, focus_error
 from policy.inputs import InputGuard
 from policy.perception import Perceiver
-from policy.settings import HeuristicSettings
+from policy.settings import FocusExit, HeuristicSettings
 from policy.types import Command, Perception, State, Variant
 
 FRAME_PERIOD = 1.0 / 15.0  # VL53L5CX at 8x8: 15 Hz
@@ -41,15 +41,16 @@ class HeuristicPolicy:
         self.perceiver = Perceiver(self.settings, detect=self.variant is not Variant.AVOID_ONLY)
         self.focus = FocusPID(self.settings)
         self.inputs = InputGuard(FRAME_PERIOD)
+        self.decider = Decider(self.settings)
         self.reset()
 
     def reset(self) -> None:
         self.perceiver.reset()
         self.focus.reset()
         self.inputs.reset()
-        self._segment: int | None = None
+        self.decider.reset()
         self.perception: Perception | None = None
-        self.decision: av.Decision | None = None
+        self.decision: Decision | None = None
         self.command = Command()
 
     @property
@@ -61,14 +62,17 @@ class HeuristicPolicy:
         if v is Variant.AVOID_ONLY:
             return 0.0
         if self.state is State.SEARCH:
-            self.focus.reset()
+            if not s.focus_pid_persists:  # the C never resets its PID (a bug, kept as a setting)
+                self.focus.reset()
             return s.search_yaw_rate
         if v is Variant.SEARCH_ONLY:
             return 0.0
+        if self.perceiver.just_detected:  # c-app/mapping.c: yaw_rate = 0 on detection
+            self.focus.output = 0.0
         feat = self.perceiver.focus_features
         if feat is None:  # lost for now: keep turning the way the object went
             return self.focus.output
-        return self.focus.update(focus_error(feat.center_col, s), self.inputs.t)
+        return self.focus.update(focus_error(feat.center_col, s), self.inputs.t, feat.center_col)
 
     def _avoid(self) -> bool:
         v = self.variant
@@ -100,13 +104,20 @@ class HeuristicPolicy:
         p = self.perceiver.update(frames, yaw, t)
         yaw_rate = self._yaw_rate(p)
         vx = vy = 0.0
-        if self._avoid():
-            d = av.decide(p.smoothed, self._segment, s)
-            self._segment = d.segment
+        avoid = self._avoid()
+        # FocusExit.QUIET_FRAMES: the decision ends FOCUS, so it runs in FOCUS
+        # in every variant (the C runs avoidance in FOCUS always); only the
+        # variants that translate fly its velocity.
+        quiet_exit = s.focus_exit is FocusExit.QUIET_FRAMES and self.state is State.FOCUS
+        if avoid or quiet_exit:
+            d = self.decider.step(p.smoothed, p.blind)
             self.decision = d
-            vx, vy = av.escape_velocity(d.segment, s.escape_speed)
+            if avoid:
+                vx, vy = d.vx, d.vy
+            self.perceiver.end_frame(d.avoiding)
         else:
-            self._segment, self.decision = None, None
+            self.decider.idle()
+            self.decision = None
         speed = math.hypot(vx, vy)
         if speed > s.max_speed:
             vx, vy = vx * s.max_speed / speed, vy * s.max_speed / speed

@@ -10,27 +10,36 @@ import math
 
 import numpy as np
 
-from policy import avoidance as av
+from policy import poc_histogram as ph
 from policy.clustering import ClusterFeatures, cluster_features_all
+from policy.detector import RangeQueueDetector
 from policy.frames import sanitize
 from policy.moving import MovingObjectDetector, object_bearing, world_position
-from policy.settings import HeuristicSettings
+from policy.settings import DetectorKind, FocusExit, HeuristicSettings
 from policy.types import Perception, State, TrackedObject
 
 
 def histogram(frames: np.ndarray, moving_sensor: int | None, settings: HeuristicSettings):
-    """Column stats, column PoC, raw and smoothed polar arrays, free distance."""
-    col_min, col_mean = av.column_stats(frames, settings.avoid_rows)
-    cpoc = av.column_poc(col_min, col_mean, moving_sensor, settings)
-    segments = av.polar_segments(cpoc, settings.blind_poc)
-    smoothed = av.smooth(segments, settings.smoothing_window,
-                         None if settings.blind_in_smoothing else av.BLIND)
-    free = av.polar_segments(np.where(np.isfinite(col_min), col_min, np.inf), np.nan, np.minimum)
-    return col_min, col_mean, cpoc, segments, smoothed, free
+    """Column stats, column PoC, raw and smoothed polar arrays, free distance
+    (:func:`policy.poc_histogram.histogram` has them all, the blind mask included)."""
+    h = ph.histogram(frames, moving_sensor, settings)
+    return h.column_min, h.column_mean, h.column_poc, h.segments, h.smoothed, h.free_distance
+
+
+def make_detector(settings: HeuristicSettings):
+    """The moving-object detector ``settings.detector_kind`` names."""
+    if settings.detector_kind is DetectorKind.RANGE_QUEUE:
+        return RangeQueueDetector(settings)
+    return MovingObjectDetector(settings)
 
 
 class Perceiver:
     """SEARCH/FOCUS tracking over frame sets (thesis Figure 4.1).
+
+    With ``focus_exit = LOST_FRAMES`` FOCUS ends here, after ``lost_frames``
+    frames without the object. With ``QUIET_FRAMES`` (the C app) it ends on the
+    decision stage's word: the caller reports each FOCUS frame's decision with
+    :meth:`end_frame`.
 
     Parameters
     ----------
@@ -44,7 +53,7 @@ class Perceiver:
     def __init__(self, settings: HeuristicSettings | None = None, detect: bool = True):
         self.settings = settings or HeuristicSettings()
         self.detect = detect
-        self.detector = MovingObjectDetector(self.settings)
+        self.detector = make_detector(self.settings)
         self.reset()
 
     def reset(self) -> None:
@@ -52,6 +61,7 @@ class Perceiver:
         self.state = State.SEARCH
         self.moving_sensor: int | None = None
         self.lost = 0
+        self.quiet = 0  # FocusExit.QUIET_FRAMES: quiet FOCUS frames so far
         self.just_detected = False
         self._last_pos: np.ndarray | None = None  # world frame, for the velocity
         self._last_t: float | None = None
@@ -61,12 +71,12 @@ class Perceiver:
     def _track(self, feat: ClusterFeatures | None, yaw: float, t: float) -> TrackedObject | None:
         s = self.settings
         ok = (feat is not None and feat.is_object
-              and (not math.isfinite(self._last_distance)
+              and (not s.focus_gated or not math.isfinite(self._last_distance)
                    or abs(feat.min_distance - self._last_distance) <= s.focus_gate))
         if not ok:
             self.lost += 1
             self.focus_features = None
-            if self.lost >= s.lost_frames:
+            if s.focus_exit is FocusExit.LOST_FRAMES and self.lost >= s.lost_frames:
                 self.state, self.moving_sensor = State.SEARCH, None
                 self._last_pos, self._last_distance = None, math.nan
             return None
@@ -95,12 +105,29 @@ class Perceiver:
             if self.state is State.SEARCH:
                 sensor = self.detector.update(f, yaw, t, feats)
                 if sensor is not None:
-                    self.state, self.moving_sensor, self.lost = State.FOCUS, sensor, 0
+                    self.state, self.moving_sensor, self.lost, self.quiet = State.FOCUS, sensor, 0, 0
                     self.just_detected = True
                     self.detector.reset()
                     self._last_distance = math.nan
                     self._last_pos = None
             if self.state is State.FOCUS:
                 tracked = self._track(feats[self.moving_sensor], yaw, t)
-        col_min, col_mean, cpoc, seg, smoothed, free = histogram(f, self.moving_sensor, s)
-        return Perception(f, col_min, col_mean, cpoc, seg, smoothed, free, av.BLIND, tracked)
+        h = ph.histogram(f, self.moving_sensor, s)
+        return Perception(f, h.column_min, h.column_mean, h.column_poc, h.segments, h.smoothed,
+                          h.free_distance, h.blind, tracked)
+
+    def end_frame(self, avoiding: bool) -> None:
+        """Report a frame's decision (``Decision.avoiding``); with
+        ``focus_exit = QUIET_FRAMES`` in FOCUS, a quiet frame after
+        ``focus_quiet_frames`` earlier ones returns to SEARCH (c-app/avoidance.c
+        closest_area_avoidance: AbortCounter, never reset by avoiding frames).
+        A no-op otherwise."""
+        s = self.settings
+        if s.focus_exit is not FocusExit.QUIET_FRAMES or self.state is not State.FOCUS or avoiding:
+            return
+        if self.quiet >= s.focus_quiet_frames:
+            self.state, self.moving_sensor, self.quiet = State.SEARCH, None, 0
+            self._last_pos, self._last_distance = None, math.nan
+            self.focus_features = None
+        else:
+            self.quiet += 1

@@ -9,6 +9,7 @@ from hypothesis.extra.numpy import arrays
 from policy import HeuristicPolicy, HeuristicSettings, Variant, sanitize
 
 S = HeuristicSettings()
+PRESETS = {"as_written": HeuristicSettings.as_written(), "as_flown": HeuristicSettings.as_flown()}
 zone = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True, width=64),
     st.sampled_from([np.nan, -1.0, 0.0, 1e300, -1e300, np.inf, -np.inf]),
@@ -18,31 +19,51 @@ frame_sets = arrays(np.float64, (4, 8, 8), elements=zone)
 times = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(0, 1e6))
 
 
-def assert_bounded(cmd):
+def assert_bounded(cmd, s=S):
     assert all(math.isfinite(x) for x in (cmd.vx, cmd.vy, cmd.yaw_rate))
-    assert math.hypot(cmd.vx, cmd.vy) <= S.max_speed + 1e-12
-    assert abs(cmd.yaw_rate) <= S.max_yaw_rate + 1e-12
+    assert math.hypot(cmd.vx, cmd.vy) <= s.max_speed + 1e-12
+    assert abs(cmd.yaw_rate) <= s.max_yaw_rate + 1e-12
 
 
+@pytest.mark.parametrize("preset", PRESETS)
 @pytest.mark.parametrize("variant", list(Variant))
 @hsettings(max_examples=60, deadline=None)
 @given(seq=st.lists(st.tuples(frame_sets, times, times), min_size=1, max_size=6))
-def test_any_frames_give_bounded_command(variant, seq):
-    pol = HeuristicPolicy(variant=variant)
+def test_any_frames_give_bounded_command(preset, variant, seq):
+    s = PRESETS[preset]
+    pol = HeuristicPolicy(s, variant=variant)
     for frames, yaw, t in seq:
-        assert_bounded(pol.step(frames, yaw, t))
+        assert_bounded(pol.step(frames, yaw, t), s)
 
 
+@pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.parametrize("variant", list(Variant))
+@hsettings(max_examples=30, deadline=None)
+@given(near=st.lists(st.tuples(st.floats(0.05, 4.0), st.integers(0, 3)), min_size=1, max_size=40))
+def test_valid_frame_sequences_give_bounded_command(preset, variant, near):
+    # Long runs of plausible frames reach the states random garbage does not
+    # (FOCUS, a full 20-entry range queue, the PID's later steps).
+    s = PRESETS[preset]
+    pol = HeuristicPolicy(s, variant=variant)
+    base = np.full((4, 8, 8), 3.5)
+    for k, (d, sensor) in enumerate(near):
+        f = base.copy()
+        f[sensor, 2:6, 2 + k % 5:4 + k % 5] = d
+        assert_bounded(pol.step(f, 0.1 * k, k / 15), s)
+
+
+@pytest.mark.parametrize("preset", PRESETS)
 @pytest.mark.parametrize("variant", list(Variant))
 @pytest.mark.parametrize("frames", [
     None, [], "garbage", np.zeros((4, 8)), np.full((4, 8, 8), np.nan), np.full((4, 8, 8), -1.0),
     np.full((4, 8, 8), np.inf), np.full((4, 8, 8), 1e9), np.zeros((4, 8, 8)), np.full((4, 8, 8), 0.01),
     [[["a"] * 8] * 8] * 4,
 ])
-def test_malformed_frames(variant, frames):
-    pol = HeuristicPolicy(variant=variant)
+def test_malformed_frames(preset, variant, frames):
+    s = PRESETS[preset]
+    pol = HeuristicPolicy(s, variant=variant)
     for k in range(20):
-        assert_bounded(pol.step(frames, 0.1 * k, k / 15))
+        assert_bounded(pol.step(frames, 0.1 * k, k / 15), s)
 
 
 def test_sanitize_makes_invalid_nan():
