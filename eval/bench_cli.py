@@ -33,6 +33,8 @@ def register(subparsers):
     b.add_argument("--steps", type=positive_int, default=2000, help="frames of the scene (default 2000)")
     b.add_argument("--repeats", type=positive_int, default=5, help="passes over the scene (default 5)")
     b.add_argument("--variant", default="full", choices=("full", "search", "focus", "avoid"))
+    b.add_argument("--preset", default="as_written", choices=("as_written", "as_flown"),
+                   help="HeuristicSettings preset: the prose reading (default) or the C app as flown")
     b.set_defaults(func=_policy)
 
     b = sub.add_parser("mpc", help="the MPC's OSQP solve per step: median, p99, max (ms)",
@@ -147,18 +149,21 @@ def _policy(args) -> int:
 
     import numpy as np
 
-    from policy import HeuristicPolicy
+    from policy import HeuristicPolicy, HeuristicSettings, State
 
     frames, yaws = _policy_scene(args.steps)
-    per_step = []
+    settings = getattr(HeuristicSettings, args.preset)()
+    per_step, focus = [], 0
     for _ in range(args.repeats):
-        pol = HeuristicPolicy(variant=args.variant)
+        pol = HeuristicPolicy(settings, variant=args.variant)
         for k, (f, y) in enumerate(zip(frames, yaws)):
             t0 = time.perf_counter()
             pol.step(f, y, k / 15)
             per_step.append(time.perf_counter() - t0)
+            focus += pol.state is State.FOCUS
     us = np.array(per_step) * 1e6
-    return _finish(args, {"variant": args.variant, "steps": len(us), "repeats": args.repeats,
+    return _finish(args, {"variant": args.variant, "preset": args.preset, "steps": len(us),
+                          "repeats": args.repeats, "focus_fraction": round(focus / len(us), 3),
                           "median_us": round(float(np.median(us)), 1),
                           "p99_us": round(float(np.percentile(us, 99)), 1)})
 
