@@ -293,6 +293,7 @@ def test_pocstorage_to_velocity():
     assert poc.shape == (8282, 32) and vel.shape == (8282, 2)
     match = np.all(np.abs(replay(poc, PYCTL) - vel) <= 1e-12, axis=1)
     bad = np.flatnonzero(~match)
+    print(f"PoCStorage -> Velocity: {match.sum()} of {match.size} rows match; differing rows: {bad.tolist()}")
     assert match.mean() >= 0.999, f"{match.mean():.4%} match; first rows that differ: {bad[:10]}"
 
 
@@ -313,3 +314,58 @@ def test_fixture_tells_the_rules_apart(kw):
     poc, vel = load_logs()
     match = np.all(np.abs(replay(poc, HeuristicSettings.as_python_controller(**kw)) - vel) <= 1e-12, axis=1)
     assert match.mean() < 0.95
+
+
+# --- numbers quoted in docs/perception.md ("How the as-flown decision behaves") ---------
+
+def front_wall(d, settings, moving):
+    """Decision for a flat target at ``d`` filling the front sensor, nothing else
+    in range (other sensors: no target), fresh regularisation memory."""
+    f = np.full((4, 8, 8), np.nan)
+    f[0] = d
+    h = ph.histogram(f, 0 if moving else None, settings)
+    return dec.decide(h.smoothed, h.blind, dec.initial_state(settings), settings)[0]
+
+
+def activation_distance(settings, moving):
+    lo, hi = 0.05, 3.9
+    for _ in range(50):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if front_wall(mid, settings, moving).avoiding else (lo, mid)
+    return lo
+
+
+@pytest.mark.parametrize("settings, moving, metres", [
+    (FLOWN, False, math.sqrt(0.8)), (FLOWN, True, 1.5),  # 1 - d^2/4 > 0.8; 1.05 - 0.111111 d^2 > 0.8
+    (WRITTEN, False, math.sqrt(2)), (WRITTEN, True, math.sqrt(4.5)),  # > 0.5
+    (PYCTL, False, math.sqrt(1.2)), (PYCTL, True, 2.0),  # > 0.7; 1.15 - d^2/9 at the 2 m range edge
+])
+def test_activation_distance(settings, moving, metres):
+    assert activation_distance(settings, moving) == pytest.approx(metres, abs=1e-4)
+
+
+@pytest.mark.parametrize("settings, segment, velocity", [
+    (FLOWN, 16, (-0.7956, 0.0)),  # opposite rule: 174 deg, vy = 0.084 zeroed
+    (WRITTEN, 16, (-0.9952, -0.0980)),  # the most open segment nearest the opposite
+    (PYCTL, 8, (0.0, 0.7961)),  # first of the tied 0.4 segments: left, 84.4 deg
+])
+def test_escape_from_a_front_wall(settings, segment, velocity):
+    d = front_wall(0.5, settings, True)
+    assert d.segment == segment and (d.vx, d.vy) == pytest.approx(velocity, abs=1e-4)
+
+
+@pytest.mark.parametrize("columns, flown, fixed, written", [
+    (1, set(), {2}, {1}),  # the bug: each driver row holds one valid zone -> DEFAULT_POC_VALUE 0.4
+    (2, {30, 31, 0, 1, 2}, {1, 2}, {1}),  # the bug: every row holds the object -> all five segments
+])
+def test_transposition_and_a_thin_object(columns, flown, fixed, written):
+    """An object at 1 m in the front sensor's leftmost columns, nothing else in range:
+    the seen segments whose raw PoC is above the 0.4 of an empty column."""
+    f = np.full((4, 8, 8), np.nan)
+    f[0, :, :columns] = 1.0
+    def marked(s):
+        h = ph.histogram(f, None, s)
+        return set(np.flatnonzero(~h.blind & (h.segments > 0.5)).tolist())
+    assert marked(FLOWN) == flown
+    assert marked(HeuristicSettings.as_flown(poc_over_driver_rows=False)) == fixed
+    assert marked(WRITTEN) == written
