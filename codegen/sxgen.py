@@ -78,31 +78,92 @@ def matvec(M: np.ndarray, v, transpose: bool = False):
     return out
 
 
-def iteration(adm: Admm) -> ca.Function:
-    """``cmqp_iter: (x, z, y, qs, ls, us) -> (x, z, y)``, scaled variables."""
+KKT_ROWS = 8   # rows of K^-1 per generated function (see ``iteration``)
+UPD_ROWS = 16  # at most this many rows of As per update function, whole row groups
+
+
+def row_chunks(M: np.ndarray, size: int = UPD_ROWS) -> list:
+    """Contiguous row ranges ``[(r0, r1), ...]`` of at most ``size`` rows
+    that split no row group of ``factor_rows`` (a group larger than ``size``
+    gets its own range; groups not contiguous are not split either)."""
+    spans = [(min(r), max(r) + 1) for r, *_ in factor_rows(M)[0]]
+    out, r0, m = [], 0, M.shape[0]
+    while r0 < m:
+        r1 = min(r0 + size, m)
+        for a, b in spans:
+            if a < r1 < b:
+                r1 = a if a > r0 else b
+        out.append((r0, r1))
+        r0 = r1
+    return out
+
+
+def iteration(adm: Admm) -> list:
+    """One ADMM iteration as SX stages, scaled variables.
+
+    ``cmqp_iter_rhs: (x, z, y, qs) -> sigma x - qs + As'(rho z - y)``,
+    ``cmqp_iter_kkt<k>: rhs -> rows of K^-1 rhs`` (8 at a time),
+    ``cmqp_iter_x: (xt, x) -> x+`` and
+    ``cmqp_iter_upd<k>: (xt, z, y, ls, us) -> (z+, y+)`` on a range of rows
+    (``row_chunks``); ``cmqp_iter`` (``iter_c``) calls them in turn with rhs
+    and xt in the work array. One straight-line function of everything keeps
+    the shared inputs and constants live across all of it: a 1.2 KB spill
+    frame at -Os. Blocks re-read their inputs; their frames are small and do
+    not nest.
+    """
     m, n = adm.As.shape
-    x, qs = ca.SX.sym("x", n), ca.SX.sym("qs", n)
-    z, y, ls, us = (ca.SX.sym(s, m) for s in ("z", "y", "ls", "us"))
-    Kinv = sparse_dm(adm.Kinv)
-    rho = float(adm.rho[0]) if adm.rho_scalar else ca.DM(adm.rho)
-    rinv = 1 / rho if adm.rho_scalar else ca.DM(1 / adm.rho)
+    x, qs, rhs_in, xt = (ca.SX.sym(s, n) for s in ("x", "qs", "rhs", "xt"))
+    z, y = ca.SX.sym("z", m), ca.SX.sym("y", m)
+    rho = np.broadcast_to(np.asarray(adm.rho, dtype=float), (m,))
     al = adm.alpha
-    rhs = adm.sigma * x - qs + matvec(adm.As, rho * z - y, transpose=True)
-    xt = ca.mtimes(Kinv, rhs)
-    zt = matvec(adm.As, xt)
-    xn = al * xt + (1 - al) * x
-    zr = al * zt + (1 - al) * z
-    zn = ca.fmin(ca.fmax(zr + y * rinv, ls), us)
-    yn = y + rho * (zr - zn)
-    return ca.Function("cmqp_iter", [x, z, y, qs, ls, us], [xn, zn, yn],
-                       ["x", "z", "y", "qs", "ls", "us"], ["xn", "zn", "yn"])
+    rhs = adm.sigma * x - qs + matvec(adm.As, ca.DM(rho) * z - y, transpose=True)
+    Kinv = sparse_dm(adm.Kinv)
+    funcs = [ca.Function("cmqp_iter_rhs", [x, z, y, qs], [rhs])]
+    funcs += [ca.Function(f"cmqp_iter_kkt{k}", [rhs_in], [ca.mtimes(Kinv[i:min(i + KKT_ROWS, n), :], rhs_in)])
+              for k, i in enumerate(range(0, n, KKT_ROWS))]
+    funcs.append(ca.Function("cmqp_iter_x", [xt, x], [al * xt + (1 - al) * x]))
+    for k, (r0, r1) in enumerate(row_chunks(adm.As)):
+        zk, yk, lk, uk = (ca.SX.sym(s, r1 - r0) for s in ("z", "y", "ls", "us"))
+        rk, ik = rho[r0:r1], 1 / rho[r0:r1]
+        rk, ik = (float(rk[0]), float(ik[0])) if np.all(rk == rk[0]) else (ca.DM(rk), ca.DM(ik))
+        zr = al * matvec(adm.As[r0:r1], xt) + (1 - al) * zk
+        zn = ca.fmin(ca.fmax(zr + yk * ik, lk), uk)
+        funcs.append(ca.Function(f"cmqp_iter_upd{k}", [xt, zk, yk, lk, uk], [zn, yk + rk * (zr - zn)]))
+    return funcs
+
+
+def iter_c(adm: Admm) -> str:
+    """``cmqp_iter(arg = {x, z, y, qs, ls, us}, res = {x+, z+, y+}, iw, w)``:
+    the stages of ``iteration`` in turn; ``w`` holds rhs and xt (2 n floats),
+    then the stages' own work."""
+    n = adm.As.shape[1]
+    wk = f"iw, w + {2 * n}, mem)) return 1;\n"
+    kkt = "".join(f"  r[0] = w + {n + i};\n  if (cmqp_iter_kkt{k}(a, r, {wk}"
+                  for k, i in enumerate(range(0, n, KKT_ROWS)))
+    upd = "".join(f"  a[1] = arg[1] + {r0}; a[2] = arg[2] + {r0}; a[3] = arg[4] + {r0}; a[4] = arg[5] + {r0};\n"
+                  f"  r[0] = res[1] + {r0}; r[1] = res[2] + {r0};\n  if (cmqp_iter_upd{k}(a, r, {wk}"
+                  for k, (r0, _) in enumerate(row_chunks(adm.As)))
+    return f"""
+/* One ADMM iteration (catchme codegen): the stages in turn. */
+int cmqp_iter(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {{
+  const casadi_real *a[5];
+  casadi_real *r[2];
+  a[0] = arg[0]; a[1] = arg[1]; a[2] = arg[2]; a[3] = arg[3]; r[0] = w;
+  if (cmqp_iter_rhs(a, r, {wk}  a[0] = w;
+{kkt}  a[0] = w + {n}; a[1] = arg[0]; r[0] = res[0];
+  if (cmqp_iter_x(a, r, {wk}{upd}  return 0;
+}}
+"""
+
+
+ITER_H = "int cmqp_iter(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);\n"
 
 
 def violation(adm: Admm) -> ca.Function:
     """``cmqp_viol: (xs, ls, us) -> max_i max(l_i - a_i'x, a_i'x - u_i, 0)``."""
     m, n = adm.As.shape
     xs, ls, us = ca.SX.sym("xs", n), ca.SX.sym("ls", m), ca.SX.sym("us", m)
-    ax = ca.mtimes(sparse_dm(adm.As), xs)
+    ax = matvec(adm.As, xs)
     e_inv = ca.DM(1 / adm.E)
     v = ca.fmax(ca.fmax(ls - ax, ax - us), 0) * e_inv
     out = v[0]
@@ -117,7 +178,9 @@ def _patch(src: str) -> str:
     ``fmax``/``fmin`` are double functions (software double on the M4F): use
     compare-and-select. Inputs and outputs are never NULL here, so the
     per-element NULL tests go. CasADi's unused-argument and sparsity helpers
-    would fail ``-Werror``; mark them.
+    would fail ``-Werror``; mark them. Floating literals get an ``f``
+    (``2.*a55`` would be double arithmetic under the firmware's flags) and the
+    file includes its own header (prototypes for ``-Wmissing-prototypes``).
     """
     src = src.replace("return fmax(x, y);", "return x>y ? x : y;")
     src = src.replace("return fmin(x, y);", "return x<y ? x : y;")
@@ -126,14 +189,61 @@ def _patch(src: str) -> str:
     src = '#pragma GCC diagnostic ignored "-Wunused-parameter"\n' + src
     src = src.replace("casadi_real casadi_fmax(", "static casadi_real casadi_fmax(")
     src = src.replace("casadi_real casadi_fmin(", "static casadi_real casadi_fmin(")
-    return src
+    src = _FLOAT_LITERAL.sub(r"\1f", src)
+    src = _FUNC.sub(lambda m: m.group(1) + _hoist(m.group(2)), src)
+    # its own header first: the prototypes -Wmissing-prototypes (the firmware's W=1) asks for
+    return src.replace("#include <math.h>", f'#include <math.h>\n#include "{GEN_NAME}.h"', 1)
+
+
+# A floating literal (digits with a point and/or an exponent) not part of a
+# name, a longer number or a version string: suffixed ``f``, so the C needs no
+# -fsingle-precision-constant (the firmware does not use it).
+_FLOAT_LITERAL = re.compile(r"(?<![\w.])((?:\d+\.\d*|\.\d+)(?:[eE][-+]?\d+)?|\d+[eE][-+]?\d+)(?![\w.])")
+
+
+_FUNC = re.compile(r"(static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, [^)]*\) \{\n)(.*?\n)(?=\})",
+                   re.S)
+
+
+def _hoist(body: str) -> str:
+    """Read each ``arg[i]``/``res[i]`` pointer once, into a local.
+
+    Under the firmware's -fno-strict-aliasing every float store may change
+    the pointer arrays, so ``arg[1][32]`` reloads ``arg[1]`` after each store
+    (about 6 % more instructions and more flash); locals whose address is never
+    taken cannot be changed by a store.
+    """
+    decl = []
+    for kind, const in (("arg", "const "), ("res", "")):
+        for i in sorted({int(k) for k in re.findall(rf"\b{kind}\[(\d+)\]\[", body)}):
+            decl.append(f"  {const}casadi_real *{kind}_{i} = {kind}[{i}];\n")
+        body = re.sub(rf"\b{kind}\[(\d+)\]\[", rf"{kind}_\1[", body)
+    return "".join(decl) + body
+
+
+def work_sizes(header: str) -> dict:
+    """The work sizes the generated C really uses, from its header's
+    ``<fn>_SZ_ARG/RES/IW/W`` macros (max over the functions).
+
+    Not ``Function.sz_w()``: SX code generation keeps the work in locals, so
+    the generated functions use no ``w`` (the MPC's: 0 instead of 549 floats,
+    2.2 KB of dead static RAM).
+    """
+    out = {}
+    for key in ("ARG", "RES", "IW", "W"):
+        vals = [int(v) for v in re.findall(rf"#define \w+_SZ_{key} (\d+)", header)]
+        if not vals:
+            raise ValueError(f"no _SZ_{key} macros in the generated header")
+        out[f"sz_{key.lower()}"] = max(vals)
+    return out
 
 
 def generate(adm: Admm, pack: ca.Function, folder: Path) -> dict:
-    """Write ``cmqp_gen.c``/``.h`` into ``folder``; return work sizes."""
-    funcs = [iteration(adm), violation(adm), pack.expand() if not pack.is_a("SXFunction") else pack]
-    funcs[2] = ca.Function("cmqp_pack", [funcs[2].sx_in(0)], funcs[2].call([funcs[2].sx_in(0)]),
-                           ["p"], ["q", "l", "u"])
+    """Write ``cmqp_gen.c``/``.h`` into ``folder``; return the work sizes
+    the C really uses (``cmqp_iter`` plus the generated functions')."""
+    pack = pack.expand() if not pack.is_a("SXFunction") else pack
+    pack = ca.Function("cmqp_pack", [pack.sx_in(0)], pack.call([pack.sx_in(0)]), ["p"], ["q", "l", "u"])
+    funcs = [*iteration(adm), violation(adm), pack]
     cg = ca.CodeGenerator(GEN_NAME, {"casadi_real": "float", "casadi_int": "int", "with_header": True})
     for f in funcs:
         cg.add(f)
@@ -145,7 +255,19 @@ def generate(adm: Admm, pack: ca.Function, folder: Path) -> dict:
         cg.generate()
     finally:
         os.chdir(cwd)
-    c = folder / f"{GEN_NAME}.c"
-    c.write_text(_patch(c.read_text()))
-    return {"sz_arg": max(f.sz_arg() for f in funcs), "sz_res": max(f.sz_res() for f in funcs),
-            "sz_iw": max(f.sz_iw() for f in funcs), "sz_w": max(f.sz_w() for f in funcs)}
+    c, h = folder / f"{GEN_NAME}.c", folder / f"{GEN_NAME}.h"
+    n = adm.As.shape[1]
+    end = "#ifdef __cplusplus\n} /* extern \"C\" */\n#endif"
+    src = _patch(c.read_text())
+    c.write_text(src.replace(end, iter_c(adm) + "\n" + end) if end in src else _fail(c))
+    hdr = h.read_text()
+    sizes = work_sizes(hdr)
+    h.write_text(hdr.replace(end, ITER_H + end) if end in hdr else _fail(h))
+    sizes["sz_w"] += 2 * n
+    sizes["sz_arg"], sizes["sz_res"] = max(sizes["sz_arg"], 6), max(sizes["sz_res"], 3)  # cmqp_iter's
+    return sizes
+
+
+def _fail(path: Path):
+    raise RuntimeError(f"{path}: CasADi's generated C changed shape (no extern \"C\" end); "
+                       "update codegen/sxgen.py for this CasADi version")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import shutil
 import struct
 import subprocess
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -76,9 +76,28 @@ def build_cmqp_image(folder: Path, opt: str = "-Os") -> Path:
     return build.arm_image(folder, [*SOLVER_SOURCES, *srcs], folder / "app.elf", folder / "link.ld", opt)
 
 
+def build_null_image(folder: Path, opt: str = "-Os") -> Path:
+    """The harness with stub solver calls (``instances.h`` in ``folder``), as
+    ``null.elf``: the baseline ``solver_memory`` subtracts."""
+    srcs = copy_harness(folder, "adapter_none.c")
+    return build.arm_image(folder, srcs, folder / "null.elf", folder / "link.ld", opt)
+
+
+def solver_memory(elf: Path, null_elf: Path) -> dict:
+    """Flash and static RAM a solver adds to the same harness (``elf`` minus
+    ``null_elf``, same ``instances.h``): its code, constants, workspace and the
+    library functions it pulls in, for every entry point the harness calls."""
+    a, b = build.size(elf), build.size(null_elf)
+    return {k: a[k] - b[k] for k in a}
+
+
 @dataclass
 class Run:
-    """A QEMU run: exit code, per-line results and their instruction counts."""
+    """A QEMU run: exit code, per-line results and their instruction counts.
+
+    ``stack``: tag -> (peak bytes, calls measured) of the painted-stack
+    measurement (``bench_main.c``), without any interrupt frame.
+    """
 
     returncode: int
     tags: list
@@ -86,6 +105,7 @@ class Run:
     x: np.ndarray
     instructions: np.ndarray
     output: str
+    stack: dict = field(default_factory=dict)
 
     def select(self, tag: str):
         """(status, x, instructions) of the lines with this tag ('r' or 'p')."""
@@ -99,15 +119,17 @@ def run_qemu(elf: Path, timeout: float = 300) -> Run:
            "enable=on,target=native", "-icount", "shift=4", "-kernel", str(elf)]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     out = p.stdout + p.stderr
-    tags, st, xs, ticks = [], [], [], []
+    tags, st, xs, ticks, stack = [], [], [], [], {}
     for line in out.splitlines():
         f = line.split()
+        if len(f) == 4 and f[0] == "s" and f[1] in ("r", "p"):
+            stack[f[1]] = (int(f[2]), int(f[3]))
         if len(f) > 4 and f[0] in ("r", "p"):
             tags.append(f[0])
             st.append(int(f[2]))
             ticks.append(int(f[3]))
             xs.append([struct.unpack("<f", struct.pack("<I", int(h, 16)))[0] for h in f[4:]])
-    return Run(p.returncode, tags, np.array(st), np.array(xs), np.array(ticks) / TICKS_PER_INSTRUCTION, out)
+    return Run(p.returncode, tags, np.array(st), np.array(xs), np.array(ticks) / TICKS_PER_INSTRUCTION, out, stack)
 
 
 def memory(folder: Path, elf: Path, functions: tuple) -> dict:

@@ -1,6 +1,12 @@
 /* Test image: solves the embedded instances, prints each result and its
  * SysTick count, checks against the expected results and exits with the
- * number of mismatches (0: all agree). */
+ * number of mismatches (0: all agree).
+ *
+ * Stack: before each call the PAINT_WORDS words below the caller's stack
+ * pointer are painted; after it the lowest word changed gives the call's
+ * real peak (every frame of the entry point, library calls included). Calls
+ * during which SysTick wrapped are left out (its exception frame would
+ * count). Printed at the end as "s TAG PEAK_BYTES CALLS" per tag. */
 #include "instances.h"
 #include "semihost.h"
 
@@ -14,6 +20,34 @@ void solver_reset(void);
 
 static char line[32 + 9 * INST_N];
 static float x[INST_N];
+
+#define PAINT 0xC5A3E17Bu
+#define PAINT_WORDS 4096u /* 16 KB: a peak this large is reported as such (window full) */
+#define PAINT_GAP 16u     /* words left unpainted just below the stack pointer */
+static unsigned int *paint_lo, *paint_hi;
+static unsigned int stack_peak[2], stack_calls[2];
+
+/* Paint the window below the current stack pointer (called from main only:
+ * inlined, so no frame of its own lies in the window). */
+static inline __attribute__((always_inline)) void paint(void) {
+  __UINTPTR_TYPE__ sp, lo = (__UINTPTR_TYPE__)&_ebss;
+  unsigned int *p;
+  __asm volatile("mov %0, sp" : "=r"(sp));
+  sp -= 4u * PAINT_GAP;
+  paint_hi = (unsigned int *)sp;
+  paint_lo = (unsigned int *)(sp - lo > 4u * PAINT_WORDS ? sp - 4u * PAINT_WORDS : lo);
+  for (p = paint_lo; p < paint_hi; ++p) *(volatile unsigned int *)p = PAINT;
+}
+
+/* Bytes from the stack pointer at the call down to the lowest changed word. */
+static inline __attribute__((always_inline)) void measure(int k, unsigned int wraps0) {
+  unsigned int *p = paint_lo, used;
+  while (p < paint_hi && *(volatile unsigned int *)p == PAINT) ++p;
+  used = (unsigned int)((char *)(paint_hi + PAINT_GAP) - (char *)p);
+  if (wraps0 != systick_wraps) return;
+  if (used > stack_peak[k]) stack_peak[k] = used;
+  ++stack_calls[k];
+}
 
 static unsigned long long ticks_now(void) { /* down-counter plus wraps, race-free */
   unsigned int w, c;
@@ -55,26 +89,49 @@ static int report(const char *tag, int i, int status, unsigned long long ticks, 
   return bad;
 }
 
+static void report_stack(const char *tag, int k) {
+  char *p = line;
+  *p++ = 's'; *p++ = ' '; *p++ = tag[0]; *p++ = ' ';
+  p = put_uint(p, stack_peak[k]); *p++ = ' ';
+  p = put_uint(p, stack_calls[k]);
+  *p++ = '\n'; *p = 0;
+  sh_write0(line);
+}
+
 int main(void) {
   int i, bad = 0;
   SYST_RVR = 0xFFFFFFu;
   SYST_CVR = 0u;
   SYST_CSR = 7u; /* processor clock, interrupt on wrap, enabled */
   for (i = 0; i < INST_COUNT; ++i) {
-    unsigned long long t0 = ticks_now(), t1;
-    int st = solver_solve(inst_q[i], inst_l[i], inst_u[i], x);
+    unsigned long long t0, t1;
+    unsigned int w0;
+    int st;
+    paint();
+    w0 = systick_wraps;
+    t0 = ticks_now();
+    st = solver_solve(inst_q[i], inst_l[i], inst_u[i], x);
     t1 = ticks_now();
+    measure(0, w0);
     bad += report("r", i, st, t1 - t0, expect_x[i], inst_tol[i]);
   }
 #if INST_PCOUNT > 0
   solver_reset();
   for (i = 0; i < INST_PCOUNT; ++i) {
-    unsigned long long t0 = ticks_now(), t1;
-    int st = solver_solve_params(inst_p[i], x);
+    unsigned long long t0, t1;
+    unsigned int w0;
+    int st;
+    paint();
+    w0 = systick_wraps;
+    t0 = ticks_now();
+    st = solver_solve_params(inst_p[i], x);
     t1 = ticks_now();
+    measure(1, w0);
     bad += report("p", i, st, t1 - t0, expect_px[i], inst_ptol[i]);
   }
 #endif
+  report_stack("r", 0);
+  report_stack("p", 1);
   sh_write0(bad ? "done mismatch\n" : "done ok\n");
   return bad;
 }

@@ -3,6 +3,7 @@
 
 extern unsigned int _sidata, _sdata, _edata, _sbss, _ebss, _estack;
 int main(void);
+void Reset_Handler(void); /* global: the linker script's entry point */
 volatile unsigned int systick_wraps;
 
 #define CPACR (*(volatile unsigned int *)0xE000ED88)
