@@ -366,3 +366,14 @@ def test_every_variant_runs_on_recorded_frames(preset, variant):
             cmd = pol.step(f, yaw[k], rec.t[k])
             assert all(math.isfinite(x) for x in (cmd.vx, cmd.vy, cmd.yaw_rate))
             assert math.hypot(cmd.vx, cmd.vy) <= lim_v and abs(cmd.yaw_rate) <= lim_w
+
+
+@pytest.mark.parametrize("distance", [1.5, 2.0])
+def test_a_person_in_the_edge_column_is_a_wall_as_flown(distance):
+    # Yaw 20 deg puts the synthetic person's closest zone in column 7; its
+    # columns are uniform from the bottom up (a vertical cylinder), and so are
+    # the far background's columns 0-2: both edges pass the C's test.
+    f = sanitize(render(DRONE, math.radians(20), people=[(DRONE[0] + distance, DRONE[1], 0.22)]))
+    flown, written = cluster_features(f[0], FLOWN), cluster_features(f[0], WRITTEN)
+    assert flown.seed[1] == 7 and flown.label is Label.ANGLED_WALL
+    assert written.label is Label.OBJECT

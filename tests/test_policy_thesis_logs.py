@@ -68,3 +68,12 @@ def test_the_prose_reading_does_not(objects, cols):
     masks, centre = load(objects, cols)
     span = HeuristicSettings.as_written(center_rule=CenterRule.SPAN)
     assert agreement(masks, centre, span) < 0.95
+
+
+if __name__ == "__main__":  # python3 -m tests.test_policy_thesis_logs: the measured agreements
+    if logs_dir() is None:
+        raise SystemExit("thesis flight logs not found (set CATCHME_SHARED)")
+    for objects, cols in PAIRS:
+        masks, centre = load(objects, cols)
+        print(f"{objects}: {len(masks)} rows; as_flown {agreement(masks, centre, HeuristicSettings.as_flown()):.4f}, "
+              f"as_written {agreement(masks, centre, HeuristicSettings.as_written()):.4f}")
