@@ -180,17 +180,21 @@ def panel_columns(names, root=None, near=1.3, edge_deg=10.0):
         cnt = frac.sum(axis=1)
         part = fly & (cnt > 0.5) & (np.abs(b) < 45)
         cen = (frac * np.arange(8)).sum(axis=1) / np.maximum(cnt, 1e-9)
-        slope = np.polyfit(b[part], cen[part], 1)[0]
+        # too few frames (a short run): NaN, not a fit through nothing
+        slope = np.polyfit(b[part], cen[part], 1)[0] if part.sum() >= 3 else np.nan
         # sweep: consecutive partial frames, centroid change vs yaw change
         yaw = rec.yaw_at(t)
         k = np.flatnonzero(part[:-1] & part[1:])
+        if len(k) < 3:
+            k = k[:0]
         dc, dy = cen[k + 1] - cen[k], np.rad2deg(yaw[k + 1] - yaw[k])
         out[n] = dict(
             left_n=int(left.sum()), right_n=int(right.sum()),
             left_lo=frac[left, :4].mean(), left_hi=frac[left, 4:].mean(),
             right_lo=frac[right, :4].mean(), right_hi=frac[right, 4:].mean(),
             slope=slope, n_partial=int(part.sum()),
-            sweep_corr=np.corrcoef(dc, dy)[0, 1], sweep_gain=np.sum(dc * dy) / np.sum(dy * dy),
+            sweep_corr=np.corrcoef(dc, dy)[0, 1] if len(k) else np.nan,
+            sweep_gain=np.sum(dc * dy) / np.sum(dy * dy) if len(k) else np.nan,
         )
     return out
 

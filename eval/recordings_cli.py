@@ -15,6 +15,8 @@ for but absent are named in one line and the rest is checked.
 """
 from __future__ import annotations
 
+import re
+
 #: Subcommand -> (help, roles it uses).
 COMMANDS = {
     "check": ("zone order, range model, detector (docs/recordings.md 1-3)",
@@ -58,11 +60,21 @@ def run(args) -> int:
         if bad or not presets:
             raise UserError(f"--presets: unknown preset(s) {', '.join(bad) or '(none given)'}; "
                             f"choose from {', '.join(PRESETS)}")
-    runs = from_args(args, prog, args.roles)
-    if args.recordings_command == "check":
+    try:
+        return _run(args.recordings_command, from_args(args, prog, args.roles), presets)
+    except ValueError as e:
+        # policy.recordings names the file and line of a malformed recording;
+        # any other ValueError is a bug and keeps its traceback.
+        if not re.search(r"\.csv(, line \d+)?: ", str(e)):
+            raise
+        raise UserError(f"{e}; fix the file or leave its run out (--approach, --rotate, ...)") from None
+
+
+def _run(command: str, runs, presets) -> int:
+    if command == "check":
         from eval.recordings_check import report
         return report(runs)
-    if args.recordings_command == "validate-sensor":
+    if command == "validate-sensor":
         from eval.sim.validate_report import report
         return report(runs)
     from eval.recordings_perception import figures, tables

@@ -307,9 +307,13 @@ def test_no_runs_csv_means_no_person_role(tmp_path):
      r"--presets: unknown preset\(s\) bogus; choose from as_written, as_flown"),
     (["recordings", "check", "--data", "{tmp}", "--approach", "A7", "--rotate", "", "--object", "",
       "--person", ""], r"approach runs not in .*: A7.*\n.*no runs left to check"),
+    (["recordings", "perception", "--data", "{tmp}", "--presets", "as_written", "--object", "O5"],
+     r"catchme recordings: .*O5/state_ToF\.csv, line 6: not an integer.*; fix the file or leave its run out"),
 ])
 def test_cli_mistakes_are_one_line(tmp_path, capsys, argv, match):
     _folder(tmp_path, {"O2": None})
+    bad = _write_run(tmp_path / "Object" / "O5", _corrupt(_two_frames(), 5, "12,x,5"))
+    assert bad.is_dir()
     assert cli([a.replace("{tmp}", str(tmp_path)) for a in argv]) == 2
     err = capsys.readouterr().err
     assert re.search(match, err), err
@@ -395,3 +399,19 @@ def test_perception_table_lists_both_presets(figs):
     lines = perc.tables(_roles(), figs)
     assert any("cells: as_written / as_flown" in ln for ln in lines)
     assert any(ln.startswith("| **Rotate pooled (all false)** |") and " / " in ln for ln in lines)
+
+
+@pytest.mark.parametrize("command", ["check", "perception"])
+def test_commands_run_on_a_synthetic_folder(tmp_path, capsys, command):
+    """No real data needed: two-frame runs, every role filled, A4 lacking Vicon."""
+    root = _folder(tmp_path, {"A1": BOTH, "A4": DRONE, "R3": BOTH, "O2": None, "O7": DRONE},
+                   table={"O7": "a human walks in front"})
+    extra = ["--presets", "as_written"] if command == "perception" else ["--approach", ""]
+    assert cli(["recordings", command, "--data", str(root), *extra]) == 0
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err
+    if command == "perception":
+        assert re.search(r"\| O7 \| person \| [\d.]+ \| 0 \(in view: 0\) \| 0\.00 \|", out), out
+        assert "| **all** |" in out
+    else:
+        assert "== 1. skipped: no approach runs" in out and "O7 (person): 0 detections" in out
