@@ -27,7 +27,7 @@ ATTITUDE_COLUMNS = ("timeStamp",) + tuple(f"stateEstimate.{c}" for c in ("roll",
 
 # Driver zone index -> canonical (row, col) of policy.frames (row 0 top,
 # column 0 leftmost seen from the drone looking out). Established from the
-# data in docs/recordings.md (scripts/recordings_check.py): driver index k
+# data in docs/recordings.md (catchme recordings check): driver index k
 # lies in driver row k // 8 and driver column k % 8; the floor shows in the
 # high driver rows and a panel left of the heading in the low driver
 # columns, so the driver order already is the canonical one (no flip).
