@@ -49,7 +49,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.action == "bench":
         from codegen import bench
         return bench.main(args.problem, args.iters, args.instances, args.json, args.workdir,
-                          args.recorded, args.tol)
+                          args.recorded, args.tol, bench.OPTS if args.opt == "both" else (f"-{args.opt}",))
     if not args.out:
         print("catchme codegen: --out DIR is required (or use 'catchme codegen bench')", file=sys.stderr)
         return 2
@@ -79,4 +79,6 @@ def register(subparsers) -> None:
     p.add_argument("--instances", type=_positive_int, default=200, help="bench: instances, >= 1 (default 200)")
     p.add_argument("--json", default="codegen-bench.json", help="bench: JSON output path")
     p.add_argument("--workdir", help="bench: keep the builds here (default: a temporary directory)")
+    p.add_argument("--opt", choices=("Os", "O2", "both"), default="both",
+                   help="bench: optimisation level of the ARM builds, with the firmware's other flags (default both)")
     p.set_defaults(func=_run)
