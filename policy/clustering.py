@@ -83,7 +83,7 @@ def _cluster_bits(flat: np.ndarray, margin: float):
 def _c_setting(s: HeuristicSettings) -> bool:
     """Whether the clustering follows the C app (any of its settings is on)."""
     return (s.cluster_row_wrap or s.cluster_invalid_distance is not None
-            or s.cluster_seed_cap is not None or s.single_precision)
+            or s.cluster_seed_cap is not None or s.single_precision or s.zero_is_valid)
 
 
 def cluster_c(flat, s: HeuristicSettings):
@@ -110,7 +110,7 @@ def cluster_c(flat, s: HeuristicSettings):
         (inf when None, so they never join).
     """
     flat = np.asarray(flat, dtype=float)
-    valid = np.isfinite(flat) & (flat > 0)
+    valid = np.isfinite(flat) & ((flat >= 0) if s.zero_is_valid else (flat > 0))
     fill = np.inf if s.cluster_invalid_distance is None else s.cluster_invalid_distance
     values = np.where(valid, flat, fill)
     typ = np.float32 if s.single_precision else np.float64

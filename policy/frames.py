@@ -39,7 +39,7 @@ ROW_ANGLES = (3.5 - np.arange(N_ROWS)) * ZONE_ANGLE
 BODY_COLUMN_ANGLES = np.mod(SENSOR_ANGLES[:, None] + COLUMN_ANGLES[None, :], 2 * np.pi)
 
 
-def sanitize(frames, max_range: float = 4.0) -> np.ndarray:
+def sanitize(frames, max_range: float = 4.0, zero_is_valid: bool = False) -> np.ndarray:
     """Return a clean (4, 8, 8) float array: every zone that is not a finite
     distance in ``(0, max_range]`` becomes NaN.
 
@@ -53,6 +53,9 @@ def sanitize(frames, max_range: float = 4.0) -> np.ndarray:
         Candidate frame set of shape (4, 8, 8) in metres.
     max_range : float
         Readings beyond this are treated as invalid (m).
+    zero_is_valid : bool
+        Keep readings of exactly 0 m (the C app keeps every status-5/9
+        reading, 0 mm included; ``HeuristicSettings.zero_is_valid``).
 
     Returns
     -------
@@ -69,6 +72,6 @@ def sanitize(frames, max_range: float = 4.0) -> np.ndarray:
     if arr.shape != FRAME_SHAPE:
         return out
     with np.errstate(invalid="ignore"):
-        ok = np.isfinite(arr) & (arr > 0.0) & (arr <= max_range)
+        ok = np.isfinite(arr) & ((arr > 0.0) | ((arr == 0.0) if zero_is_valid else False)) & (arr <= max_range)
     out[ok] = arr[ok]
     return out

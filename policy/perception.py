@@ -97,7 +97,7 @@ class Perceiver:
     def update(self, frames, yaw: float, t: float) -> Perception:
         """One frame set (raw; it is sanitised here) -> Perception."""
         s = self.settings
-        f = sanitize(frames, s.max_range)
+        f = sanitize(frames, s.max_range, s.zero_is_valid)
         tracked = None
         self.just_detected = False
         if self.detect:

@@ -93,6 +93,7 @@ AS_FLOWN_PERCEPTION: dict = {
     "cluster_row_wrap": True,  # objects.c recursive_cluster: neighbours idx +-1 cross row ends
     "cluster_invalid_distance": 3.0,  # helper.c minimum(remove=true): -1 -> 3 in the copy
     "cluster_seed_cap": 3.0,  # helper.c minimum: min starts at 3, argmin at 32
+    "zero_is_valid": True,  # test_tof.c appMain: only status not 5/9 (or no target) is -1
     "single_precision": True,  # float arithmetic of the STM32F405 (objects.c, queue_drone.c)
     # Gating: objects.c objects_main (ObjectSize>4 && ObjectSize<55), getCenter (sum>2).
     "object_size_min": 5,
@@ -326,6 +327,10 @@ class HeuristicSettings:
     cluster_seed_cap : float or None
         None: the closest valid zone seeds. C: 3.0, only a zone closer than
         this seeds; without one the seed is zone 32 (row 4, column 0) at 3 m.
+    zero_is_valid : bool
+        False: a reading of 0 m is invalid. C: True, the app marks invalid
+        only zones without a target or with a status other than 5 and 9, so a
+        0 mm reading (the real recordings hold some) is a valid 0 m.
     single_precision : bool
         False. True: the cluster threshold, the edge-column comparisons and the
         range queue are computed in float32, as on the STM32F405, so readings
@@ -541,6 +546,7 @@ class HeuristicSettings:
     cluster_row_wrap: bool = False
     cluster_invalid_distance: float | None = None
     cluster_seed_cap: float | None = None
+    zero_is_valid: bool = False
     single_precision: bool = False
     object_size_min: int = 1
     object_size_max: int = 64

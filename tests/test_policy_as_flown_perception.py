@@ -377,3 +377,15 @@ def test_a_person_in_the_edge_column_is_a_wall_as_flown(distance):
     flown, written = cluster_features(f[0], FLOWN), cluster_features(f[0], WRITTEN)
     assert flown.seed[1] == 7 and flown.label is Label.ANGLED_WALL
     assert written.label is Label.OBJECT
+
+
+@pytest.mark.parametrize("settings, closest", [(FLOWN, 0.0), (WRITTEN, 1.0)])
+def test_a_zero_reading_is_valid_as_flown(settings, closest):
+    # test_tof.c keeps every status-5/9 reading: 0 mm is a 0 m zone there
+    f = np.full((4, 8, 8), 2.5)
+    f[0, 2:6, 3:5] = 1.0
+    f[0, 4, 4] = 0.0
+    p = Perceiver(settings)
+    p.update(f, 0.0, 0.0)
+    out = sanitize(f, settings.max_range, settings.zero_is_valid)
+    assert cluster_features(out[0], settings).min_distance == closest
