@@ -77,9 +77,29 @@ def next_column(col, h: int, tol: float, f32: bool = False) -> tuple[bool, float
     return True, ref
 
 
-def approach_angle_c(ref1: float, ref2: float) -> float | None:
+_SIN32, _COS32 = np.sin(np.float32(ZONE)), np.cos(np.float32(ZONE))
+
+
+def approach_angle_c(ref1: float, ref2: float, f32: bool = False) -> float | None:
     """Eq. 4.5 as the C computes it (acos form, ``a = 0.0982``): the angle
-    between the first ray and the wall normal (rad), None when undefined."""
+    between the first ray and the wall normal (rad), None when undefined.
+
+    ``f32``: in float32 as the STM32 (helper.c computeAproachingAngle). The
+    test ``|sin a / sqrt(...)| < 1`` is always true in exact arithmetic except
+    at ``ref1 = ref2 cos a``; around it float32 rounding fails it over a window
+    of about 3e-5 in ``ref1 / ref2``, which millimetre readings hit
+    (tests/test_policy_thesis_c.py)."""
+    if ref2 == 0:  # the C's 0 division gives inf, then NaN: no angle
+        return None
+    if f32:
+        f = np.float32
+        c = f(ref1) / f(ref2)
+        first = f(-2.0) * c * _COS32 + _SIN32 * _SIN32 + _COS32 * _COS32 + c * c
+        if first > 0:
+            second = _SIN32 / np.sqrt(first)
+            if abs(second) < 1:
+                return float(np.arccos(second))
+        return None
     c = ref1 / ref2
     first = -2.0 * c * math.cos(ZONE) + math.sin(ZONE) ** 2 + math.cos(ZONE) ** 2 + c * c
     if first > 0:
@@ -114,7 +134,7 @@ def edge_is_wall(frame, edge, settings: HeuristicSettings) -> bool:
     ok, ref2 = next_column(f[:, edge[1]], h, tol, f32)
     if not ok:
         return False
-    angle = approach_angle_c(ref1, ref2)
+    angle = approach_angle_c(ref1, ref2, f32)
     if angle is None:
         return False
     if settings.angled_wall_skip_third_column:
