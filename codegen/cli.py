@@ -46,6 +46,15 @@ def _out_dir(text: str) -> Path:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from codegen.problem import ProblemError
+    try:
+        return _action(args)
+    except ProblemError as e:  # a failing MPC build: one line naming the cause, never the test QP
+        print(f"catchme codegen: {e}", file=sys.stderr)
+        return 1
+
+
+def _action(args: argparse.Namespace) -> int:
     if args.action == "bench":
         from codegen import bench
         return bench.main(args.problem, args.iters, args.instances, args.json, args.workdir,
@@ -68,8 +77,8 @@ def register(subparsers) -> None:
                               "'bench': build host and ARM, run QEMU, print the table and write JSON.")
     p.add_argument("action", nargs="?", choices=("write", "bench"), default="write")
     p.add_argument("--out", type=_out_dir, help="folder for the generated C (made if missing)")
-    p.add_argument("--problem", choices=("auto", "mpc", "test"), default="auto",
-                   help="the MPC's QP (auto: when mpc/ provides it) or the documented test QP")
+    p.add_argument("--problem", choices=("mpc", "test"), default="mpc",
+                   help="the MPC's QP (default; an error if mpc/ fails to build it) or the documented test QP")
     p.add_argument("--iters", type=_positive_int, default=20, help="ADMM iteration bound, >= 1 (default 20)")
     p.add_argument("--tol", type=_nonneg_float, default=0.0,
                    help="early-termination tolerance, tested every 5 iterations (default 0: off)")

@@ -51,6 +51,7 @@ class CSolver:
         self.lib.cmqp_solve.argtypes = [_F, _F, _F, _F]
         self.lib.cmqp_solve_params.argtypes = [_F, _F]
         self.lib.cmqp_last_violation.restype = ctypes.c_float
+        self.lib.cmqp_last_dual_residual.restype = ctypes.c_float
         self.lib.cmqp_set_tol.argtypes = [ctypes.c_float]
         self.n, self.m, self.n_p = self.meta["n"], self.meta["m"], self.meta["n_p"]
 
@@ -102,4 +103,10 @@ class CSolver:
 
     @property
     def last_violation(self) -> float:
+        """Worst row violation of the last solve's x."""
         return float(self.lib.cmqp_last_violation())
+
+    @property
+    def last_dual_residual(self) -> float:
+        """Bound on the last solve's dual residual ``max |P x + q + A'y|``."""
+        return float(self.lib.cmqp_last_dual_residual())

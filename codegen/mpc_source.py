@@ -12,7 +12,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from codegen.problem import QpProblem
+from codegen.qpproblem import QpProblem
 
 
 # Per-row rho, (base, block multipliers): coordinate search (``admm.search_rho``)

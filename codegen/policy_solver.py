@@ -21,8 +21,12 @@ import numpy as np
 
 from codegen.host import LIBRARY, CSolver
 
-STATUS_FLAGS = {1: "input fixed", 2: "bounds crossed", 4: "not converged", 8: "reset"}
-RESET = 8
+STATUS_FLAGS = {1: "input fixed", 2: "bounds crossed", 4: "not converged", 8: "reset",
+                16: "not optimal", 32: "cold start"}
+RESET, NOT_OPTIMAL = 8, 16
+# Flags that make the solve a failure for the policy (it falls back): the
+# iterates blew up, or the dual residual says x is far from the optimum.
+FAILED = RESET | NOT_OPTIMAL
 
 
 def cache_root() -> Path:
@@ -92,11 +96,14 @@ class CSolverAdapter:
 
     Notes
     -----
-    ``ok`` is False only when the C reset its iterates (``CMQP_RESET``: they
-    went non-finite) or x is not finite; the policy then falls back, as on an
-    OSQP failure. The other flags (input fixed, bounds crossed, not converged)
-    still give a usable, clamped command, as on the drone; they are in
-    ``status`` (``"solved"`` when none). ``iterations`` is the fixed count;
+    ``ok`` is False when the C reset its iterates (``CMQP_RESET``: they went
+    non-finite), when its dual residual bound exceeds ``CMQP_DUAL_TOL``
+    (``CMQP_NOT_OPTIMAL``: x may be far from the optimum) or when x is not
+    finite; the policy then falls back, as on an OSQP failure. The other
+    flags (input fixed, bounds crossed, not converged: a row violated by more
+    than 1e-2) still give a usable, clamped command, as on the drone, and
+    make the C's next call start cold; ``cold start`` is information. All are
+    in ``status`` (``"solved"`` when none). ``iterations`` is the fixed count;
     the dual ``y`` is not exposed by the C API (NaN).
     """
 
@@ -123,7 +130,7 @@ class CSolverAdapter:
 
         t0 = time.perf_counter()
         x, st = self.c.solve_params(np.asarray(p, dtype=float))
-        ok = not st & RESET and bool(np.all(np.isfinite(x)))
+        ok = not st & FAILED and bool(np.all(np.isfinite(x)))
         status = "solved" if st == 0 else ", ".join(v for k, v in STATUS_FLAGS.items() if st & k)
         return SolveResult(x, np.full(self.layout.m, np.nan), status, ok, self.iters,
                            time.perf_counter() - t0)

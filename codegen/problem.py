@@ -1,83 +1,21 @@
-"""The QPs the generator takes: ``min 1/2 x'Px + q'x  s.t.  l <= Ax <= u``.
+"""The QPs the generator takes, by name: ``get_problem("mpc" | "test")``.
 
-P and A are constant; q, l and u come from a parameter vector p through a
-CasADi Function ``pack: p -> (q, l, u)``, which is generated as C too. Two
-sources: the MPC's QP (``mpc.qp.build``) when ``mpc/`` provides it, and a
-documented test QP of the same shape class (see ``test_problem``).
+``"mpc"``: the MPC's QP (``codegen.mpc_source``, built from ``mpc.qp``);
+``"test"``: a documented test QP of the same shape class (``sample_problem``),
+only when asked for by name. A failing MPC build is an error naming its
+cause (``ProblemError``), never a silent switch to the test QP.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
-INF = 1e30  # OSQP's infinity, finite in float32
+from codegen.mpc_source import mpc_problem
+from codegen.qpproblem import INF, QpProblem
 
-
-@dataclass
-class QpProblem:
-    """A parametric QP with constant matrices.
-
-    Attributes
-    ----------
-    name : str
-        Short identifier (``"mpc"`` or ``"test"``).
-    P, A : numpy.ndarray
-        Dense copies of the constant Hessian (n, n) and constraint matrix (m, n).
-    pack : casadi.Function
-        ``p -> (q, l, u)``; SX, so it can be generated as C.
-    p_lo, p_hi, p_nominal : numpy.ndarray
-        Range each parameter is clamped to in C, and the value a NaN becomes.
-    sample : callable
-        ``sample(rng, k) -> (k, n_p)`` array of plausible parameter vectors.
-    n_out : int
-        Leading entries of x that form the command (all of x for a test QP).
-    row_blocks : dict
-        Block name -> slice of rows (for a per-row rho); empty: one block.
-    rho : tuple or None
-        ``(base, {block: multiplier})``, the per-row rho found offline
-        (``admm.search_rho``); None: ``admm.tune_rho`` picks one scalar.
-    """
-
-    name: str
-    P: np.ndarray
-    A: np.ndarray
-    pack: ca.Function
-    p_lo: np.ndarray
-    p_hi: np.ndarray
-    p_nominal: np.ndarray
-    sample: object = field(repr=False)
-    n_out: int = 0
-    row_blocks: dict = field(default_factory=dict)
-    rho: tuple | None = None
-
-    def rho_rows(self, base: float, mult: dict | None = None) -> np.ndarray:
-        """Per-row rho: ``base`` times each block's multiplier (1 if absent)."""
-        r = np.full(self.m, float(base))
-        for name, k in (mult or {}).items():
-            r[self.row_blocks[name]] *= k
-        return r
-
-    @property
-    def n(self) -> int:
-        return self.P.shape[0]
-
-    @property
-    def m(self) -> int:
-        return self.A.shape[0]
-
-    @property
-    def n_p(self) -> int:
-        return self.p_lo.size
-
-    def vectors(self, params: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q, l, u) for one parameter vector, or stacked (k, .) for k of them."""
-        params = np.atleast_2d(params)
-        out = self.pack.map(params.shape[0])(params.T)
-        q, l, u = (np.ascontiguousarray(np.asarray(o).T) for o in out)
-        return (q[0], l[0], u[0]) if params.shape[0] == 1 else (q, l, u)
+__all__ = ["INF", "PROBLEMS", "ProblemError", "QpProblem", "get_problem", "sample_problem"]
 
 
 def _first_order(tau: float, dt: float, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -169,20 +107,29 @@ def sample_problem(horizon: int = 10) -> QpProblem:
     return QpProblem("test", P, A, pack, lo_p, hi_p, nominal, sample, nv)
 
 
-def mpc_available() -> bool:
-    """True when ``mpc.qp`` exposes the MPC's QP (``build``, ``PARAMS``)."""
-    try:
-        from mpc import qp  # noqa: F401
-        return hasattr(qp, "build") and hasattr(qp, "PARAMS")
-    except Exception:  # the MPC is being written: any import error means "not yet"
-        return False
+class ProblemError(RuntimeError):
+    """The requested QP could not be built (the message names the cause)."""
 
 
-def get_problem(name: str = "auto") -> QpProblem:
-    """``"mpc"``, ``"test"`` or ``"auto"`` (the MPC's QP when available)."""
-    if name == "auto":
-        name = "mpc" if mpc_available() else "test"
+PROBLEMS = ("mpc", "test")
+
+
+def get_problem(name: str = "mpc") -> QpProblem:
+    """The QP called ``name``: ``"mpc"`` (the MPC's, default) or ``"test"``.
+
+    Raises
+    ------
+    ValueError
+        ``name`` is not one of ``PROBLEMS``.
+    ProblemError
+        The MPC's QP failed to build; the message names the exception.
+    """
+    if name not in PROBLEMS:
+        raise ValueError(f"unknown problem {name!r}; choose one of {', '.join(PROBLEMS)}")
     if name == "test":
         return sample_problem()
-    from codegen.mpc_source import mpc_problem
-    return mpc_problem()
+    try:
+        return mpc_problem()
+    except Exception as e:  # any failure of mpc/: re-raised with its cause, never a fallback
+        raise ProblemError(f"cannot build the MPC's QP from mpc/ ({type(e).__name__}: {e}); "
+                           "fix mpc/ or pass --problem test for the documented test QP") from e

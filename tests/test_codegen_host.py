@@ -6,6 +6,7 @@ from codegen.admm import osqp_reference
 from codegen.emit import SolverSpec
 from codegen.host import CSolver
 from codegen.problem import sample_problem
+from codegen.safety import input_ranges
 
 TOL_REF = 1e-4   # C float32 vs the same iteration in numpy float64
 TOL_OSQP = 1e-3  # C at 200 iterations vs OSQP converged to 1e-9, max over x
@@ -32,7 +33,9 @@ def test_matches_the_python_iteration(setup):
     cs.reset()
     warm = None
     for i in range(200):
-        x, _ = cs.solve(q[i], l[i], u[i])
+        x, st = cs.solve(q[i], l[i], u[i])
+        if st & 32:  # the C discarded its warm start (after a flagged call): so does the model
+            warm = None
         xp, warm = adm.run(q[i], l[i], u[i], warm=warm)
         assert np.abs(x - xp).max() < TOL_REF
 
@@ -74,16 +77,21 @@ def test_bad_inputs_give_finite_bounded_x_and_a_status(setup, bad):
     rng = np.random.default_rng(7)
     box = np.abs(pr.A[: pr.n]).sum(axis=1)  # the first n rows are the command box
     hi = u[: pr.n] / box
+    ranges = input_ranges(pr)
     for target in ("q", "l", "u", "all"):
         qq, ll, uu = q.copy(), l.copy(), u.copy()
+        legit = True
         for name, v in (("q", qq), ("l", ll), ("u", uu)):
             if target in (name, "all"):
-                v[rng.choice(v.size, 5, replace=False)] = bad
+                k = rng.choice(v.size, 5, replace=False)
+                v[k] = bad
+                side = ranges[f"{name}_hi"] if bad > 0 else ranges[f"{name}_lo"]
+                legit &= name != "q" and bool(np.all(np.abs(side[k]) >= 1e30)) and (bad > 0) == (name == "u")
         x, st = cs.solve(qq, ll, uu)
         assert np.all(np.isfinite(x))
         assert np.all(np.abs(x) <= hi * (1 + 1e-6)), "outside the command box"
-        legit = (target == "u" and bad == np.inf) or (target == "l" and bad == -np.inf)
-        assert (st == 0 or st == 4) if legit else st & 1  # an infinite bound is legal
+        # An infinite bound is legal only where its documented range is infinite.
+        assert (st & ~(4 | 32) == 0) if legit else st & 1
     p = pr.sample(rng, 1)[0]
     p[[0, 3, 8]] = bad
     x, st = cs.solve_params(p)

@@ -14,7 +14,8 @@ static int last_iters;
 static float tol = CMQP_TOL;
 static float qs[CMQP_N], ls[CMQP_M], us[CMQP_M];
 static float qlu[CMQP_N + 2 * CMQP_M]; /* pack's output */
-static float last_viol;
+static float last_viol, last_dual;
+static int stale; /* the last call's iterates do not warm-start a valid QP: start cold */
 static const float *arg[CMQP_SZ_ARG];
 static float *res[CMQP_SZ_RES];
 static int iw[CMQP_SZ_IW + 1];
@@ -27,6 +28,7 @@ void cmqp_reset(void) {
   int i;
   for (i = 0; i < CMQP_N + 2 * CMQP_M; ++i) ws[0][i] = ws[1][i] = 0.0f;
   cur = 0;
+  stale = 0;
 }
 
 void cmqp_set_iters(int iters) { n_iters = iters < 1 ? 1 : (iters > 10000 ? 10000 : iters); }
@@ -51,38 +53,67 @@ static int converged(const float *s1, const float *s0) {
 
 float cmqp_last_violation(void) { return last_viol; }
 
-/* One bound: NaN -> dropped, +-1e20 and beyond -> infinite, else clamped. */
-static float bound(float v, float inf, int *status) {
+float cmqp_last_dual_residual(void) { return last_dual; }
+
+static float absf(float v) { return v < 0.0f ? -v : v; }
+
+/* One bound: NaN -> dropped, +-1e20 and beyond -> infinite, then clamped to
+ * its documented range [lo, hi] (+-CMQP_INF where it may be infinite). */
+static float bound(float v, float inf, float lo, float hi, int *status) {
   if (v != v) { *status |= CMQP_INPUT_FIXED; return inf; }
-  if (v <= -CMQP_INF_THRESH) return -CMQP_INF;
-  if (v >= CMQP_INF_THRESH) return CMQP_INF;
-  if (v < -CMQP_BOUND_MAX || v > CMQP_BOUND_MAX) {
-    *status |= CMQP_INPUT_FIXED;
-    return clampf(v, -CMQP_BOUND_MAX, CMQP_BOUND_MAX);
-  }
+  if (v <= -CMQP_INF_THRESH) v = -CMQP_INF;
+  else if (v >= CMQP_INF_THRESH) v = CMQP_INF;
+  if (v < lo || v > hi) { *status |= CMQP_INPUT_FIXED; v = clampf(v, lo, hi); }
   return v;
 }
 
+/* Bound on |P x + q + A'y| (original units) at the last iterate s1, from the
+ * last step s0 -> s1 (see codegen/safety.py for the algebra). */
+static float dual_residual(const float *s1, const float *s0) {
+  int i;
+  float wmax = 0.0f, dxmax = 0.0f, r = 0.0f;
+  for (i = 0; i < CMQP_M; ++i) {
+    float w = cmqp_rho[i] * (s0[CMQP_N + i] - s1[CMQP_N + i])
+              + (CMQP_ALPHA - 1.0f) * (s1[CMQP_N + CMQP_M + i] - s0[CMQP_N + CMQP_M + i]);
+    w = absf(w);
+    if (w > wmax) wmax = w;
+  }
+  for (i = 0; i < CMQP_N; ++i) {
+    float d = absf(s1[i] - s0[i]);
+    if (d > dxmax) dxmax = d;
+  }
+  for (i = 0; i < CMQP_N; ++i) {
+    float v = cmqp_rd_g[i] * (CMQP_SIGMA * absf(s1[i] - s0[i]) + cmqp_rd_a[i] * wmax
+                              + (CMQP_ALPHA - 1.0f) * cmqp_rd_p[i] * dxmax);
+    if (v > r) r = v;
+  }
+  return r;
+}
+
 int cmqp_solve(const float *q, const float *l, const float *u, float *x) {
-  int i, k, status = CMQP_OK;
+  int i, k, implausible, status = CMQP_OK;
   float *s;
   for (i = 0; i < CMQP_N; ++i) {
     float v = q[i];
     if (!cmqp_finite(v)) { status |= CMQP_INPUT_FIXED; v = 0.0f; }
-    if (v < -CMQP_BOUND_MAX || v > CMQP_BOUND_MAX) {
+    if (v < cmqp_q_lo[i] || v > cmqp_q_hi[i]) {
       status |= CMQP_INPUT_FIXED;
-      v = clampf(v, -CMQP_BOUND_MAX, CMQP_BOUND_MAX);
+      v = clampf(v, cmqp_q_lo[i], cmqp_q_hi[i]);
     }
     qs[i] = cmqp_qscale[i] * v;
   }
   for (i = 0; i < CMQP_M; ++i) {
-    float lo = bound(l[i], -CMQP_INF, &status), hi = bound(u[i], CMQP_INF, &status);
+    float lo = bound(l[i], -CMQP_INF, cmqp_l_lo[i], cmqp_l_hi[i], &status);
+    float hi = bound(u[i], CMQP_INF, cmqp_u_lo[i], cmqp_u_hi[i], &status);
     if (lo >= CMQP_INF) { status |= CMQP_INPUT_FIXED; lo = -CMQP_INF; } /* l = +inf: dropped */
     if (hi <= -CMQP_INF) { status |= CMQP_INPUT_FIXED; hi = CMQP_INF; } /* u = -inf: dropped */
     if (lo > hi) { status |= CMQP_BOUNDS_CROSSED; lo = hi = 0.5f * lo + 0.5f * hi; }
     ls[i] = lo <= -CMQP_INF ? -CMQP_INF : cmqp_rowscale[i] * lo;
     us[i] = hi >= CMQP_INF ? CMQP_INF : cmqp_rowscale[i] * hi;
   }
+  /* A warm start from a flagged call, or one that has blown up, could take
+   * many calls to unwind: start cold instead. */
+  if (stale) { cmqp_reset(); status |= CMQP_COLD_START; }
   arg[3] = qs; arg[4] = ls; arg[5] = us;
   for (k = 0; k < n_iters; ++k) {
     arg[0] = ws[cur]; arg[1] = ws[cur] + CMQP_N; arg[2] = ws[cur] + CMQP_N + CMQP_M;
@@ -96,12 +127,18 @@ int cmqp_solve(const float *q, const float *l, const float *u, float *x) {
   }
   last_iters = k;
   s = ws[cur];
-  for (i = 0; i < CMQP_N + 2 * CMQP_M; ++i)
-    if (!cmqp_finite(s[i]) || s[i] < -CMQP_INF || s[i] > CMQP_INF) break;
+  implausible = 0;
+  for (i = 0; i < CMQP_N + 2 * CMQP_M; ++i) {  /* blown up (or NaN): reset; beyond the limits: next call cold */
+    float a = absf(s[i]);
+    if (!(a <= CMQP_INF)) break;
+    if (a > cmqp_ws_max[i]) implausible = 1;
+  }
   if (i < CMQP_N + 2 * CMQP_M) { status |= CMQP_RESET; cmqp_reset(); s = ws[cur]; }
   arg[0] = s; arg[1] = ls; arg[2] = us; res[0] = &last_viol;
   cmqp_viol(arg, res, iw, w, 0);
   if (!(last_viol <= CMQP_VIOL_TOL)) status |= CMQP_NOT_CONVERGED;
+  last_dual = dual_residual(s, ws[cur ^ 1]);
+  if (!(last_dual <= CMQP_DUAL_TOL)) status |= CMQP_NOT_OPTIMAL;
   for (i = 0; i < CMQP_N; ++i) x[i] = cmqp_xscale[i] * s[i];
   for (k = 0; k < CMQP_NBOX; ++k) {   /* rows a x_j in [l, u]: clamp x_j */
     int r = cmqp_box_row[k], j = cmqp_box_var[k];
@@ -113,6 +150,7 @@ int cmqp_solve(const float *q, const float *l, const float *u, float *x) {
     if (!cmqp_finite(x[i])) { x[i] = 0.0f; status |= CMQP_RESET; }
     x[i] = clampf(x[i], cmqp_xlo[i], cmqp_xhi[i]);
   }
+  stale = (status & CMQP_STALE_AFTER) != 0 || !(last_viol <= CMQP_STALE_VIOL) || implausible;
   return status;
 }
 
@@ -127,5 +165,7 @@ int cmqp_solve_params(const float *p, float *x) {
   }
   arg[0] = ps; res[0] = qlu; res[1] = qlu + CMQP_N; res[2] = qlu + CMQP_N + CMQP_M;
   cmqp_pack(arg, res, iw, w, 0);
-  return status | cmqp_solve(qlu, qlu + CMQP_N, qlu + CMQP_N + CMQP_M, x);
+  status |= cmqp_solve(qlu, qlu + CMQP_N, qlu + CMQP_N + CMQP_M, x);
+  if (status & CMQP_STALE_AFTER) stale = 1; /* a clamped parameter counts as a flagged call */
+  return status;
 }

@@ -14,11 +14,22 @@
  * would run in software). catchme builds with
  * -std=c99 -Wall -Wextra -Werror -Wdouble-promotion and those two flags.
  *
- * Inputs are sanitised: a NaN or out-of-range q becomes 0 or is clamped to
- * +-CMQP_BOUND_MAX; a bound at or beyond +-1e20 is infinite; a NaN bound, a
- * lower bound of +inf and an upper bound of -inf are dropped (made infinite);
- * a finite bound beyond +-CMQP_BOUND_MAX is clamped; a lower bound above its
- * upper bound is replaced by their midpoint. The returned x is always
+ * Inputs are sanitised against the generator's documented ranges (each
+ * entry of q, l, u over the parameter box, cmqp_q_lo ... cmqp_u_hi, see
+ * codegen/safety.py): a NaN q becomes 0; a bound at or beyond +-1e20 is
+ * infinite; a NaN bound, a lower bound of +inf and an upper bound of -inf are
+ * dropped (made infinite); then every entry outside its range (an infinite
+ * bound where the range is finite, too) is clamped into it and flagged; a
+ * lower bound above its upper bound is replaced by their midpoint.
+ *
+ * Correct or flagged: a call whose status has none of CMQP_MAY_BE_WRONG set
+ * has a small row violation (<= CMQP_VIOL_TOL) and a small dual residual
+ * |P x + q + A'y| (<= CMQP_DUAL_TOL, a bound computed from the last step).
+ * A warm start is discarded (the call starts cold, CMQP_COLD_START) when the
+ * previous call was flagged CMQP_STALE_AFTER or violated a row by more than
+ * CMQP_STALE_VIOL, or the iterates are implausible
+ * (beyond the generator's limits cmqp_ws_max, or not finite), so one bad
+ * call cannot poison the following ones. The returned x is always
  * finite: it is clamped to the bounds of this call's box rows (rows bounding
  * one variable alone) and to the hard limits cmqp_xlo/cmqp_xhi (the box rows'
  * range over the generator's sampled parameters) whatever the inputs.
@@ -34,12 +45,24 @@
 #define CMQP_BOUNDS_CROSSED 2  /* some l > u (after sanitising) */
 #define CMQP_NOT_CONVERGED 4   /* a row is violated by more than CMQP_VIOL_TOL at the end */
 #define CMQP_RESET 8           /* the iterates were not finite: workspace reset, x from zero */
+#define CMQP_NOT_OPTIMAL 16    /* the dual residual bound exceeds CMQP_DUAL_TOL at the end */
+#define CMQP_COLD_START 32     /* information: the warm start was discarded, this is a cold solve */
+
+/* Flags that say x may not be the QP's solution (COLD_START alone does not). */
+#define CMQP_MAY_BE_WRONG (CMQP_INPUT_FIXED | CMQP_BOUNDS_CROSSED | CMQP_NOT_CONVERGED | CMQP_RESET | CMQP_NOT_OPTIMAL)
+/* The next call starts cold after these flags (the iterates belong to a
+ * clamped QP), or after a row violation above CMQP_STALE_VIOL (the iterates
+ * belong to an infeasible or far-off QP: recorded flights end at most 0.077
+ * violated, extreme parameter vectors at least 0.15; docs/codegen.md). */
+#define CMQP_STALE_AFTER (CMQP_INPUT_FIXED | CMQP_BOUNDS_CROSSED | CMQP_RESET)
+#define CMQP_STALE_VIOL (10.0f * CMQP_VIOL_TOL)
 
 /* Solve for q (CMQP_N), l, u (CMQP_M); writes x (CMQP_N). Returns the status. */
 int cmqp_solve(const float *q, const float *l, const float *u, float *x);
 
-/* Same from the parameter vector p (CMQP_NP): p is clamped to its range,
- * a NaN parameter takes its nominal value; then (q, l, u) = pack(p). */
+/* Same from the parameter vector p (CMQP_NP): p is clamped to its range
+ * (flagged CMQP_INPUT_FIXED), a NaN parameter takes its nominal value; then
+ * (q, l, u) = pack(p). */
 int cmqp_solve_params(const float *p, float *x);
 
 /* Cold start the next solve. */
@@ -59,5 +82,9 @@ int cmqp_last_iters(void);
 
 /* Worst row violation of the last solve's x, in the units of the rows. */
 float cmqp_last_violation(void);
+
+/* Bound on the last solve's dual residual max_j |P x + q + A'y|_j (units of
+ * the cost's gradient), from its last iteration's step. */
+float cmqp_last_dual_residual(void);
 
 #endif
