@@ -20,6 +20,7 @@ from policy import poc_histogram as ph
 from policy.clustering import Label, cluster_features_all
 from policy.decision import Decider
 from policy.frames import sanitize
+from policy.heuristic import HeuristicPolicy
 from policy.detector import RangeQueueDetector
 from policy.focus import FocusPID, focus_error
 from policy.perception import Perceiver
@@ -331,3 +332,35 @@ def test_focus_pid_matches_the_c(capp):
             assert abs(yaw_c - math.degrees(pid.output)) <= YAW_TOL, n
             n, moved = n + 1, moved + (yaw_c != 0)
     assert n >= N and moved >= N // 2
+
+
+# --- the whole loop (test_tof.c: mapping_main, focus_main, avoidance_main) -----
+
+@pytest.mark.parametrize("source", ["random", "recorded"])
+def test_whole_loop_matches_the_c(capp, source, request):
+    # One continuous flight (no resets): SEARCH, detections, FOCUS with the yaw
+    # PID and avoidance, exits after 200 quiet frames. Both sides get the same
+    # frames (as_flown's sanitize applied: see the input-difference test).
+    if source == "random":
+        stream = np.concatenate(T.random_sequences(np.random.default_rng(1), N))
+    else:
+        seqs = _recorded_sequences(request.getfixturevalue("recorded"))
+        stream = as_flown_sanitized(np.concatenate(seqs).reshape(-1, 8, 8)).reshape(-1, 4, 8, 8)
+    rng = np.random.default_rng(6)
+    capp.loop_reset()
+    pol = HeuristicPolicy(S)
+    tick, yaw, detections, moved, was_focus = 1000, 0.0, 0, 0, False
+    for k, fs in enumerate(stream):
+        tick += int(rng.choice([66, 67, 67, 133]))
+        yaw += rng.normal(0, 2)  # deg; only the C's always-true position gate reads it
+        c = capp.loop_step(fs, yaw, tick)
+        cmd = pol.step(fs, math.radians(yaw), tick / 1000)
+        assert abs(c["vx"] - cmd.vx) <= VEL_TOL and abs(c["vy"] - cmd.vy) <= VEL_TOL, (k, c, cmd)
+        assert abs(c["yaw_rate"] - math.degrees(cmd.yaw_rate)) <= YAW_TOL, (k, c, cmd)
+        assert (pol.state is State.FOCUS) is c["focus"], k
+        if c["focus"]:
+            assert pol.perceiver.moving_sensor == c["moving_sensor"], k
+        detections += c["focus"] and not was_focus
+        moved += c["vx"] != 0 or c["vy"] != 0
+        was_focus = c["focus"]
+    assert len(stream) >= N and detections >= 2 and moved >= 1000

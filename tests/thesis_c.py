@@ -8,11 +8,15 @@ a handful of stub headers (the Crazyflie firmware's ``log.h``, ``debug.h``,
 FreeRTOS's ``FreeRTOS.h``/``task.h``/``timers.h``: only the names the app's
 stage files use) and a shim translation unit into a temporary folder; the shim
 ``#include``s the app's own ``helper.c``, ``queue_drone.c``, ``objects.c``,
-``mapping.c``, ``focus.c`` and ``avoidance.c`` from the shared folder (one
-translation unit, so the app's ``static`` stage functions are callable and its
-header-defined globals are defined once), and gcc builds a shared library.
-``test_tof.c`` (the sensor driver loop) and ``commander_interface.c`` (the
-setpoint) are not needed by any stage.
+``mapping.c``, ``focus.c``, ``avoidance.c`` and ``test_tof.c`` from the shared
+folder (one translation unit, so the app's ``static`` stage functions are
+callable and its header-defined globals are defined once), and gcc builds a
+shared library. For ``test_tof.c`` (the driver loop, whose ``set_default_*``
+functions give every stage its initial state) the stubs also declare the ST
+driver's types and calls (``VL53L5CX_Configuration``,
+``VL53L5CX_ResultsData``, ``vl53l5cx_*``) and the I2C expander's; the shim
+defines them as no-ops, since ``appMain`` never runs. ``commander_interface.c``
+(the setpoint) is replaced by a no-op ``commander``.
 
 The shim adds entry points only; it re-implements nothing. The one
 interception: ``avoidance.c``'s single call of ``min_max`` (helper.c) goes
@@ -46,7 +50,7 @@ C_TO_CATCHME = {c: k for k, c in enumerate(CATCHME_TO_C)}
 #: The app's object gates as the shim reports them (objects.c objects_main).
 LABEL_OBJECT, LABEL_SIZE, LABEL_CEILING_OR_GROUND, LABEL_WALL = 0, 1, 2, 3
 
-SOURCES = ("helper.c", "queue_drone.c", "objects.c", "mapping.c", "focus.c", "avoidance.c")
+SOURCES = ("helper.c", "queue_drone.c", "objects.c", "mapping.c", "focus.c", "avoidance.c", "test_tof.c")
 
 
 def shared_root() -> Path | None:
@@ -121,6 +125,50 @@ TickType_t xTaskGetTickCount(void);
 #endif
 """,
     "timers.h": "",
+    # Only test_tof.c needs these (the driver loop in appMain, never called
+    # here): the types and names it uses, so that its set_default_* functions
+    # (the initial state of every stage) compile.
+    "app.h": "",
+    "crtp.h": "",
+    "vl53l5cx_api.h": """
+#ifndef STUB_VL53L5CX_API_H
+#define STUB_VL53L5CX_API_H
+#include <stdint.h>
+#define VL53L5CX_STATUS_OK 0
+#define VL53L5CX_DEFAULT_I2C_ADDRESS 0x52
+#define VL53L5CX_RESOLUTION_8X8 64
+#define VL53L5CX_TARGET_ORDER_CLOSEST 1
+#define VL53L5CX_RANGING_MODE_CONTINUOUS 1
+typedef struct { uint16_t platform; } VL53L5CX_Configuration;
+typedef struct {
+    uint8_t nb_target_detected[64];
+    uint8_t target_status[64];
+    int16_t distance_mm[64];
+} VL53L5CX_ResultsData;
+uint8_t vl53l5cx_init(VL53L5CX_Configuration *p);
+uint8_t vl53l5cx_set_i2c_address(VL53L5CX_Configuration *p, uint16_t a);
+uint8_t vl53l5cx_set_resolution(VL53L5CX_Configuration *p, uint8_t r);
+uint8_t vl53l5cx_set_ranging_frequency_hz(VL53L5CX_Configuration *p, uint8_t f);
+uint8_t vl53l5cx_set_target_order(VL53L5CX_Configuration *p, uint8_t o);
+uint8_t vl53l5cx_set_ranging_mode(VL53L5CX_Configuration *p, uint8_t m);
+uint8_t vl53l5cx_start_ranging(VL53L5CX_Configuration *p);
+uint8_t vl53l5cx_check_data_ready(VL53L5CX_Configuration *p, uint8_t *ready);
+uint8_t vl53l5cx_get_ranging_data(VL53L5CX_Configuration *p, VL53L5CX_ResultsData *d);
+#endif
+""",
+    "I2C_expander.h": """
+#ifndef STUB_I2C_EXPANDER_H
+#define STUB_I2C_EXPANDER_H
+#include <stdint.h>
+#define LED0 4
+#define I2C_EXPANDER_I2C_ADDRESS 0x20
+#define OUTPUT_REG_ADDRESS 0x01
+#define I2C1_DEV 0
+void I2C_expander_initialize(void);
+void I2C_expander_set_pin(uint8_t pin, uint8_t value);
+int i2cdevReadByte(int dev, uint8_t address, uint8_t reg, uint8_t *value);
+#endif
+""",
 }
 
 SHIM = r"""
@@ -287,6 +335,65 @@ void c_avoidance_step(const float *frames, const double *poc, int moving_dir, in
     memcpy(seen, shim_seen, sizeof(shim_seen));
 }
 
+/* The app's main loop: test_tof.c (its set_default_* functions set up every
+ * stage) and, per full frame set while hovering in MODE 0, appMain's
+ * pipeline: mapping_main, focus_main, avoidance_main. The driver calls and
+ * the setpoint (commander) are left out: they never run here. */
+#include "vl53l5cx_api.h"
+#include "I2C_expander.h"
+#include "commander_interface.h"
+uint8_t vl53l5cx_init(VL53L5CX_Configuration *p) { (void)p; return 0; }
+uint8_t vl53l5cx_set_i2c_address(VL53L5CX_Configuration *p, uint16_t a) { (void)p; (void)a; return 0; }
+uint8_t vl53l5cx_set_resolution(VL53L5CX_Configuration *p, uint8_t r) { (void)p; (void)r; return 0; }
+uint8_t vl53l5cx_set_ranging_frequency_hz(VL53L5CX_Configuration *p, uint8_t f) { (void)p; (void)f; return 0; }
+uint8_t vl53l5cx_set_target_order(VL53L5CX_Configuration *p, uint8_t o) { (void)p; (void)o; return 0; }
+uint8_t vl53l5cx_set_ranging_mode(VL53L5CX_Configuration *p, uint8_t m) { (void)p; (void)m; return 0; }
+uint8_t vl53l5cx_start_ranging(VL53L5CX_Configuration *p) { (void)p; return 0; }
+uint8_t vl53l5cx_check_data_ready(VL53L5CX_Configuration *p, uint8_t *r) { (void)p; *r = 0; return 0; }
+uint8_t vl53l5cx_get_ranging_data(VL53L5CX_Configuration *p, VL53L5CX_ResultsData *d) { (void)p; (void)d; return 1; }
+void I2C_expander_initialize(void) {}
+void I2C_expander_set_pin(uint8_t pin, uint8_t value) { (void)pin; (void)value; }
+int i2cdevReadByte(int dev, uint8_t a, uint8_t r, uint8_t *v) { (void)dev; (void)a; (void)r; *v = 0; return 0; }
+void commander(CommanderData_t *c) { (void)c; }
+#include "test_tof.c"
+
+static ToF_Sensors_Data_t loop_tof;
+static enum Control_States loop_state;
+static enum Directions loop_dir;
+static CommanderData_t loop_cmd;
+static AvoidanceData_t loop_av;
+static ObjectsData_t loop_obj;
+static MappingData_t loop_map;
+static FocusData_t loop_foc;
+void c_loop_reset(void) {
+    memset(&loop_tof, 0, sizeof(loop_tof)); memset(&loop_cmd, 0, sizeof(loop_cmd));
+    memset(&loop_av, 0, sizeof(loop_av)); memset(&loop_obj, 0, sizeof(loop_obj));
+    memset(&loop_map, 0, sizeof(loop_map)); memset(&loop_foc, 0, sizeof(loop_foc));
+    loop_state = MODE == 1 ? focus : search;
+    loop_dir = None;
+    set_default_CommanderData(&loop_cmd);
+    set_default_AvoidanceData(&loop_av, &loop_tof, &loop_state, &loop_dir, &loop_cmd);
+    set_default_ObjectsData(&loop_obj, &loop_tof, &loop_state);
+    set_default_MappingData(&loop_map, &loop_tof, &loop_dir, &loop_cmd, &loop_state);
+    set_default_FocusData(&loop_foc, &loop_tof, &loop_dir, &loop_cmd, &loop_state);
+}
+/* out: forwardVel, sidewaysVel, yawRate (deg/s); ints: state (0 focus), direction. */
+void c_loop_step(const float *frames, float yaw_deg, uint32_t tick_ms, float *out, int *ints) {
+    memcpy(loop_tof.RightDistance, frames + 0 * NR_OF_PIXELS, sizeof(loop_tof.RightDistance));
+    memcpy(loop_tof.BackDistance, frames + 1 * NR_OF_PIXELS, sizeof(loop_tof.BackDistance));
+    memcpy(loop_tof.LeftDistance, frames + 2 * NR_OF_PIXELS, sizeof(loop_tof.LeftDistance));
+    memcpy(loop_tof.FrontDistance, frames + 3 * NR_OF_PIXELS, sizeof(loop_tof.FrontDistance));
+    shim_yaw_deg = yaw_deg;
+    shim_tick = tick_ms;
+    if (MODE == 0) {
+        mapping_main(&loop_map, &loop_obj);
+        focus_main(&loop_foc, &loop_obj);
+    }
+    avoidance_main(&loop_av);
+    out[0] = loop_cmd.forwardVel; out[1] = loop_cmd.sidewaysVel; out[2] = loop_cmd.yawRate;
+    ints[0] = (int)loop_state; ints[1] = (int)loop_dir;
+}
+
 /* Focus yaw PID (focus.c focus_main) on the moving sensor's frame. */
 static FocusData_t shim_fo;
 static ObjectsData_t shim_fo_obj;
@@ -379,6 +486,8 @@ class ThesisC:
         lib.c_poc.argtypes = [_F, ctypes.c_int, _D, _D]
         lib.c_avoidance_reset.argtypes = []
         lib.c_avoidance_step.argtypes = [_F, _D, ctypes.c_int, ctypes.c_int, _F, _I, _D]
+        lib.c_loop_reset.argtypes = []
+        lib.c_loop_step.argtypes = [_F, ctypes.c_float, ctypes.c_uint32, _F, _I]
         lib.c_focus_reset.argtypes = []
         lib.c_focus_step.argtypes = [_F, ctypes.c_int, ctypes.c_uint32, ctypes.c_float]
         lib.c_focus_step.restype = ctypes.c_float
@@ -465,6 +574,21 @@ class ThesisC:
                                   seen.ctypes.data_as(_D))
         return {"vx": vel[0], "vy": vel[1], "focus": ints[0] == 0, "last_area": ints[1],
                 "abort_counter": ints[2], "area_init": bool(ints[3]), "smoothed": seen}
+
+    # --- the whole loop -----------------------------------------------------
+    def loop_reset(self) -> None:
+        """Every stage as test_tof.c's set_default_* functions set it up (SEARCH)."""
+        self.lib.c_loop_reset()
+
+    def loop_step(self, frames, yaw_deg: float, tick_ms: int) -> dict:
+        """One full frame set through mapping_main, focus_main, avoidance_main:
+        the setpoint's vx, vy (m/s, body) and yaw rate (deg/s), the state and
+        the moving sensor (catchme's index or None)."""
+        out = (ctypes.c_float * 3)()
+        ints = (ctypes.c_int * 2)()
+        self.lib.c_loop_step(_c_frames(frames).ctypes.data_as(_F), yaw_deg, int(tick_ms), out, ints)
+        return {"vx": out[0], "vy": out[1], "yaw_rate": out[2], "focus": ints[0] == 0,
+                "moving_sensor": C_TO_CATCHME.get(ints[1])}
 
     # --- focus --------------------------------------------------------------
     def focus_reset(self) -> None:
@@ -604,22 +728,27 @@ C_BLIND = (3, 4, 5, 11, 12, 13, 19, 20, 21, 27, 28, 29)
 def random_poc_sequences(rng: np.random.Generator, n_rows: int) -> list[np.ndarray]:
     """Sequences of smoothed 32-segment PoC arrays (-1 on C_BLIND) for the
     decision stage: values that wander slowly (so the regularisation's
-    memory matters), jump, sit on the thresholds of the app's rules (0.7, 0.8,
-    0.85, 0.87, 0.95, 0.98, 1) and go quiet for long stretches (the 200-frame
-    FOCUS exit); at least n_rows rows."""
-    marks = np.array([0.7, 0.8, 0.85, 0.87, 0.95, 0.98, 1.0])
+    memory matters), jump, sit on and next to the thresholds of the app's rules
+    (0.7, 0.8, 0.85, 0.87, 0.95, 0.98, 1; segments and the maximum), and go
+    quiet for long stretches (the 200-frame FOCUS exit); at least n_rows rows."""
+    rules = np.array([0.7, 0.8, 0.85, 0.87, 0.95, 0.98, 1.0])
+    marks = np.unique(np.clip(np.concatenate([rules, rules - 0.005, rules + 0.005]), 0, 1))
     out, total = [], 0
     while total < n_rows:
         length = int(rng.integers(20, 600))
         x = rng.uniform(0, 1, 32)
         level = rng.uniform(0.3, 1.0)
-        mode = 0  # 0 free, 1 quiet (nothing above 0.8), 2 crowded (nothing below 0.98)
+        # 0 free, 1 quiet (nothing above 0.8), 2 crowded (nothing below 0.98),
+        # 3 capped at a level next to a rule's threshold, 4 all in a band below one
+        mode = 0
         rows = np.empty((length, 32))
         for t in range(length):
             if rng.random() < 0.05:
                 level = rng.choice([rng.uniform(0, 0.8), rng.uniform(0.8, 1.0), 1.0])
             if rng.random() < 0.01:
-                mode = int(rng.choice([0, 1, 2], p=[0.4, 0.5, 0.1]))
+                mode = int(rng.choice([0, 1, 2, 3, 4], p=[0.25, 0.35, 0.1, 0.15, 0.15]))
+                cap = rng.choice(marks)
+                width = rng.choice([0.01, 0.03, 0.1, 0.3])
             x = np.clip(x + rng.normal(0, 0.03, 32) + 0.1 * (level - x), 0, 1)
             if rng.random() < 0.1:
                 x[rng.integers(0, 32)] = rng.uniform(0, 1)
@@ -630,6 +759,10 @@ def random_poc_sequences(rng: np.random.Generator, n_rows: int) -> list[np.ndarr
                 row = np.minimum(row, rng.choice([0.8, rng.uniform(0.3, 0.8)]))
             elif mode == 2:
                 row = np.maximum(row, rng.choice([0.98, 1.0]))
+            elif mode == 3:
+                row = np.minimum(row, cap)
+            elif mode == 4:  # everything in a narrow band next to a threshold
+                row = np.clip(cap - width + width * row, 0, 1)
             rows[t] = row
         rows[:, list(C_BLIND)] = -1.0
         out.append(rows)
