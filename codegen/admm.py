@@ -73,14 +73,14 @@ class Admm:
     c: float
     rho: np.ndarray
     sigma: float = 1e-6
-    alpha: float = 1.6
+    alpha: float = 1.7  # 1.6 until issue 14: 1.7 with the MPC's rho x 0.7 beats OSQP's float code (docs/codegen.md)
     iters: int = 25
     tol: float = 0.0
     check_every: int = 5
 
     @classmethod
     def setup(cls, P: np.ndarray, A: np.ndarray, rho, iters: int = 25,
-              sigma: float = 1e-6, alpha: float = 1.6) -> "Admm":
+              sigma: float = 1e-6, alpha: float = 1.7) -> "Admm":
         """Scale, form K with rho (a scalar or one per row) and invert it."""
         D, E, c = ruiz(P, A)
         Ps = c * D[:, None] * P * D

@@ -79,7 +79,7 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=_out_dir, help="folder for the generated C (made if missing)")
     p.add_argument("--problem", choices=("mpc", "test"), default="mpc",
                    help="the MPC's QP (default; an error if mpc/ fails to build it) or the documented test QP")
-    p.add_argument("--iters", type=_positive_int, default=20, help="ADMM iteration bound, >= 1 (default 20)")
+    p.add_argument("--iters", type=_positive_int, default=22, help="ADMM iteration bound, >= 1 (default 22)")
     p.add_argument("--tol", type=_nonneg_float, default=0.0,
                    help="early-termination tolerance, tested every 5 iterations (default 0: off)")
     p.add_argument("--recorded", metavar="NPZ",

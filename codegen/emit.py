@@ -29,7 +29,10 @@ class SolverSpec:
     ----------
     problem : QpProblem
     iters : int
-        Default fixed iteration count (``CMQP_ITERS``).
+        Default fixed iteration count (``CMQP_ITERS``). 22: with the MPC's
+        rho and alpha 1.7, the command error on recorded flights is below
+        OSQP's generated float code's at median, p95 and max, at 136 k
+        instructions worst at -Os (docs/codegen.md, issue 14).
     rho : float, array or None
         ADMM step (a scalar or one per row); None: the problem's per-row rho
         (``QpProblem.rho``) if it has one, else tuned offline (``admm.tune_rho``).
@@ -43,16 +46,19 @@ class SolverSpec:
         Iterations between termination tests (``CMQP_CHECK_EVERY``).
     dual_tol : float
         Dual residual bound above which the status says ``CMQP_NOT_OPTIMAL``.
+    alpha : float or None
+        ADMM relaxation; None: ``Admm``'s default (1.7).
     """
 
     problem: QpProblem
-    iters: int = 20
+    iters: int = 22
     rho: float | None = None
     bound_max: float = 1e6
     viol_tol: float = 1e-2
     tol: float = 0.0
     check_every: int = 5
     dual_tol: float = safety.DUAL_TOL
+    alpha: float | None = None
 
     def admm(self) -> Admm:
         pr = self.problem
@@ -64,6 +70,8 @@ class SolverSpec:
             rho = tune_rho(pr, self.iters)
         adm = Admm.setup(self.problem.P, self.problem.A, rho, self.iters)
         adm.tol, adm.check_every = self.tol, self.check_every
+        if self.alpha is not None:
+            adm.alpha = self.alpha
         return adm
 
 

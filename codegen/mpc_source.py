@@ -18,8 +18,11 @@ from codegen.qpproblem import QpProblem
 # Per-row rho, (base, block multipliers): coordinate search (``admm.search_rho``)
 # on the instances recorded from simulated flights, warm-started in flight
 # order, at 20 iterations; re-run with
-# ``python tests/test_codegen_flights.py flights.npz --search-rho``.
-RHO = (0.1, {"box": 3.16, "slack": 31.6, "budget": 3.16, "obstacle": 1.0, "view": 10.0})
+# ``python tests/test_codegen_flights.py flights.npz --search-rho``. The base
+# was then scaled by 0.7 (0.1 -> 0.07) and alpha raised to 1.7 (admm.Admm)
+# at 22 iterations: below OSQP's generated float code's command error at median,
+# p95 and max on the recorded and on held-out flights (docs/codegen.md, issue 14).
+RHO = (0.07, {"box": 3.16, "slack": 31.6, "budget": 3.16, "obstacle": 1.0, "view": 10.0})
 
 
 def _ranges(settings, params: dict) -> dict:

@@ -94,17 +94,24 @@ def test_c_agrees_with_osqp_on_recorded_instances(flights, csolver):
 
 
 def test_c_is_the_iteration_as_flown(flights, csolver):
-    """At the flown iteration count, the C equals the numpy float64 ADMM."""
+    """At the flown iteration count, the C equals the numpy float64 ADMM
+    (started cold where the C did: a new flight, or its CMQP_COLD_START 32)."""
     from codegen.admm import Admm
     from codegen.mpc_source import mpc_problem
     params, episode, _ = flights
     pr = mpc_problem(MpcSettings())
     adm = Admm.setup(pr.P, pr.A, np.asarray(csolver.c.meta["rho_rows"]), csolver.iters)
     q, l, u = pr.vectors(params)
-    xc, _ = _sequence(csolver, params, episode)
+    xc, cold = [], []
+    for i, p in enumerate(params):
+        if i == 0 or episode[i] != episode[i - 1]:
+            csolver.reset()
+        x, st = csolver.c.solve_params(p)
+        xc.append(x[:3])
+        cold.append(bool(st & 32))
     warm, worst = None, 0.0
     for i in range(len(params)):
-        warm = None if i == 0 or episode[i] != episode[i - 1] else warm
+        warm = None if i == 0 or episode[i] != episode[i - 1] or cold[i] else warm
         x, warm = adm.run(q[i], l[i], u[i], warm=warm)
         worst = max(worst, float(np.abs(x[:3] - xc[i]).max()))
     assert worst < TOL_ITER
