@@ -179,12 +179,17 @@ def _cluster_differences(capp, frames, c_frames=None) -> dict[str, list[int]]:
     return out
 
 
+# The C's own counts on these seeded inputs (catchme must match them, so they
+# pin the inputs, not catchme): docs/perception.md quotes them.
+C_LABELS = {"random": [1712, 6366, 855, 1067], "recorded": [3379, 4546, 6077, 1841]}
+
+
 @pytest.mark.parametrize("source", ["random", "recorded"])
 def test_clustering_and_features_match_the_c(capp, source, request):
     frames = _frames(source, request.getfixturevalue("recorded") if source == "recorded" else None)
     assert len(frames) >= N
-    labels = np.bincount([capp.objects(f)["label"] for f in frames[:2000]], minlength=4)
-    assert labels.min() > 0  # every gate of the C is exercised
+    # object, size gate, floor/ceiling, wall: every gate of the C is exercised
+    assert list(np.bincount([capp.objects(f)["label"] for f in frames], minlength=4)) == C_LABELS[source]
     assert _cluster_differences(capp, frames) == {}
 
 
@@ -194,7 +199,7 @@ def test_readings_beyond_max_range_are_the_only_input_difference(capp, recorded_
     # of the recordings read 4.001 m. The clustering differs in those frames only.
     clean = as_flown_sanitized(recorded_raw)
     changed = np.isfinite(recorded_raw) & ~np.isfinite(clean)
-    assert changed.sum() == (recorded_raw > S.max_range).sum() == 2
+    assert changed.sum() == (recorded_raw > S.max_range).sum() == 2, "as_flown's max_range changed?"
     diff = _cluster_differences(capp, clean, c_frames=recorded_raw)
     differing = set().union(*diff.values())
     assert differing <= set(np.flatnonzero(changed.any(axis=(1, 2))))
@@ -222,8 +227,8 @@ def test_approach_angle_in_float32_as_the_c(capp, ref1, ref2, c_angle):
 
 # --- detector queue (mapping.c mapObjectMovement, queue_drone.c) ---------------
 
-@pytest.mark.parametrize("source", ["random", "recorded"])
-def test_detector_queue_matches_the_c(capp, source, request):
+@pytest.mark.parametrize("source, c_detections", [("random", 401), ("recorded", 97)])
+def test_detector_queue_matches_the_c(capp, source, c_detections, request):
     seqs = _sequences(source, request.getfixturevalue("recorded") if source == "recorded" else None)
     n = detections = 0
     for seq in seqs:
@@ -240,7 +245,7 @@ def test_detector_queue_matches_the_c(capp, source, request):
                 capp.mapping_step(fs)
                 capp.set_state(focus=False)
                 py.reset()
-    assert n >= N and detections >= 50
+    assert n >= N and detections == c_detections
 
 
 # --- PoC histogram and smoothing (avoidance.c fill_sensor_data, smooth_array) --
@@ -295,7 +300,7 @@ def _decide_both(capp, steps) -> tuple[int, int, int]:
 def test_decision_on_random_poc_arrays_matches_the_c(capp):
     rows = T.random_poc_sequences(np.random.default_rng(4), N)
     n, active, exits = _decide_both(capp, ((None, r, None) for seq in rows for r in seq))
-    assert n >= N and active >= 1000 and n - active >= 1000 and exits >= 5
+    assert (n, active, exits) == (10060, 5508, 22) and n >= N
 
 
 def test_decision_on_poc_storage_matches_the_c(capp):
@@ -312,7 +317,7 @@ def test_decision_on_recorded_frames_matches_the_c(capp, recorded):
     moving = [None, 0, 1, 2, 3]
     steps = ((fs, None, moving[i % 5]) for i, seq in enumerate(seqs) for fs in seq)
     n, active, exits = _decide_both(capp, steps)
-    assert n >= N and active >= 100 and exits >= 1
+    assert (n, active, exits) == (15840, 15565, 1) and n >= N
 
 
 # --- focus yaw PID (focus.c focus_main) ----------------------------------------
@@ -331,13 +336,13 @@ def test_focus_pid_matches_the_c(capp):
                 pid.update(focus_error(f.center_col, S), tick / 1000, f.center_col)
             assert abs(yaw_c - math.degrees(pid.output)) <= YAW_TOL, n
             n, moved = n + 1, moved + (yaw_c != 0)
-    assert n >= N and moved >= N // 2
+    assert n == 10047 and moved >= N // 2
 
 
 # --- the whole loop (test_tof.c: mapping_main, focus_main, avoidance_main) -----
 
-@pytest.mark.parametrize("source", ["random", "recorded"])
-def test_whole_loop_matches_the_c(capp, source, request):
+@pytest.mark.parametrize("source, c_detections, c_moving", [("random", 22, 4907), ("recorded", 2, 15537)])
+def test_whole_loop_matches_the_c(capp, source, c_detections, c_moving, request):
     # One continuous flight (no resets): SEARCH, detections, FOCUS with the yaw
     # PID and avoidance, exits after 200 quiet frames. Both sides get the same
     # frames (as_flown's sanitize applied: see the input-difference test).
@@ -363,4 +368,4 @@ def test_whole_loop_matches_the_c(capp, source, request):
         detections += c["focus"] and not was_focus
         moved += c["vx"] != 0 or c["vy"] != 0
         was_focus = c["focus"]
-    assert len(stream) >= N and detections >= 2 and moved >= 1000
+    assert len(stream) >= N and (detections, moved) == (c_detections, c_moving)
