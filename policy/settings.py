@@ -95,6 +95,7 @@ AS_FLOWN_PERCEPTION: dict = {
     "cluster_seed_cap": 3.0,  # helper.c minimum: min starts at 3, argmin at 32
     "zero_is_valid": True,  # test_tof.c appMain: only status not 5/9 (or no target) is -1
     "single_precision": True,  # float arithmetic of the STM32F405 (objects.c, queue_drone.c)
+    "max_range": 32.767,  # test_tof.c appMain: every valid-status reading is kept, up to the driver's int16 mm
     # Gating: objects.c objects_main (ObjectSize>4 && ObjectSize<55), getCenter (sum>2).
     "object_size_min": 5,
     "object_size_max": 54,

@@ -73,7 +73,9 @@ def test_detection_outcome_on_a_real_episode():
 
 
 def test_focus_outcomes_on_real_episodes():
-    cells = {c.cell: short(c, 6.0) for c in PROTOCOLS["focus"].make_cells()}
+    # The prose reading's planar detector: as flown, the range-only detector
+    # never sees a person circling at a constant radius (docs/reproduction.md).
+    cells = {c.cell: short(c, 6.0) for c in PROTOCOLS["focus"].make_cells("focus-written")}
     _, far = _episode(cells["r3.0"], 1)
     assert far["outcome"] == "never_detected" and not far["success"]
     tr, near = _episode(cells["r2.0"], 1)

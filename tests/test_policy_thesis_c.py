@@ -193,17 +193,13 @@ def test_clustering_and_features_match_the_c(capp, source, request):
     assert _cluster_differences(capp, frames) == {}
 
 
-def test_readings_beyond_max_range_are_the_only_input_difference(capp, recorded_raw):
-    # The C keeps every reading with a valid status (test_tof.c appMain);
-    # as_flown's sanitize also drops readings beyond max_range (4 m): two zones
-    # of the recordings read 4.001 m. The clustering differs in those frames only.
+def test_readings_beyond_4_m_are_kept_as_in_the_c(capp, recorded_raw):
+    # The C keeps every reading with a valid status (test_tof.c appMain), and
+    # so does as_flown (max_range 32.767 m, the driver's int16 mm): two zones of
+    # the recordings read 4.001 m, and the clustering agrees on them too.
     clean = as_flown_sanitized(recorded_raw)
-    changed = np.isfinite(recorded_raw) & ~np.isfinite(clean)
-    assert changed.sum() == (recorded_raw > S.max_range).sum() == 2, "as_flown's max_range changed?"
-    diff = _cluster_differences(capp, clean, c_frames=recorded_raw)
-    differing = set().union(*diff.values())
-    assert differing <= set(np.flatnonzero(changed.any(axis=(1, 2))))
-    assert len(differing) == 1
+    assert (recorded_raw > 4.0).sum() == 2 and np.array_equal(np.isfinite(clean), np.isfinite(recorded_raw))
+    assert _cluster_differences(capp, clean, c_frames=recorded_raw) == {}
 
 
 @pytest.mark.parametrize("ref1, ref2, c_angle", [
