@@ -33,16 +33,22 @@ class HoverPolicy:
         return HOVER
 
 
-def make_policy(name: str, variant: str):
-    """The policy called ``name`` (``heuristic`` in the scenario's variant, ``hover``,
-    or ``mpc``: ``mpc.MpcPolicy``, variant ``avoid`` for the avoid variant, else ``full``)."""
+#: Readings of the heuristic (``HeuristicSettings`` presets, docs/perception.md).
+PRESETS = ("as_flown", "as_written")
+
+
+def make_policy(name: str, variant: str, preset: str = "as_flown"):
+    """The policy called ``name``: ``heuristic`` in the scenario's variant with
+    the ``preset`` settings (the C app as flown, or the prose reading),
+    ``hover``, or ``mpc`` (``mpc.MpcPolicy``, variant ``avoid`` for the avoid
+    variant, else ``full``)."""
     if name == "hover":
         return HoverPolicy()
     if name == "mpc":
         import mpc
         return mpc.MpcPolicy(variant="avoid" if variant == "avoid" else "full")
     import policy
-    return policy.HeuristicPolicy(variant=policy.Variant(variant))
+    return policy.HeuristicPolicy(getattr(policy.HeuristicSettings, preset)(), variant=policy.Variant(variant))
 
 
 def _git_commit():
@@ -59,6 +65,8 @@ def register(subparsers):
     p.add_argument("--scenario", default=DEFAULT_SCENARIO,
                    help=f"scenario file or shipped name (default {DEFAULT_SCENARIO})")
     p.add_argument("--policy", default="heuristic", choices=POLICIES)
+    p.add_argument("--preset", default="as_flown", choices=PRESETS,
+                   help="the heuristic's reading: the C app as flown (default) or the thesis's prose")
     p.add_argument("--variant", default=None, choices=("full", "search", "focus", "avoid"),
                    help="policy variant (default: the scenario's)")
     p.add_argument("--seed", type=nonneg_int, default=0, help="episode seed, >= 0 (default 0)")
@@ -100,7 +108,7 @@ def run(args) -> int:
     if args.duration is not None:
         sc = replace(sc, duration=args.duration)
     variant = args.variant or sc.variant
-    pol = make_policy(args.policy, variant)
+    pol = make_policy(args.policy, variant, args.preset)
     traj = run_episode(sc, pol, args.seed, progress=sys.stderr.isatty())
     out = Path(args.out)
     try:
@@ -116,6 +124,7 @@ def run(args) -> int:
     summary["produced_by"] = {
         "command": "catchme sim " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else "catchme sim",
         "scenario_file": sc.source, "policy": args.policy, "variant": variant,
+        "preset": args.preset if args.policy == "heuristic" else None,
         "seed": args.seed, "duration": sc.duration, "calibration": calibration,
         "calibration_file": None if cal_file is None else str(cal_file.resolve()),
         "git_commit": _git_commit(),

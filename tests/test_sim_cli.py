@@ -40,7 +40,7 @@ def test_sim_applies_and_records_the_calibration(tmp_path, which):
 
     from eval import calibration as cal
     from eval.sim import load, run_episode
-    from policy import HeuristicPolicy
+    from policy import HeuristicPolicy, HeuristicSettings
 
     custom = tmp_path / "my-calibration.toml"
     custom.write_text("[values]\n" + "".join(f"{k} = {v}\n" for k, v in CUSTOM.items()))
@@ -53,7 +53,7 @@ def test_sim_applies_and_records_the_calibration(tmp_path, which):
                   "custom": (CUSTOM, str(custom.resolve()))}[which]
     assert s["calibration"] == vals and s["calibration_file"] == path
     sc = cal.apply(load("cage"), vals)
-    ref = run_episode(replace(sc, duration=4.0), HeuristicPolicy(variant=sc.variant), 5)
+    ref = run_episode(replace(sc, duration=4.0), HeuristicPolicy(HeuristicSettings.as_flown(), sc.variant), 5)
     z = np.load(out / "trajectory.npz")
     assert np.array_equal(z["people"], ref.people) and np.array_equal(z["pose"], ref.pose)
 
@@ -74,3 +74,20 @@ def test_default_scenario_written_out_is_the_simulators():
     from eval.sim.scenario import DEFAULT_SCENARIO
     from eval.sim_cli import DEFAULT_SCENARIO as CLI_DEFAULT
     assert CLI_DEFAULT == DEFAULT_SCENARIO
+
+
+@pytest.mark.parametrize("preset", ["as_flown", "as_written"])
+def test_sim_flies_the_preset_it_names(tmp_path, preset):
+    from dataclasses import replace
+
+    from eval import calibration as cal
+    from eval.sim import load, run_episode
+    from policy import HeuristicPolicy, HeuristicSettings
+
+    out = tmp_path / preset
+    assert main(["sim", "--scenario", "avoid-stop", "--seed", "3", "--duration", "5", "--no-gif",
+                 "--preset", preset, "--out", str(out)]) == 0
+    assert json.loads((out / "summary.json").read_text())["produced_by"]["preset"] == preset
+    sc = replace(cal.apply(load("avoid-stop"), cal.values()), duration=5.0)
+    ref = run_episode(sc, HeuristicPolicy(getattr(HeuristicSettings, preset)(), sc.variant), 3)
+    assert np.array_equal(np.load(out / "trajectory.npz")["pose"], ref.pose)
