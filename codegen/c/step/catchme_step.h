@@ -1,0 +1,52 @@
+/*
+ * catchme_step: the whole policy step in C (perception + decision), float32,
+ * static memory, bounded work, no heap, no I/O. Not reentrant: one instance.
+ *
+ * Back-end: the thesis's heuristic as flown (HeuristicSettings.as_flown() in
+ * policy/settings.py, stage by stage: clustering, features, gating, edge wall,
+ * centre rule, range-queue detector, focus PID, PoC histogram + smoothing,
+ * decision/regularisation/speed, the SEARCH/FOCUS machine). Every constant
+ * comes from the generated catchme_config.h (codegen/step.py), written from
+ * the same HeuristicSettings object the Python policy uses.
+ *
+ * Frame layout: frames[sensor][row][col], metres.
+ *   sensor: 0 front, 1 left, 2 back, 3 right (body yaw 0, 90, 180, 270 deg CCW);
+ *   row 0 is the top row, row 7 the bottom row;
+ *   col 0 is the leftmost zone seen from the drone looking out through that sensor.
+ * Invalid zone: NaN, +-inf, negative, or beyond the configured maximum range
+ * (0 m is valid or not as CATCHME_ZERO_IS_VALID says). Pass NULL for an
+ * all-invalid frame set (a missing sensor update).
+ * yaw: the drone's yaw estimate, rad, counter-clockwise positive (non-finite:
+ * the last good one is kept). t: frame time, s (non-finite or not increasing:
+ * the last one plus one frame period).
+ *
+ * Output: body-frame velocity vx (forward), vy (left) in m/s and yaw_rate in
+ * rad/s (CCW), always finite, |(vx, vy)| <= max speed, |yaw_rate| <= max yaw
+ * rate; status is an OR of the CATCHME_ST_* bits below.
+ */
+#ifndef CATCHME_STEP_H
+#define CATCHME_STEP_H
+
+#include <stdint.h>
+
+typedef struct {
+    float vx;        /* m/s, body frame, forward */
+    float vy;        /* m/s, body frame, left */
+    float yaw_rate;  /* rad/s, CCW */
+    uint32_t status; /* OR of CATCHME_ST_* */
+} catchme_cmd_t;
+
+#define CATCHME_ST_FOCUS 1u        /* the machine is in FOCUS (else SEARCH) */
+#define CATCHME_ST_DETECTED 2u     /* this step switched SEARCH -> FOCUS */
+#define CATCHME_ST_AVOIDING 4u     /* the decision commands a translation away */
+#define CATCHME_ST_INPUT_FIXED 8u  /* yaw or t was replaced (non-finite or not increasing) */
+#define CATCHME_ST_NO_FRAMES 16u   /* frames was NULL or every zone was invalid */
+#define CATCHME_ST_OUTPUT_FIXED 32u /* a non-finite command was replaced by hover (never expected) */
+
+/* Forget all state (SEARCH, empty queues, PID at zero). Call before the first step. */
+void catchme_reset(void);
+
+/* One step at a new frame set (see above for the layout). */
+catchme_cmd_t catchme_step(const float frames[4][8][8], float yaw, float t);
+
+#endif
