@@ -36,13 +36,23 @@ def table(zones):
     return v.distance_table(zones)
 
 
-@pytest.mark.parametrize("name, value", [
-    ("noise_abs", F["noise_abs"]), ("noise_rel", F["noise_rel"]), ("p_dropout", F["p_dropout"]),
-    ("limit_width", F["width"]), ("near_drop", F["near_drop"]), ("near_range", F["near_range"]),
-    ("latency", F["delay"]),
+@pytest.mark.parametrize("name, value, tol", [
+    ("noise_abs", F["noise_abs"], 0.0005), ("noise_rel", F["noise_rel"], 0.0005),
+    ("p_dropout", F["p_dropout"], 0.005), ("limit_width", F["width"], 0.005),
+    ("near_drop", F["near_drop"], 0.005), ("near_range", F["near_range"], 0.005),
+    ("latency", F["delay"], 0.005),
 ])
-def test_sensor_defaults_are_the_fit(name, value):
-    assert getattr(SensorParams(), name) == pytest.approx(value, abs=0.005)
+def test_sensor_defaults_are_the_fit(name, value, tol):
+    assert getattr(SensorParams(), name) == pytest.approx(value, abs=tol)
+
+
+@pytest.mark.parametrize("a, b, st", [(0.004, 0.002, 0.02), (0.0, 0.006, 0.04), (0.002, 0.0, 0.0)])
+def test_timing_fit_recovers_synthetic_split(a, b, st):
+    rows = [{"mid": d, "rate_rms": q, "n": 200, "sigma": float(np.hypot(a + b * d, st * q))}
+            for d in (0.3, 0.7, 1.2, 2.0) for q in (0.0, 0.2, 0.5, 0.8)]
+    f = v.timing_fit(rows)
+    assert (f["noise_abs"], f["noise_rel"], f["timing_sd"]) == pytest.approx((a, b, st), abs=1e-4)
+    assert f["rms"] < 1e-5
 
 
 def test_wall_range_limit_near_the_panel_fit():
@@ -70,11 +80,41 @@ def test_delay(approach):
 
 
 @needs_data
-def test_noise_fit(table):
+def test_panel_spread_fit(table):
+    """The spread on the panel (sensor, pose and timing together): the old noise line."""
     (a, b), rms = v.fit_noise(table)
-    assert a == pytest.approx(F["noise_abs"], abs=0.001)
-    assert b == pytest.approx(F["noise_rel"], abs=0.001)
+    assert a == pytest.approx(F["panel_abs"], abs=0.001)
+    assert b == pytest.approx(F["panel_rel"], abs=0.001)
     assert rms <= F["rms_noise"] + 0.0005
+
+
+@pytest.fixture(scope="module")
+def still(approach, runs):
+    return v.still_noise(approach + [load_run(n) for n in runs.rotate])
+
+
+@needs_data
+def test_still_noise_fit(still):
+    """The same zone frame to frame, drone still: a few millimetres, the simulator's noise."""
+    (a, b), rms = v.fit_still(still)
+    assert a == pytest.approx(F["noise_abs"], abs=0.001)
+    assert b == pytest.approx(F["noise_rel"], abs=0.0005)
+    assert rms <= F["rms_still"] + 0.0005
+    air = {r["lo"]: r for r in still if r["where"] == "air"}
+    assert air[0.6]["n"] > 500 and 0.002 < air[0.6]["sigma"] < 0.005
+
+
+@needs_data
+def test_panel_spread_grows_with_range_rate(zones):
+    """The spread beyond the sensor's own is a timing error times the range rate."""
+    rows = v.rate_table(zones, dist_bins=(0.2, 2.5))
+    slow, fast = rows[0], next(r for r in rows if r["rlo"] == 0.6)
+    assert fast["sigma"] > 3 * slow["sigma"]
+    f = v.timing_fit(v.rate_table(zones))
+    assert f["timing_sd"] == pytest.approx(F["timing_sd"], abs=0.003)
+    assert f["noise_abs"] == pytest.approx(F["split_abs"], abs=0.001)
+    assert f["noise_rel"] == pytest.approx(F["split_rel"], abs=0.001)
+    assert f["rms"] < 0.002
 
 
 @needs_data

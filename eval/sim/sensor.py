@@ -47,8 +47,8 @@ class SensorParams:
     offset: float = 0.0225  # m, sensor from body centre (thesis-notes 1: 2-2.5 cm)
     subrays: int = 3  # sub-rays per zone side (3x3); choice
     depth_mode: str = "perpendicular"  # notes 1: several sources; see docs/recordings.md
-    noise_abs: float = 0.005  # m, range noise floor; fitted (docs/simulator.md)
-    noise_rel: float = 0.008  # range noise per metre of range; fitted (docs/simulator.md)
+    noise_abs: float = 0.0  # m, range noise floor: none in the still-drone fit (docs/simulator.md)
+    noise_rel: float = 0.0061  # range noise per metre: still-drone frame-to-frame fit (docs/simulator.md)
     range_white: float = 3.5  # m, white target in the dark (datasheet via thesis-notes 1)
     limit_width: float = 0.55  # m, width of the validity fall-off before the limit; fitted
     p_dropout: float = 0.015  # probability a zone is invalid at random; fitted

@@ -31,6 +31,7 @@ PANEL_Y = (-0.30, 0.30)  # m, panel extent across, about the Surface centroid (d
 PANEL_Z = (0.05, 0.50)  # m, panel extent in height above the floor (data)
 EDGE_MARGIN = 0.03  # m, extra clearance from the panel's edges; choice
 SENSOR_OFFSET = 0.0225  # m, deck geometry (thesis-notes 1)
+RATE_STEP = 0.1  # s, half-step of the predicted range rate; choice (see panel_zones)
 DIST_BINS = (0.2, 0.4, 0.6, 0.8, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5, 2.75, 3.0, 3.5, 4.0)
 
 
@@ -48,6 +49,9 @@ class PanelZones:
         Zone column (0-7).
     run : numpy.ndarray
         Run name of each zone.
+    rate : numpy.ndarray or None
+        Predicted range rate of the zone (m/s, central difference of the
+        predicted depth): what a timing error turns into a range error.
     """
 
     reading: np.ndarray
@@ -55,6 +59,7 @@ class PanelZones:
     slant: np.ndarray
     col: np.ndarray
     run: np.ndarray
+    rate: np.ndarray | None = None
 
 
 def _frame_poses(rec, delay: float):
@@ -68,7 +73,31 @@ def _frame_poses(rec, delay: float):
     return t, f, pos
 
 
-def panel_zones(recordings, delay: float) -> PanelZones:
+def _panel_predict(rec, t):
+    """Centre-ray depth, slant and panel-core mask, each (n, 64), for the
+    drone's Vicon pose at times ``t`` (position interpolated, orientation of
+    the nearest sample)."""
+    d, s = rec.vicon["Drone"], rec.vicon["Surface"]
+    u = zone_directions(1)[:, :, 0, :].reshape(64, 3)
+    pos = np.stack([np.interp(t, d.t, d.pos[:, k]) for k in range(3)], 1)
+    j = np.clip(np.searchsorted(d.t, t), 0, len(d.t) - 1)
+    rot = quat_to_matrix(d.quat[j])
+    face_x, face_y = np.median(s.pos[:, 0]), np.median(s.pos[:, 1])
+    o = pos + rot[:, :, 0] * SENSOR_OFFSET
+    dirs = np.einsum("nij,kj->nki", rot, u)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slant = (face_x - o[:, None, 0]) / dirs[:, :, 0]
+        hy = o[:, None, 1] + slant * dirs[:, :, 1] - face_y
+        hz = o[:, None, 2] + slant * dirs[:, :, 2]
+        depth = slant * np.einsum("nki,ni->nk", dirs, rot[:, :, 0])
+        floor = np.where(dirs[:, :, 2] < 0, -o[:, None, 2] / dirs[:, :, 2], np.inf)
+    m = np.abs(depth) * math.tan(math.radians(2.8125)) + EDGE_MARGIN
+    core = ((hy > PANEL_Y[0] + m) & (hy < PANEL_Y[1] - m) & (hz > PANEL_Z[0] + m)
+            & (hz < PANEL_Z[1] - m) & (floor > 1.3 * slant) & (slant > 0.1))
+    return depth, slant, core
+
+
+def panel_zones(recordings, delay: float, rate_step: float = RATE_STEP) -> PanelZones:
     """Collect the panel-core zones of Approach recordings.
 
     Parameters
@@ -78,33 +107,25 @@ def panel_zones(recordings, delay: float) -> PanelZones:
     delay : float
         The frame's timestamp minus the time of the pose it saw (s); fitted
         by :func:`fit_delay`.
+    rate_step : float
+        Half-step (s) of the central difference giving each zone's predicted
+        range rate (wide: the Vicon stamps come in bursts, see
+        :func:`timing_fit`).
 
     Returns
     -------
     PanelZones
     """
-    u = zone_directions(1)[:, :, 0, :].reshape(64, 3)
     cols = np.tile(np.arange(8), 8)
     out = []
     for rec in recordings:
-        d, s = rec.vicon["Drone"], rec.vicon["Surface"]
-        t, f, pos = _frame_poses(rec, delay)
-        j = np.clip(np.searchsorted(d.t, t), 0, len(d.t) - 1)
-        rot = quat_to_matrix(d.quat[j])
-        face_x, face_y = np.median(s.pos[:, 0]), np.median(s.pos[:, 1])
-        o = pos + rot[:, :, 0] * SENSOR_OFFSET
-        dirs = np.einsum("nij,kj->nki", rot, u)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            slant = (face_x - o[:, None, 0]) / dirs[:, :, 0]
-            hy = o[:, None, 1] + slant * dirs[:, :, 1] - face_y
-            hz = o[:, None, 2] + slant * dirs[:, :, 2]
-            depth = slant * np.einsum("nki,ni->nk", dirs, rot[:, :, 0])
-            floor = np.where(dirs[:, :, 2] < 0, -o[:, None, 2] / dirs[:, :, 2], np.inf)
-        m = np.abs(depth) * math.tan(math.radians(2.8125)) + EDGE_MARGIN
-        core = ((hy > PANEL_Y[0] + m) & (hy < PANEL_Y[1] - m) & (hz > PANEL_Z[0] + m)
-                & (hz < PANEL_Z[1] - m) & (floor > 1.3 * slant) & (slant > 0.1))
+        t, f, _ = _frame_poses(rec, delay)
+        depth, slant, core = _panel_predict(rec, t)
+        ahead, _, _ = _panel_predict(rec, t + rate_step)
+        behind, _, _ = _panel_predict(rec, t - rate_step)
+        rate = (ahead - behind) / (2 * rate_step)
         out.append((f[core], depth[core], slant[core], np.broadcast_to(cols, f.shape)[core],
-                    np.full(core.sum(), rec.name)))
+                    np.full(core.sum(), rec.name), rate[core]))
     return PanelZones(*(np.concatenate(x) for x in zip(*out)))
 
 
@@ -180,6 +201,144 @@ def fit_noise(rows, min_n=100, max_mid=3.0):
     coef, *_ = np.linalg.lstsq(a * w[:, None], s * w, rcond=None)
     res = s - a @ coef
     return (float(coef[0]), float(coef[1])), float(np.sqrt(np.average(res ** 2, weights=w ** 2)))
+
+
+def _vicon_rates(track, t, window=0.25):
+    """Velocity (3, m/s) and yaw rate (rad/s) of a Vicon body at times ``t``:
+    a local linear fit over +-``window`` s (the stamps come in bursts of up
+    to 8 samples, so a two-sample difference is meaningless). NaN where the
+    window holds under 5 samples or spans under 0.2 s."""
+    w, x, y, z = track.quat.T
+    yaw = np.unwrap(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+    vals = np.column_stack([track.pos, yaw])
+    out = np.full((len(t), 4), np.nan)
+    lo, hi = np.searchsorted(track.t, t - window), np.searchsorted(track.t, t + window, "right")
+    for i, (a, b) in enumerate(zip(lo, hi)):
+        if b - a < 5 or track.t[b - 1] - track.t[a] < 0.2:
+            continue
+        dt = track.t[a:b] - t[i]
+        dt = dt - dt.mean()
+        out[i] = dt @ (vals[a:b] - vals[a:b].mean(0)) / (dt @ dt)
+    return out
+
+
+STILL_BINS = (0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)
+
+
+def still_noise(recordings, max_speed=0.02, max_yaw_rate=2.0, max_gap=0.08,
+                min_height=0.15, bins=STILL_BINS):
+    """Pure sensor noise: the same zone in consecutive frames, drone still.
+
+    A pair of consecutive frames (under ``max_gap`` s apart) counts when at
+    both the drone's Vicon speed (horizontal and vertical) is under
+    ``max_speed`` m/s and its yaw rate under ``max_yaw_rate`` deg/s; every
+    zone valid in both contributes its difference. Nothing moved, so the
+    difference is the sensor's own noise (times sqrt 2), with no pose or
+    timing error in it. Airborne (Vicon height above ``min_height``) and
+    on the ground (propellers off) are kept apart.
+
+    Returns
+    -------
+    list of dict
+        lo, hi, where ("air" or "ground"), n (zone pairs), mid (mean
+        reading), sigma
+        (1.4826 MAD of the difference / sqrt 2, m), far (fraction of
+        differences over 0.1 m: a zone switching targets).
+    """
+    diff, mean, air = [], [], []
+    for rec in recordings:
+        d = rec.vicon["Drone"]
+        t = rec.t
+        r = _vicon_rates(d, t)
+        still = ((np.hypot(r[:, 0], r[:, 1]) < max_speed) & (np.abs(r[:, 2]) < max_speed)
+                 & (np.degrees(np.abs(r[:, 3])) < max_yaw_rate))
+        pair = still[:-1] & still[1:] & (np.diff(t) < max_gap)
+        f = rec.frames.reshape(len(t), 64)
+        a, b = f[:-1][pair], f[1:][pair]
+        ok = np.isfinite(a) & np.isfinite(b)
+        high = np.interp(t[:-1][pair], d.t, d.pos[:, 2]) > min_height
+        diff.append((b - a)[ok])
+        mean.append(((a + b) / 2)[ok])
+        air.append(np.broadcast_to(high[:, None], a.shape)[ok])
+    diff, mean, air = (np.concatenate(x) for x in (diff, mean, air))
+    rows = []
+    for where, sel in (("air", air), ("ground", ~air)):
+        for lo, hi in zip(bins[:-1], bins[1:]):
+            m = sel & (mean >= lo) & (mean < hi)
+            e = diff[m]
+            rows.append({"lo": lo, "hi": hi, "where": where, "n": int(len(e)),
+                         "mid": float(mean[m].mean()) if len(e) else (lo + hi) / 2,
+                         "sigma": _mad(e) / math.sqrt(2),
+                         "far": float((np.abs(e) > 0.1).mean()) if len(e) else math.nan})
+    return rows
+
+
+def fit_still(rows, min_n=30, max_far=0.05):
+    """The noise line fitted to :func:`still_noise` (both air and ground
+    cells with ``min_n`` pairs and at most ``max_far`` target switches).
+
+    Returns
+    -------
+    (a, b), rms
+        As :func:`fit_noise`.
+    """
+    keep = [r for r in rows if r["n"] >= min_n and r["far"] <= max_far]
+    return fit_noise(keep, min_n=min_n, max_mid=math.inf)
+
+
+RATE_BINS = (0.0, 0.05, 0.15, 0.3, 0.45, 0.6, 0.75, 1.0, 1.5)
+
+
+def rate_table(z: PanelZones, rate_bins=RATE_BINS, dist_bins=DIST_BINS, max_depth=2.5, min_n=30):
+    """Robust spread of reading - depth per (depth bin, |range rate| bin).
+
+    Returns
+    -------
+    list of dict
+        lo, hi (depth), rlo, rhi (|rate|, m/s), n, mid (mean depth), rate_rms
+        (m/s), sigma (1.4826 MAD of the valid zones' error, m); cells with
+        under ``min_n`` valid zones are left out.
+    """
+    ok = np.isfinite(z.reading) & (z.depth < max_depth)
+    e, dep, rate = (z.reading - z.depth)[ok], z.depth[ok], np.abs(z.rate[ok])
+    rows = []
+    for lo, hi in zip(dist_bins[:-1], dist_bins[1:]):
+        for rlo, rhi in zip(rate_bins[:-1], rate_bins[1:]):
+            m = (dep >= lo) & (dep < hi) & (rate >= rlo) & (rate < rhi)
+            if m.sum() >= min_n:
+                rows.append({"lo": lo, "hi": hi, "rlo": rlo, "rhi": rhi, "n": int(m.sum()),
+                             "mid": float(dep[m].mean()), "rate_rms": float(np.sqrt(np.mean(rate[m] ** 2))),
+                             "sigma": _mad(e[m])})
+    return rows
+
+
+def timing_fit(rows):
+    """Split the spread into sensor noise and timing error.
+
+    Model per cell: sigma^2 = (a + b d)^2 + (s_t * rate)^2, the range rate
+    times a random timing error of standard deviation ``s_t`` between a
+    frame and the Vicon pose it is compared with (the burst stamps of the
+    Vicon log, the frame stamps' jitter). Weighted (sqrt n) least squares.
+
+    Returns
+    -------
+    dict
+        noise_abs (m), noise_rel (1), timing_sd (s), rms (weighted RMS
+        residual of sigma, m).
+    """
+    d = np.array([r["mid"] for r in rows])
+    q = np.array([r["rate_rms"] for r in rows])
+    s = np.array([r["sigma"] for r in rows])
+    w = np.sqrt([r["n"] for r in rows])
+
+    def model(p):
+        return np.sqrt((p[0] + p[1] * d) ** 2 + (p[2] * q) ** 2)
+
+    sol = least_squares(lambda p: (model(p) - s) * w, [0.005, 0.005, 0.02],
+                        bounds=([0, 0, 0], [0.05, 0.05, 0.2]))
+    res = model(sol.x) - s
+    return {"noise_abs": float(sol.x[0]), "noise_rel": float(sol.x[1]), "timing_sd": float(sol.x[2]),
+            "rms": float(np.sqrt(np.average(res ** 2, weights=w ** 2)))}
 
 
 def validity_model(d, p_dropout, limit, width, near_drop, near_range):
@@ -357,7 +516,9 @@ def model_step(v=0.75, params=None, sample_dt=None):
 # tests/test_sim_validate.py fails when either the data or the model drifts.
 FITTED = {
     "delay": 0.085,
-    "noise_abs": 0.0051, "noise_rel": 0.0083,
+    "noise_abs": 0.0000, "noise_rel": 0.0061, "rms_still": 0.0013,  # still drone: the sensor alone
+    "panel_abs": 0.0051, "panel_rel": 0.0083,  # panel spread: sensor + pose + timing
+    "split_abs": 0.0051, "split_rel": 0.0011, "timing_sd": 0.027,  # timing_fit of the panel spread
     "p_dropout": 0.015, "limit": 3.276, "width": 0.550, "near_drop": 0.700, "near_range": 0.947,
     "rms_noise": 0.0014, "rms_valid": 0.031,
     "depth_mad": 0.0106, "slant_mad": 0.0198,

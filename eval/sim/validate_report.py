@@ -4,7 +4,9 @@ figure of the validation section of docs/simulator.md.
 ``catchme recordings validate-sensor [--data DIR] [--approach RUNS]
 [--rotate RUNS] [--person RUNS]`` prints it (:func:`report`): the
 frame-stamp delay, per-distance bias / spread / valid fraction on the recorded
-panel, the fitted noise and validity parameters with residuals, the simulated
+panel, the pure sensor noise of a still drone, the panel spread against the
+range rate (sensor noise vs timing error), the fitted noise and validity
+parameters with residuals, the simulated
 sensor on the same geometry, depth vs slant, the floor rows, a person in front,
 and the flight-model comparison. Deterministic; about 10 s.
 """
@@ -41,18 +43,52 @@ def report(runs, out=print) -> int:
         rows = v.distance_table(z)
         (a, b), rms_n = v.fit_noise(rows)
         val, rms_v = v.fit_validity(rows)
-        # The simulated sensor on the same predicted distances, with the model's defaults.
+        tf = v.timing_fit(v.rate_table(z))
+        still_recs = recs + [load_run(n, root) for n in runs.rotate]
+        still = v.still_noise(still_recs)
+        (sa, sb), rms_s = v.fit_still(still)
+        # The simulated sensor on the same predicted distances, with the model's
+        # defaults; "+ timing": the same, seen through the fitted timing error of
+        # the comparison (the Vicon pose a frame is compared with), which the
+        # simulator itself does not have (it renders from the exact capture pose).
         sp = SensorParams()
         lim = np.full(z.depth.shape, val["limit"])
-        sim = corrupt(z.depth, lim, sp, np.random.default_rng(0))
+        rng = np.random.default_rng(0)
+        sim = corrupt(z.depth, lim, sp, rng)
+        seen = z.depth + z.rate * tf["timing_sd"] * rng.standard_normal(z.depth.shape)
+        simt = corrupt(seen, lim, sp, rng)
         srows = v.distance_table(v.PanelZones(sim, z.depth, z.slant, z.col, z.run))
+        trows = v.distance_table(v.PanelZones(simt, z.depth, z.slant, z.col, z.run))
         out(f"\n## Panel zones: {len(z.depth)} zones in {len(recs)} runs ({', '.join(runs.approach)})")
-        out("| depth bin (m) | zones | valid | sim valid | bias (m) | sigma (m) | sim sigma (m) | outliers |")
-        out("|---|---|---|---|---|---|---|---|")
-        for r, s in zip(rows, srows):
+        out("| depth bin (m) | zones | valid | sim valid | bias (m) | sigma (m) | sim sigma (m) "
+            "| sim + timing sigma (m) | outliers |")
+        out("|---|---|---|---|---|---|---|---|---|")
+        for r, s, q in zip(rows, srows, trows):
             out(f"| {r['lo']:.2f}-{r['hi']:.2f} | {r['n']} | {r['valid']:.3f} | {s['valid']:.3f} | "
-                f"{r['bias']:+.4f} | {r['sigma']:.4f} | {s['sigma']:.4f} | {r['outliers']:.3f} |")
-        out(f"\n## Fits\nnoise: sigma = {a:.4f} m + {b:.4f} * d (weighted RMS residual {rms_n:.4f} m)")
+                f"{r['bias']:+.4f} | {r['sigma']:.4f} | {s['sigma']:.4f} | {q['sigma']:.4f} | "
+                f"{r['outliers']:.3f} |")
+        out(f"\n## Pure sensor noise: the same zone in consecutive frames, drone still "
+            f"({', '.join(n.name for n in still_recs)}; Vicon speed < 0.02 m/s, yaw rate < 2 deg/s)")
+        out("| reading (m) | where | zone pairs | sigma (m) | model (m) | switches > 0.1 m |")
+        out("|---|---|---|---|---|---|")
+        for r in still:
+            if r["n"] >= 30:
+                out(f"| {r['lo']:.2f}-{r['hi']:.2f} | {r['where']} | {r['n']} | {r['sigma']:.4f} | "
+                    f"{sp.noise_abs + sp.noise_rel * r['mid']:.4f} | {r['far']:.3f} |")
+        out("\n## Panel spread against the predicted range rate (depth 0.2-2.5 m)")
+        out("| abs range rate (m/s) | zones | sigma (m) | noise + timing fit (m) | still-noise line (m) |")
+        out("|---|---|---|---|---|")
+        for r in v.rate_table(z, dist_bins=(0.2, 2.5)):
+            fit = np.hypot(tf["noise_abs"] + tf["noise_rel"] * r["mid"], tf["timing_sd"] * r["rate_rms"])
+            out(f"| {r['rlo']:.2f}-{r['rhi']:.2f} | {r['n']} | {r['sigma']:.4f} | {fit:.4f} | "
+                f"{sa + sb * r['mid']:.4f} |")
+        out(f"\n## Fits\nnoise, panel spread (sensor + pose + timing): sigma = {a:.4f} m + {b:.4f} * d "
+            f"(weighted RMS residual {rms_n:.4f} m)")
+        out(f"noise, still drone (the sensor alone): sigma = {sa:.4f} m + {sb:.4f} * d "
+            f"(weighted RMS residual {rms_s:.4f} m); the defaults: {sp.noise_abs:.4f} m + {sp.noise_rel:.4f} * d")
+        out(f"panel spread split (per depth x range-rate cell, sigma^2 = (a + b d)^2 + (s_t rate)^2): "
+            f"a {tf['noise_abs']:.4f} m, b {tf['noise_rel']:.4f}, timing error s_t {tf['timing_sd']:.3f} s "
+            f"(weighted RMS residual {tf['rms']:.4f} m)")
         out("validity: " + ", ".join(f"{k} {x:.3f}" for k, x in val.items())
             + f" (weighted RMS residual of the valid fraction {rms_v:.3f})")
         valid = np.isfinite(z.reading)
