@@ -384,6 +384,83 @@ def wrap(a):
     return np.angle(np.exp(1j * np.asarray(a)))
 
 
+
+
+
+#: Helmet speed (m/s) taken as the start of the person's walk.
+WALK_ONSET = 0.3
+#: The thesis's Fig. 5.4 speeds, in file order for avoid-stop (approach1..11);
+#: the avoid-through list's order does not match the files (README).
+THESIS_STOP_SPEEDS = (1.42, 1.68, 1.01, 2.01, 2.78, 1.85, 2.52, 1.86, 1.92, 2.51, 2.18)
+THESIS_STOP_CRASHED = (False, False, False, False, True, False, True, False, False, True, False)
+
+
+def run_in(flight: Flight) -> tuple[int, int] | None:
+    """Helmet sample indices ``(first, last)`` of the run-in: from the walk's onset
+    (first sample faster than :data:`WALK_ONSET`, or the track's first sample if
+    the person is already walking) to the last helmet sample at or before the
+    drone's :func:`reaction`. None without a reaction."""
+    r = reaction(flight)
+    h = flight.helmet
+    if r is None or h is None:
+        return None
+    fast = np.flatnonzero(h.horizontal_speed() > WALK_ONSET)
+    a = int(fast[0]) if fast.size else 0
+    b = int(np.searchsorted(h.t, r.t, side="right") - 1)
+    return (a, b) if b > a else None
+
+
+def thesis_speed(flight: Flight) -> dict | None:
+    """The thesis's approach speed of one run, as ``plotter/main.py`` computes it and
+    corrected.
+
+    The script averages the helmet's step between successive samples (positions
+    truncated to whole centimetres) and divides by an assumed 20 ms. Its window is
+    not in the script (start/end indices set by hand); the run-in up to the drone's
+    reaction (:func:`run_in`) reproduces the published avoid-stop speeds (see
+    docs/thesis-flights.md). Returns ``thesis_metric`` (the script's number on that
+    window), ``corrected`` (path length over the logged elapsed time, same samples,
+    untruncated) and ``mean_dt`` (s).
+    """
+    w = run_in(flight)
+    if w is None:
+        return None
+    a, b = w
+    p = flight.helmet.pos[a:b + 1, :2]
+    cm = np.trunc(p * 100.0)
+    steps_cm = np.hypot(*np.diff(cm, axis=0).T)
+    elapsed = flight.helmet.t[b] - flight.helmet.t[a]
+    return {"thesis_metric": float(steps_cm.mean() * 0.5),
+            "corrected": float(np.hypot(*np.diff(p, axis=0).T).sum() / elapsed),
+            "mean_dt": float(elapsed / (b - a)), "window": (float(flight.helmet.t[a]), float(flight.helmet.t[b]))}
+
+
+def corrected_speeds(root=None) -> dict[str, dict]:
+    """Per avoid-stop and avoid-through run: ``thesis`` (the published Fig. 5.4
+    speed, avoid-stop only; None for avoid-through, whose published order does not
+    match the files), ``thesis_metric`` (the script's number recomputed),
+    ``corrected`` (m/s, by logged time) and ``crashed`` (the published outcome for
+    avoid-stop, :func:`eval.flights_atlas.outcome` for avoid-through).
+    """
+    from eval.flights_atlas import outcome
+
+    out = {}
+    for name in list_runs(root):
+        g = group_of(name)
+        if g not in ("avoid-stop", "avoid-through"):
+            continue
+        f = load_run(name, root)
+        s = thesis_speed(f)
+        if s is None:
+            continue
+        k = int(name.removeprefix("approach")) - 1 if g == "avoid-stop" else None
+        crashed = THESIS_STOP_CRASHED[k] if k is not None else outcome(f)["crashed"]
+        out[name] = {"group": g, "thesis": THESIS_STOP_SPEEDS[k] if k is not None else None,
+                     "thesis_metric": s["thesis_metric"], "corrected": s["corrected"],
+                     "mean_dt": s["mean_dt"], "crashed": bool(crashed)}
+    return out
+
+
 __all__ = ["Body", "Flight", "FlightLogError", "GROUPS", "data_root", "list_runs", "group_of",
            "load_run", "parse", "clean_body", "quat_angle_deg", "wrap", "Reaction", "reaction",
-           "YAW_OFFSET_DEG", "estimate_yaw_offset"]
+           "YAW_OFFSET_DEG", "estimate_yaw_offset", "run_in", "thesis_speed", "corrected_speeds"]

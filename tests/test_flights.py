@@ -157,3 +157,35 @@ def test_yaw_offset_constant_matches_the_logs():
     assert len(e["per_run"]) == 21
     assert e["mean_deg"] == pytest.approx(F.YAW_OFFSET_DEG, abs=0.05)
     assert e["std_deg"] < 15.0
+
+
+@needs_data
+def test_crash_rule_finds_the_thesis_avoid_stop_crashes():
+    from eval import flights_atlas as A
+    got = tuple(A.outcome(F.load_run(f"approach{i}"))["crashed"] for i in range(1, 12))
+    assert got == F.THESIS_STOP_CRASHED
+
+
+@needs_data
+def test_script_replica_reproduces_the_published_avoid_stop_speeds():
+    cs = F.corrected_speeds()
+    stop = [r for r in cs.values() if r["group"] == "avoid-stop"]
+    assert len(stop) == 11 and len(cs) == 21
+    err = np.array([r["thesis_metric"] - r["thesis"] for r in stop])
+    # 7 of 11 within 0.1 (thesis units); the author's hand-set windows explain the rest
+    assert np.sum(np.abs(err) < 0.1) >= 7 and np.median(np.abs(err)) < 0.07
+    ratio = np.array([r["corrected"] / r["thesis_metric"] for r in cs.values()])
+    assert np.all((ratio > 0.7) & (ratio < 0.85))  # 20 ms assumed, ~25 ms logged
+
+
+def test_thesis_speed_on_a_synthetic_walk(tmp_path):
+    """The replica divides cm steps by 20 ms; the correction by the logged 25 ms."""
+    drone = [(i * 25.0, (0.0, 0.0, 1.0) if i * 25 < 2000 else (0.0, 0.2, 1.0), _quat_yaw(0))
+             for i in range(120)]
+    helmet = [(i * 25.0, (-3.0 + 1.2 * i * 0.025, 0.0, 1.8), _quat_yaw(0)) for i in range(100)]
+    path = tmp_path / "walkvicon.csv"
+    _csv(tmp_path, helmet, body="helmet", name="h.csv")
+    path.write_text(_csv(tmp_path, drone, name="d.csv").read_text() + (tmp_path / "h.csv").read_text())
+    s = F.thesis_speed(F.parse(path))
+    assert s["corrected"] == pytest.approx(1.2, rel=1e-6)
+    assert s["thesis_metric"] == pytest.approx(1.2 * 25 / 20, rel=0.05)
