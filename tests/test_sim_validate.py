@@ -187,3 +187,24 @@ def test_yaw_steps_no_faster_than_model(runs):
     assert y["steps"] >= 2
     assert y["rise_10_90_median"] == pytest.approx(0.455, abs=0.02)
     assert 0.25 < y["model_rise_10_90"] <= y["rise_10_90_median"]
+
+
+needs_flights = pytest.mark.skipif(
+    __import__("eval.flights", fromlist=["data_root"]).data_root() is None,
+    reason="thesis flights absent: ../shared/data/thesis-flights (or its variable) not found")
+
+
+@needs_flights
+@pytest.mark.parametrize("run, events, first_t, close", [
+    ("approach1", 0, None, None),     # a clean dodge
+    ("approach7", 1, 5.39, 0.19),     # tilt past 25 deg right after the closest pass, then the floor
+    ("approachThrough5", 1, 7.72, 0.23),
+])
+def test_loss_of_control_events(run, events, first_t, close):
+    import eval.flights as fl
+    ev = v.loss_of_control(fl.load_run(run))
+    assert len(ev) == events
+    if events:
+        assert ev[0]["t"] == pytest.approx(first_t, abs=0.05)
+        assert ev[0]["sep_min"] == pytest.approx(close, abs=0.02)
+        assert ev[0]["floor"]

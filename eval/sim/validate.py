@@ -653,3 +653,50 @@ def yaw_steps(recordings, min_height=0.2):
     return {"steps": len(steps), "plateau_median": plateau,
             "rise_10_90_median": float(np.median(rise)) if rise else math.nan,
             "model_rise_10_90": model}
+
+
+def loss_of_control(flight, tilt_limit=25.0, drop=0.25, within=1.0, min_height=0.3):
+    """Loss-of-control events in a thesis flight (``eval.flights.Flight``).
+
+    An event: the drone airborne (Vicon z above ``min_height``) tilts beyond
+    ``tilt_limit`` deg (the firmware holds 20 deg; normal flight stays under
+    about 18, docs/simulator.md) and its height then falls by more than
+    ``drop`` m within ``within`` s. One event per fall (the next is looked
+    for after it). The helmet is the person's head, so "separation" is
+    horizontal, helmet centre to drone centre.
+
+    Returns
+    -------
+    list of dict
+        t (s from the log's start), tilt (deg), z, fall (m), floor (reached
+        z < 0.1 within 3 s), speed (drone horizontal, m/s), sep (at the
+        onset, m), sep_min (smallest in the second before, m).
+    """
+    d, h = flight.drone, flight.helmet
+    w, x, y, _ = d.quat.T
+    tilt = np.degrees(np.arccos(np.clip(1 - 2 * (x * x + y * y), -1, 1)))
+    z = d.pos[:, 2]
+    speed = np.hypot(*np.gradient(d.pos[:, :2], d.t, axis=0).T)
+    if h is not None and len(h.t):
+        inside = (d.t >= h.t[0]) & (d.t <= h.t[-1])
+        sep = np.where(inside, np.hypot(np.interp(d.t, h.t, h.pos[:, 0]) - d.pos[:, 0],
+                                        np.interp(d.t, h.t, h.pos[:, 1]) - d.pos[:, 1]), np.nan)
+    else:
+        sep = np.full(len(d.t), np.nan)
+    out, k = [], 0
+    while k < len(d.t):
+        if tilt[k] > tilt_limit and z[k] > min_height:
+            later = (d.t > d.t[k]) & (d.t <= d.t[k] + within)
+            fall = z[k] - z[later].min() if later.any() else 0.0
+            if fall > drop:
+                before = (d.t >= d.t[k] - 1.0) & (d.t <= d.t[k])
+                after = (d.t > d.t[k]) & (d.t <= d.t[k] + 3.0)
+                out.append({"t": float(d.t[k] - d.t[0]), "tilt": float(tilt[k]), "z": float(z[k]),
+                            "fall": float(fall), "floor": bool((z[after] < 0.1).any()),
+                            "speed": float(speed[k]), "sep": float(sep[k]),
+                            "sep_min": float(np.nanmin(sep[before])) if np.isfinite(sep[before]).any()
+                            else math.nan})
+                k = int(np.searchsorted(d.t, d.t[k] + 3.0))
+                continue
+        k += 1
+    return out

@@ -131,8 +131,28 @@ def report(runs, out=print) -> int:
             f"model {ys['model_rise_10_90']:.3f} s")
     else:
         out("yaw-rate steps skipped: no rotate runs")
+    _loss_of_control(out)
     out("model 0.75 m/s step (defaults): " + ", ".join(f"{k} {x:.3f}" for k, x in ms.items()))
     lo = v.model_step(0.75, _with(tau_att=0.11))
     hi = v.model_step(0.75, _with(tau_att=0.21))
     out(f"model rise 10-90 over the tau_att range 0.11-0.21 s: {lo['rise_10_90']:.3f}-{hi['rise_10_90']:.3f} s")
     return 0
+
+
+def _loss_of_control(out):
+    """The loss-of-control events of the thesis flights (eval.sim.validate.loss_of_control),
+    with each avoidance run's closest pass; skipped without the thesis flights."""
+    import eval.flights as fl
+    from eval.sim import validate as v
+
+    if fl.data_root() is None:
+        out("loss of control: skipped, thesis flights absent")
+        return
+    out("\n## Loss of control in the thesis flights (tilt > 25 deg, then z falls > 0.25 m within 1 s)")
+    out("| run | t (s) | tilt (deg) | fall (m) | to the floor | drone speed (m/s) | separation (m) "
+        "| closest in the second before (m) |")
+    out("|---|---|---|---|---|---|---|---|")
+    for n in fl.list_runs():
+        for e in v.loss_of_control(fl.load_run(n)):
+            out(f"| {n} | {e['t']:.2f} | {e['tilt']:.1f} | {e['fall']:.2f} | {'yes' if e['floor'] else 'no'} | "
+                f"{e['speed']:.2f} | {e['sep']:.2f} | {e['sep_min']:.2f} |")
