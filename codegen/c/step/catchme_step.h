@@ -42,6 +42,9 @@ typedef struct {
 #define CATCHME_ST_INPUT_FIXED 8u  /* yaw or t was replaced (non-finite or not increasing) */
 #define CATCHME_ST_NO_FRAMES 16u   /* frames was NULL or every zone was invalid */
 #define CATCHME_ST_OUTPUT_FIXED 32u /* a non-finite command was replaced by hover (never expected) */
+/* Bits 8-10: the moving-object sensor + 1 (0: none; 1 front ... 4 right). */
+#define CATCHME_ST_SENSOR_SHIFT 8
+#define CATCHME_ST_SENSOR(status) ((int)(((status) >> CATCHME_ST_SENSOR_SHIFT) & 7u) - 1)
 
 /* Forget all state (SEARCH, empty queues, PID at zero). Call before the first step. */
 void catchme_reset(void);

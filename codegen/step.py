@@ -1,0 +1,321 @@
+"""The whole heuristic step in C (codegen/c/step/): its generated constants,
+its builds and a ctypes policy for the simulator.
+
+``config_header(settings, variant)`` writes ``catchme_config.h`` from the very
+``HeuristicSettings`` object the Python policy runs (every number, the segment
+map, the focus-error table and the flight directions are computed here by the
+Python stages' own functions), so no constant is copied by hand. The C
+implements the rules of ``HeuristicSettings.as_flown()``; settings that pick a
+different rule (another enum choice, a prose-reading switch) are refused with
+a one-line ``ValueError`` naming the field.
+
+``CStepPolicy`` flies the host build through ctypes with the interface of
+``policy.HeuristicPolicy`` (``step(frames, yaw, t) -> Command``, ``reset``).
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import math
+import os
+import shutil
+import tempfile
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from codegen import build
+
+STEP_DIR = Path(__file__).parent / "c" / "step"
+SOURCES = ("catchme_step.c",)
+HEADER = "catchme_step.h"
+CONFIG = "catchme_config.h"
+LIBRARY = "libcatchme_step.so"
+VARIANTS = {"full": 0, "search": 1, "focus": 2, "avoid": 3}
+STATUS_FLAGS = {1: "focus", 2: "detected", 4: "avoiding", 8: "input fixed", 16: "no frames",
+                32: "output fixed"}
+
+
+def _rules():
+    """Field -> the value the C's rules need (as_flown's rule choices)."""
+    from policy.settings import HeuristicSettings as H
+    f = H.as_flown()
+    names = ("cluster_row_wrap", "center_rule", "angled_wall_test", "detector_kind", "focus_exit",
+             "focus_gated", "focus_anti_windup", "focus_stale_last_error", "single_precision",
+             "segment_combine", "smoothing_kind", "min_rule", "regularisation_rule", "regularisation_memory",
+             "avoid_in_search", "blind_in_max")
+    return {n: getattr(f, n) for n in names}
+
+
+def check_supported(settings) -> None:
+    """Raise ValueError (one line) if ``settings`` picks a rule the C lacks."""
+    for name, want in _rules().items():
+        if name == "cluster_row_wrap":
+            continue  # both are implemented
+        if getattr(settings, name) != want:
+            raise ValueError(f"HeuristicSettings.{name}={getattr(settings, name)!r}: the C step implements "
+                             f"the as-flown rules only ({want!r}); start from HeuristicSettings.as_flown()")
+    for name in ("cluster_invalid_distance", "cluster_seed_cap", "detector_priority"):
+        if getattr(settings, name) is None:
+            raise ValueError(f"HeuristicSettings.{name}=None: the C step needs a value (as_flown has one)")
+
+
+def _f(x) -> str:
+    """A float32 C literal that parses to exactly ``np.float32(x)``."""
+    v = float(np.float32(x))
+    if math.isinf(v):
+        return "HUGE_VALF" if v > 0 else "(-HUGE_VALF)"
+    return f"{v!r}f"
+
+
+def _f_below(x) -> str:
+    """For ``v < x`` with float32 ``v``: the smallest float32 >= ``x`` (the
+    same test as against the double ``x``; nextafter(1, 2) stays above 1)."""
+    v = np.float32(x)
+    if float(v) < x:
+        v = np.nextafter(v, np.float32(np.inf))
+    return _f(v)
+
+
+def _array(ctype: str, name: str, values, fmt=str) -> str:
+    return f"static const {ctype} {name}[{len(values)}] = {{{', '.join(fmt(v) for v in values)}}};"
+
+
+def config_values(settings, variant: str = "full") -> dict:
+    """Every constant of ``catchme_config.h`` (name -> C text), from ``settings``."""
+    from policy import decision, edge_wall
+    from policy.focus import focus_error
+    from policy.heuristic import FRAME_PERIOD
+    from policy.poc_histogram import C_SENSOR_ORDER, segment_map
+
+    check_supported(settings)
+    if variant not in VARIANTS:
+        raise ValueError(f"variant {variant!r}: expected one of {', '.join(VARIANTS)}")
+    s = settings
+    nonwall = max(n for n in range(65) if not (n > s.object_size_max or n > s.wall_fraction * 64))
+    seg_of, blind = segment_map(s)
+    mask = lambda cols: sum(1 << int(c) for c in cols)  # noqa: E731
+    dirs = [decision.direction(k, s) for k in range(32)]
+    table = s.regularisation_table
+    wm = 1 - s.poc_min_weight if s.poc_mean_weight is None else s.poc_mean_weight
+    f32 = np.float32
+    return {
+        "CATCHME_VARIANT": str(VARIANTS[variant]),
+        "CATCHME_FULL": "0", "CATCHME_SEARCH_ONLY": "1", "CATCHME_FOCUS_ONLY": "2", "CATCHME_AVOID_ONLY": "3",
+        "CATCHME_FRAME_PERIOD": _f(FRAME_PERIOD),
+        "CATCHME_MAX_RANGE": _f(s.max_range),
+        "CATCHME_ZERO_IS_VALID": str(int(s.zero_is_valid)),
+        "CATCHME_CLUSTER_FILL": _f(s.cluster_invalid_distance),
+        "CATCHME_SEED_CAP": _f(s.cluster_seed_cap),
+        "CATCHME_SEED_NONE": "32",  # helper.c minimum: argmin starts at 32 (policy.clustering.cluster_c)
+        "CATCHME_MARGIN": _f(s.cluster_margin),
+        "CATCHME_ROW_WRAP": str(int(s.cluster_row_wrap)),
+        "CATCHME_SIZE_MIN": str(s.object_size_min),
+        "CATCHME_SIZE_NONWALL_MAX": str(nonwall),
+        "CATCHME_CENTER_MIN": str(s.center_min_zones),
+        "CATCHME_WALL_OFFSET": _f(s.angled_wall_column_offset),
+        "CATCHME_SKIP_THIRD": str(int(s.angled_wall_skip_third_column)),
+        "CATCHME_SIN_ZONE": _f(edge_wall._SIN32), "CATCHME_COS_ZONE": _f(edge_wall._COS32),
+        "CATCHME_TWO_ZONES": _f(edge_wall.TWO_ZONES),
+        "CATCHME_QLEN": str(s.queue_length), "CATCHME_PAIR_GAP": str(s.range_pair_gap),
+        "CATCHME_PAIR_MAX": _f(s.range_pair_max),
+        "CATCHME_SCORE_DIVISOR": _f(f32(s.queue_length - 1) * f32(s.range_period)),
+        "CATCHME_SPEED_THRESHOLD": _f(s.moving_speed_threshold),
+        "CATCHME_PADDING": str(s.range_padding),
+        "CATCHME_QUIET_FRAMES": str(s.focus_quiet_frames),
+        "CATCHME_KP": _f(s.focus_kp), "CATCHME_KI": _f(s.focus_ki), "CATCHME_KD": _f(s.focus_kd),
+        "CATCHME_FOCUS_LIMIT": _f(s.max_yaw_rate if s.focus_yaw_limit is None else s.focus_yaw_limit),
+        "CATCHME_INTEGRAL_RESET_COLS": f"{mask(s.focus_integral_reset_columns)}u",
+        "CATCHME_SKIP_FIRST": str(int(s.focus_skip_first)),
+        "CATCHME_PID_PERSISTS": str(int(s.focus_pid_persists)),
+        "CATCHME_SEARCH_YAW_RATE": _f(s.search_yaw_rate),
+        "CATCHME_MAX_YAW_RATE": _f(s.max_yaw_rate), "CATCHME_MAX_SPEED": _f(s.max_speed),
+        "CATCHME_DRIVER_ROWS": str(int(s.poc_over_driver_rows)),
+        "CATCHME_AVOID_ROWS": f"{mask(s.avoid_rows)}u",
+        "CATCHME_MIN_WEIGHT": _f(s.poc_min_weight), "CATCHME_MEAN_WEIGHT": _f(wm),
+        "CATCHME_MOV_SCALE": _f(s.poc_moving_scale), "CATCHME_MOV_RANGE": _f(s.poc_moving_range),
+        "CATCHME_MOV_OFFSET": _f(s.poc_moving_offset),
+        "CATCHME_ST_SCALE": _f(s.poc_static_scale), "CATCHME_ST_RANGE": _f(s.poc_static_range),
+        "CATCHME_RANGE_INCLUSIVE": str(int(s.poc_range_inclusive)),
+        "CATCHME_COLUMN_MIN_VALID": str(s.column_min_valid),
+        "CATCHME_COLUMN_DEFAULT_POC": _f(s.column_default_poc),
+        "CATCHME_BLIND_POC": _f(s.blind_poc), "CATCHME_REACH": str(s.smoothing_reach),
+        "CATCHME_POC_THRESHOLD": _f(s.poc_threshold),
+        "CATCHME_ACT_MIN_ON": str(int(s.activation_min_below is not None)),
+        "CATCHME_ACT_MIN_BELOW": _f(s.activation_min_below or 0.0),
+        "CATCHME_OPP_ON": str(int(s.opposite_below is not None)),
+        "CATCHME_OPP_BELOW": _f(s.opposite_below or 0.0), "CATCHME_OPP_POC": _f(s.opposite_assumed_poc),
+        "CATCHME_REG_N": str(len(table)), "CATCHME_REG_DEFAULT": _f(s.regularisation_default),
+        "CATCHME_REG_LOW_MAX_ON": str(int(s.regularisation_low_max_below is not None)),
+        "CATCHME_REG_LOW_MAX_BELOW": _f(s.regularisation_low_max_below or 0.0),
+        "CATCHME_REG_LOW_MAX_THR": _f(s.regularisation_low_max_threshold),
+        "CATCHME_ESCAPE_SPEED": _f(s.escape_speed),
+        "CATCHME_MILD_ON": str(int(s.mild_speed is not None)), "CATCHME_MILD_SPEED": _f(s.mild_speed or 0.0),
+        "CATCHME_MILD_BELOW": _f(s.mild_below),
+        "CATCHME_CROWDED_ON": str(int(s.crowded_speed is not None)),
+        "CATCHME_CROWDED_SPEED": _f(s.crowded_speed or 0.0), "CATCHME_CROWDED_ABOVE": _f(s.crowded_above),
+        "CATCHME_SPEED_ZERO_BELOW": _f(s.speed_zero_below),
+        # arrays
+        "catchme_priority_rank": _array("uint8_t", "catchme_priority_rank",
+                                        [list(s.detector_priority).index(k) for k in range(4)]),
+        "catchme_focus_error": _array("float", "catchme_focus_error", [focus_error(c, s) for c in range(8)], _f),
+        "catchme_sensor_order": _array("uint8_t", "catchme_sensor_order", list(C_SENSOR_ORDER)),
+        "catchme_segment_of": "static const uint8_t catchme_segment_of[4][8] = {"
+                              + ", ".join("{" + ", ".join(str(int(v)) for v in row) + "}" for row in seg_of) + "};",
+        "catchme_blind": _array("uint8_t", "catchme_blind", [int(b) for b in blind]),
+        "catchme_reg_bound": _array("float", "catchme_reg_bound", [b for b, _ in table] or [0.0], _f_below),
+        "catchme_reg_thr": _array("float", "catchme_reg_thr", [t for _, t in table] or [0.0], _f),
+        "catchme_dir_cos": _array("float", "catchme_dir_cos", [math.cos(a) for a in dirs], _f),
+        "catchme_dir_sin": _array("float", "catchme_dir_sin", [math.sin(a) for a in dirs], _f),
+    }
+
+
+def config_header(settings, variant: str = "full") -> str:
+    """The text of ``catchme_config.h`` for ``settings`` and a policy variant."""
+    vals = config_values(settings, variant)
+    lines = ["/* Generated by codegen/step.py from a HeuristicSettings object: do not edit. */",
+             "#ifndef CATCHME_CONFIG_H", "#define CATCHME_CONFIG_H", "", "#include <math.h>",
+             "#include <stdint.h>", ""]
+    for k, v in vals.items():
+        lines.append(v if k.startswith("catchme_") else f"#define {k} {v}")
+    return "\n".join([*lines, "", "#endif", ""])
+
+
+def write_sources(folder, settings, variant: str = "full") -> Path:
+    """Copy the step's C and write its generated config into ``folder``."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in (*SOURCES, HEADER):
+        shutil.copyfile(STEP_DIR / name, folder / name)
+    (folder / CONFIG).write_text(config_header(settings, variant))
+    return folder
+
+
+def cache_root() -> Path:
+    """``$CATCHME_CODEGEN_CACHE``/step, else ``~/.cache/catchme/step``."""
+    env = os.environ.get("CATCHME_CODEGEN_CACHE")
+    return (Path(env) / "step") if env else Path.home() / ".cache" / "catchme" / "step"
+
+
+def build_host(settings, variant: str = "full", cache_dir=None, opt: str = "-O2") -> Path:
+    """The host shared library of the step for ``settings`` (built once per
+    content: config, sources and flags), renamed into place atomically."""
+    text = config_header(settings, variant)
+    h = hashlib.sha256(text.encode() + opt.encode() + " ".join(build.firmware_flags(opt, arm=False)).encode())
+    for name in (*SOURCES, HEADER):
+        h.update((STEP_DIR / name).read_bytes())
+    out = Path(cache_dir or cache_root()) / h.hexdigest()[:16]
+    if not (out / LIBRARY).is_file():
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix="tmp-", dir=out.parent))
+        write_sources(tmp, settings, variant)
+        build.host_library(tmp, list(SOURCES), tmp / LIBRARY, opt=opt)
+        try:
+            tmp.rename(out)
+        except OSError:  # another process won the race: use its copy
+            shutil.rmtree(tmp, ignore_errors=True)
+    return out / LIBRARY
+
+
+class _Cmd(ctypes.Structure):
+    _fields_ = [("vx", ctypes.c_float), ("vy", ctypes.c_float), ("yaw_rate", ctypes.c_float),
+                ("status", ctypes.c_uint32)]
+
+
+_FRAMES = ctypes.POINTER(ctypes.c_float)
+_POOL: dict[str, list] = {}  # library path -> [(CDLL, in use)], one static state per copy
+_LOCK = threading.Lock()
+
+
+def _acquire(lib: Path):
+    """A loaded copy of ``lib`` no live policy uses (its C state is static:
+    two policies alive at once need two copies of the library)."""
+    with _LOCK:
+        pool = _POOL.setdefault(str(lib), [])
+        for slot in pool:
+            if not slot[1]:
+                slot[1] = True
+                return slot
+        path = lib
+        if pool:  # dlopen of the same path returns the same handle: copy it
+            d = Path(tempfile.mkdtemp(prefix="catchme-step-"))
+            path = d / f"copy{len(pool)}.so"
+            shutil.copyfile(lib, path)
+        dll = ctypes.CDLL(str(path))
+        dll.catchme_step.restype = _Cmd
+        dll.catchme_step.argtypes = [_FRAMES, ctypes.c_float, ctypes.c_float]
+        dll.catchme_reset.restype = None
+        slot = [dll, True]
+        pool.append(slot)
+        return slot
+
+
+class CStepPolicy:
+    """The C step (host build) as a policy: ``step(frames, yaw, t) -> Command``.
+
+    Parameters
+    ----------
+    settings : HeuristicSettings, optional
+        Default ``HeuristicSettings.as_flown()``; the C's constants are generated from it.
+    variant : str or Variant
+        ``full``, ``search``, ``focus`` or ``avoid`` (as ``HeuristicPolicy``).
+    cache_dir : path, optional
+        Where builds are kept (default :func:`cache_root`).
+
+    Notes
+    -----
+    Frames are passed as float32 (what the drone has); ``None`` or a wrong
+    shape is the C's NULL (all invalid). ``status`` holds the last step's bits.
+    """
+
+    def __init__(self, settings=None, variant="full", cache_dir=None):
+        from policy.settings import HeuristicSettings
+        self.settings = settings or HeuristicSettings.as_flown()
+        self.variant = getattr(variant, "value", variant)
+        self.library = build_host(self.settings, self.variant, cache_dir)
+        self._slot = _acquire(self.library)
+        self._lib = self._slot[0]
+        self.status = 0
+        self.reset()
+
+    def __del__(self):
+        slot = getattr(self, "_slot", None)
+        if slot is not None:
+            slot[1] = False
+
+    def reset(self) -> None:
+        self._lib.catchme_reset()
+        self.status = 0
+
+    def step(self, frames, yaw, t):
+        from policy.types import Command
+        arr = None
+        try:
+            a = np.asarray(frames, dtype=np.float32) if frames is not None else None
+            if a is not None and a.shape == (4, 8, 8):
+                arr = np.ascontiguousarray(a)
+        except (TypeError, ValueError):
+            arr = None
+        ptr = arr.ctypes.data_as(_FRAMES) if arr is not None else None
+        yaw = _to_float(yaw)
+        t = _to_float(t)
+        c = self._lib.catchme_step(ptr, yaw, t)
+        self.status = int(c.status)
+        return Command(float(c.vx), float(c.vy), float(c.yaw_rate))
+
+    def diagnostics(self) -> dict:
+        """The last step's status bits, by name."""
+        sensor = ((self.status >> 8) & 7) - 1
+        return {"status": self.status,
+                "status_flags": [n for b, n in STATUS_FLAGS.items() if self.status & b],
+                "state": "focus" if self.status & 1 else "search",
+                "moving_sensor": None if sensor < 0 else sensor,
+                "just_detected": bool(self.status & 2)}
+
+
+def _to_float(x) -> float:
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return math.nan

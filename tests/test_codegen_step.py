@@ -1,0 +1,202 @@
+"""The whole heuristic step in C (codegen/c/step, codegen/step.py): generated
+constants, warning-free builds under the firmware's flags, the input guard, and
+step-by-step equivalence with ``HeuristicPolicy(as_flown)`` on random and
+recorded frame sequences."""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codegen import build, step
+from policy import HeuristicPolicy, HeuristicSettings, Variant
+from policy.settings import CenterRule, MinRule, SmoothingKind
+
+sys.path.insert(0, str(Path(__file__).parent))
+import thesis_c as T  # noqa: E402  (the random sequence generator of the differential test)
+
+AS_FLOWN = HeuristicSettings.as_flown()
+TOL = 1e-3
+
+
+def _replay(sequences, variant="full", settings=AS_FLOWN):
+    """Errors (n, 3) of the C against Python over sequences of (frames, yaw, t)."""
+    py, c = HeuristicPolicy(settings, Variant(variant)), step.CStepPolicy(settings, variant)
+    err, states = [], []
+    for seq in sequences:
+        py.reset()
+        c.reset()
+        for frames, yaw, t in seq:
+            a, b = py.step(frames, yaw, t), c.step(frames, yaw, t)
+            err.append([a.vx - b.vx, a.vy - b.vy, a.yaw_rate - b.yaw_rate])
+            states.append((py.state.value, c.diagnostics()["state"]))
+    return np.abs(np.array(err)), states
+
+
+def _random(seed=1, n=3000):
+    out = []
+    for seq in T.random_sequences(np.random.default_rng(seed), n):
+        f32 = seq.astype(np.float32).astype(float)  # the drone's inputs are float32: both see the same
+        out.append([(f, 0.05 * i, 3.0 + i / 15) for i, f in enumerate(f32)])
+    return out
+
+
+def _recorded(length=90):
+    from policy.recordings import list_runs, load_run
+    runs = list_runs() if _have_recordings() else []
+    rng = np.random.default_rng(3)
+    out = []
+    for name in runs:
+        rec = load_run(name)
+        fr = np.asarray(rec.frames, dtype=np.float32).astype(float)
+        if len(fr) <= length:
+            continue
+        yaw = rec.yaw_at(rec.t)
+        for k in range(0, len(fr) - length, length):
+            starts = rng.integers(0, len(fr) - length, 4)
+            starts[0] = k  # the front sensor plays the run in order, the others stretches of it
+            sets = np.stack([fr[s:s + length] for s in starts], axis=1)
+            out.append([(sets[i], yaw[k + i], rec.t[k + i]) for i in range(length)])
+    return out
+
+
+def _have_recordings() -> bool:
+    from policy.recordings import data_root
+    return data_root() is not None
+
+
+# --- generated constants -------------------------------------------------------
+
+@pytest.mark.parametrize("field, value, define, text", [
+    ("search_yaw_rate", math.radians(40.0), "CATCHME_SEARCH_YAW_RATE", repr(float(np.float32(math.radians(40))))),
+    ("queue_length", 12, "CATCHME_QLEN", "12"),
+    ("focus_quiet_frames", 7, "CATCHME_QUIET_FRAMES", "7"),
+    ("max_speed", 1.25, "CATCHME_MAX_SPEED", "1.25f"),
+    ("object_size_max", 60, "CATCHME_SIZE_NONWALL_MAX", "57"),  # wall_fraction 0.9 of 64 bounds it then
+])
+def test_config_follows_the_settings(field, value, define, text):
+    h = step.config_header(dataclasses.replace(AS_FLOWN, **{field: value}))
+    line = next(x for x in h.splitlines() if x.startswith(f"#define {define} "))
+    assert line.split()[2].startswith(text)
+
+
+def test_regularisation_bound_above_one_stays_above_one():
+    # as_flown's last bound is nextafter(1, 2); float32(that) is 1.0, which would turn "< bound" false at 1.0
+    vals = step.config_values(AS_FLOWN)["catchme_reg_bound"]
+    last = float(vals.split("{")[1].split("}")[0].split(",")[-1].strip().rstrip("f"))
+    assert np.float32(last) > np.float32(1.0)
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("center_rule", CenterRule.SPAN, "center_rule.*as-flown rules only"),
+    ("min_rule", MinRule.OPPOSITE_THREAT, "min_rule.*as-flown"),
+    ("smoothing_kind", SmoothingKind.MEAN_WITH_MAX, "smoothing_kind"),
+    ("single_precision", False, "single_precision"),
+    ("cluster_seed_cap", None, "cluster_seed_cap=None"),
+])
+def test_unsupported_rules_are_refused(field, value, match):
+    with pytest.raises(ValueError, match=match):
+        step.config_header(dataclasses.replace(AS_FLOWN, **{field: value}))
+
+
+def test_unknown_variant_is_refused():
+    with pytest.raises(ValueError, match="variant 'hover'"):
+        step.config_header(AS_FLOWN, "hover")
+
+
+def test_the_prose_reading_is_refused():
+    with pytest.raises(ValueError, match="as-flown rules only"):
+        step.config_header(HeuristicSettings.as_written())
+
+
+# --- builds ---------------------------------------------------------------------
+
+@pytest.mark.parametrize("arm", [False, True])
+@pytest.mark.parametrize("variant", ["full", "avoid"])
+def test_compiles_warning_free_with_firmware_flags(tmp_path, arm, variant):
+    if arm and not build.have_arm():
+        pytest.skip("arm-none-eabi-gcc not installed")
+    step.write_sources(tmp_path, AS_FLOWN, variant)
+    cc = build.ARM_CC if arm else "gcc"
+    out = build.run([cc, *build.firmware_flags(arm=arm), "-c", "catchme_step.c", "-o", "s.o"], cwd=tmp_path)
+    assert "warning" not in out
+
+
+# --- input guard ------------------------------------------------------------------
+
+GARBAGE = {
+    "nan": np.full((4, 8, 8), np.nan),
+    "negative": np.full((4, 8, 8), -1.0),
+    "inf": np.full((4, 8, 8), np.inf),
+    "huge": np.full((4, 8, 8), 1e30),
+    "none": None,
+    "wrong shape": np.ones((3, 8, 8)),
+    "text": "frames",
+}
+
+
+@pytest.mark.parametrize("frames", GARBAGE.values(), ids=GARBAGE.keys())
+@pytest.mark.parametrize("yaw, t", [(0.0, 1.0), (math.nan, math.nan), (math.inf, -math.inf), ("x", None)])
+def test_bad_inputs_give_finite_bounded_commands(frames, yaw, t):
+    c = step.CStepPolicy()
+    rng = np.random.default_rng(0)
+    for i in range(40):  # mixed with good frames so the machine is in every state
+        f = frames if i % 2 else rng.uniform(0.2, 3.0, (4, 8, 8))
+        cmd = c.step(f, yaw, t)
+        v = (cmd.vx, cmd.vy, cmd.yaw_rate)
+        assert all(math.isfinite(x) for x in v)
+        assert math.hypot(cmd.vx, cmd.vy) <= AS_FLOWN.max_speed + 1e-6
+        assert abs(cmd.yaw_rate) <= AS_FLOWN.max_yaw_rate + 1e-6
+
+
+@pytest.mark.parametrize("frames, bit", [(None, 16), (np.full((4, 8, 8), np.nan), 16)])
+def test_no_frames_is_flagged(frames, bit):
+    c = step.CStepPolicy()
+    c.step(frames, 0.0, 0.1)
+    assert c.status & bit
+
+
+def test_non_increasing_time_is_flagged():
+    c = step.CStepPolicy()
+    c.step(np.ones((4, 8, 8)), 0.0, 1.0)
+    assert not c.status & 8
+    c.step(np.ones((4, 8, 8)), 0.0, 1.0)
+    assert c.status & 8
+
+
+def test_two_live_policies_do_not_share_state():
+    seq = _random(seed=5, n=200)[0]
+    a, b = step.CStepPolicy(), step.CStepPolicy()
+    ref = [a.step(*x) for x in seq]
+    a.reset()
+    mixed = []
+    for x in seq:  # b steps in between on other frames: a must not notice
+        mixed.append(a.step(*x))
+        b.step(np.full((4, 8, 8), 0.5), 0.0, x[2])
+    assert ref == mixed
+
+
+# --- equivalence with the Python policy --------------------------------------------
+
+@pytest.mark.parametrize("variant", ["full", "search", "focus", "avoid"])
+def test_random_sequences_match_python(variant):
+    err, states = _replay(_random(), variant)
+    within = (err.max(axis=1) <= TOL).mean()
+    assert within >= 0.99, f"{within:.4f} within {TOL}"
+    assert sum(p != c for p, c in states) <= 0.01 * len(states)
+    if variant == "full":  # the sequences exercise both states and the avoidance
+        assert 0.05 < np.mean([p == "focus" for p, _ in states]) < 0.95
+
+
+def test_recorded_sequences_match_python():
+    if not _have_recordings():
+        pytest.skip("real recordings not found: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")
+    seqs = _recorded()
+    err, states = _replay(seqs)
+    within = (err.max(axis=1) <= TOL).mean()
+    assert len(err) > 1000
+    assert within >= 0.99, f"{within:.4f} within {TOL}"
