@@ -189,3 +189,26 @@ def test_thesis_speed_on_a_synthetic_walk(tmp_path):
     s = F.thesis_speed(F.parse(path))
     assert s["corrected"] == pytest.approx(1.2, rel=1e-6)
     assert s["thesis_metric"] == pytest.approx(1.2 * 25 / 20, rel=0.05)
+
+
+@needs_data
+def test_committed_corrected_scale_matches_the_logs():
+    """The harness's corrected scale is committed numbers; recompute them here."""
+    from eval import flights_atlas as A
+    from eval.harness import protocols as P
+    cs = F.corrected_speeds()
+    stop = [cs[f"approach{i}"]["corrected"] for i in range(1, 12)]
+    assert P._STOP_CORRECTED == pytest.approx(stop, abs=5e-4)
+    assert P.SPEED_FACTOR == pytest.approx(A.bias_summary(cs)["corrected_over_published"]["median"], abs=5e-4)
+
+
+@pytest.mark.parametrize("pid", ["avoid-stop", "avoid-through", "avoid-wall"])
+def test_harness_keeps_both_scales(pid):
+    from eval.harness.protocols import PROTOCOLS, SPEED_FACTOR
+    ref = PROTOCOLS[pid].thesis["*"]
+    assert [c for _, c in ref.runs_corrected] == [c for _, c in ref.runs]
+    ratio = np.array([a for a, _ in ref.runs_corrected]) / np.array([a for a, _ in ref.runs])
+    assert np.all((ratio > 0.6) & (ratio < 0.87)) and ref.corrected_note
+    if pid != "avoid-stop":  # no matching logs: the stated assumption, one factor
+        assert ratio == pytest.approx(SPEED_FACTOR, abs=2e-3)
+    assert ref.threshold_range_corrected == pytest.approx(np.array(ref.threshold_range) * SPEED_FACTOR, abs=1e-3)

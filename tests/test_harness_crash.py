@@ -125,24 +125,29 @@ def test_unbounded_band_is_not_testable_in_the_summary():
 EXTENDED = np.round(np.arange(1.0, 4.01, 0.25), 2)
 
 
-@pytest.mark.parametrize("name, crashes, verdict, low_p", [
-    # crash rate rising through 2.25-2.75 m/s, as the thesis's avoid-stop runs do
-    ("matches", [0, 0, 0, 0, 0, 2, 15, 20, 20, 20, 20, 20, 20], CONSISTENT, False),
-    # crashes only above 3.5 m/s, while the thesis crashed at 2.5
-    ("far off", [0] * 11 + [20, 20], INCONSISTENT, True),
+@pytest.mark.parametrize("name, crashes, verdict, low_p, thesis_scale_low_p", [
+    # crash rate rising through 1.5-2.0 m/s, as the avoid-stop runs do on the corrected scale
+    ("matches", [0, 0, 1, 6, 14, 20, 20, 20, 20, 20, 20, 20, 20], CONSISTENT, False, True),
+    # rising through 2.25-2.75 m/s: the thesis's own (uncorrected) scale, kept beside, not tested
+    ("thesis scale", [0, 0, 0, 0, 0, 2, 15, 20, 20, 20, 20, 20, 20], INCONSISTENT, True, False),
+    # crashes only above 3.5 m/s, while the thesis crashed at 1.5-1.9 (corrected)
+    ("far off", [0] * 11 + [20, 20], INCONSISTENT, True, True),
 ])
-def test_thesis_runs_against_the_simulated_curve(name, crashes, verdict, low_p):
+def test_thesis_runs_against_the_simulated_curve(name, crashes, verdict, low_p, thesis_scale_low_p):
     s = _summary("avoid-stop", crashes, n=20, speeds=EXTENDED)
     t = s["thesis_runs"]
-    assert len(t["speeds"]) == 11 and t["crashes"] == 3
+    # corrected scale: approach3's 0.80 m/s is below the tested speeds
+    assert t["scale"] == "corrected" and len(t["speeds"]) == 10 and t["crashes"] == 3
     assert (t["pvalue"] < 0.01) is low_p and (t["pvalue"] > 0.3) is not low_p
     assert t["verdict"] == verdict and s["verdict"] == verdict
     assert s["consistent"] is (verdict == CONSISTENT)
+    t0 = s["thesis_runs_thesis_scale"]
+    assert len(t0["speeds"]) == 11 and (t0["pvalue"] < 0.01) is thesis_scale_low_p
 
 
 def test_thesis_runs_outside_the_tested_speeds_are_left_out():
     s = _summary("avoid-through", [0, 0, 0, 0, 1, 3, 5, 5, 5])
-    assert s["thesis_runs"]["left_out"] == [0.8] and len(s["thesis_runs"]["speeds"]) == 9
+    assert s["thesis_runs"]["left_out"] == [0.634] and len(s["thesis_runs"]["speeds"]) == 9  # 0.8 corrected
     assert "left out, not extrapolated" in "\n".join(_crash_md(s))
 
 

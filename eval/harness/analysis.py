@@ -189,6 +189,12 @@ def _crash(proto, rows, alpha):
         result["thesis"] = {"safe_up_to": ref.safe_up_to, "crashes_from": ref.crashes_from,
                             "outliers": list(ref.outliers), "runs": [[s, c] for s, c in ref.runs],
                             "speed_scale": "thesis (its speed script assumed 20 ms per Vicon sample)"}
+        if ref.runs_corrected:  # the tests below use the corrected scale; the thesis's stays beside it
+            result["thesis"].update(runs_corrected=[[s, c] for s, c in ref.runs_corrected],
+                                    threshold_range_corrected=list(ref.threshold_range_corrected),
+                                    speed_factor=ref.speed_factor, corrected_note=ref.corrected_note)
+    ref_range = (ref.threshold_range_corrected or ref.threshold_range) if ref is not None else None
+    ref_runs = (ref.runs_corrected or ref.runs) if ref is not None else ()
     if not speeds:
         return {**result, "verdict": NOT_MEASURED, "consistent": None}
     cv, ck, cn = cs.speed_cells(speeds, crashed)
@@ -209,7 +215,7 @@ def _crash(proto, rows, alpha):
         return {**result, "verdict": NO_REFERENCE, "consistent": None}
     verdicts = []
     if pattern.threshold_describes:
-        b = cs.band_test(v10, v50, tested, ref.threshold_range)
+        b = cs.band_test(v10, v50, tested, ref_range)
         band_verdict = {True: INCONSISTENT, False: CONSISTENT, None: NOT_TESTABLE}[b.outcome]
         why = b.why
     else:
@@ -217,10 +223,11 @@ def _crash(proto, rows, alpha):
         why = f"no crash-speed threshold describes the runs ({pattern.kind})"
     result["band"] = {"lo": b.lo if b else math.nan, "hi": b.hi if b else math.nan,
                       "status": list(b.status) if b else [cs.UNDEFINED] * 2,
-                      "thesis_range": list(ref.threshold_range), "verdict": band_verdict, "why": why}
+                      "thesis_range": list(ref_range), "thesis_range_thesis_scale": list(ref.threshold_range),
+                      "scale": "corrected" if ref.runs_corrected else "thesis", "verdict": band_verdict, "why": why}
     verdicts.append(band_verdict)
-    if ref.runs:
-        t = cs.thesis_runs_test(cv, ck, cn, ref.runs)
+    if ref_runs:
+        t = cs.thesis_runs_test(cv, ck, cn, ref_runs)
         if not t.speeds or not t.min_pvalue < alpha:
             runs_verdict = NOT_TESTABLE
         else:
@@ -228,7 +235,13 @@ def _crash(proto, rows, alpha):
         result["thesis_runs"] = {"speeds": list(t.speeds), "crashed": list(t.crashed), "left_out": list(t.left_out),
                                  "prob": list(t.prob), "crashes": t.crashes, "expected": t.expected,
                                  "loglik_p": t.loglik_p, "count_p": t.count_p, "pvalue": t.pvalue,
-                                 "min_pvalue": t.min_pvalue, "verdict": runs_verdict}
+                                 "min_pvalue": t.min_pvalue, "verdict": runs_verdict,
+                                 "scale": "corrected" if ref.runs_corrected else "thesis"}
+        if ref.runs_corrected:  # beside it, not in the verdict: the same test on the thesis's scale
+            t0 = cs.thesis_runs_test(cv, ck, cn, ref.runs)
+            result["thesis_runs_thesis_scale"] = {"speeds": list(t0.speeds), "left_out": list(t0.left_out),
+                                                  "crashes": t0.crashes, "expected": t0.expected,
+                                                  "pvalue": t0.pvalue, "min_pvalue": t0.min_pvalue}
         verdicts.append(runs_verdict)
     verdict = (INCONSISTENT if INCONSISTENT in verdicts else CONSISTENT if CONSISTENT in verdicts
                else NOT_TESTABLE)

@@ -107,17 +107,37 @@ class CrashSpeedResult:
         The thesis's own runs behind the figure, ``(approach speed, crashed)``
         in the thesis's speed units (``plotter/main.py`` assumes 20 ms per Vicon
         sample; shared/data/thesis-flights/README.md), in the thesis's order.
+    runs_corrected : tuple of (float, bool)
+        The same runs on the corrected scale (m/s by the logged Vicon times,
+        docs/thesis-flights.md, ``catchme flights atlas``): measured per run where
+        the logs match the runs (avoid-stop), else ``runs`` times
+        :attr:`speed_factor` (an assumption, see :attr:`corrected_note`).
+    speed_factor : float or None
+        Corrected / thesis speed, the median over the avoid-stop runs.
+    corrected_note : str
+        How :attr:`runs_corrected` was obtained.
     """
 
     safe_up_to: float
     crashes_from: float
     outliers: tuple[float, ...] = ()
     runs: tuple[tuple[float, bool], ...] = ()
+    runs_corrected: tuple[tuple[float, bool], ...] = ()
+    speed_factor: float | None = None
+    corrected_note: str = ""
 
     @property
     def threshold_range(self) -> tuple[float, float]:
         """Speed range that contains the thesis's 50 % crash speed."""
         return (self.safe_up_to, self.crashes_from)
+
+    @property
+    def threshold_range_corrected(self) -> tuple[float, float] | None:
+        """:attr:`threshold_range` on the corrected (logged-time) scale: times
+        :attr:`speed_factor`, the figure's bands having no per-run mapping."""
+        if self.speed_factor is None:
+            return None
+        return (round(self.safe_up_to * self.speed_factor, 3), round(self.crashes_from * self.speed_factor, 3))
 
 
 @dataclass(frozen=True)
@@ -213,6 +233,24 @@ _THROUGH_RUNS = _runs((1.4, 1.93, 0.8, 2.32, 1.75, 1.78, 1.7, 2.22, 2.03, 2.6), 
 _WALL_RUNS = ((1.28, False), (1.63, True), (1.23, False), (1.63, False), (1.91, True), (1.41, False),
               (1.5, False), (1.69, False), (1.88, False), (1.89, False))
 
+# The corrected scale (docs/thesis-flights.md; regenerate with `catchme flights
+# atlas`, checked against the logs by tests/test_flights.py): committed numbers,
+# so the harness runs without shared/. Avoid-stop: the author's speed window
+# (walk onset to the drone's reaction) by logged time, approach1..11 in the
+# thesis's order. Avoid-through (its logs do not match the thesis's list) and
+# avoid-wall (no logs): the thesis's speeds times the avoid-stop median ratio.
+SPEED_FACTOR = 0.793
+_STOP_CORRECTED = (1.154, 1.319, 0.804, 1.605, 1.947, 1.598, 1.544, 1.475, 1.429, 1.893, 1.750)
+
+
+def _scaled(runs) -> tuple[tuple[float, bool], ...]:
+    return tuple((round(v * SPEED_FACTOR, 3), c) for v, c in runs)
+
+
+_MEASURED = "measured per run from the Vicon logs (logged time, the thesis's window)"
+_ASSUMED = (f"thesis speeds x {SPEED_FACTOR} (the avoid-stop median corrected/thesis ratio; an assumption: "
+            "these runs have no matching logs)")
+
 
 def _avoid(pid: str, description: str, thesis: CrashSpeedResult) -> Protocol:
     return Protocol(
@@ -269,11 +307,17 @@ for _p in (
         score="focus",
     ),
     _avoid("avoid-stop", "A person walks at the drone and stops at its start point.",
-           CrashSpeedResult(safe_up_to=2.2, crashes_from=2.5, runs=_STOP_RUNS)),
+           CrashSpeedResult(safe_up_to=2.2, crashes_from=2.5, runs=_STOP_RUNS,
+                            runs_corrected=tuple(zip(_STOP_CORRECTED, (c for _, c in _STOP_RUNS))),
+                            speed_factor=SPEED_FACTOR, corrected_note=_MEASURED)),
     _avoid("avoid-through", "A person walks at the drone and on to a wall behind it.",
-           CrashSpeedResult(safe_up_to=2.2, crashes_from=2.5, runs=_THROUGH_RUNS)),
+           CrashSpeedResult(safe_up_to=2.2, crashes_from=2.5, runs=_THROUGH_RUNS,
+                            runs_corrected=_scaled(_THROUGH_RUNS), speed_factor=SPEED_FACTOR,
+                            corrected_note=_ASSUMED)),
     _avoid("avoid-wall", "The drone hovers close in front of a wall; a person comes at it.",
-           CrashSpeedResult(safe_up_to=1.6, crashes_from=1.9, outliers=(1.6,), runs=_WALL_RUNS)),
+           CrashSpeedResult(safe_up_to=1.6, crashes_from=1.9, outliers=(1.6,), runs=_WALL_RUNS,
+                            runs_corrected=_scaled(_WALL_RUNS), speed_factor=SPEED_FACTOR,
+                            corrected_note=_ASSUMED)),
     Protocol(
         "open-space", "7 x 7 m room, one person chases for 120 s at ~1.5 m/s mean.",
         Metric.FLIGHT_TIME, (_FULL,),

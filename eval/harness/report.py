@@ -91,7 +91,12 @@ def _crash_md(s) -> list[str]:
                    f"{t['crashes_from']} m/s" + (f", outlier crash(es) at {t['outliers']} m/s" if t["outliers"] else "")
                    + (f"; its {len(runs)} runs: {len(hit)} crashed (at {', '.join(f'{v:.2f}' for v in hit)} m/s)"
                       if runs else "") + ". Thesis speeds are on the thesis's own scale (its speed script assumed "
-                   "20 ms per Vicon sample; not yet corrected).")
+                   "20 ms per Vicon sample).")
+        if t.get("runs_corrected"):
+            rc = t["threshold_range_corrected"]
+            out.append(f"On the corrected scale (logged Vicon times, docs/thesis-flights.md; {t['corrected_note']}): "
+                       f"runs at {', '.join(f'{v:.2f}' for v, _ in t['runs_corrected'])} m/s, onset range "
+                       f"{rc[0]:.2f}-{rc[1]:.2f} m/s. The band and thesis-runs tests below use this scale.")
     else:
         out.append("No thesis reference for this protocol.")
     if "pattern" not in s:
@@ -133,11 +138,16 @@ def _crash_md(s) -> list[str]:
                    f"p = {_pval(tr['loglik_p'])}, Poisson-binomial crash-count p = {_pval(tr['count_p'])}, "
                    f"Bonferroni p = {_pval(tr['pvalue'])} (smallest attainable {_pval(tr['min_pvalue'])}); "
                    f"**{tr['verdict']}**.")
+        t0 = s.get("thesis_runs_thesis_scale")
+        if t0:
+            out.append(f"  (On the thesis's scale, beside it: {len(t0['speeds'])} runs tested, {t0['crashes']} crashed "
+                       f"where the curve expects {t0['expected']:.2f}, Bonferroni p = {_pval(t0['pvalue'])}.)")
     out.append(f"- Verdict: **{s['verdict']}** (inconsistent if either test fails, consistent if one passes "
                f"and neither fails, each at {100 * s.get('alpha', 0.05):g} %).")
     out += _crash_cells_md(s)
     if tr and tr["speeds"]:
-        out += ["", "| thesis run speed (thesis scale) | outcome | simulated P(crash) |", "|---|---|---|"]
+        scale = "corrected scale" if tr.get("scale") == "corrected" else "thesis scale"
+        out += ["", f"| thesis run speed ({scale}) | outcome | simulated P(crash) |", "|---|---|---|"]
         out += [f"| {v:.2f} | {'crash' if c else 'safe'} | {q:.3f} |"
                 for v, c, q in zip(tr["speeds"], tr["crashed"], tr["prob"])]
     return out
@@ -158,7 +168,7 @@ def _crash_figure(summaries, fig_dir, plt) -> dict:
     """Crash rate against speed per crash-speed protocol (like thesis Fig. 5.4):
     cell rates with Wilson intervals, the logistic curve only where it
     describes the runs, and the thesis's own runs as markers at 0 (safe) and
-    1 (crash) on the thesis's speed scale."""
+    1 (crash), on the corrected speed scale where the protocol has one."""
     crash = [s for s in summaries if s["metric"] == "crash_speed" and any(c["n"] for c in s["cells"])]
     if not crash:
         return {}
@@ -177,11 +187,12 @@ def _crash_figure(summaries, fig_dir, plt) -> dict:
             ax.plot(x, 1 / (1 + np.exp(-(f["b0"] + f["b1"] * x))), color=color, lw=1)
         t = s.get("thesis")
         if t:
-            ax.axvspan(t["safe_up_to"], t["crashes_from"], color=color, alpha=0.08)
-            runs = np.array(t.get("runs") or [], float).reshape(-1, 2)
+            lo, hi = t.get("threshold_range_corrected") or (t["safe_up_to"], t["crashes_from"])
+            ax.axvspan(lo, hi, color=color, alpha=0.08)
+            runs = np.array(t.get("runs_corrected") or t.get("runs") or [], float).reshape(-1, 2)
             y = np.where(runs[:, 1] > 0, 1.04 + 0.03 * i, -0.04 - 0.03 * i)
             ax.plot(runs[:, 0], y, "|", ms=9, mew=1.5, color=color)
-    ax.plot([], [], "|", color="gray", label="thesis runs (thesis scale): top crash, bottom safe")
+    ax.plot([], [], "|", color="gray", label="thesis runs (corrected scale where known): top crash, bottom safe")
     ax.set(xlabel="approach speed (m/s)", ylabel="crash rate", ylim=(-0.15, 1.15),
            title="Crash rate vs approach speed (shaded: thesis onset range)")
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
