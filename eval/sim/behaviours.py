@@ -12,10 +12,13 @@ with
   :class:`~eval.sim.people.PersonParams`, ``rng`` the run's people generator
   (draw from it, never from elsewhere, so a seed fixes the run), ``shared`` a
   dict that lives for one run's build (what several people share, e.g. the
-  chasers' path planner).
+  chasers' path planner);
+- optionally ``check_options(options)``, a classmethod called when the
+  scenario is loaded; a ``ValueError`` it raises becomes the scenario's
+  one-line error (e.g. a bad track file of ``replay``).
 
 The shipped ``chase``, ``approach`` and ``circle`` are registered in
-:mod:`eval.sim.people` with :func:`register_behaviour`, like any other.
+:mod:`eval.sim.people` (``replay`` in :mod:`eval.sim.replay`) with :func:`register_behaviour`, like any other.
 Installed plug-ins use the entry point group :data:`ENTRY_POINT_GROUP`; a
 scenario file may also name any importable class as ``"module:Class"``.
 """
@@ -25,8 +28,10 @@ from eval.registry import Registry, RegistryError
 
 ENTRY_POINT_GROUP = "catchme.behaviours"
 #: Option kinds: "num" a number >= 0; "real" any finite number; "range" a
-#: number or [low, high] (drawn per run by the behaviour); "vec2" [x, y]; "bool".
-OPTION_KINDS = ("num", "real", "range", "vec2", "bool")
+#: number or [low, high] (drawn per run by the behaviour); "vec2" [x, y]; "bool";
+#: "path" a file name, relative ones taken from the scenario file's folder
+#: (the behaviour gets it absolute).
+OPTION_KINDS = ("num", "real", "range", "vec2", "bool", "path")
 #: Person fields every behaviour has (PersonParams; turn rate in degrees in files).
 BODY_FIELDS = ("radius", "height", "accel", "turn_rate_deg", "reaction")
 
@@ -86,6 +91,7 @@ def behaviour_class(ref: str):
         Unknown name (the message lists the registered ones) or failed import.
     """
     import eval.sim.people  # noqa: F401  (registers the shipped behaviours)
+    import eval.sim.replay  # noqa: F401
     cls = BEHAVIOURS.resolve(ref)
     try:
         return check_behaviour(cls, ref)

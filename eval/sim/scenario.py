@@ -202,7 +202,8 @@ def parse(data: dict, source: str = "") -> Scenario:
     radius = dr.num("radius", 0.07, lo=0.0, hi=1.0)
     dr.done()
     cap = top.num("capture_radius", None, lo=0.0, hi=5.0)
-    people = tuple(_person(t) for t in top.tables("people"))
+    base = Path(source).parent if source else Path.cwd()
+    people = tuple(_person(t, base) for t in top.tables("people"))
     sensor = _params(top.table("sensor"), SensorParams, {"depth_mode": str})
     flight = _params(top.table("flight"), FlightParams, {})
     rnd = top.table("randomise")
@@ -276,7 +277,7 @@ def _world(t: _Table) -> World:
                  bounds=tuple(float(b) for b in bounds))
 
 
-def _person(t: _Table) -> PersonSpec:
+def _person(t: _Table, base: Path) -> PersonSpec:
     ref = t.text("behaviour", required=True)
     try:
         cls = behaviour_class(ref)
@@ -302,8 +303,16 @@ def _person(t: _Table) -> PersonSpec:
             opts[key] = v
         elif kind == "real":
             opts[key] = t.num(key)
+        elif kind == "path":
+            opts[key] = str((base / t.text(key)).resolve())  # an absolute one stays as it is
         else:
             opts[key] = t.num(key, lo=0.0)
+    check = getattr(cls, "check_options", None)
+    if callable(check):
+        try:
+            check(opts)
+        except ValueError as e:
+            raise ScenarioError(f"{t.path}: {e}") from None
     body = {}
     for f in fields(PersonParams):
         key = f.name + ("_deg" if f.name == "turn_rate" else "")

@@ -1,0 +1,148 @@
+"""The ``replay`` person: a recorded track played back exactly.
+
+A track file is CSV with the header line ``t,x,y`` (seconds, metres). The
+person stands at the first sample until its time, moves along the samples
+with linear interpolation between them, and stands still after the last
+one. The motion is kinematic (no acceleration or turn limits, no wall
+handling): the recording is what happened. The optional ``t_offset`` (s) is
+added to the track's times (simulation time = track time + ``t_offset``);
+``rotate_deg`` (counter-clockwise about the track's origin) then
+``translate`` (m) map the track's frame into the room's.
+
+A bad file is refused when the scenario is loaded, in one line naming the
+file and the line (:func:`read_track` raises :class:`TrackError`).
+"""
+from __future__ import annotations
+
+import csv
+import functools
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from eval.sim.behaviours import register_behaviour
+from eval.sim.people import Person
+
+HEADER = ("t", "x", "y")
+
+
+class TrackError(ValueError):
+    """A track file is missing or malformed; the message names the file (and line)."""
+
+
+def read_track(path) -> np.ndarray:
+    """Read a ``t,x,y`` track file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The CSV file.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (N, 3), N >= 1: times strictly increasing, all values finite.
+
+    Raises
+    ------
+    TrackError
+        Missing or unreadable file, wrong header, a row that is not three
+        finite numbers, or times that do not increase.
+    """
+    p = Path(path)
+    try:
+        st = os.stat(p)
+    except OSError as e:
+        raise TrackError(f"track {p}: cannot read it ({e.strerror})") from None
+    # Cached on size and mtime: every run of a batch builds the person again.
+    return _read(str(p), st.st_size, st.st_mtime_ns).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _read(path, size, mtime):
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.reader(f))
+    except (OSError, UnicodeDecodeError) as e:
+        raise TrackError(f"track {path}: cannot read it ({e})") from None
+    head = tuple(c.strip() for c in rows[0]) if rows else ()
+    if head != HEADER:
+        raise TrackError(f"track {path}: line 1: expected the header t,x,y, got {','.join(head)!r}")
+    out = []
+    for n, row in enumerate(rows[1:], start=2):
+        if not row or all(not c.strip() for c in row):
+            continue  # blank lines (e.g. a trailing one) carry nothing
+        try:
+            vals = [float(c) for c in row]
+        except ValueError:
+            vals = []
+        if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+            raise TrackError(f"track {path}: line {n}: expected three finite numbers t,x,y, "
+                             f"got {','.join(row)!r}")
+        if out and vals[0] <= out[-1][0]:
+            raise TrackError(f"track {path}: line {n}: time {vals[0]} does not increase "
+                             f"(previous {out[-1][0]})")
+        out.append(vals)
+    if not out:
+        raise TrackError(f"track {path}: no samples after the header")
+    return np.array(out, float)
+
+
+def transform(track, t_offset=0.0, rotate_deg=0.0, translate=(0.0, 0.0)) -> np.ndarray:
+    """The track in the room's frame and on the simulation clock (see the module docstring)."""
+    a = math.radians(rotate_deg)
+    c, s = math.cos(a), math.sin(a)
+    x, y = track[:, 1], track[:, 2]
+    return np.column_stack([track[:, 0] + t_offset, c * x - s * y + translate[0],
+                            s * x + c * y + translate[1]])
+
+
+class Replay(Person):
+    """Play a recorded ``t,x,y`` track back (module docstring).
+
+    Parameters
+    ----------
+    track : numpy.ndarray
+        (t, x, y) rows in the room's frame and the simulation's clock, shape (N, 3).
+    params : PersonParams
+        Body (radius, height); the kinematic limits are not used.
+    world : World
+        The room (not used for the motion).
+    """
+
+    OPTIONS = {"track": "path", "t_offset": "real", "rotate_deg": "real", "translate": "vec2"}
+    DEFAULTS = {"t_offset": 0.0, "rotate_deg": 0.0, "translate": (0.0, 0.0)}
+
+    @classmethod
+    def check_options(cls, options):
+        """Read the track once at load time, so a bad file is refused before any run."""
+        read_track(options["track"])
+
+    @classmethod
+    def build(cls, o, params, scenario, rng, shared):
+        """One replayed person for a run (no random draws)."""
+        tr = transform(read_track(o["track"]), o["t_offset"], o["rotate_deg"], o["translate"])
+        return cls(tr, params, scenario.world)
+
+    def __init__(self, track, params, world):
+        self.track = np.asarray(track, float)
+        super().__init__(self.position(0.0), 0.0, params, world)
+
+    def position(self, t):
+        """(x, y) at time ``t``: interpolated, held before the first and after the last sample."""
+        tt = self.track[:, 0]
+        return (float(np.interp(t, tt, self.track[:, 1])), float(np.interp(t, tt, self.track[:, 2])))
+
+    def step(self, t, dt, drone_xy):
+        """Move to where the track is at ``t + dt`` (the runner logs people there)."""
+        nx, ny = self.position(t + dt)
+        vx, vy = (nx - self.x) / dt, (ny - self.y) / dt
+        self.speed = math.hypot(vx, vy)
+        if self.speed > 0:
+            self.heading = math.atan2(vy, vx)
+        self.x, self.y = nx, ny
+
+
+register_behaviour("replay", Replay)
