@@ -62,6 +62,8 @@ def _action(args: argparse.Namespace) -> int:
     if not args.out:
         print("catchme codegen: --out DIR is required (or use 'catchme codegen bench')", file=sys.stderr)
         return 2
+    if args.action == "app":
+        return _app(args)
     from codegen.emit import SolverSpec, generate
     from codegen.problem import get_problem
     meta = generate(SolverSpec(get_problem(args.problem), iters=args.iters, tol=args.tol), args.out)
@@ -70,12 +72,27 @@ def _action(args: argparse.Namespace) -> int:
     return 0
 
 
+def _app(args: argparse.Namespace) -> int:
+    from codegen import app
+    try:
+        meta = app.write_app(args.out, args.backend, crazyflie_base=args.crazyflie_base)
+    except (app.ToolchainMissing, ValueError) as e:  # one line: what to install or choose
+        print(f"catchme codegen: {str(e).splitlines()[0]}", file=sys.stderr)
+        return 2
+    st = meta["stack"]
+    print(f"wrote {args.out}: Crazyflie app, {meta['backend']} back-end, sources {' '.join(meta['sources'])}; "
+          f"CONFIG_APP_STACKSIZE={st['words']} words ({st['bytes']} B x {st['margin']}); "
+          f"build: cd {args.out} && make CRAZYFLIE_BASE=/path/to/crazyflie-firmware -j2 (docs/onboard.md)")
+    return 0
+
+
 def register(subparsers) -> None:
     """Add the ``codegen`` command."""
     p = subparsers.add_parser("codegen", help="float32 embedded C solver for the MPC's QP (STM32F405)",
                               description="Write the self-contained C folder (--out DIR), or "
                               "'bench': build host and ARM, run QEMU, print the table and write JSON.")
-    p.add_argument("action", nargs="?", choices=("write", "bench"), default="write")
+    p.add_argument("action", nargs="?", choices=("write", "bench", "app"), default="write",
+                   help="write: the solver's C folder; bench: the table; app: a Crazyflie app (docs/onboard.md)")
     p.add_argument("--out", type=_out_dir, help="folder for the generated C (made if missing)")
     p.add_argument("--problem", choices=("mpc", "test"), default="mpc",
                    help="the MPC's QP (default; an error if mpc/ fails to build it) or the documented test QP")
@@ -90,4 +107,8 @@ def register(subparsers) -> None:
     p.add_argument("--workdir", help="bench: keep the builds here (default: a temporary directory)")
     p.add_argument("--opt", choices=("Os", "O2", "both"), default="both",
                    help="bench: optimisation level of the ARM builds, with the firmware's other flags (default both)")
+    p.add_argument("--backend", choices=("thesis", "mpc"), default="thesis",
+                   help="app: the step's decision, the thesis heuristic as flown or the MPC (default thesis)")
+    p.add_argument("--crazyflie-base", default="../crazyflie-firmware",
+                   help="app: CRAZYFLIE_BASE written into the Makefile (default ../crazyflie-firmware)")
     p.set_defaults(func=_run)

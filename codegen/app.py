@@ -1,0 +1,236 @@
+"""``catchme codegen app``: an out-of-tree Crazyflie app around the C step.
+
+The folder holds the firmware's out-of-tree layout (``Makefile`` with
+``CRAZYFLIE_BASE``, ``Kbuild``, ``app-config``, ``src/``) as in
+bitcraze/crazyflie-firmware ``examples/app_hello_world`` (2a18fc29). ``src/``
+gets the step (``codegen/c/step``, and the generated solver for the MPC
+back-end), the app task and its flight phases (``codegen/c/app``), and
+``catchme_app_config.h`` written from :class:`AppSettings`.
+
+``CONFIG_APP_STACKSIZE`` (words of 4 bytes, ``StackType_t`` on the
+Cortex-M4: src/modules/interface/static_mem.h:173) is computed from the
+step's and the guard's worst call chains, measured by
+``arm-none-eabi-gcc -fcallgraph-info=su`` under the firmware's flags, plus
+the budgets of :data:`STACK_BUDGET` (docs/onboard.md).
+"""
+from __future__ import annotations
+
+import math
+import re
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from codegen import build
+
+C_DIR = Path(__file__).parent / "c"
+STEP_DIR = C_DIR / "step"
+APP_DIR = C_DIR / "app"
+APP_SOURCES = ("catchme_app.c", "catchme_guard.c")
+APP_HEADERS = ("catchme_frames.h", "catchme_guard.h")
+BACKENDS = ("thesis", "mpc")
+
+# Bytes on the app task's stack that -fcallgraph-info cannot see in the step:
+STACK_BUDGET = {
+    # appMain's and send()'s own frames (setpoint_t is 120 B); the CI test
+    # measures them with -fstack-usage against the stub headers and fails above this
+    "app_frames": 320,
+    # the firmware calls made from the task (commanderSetSetpoint ->
+    # xQueuePeek/xQueueOverwrite, logGetFloat, ulTaskNotifyTake, usecTimestamp,
+    # uxTaskGetStackHighWaterMark); none recurses or holds arrays
+    "firmware_calls": 512,
+    # a libm leaf the step calls (atan2f, expf: newlib, no .su available)
+    "libm_leaf": 128,
+    # the task's saved context: the exception frame with the FPU (26 words)
+    # and the FreeRTOS ARM_CM4F port's r4-r11, r14, s16-s31 (25 words)
+    "context": 204,
+}
+STACK_MARGIN = 1.25  # on top of the sum: the budgets are estimates
+
+
+class ToolchainMissing(RuntimeError):
+    """arm-none-eabi-gcc is not on PATH."""
+
+
+@dataclass(frozen=True)
+class AppSettings:
+    """The app's own constants (``catchme_app_config.h``).
+
+    Attributes
+    ----------
+    frame_period_s : float
+        The VL53L5CX 8x8 frame period (``policy.heuristic.FRAME_PERIOD``, 15 Hz);
+        the task waits at most one period (rounded up to ms) between setpoints.
+    stale_periods : int
+        Frames older than this many periods: hover in place (HOLD).
+    land_after_s : float
+        Stale this long in HOLD: land.
+    climb_speed, land_speed : float
+        m/s of the height ramps (take-off, landing).
+    default_height, min_height, max_height : float
+        m; the ``catchme.height`` parameter's default and clamp
+        (0.7 m: the thesis app's DEFAULT_HEIGHT, docs/perception.md).
+    landed_z : float
+        m; below this estimate with the ramp at 0 the motors are stopped.
+    stop_hold_s : float
+        s of stop setpoints after landing before the app falls silent.
+    """
+
+    frame_period_s: float = 1.0 / 15.0
+    stale_periods: int = 3
+    land_after_s: float = 2.0
+    climb_speed: float = 0.3
+    land_speed: float = 0.25
+    default_height: float = 0.7
+    min_height: float = 0.2
+    max_height: float = 1.5
+    landed_z: float = 0.05
+    stop_hold_s: float = 1.0
+
+    @property
+    def wait_ms(self) -> int:
+        return math.ceil(self.frame_period_s * 1000.0)
+
+    @property
+    def stale_ms(self) -> int:
+        return round(self.stale_periods * self.frame_period_s * 1000.0)
+
+    @property
+    def land_timeout_ms(self) -> int:
+        """Longest landing: the full ramp from max_height plus 2 s."""
+        return round((self.max_height / self.land_speed + 2.0) * 1000.0)
+
+    def header(self, backend: str, stack_words: int) -> str:
+        """``catchme_app_config.h``."""
+        f = lambda x: f"{float(x)!r}f"  # noqa: E731 - float32 literals, no double promotion
+        rows = [("CATCHME_BACKEND_NAME", f'"{backend}"'), ("CATCHME_STACK_WORDS", str(stack_words)),
+                ("CATCHME_FRAME_PERIOD_S", f(self.frame_period_s)), ("CATCHME_WAIT_MS", str(self.wait_ms)),
+                ("CATCHME_STALE_MS", f"{self.stale_ms}u"),
+                ("CATCHME_LAND_AFTER_MS", f"{round(self.land_after_s * 1000)}u"),
+                ("CATCHME_LAND_TIMEOUT_MS", f"{self.land_timeout_ms}u"),
+                ("CATCHME_STOP_HOLD_MS", f"{round(self.stop_hold_s * 1000)}u"),
+                ("CATCHME_DT_MAX_S", f(2 * self.frame_period_s)),
+                ("CATCHME_CLIMB_SPEED", f(self.climb_speed)), ("CATCHME_LAND_SPEED", f(self.land_speed)),
+                ("CATCHME_DEFAULT_HEIGHT", f(self.default_height)), ("CATCHME_MIN_HEIGHT", f(self.min_height)),
+                ("CATCHME_MAX_HEIGHT", f(self.max_height)), ("CATCHME_LANDED_Z", f(self.landed_z))]
+        body = "\n".join(f"#define {k} {v}" for k, v in rows)
+        return ("/* Generated by catchme codegen app (codegen/app.py AppSettings): do not edit. */\n"
+                "#ifndef CATCHME_APP_CONFIG_H\n#define CATCHME_APP_CONFIG_H\n" + body + "\n#endif\n")
+
+
+def _settings_frame_period() -> float:
+    from policy.heuristic import FRAME_PERIOD
+    return FRAME_PERIOD
+
+
+def write_step(src: Path, backend: str) -> list:
+    """Write the step into ``src`` (``codegen.step.write_sources``, as-flown settings;
+    for ``mpc`` also the generated solver); return its C sources.
+
+    Raises ValueError (one line) when the step has no such back-end.
+    """
+    try:
+        from codegen import step
+    except ImportError:  # the step's generator not there yet: its fixed C as it stands
+        step = None
+    have = getattr(step, "BACKENDS", ("thesis",))
+    if backend not in BACKENDS or backend not in have:
+        raise ValueError(f"back-end {backend!r}: the C step has {', '.join(have)} "
+                         f"(codegen/c/step); choose one of those")
+    if step is None:
+        for p in sorted(STEP_DIR.glob("*.[ch]")):
+            shutil.copy(p, src / p.name)
+        sources = [p.name for p in sorted(STEP_DIR.glob("*.c"))]
+    else:
+        from policy.settings import HeuristicSettings
+        step.write_sources(src, HeuristicSettings.as_flown())
+        sources = list(step.SOURCES)
+    if backend == "mpc":
+        from codegen.emit import SOLVER_SOURCES, SolverSpec, generate
+        from codegen.problem import get_problem
+        generate(SolverSpec(get_problem("mpc")), src)
+        (src / "cmqp.json").unlink(missing_ok=True)
+        sources += list(SOLVER_SOURCES)
+    return sources
+
+
+def callgraph_stack(ci_files: list, roots: tuple, leaf_budget: int) -> dict:
+    """Worst stack (bytes) from each root over the ``-fcallgraph-info=su`` graphs.
+
+    A called function without a ``bytes`` label (a library leaf) counts
+    ``leaf_budget``; ``dynamic`` frames and recursion raise (unbounded).
+    """
+    own, calls = {}, {}
+    for ci in ci_files:
+        text = Path(ci).read_text()
+        for title, label in re.findall(r'node: \{ title: "([^"]+)" label: "([^"]*)"', text):
+            m = re.search(r"\\n(\d+) bytes \((\w+)", label)
+            if m and m.group(2) != "static":
+                raise ValueError(f"{title}: {m.group(2)} stack, not bounded")
+            if m:
+                own[title] = int(m.group(1))
+        for a, b in re.findall(r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)"', text):
+            calls.setdefault(a, set()).add(b)
+
+    def worst(fn, path):
+        if fn in path:
+            raise ValueError(f"recursion through {fn}: stack not bounded")
+        if fn not in own:
+            return leaf_budget
+        return own[fn] + max((worst(c, path | {fn}) for c in calls.get(fn, ())), default=0)
+
+    return {r: worst(r, frozenset()) for r in roots}
+
+
+def measure_stack(src: Path, step_sources: list) -> dict:
+    """Compile step and guard for the Cortex-M4F (firmware flags) and add the budgets."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cis = []
+        for s in [*step_sources, "catchme_guard.c"]:
+            o = Path(tmp) / (Path(s).stem + ".o")
+            build.run([build.ARM_CC, *build.firmware_flags(), f"-I{src}", "-fcallgraph-info=su",
+                       "-c", src / s, "-o", o], cwd=tmp)
+            cis.append(o.with_suffix(".ci"))
+        chains = callgraph_stack(cis, ("catchme_step", "catchme_reset", "catchme_guard"),
+                                 STACK_BUDGET["libm_leaf"])
+    deepest = max(max(chains.values()), STACK_BUDGET["firmware_calls"])
+    total = STACK_BUDGET["app_frames"] + deepest + STACK_BUDGET["context"]
+    words = math.ceil(total * STACK_MARGIN / 4)
+    return {"chains": chains, "budget": dict(STACK_BUDGET), "bytes": total, "margin": STACK_MARGIN,
+            "words": words}
+
+
+MAKEFILE = """\
+# catchme app (generated by catchme codegen app). Build: make -j2 ; flash: make cload
+# CRAZYFLIE_BASE: a crazyflie-firmware checkout (override: make CRAZYFLIE_BASE=/path).
+CRAZYFLIE_BASE ?= {base}
+OOT_CONFIG := $(PWD)/app-config
+include $(CRAZYFLIE_BASE)/tools/make/oot.mk
+"""
+
+
+def write_app(out: str | Path, backend: str = "thesis", settings: AppSettings | None = None,
+              crazyflie_base: str = "../crazyflie-firmware") -> dict:
+    """Write the app folder; return what was written (sources, stack figures)."""
+    settings = settings or AppSettings(frame_period_s=_settings_frame_period())
+    out = Path(out)
+    src = out / "src"
+    src.mkdir(parents=True, exist_ok=True)
+    step_sources = write_step(src, backend)
+    for name in (*APP_SOURCES, *APP_HEADERS):
+        shutil.copy(APP_DIR / name, src / name)
+    (src / "catchme_app_config.h").write_text(settings.header(backend, 0))  # for the measurement
+    if shutil.which(build.ARM_CC) is None:
+        raise ToolchainMissing(f"{build.ARM_CC} not found: it measures the stack (and builds the firmware); "
+                           "install the ARM toolchain (apt-get install gcc-arm-none-eabi)")
+    stack = measure_stack(src, step_sources)
+    (src / "catchme_app_config.h").write_text(settings.header(backend, stack["words"]))
+    sources = [*step_sources, *APP_SOURCES]
+    (src / "Kbuild").write_text("".join(f"obj-y += {Path(s).stem}.o\n" for s in sources))
+    (out / "Kbuild").write_text("obj-y += src/\n")
+    (out / "app-config").write_text(f"CONFIG_APP_ENABLE=y\nCONFIG_APP_PRIORITY=1\n"
+                                    f"CONFIG_APP_STACKSIZE={stack['words']}\n")
+    (out / "Makefile").write_text(MAKEFILE.format(base=crazyflie_base))
+    (out / ".gitignore").write_text("build/\n*.o\n.*.cmd\n*.ci\n*.su\n")  # Kbuild writes objects next to src
+    return {"backend": backend, "sources": sources, "stack": stack}

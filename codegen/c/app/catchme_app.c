@@ -1,0 +1,163 @@
+/*
+ * catchme app: runs catchme_step at the frame rate and sends the hover
+ * setpoint (body-frame vx, vy, yaw rate, absolute height) to the commander.
+ * The task wakes on every frame set (catchmeFramesSubmit) and at the latest
+ * one frame period after the last wake-up, so a setpoint goes out at least
+ * every CATCHME_WAIT_MS (67 ms) while flying: far inside the supervisor's
+ * 500 ms level-out and 2 s shutdown (supervisor.c COMMANDER_WDT_TIMEOUT_*).
+ * Phases and stale-frame handling: catchme_guard.h.
+ */
+#include <math.h>
+#include <stdbool.h>
+#include <stdint.h>
+#include <string.h>
+
+#include "app.h"
+#include "FreeRTOS.h"
+#include "task.h"
+#include "commander.h"
+#include "log.h"
+#include "param.h"
+#include "usec_time.h"
+
+#include "catchme_app_config.h"
+#include "catchme_frames.h"
+#include "catchme_guard.h"
+#include "catchme_step.h"
+
+/* Lowest priority: any setpoint from the PC (priority 2) takes over (an abort). */
+#define CATCHME_PRIORITY COMMANDER_PRIORITY_HIGHLEVEL
+
+static float inbox[4][8][8];     /* written by the sensor task */
+static float work[4][8][8];      /* the step's copy */
+static volatile uint32_t inboxTick;
+static volatile uint32_t inboxCount;
+static TaskHandle_t appTask;
+
+/* parameters */
+static uint8_t armParam;
+static uint8_t policyParam = 1;
+static float heightParam = CATCHME_DEFAULT_HEIGHT;
+
+/* log */
+static float logVx, logVy, logYawRate, logZ;
+static uint32_t logStatus;
+static uint8_t logPhase;
+static uint16_t logFrameAge;
+static uint16_t logStepUs;
+static uint16_t logStackFree;
+static uint32_t logSteps;
+
+void catchmeFramesSubmit(const float frames[4][8][8])
+{
+    taskENTER_CRITICAL();
+    memcpy(inbox, frames, sizeof(inbox));
+    inboxTick = xTaskGetTickCount();
+    inboxCount++;
+    taskEXIT_CRITICAL();
+    if (appTask) xTaskNotifyGive(appTask);
+}
+
+float catchmeZoneMetres(int16_t distance_mm, uint8_t target_status, uint8_t nb_target_detected)
+{
+    if (nb_target_detected == 0 || (target_status != 5 && target_status != 9)) return NAN;
+    return (float)distance_mm / 1000.0f;
+}
+
+static void send(const catchme_sp_t *sp)
+{
+    setpoint_t s;
+    memset(&s, 0, sizeof(s));  /* all modes modeDisable, thrust 0: the stop setpoint */
+    if (sp->kind == CATCHME_SP_HOVER) {  /* as crtp_commander_generic.c hoverDecoder */
+        s.mode.z = modeAbs;
+        s.position.z = sp->z;
+        s.mode.yaw = modeVelocity;
+        s.attitudeRate.yaw = sp->yaw_rate_dps;
+        s.mode.x = modeVelocity;
+        s.mode.y = modeVelocity;
+        s.velocity.x = sp->vx;
+        s.velocity.y = sp->vy;
+        s.velocity_body = true;
+    }
+    commanderSetSetpoint(&s, CATCHME_PRIORITY);
+}
+
+void appMain(void);  /* app.h declares it without a prototype (-Wmissing-prototypes) */
+
+void appMain(void)
+{
+    static catchme_guard_t guard;
+    const logVarId_t yawId = logGetVarId("stateEstimate", "yaw");  /* deg, CCW */
+    const logVarId_t zId = logGetVarId("stateEstimate", "z");      /* m */
+    const bool inputsOk = logVarIdIsValid(yawId) && logVarIdIsValid(zId);
+    uint32_t seen = 0;
+    catchme_cmd_t cmd = {0.0f, 0.0f, 0.0f, 0u};
+
+    appTask = xTaskGetCurrentTaskHandle();
+    catchme_reset();
+    catchme_guard_reset(&guard, T2M(xTaskGetTickCount()));
+    for (;;) {
+        ulTaskNotifyTake(pdTRUE, M2T(CATCHME_WAIT_MS));
+        const uint32_t now = xTaskGetTickCount();
+        const float yaw = inputsOk ? logGetFloat(yawId) * (3.14159265f / 180.0f) : NAN;
+        const float z = inputsOk ? logGetFloat(zId) : NAN;
+        uint32_t count, tick;
+        taskENTER_CRITICAL();
+        count = inboxCount;
+        tick = inboxTick;
+        if (count != seen) memcpy(work, inbox, sizeof(work));
+        taskEXIT_CRITICAL();
+        if (count != seen) {  /* a new frame set: one step */
+            seen = count;
+            const uint64_t t0 = usecTimestamp();
+            cmd = catchme_step((const float (*)[8][8])work, yaw, (float)T2M(tick) * 0.001f);
+            const uint64_t us = usecTimestamp() - t0;
+            logStepUs = us > 0xffffu ? 0xffffu : (uint16_t)us;
+            logSteps++;
+        }
+        const uint32_t age = seen ? T2M(now - tick) : UINT32_MAX;
+        const catchme_guard_in_t in = {
+            .now_ms = T2M(now), .frame_age_ms = age, .armed = armParam != 0,
+            .use_policy = policyParam != 0, .inputs_ok = inputsOk,
+            .overridden = commanderGetActivePriority() > CATCHME_PRIORITY,
+            .height = heightParam, .z = z, .vx = cmd.vx, .vy = cmd.vy, .yaw_rate = cmd.yaw_rate};
+        const catchme_sp_t sp = catchme_guard(&guard, &in);
+        if (sp.kind != CATCHME_SP_NONE) send(&sp);
+        logVx = sp.vx;
+        logVy = sp.vy;
+        logYawRate = sp.yaw_rate_dps;
+        logZ = sp.z;
+        logStatus = cmd.status;
+        logPhase = guard.phase;
+        logFrameAge = age > 0xffffu ? 0xffffu : (uint16_t)age;
+        logStackFree = (uint16_t)uxTaskGetStackHighWaterMark(NULL);
+    }
+}
+
+/**
+ * catchme: select and arm the escape policy (docs/onboard.md).
+ */
+PARAM_GROUP_START(catchme)
+/** @brief 1: fly (take off to height, run, land on 0); 0: land and stay down */
+PARAM_ADD(PARAM_UINT8, arm, &armParam)
+/** @brief 1: send the step's command; 0: hover in place (the step still runs) */
+PARAM_ADD(PARAM_UINT8, policy, &policyParam)
+/** @brief hover height [m], clamped to [CATCHME_MIN_HEIGHT, CATCHME_MAX_HEIGHT] */
+PARAM_ADD(PARAM_FLOAT, height, &heightParam)
+PARAM_GROUP_STOP(catchme)
+
+/**
+ * catchme: the decision, as sent to the commander.
+ */
+LOG_GROUP_START(catchme)
+LOG_ADD(LOG_FLOAT, vx, &logVx)
+LOG_ADD(LOG_FLOAT, vy, &logVy)
+LOG_ADD(LOG_FLOAT, yawRate, &logYawRate)
+LOG_ADD(LOG_FLOAT, z, &logZ)
+LOG_ADD(LOG_UINT32, status, &logStatus)
+LOG_ADD(LOG_UINT8, phase, &logPhase)
+LOG_ADD(LOG_UINT16, frameAge, &logFrameAge)
+LOG_ADD(LOG_UINT16, stepUs, &logStepUs)
+LOG_ADD(LOG_UINT16, stackFree, &logStackFree)
+LOG_ADD(LOG_UINT32, steps, &logSteps)
+LOG_GROUP_STOP(catchme)
