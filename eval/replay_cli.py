@@ -119,7 +119,8 @@ def _f(x, fmt="{:.2f}"):
 
 
 def markdown(result) -> str:
-    """The per-run tables (recorded vs simulated) and the summary per preset."""
+    """The summary per preset, then one per-run table: each cell the recorded
+    value, then the simulated one per preset."""
     lines = [f"Replay of the thesis's avoidance runs (`{result['command']}`); room {result['room']}, "
              f"front sensor at Vicon yaw + {result['yaw_offset_deg']} deg.", ""]
     lines += ["| preset | runs | median reaction error (m) | escape within 30 deg | outcome agreement |",
@@ -134,16 +135,20 @@ def markdown(result) -> str:
                      f"({'meets' if m['escape_within_30_share'] else 'misses'} "
                      f">= {t['escape_within_30_share']:.0%}) | {_pct(s['outcome_agreement'])} "
                      f"({'meets' if m['outcome_agreement'] else 'misses'} >= {t['outcome_agreement']:.0%}) |")
-    for p, v in result["presets"].items():
-        lines += ["", f"Preset {p} (recorded / simulated):", "",
-                  "| run | reaction distance (m) | escape angle at 1.5 s (deg) | peak speed (m/s) "
-                  "| min separation (m) | crashed | sim outcome |", "|---|---|---|---|---|---|---|"]
-        for r in v["runs"]:
-            a, b = r["recorded"], r["simulated"]
-            lines.append(
-                f"| {r['run']} | {_f(a['reaction_distance'])} / {_f(b['reaction_distance'])} "
-                f"| {_f(a['escape_angle_deg'], '{:.0f}')} / {_f(b['escape_angle_deg'], '{:.0f}')} "
-                f"| {_f(a['peak_speed'])} / {_f(b['peak_speed'])} "
-                f"| {_f(a['min_separation'])} / {_f(b['min_separation'])} "
-                f"| {_yes(a['crashed'])} / {_yes(b['crashed'])} | {b['sim_outcome']} |")
+    names = list(result["presets"])
+    runs = [r["run"] for r in result["presets"][names[0]]["runs"]]
+    by = {p: {r["run"]: r for r in v["runs"]} for p, v in result["presets"].items()}
+    lines += ["", f"Per run, recorded / {' / '.join(names)}:", "",
+              "| run | reaction distance (m) | escape angle at 1.5 s (deg) | peak speed (m/s) "
+              "| min separation (m) | crashed | simulated outcome |", "|---|---|---|---|---|---|---|"]
+
+    def cell(run, key, fmt="{:.2f}"):
+        first = by[names[0]][run]["recorded"][key]
+        vals = [first] + [by[p][run]["simulated"][key] for p in names]
+        return " / ".join(_yes(x) if isinstance(x, bool) else _f(x, fmt) for x in vals)
+
+    for n in runs:
+        lines.append(f"| {n} | {cell(n, 'reaction_distance')} | {cell(n, 'escape_angle_deg', '{:.0f}')} "
+                     f"| {cell(n, 'peak_speed')} | {cell(n, 'min_separation')} | {cell(n, 'crashed')} "
+                     f"| {' / '.join(by[p][n]['simulated']['sim_outcome'] for p in names)} |")
     return "\n".join(lines) + "\n"
