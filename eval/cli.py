@@ -31,6 +31,7 @@ COMMAND_MODULES = (
     "eval.bench_cli",
     "eval.scenarios_cli",
     "eval.recordings_cli",
+    "eval.flights_cli",
     "eval.replay_cli",
 )
 

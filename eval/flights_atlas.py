@@ -141,7 +141,7 @@ def chase_row(f: F.Flight, span: float = F.SPEED_SPAN) -> dict:
         x = x[np.isfinite(x)]
         return {"n": int(x.size), "mean": float(x.mean()), "p10": float(np.percentile(x, 10)),
                 "p50": float(np.percentile(x, 50)), "p90": float(np.percentile(x, 90)),
-                "max": float(x.max())}
+                "min": float(x.min()), "max": float(x.max())}
 
     close = {}
     for c in CLOSE:

@@ -212,3 +212,30 @@ def test_harness_keeps_both_scales(pid):
     if pid != "avoid-stop":  # no matching logs: the stated assumption, one factor
         assert ratio == pytest.approx(SPEED_FACTOR, abs=2e-3)
     assert ref.threshold_range_corrected == pytest.approx(np.array(ref.threshold_range) * SPEED_FACTOR, abs=1e-3)
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--out", "FILE"], r"catchme flights: --out .* is a file; give a folder"),
+    (["--out", "DIR", "--data", "NOWHERE"], r"catchme flights: --data .* has no vicon/ folder"),
+])
+def test_atlas_cli_mistakes_are_one_line(tmp_path, capsys, argv, match):
+    from eval.cli import main
+    (tmp_path / "FILE").write_text("x")
+    argv = [str(tmp_path / a) if a in ("FILE", "DIR", "NOWHERE") else a for a in argv]
+    assert main(["flights", "atlas", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and __import__("re").search(match, err)
+
+
+@needs_data
+def test_atlas_cli_writes_markdown_json_and_figures(tmp_path):
+    import json
+    from eval.cli import main
+    out = tmp_path / "thesis-flights"
+    assert main(["flights", "atlas", "--out", str(out)]) == 0
+    res = json.loads((out / "atlas.json").read_text())
+    assert len(res["avoidance"]) == 21 and set(res["chases"]) == {"maze1", "general1", "test1", "test2"}
+    assert {p.name for p in out.glob("*.png")} == {"tracks-avoid-stop.png", "tracks-avoid-through.png",
+                                                     "tracks-chases.png", "crash-vs-speed.png", "distributions.png"}
+    md = (tmp_path / "thesis-flights.md").read_text()
+    assert "| approach5 | avoid-stop |" in md and f"**{F.YAW_OFFSET_DEG:.1f} deg**" in md
