@@ -96,6 +96,15 @@ def write_atlas(out, root=None):
     return md
 
 
+def _broken(body):
+    """x, y of a body with NaN at its gaps, so a plot does not bridge them."""
+    import numpy as np
+
+    xy = body.pos[:, :2].copy()
+    cut = np.flatnonzero(np.diff(body.t) > body.max_gap) + 1
+    return np.insert(xy, cut, np.nan, axis=0).T
+
+
 def _figures(res, out) -> None:
     import matplotlib
 
@@ -111,8 +120,8 @@ def _figures(res, out) -> None:
         fig, axs = plt.subplots(3, 4, figsize=(12, 9))
         for ax, n in zip(axs.flat, names):
             f, row = fl[n], res["avoidance"][n]
-            ax.plot(*f.drone.pos[:, :2].T, lw=1, color="C0", label="drone")
-            ax.plot(*f.helmet.pos[:, :2].T, lw=1, color="C1", label="helmet")
+            ax.plot(*_broken(f.drone), lw=1, color="C0", label="drone")
+            ax.plot(*_broken(f.helmet), lw=1, color="C1", label="helmet")
             r = F.reaction(f)
             ax.plot(*f.drone.pos[r.index, :2], "k^", ms=5)
             ax.plot(*f.helmet_at([r.t])[0, :2], "ko", ms=4)
@@ -134,8 +143,8 @@ def _figures(res, out) -> None:
     fig, axs = plt.subplots(1, len(chase_names), figsize=(4 * len(chase_names), 4))
     for ax, n in zip(np.atleast_1d(axs), chase_names):
         f = fl[n]
-        ax.plot(*f.drone.pos[:, :2].T, lw=0.7, color="C0", label="drone")
-        ax.plot(*f.helmet.pos[:, :2].T, lw=0.7, color="C1", label="helmet")
+        ax.plot(*_broken(f.drone), lw=0.7, color="C0", label="drone")
+        ax.plot(*_broken(f.helmet), lw=0.7, color="C1", label="helmet")
         ax.set_title(f"{n} ({f.group})", fontsize=9)
         ax.set_aspect("equal")
     np.atleast_1d(axs)[0].legend(fontsize=7)
@@ -153,7 +162,8 @@ def _figures(res, out) -> None:
                 ax.plot(r["thesis"], y, "s", mfc="none", color="gray")
             ax.plot(r["thesis_metric"], y, "|", color="k", ms=8)
     ax.set_yticks([-0.15, 0.15, 0.85, 1.15], ["through: avoided", "through: crashed", "stop: avoided", "stop: crashed"])
-    ax.set_xlabel("approach speed (m/s); dots: corrected (logged time), squares: thesis Fig. 5.4, bars: script replica")
+    ax.set_xlabel("approach speed (m/s)\ndots: corrected (logged time); squares: thesis Fig. 5.4; bars: script replica",
+                  fontsize=8)
     ax.set_title("Crash vs the person's run-in speed (red: crashed)", fontsize=10)
     fig.tight_layout()
     fig.savefig(out / "crash-vs-speed.png", dpi=100)
