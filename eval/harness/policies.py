@@ -15,6 +15,9 @@ run from its cell, so no state leaks between runs. Shipped names:
     thesis's policy of the protocol (``cell.variant``);
 ``mpc-c``
     ``mpc`` with the generated embedded C solver (``codegen``), passed in.
+``thesis-c``
+    the thesis's variant of each protocol, as flown, the whole step in C
+    (``codegen.step.CStepPolicy``: codegen/c/step built for the host).
 
 Add one with :func:`register_policy` (or an entry point in the group
 ``catchme.policies`` naming a :class:`PolicyEntry` or a policy class); a
@@ -221,3 +224,20 @@ register_policy("mpc", _mpc(None))
 for _v in ("full", "avoid", "focus"):
     register_policy(f"mpc-{_v}", _mpc(_v))
 register_policy("mpc-c", _mpc(None, solver="c"))
+
+
+def _thesis_c() -> PolicyEntry:
+    def build(cell: Cell):
+        from codegen.step import CStepPolicy
+        from policy import HeuristicSettings
+
+        s = HeuristicSettings.as_flown()
+        if "yaw_rate_deg" in cell.params:
+            s = dataclasses.replace(s, search_yaw_rate=math.radians(float(cell.params["yaw_rate_deg"])))
+        return CStepPolicy(s, _thesis_variant(cell))
+
+    return PolicyEntry(build, ("policy", "codegen"), "the thesis's heuristic as flown, the whole step in C "
+                       "(codegen/c/step through ctypes), the variant the thesis ran per protocol")
+
+
+register_policy("thesis-c", _thesis_c())
