@@ -32,7 +32,6 @@ COMMAND_MODULES = (
     "eval.scenarios_cli",
     "eval.recordings_cli",
     "eval.flights_cli",
-    "eval.replay_cli",
 )
 
 

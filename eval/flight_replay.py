@@ -18,10 +18,10 @@ the simulated drone with the recorded one by the same metrics
   0.2 s) from the reaction to the end of the window;
 - minimum separation: the smallest horizontal helmet-to-drone distance minus
   the body radius 0.21 m over the window;
-- outcome, crash rule: recorded, the drone falls more than :data:`FALL` m
-  below its hover height in the window (the recorded crashes all end on the
-  floor or with the track lost after a drop); simulated, any outcome other
-  than ``survived`` (contact, wall, motors stopped).
+- outcome, crash rule: recorded, the flight atlas's (:func:`eval.flights_atlas.outcome`:
+  the drone tilts beyond 30 degrees or drops below 0.5 m within 5 s of its
+  reaction; with its cause, contact, wall or loss of control); simulated, any
+  outcome other than ``survived`` (contact, wall, motors stopped).
 
 The window runs from :data:`LEAD` s before the helmet's track starts to
 :data:`TAIL` s after the recorded reaction. The room is measured from the
@@ -41,7 +41,6 @@ GROUPS = ("avoid-stop", "avoid-through")
 MOVED = 0.1  # m, the issue's reaction criterion
 ESCAPE_AFTER = 1.5  # s
 APPROACH_SPAN = 0.5  # s
-FALL = 0.3  # m below hover height: crashed
 LEAD = 1.0  # s of hover before the helmet track starts
 TAIL = 4.0  # s after the recorded reaction
 NEAR = 2.0  # m: the approach begins (eval.flights.NEAR)
@@ -63,10 +62,12 @@ class RecordedRun:
     yaw_deg: float  # front sensor heading at the start
     helmet: np.ndarray  # (t, x, y) rows, simulation clock
     drone: np.ndarray  # (t, x, y, z) rows, simulation clock
+    outcome: dict  # eval.flights_atlas.outcome: crashed, cause, onset
 
 
 def prepare(flight, yaw_offset: float) -> RecordedRun:
     """Cut a :class:`eval.flights.Flight` to its window (module docstring)."""
+    from eval.flights_atlas import outcome
     h, d = flight.helmet, flight.drone
     if h is None or h.t.size < 2:
         raise ValueError(f"{flight.name}: no helmet track")
@@ -84,7 +85,7 @@ def prepare(flight, yaw_offset: float) -> RecordedRun:
     end = m["reaction_time"] + TAIL
     return RecordedRun(flight.name, flight.group, t0, end, tuple(map(float, hover)),
                        math.degrees(yaw), helmet[helmet[:, 0] <= end + 0.5],
-                       drone[(drone[:, 0] >= 0) & (drone[:, 0] <= end)])
+                       drone[(drone[:, 0] >= 0) & (drone[:, 0] <= end)], outcome(flight))
 
 
 def room(runs) -> list:
@@ -102,7 +103,7 @@ def room(runs) -> list:
 def scenario_text(run: RecordedRun, rect, track_name: str) -> str:
     """The TOML scenario of one run (the track file beside it)."""
     x, y, z = run.hover
-    return (f'# {run.name} ({run.group}) as recorded, Vicon frame; written by catchme replay\n'
+    return (f'# {run.name} ({run.group}) as recorded, Vicon frame; written by catchme flights replay\n'
             f'name = "replay-{run.name}"\n'
             f'description = "{run.group} run {run.name}, recorded helmet track"\n'
             f'variant = "avoid"\nduration = {run.duration:.3f}\n\n'
@@ -116,7 +117,7 @@ def track_text(run: RecordedRun) -> str:
     return "t,x,y\n" + "".join(f"{t:.4f},{x:.4f},{y:.4f}\n" for t, x, y in run.helmet)
 
 
-def metrics(t, drone_xy, helmet, z=None, hover_z=None, end=None) -> dict:
+def metrics(t, drone_xy, helmet, end=None) -> dict:
     """Reaction distance, escape angle, peak speed, minimum separation (module docstring).
 
     Parameters
@@ -127,8 +128,6 @@ def metrics(t, drone_xy, helmet, z=None, hover_z=None, end=None) -> dict:
         Drone positions (m).
     helmet : array (M, 3)
         Helmet (t, x, y) rows; interpolated onto the drone's clock, held at the ends.
-    z, hover_z : array (N,), float, optional
-        Drone heights and hover height, for the recorded crash rule.
     end : float, optional
         End of the window (s); default the last sample.
 
@@ -136,7 +135,7 @@ def metrics(t, drone_xy, helmet, z=None, hover_z=None, end=None) -> dict:
     -------
     dict
         ``reaction_time``, ``reaction_distance``, ``escape_angle_deg``,
-        ``peak_speed``, ``min_separation``, ``fell`` (None where undefined).
+        ``peak_speed``, ``min_separation`` (None where undefined).
     """
     t = np.asarray(t, float)
     end = t[-1] if end is None else min(end, t[-1])
@@ -144,11 +143,7 @@ def metrics(t, drone_xy, helmet, z=None, hover_z=None, end=None) -> dict:
     dx, dy = np.interp(g, t, drone_xy[:, 0]), np.interp(g, t, drone_xy[:, 1])
     hx, hy = np.interp(g, helmet[:, 0], helmet[:, 1]), np.interp(g, helmet[:, 0], helmet[:, 2])
     out = {"reaction_time": None, "reaction_distance": None, "escape_angle_deg": None,
-           "peak_speed": None, "min_separation": float(np.min(np.hypot(dx - hx, dy - hy)) - RADIUS),
-           "fell": None}
-    if z is not None:
-        zz = np.interp(g, t, z)
-        out["fell"] = bool(np.any(zz < hover_z - FALL))
+           "peak_speed": None, "min_separation": float(np.min(np.hypot(dx - hx, dy - hy)) - RADIUS)}
     # The reference is where the drone hovers just before the person comes
     # within NEAR (as eval.flights.reaction): the hover drifts by decimetres
     # over the seconds before, which would read as an early reaction.
@@ -181,10 +176,11 @@ def metrics(t, drone_xy, helmet, z=None, hover_z=None, end=None) -> dict:
 
 
 def recorded_metrics(run: RecordedRun) -> dict:
-    """:func:`metrics` of the recorded drone, with the fall rule as its outcome."""
+    """:func:`metrics` of the recorded drone, with the atlas's outcome and crash cause."""
     d = run.drone
-    m = metrics(d[:, 0], d[:, 1:3], run.helmet, d[:, 3], run.hover[2], run.duration)
-    m["crashed"] = bool(m.pop("fell"))
+    m = metrics(d[:, 0], d[:, 1:3], run.helmet, run.duration)
+    m["crashed"] = bool(run.outcome["crashed"])
+    m["cause"] = run.outcome["cause"]
     return m
 
 
@@ -193,7 +189,6 @@ def simulated_metrics(traj, run: RecordedRun) -> dict:
     t = np.concatenate([[0.0], traj.t])
     xy = np.vstack([run.hover[:2], traj.pose[:, :2]])
     m = metrics(t, xy, run.helmet, end=run.duration)
-    m.pop("fell")
     m["crashed"] = traj.outcome != "survived"
     m["sim_outcome"] = traj.outcome
     return m

@@ -3,7 +3,9 @@
 - ``atlas --out DIR``: docs/thesis-flights.md (``DIR`` + ``.md``), its figures
   (``DIR/*.png``) and every number in ``DIR/atlas.json``; see
   :mod:`eval.flights` (loader, yaw offset, corrected speeds) and
-  :mod:`eval.flights_atlas` (per-run numbers, crash rule).
+  :mod:`eval.flights_atlas` (per-run numbers, crash rule);
+- ``replay --out DIR``: the avoidance runs flown in the simulator with the
+  recorded helmet track, simulated vs recorded drone (:mod:`eval.replay_cli`).
 
 The top level stays light (argparse only); numpy and matplotlib load in :func:`run`.
 """
@@ -23,6 +25,9 @@ def register(subparsers) -> None:
                    help="folder holding vicon/ (default $CATCHME_FLIGHTS, $CATCHME_SHARED/data/thesis-flights "
                         "or ../shared/data/thesis-flights)")
     a.set_defaults(func=run)
+    from eval.replay_cli import add_parser as add_replay  # argparse only, like this module
+
+    add_replay(sub)
 
 
 def run(args) -> int:

@@ -1,4 +1,4 @@
-"""``catchme replay``: fly the thesis's recorded avoidance runs with the recorded person.
+"""``catchme flights replay``: fly the thesis's recorded avoidance runs with the recorded person.
 
 For every avoid-stop / avoid-through Vicon log (or ``--runs``), writes a
 scenario in the Vicon frame and the helmet track beside it into
@@ -20,8 +20,8 @@ from eval.errors import UserError
 PRESETS = ("as_flown", "as_written")
 
 
-def register(subparsers):
-    """Add the ``replay`` command."""
+def add_parser(subparsers):
+    """Add ``replay`` to ``subparsers`` (``catchme flights``'s, :mod:`eval.flights_cli`)."""
     p = subparsers.add_parser("replay", help="fly the thesis's recorded avoidance runs with the "
                               "recorded helmet track; simulated vs recorded drone",
                               description=__doc__)
@@ -85,9 +85,10 @@ def run(args) -> int:
                             **fr.compare(rec, sim)})
         print(f"{n}: " + "; ".join(f"{p} {_short(rows[p][-1])}" for p in presets), file=sys.stderr)
     result = {
-        "command": "catchme replay " + " ".join(sys.argv[2:]) if len(sys.argv) > 1 else "catchme replay",
+        "command": command(args),
         "seed": args.seed, "room": rect, "yaw_offset_deg": offset, "targets": fr.TARGETS,
-        "window": {"lead": fr.LEAD, "tail": fr.TAIL}, "crash_rule_recorded_fall_m": fr.FALL,
+        "window": {"lead": fr.LEAD, "tail": fr.TAIL},
+        "crash_rule": {"recorded": "eval.flights_atlas.outcome", "simulated": "outcome other than survived"},
         "presets": {p: {"summary": fr.summarise(rows[p]), "runs": rows[p]} for p in presets},
     }
     (out / "replay.json").write_text(json.dumps(result, indent=2))
@@ -104,6 +105,14 @@ def run(args) -> int:
 def _short(r):
     s = r["simulated"]
     return f"reaction {_f(s['reaction_distance'])} m, {s['sim_outcome']}"
+
+
+def command(args) -> str:
+    """The command line that reproduces ``args``."""
+    runs = "" if args.runs is None else f" --runs {args.runs}"
+    data = "" if args.data is None else f" --data {args.data}"
+    return (f"catchme flights replay{runs} --preset {args.preset} --seed {args.seed}{data} "
+            f"--out {args.out}")
 
 
 def _yes(x):
@@ -140,7 +149,8 @@ def markdown(result) -> str:
     by = {p: {r["run"]: r for r in v["runs"]} for p, v in result["presets"].items()}
     lines += ["", f"Per run, recorded / {' / '.join(names)}:", "",
               "| run | reaction distance (m) | escape angle at 1.5 s (deg) | peak speed (m/s) "
-              "| min separation (m) | crashed | simulated outcome |", "|---|---|---|---|---|---|---|"]
+              "| min separation (m) | crashed | recorded cause | simulated outcome |",
+              "|---|---|---|---|---|---|---|---|"]
 
     def cell(run, key, fmt="{:.2f}"):
         first = by[names[0]][run]["recorded"][key]
@@ -150,5 +160,6 @@ def markdown(result) -> str:
     for n in runs:
         lines.append(f"| {n} | {cell(n, 'reaction_distance')} | {cell(n, 'escape_angle_deg', '{:.0f}')} "
                      f"| {cell(n, 'peak_speed')} | {cell(n, 'min_separation')} | {cell(n, 'crashed')} "
+                     f"| {by[names[0]][n]['recorded']['cause'] or '-'} "
                      f"| {' / '.join(by[p][n]['simulated']['sim_outcome'] for p in names)} |")
     return "\n".join(lines) + "\n"

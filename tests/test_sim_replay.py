@@ -1,5 +1,5 @@
 """The ``replay`` person (track files, interpolation, frame transform, bad files),
-the replay comparison metrics on synthetic tracks, and ``catchme replay`` on
+the replay comparison metrics on synthetic tracks, and ``catchme flights replay`` on
 two recorded runs (skipped without the thesis's flight logs)."""
 import json
 import math
@@ -150,7 +150,7 @@ def test_replay_is_registered():
 
 # --- the comparison metrics on synthetic runs ----------------------------------------
 
-def synthetic(escape_deg=30.0, react_at=3.0, speed=1.0, t_end=6.0, fall=False, x0=-3.0):
+def synthetic(escape_deg=30.0, react_at=3.0, speed=1.0, t_end=6.0, x0=-3.0):
     """The helmet walks along +x at 1 m/s from (-3, 0) toward a drone hovering at
     the origin (from ``x0`` instead with it); at ``react_at`` the drone leaves at ``speed`` in the direction
     ``escape_deg`` from +x (the walking direction)."""
@@ -159,14 +159,13 @@ def synthetic(escape_deg=30.0, react_at=3.0, speed=1.0, t_end=6.0, fall=False, x
     a = math.radians(escape_deg)
     s = np.clip(t - react_at, 0.0, None) * speed
     drone = np.column_stack([s * math.cos(a), s * math.sin(a)])
-    z = np.where(fall & (t > react_at + 1.0), 0.1, 0.9)
-    return t, drone, helmet, z
+    return t, drone, helmet
 
 
 @pytest.mark.parametrize("escape_deg, speed", [(30.0, 1.0), (-60.0, 0.8), (0.0, 2.0), (170.0, 1.0)])
 def test_metrics_on_a_synthetic_run(escape_deg, speed):
-    t, drone, helmet, z = synthetic(escape_deg, speed=speed)
-    m = fr.metrics(t, drone, helmet, z, 0.9)
+    t, drone, helmet = synthetic(escape_deg, speed=speed)
+    m = fr.metrics(t, drone, helmet)
     tr = 3.0 + fr.MOVED / speed  # the drone is 0.1 m out
     assert m["reaction_time"] == pytest.approx(tr, abs=0.02)
     a = math.radians(escape_deg)
@@ -175,29 +174,26 @@ def test_metrics_on_a_synthetic_run(escape_deg, speed):
     assert m["reaction_distance"] == pytest.approx(want, abs=0.03)
     assert m["escape_angle_deg"] == pytest.approx(escape_deg, abs=0.5)
     assert m["peak_speed"] == pytest.approx(speed, rel=0.02)
-    assert m["fell"] is False
     # Closest: found on the 10 ms grid, minus the body radius.
     g = np.arange(0.0, t[-1] + 1e-9, fr.GRID)
     d = np.hypot(np.interp(g, t, drone[:, 0]) - (-3.0 + g), np.interp(g, t, drone[:, 1]))
     assert m["min_separation"] == pytest.approx(d.min() - fr.RADIUS, abs=1e-9)
 
 
-def test_metrics_without_a_reaction_and_with_a_fall():
-    t, drone, helmet, z = synthetic(react_at=99.0, fall=False)
+def test_metrics_without_a_reaction():
+    t, drone, helmet = synthetic(react_at=99.0)
     m = fr.metrics(t, drone, helmet)
-    assert m["reaction_time"] is None and m["escape_angle_deg"] is None and m["fell"] is None
+    assert m["reaction_time"] is None and m["escape_angle_deg"] is None and m["peak_speed"] is None
     assert m["min_separation"] == pytest.approx(-fr.RADIUS, abs=0.02)  # walked through it
-    t, drone, helmet, z = synthetic(fall=True)
-    assert fr.metrics(t, drone, helmet, z, 0.9)["fell"] is True
 
 
 def test_escape_angle_is_undefined_when_the_window_ends_first():
-    t, drone, helmet, _ = synthetic(react_at=3.0, t_end=4.0)
+    t, drone, helmet = synthetic(react_at=3.0, t_end=4.0)
     assert fr.metrics(t, drone, helmet)["escape_angle_deg"] is None
 
 
 def test_drift_before_the_approach_is_not_a_reaction():
-    t, drone, helmet, _ = synthetic(react_at=4.0, t_end=8.0, x0=-5.0)
+    t, drone, helmet = synthetic(react_at=4.0, t_end=8.0, x0=-5.0)
     # 0.3 m off until 1.5 s, then at the origin: the person is within NEAR
     # (2 m) from 3 s, so the hover point is the origin and the drift no reaction.
     drone = drone + np.column_stack([np.where(t < 1.5, -0.3, 0.0), np.zeros_like(t)])
@@ -238,7 +234,7 @@ def test_summarise_against_the_targets(rows, median, share, agreement, meets):
     assert tuple(s["meets"].values()) == meets
 
 
-# --- catchme replay on the thesis's logs ----------------------------------------------
+# --- catchme flights replay on the thesis's logs ----------------------------------------------
 
 def _root():
     from eval.flights import data_root
@@ -254,7 +250,7 @@ needs_data = pytest.mark.skipif(_root() is None, reason=(
 def test_replay_command_on_two_runs(tmp_path, capsys):
     from eval import flights
     runs = ["approach1", "approachThrough1"]
-    assert main(["replay", "--runs", ",".join(runs), "--out", str(tmp_path)]) == 0
+    assert main(["flights", "replay", "--runs", ",".join(runs), "--out", str(tmp_path)]) == 0
     res = json.loads((tmp_path / "replay.json").read_text())
     assert set(res["presets"]) == {"as_flown", "as_written"}
     assert res["yaw_offset_deg"] == flights.YAW_OFFSET_DEG
@@ -268,7 +264,8 @@ def test_replay_command_on_two_runs(tmp_path, capsys):
     for r in res["presets"]["as_flown"]["runs"]:
         atlas = flights.reaction(flights.load_run(r["run"]))
         assert r["recorded"]["reaction_distance"] == pytest.approx(atlas.distance, abs=0.1)
-        assert r["recorded"]["crashed"] is False  # both runs avoided (thesis Fig. 5.4)
+        assert r["recorded"]["crashed"] is False and r["recorded"]["cause"] is None  # both avoided
+    assert res["command"].startswith("catchme flights replay --runs approach1,approachThrough1 --preset both")
     md = (tmp_path / "replay.md").read_text()
     assert "| approach1 |" in md and "as_written" in md
 
@@ -279,7 +276,7 @@ def test_replay_command_on_two_runs(tmp_path, capsys):
     (["--data", "/nonexistent"], r"--data /nonexistent: no vicon/ folder"),
 ])
 def test_replay_command_mistakes_are_one_line(tmp_path, capsys, argv, match):
-    assert main(["replay", *argv, "--out", str(tmp_path)]) == 2
+    assert main(["flights", "replay", *argv, "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1
     assert re.search(match, err)
