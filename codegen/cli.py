@@ -55,6 +55,15 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _action(args: argparse.Namespace) -> int:
+    if args.action == "bench" and args.step:
+        from codegen import step_bench
+        path = "codegen-bench-step.json" if args.json == "codegen-bench.json" else args.json
+        try:
+            return step_bench.main(path, args.instances, args.workdir,
+                                   step_bench.OPTS if args.opt == "both" else (f"-{args.opt}",))
+        except ValueError as e:  # no toolchain, no recordings: one line
+            print(f"catchme codegen: {e}", file=sys.stderr)
+            return 2
     if args.action == "bench":
         from codegen import bench
         return bench.main(args.problem, args.iters, args.instances, args.json, args.workdir,
@@ -102,7 +111,11 @@ def register(subparsers) -> None:
     p.add_argument("--recorded", metavar="NPZ",
                    help="bench: parameter vectors recorded from flights, solved in order "
                    "(python tests/test_codegen_flights.py NPZ); default: random instances")
-    p.add_argument("--instances", type=_positive_int, default=200, help="bench: instances, >= 1 (default 200)")
+    p.add_argument("--instances", type=_positive_int, default=200,
+                   help="bench: instances, >= 1 (default 200); with --step: recorded frame sets replayed")
+    p.add_argument("--step", action="store_true",
+                   help="bench: the whole heuristic step (codegen/c/step) replayed on QEMU over recorded "
+                   "frame sequences instead of the QP solver (JSON default codegen-bench-step.json)")
     p.add_argument("--json", default="codegen-bench.json", help="bench: JSON output path")
     p.add_argument("--workdir", help="bench: keep the builds here (default: a temporary directory)")
     p.add_argument("--opt", choices=("Os", "O2", "both"), default="both",

@@ -1,0 +1,56 @@
+"""Processor in the loop: the whole step on QEMU's netduinoplus2 replays
+recorded frame sequences bit for bit as the host build, within the memory
+budgets (instruction counts are benchmarks: ``catchme codegen bench --step``)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from codegen import build, step_bench
+
+
+@pytest.fixture(scope="module")
+def bench():
+    if not build.have_arm():
+        pytest.skip("arm-none-eabi-gcc or qemu-system-arm not installed")
+    from policy.recordings import data_root
+    if data_root() is None:
+        pytest.skip("real recordings not found: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")
+    return step_bench.run(n_steps=120, opts=("-Os",))
+
+
+def test_qemu_equals_host_bit_for_bit(bench):
+    r = bench["rows"][0]
+    assert r["exit"] == 0 and r["equal_to_host"] == r["steps"] == bench["steps"]
+
+
+@pytest.mark.parametrize("key", ["flash", "ram", "stack"])
+def test_within_the_memory_budget(bench, key):
+    assert 0 < bench["rows"][0][key] <= step_bench.TARGETS[key]
+
+
+def test_no_software_double(bench):
+    assert bench["rows"][0]["double_helpers"] == []
+
+
+def test_table_names_every_row(bench):
+    text = step_bench.table(bench)
+    assert "| -Os |" in text and f"{bench['steps']}/{bench['steps']}" in text
+
+
+def test_parse_ignores_other_lines():
+    bits, st, instr, peak = step_bench.parse("hello\nc 0 1 2688 3f800000 00000000 00000000\ns 700 1\ndone ok\n")
+    assert bits.tolist() == [[0x3F800000, 0, 0]] and st.tolist() == [1] and peak == 700
+    assert np.allclose(instr, [1000.0])
+
+
+def test_cli_prints_the_step_table(bench, tmp_path):
+    import json
+    import subprocess
+    import sys
+    out = tmp_path / "b.json"
+    p = subprocess.run([sys.executable, "-m", "eval.cli", "codegen", "bench", "--step", "--instances", "60",
+                        "--opt", "Os", "--json", str(out)], capture_output=True, text=True, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "steps equal to host" in p.stdout and "| -Os | 66/66 |" in p.stdout
+    assert json.loads(out.read_text())["rows"][0]["opt"] == "-Os"
