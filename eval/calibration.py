@@ -1,5 +1,7 @@
-"""The frozen simulator calibration: parameters physics and the recordings do
-not fix, fitted on the open-space and focus protocols (docs/calibration.md).
+"""The frozen simulator calibration: the people's parameters that the scenario
+files do not fix. The focus walker's are fitted to the thesis's Vicon logs
+(:mod:`eval.sim.people_fit`), the chasers' still to the open-space outcome
+counts (docs/calibration.md).
 
 ``eval/calibration.toml`` holds the values and their provenance;
 :func:`apply` puts them into a scenario. Every harness scenario gets them by
@@ -24,6 +26,7 @@ PARAMETERS = {
     "chaser_turn_rate_deg": "PersonParams.turn_rate of chasing people (deg/s)",
     "chaser_commit_distance": "distance within which a chaser commits to a straight lunge (m)",
     "circle_reversal_interval": "mean time between reversals of the focus walker (s)",
+    "circle_speed": "focus walker's speed along the circle (m/s); replaces the cell's",
     "circle_lateral_accel": "focus walker's largest centripetal acceleration (m/s^2): "
                             "speed = min(speed, sqrt(a * radius))",
 }
@@ -38,9 +41,10 @@ BOUNDS = {
     "chaser_turn_rate_deg": (0.0, 3600.0),
     "chaser_commit_distance": (0.0, 20.0),
     "circle_reversal_interval": (0.0, 3600.0),
+    "circle_speed": (0.0, 10.0),
     "circle_lateral_accel": (0.0, 50.0),
 }
-POSITIVE = frozenset({"chaser_accel", "chaser_turn_rate_deg", "circle_reversal_interval",
+POSITIVE = frozenset({"chaser_accel", "chaser_turn_rate_deg", "circle_reversal_interval", "circle_speed",
                       "circle_lateral_accel"})
 _TABLES = ("values", "provenance")
 
@@ -143,6 +147,8 @@ def apply(sc, vals: dict):
             o = dict(p.options)
             if "circle_reversal_interval" in vals:
                 o["reversal_interval"] = float(vals["circle_reversal_interval"])
+            if "circle_speed" in vals:  # the focus runs' walker, not the thesis's "about 2 m/s"
+                o["speed"] = float(vals["circle_speed"])
             if "circle_lateral_accel" in vals:  # nobody walks a 0.5 m circle at 2 m/s
                 o["speed"] = min(o["speed"], math.sqrt(float(vals["circle_lateral_accel"]) * o["circle_radius"]))
             p = replace(p, options=o)

@@ -32,6 +32,7 @@ COMMAND_MODULES = (
     "eval.scenarios_cli",
     "eval.recordings_cli",
     "eval.flights_cli",
+    "eval.people_fit_cli",
 )
 
 

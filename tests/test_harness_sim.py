@@ -24,10 +24,12 @@ def test_every_cell_builds_a_scenario_and_policy(pid):
         assert isinstance(sc, Scenario) and sc.name == pid
         p = cell.params
         opts = sc.people[0].options
-        if pid == "focus":  # the calibrated lateral acceleration may cap the speed
-            a = calibration.values().get("circle_lateral_accel", math.inf)
+        if pid == "focus":  # a calibrated speed replaces the cell's; a lateral acceleration caps it
+            vals = calibration.values()
+            a = vals.get("circle_lateral_accel", math.inf)
             assert opts["circle_radius"] == p["radius"]
-            assert opts["speed"] == pytest.approx(min(p["speed"], math.sqrt(a * p["radius"])))
+            assert opts["speed"] == pytest.approx(min(vals.get("circle_speed", p["speed"]),
+                                                      math.sqrt(a * p["radius"])))
         if "approach_speed" in p:
             assert opts["speed"] == p["approach_speed"]
         if "duration" in p:
@@ -77,7 +79,8 @@ def test_focus_outcomes_on_real_episodes():
     # never sees a person circling at a constant radius (docs/reproduction.md).
     cells = {c.cell: short(c, 6.0) for c in PROTOCOLS["focus"].make_cells("focus-written")}
     _, far = _episode(cells["r3.0"], 1)
-    assert far["outcome"] == "never_detected" and not far["success"]
+    # the fitted walker wanders (and walks in from outside), so it may be seen and lost
+    assert far["outcome"] in {"never_detected", "lost"} and not far["success"]
     tr, near = _episode(cells["r2.0"], 1)
     assert near["outcome"] in {"kept", "lost"}
     if near["outcome"] == "kept":

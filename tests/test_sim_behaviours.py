@@ -246,8 +246,10 @@ def people_digest(sc, seed, steps=600):
     ("avoid-stop", False, "f9a48b7f11c0ed5f"),
     ("avoid-through", False, "08cae3fa416f6bea"),
     ("avoid-wall", False, "8a2f45eaaa06a760"),
-    ("focus", False, "13b2a699c0cabe08"),
-    ("focus", True, "d0a732a3049c15cc"),
+    # focus.toml fitted to the focus runs (issue 12: speed, wander, walk-in); the
+    # crowd rows still pin the default circle's draws.
+    ("focus", False, "5d649fcaa6e32bfe"),
+    ("focus", True, "e5f2b5b49cf6e723"),
     ("detection", False, "624ea33ddfcae9c6"),
     ("crowd", False, "2c462d96aea34428"),
     ("crowd", True, "414c0ba5b256fbea"),

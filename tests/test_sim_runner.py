@@ -84,7 +84,10 @@ def test_hovering_drone_is_hit_by_the_approach(name):
 
 
 def test_circler_keeps_radius_and_reverses():
-    tr = run_episode(short("focus", 20.0), Const(), seed=4)
+    sc = short("focus", 20.0)  # the fixed circle: no wander, no walk-in
+    o = {**sc.people[0].options, "radius_sd_frac": 0.0, "start_offset": 0.0}
+    sc = replace(sc, people=(replace(sc.people[0], options=o),))
+    tr = run_episode(sc, Const(), seed=4)
     p = tr.people[:, 0, :] - tr.pose[:1, :2]
     r = np.hypot(p[:, 0], p[:, 1])
     assert np.abs(r[200:] - 2.0).max() < 0.15

@@ -182,29 +182,60 @@ class Circle(Person):
     reversal_interval : float
         Mean time between reversals (s); exponential draws.
     rng : numpy.random.Generator
-        Source of the reversal times.
+        Source of the reversal times and of the radius wander.
+    radius_sd_frac : float
+        Radial wander: the radius aimed at is an Ornstein-Uhlenbeck process
+        about ``radius`` with stationary sd ``radius_sd_frac * radius`` (a
+        fraction, so a 0.5 m circle wanders less than a 2 m one) and
+        correlation time ``radius_tau``. 0 (default): the fixed radius.
+    radius_tau : float
+        Correlation time of the radial wander (s).
+    start_offset : float
+        Start this far outside the circle (m) and walk in, as the focus runs
+        begin (yaw2: 2.9 m for a 1.9 m circle). 0 (default): start on it.
+
+    The wander options are fitted to the thesis's focus runs by
+    :func:`eval.sim.people_fit.fit_focus` (docs/simulator.md).
     """
 
     OPTIONS = {"centre": "vec2", "circle_radius": "num", "speed": "num", "angle_deg": "range",
-               "reversal_interval": "num"}
-    DEFAULTS = {"centre": None, "speed": 2.0, "angle_deg": (0.0, 360.0), "reversal_interval": 4.0}
+               "reversal_interval": "num", "radius_sd_frac": "num", "radius_tau": "num",
+               "start_offset": "num"}
+    DEFAULTS = {"centre": None, "speed": 2.0, "angle_deg": (0.0, 360.0), "reversal_interval": 4.0,
+                "radius_sd_frac": 0.0, "radius_tau": 2.0, "start_offset": 0.0}
 
     @classmethod
     def build(cls, o, params, scenario, rng, shared):
         """One circler for a run; ``centre`` defaults to the drone's start."""
         ang = math.radians(rng.uniform(*o["angle_deg"]))
         return cls(o["centre"] or scenario.start, o["circle_radius"], o["speed"], ang,
-                   o["reversal_interval"], rng, params, scenario.world)
+                   o["reversal_interval"], rng, params, scenario.world,
+                   radius_sd_frac=o["radius_sd_frac"], radius_tau=o["radius_tau"],
+                   start_offset=o["start_offset"])
 
-    def __init__(self, centre, radius, speed, angle, reversal_interval, rng, params, world):
+    def __init__(self, centre, radius, speed, angle, reversal_interval, rng, params, world,
+                 radius_sd_frac=0.0, radius_tau=2.0, start_offset=0.0):
         c = np.asarray(centre, float)
-        start = c + radius * np.array([math.cos(angle), math.sin(angle)])
+        start = c + (radius + start_offset) * np.array([math.cos(angle), math.sin(angle)])
         super().__init__(start, angle + math.pi / 2, params, world)
         self.c, self.r, self.v = c, float(radius), float(speed)
         self.sense = 1.0
         self.rng = rng
         self.mean_rev = float(reversal_interval)
         self.next_rev = float(rng.exponential(self.mean_rev))
+        self.wander_sd = float(radius_sd_frac) * self.r
+        self.tau = max(float(radius_tau), 1e-3)
+        self.r_aim, self.t_aim = self.r, 0.0
+
+    def _aimed_radius(self, t):
+        """The radius aimed at, advanced to ``t`` (exact OU update; no draw without wander)."""
+        if self.wander_sd > 0.0 and t > self.t_aim:
+            a = math.exp(-(t - self.t_aim) / self.tau)
+            self.r_aim = self.r + a * (self.r_aim - self.r) + \
+                self.wander_sd * math.sqrt(1.0 - a * a) * float(self.rng.standard_normal())
+            self.r_aim = max(self.r_aim, 0.5 * self.r)  # never walk into the drone's spot
+            self.t_aim = t
+        return self.r_aim
 
     def desired(self, t, drone_xy):
         if t >= self.next_rev:
@@ -212,7 +243,7 @@ class Circle(Person):
             self.next_rev = t + float(self.rng.exponential(self.mean_rev))
         ang = math.atan2(self.y - self.c[1], self.x - self.c[0])
         # Tangent plus a radial correction that holds the radius.
-        rad_err = math.hypot(self.x - self.c[0], self.y - self.c[1]) - self.r
+        rad_err = math.hypot(self.x - self.c[0], self.y - self.c[1]) - self._aimed_radius(t)
         return ang + self.sense * (math.pi / 2 + math.atan(2.0 * rad_err)), self.v
 
     def step(self, t, dt, drone_xy):

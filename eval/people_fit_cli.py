@@ -1,0 +1,50 @@
+"""``catchme fit-people``: fit the simulated people to the thesis's Vicon logs.
+
+Writes, per fit, a JSON of the fitted options with the statistics of the fit,
+of every held-in run and of the held-out runs, and a figure of them side by
+side (:mod:`eval.sim.people_fit`). No outcome count enters a fit. The fitted
+values are copied into the scenario files and ``eval/calibration.toml`` by
+hand (docs/simulator.md, "People fitted to the thesis's flights"), so a fit
+never silently changes the shipped world.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from eval.cli_types import out_dir
+from eval.errors import UserError
+
+FITS = ("focus",)
+
+
+def register(sub):
+    p = sub.add_parser("fit-people", help="fit the simulated people to the thesis's Vicon logs",
+                       description=__doc__.splitlines()[0])
+    p.add_argument("--out", type=out_dir, default=Path("docs/people-fit"),
+                   help="folder for FIT.json and FIT.png (default docs/people-fit)")
+    p.add_argument("--fit", action="append", choices=FITS, help="which fit (default all)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from eval import flights
+    from eval.sim import people_fit as pf
+
+    if flights.data_root() is None:
+        raise UserError("thesis flight logs not found; set CATCHME_SHARED (or CATCHME_FLIGHTS to the "
+                        "folder holding vicon/)")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for fit in args.fit or FITS:
+        if fit == "focus":
+            logs = [flights.load_run(n) for n in pf.FOCUS_RUNS]
+            result = pf.fit_focus(logs)
+            pf.plot_focus(result, {f.name: pf.track_of(f) for f in logs}, out / "focus.png")
+        (out / f"{fit}.json").write_text(json.dumps(result, indent=1, default=_plain) + "\n")
+        print(f"{fit}: {json.dumps(result['options'])} -> {out / (fit + '.json')}, {out / (fit + '.png')}")
+    return 0
+
+
+def _plain(x):
+    return x.item() if hasattr(x, "item") else list(x)

@@ -1,0 +1,191 @@
+"""People fitted to the thesis's Vicon logs (eval.sim.people_fit): the statistics
+on synthetic tracks with known answers, the Circle behaviour's new options, the
+calibration hook, and the fit on the real focus runs (skipped without the logs)."""
+import math
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from eval import calibration, flights
+from eval.sim import people_fit as pf
+from eval.sim.people import Circle, PersonParams
+from eval.sim.scenario import load
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def synthetic_flight(speed=1.0, radius=2.0, start=3.0, reverse_every=5.0, duration=30.0,
+                     gap=None, hz=37.0):
+    """A helmet walking in from ``start`` to a ``radius`` circle at ``speed``,
+    reversing every ``reverse_every`` s, around a drone at (1, -1); irregular
+    sampling (jittered ``hz``), optionally a tracking gap."""
+    rng = np.random.default_rng(0)
+    t = np.cumsum(rng.uniform(0.6, 1.4, int(duration * hz)) / hz)
+    t_in = (start - radius) / speed
+    r = np.where(t < t_in, start - speed * t, radius)
+    # angular position: integrate the tangential speed with reversals after the walk-in
+    sense = np.where(((t - t_in) // reverse_every) % 2 == 0, 1.0, -1.0)
+    omega = np.where(t < t_in, 0.0, sense * speed / radius)
+    ang = np.concatenate([[0.0], np.cumsum(omega[1:] * np.diff(t))])
+    centre = np.array([1.0, -1.0])
+    pos = np.column_stack([centre[0] + r * np.cos(ang), centre[1] + r * np.sin(ang), np.full(t.size, 1.7)])
+    if gap is not None:
+        keep = (t < gap[0]) | (t > gap[1])
+        t, pos = t[keep], pos[keep]
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (t.size, 1))
+    helmet = flights.clean_body(t, pos, quat)
+    dpos = np.tile([centre[0], centre[1], 1.0], (t.size, 1))
+    drone = flights.clean_body(t, dpos, quat)
+    return flights.Flight(name="synthetic", group="focus", path=Path("synthetic"), drone=drone, helmet=helmet)
+
+
+@pytest.mark.parametrize("speed, radius, start, every, gap", [
+    (1.0, 2.0, 3.0, 5.0, None),
+    (0.7, 1.5, 2.5, 7.5, None),
+    (0.8, 2.0, 2.8, 6.0, (12.0, 14.0)),
+])
+def test_circle_stats_recover_a_known_walker(speed, radius, start, every, gap):
+    st = pf.circle_stats([pf.track_of(synthetic_flight(speed, radius, start, every, gap=gap))])
+    assert st["speed_median"] == pytest.approx(speed, rel=0.03)
+    assert st["dist_mean"] == pytest.approx(radius, abs=0.02)
+    assert st["start_dist"] == pytest.approx(start, abs=0.05)
+    assert st["dist_sd"] < 0.05
+    circling = 30.0 - (start - radius) / speed
+    lost = 0 if gap is None else 1  # a reversal inside the gap is not seen
+    assert st["reversals"] in range(int(circling // every) - 1 - lost, int(circling // every) + 1)
+
+
+def test_track_never_bridges_a_gap():
+    tr = pf.track_of(synthetic_flight(gap=(12.0, 14.0)))
+    inside = (tr.t > 12.1) & (tr.t < 13.9)
+    outside = (tr.t < 11.9) | (tr.t > 14.1)
+    assert np.isnan(tr.rel[inside]).all() and np.isfinite(tr.rel[outside]).all()
+
+
+def test_timescale_of_an_ou_process():
+    """The correlation time of a simulated OU distance is recovered."""
+    rng = np.random.default_rng(1)
+    tau, n = 1.5, 20000
+    a = math.exp(-pf.DT / tau)
+    x = np.zeros(n)
+    for k in range(1, n):
+        x[k] = a * x[k - 1] + math.sqrt(1 - a * a) * rng.standard_normal()
+    assert pf._timescale(pf._acf([x - x.mean()], int(pf.ACF_MAX_LAG / pf.DT))) == pytest.approx(tau, rel=0.15)
+
+
+# ------------------------------------------------------------------ Circle options
+
+
+def circler(**kw):
+    from eval.sim.world import World
+
+    world = World(seg=np.zeros((0, 2, 2)), zlo=np.zeros(0), zhi=np.zeros(0), reflectance=np.zeros(0))
+    rng = np.random.default_rng(3)
+    return Circle((0.0, 0.0), 2.0, 0.8, 0.0, 6.0, rng, PersonParams(), world, **kw), rng
+
+
+def walk(p, seconds=60.0, dt=0.01):
+    """Distances to the centre per step; ``p.flips`` counts the reversals."""
+    r, p.flips, sense = [], 0, p.sense
+    for k in range(int(seconds / dt)):
+        p.step(k * dt, dt, (0.0, 0.0))
+        r.append(math.hypot(*p.xy))
+        p.flips += p.sense != sense
+        sense = p.sense
+    return np.array(r)
+
+
+@pytest.mark.parametrize("kw, same_stream", [({}, True), ({"start_offset": 0.5}, True),
+                                             ({"radius_sd_frac": 0.1}, False)])
+def test_circle_defaults_draw_nothing_extra(kw, same_stream):
+    """Without wander the generator sees only the reversal draws (old streams kept)."""
+    p, rng = circler(**kw)
+    walk(p)
+    ref = np.random.default_rng(3)
+    for _ in range(p.flips + 1):
+        ref.exponential(6.0)
+    assert (ref.random() == rng.random()) == same_stream
+
+
+def test_circle_defaults_hold_the_radius():
+    assert (Circle.DEFAULTS["radius_sd_frac"], Circle.DEFAULTS["start_offset"]) == (0.0, 0.0)
+    p, _ = circler()
+    assert np.abs(walk(p)[300:] - 2.0).max() < 0.05
+
+
+@pytest.mark.parametrize("frac, tau", [(0.05, 1.0), (0.1, 1.0), (0.1, 3.0)])
+def test_circle_radial_wander(frac, tau):
+    p, _ = circler(radius_sd_frac=frac, radius_tau=tau)
+    r = walk(p, 300.0)[500:]
+    assert r.std() == pytest.approx(frac * 2.0, rel=0.35)
+    assert abs(r.mean() - 2.0) < 0.1
+
+
+@pytest.mark.parametrize("offset", [0.5, 0.8])
+def test_circle_starts_outside_and_walks_in(offset):
+    p, _ = circler(start_offset=offset)
+    assert math.hypot(*p.xy) == pytest.approx(2.0 + offset)
+    r = walk(p, 10.0)
+    assert np.abs(r[-300:] - 2.0).max() < 0.05
+
+
+@pytest.mark.parametrize("vals, want", [({"circle_speed": 0.78}, 0.78), ({}, 0.78)])
+def test_calibration_sets_the_circle_speed(vals, want):
+    from eval.harness.protocols import PROTOCOLS
+    from eval.harness.simhook import scenario_for
+
+    cell = PROTOCOLS["focus"].make_cells()[0]
+    sc = scenario_for(cell, vals or None)
+    assert sc.people[0].options["speed"] == want
+    assert sc.people[0].options["radius_sd_frac"] == load("focus").people[0].options["radius_sd_frac"]
+
+
+def test_circle_speed_must_be_positive():
+    with pytest.raises(calibration.CalibrationError, match=r"values\.circle_speed = 0 is outside \(0"):
+        calibration.check({"values": {"circle_speed": 0}})
+
+
+# ------------------------------------------------------------------ the real logs
+
+needs_logs = pytest.mark.skipif(flights.data_root() is None,
+                                reason="thesis flight logs not found (set CATCHME_SHARED)")
+
+
+@pytest.fixture(scope="module")
+def focus_fit():
+    return pf.fit_focus([flights.load_run(n) for n in pf.FOCUS_RUNS])
+
+
+@needs_logs
+@pytest.mark.parametrize("run, lo, hi", [("yaw1", 0.55, 0.8), ("yaw2", 0.85, 1.1)])
+def test_focus_runs_speed(focus_fit, run, lo, hi):
+    assert lo < focus_fit["runs"][run]["speed_median"] < hi
+
+
+@needs_logs
+def test_focus_fit_is_what_ships(focus_fit):
+    """The fitted options are the ones in focus.toml and the calibration file,
+    and the simulated walker matches the held-in statistics."""
+    opts = focus_fit["options"]
+    shipped = tomllib.loads((ROOT / "eval/scenarios/focus.toml").read_text())["people"][0]
+    for key, value in opts.items():
+        assert shipped[key] == pytest.approx(value), key
+    vals = calibration.values()
+    assert vals["circle_speed"] == pytest.approx(opts["speed"])
+    assert vals["circle_reversal_interval"] == pytest.approx(opts["reversal_interval"])
+    fit, held = focus_fit["fit"], focus_fit["pooled"]
+    for key, rel in (("dist_sd_frac", 0.2), ("dist_tau", 0.25), ("speed_median", 0.05),
+                     ("start_offset", 0.1), ("reversal_interval", 0.2)):
+        assert fit[key] == pytest.approx(held[key], rel=rel), key
+
+
+def test_cli_without_logs_is_one_line(tmp_path):
+    env = {"CATCHME_FLIGHTS": str(tmp_path), "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}
+    res = subprocess.run([sys.executable, "-m", "eval.cli", "fit-people", "--out", str(tmp_path / "o")],
+                         capture_output=True, text=True, cwd=ROOT, env=env)
+    assert res.returncode == 2
+    assert res.stderr.count("\n") == 1 and "thesis flight logs not found" in res.stderr
