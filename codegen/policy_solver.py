@@ -39,7 +39,9 @@ def _sources() -> list[Path]:
     import mpc
     here = Path(__file__).parent
     mp = Path(mpc.__file__).parent
-    return sorted([*here.glob("*.py"), *(here / "c").glob("*")]) + [mp / "qp.py", mp / "model.py"]
+    # the solver's own C (codegen/c/*), not the step's or the app's folders under it
+    c_files = [f for f in (here / "c").glob("*") if f.is_file()]
+    return sorted([*here.glob("*.py"), *c_files]) + [mp / "qp.py", mp / "model.py"]
 
 
 def cache_key(settings, options: dict) -> str:
