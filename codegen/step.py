@@ -319,3 +319,34 @@ def _to_float(x) -> float:
         return float(x)
     except (TypeError, ValueError):
         return math.nan
+
+
+def paired_outcomes(results_dir, c_policy: str = "thesis-c") -> dict:
+    """Per protocol, the runs of ``c_policy`` paired (same protocol, cell and
+    seed) with the other policy's of a ``catchme reproduce`` results folder:
+    pairs, differing outcomes, differing successes and the largest flight-time
+    difference (s). ``python -m codegen.step DIR`` prints it."""
+    import glob
+
+    import pandas as pd
+    files = glob.glob(str(Path(results_dir) / "**" / "*.parquet"), recursive=True)
+    if not files:
+        raise ValueError(f"{results_dir}: no result rows (*.parquet); give a catchme reproduce --out folder")
+    df = pd.concat([pd.read_parquet(f) for f in files])
+    key = ["protocol", "cell", "seed"]
+    j = df[df.policy == c_policy].merge(df[df.policy != c_policy], on=key, suffixes=("_c", "_py"))
+    out = {}
+    for proto, g in j.groupby("protocol"):
+        diff = g[g.outcome_c != g.outcome_py]
+        out[proto] = {"pairs": len(g), "outcome_differs": len(diff),
+                      "success_differs": int((g.success_c != g.success_py).sum()),
+                      "max_flight_time_diff": float((g.flight_time_c - g.flight_time_py).abs().max()),
+                      "differing": [f"{cell} seed {seed}: {a} (Python) vs {b} (C)" for cell, seed, a, b in
+                                    zip(diff.cell, diff.seed, diff.outcome_py, diff.outcome_c)]}
+    return out
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import json
+    import sys
+    print(json.dumps(paired_outcomes(sys.argv[1]), indent=1))

@@ -200,3 +200,23 @@ def test_recorded_sequences_match_python():
     within = (err.max(axis=1) <= TOL).mean()
     assert len(err) > 1000
     assert within >= 0.99, f"{within:.4f} within {TOL}"
+
+
+def figures() -> list[str]:
+    """The equivalence figures of docs/codegen.md ("The whole step in C")."""
+    lines = []
+    for name, seqs in (("random", _random()), ("recorded", _recorded() if _have_recordings() else [])):
+        for v in ("full", "search", "focus", "avoid"):
+            if not seqs:
+                continue
+            err, states = _replay(seqs, v)
+            e = err.max(axis=1)
+            lines.append(f"{name:8s} {v:6s} steps {len(e):6d}  within 1e-3 {(e <= TOL).mean():.5f}  "
+                         f"beyond {(e > TOL).sum()}  max {e.max():.2e}  "
+                         f"FOCUS {np.mean([p == 'focus' for p, _ in states]):.2f}  "
+                         f"state differs {sum(p != c for p, c in states)}")
+    return lines
+
+
+if __name__ == "__main__":  # python tests/test_codegen_step.py
+    print("\n".join(figures()))

@@ -39,23 +39,31 @@ class Shadow:
         return self.main.diagnostics()
 
 
-@pytest.mark.parametrize("protocol", ["detection", "focus", "avoid-stop", "open-space", "maze"])
-def test_simulated_sequences_match_python(protocol):
-    from eval.harness import PROTOCOLS
+PROTOCOLS = ["detection", "focus", "avoid-stop", "avoid-through", "avoid-wall", "open-space", "maze", "cage"]
+
+
+def shadow_errors(protocol: str, seeds=range(2), duration: float = 40.0) -> np.ndarray:
+    """Per-step command differences, C vs Python, on ``protocol``'s first
+    cell, flown by the Python policy for ``duration`` s per seed."""
+    from eval.harness import PROTOCOLS as P
     from eval.harness.simhook import scenario_for
     from eval.sim.runner import run_episode
 
-    p = PROTOCOLS[protocol]
+    p = P[protocol]
     variant = p.policies[0] if p.policies else "full"
-    cell = p.make_cells(variant)[0]
-    sc = scenario_for(cell)
-    sc = dataclasses.replace(sc, duration=min(sc.duration, 40.0))
+    sc = scenario_for(p.make_cells(variant)[0])
+    sc = dataclasses.replace(sc, duration=min(sc.duration, duration))
     errors = []
-    for seed in range(2):
+    for seed in seeds:
         sh = Shadow(HeuristicPolicy(AS_FLOWN, Variant(variant)), CStepPolicy(AS_FLOWN, variant))
         run_episode(sc, sh, seed, log_frames=False, stop_on_crash=False)
         errors += sh.errors
-    e = np.array(errors)
+    return np.array(errors)
+
+
+@pytest.mark.parametrize("protocol", ["detection", "focus", "avoid-stop", "open-space", "maze"])
+def test_simulated_sequences_match_python(protocol):
+    e = shadow_errors(protocol)
     assert len(e) > 100
     assert (e <= 1e-3).mean() >= 0.99, f"{(e <= 1e-3).mean():.4f} within 1e-3 over {len(e)} steps"
 
@@ -70,3 +78,35 @@ def test_thesis_c_is_registered_per_protocol_variant(protocol, variant):
     assert isinstance(pol, CStepPolicy) and pol.variant == variant
     cmd = pol.step(np.full((4, 8, 8), math.nan), 0.0, 0.1)
     assert (cmd.vx, cmd.vy) == (0.0, 0.0)
+
+
+@pytest.mark.parametrize("c_outcomes, differs", [
+    (["survived", "crashed"], 0),
+    (["crashed", "crashed"], 1),
+    (["crashed", "survived"], 2),
+])
+def test_paired_outcomes_counts_differences(tmp_path, c_outcomes, differs):
+    import pandas as pd
+
+    from codegen.step import paired_outcomes
+    py = ["survived", "crashed"]
+    rows = [{"protocol": "maze", "cell": "default", "seed": s, "policy": pol, "outcome": o,
+             "success": o == "survived", "flight_time": 60.0 if o == "survived" else 10.0}
+            for pol, outs in (("avoid", py), ("thesis-c", c_outcomes)) for s, o in enumerate(outs)]
+    (tmp_path / "chunks").mkdir()
+    pd.DataFrame(rows).to_parquet(tmp_path / "chunks" / "part.parquet")
+    res = paired_outcomes(tmp_path)["maze"]
+    assert res["pairs"] == 2 and res["outcome_differs"] == differs == len(res["differing"])
+
+
+def test_paired_outcomes_needs_rows(tmp_path):
+    from codegen.step import paired_outcomes
+    with pytest.raises(ValueError, match="no result rows"):
+        paired_outcomes(tmp_path)
+
+
+if __name__ == "__main__":  # python tests/test_codegen_step_sil.py: the figures of docs/codegen.md
+    for proto in PROTOCOLS:
+        e = shadow_errors(proto, range(5), 60.0)
+        print(f"{proto:14s} steps {len(e):6d}  within 1e-3 {(e <= 1e-3).mean():.5f}  beyond {(e > 1e-3).sum()}  "
+              f"max {e.max():.2e}")
