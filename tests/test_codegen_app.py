@@ -354,20 +354,48 @@ def _ci(nodes, edges):
     ([("r", 16, "static")], [], 16),
     ([("r", 16, "static"), ("a", 40, "static"), ("b", 8, "static")], [("r", "a"), ("r", "b")], 56),
     ([("r", 16, "static"), ("atan2f", None, None)], [("r", "atan2f")], 16 + 100),
+    ([("r", 16, "static"), ("a", 24, "dynamic,bounded")], [("r", "a")], 40),
+    ([("r", 16, "static"), ("assertFail", 8, "static"), ("p", 64, "static")],
+     [("r", "assertFail"), ("assertFail", "p"), ("p", "assertFail")], 24),  # stop: own frame only
 ])
 def test_callgraph_stack(tmp_path, nodes, edges, want):
     (tmp_path / "x.ci").write_text(_ci(nodes, edges))
-    assert app.callgraph_stack([tmp_path / "x.ci"], ("r",), 100) == {"r": want}
+    assert app.callgraph_stack([tmp_path / "x.ci"], ("r",), 100, stop=("assertFail",)) == {"r": want}
 
 
 @pytest.mark.parametrize("nodes, edges, match", [
     ([("r", 16, "static"), ("a", 8, "static")], [("r", "a"), ("a", "r")], "recursion"),
     ([("r", 16, "dynamic")], [], "dynamic"),
+    ([("r", 16, "static"), ("a", 8, "dynamic")], [("r", "a")], "a: dynamic"),
 ])
 def test_callgraph_stack_refuses_unbounded(tmp_path, nodes, edges, match):
     (tmp_path / "x.ci").write_text(_ci(nodes, edges))
     with pytest.raises(ValueError, match=match):
         app.callgraph_stack([tmp_path / "x.ci"], ("r",), 100)
+
+
+@needs_arm
+def test_cli_writes_the_app(tmp_path, capsys):
+    from eval.cli import main
+    assert main(["codegen", "app", "--out", str(tmp_path / "a"), "--crazyflie-base", "/opt/cf"]) == 0
+    out = capsys.readouterr().out
+    words = re.search(r"CONFIG_APP_STACKSIZE=(\d+) words", out).group(1)
+    assert f"CONFIG_APP_STACKSIZE={words}\n" in (tmp_path / "a" / "app-config").read_text()
+    assert "CRAZYFLIE_BASE ?= /opt/cf\n" in (tmp_path / "a" / "Makefile").read_text()
+
+
+@needs_arm
+def test_cli_mpc_backend_needs_the_step_back_end(tmp_path, capsys):
+    from eval.cli import main
+    try:
+        from codegen import step
+    except ImportError:  # the step's generator not committed yet
+        step = None
+    if "mpc" in getattr(step, "BACKENDS", ("thesis",)):
+        pytest.skip("the step has its MPC back-end: covered by the layout tests once they run it")
+    assert main(["codegen", "app", "--out", str(tmp_path / "a"), "--backend", "mpc"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("catchme codegen: back-end 'mpc'") and "\n" not in err
 
 
 def test_unknown_backend(tmp_path):
@@ -386,7 +414,7 @@ def firmware_build(firmware: Path, out: Path, extra_cflags: str = "") -> dict:
     objects' sizes and the symbols of cf2.elf."""
     meta = app.write_app(out, "thesis", crazyflie_base=str(firmware))
     cmd = ["make", "-j2"] + ([f"EXTRA_CFLAGS={extra_cflags}"] if extra_cflags else [])
-    p = subprocess.run(cmd, cwd=out, capture_output=True, text=True)
+    p = subprocess.run(cmd, cwd=out, capture_output=True, text=True, env={**os.environ, "PWD": str(out)})
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     elf = out / "build" / "cf2.elf"
     objs = {s: out / "src" / (Path(s).stem + ".o") for s in meta["sources"]}
@@ -400,14 +428,18 @@ def firmware_build(firmware: Path, out: Path, extra_cflags: str = "") -> dict:
 def test_firmware_build(tmp_path):
     out = tmp_path / "catchme"
     r = firmware_build(Path(FIRMWARE), out, "-fcallgraph-info=su")
-    for sym in ("appMain", "catchme_step", "catchme_guard", "catchmeFramesSubmit", "__params_catchme",
-                "__logs_catchme"):
+    # catchmeFramesSubmit is not there: nothing calls it until the sensor task does (--gc-sections)
+    for sym in ("appMain", "catchme_step", "catchme_guard", "__params_catchme", "__logs_catchme"):
         assert re.search(rf" {sym}$", r["symbols"], re.M), f"{sym} not linked into cf2.elf"
     app_flash = sum(s["flash"] for s in r["app"].values())
     assert 0 < app_flash < 64 * 1024  # issue 15: whole app code at most 64 KB flash
-    # the firmware calls the task makes, measured: within the budget the stack size assumes
-    cis = list((out / "build").rglob("*.ci"))
+    # the firmware calls the task makes, measured: within the budget the stack size assumes,
+    # and the task's whole chain (appMain down, the step included) plus its saved context
+    # within CONFIG_APP_STACKSIZE
+    cis = list(out.rglob("*.ci"))
     roots = ("commanderSetSetpoint", "commanderGetActivePriority", "logGetFloat", "ulTaskGenericNotifyTake",
              "xTaskGenericNotify", "uxTaskGetStackHighWaterMark", "usecTimestamp", "vPortEnterCritical")
-    chains = app.callgraph_stack(cis, roots, app.STACK_BUDGET["libm_leaf"])
-    assert max(chains.values()) <= app.STACK_BUDGET["firmware_calls"], chains
+    calls = app.callgraph_stack(cis, roots, app.STACK_BUDGET["libm_leaf"], stop=("assertFail",))
+    assert max(calls.values()) <= app.STACK_BUDGET["firmware_calls"], calls
+    task = app.callgraph_stack(cis, ("appMain",), app.STACK_BUDGET["libm_leaf"], stop=("assertFail",))
+    assert task["appMain"] + app.STACK_BUDGET["context"] <= 4 * r["meta"]["stack"]["words"]
