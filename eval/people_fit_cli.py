@@ -15,7 +15,7 @@ from pathlib import Path
 from eval.cli_types import out_dir
 from eval.errors import UserError
 
-FITS = ("focus",)
+FITS = ("focus", "approach")
 
 
 def register(sub):
@@ -41,10 +41,24 @@ def run(args) -> int:
             logs = [flights.load_run(n) for n in pf.FOCUS_RUNS]
             result = pf.fit_focus(logs)
             pf.plot_focus(result, {f.name: pf.track_of(f) for f in logs}, out / "focus.png")
-        (out / f"{fit}.json").write_text(json.dumps(result, indent=1, default=_plain) + "\n")
+        else:
+            result = pf.fit_approach([flights.load_run(n) for n in pf.STOP_RUNS + pf.THROUGH_RUNS])
+            pf.plot_approach(result, out / "approach.png")
+        (out / f"{fit}.json").write_text(json.dumps(_no_nan(result), indent=1, default=_plain) + "\n")
         print(f"{fit}: {json.dumps(result['options'])} -> {out / (fit + '.json')}, {out / (fit + '.png')}")
     return 0
 
 
 def _plain(x):
     return x.item() if hasattr(x, "item") else list(x)
+
+
+def _no_nan(x):
+    """NaN (a statistic a run does not show) as JSON null."""
+    if isinstance(x, dict):
+        return {k: _no_nan(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_no_nan(v) for v in x]
+    if isinstance(x, float) and x != x:
+        return None
+    return x

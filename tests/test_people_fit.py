@@ -189,3 +189,97 @@ def test_cli_without_logs_is_one_line(tmp_path):
                          capture_output=True, text=True, cwd=ROOT, env=env)
     assert res.returncode == 2
     assert res.stderr.count("\n") == 1 and "thesis flight logs not found" in res.stderr
+
+
+# ------------------------------------------------------------------ approach profile
+
+
+def synthetic_approach(peak=2.0, ramp=2.0, brake=1.0, stop_at=0.0, dt=0.027):
+    """A known profile: from rest 5 m out, linear ramp to ``peak``, then constant
+    deceleration ``peak / brake`` to stop ``stop_at`` m past the target (0, 0)."""
+    a_brake = peak / brake
+    t, x, v, out = 0.0, -5.0, 0.0, []
+    while t < 12.0:
+        to_stop = stop_at - x
+        want = min(peak, peak * t / ramp, math.sqrt(2 * a_brake * max(to_stop, 0.0)))
+        v = min(want, v + peak / ramp * dt)
+        x += v * dt
+        out.append((t, x, v))
+        t += dt
+    t, x, v = np.array(out).T
+    return t, np.column_stack([x, np.zeros_like(x)]), v
+
+
+@pytest.mark.parametrize("peak, ramp, brake, stop_at", [(2.0, 2.0, 1.0, 0.0), (1.5, 3.0, 0.8, 0.3),
+                                                        (2.5, 2.5, 1.2, -0.2)])
+def test_approach_stats_recover_a_known_profile(peak, ramp, brake, stop_at):
+    t, xy, v = synthetic_approach(peak, ramp, brake, stop_at)
+    st = pf.approach_stats(t, xy, v, (0.0, 0.0))
+    assert st["peak"] == pytest.approx(peak, rel=0.01)
+    assert st["ramp_time"] == pytest.approx(ramp, rel=0.05)
+    assert st["brake_time"] == pytest.approx(brake, rel=0.1)
+    assert st["stop_offset"] == pytest.approx(stop_at, abs=0.05)
+    assert np.nanmax(st["profile"]) == pytest.approx(1.0, abs=0.01)
+
+
+@pytest.mark.parametrize("name, inside", [("approach1", True), ("approach2", False),
+                                          ("approachThrough9", True), ("approachThrough10", False)])
+def test_held_in_subset_is_the_odd_runs(name, inside):
+    assert pf.held_in(name) == inside
+
+
+def walker(**kw):
+    from eval.sim.people import Approach
+    from eval.sim.world import World
+
+    world = World(seg=np.zeros((0, 2, 2)), zlo=np.zeros(0), zhi=np.zeros(0), reflectance=np.zeros(0))
+    p = Approach((-5.0, 0.0), (0.0, 0.0), 2.0, 0.0, False, PersonParams(), world, **kw)
+    xs, vs = [], []
+    for k in range(1000):
+        p.step(k * 0.01, 0.01, (0.0, 0.0))
+        xs.append(p.x)
+        vs.append(p.speed)
+    return np.array(xs), np.array(vs)
+
+
+@pytest.mark.parametrize("kw, t_peak, stop_x", [
+    ({}, 2.0 / 3.0, 0.0),                                   # today: the acceleration limit
+    ({"ramp_time": 2.0}, 2.0, 0.0),
+    ({"ramp_time": 4.0, "peak_margin": 2.0}, 3.0, 0.0),      # 5 m run-up: ramp shortened to 3 s
+    ({"ramp_time": 1.0, "stop_offset": 0.5}, 1.0, 0.5),
+    ({"ramp_time": 1.0, "stop_offset": -0.5}, 1.0, -0.5),
+])
+def test_approach_profile_options(kw, t_peak, stop_x):
+    x, v = walker(**kw)
+    first = int(np.flatnonzero(v >= 2.0 - 1e-9)[0])
+    assert first * 0.01 == pytest.approx(t_peak, abs=0.03)
+    assert x[-1] == pytest.approx(stop_x, abs=0.02) and v[-1] == 0.0
+
+
+def test_brake_time_sets_the_braking_distance():
+    x_fast, v_fast = walker(ramp_time=1.0, brake_time=0.5)
+    x_slow, v_slow = walker(ramp_time=1.0, brake_time=2.0)
+    start_brake = [x[int(np.flatnonzero(v >= 2.0 - 1e-9)[-1])] for x, v in ((x_fast, v_fast), (x_slow, v_slow))]
+    # braking distance v^2 / (2 v / T) = v T / 2: 0.5 m and 2 m
+    assert start_brake == pytest.approx([-0.5, -2.0], abs=0.05)
+
+
+@pytest.fixture(scope="module")
+def approach_fit():
+    return pf.fit_approach([flights.load_run(n) for n in pf.STOP_RUNS + pf.THROUGH_RUNS])
+
+
+@needs_logs
+def test_approach_fit_is_what_ships(approach_fit):
+    """The fitted profiles are in the avoid-* scenarios and the held-out runs
+    agree with the held-in ones (medians within the stated tolerances)."""
+    for scen, group in (("avoid-stop", "stop"), ("avoid-wall", "stop"), ("avoid-through", "through")):
+        shipped = tomllib.loads((ROOT / f"eval/scenarios/{scen}.toml").read_text())["people"][0]
+        for key, value in approach_fit["options"][group].items():
+            assert shipped[key] == pytest.approx(value), (scen, key)
+    med = approach_fit["medians"]
+    assert med["stop, held out"]["brake_time"] == pytest.approx(med["stop, held in"]["brake_time"], rel=0.2)
+    assert med["stop, held out"]["stop_offset"] == pytest.approx(med["stop, held in"]["stop_offset"], abs=0.1)
+    assert med["stop, fit"]["s_peak"] == pytest.approx(med["stop, held in"]["s_peak"], abs=0.2)
+    assert med["through, fit"]["s_peak"] == pytest.approx(med["through, held in"]["s_peak"], abs=0.3)
+    assert len(approach_fit["held_in"]) == 11 and len(approach_fit["held_out"]) == 10

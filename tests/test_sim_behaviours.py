@@ -243,11 +243,11 @@ def people_digest(sc, seed, steps=600):
     ("maze", False, "dc7a72cf2adc6bc2"),
     ("cage", False, "5abd828d9be5911c"),
     ("cage", True, "e72570b7623df3c9"),
-    ("avoid-stop", False, "f9a48b7f11c0ed5f"),
-    ("avoid-through", False, "08cae3fa416f6bea"),
-    ("avoid-wall", False, "8a2f45eaaa06a760"),
-    # focus.toml fitted to the focus runs (issue 12: speed, wander, walk-in); the
-    # crowd rows still pin the default circle's draws.
+    # avoid-* and focus fitted to the thesis's flights (issue 12: approach profile;
+    # speed, wander, walk-in); the crowd rows still pin the default behaviours.
+    ("avoid-stop", False, "82452cd6fccd4c40"),
+    ("avoid-through", False, "2cae2f2a703e2f93"),
+    ("avoid-wall", False, "1bd580474ff5b1f2"),
     ("focus", False, "5d649fcaa6e32bfe"),
     ("focus", True, "e5f2b5b49cf6e723"),
     ("detection", False, "624ea33ddfcae9c6"),

@@ -133,19 +133,40 @@ class Approach(Person):
     through : bool
         False: stop at ``target`` (avoid-stop); True: keep the line until the
         next wall (avoid-through).
+    ramp_time : float
+        Speed profile, scaled to ``speed`` (the peak): the desired speed rises
+        linearly from 0 to ``speed`` over this time (s). 0 (default): at once,
+        up to the acceleration limit.
+    peak_margin : float
+        With ``ramp_time``: a run-up too short to ramp to ``speed`` at least
+        this far (m) before ``target`` ramps faster so that it does (the
+        cell's speed is the speed at the drone). 0 (default): no shortening.
+    brake_time : float
+        Braking before the stop point at ``speed / brake_time`` (m/s^2).
+        0 (default): at the acceleration limit.
+    stop_offset : float
+        Stop this far past ``target`` along the line (m; negative: short of
+        it). Ignored with ``through``. 0 (default): at the target.
+
+    The profile options are fitted to the thesis's avoidance runs by
+    :func:`eval.sim.people_fit.fit_approach` (docs/simulator.md).
     """
 
     OPTIONS = {"start": "vec2", "target": "vec2", "speed": "num", "t_start": "range",
-               "through": "bool"}
-    DEFAULTS = {"target": None, "speed": 1.5, "t_start": (0.0, 0.0), "through": False}
+               "through": "bool", "ramp_time": "num", "peak_margin": "num", "brake_time": "num",
+               "stop_offset": "real"}
+    DEFAULTS = {"target": None, "speed": 1.5, "t_start": (0.0, 0.0), "through": False,
+                "ramp_time": 0.0, "peak_margin": 0.0, "brake_time": 0.0, "stop_offset": 0.0}
 
     @classmethod
     def build(cls, o, params, scenario, rng, shared):
         """One walker for a run; ``target`` defaults to the drone's start."""
         return cls(o["start"], o["target"] or scenario.start, o["speed"], rng.uniform(*o["t_start"]),
-                   o["through"], params, scenario.world)
+                   o["through"], params, scenario.world, ramp_time=o["ramp_time"],
+                   peak_margin=o["peak_margin"], brake_time=o["brake_time"], stop_offset=o["stop_offset"])
 
-    def __init__(self, start, target, speed, t_start, through, params, world):
+    def __init__(self, start, target, speed, t_start, through, params, world,
+                 ramp_time=0.0, brake_time=0.0, stop_offset=0.0, peak_margin=0.0):
         d = np.subtract(target, start)
         super().__init__(start, math.atan2(d[1], d[0]), params, world)
         self.target = np.asarray(target, float)
@@ -153,17 +174,26 @@ class Approach(Person):
         self.t_start = float(t_start)
         self.through = bool(through)
         self.dir = math.atan2(d[1], d[0])
+        run_up = float(np.hypot(*d)) - float(peak_margin)
+        cap = 2.0 * run_up / self.v if (peak_margin > 0 and run_up > 0 and self.v > 0) else math.inf
+        self.ramp_time = min(float(ramp_time), cap)
+        self.brake = self.v / float(brake_time) if brake_time > 0 else self.p.accel
+        self.stop_offset = float(stop_offset)
 
     def desired(self, t, drone_xy):
         if t < self.t_start:
             return self.dir, 0.0
+        v = self.v
+        if self.ramp_time > 0:
+            v = min(v, self.v * (t - self.t_start) / self.ramp_time)
         if self.through:
             # Stop a body radius plus a little before the next wall on the line.
             ahead = _free_ahead(self.world, self.xy, self.dir) - self.p.radius - 0.05
         else:
             ahead = float(np.dot(self.target - self.xy, (math.cos(self.dir), math.sin(self.dir))))
+            ahead += self.stop_offset
         # Brake so as to stop at the point: v = sqrt(2 a d).
-        return self.dir, min(self.v, math.sqrt(2 * self.p.accel * max(ahead, 0.0)))
+        return self.dir, min(v, math.sqrt(2 * self.brake * max(ahead, 0.0)))
 
 
 class Circle(Person):

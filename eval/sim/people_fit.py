@@ -309,3 +309,186 @@ def plot_focus(result: dict, log_tracks: dict, path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+# ------------------------------------------------------------------ approach
+
+#: Avoidance runs; the fit uses the odd-numbered ones, the even ones are held out.
+STOP_RUNS = tuple(f"approach{i}" for i in range(1, 12))
+THROUGH_RUNS = tuple(f"approachThrough{i}" for i in range(1, 11))
+#: A run-up that starts below this fraction of the peak shows the ramp from rest.
+RAMP_VISIBLE = 0.6
+#: Along-line grid of the normalised speed profile (m from the target, + past it).
+PROFILE_S = np.round(np.arange(-3.0, 1.01, 0.25), 2)
+
+
+def held_in(name: str) -> bool:
+    """The documented subset: odd-numbered runs are held in (fitted on)."""
+    return int(name.rstrip("0123456789") != name and name[len(name.rstrip("0123456789")):]) % 2 == 1
+
+
+def approach_stats(t, person_xy, speed, target) -> dict:
+    """Profile of the first pass of one approach along the line start -> target.
+
+    Parameters
+    ----------
+    t, person_xy, speed : ndarray
+        Sample times (s), positions (m) and horizontal speeds (m/s; NaN in gaps).
+    target : sequence of float
+        The point walked at (the drone's position when the track begins).
+
+    Returns
+    -------
+    dict
+        ``peak`` (m/s, the largest speed of the first pass), ``v_first``
+        (first tracked speed), ``ramp_time`` (peak / mean acceleration from the
+        first sample to the peak, s; NaN unless the track starts below
+        :data:`RAMP_VISIBLE` of the peak), ``s_peak`` (where the peak is, m
+        along the line from the target), ``brake_time`` (s: the time from 0.8 to
+        0.2 of the peak after it, / 0.6), ``s_brake``, ``stop_offset`` (along-line
+        position where the speed falls below 0.2 of the peak; NaN if it never
+        does in the first pass) and ``profile`` (speed / peak on :data:`PROFILE_S`).
+    """
+    xy = np.asarray(person_xy, float)
+    u = np.asarray(target, float) - xy[0]
+    length = float(np.hypot(*u))
+    s = (xy - xy[0]) @ (u / length) - length
+    # The first pass ends once the person has turned back by 0.5 m.
+    back = np.flatnonzero(np.maximum.accumulate(s) - s > 0.5)
+    end = int(back[0]) if back.size else t.size
+    v = np.where(np.isfinite(speed[:end]), speed[:end], np.nan)
+    ok = np.flatnonzero(np.isfinite(v))
+    kp = int(np.nanargmax(v))
+    peak, k0 = float(v[kp]), int(ok[0])
+    out = {"peak": peak, "v_first": float(v[k0]), "s_peak": float(s[kp]), "ramp_time": math.nan,
+           "brake_time": math.nan, "s_brake": math.nan, "stop_offset": math.nan}
+    if v[k0] < RAMP_VISIBLE * peak and t[kp] > t[k0]:
+        out["ramp_time"] = float(peak / ((peak - v[k0]) / (t[kp] - t[k0])))
+    after = np.arange(kp, end)
+    below8 = after[np.nan_to_num(v[after], nan=np.inf) < 0.8 * peak]
+    below2 = after[np.nan_to_num(v[after], nan=np.inf) < 0.2 * peak]
+    if below8.size and below2.size:
+        out.update(brake_time=float((t[below2[0]] - t[below8[0]]) / 0.6), s_brake=float(s[below8[0]]),
+                   stop_offset=float(s[below2[0]]))
+    first = ok[ok <= kp]
+    prof = np.interp(PROFILE_S, s[: kp + 1][first], v[: kp + 1][first] / peak, left=np.nan, right=np.nan)
+    stop = ok[(ok >= kp) & (ok < end)]
+    if stop.size > 1 and np.all(np.diff(s[stop]) > -0.05):
+        past = PROFILE_S > s[kp]
+        prof[past] = np.interp(PROFILE_S[past], np.maximum.accumulate(s[stop]), v[stop] / peak,
+                               left=np.nan, right=np.nan)
+    out["profile"] = prof.tolist()
+    return out
+
+
+def flight_approach_stats(flight) -> dict:
+    """:func:`approach_stats` of a run's helmet, target = the drone when the helmet appears."""
+    h = flight.helmet
+    target = flight.drone.at([h.t[0]])[0, :2]
+    if not np.isfinite(target).all():
+        target = flight.drone.pos[0, :2]
+    return approach_stats(h.t, h.pos[:, :2], h.horizontal_speed(), target)
+
+
+def _median(rows, key):
+    vals = np.array([r[key] for r in rows], float)
+    vals = vals[np.isfinite(vals)]
+    return float(np.median(vals)) if vals.size else math.nan
+
+
+def simulate_approach(options: dict, peak: float, through: bool = False, dt: float = 0.01) -> dict:
+    """:func:`approach_stats` of the ``approach`` walker alone (5 m run-up, no
+    policy, a wall 3 m past the target for ``through``) at peak ``peak``."""
+    from eval.sim.people import Approach, PersonParams
+    from eval.sim.world import World
+
+    wall = np.array([[[3.0 + 0.26, -5.0], [3.0 + 0.26, 5.0]]]) if through else np.zeros((0, 2, 2))
+    world = World(seg=wall, zlo=np.zeros(len(wall)), zhi=np.full(len(wall), 3.0),
+                  reflectance=np.full(len(wall), 0.5))
+    o = {k: options.get(k, 0.0) for k in ("ramp_time", "peak_margin", "brake_time", "stop_offset")}
+    p = Approach((-5.0, 0.0), (0.0, 0.0), peak, 0.0, through, PersonParams(), world, **o)
+    n = int(15.0 / dt)
+    xy = np.empty((n, 2))
+    for k in range(n):
+        p.step(k * dt, dt, (0.0, 0.0))
+        xy[k] = p.xy
+    t = np.arange(n) * dt
+    v = np.concatenate([[0.0], np.hypot(*np.diff(xy, axis=0).T) / dt])
+    # Seen as the logs are: from 3 m out (where the helmet tracks begin).
+    k0 = int(np.flatnonzero(xy[:, 0] >= -3.0)[0])
+    return approach_stats(t[k0:], xy[k0:], v[k0:], (0.0, 0.0))
+
+
+def fit_approach(flights) -> dict:
+    """Fit the ``approach`` profile on the odd-numbered avoidance runs.
+
+    Per group (avoid-stop, avoid-through): ``ramp_time`` is the median over
+    the held-in runs whose track starts below :data:`RAMP_VISIBLE` of the peak
+    (the others start at speed: their ramp is not seen); ``peak_margin`` minus
+    the median peak position (so a short run-up still reaches the cell's
+    speed where the runs did); ``brake_time`` (and,
+    for avoid-stop, ``stop_offset``) the median over the held-in runs.
+    Simulated walkers at each run's peak give the fit's statistics; for
+    avoid-through a wall 3 m past the target (the runs stop 2.3-2.5 m past it).
+
+    Returns
+    -------
+    dict
+        ``options``, ``runs`` (stats per run, with ``held_in``), ``held_in``,
+        ``held_out``, ``medians`` (held in / held out / fit, per group).
+    """
+    runs = {}
+    for f in flights:
+        st = flight_approach_stats(f)
+        st.update(group="through" if f.name.startswith("approachThrough") else "stop",
+                  held_in=held_in(f.name))
+        runs[f.name] = st
+    opts = {}
+    for g in ("stop", "through"):
+        inn = [r for r in runs.values() if r["held_in"] and r["group"] == g]
+        opts[g] = {"ramp_time": round(_median(inn, "ramp_time"), 2),
+                   "peak_margin": round(-_median(inn, "s_peak"), 2),
+                   "brake_time": round(_median(inn, "brake_time"), 2)}
+        if g == "stop":  # a through walker stops at the wall, not at an offset
+            opts[g]["stop_offset"] = round(_median(inn, "stop_offset"), 2)
+    sims = {n: simulate_approach(opts[r["group"]], r["peak"], r["group"] == "through")
+            for n, r in runs.items()}
+    keys = ("peak", "s_peak", "ramp_time", "brake_time", "stop_offset")
+    med = {}
+    for g in ("stop", "through"):
+        for label, rows in (("held in", [r for r in runs.values() if r["group"] == g and r["held_in"]]),
+                            ("held out", [r for r in runs.values() if r["group"] == g and not r["held_in"]]),
+                            ("fit", [sims[n] for n, r in runs.items() if r["group"] == g])):
+            med[f"{g}, {label}"] = {k: _median(rows, k) for k in keys}
+    return {"options": opts, "runs": runs, "simulated": sims, "medians": med,
+            "held_in": sorted(n for n, r in runs.items() if r["held_in"]),
+            "held_out": sorted(n for n, r in runs.items() if not r["held_in"])}
+
+
+def plot_approach(result: dict, path) -> None:
+    """Speed / peak along the line (m from the target) per run: held in, held
+    out and the fitted walker, for avoid-stop and avoid-through."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
+    for a, g in zip(ax, ("stop", "through")):
+        for n, r in result["runs"].items():
+            if r["group"] != g:
+                continue
+            a.plot(PROFILE_S, r["profile"], color="C0" if r["held_in"] else "C1", alpha=0.6, lw=1)
+            a.plot(PROFILE_S, result["simulated"][n]["profile"], "k", alpha=0.3, lw=0.8)
+        a.plot([], [], color="C0", label="held in (odd runs)")
+        a.plot([], [], color="C1", label="held out (even runs)")
+        a.plot([], [], "k", label="fit (each run's peak)")
+        a.axvline(0, color="grey", ls=":")
+        a.set(title=f"avoid-{g}", xlabel="along the line from the drone's start (m)")
+        a.legend(fontsize=7)
+    ax[0].set_ylabel("speed / peak")
+    fig.suptitle("Approach profile fitted to the odd-numbered avoidance runs: "
+                 + "; ".join(f"{g}: {o}" for g, o in result["options"].items()), fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
