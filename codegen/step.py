@@ -32,6 +32,7 @@ SOURCES = ("catchme_step.c",)
 HEADER = "catchme_step.h"
 CONFIG = "catchme_config.h"
 LIBRARY = "libcatchme_step.so"
+BACKENDS = ("thesis",)  # the heuristic's decision; the MPC's step is not written in C
 VARIANTS = {"full": 0, "search": 1, "focus": 2, "avoid": 3}
 STATUS_FLAGS = {1: "focus", 2: "detected", 4: "avoiding", 8: "input fixed", 16: "no frames",
                 32: "output fixed"}

@@ -38,13 +38,29 @@ def _serpentine() -> np.ndarray:
     return f
 
 
+def _vertical_snake(d: float) -> np.ndarray:
+    """A 35-zone object winding down and up columns 0, 2, 4, 6, seed in
+    column 0 (so the edge-wall test runs), column 7 invalid (so it stays an
+    object, and the range queue scores it every frame)."""
+    f = np.full((8, 8), 3.5)
+    f[:, [0, 2, 4, 6]] = d
+    f[7, 1], f[0, 3], f[7, 5] = d, d, d
+    f[3, 0] = d - 0.01
+    f[:, 7] = np.nan
+    return f
+
+
 def adversarial() -> list:
-    """(frames or None, yaw, t) steps after a reset: snake, wall, invalid, garbage."""
+    """Sequences of (frames or None, yaw, t) steps: snake, wall, invalid,
+    garbage; then 25 frames of winding objects in all four sensors whose
+    range flickers (full queues, scored every frame, never moving)."""
     snake = np.stack([_serpentine()] * 4)
     wall = np.full((4, 8, 8), 1.2)
     junk = np.where(np.indices((4, 8, 8)).sum(axis=0) % 3 == 0, -1.0, np.inf)
     steps = [snake, wall, None, np.full((4, 8, 8), np.nan), junk, snake]
-    return [(f, 0.0, 100.0 + i / 15) for i, f in enumerate(steps)]
+    winding = [np.stack([_vertical_snake(1.0 + 0.3 * (i % 2))] * 4) for i in range(25)]
+    return [[(f, 0.0, 100.0 + i / 15) for i, f in enumerate(steps)],
+            [(f, 0.0, 200.0 + i / 15) for i, f in enumerate(winding)]]
 
 
 def recorded_inputs(n_steps: int = 300, length: int = 60, seed: int = 3) -> list:
@@ -150,7 +166,8 @@ def run(settings=None, variant: str = "full", n_steps: int = 300, opts=("-Os", "
     """Build, replay on QEMU, compare with the host build; one row per optimisation level."""
     from policy.settings import HeuristicSettings
     settings = settings or HeuristicSettings.as_flown()
-    seqs = [*recorded_inputs(n_steps), adversarial()]
+    rec = recorded_inputs(n_steps)
+    seqs = [*rec, *adversarial()]
     bits, status = host_outputs(seqs, settings, variant)
     tmp = None
     if workdir is None:
@@ -168,7 +185,7 @@ def run(settings=None, variant: str = "full", n_steps: int = 300, opts=("-Os", "
             if len(qbits) != n:
                 raise RuntimeError(f"QEMU printed {len(qbits)} of {n} steps:\n{r.output[-2000:]}")
             mem = target.solver_memory(elf, null)
-            n_rec = n - len(seqs[-1])
+            n_rec = sum(len(x) for x in rec)
             rows.append({
                 "opt": opt, "steps": n, "equal_to_host": int(((qbits == bits).all(axis=1) & (qst == status)).sum()),
                 "instr_mean": float(instr[:n_rec].mean()), "instr_worst": float(instr[:n_rec].max()),
@@ -178,7 +195,7 @@ def run(settings=None, variant: str = "full", n_steps: int = 300, opts=("-Os", "
     finally:
         if tmp is not None:
             tmp.cleanup()
-    return {"variant": variant, "steps": n, "recorded_steps": n - len(seqs[-1]), "rows": rows,
+    return {"variant": variant, "steps": n, "recorded_steps": sum(len(x) for x in rec), "rows": rows,
             "targets": TARGETS, "fpu_frame": FPU_FRAME, "qemu": target.run_image_cmd(Path("step.elf")),
             "flags": " ".join(build.firmware_flags("OPT"))}
 

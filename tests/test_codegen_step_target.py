@@ -52,5 +52,7 @@ def test_cli_prints_the_step_table(bench, tmp_path):
     p = subprocess.run([sys.executable, "-m", "eval.cli", "codegen", "bench", "--step", "--instances", "60",
                         "--opt", "Os", "--json", str(out)], capture_output=True, text=True, cwd=tmp_path)
     assert p.returncode == 0, p.stderr
-    assert "steps equal to host" in p.stdout and "| -Os | 66/66 |" in p.stdout
-    assert json.loads(out.read_text())["rows"][0]["opt"] == "-Os"
+    res = json.loads(out.read_text())
+    n = res["steps"]
+    assert res["rows"][0]["opt"] == "-Os" and res["recorded_steps"] == 60
+    assert "steps equal to host" in p.stdout and f"| -Os | {n}/{n} |" in p.stdout
