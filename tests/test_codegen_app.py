@@ -23,7 +23,8 @@ needs_arm = pytest.mark.skipif(not HAVE_ARM, reason=f"{build.ARM_CC} not install
 # app.h, commander.h, stabilizer_types.h, log.h, param.h, src/hal/interface/
 # usec_time.h, src/config/FreeRTOSConfig.h, FreeRTOS-Kernel task.h). The log
 # and param macros build tables that take the variables' addresses, as the
-# firmware's do, so a wrong name or address fails to compile.
+# firmware's do, so a wrong name or address fails to compile (here with
+# external linkage: the host harness below reaches the parameters through them).
 STUBS = {
     "app.h": "#pragma once\nvoid appInit();\nvoid appMain();\n",
     "FreeRTOS.h": """#pragma once
@@ -91,7 +92,7 @@ float logGetFloat(logVarId_t varid);
 #define LOG_FLOAT 7
 struct log_s { uint8_t type; const char *name; const void *address; };
 #define LOG_GROUP_START(NAME) \\
-  static const struct log_s __logs_##NAME[] __attribute__((section(".log." #NAME), used)) = { {0, #NAME, 0},
+  const struct log_s __logs_##NAME[] __attribute__((section(".log." #NAME), used)) = { {0, #NAME, 0},
 #define LOG_ADD(TYPE, NAME, ADDRESS) {TYPE, #NAME, (const void *)(ADDRESS)},
 #define LOG_GROUP_STOP(NAME) {0, "stop_" #NAME, 0} };
 """,
@@ -101,7 +102,7 @@ struct log_s { uint8_t type; const char *name; const void *address; };
 #define PARAM_FLOAT 0x06
 struct param_s { uint8_t type; const char *name; void *address; };
 #define PARAM_GROUP_START(NAME) \\
-  static const struct param_s __params_##NAME[] __attribute__((section(".param." #NAME), used)) = { {0, #NAME, 0},
+  const struct param_s __params_##NAME[] __attribute__((section(".param." #NAME), used)) = { {0, #NAME, 0},
 #define PARAM_ADD(TYPE, NAME, ADDRESS) {TYPE, #NAME, (void *)(ADDRESS)},
 #define PARAM_GROUP_STOP(NAME) {0, "stop_" #NAME, 0} };
 """,
@@ -339,6 +340,202 @@ def test_landing_times_out_without_a_height_estimate(guard_lib):
     f.tick(armed=False)
     sps = [f.tick(armed=True, z=float("nan")) for _ in range(S.land_timeout_ms // S.wait_ms + 2)]
     assert f.g.phase == DONE and STOP in [s.kind for s in sps]
+
+
+# ---- the whole task (appMain) on the host, against a scripted firmware ------
+
+# The firmware calls as a discrete-event world: ulTaskNotifyTake advances the
+# clock to the next frame set (delivered through catchmeFramesSubmit) or to
+# its timeout; commanderSetSetpoint records what it accepts (priority >= the
+# active one, as commander.c:81) and the drone's height follows the setpoint;
+# after max_wakes wake-ups the harness jumps out of appMain.
+HARNESS = r"""
+#include <setjmp.h>
+#include <stddef.h>
+#include <string.h>
+#include "FreeRTOS.h"
+#include "task.h"
+#include "commander.h"
+#include "log.h"
+#include "param.h"
+#include "usec_time.h"
+#include "catchme_frames.h"
+void appMain(void);
+int harness_run(void);
+extern const struct param_s __params_catchme[];
+extern const struct log_s __logs_catchme[];
+#define MAXREC 20000
+setpoint_t rec[MAXREC]; uint32_t rec_tick[MAXREC]; int rec_prio[MAXREC]; int nrec;
+int max_wakes, active_priority = 1, no_log, frames_delivered;
+uint32_t frames_from = 0, frames_to = 0xffffffffu, arm_from = 0xffffffffu, arm_to = 0xffffffffu;
+uint32_t override_at = 0xffffffffu;
+float yaw_deg, z_est;
+static jmp_buf out;
+static uint32_t tick;
+static int wakes;
+static double next_frame;
+static float scene[4][8][8];
+
+static void *param(const char *name) {
+  for (int i = 1; __params_catchme[i].name[0] != 's'; i++)
+    if (!strcmp(__params_catchme[i].name, name)) return __params_catchme[i].address;
+  return NULL;
+}
+const void *log_address(const char *name);
+const void *log_address(const char *name) {
+  for (int i = 1; strncmp(__logs_catchme[i].name, "stop_", 5); i++)
+    if (!strcmp(__logs_catchme[i].name, name)) return __logs_catchme[i].address;
+  return NULL;
+}
+void set_param_u8(const char *name, uint8_t v);
+void set_param_u8(const char *name, uint8_t v) { *(uint8_t *)param(name) = v; }
+
+TickType_t xTaskGetTickCount(void) { return tick; }
+TaskHandle_t xTaskGetCurrentTaskHandle(void) { return (TaskHandle_t)&out; }
+BaseType_t xTaskGenericNotify(TaskHandle_t t, UBaseType_t i, uint32_t v, int a, uint32_t *p) { return pdTRUE; }
+UBaseType_t uxTaskGetStackHighWaterMark(TaskHandle_t t) { return 100; }
+void vPortEnterCritical(void) {}
+void vPortExitCritical(void) {}
+uint64_t usecTimestamp(void) { return (uint64_t)tick * 1000u; }
+logVarId_t logGetVarId(const char *group, const char *name) {
+  if (no_log || strcmp(group, "stateEstimate")) return 0xffffu;
+  return !strcmp(name, "yaw") ? 0 : !strcmp(name, "z") ? 1 : 0xffffu;
+}
+float logGetFloat(logVarId_t id) { return id == 0 ? yaw_deg : z_est; }
+int commanderGetActivePriority(void) { return active_priority; }
+void commanderSetSetpoint(setpoint_t *sp, int priority) {
+  if (priority < active_priority || nrec >= MAXREC) return;
+  active_priority = priority;
+  rec[nrec] = *sp; rec_tick[nrec] = tick; rec_prio[nrec] = priority; nrec++;
+  if (sp->mode.z == modeAbs) z_est = sp->position.z;  /* the drone follows */
+}
+uint32_t ulTaskNotifyTake(BaseType_t clear, TickType_t wait) {
+  if (++wakes > max_wakes) longjmp(out, 1);
+  const uint32_t deadline = tick + wait;
+  uint32_t frame = (uint32_t)(next_frame + 0.5);
+  while (frame <= deadline && (frame < frames_from || frame >= frames_to)) {  /* no frame then */
+    next_frame += 1000.0 / 15.0;
+    frame = (uint32_t)(next_frame + 0.5);
+  }
+  const int deliver = frame <= deadline;
+  tick = deliver ? frame : deadline;
+  if (deliver) next_frame += 1000.0 / 15.0;
+  *(uint8_t *)param("arm") = tick >= arm_from && tick < arm_to;
+  if (tick >= override_at) active_priority = 2;
+  if (deliver) {
+    catchmeFramesSubmit((const float (*)[8][8])scene);
+    frames_delivered++;
+    return 1;
+  }
+  return 0;
+}
+int harness_run(void) {
+  for (int s = 0; s < 4; s++)
+    for (int r = 0; r < 8; r++)
+      for (int c = 0; c < 8; c++) scene[s][r][c] = 3.0f;  /* walls at 3 m all round */
+  if (setjmp(out) == 0) appMain();
+  return nrec;
+}
+"""
+
+
+@pytest.fixture
+def task(tmp_path):
+    """A fresh host build of the whole app against the scripted firmware."""
+    out = tmp_path / "app"
+    if not HAVE_ARM:
+        pytest.skip(f"{build.ARM_CC} not installed (write_app measures the stack with it)")
+    meta = app.write_app(out, "thesis")
+    stubs = _stub_dir(tmp_path)
+    (out / "src" / "harness.c").write_text(HARNESS)
+    flags = [f for f in build.firmware_flags("-O1", arm=False) if f not in ("-Wmissing-prototypes",)]
+    lib = tmp_path / "libtask.so"
+    build.run(["gcc", *flags, f"-I{stubs}", "-shared", "-fPIC", "-o", lib,
+               *[out / "src" / s for s in [*meta["sources"], "harness.c"]], "-lm"], cwd=tmp_path)
+    return ctypes.CDLL(str(lib))
+
+
+def _run(lib, wakes, **script):
+    for k, v in script.items():
+        ctypes.c_uint32.in_dll(lib, k).value = v
+    ctypes.c_int.in_dll(lib, "max_wakes").value = wakes
+    return lib.harness_run()
+
+
+class SetpointC(ctypes.Structure):  # the stub's setpoint_t
+    _fields_ = [("timestamp", ctypes.c_uint32), ("attitude", ctypes.c_uint32 * 4), ("attitudeRate", ctypes.c_float * 4),
+                ("quat", ctypes.c_float * 5), ("thrust", ctypes.c_float), ("position", ctypes.c_float * 4),
+                ("velocity", ctypes.c_float * 4), ("acc", ctypes.c_float * 4), ("jerk", ctypes.c_float * 4),
+                ("velocity_body", ctypes.c_bool), ("mode", ctypes.c_int * 7)]
+
+
+def _records(lib, n):
+    rec = (SetpointC * 20000).in_dll(lib, "rec")
+    ticks = (ctypes.c_uint32 * 20000).in_dll(lib, "rec_tick")
+    prio = (ctypes.c_int * 20000).in_dll(lib, "rec_prio")
+    return [(ticks[i], prio[i], rec[i]) for i in range(n)]
+
+
+def _log(lib, name, ctype):
+    lib.log_address.restype = ctypes.c_void_p
+    return ctype.from_address(lib.log_address(name.encode())).value
+
+
+MODE_X, MODE_Y, MODE_Z, MODE_ROLL, MODE_PITCH, MODE_YAW, MODE_QUAT = range(7)
+DISABLE, ABS, VELOCITY = range(3)
+
+
+def test_task_flies_the_hover_setpoint_and_feeds_the_watchdog(task):
+    """Armed at 1 s, frames stop at 10 s: silent before arming, hover setpoints
+    (the hoverDecoder's fields) at most one wait apart, hover then land then stop."""
+    n = _run(task, 400, arm_from=1000, frames_to=10000)
+    recs = _records(task, n)
+    assert recs and recs[0][0] >= 1000  # nothing before arming
+    assert {p for _, p, _ in recs} == {1}
+    hover = [r for r in recs if r[2].mode[MODE_Z] == ABS]
+    for _, _, sp in hover:
+        assert list(sp.mode) == [VELOCITY, VELOCITY, ABS, DISABLE, DISABLE, VELOCITY, DISABLE]
+        assert sp.velocity_body and sp.thrust == 0.0
+    assert max(sp.position[3] for _, _, sp in hover) == pytest.approx(0.7)  # point_t: timestamp, x, y, z
+    stops = [r for r in recs if list(r[2].mode) == [DISABLE] * 7]
+    assert stops and stops[0][0] > hover[-1][0]  # stop only after the last hover setpoint
+    ticks = [t for t, _, _ in recs]
+    gaps = [b - a for a, b in zip(ticks, ticks[1:])]
+    assert max(gaps) <= S.wait_ms < 500  # COMMANDER_WDT_TIMEOUT_STABILIZE
+    # the landing began once the frames were stale and HOLD had lasted 2 s
+    last_frame = max(f for f in (round(k * 1000 / 15) for k in range(200)) if f < 10000)  # as the harness
+    landing = [t for t, _, sp in hover if t > last_frame and sp.position[3] < 0.7 - 1e-6]
+    assert landing[0] - last_frame == pytest.approx(S.stale_ms + S.land_after_s * 1000, abs=2 * S.wait_ms)
+    assert stops[-1][0] - stops[0][0] <= S.stop_hold_s * 1000
+    assert _log(task, "phase", ctypes.c_uint8) == DONE
+    assert _log(task, "steps", ctypes.c_uint32) == ctypes.c_int.in_dll(task, "frames_delivered").value
+
+
+def test_task_never_takes_off_without_frames(task):
+    n = _run(task, 100, arm_from=0, frames_from=0xFFFFFFFF)
+    assert n == 0 and _log(task, "phase", ctypes.c_uint8) == IDLE
+    assert _log(task, "frameAge", ctypes.c_uint16) == 0xFFFF
+
+
+def test_task_never_takes_off_without_the_estimates(task):
+    ctypes.c_int.in_dll(task, "no_log").value = 1
+    assert _run(task, 100, arm_from=0) == 0 and _log(task, "phase", ctypes.c_uint8) == IDLE
+
+
+def test_task_yields_to_the_pc(task):
+    n = _run(task, 200, arm_from=0, override_at=3000)
+    recs = _records(task, n)
+    assert recs and recs[-1][0] < 3000 + S.wait_ms  # the stub commander refuses priority 1 after 3 s
+    assert _log(task, "phase", ctypes.c_uint8) == YIELDED
+
+
+def test_task_lands_when_disarmed(task):
+    n = _run(task, 300, arm_from=0, arm_to=6000)
+    recs = _records(task, n)
+    zs = [sp.position[3] for t, _, sp in recs if t >= 6000 and sp.mode[MODE_Z] == ABS]
+    assert zs and all(b <= a + 1e-7 for a, b in zip(zs, zs[1:]))  # straight down
+    assert list(recs[-1][2].mode) == [DISABLE] * 7  # ends with the stop setpoint
+    assert _log(task, "phase", ctypes.c_uint8) == IDLE  # disarmed: DONE -> IDLE
 
 
 # ---- the stack measurement --------------------------------------------------
