@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from codegen import build, step
 from policy import HeuristicPolicy, HeuristicSettings, Variant
@@ -21,6 +23,7 @@ import thesis_c as T  # noqa: E402  (the random sequence generator of the differ
 
 AS_FLOWN = HeuristicSettings.as_flown()
 TOL = 1e-3
+_GUARDED = step.CStepPolicy()  # one instance over all examples: its state carries across them
 
 
 def _replay(sequences, variant="full", settings=AS_FLOWN):
@@ -151,6 +154,17 @@ def test_bad_inputs_give_finite_bounded_commands(frames, yaw, t):
         assert all(math.isfinite(x) for x in v)
         assert math.hypot(cmd.vx, cmd.vy) <= AS_FLOWN.max_speed + 1e-6
         assert abs(cmd.yaw_rate) <= AS_FLOWN.max_yaw_rate + 1e-6
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32), min_size=256, max_size=256),
+       st.floats(allow_nan=True, allow_infinity=True), st.floats(allow_nan=True, allow_infinity=True))
+def test_any_floats_give_finite_bounded_commands(values, yaw, t):
+    c = _GUARDED
+    cmd = c.step(np.array(values).reshape(4, 8, 8), yaw, t)
+    assert all(math.isfinite(x) for x in (cmd.vx, cmd.vy, cmd.yaw_rate))
+    assert math.hypot(cmd.vx, cmd.vy) <= AS_FLOWN.max_speed + 1e-6
+    assert abs(cmd.yaw_rate) <= AS_FLOWN.max_yaw_rate + 1e-6
 
 
 @pytest.mark.parametrize("frames, bit", [(None, 16), (np.full((4, 8, 8), np.nan), 16)])

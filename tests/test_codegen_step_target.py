@@ -9,14 +9,25 @@ import pytest
 from codegen import build, step_bench
 
 
-@pytest.fixture(scope="module")
-def bench():
+def _need():
     if not build.have_arm():
         pytest.skip("arm-none-eabi-gcc or qemu-system-arm not installed")
     from policy.recordings import data_root
     if data_root() is None:
         pytest.skip("real recordings not found: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")
+
+
+@pytest.fixture(scope="module")
+def bench():
+    _need()
     return step_bench.run(n_steps=120, opts=("-Os",))
+
+
+@pytest.mark.parametrize("variant", ["search", "avoid"])
+def test_other_variants_equal_the_host_at_o2(variant):
+    _need()
+    r = step_bench.run(variant=variant, n_steps=60, opts=("-O2",))["rows"][0]
+    assert r["exit"] == 0 and r["equal_to_host"] == r["steps"]
 
 
 def test_qemu_equals_host_bit_for_bit(bench):
