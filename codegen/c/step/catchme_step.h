@@ -18,7 +18,8 @@
  * all-invalid frame set (a missing sensor update).
  * yaw: the drone's yaw estimate, rad, counter-clockwise positive (non-finite:
  * the last good one is kept). t: frame time, s (non-finite or not increasing:
- * the last one plus one frame period).
+ * the last one plus one frame period). t is float32: at 1000 s it resolves
+ * 6e-5 s, 1e-3 of a 15 Hz frame period (the focus PID's dt); start it near 0.
  *
  * Output: body-frame velocity vx (forward), vy (left) in m/s and yaw_rate in
  * rad/s (CCW), always finite, |(vx, vy)| <= max speed, |yaw_rate| <= max yaw
