@@ -15,7 +15,9 @@ from pathlib import Path
 from eval.cli_types import out_dir
 from eval.errors import UserError
 
-FITS = ("focus", "approach")
+FITS = ("focus", "approach", "chase")
+#: Closed-loop episodes of today's open-space chaser beside the chase logs (seeds, seconds).
+CHASE_SEEDS, CHASE_SECONDS = (0, 1, 2, 3), 60.0
 
 
 def register(sub):
@@ -41,11 +43,15 @@ def run(args) -> int:
             logs = [flights.load_run(n) for n in pf.FOCUS_RUNS]
             result = pf.fit_focus(logs)
             pf.plot_focus(result, {f.name: pf.track_of(f) for f in logs}, out / "focus.png")
-        else:
+        elif fit == "approach":
             result = pf.fit_approach([flights.load_run(n) for n in pf.STOP_RUNS + pf.THROUGH_RUNS])
             pf.plot_approach(result, out / "approach.png")
+        else:
+            result = pf.measure_chase([flights.load_run(n) for n in pf.CHASE_HELD_IN + pf.CHASE_HELD_OUT],
+                                      {"simulated open-space chaser": _simulated_chases(pf)})
+            result["options"] = "measured only: the chaser is not refitted yet"
         (out / f"{fit}.json").write_text(json.dumps(_no_nan(result), indent=1, default=_plain) + "\n")
-        print(f"{fit}: {json.dumps(result['options'])} -> {out / (fit + '.json')}, {out / (fit + '.png')}")
+        print(f"{fit}: {json.dumps(result['options'])} -> {out / (fit + '.json')}")
     return 0
 
 
@@ -62,3 +68,26 @@ def _no_nan(x):
     if isinstance(x, float) and x != x:
         return None
     return x
+
+
+def _simulated_chases(pf):
+    """Today's open-space chaser, closed loop with the thesis's (as-flown) policy:
+    :data:`CHASE_SECONDS` per seed, from the moment the person starts walking
+    until the episode ends (a catch ends it)."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from eval.harness import simhook
+    from eval.harness.protocols import PROTOCOLS
+    from eval.sim.runner import run_episode
+
+    cell = PROTOCOLS["open-space"].make_cells()[0]
+    tracks = []
+    for seed in CHASE_SEEDS:
+        sc = replace(simhook.scenario_for(cell), duration=CHASE_SECONDS)
+        tr = pf.trajectory_track(run_episode(sc, simhook.policy_for(cell), seed, log_frames=False))
+        moving = np.flatnonzero(np.hypot(*np.diff(tr.person, axis=0).T) > 0.05 * pf.DT)
+        k0 = int(moving[0]) if moving.size else 0
+        tracks.append(pf.Track(t=tr.t[k0:], rel=tr.rel[k0:], person=tr.person[k0:]))
+    return tracks

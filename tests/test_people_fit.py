@@ -283,3 +283,28 @@ def test_approach_fit_is_what_ships(approach_fit):
     assert med["stop, fit"]["s_peak"] == pytest.approx(med["stop, held in"]["s_peak"], abs=0.2)
     assert med["through, fit"]["s_peak"] == pytest.approx(med["through, held in"]["s_peak"], abs=0.3)
     assert len(approach_fit["held_in"]) == 11 and len(approach_fit["held_out"]) == 10
+
+
+# ------------------------------------------------------------------ chase distributions
+
+
+def test_chase_stats_of_a_known_track():
+    """A person 2 m from the drone for 10 s, then walking straight at it at
+    0.5 m/s for 2 s (to 1 m), then standing: known speeds, separations, closing."""
+    t = np.arange(0.0, 20.0, 0.01)
+    x = np.where(t < 10, -2.0, np.where(t < 12, -2.0 + 0.5 * (t - 10), -1.0))
+    person = np.column_stack([x, np.zeros_like(x)])
+    st = pf.chase_stats([pf.track_from_arrays(t, person, np.zeros_like(person))])
+    assert st["tracked_s"] == pytest.approx(20.0, abs=0.1)
+    assert st["speed_p"][1] == pytest.approx(0.0, abs=1e-6) and st["speed_p"][3] == pytest.approx(0.5, abs=0.01)
+    assert st["closing_p"][3] == pytest.approx(0.5, abs=0.01)
+    assert (st["sep_p"][0], st["sep_p"][2]) == pytest.approx((1.0, 2.0), abs=0.01)
+    assert st["frac_close"] == [0.0, 0.0]
+
+
+@needs_logs
+@pytest.mark.parametrize("run, speed_lo, speed_hi", [("general1", 0.4, 0.6), ("test2", 0.5, 0.7)])
+def test_chase_logs_median_speed(run, speed_lo, speed_hi):
+    st = pf.chase_stats([pf.track_of(flights.load_run(run))])
+    assert speed_lo < st["speed_p"][1] < speed_hi
+    assert st["tracked_s"] > 30

@@ -492,3 +492,62 @@ def plot_approach(result: dict, path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+# ------------------------------------------------------------------ chasers (measured)
+
+#: Chase runs: held in (the protocols' own runs) and held out (the unlabelled chases).
+CHASE_HELD_IN = ("general1", "maze1")
+CHASE_HELD_OUT = ("test1", "test2")
+#: Distances below which the person counts as close (m).
+CLOSE = (1.0, 0.5)
+
+
+def chase_stats(tracks) -> dict:
+    """Distributions of a chase, pooled over ``tracks`` (gaps excluded).
+
+    Returns
+    -------
+    dict
+        ``tracked_s``; percentiles 10/50/90/99 of the person's horizontal speed
+        (``speed_p``), of the separation (``sep_p``) and of the closing speed
+        (``closing_p``, m/s, minus the rate of change of the separation);
+        ``frac_close`` (share of the time within each of :data:`CLOSE`) and
+        ``close_bout_s`` (median length of the stretches within 1 m, s).
+    """
+    v, d, c, bouts = [], [], [], []
+    for tr in tracks:
+        dist = tr.dist
+        v.append(np.hypot(*np.diff(tr.person, axis=0).T) / DT)
+        c.append(-np.diff(dist) / DT)
+        d.append(dist)
+        close = np.nan_to_num(dist, nan=np.inf) < CLOSE[0]
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], close.astype(int), [0]])))
+        bouts += list((edges[1::2] - edges[::2]) * DT)
+    v, d, c = (np.concatenate(x) for x in (v, d, c))
+    v, d, c = v[np.isfinite(v)], d[np.isfinite(d)], c[np.isfinite(c)]
+    q = (10, 50, 90, 99)
+    return {"tracked_s": float(d.size * DT),
+            "speed_p": np.percentile(v, q).tolist(), "sep_p": np.percentile(d, q).tolist(),
+            "closing_p": np.percentile(c, q).tolist(),
+            "frac_close": [float(np.mean(d < x)) for x in CLOSE],
+            "close_bout_s": float(np.median(bouts)) if bouts else 0.0}
+
+
+def trajectory_track(tr, person: int = 0) -> Track:
+    """The :class:`Track` of one simulated person in an :class:`eval.sim.runner.Trajectory`."""
+    return track_from_arrays(tr.t, tr.people[:, person, :2], tr.pose[:, :2])
+
+
+def measure_chase(flights, simulated: dict | None = None) -> dict:
+    """Chase distributions of the held-in and held-out runs, per run and pooled,
+    beside ``simulated`` (label -> list of Tracks) when given. A measurement:
+    the chaser is not fitted here."""
+    tracks = {f.name: track_of(f) for f in flights}
+    out = {"runs": {n: chase_stats([t]) for n, t in tracks.items()},
+           "held in": chase_stats([tracks[n] for n in CHASE_HELD_IN if n in tracks]),
+           "held out": chase_stats([tracks[n] for n in CHASE_HELD_OUT if n in tracks]),
+           "held_in": list(CHASE_HELD_IN), "held_out": list(CHASE_HELD_OUT)}
+    for label, trs in (simulated or {}).items():
+        out[label] = chase_stats(trs)
+    return out
