@@ -91,7 +91,7 @@ def _app(args: argparse.Namespace) -> int:
     st = meta["stack"]
     print(f"wrote {args.out}: Crazyflie app, {meta['backend']} back-end, sources {' '.join(meta['sources'])}; "
           f"CONFIG_APP_STACKSIZE={st['words']} words ({st['bytes']} B x {st['margin']}); "
-          f"build: cd {args.out} && make CRAZYFLIE_BASE=/path/to/crazyflie-firmware -j2 (docs/onboard.md)")
+          f"build: cd {args.out} && make -j2 (CRAZYFLIE_BASE {args.crazyflie_base}; docs/onboard.md)")
     return 0
 
 
@@ -99,7 +99,8 @@ def register(subparsers) -> None:
     """Add the ``codegen`` command."""
     p = subparsers.add_parser("codegen", help="float32 embedded C solver for the MPC's QP (STM32F405)",
                               description="Write the self-contained C folder (--out DIR), or "
-                              "'bench': build host and ARM, run QEMU, print the table and write JSON.")
+                              "'bench': build host and ARM, run QEMU, print the table and write JSON; "
+                              "'app': an out-of-tree Crazyflie app around the C step (docs/onboard.md).")
     p.add_argument("action", nargs="?", choices=("write", "bench", "app"), default="write",
                    help="write: the solver's C folder; bench: the table; app: a Crazyflie app (docs/onboard.md)")
     p.add_argument("--out", type=_out_dir, help="folder for the generated C (made if missing)")

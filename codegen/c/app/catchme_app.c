@@ -93,6 +93,8 @@ void appMain(void)
     uint32_t seen = 0;
     catchme_cmd_t cmd = {0.0f, 0.0f, 0.0f, 0u};
 
+    const uint32_t start = xTaskGetTickCount();  /* t counts from here: float32 steps <= 1 ms up to 2^14 s (4.5 h) */
+
     appTask = xTaskGetCurrentTaskHandle();
     catchme_reset();
     catchme_guard_reset(&guard, T2M(xTaskGetTickCount()));
@@ -110,7 +112,7 @@ void appMain(void)
         if (count != seen) {  /* a new frame set: one step */
             seen = count;
             const uint64_t t0 = usecTimestamp();
-            cmd = catchme_step((const float (*)[8][8])work, yaw, (float)T2M(tick) * 0.001f);
+            cmd = catchme_step((const float (*)[8][8])work, yaw, (float)T2M(tick - start) * 0.001f);
             const uint64_t us = usecTimestamp() - t0;
             logStepUs = us > 0xffffu ? 0xffffu : (uint16_t)us;
             logSteps++;
