@@ -22,7 +22,7 @@ from codegen import build, step, target
 from codegen.bench import FPU_FRAME
 from codegen.emit import C_DIR
 
-HARNESS = ("startup.c", "semihost.h", "link.ld")
+HARNESS = ("startup.c", "semihost.h", "bench_util.h", "link.ld")
 OPTS = ("-Os", "-O2")
 TARGETS = {"instr_worst": 60_000, "flash": 64 * 1024, "ram": 16 * 1024, "stack": 2048}
 

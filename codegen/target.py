@@ -64,7 +64,7 @@ def write_instances(folder: Path, q, l, u, expect, tol, params=None, expect_p=No
 
 def copy_harness(folder: Path, adapter: str) -> list:
     """Copy startup, linker script and harness; return the harness sources."""
-    for f in (*HARNESS, "semihost.h", "link.ld", adapter):
+    for f in (*HARNESS, "semihost.h", "bench_util.h", "link.ld", adapter):
         shutil.copy(C_DIR / f, folder / f)
     return [*HARNESS, adapter]
 

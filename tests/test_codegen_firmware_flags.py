@@ -46,7 +46,7 @@ def folder(request, tmp_path_factory):
     q, l, u = (np.atleast_2d(a) for a in pr.vectors(pr.sample(np.random.default_rng(0), 2)))
     params = pr.sample(np.random.default_rng(1), 2)
     target.write_instances(f, q, l, u, np.zeros_like(q), 1e30, params=params, expect_p=np.zeros_like(q))
-    for name in (*HARNESS, "semihost.h", "adapter_osqp.c"):
+    for name in (*HARNESS, "semihost.h", "bench_util.h", "adapter_osqp.c"):
         shutil.copy(C_DIR / name, f / name)
     peer.generate(pr.P, pr.A, q[0], l[0], u[0], f / "osqp")
     return f

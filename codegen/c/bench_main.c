@@ -9,6 +9,7 @@
  * count). Printed at the end as "s TAG PEAK_BYTES CALLS" per tag. */
 #include "instances.h"
 #include "semihost.h"
+#include "bench_util.h"
 
 int solver_solve(const float *q, const float *l, const float *u, float *x);
 int solver_solve_params(const float *p, float *x);
@@ -16,57 +17,17 @@ void solver_reset(void);
 
 #define SYST_CSR (*(volatile unsigned int *)0xE000E010)
 #define SYST_RVR (*(volatile unsigned int *)0xE000E014)
-#define SYST_CVR (*(volatile unsigned int *)0xE000E018)
 
 static char line[32 + 9 * INST_N];
 static float x[INST_N];
 
-#define PAINT 0xC5A3E17Bu
-#define PAINT_WORDS 4096u /* 16 KB: a peak this large is reported as such (window full) */
-#define PAINT_GAP 16u     /* words left unpainted just below the stack pointer */
-static unsigned int *paint_lo, *paint_hi;
 static unsigned int stack_peak[2], stack_calls[2];
 
-/* Paint the window below the current stack pointer (called from main only:
- * inlined, so no frame of its own lies in the window). */
-static inline __attribute__((always_inline)) void paint(void) {
-  __UINTPTR_TYPE__ sp, lo = (__UINTPTR_TYPE__)&_ebss;
-  unsigned int *p;
-  __asm volatile("mov %0, sp" : "=r"(sp));
-  sp -= 4u * PAINT_GAP;
-  paint_hi = (unsigned int *)sp;
-  paint_lo = (unsigned int *)(sp - lo > 4u * PAINT_WORDS ? sp - 4u * PAINT_WORDS : lo);
-  for (p = paint_lo; p < paint_hi; ++p) *(volatile unsigned int *)p = PAINT;
-}
-
-/* Bytes from the stack pointer at the call down to the lowest changed word. */
 static inline __attribute__((always_inline)) void measure(int k, unsigned int wraps0) {
-  unsigned int *p = paint_lo, used;
-  while (p < paint_hi && *(volatile unsigned int *)p == PAINT) ++p;
-  used = (unsigned int)((char *)(paint_hi + PAINT_GAP) - (char *)p);
+  unsigned int used = stack_used();
   if (wraps0 != systick_wraps) return;
   if (used > stack_peak[k]) stack_peak[k] = used;
   ++stack_calls[k];
-}
-
-static unsigned long long ticks_now(void) { /* down-counter plus wraps, race-free */
-  unsigned int w, c;
-  do { w = systick_wraps; c = SYST_CVR; } while (w != systick_wraps);
-  return ((unsigned long long)w << 24) + (0xFFFFFFu - c);
-}
-
-static char *put_uint(char *p, unsigned long long v) {
-  char tmp[24];
-  int k = 0;
-  do { tmp[k++] = (char)('0' + (int)(v % 10u)); v /= 10u; } while (v);
-  while (k) *p++ = tmp[--k];
-  return p;
-}
-
-static char *put_hex(char *p, unsigned int v) {
-  int k;
-  for (k = 28; k >= 0; k -= 4) *p++ = "0123456789abcdef"[(v >> k) & 0xFu];
-  return p;
 }
 
 static int report(const char *tag, int i, int status, unsigned long long ticks, const float *expect, float tol) {

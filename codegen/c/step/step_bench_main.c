@@ -6,56 +6,21 @@
  * step; the lowest word changed gives the step's peak (steps during which
  * SysTick wrapped are left out: its exception frame would count). */
 #include "catchme_step.h"
+#define PAINT_WORDS 2048u
 #include "semihost.h"
+#include "bench_util.h"
 #include "step_inputs.h"
 
 #define SYST_CSR (*(volatile unsigned int *)0xE000E010)
 #define SYST_RVR (*(volatile unsigned int *)0xE000E014)
-#define SYST_CVR (*(volatile unsigned int *)0xE000E018)
-#define PAINT 0xC5A3E17Bu
-#define PAINT_WORDS 2048u
-#define PAINT_GAP 16u
-
 static char line[96];
-static unsigned int *paint_lo, *paint_hi, peak, measured;
-
-static inline __attribute__((always_inline)) void paint(void) {
-  __UINTPTR_TYPE__ sp, lo = (__UINTPTR_TYPE__)&_ebss;
-  unsigned int *p;
-  __asm volatile("mov %0, sp" : "=r"(sp));
-  sp -= 4u * PAINT_GAP;
-  paint_hi = (unsigned int *)sp;
-  paint_lo = (unsigned int *)(sp - lo > 4u * PAINT_WORDS ? sp - 4u * PAINT_WORDS : lo);
-  for (p = paint_lo; p < paint_hi; ++p) *(volatile unsigned int *)p = PAINT;
-}
+static unsigned int peak, measured;
 
 static inline __attribute__((always_inline)) void measure(unsigned int wraps0) {
-  unsigned int *p = paint_lo, used;
-  while (p < paint_hi && *(volatile unsigned int *)p == PAINT) ++p;
-  used = (unsigned int)((char *)(paint_hi + PAINT_GAP) - (char *)p);
+  unsigned int used = stack_used();
   if (wraps0 != systick_wraps) return;
   if (used > peak) peak = used;
   ++measured;
-}
-
-static unsigned long long ticks_now(void) {
-  unsigned int w, c;
-  do { w = systick_wraps; c = SYST_CVR; } while (w != systick_wraps);
-  return ((unsigned long long)w << 24) + (0xFFFFFFu - c);
-}
-
-static char *put_uint(char *p, unsigned long long v) {
-  char tmp[24];
-  int k = 0;
-  do { tmp[k++] = (char)('0' + (int)(v % 10u)); v /= 10u; } while (v);
-  while (k) *p++ = tmp[--k];
-  return p;
-}
-
-static char *put_hex(char *p, unsigned int v) {
-  int k;
-  for (k = 28; k >= 0; k -= 4) *p++ = "0123456789abcdef"[(v >> k) & 0xFu];
-  return p;
 }
 
 static unsigned int bits(float f) {
