@@ -1,7 +1,7 @@
 """The frozen simulator calibration: the people's parameters that the scenario
 files do not fix. The focus walker's are fitted to the thesis's Vicon logs
-(:mod:`eval.sim.people_fit`), the chasers' still to the open-space outcome
-counts (docs/calibration.md).
+(:mod:`eval.sim.people_fit`), and so are the chasers' (their statistics in
+the open-space chases, never the outcome counts: docs/calibration.md).
 
 ``eval/calibration.toml`` holds the values and their provenance;
 :func:`apply` puts them into a scenario. Every harness scenario gets them by
@@ -25,6 +25,7 @@ PARAMETERS = {
     "chaser_accel": "PersonParams.accel of chasing people (m/s^2)",
     "chaser_turn_rate_deg": "PersonParams.turn_rate of chasing people (deg/s)",
     "chaser_commit_distance": "distance within which a chaser commits to a straight lunge (m)",
+    "chaser_standoff": "distance within which a chaser closes only in bursts (m); Chaser standoff",
     "circle_reversal_interval": "mean time between reversals of the focus walker (s)",
     "circle_speed": "focus walker's speed along the circle (m/s); replaces the cell's",
     "circle_lateral_accel": "focus walker's largest centripetal acceleration (m/s^2): "
@@ -40,6 +41,7 @@ BOUNDS = {
     "chaser_accel": (0.0, 50.0),
     "chaser_turn_rate_deg": (0.0, 3600.0),
     "chaser_commit_distance": (0.0, 20.0),
+    "chaser_standoff": (0.0, 20.0),
     "circle_reversal_interval": (0.0, 3600.0),
     "circle_speed": (0.0, 10.0),
     "circle_lateral_accel": (0.0, 50.0),
@@ -142,6 +144,8 @@ def apply(sc, vals: dict):
             opts = dict(p.options)
             if "chaser_commit_distance" in vals:
                 opts["commit_distance"] = float(vals["chaser_commit_distance"])
+            if "chaser_standoff" in vals:
+                opts["standoff"] = float(vals["chaser_standoff"])
             p = replace(p, options=opts, params=replace(p.params, **body))
         elif p.behaviour == "circle":
             o = dict(p.options)

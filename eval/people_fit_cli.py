@@ -16,8 +16,8 @@ from eval.cli_types import out_dir
 from eval.errors import UserError
 
 FITS = ("focus", "approach", "chase")
-#: Closed-loop episodes of today's open-space chaser beside the chase logs (seeds, seconds).
-CHASE_SEEDS, CHASE_SECONDS = (0, 1, 2, 3), 60.0
+#: Closed-loop episodes per candidate chaser of the chase fit (seeds, seconds).
+CHASE_SEEDS, CHASE_SECONDS = tuple(range(8)), 60.0
 
 
 def register(sub):
@@ -47,9 +47,9 @@ def run(args) -> int:
             result = pf.fit_approach([flights.load_run(n) for n in pf.STOP_RUNS + pf.THROUGH_RUNS])
             pf.plot_approach(result, out / "approach.png")
         else:
-            result = pf.measure_chase([flights.load_run(n) for n in pf.CHASE_HELD_IN + pf.CHASE_HELD_OUT],
-                                      {"simulated open-space chaser": _simulated_chases(pf)})
-            result["options"] = "measured only: the chaser is not refitted yet"
+            result = pf.fit_chase([flights.load_run(n) for n in pf.CHASE_HELD_IN + pf.CHASE_HELD_OUT],
+                                  lambda *a, **k: _simulated_chases(pf, *a, **k))
+            pf.plot_chase(result, out / "chase.png")
         (out / f"{fit}.json").write_text(json.dumps(_no_nan(result), indent=1, default=_plain) + "\n")
         print(f"{fit}: {json.dumps(result['options'])} -> {out / (fit + '.json')}")
     return 0
@@ -70,22 +70,26 @@ def _no_nan(x):
     return x
 
 
-def _simulated_chases(pf):
-    """Today's open-space chaser, closed loop with the thesis's (as-flown) policy:
-    :data:`CHASE_SECONDS` per seed, from the moment the person starts walking
-    until the episode ends (a catch ends it)."""
+def _simulated_chases(pf, reaction, commit_distance, standoff, mean_speed, peak_speed):
+    """Open-space chases of one candidate chaser, closed loop with the thesis's
+    (as-flown, ``full``) policy: :data:`CHASE_SECONDS` per seed, from the moment
+    the person starts walking until the episode ends (a catch ends it)."""
     from dataclasses import replace
 
     import numpy as np
 
+    from eval import calibration
     from eval.harness import simhook
     from eval.harness.protocols import PROTOCOLS
     from eval.sim.runner import run_episode
 
     cell = PROTOCOLS["open-space"].make_cells()[0]
+    cell = replace(cell, params={**cell.params, "pursuer_speed": mean_speed, "pursuer_peak_speed": peak_speed})
+    vals = {**calibration.values(), "chaser_reaction": reaction, "chaser_commit_distance": commit_distance,
+            "chaser_standoff": standoff}
     tracks = []
     for seed in CHASE_SEEDS:
-        sc = replace(simhook.scenario_for(cell), duration=CHASE_SECONDS)
+        sc = replace(simhook.scenario_for(cell, vals), duration=CHASE_SECONDS)
         tr = pf.trajectory_track(run_episode(sc, simhook.policy_for(cell), seed, log_frames=False))
         moving = np.flatnonzero(np.hypot(*np.diff(tr.person, axis=0).T) > 0.05 * pf.DT)
         k0 = int(moving[0]) if moving.size else 0

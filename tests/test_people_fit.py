@@ -308,3 +308,130 @@ def test_chase_logs_median_speed(run, speed_lo, speed_hi):
     st = pf.chase_stats([pf.track_of(flights.load_run(run))])
     assert speed_lo < st["speed_p"][1] < speed_hi
     assert st["tracked_s"] > 30
+
+
+# ------------------------------------------------------------------ chase fit
+
+
+def test_chase_speeds_of_a_known_walk():
+    """Walking 1 m/s for a quarter of the time, 0.2 m/s otherwise: mean 0.4, p90 1.0."""
+    t = np.arange(0.0, 40.0, 0.01)
+    v = np.where(t % 4.0 < 1.0, 1.0, 0.2)
+    x = np.concatenate([[0.0], np.cumsum(v[1:] * np.diff(t))])
+    person = np.column_stack([x, np.zeros_like(x)])
+    got = pf.chase_speeds(pf.track_from_arrays(t, person, np.zeros_like(person)))
+    assert got == pytest.approx({"mean_speed": 0.4, "peak_speed": 1.0}, abs=0.02)
+
+
+STATS = {"sep_p": [1.0, 1.5, 2.5, 3.0], "closing_p": [-0.5, 0.0, 0.5, 1.0], "frac_close": [0.2, 0.03]}
+
+
+@pytest.mark.parametrize("change, want", [
+    ({}, 0.0),
+    ({"sep_p": [2.0, 1.5, 2.5, 3.0]}, 1.0),  # p10 twice the target
+    ({"closing_p": [-0.5, 0.3, 0.5, 1.0]}, 1.0),  # median closing one scale off
+    ({"frac_close": [0.1, 0.03]}, 1.0),  # time within 1 m one scale off
+    ({"sep_p": [1.0, 1.5, 2.5, 9.0], "closing_p": [-0.5, 0.0, 0.5, 5.0], "frac_close": [0.2, 0.5]}, 0.0),
+])
+def test_chase_error_weighs_what_it_says(change, want):
+    """Only the 10/50/90th percentiles of separation and closing speed and the
+    time within 1 m count, each in its documented unit."""
+    assert pf.chase_error({**STATS, **change}, STATS) == pytest.approx(want)
+
+
+def _named(name, **kw):
+    from dataclasses import replace
+
+    return replace(synthetic_flight(**kw), name=name)
+
+
+def test_fit_chase_picks_the_candidate_that_matches_the_logs():
+    """A fake simulator that returns the held-in tracks only for one candidate
+    (and a far-off chase otherwise): the fit finds it, speeds come from general1."""
+    logs = [_named("general1", speed=0.5, radius=1.5), _named("maze1", speed=0.7, radius=1.2)]
+    held = [pf.track_of(f) for f in logs]
+    far = [pf.track_of(_named("x", speed=1.5, radius=4.0))]
+    want = (pf.CHASE_REACTION_GRID[1], pf.CHASE_COMMIT_GRID[-1], pf.CHASE_STANDOFF_GRID[2])
+    seen = []
+
+    def simulate(reaction, commit_distance, standoff, mean_speed, peak_speed):
+        seen.append((mean_speed, peak_speed))
+        return held if (reaction, commit_distance, standoff) == want else far
+
+    res = pf.fit_chase(logs, simulate)
+    assert tuple(res["options"].values()) == want and res["fit_error"] == pytest.approx(0.0, abs=1e-9)
+    assert set(seen) == {tuple(res["speeds"]["open-space"].values())}
+    assert res["speeds"]["open-space"]["mean_speed"] == pytest.approx(0.5, abs=0.03)
+    assert res["speeds"]["maze"]["mean_speed"] == pytest.approx(0.7, abs=0.03)
+    assert len(res["grid"]) == len(pf.CHASE_REACTION_GRID) * len(pf.CHASE_COMMIT_GRID) * len(pf.CHASE_STANDOFF_GRID)
+
+
+def test_fit_chase_needs_the_held_in_runs():
+    with pytest.raises(ValueError, match=r"missing \['maze1'\]"):
+        pf.fit_chase([_named("general1")], lambda *a, **k: [])
+
+
+def chaser(standoff, mean=0.5, peak=0.8, seed=0):
+    from eval.sim.people import Chaser
+    from eval.sim.world import World
+
+    world = World(seg=np.zeros((0, 2, 2)), zlo=np.zeros(0), zhi=np.zeros(0), reflectance=np.zeros(0))
+    return Chaser((-3.0, 0.0), mean, peak, 2.0, 0.0, np.random.default_rng(seed),
+                  PersonParams(reaction=0.0), world, None, commit_distance=0.5, standoff=standoff)
+
+
+@pytest.mark.parametrize("standoff, v_draw, moves", [
+    (0.0, 0.3, True),  # no stand-off: always presses on
+    (2.0, 0.3, False),  # inside the stand-off, slow draw: holds, facing the drone
+    (2.0, 0.7, True),  # inside the stand-off, fast draw: a burst
+    (1.0, 0.3, True),  # stand-off smaller than the distance: presses on
+])
+def test_chaser_standoff(standoff, v_draw, moves):
+    p = chaser(standoff)
+    p.x = -1.5
+    p.desired(0.0, (0.0, 0.0))  # first call draws the speed
+    p.v = v_draw
+    heading, speed = p.desired(0.01, (0.0, 0.0))
+    assert heading == pytest.approx(0.0, abs=1e-9) and (speed > 0) == moves
+
+
+def test_chaser_standoff_default_keeps_the_old_chaser():
+    from eval.sim.people import Chaser
+
+    assert Chaser.DEFAULTS["standoff"] == 0.0
+
+
+@pytest.mark.parametrize("vals, want", [({}, 0.0), ({"chaser_standoff": 1.5}, 1.5)])
+def test_calibration_sets_the_standoff(vals, want):
+    sc = calibration.apply(load(ROOT / "eval/scenarios/open-space.toml"), vals)
+    assert sc.people[0].options.get("standoff", 0.0) == want
+
+
+@needs_logs
+@pytest.mark.parametrize("protocol, run", [("open-space", "general1"), ("maze", "maze1")])
+def test_long_chase_speeds_are_the_logs(protocol, run):
+    """The protocols' pursuer speeds are the logged chase's (the logs outrank the prose)."""
+    from eval.harness.protocols import PROTOCOLS
+
+    got = pf.chase_speeds(pf.track_of(flights.load_run(run)))
+    params = PROTOCOLS[protocol].make_cells()[0].params
+    assert (params["pursuer_speed"], params["pursuer_peak_speed"]) == (got["mean_speed"], got["peak_speed"])
+
+
+def test_cage_speeds_are_the_thesis_on_the_corrected_scale():
+    from eval.harness.protocols import PROTOCOLS, SPEED_FACTOR
+
+    params = PROTOCOLS["cage"].make_cells()[0].params
+    assert (params["pursuer_speed"], params["pursuer_peak_speed"]) == pytest.approx(
+        (2.5 * SPEED_FACTOR, 3.0 * SPEED_FACTOR), abs=0.005)
+
+
+def test_chase_fit_is_what_ships():
+    """The committed chase fit (docs/people-fit/chase.json) is the calibration file's chaser."""
+    import json
+
+    fit = json.loads((ROOT / "docs/people-fit/chase.json").read_text())
+    vals = calibration.values()
+    for key, value in fit["options"].items():
+        assert vals[key] == pytest.approx(value), key
+    assert "general1, maze1" in calibration.load()["provenance"]["chaser"]

@@ -252,6 +252,13 @@ _ASSUMED = (f"thesis speeds x {SPEED_FACTOR} (the avoid-stop median corrected/th
             "these runs have no matching logs)")
 
 
+#: The long chases' person speeds from the Vicon chase logs (general1, maze1):
+#: helmet mean and 90th-percentile horizontal speed, eval.sim.people_fit.chase_speeds
+#: (catchme fit-people --fit chase; tests/test_people_fit.py checks them against the logs).
+_LOGGED = {"open-space": {"pursuer_speed": 0.47, "pursuer_peak_speed": 0.79},
+           "maze": {"pursuer_speed": 0.67, "pursuer_peak_speed": 0.91}}
+
+
 def _avoid(pid: str, description: str, thesis: CrashSpeedResult) -> Protocol:
     return Protocol(
         pid, description, Metric.CRASH_SPEED, (_AVOID,),
@@ -319,26 +326,34 @@ for _p in (
                             runs_corrected=_scaled(_WALL_RUNS), speed_factor=SPEED_FACTOR,
                             corrected_note=_ASSUMED)),
     Protocol(
-        "open-space", "7 x 7 m room, one person chases for 120 s at ~1.5 m/s mean.",
+        "open-space", "7 x 7 m room, one person chases for 120 s (the thesis: ~1.5 m/s mean; simulated at "
+                      "the Vicon log general1's 0.47 m/s mean, 0.79 m/s p90).",
         Metric.FLIGHT_TIME, (_FULL,),
-        cells={"default": {"room": (7.0, 7.0), "duration": 120.0, "pursuer_speed": 1.5}},
+        # The logs outrank the prose: the thesis writes "~1.5 m/s mean", its own chase
+        # log general1 shows 0.47 m/s mean, 0.79 m/s 90th percentile (catchme fit-people
+        # --fit chase, docs/calibration.md).
+        cells={"default": {"room": (7.0, 7.0), "duration": 120.0, **_LOGGED["open-space"]}},
         thesis={"default": FlightTimeResult((120.0,) * 6 + (90.0,) + (120.0,) * 3, 120.0)},
         # slower chasers (docs/reproduction.md's sensitivity probe), peaks 0.5 m/s above the mean
         extra_cells={f"chaser-{v:.1f}": {"room": (7.0, 7.0), "duration": 120.0, "pursuer_speed": v,
                                          "pursuer_peak_speed": v + 0.5} for v in (1.0, 0.7)},
     ),
     Protocol(
-        "maze", "Small maze, a person chases for 120 s.",
+        "maze", "Small maze, a person chases for 120 s (simulated at the Vicon log maze1's 0.67 m/s mean, "
+                "0.91 m/s p90; the thesis gives no speed).",
         Metric.FLIGHT_TIME, (_AVOID,),
-        cells={"default": {"duration": 120.0}},
+        cells={"default": {"duration": 120.0, **_LOGGED["maze"]}},
         thesis={"default": FlightTimeResult((51.0, 120.0, 90.0, 65.0, 50.0, 34.0, 95.0,
                                              54.0, 69.0, 28.0), 120.0)},
     ),
     Protocol(
-        "cage", "3 x 3 m cardboard cage, 2.5 m/s mean and 3 m/s peaks, 60 s.",
+        "cage", "3 x 3 m cardboard cage, 60 s (the thesis: 2.5 m/s mean and 3 m/s peaks on its speed "
+                f"scale; simulated on the corrected scale, x {SPEED_FACTOR}: 1.98 and 2.38 m/s).",
         Metric.FLIGHT_TIME, (_AVOID,),
-        cells={"default": {"room": (3.0, 3.0), "duration": 60.0, "pursuer_speed": 2.5,
-                           "pursuer_peak_speed": 3.0}},
+        # No log of the cage: the thesis's numbers (2.5 mean, 3.0 peak, measured with its
+        # 20-ms-per-sample script) times the atlas's bias SPEED_FACTOR.
+        cells={"default": {"room": (3.0, 3.0), "duration": 60.0, "pursuer_speed": round(2.5 * SPEED_FACTOR, 2),
+                           "pursuer_peak_speed": round(3.0 * SPEED_FACTOR, 2)}},
         thesis={"default": FlightTimeResult((60.0, 60.0, 10.0, 34.0, 45.0, 60.0, 60.0,
                                              55.0, 45.0, 60.0), 60.0)},
         # a faster chaser (docs/comparison/cage-3ms.md); the id "v3.0" fixes its seeds

@@ -315,12 +315,18 @@ class Chaser(Person):
         twice this distance, then turns and re-acquires: a person cannot
         re-aim at a drone dodging at arm's length (choice; 0 gives a pure
         pursuer that re-aims every step).
+    standoff : float
+        Within this distance of the drone (as seen) the person closes only in
+        bursts: while the current speed draw is below ``mean_speed`` they stand
+        facing it, above it they press on (the thesis's chasers hovered about
+        1.5 m away and closed in bursts, docs/simulator.md); 0 (the default)
+        gives a chaser that always presses on.
     """
 
     OPTIONS = {"start": "vec2", "mean_speed": "num", "peak_speed": "num", "speed_period": "num",
-               "t_start": "range", "commit_distance": "num"}
+               "t_start": "range", "commit_distance": "num", "standoff": "num"}
     DEFAULTS = {"mean_speed": 1.5, "peak_speed": 2.0, "speed_period": 2.0, "t_start": (0.0, 0.0),
-                "commit_distance": 1.0}
+                "commit_distance": 1.0, "standoff": 0.0}
 
     @classmethod
     def build(cls, o, params, scenario, rng, shared):
@@ -329,10 +335,11 @@ class Chaser(Person):
             shared["grid_planner"] = GridPlanner(scenario.world, clearance=params.radius + 0.05)
         return cls(o["start"], o["mean_speed"], o["peak_speed"], o["speed_period"],
                    rng.uniform(*o["t_start"]), rng, params, scenario.world, shared["grid_planner"],
-                   o["commit_distance"])
+                   o["commit_distance"], o["standoff"])
 
     def __init__(self, start, mean_speed, peak_speed, speed_period, t_start, rng,
-                 params, world, planner: GridPlanner | None, commit_distance: float = 1.0):
+                 params, world, planner: GridPlanner | None, commit_distance: float = 1.0,
+                 standoff: float = 0.0):
         super().__init__(start, 0.0, params, world)
         self.mean, self.peak = float(mean_speed), float(max(peak_speed, mean_speed))
         self.period = float(speed_period)
@@ -344,6 +351,7 @@ class Chaser(Person):
         self.v = self.mean
         self.wp, self.replan_at = None, 0.0
         self.commit_distance = float(commit_distance)
+        self.standoff = float(standoff)
         self.commit_heading, self.commit_until = 0.0, -1.0
 
     def desired(self, t, drone_xy):
@@ -366,6 +374,8 @@ class Chaser(Person):
             self.commit_heading = math.atan2(gy - self.y, gx - self.x)
             self.commit_until = t + 2 * self.commit_distance / max(self.v, 0.1)
             return self.commit_heading, self.v
+        if dist < self.standoff and self.v < self.mean and not crosses(self.x, self.y, gx, gy, self.segs):
+            return math.atan2(gy - self.y, gx - self.x), 0.0  # holding off, facing the drone
         if self.planner is not None and t >= self.replan_at:
             # Re-plan at 10 Hz (a choice): people do not re-think every 10 ms.
             blocked = crosses(self.x, self.y, goal[0], goal[1], self.segs)

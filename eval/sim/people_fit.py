@@ -14,6 +14,7 @@ not weight them.
 """
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -545,9 +546,128 @@ def measure_chase(flights, simulated: dict | None = None) -> dict:
     the chaser is not fitted here."""
     tracks = {f.name: track_of(f) for f in flights}
     out = {"runs": {n: chase_stats([t]) for n, t in tracks.items()},
-           "held in": chase_stats([tracks[n] for n in CHASE_HELD_IN if n in tracks]),
-           "held out": chase_stats([tracks[n] for n in CHASE_HELD_OUT if n in tracks]),
            "held_in": list(CHASE_HELD_IN), "held_out": list(CHASE_HELD_OUT)}
+    for label, names in (("held in", CHASE_HELD_IN), ("held out", CHASE_HELD_OUT)):
+        if any(n in tracks for n in names):  # a group without logs has no statistics
+            out[label] = chase_stats([tracks[n] for n in names if n in tracks])
     for label, trs in (simulated or {}).items():
         out[label] = chase_stats(trs)
     return out
+
+
+# ------------------------------------------------------------------ chaser (fitted)
+
+#: Grids of the chaser fit: PersonParams.reaction (s), commit_distance and standoff (m).
+CHASE_REACTION_GRID = (0.3, 0.6, 1.0)
+CHASE_COMMIT_GRID = (0.0, 0.5, 1.0)
+CHASE_STANDOFF_GRID = (0.0, 1.0, 1.5, 2.0, 2.5)
+#: Error scales of :func:`chase_error`: separation percentiles are relative,
+#: closing-speed percentiles in m/s, the share of time within 1 m absolute.
+CHASE_CLOSING_SCALE, CHASE_CLOSE_SCALE = 0.3, 0.1
+
+
+def chase_speeds(track) -> dict:
+    """The chaser's speed options from one logged chase: ``mean_speed`` = the
+    helmet's mean horizontal speed, ``peak_speed`` = its 90th percentile (the
+    chaser redraws its speed uniformly in [2 mean - peak, peak], so this keeps
+    both the mean and the spread of the log's sustained speeds; m/s, 2 decimals)."""
+    v = _speed(track)
+    v = v[np.isfinite(v)]
+    return {"mean_speed": round(float(v.mean()), 2), "peak_speed": round(float(np.percentile(v, 90)), 2)}
+
+
+def chase_error(sim: dict, target: dict) -> float:
+    """Mismatch of two :func:`chase_stats`: squared relative error of the
+    separation's 10/50/90th percentiles, plus the closing speed's 10/50/90th
+    percentiles in units of :data:`CHASE_CLOSING_SCALE` m/s, plus the share of
+    time within 1 m in units of :data:`CHASE_CLOSE_SCALE`. Speeds are fixed by
+    :func:`chase_speeds`, so they are not matched here; no outcome enters."""
+    sep = sum((s / t - 1) ** 2 for s, t in zip(sim["sep_p"][:3], target["sep_p"][:3]))
+    clo = sum(((s - t) / CHASE_CLOSING_SCALE) ** 2 for s, t in zip(sim["closing_p"][:3], target["closing_p"][:3]))
+    near = ((sim["frac_close"][0] - target["frac_close"][0]) / CHASE_CLOSE_SCALE) ** 2
+    return float(sep + clo + near)
+
+
+def fit_chase(flights, simulate) -> dict:
+    """Fit the chaser to the held-in chase logs (:data:`CHASE_HELD_IN`).
+
+    The speeds come from the logs (:func:`chase_speeds`: open space from
+    general1, maze from maze1); then (``reaction``, ``commit_distance``,
+    ``standoff``) are chosen on :data:`CHASE_REACTION_GRID` x
+    :data:`CHASE_COMMIT_GRID` x :data:`CHASE_STANDOFF_GRID` as the smallest :func:`chase_error` between the pooled held-in statistics and the
+    simulated chases at general1's speeds. A stand-off is needed: without
+    one (standoff 0) a pursuer closes all the time (median closing speed well
+    above the logs' 0), whatever its reaction or lunge.
+
+    Parameters
+    ----------
+    flights : list of eval.flights.Flight
+        At least the held-in runs; held-out ones are shown beside the fit.
+    simulate : callable
+        ``simulate(reaction, commit_distance, standoff, mean_speed, peak_speed)`` -> list
+        of :class:`Track` (closed-loop chases, e.g. the harness's open-space
+        cell with the as-flown heuristic: the caller passes it in, so this
+        module does not depend on the harness).
+
+    Returns
+    -------
+    dict
+        ``options`` (``chaser_reaction``, ``chaser_commit_distance``,
+        ``chaser_standoff``), ``speeds`` (per protocol: ``open-space``,
+        ``maze``), ``grid`` (rows reaction, commit_distance, standoff, error), plus :func:`measure_chase`'s
+        per-run / held-in / held-out statistics and ``fit`` (the chosen
+        simulated chases' statistics).
+    """
+    tracks = {f.name: track_of(f) for f in flights}
+    missing = [n for n in CHASE_HELD_IN if n not in tracks]
+    if missing:
+        raise ValueError(f"fit_chase needs the held-in runs; missing {missing}")
+    speeds = {"open-space": chase_speeds(tracks["general1"]), "maze": chase_speeds(tracks["maze1"])}
+    out = measure_chase(flights)
+    target = out["held in"]
+    grid, best = [], None
+    for cand in itertools.product(CHASE_REACTION_GRID, CHASE_COMMIT_GRID, CHASE_STANDOFF_GRID):
+        st = chase_stats(simulate(*cand, **speeds["open-space"]))
+        err = chase_error(st, target)
+        grid.append([*cand, round(err, 4)])
+        if best is None or err < best[0]:
+            best = (err, cand, st)
+    out.update(options=dict(zip(("chaser_reaction", "chaser_commit_distance", "chaser_standoff"), best[1])),
+               speeds=speeds, grid=grid, fit=best[2], fit_error=best[0])
+    return out
+
+
+def plot_chase(result: dict, path) -> None:
+    """Percentiles (10/50/90/99) of speed, separation and closing speed, and the
+    time within 1 m / 0.5 m: each run, held in and held out pooled, the fit."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = {f"{n} ({'held in' if n in CHASE_HELD_IN else 'held out'})": s for n, s in result["runs"].items()}
+    rows.update({k + ", pooled": result[k] for k in ("held in", "held out") if k in result})
+    rows["fit (simulated)"] = result["fit"]
+    fig, ax = plt.subplots(1, 4, figsize=(15, 3.8))
+    q = (10, 50, 90, 99)
+    for k, (key, label) in enumerate((("speed_p", "person speed (m/s)"), ("sep_p", "separation (m)"),
+                                      ("closing_p", "closing speed (m/s)"))):
+        for i, (name, st) in enumerate(rows.items()):
+            style = dict(color="k", lw=2, marker="s") if name.startswith("fit") else dict(marker="o", alpha=0.7)
+            ax[k].plot(st[key], q, label=name, **style)
+        ax[k].set(xlabel=label, ylabel="percentile")
+    x = np.arange(len(rows))
+    ax[3].bar(x - 0.2, [s["frac_close"][0] for s in rows.values()], 0.4, label="within 1 m")
+    ax[3].bar(x + 0.2, [s["frac_close"][1] for s in rows.values()], 0.4, label="within 0.5 m")
+    ax[3].set_xticks(x, list(rows), rotation=60, ha="right", fontsize=6)
+    ax[3].set(ylabel="share of the time")
+    ax[0].legend(fontsize=6)
+    ax[3].legend(fontsize=7)
+    o = result["options"]
+    fig.suptitle(f"Chaser fitted to general1, maze1 (held out test1, test2; no outcome used): "
+                 f"reaction {o['chaser_reaction']} s, commit_distance {o['chaser_commit_distance']} m, "
+                 f"standoff {o['chaser_standoff']} m, "
+                 f"speeds {result['speeds']}", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
