@@ -192,7 +192,12 @@ class MpcPolicy:
         self.params = pack(s, v, r, self.command.as_array(), p.smoothed, p.blind, free,
                            None if tr is None else tr.position, None if tr is None else tr.velocity,
                            view_on, ref0, ref_rate, weights)
-        res = self.solver.solve(self.params)
+        try:
+            res = self.solver.solve(self.params)
+        except Exception as e:  # noqa: BLE001 - a plug-in solver's failure is a fallback, not a crash
+            res = SolveResult(np.full(NU, np.nan), np.zeros(0), f"raised: {type(e).__name__}: {e}", False, 0, 0.0)
+        if not isinstance(res, SolveResult):
+            res = SolveResult(np.full(NU, np.nan), np.zeros(0), f"returned {type(res).__name__}", False, 0, 0.0)
         u = res.z[:NU] if res.ok else None
         if u is None or not np.all(np.isfinite(u)):
             self.fallbacks += 1

@@ -100,7 +100,10 @@ def summarise(table: pa.Table, alpha: float = ALPHA, protocols=None) -> list[dic
         ok = [r for r in rows if r["outcome"] != ERROR]
         head = {"protocol": pid, "policy": policy, "metric": proto.metric.value,
                 "thesis_policy": policy.removesuffix("-written") in proto.policies, "runs": len(rows),
-                "errors": len(rows) - len(ok), "description": proto.description}
+                "errors": len(rows) - len(ok), "description": proto.description,
+                # steps the policy fell back to its safe command, and runs with any
+                "fallbacks": sum(r.get("fallbacks") or 0 for r in rows),
+                "fallback_runs": sum(1 for r in rows if (r.get("fallbacks") or 0) > 0)}
         summary = {Metric.BINARY: _binary, Metric.CRASH_SPEED: _crash,
                    Metric.FLIGHT_TIME: _flight}[proto.metric](proto, ok, alpha)
         _cell_errors(proto, summary, rows)

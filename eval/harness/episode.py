@@ -31,6 +31,7 @@ OUTCOME_FIELDS = {
     "possible_time": math.nan,  # s the episode could have lasted
     "min_separation": math.nan,  # m, closest drone-person distance
     "compute_time_per_step": math.nan,  # s, mean policy compute time per step
+    "fallbacks": None,  # int: steps the policy fell back to a safe command (None: it does not say)
 }
 
 #: Outcome label of an episode that raised; its success is null, not False.
@@ -96,6 +97,7 @@ def _normalise(raw: dict) -> dict:
     out["success"] = bool(out["success"])
     for k in ("flight_time", "possible_time", "min_separation", "compute_time_per_step"):
         out[k] = math.nan if out[k] is None else float(out[k])
+    out["fallbacks"] = None if out["fallbacks"] is None else int(out["fallbacks"])
     extra = {k: v for k, v in raw.items() if k not in OUTCOME_FIELDS}
     out["extra"] = json.dumps(extra, sort_keys=True, default=str) if extra else ""
     out["message"] = ""
@@ -113,6 +115,7 @@ def run_one(episode_fn: EpisodeFn, spec: RunSpec) -> dict:
         out = _normalise(episode_fn(spec.cell, spec.seed))
     except Exception as exc:  # noqa: BLE001 - every failure must become a row
         out = {k: math.nan for k in OUTCOME_FIELDS}
+        out["fallbacks"] = None
         last = traceback.extract_tb(exc.__traceback__)[-1:] or [None]
         where = f" at {last[0].filename}:{last[0].lineno}" if last[0] else ""
         out.update(outcome=ERROR, success=None, extra="",

@@ -251,9 +251,9 @@ def write_report(summaries: list[dict], out_dir, comparisons: list[dict] = (), m
         md += [f"Episode function `{manifest.get('episode')}`, master seed {manifest.get('master_seed')}.", ""]
     if trees:
         md += _trees_md(trees)
-    md += ["| protocol | policy | runs | errors | verdict |", "|---|---|---|---|---|"]
-    md += [f"| {s['protocol']} | {s['policy']} | {s['runs']} | {s['errors']} | {_verdict(s)} |"
-           for s in summaries]
+    md += ["| protocol | policy | runs | errors | fallback steps (runs with any) | verdict |", "|---|---|---|---|---|---|"]
+    md += [f"| {s['protocol']} | {s['policy']} | {s['runs']} | {s['errors']} | "
+           f"{s.get('fallbacks', 0)} ({s.get('fallback_runs', 0)}) | {_verdict(s)} |" for s in summaries]
     for s in summaries:
         md += ["", f"## {s['protocol']} ({s['policy']})", "", s["description"], ""]
         if not s["thesis_policy"]:

@@ -341,7 +341,15 @@ def simulator_episode(cell: Cell, seed: int) -> dict:
 
     pol = TimedPolicy(policy_for(cell))
     tr = run_episode(scenario_for(cell), pol, seed, log_frames=False)
-    return {**outcome_from(tr, cell), "compute_time_per_step": pol.mean_step}
+    return {**outcome_from(tr, cell), "compute_time_per_step": pol.mean_step, "fallbacks": fallbacks(tr)}
+
+
+def fallbacks(trajectory) -> int | None:
+    """Steps on which the policy fell back to its safe command (its
+    diagnostics' ``fallback`` flag, e.g. a failed MPC solve); None when the
+    policy does not report one."""
+    flags = [d["fallback"] for d in trajectory.diagnostics if "fallback" in d]
+    return int(sum(bool(f) for f in flags)) if flags else None
 
 
 simulator_episode.dependencies = dependencies

@@ -36,7 +36,7 @@ SCHEMA = pa.schema([
     ("run_index", pa.int32()), ("seed", pa.int64()),
     ("outcome", pa.string()), ("success", pa.bool_()),
     ("flight_time", pa.float64()), ("possible_time", pa.float64()),
-    ("min_separation", pa.float64()), ("compute_time_per_step", pa.float64()),
+    ("min_separation", pa.float64()), ("compute_time_per_step", pa.float64()), ("fallbacks", pa.int32()),
     ("message", pa.string()), ("extra", pa.string()), ("params", pa.string()),
     ("settings_hash", pa.string()), ("tree", pa.string()), ("code_version", pa.string()),
     ("wall_time", pa.float64()),
