@@ -102,8 +102,10 @@ def summarise(table: pa.Table, alpha: float = ALPHA, protocols=None) -> list[dic
                 "thesis_policy": policy.removesuffix("-written") in proto.policies, "runs": len(rows),
                 "errors": len(rows) - len(ok), "description": proto.description,
                 # steps the policy fell back to its safe command, and runs with any
-                "fallbacks": sum(r.get("fallbacks") or 0 for r in rows),
-                "fallback_runs": sum(1 for r in rows if (r.get("fallbacks") or 0) > 0)}
+                # (None: the policy does not report fallbacks)
+                "fallbacks": _sum_or_none([r.get("fallbacks") for r in rows]),
+                "fallback_runs": _sum_or_none([None if r.get("fallbacks") is None else int(r["fallbacks"] > 0)
+                                               for r in rows])}
         summary = {Metric.BINARY: _binary, Metric.CRASH_SPEED: _crash,
                    Metric.FLIGHT_TIME: _flight}[proto.metric](proto, ok, alpha)
         _cell_errors(proto, summary, rows)
@@ -115,6 +117,11 @@ def summarise(table: pa.Table, alpha: float = ALPHA, protocols=None) -> list[dic
             verdict = NOT_MEASURED
         out.append({**head, **summary, "verdict": verdict, "consistent": _as_bool(verdict)})
     return out
+
+
+def _sum_or_none(values):
+    known = [v for v in values if v is not None]
+    return sum(known) if known else None
 
 
 def _cell_errors(proto, summary: dict, rows: list[dict]) -> None:

@@ -25,6 +25,11 @@ def _verdict(x: dict) -> str:
     return f"**{v}**" if v in ("inconsistent", "not measured") else v
 
 
+def _fallbacks(s: dict) -> str:
+    """Fallback steps (runs with any), or "-" when the policy reports none."""
+    return "-" if s.get("fallbacks") is None else f"{s['fallbacks']} ({s['fallback_runs']})"
+
+
 def _p(x) -> str:
     return "-" if x is None or not np.isfinite(x) else f"{x:.3g}"
 
@@ -253,7 +258,7 @@ def write_report(summaries: list[dict], out_dir, comparisons: list[dict] = (), m
         md += _trees_md(trees)
     md += ["| protocol | policy | runs | errors | fallback steps (runs with any) | verdict |", "|---|---|---|---|---|---|"]
     md += [f"| {s['protocol']} | {s['policy']} | {s['runs']} | {s['errors']} | "
-           f"{s.get('fallbacks', 0)} ({s.get('fallback_runs', 0)}) | {_verdict(s)} |" for s in summaries]
+           f"{_fallbacks(s)} | {_verdict(s)} |" for s in summaries]
     for s in summaries:
         md += ["", f"## {s['protocol']} ({s['policy']})", "", s["description"], ""]
         if not s["thesis_policy"]:
