@@ -106,7 +106,7 @@ def test_episode_function_reports_compute_time():
 
 
 TINY = [short(c, 1.5) for c in all_cells(["avoid-stop"])[:2]] + [short(PROTOCOLS["focus"].make_cells()[1], 1.5)]
-TINY_SWEEP = SweepSettings(runs=2, chunk_size=2, progress=False, settings=simhook.settings())
+TINY_SWEEP = SweepSettings(runs=2, chunk_size=2, progress=False)
 
 
 def test_local_pool_and_dask_give_identical_rows(tmp_path):

@@ -42,8 +42,6 @@ def _group(rows, *keys):
 
 
 def _cell_order(proto, cell: str) -> int:
-    if isinstance(proto, str):
-        proto = PROTOCOLS[proto]
     order = list(proto.cells) + list(proto.extra_cells)
     return order.index(cell) if cell in order else len(order)
 
@@ -185,7 +183,7 @@ def _crash(proto, rows, alpha):
 
     cells = []
     speeds, crashed = [], []
-    for (cell,), rs in sorted(_group(rows, "cell").items(), key=lambda kv: _cell_order(proto.id, kv[0][0])):
+    for (cell,), rs in sorted(_group(rows, "cell").items(), key=lambda kv: _cell_order(proto, kv[0][0])):
         v = json.loads(rs[0]["params"])["approach_speed"]
         c = [not r["success"] for r in rs]
         speeds += [v] * len(c)

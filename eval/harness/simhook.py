@@ -310,12 +310,6 @@ def dependencies(cell: Cell) -> dict:
             "score": score_of(cell)}
 
 
-def settings() -> dict:
-    """Sweep-wide settings of the simulator episode (none: a cell's
-    :func:`dependencies` say everything)."""
-    return {}
-
-
 def wired(cell: Cell) -> tuple[bool, str]:
     """Whether the hook can run ``cell``, and why not (scenario, policy name,
     outcome rule: checked before the first run; the policy is not built)."""
