@@ -34,8 +34,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("reproduce", help="re-run the thesis's eight tests (or any scenario) and report",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--protocol", action="append", metavar="ID",
-                   help=f"protocol(s) to run, repeatable or comma-separated (default all: {', '.join(SHIPPED)}, "
-                        "plus registered plug-ins)")
+                   help=f"protocol(s) to run, repeatable or comma-separated (default: those with a thesis reference, "
+                        f"{', '.join(SHIPPED)}, and plug-ins that have one); 'all' adds those beyond the thesis "
+                        "(chase-open-space, chase-maze, chase-cage: the pursuer's speed swept; plug-ins)")
     p.add_argument("--scenario", action="append", metavar="FILE",
                    help="also (or, without --protocol, only) run this scenario file as a protocol of its own: "
                         "one cell, flight time over its duration, no thesis reference; repeatable")
@@ -96,12 +97,14 @@ def protocols_for(args) -> list:
     """The Protocol objects to run: --protocol ids, then --scenario files."""
     from eval.errors import UserError
     from eval.harness import PROTOCOLS
-    from eval.harness.protocols import scenario_protocol
+    from eval.harness.protocols import scenario_protocol, thesis_protocols
     from eval.sim.scenario import ScenarioError
 
     ids = [x.strip() for v in (args.protocol or []) for x in v.split(",") if x.strip()]
     if not ids and not args.scenario:
-        ids = list(PROTOCOLS)
+        ids = thesis_protocols()
+    if "all" in ids:  # every registered protocol, the thesis's and those beyond it
+        ids = [p for i in ids for p in (list(PROTOCOLS) if i == "all" else [i])]
     unknown = [p for p in ids if p not in PROTOCOLS]
     if unknown:
         raise UserError(f"unknown protocol(s) {', '.join(unknown)}; known: {', '.join(PROTOCOLS)} "

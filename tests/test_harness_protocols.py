@@ -1,12 +1,13 @@
 """The protocol registry matches thesis-notes section 3."""
 import pytest
 
-from eval.harness.protocols import PROTOCOLS, Cell, CrashSpeedResult, Metric, all_cells
+from eval.harness.protocols import PROTOCOLS, Cell, CrashSpeedResult, Metric, all_cells, thesis_protocols
 
 
 def test_eight_protocols_with_thesis_policies():
-    assert list(PROTOCOLS) == ["detection", "focus", "avoid-stop", "avoid-through", "avoid-wall",
-                               "open-space", "maze", "cage"]
+    assert thesis_protocols() == ["detection", "focus", "avoid-stop", "avoid-through", "avoid-wall",
+                                  "open-space", "maze", "cage"]
+    assert {c.protocol for c in all_cells()} == set(thesis_protocols())
     policy = {k: p.policies for k, p in PROTOCOLS.items()}
     assert policy["detection"] == ("search",) and policy["focus"] == ("focus",)
     assert policy["open-space"] == ("full",)
@@ -47,3 +48,37 @@ def test_all_cells_rejects_unknown_protocol():
     assert {c.policy for c in all_cells(["maze"], policy="mpc")} == {"mpc"}
     with pytest.raises(KeyError):
         all_cells(["nope"])
+
+
+@pytest.mark.parametrize("base, gap", [("open-space", 0.32), ("maze", 0.24), ("cage", 0.40)])
+def test_chase_speed_sweeps(base, gap):
+    """Issue 13 item 5: the long chases with the pursuer's mean speed as the crash-speed axis."""
+    p = PROTOCOLS[f"chase-{base}"]
+    assert p.metric is Metric.CRASH_SPEED and p.speed_param == "pursuer_speed" and p.thesis == {}
+    assert p.policies == PROTOCOLS[base].policies and p.score_rule == "survival"
+    cells = p.make_cells()
+    speeds = [c.params["pursuer_speed"] for c in cells]
+    assert speeds == pytest.approx([0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5])
+    assert all(c.params["pursuer_peak_speed"] == pytest.approx(c.params["pursuer_speed"] + gap) for c in cells)
+    assert all(c.params["duration"] == PROTOCOLS[base].cells["default"]["duration"] for c in cells)
+    assert all(c.scenario == base for c in cells)
+
+
+def _caught_above_1_6(cell, seed):
+    caught = cell.params["pursuer_speed"] > 1.6
+    return {"outcome": "caught" if caught else "success", "success": not caught,
+            "min_separation": 0.5, "compute_time_per_step": 1e-4}
+
+
+def test_chase_sweep_analysis_reads_the_pursuer_speed(tmp_path):
+    from eval.harness import analysis
+    from eval.harness.runner import SweepSettings, run_sweep
+
+    cells = PROTOCOLS["chase-cage"].make_cells("mpc")
+    res = run_sweep(cells, _caught_above_1_6, tmp_path, SweepSettings(runs=3, progress=False), executor="serial")
+    (entry,) = analysis.summarise(res.table)
+    assert entry["protocol"] == "chase-cage" and entry["verdict"] == analysis.NO_REFERENCE
+    assert [c["approach_speed"] for c in entry["cells"]] == pytest.approx(
+        [0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5])
+    assert [c["crashes"] for c in entry["cells"]] == [0] * 5 + [3] * 4
+    assert entry["pattern"]["kind"] == "separated"  # no crash up to 1.5, every run from 1.75

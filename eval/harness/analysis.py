@@ -136,7 +136,7 @@ def _cell_errors(proto, summary: dict, rows: list[dict]) -> None:
     for cell, (k, params, n) in errors.items():
         if cell not in seen and k == n:
             p = json.loads(params)
-            cells.append({"cell": cell, "params": p, "approach_speed": p.get("approach_speed"), "n": 0,
+            cells.append({"cell": cell, "params": p, "approach_speed": p.get(proto.speed_param), "n": 0,
                           "errors": k, "successes": 0, "crashes": 0, "rate": None, "crash_rate": None,
                           "wilson": [None, None], "verdict": NOT_MEASURED})
     cells.sort(key=lambda c: _cell_order(proto, c["cell"]))
@@ -184,7 +184,7 @@ def _crash(proto, rows, alpha):
     cells = []
     speeds, crashed = [], []
     for (cell,), rs in sorted(_group(rows, "cell").items(), key=lambda kv: _cell_order(proto, kv[0][0])):
-        v = json.loads(rs[0]["params"])["approach_speed"]
+        v = json.loads(rs[0]["params"])[proto.speed_param]
         c = [not r["success"] for r in rs]
         speeds += [v] * len(c)
         crashed += c
@@ -442,7 +442,7 @@ def _headline(rows, policy_a, policy_b, cells, n_resamples, seed):
                      ratio_diff=rdiff, ratio_diff_ci=rdiff_ci, time_b_over_a=ratio, time_b_over_a_ci=ratio_ci,
                      wilcoxon_p=stats.signed_rank_p(tb, ta))
         if proto.metric is Metric.CRASH_SPEED:
-            sp = [json.loads(ra[k]["params"])["approach_speed"] for k in keys]
+            sp = [json.loads(ra[k]["params"])[proto.speed_param] for k in keys]
             e.update(v50_a=crash_speed_in_words(sp, (~sa).tolist()),
                      v50_b=crash_speed_in_words(sp, (~sb).tolist()), speeds=[min(sp), max(sp)])
         out.append(e)

@@ -139,7 +139,8 @@ def run_chunk(episode: str | EpisodeFn, specs: list[RunSpec]) -> list[dict]:
 # --------------------------------------------------------------------------- toy
 
 #: Per-protocol success model of the toy episode, loosely shaped like the thesis.
-_TOY_V50 = {"avoid-stop": 2.35, "avoid-through": 2.35, "avoid-wall": 1.9}
+_TOY_V50 = {"avoid-stop": 2.35, "avoid-through": 2.35, "avoid-wall": 1.9,
+            "chase-open-space": 1.8, "chase-maze": 1.2, "chase-cage": 1.0}
 _TOY_FOCUS = {"r3.0": 0.1, "r2.0": 0.95, "r1.0": 0.95, "r0.5": 0.3}
 _TOY_MEAN_LIFE = {"open-space": 2000.0, "maze": 120.0, "cage": 150.0}
 
@@ -163,7 +164,7 @@ def toy_episode(cell: Cell, seed: int) -> dict:
         ok = u < min(1.0, _TOY_FOCUS[cell.cell] + boost)
         return {**res, "outcome": "success" if ok else "lost", "success": ok}
     if p in _TOY_V50:
-        v = cell.params["approach_speed"]
+        v = cell.params.get("approach_speed", cell.params.get("pursuer_speed"))
         p_crash = 1.0 / (1.0 + math.exp(-(v - _TOY_V50[p] - 2 * boost) / 0.15))
         crash = u < p_crash
         return {**res, "outcome": "crash" if crash else "success", "success": not crash}

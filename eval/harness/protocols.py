@@ -181,6 +181,10 @@ class Protocol:
     score : str
         Outcome rule (default: ``survival`` for binary and crash-speed
         protocols, ``flight_time`` for flight-time ones).
+    speed_param : str
+        Crash-speed protocols: the cell parameter that is the speed axis
+        (``approach_speed`` for the single approaches, ``pursuer_speed`` for
+        the chase-speed sweeps).
     """
 
     id: str
@@ -193,6 +197,7 @@ class Protocol:
     extra_cells: dict = field(default_factory=dict)
     scenario: str = ""
     score: str = ""
+    speed_param: str = "approach_speed"
 
     @property
     def score_rule(self) -> str:
@@ -364,6 +369,31 @@ for _p in (
     register_protocol(_p)
 
 
+#: Chase-speed sweeps (issue 13 item 5): the long chases with the pursuer's mean
+#: speed as the variable, 0.5 to 2.5 m/s, peaks above the mean by the room's
+#: logged p90 - mean gap (open space 0.32, maze 0.24 m/s; the cage's corrected
+#: thesis figures 2.38 - 1.98 = 0.40). A run "crashes" when it does not survive
+#: the whole test, so the 50 % crash speed is the chase analogue of the single
+#: approach's threshold: the pursuer speed at which half the flights end early.
+_CHASE_GAP = {"open-space": 0.32, "maze": 0.24, "cage": 0.40}
+
+
+def _chase_speed(base: str) -> Protocol:
+    p = PROTOCOLS[base]
+    fixed = {k: v for k, v in p.cells["default"].items() if k not in ("pursuer_speed", "pursuer_peak_speed")}
+    speeds = np.round(np.arange(0.5, 2.5 + 0.125, 0.25), 2)
+    cells = {f"v{v:.2f}": {**fixed, "pursuer_speed": float(v),
+                           "pursuer_peak_speed": round(float(v) + _CHASE_GAP[base], 2)} for v in speeds}
+    return Protocol(f"chase-{base}", f"{base} with the pursuer's mean speed swept 0.5-2.5 m/s (peaks + "
+                    f"{_CHASE_GAP[base]} m/s); a run crashes when it ends before the test's "
+                    f"{fixed['duration']:.0f} s.", Metric.CRASH_SPEED, p.policies, cells=cells, thesis={},
+                    default_runs=20, scenario=base, score="survival", speed_param="pursuer_speed")
+
+
+for _base in _CHASE_GAP:
+    register_protocol(_chase_speed(_base))
+
+
 def scenario_protocol(path, description: str = "", name: str | None = None) -> "Protocol":
     """A protocol for any scenario file: one cell (``default``), the
     scenario's heuristic variant as its "thesis" policy, flight time over the
@@ -386,10 +416,18 @@ def scenario_protocol(path, description: str = "", name: str | None = None) -> "
                     scenario=str(Path(path).resolve()), score="flight_time")
 
 
+def thesis_protocols() -> list[str]:
+    """Ids of the protocols with a thesis reference, in registration order:
+    the reproduction's default set. Protocols beyond the thesis (chase-speed
+    sweeps, new rooms) run when named (``--protocol ID`` or ``all``)."""
+    return [pid for pid, p in PROTOCOLS.items() if p.thesis]
+
+
 def all_cells(protocols=None, policy: str | None = None, extended: bool = False) -> list[Cell]:
-    """Cells of the named protocols (default all eight), each with its thesis
-    policy or with ``policy`` when given."""
-    ids = list(PROTOCOLS) if protocols is None else list(protocols)
+    """Cells of the named protocols (default the thesis's eight,
+    :func:`thesis_protocols`), each with its thesis policy or with ``policy``
+    when given."""
+    ids = thesis_protocols() if protocols is None else list(protocols)
     unknown = [p for p in ids if p not in PROTOCOLS]
     if unknown:
         raise KeyError(f"unknown protocol(s) {unknown}; known: {list(PROTOCOLS)}")
