@@ -96,7 +96,7 @@ def summarise(table: pa.Table, alpha: float = ALPHA, protocols=None) -> list[dic
     for (pid, policy), rows in sorted(groups.items(), key=lambda kv: (order.get(kv[0][0], len(order)), kv[0])):
         proto = protocol_for(pid, rows, protocols)
         ok = [r for r in rows if r["outcome"] != ERROR]
-        head = {"protocol": pid, "policy": policy, "metric": proto.metric.value,
+        head = {"protocol": pid, "policy": policy, "metric": proto.metric.value, "speed_param": proto.speed_param,
                 "thesis_policy": policy.removesuffix("-written") in proto.policies, "runs": len(rows),
                 "errors": len(rows) - len(ok), "description": proto.description,
                 # steps the policy fell back to its safe command, and runs with any

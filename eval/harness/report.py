@@ -175,8 +175,25 @@ def _crash_figure(summaries, fig_dir, plt) -> dict:
     describes the runs, and the thesis's own runs as markers at 0 (safe) and
     1 (crash), on the corrected speed scale where the protocol has one."""
     crash = [s for s in summaries if s["metric"] == "crash_speed" and any(c["n"] for c in s["cells"])]
-    if not crash:
-        return {}
+    names = {}
+    for param, (fname, xlabel, title) in _CRASH_FIGURES.items():
+        group = [s for s in crash if s.get("speed_param", "approach_speed") == param]
+        if group:
+            names.update(_crash_axes(group, fig_dir, plt, fname, xlabel, title))
+    return names
+
+
+#: One crash-rate figure per speed axis: the single approaches (like thesis
+#: Fig. 5.4) and the chase-speed sweeps.
+_CRASH_FIGURES = {
+    "approach_speed": ("avoid_crash_vs_speed.png", "approach speed (m/s)",
+                       "Crash rate vs approach speed (shaded: thesis onset range)"),
+    "pursuer_speed": ("chase_crash_vs_speed.png", "pursuer mean speed (m/s)",
+                      "Flights ended early vs the pursuer's speed"),
+}
+
+
+def _crash_axes(crash, fig_dir, plt, fname, xlabel, title) -> dict:
     fig, ax = plt.subplots(figsize=(6.5, 4.8))
     for i, s in enumerate(crash):
         cells = [c for c in s["cells"] if c["n"]]
@@ -197,14 +214,14 @@ def _crash_figure(summaries, fig_dir, plt) -> dict:
             runs = np.array(t.get("runs_corrected") or t.get("runs") or [], float).reshape(-1, 2)
             y = np.where(runs[:, 1] > 0, 1.04 + 0.03 * i, -0.04 - 0.03 * i)
             ax.plot(runs[:, 0], y, "|", ms=9, mew=1.5, color=color)
-    ax.plot([], [], "|", color="gray", label="thesis runs (corrected scale where known): top crash, bottom safe")
-    ax.set(xlabel="approach speed (m/s)", ylabel="crash rate", ylim=(-0.15, 1.15),
-           title="Crash rate vs approach speed (shaded: thesis onset range)")
+    if any(s.get("thesis") for s in crash):
+        ax.plot([], [], "|", color="gray", label="thesis runs (corrected scale where known): top crash, bottom safe")
+    ax.set(xlabel=xlabel, ylabel="crash rate", ylim=(-0.15, 1.15), title=title)
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
     fig.tight_layout()
-    fig.savefig(Path(fig_dir) / "avoid_crash_vs_speed.png", dpi=120)
+    fig.savefig(Path(fig_dir) / fname, dpi=120)
     plt.close(fig)
-    return {(s["protocol"], s["policy"]): "avoid_crash_vs_speed.png" for s in crash}
+    return {(s["protocol"], s["policy"]): fname for s in crash}
 
 
 def _flight_md(s) -> list[str]:
