@@ -58,9 +58,12 @@ def test_chase_speed_sweeps(base, gap):
     assert p.policies == PROTOCOLS[base].policies and p.score_rule == "survival"
     cells = p.make_cells()
     speeds = [c.params["pursuer_speed"] for c in cells]
-    assert speeds == pytest.approx([0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5])
+    assert speeds == pytest.approx([0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5])
     assert all(c.params["pursuer_peak_speed"] == pytest.approx(c.params["pursuer_speed"] + gap) for c in cells)
-    assert all(c.params["duration"] == PROTOCOLS[base].cells["default"]["duration"] for c in cells)
+    assert all(c.params["duration"] == 30.0 for c in cells)
+    assert {k: v for k, v in cells[0].params.items() if k not in ("pursuer_speed", "pursuer_peak_speed",
+            "duration")} == {k: v for k, v in PROTOCOLS[base].cells["default"].items()
+                             if k not in ("pursuer_speed", "pursuer_peak_speed", "duration")}
     assert all(c.scenario == base for c in cells)
 
 
@@ -79,6 +82,6 @@ def test_chase_sweep_analysis_reads_the_pursuer_speed(tmp_path):
     (entry,) = analysis.summarise(res.table)
     assert entry["protocol"] == "chase-cage" and entry["verdict"] == analysis.NO_REFERENCE
     assert [c["approach_speed"] for c in entry["cells"]] == pytest.approx(
-        [0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5])
-    assert [c["crashes"] for c in entry["cells"]] == [0] * 5 + [3] * 4
+        [0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5])
+    assert [c["crashes"] for c in entry["cells"]] == [0] * 6 + [3] * 4
     assert entry["pattern"]["kind"] == "separated"  # no crash up to 1.5, every run from 1.75

@@ -213,7 +213,9 @@ class Protocol:
         if extended:
             table.update(self.extra_cells)
         variant = self.policies[0] if self.policies else "full"
-        return [Cell(self.id, c, p, dict(params), scenario=self.scenario or self.id, score=self.score_rule,
+        # a cell may fly a scenario of its own (params "scenario": the walls protocol's rooms)
+        return [Cell(self.id, c, p, dict(params), scenario=params.get("scenario") or self.scenario or self.id,
+                     score=self.score_rule,
                      variant=variant, policy_ref=policy_ref)
                 for p in policies for c, params in table.items()]
 
@@ -370,21 +372,26 @@ for _p in (
 
 
 #: Chase-speed sweeps (issue 13 item 5): the long chases with the pursuer's mean
-#: speed as the variable, 0.5 to 2.5 m/s, peaks above the mean by the room's
+#: speed as the variable, 0.25 to 2.5 m/s, peaks above the mean by the room's
 #: logged p90 - mean gap (open space 0.32, maze 0.24 m/s; the cage's corrected
 #: thesis figures 2.38 - 1.98 = 0.40). A run "crashes" when it does not survive
 #: the whole test, so the 50 % crash speed is the chase analogue of the single
 #: approach's threshold: the pursuer speed at which half the flights end early.
+#: The test is the chase's first CHASE_WINDOW s: over the whole 60-120 s even a
+#: 0.5 m/s pursuer ends nearly every flight of both policies (a pilot of 2 runs
+#: per cell: 2 of 108 full flights), which leaves no speed axis to read.
 _CHASE_GAP = {"open-space": 0.32, "maze": 0.24, "cage": 0.40}
+CHASE_WINDOW = 30.0
 
 
 def _chase_speed(base: str) -> Protocol:
     p = PROTOCOLS[base]
     fixed = {k: v for k, v in p.cells["default"].items() if k not in ("pursuer_speed", "pursuer_peak_speed")}
-    speeds = np.round(np.arange(0.5, 2.5 + 0.125, 0.25), 2)
+    fixed["duration"] = CHASE_WINDOW
+    speeds = np.round(np.arange(0.25, 2.5 + 0.125, 0.25), 2)
     cells = {f"v{v:.2f}": {**fixed, "pursuer_speed": float(v),
                            "pursuer_peak_speed": round(float(v) + _CHASE_GAP[base], 2)} for v in speeds}
-    return Protocol(f"chase-{base}", f"{base} with the pursuer's mean speed swept 0.5-2.5 m/s (peaks + "
+    return Protocol(f"chase-{base}", f"{base} with the pursuer's mean speed swept 0.25-2.5 m/s (peaks + "
                     f"{_CHASE_GAP[base]} m/s); a run crashes when it ends before the test's "
                     f"{fixed['duration']:.0f} s.", Metric.CRASH_SPEED, p.policies, cells=cells, thesis={},
                     default_runs=20, scenario=base, score="survival", speed_param="pursuer_speed")
@@ -392,6 +399,25 @@ def _chase_speed(base: str) -> Protocol:
 
 for _base in _CHASE_GAP:
     register_protocol(_chase_speed(_base))
+
+
+#: Rooms beyond the thesis's (issue 13 item 1: the MPC's wall crashes), each
+#: with three people, one per cell (``people``: which of the file's to keep):
+#: the calibrated chaser at the maze log's speeds, a chaser that leads its aim
+#: (eval/sim/lead.py) at the same speeds, and a walker on avoid-through's
+#: fitted profile at 2 m/s (corrected scale) that pushes the drone at a wall.
+WALL_ROOMS = ("l-room", "pillars", "dead-end", "doorway")
+_WALL_PEOPLE = {"chase": {"people": [0], "duration": 40.0, **_LOGGED["maze"]},
+                "lead": {"people": [1], "duration": 40.0, **_LOGGED["maze"]},
+                "walk": {"people": [2], "duration": 10.0, "approach_speed": 2.0}}
+register_protocol(Protocol(
+    "walls", "Rooms beyond the thesis's (L with a pillar, pillars, dead end, doorway) x three people; "
+             "flight time, wall crashes counted apart (outcome crash_wall).",
+    Metric.FLIGHT_TIME, (_FULL,),
+    cells={f"{room}-{who}": {"scenario": room, **params} for room in WALL_ROOMS
+           for who, params in _WALL_PEOPLE.items()},
+    thesis={}, default_runs=25, score="flight_time",
+))
 
 
 def scenario_protocol(path, description: str = "", name: str | None = None) -> "Protocol":
