@@ -105,7 +105,8 @@ def scenario_for(cell: Cell, calibration: dict | None = None):
     Parameters
     ----------
     cell : Cell
-        Its ``params``: ``radius``/``speed`` (focus), ``approach_speed``
+        Its ``params``: ``people`` (indices of the file's people to keep;
+        the ones below then apply to the first kept), ``radius``/``speed`` (focus), ``approach_speed``
         (avoid-*), ``duration``, ``pursuer_speed``/``pursuer_peak_speed``
         (long tests); the rest (room size, yaw rate) is already in the TOML or
         a policy setting, and is checked against it.
@@ -121,6 +122,8 @@ def scenario_for(cell: Cell, calibration: dict | None = None):
 
     sc = base_scenario(cell)
     p = cell.params
+    if "people" in p:  # keep these of the file's people, in this order (the walls protocol: one per cell)
+        sc = replace(sc, people=tuple(sc.people[int(i)] for i in p["people"]))
     if "duration" in p:
         sc = replace(sc, duration=float(p["duration"]))
     if "radius" in p:
