@@ -28,6 +28,9 @@ def register(subparsers) -> None:
     from eval.replay_cli import add_parser as add_replay  # argparse only, like this module
 
     add_replay(sub)
+    from eval.flights_probe import add_parser as add_probe
+
+    add_probe(sub)
 
 
 def run(args) -> int:
