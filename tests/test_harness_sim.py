@@ -1,6 +1,7 @@
 """The harness wired to the real simulator (eval/harness/simhook.py)."""
 import math
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -21,7 +22,7 @@ def short(cell, duration):
 def test_every_cell_builds_a_scenario_and_policy(pid):
     for cell in PROTOCOLS[pid].make_cells(extended=True):
         sc = simhook.scenario_for(cell)
-        assert isinstance(sc, Scenario) and sc.name == pid
+        assert isinstance(sc, Scenario) and sc.name == Path(cell.scenario).stem  # a shipped name or a file
         p = cell.params
         opts = sc.people[0].options
         if pid == "focus":  # a calibrated speed replaces the cell's; a lateral acceleration caps it
