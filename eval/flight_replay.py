@@ -26,8 +26,11 @@ the simulated drone with the recorded one by the same metrics
 The window runs from :data:`LEAD` s before the helmet's track starts to
 :data:`TAIL` s after the recorded reaction. The room is measured from the
 logs (:func:`room`), the hover point and height are the drone's mean pose
-over the second before the window, and the start yaw is the Vicon yaw plus the
-front sensor's offset (:func:`eval.flights.estimate_yaw_offset`).
+over the second before the window, the start yaw is the Vicon yaw plus the
+front sensor's offset (:func:`eval.flights.estimate_yaw_offset`), and the
+deck is tilted as the drone hovered over that second (:func:`hover_attitude`,
+the sensor's ``trim_front_deg`` and ``trim_left_deg``; Vicon's level taken
+as level).
 """
 from __future__ import annotations
 
@@ -63,6 +66,27 @@ class RecordedRun:
     helmet: np.ndarray  # (t, x, y) rows, simulation clock
     drone: np.ndarray  # (t, x, y, z) rows, simulation clock
     outcome: dict  # eval.flights_atlas.outcome: crashed, cause, onset
+    tilt: tuple = (0.0, 0.0)  # hover tilt (deg) toward the front and the left sensor, :func:`hover_attitude`
+
+
+def hover_attitude(flight, t0, offset_rad, span=1.0):
+    """The recorded drone's hover tilt (deg) over the ``span`` s before ``t0`` (log time).
+
+    Medians of its thrust axis's lean toward the front sensor (Vicon yaw +
+    ``offset_rad``) and toward the left sensor; positive = that sensor looks
+    down. Vicon's level is taken as level (the body's zero orientation is the
+    operator's definition, unknown to within a degree or so).
+    """
+    d = flight.drone
+    w = (d.t >= t0 - span) & (d.t <= t0)
+    if not w.any():
+        return (0.0, 0.0)
+    qw, x, y, z = d.quat[w].T
+    bx, by = 2 * (x * z + qw * y), 2 * (y * z - qw * x)  # body z axis in the world, horizontal part
+    yaw = d.yaw()[w] + offset_rad
+    fwd = bx * np.cos(yaw) + by * np.sin(yaw)
+    left = -bx * np.sin(yaw) + by * np.cos(yaw)
+    return (float(np.degrees(np.median(fwd))), float(np.degrees(np.median(left))))
 
 
 def prepare(flight, yaw_offset: float) -> RecordedRun:
@@ -85,7 +109,8 @@ def prepare(flight, yaw_offset: float) -> RecordedRun:
     end = m["reaction_time"] + TAIL
     return RecordedRun(flight.name, flight.group, t0, end, tuple(map(float, hover)),
                        math.degrees(yaw), helmet[helmet[:, 0] <= end + 0.5],
-                       drone[(drone[:, 0] >= 0) & (drone[:, 0] <= end)], outcome(flight))
+                       drone[(drone[:, 0] >= 0) & (drone[:, 0] <= end)], outcome(flight),
+                       hover_attitude(flight, t0, yaw_offset))
 
 
 def room(runs) -> list:
@@ -109,6 +134,8 @@ def scenario_text(run: RecordedRun, rect, track_name: str) -> str:
             f'variant = "avoid"\nduration = {run.duration:.3f}\n\n'
             f'[room]\nrectangle = {list(map(float, rect))}\nceiling = 3.0\n\n'
             f'[drone]\nstart = [{x:.4f}, {y:.4f}]\nyaw_deg = {run.yaw_deg:.2f}\nheight = {z:.3f}\n\n'
+            f'[sensor]  # the deck tilted as the drone hovered (Vicon)\n'
+            f'trim_front_deg = {run.tilt[0]:.3f}\ntrim_left_deg = {run.tilt[1]:.3f}\n\n'
             f'[[people]]\nbehaviour = "replay"\ntrack = "{track_name}"\nradius = {RADIUS}\n')
 
 

@@ -50,14 +50,15 @@ def _yaw(delta):
     return f
 
 
-def _append(section):
-    return lambda text: text + "\n" + section + "\n"
+def _sensor(keys):
+    """Add ``keys`` to the scenario's ``[sensor]`` table (the replay always writes one)."""
+    return lambda text: re.sub(r"^\[sensor\].*$", lambda m: m.group(0) + "\n" + keys, text, count=1, flags=re.M)
 
 
 #: name -> (scenario text transform, frame transform or None, what it tests).
 CHANGES = {
-    "baseline": (lambda t: t, None, "the replay as committed"),
-    "no-noise": (_append("[sensor]\nnoise_rel = 0.0\np_dropout = 0.0"), None,
+    "baseline": (lambda t: t, None, "the replay (deck tilted as the recorded drone hovered)"),
+    "no-noise": (_sensor("noise_rel = 0.0\np_dropout = 0.0"), None,
                  "range noise and dropouts off: is the choice a noise tie?"),
     "yaw+10": (_yaw(10.0), None, "start yaw 10 deg CCW (the offset's spread is 9 deg)"),
     "yaw-10": (_yaw(-10.0), None, "start yaw 10 deg CW"),
@@ -67,6 +68,12 @@ CHANGES = {
     "radius-0.28": (lambda t: _set(t, "radius", "0.28"), None, "a wider person"),
     "open-room": (lambda t: _set(t, "rectangle", "[-20.0, -20.0, 20.0, 20.0]"), None,
                   "no walls within the sensors' range: the quiet frames' memory"),
+    "level-deck": (lambda t: _set(_set(t, "trim_front_deg", "0.0"), "trim_left_deg", "0.0"), None,
+                   "the deck level (the replay before its hover tilt, commit 95aeff7)"),
+    "roll-only": (lambda t: _set(t, "trim_front_deg", "0.0"), None,
+                  "only the recorded tilt toward the left sensor"),
+    "pitch-only": (lambda t: _set(t, "trim_left_deg", "0.0"), None,
+                   "only the recorded tilt toward the front sensor"),
     "row-bias": (lambda t: t, "row_factor", "lower rows read short as on the matrix-tof panel (ROW_FACTOR)"),
     "row-bias-flipped": (lambda t: t, "row_factor_flipped", "the same bias on the upper rows"),
 }
@@ -173,6 +180,7 @@ def probe(changes, seeds, root=None, folder=None, runs=None) -> dict:
     folder = Path(folder or tempfile.mkdtemp(prefix="catchme-probe-"))
     out = {"seeds": list(seeds), "changes": {}}
     base = {n: fr.write_run(prepared[n], rect, folder) for n in names}
+
     recorded = {n: fr.recorded_metrics(prepared[n]) for n in names}
     first_rec = {n: recorded_first(prepared[n]) for n in names}
     for ch in changes:
@@ -202,7 +210,8 @@ def probe(changes, seeds, root=None, folder=None, runs=None) -> dict:
                              "median_reaction_error": s["median_reaction_error"]})
         out["changes"][ch] = {"what": what, "per_seed": per_seed, "runs": runs}
     out["recorded"] = {n: {"first_0.3m_deg": first_rec[n], "escape_deg": recorded[n]["escape_angle_deg"],
-                           "crashed": recorded[n]["crashed"]} for n in names}
+                           "crashed": recorded[n]["crashed"], "hover_tilt_front_deg": prepared[n].tilt[0],
+                           "hover_tilt_left_deg": prepared[n].tilt[1]} for n in names}
     return out
 
 

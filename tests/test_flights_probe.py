@@ -11,19 +11,19 @@ from eval import flights_probe as P
 
 needs_data = pytest.mark.skipif(F.data_root() is None, reason="thesis flight logs not found: set "
                                 "CATCHME_SHARED (or CATCHME_FLIGHTS to the folder holding vicon/)")
-TEXT = 'name = "x"\n[room]\nrectangle = [0.0, 0.0, 1.0, 1.0]\n[drone]\nyaw_deg = 10.00\nheight = 0.930\n' \
+TEXT = 'name = "x"\n[room]\nrectangle = [0.0, 0.0, 1.0, 1.0]\n[drone]\nyaw_deg = 10.00\nheight = 0.930\n[sensor]\ntrim_front_deg = 1.0\ntrim_left_deg = -2.0\n' \
        '[[people]]\nradius = 0.21\n'
 
 
 @pytest.mark.parametrize("change, line", [
     ("yaw+10", "yaw_deg = 20.00"), ("yaw-10", "yaw_deg = 0.00"), ("height-0.72", "height = 0.72"),
     ("radius-0.15", "radius = 0.15"), ("open-room", "rectangle = [-20.0, -20.0, 20.0, 20.0]"),
-    ("no-noise", "noise_rel = 0.0"),
+    ("no-noise", "noise_rel = 0.0"), ("level-deck", "trim_left_deg = 0.0"),
 ])
 def test_each_change_edits_one_field(change, line):
     out = P.CHANGES[change][0](TEXT)
     assert line in out.splitlines()
-    assert len({x for x in out.splitlines() if x} - set(TEXT.splitlines())) in (1, 3)  # no-noise: a section
+    assert len({x for x in out.splitlines() if x} - set(TEXT.splitlines())) in (1, 2)  # no-noise: two keys, level-deck: two
 
 
 def test_a_missing_field_is_an_error():

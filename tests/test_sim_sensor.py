@@ -140,3 +140,15 @@ def test_depth_mode_validated():
     deck = ToFDeck(replace(SensorParams(), depth_mode="oblique"))
     with pytest.raises(ValueError, match="depth_mode"):
         deck.ideal(wall_world([[[2, -9], [2, 9]]]), (0, 0, 1, 0, 0, 0))
+
+
+@pytest.mark.parametrize("front, left, sensor, down", [
+    (3.0, 0.0, 0, True), (3.0, 0.0, 2, False), (0.0, 3.0, 1, True), (0.0, 3.0, 3, False), (-3.0, 0.0, 0, False),
+])
+def test_trim_tilts_the_deck(front, left, sensor, down):
+    """trim_front_deg / trim_left_deg: a static hover tilt; the sensor it leans toward looks down."""
+    from eval.sim.sensor import SensorParams, ToFDeck
+    axes = ToFDeck(SensorParams(trim_front_deg=front, trim_left_deg=left)).axes
+    assert (axes[sensor, 2] < 0) == down
+    assert abs(axes[sensor, 2]) == pytest.approx(math.sin(math.radians(3.0)), abs=1e-9)
+    assert np.array_equal(ToFDeck(SensorParams()).axes, ToFDeck(SensorParams(trim_front_deg=0.0)).axes)

@@ -57,6 +57,8 @@ class SensorParams:
     min_range: float = 0.02  # m, nearer hits are invalid (datasheet minimum ranging)
     person_reflectance: float = 0.45  # range limit 2.5 m: person walking away in O16 (docs/simulator.md)
     person_near_drop: float = 0.0  # a person close up reads in nearly every zone (O16)
+    trim_front_deg: float = 0.0  # deg, static deck tilt toward the front sensor (it looks down); none
+    trim_left_deg: float = 0.0  # deg, static deck tilt toward the left sensor (it looks down); none
 
 
 def zone_directions(subrays: int = 3) -> np.ndarray:
@@ -100,6 +102,13 @@ class ToFDeck:
         c, s = np.cos(SENSOR_ANGLES), np.sin(SENSOR_ANGLES)
         rot = np.zeros((4, 3, 3))
         rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1], rot[:, 2, 2] = c, -s, s, c, 1
+        if params.trim_front_deg or params.trim_left_deg:
+            # A static hover tilt of the deck (the flight model's body stays level):
+            # z toward the front sensor by trim_front, then toward the left one.
+            a, b = np.radians(params.trim_front_deg), np.radians(params.trim_left_deg)
+            ry = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+            rx = np.array([[1, 0, 0], [0, np.cos(b), np.sin(b)], [0, -np.sin(b), np.cos(b)]])
+            rot = np.einsum("ij,kjl->kil", ry @ rx, rot)
         self.body_dirs = np.einsum("kij,rcsj->krcsi", rot, local)  # (4, 8, 8, S, 3)
         self.axes = rot[:, :, 0]  # sensor boresights in the body frame, (4, 3)
         self.body_origins = self.axes * params.offset  # (4, 3)
