@@ -27,8 +27,7 @@ RHO = (0.07, {"box": 3.16, "slack": 31.6, "budget": 3.16, "obstacle": 1.0, "view
 
 def _ranges(settings, params: dict) -> dict:
     """name -> (lo, hi, nominal), per entry broadcast."""
-    s = settings
-    cap = s.range_cap
+    s, cap = settings.model, settings.constraints.range_cap
     return {
         "v": (-2 * s.max_speed, 2 * s.max_speed, 0.0),
         "r": (-2 * s.max_yaw_rate, 2 * s.max_yaw_rate, 0.0),
@@ -36,11 +35,11 @@ def _ranges(settings, params: dict) -> dict:
                    np.array([s.max_speed, s.max_speed, s.max_yaw_rate]), 0.0),
         "poc": (0.0, 1.0, 0.0),
         "free": (0.0, cap, cap),
-        "margin": (0.0, cap, s.margin),
+        "margin": (0.0, cap, settings.constraints.margin),
         "closing": (0.0, 10.0, 0.0),
         "view_on": (0.0, 1.0, 0.0),
         "ref0": (-math.pi, math.pi, 0.0),
-        "ref_rate": (-2 * s.omega_max, 2 * s.omega_max, 0.0),
+        "ref_rate": (-2 * settings.yaw.omega_max, 2 * settings.yaw.omega_max, 0.0),
     }
 
 
@@ -62,16 +61,17 @@ def mpc_problem(settings=None) -> QpProblem:
         a, b, c = rng_tab[name]
         lo_p[sl], hi_p[sl], nom[sl] = a, b, c
     sl = qp.param_slices()
+    m, cs = s.model, s.constraints
 
     def sample(rng: np.random.Generator, k: int) -> np.ndarray:
         """Plausible frames: random states, histograms, free space and targets."""
         out = np.empty((k, n_p))
         out[:, sl["v"]] = rng.uniform(-1.2, 1.2, (k, 2))
         out[:, sl["r"]] = rng.uniform(-2, 2, (k, 1))
-        out[:, sl["u_prev"]] = rng.uniform(-1, 1, (k, 3)) * [s.max_speed, s.max_speed, s.max_yaw_rate]
+        out[:, sl["u_prev"]] = rng.uniform(-1, 1, (k, 3)) * [m.max_speed, m.max_speed, m.max_yaw_rate]
         out[:, sl["poc"]] = rng.uniform(0, 1, (k, 32)) * (rng.uniform(size=(k, 32)) < 0.6)
-        out[:, sl["free"]] = rng.uniform(0.3, s.range_cap, (k, 16))
-        out[:, sl["margin"]] = np.where(rng.uniform(size=(k, 16)) < 0.2, s.margin_moving, s.margin)
+        out[:, sl["free"]] = rng.uniform(0.3, cs.range_cap, (k, 16))
+        out[:, sl["margin"]] = np.where(rng.uniform(size=(k, 16)) < 0.2, cs.margin_moving, cs.margin)
         out[:, sl["closing"]] = rng.exponential(0.5, (k, 16)) * (rng.uniform(size=(k, 16)) < 0.2)
         out[:, sl["view_on"]] = (rng.uniform(size=(k, 1)) < 0.6).astype(float)
         out[:, sl["ref0"]] = rng.uniform(-0.4, 0.4, (k, 1))

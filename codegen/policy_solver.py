@@ -1,8 +1,9 @@
 """The generated C solver behind ``MpcPolicy``'s solver interface.
 
-``MpcPolicy(solver="c")`` resolves (lazily: ``codegen`` depends on ``mpc``,
-not the reverse) to ``CSolverAdapter(settings)``; any object with
-``solve(params) -> mpc.solver.SolveResult`` can be passed as ``solver``.
+``MpcPolicy(settings, solver=CSolverAdapter(settings))`` flies it: ``codegen``
+depends on ``mpc``, not the reverse, so the caller builds the adapter and
+passes it in (any object with ``solve(params) -> mpc.solver.SolveResult``
+can be passed as ``solver``).
 The C is generated from the policy's own ``MpcSettings`` and built once per
 content key (settings, solver options, the generator's and the QP's
 sources) into a cache directory, so the simulator flies the very code that

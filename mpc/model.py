@@ -24,10 +24,10 @@ def continuous(settings: MpcSettings) -> control.StateSpace:
     a = np.zeros((NX, NX))
     b = np.zeros((NX, NU))
     a[PX, VX] = a[PY, VY] = a[PSI, R] = 1.0
-    a[VX, VX] = a[VY, VY] = -1.0 / settings.tau_v
-    a[R, R] = -1.0 / settings.tau_yaw
-    b[VX, 0] = b[VY, 1] = 1.0 / settings.tau_v
-    b[R, 2] = 1.0 / settings.tau_yaw
+    a[VX, VX] = a[VY, VY] = -1.0 / settings.model.tau_v
+    a[R, R] = -1.0 / settings.model.tau_yaw
+    b[VX, 0] = b[VY, 1] = 1.0 / settings.model.tau_v
+    b[R, 2] = 1.0 / settings.model.tau_yaw
     return control.ss(a, b, np.eye(NX), np.zeros((NX, NU)))
 
 
@@ -57,10 +57,10 @@ class Prediction:
 
 def prediction(settings: MpcSettings) -> Prediction:
     """Discretise (``control.c2d``, zero-order hold) and condense the model."""
-    s = settings
-    sysd = control.c2d(continuous(s), s.dt, method="zoh")
+    m, c = settings.model, settings.cost
+    sysd = control.c2d(continuous(settings), m.dt, method="zoh")
     ad, bd = np.asarray(sysd.A), np.asarray(sysd.B)
-    n = s.horizon
+    n = m.horizon
     phi = np.zeros((n + 1, NX, NX))
     gamma = np.zeros((n + 1, NX, NU * n))
     phi[0] = np.eye(NX)
@@ -71,9 +71,9 @@ def prediction(settings: MpcSettings) -> Prediction:
     # Terminal cost: the infinite-horizon LQR cost-to-go of the stage weights,
     # velocity axis (Q = w_v on v, R = w_u on u) and yaw error (Q = w_psi on
     # psi, R = w_r on ur); it stands in for the steps beyond the horizon.
-    _, p_v, _ = control.dlqr(ad[VX:VX + 1, VX:VX + 1], bd[VX:VX + 1, 0:1], [[s.w_v]], [[s.w_u]])
+    _, p_v, _ = control.dlqr(ad[VX:VX + 1, VX:VX + 1], bd[VX:VX + 1, 0:1], [[c.w_v]], [[c.w_u]])
     yi = [PSI, R]
-    _, p_yaw, _ = control.dlqr(ad[np.ix_(yi, yi)], bd[yi, 2:3], np.diag([s.w_psi, 0.0]), [[s.w_r]])
+    _, p_yaw, _ = control.dlqr(ad[np.ix_(yi, yi)], bd[yi, 2:3], np.diag([c.w_psi, 0.0]), [[c.w_r]])
     return Prediction(ad, bd, phi, gamma, np.asarray(p_v), np.asarray(p_yaw))
 
 

@@ -7,7 +7,8 @@ import math
 import numpy as np
 
 from mpc.model import NU
-from mpc.packing import escape_weights, pack, segment_closing, ttc_threat, wrap
+from mpc.escape import escape_weights, segment_closing, ttc_threat
+from mpc.packing import pack, wrap
 from mpc.settings import MpcSettings
 from mpc.solver import OsqpSolver, SolveResult
 from policy import avoidance as av
@@ -36,11 +37,11 @@ class MpcPolicy:
     heuristic_settings : HeuristicSettings, optional
         For the perception stages, the search rotation rate and the fallback.
         Default: ``HeuristicSettings(avoid_rows=settings.perception_rows)``.
-    solver : {"osqp", "c"} or object
-        ``"osqp"``: ``OsqpSolver``. ``"c"``: the generated embedded C solver
-        (``codegen.policy_solver.CSolverAdapter``, built or taken from its
-        cache; imported only then). An object: anything with
-        ``solve(params) -> SolveResult``.
+    solver : "osqp" or object
+        ``"osqp"``: ``OsqpSolver(settings)``. An object: anything with
+        ``solve(params) -> SolveResult``, e.g. the generated embedded C
+        solver ``codegen.policy_solver.CSolverAdapter(settings)`` (built by
+        the caller: ``mpc`` never imports ``codegen``).
 
     Notes
     -----
@@ -61,16 +62,13 @@ class MpcPolicy:
         self.heuristic_settings = heuristic_settings or HeuristicSettings(
             avoid_rows=tuple(self.settings.perception_rows))
         self.perceiver = Perceiver(self.heuristic_settings, detect=variant != "avoid")
-        if solver == "osqp":
+        if isinstance(solver, str) and solver == "osqp":
             self.solver = OsqpSolver(self.settings)
-        elif solver == "c":  # lazy: codegen depends on mpc, and is optional here
-            from codegen.policy_solver import CSolverAdapter
-            self.solver = CSolverAdapter(self.settings)
         elif hasattr(solver, "solve"):
             self.solver = solver
         else:
             raise ValueError(f"MpcPolicy: unknown solver {solver!r}")
-        self.inputs = InputGuard(self.settings.dt)
+        self.inputs = InputGuard(self.settings.model.dt)
         self.fallbacks = 0
         self.reset()
 
@@ -98,7 +96,7 @@ class MpcPolicy:
 
     def _observe(self, yaw: float, elapsed: float) -> tuple[np.ndarray, float]:
         """Advance the open-loop estimate by the last command; body-frame v, r."""
-        s, c = self.settings, self.command
+        s, c = self.settings.model, self.command
         a_v = math.exp(-elapsed / s.tau_v)
         a_r = math.exp(-elapsed / s.tau_yaw)
         cy, sy = math.cos(yaw), math.sin(yaw)
@@ -117,7 +115,7 @@ class MpcPolicy:
         reference is the filtered bearing from the sensor's centre and its
         rate. A frame without the object extrapolates the filter.
         """
-        s = self.settings
+        s = self.settings.yaw
         if self.variant == "avoid":  # no detection: hold the heading, or sweep the blind wedges
             return False, 0.0, s.avoid_yaw_rate
         if self.state is State.SEARCH:
@@ -184,10 +182,12 @@ class MpcPolicy:
             free, weights, self._escape = np.full(32, np.inf), np.zeros(32), -1
         else:
             free = p.free_distance
-            self._closing = segment_closing(free, self._free_prev, v, elapsed, self._closing, s)
+            e = s.escape
+            self._closing = segment_closing(free, self._free_prev, v, elapsed, self._closing, e)
             self._free_prev = free
-            weights, self._escape, _ = escape_weights(p.smoothed, free, self._previous_escape(yaw), s,
-                                                      ttc_threat(free, self._closing, s, v), self._closing)
+            weights, self._escape, _ = escape_weights(
+                p.smoothed, free, self._previous_escape(yaw), e, ttc_threat(free, self._closing, e, v),
+                self._closing, range_cap=s.constraints.range_cap, moving_sector=s.constraints.moving_sector)
         self._escape_yaw = yaw
         self.params = pack(s, v, r, self.command.as_array(), p.smoothed, p.blind, free,
                            None if tr is None else tr.position, None if tr is None else tr.velocity,
@@ -208,9 +208,10 @@ class MpcPolicy:
             cmd = Command(float(u[0]), float(u[1]), float(u[2]))
         if self.variant == "focus":
             cmd = Command(0.0, 0.0, cmd.yaw_rate)
-        cmd = Command(float(np.clip(cmd.vx, -s.max_speed, s.max_speed)),
-                      float(np.clip(cmd.vy, -s.max_speed, s.max_speed)),
-                      float(np.clip(cmd.yaw_rate, -s.max_yaw_rate, s.max_yaw_rate)))
+        m = s.model
+        cmd = Command(float(np.clip(cmd.vx, -m.max_speed, m.max_speed)),
+                      float(np.clip(cmd.vy, -m.max_speed, m.max_speed)),
+                      float(np.clip(cmd.yaw_rate, -m.max_yaw_rate, m.max_yaw_rate)))
         if not all(math.isfinite(x) for x in cmd.as_array()):
             cmd = Command()
         self.perception, self.result, self.command = p, res, cmd

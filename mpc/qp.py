@@ -52,8 +52,8 @@ N_PARAMS = sum(PARAMS.values())
 
 def direction_angles(settings: MpcSettings) -> np.ndarray:
     """The fixed body-frame half-space normals' angles, one per group of segments."""
-    g = N_SEGMENTS // settings.n_directions
-    return SEGMENT_ANGLES.reshape(settings.n_directions, g).mean(axis=1)
+    nd = settings.model.n_directions
+    return SEGMENT_ANGLES.reshape(nd, N_SEGMENTS // nd).mean(axis=1)
 
 
 @dataclass(frozen=True)
@@ -66,10 +66,10 @@ class QpLayout:
 
 
 def layout(settings: MpcSettings) -> QpLayout:
-    s = settings
-    n = NU * s.horizon + 2
-    sizes = {"box": NU * s.horizon, "slack": 2, "budget": 8 * len(s.budget_steps),
-             "obstacle": s.n_directions * len(s.obstacle_steps), "view": 2 * len(s.view_steps)}
+    m = settings.model
+    n = NU * m.horizon + 2
+    sizes = {"box": NU * m.horizon, "slack": 2, "budget": 8 * len(m.budget_steps),
+             "obstacle": m.n_directions * len(m.obstacle_steps), "view": 2 * len(m.view_steps)}
     rows, i = {}, 0
     for k, v in sizes.items():
         rows[k] = slice(i, i + v)
@@ -83,10 +83,11 @@ def build(settings: MpcSettings | None = None) -> ca.Function:
     P and A do not depend on p (``tests/test_mpc_qp.py`` checks it
     symbolically and numerically); P is the full symmetric Hessian.
     """
-    s = settings or MpcSettings()
-    pred = prediction(s)
-    lay = layout(s)
-    nn, inf = s.horizon, s.inf_bound
+    settings = settings or MpcSettings()
+    s, w = settings.model, settings.cost
+    pred = prediction(settings)
+    lay = layout(settings)
+    nn, inf = s.horizon, settings.solver.inf_bound
     z = ca.SX.sym("z", lay.n)
     p = ca.SX.sym("p", N_PARAMS)
     sl = param_slices()
@@ -107,7 +108,7 @@ def build(settings: MpcSettings | None = None) -> ca.Function:
     # Cost.
     J = 0
     for k in range(1, nn):
-        J += s.w_v * (xs[k][VX] ** 2 + xs[k][VY] ** 2) + s.w_psi * (xs[k][PSI] - ref(k)) ** 2
+        J += w.w_v * (xs[k][VX] ** 2 + xs[k][VY] ** 2) + w.w_psi * (xs[k][PSI] - ref(k)) ** 2
     e_n = ca.vertcat(xs[nn][PSI] - ref(nn), xs[nn][R] - P["ref_rate"])
     J += float(pred.p_v[0, 0]) * (xs[nn][VX] ** 2 + xs[nn][VY] ** 2)
     J += ca.mtimes([e_n.T, ca.DM(pred.p_yaw), e_n])
@@ -115,16 +116,16 @@ def build(settings: MpcSettings | None = None) -> ca.Function:
     for k in range(nn):
         u = u_at(k)
         du = u - prev
-        J += s.w_u * (u[0] ** 2 + u[1] ** 2) + s.w_r * (u[2] - P["ref_rate"]) ** 2
-        J += s.w_du * (du[0] ** 2 + du[1] ** 2) + s.w_dr * du[2] ** 2
+        J += w.w_u * (u[0] ** 2 + u[1] ** 2) + w.w_r * (u[2] - P["ref_rate"]) ** 2
+        J += w.w_du * (du[0] ** 2 + du[1] ** 2) + w.w_dr * du[2] ** 2
         prev = u
     # Linear PoC cost: displacement toward a segment costs its PoC.
     n_seg = np.stack([np.cos(SEGMENT_ANGLES), np.sin(SEGMENT_ANGLES)], axis=1)  # (32, 2)
     g_poc = ca.mtimes(ca.DM(n_seg.T), P["poc"])  # (2,)
     for k in range(1, nn + 1):
-        J += s.w_poc / nn * (g_poc[0] * xs[k][PX] + g_poc[1] * xs[k][PY])
-    J += s.w_slack_obs * s_obs + s.w_slack_obs2 * s_obs ** 2
-    J += s.w_slack_view * s_view + s.w_slack_view2 * s_view ** 2
+        J += w.w_poc / nn * (g_poc[0] * xs[k][PX] + g_poc[1] * xs[k][PY])
+    J += w.w_slack_obs * s_obs + w.w_slack_obs2 * s_obs ** 2
+    J += w.w_slack_view * s_view + w.w_slack_view2 * s_view ** 2
 
     # Constraints: rows g, lower and upper bounds lb, ub.
     g, lb, ub = [], [], []
@@ -142,7 +143,7 @@ def build(settings: MpcSettings | None = None) -> ca.Function:
                     g.append(sx * (u[0] - xs[k][VX]) / amax_dv + sy * (u[1] - xs[k][VY]) / amax_dv
                              + sr * u[2] / s.max_yaw_rate)
                     lb.append(-inf); ub.append(1.0)  # noqa: E702
-    ang = direction_angles(s)
+    ang = direction_angles(settings)
     for k in s.obstacle_steps:
         for j in range(s.n_directions):
             g.append(np.cos(ang[j]) * xs[k][PX] + np.sin(ang[j]) * xs[k][PY] - s_obs)
@@ -151,11 +152,11 @@ def build(settings: MpcSettings | None = None) -> ca.Function:
     on = P["view_on"][0] > 0.5
     for k in s.view_steps:
         g.append(xs[k][PSI] + s_view)  # psi_k >= ref_k - h - s_view
-        lb.append(ca.if_else(on, ref(k) - s.half_view, -inf))
+        lb.append(ca.if_else(on, ref(k) - settings.constraints.half_view, -inf))
         ub.append(inf)
         g.append(xs[k][PSI] - s_view)  # psi_k <= ref_k + h + s_view
         lb.append(-inf)
-        ub.append(ca.if_else(on, ref(k) + s.half_view, inf))
+        ub.append(ca.if_else(on, ref(k) + settings.constraints.half_view, inf))
     g = ca.vertcat(*g)
     assert g.shape[0] == lay.m
     Hs = ca.hessian(J, z)[0]

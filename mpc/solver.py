@@ -45,20 +45,20 @@ class OsqpSolver:
     """OSQP set up once on the constant P and A.
 
     Fixed settings: polish off (the C solver has none either), warm start on,
-    adaptive rho on (Python only), tolerances from ``MpcSettings``.
+    adaptive rho on (Python only), tolerances from ``MpcSettings.solver``.
     """
 
     def __init__(self, settings: MpcSettings | None = None):
         self.settings = settings or MpcSettings()
-        s = self.settings
+        s, o = self.settings, self.settings.solver
         _, P, A = qp_function(s)
         self.P, self.A = P, A
         self.layout = layout(s)
         q0, l0, u0 = qp_vectors(s, np.zeros(N_PARAMS))
         self.prob = osqp.OSQP()
         self.prob.setup(sp.triu(sp.csc_matrix(P)).tocsc(), q0, sp.csc_matrix(A), l0, u0,
-                        polishing=False, warm_starting=True, verbose=False, max_iter=s.osqp_max_iter,
-                        eps_abs=s.osqp_eps_abs, eps_rel=s.osqp_eps_rel, rho=s.osqp_rho,
+                        polishing=False, warm_starting=True, verbose=False, max_iter=o.osqp_max_iter,
+                        eps_abs=o.osqp_eps_abs, eps_rel=o.osqp_eps_rel, rho=o.osqp_rho,
                         scaled_termination=False)
 
     def solve(self, p: np.ndarray) -> SolveResult:

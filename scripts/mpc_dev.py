@@ -8,10 +8,14 @@ harness builds them (``eval.harness.simhook.scenario_for``, calibration
 included) and scored by its metric (``outcome_from``)::
 
     python scripts/mpc_dev.py avoid-through/v2.50 cage/default --seeds 8
-    python scripts/mpc_dev.py focus/r1.0 --policy mpc --set bearing_alpha=0.6 --set w_psi=40
+    python scripts/mpc_dev.py focus/r1.0 --policy mpc --set yaw.bearing_alpha=0.6 --set cost.w_psi=40
     python scripts/mpc_dev.py maze/default --policy avoid      # the heuristic, same seeds
-    python scripts/mpc_dev.py maze/default --seed0 20000 --seeds 60 --against margin=0.35 \
-        --against w_slack_obs=1000.0 --against w_slack_obs2=1000.0   # paired: current vs those
+    python scripts/mpc_dev.py maze/default --seed0 20000 --seeds 60 --against constraints.margin=0.35 \
+        --against cost.w_slack_obs=1000.0 --against cost.w_slack_obs2=1000.0   # paired: current vs those
+
+Overrides name a settings part and its field, ``part.field=value`` (``mpc.settings``:
+model, constraints, cost, yaw, escape, solver), or the top-level
+``perception_rows``; values are Python literals.
 
 Prints per cell: success rate, mean flight time, outcomes, fallbacks. With
 ``--against`` it flies the cell a second time with those overrides (on top of
@@ -25,7 +29,6 @@ import argparse
 import ast
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -52,7 +55,7 @@ def run_cell(spec: str, policy: str, seeds, overrides: dict | None = None) -> li
         pol = simhook.policy_for(cell)
         if overrides and hasattr(pol, "settings") and type(pol).__name__ == "MpcPolicy":
             import mpc
-            pol = mpc.MpcPolicy(replace(pol.settings, **overrides), variant=pol.variant)
+            pol = mpc.MpcPolicy(apply_overrides(pol.settings, overrides), variant=pol.variant)
         tr = run_episode(sc, pol, seed, log_frames=False)
         o = simhook.outcome_from(tr, cell)
         o["fallbacks"] = getattr(pol, "fallbacks", 0)
@@ -65,6 +68,18 @@ def _value(text: str):
         return ast.literal_eval(text)
     except (ValueError, SyntaxError):
         return text
+
+
+def apply_overrides(settings, overrides: dict):
+    """``settings`` with dotted overrides (``{"cost.w_poc": 30.0}``) applied."""
+    parts: dict = {}
+    for name, value in overrides.items():
+        part, _, fld = name.rpartition(".")
+        if part:
+            parts.setdefault(part, {})[fld] = value
+        else:
+            parts[name] = value
+    return settings.replace(**parts)
 
 
 def _summary(o: list[dict]) -> str:
@@ -87,12 +102,18 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=8, help="number of dev seeds")
     ap.add_argument("--seed0", type=int, default=DEV_SEED0, help=f"first dev seed (default {DEV_SEED0})")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                    help="MpcSettings override (repeatable)")
+                    help="MpcSettings override, part.field=value, e.g. cost.w_poc=30 (repeatable)")
     ap.add_argument("--against", action="append", default=[], metavar="FIELD=VALUE",
                     help="also fly with this override on top of --set, same seeds, paired tests (repeatable)")
     args = ap.parse_args(argv)
     overrides = _overrides(args.set)
     against = {**overrides, **_overrides(args.against)} if args.against else None
+    import mpc
+    for o in (overrides, against or {}):
+        try:
+            apply_overrides(mpc.MpcSettings(), o)
+        except (ValueError, TypeError) as e:
+            ap.error(str(e))
     seeds = range(args.seed0, args.seed0 + args.seeds)
     for spec in args.cells:
         t0 = time.perf_counter()

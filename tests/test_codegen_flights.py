@@ -1,5 +1,5 @@
 """The generated C solver on QP instances recorded from simulated flights,
-and flying in the simulator (``MpcPolicy(solver="c")``).
+and flying in the simulator (``MpcPolicy(solver=CSolverAdapter(settings))``).
 
 Run as a script to write the recorded instances for the benchmark::
 
@@ -127,12 +127,12 @@ def test_policy_flies_the_c_solver(csolver):
     assert d["solve_status"] in ("solved", "not converged")
 
 
-def test_policy_solver_c_resolves_lazily(monkeypatch, tmp_path):
+def test_c_solver_build_is_cached(monkeypatch, tmp_path):
     monkeypatch.setenv("CATCHME_CODEGEN_CACHE", str(tmp_path))
-    pol = MpcPolicy(variant="avoid", solver="c")
-    assert isinstance(pol.solver, CSolverAdapter)
-    assert Path(pol.solver.folder).parent == tmp_path
-    assert MpcPolicy(variant="avoid", solver="c").solver.folder == pol.solver.folder  # cached build
+    first = CSolverAdapter(MpcSettings())
+    assert Path(first.folder).parent == tmp_path
+    assert CSolverAdapter(MpcSettings()).folder == first.folder  # cached build
+    assert isinstance(MpcPolicy(variant="avoid", solver=first).solver, CSolverAdapter)
 
 
 @pytest.mark.parametrize("name,seed", [("avoid-wall", 2), ("avoid-stop", 3), ("focus", 1)])

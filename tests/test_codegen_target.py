@@ -115,7 +115,7 @@ def test_mpc_recorded_flight_matches_host_on_qemu(mpc_image):
     st, x, _ = run.select("r")
     from mpc.settings import MpcSettings
     s = MpcSettings()
-    umax = np.tile([s.max_speed, s.max_speed, s.max_yaw_rate], s.horizon)
+    umax = np.tile([s.model.max_speed, s.model.max_speed, s.model.max_yaw_rate], s.model.horizon)
     for xs in (x, x_p):
         assert np.all(np.isfinite(xs))
         assert np.all(np.abs(xs[:, :umax.size]) <= umax * (1 + 1e-6))

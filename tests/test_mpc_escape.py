@@ -1,4 +1,4 @@
-"""The MPC's escape choice (``mpc.packing.escape_weights``): walls and pursuers.
+"""The MPC's escape rule (``mpc.escape``): walls and pursuers.
 
 Scenes are body-frame 32-segment histograms. Seen segments: 30, 31, 0, 1
 (front), 6-9 (left), 14-17 (back), 22-25 (right); ``BLIND`` marks the rest.
@@ -8,14 +8,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from mpc.packing import escape_weights, segment_closing, ttc_threat
+from mpc.escape import escape_weights, segment_closing, ttc_threat
 from mpc.qp import SEGMENT_ANGLES
 from mpc.settings import MpcSettings
 from policy.avoidance import BLIND, poc
 
 S = MpcSettings()
+E = S.escape
 # The single-threat rule of the first comparison (walls and pursuers alike).
-S_OLD = replace(S, escape_static_threshold=S.escape_threshold, escape_threat_moving=False, escape_closing=0.0)
+S_OLD = S.replace(escape={"static_threshold": E.threshold, "threat_moving": False, "closing_penalty": 0.0})
 FRONT, LEFT, BACK, RIGHT = [30, 31, 0, 1], [6, 7, 8, 9], [14, 15, 16, 17], [22, 23, 24, 25]
 
 
@@ -44,8 +45,9 @@ def _angle(seg):
 
 
 def _escape(settings, sm, free, closing, previous=None, v=(0.0, 0.0)):
-    extra = ttc_threat(free, closing, settings, v)
-    return escape_weights(sm, free, previous, settings, extra, closing)
+    e, c = settings.escape, settings.constraints
+    extra = ttc_threat(free, closing, e, v)
+    return escape_weights(sm, free, previous, e, extra, closing, range_cap=c.range_cap, moving_sector=c.moving_sector)
 
 
 def test_corridor_walls_alone_pull_no_escape():
@@ -110,7 +112,7 @@ def test_ttc_head_on_adds_own_speed(head_on, expected):
     free[0] = 1.5
     closing = np.zeros(32)
     closing[0] = 1.0
-    t = ttc_threat(free, closing, replace(S, ttc_head_on=head_on), v_body=[1.0 / np.cos(SEGMENT_ANGLES[0]), 0.0])
+    t = ttc_threat(free, closing, replace(E, ttc_head_on=head_on), v_body=[1.0 / np.cos(SEGMENT_ANGLES[0]), 0.0])
     assert t[0] == pytest.approx(expected) and not t[1:].any()
 
 
@@ -121,7 +123,7 @@ def test_segment_closing_removes_own_motion():
     free_prev = np.full(32, 2.0)
     free = free_prev.copy()
     free[0] -= 1.5 * np.cos(SEGMENT_ANGLES[0]) * dt
-    c = segment_closing(free, free_prev, [1.5, 0.0], dt, None, replace(S, closing_filter=1.0))
+    c = segment_closing(free, free_prev, [1.5, 0.0], dt, None, replace(E, closing_filter=1.0))
     assert c[0] == pytest.approx(0.0, abs=1e-9)
     assert c[16] == pytest.approx(-1.5 * np.cos(SEGMENT_ANGLES[16]))
 
@@ -131,8 +133,60 @@ def test_avoid_variant_yaw_follows_avoid_yaw_rate(rate):
     """Nothing in view: the avoid variant holds its heading, or sweeps at avoid_yaw_rate."""
     from mpc.policy import MpcPolicy
 
-    pol = MpcPolicy(replace(S, avoid_yaw_rate=rate), variant="avoid")
+    pol = MpcPolicy(S.replace(yaw={"avoid_yaw_rate": rate}), variant="avoid")
     frames = np.full((4, 8, 8), np.nan)
     cmds = [pol.step(frames, 0.0, k / 15) for k in range(30)]
     assert abs(cmds[-1].yaw_rate - rate) < 0.05 * max(rate, 1.0)
     assert all(abs(c.vx) < 1e-3 and abs(c.vy) < 1e-3 for c in cmds)
+
+
+def _near_wall():
+    sm, free, closing = scene()
+    free[LEFT] = 0.15  # PoC 0.994: above the static threshold
+    sm[LEFT] = poc(0.15, False)
+    return sm, free, closing
+
+
+PURSUER = ((), ([31, 0], 1.2, 2.0))  # a person 1.2 m ahead closing at 2 m/s, open room
+
+
+@pytest.mark.parametrize("scene_args, escape, pulls, where", [
+    (PURSUER, {}, True, LEFT + RIGHT),
+    (PURSUER, {"threshold": 0.99}, False, None),             # the moving threat stays below the threshold
+    (PURSUER, {"lateral": 0.0, "free": 0.0}, True, LEFT + BACK + RIGHT),  # still never toward it
+    (([LEFT, RIGHT],), {}, False, None),                      # corridor walls alone
+    (([LEFT, RIGHT],), {"static_threshold": 0.3}, True, FRONT + BACK),  # the old rule: escape along it
+    ("near-wall", {}, True, None),
+    ("near-wall", {"static_gain": 0.0}, False, None),         # walls never pull
+])
+def test_escape_rule_settings(scene_args, escape, pulls, where):
+    """Each setting of the rule moves the decision the way its docstring says."""
+    sm, free, closing = _near_wall() if scene_args == "near-wall" else scene(*scene_args)
+    w, seg, _ = _escape(S.replace(escape=escape), sm, free, closing)
+    assert (seg >= 0) == pulls and bool(w.any()) == pulls
+    if where is not None:
+        assert seg in where, _angle(seg)
+
+
+@pytest.mark.parametrize("width", [1, 2, 4, 8])
+def test_escape_width_sets_the_weighted_segments(width):
+    sm, free, closing = scene(*PURSUER)
+    w, seg, _ = _escape(S.replace(escape={"width": width}), sm, free, closing)
+    on = np.flatnonzero(w)
+    assert on.size == width and np.allclose(w[on], w.max())
+    opp = (seg + 16) % 32  # centred opposite the escape segment
+    assert opp in on
+
+
+@pytest.mark.parametrize("ttc_horizon, closing_min, expect_any", [
+    (1.5, 0.5, True), (0.0, 0.5, False), (1.5, 2.5, False)])
+def test_ttc_threat_switches(ttc_horizon, closing_min, expect_any):
+    _, free, closing = scene(*PURSUER)
+    t = ttc_threat(free, closing, replace(E, ttc_horizon=ttc_horizon, closing_min=closing_min))
+    assert bool(t.any()) == expect_any and np.all((t >= 0) & (t <= 1))
+
+
+def test_escape_rule_needs_its_geometry():
+    sm, free, closing = scene(*PURSUER)
+    with pytest.raises(TypeError, match="range_cap"):
+        escape_weights(sm, free, None, E, None, closing)

@@ -39,7 +39,7 @@ def test_a_failing_plugin_solver_falls_back_and_is_counted(solver):
 
 def test_fallbacks_reach_the_harness_rows(tmp_path):
     register_policy("mpc-starved", PolicyEntry(
-        lambda cell: MpcPolicy(MpcSettings(osqp_max_iter=1), variant="avoid"), ("policy", "mpc")), replace=True)
+        lambda cell: MpcPolicy(MpcSettings(solver={"osqp_max_iter": 1}), variant="avoid"), ("policy", "mpc")), replace=True)
     try:
         proto = PROTOCOLS["avoid-stop"]
         cells = [c for c in proto.make_cells("mpc-starved") + proto.make_cells("avoid") if c.cell == "v1.50"]
@@ -56,7 +56,7 @@ def test_fallback_count_of_a_trajectory():
     sc = scenario_for(cell)
     from dataclasses import replace
 
-    tr = run_episode(replace(sc, duration=1.0), MpcPolicy(MpcSettings(osqp_max_iter=1), variant="avoid"), 0,
+    tr = run_episode(replace(sc, duration=1.0), MpcPolicy(MpcSettings(solver={"osqp_max_iter": 1}), variant="avoid"), 0,
                      log_frames=False)
     assert fallbacks(tr) == len(tr.diagnostics) == len(tr.frame_t)
     tr2 = run_episode(replace(sc, duration=1.0), MpcPolicy(variant="avoid"), 0, log_frames=False)

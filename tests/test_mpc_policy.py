@@ -14,8 +14,8 @@ S = MpcSettings()
 
 def _bounded(cmd):
     a = cmd.as_array()
-    return (np.all(np.isfinite(a)) and abs(a[0]) <= S.max_speed + 1e-9 and abs(a[1]) <= S.max_speed + 1e-9
-            and abs(a[2]) <= S.max_yaw_rate + 1e-9)
+    return (np.all(np.isfinite(a)) and abs(a[0]) <= S.model.max_speed + 1e-9 and abs(a[1]) <= S.model.max_speed + 1e-9
+            and abs(a[2]) <= S.model.max_yaw_rate + 1e-9)
 
 
 def test_interface():
@@ -28,8 +28,9 @@ def test_interface():
             assert key in d
         assert d["solve_status"] == "solved" and d["fallbacks"] == 0
         pol.reset()
-    with pytest.raises(ValueError):
-        MpcPolicy(solver="qrqp")
+    for bad in ("qrqp", "c"):  # "c" is no longer resolved here: mpc never imports codegen
+        with pytest.raises(ValueError, match="unknown solver"):
+            MpcPolicy(solver=bad)
     with pytest.raises(ValueError):
         MpcPolicy(variant="search")
 

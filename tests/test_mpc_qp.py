@@ -28,12 +28,12 @@ def random_params(rng, view=None):
 
 def test_shape_and_sizes():
     lay = layout(S)
-    assert lay.n == 3 * S.horizon + 2 == 32
-    assert lay.m == 3 * S.horizon + 2 + 8 * 3 + 16 * 2 + 2 * 5 == 98
+    assert lay.n == 3 * S.model.horizon + 2 == 32
+    assert lay.m == 3 * S.model.horizon + 2 + 8 * 3 + 16 * 2 + 2 * 5 == 98
     P, q, A, lo, up = build(S)(np.zeros(N_PARAMS))
     assert P.shape == (lay.n, lay.n) and A.shape == (lay.m, lay.n)
     assert q.shape == (lay.n, 1) and lo.shape == up.shape == (lay.m, 1)
-    assert S.horizon >= 10
+    assert S.model.horizon >= 10
 
 
 def test_matrices_do_not_depend_on_parameters():
@@ -76,10 +76,10 @@ def test_random_instances_satisfy_hard_constraints_and_kkt():
         p = random_params(rng)
         r = _check(sol, p)
         z = r.z
-        u = z[:3 * S.horizon].reshape(-1, 3)
+        u = z[:3 * S.model.horizon].reshape(-1, 3)
         tol = 1e-4
-        assert np.all(np.abs(u[:, :2]) <= S.max_speed + tol)
-        assert np.all(np.abs(u[:, 2]) <= S.max_yaw_rate + tol)
+        assert np.all(np.abs(u[:, :2]) <= S.model.max_speed + tol)
+        assert np.all(np.abs(u[:, 2]) <= S.model.max_yaw_rate + tol)
         assert z[-2] >= -tol and z[-1] >= -tol
         q, lo, up = qp_vectors(S, p)
         az = sol.A @ z

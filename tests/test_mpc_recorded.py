@@ -26,7 +26,7 @@ def test_recorded_instances(variant):
         for k in range(m):
             cmd = pol.step(rec.frames[k], yaws[k], rec.t[k])
             a = cmd.as_array()
-            assert np.all(np.isfinite(a)) and np.all(np.abs(a) <= [s.max_speed, s.max_speed, s.max_yaw_rate])
+            assert np.all(np.isfinite(a)) and np.all(np.abs(a) <= [s.model.max_speed, s.model.max_speed, s.model.max_yaw_rate])
             res = pol.result
             assert res.ok, (name, k, res.status)
             q, lo, up = qp_vectors(s, pol.params)

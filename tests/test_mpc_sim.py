@@ -29,7 +29,7 @@ def test_mpc_avoid_dodges_a_person_walking_through_at_2_5(seed):
     assert tr.min_separation > 0.15
     assert pol.fallbacks == 0
     c = np.asarray(tr.commands)
-    assert np.all(np.isfinite(c)) and np.all(np.abs(c[:, :2]) <= pol.settings.max_speed + 1e-9)
+    assert np.all(np.isfinite(c)) and np.all(np.abs(c[:, :2]) <= pol.settings.model.max_speed + 1e-9)
 
 
 def test_mpc_focus_variant_never_translates():
