@@ -1,0 +1,200 @@
+/* The MPC's safety layer in float32: see catchme_safety.h and mpc/safety.py. */
+#include "catchme_safety.h"
+
+#include <math.h>
+
+#define NSEG CATCHME_SAFETY_SEGMENTS
+#define TWO_PI 6.28318530717958647692f
+
+static int finitef_(float v) { return isfinite(v) != 0; }
+
+static float clampf_(float v, float lo, float hi) { return v < lo ? lo : (v > hi ? hi : v); }
+
+/* free[] -> unknown NaN, else in [0.01, range_cap] (as mpc.safety._clean_free). */
+static void clean_free(const catchme_safety_config_t *cfg, const float free[NSEG], float out[NSEG])
+{
+    for (int j = 0; j < NSEG; j++) {
+        float f = free[j];
+        if (isinf(f) && f > 0.0f) f = cfg->range_cap;
+        if (!finitef_(f) || cfg->blind[j]) {
+            out[j] = NAN;
+            continue;
+        }
+        out[j] = clampf_(f, 0.01f, cfg->range_cap);
+    }
+}
+
+static float allowed_speed(const catchme_safety_config_t *cfg, float d)
+{
+    float s = d - cfg->margin;
+    float a = cfg->brake_accel, t = cfg->reaction_time;
+    if (s < 0.0f) s = 0.0f;
+    return a * (sqrtf(t * t + 2.0f * s / a) - t);
+}
+
+static int frames_of(const catchme_safety_config_t *cfg)
+{
+    int k = cfg->memory_frames;
+    return k < 1 ? 1 : (k > CATCHME_SAFETY_MAX_FRAMES ? CATCHME_SAFETY_MAX_FRAMES : k);
+}
+
+void catchme_safety_reset(catchme_safety_memory_t *mem)
+{
+    for (int k = 0; k < CATCHME_SAFETY_MAX_FRAMES; k++) {
+        mem->sx[k] = 0.0f;
+        mem->sy[k] = 0.0f;
+        for (int j = 0; j < NSEG; j++) {
+            mem->x[k][j] = 0.0f;
+            mem->y[k][j] = 0.0f;
+            mem->age[k][j] = INFINITY;
+        }
+    }
+}
+
+void catchme_safety_update(const catchme_safety_config_t *cfg, catchme_safety_memory_t *mem,
+                           const float free[NSEG], float yaw, float shift_x, float shift_y, float elapsed)
+{
+    int nk = frames_of(cfg);
+    float f[NSEG];
+    float dx = finitef_(shift_x) ? clampf_(shift_x, -1.0f, 1.0f) : 0.0f;
+    float dy = finitef_(shift_y) ? clampf_(shift_y, -1.0f, 1.0f) : 0.0f;
+    float el = (finitef_(elapsed) && elapsed > 0.0f) ? elapsed : 0.0f;
+    int slot = 0;
+    float slot_age = -INFINITY;
+    if (!finitef_(yaw)) yaw = 0.0f;
+    for (int k = 0; k < nk; k++) {
+        float youngest = INFINITY;
+        mem->sx[k] += dx;
+        mem->sy[k] += dy;
+        for (int j = 0; j < NSEG; j++) {
+            float a = mem->age[k][j] + el;
+            if (a > cfg->memory_time) a = INFINITY;
+            mem->age[k][j] = a;
+            if (a < youngest) youngest = a;
+        }
+        if (youngest > slot_age) { /* the oldest frame's slot; the first empty one */
+            slot_age = youngest;
+            slot = k;
+        }
+    }
+    clean_free(cfg, free, f);
+    mem->sx[slot] = 0.0f;
+    mem->sy[slot] = 0.0f;
+    for (int j = 0; j < NSEG; j++) {
+        if (finitef_(f[j])) {
+            float ang = cfg->seg_angle[j] + yaw;
+            mem->x[slot][j] = f[j] * cosf(ang);
+            mem->y[slot][j] = f[j] * sinf(ang);
+            mem->age[slot][j] = 0.0f;
+        } else {
+            mem->x[slot][j] = 0.0f;
+            mem->y[slot][j] = 0.0f;
+            mem->age[slot][j] = INFINITY;
+        }
+    }
+}
+
+/* u -= max(0, u.n - b) n */
+static void project(float u[2], float nx, float ny, float b)
+{
+    float e = u[0] * nx + u[1] * ny - b;
+    if (e > 0.0f) {
+        u[0] -= e * nx;
+        u[1] -= e * ny;
+    }
+}
+
+static void shrink(const float u[2], float nx, float ny, float b, float *scale)
+{
+    float a = u[0] * nx + u[1] * ny;
+    if (a > b + CATCHME_SAFETY_TOLERANCE) { /* a projection leaves u on a bound up to rounding */
+        float s = (b + CATCHME_SAFETY_TOLERANCE) / a;
+        if (s < *scale) *scale = s;
+    }
+}
+
+/* One pass over the constraints in mpc.safety.constraints' order: this
+ * frame's points, virtual points, memory (slot by slot). mode 0 projects,
+ * mode 1 computes the final scale. */
+static void pass(const catchme_safety_config_t *cfg, const catchme_safety_memory_t *mem, const float f[NSEG],
+                 const uint8_t covered[NSEG], float cy, float sy, int mode, float u[2], float *scale)
+{
+    int nk = frames_of(cfg);
+    for (int j = 0; j < NSEG; j++) {
+        if (!finitef_(f[j])) continue;
+        float nx = cosf(cfg->seg_angle[j]), ny = sinf(cfg->seg_angle[j]), b = allowed_speed(cfg, f[j]);
+        if (mode == 0) project(u, nx, ny, b); else shrink(u, nx, ny, b, scale);
+    }
+    for (int j = 0; j < NSEG; j++) {
+        if (finitef_(f[j]) || covered[j]) continue;
+        float nx = cosf(cfg->seg_angle[j]), ny = sinf(cfg->seg_angle[j]), b = allowed_speed(cfg, cfg->blind_free);
+        if (mode == 0) project(u, nx, ny, b); else shrink(u, nx, ny, b, scale);
+    }
+    for (int k = 0; k < nk; k++)
+        for (int j = 0; j < NSEG; j++) {
+            float mx = mem->x[k][j] - mem->sx[k], my = mem->y[k][j] - mem->sy[k];
+            float bx = cy * mx + sy * my, by = -sy * mx + cy * my;
+            float a, d, nx, ny;
+            int seg;
+            if (!finitef_(mem->age[k][j])) continue;
+            a = atan2f(by, bx);
+            if (a < 0.0f) a += TWO_PI;
+            seg = (int)floorf(a / (TWO_PI / (float)NSEG)) % NSEG;
+            if (seg < 0) seg += NSEG;
+            if (finitef_(f[seg])) continue; /* seen now: this frame's reading outranks the memory */
+            d = sqrtf(bx * bx + by * by);
+            nx = bx / (d > 1e-9f ? d : 1e-9f);
+            ny = by / (d > 1e-9f ? d : 1e-9f);
+            if (mode == 0) project(u, nx, ny, allowed_speed(cfg, d));
+            else shrink(u, nx, ny, allowed_speed(cfg, d), scale);
+        }
+}
+
+int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_safety_memory_t *mem,
+                           const float free[NSEG], float yaw, const float cmd_in[3], float cmd_out[3])
+{
+    float c[3], f[NSEG], u[2], scale = 1.0f;
+    uint8_t covered[NSEG];
+    float cy, sy, speed, w, r_lim;
+    int nk = frames_of(cfg), sweeps = cfg->sweeps < 1 ? 1 : (cfg->sweeps > 16 ? 16 : cfg->sweeps);
+    int active = 0;
+    for (int i = 0; i < 3; i++) c[i] = finitef_(cmd_in[i]) ? cmd_in[i] : 0.0f;
+    if (!cfg->enabled) {
+        for (int i = 0; i < 3; i++) cmd_out[i] = c[i];
+        return 0;
+    }
+    if (!finitef_(yaw)) yaw = 0.0f;
+    cy = cosf(yaw);
+    sy = sinf(yaw);
+    clean_free(cfg, free, f);
+    for (int j = 0; j < NSEG; j++) covered[j] = 0;
+    for (int k = 0; k < nk; k++)
+        for (int j = 0; j < NSEG; j++) {
+            float mx = mem->x[k][j] - mem->sx[k], my = mem->y[k][j] - mem->sy[k];
+            float bx = cy * mx + sy * my, by = -sy * mx + cy * my, a;
+            int seg;
+            if (!finitef_(mem->age[k][j])) continue;
+            a = atan2f(by, bx);
+            if (a < 0.0f) a += TWO_PI;
+            seg = (int)floorf(a / (TWO_PI / (float)NSEG)) % NSEG;
+            if (seg < 0) seg += NSEG;
+            if (!finitef_(f[seg])) covered[seg] = 1;
+        }
+    u[0] = c[0];
+    u[1] = c[1];
+    for (int s = 0; s < sweeps; s++) pass(cfg, mem, f, covered, cy, sy, 0, u, &scale);
+    pass(cfg, mem, f, covered, cy, sy, 1, u, &scale);
+    u[0] *= scale;
+    u[1] *= scale;
+    speed = sqrtf(u[0] * u[0] + u[1] * u[1]);
+    w = clampf_((speed - cfg->yaw_slow_speed) / (cfg->yaw_fast_speed - cfg->yaw_slow_speed), 0.0f, 1.0f);
+    r_lim = cfg->yaw_rate_max + w * (cfg->yaw_rate_fast - cfg->yaw_rate_max);
+    cmd_out[0] = u[0];
+    cmd_out[1] = u[1];
+    cmd_out[2] = clampf_(c[2], -r_lim, r_lim);
+    for (int i = 0; i < 3; i++) {
+        if (!finitef_(cmd_out[i])) cmd_out[i] = 0.0f; /* never expected: every term above is finite */
+        if (fabsf(cmd_out[i] - c[i]) > 1e-9f) active = 1;
+    }
+    return active;
+}

@@ -1,0 +1,74 @@
+/*
+ * catchme_safety: the MPC's safety layer in C (mpc/safety.py, float32), the
+ * same filter step by step: a braking-law bound on the velocity command
+ * toward every obstacle point seen (this frame's per-segment free distances,
+ * a memory of the last frames for the segments unknown now, a virtual point
+ * for an unknown segment nothing remembered covers), cyclic projection, a
+ * final scaling toward zero, and a speed-scheduled yaw-rate bound.
+ * docs/mpc.md, section "Safety layer".
+ *
+ * No heap, no I/O, bounded loops (at most CATCHME_SAFETY_MAX_FRAMES x 32
+ * remembered points, sweeps <= 16). Every constant is in the config struct,
+ * filled from mpc.safety.SafetySettings.c_constants() (a generator writes
+ * it; tests/test_mpc_safety.py fills it through ctypes): no number in here
+ * is a tuning value.
+ *
+ * Frames: body frame x forward, y left, angles CCW; segment j looks at
+ * seg_angle[j] (rad). free[j]: distance seen in segment j (m); +inf nothing
+ * seen in range, NaN (or -inf) unknown.
+ */
+#ifndef CATCHME_SAFETY_H
+#define CATCHME_SAFETY_H
+
+#include <stdint.h>
+
+#define CATCHME_SAFETY_SEGMENTS 32
+#define CATCHME_SAFETY_MAX_FRAMES 16
+#define CATCHME_SAFETY_TOLERANCE 1e-4f /* m/s, mpc.safety.TOLERANCE */
+
+typedef struct {
+    int32_t enabled;        /* 0: pass the command through */
+    int32_t memory_frames;  /* ring slots in use, 1..CATCHME_SAFETY_MAX_FRAMES */
+    int32_t sweeps;         /* cyclic projection passes, 1..16 */
+    float margin;           /* m kept from every point */
+    float reaction_time;    /* s, latency + braking lag (T of the braking law) */
+    float brake_accel;      /* m/s^2 (a of the braking law) */
+    float range_cap;        /* m, +inf readings count as this */
+    float blind_free;       /* m, virtual point of an uncovered unknown segment */
+    float memory_time;      /* s, older points are forgotten */
+    float yaw_slow_speed;   /* m/s, below: yaw_rate_max */
+    float yaw_fast_speed;   /* m/s, above: yaw_rate_fast */
+    float yaw_rate_max;     /* rad/s */
+    float yaw_rate_fast;    /* rad/s */
+    float seg_angle[CATCHME_SAFETY_SEGMENTS];  /* rad, segment centres */
+    uint8_t blind[CATCHME_SAFETY_SEGMENTS];    /* 1: no sensor looks there */
+} catchme_safety_config_t;
+
+/* Remembered points relative to the drone where they were seen, world axes
+ * (m); per slot the drone's displacement since (m; a point is now x - sx,
+ * y - sy from the drone); age in s, +inf: empty. */
+typedef struct {
+    float x[CATCHME_SAFETY_MAX_FRAMES][CATCHME_SAFETY_SEGMENTS];
+    float y[CATCHME_SAFETY_MAX_FRAMES][CATCHME_SAFETY_SEGMENTS];
+    float sx[CATCHME_SAFETY_MAX_FRAMES];
+    float sy[CATCHME_SAFETY_MAX_FRAMES];
+    float age[CATCHME_SAFETY_MAX_FRAMES][CATCHME_SAFETY_SEGMENTS];
+} catchme_safety_memory_t;
+
+/* Empty the memory. */
+void catchme_safety_reset(catchme_safety_memory_t *mem);
+
+/* Age the memory by elapsed (s), shift it by the drone's displacement (m,
+ * world axes), then store this frame's points (yaw: measured, rad). */
+void catchme_safety_update(const catchme_safety_config_t *cfg, catchme_safety_memory_t *mem,
+                           const float free[CATCHME_SAFETY_SEGMENTS], float yaw,
+                           float shift_x, float shift_y, float elapsed);
+
+/* The safe command (vx, vy m/s body frame; yaw rate rad/s) for cmd_in; the
+ * memory must be updated with this frame first. Returns 1 when the command
+ * was changed, else 0. cmd_out is always finite. */
+int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_safety_memory_t *mem,
+                           const float free[CATCHME_SAFETY_SEGMENTS], float yaw,
+                           const float cmd_in[3], float cmd_out[3]);
+
+#endif

@@ -1,0 +1,364 @@
+"""A safety layer on the final command: never drive into a static obstacle seen.
+
+Whatever the MPC's cost weights (or its fallback) ask for, the velocity
+command toward every obstacle point the drone has seen is bounded by a
+braking law, so that a drone reacting one frame latency late and braking
+with the measured response still stops ``margin`` short of it:
+
+    u . n_i <= v_allow(d_i - margin),   v_allow(s) = a (sqrt(T^2 + 2 s / a) - T)
+
+(the speed whose reaction distance ``v T + v^2 / (2 a)`` is ``s``), for each
+point at distance ``d_i`` in direction ``n_i``; ``T = latency + tau_brake``.
+The points are this frame's per-segment free distances, a short memory of
+the last frames' (re-expressed in the current body frame with the measured
+yaw and shifted by the open-loop velocity estimate, so a wall that left the
+field of view while yawing still counts), and, for a blind segment nothing
+in the memory covers, a virtual point at ``blind_free``. The command is moved into the
+intersection of these half-planes by cyclic projection (motion along a wall
+is left alone), then scaled toward zero until every bound holds: zero is
+always allowed, so the result satisfies every bound whatever came in. At
+speed the yaw rate is bounded, so consecutive frames overlap and the sensors
+keep looking where the drone goes. docs/mpc.md, section "Safety layer".
+
+Pure functions (:func:`update_memory`, :func:`safe_command`) on plain
+arrays, mirrored in float32 C by ``codegen/c/step/catchme_safety.c``;
+:class:`SafetyLayer` keeps the memory for :class:`mpc.policy.MpcPolicy`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from policy.avoidance import BLIND, N_SEGMENTS, SEGMENT_ANGLES, SEGMENT_WIDTH
+
+#: Ring slots the C twin has room for (CATCHME_SAFETY_MAX_FRAMES).
+MAX_FRAMES = 16
+#: m/s by which a bound may be exceeded after the projection (float32 rounding;
+#: without it a command left on a zero bound by the projection scaled to zero).
+TOLERANCE = 1e-4
+
+
+@dataclass(frozen=True)
+class SafetySettings:
+    """Physical parameters of the safety layer (SI units, rad).
+
+    Attributes
+    ----------
+    enabled : bool
+        False passes the command through (for paired measurements only).
+    margin : float
+        0.25 m kept between the drone's centre and an obstacle point: the
+        drone's 0.07 m radius, the ToF's range noise and the drift of the
+        memory's open-loop shift.
+    latency : float
+        0.10 s, the longest frame latency (capture to command) the simulator
+        draws (0.07-0.10 s around the fitted 0.085 s): the drone flies on at
+        its speed for this long before a new command acts.
+    tau_brake : float
+        0.28 s, the linear part of the braking response: with command 0 from
+        speed v the flight model (eval/sim/flight.py, slowest attitude lag
+        0.21 s, least drag 0.07 1/s) stops within ``v tau_brake + v^2 / (2
+        brake_accel)``; measured 0.07, 0.14, 0.30, 0.56, 0.89 m from 0.25,
+        0.5, 1, 1.5, 2 m/s (``tests/test_mpc_safety.py`` checks the bound
+        against the flight model). It equals the MPC's ``tau_v``.
+    brake_accel : float
+        3.0 m/s^2, the quadratic part of that bound (the tilt limit gives
+        g tan 20 deg = 3.57 m/s^2 at most, less drag and the attitude lag).
+    range_cap : float
+        4.0 m: a segment that sees nothing in range counts as free to here
+        (it is remembered as seen, so the memory covers it).
+    blind_free : float
+        1.1 m, the distance of the virtual point of a blind segment nothing
+        in the memory covers: blind means unknown, so the speed toward it is
+        at most v_allow(1.1 m) = 1.39 m/s until it has been seen (1.5 m/s
+        along a sensor's axis, 28 deg from the nearest blind segment, passes).
+    memory_time : float
+        0.75 s: points older than this are forgotten (the memory is not
+        corrected for the open-loop estimate's drift).
+    memory_frames : int
+        12 frames of 32 points kept (a ring: the oldest frame is replaced;
+        at most ``MAX_FRAMES``); with ``memory_time`` 0.75 s at 15 Hz, 11
+        frames are in use (0.75 s lies between frame ages 11/15 and 12/15
+        s, away from float32 ties with the C twin).
+    sweeps : int
+        4 passes of cyclic projection before the final scaling.
+    yaw_slow_speed, yaw_fast_speed : float
+        0.5 and 1.0 m/s: between them the yaw-rate bound falls linearly from
+        ``yaw_rate_max`` to ``yaw_rate_fast`` (speed of the safe command).
+    yaw_rate_max : float
+        200 deg/s, the MPC's own yaw-rate bound.
+    yaw_rate_fast : float
+        90 deg/s: at 15 Hz 6 deg a frame, about one zone, so consecutive
+        frames overlap while the drone is fast (the MPC's 200 deg/s turn
+        13 deg, more than a segment, a frame).
+    """
+
+    enabled: bool = True
+    margin: float = 0.25
+    latency: float = 0.10
+    tau_brake: float = 0.28
+    brake_accel: float = 3.0
+    range_cap: float = 4.0
+    blind_free: float = 1.1
+    memory_time: float = 0.75
+    memory_frames: int = 12
+    sweeps: int = 4
+    yaw_slow_speed: float = 0.5
+    yaw_fast_speed: float = 1.0
+    yaw_rate_max: float = math.radians(200.0)
+    yaw_rate_fast: float = math.radians(90.0)
+
+    def __post_init__(self):
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, float) and not math.isfinite(v):
+                raise ValueError(f"SafetySettings.{f.name}: must be finite, got {v}")
+        for name in ("latency", "margin"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"SafetySettings.{name}: must be >= 0, got {getattr(self, name)}")
+        for name in ("tau_brake", "brake_accel", "range_cap", "blind_free", "memory_time",
+                     "yaw_rate_max", "yaw_rate_fast"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"SafetySettings.{name}: must be positive, got {getattr(self, name)}")
+        if not 1 <= self.memory_frames <= MAX_FRAMES:
+            raise ValueError(f"SafetySettings.memory_frames: 1..{MAX_FRAMES}, got {self.memory_frames}")
+        if not 1 <= self.sweeps <= 16:
+            raise ValueError(f"SafetySettings.sweeps: 1..16, got {self.sweeps}")
+        if not 0 <= self.yaw_slow_speed < self.yaw_fast_speed:
+            raise ValueError("SafetySettings.yaw_slow_speed: must be >= 0 and below yaw_fast_speed")
+
+    @property
+    def reaction_time(self) -> float:
+        """T = latency + tau_brake (s)."""
+        return self.latency + self.tau_brake
+
+    def c_constants(self) -> dict:
+        """The C twin's ``catchme_safety_config_t`` fields, in its order
+        (codegen/c/step/catchme_safety.h): what a generator writes."""
+        return {"enabled": int(self.enabled), "memory_frames": self.memory_frames, "sweeps": self.sweeps,
+                "margin": self.margin, "reaction_time": self.reaction_time, "brake_accel": self.brake_accel,
+                "range_cap": self.range_cap, "blind_free": self.blind_free, "memory_time": self.memory_time,
+                "yaw_slow_speed": self.yaw_slow_speed, "yaw_fast_speed": self.yaw_fast_speed,
+                "yaw_rate_max": self.yaw_rate_max, "yaw_rate_fast": self.yaw_rate_fast,
+                "seg_angle": [float(a) for a in SEGMENT_ANGLES], "blind": [int(b) for b in BLIND]}
+
+
+@dataclass(frozen=True)
+class SafetyMemory:
+    """Obstacle points of the last frames, world-oriented.
+
+    Attributes
+    ----------
+    xy : numpy.ndarray
+        Shape (memory_frames, 32, 2), m: each point relative to the drone
+        where it was seen, in world axes.
+    shift : numpy.ndarray
+        Shape (memory_frames, 2), m: the drone's displacement since that
+        slot's frame (world axes); a point is ``xy - shift`` from the drone now.
+        (Kept apart from ``xy`` so that the float32 twin adds small numbers.)
+    age : numpy.ndarray
+        Shape (memory_frames, 32), s; ``inf`` marks an empty entry.
+    """
+
+    xy: np.ndarray
+    shift: np.ndarray
+    age: np.ndarray
+
+    @classmethod
+    def empty(cls, settings: SafetySettings) -> "SafetyMemory":
+        k = settings.memory_frames
+        return cls(np.zeros((k, N_SEGMENTS, 2)), np.zeros((k, 2)), np.full((k, N_SEGMENTS), np.inf))
+
+    def relative(self) -> np.ndarray:
+        """(memory_frames, 32, 2): each point relative to the drone now, world axes."""
+        return self.xy - self.shift[:, None, :]
+
+
+def allowed_speed(distance, settings: SafetySettings):
+    """The braking law: the largest speed toward a point ``distance`` away (m/s, >= 0)."""
+    s = np.maximum(np.asarray(distance, float) - settings.margin, 0.0)
+    a, t = settings.brake_accel, settings.reaction_time
+    return a * (np.sqrt(t * t + 2.0 * s / a) - t)
+
+
+def _clean_free(free, settings: SafetySettings) -> np.ndarray:
+    """(32,) free distances: NaN unknown, else in [0.01, range_cap] (inf -> range_cap)."""
+    f = np.array(free, dtype=float, copy=True).ravel()
+    if f.size != N_SEGMENTS:
+        return np.full(N_SEGMENTS, np.nan)
+    f = np.where(np.isposinf(f), settings.range_cap, f)
+    f = np.where(np.isnan(f) | np.isneginf(f), np.nan, f)  # -inf is garbage: unknown
+    f = np.where(BLIND, np.nan, f)
+    return np.where(np.isnan(f), np.nan, np.clip(f, 0.01, settings.range_cap))
+
+
+def update_memory(memory: SafetyMemory, free, yaw: float, shift, elapsed: float,
+                  settings: SafetySettings) -> SafetyMemory:
+    """Age and shift the remembered points, then add this frame's.
+
+    Parameters
+    ----------
+    memory : SafetyMemory
+    free : (32,) array_like
+        This frame's free distance per segment (``Perception.free_distance``).
+    yaw : float
+        Measured yaw (rad): this frame's points are rotated into world axes.
+    shift : (2,) array_like
+        The drone's displacement since the last frame in world axes (m): the
+        open-loop velocity estimate times ``elapsed``.
+    elapsed : float
+        Time since the last frame (s).
+    settings : SafetySettings
+
+    Returns
+    -------
+    SafetyMemory
+        A new memory (the input is not modified).
+    """
+    s = settings
+    d = np.array(shift, dtype=float).ravel()[:2]
+    d = np.where(np.isfinite(d), np.clip(d, -1.0, 1.0), 0.0) if d.size == 2 else np.zeros(2)
+    el = float(elapsed) if math.isfinite(elapsed) and elapsed > 0 else 0.0
+    shift = memory.shift + d
+    age = memory.age + el
+    age = np.where(age > s.memory_time, np.inf, age)
+    f = _clean_free(free, s)
+    yaw = float(yaw) if math.isfinite(yaw) else 0.0
+    ang = SEGMENT_ANGLES + yaw
+    new = np.stack([f * np.cos(ang), f * np.sin(ang)], axis=1)
+    slot = int(np.argmax(age.min(axis=1)))  # the oldest frame's slot (an empty one first: inf)
+    ok = np.isfinite(f)
+    xy = memory.xy.copy()
+    xy[slot] = np.where(ok[:, None], new, 0.0)
+    shift[slot] = 0.0
+    age[slot] = np.where(ok, 0.0, np.inf)
+    return SafetyMemory(xy, shift, age)
+
+
+def constraints(free, memory: SafetyMemory, yaw: float, settings: SafetySettings):
+    """The half-planes ``u . n <= b`` on the body-frame velocity command.
+
+    A segment seen in this frame is bounded by this frame's point (the
+    current reading outranks the memory: a person who walked away, or the
+    memory's drift). A segment unknown now (blind, or no valid reading) is
+    bounded by the remembered points that fall in it, or, when there are
+    none, by a virtual point at ``blind_free`` (a wall reaching into a blind
+    wedge also shows in the seen segments beside it, which bound the motion
+    toward the wedge by themselves). Order (the C mirrors it): this
+    frame's points by segment, the virtual points by segment, then the
+    memory slot by slot, segment by segment.
+
+    Returns
+    -------
+    n : numpy.ndarray, shape (K, 2)
+        Unit normals toward the points (body frame).
+    b : numpy.ndarray, shape (K,)
+        Allowed speed toward each (m/s, >= 0).
+    """
+    s = settings
+    f = _clean_free(free, s)
+    seen = np.isfinite(f)
+    yaw = float(yaw) if math.isfinite(yaw) else 0.0
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    rel = memory.relative()
+    mx, my = rel[..., 0], rel[..., 1]
+    bx, by = cy * mx + sy * my, -sy * mx + cy * my  # world axes -> body
+    mem_seg = np.floor(np.mod(np.arctan2(by, bx), 2 * np.pi) / SEGMENT_WIDTH).astype(int) % N_SEGMENTS
+    use = np.isfinite(memory.age) & ~seen[mem_seg]
+    covered = np.zeros(N_SEGMENTS, bool)
+    covered[mem_seg[use]] = True
+    virt = np.full(N_SEGMENTS, np.nan)
+    for j in range(N_SEGMENTS):
+        if seen[j] or covered[j]:
+            continue
+        virt[j] = s.blind_free
+    has_v = np.isfinite(virt)
+    ang = np.concatenate([SEGMENT_ANGLES[seen], SEGMENT_ANGLES[has_v]])
+    n = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    d = np.concatenate([f[seen], virt[has_v]])
+    dm = np.hypot(bx, by)[use]
+    nm = np.stack([bx[use], by[use]], axis=1) / np.maximum(dm, 1e-9)[:, None]
+    return np.concatenate([n, nm]), allowed_speed(np.concatenate([d, dm]), s)
+
+
+def safe_command(cmd, free, memory: SafetyMemory, yaw: float, settings: SafetySettings):
+    """The command made safe: every bound of :func:`constraints` holds.
+
+    Parameters
+    ----------
+    cmd : (3,) array_like
+        Proposed body-frame (vx, vy, yaw_rate); non-finite entries count as 0.
+    free : (32,) array_like
+        This frame's free distance per segment (m; inf nothing seen, NaN blind).
+    memory : SafetyMemory
+        Already updated with this frame (:func:`update_memory`).
+    yaw : float
+        Measured yaw (rad).
+    settings : SafetySettings
+
+    Returns
+    -------
+    cmd : numpy.ndarray, shape (3,)
+        The safe command, finite; every bound holds to ``TOLERANCE``.
+    active : bool
+        Whether the layer changed the command.
+    """
+    c = np.array(cmd, dtype=float).ravel()
+    c = np.where(np.isfinite(c), c, 0.0) if c.size == 3 else np.zeros(3)
+    if not settings.enabled:
+        return c, False
+    n, b = constraints(free, memory, yaw, settings)
+    u = c[:2].copy()
+    for _ in range(settings.sweeps):  # cyclic projection onto each violated half-plane
+        for i in range(len(b)):
+            e = u[0] * n[i, 0] + u[1] * n[i, 1] - b[i]
+            if e > 0.0:
+                u = u - e * n[i]
+    scale = 1.0  # then shrink toward zero, which satisfies every bound
+    for i in range(len(b)):  # (to TOLERANCE: a projection leaves u on a bound up to rounding)
+        a = u[0] * n[i, 0] + u[1] * n[i, 1]
+        if a > b[i] + TOLERANCE:  # (b + tol) / a: continuous where a crosses b + tol
+            scale = min(scale, (b[i] + TOLERANCE) / a)
+    u = u * scale
+    s = settings
+    speed = math.hypot(u[0], u[1])
+    w = min(max((speed - s.yaw_slow_speed) / (s.yaw_fast_speed - s.yaw_slow_speed), 0.0), 1.0)
+    r_lim = s.yaw_rate_max + w * (s.yaw_rate_fast - s.yaw_rate_max)
+    r = min(max(c[2], -r_lim), r_lim)
+    out = np.array([u[0], u[1], r])
+    return out, bool(np.any(np.abs(out - c) > 1e-9))
+
+
+class SafetyLayer:
+    """The layer with its memory, for a policy: one :meth:`filter` call a frame.
+
+    Parameters
+    ----------
+    settings : SafetySettings, optional
+    """
+
+    def __init__(self, settings: SafetySettings | None = None):
+        self.settings = settings or SafetySettings()
+        self.reset()
+
+    def reset(self) -> None:
+        self.memory = SafetyMemory.empty(self.settings)
+        self.active = False
+        self.activations = 0
+
+    def filter(self, cmd, free, yaw: float, v_world, elapsed: float):
+        """Remember this frame, then return the safe command (numpy (3,)).
+
+        ``v_world`` is the open-loop world velocity estimate (m/s) the drone
+        flew at since the last frame, ``elapsed`` that time (s).
+        """
+        v = np.array(v_world, dtype=float).ravel()[:2]
+        el = float(elapsed) if math.isfinite(elapsed) and elapsed > 0 else 0.0
+        with np.errstate(invalid="ignore", over="ignore"):  # non-finite shifts count as 0 (update_memory)
+            shift = v * el if v.size == 2 else np.zeros(2)
+        self.memory = update_memory(self.memory, free, yaw, shift, el, self.settings)
+        out, self.active = safe_command(cmd, free, self.memory, yaw, self.settings)
+        self.activations += int(self.active)
+        return out

@@ -1,0 +1,338 @@
+"""The MPC's safety layer (mpc/safety.py; issue 13 item 1): the braking law,
+the memory, garbage in, the C twin, and the layer in the MPC's closed loop."""
+from __future__ import annotations
+
+import ctypes
+import math
+import re
+import shutil
+import subprocess
+import tomllib
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mpc.safety import (MAX_FRAMES, TOLERANCE, SafetyLayer, SafetyMemory, SafetySettings, allowed_speed, constraints,
+                        safe_command, update_memory)
+from policy.avoidance import BLIND, N_SEGMENTS, SEGMENT_ANGLES
+
+ROOT = Path(__file__).resolve().parent.parent
+S = SafetySettings()
+DT = 1.0 / 15.0
+
+
+def _wall_ahead(d: float, yaw_off: float = 0.0) -> np.ndarray:
+    """Free distances of a flat wall at perpendicular distance d, its normal at
+    body angle ``yaw_off``: d / cos(angle off the normal) on the seen segments
+    facing it, nothing in range elsewhere, NaN on the blind ones."""
+    off = np.angle(np.exp(1j * (SEGMENT_ANGLES - yaw_off)))
+    with np.errstate(divide="ignore"):
+        f = np.where(np.abs(off) < math.radians(80), d / np.cos(off), np.inf)
+    f = np.where(f > S.range_cap, np.inf, f)
+    return np.where(BLIND, np.nan, f)
+
+
+def _filtered(cmd, free, yaw=0.0, settings=S, memory=None):
+    mem = update_memory(memory or SafetyMemory.empty(settings), free, yaw, (0.0, 0.0), DT, settings)
+    return safe_command(cmd, free, mem, yaw, settings)
+
+
+# ------------------------------------------------------------------ braking law
+
+
+@pytest.mark.parametrize("d", [0.2, 0.3, 0.5, 0.8, 1.2, 2.0])
+@pytest.mark.parametrize("angle_deg", [0.0, 10.0, -15.0])
+def test_speed_toward_a_wall_is_bounded_by_the_braking_law(d, angle_deg):
+    free = _wall_ahead(d)
+    a = math.radians(angle_deg)
+    out, _ = _filtered([1.5 * math.cos(a), 1.5 * math.sin(a), 0.0], free)
+    # toward every point of the wall (its seen segments) at most v_allow of that point
+    seen = np.isfinite(free)
+    along = out[0] * np.cos(SEGMENT_ANGLES[seen]) + out[1] * np.sin(SEGMENT_ANGLES[seen])
+    assert np.all(along <= allowed_speed(free[seen], S) + TOLERANCE)
+    # and so straight at it, to within the half segment between its normal and the nearest point's
+    assert out[0] * math.cos(math.pi / N_SEGMENTS) <= allowed_speed(d / math.cos(math.pi / N_SEGMENTS), S) + 1e-9
+    if d <= S.margin:
+        assert out[0] <= 1e-9
+
+
+@pytest.mark.parametrize("v", [0.25, 0.5, 1.0, 1.5])
+@pytest.mark.parametrize("tau_att,drag", [(0.11, 0.2), (0.21, 0.07), (0.21, 0.2)])
+def test_braking_law_covers_the_flight_model(v, tau_att, drag):
+    """From speed v, one frame latency at that speed, then command 0: the
+    flight model (slowest attitude lag and least drag the simulator draws)
+    stops within v T + v^2 / (2 a), so v_allow(d) brakes in time."""
+    from eval.sim import flight as fm
+
+    p = replace(fm.FlightParams(), tau_att=tau_att, drag=drag)
+    s = fm.initial_state(0.0, 0.0, 1.0)
+    for _ in range(400):
+        s = fm.step(s, p, (v, 0.0, 0.0), True)
+    x0 = s.x
+    for _ in range(int(round(S.latency / p.dt))):
+        s = fm.step(s, p, (v, 0.0, 0.0), True)
+    far = s.x
+    for _ in range(300):
+        s = fm.step(s, p, (0.0, 0.0, 0.0), True)
+        far = max(far, s.x)
+    bound = v * S.reaction_time + v * v / (2 * S.brake_accel)
+    assert far - x0 <= bound
+    assert allowed_speed(bound + S.margin, S) == pytest.approx(v)
+
+
+@pytest.mark.parametrize("d,v", [(1.0, 1.0), (1.0, -1.0), (0.8, 1.2), (1.5, -1.5)])
+def test_motion_along_a_wall_is_left_alone(d, v):
+    """(Faster than 1.39 m/s toward a blind wedge its cap applies, wall or no wall.)"""
+    out, active = _filtered([0.0, v, 0.0], _wall_ahead(d))
+    np.testing.assert_allclose(out, [0.0, v, 0.0], atol=1e-12)
+    assert not active
+
+
+@pytest.mark.parametrize("cmd", [[-1.5, 0.0, 0.0], [-1.0, 0.7, 0.5], [0.0, 0.0, 0.0]])
+def test_motion_away_from_a_wall_is_left_alone(cmd):
+    out, active = _filtered(cmd, _wall_ahead(0.3))
+    np.testing.assert_allclose(out, cmd, atol=1e-12)
+    assert not active
+
+
+@pytest.mark.parametrize("speed,limit_deg", [(0.0, 200.0), (0.5, 200.0), (0.75, 145.0), (1.0, 90.0), (1.4, 90.0)])
+def test_yaw_rate_bound_falls_with_speed(speed, limit_deg):
+    free = np.where(BLIND, np.nan, np.inf)
+    out, _ = _filtered([0.0, speed, 10.0], free)
+    assert out[2] == pytest.approx(math.radians(limit_deg))
+    out, _ = _filtered([0.0, speed, -10.0], free)
+    assert out[2] == pytest.approx(-math.radians(limit_deg))
+
+
+def test_a_blind_direction_is_capped_until_seen():
+    free = np.where(BLIND, np.nan, np.inf)
+    a = SEGMENT_ANGLES[3]  # a blind segment's centre
+    out, active = _filtered([1.5 * math.cos(a), 1.5 * math.sin(a), 0.0], free)
+    assert active and out[0] * math.cos(a) + out[1] * math.sin(a) <= allowed_speed(S.blind_free, S) + 1e-9
+    assert math.hypot(out[0], out[1]) < 1.4
+
+
+# ----------------------------------------------------------------------- memory
+
+
+def test_a_wall_that_yaws_out_of_view_is_remembered():
+    """Wall 0.6 m ahead; the drone turns 45 deg so the wall's direction falls
+    into a blind wedge: flying at it is still bounded by the remembered wall,
+    not only by the blind cap."""
+    mem = update_memory(SafetyMemory.empty(S), _wall_ahead(0.6), 0.0, (0.0, 0.0), DT, S)
+    yaw = math.radians(45.0)
+    now = np.where(BLIND, np.nan, np.inf)  # nothing in range seen now
+    mem = update_memory(mem, now, yaw, (0.0, 0.0), DT, S)
+    at_wall = -yaw  # world direction 0 in the new body frame
+    cmd = [1.5 * math.cos(at_wall), 1.5 * math.sin(at_wall), 0.0]
+    out, _ = safe_command(cmd, now, mem, yaw, S)
+    toward = out[0] * math.cos(at_wall) + out[1] * math.sin(at_wall)
+    half = math.cos(math.pi / N_SEGMENTS)  # the nearest remembered point is half a segment off
+    assert toward * half <= allowed_speed(0.6 / half, S) + 1e-9 < allowed_speed(S.blind_free, S)
+    fresh, _ = safe_command(cmd, now, update_memory(SafetyMemory.empty(S), now, yaw, (0, 0), DT, S), yaw, S)
+    assert fresh[0] * math.cos(at_wall) + fresh[1] * math.sin(at_wall) > allowed_speed(0.6, S) + 0.3
+
+
+def test_memory_shifts_with_the_drone_and_forgets():
+    mem = update_memory(SafetyMemory.empty(S), _wall_ahead(1.0), 0.0, (0.0, 0.0), DT, S)
+    mem = update_memory(mem, np.where(BLIND, np.nan, np.inf), 0.0, (0.3, 0.0), DT, S)
+    seg0 = np.isfinite(mem.age) & (mem.age > 0)
+    k, j = np.argwhere(seg0)[0]
+    assert mem.relative()[k, 0, 0] == pytest.approx(1.0 - 0.3)  # segment 0 of the wall, 0.7 m ahead now
+    for _ in range(int(S.memory_time / DT) + 1):
+        mem = update_memory(mem, np.full(N_SEGMENTS, np.nan), 0.0, (0.0, 0.0), DT, S)
+    assert not np.isfinite(mem.age).any()
+
+
+def test_the_current_reading_outranks_the_memory():
+    """A person 0.5 m ahead who walked away: this frame sees the front free,
+    so the remembered points in the seen segments do not bound the command."""
+    mem = update_memory(SafetyMemory.empty(S), _wall_ahead(0.5), 0.0, (0.0, 0.0), DT, S)
+    clear = np.where(BLIND, np.nan, np.inf)
+    mem = update_memory(mem, clear, 0.0, (0.0, 0.0), DT, S)
+    out, active = safe_command([1.2, 0.0, 0.0], clear, mem, 0.0, S)
+    assert not active and out[0] == pytest.approx(1.2)
+
+
+# ---------------------------------------------------------------- garbage in
+
+
+@pytest.mark.parametrize("free", [
+    np.full(32, np.nan), np.full(32, np.inf), np.full(32, -np.inf), np.full(32, -1.0), np.zeros(32),
+    np.full(31, 1.0), np.array([]), np.full(32, 1e300), None,
+    np.where(np.arange(32) % 3 == 0, np.nan, np.where(np.arange(32) % 3 == 1, -np.inf, 0.3)),
+])
+@pytest.mark.parametrize("cmd", [[1.5, -1.5, 3.0], [np.nan, np.inf, -np.inf], [0.0, 0.0, 0.0]])
+def test_garbage_never_gives_a_non_finite_command(free, cmd):
+    layer = SafetyLayer()
+    for yaw, v, el in [(0.0, (1.0, 0.0), DT), (np.nan, (np.nan, np.inf), np.nan), (1e6, (1e9, -1e9), -1.0)]:
+        out = layer.filter(cmd, free, yaw, v, el)
+        assert out.shape == (3,) and np.all(np.isfinite(out))
+        assert math.hypot(out[0], out[1]) <= math.hypot(1.5, 1.5) + 1e-9
+        assert abs(out[2]) <= S.yaw_rate_max + 1e-12
+
+
+@pytest.mark.parametrize("field,value,match", [
+    ("margin", -0.1, "margin: must be >= 0"), ("brake_accel", 0.0, "brake_accel: must be positive"),
+    ("memory_frames", MAX_FRAMES + 1, "memory_frames: 1..16"), ("sweeps", 0, "sweeps: 1..16"),
+    ("latency", math.nan, "latency: must be finite"), ("yaw_fast_speed", 0.5, "yaw_slow_speed"),
+])
+def test_settings_are_checked(field, value, match):
+    with pytest.raises(ValueError, match=match):
+        SafetySettings(**{field: value})
+
+
+def test_every_bound_holds_on_random_inputs():
+    """Whatever the command, memory and readings: the output meets every
+    half-plane (the final scaling), and it never goes faster than asked."""
+    rng = np.random.default_rng(5)
+    layer = SafetyLayer()
+    for _ in range(300):
+        free = np.where(rng.random(32) < 0.2, np.inf, rng.uniform(0.0, 4.5, 32))
+        yaw = rng.uniform(-4, 4)
+        cmd = rng.uniform(-1.5, 1.5, 3) * [1, 1, 3.5]
+        out = layer.filter(cmd, free, yaw, rng.uniform(-1.5, 1.5, 2), DT)
+        n, b = constraints(free, layer.memory, yaw, S)
+        assert np.all(n @ out[:2] <= b + TOLERANCE + 1e-12)
+        assert math.hypot(out[0], out[1]) <= math.hypot(cmd[0], cmd[1]) + 1e-9
+
+
+# ------------------------------------------------------------------ the C twin
+
+
+class _Cfg(ctypes.Structure):
+    _fields_ = [("enabled", ctypes.c_int32), ("memory_frames", ctypes.c_int32), ("sweeps", ctypes.c_int32),
+                *[(k, ctypes.c_float) for k in ("margin", "reaction_time", "brake_accel", "range_cap",
+                                                 "blind_free", "memory_time", "yaw_slow_speed",
+                                                 "yaw_fast_speed", "yaw_rate_max", "yaw_rate_fast")],
+                ("seg_angle", ctypes.c_float * 32), ("blind", ctypes.c_uint8 * 32)]
+
+
+class _Mem(ctypes.Structure):
+    _fields_ = [("x", (ctypes.c_float * 32) * MAX_FRAMES), ("y", (ctypes.c_float * 32) * MAX_FRAMES),
+                ("sx", ctypes.c_float * MAX_FRAMES), ("sy", ctypes.c_float * MAX_FRAMES),
+                ("age", (ctypes.c_float * 32) * MAX_FRAMES)]
+
+
+F32 = ctypes.POINTER(ctypes.c_float)
+CFLAGS = ["-O2", "-std=gnu11", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion", "-Wmissing-prototypes",
+          "-Wmissing-declarations", "-fno-math-errno"]
+
+
+@pytest.fixture(scope="module")
+def clib(tmp_path_factory):
+    if shutil.which("gcc") is None:
+        pytest.skip("no gcc")
+    src = ROOT / "codegen" / "c" / "step" / "catchme_safety.c"
+    so = tmp_path_factory.mktemp("safety") / "libsafety.so"
+    subprocess.run(["gcc", *CFLAGS, "-shared", "-fPIC", str(src), "-o", str(so), "-lm"], check=True)
+    lib = ctypes.CDLL(str(so))
+    lib.catchme_safety_update.argtypes = [ctypes.POINTER(_Cfg), ctypes.POINTER(_Mem), F32] + [ctypes.c_float] * 4
+    lib.catchme_safety_command.argtypes = [ctypes.POINTER(_Cfg), ctypes.POINTER(_Mem), F32, ctypes.c_float,
+                                           F32, F32]
+    return lib
+
+
+def _cfg(settings: SafetySettings) -> _Cfg:
+    c = settings.c_constants()
+    cfg = _Cfg()
+    for k, v in c.items():
+        if isinstance(v, list):
+            getattr(cfg, k)[:] = v
+        else:
+            setattr(cfg, k, v)
+    return cfg
+
+
+def _f32(a) -> ctypes.Array:
+    return (ctypes.c_float * len(a))(*np.asarray(a, np.float32).tolist())
+
+
+def _run_both(lib, steps, settings=S):
+    """Feed (free, yaw, v_world, elapsed, cmd) steps to the Python layer and the
+    C twin; the largest difference of their commands and memories."""
+    layer, cfg, mem = SafetyLayer(settings), _cfg(settings), _Mem()
+    lib.catchme_safety_reset(ctypes.byref(mem))
+    worst = 0.0
+    for free, yaw, v, el, cmd in steps:
+        # the C takes float32: give the Python the same rounded inputs
+        free32 = np.asarray(free, np.float32).astype(float)
+        yaw32, el32 = float(np.float32(yaw)), float(np.float32(el))
+        v32 = np.asarray(v, np.float32).astype(float)
+        cmd32 = np.asarray(cmd, np.float32).astype(float)
+        py = layer.filter(cmd32, free32, yaw32, v32, el32)
+        shift = (v32 * el32).astype(np.float32)
+        lib.catchme_safety_update(ctypes.byref(cfg), ctypes.byref(mem), _f32(free32), yaw32,
+                                  float(shift[0]), float(shift[1]), el32)
+        out = (ctypes.c_float * 3)()
+        lib.catchme_safety_command(ctypes.byref(cfg), ctypes.byref(mem), _f32(free32), yaw32, _f32(cmd32), out)
+        worst = max(worst, float(np.max(np.abs(np.array(out[:]) - py))))
+        k = settings.memory_frames
+        age = np.array(mem.age)[:k]
+        assert np.array_equal(np.isfinite(age), np.isfinite(layer.memory.age))
+        live = np.isfinite(age)
+        rel = layer.memory.relative()
+        for i, (name, sh) in enumerate((("x", "sx"), ("y", "sy"))):
+            c_rel = np.array(getattr(mem, name))[:k] - np.array(getattr(mem, sh))[:k, None]
+            worst = max(worst, float(np.max(np.abs(c_rel[live] - rel[..., i][live]), initial=0.0)))
+    return worst
+
+
+def test_c_twin_equals_the_python_on_random_inputs(clib):
+    rng = np.random.default_rng(11)
+    steps, yaw = [], 0.0
+    for _ in range(400):
+        free = rng.uniform(0.0, 4.5, 32)
+        free[rng.random(32) < 0.15] = np.inf
+        free[rng.random(32) < 0.05] = np.nan
+        yaw += rng.uniform(-0.25, 0.25)
+        steps.append((free, yaw, rng.uniform(-1.5, 1.5, 2), DT * rng.uniform(0.8, 1.2),
+                      rng.uniform(-1.5, 1.5, 3) * [1, 1, 3.5]))
+    assert _run_both(clib, steps) < 1e-5
+
+
+def test_c_twin_tolerance_is_the_python_one():
+    h = (ROOT / "codegen" / "c" / "step" / "catchme_safety.h").read_text()
+    tol = re.search(r"#define CATCHME_SAFETY_TOLERANCE ([0-9.e+-]+)f", h)
+    assert tol and float(tol.group(1)) == TOLERANCE
+    assert f"#define CATCHME_SAFETY_MAX_FRAMES {MAX_FRAMES}" in h
+
+
+def test_c_twin_garbage_and_disabled(clib):
+    g = [np.nan, np.inf, -np.inf, -3.0, 0.0, 1e30]
+    steps = [(np.resize(np.roll(g, k), 32), yaw, v, e, [np.nan, 1.0, -np.inf])
+             for k, (yaw, v, e) in enumerate([(0.0, (0.5, 0.2), DT), (np.nan, (np.nan, 1e9), np.nan),
+                                              (3.0, (np.inf, 0.0), -1.0), (-3.0, (0.0, 0.0), 0.0)])]
+    assert _run_both(clib, steps) < 1e-5
+    assert _run_both(clib, steps, replace(S, enabled=False)) < 1e-5
+    # a yaw far from [-pi, pi) (float32 resolves it to 1e-3 rad there): finite, bounded
+    cfg, mem, out = _cfg(S), _Mem(), (ctypes.c_float * 3)()
+    clib.catchme_safety_reset(ctypes.byref(mem))
+    for yaw in (1e4, -1e7, 3e38):
+        clib.catchme_safety_update(ctypes.byref(cfg), ctypes.byref(mem), _f32(np.full(32, 0.3)), yaw, 0.0, 0.0, DT)
+        clib.catchme_safety_command(ctypes.byref(cfg), ctypes.byref(mem), _f32(np.full(32, 0.3)), yaw,
+                                    _f32([1.5, 1.5, 9.0]), out)
+        assert np.all(np.isfinite(out[:])) and abs(out[2]) <= S.yaw_rate_max + 1e-6
+
+
+# -------------------------------------------------------------- the rooms
+
+
+@pytest.mark.parametrize("room", ["l-room", "pillars", "dead-end", "doorway"])
+def test_walls_rooms_leading_chaser_is_the_calibrated_chaser(room):
+    """The leading chaser's reaction, lunge and standoff are written out in the
+    rooms (calibration.apply covers the shipped ``chase`` only): they must be
+    the calibrated chaser's."""
+    from eval.calibration import values
+    from eval.sim import load
+
+    cal = values()
+    lead = [p for p in load(room).people if p.behaviour.endswith("LeadChaser")]
+    assert len(lead) == 1
+    assert lead[0].params.reaction == cal["chaser_reaction"]
+    assert lead[0].options["commit_distance"] == cal["chaser_commit_distance"]
+    assert lead[0].options["standoff"] == cal["chaser_standoff"]
+    data = tomllib.loads((ROOT / "eval" / "scenarios" / f"{room}.toml").read_text())
+    assert [p["behaviour"] for p in data["people"]] == ["chase", "eval.sim.lead:LeadChaser", "approach"]
