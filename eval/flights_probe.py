@@ -26,7 +26,6 @@ import re
 import sys
 from pathlib import Path
 
-import numpy as np
 
 #: Measured per-row range factor of the VL53L5CX (reading / perpendicular-depth
 #: model, normalised to rows 3-4 of the same column and frame; row 0 top), on
@@ -83,6 +82,8 @@ class _FramePolicy:
     """A policy that sees frames multiplied by a per-row factor (a controlled sensor change)."""
 
     def __init__(self, inner, factor):
+        import numpy as np
+
         self.inner = inner
         self.factor = np.asarray(factor, float)[None, :, None]
 
@@ -90,7 +91,7 @@ class _FramePolicy:
         self.inner.reset()
 
     def step(self, frames, yaw, t):
-        return self.inner.step(np.asarray(frames) * self.factor, yaw, t)
+        return self.inner.step(self.factor * frames, yaw, t)  # frames: the runner's ndarray
 
     def diagnostics(self):
         return self.inner.diagnostics()
@@ -101,6 +102,8 @@ def _rel(angle, walk):
 
 
 def _walk(helmet, t):
+    import numpy as np
+
     hx = np.interp([t - 0.5, t], helmet[:, 0], helmet[:, 1])
     hy = np.interp([t - 0.5, t], helmet[:, 0], helmet[:, 2])
     return math.atan2(hy[1] - hy[0], hx[1] - hx[0])
@@ -109,6 +112,8 @@ def _walk(helmet, t):
 def recorded_first(run, move=0.3):
     """The recorded drone's direction (deg, relative to the walk) when first
     ``move`` m from its hover point after the reaction - 0.5 s; None if never."""
+    import numpy as np
+
     from eval import flight_replay as fr
     rec = fr.recorded_metrics(run)
     if rec["reaction_time"] is None:
@@ -124,6 +129,8 @@ def recorded_first(run, move=0.3):
 
 def first_escape(traj, run) -> dict | None:
     """The simulated drone's first escape command and the decision behind it."""
+    import numpy as np
+
     moving = [i for i, c in enumerate(traj.commands) if np.isfinite(c[0]) and math.hypot(c[0], c[1]) > 0]
     if not moving:
         return None
@@ -166,6 +173,8 @@ class _DiagPolicy:
 
 def probe(changes, seeds, root=None, folder=None, runs=None) -> dict:
     """Fly every avoidance run (or ``runs``) under each change and seed; see the module docstring."""
+    import numpy as np
+
     import tempfile
 
     from eval import flight_replay as fr
@@ -220,6 +229,8 @@ def row_bias_measured(root=None) -> dict:
     matrix-tof Approach recordings (flat panel, sensor 0.35-0.8 m from it,
     within 10 deg of head-on): per row the median of reading / depth model,
     each normalised to rows 3-4 of the same column and frame."""
+    import numpy as np
+
     from eval import recordings_check as rc
     from eval.recordings_runs import default_roles
     from policy.recordings import data_root
