@@ -240,7 +240,7 @@ def people_digest(sc, seed, steps=600):
 @pytest.mark.parametrize("name, calibrated, digest", [
     ("open-space", False, "32b5da1fea6da1dc"),
     ("open-space", True, "0215a862e45f9e15"),
-    ("maze", False, "dc7a72cf2adc6bc2"),
+    ("maze", False, "d79bab1d68aaf7c8"),  # the maze at the log's scale (1cdbe0f)
     ("cage", False, "5abd828d9be5911c"),
     ("cage", True, "e72570b7623df3c9"),
     # avoid-* and focus fitted to the thesis's flights (issue 12: approach profile;

@@ -120,11 +120,12 @@ def test_chaser_goes_around_maze_walls():
 def test_planner_shortest_path_around_wall():
     sc = load("maze")
     g = GridPlanner(sc.world, clearance=0.26)
-    f = g.field((0.6, 3.0))
-    i, j = g.index((5.4, 3.0))
-    # Around the inner square through the outer ring: at least 2 * (2.4 + 4.8) / 2 m.
-    assert 7.0 < f[i, j] < 9.0
-    assert not g.free[g.index((1.2, 3.0))]
+    f = g.field(sc.start)  # west outer corridor (0.69, 3.45); the maze of 1cdbe0f
+    i, j = g.index((6.21, 3.45))  # east outer corridor, the chaser's start
+    # Around the inner square through the outer ring: more than the straight 5.52 m and
+    # its corner cuts, at most the ring's centre line 2.76 + 5.52 + 2.76 m.
+    assert 8.5 < f[i, j] <= 11.04
+    assert not g.free[g.index((1.38, 3.45))]
 
 
 def test_start_yaw_drawn_per_run():
