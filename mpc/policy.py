@@ -1,5 +1,6 @@
-"""``MpcPolicy``: the heuristic's perception, then one QP per frame that plans
-planar velocity and yaw rate together (same interface as HeuristicPolicy)."""
+"""``MpcPolicy``: the heuristic's perception (as flown by default), then one QP
+per frame that plans planar velocity and yaw rate together (same interface as
+HeuristicPolicy)."""
 from __future__ import annotations
 
 import math
@@ -9,9 +10,10 @@ import numpy as np
 from mpc.model import NU
 from mpc.escape import escape_weights, segment_closing, ttc_threat
 from mpc.packing import pack, wrap
+from mpc.safety import SafetyLayer
 from mpc.settings import MpcSettings
 from mpc.solver import OsqpSolver, SolveResult
-from policy import avoidance as av
+from policy.decision import Decider, Decision
 from policy.frames import SENSOR_ANGLES
 from policy.inputs import InputGuard
 from policy.perception import Perceiver
@@ -19,6 +21,7 @@ from policy.settings import HeuristicSettings
 from policy.types import Command, Perception, State
 
 VARIANTS = ("full", "avoid", "focus")
+PERCEPTIONS = ("as_flown", "as_written")
 
 
 class MpcPolicy:
@@ -35,8 +38,15 @@ class MpcPolicy:
         as ``full`` but without translation (no escape cost, obstacle rows at
         the range cap, the commanded vx, vy set to 0); only the yaw is planned.
     heuristic_settings : HeuristicSettings, optional
-        For the perception stages, the search rotation rate and the fallback.
-        Default: ``HeuristicSettings(avoid_rows=settings.perception_rows)``.
+        For the perception and decision stages, the search rotation rate and
+        the fallback. Default: the reading named by ``perception`` with
+        ``avoid_rows=settings.perception_rows``.
+    perception : {"as_flown", "as_written"}
+        Which reading of the heuristic's stages the default
+        ``heuristic_settings`` take: ``HeuristicSettings.as_flown`` (the C app
+        of the thesis's flights; like for like with the ``thesis`` policies)
+        or ``HeuristicSettings.as_written`` (the prose reading, the MPC's
+        perception before issue 13).
     solver : "osqp" or object
         ``"osqp"``: ``OsqpSolver(settings)``. An object: anything with
         ``solve(params) -> SolveResult``, e.g. the generated embedded C
@@ -48,20 +58,33 @@ class MpcPolicy:
     The hover-setpoint interface gives the policy no velocity feedback, so the
     velocity and yaw-rate estimate is the model's response to the commands sent
     (an open-loop observer), kept in the world frame with the measured yaw and
-    rotated into the body frame at each frame. On a failed or non-finite solve
-    the command is the heuristic's basic avoidance on the same perception with
-    zero yaw rate; ``diagnostics()["fallbacks"]`` counts these.
+    rotated into the body frame at each frame.
+
+    Every frame the heuristic's decision stage (``policy.decision.Decider``)
+    runs on the same perception, as in the C app: its ``avoiding`` goes to
+    ``Perceiver.end_frame`` (with the as-flown ``FocusExit.QUIET_FRAMES``
+    quiet frames end FOCUS) and its velocity is the fallback. On a failed
+    solve (status not solved, a raising solver, a result that is not a
+    ``SolveResult``, a non-finite command) the command is that velocity with
+    zero yaw rate; ``diagnostics()["fallback"]`` flags the step and
+    ``["fallbacks"]`` counts them. The command's planar speed is at most
+    ``max_speed`` (the vector is scaled, its direction kept) and its yaw
+    rate within ``max_yaw_rate``, fallback included.
     """
 
     def __init__(self, settings: MpcSettings | None = None, variant: str = "full",
-                 heuristic_settings: HeuristicSettings | None = None, solver="osqp"):
+                 heuristic_settings: HeuristicSettings | None = None, solver="osqp",
+                 perception: str = "as_flown"):
         self.settings = settings or MpcSettings()
         if variant not in VARIANTS:
             raise ValueError(f"MpcPolicy: variant must be one of {VARIANTS}, got {variant!r}")
-        self.variant = variant
-        self.heuristic_settings = heuristic_settings or HeuristicSettings(
-            avoid_rows=tuple(self.settings.perception_rows))
+        if perception not in PERCEPTIONS:
+            raise ValueError(f"MpcPolicy: perception must be one of {PERCEPTIONS}, got {perception!r}")
+        self.variant, self.perception_reading = variant, perception
+        reading = HeuristicSettings.as_flown if perception == "as_flown" else HeuristicSettings.as_written
+        self.heuristic_settings = heuristic_settings or reading(avoid_rows=tuple(self.settings.perception_rows))
         self.perceiver = Perceiver(self.heuristic_settings, detect=variant != "avoid")
+        self.decider = Decider(self.heuristic_settings)
         if isinstance(solver, str) and solver == "osqp":
             self.solver = OsqpSolver(self.settings)
         elif hasattr(solver, "solve"):
@@ -69,6 +92,7 @@ class MpcPolicy:
         else:
             raise ValueError(f"MpcPolicy: unknown solver {solver!r}")
         self.inputs = InputGuard(self.settings.model.dt)
+        self.safety = SafetyLayer(self.settings.safety)
         self.fallbacks = 0
         self.reset()
 
@@ -76,6 +100,9 @@ class MpcPolicy:
         """Forget everything but the counters of a policy's lifetime (fallbacks)."""
         self.perceiver.reset()
         self.inputs.reset()
+        self.safety.reset()
+        self.decider.reset()
+        self.decision: Decision | None = None
         self._v_world = np.zeros(2)
         self._r = 0.0
         self._omega = 0.0
@@ -150,10 +177,16 @@ class MpcPolicy:
         a = SEGMENT_ANGLES[self._escape] + self._escape_yaw - yaw
         return int(np.floor((a % (2 * math.pi)) / (2 * math.pi / N_SEGMENTS))) % N_SEGMENTS
 
-    def _fallback(self, p: Perception) -> Command:
-        d = av.decide(p.smoothed, None, self.heuristic_settings)
-        vx, vy = av.escape_velocity(d.segment, self.heuristic_settings.escape_speed)
-        return Command(vx, vy, 0.0)
+    def _bounded(self, cmd: Command) -> Command:
+        """Planar speed scaled to at most ``max_speed``, yaw rate clipped; hover if non-finite."""
+        m = self.settings.model
+        vx, vy, wz = cmd.vx, cmd.vy, cmd.yaw_rate
+        if not all(math.isfinite(x) for x in (vx, vy, wz)):
+            return Command()
+        speed = math.hypot(vx, vy)
+        if speed > m.max_speed:
+            vx, vy = vx * m.max_speed / speed, vy * m.max_speed / speed
+        return Command(float(vx), float(vy), float(np.clip(wz, -m.max_yaw_rate, m.max_yaw_rate)))
 
     def step(self, frames, yaw, t) -> Command:
         """One control step at a new frame set.
@@ -189,6 +222,8 @@ class MpcPolicy:
                 p.smoothed, free, self._previous_escape(yaw), e, ttc_threat(free, self._closing, e, v),
                 self._closing, range_cap=s.constraints.range_cap, moving_sector=s.constraints.moving_sector)
         self._escape_yaw = yaw
+        d = self.decision = self.decider.step(p.smoothed, p.blind)  # the fallback; ends FOCUS (as flown)
+        self.perceiver.end_frame(d.avoiding)
         self.params = pack(s, v, r, self.command.as_array(), p.smoothed, p.blind, free,
                            None if tr is None else tr.position, None if tr is None else tr.velocity,
                            view_on, ref0, ref_rate, weights)
@@ -198,22 +233,19 @@ class MpcPolicy:
             res = SolveResult(np.full(NU, np.nan), np.zeros(0), f"raised: {type(e).__name__}: {e}", False, 0, 0.0)
         if not isinstance(res, SolveResult):
             res = SolveResult(np.full(NU, np.nan), np.zeros(0), f"returned {type(res).__name__}", False, 0, 0.0)
-        u = res.z[:NU] if res.ok else None
-        if u is None or not np.all(np.isfinite(u)):
+        u = _command(res)
+        if u is None:
             self.fallbacks += 1
             self.used_fallback = True
-            cmd = self._fallback(p)
+            cmd = Command(d.vx, d.vy, 0.0)
         else:
             self.used_fallback = False
             cmd = Command(float(u[0]), float(u[1]), float(u[2]))
         if self.variant == "focus":
             cmd = Command(0.0, 0.0, cmd.yaw_rate)
-        m = s.model
-        cmd = Command(float(np.clip(cmd.vx, -m.max_speed, m.max_speed)),
-                      float(np.clip(cmd.vy, -m.max_speed, m.max_speed)),
-                      float(np.clip(cmd.yaw_rate, -m.max_yaw_rate, m.max_yaw_rate)))
-        if not all(math.isfinite(x) for x in cmd.as_array()):
-            cmd = Command()
+        cmd = self._bounded(cmd)
+        # the safety layer (mpc/safety.py), on the MPC's command and the fallback alike
+        cmd = Command(*map(float, self.safety.filter(cmd.as_array(), p.free_distance, yaw, self._v_world, elapsed)))
         self.perception, self.result, self.command = p, res, cmd
         return cmd
 
@@ -232,10 +264,24 @@ class MpcPolicy:
             "solve_status": None if res is None else res.status,
             "solve_iterations": None if res is None else res.iterations,
             "solve_time": None if res is None else res.solve_time,
-            "slack_obstacle": None if res is None or not res.ok else float(res.z[-2]),
-            "slack_view": None if res is None or not res.ok else float(res.z[-1]),
+            "slack_obstacle": None if res is None or self.used_fallback else float(res.z[-2]),
+            "slack_view": None if res is None or self.used_fallback else float(res.z[-1]),
             "escape_segment": self._escape,
             "fallback": self.used_fallback,
+            "avoiding": None if self.decision is None else self.decision.avoiding,
             "fallbacks": self.fallbacks,
+            "safety_active": self.safety.active,
             "params": None if sl is None else sl.copy(),
         }
+
+
+def _command(res: SolveResult):
+    """The first command (vx, vy, yaw rate) of a solve, or None when it is not
+    usable: not ok, the wrong shape or not finite."""
+    try:
+        u = np.asarray(res.z, dtype=float).ravel()
+    except (TypeError, ValueError):
+        return None
+    if not res.ok or u.size < NU or not np.all(np.isfinite(u[:NU])):
+        return None
+    return u[:NU]

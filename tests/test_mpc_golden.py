@@ -4,6 +4,7 @@ walking at the drone at 2.5 m/s in the synthetic 7 x 7 m room.
 Regenerate (after an intended change of the MPC, and say so in the commit):
 
     python tests/test_mpc_golden.py --regenerate
+    python tests/test_mpc_golden.py --summary [FILE]   # separation, peak speed, fallbacks
 """
 import sys
 from pathlib import Path
@@ -50,7 +51,18 @@ def test_closed_loop_keeps_clear_without_fallback():
         assert r["sep"].min() > 0.1, (variant, r["sep"].min())
 
 
+def summary(path=GOLDEN) -> str:
+    """Per variant: minimum separation (m), peak commanded planar speed (m/s), fallbacks."""
+    g = np.load(path)
+    return "\n".join(f"{v}: min separation {g[v + '_sep'].min():.3f} m, peak speed "
+                     f"{np.hypot(*g[v + '_cmds'][:, :2].T).max():.3f} m/s, fallbacks {int(g[v + '_fallbacks'])}"
+                     for v in ("full", "avoid"))
+
+
 if __name__ == "__main__" and "--regenerate" in sys.argv:
     GOLDEN.parent.mkdir(exist_ok=True)
     np.savez_compressed(GOLDEN, **_arrays())
     print(f"wrote {GOLDEN}")
+elif __name__ == "__main__" and "--summary" in sys.argv:  # python tests/test_mpc_golden.py --summary [FILE]
+    rest = [a for a in sys.argv[1:] if a != "--summary"]
+    print(summary(rest[0] if rest else GOLDEN))

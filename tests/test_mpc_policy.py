@@ -78,16 +78,40 @@ def test_solver_failure_falls_back_and_counts(monkeypatch):
 
 @pytest.mark.parametrize("radius", [0.75, 1.0])
 def test_mpc_keeps_circling_object_in_view_better_than_yaw_pid(radius):
-    """Pure focus (no translation), ideal yaw follower, 2 m/s with reversals.
+    """Pure focus (no translation), ideal yaw follower, 2 m/s with reversals:
+    the yaw plan against the yaw PID, both on the prose perception (the as-flown
+    one never detects the person in this synthetic scene, for either policy:
+    ``test_as_flown_perception_never_detects_in_the_synthetic_focus_scene``).
 
     At 0.75 m only "not worse": the bearing filter is tuned in the simulator
-    (docs/mpc.md, MpcSettings.omega_filter), where it keeps 1 m in view on
+    (docs/mpc.md, "Why these values"), where it keeps 1 m in view on
     every dev seed; in this latency-free scene it gains little at 0.75 m.
     """
     h = in_view_fraction(focus_scene(HeuristicPolicy(variant="focus"), radius))
-    m = in_view_fraction(focus_scene(MpcPolicy(), radius))
+    # the focus variant, like for like with the heuristic's (the full variant's
+    # u_prev, norm-bounded since issue 13, moved it at 1 m from 0.68 to 0.64)
+    m = in_view_fraction(focus_scene(MpcPolicy(variant="focus", perception="as_written"), radius))
     if radius >= 1.0:
         assert m > h + 0.15, (m, h)
         assert m >= 0.65, m
     else:
         assert m >= h, (m, h)
+
+
+@pytest.mark.parametrize("radius", [0.75, 1.0])
+def test_as_flown_perception_never_detects_in_the_synthetic_focus_scene(radius):
+    """Measured, not wished: with the C app's perception neither policy enters
+    FOCUS in ``eval.scenes.focus_scene`` (the prose reading does)."""
+    from policy.settings import HeuristicSettings
+    for pol in (HeuristicPolicy(HeuristicSettings.as_flown(), variant="focus"), MpcPolicy(variant="focus")):
+        assert not np.any(focus_scene(pol, radius)["focus"])
+    assert np.any(focus_scene(MpcPolicy(variant="focus", perception="as_written"), radius)["focus"])
+
+
+@pytest.mark.parametrize("perception, exit_rule", [("as_flown", "quiet"), ("as_written", "lost")])
+def test_perception_readings(perception, exit_rule):
+    pol = MpcPolicy(perception=perception)
+    assert pol.heuristic_settings.focus_exit.value == exit_rule
+    assert pol.heuristic_settings.avoid_rows == pol.settings.perception_rows
+    with pytest.raises(ValueError, match="perception must be one of"):
+        MpcPolicy(perception="as_guessed")

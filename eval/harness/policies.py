@@ -15,6 +15,10 @@ run from its cell, so no state leaks between runs. Shipped names:
     thesis's policy of the protocol (``cell.variant``);
 ``mpc-c``
     ``mpc`` with the generated embedded C solver (``codegen``), passed in.
+    The MPC's perception and decision stages are the C app's as flown, like
+    the heuristic's above;
+``mpc-written``
+    ``mpc`` with the prose reading's perception (``perception="as_written"``).
 ``thesis-c``
     the thesis's variant of each protocol, as flown, the whole step in C
     (``codegen.step.CStepPolicy``: codegen/c/step built for the host).
@@ -193,7 +197,7 @@ def _thesis_variant(cell: Cell) -> str:
 _MPC_FOR_THESIS = {"avoid": "avoid", "focus": "focus"}
 
 
-def _mpc(variant: str | None, solver: str = "osqp") -> PolicyEntry:
+def _mpc(variant: str | None, solver: str = "osqp", perception: str = "as_flown") -> PolicyEntry:
     def build(cell: Cell):
         import mpc
 
@@ -202,19 +206,19 @@ def _mpc(variant: str | None, solver: str = "osqp") -> PolicyEntry:
             from codegen.policy_solver import CSolverAdapter
 
             settings = mpc.MpcSettings()
-            return mpc.MpcPolicy(settings, variant=v, solver=CSolverAdapter(settings))
-        return mpc.MpcPolicy(variant=v)
+            return mpc.MpcPolicy(settings, variant=v, solver=CSolverAdapter(settings), perception=perception)
+        return mpc.MpcPolicy(variant=v, perception=perception)
 
     def settings(cell: Cell) -> dict:  # building the QP takes a second: state what it would hold
         from mpc import MpcSettings
 
-        return {"settings": _plain(dataclasses.asdict(MpcSettings())), "solver": solver,
+        return {"settings": _plain(dataclasses.asdict(MpcSettings())), "solver": solver, "perception": perception,
                 "variant": variant or _MPC_FOR_THESIS.get(_thesis_variant(cell), "full")}
 
     pk = ("policy", "mpc") + (("codegen",) if solver == "c" else ())
     what = f"{variant} variant" if variant else "the variant matching the thesis's policy"
-    return PolicyEntry(build, pk, f"the PoC-histogram MPC, {what}" + (", embedded C solver" if solver == "c" else ""),
-                       settings=settings)
+    extra = (", embedded C solver" if solver == "c" else "") + (", prose perception" if perception != "as_flown" else "")
+    return PolicyEntry(build, pk, f"the PoC-histogram MPC, {what}" + extra, settings=settings)
 
 
 for _v in ("search", "focus", "avoid", "full"):
@@ -224,6 +228,7 @@ register_policy("mpc", _mpc(None))
 for _v in ("full", "avoid", "focus"):
     register_policy(f"mpc-{_v}", _mpc(_v))
 register_policy("mpc-c", _mpc(None, solver="c"))
+register_policy("mpc" + WRITTEN, _mpc(None, perception="as_written"))
 
 
 def _thesis_c() -> PolicyEntry:
