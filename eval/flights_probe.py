@@ -264,6 +264,30 @@ def row_bias_measured(root=None) -> dict:
     return {"frames": len(m), "rows": rows}
 
 
+def stop_overshoot(root=None) -> list[dict]:
+    """Per avoid-stop run: how far the person walked past the drone's hover point
+    (along the approach, first helmet sample to hover point; m, positive past it),
+    the speed of the run-in (:func:`eval.flights.thesis_speed`, corrected) and
+    the recorded outcome."""
+    import numpy as np
+
+    from eval import flight_replay as fr
+    from eval import flights
+
+    out = []
+    for n in flights.list_runs(root):
+        if flights.group_of(n) != "avoid-stop":
+            continue
+        f = flights.load_run(n, root)
+        run = fr.prepare(f, math.radians(flights.YAW_OFFSET_DEG))
+        h, hv = run.helmet[:, 1:3], np.asarray(run.hover[:2])
+        u = (hv - h[0]) / np.linalg.norm(hv - h[0])
+        sp = flights.thesis_speed(f)
+        out.append({"run": n, "past_hover_m": float(((h - hv) @ u).max()),
+                    "speed": None if sp is None else sp["corrected"], "crashed": bool(run.outcome["crashed"])})
+    return out
+
+
 def add_parser(subparsers):
     """Add ``probe`` to ``catchme flights``'s subcommands."""
     p = subparsers.add_parser("probe", help="controlled changes of the replay world: first escape "
@@ -275,6 +299,8 @@ def add_parser(subparsers):
     p.add_argument("--seeds", default="0,1,2", help="comma-separated episode seeds (default 0,1,2)")
     p.add_argument("--data", type=Path, default=None, metavar="DIR", help="the thesis-flights folder")
     p.add_argument("--rows", action="store_true", help="also measure ROW_FACTOR on the matrix-tof recordings")
+    p.add_argument("--overshoot", action="store_true",
+                   help="also list how far each avoid-stop person walked past the drone's hover point")
     p.add_argument("--out", type=Path, default=Path("probe-out"), help="output folder (probe.json, probe.md)")
     p.set_defaults(func=run)
 
@@ -304,6 +330,8 @@ def run(args) -> int:
     result = probe(changes, seeds, args.data, out / "scenarios", runs)
     if args.rows:
         result["row_bias"] = row_bias_measured()
+    if args.overshoot:
+        result["overshoot"] = stop_overshoot(args.data)
     (out / "probe.json").write_text(json.dumps(result, indent=1))
     (out / "probe.md").write_text(markdown(result))
     print(markdown(result, runs=False), end="")
@@ -333,6 +361,11 @@ def markdown(result, runs=True) -> str:
         rb = result["row_bias"]
         lines += ["", f"Row factor on the matrix-tof panel ({rb['frames']} frames): "
                   + ", ".join(f"row {r['row']} {r['factor']:.4f} ({r['zones']})" for r in rb["rows"])]
+    if "overshoot" in result:
+        parts = [f"{r['run']} {r['past_hover_m']:+.2f} ({_m(r['speed'])}{', crashed' if r['crashed'] else ''})"
+                 for r in result["overshoot"]]
+        lines += ["", "avoid-stop: the person's farthest point past the drone's hover point (m), corrected "
+                  "run-in speed (m/s), recorded crash: " + ", ".join(parts)]
     if not runs:
         return "\n".join(lines) + "\n"
     lines += ["", "Per run, first seed: recorded direction at 0.3 m / escape at 1.5 s (deg); per change the "

@@ -53,3 +53,12 @@ def test_probe_records_the_first_decision_and_the_summary(tmp_path):
     assert 0 <= first["segment"] < 32 and len(first["smoothed"]) == 32 and -180 <= first["direction_deg"] <= 180
     assert res["recorded"]["approach1"]["first_0.3m_deg"] < 0  # the real drone went to the walker's right
     assert "| baseline |" in (tmp_path / "probe.md").read_text()
+
+
+@needs_data
+def test_the_crashed_avoid_stop_people_walked_on_past_the_drone():
+    rows = P.stop_overshoot()
+    assert len(rows) == 11
+    crashed = [r["past_hover_m"] for r in rows if r["crashed"]]
+    others = [r["past_hover_m"] for r in rows if not r["crashed"]]
+    assert len(crashed) == 3 and min(crashed) > max(others)
