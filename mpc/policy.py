@@ -10,6 +10,7 @@ import numpy as np
 from mpc.model import NU
 from mpc.escape import escape_weights, segment_closing, ttc_threat
 from mpc.packing import pack, wrap
+from mpc.safety import SafetyLayer
 from mpc.settings import MpcSettings
 from mpc.solver import OsqpSolver, SolveResult
 from policy.decision import Decider, Decision
@@ -91,6 +92,7 @@ class MpcPolicy:
         else:
             raise ValueError(f"MpcPolicy: unknown solver {solver!r}")
         self.inputs = InputGuard(self.settings.model.dt)
+        self.safety = SafetyLayer(self.settings.safety)
         self.fallbacks = 0
         self.reset()
 
@@ -98,6 +100,7 @@ class MpcPolicy:
         """Forget everything but the counters of a policy's lifetime (fallbacks)."""
         self.perceiver.reset()
         self.inputs.reset()
+        self.safety.reset()
         self.decider.reset()
         self.decision: Decision | None = None
         self._v_world = np.zeros(2)
@@ -241,6 +244,8 @@ class MpcPolicy:
         if self.variant == "focus":
             cmd = Command(0.0, 0.0, cmd.yaw_rate)
         cmd = self._bounded(cmd)
+        # the safety layer (mpc/safety.py), on the MPC's command and the fallback alike
+        cmd = Command(*map(float, self.safety.filter(cmd.as_array(), p.free_distance, yaw, self._v_world, elapsed)))
         self.perception, self.result, self.command = p, res, cmd
         return cmd
 
@@ -265,6 +270,7 @@ class MpcPolicy:
             "fallback": self.used_fallback,
             "avoiding": None if self.decision is None else self.decision.avoiding,
             "fallbacks": self.fallbacks,
+            "safety_active": self.safety.active,
             "params": None if sl is None else sl.copy(),
         }
 

@@ -9,6 +9,12 @@ with the measured response still stops ``margin`` short of it:
 
 (the speed whose reaction distance ``v T + v^2 / (2 a)`` is ``s``), for each
 point at distance ``d_i`` in direction ``n_i``; ``T = latency + tau_brake``.
+A drone already faster toward a point than that (its open-loop velocity
+estimate ``v``) is made to brake harder: the bound becomes
+``v_allow - k max(0, v . n_i - v_allow)``, at least 0. Without this term a
+command that follows the law lags the drone's velocity by ``tau_brake`` and
+the approach is underdamped (it overshoots into the margin: seen in the
+pillars room).
 The points are this frame's per-segment free distances, a short memory of
 the last frames' (re-expressed in the current body frame with the measured
 yaw and shifted by the open-loop velocity estimate, so a wall that left the
@@ -84,6 +90,11 @@ class SafetySettings:
         s, away from float32 ties with the C twin).
     sweeps : int
         4 passes of cyclic projection before the final scaling.
+    velocity_gain : float
+        3.0, k of the braking term: in the law's linear part (v_allow ~ s/T)
+        a command ``(1 + k) s / T - k v`` closes the loop with time constant
+        ``tau_brake / (1 + k)``; critical damping needs
+        ``k >= 4 tau_brake / T - 1 = 1.9``.
     yaw_slow_speed, yaw_fast_speed : float
         0.5 and 1.0 m/s: between them the yaw-rate bound falls linearly from
         ``yaw_rate_max`` to ``yaw_rate_fast`` (speed of the safe command).
@@ -105,6 +116,7 @@ class SafetySettings:
     memory_time: float = 0.75
     memory_frames: int = 12
     sweeps: int = 4
+    velocity_gain: float = 3.0
     yaw_slow_speed: float = 0.5
     yaw_fast_speed: float = 1.0
     yaw_rate_max: float = math.radians(200.0)
@@ -115,7 +127,7 @@ class SafetySettings:
             v = getattr(self, f.name)
             if isinstance(v, float) and not math.isfinite(v):
                 raise ValueError(f"SafetySettings.{f.name}: must be finite, got {v}")
-        for name in ("latency", "margin"):
+        for name in ("latency", "margin", "velocity_gain"):
             if getattr(self, name) < 0:
                 raise ValueError(f"SafetySettings.{name}: must be >= 0, got {getattr(self, name)}")
         for name in ("tau_brake", "brake_accel", "range_cap", "blind_free", "memory_time",
@@ -140,7 +152,7 @@ class SafetySettings:
         return {"enabled": int(self.enabled), "memory_frames": self.memory_frames, "sweeps": self.sweeps,
                 "margin": self.margin, "reaction_time": self.reaction_time, "brake_accel": self.brake_accel,
                 "range_cap": self.range_cap, "blind_free": self.blind_free, "memory_time": self.memory_time,
-                "yaw_slow_speed": self.yaw_slow_speed, "yaw_fast_speed": self.yaw_fast_speed,
+                "velocity_gain": self.velocity_gain, "yaw_slow_speed": self.yaw_slow_speed, "yaw_fast_speed": self.yaw_fast_speed,
                 "yaw_rate_max": self.yaw_rate_max, "yaw_rate_fast": self.yaw_rate_fast,
                 "seg_angle": [float(a) for a in SEGMENT_ANGLES], "blind": [int(b) for b in BLIND]}
 
@@ -237,7 +249,7 @@ def update_memory(memory: SafetyMemory, free, yaw: float, shift, elapsed: float,
     return SafetyMemory(xy, shift, age)
 
 
-def constraints(free, memory: SafetyMemory, yaw: float, settings: SafetySettings):
+def constraints(free, memory: SafetyMemory, yaw: float, settings: SafetySettings, v_body=None):
     """The half-planes ``u . n <= b`` on the body-frame velocity command.
 
     A segment seen in this frame is bounded by this frame's point (the
@@ -249,6 +261,9 @@ def constraints(free, memory: SafetyMemory, yaw: float, settings: SafetySettings
     toward the wedge by themselves). Order (the C mirrors it): this
     frame's points by segment, the virtual points by segment, then the
     memory slot by slot, segment by segment.
+
+    ``v_body`` (2,), the body-frame velocity estimate, adds the braking
+    term (module docstring); None leaves it out.
 
     Returns
     -------
@@ -280,10 +295,21 @@ def constraints(free, memory: SafetyMemory, yaw: float, settings: SafetySettings
     d = np.concatenate([f[seen], virt[has_v]])
     dm = np.hypot(bx, by)[use]
     nm = np.stack([bx[use], by[use]], axis=1) / np.maximum(dm, 1e-9)[:, None]
-    return np.concatenate([n, nm]), allowed_speed(np.concatenate([d, dm]), s)
+    n = np.concatenate([n, nm])
+    b = allowed_speed(np.concatenate([d, dm]), s)
+    v = _clean_velocity(v_body)
+    return n, np.maximum(b - s.velocity_gain * np.maximum(n @ v - b, 0.0), 0.0)
 
 
-def safe_command(cmd, free, memory: SafetyMemory, yaw: float, settings: SafetySettings):
+def _clean_velocity(v_body) -> np.ndarray:
+    """(2,) finite velocity in [-5, 5] m/s; zero for None or garbage."""
+    if v_body is None:
+        return np.zeros(2)
+    v = np.array(v_body, dtype=float).ravel()
+    return np.where(np.isfinite(v), np.clip(v, -5.0, 5.0), 0.0) if v.size == 2 else np.zeros(2)
+
+
+def safe_command(cmd, free, memory: SafetyMemory, yaw: float, settings: SafetySettings, v_body=None):
     """The command made safe: every bound of :func:`constraints` holds.
 
     Parameters
@@ -297,6 +323,8 @@ def safe_command(cmd, free, memory: SafetyMemory, yaw: float, settings: SafetySe
     yaw : float
         Measured yaw (rad).
     settings : SafetySettings
+    v_body : (2,) array_like, optional
+        Body-frame velocity estimate (m/s) for the braking term.
 
     Returns
     -------
@@ -309,7 +337,7 @@ def safe_command(cmd, free, memory: SafetyMemory, yaw: float, settings: SafetySe
     c = np.where(np.isfinite(c), c, 0.0) if c.size == 3 else np.zeros(3)
     if not settings.enabled:
         return c, False
-    n, b = constraints(free, memory, yaw, settings)
+    n, b = constraints(free, memory, yaw, settings, v_body)
     u = c[:2].copy()
     for _ in range(settings.sweeps):  # cyclic projection onto each violated half-plane
         for i in range(len(b)):
@@ -329,6 +357,14 @@ def safe_command(cmd, free, memory: SafetyMemory, yaw: float, settings: SafetySe
     r = min(max(c[2], -r_lim), r_lim)
     out = np.array([u[0], u[1], r])
     return out, bool(np.any(np.abs(out - c) > 1e-9))
+
+
+def body_velocity(v_world, yaw: float) -> np.ndarray:
+    """World-axes velocity -> body frame at ``yaw`` (garbage -> 0)."""
+    v = _clean_velocity(v_world)
+    y = float(yaw) if math.isfinite(yaw) else 0.0
+    c, s = math.cos(y), math.sin(y)
+    return np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1]])
 
 
 class SafetyLayer:
@@ -359,6 +395,6 @@ class SafetyLayer:
         with np.errstate(invalid="ignore", over="ignore"):  # non-finite shifts count as 0 (update_memory)
             shift = v * el if v.size == 2 else np.zeros(2)
         self.memory = update_memory(self.memory, free, yaw, shift, el, self.settings)
-        out, self.active = safe_command(cmd, free, self.memory, yaw, self.settings)
+        out, self.active = safe_command(cmd, free, self.memory, yaw, self.settings, body_velocity(v, yaw))
         self.activations += int(self.active)
         return out

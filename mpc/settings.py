@@ -1,6 +1,6 @@
 """Every parameter of the MPC, grouped by what it is for.
 
-``MpcSettings`` composes six frozen parts, in the manner of do-mpc's
+``MpcSettings`` composes seven frozen parts, in the manner of do-mpc's
 model / objective / bounds / solver split:
 
 ========================  ====================================================
@@ -10,6 +10,7 @@ model / objective / bounds / solver split:
 ``yaw``                   the yaw reference (bearing filter, avoid rotation)
 ``escape``                the escape rule (``mpc.escape``)
 ``solver``                QP encoding and OSQP options
+``safety``                the safety layer on the final command (``mpc.safety``)
 ========================  ====================================================
 
 plus ``perception_rows``. Each part validates itself; an error names the
@@ -29,6 +30,8 @@ import dataclasses
 import math
 from dataclasses import asdict, dataclass, field, fields
 from typing import ClassVar
+
+from mpc.safety import SafetySettings
 
 FRAME_PERIOD = 1.0 / 15.0  # VL53L5CX at 8x8: 15 Hz, the control period
 
@@ -345,7 +348,7 @@ class SolverSettings(_Part):
 
 
 PARTS = {"model": ModelSettings, "constraints": ConstraintSettings, "cost": CostSettings,
-         "yaw": YawSettings, "escape": EscapeSettings, "solver": SolverSettings}
+         "yaw": YawSettings, "escape": EscapeSettings, "solver": SolverSettings, "safety": SafetySettings}
 
 
 @dataclass(frozen=True)
@@ -354,7 +357,7 @@ class MpcSettings:
 
     Parameters
     ----------
-    model, constraints, cost, yaw, escape, solver
+    model, constraints, cost, yaw, escape, solver, safety
         The parts (see the module's docstring); each may also be given as a
         dict of its fields, e.g. ``MpcSettings(cost={"w_poc": 30.0})``.
     perception_rows : tuple of int
@@ -368,6 +371,7 @@ class MpcSettings:
     yaw: YawSettings = field(default_factory=YawSettings)
     escape: EscapeSettings = field(default_factory=EscapeSettings)
     solver: SolverSettings = field(default_factory=SolverSettings)
+    safety: SafetySettings = field(default_factory=SafetySettings)
     perception_rows: tuple[int, ...] = (0, 1, 2, 3, 4, 5, 6)
 
     def __post_init__(self):

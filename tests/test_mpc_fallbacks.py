@@ -92,7 +92,8 @@ def test_every_failure_kind_falls_back_is_counted_and_reaches_the_episode_record
     ((0.3, -0.4, 0.5), (0.3, -0.4, 0.5)),  # inside: untouched
 ])
 def test_the_speed_bound_is_a_norm_and_the_yaw_rate_bound_holds(u, expect):
-    pol = MpcPolicy(solver=Fixed(np.array(u)))
+    # the bound itself, without the safety layer (its own tests: tests/test_mpc_safety.py)
+    pol = MpcPolicy(MpcSettings().replace(safety={"enabled": False}), solver=Fixed(np.array(u)))
     cmd = pol.step(np.full((4, 8, 8), 2.0), 0.0, 0.0)
     m = pol.settings.model
     ex, ey, ez = expect
@@ -105,7 +106,8 @@ def test_the_fallback_command_is_norm_bounded_too():
     from policy.settings import HeuristicSettings
 
     hs = HeuristicSettings.as_written(escape_speed=3.0)  # a decision faster than the MPC's bound
-    pol = MpcPolicy(variant="avoid", solver=Raising(), heuristic_settings=hs)
+    pol = MpcPolicy(MpcSettings().replace(safety={"enabled": False}), variant="avoid", solver=Raising(),
+                    heuristic_settings=hs)
     frames = np.full((4, 8, 8), np.nan)
     frames[0] = 0.4  # something close in front
     cmd = pol.step(frames, 0.0, 0.0)

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mpc.safety import (MAX_FRAMES, TOLERANCE, SafetyLayer, SafetyMemory, SafetySettings, allowed_speed, constraints,
-                        safe_command, update_memory)
+from mpc.safety import (MAX_FRAMES, TOLERANCE, SafetyLayer, SafetyMemory, SafetySettings, allowed_speed,
+                        body_velocity, constraints, safe_command, update_memory)
 from policy.avoidance import BLIND, N_SEGMENTS, SEGMENT_ANGLES
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -56,6 +56,25 @@ def test_speed_toward_a_wall_is_bounded_by_the_braking_law(d, angle_deg):
     assert out[0] * math.cos(math.pi / N_SEGMENTS) <= allowed_speed(d / math.cos(math.pi / N_SEGMENTS), S) + 1e-9
     if d <= S.margin:
         assert out[0] <= 1e-9
+
+
+@pytest.mark.parametrize("d,v_now,want", [
+    (0.6, 0.0, None), (0.6, 0.5, None),  # slower than the law: the law
+    (0.6, 0.8, "lower"), (0.6, 1.5, "zero"), (1.5, 1.5, None),  # faster: brake harder
+])
+def test_a_drone_faster_than_the_law_is_made_to_brake_harder(d, v_now, want):
+    law = allowed_speed(d, S)
+    mem = update_memory(SafetyMemory.empty(S), _wall_ahead(d), 0.0, (0, 0), DT, S)
+    out, _ = safe_command([1.5, 0.0, 0.0], _wall_ahead(d), mem, 0.0, S, v_body=[v_now, 0.0])
+    half = math.cos(math.pi / N_SEGMENTS)
+    if want is None:
+        assert out[0] == pytest.approx(min(1.5, allowed_speed(d / half, S) / half), abs=0.02)
+    elif want == "lower":
+        # the nearest points' bound: v_allow - k (v . n - v_allow)
+        b = allowed_speed(d / half, S) - S.velocity_gain * (v_now * half - allowed_speed(d / half, S))
+        assert 0.2 < out[0] <= b / half + 1e-6 < law - 0.2
+    else:
+        assert -0.1 < out[0] <= 1e-6  # no speed toward the wall (the projections may leave a little away)
 
 
 @pytest.mark.parametrize("v", [0.25, 0.5, 1.0, 1.5])
@@ -193,8 +212,9 @@ def test_every_bound_holds_on_random_inputs():
         free = np.where(rng.random(32) < 0.2, np.inf, rng.uniform(0.0, 4.5, 32))
         yaw = rng.uniform(-4, 4)
         cmd = rng.uniform(-1.5, 1.5, 3) * [1, 1, 3.5]
-        out = layer.filter(cmd, free, yaw, rng.uniform(-1.5, 1.5, 2), DT)
-        n, b = constraints(free, layer.memory, yaw, S)
+        v = rng.uniform(-1.5, 1.5, 2)
+        out = layer.filter(cmd, free, yaw, v, DT)
+        n, b = constraints(free, layer.memory, yaw, S, body_velocity(v, yaw))
         assert np.all(n @ out[:2] <= b + TOLERANCE + 1e-12)
         assert math.hypot(out[0], out[1]) <= math.hypot(cmd[0], cmd[1]) + 1e-9
 
@@ -205,7 +225,7 @@ def test_every_bound_holds_on_random_inputs():
 class _Cfg(ctypes.Structure):
     _fields_ = [("enabled", ctypes.c_int32), ("memory_frames", ctypes.c_int32), ("sweeps", ctypes.c_int32),
                 *[(k, ctypes.c_float) for k in ("margin", "reaction_time", "brake_accel", "range_cap",
-                                                 "blind_free", "memory_time", "yaw_slow_speed",
+                                                 "blind_free", "memory_time", "velocity_gain", "yaw_slow_speed",
                                                  "yaw_fast_speed", "yaw_rate_max", "yaw_rate_fast")],
                 ("seg_angle", ctypes.c_float * 32), ("blind", ctypes.c_uint8 * 32)]
 
@@ -231,7 +251,7 @@ def clib(tmp_path_factory):
     lib = ctypes.CDLL(str(so))
     lib.catchme_safety_update.argtypes = [ctypes.POINTER(_Cfg), ctypes.POINTER(_Mem), F32] + [ctypes.c_float] * 4
     lib.catchme_safety_command.argtypes = [ctypes.POINTER(_Cfg), ctypes.POINTER(_Mem), F32, ctypes.c_float,
-                                           F32, F32]
+                                           F32, F32, F32]
     return lib
 
 
@@ -267,7 +287,9 @@ def _run_both(lib, steps, settings=S):
         lib.catchme_safety_update(ctypes.byref(cfg), ctypes.byref(mem), _f32(free32), yaw32,
                                   float(shift[0]), float(shift[1]), el32)
         out = (ctypes.c_float * 3)()
-        lib.catchme_safety_command(ctypes.byref(cfg), ctypes.byref(mem), _f32(free32), yaw32, _f32(cmd32), out)
+        vb = body_velocity(v32, yaw32)
+        lib.catchme_safety_command(ctypes.byref(cfg), ctypes.byref(mem), _f32(free32), yaw32, _f32(vb), _f32(cmd32),
+                                   out)
         worst = max(worst, float(np.max(np.abs(np.array(out[:]) - py))))
         k = settings.memory_frames
         age = np.array(mem.age)[:k]
@@ -313,7 +335,7 @@ def test_c_twin_garbage_and_disabled(clib):
     for yaw in (1e4, -1e7, 3e38):
         clib.catchme_safety_update(ctypes.byref(cfg), ctypes.byref(mem), _f32(np.full(32, 0.3)), yaw, 0.0, 0.0, DT)
         clib.catchme_safety_command(ctypes.byref(cfg), ctypes.byref(mem), _f32(np.full(32, 0.3)), yaw,
-                                    _f32([1.5, 1.5, 9.0]), out)
+                                    _f32([1.0, 0.0]), _f32([1.5, 1.5, 9.0]), out)
         assert np.all(np.isfinite(out[:])) and abs(out[2]) <= S.yaw_rate_max + 1e-6
 
 
@@ -336,3 +358,89 @@ def test_walls_rooms_leading_chaser_is_the_calibrated_chaser(room):
     assert lead[0].options["standoff"] == cal["chaser_standoff"]
     data = tomllib.loads((ROOT / "eval" / "scenarios" / f"{room}.toml").read_text())
     assert [p["behaviour"] for p in data["people"]] == ["chase", "eval.sim.lead:LeadChaser", "approach"]
+
+
+# ------------------------------------------------------------ in the MPC's loop
+
+
+class _AtTheWall:
+    """A solver whose plan is always full speed straight ahead (the direction
+    the drone starts facing a wall in), whatever the weights would say."""
+
+    def __init__(self, speed=1.5):
+        self.speed = speed
+
+    def solve(self, params):
+        from mpc.solver import SolveResult
+
+        z = np.zeros(32)
+        z[0] = self.speed
+        return SolveResult(z, np.zeros(98), "solved", True, 1, 0.0)
+
+
+def _corridor(duration=4.0):
+    from eval.sim.scenario import parse
+
+    return parse({"name": "wall-ahead", "duration": duration,
+                  "room": {"rectangle": [0.0, 0.0, 6.0, 3.0]},
+                  "drone": {"start": [1.0, 1.5], "yaw_deg": 0.0, "height": 1.0}})
+
+
+@pytest.mark.parametrize("variant", ["full", "avoid"])
+@pytest.mark.parametrize("safe", [True, False])
+def test_no_plan_drives_the_mpc_into_a_wall_it_sees(variant, safe):
+    """The QP's answer (here: full speed at the wall 5 m ahead, every frame;
+    with ``w_poc`` 1e4 for good measure) is filtered: with the layer the drone
+    stops short of the wall, without it it hits the wall."""
+    from eval.sim import run_episode
+    from mpc import MpcPolicy
+    from mpc.settings import MpcSettings
+
+    s = MpcSettings().replace(cost={"w_poc": 1e4}, safety={"enabled": safe})
+    pol = MpcPolicy(s, variant=variant, solver=_AtTheWall())
+    tr = run_episode(_corridor(6.0), pol, seed=3, log_frames=False)
+    if safe:
+        assert tr.outcome == "survived"
+        assert tr.pose[:, 0].max() < 6.0 - 0.07 - 0.05  # short of the wall, not grazing it
+        assert any(d["safety_active"] for d in tr.diagnostics)
+    else:
+        assert tr.outcome == "crash_wall"
+
+
+def test_the_fallback_is_filtered_too():
+    """A raising solver: every step falls back to the heuristic's velocity,
+    and the layer still bounds it (diagnostics report it)."""
+    from mpc import MpcPolicy
+
+    class Raises:
+        def solve(self, params):
+            raise RuntimeError("no")
+
+    pol = MpcPolicy(variant="avoid", solver=Raises())
+    frames = np.full((4, 8, 8), np.nan)
+    frames[2] = 0.25  # something 0.25 m behind: the heuristic escapes forward ...
+    frames[0] = 0.3  # ... into a wall 0.3 m ahead
+    for k in range(5):
+        cmd = pol.step(frames, 0.0, k * DT)
+    d = pol.diagnostics()
+    assert d["fallback"]
+    assert cmd.vx <= allowed_speed(0.3, S) + TOLERANCE
+
+
+def test_the_mpc_without_the_layer_hits_a_wall_in_a_room_and_with_it_does_not():
+    """A seed of the walls protocol (pillars-chase; found among the harness's
+    runs without the layer) where the MPC flies into a wall within 2.2 s."""
+    from eval.harness.protocols import PROTOCOLS
+    from eval.harness import simhook
+    from eval.sim import run_episode
+    from mpc import MpcPolicy
+    from mpc.settings import MpcSettings
+
+    cell = next(c for c in PROTOCOLS["walls"].make_cells("mpc") if c.cell == "pillars-chase")
+    cell = replace(cell, params={**cell.params, "duration": 4.0})
+    sc = simhook.scenario_for(cell)
+    seed = 8686442003861284485
+    off = run_episode(sc, MpcPolicy(MpcSettings().replace(safety={"enabled": False})), seed, log_frames=False)
+    on = run_episode(sc, MpcPolicy(), seed, log_frames=False)
+    assert off.outcome == "crash_wall"
+    assert on.outcome != "crash_wall"

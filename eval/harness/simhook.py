@@ -305,12 +305,25 @@ def dependencies(cell: Cell) -> dict:
     if getattr(entry.build, "__module__", "").split(".")[0] not in OUR_PACKAGES:
         files += source_files(entry.build)  # a user's PolicyEntry: the script or package that builds it
     path = scenario_path(cell.scenario or cell.protocol)
-    files += [path, *behaviour_sources(base_scenario(cell))]
+    files += [path, *behaviour_sources(base_scenario(cell)), *_protocol_scenarios(cell)]
     score = SCORES.resolve(score_of(cell))
     if ":" in score_of(cell):
         files += source_files(score)
     return {"sources": source_digest(files), "calibration": cal.values(), "policy": entry.settings_for(cell),
             "score": score_of(cell)}
+
+
+def _protocol_scenarios(cell: Cell) -> list:
+    """Every scenario file the cell's protocol names per cell (the walls
+    protocol flies four rooms): part of each of its rows' tree, so that a
+    protocol's rows share one tree per policy (``store.check_trees``)."""
+    from .protocols import PROTOCOLS
+
+    if cell.protocol not in PROTOCOLS:
+        return []
+    pr = PROTOCOLS[cell.protocol]
+    specs = {p.get("scenario") for p in (*pr.cells.values(), *pr.extra_cells.values())} - {None, ""}
+    return sorted(scenario_path(s) for s in specs)
 
 
 def wired(cell: Cell) -> tuple[bool, str]:

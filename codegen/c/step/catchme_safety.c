@@ -32,6 +32,15 @@ static float allowed_speed(const catchme_safety_config_t *cfg, float d)
     return a * (sqrtf(t * t + 2.0f * s / a) - t);
 }
 
+/* The bound toward a point at distance d along (nx, ny), with the braking term. */
+static float bound(const catchme_safety_config_t *cfg, float d, float nx, float ny, const float v[2])
+{
+    float b = allowed_speed(cfg, d);
+    float over = v[0] * nx + v[1] * ny - b;
+    if (over > 0.0f) b -= cfg->velocity_gain * over;
+    return b > 0.0f ? b : 0.0f;
+}
+
 static int frames_of(const catchme_safety_config_t *cfg)
 {
     int k = cfg->memory_frames;
@@ -117,17 +126,18 @@ static void shrink(const float u[2], float nx, float ny, float b, float *scale)
  * frame's points, virtual points, memory (slot by slot). mode 0 projects,
  * mode 1 computes the final scale. */
 static void pass(const catchme_safety_config_t *cfg, const catchme_safety_memory_t *mem, const float f[NSEG],
-                 const uint8_t covered[NSEG], float cy, float sy, int mode, float u[2], float *scale)
+                 const uint8_t covered[NSEG], float cy, float sy, const float v[2], int mode, float u[2],
+                 float *scale)
 {
     int nk = frames_of(cfg);
     for (int j = 0; j < NSEG; j++) {
         if (!finitef_(f[j])) continue;
-        float nx = cosf(cfg->seg_angle[j]), ny = sinf(cfg->seg_angle[j]), b = allowed_speed(cfg, f[j]);
+        float nx = cosf(cfg->seg_angle[j]), ny = sinf(cfg->seg_angle[j]), b = bound(cfg, f[j], nx, ny, v);
         if (mode == 0) project(u, nx, ny, b); else shrink(u, nx, ny, b, scale);
     }
     for (int j = 0; j < NSEG; j++) {
         if (finitef_(f[j]) || covered[j]) continue;
-        float nx = cosf(cfg->seg_angle[j]), ny = sinf(cfg->seg_angle[j]), b = allowed_speed(cfg, cfg->blind_free);
+        float nx = cosf(cfg->seg_angle[j]), ny = sinf(cfg->seg_angle[j]), b = bound(cfg, cfg->blind_free, nx, ny, v);
         if (mode == 0) project(u, nx, ny, b); else shrink(u, nx, ny, b, scale);
     }
     for (int k = 0; k < nk; k++)
@@ -145,20 +155,22 @@ static void pass(const catchme_safety_config_t *cfg, const catchme_safety_memory
             d = sqrtf(bx * bx + by * by);
             nx = bx / (d > 1e-9f ? d : 1e-9f);
             ny = by / (d > 1e-9f ? d : 1e-9f);
-            if (mode == 0) project(u, nx, ny, allowed_speed(cfg, d));
-            else shrink(u, nx, ny, allowed_speed(cfg, d), scale);
+            if (mode == 0) project(u, nx, ny, bound(cfg, d, nx, ny, v));
+            else shrink(u, nx, ny, bound(cfg, d, nx, ny, v), scale);
         }
 }
 
 int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_safety_memory_t *mem,
-                           const float free[NSEG], float yaw, const float cmd_in[3], float cmd_out[3])
+                           const float free[NSEG], float yaw, const float v_body[2], const float cmd_in[3],
+                           float cmd_out[3])
 {
-    float c[3], f[NSEG], u[2], scale = 1.0f;
+    float c[3], f[NSEG], u[2], v[2], scale = 1.0f;
     uint8_t covered[NSEG];
     float cy, sy, speed, w, r_lim;
     int nk = frames_of(cfg), sweeps = cfg->sweeps < 1 ? 1 : (cfg->sweeps > 16 ? 16 : cfg->sweeps);
     int active = 0;
     for (int i = 0; i < 3; i++) c[i] = finitef_(cmd_in[i]) ? cmd_in[i] : 0.0f;
+    for (int i = 0; i < 2; i++) v[i] = finitef_(v_body[i]) ? clampf_(v_body[i], -5.0f, 5.0f) : 0.0f;
     if (!cfg->enabled) {
         for (int i = 0; i < 3; i++) cmd_out[i] = c[i];
         return 0;
@@ -182,8 +194,8 @@ int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_saf
         }
     u[0] = c[0];
     u[1] = c[1];
-    for (int s = 0; s < sweeps; s++) pass(cfg, mem, f, covered, cy, sy, 0, u, &scale);
-    pass(cfg, mem, f, covered, cy, sy, 1, u, &scale);
+    for (int s = 0; s < sweeps; s++) pass(cfg, mem, f, covered, cy, sy, v, 0, u, &scale);
+    pass(cfg, mem, f, covered, cy, sy, v, 1, u, &scale);
     u[0] *= scale;
     u[1] *= scale;
     speed = sqrtf(u[0] * u[0] + u[1] * u[1]);

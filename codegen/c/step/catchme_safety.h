@@ -36,6 +36,7 @@ typedef struct {
     float range_cap;        /* m, +inf readings count as this */
     float blind_free;       /* m, virtual point of an uncovered unknown segment */
     float memory_time;      /* s, older points are forgotten */
+    float velocity_gain;    /* k of the braking term */
     float yaw_slow_speed;   /* m/s, below: yaw_rate_max */
     float yaw_fast_speed;   /* m/s, above: yaw_rate_fast */
     float yaw_rate_max;     /* rad/s */
@@ -65,10 +66,11 @@ void catchme_safety_update(const catchme_safety_config_t *cfg, catchme_safety_me
                            float shift_x, float shift_y, float elapsed);
 
 /* The safe command (vx, vy m/s body frame; yaw rate rad/s) for cmd_in; the
- * memory must be updated with this frame first. Returns 1 when the command
+ * memory must be updated with this frame first. v_body: the body-frame
+ * velocity estimate (m/s) for the braking term. Returns 1 when the command
  * was changed, else 0. cmd_out is always finite. */
 int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_safety_memory_t *mem,
-                           const float free[CATCHME_SAFETY_SEGMENTS], float yaw,
+                           const float free[CATCHME_SAFETY_SEGMENTS], float yaw, const float v_body[2],
                            const float cmd_in[3], float cmd_out[3]);
 
 #endif
