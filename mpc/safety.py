@@ -398,3 +398,27 @@ class SafetyLayer:
         out, self.active = safe_command(cmd, free, self.memory, yaw, self.settings, body_velocity(v, yaw))
         self.activations += int(self.active)
         return out
+
+
+class _WithoutLayer:
+    """``mpc.MpcPolicy`` with the layer off, for paired measurements only:
+    ``catchme reproduce --policy mpc-nolayer=mpc.safety:FullWithoutLayer``
+    (``AvoidWithoutLayer`` for the protocols the MPC flies in its avoid variant)."""
+
+    variant = "full"
+
+    def __new__(cls):
+        from mpc.policy import MpcPolicy  # here: mpc.policy imports this module
+        from mpc.settings import MpcSettings
+
+        return MpcPolicy(MpcSettings().replace(safety={"enabled": False}), variant=cls.variant)
+
+
+class FullWithoutLayer(_WithoutLayer):
+    """The full-variant MPC without the safety layer."""
+
+
+class AvoidWithoutLayer(_WithoutLayer):
+    """The avoid-variant MPC without the safety layer."""
+
+    variant = "avoid"

@@ -444,3 +444,13 @@ def test_the_mpc_without_the_layer_hits_a_wall_in_a_room_and_with_it_does_not():
     on = run_episode(sc, MpcPolicy(), seed, log_frames=False)
     assert off.outcome == "crash_wall"
     assert on.outcome != "crash_wall"
+
+
+@pytest.mark.parametrize("cls,variant", [("FullWithoutLayer", "full"), ("AvoidWithoutLayer", "avoid")])
+def test_the_paired_baselines_are_the_mpc_without_the_layer(cls, variant):
+    import mpc.safety
+    from eval.harness.policies import as_entry
+    from mpc import MpcPolicy
+
+    pol = as_entry(getattr(mpc.safety, cls)).build(None)  # as --policy LABEL=mpc.safety:Class builds it
+    assert isinstance(pol, MpcPolicy) and pol.variant == variant and not pol.settings.safety.enabled
