@@ -141,18 +141,15 @@ def write_step(src: Path, backend: str) -> list:
     if step is None:
         for p in sorted(STEP_DIR.glob("*.[ch]")):
             shutil.copy(p, src / p.name)
-        sources = [p.name for p in sorted(STEP_DIR.glob("*.c"))]
+        return [p.name for p in sorted(STEP_DIR.glob("*.c"))]
+    if backend == "mpc":  # the as-flown perception on the MPC's rows, MpcSettings(), the solver CSolverAdapter runs
+        from mpc import MpcSettings
+        mpc = MpcSettings()
+        step.write_sources(src, step.mpc_heuristic_settings(mpc), "full", mpc)
     else:
         from policy.settings import HeuristicSettings
         step.write_sources(src, HeuristicSettings.as_flown())
-        sources = list(step.SOURCES)
-    if backend == "mpc":
-        from codegen.emit import SOLVER_SOURCES, SolverSpec, generate
-        from codegen.problem import get_problem
-        generate(SolverSpec(get_problem("mpc")), src)
-        (src / "cmqp.json").unlink(missing_ok=True)
-        sources += list(SOLVER_SOURCES)
-    return sources
+    return list(step.sources(backend))
 
 
 def callgraph_stack(ci_files: list, roots: tuple, leaf_budget: int, stop: tuple = ()) -> dict:

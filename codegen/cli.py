@@ -115,14 +115,16 @@ def register(subparsers) -> None:
     p.add_argument("--instances", type=_positive_int, default=200,
                    help="bench: instances, >= 1 (default 200); with --step: recorded frame sets replayed")
     p.add_argument("--step", action="store_true",
-                   help="bench: the whole heuristic step (codegen/c/step) replayed on QEMU over recorded "
-                   "frame sequences instead of the QP solver (JSON default codegen-bench-step.json)")
+                   help="bench: the whole step (codegen/c/step), both back-ends (thesis heuristic, MPC with "
+                   "its solver), replayed on QEMU over recorded frame sequences instead of the QP solver "
+                   "(JSON default codegen-bench-step.json)")
     p.add_argument("--json", default="codegen-bench.json", help="bench: JSON output path")
     p.add_argument("--workdir", help="bench: keep the builds here (default: a temporary directory)")
     p.add_argument("--opt", choices=("Os", "O2", "both"), default="both",
                    help="bench: optimisation level of the ARM builds, with the firmware's other flags (default both)")
     p.add_argument("--backend", choices=("thesis", "mpc"), default="thesis",
-                   help="app: the step's decision, the thesis heuristic as flown or the MPC (default thesis)")
+                   help="app: the step's decision after the as-flown perception, the thesis heuristic or "
+                   "the MPC with its generated solver (default thesis)")
     p.add_argument("--crazyflie-base", default="../crazyflie-firmware",
                    help="app: CRAZYFLIE_BASE written into the Makefile (default ../crazyflie-firmware)")
     p.set_defaults(func=_run)

@@ -11,6 +11,13 @@ a one-line ``ValueError`` naming the field.
 
 ``CStepPolicy`` flies the host build through ctypes with the interface of
 ``policy.HeuristicPolicy`` (``step(frames, yaw, t) -> Command``, ``reset``).
+
+The MPC back-end (``mpc=MpcSettings``): the same perception, then
+``catchme_mpc.c`` (``mpc.MpcPolicy.step``'s per-frame logic and packing) and
+the generated solver (``codegen.policy_solver.build_cached``, the very C
+``MpcPolicy(solver="c")`` runs); its constants, ``catchme_mpc_config.h``,
+come from the ``MpcSettings`` object (:func:`mpc_config_header`).
+``CMpcStepPolicy`` flies it with ``MpcPolicy``'s interface and counters.
 """
 from __future__ import annotations
 
@@ -29,13 +36,62 @@ from codegen import build
 
 STEP_DIR = Path(__file__).parent / "c" / "step"
 SOURCES = ("catchme_step.c",)
+MPC_SOURCES = ("catchme_mpc.c", "catchme_safety.c")
 HEADER = "catchme_step.h"
+MPC_HEADERS = ("catchme_mpc.h", "catchme_safety.h")
 CONFIG = "catchme_config.h"
+MPC_CONFIG = "catchme_mpc_config.h"
 LIBRARY = "libcatchme_step.so"
-BACKENDS = ("thesis",)  # the heuristic's decision; the MPC's step is not written in C
+BACKENDS = ("thesis", "mpc")  # the decision after the as-flown perception
 VARIANTS = {"full": 0, "search": 1, "focus": 2, "avoid": 3}
+MPC_VARIANTS = ("full", "avoid", "focus")  # mpc.policy.VARIANTS
 STATUS_FLAGS = {1: "focus", 2: "detected", 4: "avoiding", 8: "input fixed", 16: "no frames",
-                32: "output fixed"}
+                32: "output fixed", 64: "fallback", 128: "safety"}
+# The solver's C in the step's folder: fused multiply-adds off (gcc contracts
+# a*b+c on the M4F, not on x86-64 without -mfma), so QEMU equals the host bit for bit
+FP_CONTRACT_OFF = '#pragma GCC optimize("fp-contract=off")\n'
+SOLVER_SHIFT = 16  # status bits 16-21: the cmqp status of the MPC back-end's solve
+
+# MpcSettings fields the C reads: flat name -> (part, field) of the split settings
+_MPC_FIELDS = {
+    "dt": ("model", "dt"), "tau_v": ("model", "tau_v"), "tau_yaw": ("model", "tau_yaw"),
+    "max_speed": ("model", "max_speed"), "max_yaw_rate": ("model", "max_yaw_rate"),
+    "n_directions": ("model", "n_directions"),
+    "margin": ("constraints", "margin"), "margin_moving": ("constraints", "margin_moving"),
+    "moving_sector": ("constraints", "moving_sector"), "range_cap": ("constraints", "range_cap"),
+    "blind_free": ("constraints", "blind_free"),
+    "omega_max": ("yaw", "omega_max"), "bearing_alpha": ("yaw", "bearing_alpha"),
+    "omega_filter": ("yaw", "omega_filter"), "avoid_yaw_rate": ("yaw", "avoid_yaw_rate"),
+    "escape_threshold": ("escape", "threshold"), "escape_static_threshold": ("escape", "static_threshold"),
+    "escape_static_gain": ("escape", "static_gain"), "escape_width": ("escape", "width"),
+    "escape_turn": ("escape", "turn"), "escape_free": ("escape", "free"), "escape_lateral": ("escape", "lateral"),
+    "escape_closing": ("escape", "closing_penalty"), "escape_threat_moving": ("escape", "threat_moving"),
+    "escape_moving_spread": ("escape", "moving_spread"), "ttc_horizon": ("escape", "ttc_horizon"),
+    "ttc_head_on": ("escape", "ttc_head_on"), "closing_filter": ("escape", "closing_filter"),
+    "closing_min": ("escape", "closing_min"),
+}
+
+
+def mpc_field(settings, name: str):
+    """``settings.name`` of an ``MpcSettings``, flat or split into parts
+    (``settings.escape.threshold`` for ``escape_threshold``)."""
+    part, field = _MPC_FIELDS[name]
+    sub = getattr(settings, part, None)
+    if sub is not None and hasattr(sub, field) and not isinstance(sub, (int, float, str)):
+        return getattr(sub, field)
+    return getattr(settings, name)
+
+
+def mpc_heuristic_settings(mpc):
+    """The MPC back-end's perception: as flown, on the MPC's perception rows."""
+    from policy.settings import HeuristicSettings
+    return HeuristicSettings.as_flown(avoid_rows=tuple(mpc.perception_rows))
+
+
+def sources(backend: str = "thesis") -> tuple:
+    """The C sources of the step with ``backend`` (the solver's among them for ``mpc``)."""
+    from codegen.emit import SOLVER_SOURCES
+    return SOURCES if backend == "thesis" else (*SOURCES, *MPC_SOURCES, *SOLVER_SOURCES)
 
 
 def _rules():
@@ -83,8 +139,9 @@ def _array(ctype: str, name: str, values, fmt=str) -> str:
     return f"static const {ctype} {name}[{len(values)}] = {{{', '.join(fmt(v) for v in values)}}};"
 
 
-def config_values(settings, variant: str = "full") -> dict:
-    """Every constant of ``catchme_config.h`` (name -> C text), from ``settings``."""
+def config_values(settings, variant: str = "full", mpc=None) -> dict:
+    """Every constant of ``catchme_config.h`` (name -> C text), from ``settings``
+    (and, for the MPC back-end, the ``MpcSettings`` ``mpc``)."""
     from policy import decision, edge_wall
     from policy.focus import focus_error
     from policy.heuristic import FRAME_PERIOD
@@ -93,6 +150,8 @@ def config_values(settings, variant: str = "full") -> dict:
     check_supported(settings)
     if variant not in VARIANTS:
         raise ValueError(f"variant {variant!r}: expected one of {', '.join(VARIANTS)}")
+    if mpc is not None and variant not in MPC_VARIANTS:
+        raise ValueError(f"variant {variant!r}: the MPC back-end has {', '.join(MPC_VARIANTS)}")
     s = settings
     nonwall = max(n for n in range(65) if not (n > s.object_size_max or n > s.wall_fraction * 64))
     seg_of, blind = segment_map(s)
@@ -104,7 +163,9 @@ def config_values(settings, variant: str = "full") -> dict:
     return {
         "CATCHME_VARIANT": str(VARIANTS[variant]),
         "CATCHME_FULL": "0", "CATCHME_SEARCH_ONLY": "1", "CATCHME_FOCUS_ONLY": "2", "CATCHME_AVOID_ONLY": "3",
-        "CATCHME_FRAME_PERIOD": _f(FRAME_PERIOD),
+        "CATCHME_BACKEND_MPC": str(int(mpc is not None)),
+        # the input guard's period: MpcPolicy's InputGuard(dt) for the MPC back-end
+        "CATCHME_FRAME_PERIOD": _f(FRAME_PERIOD if mpc is None else mpc_field(mpc, "dt")),
         "CATCHME_MAX_RANGE": _f(s.max_range),
         "CATCHME_ZERO_IS_VALID": str(int(s.zero_is_valid)),
         "CATCHME_CLUSTER_FILL": _f(s.cluster_invalid_distance),
@@ -169,12 +230,121 @@ def config_values(settings, variant: str = "full") -> dict:
         "catchme_reg_thr": _array("float", "catchme_reg_thr", [t for _, t in table] or [0.0], _f),
         "catchme_dir_cos": _array("float", "catchme_dir_cos", [math.cos(a) for a in dirs], _f),
         "catchme_dir_sin": _array("float", "catchme_dir_sin", [math.sin(a) for a in dirs], _f),
+        **({} if mpc is None else {"catchme_bearing": _bearing_table()}),
     }
 
 
-def config_header(settings, variant: str = "full") -> str:
+def _bearing_table() -> str:
+    """policy.moving.object_bearing per (sensor, centre column)."""
+    from policy.frames import COLUMN_ANGLES, SENSOR_ANGLES
+    rows = ["{" + ", ".join(_f(float(SENSOR_ANGLES[s] + COLUMN_ANGLES[c])) for c in range(8)) + "}"
+            for s in range(4)]
+    return "static const float catchme_bearing[4][8] = {" + ", ".join(rows) + "};"
+
+
+def mpc_config_values(mpc, heuristic, variant: str = "full") -> dict:
+    """Every constant of ``catchme_mpc_config.h`` from the ``MpcSettings``
+    ``mpc`` and the perception's ``HeuristicSettings`` ``heuristic``."""
+    from mpc.qp import N_PARAMS, N_SEGMENTS, SEGMENT_ANGLES, param_slices
+    from policy import avoidance as av
+    from policy.frames import SENSOR_ANGLES
+    from policy.poc_histogram import segment_map
+
+    if variant not in MPC_VARIANTS:
+        raise ValueError(f"variant {variant!r}: the MPC back-end has {', '.join(MPC_VARIANTS)}")
+    g = lambda n: mpc_field(mpc, n)  # noqa: E731
+    nd = g("n_directions")
+    if N_SEGMENTS % nd:
+        raise ValueError(f"MpcSettings n_directions={nd}: must divide the {N_SEGMENTS} segments")
+    sl = param_slices()
+    dirs = _direction_angles(nd)
+    grp = N_SEGMENTS // nd
+    _, blind = segment_map(heuristic)
+    b = lambda x: str(int(bool(x)))  # noqa: E731
+    vals = {
+        "CATCHME_MPC_AVOID": b(variant == "avoid"), "CATCHME_MPC_FOCUS": b(variant == "focus"),
+        "CATCHME_MPC_NP": str(N_PARAMS), "CATCHME_MPC_NDIR": str(nd), "CATCHME_MPC_GROUP": str(grp),
+        **{f"CATCHME_MPC_P_{k.upper()}": str(sl[n].start) for k, n in
+           (("v", "v"), ("r", "r"), ("uprev", "u_prev"), ("poc", "poc"), ("free", "free"), ("margin", "margin"),
+            ("closing", "closing"), ("view_on", "view_on"), ("ref0", "ref0"), ("ref_rate", "ref_rate"))},
+        "CATCHME_MPC_TAU_V": _f(g("tau_v")), "CATCHME_MPC_TAU_YAW": _f(g("tau_yaw")),
+        "CATCHME_MPC_MAX_SPEED": _f(g("max_speed")), "CATCHME_MPC_MAX_YAW_RATE": _f(g("max_yaw_rate")),
+        "CATCHME_MPC_SEARCH_YAW_RATE": _f(heuristic.search_yaw_rate),
+        "CATCHME_MPC_AVOID_YAW_RATE": _f(g("avoid_yaw_rate")),
+        "CATCHME_MPC_BEARING_ALPHA": _f(g("bearing_alpha")), "CATCHME_MPC_OMEGA_FILTER": _f(g("omega_filter")),
+        "CATCHME_MPC_OMEGA_MAX": _f(g("omega_max")),
+        "CATCHME_MPC_CLOSING_FILTER": _f(g("closing_filter")), "CATCHME_MPC_CLOSING_MIN": _f(g("closing_min")),
+        "CATCHME_MPC_TTC_HORIZON": _f(g("ttc_horizon")), "CATCHME_MPC_TTC_HEAD_ON": b(g("ttc_head_on")),
+        "CATCHME_MPC_ESC_THRESHOLD": _f(g("escape_threshold")),
+        "CATCHME_MPC_ESC_STATIC_THRESHOLD": _f(g("escape_static_threshold")),
+        "CATCHME_MPC_ESC_STATIC_GAIN": _f(g("escape_static_gain")),
+        "CATCHME_MPC_ESC_THREAT_MOVING": b(g("escape_threat_moving")),
+        "CATCHME_MPC_ESC_CLOSING": _f(g("escape_closing")), "CATCHME_MPC_ESC_SPREAD": str(int(g("escape_moving_spread"))),
+        "CATCHME_MPC_ESC_FREE": _f(g("escape_free")), "CATCHME_MPC_ESC_LATERAL": _f(g("escape_lateral")),
+        "CATCHME_MPC_ESC_TURN": _f(g("escape_turn")), "CATCHME_MPC_ESC_WIDTH": str(int(g("escape_width"))),
+        "CATCHME_MPC_RANGE_CAP": _f(g("range_cap")), "CATCHME_MPC_BLIND_FREE": _f(g("blind_free")),
+        "CATCHME_MPC_MARGIN": _f(g("margin")), "CATCHME_MPC_MARGIN_MOVING": _f(g("margin_moving")),
+        "CATCHME_MPC_MOVING_SECTOR": _f(g("moving_sector")),
+        "CATCHME_MPC_COS_MOVING_SECTOR": _f(math.cos(g("moving_sector"))),
+        "catchme_mpc_seg_angle": _array("float", "catchme_mpc_seg_angle", SEGMENT_ANGLES, _f),
+        "catchme_mpc_seg_cos": _array("float", "catchme_mpc_seg_cos", np.cos(SEGMENT_ANGLES), _f),
+        "catchme_mpc_seg_sin": _array("float", "catchme_mpc_seg_sin", np.sin(SEGMENT_ANGLES), _f),
+        "catchme_mpc_seg_cosdiff": _array("float", "catchme_mpc_seg_cosdiff",
+                                          np.cos(SEGMENT_ANGLES - SEGMENT_ANGLES[0]), _f),
+        # escape_weights' seen segments are policy.avoidance.BLIND's complement, the packing's blind the perception's
+        "catchme_mpc_seen": _array("uint8_t", "catchme_mpc_seen", [int(not x) for x in av.BLIND]),
+        "catchme_mpc_blind": _array("uint8_t", "catchme_mpc_blind", [int(x) for x in blind]),
+        "catchme_mpc_dir_angle": _array("float", "catchme_mpc_dir_angle", dirs, _f),
+        "catchme_mpc_dir_cos": _array("float", "catchme_mpc_dir_cos", np.cos(dirs), _f),
+        "catchme_mpc_dir_sin": _array("float", "catchme_mpc_dir_sin", np.sin(dirs), _f),
+        "catchme_mpc_proj_cos": _array("float", "catchme_mpc_proj_cos",
+                                       np.cos(SEGMENT_ANGLES - np.repeat(dirs, grp)), _f),
+        "catchme_mpc_sensor_angle": _array("float", "catchme_mpc_sensor_angle", SENSOR_ANGLES, _f),
+    }
+    vals.update(_safety_values(mpc))
+    return vals
+
+
+def _safety_values(mpc) -> dict:
+    """The safety layer's config struct (``SafetySettings.c_constants()``, in
+    the order of catchme_safety.h); ``CATCHME_MPC_SAFETY`` 0 without one."""
+    safety = getattr(mpc, "safety", None)
+    if safety is None:
+        return {"CATCHME_MPC_SAFETY": "0"}
+    c = safety.c_constants()
+    items = []
+    for k, v in c.items():
+        if isinstance(v, (list, tuple)):
+            fmt = _f if k == "seg_angle" else (lambda x: str(int(x)))
+            items.append(f".{k} = {{{', '.join(fmt(x) for x in v)}}}")
+        elif k in ("enabled", "memory_frames", "sweeps"):
+            items.append(f".{k} = {int(v)}")
+        else:
+            items.append(f".{k} = {_f(v)}")
+    return {"CATCHME_MPC_SAFETY": "1",
+            "catchme_mpc_safety": "static const catchme_safety_config_t catchme_mpc_safety = {"
+                                  + ", ".join(items) + "};"}
+
+
+def _direction_angles(nd: int) -> np.ndarray:
+    from mpc.qp import N_SEGMENTS, SEGMENT_ANGLES
+    return SEGMENT_ANGLES.reshape(nd, N_SEGMENTS // nd).mean(axis=1)
+
+
+def mpc_config_header(mpc, heuristic, variant: str = "full") -> str:
+    """The text of ``catchme_mpc_config.h``."""
+    vals = mpc_config_values(mpc, heuristic, variant)
+    lines = ["/* Generated by codegen/step.py from an MpcSettings object: do not edit. */",
+             "#ifndef CATCHME_MPC_CONFIG_H", "#define CATCHME_MPC_CONFIG_H", "", "#include <math.h>",
+             "#include <stdint.h>", "", '#include "catchme_safety.h"', ""]
+    for k, v in vals.items():
+        lines.append(v if k.startswith("catchme_") else f"#define {k} {v}")
+    return "\n".join([*lines, "", "#endif", ""])
+
+
+def config_header(settings, variant: str = "full", mpc=None) -> str:
     """The text of ``catchme_config.h`` for ``settings`` and a policy variant."""
-    vals = config_values(settings, variant)
+    vals = config_values(settings, variant, mpc)
     lines = ["/* Generated by codegen/step.py from a HeuristicSettings object: do not edit. */",
              "#ifndef CATCHME_CONFIG_H", "#define CATCHME_CONFIG_H", "", "#include <math.h>",
              "#include <stdint.h>", ""]
@@ -183,13 +353,35 @@ def config_header(settings, variant: str = "full") -> str:
     return "\n".join([*lines, "", "#endif", ""])
 
 
-def write_sources(folder, settings, variant: str = "full") -> Path:
-    """Copy the step's C and write its generated config into ``folder``."""
+def solver_folder(mpc) -> Path:
+    """The generated and built solver of ``mpc`` (``codegen.policy_solver.build_cached``:
+    the folder ``CSolverAdapter(mpc)`` loads)."""
+    from codegen.policy_solver import build_cached
+    return build_cached(mpc)
+
+
+def _solver_files(mpc) -> list:
+    return sorted(p for p in solver_folder(mpc).iterdir() if p.suffix in (".c", ".h"))
+
+
+def write_sources(folder, settings, variant: str = "full", mpc=None) -> Path:
+    """Copy the step's C and write its generated config into ``folder``; for
+    the MPC back-end (``mpc``: ``MpcSettings``) also ``catchme_mpc.[ch]``,
+    its config and the generated solver."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     for name in (*SOURCES, HEADER):
         shutil.copyfile(STEP_DIR / name, folder / name)
-    (folder / CONFIG).write_text(config_header(settings, variant))
+    (folder / CONFIG).write_text(config_header(settings, variant, mpc))
+    if mpc is not None:
+        for name in (*MPC_SOURCES, *MPC_HEADERS):
+            shutil.copyfile(STEP_DIR / name, folder / name)
+        (folder / MPC_CONFIG).write_text(mpc_config_header(mpc, settings, variant))
+        for p in _solver_files(mpc):
+            text = p.read_text()
+            if p.suffix == ".c":  # round as the host does on the M4F too (no fused multiply-add)
+                text = FP_CONTRACT_OFF + text
+            (folder / p.name).write_text(text)
     return folder
 
 
@@ -199,19 +391,24 @@ def cache_root() -> Path:
     return (Path(env) / "step") if env else Path.home() / ".cache" / "catchme" / "step"
 
 
-def build_host(settings, variant: str = "full", cache_dir=None, opt: str = "-O2") -> Path:
+def build_host(settings, variant: str = "full", cache_dir=None, opt: str = "-O2", mpc=None) -> Path:
     """The host shared library of the step for ``settings`` (built once per
-    content: config, sources and flags), renamed into place atomically."""
-    text = config_header(settings, variant)
+    content: config, sources and flags), renamed into place atomically.
+    ``mpc`` (``MpcSettings``): the MPC back-end."""
+    text = config_header(settings, variant, mpc)
     h = hashlib.sha256(text.encode() + opt.encode() + " ".join(build.firmware_flags(opt, arm=False)).encode())
     for name in (*SOURCES, HEADER):
         h.update((STEP_DIR / name).read_bytes())
+    if mpc is not None:
+        h.update(mpc_config_header(mpc, settings, variant).encode())
+        for p in [*(STEP_DIR / n for n in (*MPC_SOURCES, *MPC_HEADERS)), *_solver_files(mpc)]:
+            h.update(p.name.encode() + p.read_bytes())
     out = Path(cache_dir or cache_root()) / h.hexdigest()[:16]
     if not (out / LIBRARY).is_file():
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix="tmp-", dir=out.parent))
-        write_sources(tmp, settings, variant)
-        build.host_library(tmp, list(SOURCES), tmp / LIBRARY, opt=opt)
+        write_sources(tmp, settings, variant, mpc)
+        build.host_library(tmp, list(sources("thesis" if mpc is None else "mpc")), tmp / LIBRARY, opt=opt)
         try:
             tmp.rename(out)
         except OSError:  # another process won the race: use its copy
@@ -313,6 +510,66 @@ class CStepPolicy:
                 "state": "focus" if self.status & 1 else "search",
                 "moving_sensor": None if sensor < 0 else sensor,
                 "just_detected": bool(self.status & 2)}
+
+
+class CMpcStepPolicy(CStepPolicy):
+    """The C step with the MPC back-end (host build) as a policy, with the
+    interface and counters of ``mpc.MpcPolicy``.
+
+    Parameters
+    ----------
+    settings : MpcSettings, optional
+        The MPC's settings (default ``MpcSettings()``); the solver and
+        ``catchme_mpc_config.h`` are generated from them.
+    variant : {"full", "avoid", "focus"}
+    heuristic_settings : HeuristicSettings, optional
+        The perception's (default :func:`mpc_heuristic_settings`: as flown,
+        on the MPC's perception rows).
+    cache_dir : path, optional
+
+    Notes
+    -----
+    ``fallbacks`` counts the steps whose solve failed (the solver's reset or
+    not-optimal flag, or a non-finite x): the heuristic decision's velocity
+    flew, with zero yaw rate, as ``MpcPolicy`` does.
+    """
+
+    def __init__(self, settings=None, variant="full", heuristic_settings=None, cache_dir=None):
+        from mpc.settings import MpcSettings
+        variant = getattr(variant, "value", variant)
+        if variant not in MPC_VARIANTS:
+            raise ValueError(f"CMpcStepPolicy: variant must be one of {MPC_VARIANTS}, got {variant!r}")
+        self.mpc_settings = settings or MpcSettings()
+        self.settings = heuristic_settings or mpc_heuristic_settings(self.mpc_settings)
+        self.variant = variant
+        self.library = build_host(self.settings, variant, cache_dir, mpc=self.mpc_settings)
+        self._slot = _acquire(self.library)
+        self._lib = self._slot[0]
+        self.status = 0
+        self.fallbacks = 0
+        self.reset()
+
+    def step(self, frames, yaw, t):
+        cmd = super().step(frames, yaw, t)
+        if self.status & 64:
+            self.fallbacks += 1
+        return cmd
+
+    @property
+    def params(self) -> np.ndarray:
+        """The last step's QP parameter vector (``MpcPolicy.params``' layout)."""
+        from mpc.qp import N_PARAMS
+        f = self._lib.catchme_mpc_params
+        f.restype = _FRAMES
+        return np.ctypeslib.as_array(f(), (N_PARAMS,)).astype(float)
+
+    def diagnostics(self) -> dict:
+        from codegen.policy_solver import STATUS_FLAGS as SOLVER_FLAGS
+        d = super().diagnostics()
+        st = (self.status >> SOLVER_SHIFT) & 0x3F
+        d.update({"fallback": bool(self.status & 64), "fallbacks": self.fallbacks, "safety_active": bool(self.status & 128),
+                  "solve_status": "solved" if st == 0 else ", ".join(v for k, v in SOLVER_FLAGS.items() if st & k)})
+        return d
 
 
 def _to_float(x) -> float:

@@ -1,7 +1,9 @@
 """Processor in the loop for the whole step: the C step replayed on QEMU's
 netduinoplus2 (STM32F405) over recorded frame sequences, checked bit for bit
 against the host build, with instructions per step, flash, static RAM and
-stack (``catchme codegen bench --step``).
+stack (``catchme codegen bench --step``), for both back-ends: the heuristic
+(``thesis``) and the MPC (``mpc``: perception, packing and the generated
+solver; its flash and RAM include the solver's).
 
 The inputs are four-sensor sequences built from the one-sensor recordings
 (policy/recordings.py: the front sensor plays a run in order, the other three
@@ -24,7 +26,8 @@ from codegen.emit import C_DIR
 
 HARNESS = ("startup.c", "semihost.h", "bench_util.h", "link.ld")
 OPTS = ("-Os", "-O2")
-TARGETS = {"instr_worst": 60_000, "flash": 64 * 1024, "ram": 16 * 1024, "stack": 2048}
+TARGETS = {"thesis": {"instr_worst": 60_000, "flash": 64 * 1024, "ram": 16 * 1024, "stack": 2048},
+           "mpc": {"instr_worst": 250_000, "flash": 64 * 1024, "ram": 16 * 1024, "stack": 2048}}
 
 
 def _serpentine() -> np.ndarray:
@@ -87,9 +90,10 @@ def recorded_inputs(n_steps: int = 300, length: int = 60, seed: int = 3) -> list
     return out
 
 
-def host_outputs(sequences, settings, variant: str = "full") -> tuple[np.ndarray, np.ndarray]:
-    """(float32 bits (n, 3) of vx, vy, yaw_rate; status (n,)) of the host build."""
-    pol = step.CStepPolicy(settings, variant)
+def host_outputs(sequences, settings, variant: str = "full", mpc=None) -> tuple[np.ndarray, np.ndarray]:
+    """(float32 bits (n, 3) of vx, vy, yaw_rate; status (n,)) of the host build
+    (the MPC back-end's for ``mpc``, an ``MpcSettings``)."""
+    pol = step.CStepPolicy(settings, variant) if mpc is None else step.CMpcStepPolicy(mpc, variant, settings)
     out, st = [], []
     for seq in sequences:
         pol.reset()
@@ -135,15 +139,16 @@ def write_inputs(folder: Path, sequences, expect_bits, expect_status) -> int:
     return n
 
 
-def build_images(folder: Path, settings, variant: str = "full", opt: str = "-Os") -> tuple[Path, Path]:
+def build_images(folder: Path, settings, variant: str = "full", opt: str = "-Os", mpc=None) -> tuple[Path, Path]:
     """``step.elf`` (the step) and ``null.elf`` (the hover stub), same harness and inputs."""
-    step.write_sources(folder, settings, variant)
+    step.write_sources(folder, settings, variant, mpc)
     for name in ("step_bench_main.c", "catchme_step_null.c"):
         shutil.copyfile(step.STEP_DIR / name, folder / name)
     for name in HARNESS:
         shutil.copyfile(C_DIR / name, folder / name)
     main = ["startup.c", "step_bench_main.c"]
-    elf = build.arm_image(folder, [*main, "catchme_step.c"], folder / "step.elf", folder / "link.ld", opt)
+    srcs = list(step.sources("thesis" if mpc is None else "mpc"))
+    elf = build.arm_image(folder, [*main, *srcs], folder / "step.elf", folder / "link.ld", opt)
     null = build.arm_image(folder, [*main, "catchme_step_null.c"], folder / "null.elf", folder / "link.ld", opt)
     return elf, null
 
@@ -162,13 +167,25 @@ def parse(out: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     return np.array(bits), np.array(st), np.array(ticks) / target.TICKS_PER_INSTRUCTION, peak
 
 
-def run(settings=None, variant: str = "full", n_steps: int = 300, opts=("-Os", "-O2"), workdir=None) -> dict:
-    """Build, replay on QEMU, compare with the host build; one row per optimisation level."""
+def run(settings=None, variant: str = "full", n_steps: int = 300, opts=("-Os", "-O2"), workdir=None,
+        backend: str = "thesis", mpc=None) -> dict:
+    """Build, replay on QEMU, compare with the host build; one row per
+    optimisation level. ``backend="mpc"``: ``settings`` is the perception's
+    (default :func:`codegen.step.mpc_heuristic_settings`), ``mpc`` the
+    ``MpcSettings`` (default ``MpcSettings()``)."""
     from policy.settings import HeuristicSettings
-    settings = settings or HeuristicSettings.as_flown()
+    if backend not in step.BACKENDS:
+        raise ValueError(f"back-end {backend!r}: expected one of {', '.join(step.BACKENDS)}")
+    if backend == "mpc":
+        from mpc import MpcSettings
+        mpc = mpc or MpcSettings()
+        settings = settings or step.mpc_heuristic_settings(mpc)
+    else:
+        mpc = None
+        settings = settings or HeuristicSettings.as_flown()
     rec = recorded_inputs(n_steps)
     seqs = [*rec, *adversarial()]
-    bits, status = host_outputs(seqs, settings, variant)
+    bits, status = host_outputs(seqs, settings, variant, mpc)
     tmp = None
     if workdir is None:
         tmp = tempfile.TemporaryDirectory(prefix="catchme-step-bench-")
@@ -176,11 +193,11 @@ def run(settings=None, variant: str = "full", n_steps: int = 300, opts=("-Os", "
     rows = []
     try:
         for opt in opts:
-            folder = Path(workdir) / opt.lstrip("-")
+            folder = Path(workdir) / f"{backend}-{opt.lstrip('-')}"
             folder.mkdir(parents=True, exist_ok=True)
             n = write_inputs(folder, seqs, bits, status)
-            elf, null = build_images(folder, settings, variant, opt)
-            r = target.run_qemu(elf, timeout=600)
+            elf, null = build_images(folder, settings, variant, opt, mpc)
+            r = target.run_qemu(elf, timeout=1200)
             qbits, qst, instr, peak = parse(r.output)
             if len(qbits) != n:
                 raise RuntimeError(f"QEMU printed {len(qbits)} of {n} steps:\n{r.output[-2000:]}")
@@ -195,8 +212,8 @@ def run(settings=None, variant: str = "full", n_steps: int = 300, opts=("-Os", "
     finally:
         if tmp is not None:
             tmp.cleanup()
-    return {"variant": variant, "steps": n, "recorded_steps": sum(len(x) for x in rec), "rows": rows,
-            "targets": TARGETS, "fpu_frame": FPU_FRAME, "qemu": target.run_image_cmd(Path("step.elf")),
+    return {"backend": backend, "variant": variant, "steps": n, "recorded_steps": sum(len(x) for x in rec),
+            "rows": rows, "targets": TARGETS[backend], "fpu_frame": FPU_FRAME, "qemu": target.run_image_cmd(Path("step.elf")),
             "flags": " ".join(build.firmware_flags("OPT"))}
 
 
@@ -204,7 +221,8 @@ def table(res: dict) -> str:
     """The step table, one row per optimisation level, targets last."""
     head = ("| build | steps equal to host | instr mean | instr worst (recorded) | worst (adversarial) "
             "| flash B | static RAM B | stack B (peak + FPU frame) |")
-    lines = [f"Whole step ({res['variant']} variant) on QEMU netduinoplus2, {res['steps']} steps "
+    lines = [f"Whole step, {res.get('backend', 'thesis')} back-end ({res['variant']} variant) on QEMU "
+             f"netduinoplus2, {res['steps']} steps "
              f"({res['recorded_steps']} recorded + adversarial), firmware flags.", "", head,
              "|" + "---|" * 8]
     for r in res["rows"]:
@@ -217,15 +235,20 @@ def table(res: dict) -> str:
     return "\n".join(lines)
 
 
-def main(json_path: str | None = None, n_steps: int = 300, workdir=None, opts=("-Os", "-O2")) -> int:
-    """``catchme codegen bench --step``: print the table, write JSON; 1 if any step differs."""
+def main(json_path: str | None = None, n_steps: int = 300, workdir=None, opts=("-Os", "-O2"),
+         backends=step.BACKENDS) -> int:
+    """``catchme codegen bench --step``: print each back-end's table, write
+    JSON (one entry per back-end); 1 if any step differs."""
     if not build.have_arm():
         raise ValueError(f"{build.ARM_CC} and {build.QEMU} are needed; install them (scripts/test does with apt-get)")
-    res = run(n_steps=n_steps, opts=opts, workdir=workdir)
-    print(table(res))
+    results = {}
+    for b in backends:
+        results[b] = run(n_steps=n_steps, opts=opts, workdir=workdir, backend=b)
+        print(table(results[b]) + "\n", flush=True)
     if json_path:
-        Path(json_path).write_text(json.dumps(res, indent=2))
-    return 0 if all(r["equal_to_host"] == r["steps"] and r["exit"] == 0 for r in res["rows"]) else 1
+        Path(json_path).write_text(json.dumps(results, indent=2))
+    return 0 if all(r["equal_to_host"] == r["steps"] and r["exit"] == 0
+                    for res in results.values() for r in res["rows"]) else 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -110,12 +110,13 @@ struct param_s { uint8_t type; const char *name; void *address; };
 }
 
 
-@pytest.fixture(scope="module")
-def app_dir(tmp_path_factory):
+@pytest.fixture(scope="module", params=app.BACKENDS)
+def app_dir(tmp_path_factory, request):
+    """The app with each back-end (mpc: the step's MPC back-end and the generated solver)."""
     if not HAVE_ARM:
         pytest.skip(f"{build.ARM_CC} not installed")
-    out = tmp_path_factory.mktemp("app") / "catchme"
-    meta = app.write_app(out, "thesis")
+    out = tmp_path_factory.mktemp(f"app_{request.param}") / "catchme"
+    meta = app.write_app(out, request.param)
     return out, meta
 
 
@@ -582,17 +583,14 @@ def test_cli_writes_the_app(tmp_path, capsys):
 
 
 @needs_arm
-def test_cli_mpc_backend_needs_the_step_back_end(tmp_path, capsys):
+def test_cli_writes_the_mpc_app(tmp_path, capsys):
     from eval.cli import main
-    try:
-        from codegen import step
-    except ImportError:  # the step's generator not committed yet
-        step = None
-    if "mpc" in getattr(step, "BACKENDS", ("thesis",)):
-        pytest.skip("the step has its MPC back-end: covered by the layout tests once they run it")
-    assert main(["codegen", "app", "--out", str(tmp_path / "a"), "--backend", "mpc"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.startswith("catchme codegen: back-end 'mpc'") and "\n" not in err
+    assert main(["codegen", "app", "--out", str(tmp_path / "a"), "--backend", "mpc"]) == 0
+    out = capsys.readouterr().out
+    assert "mpc back-end" in out
+    for name in ("catchme_mpc.c", "catchme_mpc_config.h", "cmqp_gen.c", "cmqp_data.c"):
+        assert (tmp_path / "a" / "src" / name).is_file()
+    assert "#define CATCHME_BACKEND_MPC 1" in (tmp_path / "a" / "src" / "catchme_config.h").read_text()
 
 
 def test_unknown_backend(tmp_path):
@@ -605,11 +603,11 @@ def test_unknown_backend(tmp_path):
 FIRMWARE = os.environ.get("CATCHME_CF_FIRMWARE")
 
 
-def firmware_build(firmware: Path, out: Path, extra_cflags: str = "") -> dict:
+def firmware_build(firmware: Path, out: Path, extra_cflags: str = "", backend: str = "thesis") -> dict:
     """Generate the app against ``firmware`` and build it (``make -j2`` in the app
     folder: oot.mk takes the app's path from $PWD); return cf2.elf's and the app
     objects' sizes and the symbols of cf2.elf."""
-    meta = app.write_app(out, "thesis", crazyflie_base=str(firmware))
+    meta = app.write_app(out, backend, crazyflie_base=str(firmware))
     cmd = ["make", "-j2"] + ([f"EXTRA_CFLAGS={extra_cflags}"] if extra_cflags else [])
     p = subprocess.run(cmd, cwd=out, capture_output=True, text=True, env={**os.environ, "PWD": str(out)})
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
@@ -622,9 +620,10 @@ def firmware_build(firmware: Path, out: Path, extra_cflags: str = "") -> dict:
 @needs_arm
 @pytest.mark.skipif(not FIRMWARE, reason="set CATCHME_CF_FIRMWARE to a crazyflie-firmware checkout "
                     "(/work/shared/tools/setup-crazyflie-firmware.sh) to build the app inside it")
-def test_firmware_build(tmp_path):
+@pytest.mark.parametrize("backend", app.BACKENDS)
+def test_firmware_build(tmp_path, backend):
     out = tmp_path / "catchme"
-    r = firmware_build(Path(FIRMWARE), out, "-fcallgraph-info=su")
+    r = firmware_build(Path(FIRMWARE), out, "-fcallgraph-info=su", backend)
     # catchmeFramesSubmit is not there: nothing calls it until the sensor task does (--gc-sections)
     for sym in ("appMain", "catchme_step", "catchme_guard", "__params_catchme", "__logs_catchme"):
         assert re.search(rf" {sym}$", r["symbols"], re.M), f"{sym} not linked into cf2.elf"

@@ -1,6 +1,7 @@
 """Processor in the loop: the whole step on QEMU's netduinoplus2 replays
 recorded frame sequences bit for bit as the host build, within the memory
-budgets (instruction counts are benchmarks: ``catchme codegen bench --step``)."""
+budgets, for both back-ends (instruction counts are benchmarks: ``catchme
+codegen bench --step``)."""
 from __future__ import annotations
 
 import numpy as np
@@ -23,6 +24,12 @@ def bench():
     return step_bench.run(n_steps=120, opts=("-Os",))
 
 
+@pytest.fixture(scope="module")
+def mpc_bench():
+    _need()
+    return step_bench.run(n_steps=60, opts=("-Os",), backend="mpc")
+
+
 @pytest.mark.parametrize("variant", ["search", "avoid"])
 def test_other_variants_equal_the_host_at_o2(variant):
     _need()
@@ -37,7 +44,23 @@ def test_qemu_equals_host_bit_for_bit(bench):
 
 @pytest.mark.parametrize("key", ["flash", "ram", "stack"])
 def test_within_the_memory_budget(bench, key):
-    assert 0 < bench["rows"][0][key] <= step_bench.TARGETS[key]
+    assert 0 < bench["rows"][0][key] <= step_bench.TARGETS["thesis"][key]
+
+
+def test_mpc_step_equals_host_bit_for_bit(mpc_bench):
+    r = mpc_bench["rows"][0]
+    assert r["exit"] == 0 and r["equal_to_host"] == r["steps"] == mpc_bench["steps"]
+    assert r["double_helpers"] == []
+
+
+@pytest.mark.parametrize("key", ["flash", "ram", "stack"])
+def test_mpc_step_within_the_memory_budget(mpc_bench, key):
+    assert 0 < mpc_bench["rows"][0][key] <= step_bench.TARGETS["mpc"][key]
+
+
+def test_unknown_backend_is_refused():
+    with pytest.raises(ValueError, match="back-end 'nn'"):
+        step_bench.run(backend="nn")
 
 
 def test_no_software_double(bench):
@@ -63,7 +86,9 @@ def test_cli_prints_the_step_table(bench, tmp_path):
     p = subprocess.run([sys.executable, "-m", "eval.cli", "codegen", "bench", "--step", "--instances", "60",
                         "--opt", "Os", "--json", str(out)], capture_output=True, text=True, cwd=tmp_path)
     assert p.returncode == 0, p.stderr
-    res = json.loads(out.read_text())
-    n = res["steps"]
-    assert res["rows"][0]["opt"] == "-Os" and res["recorded_steps"] == 60
-    assert "steps equal to host" in p.stdout and f"| -Os | {n}/{n} |" in p.stdout
+    both = json.loads(out.read_text())
+    assert sorted(both) == ["mpc", "thesis"]
+    for backend, res in both.items():
+        n = res["steps"]
+        assert res["rows"][0]["opt"] == "-Os" and res["recorded_steps"] == 60
+        assert f"{backend} back-end" in p.stdout and f"| -Os | {n}/{n} |" in p.stdout

@@ -22,6 +22,9 @@ run from its cell, so no state leaks between runs. Shipped names:
 ``thesis-c``
     the thesis's variant of each protocol, as flown, the whole step in C
     (``codegen.step.CStepPolicy``: codegen/c/step built for the host).
+``mpc-c-step``
+    ``mpc-c``'s variant, the whole step in C with the MPC back-end
+    (``codegen.step.CMpcStepPolicy``).
 
 Add one with :func:`register_policy` (or an entry point in the group
 ``catchme.policies`` naming a :class:`PolicyEntry` or a policy class); a
@@ -246,3 +249,18 @@ def _thesis_c() -> PolicyEntry:
 
 
 register_policy("thesis-c", _thesis_c())
+
+
+def _mpc_c_step() -> PolicyEntry:
+    def build(cell: Cell):
+        import mpc
+        from codegen.step import CMpcStepPolicy
+
+        return CMpcStepPolicy(mpc.MpcSettings(), _MPC_FOR_THESIS.get(_thesis_variant(cell), "full"))
+
+    return PolicyEntry(build, ("policy", "mpc", "codegen"), "the PoC-histogram MPC, the whole step in C "
+                       "(as-flown perception, packing and the generated solver; codegen/c/step through ctypes), "
+                       "the variant matching the thesis's policy")
+
+
+register_policy("mpc-c-step", _mpc_c_step())

@@ -18,6 +18,9 @@
 
 #include "catchme_step.h"
 #include "catchme_config.h"
+#if CATCHME_BACKEND_MPC
+#include "catchme_mpc.h"
+#endif
 
 #define NS 4
 #define NR 8
@@ -34,6 +37,7 @@ typedef struct {
     int label;      /* LABEL_NONE: empty cluster */
     int center_col; /* 0..7 */
     float closest;  /* m */
+    float mean;     /* m, the cluster's mean (invalid zones at the fill); MPC back-end only */
 } feature_t;
 
 static struct {
@@ -46,6 +50,8 @@ static struct {
     float integral, pid_t, output;
     int pid_started;
     int reg_prev, reg_primed;
+    int has_pos;                   /* the tracked object's last world position (MPC back-end) */
+    float pos_w[2], pos_t;
 } S;
 
 void catchme_reset(void)
@@ -67,6 +73,10 @@ void catchme_reset(void)
     S.pid_started = 0;
     S.reg_prev = 0; /* RegularisationMemory.EVERY_FRAME: lastWidestArea = 0 */
     S.reg_primed = 0;
+    S.has_pos = 0;
+#if CATCHME_BACKEND_MPC
+    catchme_mpc_reset();
+#endif
 }
 
 static int popcount64(uint64_t b)
@@ -230,7 +240,7 @@ static int first_run_center(const int counts[8])
 
 static feature_t features(const float *x, uint64_t valid)
 {
-    feature_t f = {LABEL_NONE, 3, CATCHME_SEED_CAP};
+    feature_t f = {LABEL_NONE, 3, CATCHME_SEED_CAP, 0.0f};
     float v[NZ], closest = CATCHME_SEED_CAP;
     int z, seed = CATCHME_SEED_NONE, cols[8], rows[8], size, row, i;
     uint64_t allowed = 0, b;
@@ -253,6 +263,15 @@ static feature_t features(const float *x, uint64_t valid)
         rows[i] = popcount64((b >> (8 * i)) & 0xFFu);
     }
     f.center_col = first_run_center(cols);
+#if CATCHME_BACKEND_MPC
+    {
+        float total = 0.0f;
+        for (z = 0; z < NZ; z++)
+            if ((b >> z) & 1u)
+                total += v[z];
+        f.mean = total / (float)size;
+    }
+#endif
     f.closest = closest;
     row = first_run_center(rows);
     if (size < CATCHME_SIZE_MIN || size > CATCHME_SIZE_NONWALL_MAX || row == 7 || row == 0
@@ -322,13 +341,18 @@ static float poc_curve(float d, int moving)
     return inside ? (p < 1.0f ? p : 1.0f) : 0.0f;
 }
 
-/* Smoothed polar PoC (32) and the blind mask, as ph.histogram. */
-static void histogram(const float (*x)[NZ], const uint64_t *valid, int moving, float smoothed[NSEG])
+/* Smoothed polar PoC (32), as ph.histogram; free (MPC back-end, else NULL):
+ * per segment the least column minimum, +inf if none, NaN if blind. */
+static void histogram(const float (*x)[NZ], const uint64_t *valid, int moving, float smoothed[NSEG],
+                      float *free)
 {
     float seg[NSEG];
     int have[NSEG], s, j, r, k, i;
-    for (k = 0; k < NSEG; k++)
+    for (k = 0; k < NSEG; k++) {
         have[k] = 0;
+        if (free != NULL)
+            free[k] = catchme_blind[k] ? NAN : HUGE_VALF;
+    }
     for (i = 0; i < NS; i++) {
         s = catchme_sensor_order[i];
         for (j = 0; j < 8; j++) {
@@ -350,6 +374,8 @@ static void histogram(const float (*x)[NZ], const uint64_t *valid, int moving, f
             if (n < CATCHME_COLUMN_MIN_VALID)
                 cp = CATCHME_COLUMN_DEFAULT_POC;
             k = catchme_segment_of[s][j];
+            if (free != NULL && n > 0 && mn < free[k])
+                free[k] = mn;
             seg[k] = have[k] ? (seg[k] + cp) / 2.0f : cp; /* SegmentCombine.RUNNING_MEAN */
             have[k] = 1;
         }
@@ -470,6 +496,85 @@ static void pid_reset(void)
 
 static float clampf(float v, float lim) { return v > lim ? lim : v < -lim ? -lim : v; }
 
+/* Perceiver.end_frame (FocusExit.QUIET_FRAMES): a quiet FOCUS frame after
+ * CATCHME_QUIET_FRAMES earlier ones returns to SEARCH. */
+static void end_frame(int avoiding)
+{
+    if (!S.focus || avoiding)
+        return;
+    if (S.quiet >= CATCHME_QUIET_FRAMES) {
+        S.focus = 0;
+        S.moving = -1;
+        S.quiet = 0;
+        S.has_pos = 0;
+    } else {
+        S.quiet++;
+    }
+}
+
+static void status_bits(catchme_cmd_t *cmd, int just)
+{
+    if (S.focus)
+        cmd->status |= CATCHME_ST_FOCUS;
+    if (just)
+        cmd->status |= CATCHME_ST_DETECTED;
+    cmd->status |= (uint32_t)(S.moving + 1) << CATCHME_ST_SENSOR_SHIFT;
+}
+
+#if CATCHME_BACKEND_MPC
+/* The MPC back-end after the perception (mpc/policy.py MpcPolicy.step): the
+ * tracked object's body-frame position and velocity (Perceiver._track), the
+ * as-flown decision (its velocity is the fallback; it ends FOCUS), the MPC. */
+static catchme_cmd_t mpc_tail(catchme_cmd_t cmd, const feature_t feat[NS], const float smoothed[NSEG],
+                              const float free[NSEG], int just, int tracked, float yaw, float t, float elapsed)
+{
+    catchme_percept_t pc;
+    float out[3], dvx, dvy;
+    int avoiding;
+    pc.smoothed = smoothed;
+    pc.free = free;
+    pc.focus = S.focus;
+    pc.tracked = S.focus && tracked;
+    pc.sensor = S.moving;
+    pc.bearing = 0.0f;
+    pc.pos[0] = pc.pos[1] = pc.vel[0] = pc.vel[1] = 0.0f;
+    if (just)
+        S.has_pos = 0;
+    if (pc.tracked) {
+        const feature_t *f = &feat[S.moving];
+        float ang, pw0, pw1, vw0 = 0.0f, vw1 = 0.0f, c = cosf(yaw), s = sinf(yaw);
+        pc.bearing = catchme_bearing[S.moving][f->center_col];
+        ang = yaw + pc.bearing;
+        pw0 = f->mean * cosf(ang);
+        pw1 = f->mean * sinf(ang);
+        if (S.has_pos && t > S.pos_t) {
+            vw0 = (pw0 - S.pos_w[0]) / (t - S.pos_t);
+            vw1 = (pw1 - S.pos_w[1]) / (t - S.pos_t);
+        }
+        S.has_pos = 1;
+        S.pos_w[0] = pw0;
+        S.pos_w[1] = pw1;
+        S.pos_t = t;
+        pc.pos[0] = c * pw0 + s * pw1; /* world -> body: rotation by -yaw */
+        pc.pos[1] = -s * pw0 + c * pw1;
+        pc.vel[0] = c * vw0 + s * vw1;
+        pc.vel[1] = -s * vw0 + c * vw1;
+    }
+    avoiding = decide(smoothed, &dvx, &dvy);
+    pc.fallback_vx = dvx;
+    pc.fallback_vy = dvy;
+    cmd.status |= catchme_mpc_step(&pc, yaw, t, elapsed, out);
+    if (avoiding)
+        cmd.status |= CATCHME_ST_AVOIDING;
+    end_frame(avoiding); /* MpcPolicy.step: Perceiver.end_frame(d.avoiding) */
+    cmd.vx = out[0];
+    cmd.vy = out[1];
+    cmd.yaw_rate = out[2];
+    status_bits(&cmd, just);
+    return cmd;
+}
+#endif
+
 catchme_cmd_t catchme_step(const float frames[4][8][8], float yaw, float t)
 {
     static float x[NS][NZ];
@@ -478,6 +583,10 @@ catchme_cmd_t catchme_step(const float frames[4][8][8], float yaw, float t)
     feature_t feat[NS];
     float smoothed[NSEG], yaw_rate = 0.0f, vx = 0.0f, vy = 0.0f, speed;
     int k, z, just = 0, tracked = 0, avoid;
+#if CATCHME_BACKEND_MPC
+    static float free[NSEG];
+    float elapsed;
+#endif
 
     /* inputs (policy/inputs.py InputGuard) */
     if (isfinite(yaw))
@@ -488,6 +597,9 @@ catchme_cmd_t catchme_step(const float frames[4][8][8], float yaw, float t)
         t = S.has_t ? S.t + CATCHME_FRAME_PERIOD : CATCHME_FRAME_PERIOD;
         cmd.status |= CATCHME_ST_INPUT_FIXED;
     }
+#if CATCHME_BACKEND_MPC
+    elapsed = S.has_t ? (t - S.t < 1.0f ? t - S.t : 1.0f) : CATCHME_FRAME_PERIOD;
+#endif
     S.t = t;
     S.has_t = 1;
     for (k = 0; k < NS; k++) {
@@ -516,7 +628,12 @@ catchme_cmd_t catchme_step(const float frames[4][8][8], float yaw, float t)
         if (S.focus)
             tracked = feat[S.moving].label == LABEL_OBJECT;
     }
-    histogram((const float (*)[NZ])x, valid, S.moving, smoothed);
+#if CATCHME_BACKEND_MPC
+    histogram((const float (*)[NZ])x, valid, S.moving, smoothed, free);
+    return mpc_tail(cmd, feat, smoothed, free, just, tracked, S.yaw, t, elapsed);
+#else
+    histogram((const float (*)[NZ])x, valid, S.moving, smoothed, NULL);
+#endif
 
     /* yaw rate (HeuristicPolicy._yaw_rate) */
     if (CATCHME_VARIANT == CATCHME_AVOID_ONLY) {
@@ -544,15 +661,7 @@ catchme_cmd_t catchme_step(const float frames[4][8][8], float yaw, float t)
         }
         if (avoiding)
             cmd.status |= CATCHME_ST_AVOIDING;
-        if (S.focus && !avoiding) { /* Perceiver.end_frame */
-            if (S.quiet >= CATCHME_QUIET_FRAMES) {
-                S.focus = 0;
-                S.moving = -1;
-                S.quiet = 0;
-            } else {
-                S.quiet++;
-            }
-        }
+        end_frame(avoiding); /* Perceiver.end_frame */
     }
 
     speed = sqrtf(vx * vx + vy * vy);
@@ -568,10 +677,6 @@ catchme_cmd_t catchme_step(const float frames[4][8][8], float yaw, float t)
     cmd.vx = vx;
     cmd.vy = vy;
     cmd.yaw_rate = yaw_rate;
-    if (S.focus)
-        cmd.status |= CATCHME_ST_FOCUS;
-    if (just)
-        cmd.status |= CATCHME_ST_DETECTED;
-    cmd.status |= (uint32_t)(S.moving + 1) << CATCHME_ST_SENSOR_SHIFT;
+    status_bits(&cmd, just);
     return cmd;
 }

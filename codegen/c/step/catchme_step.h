@@ -2,12 +2,16 @@
  * catchme_step: the whole policy step in C (perception + decision), float32,
  * static memory, bounded work, no heap, no I/O. Not reentrant: one instance.
  *
- * Back-end: the thesis's heuristic as flown (HeuristicSettings.as_flown() in
+ * Perception: the thesis's heuristic as flown (HeuristicSettings.as_flown() in
  * policy/settings.py, stage by stage: clustering, features, gating, edge wall,
- * centre rule, range-queue detector, focus PID, PoC histogram + smoothing,
- * decision/regularisation/speed, the SEARCH/FOCUS machine). Every constant
- * comes from the generated catchme_config.h (codegen/step.py), written from
- * the same HeuristicSettings object the Python policy uses.
+ * centre rule, range-queue detector, PoC histogram + smoothing, the
+ * SEARCH/FOCUS machine). Back-end (CATCHME_BACKEND_MPC in the generated
+ * config): 0, the heuristic's decision/regularisation/speed and focus PID;
+ * 1, the MPC (catchme_mpc.c: mpc/policy.py MpcPolicy.step, the packing, the
+ * generated cmqp solver, the heuristic decision's velocity as the fallback,
+ * the safety layer catchme_safety.c). Every constant comes from the
+ * generated catchme_config.h (and catchme_mpc_config.h; codegen/step.py),
+ * written from the same settings objects the Python policies use.
  *
  * Frame layout: frames[sensor][row][col], metres.
  *   sensor: 0 front, 1 left, 2 back, 3 right (body yaw 0, 90, 180, 270 deg CCW);
@@ -23,7 +27,9 @@
  *
  * Output: body-frame velocity vx (forward), vy (left) in m/s and yaw_rate in
  * rad/s (CCW), always finite, |(vx, vy)| <= max speed, |yaw_rate| <= max yaw
- * rate; status is an OR of the CATCHME_ST_* bits below.
+ * rate; status is an OR of the CATCHME_ST_* bits below (the MPC back-end
+ * adds 64: the solve failed and the fallback flew; 128: the safety layer
+ * changed the command; bits 16-21: the solver's cmqp status).
  */
 #ifndef CATCHME_STEP_H
 #define CATCHME_STEP_H

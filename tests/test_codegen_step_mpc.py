@@ -1,0 +1,218 @@
+"""The MPC back-end of the C step (codegen/c/step/catchme_mpc.c,
+``codegen.step.CMpcStepPolicy``): generated constants, warning-free builds,
+bounded output, and step-by-step equivalence with the live Python
+``mpc.MpcPolicy`` on random, recorded and simulated frame sequences.
+
+The Python reference runs the same perception settings
+(``codegen.step.mpc_heuristic_settings``) and the same generated C solver
+(``CSolverAdapter``), so a difference is the C glue's: observer, yaw
+reference, closing speeds, escape weights, packing, fallback, bounds.
+``python tests/test_codegen_step_mpc.py`` prints the figures of
+docs/codegen.md, also against OSQP.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codegen import build, step
+
+sys.path.insert(0, str(Path(__file__).parent))
+from test_codegen_step import _have_recordings, _random, _recorded  # noqa: E402
+
+TOL = 1e-3
+
+
+def _mpc():
+    from mpc import MpcSettings
+    return MpcSettings()
+
+
+def _python(settings, variant, solver="c"):
+    from codegen.policy_solver import CSolverAdapter
+    from mpc import MpcPolicy
+    sol = CSolverAdapter(settings) if solver == "c" else "osqp"
+    return MpcPolicy(settings, variant, heuristic_settings=step.mpc_heuristic_settings(settings), solver=sol)
+
+
+def replay(sequences, variant="full", solver="c", settings=None):
+    """Per step: command error (max over vx, vy, yaw rate), parameter-vector
+    error, Python state, C state, Python fallback, C fallback."""
+    s = settings or _mpc()
+    py, c = _python(s, variant, solver), step.CMpcStepPolicy(s, variant)
+    rows = []
+    for seq in sequences:
+        py.reset()
+        c.reset()
+        if hasattr(py.solver, "reset"):
+            py.solver.reset()
+        for frames, yaw, t in seq:
+            a, b = py.step(frames, yaw, t), c.step(frames, yaw, t)
+            e = max(abs(a.vx - b.vx), abs(a.vy - b.vy), abs(a.yaw_rate - b.yaw_rate))
+            rows.append((e, float(np.abs(py.params - c.params).max()), py.state.value,
+                         c.diagnostics()["state"], py.used_fallback, bool(c.status & 64)))
+    return rows
+
+
+# --- generated constants -------------------------------------------------------
+
+@pytest.mark.parametrize("flat, define, value, text", [
+    ("tau_v", "CATCHME_MPC_TAU_V", 0.3, "0.3"),
+    ("escape_width", "CATCHME_MPC_ESC_WIDTH", 6, "6"),
+    ("closing_min", "CATCHME_MPC_CLOSING_MIN", 0.75, "0.75f"),
+    ("max_speed", "CATCHME_MPC_MAX_SPEED", 1.25, "1.25f"),
+])
+def test_mpc_config_follows_the_settings(flat, define, value, text):
+    s = _mpc()
+    part, field = step._MPC_FIELDS[flat]
+    if hasattr(s, part) and hasattr(getattr(s, part), field):
+        s = dataclasses.replace(s, **{part: dataclasses.replace(getattr(s, part), **{field: value})})
+    else:
+        s = dataclasses.replace(s, **{flat: value})
+    h = step.mpc_config_header(s, step.mpc_heuristic_settings(s))
+    line = next(x for x in h.splitlines() if x.startswith(f"#define {define} "))
+    assert line.split()[2].startswith(text)
+
+
+def test_mpc_perception_rows_reach_the_perception():
+    h = step.config_header(step.mpc_heuristic_settings(_mpc()), "full", _mpc())
+    rows = sum(1 << r for r in _mpc().perception_rows)
+    assert f"#define CATCHME_AVOID_ROWS {rows}u" in h and "#define CATCHME_BACKEND_MPC 1" in h
+
+
+@pytest.mark.parametrize("variant", ["search", "hover"])
+def test_mpc_variants_are_checked(variant):
+    with pytest.raises(ValueError, match=f"variant must be one of .*got '{variant}'"):
+        step.CMpcStepPolicy(_mpc(), variant)
+    with pytest.raises(ValueError, match=f"variant '{variant}'"):
+        step.mpc_config_header(_mpc(), step.mpc_heuristic_settings(_mpc()), variant)
+
+
+# --- builds ---------------------------------------------------------------------
+
+def test_mpc_step_compiles_warning_free_with_firmware_flags(tmp_path):
+    # the host build is CMpcStepPolicy's own library (firmware flags, -Werror); here the M4F's
+    if not build.have_arm():
+        pytest.skip("arm-none-eabi-gcc not installed")
+    s = _mpc()
+    step.write_sources(tmp_path, step.mpc_heuristic_settings(s), "full", s)
+    for src in (*step.SOURCES, *step.MPC_SOURCES):
+        out = build.run([build.ARM_CC, *build.firmware_flags(), "-c", src, "-o", src + ".o"], cwd=tmp_path)
+        assert "warning" not in out
+
+
+# --- bounded output ------------------------------------------------------------------
+
+@pytest.mark.parametrize("frames", [np.full((4, 8, 8), np.nan), None, np.full((4, 8, 8), 1e30),
+                                    np.full((4, 8, 8), 0.05)], ids=["nan", "none", "huge", "touching"])
+@pytest.mark.parametrize("yaw, t", [(0.0, 1.0), (math.nan, math.inf)])
+def test_mpc_bad_inputs_give_finite_bounded_commands(frames, yaw, t):
+    s = _mpc()
+    c = step.CMpcStepPolicy(s)
+    rng = np.random.default_rng(0)
+    for i in range(30):
+        cmd = c.step(frames if i % 2 else rng.uniform(0.2, 3.0, (4, 8, 8)), yaw, t)
+        assert all(math.isfinite(x) for x in (cmd.vx, cmd.vy, cmd.yaw_rate))
+        assert max(abs(cmd.vx), abs(cmd.vy)) <= step.mpc_field(s, "max_speed") + 1e-6
+        assert abs(cmd.yaw_rate) <= step.mpc_field(s, "max_yaw_rate") + 1e-6
+    assert c.diagnostics()["fallbacks"] == c.fallbacks
+
+
+# --- equivalence with the Python MpcPolicy ----------------------------------------------
+
+@pytest.mark.parametrize("variant, n", [("full", 1500), ("avoid", 600), ("focus", 600)])
+def test_mpc_random_sequences_match_python(variant, n):
+    rows = replay(_random(n=n), variant)
+    e = np.array([r[0] for r in rows])
+    assert (e <= TOL).mean() >= 0.99, f"{(e <= TOL).mean():.4f} within {TOL}"
+    assert sum(r[2] != r[3] for r in rows) <= 0.01 * len(rows)
+    if variant == "full":  # the sequences reach FOCUS and the view rows
+        assert 0.05 < np.mean([r[2] == "focus" for r in rows]) < 0.95
+
+
+def test_mpc_recorded_sequences_match_python():
+    # 97.9 % on all 161 sequences (docs/codegen.md): the rest are escape-score
+    # ties (equal in exact arithmetic) that float64 noise breaks one way and
+    # float32 the other, each held for a few frames by the escape hysteresis
+    if not _have_recordings():
+        pytest.skip("real recordings not found: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")
+    rows = replay(_recorded()[:12])
+    e = np.array([r[0] for r in rows])
+    assert len(e) > 1000
+    assert (e <= TOL).mean() >= 0.98, f"{(e <= TOL).mean():.4f} within {TOL}"
+    assert sum(r[2] != r[3] for r in rows) == 0
+
+
+def shadow_errors(protocol: str, seeds=range(1), duration: float = 15.0) -> np.ndarray:
+    """Per-step command differences, C vs Python, on ``protocol``'s first
+    cell flown by the Python MpcPolicy (C solver) for ``duration`` s per seed;
+    the C steps on the very same (float32) inputs each frame."""
+    from eval.harness import PROTOCOLS as P
+    from eval.harness.simhook import scenario_for
+    from eval.sim.runner import run_episode
+    from test_codegen_step_sil import Shadow
+
+    p = P[protocol]
+    thesis = p.policies[0] if p.policies else "full"
+    variant = {"avoid": "avoid", "focus": "focus"}.get(thesis, "full")
+    sc = scenario_for(p.make_cells(thesis)[0])
+    sc = dataclasses.replace(sc, duration=min(sc.duration, duration))
+    s = _mpc()
+    errors = []
+    for seed in seeds:
+        sh = Shadow(_python(s, variant), step.CMpcStepPolicy(s, variant))
+        run_episode(sc, sh, seed, log_frames=False, stop_on_crash=False)
+        errors += sh.errors
+    return np.array(errors)
+
+
+@pytest.mark.parametrize("protocol", ["focus", "maze"])
+def test_mpc_simulated_sequences_match_python(protocol):
+    e = shadow_errors(protocol)
+    assert len(e) > 100
+    assert (e <= TOL).mean() >= 0.99, f"{(e <= TOL).mean():.4f} within 1e-3 over {len(e)} steps"
+
+
+@pytest.mark.parametrize("protocol, variant", [("focus", "focus"), ("avoid-stop", "avoid"), ("open-space", "full")])
+def test_mpc_c_step_is_registered_per_protocol_variant(protocol, variant):
+    from eval.harness import PROTOCOLS
+    from eval.harness.policies import build_policy
+
+    pol = build_policy(PROTOCOLS[protocol].make_cells("mpc-c-step")[0])
+    assert isinstance(pol, step.CMpcStepPolicy) and pol.variant == variant
+    cmd = pol.step(np.full((4, 8, 8), math.nan), 0.0, 0.1)
+    assert math.isfinite(cmd.vx) and pol.diagnostics()["fallbacks"] == 0
+
+
+def figures() -> list[str]:
+    """The equivalence figures of docs/codegen.md (MPC back-end)."""
+    lines = []
+    seqs = {"random": _random(), "recorded": _recorded() if _have_recordings() else []}
+    for solver in ("c", "osqp"):  # against OSQP: the full variant only
+        for name, ss in seqs.items():
+            for v in ("full", "avoid", "focus") if solver == "c" else ("full",):
+                if not ss:
+                    continue
+                rows = replay(ss, v, solver)
+                e = np.array([r[0] for r in rows])
+                pe = np.array([r[1] for r in rows])
+                far = np.nonzero(e > TOL)[0]
+                lines.append(f"{solver:4s} {name:8s} {v:6s} steps {len(e):6d}  within 1e-3 {(e <= TOL).mean():.5f}  "
+                             f"beyond {len(far)}  max {e.max():.2e}  params max {pe.max():.2e}  "
+                             f"FOCUS {np.mean([r[2] == 'focus' for r in rows]):.2f}  "
+                             f"state differs {sum(r[2] != r[3] for r in rows)}  "
+                             f"fallbacks {sum(r[4] for r in rows)}/{sum(r[5] for r in rows)}")
+    for proto in ("detection", "focus", "avoid-stop", "avoid-through", "avoid-wall", "open-space", "maze", "cage"):
+        e = shadow_errors(proto, range(2), 40.0)
+        lines.append(f"sim  {proto:14s} steps {len(e):6d}  within 1e-3 {(e <= TOL).mean():.5f}  "
+                     f"beyond {(e > TOL).sum()}  max {e.max():.2e}")
+    return lines
+
+
+if __name__ == "__main__":  # python tests/test_codegen_step_mpc.py
+    print("\n".join(figures()))
