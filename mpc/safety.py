@@ -152,8 +152,9 @@ class SafetySettings:
         return {"enabled": int(self.enabled), "memory_frames": self.memory_frames, "sweeps": self.sweeps,
                 "margin": self.margin, "reaction_time": self.reaction_time, "brake_accel": self.brake_accel,
                 "range_cap": self.range_cap, "blind_free": self.blind_free, "memory_time": self.memory_time,
-                "velocity_gain": self.velocity_gain, "yaw_slow_speed": self.yaw_slow_speed, "yaw_fast_speed": self.yaw_fast_speed,
-                "yaw_rate_max": self.yaw_rate_max, "yaw_rate_fast": self.yaw_rate_fast,
+                "velocity_gain": self.velocity_gain, "yaw_slow_speed": self.yaw_slow_speed,
+                "yaw_fast_speed": self.yaw_fast_speed, "yaw_rate_max": self.yaw_rate_max,
+                "yaw_rate_fast": self.yaw_rate_fast,
                 "seg_angle": [float(a) for a in SEGMENT_ANGLES], "blind": [int(b) for b in BLIND]}
 
 

@@ -315,6 +315,30 @@ def test_c_twin_equals_the_python_on_random_inputs(clib):
     assert _run_both(clib, steps) < 1e-5
 
 
+def test_c_twin_equals_the_python_on_recorded_inputs(clib):
+    """The layer's inputs as the MPC fed them in a closed loop (a pillars-room
+    chase, 4 s at 15 Hz: 60 frames), replayed through both."""
+    from eval.harness.protocols import PROTOCOLS
+    from eval.harness import simhook
+    from eval.sim import run_episode
+    from mpc import MpcPolicy
+
+    cell = next(c for c in PROTOCOLS["walls"].make_cells("mpc") if c.cell == "pillars-lead")
+    sc = simhook.scenario_for(replace(cell, params={**cell.params, "duration": 4.0}))
+    pol, steps = MpcPolicy(), []
+    inner = pol.safety.filter
+
+    def recording(cmd, free, yaw, v_world, elapsed):
+        steps.append((np.array(free, float), float(yaw), np.array(v_world, float), float(elapsed),
+                      np.array(cmd, float)))
+        return inner(cmd, free, yaw, v_world, elapsed)
+
+    pol.safety.filter = recording
+    run_episode(sc, pol, seed=7, log_frames=False)
+    assert len(steps) > 50 and any(np.isfinite(f).sum() > 8 for f, *_ in steps)
+    assert _run_both(clib, steps) < 1e-5
+
+
 def test_c_twin_tolerance_is_the_python_one():
     h = (ROOT / "codegen" / "c" / "step" / "catchme_safety.h").read_text()
     tol = re.search(r"#define CATCHME_SAFETY_TOLERANCE ([0-9.e+-]+)f", h)
