@@ -458,3 +458,28 @@ def all_cells(protocols=None, policy: str | None = None, extended: bool = False)
     if unknown:
         raise KeyError(f"unknown protocol(s) {unknown}; known: {list(PROTOCOLS)}")
     return [c for pid in ids for c in PROTOCOLS[pid].make_cells(policy, extended)]
+
+
+#: Blind gaps (issue 13 item 3): avoid-stop's single approach (its fitted walker)
+#: with the person's bearing off the front sensor's axis as the cell parameter.
+#: The four sensors see +-22.5 deg about 0, 90, 180, 270 deg, so 45 deg is the
+#: middle of a blind wedge. avoid-stop, not avoid-through: both policies survive
+#: avoid-stop head-on up to 2.75 m/s, so what falls with the angle is the wedge's
+#: doing; in avoid-through the as-flown heuristic is caught from 1.5 m/s at any angle.
+#: A protocol runs one variant (``make_cells`` and the ``thesis`` label take
+#: ``policies[0]``), so the avoid and full variants are two protocols.
+BLIND_GAP_ANGLES = (0, 9, 18, 27, 36, 45)
+BLIND_GAP_SPEEDS = (1.5, 2.5)
+
+
+def _blind_gap(pid: str, variant: str) -> Protocol:
+    cells = {f"v{v:.2f}-a{a:02d}": {"approach_speed": float(v), "approach_angle_deg": float(a)}
+             for v in BLIND_GAP_SPEEDS for a in BLIND_GAP_ANGLES}
+    return Protocol(pid, f"avoid-stop's approach {min(BLIND_GAP_ANGLES)}-{max(BLIND_GAP_ANGLES)} deg off the "
+                    f"front sensor's axis (45: mid blind wedge), {variant} variant; survival.",
+                    Metric.BINARY, (variant,), cells=cells, thesis={}, default_runs=30,
+                    scenario="avoid-stop", score="survival")
+
+
+for _pid, _variant in (("blind-gap", _AVOID), ("blind-gap-full", _FULL)):
+    register_protocol(_blind_gap(_pid, _variant))

@@ -107,7 +107,9 @@ def scenario_for(cell: Cell, calibration: dict | None = None):
     cell : Cell
         Its ``params``: ``people`` (indices of the file's people to keep;
         the ones below then apply to the first kept), ``radius``/``speed`` (focus), ``approach_speed``
-        (avoid-*), ``duration``, ``pursuer_speed``/``pursuer_peak_speed``
+        (avoid-*), ``approach_angle_deg`` (blind-gap: the drone's start yaw
+        turned so the person's bearing is this far counter-clockwise off the
+        front sensor's axis), ``duration``, ``pursuer_speed``/``pursuer_peak_speed``
         (long tests); the rest (room size, yaw rate) is already in the TOML or
         a policy setting, and is checked against it.
     calibration : dict, optional
@@ -136,6 +138,10 @@ def scenario_for(cell: Cell, calibration: dict | None = None):
         if "pursuer_peak_speed" in p:
             opts["peak_speed"] = float(p["pursuer_peak_speed"])
         sc = _set_person(sc, 0, opts)
+    if "approach_angle_deg" in p:  # blind-gap: turn the drone so the person comes in this far off its front axis
+        a = math.radians(float(p["approach_angle_deg"]))
+        yr = None if sc.yaw_range is None else tuple(y - a for y in sc.yaw_range)
+        sc = replace(sc, yaw=sc.yaw - a, yaw_range=yr)
     if "room" in p:
         b = sc.world.bounds
         if not np.allclose((b[2] - b[0], b[3] - b[1]), p["room"]):
