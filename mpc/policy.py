@@ -13,6 +13,7 @@ from mpc.packing import pack, wrap
 from mpc.safety import SafetyLayer
 from mpc.settings import MpcSettings
 from mpc.solver import OsqpSolver, SolveResult
+from mpc.wedges import WedgeKeeper, WedgeSettings, closing_bearing
 from policy.decision import Decider, Decision
 from policy.frames import SENSOR_ANGLES
 from policy.inputs import InputGuard
@@ -52,6 +53,11 @@ class MpcPolicy:
         ``solve(params) -> SolveResult``, e.g. the generated embedded C
         solver ``codegen.policy_solver.CSolverAdapter(settings)`` (built by
         the caller: ``mpc`` never imports ``codegen``).
+    wedges : WedgeSettings, optional
+        The blind-wedge keeper (``mpc.wedges``; off by default, docs/mpc.md
+        "Blind gaps"): after the tracked object (full) or a closing segment
+        (avoid) was seen, the yaw reference puts the nearest sensor axis on
+        it, in place of the search rotation or the held heading.
 
     Notes
     -----
@@ -74,7 +80,7 @@ class MpcPolicy:
 
     def __init__(self, settings: MpcSettings | None = None, variant: str = "full",
                  heuristic_settings: HeuristicSettings | None = None, solver="osqp",
-                 perception: str = "as_flown"):
+                 perception: str = "as_flown", wedges: WedgeSettings | None = None):
         self.settings = settings or MpcSettings()
         if variant not in VARIANTS:
             raise ValueError(f"MpcPolicy: variant must be one of {VARIANTS}, got {variant!r}")
@@ -93,6 +99,7 @@ class MpcPolicy:
             raise ValueError(f"MpcPolicy: unknown solver {solver!r}")
         self.inputs = InputGuard(self.settings.model.dt)
         self.safety = SafetyLayer(self.settings.safety)
+        self.wedges = WedgeKeeper(wedges)
         self.fallbacks = 0
         self.reset()
 
@@ -101,6 +108,7 @@ class MpcPolicy:
         self.perceiver.reset()
         self.inputs.reset()
         self.safety.reset()
+        self.wedges.reset()
         self.decider.reset()
         self.decision: Decision | None = None
         self._v_world = np.zeros(2)
@@ -222,6 +230,12 @@ class MpcPolicy:
                 p.smoothed, free, self._previous_escape(yaw), e, ttc_threat(free, self._closing, e, v),
                 self._closing, range_cap=s.constraints.range_cap, moving_sector=s.constraints.moving_sector)
         self._escape_yaw = yaw
+        if self.variant != "focus":  # a threat seen stays out of the blind wedges (mpc.wedges)
+            seen = tr.bearing if tr is not None else (
+                closing_bearing(self._closing, free, self.wedges.settings, r) if self.variant == "avoid" else None)
+            keep = self.wedges.update(yaw, t, seen)
+            if keep is not None and not view_on:  # FOCUS with the object keeps its own reference
+                ref0, ref_rate = keep, 0.0
         d = self.decision = self.decider.step(p.smoothed, p.blind)  # the fallback; ends FOCUS (as flown)
         self.perceiver.end_frame(d.avoiding)
         self.params = pack(s, v, r, self.command.as_array(), p.smoothed, p.blind, free,
