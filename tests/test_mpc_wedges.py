@@ -92,3 +92,25 @@ def test_disabled_keeper_gives_nothing():
 def test_settings_are_checked(field, value, match):
     with pytest.raises(ValueError, match=match):
         WedgeSettings(**{field: value})
+
+
+@pytest.mark.parametrize("variant, enabled, ref0, ref_rate", [
+    ("avoid", True, 40.0 - 11.25, 0.0),  # a threat seen at 40 deg: the front axis turned toward it
+    ("avoid", False, 0.0, 0.0),  # off: the heading held
+    ("full", True, 40.0 - 11.25, 0.0),  # in place of the search rotation
+    ("full", False, 0.0, None),  # off: the search rotation
+    ("focus", True, 0.0, None),  # the focus variant never uses it
+])
+def test_the_policy_flies_the_keepers_reference(variant, enabled, ref0, ref_rate):
+    from mpc import MpcPolicy
+    from mpc.qp import param_slices
+
+    pol = MpcPolicy(variant=variant, wedges=WedgeSettings(enabled=enabled))
+    empty = np.full((4, 8, 8), np.nan)  # nothing in range: no sighting of its own
+    pol.step(empty, 0.0, 0.0)
+    pol.wedges.world_bearing, pol.wedges.seen_at = D(40.0), 0.0  # as if seen at 40 deg a frame ago
+    pol.step(empty, 0.0, 1.0 / 15.0)
+    sl = param_slices()
+    assert math.degrees(float(pol.params[sl["ref0"]][0])) == pytest.approx(ref0, abs=1e-6)
+    search = pol.heuristic_settings.search_yaw_rate
+    assert float(pol.params[sl["ref_rate"]][0]) == pytest.approx(search if ref_rate is None else ref_rate)
