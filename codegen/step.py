@@ -47,8 +47,9 @@ VARIANTS = {"full": 0, "search": 1, "focus": 2, "avoid": 3}
 MPC_VARIANTS = ("full", "avoid", "focus")  # mpc.policy.VARIANTS
 STATUS_FLAGS = {1: "focus", 2: "detected", 4: "avoiding", 8: "input fixed", 16: "no frames",
                 32: "output fixed", 64: "fallback", 128: "safety"}
-# The solver's C in the step's folder: fused multiply-adds off (gcc contracts
-# a*b+c on the M4F, not on x86-64 without -mfma), so QEMU equals the host bit for bit
+# The solver's and the safety layer's C in the step's folder: fused
+# multiply-adds off (gcc contracts a*b+c on the M4F, not on x86-64 without
+# -mfma), so QEMU equals the host bit for bit
 FP_CONTRACT_OFF = '#pragma GCC optimize("fp-contract=off")\n'
 SOLVER_SHIFT = 16  # status bits 16-21: the cmqp status of the MPC back-end's solve
 
@@ -374,8 +375,11 @@ def write_sources(folder, settings, variant: str = "full", mpc=None) -> Path:
         shutil.copyfile(STEP_DIR / name, folder / name)
     (folder / CONFIG).write_text(config_header(settings, variant, mpc))
     if mpc is not None:
-        for name in (*MPC_SOURCES, *MPC_HEADERS):
-            shutil.copyfile(STEP_DIR / name, folder / name)
+        for name in (*MPC_SOURCES, *MPC_HEADERS):  # no fused multiply-add in any of them (FP_CONTRACT_OFF)
+            text = (STEP_DIR / name).read_text()
+            if name.endswith(".c") and "fp-contract=off" not in text:
+                text = FP_CONTRACT_OFF + text
+            (folder / name).write_text(text)
         (folder / MPC_CONFIG).write_text(mpc_config_header(mpc, settings, variant))
         for p in _solver_files(mpc):
             text = p.read_text()

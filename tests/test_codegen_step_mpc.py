@@ -189,30 +189,29 @@ def test_mpc_c_step_is_registered_per_protocol_variant(protocol, variant):
     assert math.isfinite(cmd.vx) and pol.diagnostics()["fallbacks"] == 0
 
 
-def figures() -> list[str]:
-    """The equivalence figures of docs/codegen.md (MPC back-end)."""
-    lines = []
+def figures():
+    """The equivalence figures of docs/codegen.md (MPC back-end), line by line:
+    C solver (random, recorded, simulated), then against OSQP."""
     seqs = {"random": _random(), "recorded": _recorded() if _have_recordings() else []}
-    for solver in ("c", "osqp"):  # against OSQP: the full variant only
+    for solver, variants in (("c", ("full", "avoid", "focus")), ("osqp", ("full",))):
         for name, ss in seqs.items():
-            for v in ("full", "avoid", "focus") if solver == "c" else ("full",):
-                if not ss:
-                    continue
+            for v in variants if ss else ():
                 rows = replay(ss, v, solver)
                 e = np.array([r[0] for r in rows])
                 pe = np.array([r[1] for r in rows])
-                far = np.nonzero(e > TOL)[0]
-                lines.append(f"{solver:4s} {name:8s} {v:6s} steps {len(e):6d}  within 1e-3 {(e <= TOL).mean():.5f}  "
-                             f"beyond {len(far)}  max {e.max():.2e}  params max {pe.max():.2e}  "
-                             f"FOCUS {np.mean([r[2] == 'focus' for r in rows]):.2f}  "
-                             f"state differs {sum(r[2] != r[3] for r in rows)}  "
-                             f"fallbacks {sum(r[4] for r in rows)}/{sum(r[5] for r in rows)}")
-    for proto in ("detection", "focus", "avoid-stop", "avoid-through", "avoid-wall", "open-space", "maze", "cage"):
-        e = shadow_errors(proto, range(2), 40.0)
-        lines.append(f"sim  {proto:14s} steps {len(e):6d}  within 1e-3 {(e <= TOL).mean():.5f}  "
-                     f"beyond {(e > TOL).sum()}  max {e.max():.2e}")
-    return lines
+                yield (f"{solver:4s} {name:8s} {v:6s} steps {len(e):6d}  within 1e-3 {(e <= TOL).mean():.5f}  "
+                       f"beyond {(e > TOL).sum()}  max {e.max():.2e}  params max {pe.max():.2e}  "
+                       f"FOCUS {np.mean([r[2] == 'focus' for r in rows]):.2f}  "
+                       f"state differs {sum(r[2] != r[3] for r in rows)}  "
+                       f"fallbacks {sum(r[4] for r in rows)}/{sum(r[5] for r in rows)}")
+        if solver == "c":
+            for proto in ("detection", "focus", "avoid-stop", "avoid-through", "avoid-wall", "open-space",
+                          "maze", "cage"):
+                e = shadow_errors(proto, range(2), 40.0)
+                yield (f"sim  {proto:14s} steps {len(e):6d}  within 1e-3 {(e <= TOL).mean():.5f}  "
+                       f"beyond {(e > TOL).sum()}  max {e.max():.2e}")
 
 
 if __name__ == "__main__":  # python tests/test_codegen_step_mpc.py
-    print("\n".join(figures()))
+    for line in figures():
+        print(line, flush=True)
