@@ -41,14 +41,14 @@ DEV_SEED0 = 10_000
 def run_cell(spec: str, policy: str, seeds, overrides: dict | None = None) -> list[dict]:
     """Outcomes of ``policy`` on cell ``protocol/cell`` for each seed."""
     from eval.harness import simhook
-    from eval.harness.protocols import PROTOCOLS, Cell
+    from eval.harness.protocols import PROTOCOLS
     from eval.sim import run_episode
 
     pid, cid = spec.split("/")
     proto = PROTOCOLS[pid]
-    params = {**proto.cells, **proto.extra_cells}[cid]
     pol_name = proto.policies[0] if policy == "thesis" else policy
-    cell = Cell(pid, cid, pol_name, dict(params))
+    # as the harness builds it: scenario, score rule and variant come with the cell
+    (cell,) = [c for c in proto.make_cells(pol_name, extended=True) if c.cell == cid]
     sc = simhook.scenario_for(cell)
     out = []
     for seed in seeds:
