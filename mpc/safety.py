@@ -37,7 +37,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from policy.avoidance import BLIND, N_SEGMENTS, SEGMENT_ANGLES, SEGMENT_WIDTH
+from policy.avoidance import N_SEGMENTS, SEGMENT_ANGLES, SEGMENT_WIDTH
 
 #: Ring slots the C twin has room for (CATCHME_SAFETY_MAX_FRAMES).
 MAX_FRAMES = 16
@@ -154,8 +154,7 @@ class SafetySettings:
                 "range_cap": self.range_cap, "blind_free": self.blind_free, "memory_time": self.memory_time,
                 "velocity_gain": self.velocity_gain, "yaw_slow_speed": self.yaw_slow_speed,
                 "yaw_fast_speed": self.yaw_fast_speed, "yaw_rate_max": self.yaw_rate_max,
-                "yaw_rate_fast": self.yaw_rate_fast,
-                "seg_angle": [float(a) for a in SEGMENT_ANGLES], "blind": [int(b) for b in BLIND]}
+                "yaw_rate_fast": self.yaw_rate_fast, "seg_angle": [float(a) for a in SEGMENT_ANGLES]}
 
 
 @dataclass(frozen=True)
@@ -203,7 +202,8 @@ def _clean_free(free, settings: SafetySettings) -> np.ndarray:
         return np.full(N_SEGMENTS, np.nan)
     f = np.where(np.isposinf(f), settings.range_cap, f)
     f = np.where(np.isnan(f) | np.isneginf(f), np.nan, f)  # -inf is garbage: unknown
-    f = np.where(BLIND, np.nan, f)
+    # NaN is unknown (the perception's blind segments are NaN): no fixed blind mask here, the
+    # as-flown perception's segments (11 deg wide) are blind elsewhere than the prose's
     return np.where(np.isnan(f), np.nan, np.clip(f, 0.01, settings.range_cap))
 
 

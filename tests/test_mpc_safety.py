@@ -175,6 +175,22 @@ def test_the_current_reading_outranks_the_memory():
     assert not active and out[0] == pytest.approx(1.2)
 
 
+def test_a_reading_on_a_segment_the_prose_calls_blind_counts():
+    """The as-flown perception (11 deg segments) sees segments 2, 10, 18, 26,
+    which the prose's geometry calls blind: its readings there bound the
+    command (the first version dropped them and flew into a pillar)."""
+    from policy.poc_histogram import segment_map
+    from policy.settings import HeuristicSettings
+
+    _, blind = segment_map(HeuristicSettings.as_flown())
+    assert not blind[2] and BLIND[2]
+    free = np.where(blind, np.nan, np.inf)
+    free[2] = 0.5
+    a = SEGMENT_ANGLES[2]
+    out, active = _filtered([1.5 * math.cos(a), 1.5 * math.sin(a), 0.0], free)
+    assert active and out[0] * math.cos(a) + out[1] * math.sin(a) <= allowed_speed(0.5, S) + TOLERANCE
+
+
 # ---------------------------------------------------------------- garbage in
 
 
@@ -227,7 +243,7 @@ class _Cfg(ctypes.Structure):
                 *[(k, ctypes.c_float) for k in ("margin", "reaction_time", "brake_accel", "range_cap",
                                                  "blind_free", "memory_time", "velocity_gain", "yaw_slow_speed",
                                                  "yaw_fast_speed", "yaw_rate_max", "yaw_rate_fast")],
-                ("seg_angle", ctypes.c_float * 32), ("blind", ctypes.c_uint8 * 32)]
+                ("seg_angle", ctypes.c_float * 32)]
 
 
 class _Mem(ctypes.Structure):

@@ -16,7 +16,7 @@ static void clean_free(const catchme_safety_config_t *cfg, const float free[NSEG
     for (int j = 0; j < NSEG; j++) {
         float f = free[j];
         if (isinf(f) && f > 0.0f) f = cfg->range_cap;
-        if (!finitef_(f) || cfg->blind[j]) {
+        if (!finitef_(f)) {
             out[j] = NAN;
             continue;
         }

@@ -15,7 +15,7 @@
  *
  * Frames: body frame x forward, y left, angles CCW; segment j looks at
  * seg_angle[j] (rad). free[j]: distance seen in segment j (m); +inf nothing
- * seen in range, NaN (or -inf) unknown.
+ * seen in range, NaN (or -inf) unknown (the perception's blind segments).
  */
 #ifndef CATCHME_SAFETY_H
 #define CATCHME_SAFETY_H
@@ -42,7 +42,6 @@ typedef struct {
     float yaw_rate_max;     /* rad/s */
     float yaw_rate_fast;    /* rad/s */
     float seg_angle[CATCHME_SAFETY_SEGMENTS];  /* rad, segment centres */
-    uint8_t blind[CATCHME_SAFETY_SEGMENTS];    /* 1: no sensor looks there */
 } catchme_safety_config_t;
 
 /* Remembered points relative to the drone where they were seen, world axes
