@@ -1,12 +1,14 @@
 """How the simulated runs of a ``catchme reproduce`` folder ended, per cell.
 
-``python -m eval.sim.outcomes DIR [PROTOCOL ...]`` reads ``DIR/results/chunks/*.parquet``
+``python -m eval.flights_outcomes DIR [PROTOCOL ...]`` reads ``DIR/results/chunks/*.parquet``
 (the harness's rows; read only) and prints, per protocol, policy and cell, the
 number of runs, the simulator's outcomes (``survived``, ``caught``,
 ``crash_wall``, ``motors_stopped``; the row's ``extra.sim_outcome``), the
 harness's outcome labels (``success``, ``never_detected``, ``lost``, ...) and
 the median flight time. It is the evidence behind the "why" of each row in
-docs/reproduction.md.
+docs/reproduction.md. (Outside ``eval/sim`` on purpose: the harness digests
+``eval/sim`` into every row's source tree, and a reader of rows must not
+invalidate them.)
 """
 from __future__ import annotations
 
@@ -40,12 +42,12 @@ def breakdown(folder, protocols=None) -> list[dict]:
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if not argv:
-        print("usage: python -m eval.sim.outcomes DIR [PROTOCOL ...]", file=sys.stderr)
+        print("usage: python -m eval.flights_outcomes DIR [PROTOCOL ...]", file=sys.stderr)
         return 2
     try:
         rows = breakdown(argv[0], argv[1:] or None)
     except FileNotFoundError as e:
-        print(f"eval.sim.outcomes: {e}", file=sys.stderr)
+        print(f"eval.flights_outcomes: {e}", file=sys.stderr)
         return 2
     print("| protocol | policy | cell | runs | simulator outcomes | harness outcomes | median flight (s) |")
     print("|---|---|---|---|---|---|---|")

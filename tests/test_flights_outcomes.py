@@ -1,10 +1,10 @@
-"""eval.sim.outcomes: outcome counts per cell of a reproduce folder."""
+"""eval.flights_outcomes: outcome counts per cell of a reproduce folder."""
 import json
 
 import pandas as pd
 import pytest
 
-from eval.sim import outcomes
+from eval import flights_outcomes as outcomes
 
 
 def _folder(tmp_path, rows):
