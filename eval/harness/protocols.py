@@ -465,7 +465,7 @@ def all_cells(protocols=None, policy: str | None = None, extended: bool = False)
 #: The four sensors see +-22.5 deg about 0, 90, 180, 270 deg, so 45 deg is the
 #: middle of a blind wedge. avoid-stop, not avoid-through: both policies survive
 #: avoid-stop head-on up to 2.75 m/s, so what falls with the angle is the wedge's
-#: doing; in avoid-through the as-flown heuristic is caught from 1.5 m/s at any angle.
+#: doing; in avoid-through the as-flown heuristic is caught head-on from 1.5 m/s.
 #: A protocol runs one variant (``make_cells`` and the ``thesis`` label take
 #: ``policies[0]``), so the avoid and full variants are two protocols.
 BLIND_GAP_ANGLES = (0, 9, 18, 27, 36, 45)
