@@ -586,8 +586,10 @@ def _to_float(x) -> float:
 def paired_outcomes(results_dir, c_policy: str = "thesis-c") -> dict:
     """Per protocol, the runs of ``c_policy`` paired (same protocol, cell and
     seed) with the other policy's of a ``catchme reproduce`` results folder:
-    pairs, differing outcomes, differing successes and the largest flight-time
-    difference (s). ``python -m codegen.step DIR`` prints it."""
+    pairs, errored pairs (either run an error), differing outcomes and
+    successes among the others (split into Python-only and C-only successes,
+    the McNemar counts) and the largest flight-time difference (s).
+    ``python -m codegen.step DIR [C_POLICY]`` prints it."""
     import glob
 
     import pandas as pd
@@ -598,10 +600,13 @@ def paired_outcomes(results_dir, c_policy: str = "thesis-c") -> dict:
     key = ["protocol", "cell", "seed"]
     j = df[df.policy == c_policy].merge(df[df.policy != c_policy], on=key, suffixes=("_c", "_py"))
     out = {}
-    for proto, g in j.groupby("protocol"):
+    for proto, g0 in j.groupby("protocol"):
+        g = g0[(g0.outcome_c != "error") & (g0.outcome_py != "error")]
         diff = g[g.outcome_c != g.outcome_py]
-        out[proto] = {"pairs": len(g), "outcome_differs": len(diff),
-                      "success_differs": int((g.success_c != g.success_py).sum()),
+        sc, sp = g.success_c.astype(bool), g.success_py.astype(bool)
+        out[proto] = {"pairs": len(g0), "errored": len(g0) - len(g), "outcome_differs": len(diff),
+                      "success_differs": int((sc != sp).sum()),
+                      "python_only": int((sp & ~sc).sum()), "c_only": int((sc & ~sp).sum()),
                       "max_flight_time_diff": float((g.flight_time_c - g.flight_time_py).abs().max()),
                       "differing": [f"{cell} seed {seed}: {a} (Python) vs {b} (C)" for cell, seed, a, b in
                                     zip(diff.cell, diff.seed, diff.outcome_py, diff.outcome_c)]}
@@ -611,4 +616,4 @@ def paired_outcomes(results_dir, c_policy: str = "thesis-c") -> dict:
 if __name__ == "__main__":  # pragma: no cover
     import json
     import sys
-    print(json.dumps(paired_outcomes(sys.argv[1]), indent=1))
+    print(json.dumps(paired_outcomes(sys.argv[1], *sys.argv[2:3]), indent=1))
