@@ -81,6 +81,12 @@ def _ramp(threat: float, threshold: float) -> float:
     return max(0.0, (threat - threshold) / (1.0 - threshold))
 
 
+def first_best(values: np.ndarray, tol: float) -> int:
+    """Lowest index whose value is within ``tol`` of the least (the tie rule)."""
+    v = np.asarray(values, dtype=float)
+    return int(np.flatnonzero(v <= v.min() + tol)[0])
+
+
 def escape_weights(smoothed, free, previous, settings: EscapeSettings, extra=None, closing=None, *,
                    range_cap: float, moving_sector: float):
     """The escape rule: the escape segment, its strength, the cost weights.
@@ -176,11 +182,12 @@ def escape_weights(smoothed, free, previous, settings: EscapeSettings, extra=Non
     f = np.where(np.isnan(f), 0.0, f) if f.size == N_SEGMENTS else np.zeros(N_SEGMENTS)
     depth = np.clip(np.where(np.isposinf(f), range_cap, f), 0.0, range_cap) / range_cap
     pursued = t_move > s.threshold
-    a_move = SEGMENT_ANGLES[int(np.argmax(moving))]
+    tol = s.tie_tolerance
+    a_move = SEGMENT_ANGLES[first_best(-moving, tol)]
     if pursued and s.threat_moving:
         a_threat = a_move
     else:
-        a_threat = SEGMENT_ANGLES[int(np.argmax(np.where(seen, c, -np.inf)))]
+        a_threat = SEGMENT_ANGLES[first_best(np.where(seen, -c, np.inf), tol)]
     score = c - s.free * depth + s.lateral * np.cos(SEGMENT_ANGLES - a_threat) ** 2
     if pursued and s.closing_penalty > 0:
         score = score + s.closing_penalty * t_move * np.maximum(0.0, np.cos(SEGMENT_ANGLES - a_move))
@@ -191,7 +198,7 @@ def escape_weights(smoothed, free, previous, settings: EscapeSettings, extra=Non
             hold = 0.0
         score = score + s.turn * hold * 0.5 * (1.0 - np.cos(SEGMENT_ANGLES - a_prev))
     score = np.where(seen, score, np.inf)
-    seg = int(np.argmin(score))
+    seg = first_best(score, tol)
     opp = (seg + N_SEGMENTS // 2) % N_SEGMENTS
     half = s.width // 2
     idx = (opp + np.arange(-half, s.width - half)) % N_SEGMENTS

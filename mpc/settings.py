@@ -283,6 +283,11 @@ class EscapeSettings(_Part):
         Smoothing factor, in (0, 1], of the per-segment closing speed.
     closing_min : float
         Closing speed (m/s) below which a segment is not closing.
+    tie_tolerance : float
+        Scores (and threats) within this of the best count as tied, and the
+        lowest segment index wins: symmetric scenes tie, and without a rule
+        float64 (Python) and float32 (the C step) break the tie apart, the
+        hysteresis then holding the two directions for seconds.
     """
 
     _where: ClassVar[str] = "MpcSettings.escape"
@@ -301,6 +306,7 @@ class EscapeSettings(_Part):
     ttc_head_on: bool = False
     closing_filter: float = 0.5
     closing_min: float = 0.5
+    tie_tolerance: float = 1e-5
 
     def _check(self) -> None:
         for name in ("threshold", "static_threshold"):
@@ -312,7 +318,7 @@ class EscapeSettings(_Part):
             self._fail("moving_spread", "0..16 segments")
         if not 0.0 < self.closing_filter <= 1.0:
             self._fail("closing_filter", "in (0, 1]")
-        for name in ("ttc_horizon", "closing_min"):
+        for name in ("ttc_horizon", "closing_min", "tie_tolerance"):
             if getattr(self, name) < 0:
                 self._fail(name, "must be >= 0")
 
