@@ -190,3 +190,15 @@ def test_escape_rule_needs_its_geometry():
     sm, free, closing = scene(*PURSUER)
     with pytest.raises(TypeError, match="range_cap"):
         escape_weights(sm, free, None, E, None, closing)
+
+
+@pytest.mark.parametrize("values, tol, want", [
+    ([3.0, 1.0, 1.0 + 5e-6, 2.0], 1e-5, 1),   # a near-tie: the lower index
+    ([3.0, 1.0 + 5e-6, 1.0, 2.0], 1e-5, 1),   # either order: float64 and float32 agree
+    ([3.0, 1.0 + 5e-6, 1.0, 2.0], 0.0, 2),    # no tolerance: the exact minimum
+    ([2.0, 1.0, 1.0 + 2e-5, 0.5], 1e-5, 3),
+    ([np.inf, np.inf, 0.2], 1e-5, 2),          # blind (inf) never wins over a seen segment
+])
+def test_tie_rule_takes_the_lowest_index_within_the_tolerance(values, tol, want):
+    from mpc.escape import first_best
+    assert first_best(np.array(values), tol) == want
