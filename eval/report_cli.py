@@ -20,6 +20,9 @@ def register(subparsers) -> None:
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("dir", metavar="DIR", help="what `catchme reproduce --out` wrote (or its results/)")
     p.add_argument("--out", type=out_dir, metavar="OUT", help="where to write the report (default: DIR)")
+    p.add_argument("--policy", action="append", metavar="LABEL",
+                   help="report only these of the sweep's policy labels (as given to `catchme reproduce "
+                        "--policy`), repeatable; default all")
     p.set_defaults(func=run)
 
 
@@ -46,6 +49,23 @@ def _protocols(manifest: dict, table) -> list:
     return out
 
 
+def _only(table, protocols, policies, labels):
+    """The rows and labels of the named policy labels only (one-line error for others)."""
+    import pyarrow as pa
+
+    from eval.errors import UserError
+    from eval.reproduce_cli import policy_name
+
+    known = [label for label, _ in policies]
+    unknown = [x for x in labels if x not in known]
+    if unknown:
+        raise UserError(f"--policy {unknown[0]!r} is not a policy of this sweep; it has {', '.join(known)}")
+    keep = [(label, ref) for label, ref in policies if label in labels]
+    names = {(p.id, policy_name(label, p)) for label, _ in keep for p in protocols}
+    mask = [(r, q) in names for r, q in zip(table["protocol"].to_pylist(), table["policy"].to_pylist())]
+    return table.filter(pa.array(mask, type=pa.bool_())), keep
+
+
 def run(args) -> int:
     import json
 
@@ -68,6 +88,8 @@ def run(args) -> int:
         protocols = _protocols(manifest, table)
         policies = [tuple(p) for p in manifest.get("policies", [])] or \
             [(p, "") for p in dict.fromkeys(table["policy"].to_pylist())]
+        if args.policy:
+            table, policies = _only(table, protocols, policies, args.policy)
         summaries, _, path = render(table, out, protocols, policies, results / "manifest.json")
     except (ManifestMismatch, MixedTrees, OSError) as e:
         raise UserError(str(e)) from None

@@ -26,3 +26,20 @@ def test_reproduce_checks_every_cell_before_running(tmp_path, capsys, monkeypatc
     assert cli.main(["reproduce", "--quick", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "not yet" in err and len(err.strip().splitlines()) == 1
+
+
+def test_report_of_some_policies_only(tmp_path, capsys):
+    assert cli.main(["reproduce", "--quick", "--episode", "toy", "--protocol", "detection,avoid-wall",
+                     "--policy", "thesis", "--policy", "thesis-written", "--policy", "mpc",
+                     "--out", str(tmp_path / "run")]) == 0
+    capsys.readouterr()
+    assert cli.main(["report", str(tmp_path / "run"), "--policy", "thesis", "--policy", "mpc",
+                     "--out", str(tmp_path / "rep")]) == 0
+    s = json.loads((tmp_path / "rep" / "summary.json").read_text())
+    assert {(e["protocol"], e["policy"]) for e in s["protocols"]} == {
+        ("detection", "search"), ("detection", "mpc"), ("avoid-wall", "avoid"), ("avoid-wall", "mpc")}
+    assert "written" not in (tmp_path / "rep" / "report.md").read_text()
+    capsys.readouterr()
+    assert cli.main(["report", str(tmp_path / "run"), "--policy", "mpc-c", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "'mpc-c' is not a policy of this sweep" in err and len(err.splitlines()) == 1
