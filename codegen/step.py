@@ -25,6 +25,7 @@ import ctypes
 import hashlib
 import math
 import os
+import re
 import shutil
 import tempfile
 import threading
@@ -69,7 +70,7 @@ _MPC_FIELDS = {
     "escape_closing": ("escape", "closing_penalty"), "escape_threat_moving": ("escape", "threat_moving"),
     "escape_moving_spread": ("escape", "moving_spread"), "ttc_horizon": ("escape", "ttc_horizon"),
     "ttc_head_on": ("escape", "ttc_head_on"), "closing_filter": ("escape", "closing_filter"),
-    "closing_min": ("escape", "closing_min"),
+    "closing_min": ("escape", "closing_min"), "escape_tie": ("escape", "tie_tolerance"),
 }
 
 
@@ -283,6 +284,7 @@ def mpc_config_values(mpc, heuristic, variant: str = "full") -> dict:
         "CATCHME_MPC_ESC_CLOSING": _f(g("escape_closing")), "CATCHME_MPC_ESC_SPREAD": str(int(g("escape_moving_spread"))),
         "CATCHME_MPC_ESC_FREE": _f(g("escape_free")), "CATCHME_MPC_ESC_LATERAL": _f(g("escape_lateral")),
         "CATCHME_MPC_ESC_TURN": _f(g("escape_turn")), "CATCHME_MPC_ESC_WIDTH": str(int(g("escape_width"))),
+        "CATCHME_MPC_ESC_TIE": _f(g("escape_tie")),
         "CATCHME_MPC_RANGE_CAP": _f(g("range_cap")), "CATCHME_MPC_BLIND_FREE": _f(g("blind_free")),
         "CATCHME_MPC_MARGIN": _f(g("margin")), "CATCHME_MPC_MARGIN_MOVING": _f(g("margin_moving")),
         "CATCHME_MPC_MOVING_SECTOR": _f(g("moving_sector")),
@@ -325,6 +327,20 @@ def _safety_values(mpc) -> dict:
     return {"CATCHME_MPC_SAFETY": "1",
             "catchme_mpc_safety": "static const catchme_safety_config_t catchme_mpc_safety = {"
                                   + ", ".join(items) + "};"}
+
+
+def safety_header(text: str, mpc) -> str:
+    """catchme_safety.h's ``text`` with its memory sized for the step's
+    ``SafetySettings.memory_frames`` (one slot without a safety layer) in
+    place of the room for ``mpc.safety.MAX_FRAMES``."""
+    safety = getattr(mpc, "safety", None)
+    n = int(safety.memory_frames) if safety is not None else 1
+    new, count = re.subn(r"#define CATCHME_SAFETY_MAX_FRAMES \d+[^\n]*",
+                         f"#define CATCHME_SAFETY_MAX_FRAMES {n} /* SafetySettings.memory_frames (generated) */",
+                         text)
+    if count != 1:
+        raise ValueError("catchme_safety.h: no CATCHME_SAFETY_MAX_FRAMES line to size")
+    return new
 
 
 def _direction_angles(nd: int) -> np.ndarray:
@@ -379,6 +395,8 @@ def write_sources(folder, settings, variant: str = "full", mpc=None) -> Path:
             text = (STEP_DIR / name).read_text()
             if name.endswith(".c") and "fp-contract=off" not in text:
                 text = FP_CONTRACT_OFF + text
+            if name == "catchme_safety.h":
+                text = safety_header(text, mpc)
             (folder / name).write_text(text)
         (folder / MPC_CONFIG).write_text(mpc_config_header(mpc, settings, variant))
         for p in _solver_files(mpc):

@@ -48,12 +48,16 @@ def _random(seed=1, n=3000):
     return out
 
 
-def _recorded(length=90):
+def _recorded(length=90, limit=None):
+    """Sequences of ``length`` steps from the recordings; the first ``limit``
+    of them (the same as without a limit) load only the runs they need."""
     from policy.recordings import list_runs, load_run
     runs = list_runs() if _have_recordings() else []
     rng = np.random.default_rng(3)
     out = []
     for name in runs:
+        if limit is not None and len(out) >= limit:
+            break
         rec = load_run(name)
         fr = np.asarray(rec.frames, dtype=np.float32).astype(float)
         if len(fr) <= length:
@@ -64,7 +68,7 @@ def _recorded(length=90):
             starts[0] = k  # the front sensor plays the run in order, the others stretches of it
             sets = np.stack([fr[s:s + length] for s in starts], axis=1)
             out.append([(sets[i], yaw[k + i], rec.t[k + i]) for i in range(length)])
-    return out
+    return out[:limit]
 
 
 def _have_recordings() -> bool:

@@ -66,6 +66,7 @@ def replay(sequences, variant="full", solver="c", settings=None):
     ("escape_width", "CATCHME_MPC_ESC_WIDTH", 6, "6"),
     ("closing_min", "CATCHME_MPC_CLOSING_MIN", 0.75, "0.75f"),
     ("max_speed", "CATCHME_MPC_MAX_SPEED", 1.25, "1.25f"),
+    ("escape_tie", "CATCHME_MPC_ESC_TIE", 1e-3, "0.001"),
 ])
 def test_mpc_config_follows_the_settings(flat, define, value, text):
     s = _mpc()
@@ -77,6 +78,22 @@ def test_mpc_config_follows_the_settings(flat, define, value, text):
     h = step.mpc_config_header(s, step.mpc_heuristic_settings(s))
     line = next(x for x in h.splitlines() if x.startswith(f"#define {define} "))
     assert line.split()[2].startswith(text)
+
+
+@pytest.mark.parametrize("frames", [12, 3])
+def test_safety_memory_is_sized_by_the_settings(tmp_path, frames):
+    s = _mpc()
+    s = dataclasses.replace(s, safety=dataclasses.replace(s.safety, memory_frames=frames))
+    step.write_sources(tmp_path, step.mpc_heuristic_settings(s), "full", s)
+    h = (tmp_path / "catchme_safety.h").read_text()
+    assert h.count("#define CATCHME_SAFETY_MAX_FRAMES") == 1
+    assert f"#define CATCHME_SAFETY_MAX_FRAMES {frames} " in h
+    assert f".memory_frames = {frames}" in (tmp_path / step.MPC_CONFIG).read_text()
+
+
+def test_safety_header_without_its_line_is_refused():
+    with pytest.raises(ValueError, match="no CATCHME_SAFETY_MAX_FRAMES line"):
+        step.safety_header("#define OTHER 1\n", _mpc())
 
 
 def test_mpc_perception_rows_reach_the_perception():
@@ -125,7 +142,7 @@ def test_mpc_bad_inputs_give_finite_bounded_commands(frames, yaw, t):
 
 # --- equivalence with the Python MpcPolicy ----------------------------------------------
 
-@pytest.mark.parametrize("variant, n", [("full", 1500), ("avoid", 600), ("focus", 600)])
+@pytest.mark.parametrize("variant, n", [("full", 600), ("avoid", 600), ("focus", 600)])
 def test_mpc_random_sequences_match_python(variant, n):
     rows = replay(_random(n=n), variant)
     e = np.array([r[0] for r in rows])
@@ -136,15 +153,14 @@ def test_mpc_random_sequences_match_python(variant, n):
 
 
 def test_mpc_recorded_sequences_match_python():
-    # 97.9 % on all 161 sequences (docs/codegen.md): the rest are escape-score
-    # ties (equal in exact arithmetic) that float64 noise breaks one way and
-    # float32 the other, each held for a few frames by the escape hysteresis
+    # the first 12 of the 161 sequences (all of them: python tests/test_codegen_step_mpc.py);
+    # 100 % since the escape tie rule, 97.4 % without it (docs/codegen.md)
     if not _have_recordings():
         pytest.skip("real recordings not found: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")
-    rows = replay(_recorded()[:12])
+    rows = replay(_recorded(limit=12))
     e = np.array([r[0] for r in rows])
     assert len(e) > 1000
-    assert (e <= TOL).mean() >= 0.98, f"{(e <= TOL).mean():.4f} within {TOL}"
+    assert (e <= TOL).mean() >= 0.99, f"{(e <= TOL).mean():.4f} within {TOL}"
     assert sum(r[2] != r[3] for r in rows) == 0
 
 

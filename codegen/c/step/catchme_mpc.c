@@ -210,16 +210,19 @@ static int escape_weights(const float *smoothed, const float *free, int previous
         for (k = 0; k < NSEG; k++)
             mov[k] = tmp[k];
     }
-    for (k = 0; k < NSEG; k++) { /* first of ties, as numpy's argmax */
+    for (k = 0; k < NSEG; k++) {
         moving[k] = catchme_mpc_seen[k] && mov[k] ? c[k] : 0.0f;
-        if (moving[k] > moving[arg_move])
-            arg_move = k;
-        if (catchme_mpc_seen[k] && c[k] > t_static) {
+        t_move = moving[k] > t_move ? moving[k] : t_move;
+        if (catchme_mpc_seen[k] && c[k] > t_static)
             t_static = c[k];
-            arg_threat = k;
-        }
     }
-    t_move = moving[arg_move];
+    /* the tie rule (mpc.escape.first_best): the lowest segment within the tolerance of the best */
+    for (k = NSEG - 1; k >= 0; k--) {
+        if (moving[k] >= t_move - CATCHME_MPC_ESC_TIE)
+            arg_move = k;
+        if (catchme_mpc_seen[k] && c[k] >= t_static - CATCHME_MPC_ESC_TIE)
+            arg_threat = k;
+    }
     threat = t_move > t_static ? t_move : t_static;
     strength = ramp(t_move, CATCHME_MPC_ESC_THRESHOLD);
     best = CATCHME_MPC_ESC_STATIC_GAIN * ramp(t_static, CATCHME_MPC_ESC_STATIC_THRESHOLD);
@@ -247,10 +250,11 @@ static int escape_weights(const float *smoothed, const float *free, int previous
     seg = 0;
     best = HUGE_VALF;
     for (k = 0; k < NSEG; k++)
-        if (catchme_mpc_seen[k] && score[k] < best) {
+        if (catchme_mpc_seen[k] && score[k] < best)
             best = score[k];
+    for (k = NSEG - 1; k >= 0; k--)
+        if (catchme_mpc_seen[k] && score[k] <= best + CATCHME_MPC_ESC_TIE)
             seg = k;
-        }
     opp = (seg + NSEG / 2) % NSEG;
     for (i = -(CATCHME_MPC_ESC_WIDTH / 2); i < CATCHME_MPC_ESC_WIDTH - CATCHME_MPC_ESC_WIDTH / 2; i++)
         w[((opp + i) % NSEG + NSEG) % NSEG] = strength;

@@ -5,6 +5,9 @@
 
 #define NSEG CATCHME_SAFETY_SEGMENTS
 #define TWO_PI 6.28318530717958647692f
+#if NSEG % 4 != 0 || ((NSEG / 4) & (NSEG / 4 - 1)) != 0 || NSEG > 32
+#error "segment_of turns by quarters; use[] holds a slot's segments in 32 bits"
+#endif
 
 static int finitef_(float v) { return isfinite(v) != 0; }
 
@@ -41,6 +44,51 @@ static float bound(const catchme_safety_config_t *cfg, float d, float nx, float 
     return b > 0.0f ? b : 0.0f;
 }
 
+/* cos and sin of cfg->seg_angle and of the segment boundaries, computed
+ * again only when the angles change: no trigonometry in a step's loops. */
+static float trig_angle[NSEG], seg_cos[NSEG], seg_sin[NSEG], edge_cos[NSEG / 4 + 1];
+static int trig_ready;
+
+static void seg_trig(const catchme_safety_config_t *cfg)
+{
+    int same = trig_ready;
+    for (int j = 0; j < NSEG; j++)
+        same = same && trig_angle[j] == cfg->seg_angle[j];
+    if (same) return;
+    for (int j = 0; j < NSEG; j++) {
+        trig_angle[j] = cfg->seg_angle[j];
+        seg_cos[j] = cosf(cfg->seg_angle[j]);
+        seg_sin[j] = sinf(cfg->seg_angle[j]);
+    }
+    for (int m = 0; m <= NSEG / 4; m++) edge_cos[m] = cosf((float)m * (TWO_PI / (float)NSEG));
+    trig_ready = 1;
+}
+
+/* floor(mod(atan2(by, bx), 2 pi) / (2 pi / NSEG)) without atan2f: a half
+ * turn and a quarter turn are exact, then a search over the quadrant's
+ * boundaries m w (cross-product signs, sin(m w) = cos((NSEG/4 - m) w)). */
+static int segment_of(float bx, float by)
+{
+    int seg = 0, q = NSEG / 4, m = 0;
+    if (bx == 0.0f && by == 0.0f) return 0; /* atan2(0, 0) = 0 */
+    if (by < 0.0f) { /* (pi, 2 pi): turn by -pi */
+        bx = -bx;
+        by = -by;
+        seg = NSEG / 2;
+    } else if (by == 0.0f && bx < 0.0f) {
+        return NSEG / 2; /* pi (also atan2(-0, x < 0) = -pi, mod 2 pi) */
+    }
+    if (bx <= 0.0f) { /* [pi/2, pi): turn by -pi/2 */
+        float t = bx;
+        bx = by;
+        by = -t;
+        seg += q;
+    }
+    for (int step = q / 2; step > 0; step /= 2) /* the last boundary at or below the angle, by halves */
+        if (by * edge_cos[m + step] - bx * edge_cos[q - m - step] >= 0.0f) m += step;
+    return seg + m;
+}
+
 static int frames_of(const catchme_safety_config_t *cfg)
 {
     int k = cfg->memory_frames;
@@ -70,7 +118,11 @@ void catchme_safety_update(const catchme_safety_config_t *cfg, catchme_safety_me
     float el = (finitef_(elapsed) && elapsed > 0.0f) ? elapsed : 0.0f;
     int slot = 0;
     float slot_age = -INFINITY;
+    float cy, sy;
     if (!finitef_(yaw)) yaw = 0.0f;
+    seg_trig(cfg);
+    cy = cosf(yaw);
+    sy = sinf(yaw);
     for (int k = 0; k < nk; k++) {
         float youngest = INFINITY;
         mem->sx[k] += dx;
@@ -91,9 +143,9 @@ void catchme_safety_update(const catchme_safety_config_t *cfg, catchme_safety_me
     mem->sy[slot] = 0.0f;
     for (int j = 0; j < NSEG; j++) {
         if (finitef_(f[j])) {
-            float ang = cfg->seg_angle[j] + yaw;
-            mem->x[slot][j] = f[j] * cosf(ang);
-            mem->y[slot][j] = f[j] * sinf(ang);
+            /* the direction seg_angle + yaw */
+            mem->x[slot][j] = f[j] * (seg_cos[j] * cy - seg_sin[j] * sy);
+            mem->y[slot][j] = f[j] * (seg_sin[j] * cy + seg_cos[j] * sy);
             mem->age[slot][j] = 0.0f;
         } else {
             mem->x[slot][j] = 0.0f;
@@ -103,14 +155,16 @@ void catchme_safety_update(const catchme_safety_config_t *cfg, catchme_safety_me
     }
 }
 
-/* u -= max(0, u.n - b) n */
-static void project(float u[2], float nx, float ny, float b)
+/* u -= max(0, u.n - b) n; 1 when u moved */
+static int project(float u[2], float nx, float ny, float b)
 {
     float e = u[0] * nx + u[1] * ny - b;
     if (e > 0.0f) {
         u[0] -= e * nx;
         u[1] -= e * ny;
+        return 1;
     }
+    return 0;
 }
 
 static void shrink(const float u[2], float nx, float ny, float b, float *scale)
@@ -123,41 +177,37 @@ static void shrink(const float u[2], float nx, float ny, float b, float *scale)
 }
 
 /* One pass over the constraints in mpc.safety.constraints' order: this
- * frame's points, virtual points, memory (slot by slot). mode 0 projects,
- * mode 1 computes the final scale. */
-static void pass(const catchme_safety_config_t *cfg, const catchme_safety_memory_t *mem, const float f[NSEG],
-                 const uint8_t covered[NSEG], float cy, float sy, const float v[2], int mode, float u[2],
-                 float *scale)
+ * frame's points, virtual points (b_seg: either's bound, segment by
+ * segment), memory (slot by slot; bit j of use[k]: point (k, j) is
+ * remembered and its segment is unknown now). mode 0 projects and returns
+ * how many projections moved u, mode 1 computes the final scale. */
+static int pass(const catchme_safety_config_t *cfg, const catchme_safety_memory_t *mem, const float f[NSEG],
+                const uint8_t covered[NSEG], const float b_seg[NSEG], const uint32_t use[], float cy, float sy,
+                const float v[2], int mode, float u[2], float *scale)
 {
-    int nk = frames_of(cfg);
+    int nk = frames_of(cfg), moved = 0;
     for (int j = 0; j < NSEG; j++) {
         if (!finitef_(f[j])) continue;
-        float nx = cosf(cfg->seg_angle[j]), ny = sinf(cfg->seg_angle[j]), b = bound(cfg, f[j], nx, ny, v);
-        if (mode == 0) project(u, nx, ny, b); else shrink(u, nx, ny, b, scale);
+        if (mode == 0) moved += project(u, seg_cos[j], seg_sin[j], b_seg[j]);
+        else shrink(u, seg_cos[j], seg_sin[j], b_seg[j], scale);
     }
     for (int j = 0; j < NSEG; j++) {
         if (finitef_(f[j]) || covered[j]) continue;
-        float nx = cosf(cfg->seg_angle[j]), ny = sinf(cfg->seg_angle[j]), b = bound(cfg, cfg->blind_free, nx, ny, v);
-        if (mode == 0) project(u, nx, ny, b); else shrink(u, nx, ny, b, scale);
+        if (mode == 0) moved += project(u, seg_cos[j], seg_sin[j], b_seg[j]);
+        else shrink(u, seg_cos[j], seg_sin[j], b_seg[j], scale);
     }
     for (int k = 0; k < nk; k++)
-        for (int j = 0; j < NSEG; j++) {
+        for (uint32_t bits = use[k]; bits != 0u; bits &= bits - 1u) { /* the set bits, lowest first */
+            int j = __builtin_ctz(bits);
             float mx = mem->x[k][j] - mem->sx[k], my = mem->y[k][j] - mem->sy[k];
             float bx = cy * mx + sy * my, by = -sy * mx + cy * my;
-            float a, d, nx, ny;
-            int seg;
-            if (!finitef_(mem->age[k][j])) continue;
-            a = atan2f(by, bx);
-            if (a < 0.0f) a += TWO_PI;
-            seg = (int)floorf(a / (TWO_PI / (float)NSEG)) % NSEG;
-            if (seg < 0) seg += NSEG;
-            if (finitef_(f[seg])) continue; /* seen now: this frame's reading outranks the memory */
-            d = sqrtf(bx * bx + by * by);
+            float d = sqrtf(bx * bx + by * by), nx, ny;
             nx = bx / (d > 1e-9f ? d : 1e-9f);
             ny = by / (d > 1e-9f ? d : 1e-9f);
-            if (mode == 0) project(u, nx, ny, bound(cfg, d, nx, ny, v));
+            if (mode == 0) moved += project(u, nx, ny, bound(cfg, d, nx, ny, v));
             else shrink(u, nx, ny, bound(cfg, d, nx, ny, v), scale);
         }
+    return moved;
 }
 
 int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_safety_memory_t *mem,
@@ -166,9 +216,11 @@ int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_saf
 {
     float c[3], f[NSEG], u[2], v[2], scale = 1.0f;
     uint8_t covered[NSEG];
+    uint32_t use[CATCHME_SAFETY_MAX_FRAMES];
+    float b_seg[NSEG];
     float cy, sy, speed, w, r_lim;
     int nk = frames_of(cfg), sweeps = cfg->sweeps < 1 ? 1 : (cfg->sweeps > 16 ? 16 : cfg->sweeps);
-    int active = 0;
+    int active = 0, moved = 1;
     for (int i = 0; i < 3; i++) c[i] = finitef_(cmd_in[i]) ? cmd_in[i] : 0.0f;
     for (int i = 0; i < 2; i++) v[i] = finitef_(v_body[i]) ? clampf_(v_body[i], -5.0f, 5.0f) : 0.0f;
     if (!cfg->enabled) {
@@ -176,26 +228,32 @@ int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_saf
         return 0;
     }
     if (!finitef_(yaw)) yaw = 0.0f;
+    seg_trig(cfg);
     cy = cosf(yaw);
     sy = sinf(yaw);
     clean_free(cfg, free, f);
     for (int j = 0; j < NSEG; j++) covered[j] = 0;
-    for (int k = 0; k < nk; k++)
+    for (int k = 0; k < nk; k++) { /* each remembered point's segment, once per step */
+        use[k] = 0u;
         for (int j = 0; j < NSEG; j++) {
             float mx = mem->x[k][j] - mem->sx[k], my = mem->y[k][j] - mem->sy[k];
-            float bx = cy * mx + sy * my, by = -sy * mx + cy * my, a;
             int seg;
             if (!finitef_(mem->age[k][j])) continue;
-            a = atan2f(by, bx);
-            if (a < 0.0f) a += TWO_PI;
-            seg = (int)floorf(a / (TWO_PI / (float)NSEG)) % NSEG;
-            if (seg < 0) seg += NSEG;
-            if (!finitef_(f[seg])) covered[seg] = 1;
+            seg = segment_of(cy * mx + sy * my, -sy * mx + cy * my);
+            if (!finitef_(f[seg])) {
+                covered[seg] = 1;
+                use[k] |= 1u << j;
+            }
         }
+    }
+    for (int j = 0; j < NSEG; j++) /* the bounds of this frame's and the virtual points: the same every pass */
+        b_seg[j] = bound(cfg, finitef_(f[j]) ? f[j] : cfg->blind_free, seg_cos[j], seg_sin[j], v);
     u[0] = c[0];
     u[1] = c[1];
-    for (int s = 0; s < sweeps; s++) pass(cfg, mem, f, covered, cy, sy, v, 0, u, &scale);
-    pass(cfg, mem, f, covered, cy, sy, v, 1, u, &scale);
+    /* a sweep that moves nothing leaves u on the safe side of every bound:
+     * the further sweeps and the final scaling would change nothing either */
+    for (int s = 0; s < sweeps && moved; s++) moved = pass(cfg, mem, f, covered, b_seg, use, cy, sy, v, 0, u, &scale);
+    if (moved) pass(cfg, mem, f, covered, b_seg, use, cy, sy, v, 1, u, &scale);
     u[0] *= scale;
     u[1] *= scale;
     speed = sqrtf(u[0] * u[0] + u[1] * u[1]);

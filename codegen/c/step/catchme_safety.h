@@ -23,7 +23,7 @@
 #include <stdint.h>
 
 #define CATCHME_SAFETY_SEGMENTS 32
-#define CATCHME_SAFETY_MAX_FRAMES 16
+#define CATCHME_SAFETY_MAX_FRAMES 16 /* mpc.safety.MAX_FRAMES; the step's copy: SafetySettings.memory_frames */
 #define CATCHME_SAFETY_TOLERANCE 1e-4f /* m/s, mpc.safety.TOLERANCE */
 
 typedef struct {
