@@ -332,12 +332,17 @@ def _safety_values(mpc) -> dict:
 def safety_header(text: str, mpc) -> str:
     """catchme_safety.h's ``text`` with its memory sized for the step's
     ``SafetySettings.memory_frames`` (one slot without a safety layer) in
-    place of the room for ``mpc.safety.MAX_FRAMES``."""
+    place of the room for ``mpc.safety.MAX_FRAMES``, and the cosines and
+    sines of its ``seg_angle`` (and of the boundaries) as constants."""
     safety = getattr(mpc, "safety", None)
     n = int(safety.memory_frames) if safety is not None else 1
-    new, count = re.subn(r"#define CATCHME_SAFETY_MAX_FRAMES \d+[^\n]*",
-                         f"#define CATCHME_SAFETY_MAX_FRAMES {n} /* SafetySettings.memory_frames (generated) */",
-                         text)
+    lines = [f"#define CATCHME_SAFETY_MAX_FRAMES {n} /* SafetySettings.memory_frames (generated) */"]
+    if safety is not None:  # the trigonometry of the config's segment angles, in flash
+        ang = np.asarray(safety.c_constants()["seg_angle"], dtype=float)
+        edges = np.arange(len(ang) // 4 + 1) * (2 * math.pi / len(ang))
+        for name, v in (("SEG_COS", np.cos(ang)), ("SEG_SIN", np.sin(ang)), ("EDGE_COS", np.cos(edges))):
+            lines.append(f"#define CATCHME_SAFETY_{name} {{{', '.join(_f(x) for x in v)}}}")
+    new, count = re.subn(r"#define CATCHME_SAFETY_MAX_FRAMES \d+[^\n]*", lambda _: "\n".join(lines), text)
     if count != 1:
         raise ValueError("catchme_safety.h: no CATCHME_SAFETY_MAX_FRAMES line to size")
     return new

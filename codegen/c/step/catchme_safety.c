@@ -44,6 +44,15 @@ static float bound(const catchme_safety_config_t *cfg, float d, float nx, float 
     return b > 0.0f ? b : 0.0f;
 }
 
+#ifdef CATCHME_SAFETY_SEG_COS
+/* The step's build: cos and sin of the generated config's seg_angle and of
+ * the segment boundaries, generated with it (codegen.step.safety_header):
+ * constants in flash, no RAM. */
+static const float seg_cos[NSEG] = CATCHME_SAFETY_SEG_COS, seg_sin[NSEG] = CATCHME_SAFETY_SEG_SIN;
+static const float edge_cos[NSEG / 4 + 1] = CATCHME_SAFETY_EDGE_COS;
+
+static void seg_trig(const catchme_safety_config_t *cfg) { (void)cfg; }
+#else
 /* cos and sin of cfg->seg_angle and of the segment boundaries, computed
  * again only when the angles change: no trigonometry in a step's loops. */
 static float trig_angle[NSEG], seg_cos[NSEG], seg_sin[NSEG], edge_cos[NSEG / 4 + 1];
@@ -63,6 +72,7 @@ static void seg_trig(const catchme_safety_config_t *cfg)
     for (int m = 0; m <= NSEG / 4; m++) edge_cos[m] = cosf((float)m * (TWO_PI / (float)NSEG));
     trig_ready = 1;
 }
+#endif
 
 /* floor(mod(atan2(by, bx), 2 pi) / (2 pi / NSEG)) without atan2f: a half
  * turn and a quarter turn are exact, then a search over the quadrant's
