@@ -363,7 +363,7 @@ for _p in (
                            "pursuer_peak_speed": round(3.0 * SPEED_FACTOR, 2)}},
         thesis={"default": FlightTimeResult((60.0, 60.0, 10.0, 34.0, 45.0, 60.0, 60.0,
                                              55.0, 45.0, 60.0), 60.0)},
-        # a faster chaser (docs/comparison/cage-3ms.md); the id "v3.0" fixes its seeds
+        # a faster chaser (docs/comparison/third-round/cage-3ms.md); the id "v3.0" fixes its seeds
         extra_cells={"v3.0": {"room": (3.0, 3.0), "duration": 60.0, "pursuer_speed": 3.0,
                               "pursuer_peak_speed": 3.5}},
     ),
