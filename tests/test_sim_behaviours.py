@@ -153,7 +153,7 @@ def test_entry_point_behaviour_runs_from_a_scenario(monkeypatch):
     monkeypatch.setattr(BEHAVIOURS, "_pending", {})
     monkeypatch.setattr(BEHAVIOURS, "_scanned", False)
     sc = parse(person("walker", start=[2.0, 1.0], speed=0.5))
-    assert BEHAVIOURS.names() == ["chase", "approach", "circle", "replay", "walker"]
+    assert BEHAVIOURS.names() == ["chase", "approach", "circle", "replay", "lead-chase", "walker"]
     tr = run_episode(sc, Hover(), seed=1, log_frames=False)
     assert tr.people[-1, 0, 0] > 3.0 and tr.people[-1, 0, 1] == 1.0
 
@@ -325,7 +325,7 @@ def test_plugin_behaviour_in_a_worker_process():
     ("approach", {"start": [2.0, 1.0], "through": 1}, r"^people\[0\]\.through: expected true or false, got 1$"),
     ("chase", {"start": [2.0, 1.0], "heading_deg": 0.0}, r"^people\[0\]\.heading_deg: unknown field$"),
     # names and references that do not resolve
-    ("dance", {}, r'^people\[0\]\.behaviour: expected one of chase, approach, circle, replay or "module:Class", '
+    ("dance", {}, r'^people\[0\]\.behaviour: expected one of chase, approach, circle, replay, lead-chase or "module:Class", '
                   r'got "dance"$'),
     ("nosuchmodule_q7:Walker", {}, r"^people\[0\]\.behaviour: nosuchmodule_q7:Walker: no module named "
                                    r"'nosuchmodule_q7'"),

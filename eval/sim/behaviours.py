@@ -92,6 +92,7 @@ def behaviour_class(ref: str):
     """
     import eval.sim.people  # noqa: F401  (registers the shipped behaviours)
     import eval.sim.replay  # noqa: F401
+    import eval.sim.lead  # noqa: F401  (lead-chase, the walls rooms' aim-leading pursuer)
     cls = BEHAVIOURS.resolve(ref)
     try:
         return check_behaviour(cls, ref)
