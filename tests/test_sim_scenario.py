@@ -86,3 +86,12 @@ def test_ranges_and_overrides():
     sc = parse(d)
     assert sc.latency_range == (0.05, 0.05) and sc.randomise["drag"] == (0.2, 0.2)
     assert sc.sensor.depth_mode == "slant" and sc.sensor.subrays == 2
+
+
+def test_a_folder_named_like_a_shipped_scenario_is_not_read(tmp_path, monkeypatch):
+    """`catchme reproduce --out detection` makes such a folder in the working directory."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "detection").mkdir()
+    assert load("detection").name == "detection"  # the shipped file, not the folder
+    with pytest.raises(ScenarioError, match="no such file or shipped scenario"):
+        load(tmp_path)

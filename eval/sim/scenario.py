@@ -172,7 +172,7 @@ def load(spec) -> Scenario:
         When the file is missing, is not TOML, or a field is bad.
     """
     path = Path(spec)
-    if not path.exists():
+    if not path.is_file():  # a folder named like a shipped scenario (an --out DIR) is not a scenario file
         shipped = SCENARIO_DIR / f"{spec}.toml"
         if not shipped.exists():
             names = ", ".join(sorted(p.stem for p in SCENARIO_DIR.glob("*.toml")))
