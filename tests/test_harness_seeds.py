@@ -1,6 +1,6 @@
 """Run seeds: reproducible, independent of policy, cell set and order."""
 import numpy as np
-from hypothesis import given, strategies as st
+from hypothesis import given, settings, strategies as st
 
 from eval.harness.protocols import Cell, all_cells
 from eval.harness.seeds import run_seed, seed_sequence
@@ -26,6 +26,7 @@ def test_is_a_seedsequence_spawn_child():
     assert ss.entropy == 5 and len(ss.spawn_key) == 5 and ss.spawn_key[-1] == 2
 
 
+@settings(deadline=None)  # timing is not what this checks; a loaded CI machine is slow
 @given(st.permutations(list(range(12))))
 def test_independent_of_order_and_of_the_other_cells(order):
     cells = all_cells(["focus", "avoid-wall"])
