@@ -144,6 +144,7 @@ def _array(ctype: str, name: str, values, fmt=str) -> str:
 def config_values(settings, variant: str = "full", mpc=None) -> dict:
     """Every constant of ``catchme_config.h`` (name -> C text), from ``settings``
     (and, for the MPC back-end, the ``MpcSettings`` ``mpc``)."""
+    from policy import avoidance as av
     from policy import decision, edge_wall
     from policy.focus import focus_error
     from policy.heuristic import FRAME_PERIOD
@@ -232,7 +233,11 @@ def config_values(settings, variant: str = "full", mpc=None) -> dict:
         "catchme_reg_thr": _array("float", "catchme_reg_thr", [t for _, t in table] or [0.0], _f),
         "catchme_dir_cos": _array("float", "catchme_dir_cos", [math.cos(a) for a in dirs], _f),
         "catchme_dir_sin": _array("float", "catchme_dir_sin", [math.sin(a) for a in dirs], _f),
-        **({} if mpc is None else {"catchme_bearing": _bearing_table()}),
+        **({} if mpc is None else {
+            "catchme_bearing": _bearing_table(),
+            # the safety layer's geometry (mpc.safety.seen_free): the segment each column truly looks into
+            "catchme_safety_column_segment": _array("uint8_t", "catchme_safety_column_segment",
+                                                    [int(v) for v in av.COLUMN_SEGMENT.ravel()])}),
     }
 
 
@@ -523,7 +528,7 @@ class CStepPolicy:
         except (TypeError, ValueError):
             arr = None
         ptr = arr.ctypes.data_as(_FRAMES) if arr is not None else None
-        yaw = _to_float(yaw)
+        yaw = _wrapped(_to_float(yaw))  # as the firmware's stateEstimate.yaw: float32 then keeps 2e-7 rad
         t = _to_float(t)
         c = self._lib.catchme_step(ptr, yaw, t)
         self.status = int(c.status)
@@ -597,6 +602,11 @@ class CMpcStepPolicy(CStepPolicy):
         d.update({"fallback": bool(self.status & 64), "fallbacks": self.fallbacks, "safety_active": bool(self.status & 128),
                   "solve_status": "solved" if st == 0 else ", ".join(v for k, v in SOLVER_FLAGS.items() if st & k)})
         return d
+
+
+def _wrapped(a: float) -> float:
+    """Angle in [-pi, pi) (in float64, before the C's float32); non-finite as it is."""
+    return (a + math.pi) % (2 * math.pi) - math.pi if math.isfinite(a) else a
 
 
 def _to_float(x) -> float:

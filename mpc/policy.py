@@ -10,7 +10,7 @@ import numpy as np
 from mpc.model import NU
 from mpc.escape import escape_weights, segment_closing, ttc_threat
 from mpc.packing import pack, wrap
-from mpc.safety import SafetyLayer
+from mpc.safety import SafetyLayer, seen_free
 from mpc.settings import MpcSettings
 from mpc.solver import OsqpSolver, SolveResult
 from mpc.wedges import WedgeKeeper, WedgeSettings, closing_bearing
@@ -169,11 +169,11 @@ class MpcPolicy:
                 dt = max(t - self._last_obj[1], 1e-3)
                 theta = theta + s.bearing_alpha * e
                 self._omega = float(np.clip(self._omega + s.omega_filter * e / dt, -s.omega_max, s.omega_max))
-            self._last_obj = (theta, t, tr.sensor)
+            self._last_obj = (wrap(theta), t, tr.sensor)  # wrapped: float32 (the C) keeps its resolution
         elif self._last_obj is None:
             return False, 0.0, 0.0
         else:
-            self._last_obj = (theta, t, self._last_obj[2])
+            self._last_obj = (wrap(theta), t, self._last_obj[2])
         sensor = self._last_obj[2]
         return True, wrap(theta - yaw - SENSOR_ANGLES[sensor]), self._omega
 
@@ -259,7 +259,8 @@ class MpcPolicy:
             cmd = Command(0.0, 0.0, cmd.yaw_rate)
         cmd = self._bounded(cmd)
         # the safety layer (mpc/safety.py), on the MPC's command and the fallback alike
-        cmd = Command(*map(float, self.safety.filter(cmd.as_array(), p.free_distance, yaw, self._v_world, elapsed)))
+        free = seen_free(p.frames, s.perception_rows)  # where the zones look, not the perception's segments
+        cmd = Command(*map(float, self.safety.filter(cmd.as_array(), free, yaw, self._v_world, elapsed)))
         self.perception, self.result, self.command = p, res, cmd
         return cmd
 

@@ -19,9 +19,15 @@ The points are this frame's per-segment free distances, a short memory of
 the last frames' (re-expressed in the current body frame with the measured
 yaw and shifted by the open-loop velocity estimate, so a wall that left the
 field of view while yawing still counts), and, for a blind segment nothing
-in the memory covers, a virtual point at ``blind_free``. The command is moved into the
+in the memory covers, a virtual point at ``blind_free``. The points are where
+the zones truly look (:func:`seen_free`: two columns per 11.25 deg segment,
+the 45 deg wedges between the sensors blind), whatever geometry the policy's
+perception reads. The command is moved into the
 intersection of these half-planes by cyclic projection (motion along a wall
-is left alone), then scaled toward zero until every bound holds: zero is
+is left alone); faster than ``blind_speed`` toward a blind segment it is
+turned to the nearest seen or remembered one, or slowed (:func:`look_ahead`:
+a pillar that fits inside a wedge is seen only at the wedge's edge, too late
+at speed); then it is scaled toward zero until every bound holds: zero is
 always allowed, so the result satisfies every bound whatever came in. At
 speed the yaw rate is bounded, so consecutive frames overlap and the sensors
 keep looking where the drone goes. docs/mpc.md, section "Safety layer".
@@ -37,6 +43,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from policy import avoidance as av
 from policy.avoidance import N_SEGMENTS, SEGMENT_ANGLES, SEGMENT_WIDTH
 
 #: Ring slots the C twin has room for (CATCHME_SAFETY_MAX_FRAMES).
@@ -80,6 +87,14 @@ class SafetySettings:
         in the memory covers: blind means unknown, so the speed toward it is
         at most v_allow(1.1 m) = 1.39 m/s until it has been seen (1.5 m/s
         along a sensor's axis, 28 deg from the nearest blind segment, passes).
+    blind_speed : float
+        0.5 m/s, the fastest command toward a blind segment (no reading
+        now, nothing remembered); a faster one is turned onto the nearest
+        seen or remembered segment's centre ray or slowed to this, whichever
+        changes it less (:func:`look_ahead`). From 0.5 m/s the flight model
+        stops within 0.14 m, and a 0.4 m pillar centred in a wedge (the
+        walls protocol's) enters a sensor's view about 0.3 m away (its
+        geometry: radius / sin 22.5 deg to the centre).
     memory_time : float
         0.75 s: points older than this are forgotten (the memory is not
         corrected for the open-loop estimate's drift).
@@ -113,6 +128,7 @@ class SafetySettings:
     brake_accel: float = 3.0
     range_cap: float = 4.0
     blind_free: float = 1.1
+    blind_speed: float = 0.5
     memory_time: float = 0.75
     memory_frames: int = 12
     sweeps: int = 4
@@ -127,7 +143,7 @@ class SafetySettings:
             v = getattr(self, f.name)
             if isinstance(v, float) and not math.isfinite(v):
                 raise ValueError(f"SafetySettings.{f.name}: must be finite, got {v}")
-        for name in ("latency", "margin", "velocity_gain"):
+        for name in ("latency", "margin", "velocity_gain", "blind_speed"):
             if getattr(self, name) < 0:
                 raise ValueError(f"SafetySettings.{name}: must be >= 0, got {getattr(self, name)}")
         for name in ("tau_brake", "brake_accel", "range_cap", "blind_free", "memory_time",
@@ -151,7 +167,8 @@ class SafetySettings:
         (codegen/c/step/catchme_safety.h): what a generator writes."""
         return {"enabled": int(self.enabled), "memory_frames": self.memory_frames, "sweeps": self.sweeps,
                 "margin": self.margin, "reaction_time": self.reaction_time, "brake_accel": self.brake_accel,
-                "range_cap": self.range_cap, "blind_free": self.blind_free, "memory_time": self.memory_time,
+                "range_cap": self.range_cap, "blind_free": self.blind_free, "blind_speed": self.blind_speed,
+                "memory_time": self.memory_time,
                 "velocity_gain": self.velocity_gain, "yaw_slow_speed": self.yaw_slow_speed,
                 "yaw_fast_speed": self.yaw_fast_speed, "yaw_rate_max": self.yaw_rate_max,
                 "yaw_rate_fast": self.yaw_rate_fast, "seg_angle": [float(a) for a in SEGMENT_ANGLES]}
@@ -193,6 +210,22 @@ def allowed_speed(distance, settings: SafetySettings):
     s = np.maximum(np.asarray(distance, float) - settings.margin, 0.0)
     a, t = settings.brake_accel, settings.reaction_time
     return a * (np.sqrt(t * t + 2.0 * s / a) - t)
+
+
+def seen_free(frames, rows) -> np.ndarray:
+    """(32,) free distance per segment where the zones truly look.
+
+    The nearest valid zone of ``rows`` of the segment's two columns
+    (``policy.avoidance.COLUMN_SEGMENT``: each sensor's 45 deg, 5.625 deg a
+    column); inf when the segment is seen but holds no valid zone (nothing
+    in range, the perception's convention); NaN for the 16 segments of the
+    four blind wedges. ``frames`` (4, 8, 8), sanitised (NaN invalid:
+    ``Perception.frames``). The as-flown perception's segments (the C app's
+    11 deg geometry) place some columns up to 8 deg off their direction;
+    the layer bounds motion where the sensors looked.
+    """
+    col_min, _ = av.column_stats(np.asarray(frames, dtype=float), rows)
+    return av.polar_segments(np.where(np.isfinite(col_min), col_min, np.inf), np.nan, np.minimum)
 
 
 def _clean_free(free, settings: SafetySettings) -> np.ndarray:
@@ -250,7 +283,8 @@ def update_memory(memory: SafetyMemory, free, yaw: float, shift, elapsed: float,
     return SafetyMemory(xy, shift, age)
 
 
-def constraints(free, memory: SafetyMemory, yaw: float, settings: SafetySettings, v_body=None):
+def constraints(free, memory: SafetyMemory, yaw: float, settings: SafetySettings, v_body=None,
+                with_blind: bool = False):
     """The half-planes ``u . n <= b`` on the body-frame velocity command.
 
     A segment seen in this frame is bounded by this frame's point (the
@@ -272,6 +306,9 @@ def constraints(free, memory: SafetyMemory, yaw: float, settings: SafetySettings
         Unit normals toward the points (body frame).
     b : numpy.ndarray, shape (K,)
         Allowed speed toward each (m/s, >= 0).
+    blind : numpy.ndarray, shape (32,) bool
+        With ``with_blind``: the segments unknown now that nothing in the
+        memory covers (those with a virtual point).
     """
     s = settings
     f = _clean_free(free, s)
@@ -299,7 +336,54 @@ def constraints(free, memory: SafetyMemory, yaw: float, settings: SafetySettings
     n = np.concatenate([n, nm])
     b = allowed_speed(np.concatenate([d, dm]), s)
     v = _clean_velocity(v_body)
-    return n, np.maximum(b - s.velocity_gain * np.maximum(n @ v - b, 0.0), 0.0)
+    b = np.maximum(b - s.velocity_gain * np.maximum(n @ v - b, 0.0), 0.0)
+    return (n, b, ~seen & ~covered) if with_blind else (n, b)
+
+
+def look_ahead(u, blind, settings: SafetySettings) -> np.ndarray:
+    """The planar command kept out of blind segments at speed.
+
+    Faster than ``blind_speed`` toward a ``blind`` segment, ``u`` becomes the
+    nearest (Euclidean) of: ``u`` slowed to ``blind_speed``, and its
+    projection onto the centre ray of the first non-blind segment on either
+    side within a quarter turn (ties: in that order). The projection of a
+    command onto the union of the slow disc and the seen segments' rays, so
+    a turn of up to 28 deg (a wedge's middle to the next sensor's outer
+    segment) keeps cos 28 deg = 0.88 of the speed.
+
+    Parameters
+    ----------
+    u : (2,) array_like
+        Body-frame planar command (m/s).
+    blind : (32,) array_like of bool
+    settings : SafetySettings
+
+    Returns
+    -------
+    numpy.ndarray, shape (2,)
+    """
+    u = np.array(u, dtype=float)
+    speed = math.hypot(u[0], u[1])
+    if speed <= settings.blind_speed:
+        return u
+    j = int(np.floor(np.mod(math.atan2(u[1], u[0]), 2 * np.pi) / SEGMENT_WIDTH)) % N_SEGMENTS
+    if not blind[j]:
+        return u
+    best, best_d = u * (settings.blind_speed / speed), speed - settings.blind_speed
+    for side in (1, -1):
+        for step in range(1, N_SEGMENTS // 4 + 1):
+            k = (j + side * step) % N_SEGMENTS
+            if blind[k]:
+                continue
+            n = np.array([math.cos(SEGMENT_ANGLES[k]), math.sin(SEGMENT_ANGLES[k])])
+            a = u[0] * n[0] + u[1] * n[1]
+            if a > 0.0:
+                cand = a * n
+                d = math.hypot(u[0] - cand[0], u[1] - cand[1])
+                if d < best_d:
+                    best, best_d = cand, d
+            break
+    return best
 
 
 def _clean_velocity(v_body) -> np.ndarray:
@@ -338,13 +422,14 @@ def safe_command(cmd, free, memory: SafetyMemory, yaw: float, settings: SafetySe
     c = np.where(np.isfinite(c), c, 0.0) if c.size == 3 else np.zeros(3)
     if not settings.enabled:
         return c, False
-    n, b = constraints(free, memory, yaw, settings, v_body)
+    n, b, blind = constraints(free, memory, yaw, settings, v_body, with_blind=True)
     u = c[:2].copy()
     for _ in range(settings.sweeps):  # cyclic projection onto each violated half-plane
         for i in range(len(b)):
             e = u[0] * n[i, 0] + u[1] * n[i, 1] - b[i]
             if e > 0.0:
                 u = u - e * n[i]
+    u = look_ahead(u, blind, settings)  # then out of the blind wedges at speed (the scaling keeps direction)
     scale = 1.0  # then shrink toward zero, which satisfies every bound
     for i in range(len(b)):  # (to TOLERANCE: a projection leaves u on a bound up to rounding)
         a = u[0] * n[i, 0] + u[1] * n[i, 1]

@@ -164,10 +164,25 @@ def test_mpc_recorded_sequences_match_python():
     assert sum(r[2] != r[3] for r in rows) == 0
 
 
-def shadow_errors(protocol: str, seeds=range(1), duration: float = 15.0) -> np.ndarray:
+class _Float32Yaw:
+    """A policy given its yaw rounded to float32: the control of the shadow
+    figures (how far the Python policy itself moves on a float32 input)."""
+
+    def __init__(self, policy):
+        self.policy = policy
+
+    def reset(self):
+        self.policy.reset()
+
+    def step(self, frames, yaw, t):
+        return self.policy.step(frames, float(np.float32(yaw)), t)
+
+
+def shadow_errors(protocol: str, seeds=range(1), duration: float = 15.0, control: bool = False) -> np.ndarray:
     """Per-step command differences, C vs Python, on ``protocol``'s first
     cell flown by the Python MpcPolicy (C solver) for ``duration`` s per seed;
-    the C steps on the very same (float32) inputs each frame."""
+    the C steps on the very same (float32) inputs each frame. ``control``:
+    a second Python policy given its yaw rounded to float32 instead of the C."""
     from eval.harness import PROTOCOLS as P
     from eval.harness.simhook import scenario_for
     from eval.sim.runner import run_episode
@@ -181,7 +196,8 @@ def shadow_errors(protocol: str, seeds=range(1), duration: float = 15.0) -> np.n
     s = _mpc()
     errors = []
     for seed in seeds:
-        sh = Shadow(_python(s, variant), step.CMpcStepPolicy(s, variant))
+        other = _Float32Yaw(_python(s, variant)) if control else step.CMpcStepPolicy(s, variant)
+        sh = Shadow(_python(s, variant), other)
         run_episode(sc, sh, seed, log_frames=False, stop_on_crash=False)
         errors += sh.errors
     return np.array(errors)
@@ -205,11 +221,17 @@ def test_mpc_c_step_is_registered_per_protocol_variant(protocol, variant):
     assert math.isfinite(cmd.vx) and pol.diagnostics()["fallbacks"] == 0
 
 
-def figures():
+def test_float32_yaw_control_moves_the_python_policy_only_slightly():
+    e = shadow_errors("maze", control=True)
+    assert len(e) > 100 and e.max() < 1e-3
+
+
+def figures(sim_only: bool = False):
     """The equivalence figures of docs/codegen.md (MPC back-end), line by line:
-    C solver (random, recorded, simulated), then against OSQP."""
-    seqs = {"random": _random(), "recorded": _recorded() if _have_recordings() else []}
-    for solver, variants in (("c", ("full", "avoid", "focus")), ("osqp", ("full",))):
+    C solver (random, recorded, simulated), then against OSQP; ``sim_only``:
+    the simulated lines alone."""
+    seqs = {} if sim_only else {"random": _random(), "recorded": _recorded() if _have_recordings() else []}
+    for solver, variants in (("c", ("full", "avoid", "focus")),) + ((("osqp", ("full",)),) if seqs else ()):
         for name, ss in seqs.items():
             for v in variants if ss else ():
                 rows = replay(ss, v, solver)
@@ -223,11 +245,12 @@ def figures():
         if solver == "c":
             for proto in ("detection", "focus", "avoid-stop", "avoid-through", "avoid-wall", "open-space",
                           "maze", "cage"):
-                e = shadow_errors(proto, range(2), 40.0)
-                yield (f"sim  {proto:14s} steps {len(e):6d}  within 1e-3 {(e <= TOL).mean():.5f}  "
-                       f"beyond {(e > TOL).sum()}  max {e.max():.2e}")
+                for control in (False, True):
+                    e = shadow_errors(proto, range(2), 40.0, control)
+                    yield (f"sim  {proto:14s} {'py-f32yaw' if control else 'c':9s} steps {len(e):6d}  "
+                           f"within 1e-3 {(e <= TOL).mean():.5f}  beyond {(e > TOL).sum()}  max {e.max():.2e}")
 
 
-if __name__ == "__main__":  # python tests/test_codegen_step_mpc.py
-    for line in figures():
+if __name__ == "__main__":  # python tests/test_codegen_step_mpc.py [--sim]
+    for line in figures("--sim" in sys.argv):
         print(line, flush=True)

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from mpc.safety import (MAX_FRAMES, TOLERANCE, SafetyLayer, SafetyMemory, SafetySettings, allowed_speed,
-                        body_velocity, constraints, safe_command, update_memory)
+                        body_velocity, constraints, look_ahead, safe_command, seen_free, update_memory)
 from policy.avoidance import BLIND, N_SEGMENTS, SEGMENT_ANGLES
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -109,7 +109,7 @@ def test_motion_along_a_wall_is_left_alone(d, v):
     assert not active
 
 
-@pytest.mark.parametrize("cmd", [[-1.5, 0.0, 0.0], [-1.0, 0.7, 0.5], [0.0, 0.0, 0.0]])
+@pytest.mark.parametrize("cmd", [[-1.5, 0.0, 0.0], [-1.0, 0.3, 0.5], [0.0, 0.0, 0.0]])
 def test_motion_away_from_a_wall_is_left_alone(cmd):
     out, active = _filtered(cmd, _wall_ahead(0.3))
     np.testing.assert_allclose(out, cmd, atol=1e-12)
@@ -131,6 +131,70 @@ def test_a_blind_direction_is_capped_until_seen():
     out, active = _filtered([1.5 * math.cos(a), 1.5 * math.sin(a), 0.0], free)
     assert active and out[0] * math.cos(a) + out[1] * math.sin(a) <= allowed_speed(S.blind_free, S) + 1e-9
     assert math.hypot(out[0], out[1]) < 1.4
+
+
+# ------------------------------------------------------------ look where you go
+
+
+def _at(seg: int, speed: float):
+    a = SEGMENT_ANGLES[seg]
+    return [speed * math.cos(a), speed * math.sin(a), 0.0]
+
+
+def test_a_fast_command_into_a_blind_wedge_turns_to_the_nearest_seen_segment():
+    free = np.where(BLIND, np.nan, np.inf)  # nothing in range where the sensors look
+    out, active = _filtered(_at(4, 1.2), free)  # segment 4: the front-left wedge, 50.6 deg
+    # segment 6 (73.1 deg, the left sensor's) is 22.5 deg away, segment 1 33.75: the projection on 6's ray
+    assert active and not BLIND[6]
+    assert math.degrees(math.atan2(out[1], out[0])) == pytest.approx(math.degrees(SEGMENT_ANGLES[6]), abs=1e-6)
+    assert math.hypot(out[0], out[1]) == pytest.approx(1.2 * math.cos(2 * math.pi / N_SEGMENTS * 2), rel=1e-9)
+
+
+@pytest.mark.parametrize("seg,speed", [(4, 0.45), (3, 0.5), (0, 1.5), (7, 1.2)])
+def test_slow_or_seen_directions_are_not_turned(seg, speed):
+    out, _ = _filtered(_at(seg, speed), np.where(BLIND, np.nan, np.inf))
+    np.testing.assert_allclose(out[:2], _at(seg, speed)[:2], atol=1e-12)
+
+
+def test_with_nothing_known_the_drone_slows_to_blind_speed():
+    out, active = _filtered([1.5, 0.0, 0.0], np.full(N_SEGMENTS, np.nan))
+    assert active and math.hypot(out[0], out[1]) == pytest.approx(S.blind_speed)
+    assert out[0] > 0 and abs(out[1]) < 0.01  # (the virtual points' cyclic projections turn it a little)
+
+
+def test_a_wedge_seen_a_frame_ago_is_not_turned_away_from():
+    """Seen free (nothing in range) at yaw 0, then a 45 deg yaw turns that
+    view into a wedge: the memory covers it, so the command keeps its way."""
+    mem = update_memory(SafetyMemory.empty(S), np.where(BLIND, np.nan, np.inf), 0.0, (0, 0), DT, S)
+    yaw = math.radians(45.0)
+    now = np.where(BLIND, np.nan, np.inf)
+    mem = update_memory(mem, now, yaw, (0, 0), DT, S)
+    cmd = _at(4, 1.2)  # body 50.6 deg = world 95.6 deg, the left sensor's view a frame ago
+    out, _ = safe_command(cmd, now, mem, yaw, S)
+    np.testing.assert_allclose(out[:2], cmd[:2], atol=1e-12)
+
+
+def test_look_ahead_is_the_nearer_of_slowing_and_turning():
+    blind = np.ones(N_SEGMENTS, bool)
+    blind[0] = False
+    u = np.array([math.cos(math.radians(60)), math.sin(math.radians(60))]) * 1.0
+    # turning onto segment 0 (5.6 deg) costs 1.0 sin 54.4 = 0.81 > slowing 0.5: slowed
+    np.testing.assert_allclose(look_ahead(u, blind, S), u * S.blind_speed, atol=1e-12)
+    u = np.array([math.cos(math.radians(20)), math.sin(math.radians(20))]) * 1.0
+    a = SEGMENT_ANGLES[0]
+    np.testing.assert_allclose(look_ahead(u, blind, S), math.cos(math.radians(20) - a) * np.array([math.cos(a), math.sin(a)]),
+                               atol=1e-12)
+
+
+def test_seen_free_puts_a_reading_where_its_zone_looks():
+    from policy.avoidance import COLUMN_SEGMENT
+    frames = np.full((4, 8, 8), np.nan)
+    frames[1, 3, 0] = 0.8  # left sensor, column 0
+    frames[1, 7, 0] = 0.3  # row 7: not an avoid row of the MPC's perception (rows 0-6)
+    f = seen_free(frames, tuple(range(7)))
+    j = COLUMN_SEGMENT[1, 0]
+    assert f[j] == 0.8
+    assert np.all(np.isnan(f[BLIND])) and np.all(np.isinf(np.delete(f, np.r_[np.where(BLIND)[0], j])))
 
 
 # ----------------------------------------------------------------------- memory
@@ -241,7 +305,7 @@ def test_every_bound_holds_on_random_inputs():
 class _Cfg(ctypes.Structure):
     _fields_ = [("enabled", ctypes.c_int32), ("memory_frames", ctypes.c_int32), ("sweeps", ctypes.c_int32),
                 *[(k, ctypes.c_float) for k in ("margin", "reaction_time", "brake_accel", "range_cap",
-                                                 "blind_free", "memory_time", "velocity_gain", "yaw_slow_speed",
+                                                 "blind_free", "blind_speed", "memory_time", "velocity_gain", "yaw_slow_speed",
                                                  "yaw_fast_speed", "yaw_rate_max", "yaw_rate_fast")],
                 ("seg_angle", ctypes.c_float * 32)]
 
@@ -494,3 +558,22 @@ def test_the_paired_baselines_are_the_mpc_without_the_layer(cls, variant):
 
     pol = as_entry(getattr(mpc.safety, cls)).build(None)  # as --policy LABEL=mpc.safety:Class builds it
     assert isinstance(pol, MpcPolicy) and pol.variant == variant and not pol.settings.safety.enabled
+
+
+@pytest.mark.parametrize("cell_id,seed", [
+    ("pillars-lead", 986370862878364986),  # walls run 18 at 8e51845: into a pillar hidden in a wedge at 2.15 s
+    ("pillars-walk", 5802569851558725926),  # walls run 17: at 2.69 s
+])
+def test_pillars_the_layer_once_flew_into_are_avoided(cell_id, seed):
+    """Two walls-protocol runs whose MPC, with the layer on the perception's
+    segments (up to 8 deg off their zones) and without look_ahead, flew at
+    1.1 m/s into a pillar no sensor had seen (docs/mpc.md section 12)."""
+    from eval.harness.protocols import PROTOCOLS
+    from eval.harness import simhook
+    from eval.sim import run_episode
+    from mpc import MpcPolicy
+
+    cell = next(c for c in PROTOCOLS["walls"].make_cells("mpc") if c.cell == cell_id)
+    cell = replace(cell, params={**cell.params, "duration": 5.0})
+    tr = run_episode(simhook.scenario_for(cell), MpcPolicy(), seed, log_frames=False)
+    assert tr.outcome != "crash_wall"

@@ -126,7 +126,7 @@ static int yaw_reference(const catchme_percept_t *pc, float yaw, float t, float 
         return 0;
     }
     M.has_obj = 1;
-    M.obj_theta = theta;
+    M.obj_theta = wrapf(theta); /* wrapped: a circling person would take it where float32 resolves 2e-6 rad */
     M.obj_t = t;
     *ref0 = wrapf(theta - yaw - catchme_mpc_sensor_angle[M.obj_sensor]);
     *ref_rate = M.omega;
@@ -390,9 +390,9 @@ uint32_t catchme_mpc_step(const catchme_percept_t *pc, float yaw, float t, float
         in[0] = vx;
         in[1] = vy;
         in[2] = wz;
-        catchme_safety_update(&catchme_mpc_safety, &safety_mem, pc->free, yaw, M.v_world[0] * el,
+        catchme_safety_update(&catchme_mpc_safety, &safety_mem, pc->seen_free, yaw, M.v_world[0] * el,
                               M.v_world[1] * el, el);
-        if (catchme_safety_command(&catchme_mpc_safety, &safety_mem, pc->free, yaw, vb, in, out))
+        if (catchme_safety_command(&catchme_mpc_safety, &safety_mem, pc->seen_free, yaw, vb, in, out))
             status |= CATCHME_MPC_SAFETY_ACTIVE;
     }
 #endif

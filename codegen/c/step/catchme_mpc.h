@@ -17,6 +17,7 @@
 typedef struct {
     const float *smoothed; /* [32] smoothed PoC (blind segments at blind_poc) */
     const float *free;     /* [32] free distance, m: +inf nothing in range, NaN blind */
+    const float *seen_free; /* [32] the same where the zones truly look (the safety layer's) */
     int focus;             /* the machine is in FOCUS (after this frame's detection) */
     int tracked;           /* the object was seen this frame (FOCUS only) */
     int sensor;            /* the moving-object sensor (-1 none) */

@@ -220,6 +220,44 @@ static int pass(const catchme_safety_config_t *cfg, const catchme_safety_memory_
     return moved;
 }
 
+/* mpc.safety.look_ahead: faster than blind_speed toward a segment unknown
+ * now that nothing remembered covers, u becomes the nearest of: u slowed to
+ * blind_speed, its projection onto the centre ray of the first known segment
+ * on either side within a quarter turn (in that order on ties). 1 when u changed. */
+static int look_ahead(const catchme_safety_config_t *cfg, const float f[NSEG], const uint8_t covered[NSEG],
+                      float u[2])
+{
+    float speed = sqrtf(u[0] * u[0] + u[1] * u[1]), best0, best1, best_d;
+    int j;
+    if (!(speed > cfg->blind_speed)) return 0;
+    j = segment_of(u[0], u[1]);
+    if (finitef_(f[j]) || covered[j]) return 0;
+    best0 = u[0] * (cfg->blind_speed / speed);
+    best1 = u[1] * (cfg->blind_speed / speed);
+    best_d = speed - cfg->blind_speed;
+    for (int side = 1; side >= -1; side -= 2)
+        for (int step = 1; step <= NSEG / 4; step++) {
+            int k = ((j + side * step) % NSEG + NSEG) % NSEG;
+            float a, c0, c1, d;
+            if (!finitef_(f[k]) && !covered[k]) continue;
+            a = u[0] * seg_cos[k] + u[1] * seg_sin[k];
+            if (a > 0.0f) {
+                c0 = a * seg_cos[k];
+                c1 = a * seg_sin[k];
+                d = sqrtf((u[0] - c0) * (u[0] - c0) + (u[1] - c1) * (u[1] - c1));
+                if (d < best_d) {
+                    best0 = c0;
+                    best1 = c1;
+                    best_d = d;
+                }
+            }
+            break;
+        }
+    u[0] = best0;
+    u[1] = best1;
+    return 1;
+}
+
 int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_safety_memory_t *mem,
                            const float free[NSEG], float yaw, const float v_body[2], const float cmd_in[3],
                            float cmd_out[3])
@@ -228,7 +266,7 @@ int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_saf
     uint8_t covered[NSEG];
     uint32_t use[CATCHME_SAFETY_MAX_FRAMES];
     float b_seg[NSEG];
-    float cy, sy, speed, w, r_lim;
+    float cy, sy, speed, w, r_lim, reach;
     int nk = frames_of(cfg), sweeps = cfg->sweeps < 1 ? 1 : (cfg->sweeps > 16 ? 16 : cfg->sweeps);
     int active = 0, moved = 1;
     for (int i = 0; i < 3; i++) c[i] = finitef_(cmd_in[i]) ? cmd_in[i] : 0.0f;
@@ -242,6 +280,13 @@ int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_saf
     cy = cosf(yaw);
     sy = sinf(yaw);
     clean_free(cfg, free, f);
+    /* A point at least reach away cannot bind: there the law allows more
+     * than w = max(|u|, |v|), so the braking term is off and u . n <= |u| <=
+     * b; projections never lengthen u. Such points stay out of the passes
+     * (their projections would not move u), with 1e-3 relative to spare for
+     * rounding. */
+    w = fmaxf(sqrtf(c[0] * c[0] + c[1] * c[1]), sqrtf(v[0] * v[0] + v[1] * v[1]));
+    reach = 1.001f * (cfg->margin + w * cfg->reaction_time + w * w / (2.0f * cfg->brake_accel)) + 1e-4f;
     for (int j = 0; j < NSEG; j++) covered[j] = 0;
     for (int k = 0; k < nk; k++) { /* each remembered point's segment, once per step */
         use[k] = 0u;
@@ -252,7 +297,7 @@ int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_saf
             seg = segment_of(cy * mx + sy * my, -sy * mx + cy * my);
             if (!finitef_(f[seg])) {
                 covered[seg] = 1;
-                use[k] |= 1u << j;
+                if (mx * mx + my * my < reach * reach) use[k] |= 1u << j;
             }
         }
     }
@@ -263,6 +308,7 @@ int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_saf
     /* a sweep that moves nothing leaves u on the safe side of every bound:
      * the further sweeps and the final scaling would change nothing either */
     for (int s = 0; s < sweeps && moved; s++) moved = pass(cfg, mem, f, covered, b_seg, use, cy, sy, v, 0, u, &scale);
+    if (look_ahead(cfg, f, covered, u)) moved = 1; /* then out of the blind wedges at speed */
     if (moved) pass(cfg, mem, f, covered, b_seg, use, cy, sy, v, 1, u, &scale);
     u[0] *= scale;
     u[1] *= scale;

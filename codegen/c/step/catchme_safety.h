@@ -15,7 +15,10 @@
  *
  * Frames: body frame x forward, y left, angles CCW; segment j looks at
  * seg_angle[j] (rad). free[j]: distance seen in segment j (m); +inf nothing
- * seen in range, NaN (or -inf) unknown (the perception's blind segments).
+ * seen in range, NaN (or -inf) unknown (the blind wedges: mpc.safety.seen_free,
+ * where the zones truly look). A command faster than blind_speed toward a
+ * segment unknown now that nothing remembered covers is turned onto the
+ * nearest known segment's ray or slowed (mpc.safety.look_ahead).
  */
 #ifndef CATCHME_SAFETY_H
 #define CATCHME_SAFETY_H
@@ -35,6 +38,7 @@ typedef struct {
     float brake_accel;      /* m/s^2 (a of the braking law) */
     float range_cap;        /* m, +inf readings count as this */
     float blind_free;       /* m, virtual point of an uncovered unknown segment */
+    float blind_speed;      /* m/s, fastest command toward an uncovered unknown segment */
     float memory_time;      /* s, older points are forgotten */
     float velocity_gain;    /* k of the braking term */
     float yaw_slow_speed;   /* m/s, below: yaw_rate_max */

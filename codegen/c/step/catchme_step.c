@@ -522,17 +522,38 @@ static void status_bits(catchme_cmd_t *cmd, int just)
 }
 
 #if CATCHME_BACKEND_MPC
+/* mpc.safety.seen_free: per segment the nearest valid zone of the avoid rows
+ * in its columns where they truly look (catchme_safety_column_segment,
+ * generated from policy.avoidance.COLUMN_SEGMENT); +inf seen with nothing
+ * valid, NaN for a segment no column looks into. */
+static void seen_free(const float x[NS][NZ], const uint64_t valid[NS], float out[NSEG])
+{
+    for (int j = 0; j < NSEG; j++)
+        out[j] = NAN;
+    for (int k = 0; k < NS; k++)
+        for (int c = 0; c < 8; c++)
+            out[catchme_safety_column_segment[k * 8 + c]] = HUGE_VALF;
+    for (int k = 0; k < NS; k++)
+        for (int z = 0; z < NZ; z++) {
+            int j = catchme_safety_column_segment[k * 8 + z % 8];
+            if (((CATCHME_AVOID_ROWS >> (z / 8)) & 1u) && VALID(valid[k], z) && x[k][z] < out[j])
+                out[j] = x[k][z];
+        }
+}
+
 /* The MPC back-end after the perception (mpc/policy.py MpcPolicy.step): the
  * tracked object's body-frame position and velocity (Perceiver._track), the
  * as-flown decision (its velocity is the fallback; it ends FOCUS), the MPC. */
 static catchme_cmd_t mpc_tail(catchme_cmd_t cmd, const feature_t feat[NS], const float smoothed[NSEG],
-                              const float free[NSEG], int just, int tracked, float yaw, float t, float elapsed)
+                              const float free[NSEG], const float seen[NSEG], int just, int tracked, float yaw,
+                              float t, float elapsed)
 {
     catchme_percept_t pc;
     float out[3], dvx, dvy;
     int avoiding;
     pc.smoothed = smoothed;
     pc.free = free;
+    pc.seen_free = seen;
     pc.focus = S.focus;
     pc.tracked = S.focus && tracked;
     pc.sensor = S.moving;
@@ -584,7 +605,7 @@ catchme_cmd_t catchme_step(const float frames[4][8][8], float yaw, float t)
     float smoothed[NSEG], yaw_rate = 0.0f, vx = 0.0f, vy = 0.0f, speed;
     int k, z, just = 0, tracked = 0, avoid;
 #if CATCHME_BACKEND_MPC
-    static float free[NSEG];
+    static float free[NSEG], seen[NSEG];
     float elapsed;
 #endif
 
@@ -630,7 +651,8 @@ catchme_cmd_t catchme_step(const float frames[4][8][8], float yaw, float t)
     }
 #if CATCHME_BACKEND_MPC
     histogram((const float (*)[NZ])x, valid, S.moving, smoothed, free);
-    return mpc_tail(cmd, feat, smoothed, free, just, tracked, S.yaw, t, elapsed);
+    seen_free((const float (*)[NZ])x, valid, seen);
+    return mpc_tail(cmd, feat, smoothed, free, seen, just, tracked, S.yaw, t, elapsed);
 #else
     histogram((const float (*)[NZ])x, valid, S.moving, smoothed, NULL);
 #endif

@@ -21,7 +21,9 @@
  * (0 m is valid or not as CATCHME_ZERO_IS_VALID says). Pass NULL for an
  * all-invalid frame set (a missing sensor update).
  * yaw: the drone's yaw estimate, rad, counter-clockwise positive (non-finite:
- * the last good one is kept). t: frame time, s (non-finite or not increasing:
+ * the last good one is kept); any angle works, but pass it wrapped to
+ * [-pi, pi) as the firmware's stateEstimate.yaw is (float32 resolves 2e-7 rad
+ * there, 2e-6 rad at 20 rad). t: frame time, s (non-finite or not increasing:
  * the last one plus one frame period). t is float32: at 1000 s it resolves
  * 6e-5 s, 1e-3 of a 15 Hz frame period (the focus PID's dt); start it near 0.
  *
