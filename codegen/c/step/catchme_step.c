@@ -534,10 +534,14 @@ static void seen_free(const float x[NS][NZ], const uint64_t valid[NS], float out
         for (int c = 0; c < 8; c++)
             out[catchme_safety_column_segment[k * 8 + c]] = HUGE_VALF;
     for (int k = 0; k < NS; k++)
-        for (int z = 0; z < NZ; z++) {
-            int j = catchme_safety_column_segment[k * 8 + z % 8];
-            if (((CATCHME_AVOID_ROWS >> (z / 8)) & 1u) && VALID(valid[k], z) && x[k][z] < out[j])
-                out[j] = x[k][z];
+        for (int r = 0; r < 8; r++) {
+            if (!((CATCHME_AVOID_ROWS >> r) & 1u))
+                continue;
+            for (uint32_t bits = (uint32_t)(valid[k] >> (8 * r)) & 0xFFu; bits != 0u; bits &= bits - 1u) {
+                int c = __builtin_ctz(bits), j = catchme_safety_column_segment[k * 8 + c];
+                if (x[k][8 * r + c] < out[j])
+                    out[j] = x[k][8 * r + c];
+            }
         }
 }
 
