@@ -313,7 +313,7 @@ class _Cfg(ctypes.Structure):
 class _Mem(ctypes.Structure):
     _fields_ = [("x", (ctypes.c_float * 32) * MAX_FRAMES), ("y", (ctypes.c_float * 32) * MAX_FRAMES),
                 ("sx", ctypes.c_float * MAX_FRAMES), ("sy", ctypes.c_float * MAX_FRAMES),
-                ("age", (ctypes.c_float * 32) * MAX_FRAMES)]
+                ("age", ctypes.c_float * MAX_FRAMES), ("seen", ctypes.c_uint32 * MAX_FRAMES)]
 
 
 F32 = ctypes.POINTER(ctypes.c_float)
@@ -372,9 +372,11 @@ def _run_both(lib, steps, settings=S):
                                    out)
         worst = max(worst, float(np.max(np.abs(np.array(out[:]) - py))))
         k = settings.memory_frames
-        age = np.array(mem.age)[:k]
-        assert np.array_equal(np.isfinite(age), np.isfinite(layer.memory.age))
-        live = np.isfinite(age)
+        seen = (np.array(mem.seen, np.uint64)[:k, None] >> np.arange(32, dtype=np.uint64)) & 1
+        live = np.isfinite(np.array(mem.age)[:k])[:, None] & (seen == 1)  # a point's age is its slot's
+        assert np.array_equal(live, np.isfinite(layer.memory.age))
+        c_age = np.broadcast_to(np.array(mem.age)[:k, None], live.shape)
+        worst = max(worst, float(np.max(np.abs(c_age[live] - layer.memory.age[live]), initial=0.0)))
         rel = layer.memory.relative()
         for i, (name, sh) in enumerate((("x", "sx"), ("y", "sy"))):
             c_rel = np.array(getattr(mem, name))[:k] - np.array(getattr(mem, sh))[:k, None]

@@ -110,10 +110,11 @@ void catchme_safety_reset(catchme_safety_memory_t *mem)
     for (int k = 0; k < CATCHME_SAFETY_MAX_FRAMES; k++) {
         mem->sx[k] = 0.0f;
         mem->sy[k] = 0.0f;
+        mem->age[k] = INFINITY;
+        mem->seen[k] = 0u;
         for (int j = 0; j < NSEG; j++) {
             mem->x[k][j] = 0.0f;
             mem->y[k][j] = 0.0f;
-            mem->age[k][j] = INFINITY;
         }
     }
 }
@@ -134,15 +135,12 @@ void catchme_safety_update(const catchme_safety_config_t *cfg, catchme_safety_me
     cy = cosf(yaw);
     sy = sinf(yaw);
     for (int k = 0; k < nk; k++) {
-        float youngest = INFINITY;
+        float a = mem->age[k] + el, youngest;
         mem->sx[k] += dx;
         mem->sy[k] += dy;
-        for (int j = 0; j < NSEG; j++) {
-            float a = mem->age[k][j] + el;
-            if (a > cfg->memory_time) a = INFINITY;
-            mem->age[k][j] = a;
-            if (a < youngest) youngest = a;
-        }
+        if (a > cfg->memory_time) a = INFINITY;
+        mem->age[k] = a;
+        youngest = mem->seen[k] ? a : INFINITY; /* the youngest point's age (Python: age.min per slot) */
         if (youngest > slot_age) { /* the oldest frame's slot; the first empty one */
             slot_age = youngest;
             slot = k;
@@ -151,18 +149,19 @@ void catchme_safety_update(const catchme_safety_config_t *cfg, catchme_safety_me
     clean_free(cfg, free, f);
     mem->sx[slot] = 0.0f;
     mem->sy[slot] = 0.0f;
+    mem->seen[slot] = 0u;
     for (int j = 0; j < NSEG; j++) {
         if (finitef_(f[j])) {
             /* the direction seg_angle + yaw */
             mem->x[slot][j] = f[j] * (seg_cos[j] * cy - seg_sin[j] * sy);
             mem->y[slot][j] = f[j] * (seg_sin[j] * cy + seg_cos[j] * sy);
-            mem->age[slot][j] = 0.0f;
+            mem->seen[slot] |= 1u << j;
         } else {
             mem->x[slot][j] = 0.0f;
             mem->y[slot][j] = 0.0f;
-            mem->age[slot][j] = INFINITY;
         }
     }
+    mem->age[slot] = mem->seen[slot] ? 0.0f : INFINITY;
 }
 
 /* u -= max(0, u.n - b) n; 1 when u moved */
@@ -290,10 +289,10 @@ int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_saf
     for (int j = 0; j < NSEG; j++) covered[j] = 0;
     for (int k = 0; k < nk; k++) { /* each remembered point's segment, once per step */
         use[k] = 0u;
-        for (int j = 0; j < NSEG; j++) {
+        if (!finitef_(mem->age[k])) continue;
+        for (uint32_t bits = mem->seen[k]; bits != 0u; bits &= bits - 1u) {
+            int j = __builtin_ctz(bits), seg;
             float mx = mem->x[k][j] - mem->sx[k], my = mem->y[k][j] - mem->sy[k];
-            int seg;
-            if (!finitef_(mem->age[k][j])) continue;
             seg = segment_of(cy * mx + sy * my, -sy * mx + cy * my);
             if (!finitef_(f[seg])) {
                 covered[seg] = 1;

@@ -50,13 +50,17 @@ typedef struct {
 
 /* Remembered points relative to the drone where they were seen, world axes
  * (m); per slot the drone's displacement since (m; a point is now x - sx,
- * y - sy from the drone); age in s, +inf: empty. */
+ * y - sy from the drone), the slot's age in s (+inf: empty or forgotten) and
+ * which of its 32 points were seen (bit j). A point's age is its slot's: the
+ * Python's per-point ages (mpc.safety.SafetyMemory.age) are the slot's age
+ * where seen, inf elsewhere. */
 typedef struct {
     float x[CATCHME_SAFETY_MAX_FRAMES][CATCHME_SAFETY_SEGMENTS];
     float y[CATCHME_SAFETY_MAX_FRAMES][CATCHME_SAFETY_SEGMENTS];
     float sx[CATCHME_SAFETY_MAX_FRAMES];
     float sy[CATCHME_SAFETY_MAX_FRAMES];
-    float age[CATCHME_SAFETY_MAX_FRAMES][CATCHME_SAFETY_SEGMENTS];
+    float age[CATCHME_SAFETY_MAX_FRAMES];
+    uint32_t seen[CATCHME_SAFETY_MAX_FRAMES];
 } catchme_safety_memory_t;
 
 /* Empty the memory. */
