@@ -467,12 +467,14 @@ def _acquire(lib: Path):
             if not slot[1]:
                 slot[1] = True
                 return slot
-        path = lib
+        path, d = lib, None
         if pool:  # dlopen of the same path returns the same handle: copy it
             d = Path(tempfile.mkdtemp(prefix="catchme-step-"))
             path = d / f"copy{len(pool)}.so"
             shutil.copyfile(lib, path)
         dll = ctypes.CDLL(str(path))
+        if d is not None and os.name == "posix":  # the mapping outlives the file: leave no copy behind
+            shutil.rmtree(d, ignore_errors=True)
         dll.catchme_step.restype = _Cmd
         dll.catchme_step.argtypes = [_FRAMES, ctypes.c_float, ctypes.c_float]
         dll.catchme_reset.restype = None
