@@ -165,6 +165,22 @@ def test_other_errors_still_raise(monkeypatch):
         cli.main(["scenarios"])
 
 
+def _wait_until_busy(p, cpu_s: float = 1.5, timeout: float = 60.0) -> None:
+    """Until the child has run ``cpu_s`` of CPU (its imports are done by then),
+    however loaded the machine; 3 s of wall time where /proc is missing."""
+    stat = Path(f"/proc/{p.pid}/stat")
+    if not stat.exists():
+        time.sleep(3)
+        return
+    tick = os.sysconf("SC_CLK_TCK")
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and p.poll() is None:
+        fields = stat.read_text().rsplit(")", 1)[1].split()
+        if (int(fields[11]) + int(fields[12])) / tick >= cpu_s:  # utime + stime
+            return
+        time.sleep(0.1)
+
+
 def test_ctrl_c_during_a_sim_is_one_line_and_writes_nothing(tmp_path):
     """A real SIGINT into a long episode (an empty room for an hour of simulated time)."""
     sc = tmp_path / "empty.toml"
@@ -174,10 +190,15 @@ def test_ctrl_c_during_a_sim_is_one_line_and_writes_nothing(tmp_path):
     p = subprocess.Popen([sys.executable, "-m", "eval.cli", "sim", "--scenario", str(sc), "--out", str(out)],
                          cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          env={**os.environ, "PYTHONPATH": str(REPO)})
-    time.sleep(3)  # any moment after the interpreter is up will do: main covers the imports too
-    assert p.poll() is None, p.communicate()
-    p.send_signal(signal.SIGINT)
-    stdout, stderr = p.communicate(timeout=60)
+    try:
+        _wait_until_busy(p)  # any moment after the interpreter is up will do: main covers the imports too
+        assert p.poll() is None, p.communicate()
+        p.send_signal(signal.SIGINT)
+        stdout, stderr = p.communicate(timeout=60)
+    finally:  # never leave an hour-long episode running behind a failure
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
     assert p.returncode == EXIT_INTERRUPTED, stderr
     assert stderr == "catchme sim: interrupted\n" and stdout == ""
     assert not out.exists()
