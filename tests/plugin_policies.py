@@ -35,3 +35,39 @@ def slow_episode(cell, seed):
 
     time.sleep(0.05)
     return toy_episode(cell, seed)
+
+
+class MpcCFloat32Yaw:
+    """``mpc-c`` (full variant: the open space's) given its yaw rounded to
+    float32, nothing else changed: the closed-loop control of docs/codegen.md
+    (how far a float32-sized input change alone parts two 120 s chases)::
+
+        PYTHONPATH=tests catchme reproduce --protocol open-space --policy mpc-c \\
+            --policy mpc-c-f32=plugin_policies:MpcCFloat32Yaw --runs 50 --out OUT
+        python -m codegen.step OUT mpc-c-f32
+    """
+
+    variant = "full"
+
+    def __init__(self):
+        import numpy as np
+
+        from codegen.policy_solver import CSolverAdapter
+        from mpc import MpcPolicy, MpcSettings
+
+        settings = MpcSettings()
+        self.inner = MpcPolicy(settings, variant=self.variant, solver=CSolverAdapter(settings))
+        self._f32 = np.float32
+
+    def reset(self):
+        self.inner.reset()
+
+    def step(self, frames, yaw, t):
+        return self.inner.step(frames, float(self._f32(yaw)), t)
+
+    def diagnostics(self):
+        return self.inner.diagnostics()
+
+    @property
+    def fallbacks(self):
+        return self.inner.fallbacks

@@ -165,6 +165,13 @@ def test_other_errors_still_raise(monkeypatch):
         cli.main(["scenarios"])
 
 
+def sigint_default() -> None:
+    """In the child before exec: Ctrl-C at its default. A suite started in the
+    background (``pytest &`` from a script) hands its children SIGINT ignored,
+    and a Python started so never sees KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _wait_until_busy(p, cpu_s: float = 1.5, timeout: float = 60.0) -> None:
     """Until the child has run ``cpu_s`` of CPU (its imports are done by then),
     however loaded the machine; 3 s of wall time where /proc is missing."""
@@ -189,7 +196,7 @@ def test_ctrl_c_during_a_sim_is_one_line_and_writes_nothing(tmp_path):
     out = tmp_path / "out"
     p = subprocess.Popen([sys.executable, "-m", "eval.cli", "sim", "--scenario", str(sc), "--out", str(out)],
                          cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         env={**os.environ, "PYTHONPATH": str(REPO)})
+                         env={**os.environ, "PYTHONPATH": str(REPO)}, preexec_fn=sigint_default)
     try:
         _wait_until_busy(p)  # any moment after the interpreter is up will do: main covers the imports too
         assert p.poll() is None, p.communicate()

@@ -294,6 +294,9 @@ def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
     argv = [sys.executable, "-m", "eval.cli", "reproduce", "--episode", "plugin_policies:slow_episode",
             "--protocol", "focus,maze", "--runs", "30", "--workers", "2", "--out", str(out)]
     proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            # Ctrl-C at its default in the child: a suite started in the background
+                            # hands its children SIGINT ignored (test_cli_errors.sigint_default)
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
                             start_new_session=True)
     deadline = time.time() + 60
     while time.time() < deadline and len(list(out.glob("results/chunks/*.parquet"))) < 2:
