@@ -521,6 +521,7 @@ class CStepPolicy:
         self.status = 0
 
     def step(self, frames, yaw, t):
+        from mpc.packing import wrap  # (a non-finite yaw stays non-finite: the C keeps its last one)
         from policy.types import Command
         arr = None
         try:
@@ -530,7 +531,7 @@ class CStepPolicy:
         except (TypeError, ValueError):
             arr = None
         ptr = arr.ctypes.data_as(_FRAMES) if arr is not None else None
-        yaw = _wrapped(_to_float(yaw))  # as the firmware's stateEstimate.yaw: float32 then keeps 2e-7 rad
+        yaw = wrap(_to_float(yaw))  # as the firmware's stateEstimate.yaw: float32 then keeps 2e-7 rad
         t = _to_float(t)
         c = self._lib.catchme_step(ptr, yaw, t)
         self.status = int(c.status)
@@ -604,11 +605,6 @@ class CMpcStepPolicy(CStepPolicy):
         d.update({"fallback": bool(self.status & 64), "fallbacks": self.fallbacks, "safety_active": bool(self.status & 128),
                   "solve_status": "solved" if st == 0 else ", ".join(v for k, v in SOLVER_FLAGS.items() if st & k)})
         return d
-
-
-def _wrapped(a: float) -> float:
-    """Angle in [-pi, pi) (in float64, before the C's float32); non-finite as it is."""
-    return (a + math.pi) % (2 * math.pi) - math.pi if math.isfinite(a) else a
 
 
 def _to_float(x) -> float:

@@ -283,6 +283,11 @@ def update_memory(memory: SafetyMemory, free, yaw: float, shift, elapsed: float,
     return SafetyMemory(xy, shift, age)
 
 
+def _segment(x, y):
+    """Segment index (int array, or int) of the body-frame direction(s) (x, y)."""
+    return np.floor(np.mod(np.arctan2(y, x), 2 * np.pi) / SEGMENT_WIDTH).astype(int) % N_SEGMENTS
+
+
 def constraints(free, memory: SafetyMemory, yaw: float, settings: SafetySettings, v_body=None,
                 with_blind: bool = False):
     """The half-planes ``u . n <= b`` on the body-frame velocity command.
@@ -318,7 +323,7 @@ def constraints(free, memory: SafetyMemory, yaw: float, settings: SafetySettings
     rel = memory.relative()
     mx, my = rel[..., 0], rel[..., 1]
     bx, by = cy * mx + sy * my, -sy * mx + cy * my  # world axes -> body
-    mem_seg = np.floor(np.mod(np.arctan2(by, bx), 2 * np.pi) / SEGMENT_WIDTH).astype(int) % N_SEGMENTS
+    mem_seg = _segment(bx, by)
     use = np.isfinite(memory.age) & ~seen[mem_seg]
     covered = np.zeros(N_SEGMENTS, bool)
     covered[mem_seg[use]] = True
@@ -366,7 +371,7 @@ def look_ahead(u, blind, settings: SafetySettings) -> np.ndarray:
     speed = math.hypot(u[0], u[1])
     if speed <= settings.blind_speed:
         return u
-    j = int(np.floor(np.mod(math.atan2(u[1], u[0]), 2 * np.pi) / SEGMENT_WIDTH)) % N_SEGMENTS
+    j = int(_segment(u[0], u[1]))
     if not blind[j]:
         return u
     best, best_d = u * (settings.blind_speed / speed), speed - settings.blind_speed
