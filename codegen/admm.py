@@ -22,7 +22,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from codegen.problem import INF, QpProblem
+from catchme.codegen.problem import INF, QpProblem
 
 INF_THRESH = 1e20  # |bound| at or beyond this is infinite
 

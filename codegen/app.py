@@ -22,7 +22,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from codegen import build
+from catchme.codegen import build
 
 C_DIR = Path(__file__).parent / "c"
 STEP_DIR = C_DIR / "step"
@@ -60,7 +60,7 @@ class AppSettings:
     Attributes
     ----------
     frame_period_s : float
-        The VL53L5CX 8x8 frame period (``policy.heuristic.FRAME_PERIOD``, 15 Hz);
+        The VL53L5CX 8x8 frame period (``catchme.policy.heuristic.FRAME_PERIOD``, 15 Hz);
         the task waits at most one period (rounded up to ms) between setpoints.
     stale_periods : int
         Frames older than this many periods: hover in place (HOLD).
@@ -120,18 +120,18 @@ class AppSettings:
 
 
 def _settings_frame_period() -> float:
-    from policy.heuristic import FRAME_PERIOD
+    from catchme.policy.heuristic import FRAME_PERIOD
     return FRAME_PERIOD
 
 
 def write_step(src: Path, backend: str) -> list:
-    """Write the step into ``src`` (``codegen.step.write_sources``, as-flown settings;
+    """Write the step into ``src`` (``catchme.codegen.step.write_sources``, as-flown settings;
     for ``mpc`` also the generated solver); return its C sources.
 
     Raises ValueError (one line) when the step has no such back-end.
     """
     try:
-        from codegen import step
+        from catchme.codegen import step
     except ImportError:  # the step's generator not there yet: its fixed C as it stands
         step = None
     have = getattr(step, "BACKENDS", ("thesis",))
@@ -143,11 +143,11 @@ def write_step(src: Path, backend: str) -> list:
             shutil.copy(p, src / p.name)
         return [p.name for p in sorted(STEP_DIR.glob("*.c"))]
     if backend == "mpc":  # the as-flown perception on the MPC's rows, MpcSettings(), the solver CSolverAdapter runs
-        from mpc import MpcSettings
+        from catchme.mpc import MpcSettings
         mpc = MpcSettings()
         step.write_sources(src, step.mpc_heuristic_settings(mpc), "full", mpc)
     else:
-        from policy.settings import HeuristicSettings
+        from catchme.policy.settings import HeuristicSettings
         step.write_sources(src, HeuristicSettings.as_flown())
     return list(step.sources(backend))
 

@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen import build, peer, target
-from codegen.admm import osqp_reference
-from codegen.emit import SolverSpec
-from codegen.host import CSolver
-from codegen.problem import get_problem
+from catchme.codegen import build, peer, target
+from catchme.codegen.admm import osqp_reference
+from catchme.codegen.emit import SolverSpec
+from catchme.codegen.host import CSolver
+from catchme.codegen.problem import get_problem
 
 MAX_IMAGE_INSTANCES = 800  # (q, l, u, x) of the MPC's QP are 1 KB an instance; flash is 1 MB
 OPTS = ("-Os", "-O2")

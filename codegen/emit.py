@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen import safety, sxgen
-from codegen.admm import Admm, box_rows, tune_rho
-from codegen.problem import QpProblem
+from catchme.codegen import safety, sxgen
+from catchme.codegen.admm import Admm, box_rows, tune_rho
+from catchme.codegen.problem import QpProblem
 
 C_DIR = Path(__file__).parent / "c"
 SOLVER_SOURCES = ("cmqp.c", "cmqp_data.c", "cmqp_gen.c")

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen import build
-from codegen.emit import SOLVER_SOURCES, SolverSpec, generate
+from catchme.codegen import build
+from catchme.codegen.emit import SOLVER_SOURCES, SolverSpec, generate
 
 _F = ctypes.POINTER(ctypes.c_float)
 LIBRARY = "libcmqp.so"

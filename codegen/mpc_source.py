@@ -1,9 +1,9 @@
-"""The MPC's QP (``mpc.qp.build``) as a ``QpProblem``.
+"""The MPC's QP (``catchme.mpc.qp.build``) as a ``QpProblem``.
 
 ``mpc_qp: p -> (P, q, A, l, u)`` has P and A independent of p; the generator
 takes them at p = 0 and generates ``p -> (q, l, u)`` as C. The parameter
 ranges the C clamps to are set here from the MPC's settings (``PARAM_RANGES``
-in ``mpc.qp`` overrides them if the MPC ever defines it).
+in ``catchme.mpc.qp`` overrides them if the MPC ever defines it).
 """
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from codegen.qpproblem import QpProblem
+from catchme.codegen.qpproblem import QpProblem
 
 
 # Per-row rho, (base, block multipliers): coordinate search (``admm.search_rho``)
@@ -45,8 +45,8 @@ def _ranges(settings, params: dict) -> dict:
 
 def mpc_problem(settings=None) -> QpProblem:
     """Build the MPC's QP from ``mpc/`` with its default settings."""
-    from mpc import qp
-    from mpc.settings import MpcSettings
+    from catchme.mpc import qp
+    from catchme.mpc.settings import MpcSettings
 
     s = settings or MpcSettings()
     f = qp.build(s)

@@ -13,7 +13,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from codegen import build, target
+from catchme.codegen import build, target
 
 
 def generate(P: np.ndarray, A: np.ndarray, q, l, u, folder: Path) -> Path:

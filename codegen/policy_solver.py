@@ -2,7 +2,7 @@
 
 ``MpcPolicy(settings, solver=CSolverAdapter(settings))`` flies it: ``codegen``
 depends on ``mpc``, not the reverse, so the caller builds the adapter and
-passes it in (any object with ``solve(params) -> mpc.solver.SolveResult``
+passes it in (any object with ``solve(params) -> catchme.mpc.solver.SolveResult``
 can be passed as ``solver``).
 The C is generated from the policy's own ``MpcSettings`` and built once per
 content key (settings, solver options, the generator's and the QP's
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.host import LIBRARY, CSolver
+from catchme.codegen.host import LIBRARY, CSolver
 
 STATUS_FLAGS = {1: "input fixed", 2: "bounds crossed", 4: "not converged", 8: "reset",
                 16: "not optimal", 32: "cold start"}
@@ -37,7 +37,7 @@ def cache_root() -> Path:
 
 
 def _sources() -> list[Path]:
-    import mpc
+    import catchme.mpc as mpc
     here = Path(__file__).parent
     mp = Path(mpc.__file__).parent
     # the solver's own C (codegen/c/*), not the step's or the app's folders under it
@@ -60,8 +60,8 @@ def build_cached(settings, iters: int | None = None, rho: float | None = None,
     Built in a temporary sibling and renamed into place, so concurrent
     processes never see a half-written folder.
     """
-    from codegen.emit import SolverSpec
-    from codegen.mpc_source import mpc_problem
+    from catchme.codegen.emit import SolverSpec
+    from catchme.codegen.mpc_source import mpc_problem
 
     opts = {"iters": iters, "rho": rho}
     root = Path(cache_dir) if cache_dir is not None else cache_root()
@@ -111,8 +111,8 @@ class CSolverAdapter:
     """
 
     def __init__(self, settings=None, iters: int | None = None, rho: float | None = None, cache_dir=None):
-        from mpc.qp import layout
-        from mpc.settings import MpcSettings
+        from catchme.mpc.qp import layout
+        from catchme.mpc.settings import MpcSettings
 
         self.settings = settings or MpcSettings()
         self.folder = build_cached(self.settings, iters, rho, cache_dir)
@@ -129,7 +129,7 @@ class CSolverAdapter:
         self.c.set_iters(self.iters)
 
     def solve(self, p):
-        from mpc.solver import SolveResult
+        from catchme.mpc.solver import SolveResult
 
         t0 = time.perf_counter()
         x, st = self.c.solve_params(np.asarray(p, dtype=float))

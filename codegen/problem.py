@@ -1,6 +1,6 @@
 """The QPs the generator takes, by name: ``get_problem("mpc" | "test")``.
 
-``"mpc"``: the MPC's QP (``codegen.mpc_source``, built from ``mpc.qp``);
+``"mpc"``: the MPC's QP (``catchme.codegen.mpc_source``, built from ``catchme.mpc.qp``);
 ``"test"``: a documented test QP of the same shape class (``sample_problem``),
 only when asked for by name. A failing MPC build is an error naming its
 cause (``ProblemError``), never a silent switch to the test QP.
@@ -12,8 +12,8 @@ import math
 import casadi as ca
 import numpy as np
 
-from codegen.mpc_source import mpc_problem
-from codegen.qpproblem import INF, QpProblem
+from catchme.codegen.mpc_source import mpc_problem
+from catchme.codegen.qpproblem import INF, QpProblem
 
 __all__ = ["INF", "PROBLEMS", "ProblemError", "QpProblem", "get_problem", "sample_problem"]
 

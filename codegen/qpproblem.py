@@ -2,7 +2,7 @@
 
 ``min 1/2 x'Px + q'x  s.t.  l <= Ax <= u`` with P and A constant; q, l and u
 come from a parameter vector p through a CasADi Function ``pack: p -> (q, l,
-u)``, which is generated as C too. Its sources are ``codegen.problem`` (the
+u)``, which is generated as C too. Its sources are ``catchme.codegen.problem`` (the
 registry: the MPC's QP and the documented test QP).
 """
 from __future__ import annotations

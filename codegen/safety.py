@@ -27,7 +27,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from codegen.qpproblem import INF, QpProblem
+from catchme.codegen.qpproblem import INF, QpProblem
 
 INF_THRESH = 1e20   # |bound| at or beyond this is infinite (as the C's)
 RANGE_MARGIN = 1e-3  # relative widening of the input ranges (rounding of a float pack)

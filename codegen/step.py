@@ -14,7 +14,7 @@ a one-line ``ValueError`` naming the field.
 
 The MPC back-end (``mpc=MpcSettings``): the same perception, then
 ``catchme_mpc.c`` (``mpc.MpcPolicy.step``'s per-frame logic and packing) and
-the generated solver (``codegen.policy_solver.build_cached``, the very C
+the generated solver (``catchme.codegen.policy_solver.build_cached``, the very C
 ``MpcPolicy(solver="c")`` runs); its constants, ``catchme_mpc_config.h``,
 come from the ``MpcSettings`` object (:func:`mpc_config_header`).
 ``CMpcStepPolicy`` flies it with ``MpcPolicy``'s interface and counters.
@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen import build
+from catchme.codegen import build
 
 STEP_DIR = Path(__file__).parent / "c" / "step"
 SOURCES = ("catchme_step.c",)
@@ -45,7 +45,7 @@ MPC_CONFIG = "catchme_mpc_config.h"
 LIBRARY = "libcatchme_step.so"
 BACKENDS = ("thesis", "mpc")  # the decision after the as-flown perception
 VARIANTS = {"full": 0, "search": 1, "focus": 2, "avoid": 3}
-MPC_VARIANTS = ("full", "avoid", "focus")  # mpc.policy.VARIANTS
+MPC_VARIANTS = ("full", "avoid", "focus")  # catchme.mpc.policy.VARIANTS
 STATUS_FLAGS = {1: "focus", 2: "detected", 4: "avoiding", 8: "input fixed", 16: "no frames",
                 32: "output fixed", 64: "fallback", 128: "safety"}
 # The solver's and the safety layer's C in the step's folder: fused
@@ -86,19 +86,19 @@ def mpc_field(settings, name: str):
 
 def mpc_heuristic_settings(mpc):
     """The MPC back-end's perception: as flown, on the MPC's perception rows."""
-    from policy.settings import HeuristicSettings
+    from catchme.policy.settings import HeuristicSettings
     return HeuristicSettings.as_flown(avoid_rows=tuple(mpc.perception_rows))
 
 
 def sources(backend: str = "thesis") -> tuple:
     """The C sources of the step with ``backend`` (the solver's among them for ``mpc``)."""
-    from codegen.emit import SOLVER_SOURCES
+    from catchme.codegen.emit import SOLVER_SOURCES
     return SOURCES if backend == "thesis" else (*SOURCES, *MPC_SOURCES, *SOLVER_SOURCES)
 
 
 def _rules():
     """Field -> the value the C's rules need (as_flown's rule choices)."""
-    from policy.settings import HeuristicSettings as H
+    from catchme.policy.settings import HeuristicSettings as H
     f = H.as_flown()
     names = ("cluster_row_wrap", "center_rule", "angled_wall_test", "detector_kind", "focus_exit",
              "focus_gated", "focus_anti_windup", "focus_stale_last_error", "single_precision",
@@ -144,11 +144,11 @@ def _array(ctype: str, name: str, values, fmt=str) -> str:
 def config_values(settings, variant: str = "full", mpc=None) -> dict:
     """Every constant of ``catchme_config.h`` (name -> C text), from ``settings``
     (and, for the MPC back-end, the ``MpcSettings`` ``mpc``)."""
-    from policy import avoidance as av
-    from policy import decision, edge_wall
-    from policy.focus import focus_error
-    from policy.heuristic import FRAME_PERIOD
-    from policy.poc_histogram import C_SENSOR_ORDER, segment_map
+    from catchme.policy import avoidance as av
+    from catchme.policy import decision, edge_wall
+    from catchme.policy.focus import focus_error
+    from catchme.policy.heuristic import FRAME_PERIOD
+    from catchme.policy.poc_histogram import C_SENSOR_ORDER, segment_map
 
     check_supported(settings)
     if variant not in VARIANTS:
@@ -173,7 +173,7 @@ def config_values(settings, variant: str = "full", mpc=None) -> dict:
         "CATCHME_ZERO_IS_VALID": str(int(s.zero_is_valid)),
         "CATCHME_CLUSTER_FILL": _f(s.cluster_invalid_distance),
         "CATCHME_SEED_CAP": _f(s.cluster_seed_cap),
-        "CATCHME_SEED_NONE": "32",  # helper.c minimum: argmin starts at 32 (policy.clustering.cluster_c)
+        "CATCHME_SEED_NONE": "32",  # helper.c minimum: argmin starts at 32 (catchme.policy.clustering.cluster_c)
         "CATCHME_MARGIN": _f(s.cluster_margin),
         "CATCHME_ROW_WRAP": str(int(s.cluster_row_wrap)),
         "CATCHME_SIZE_MIN": str(s.object_size_min),
@@ -235,15 +235,15 @@ def config_values(settings, variant: str = "full", mpc=None) -> dict:
         "catchme_dir_sin": _array("float", "catchme_dir_sin", [math.sin(a) for a in dirs], _f),
         **({} if mpc is None else {
             "catchme_bearing": _bearing_table(),
-            # the safety layer's geometry (mpc.safety.seen_free): the segment each column truly looks into
+            # the safety layer's geometry (catchme.mpc.safety.seen_free): the segment each column truly looks into
             "catchme_safety_column_segment": _array("uint8_t", "catchme_safety_column_segment",
                                                     [int(v) for v in av.COLUMN_SEGMENT.ravel()])}),
     }
 
 
 def _bearing_table() -> str:
-    """policy.moving.object_bearing per (sensor, centre column)."""
-    from policy.frames import COLUMN_ANGLES, SENSOR_ANGLES
+    """catchme.policy.moving.object_bearing per (sensor, centre column)."""
+    from catchme.policy.frames import COLUMN_ANGLES, SENSOR_ANGLES
     rows = ["{" + ", ".join(_f(float(SENSOR_ANGLES[s] + COLUMN_ANGLES[c])) for c in range(8)) + "}"
             for s in range(4)]
     return "static const float catchme_bearing[4][8] = {" + ", ".join(rows) + "};"
@@ -252,10 +252,10 @@ def _bearing_table() -> str:
 def mpc_config_values(mpc, heuristic, variant: str = "full") -> dict:
     """Every constant of ``catchme_mpc_config.h`` from the ``MpcSettings``
     ``mpc`` and the perception's ``HeuristicSettings`` ``heuristic``."""
-    from mpc.qp import N_PARAMS, N_SEGMENTS, SEGMENT_ANGLES, param_slices
-    from policy import avoidance as av
-    from policy.frames import SENSOR_ANGLES
-    from policy.poc_histogram import segment_map
+    from catchme.mpc.qp import N_PARAMS, N_SEGMENTS, SEGMENT_ANGLES, param_slices
+    from catchme.policy import avoidance as av
+    from catchme.policy.frames import SENSOR_ANGLES
+    from catchme.policy.poc_histogram import segment_map
 
     if variant not in MPC_VARIANTS:
         raise ValueError(f"variant {variant!r}: the MPC back-end has {', '.join(MPC_VARIANTS)}")
@@ -299,7 +299,7 @@ def mpc_config_values(mpc, heuristic, variant: str = "full") -> dict:
         "catchme_mpc_seg_sin": _array("float", "catchme_mpc_seg_sin", np.sin(SEGMENT_ANGLES), _f),
         "catchme_mpc_seg_cosdiff": _array("float", "catchme_mpc_seg_cosdiff",
                                           np.cos(SEGMENT_ANGLES - SEGMENT_ANGLES[0]), _f),
-        # escape_weights' seen segments are policy.avoidance.BLIND's complement, the packing's blind the perception's
+        # escape_weights' seen segments are catchme.policy.avoidance.BLIND's complement, the packing's blind the perception's
         "catchme_mpc_seen": _array("uint8_t", "catchme_mpc_seen", [int(not x) for x in av.BLIND]),
         "catchme_mpc_blind": _array("uint8_t", "catchme_mpc_blind", [int(x) for x in blind]),
         "catchme_mpc_dir_angle": _array("float", "catchme_mpc_dir_angle", dirs, _f),
@@ -337,7 +337,7 @@ def _safety_values(mpc) -> dict:
 def safety_header(text: str, mpc) -> str:
     """catchme_safety.h's ``text`` with its memory sized for the step's
     ``SafetySettings.memory_frames`` (one slot without a safety layer) in
-    place of the room for ``mpc.safety.MAX_FRAMES``, and the cosines and
+    place of the room for ``catchme.mpc.safety.MAX_FRAMES``, and the cosines and
     sines of its ``seg_angle`` (and of the boundaries) as constants."""
     safety = getattr(mpc, "safety", None)
     n = int(safety.memory_frames) if safety is not None else 1
@@ -354,7 +354,7 @@ def safety_header(text: str, mpc) -> str:
 
 
 def _direction_angles(nd: int) -> np.ndarray:
-    from mpc.qp import N_SEGMENTS, SEGMENT_ANGLES
+    from catchme.mpc.qp import N_SEGMENTS, SEGMENT_ANGLES
     return SEGMENT_ANGLES.reshape(nd, N_SEGMENTS // nd).mean(axis=1)
 
 
@@ -381,9 +381,9 @@ def config_header(settings, variant: str = "full", mpc=None) -> str:
 
 
 def solver_folder(mpc) -> Path:
-    """The generated and built solver of ``mpc`` (``codegen.policy_solver.build_cached``:
+    """The generated and built solver of ``mpc`` (``catchme.codegen.policy_solver.build_cached``:
     the folder ``CSolverAdapter(mpc)`` loads)."""
-    from codegen.policy_solver import build_cached
+    from catchme.codegen.policy_solver import build_cached
     return build_cached(mpc)
 
 
@@ -502,7 +502,7 @@ class CStepPolicy:
     """
 
     def __init__(self, settings=None, variant="full", cache_dir=None):
-        from policy.settings import HeuristicSettings
+        from catchme.policy.settings import HeuristicSettings
         self.settings = settings or HeuristicSettings.as_flown()
         self.variant = getattr(variant, "value", variant)
         self.library = build_host(self.settings, self.variant, cache_dir)
@@ -521,8 +521,8 @@ class CStepPolicy:
         self.status = 0
 
     def step(self, frames, yaw, t):
-        from mpc.packing import wrap  # (a non-finite yaw stays non-finite: the C keeps its last one)
-        from policy.types import Command
+        from catchme.mpc.packing import wrap  # (a non-finite yaw stays non-finite: the C keeps its last one)
+        from catchme.policy.types import Command
         arr = None
         try:
             a = np.asarray(frames, dtype=np.float32) if frames is not None else None
@@ -570,7 +570,7 @@ class CMpcStepPolicy(CStepPolicy):
     """
 
     def __init__(self, settings=None, variant="full", heuristic_settings=None, cache_dir=None):
-        from mpc.settings import MpcSettings
+        from catchme.mpc.settings import MpcSettings
         variant = getattr(variant, "value", variant)
         if variant not in MPC_VARIANTS:
             raise ValueError(f"CMpcStepPolicy: variant must be one of {MPC_VARIANTS}, got {variant!r}")
@@ -593,13 +593,13 @@ class CMpcStepPolicy(CStepPolicy):
     @property
     def params(self) -> np.ndarray:
         """The last step's QP parameter vector (``MpcPolicy.params``' layout)."""
-        from mpc.qp import N_PARAMS
+        from catchme.mpc.qp import N_PARAMS
         f = self._lib.catchme_mpc_params
         f.restype = _FRAMES
         return np.ctypeslib.as_array(f(), (N_PARAMS,)).astype(float)
 
     def diagnostics(self) -> dict:
-        from codegen.policy_solver import STATUS_FLAGS as SOLVER_FLAGS
+        from catchme.codegen.policy_solver import STATUS_FLAGS as SOLVER_FLAGS
         d = super().diagnostics()
         st = (self.status >> SOLVER_SHIFT) & 0x3F
         d.update({"fallback": bool(self.status & 64), "fallbacks": self.fallbacks, "safety_active": bool(self.status & 128),
@@ -620,7 +620,7 @@ def paired_outcomes(results_dir, c_policy: str = "thesis-c") -> dict:
     pairs, errored pairs (either run an error), differing outcomes and
     successes among the others (split into Python-only and C-only successes,
     the McNemar counts) and the largest flight-time difference (s).
-    ``python -m codegen.step DIR [C_POLICY]`` prints it."""
+    ``python -m catchme.codegen.step DIR [C_POLICY]`` prints it."""
     import glob
 
     import pandas as pd

@@ -6,7 +6,7 @@ stack (``catchme codegen bench --step``), for both back-ends: the heuristic
 solver; its flash and RAM include the solver's).
 
 The inputs are four-sensor sequences built from the one-sensor recordings
-(policy/recordings.py: the front sensor plays a run in order, the other three
+(eval/data/recordings.py: the front sensor plays a run in order, the other three
 stretches of it from random times, as tests/test_codegen_step.py), followed by
 adversarial frame sets: a serpentine cluster (the flood fill's longest
 growth), a wall, all-invalid and missing (NULL) frame sets, garbage values.
@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen import build, step, target
-from codegen.bench import FPU_FRAME
-from codegen.emit import C_DIR
+from catchme.codegen import build, step, target
+from catchme.codegen.bench import FPU_FRAME
+from catchme.codegen.emit import C_DIR
 
 HARNESS = ("startup.c", "semihost.h", "bench_util.h", "link.ld")
 OPTS = ("-Os", "-O2")
@@ -68,7 +68,7 @@ def adversarial() -> list:
 
 def recorded_inputs(n_steps: int = 300, length: int = 60, seed: int = 3) -> list:
     """Sequences (lists of (frames, yaw, t)) from the recordings, ``n_steps`` in all."""
-    from policy.recordings import data_root, list_runs, load_run
+    from catchme.eval.data.recordings import data_root, list_runs, load_run
     if data_root() is None:
         raise ValueError("real recordings not found: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")
     rng = np.random.default_rng(seed)
@@ -171,13 +171,13 @@ def run(settings=None, variant: str = "full", n_steps: int = 300, opts=("-Os", "
         backend: str = "thesis", mpc=None) -> dict:
     """Build, replay on QEMU, compare with the host build; one row per
     optimisation level. ``backend="mpc"``: ``settings`` is the perception's
-    (default :func:`codegen.step.mpc_heuristic_settings`), ``mpc`` the
+    (default :func:`catchme.codegen.step.mpc_heuristic_settings`), ``mpc`` the
     ``MpcSettings`` (default ``MpcSettings()``)."""
-    from policy.settings import HeuristicSettings
+    from catchme.policy.settings import HeuristicSettings
     if backend not in step.BACKENDS:
         raise ValueError(f"back-end {backend!r}: expected one of {', '.join(step.BACKENDS)}")
     if backend == "mpc":
-        from mpc import MpcSettings
+        from catchme.mpc import MpcSettings
         mpc = mpc or MpcSettings()
         settings = settings or step.mpc_heuristic_settings(mpc)
     else:

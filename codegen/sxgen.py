@@ -1,6 +1,6 @@
 """CasADi SX Functions of the solver, generated to float C.
 
-``cmqp_iter``: one ADMM iteration (``codegen.admm``) with the scaled constant
+``cmqp_iter``: one ADMM iteration (``catchme.codegen.admm``) with the scaled constant
 matrices folded in as literals (structural zeros vanish). ``cmqp_viol``: the
 worst constraint violation of a scaled x in the units of the original rows.
 ``cmqp_pack``: the problem's ``p -> (q, l, u)``. The generated file is then
@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from codegen.admm import Admm
+from catchme.codegen.admm import Admm
 
 GEN_NAME = "cmqp_gen"
 

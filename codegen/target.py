@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen import build
-from codegen.emit import C_DIR, SOLVER_SOURCES
+from catchme.codegen import build
+from catchme.codegen.emit import C_DIR, SOLVER_SOURCES
 
 TICKS_PER_INSTRUCTION = 0.168 * 2 ** 4
 HARNESS = ("startup.c", "bench_main.c")

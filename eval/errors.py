@@ -1,6 +1,6 @@
 """User mistakes: one line on stderr and exit code 2, never a traceback.
 
-Raise :class:`UserError` anywhere below a command; ``eval.cli.main`` prints
+Raise :class:`UserError` anywhere below a command; ``catchme.eval.cli.main`` prints
 ``catchme COMMAND: MESSAGE`` and returns :data:`EXIT_USAGE`. The message says
 what was wrong and what to do instead.
 """
@@ -19,7 +19,7 @@ class UserError(Exception):
 
 
 class Interrupted(KeyboardInterrupt):
-    """Ctrl-C, with how to resume: ``eval.cli.main`` prints one line and returns
+    """Ctrl-C, with how to resume: ``catchme.eval.cli.main`` prints one line and returns
     :data:`EXIT_INTERRUPTED`.
 
     A command that can be resumed catches :class:`KeyboardInterrupt` and raises

@@ -1,7 +1,9 @@
 """Named, pluggable things: person behaviours, protocols, policies.
 
 A :class:`Registry` maps names to objects. The shipped objects are registered
-with :meth:`Registry.register`; installed plug-ins add theirs through an
+with :meth:`Registry.register`, as ``"module:Attr"`` strings imported on first
+use (as gymnasium's registration is: a registry is a leaf module that imports
+none of what it names); installed plug-ins add theirs through an
 entry point group (``[project.entry-points."GROUP"] name = "module:Attr"``),
 read on the first lookup; and a reference ``"module:Attr"`` names an object
 in any importable module without registering it. Importing this module is
@@ -10,12 +12,9 @@ cheap (no numpy): the CLI's ``--help`` goes through it.
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 import warnings
-from pathlib import Path
 
-from eval.errors import UserError
+from catchme.eval.errors import UserError
 
 
 class RegistryError(UserError, LookupError):
@@ -67,6 +66,10 @@ def import_ref(ref: str):
     return obj
 
 
+class _Ref(str):
+    """A registered ``"module:Attr"`` string, imported on first lookup."""
+
+
 class Registry:
     """Objects of one kind by name, plus the entry points of installed plug-ins.
 
@@ -84,8 +87,9 @@ class Registry:
     looked up, so a broken plug-in only bothers the commands that use it.
     """
 
-    def __init__(self, kind: str, entry_point_group: str):
+    def __init__(self, kind: str, entry_point_group: str, check=None):
         self.kind = kind
+        self.check = check  # check(obj, name) -> obj, raises TypeError: what a loaded object must be
         self.group = entry_point_group
         self._objs: dict = {}
         self._pending: dict = {}  # name -> EntryPoint not yet imported
@@ -94,6 +98,9 @@ class Registry:
 
     def register(self, name: str, obj, *, replace: bool = False):
         """Register ``obj`` under ``name`` and return ``obj``.
+
+        ``obj`` may be a ``"module:Attr"`` string: it is imported (and
+        checked) when ``name`` is first looked up.
 
         Raises
         ------
@@ -109,6 +116,13 @@ class Registry:
             raise ValueError(f"{self.kind} {name!r} is already registered; "
                              "pick another name or pass replace=True")
         self._pending.pop(name, None), self._failed.pop(name, None)
+        if isinstance(obj, str):
+            mod, sep, attr = obj.partition(":")
+            if not (sep and mod and attr):
+                raise ValueError(f"{self.kind} {name!r}: {obj!r} is not \"module:Attr\"")
+            obj = _Ref(obj)
+        elif self.check is not None:
+            obj = self.check(obj, name)
         self._objs[name] = obj
         return obj
 
@@ -154,7 +168,16 @@ class Registry:
         """
         self._scan()
         if name in self._objs:
-            return self._objs[name]
+            obj = self._objs[name]
+            if isinstance(obj, _Ref):
+                obj = import_ref(obj)
+                if self.check is not None:
+                    try:
+                        obj = self.check(obj, name)
+                    except TypeError as e:
+                        raise LoadError(str(e)) from None
+                self._objs[name] = obj
+            return obj
         if name in self._pending:
             return self._load(name)
         if name in self._failed:
@@ -195,30 +218,3 @@ class Registry:
     def __repr__(self):
         return f"Registry({self.kind!r}, {self.group!r}: {', '.join(self.names())})"
 
-
-def source_files(obj) -> list:
-    """The ``.py`` files of the top-level package that defines ``obj``, sorted.
-
-    Parameters
-    ----------
-    obj : module, class or function
-        Anything with ``__module__`` or a module itself.
-
-    Returns
-    -------
-    list of pathlib.Path
-        Every ``.py`` file under the top-level package's folder(s), or the one
-        file of a top-level module; empty for built-ins. Hashing them tells
-        whether a plug-in's code changed.
-    """
-    name = obj.__name__ if isinstance(obj, types.ModuleType) else getattr(obj, "__module__", None)
-    if not name:
-        return []
-    top = name.split(".")[0]
-    mod = sys.modules.get(top) or importlib.import_module(top)
-    paths = getattr(mod, "__path__", None)
-    if paths is None:
-        f = getattr(mod, "__file__", None)
-        return [Path(f).resolve()] if f and f.endswith(".py") else []
-    files = {p.resolve() for d in paths for p in Path(d).rglob("*.py")}
-    return sorted(files)

@@ -21,10 +21,10 @@ import math
 
 import numpy as np
 
-from mpc.packing import _finite
-from mpc.qp import N_SEGMENTS, SEGMENT_ANGLES
-from mpc.settings import EscapeSettings
-from policy.avoidance import BLIND
+from catchme.mpc.packing import _finite
+from catchme.mpc.qp import N_SEGMENTS, SEGMENT_ANGLES
+from catchme.mpc.settings import EscapeSettings
+from catchme.policy.avoidance import BLIND
 
 
 def segment_closing(free, free_prev, v_body, elapsed, previous, settings: EscapeSettings) -> np.ndarray:

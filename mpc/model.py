@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from mpc.settings import MpcSettings
+from catchme.mpc.settings import MpcSettings
 
 NX, NU = 6, 3
 PX, PY, VX, VY, PSI, R = range(NX)

@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
-from mpc.qp import N_PARAMS, N_SEGMENTS, SEGMENT_ANGLES, direction_angles, param_slices
-from mpc.settings import MpcSettings
+from catchme.mpc.qp import N_PARAMS, N_SEGMENTS, SEGMENT_ANGLES, direction_angles, param_slices
+from catchme.mpc.settings import MpcSettings
 
 _SL = param_slices()
 
@@ -89,7 +89,7 @@ def object_terms(tracked_pos, tracked_vel, v_drone, settings: MpcSettings):
 
 def pack(settings: MpcSettings, v, r, u_prev, smoothed, blind, free, tracked_pos=None, tracked_vel=None,
          view_on=False, ref0=0.0, ref_rate=0.0, weights=None, seg_closing=None) -> np.ndarray:
-    """The parameter vector (``mpc.qp.PARAMS`` layout), every entry finite.
+    """The parameter vector (``catchme.mpc.qp.PARAMS`` layout), every entry finite.
 
     Parameters
     ----------
@@ -109,10 +109,10 @@ def pack(settings: MpcSettings, v, r, u_prev, smoothed, blind, free, tracked_pos
     ref0, ref_rate : float
         Yaw reference: offset now (rad) and rate (rad/s).
     weights : (32,) array_like, optional
-        Linear-cost weights (``mpc.escape.escape_weights``); default the PoC itself
+        Linear-cost weights (``catchme.mpc.escape.escape_weights``); default the PoC itself
         (``poc_weights``).
     seg_closing : (32,) array_like, optional
-        Per-segment closing speeds (``mpc.escape.segment_closing``): per direction the
+        Per-segment closing speeds (``catchme.mpc.escape.segment_closing``): per direction the
         larger of its segments' enters the closing term (with the moving
         margin where it exceeds ``closing_min``), alongside the tracked object's.
     """

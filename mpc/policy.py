@@ -7,19 +7,19 @@ import math
 
 import numpy as np
 
-from mpc.model import NU
-from mpc.escape import escape_weights, segment_closing, ttc_threat
-from mpc.packing import pack, wrap
-from mpc.safety import SafetyLayer, seen_free
-from mpc.settings import MpcSettings
-from mpc.solver import OsqpSolver, SolveResult
-from mpc.wedges import WedgeKeeper, WedgeSettings, closing_bearing
-from policy.decision import Decider, Decision
-from policy.frames import SENSOR_ANGLES
-from policy.inputs import InputGuard
-from policy.perception import Perceiver
-from policy.settings import HeuristicSettings
-from policy.types import Command, Perception, State
+from catchme.mpc.model import NU
+from catchme.mpc.escape import escape_weights, segment_closing, ttc_threat
+from catchme.mpc.packing import pack, wrap
+from catchme.mpc.safety import SafetyLayer, seen_free
+from catchme.mpc.settings import MpcSettings
+from catchme.mpc.solver import OsqpSolver, SolveResult
+from catchme.mpc.wedges import WedgeKeeper, WedgeSettings, closing_bearing
+from catchme.policy.decision import Decider, Decision
+from catchme.policy.frames import SENSOR_ANGLES
+from catchme.policy.inputs import InputGuard
+from catchme.policy.perception import Perceiver
+from catchme.policy.settings import HeuristicSettings
+from catchme.policy.types import Command, Perception, State
 
 VARIANTS = ("full", "avoid", "focus")
 PERCEPTIONS = ("as_flown", "as_written")
@@ -51,10 +51,10 @@ class MpcPolicy:
     solver : "osqp" or object
         ``"osqp"``: ``OsqpSolver(settings)``. An object: anything with
         ``solve(params) -> SolveResult``, e.g. the generated embedded C
-        solver ``codegen.policy_solver.CSolverAdapter(settings)`` (built by
+        solver ``catchme.codegen.policy_solver.CSolverAdapter(settings)`` (built by
         the caller: ``mpc`` never imports ``codegen``).
     wedges : WedgeSettings, optional
-        The blind-wedge keeper (``mpc.wedges``; off by default, docs/mpc.md
+        The blind-wedge keeper (``catchme.mpc.wedges``; off by default, docs/mpc.md
         "Blind gaps"): after the tracked object (full) or a closing segment
         (avoid) was seen, the yaw reference puts the nearest sensor axis on
         it, in place of the search rotation or the held heading.
@@ -66,7 +66,7 @@ class MpcPolicy:
     (an open-loop observer), kept in the world frame with the measured yaw and
     rotated into the body frame at each frame.
 
-    Every frame the heuristic's decision stage (``policy.decision.Decider``)
+    Every frame the heuristic's decision stage (``catchme.policy.decision.Decider``)
     runs on the same perception, as in the C app: its ``avoiding`` goes to
     ``Perceiver.end_frame`` (with the as-flown ``FocusExit.QUIET_FRAMES``
     quiet frames end FOCUS) and its velocity is the fallback. On a failed
@@ -181,7 +181,7 @@ class MpcPolicy:
         """The last escape segment, re-expressed in the current body frame."""
         if self._escape < 0:
             return None
-        from mpc.qp import N_SEGMENTS, SEGMENT_ANGLES
+        from catchme.mpc.qp import N_SEGMENTS, SEGMENT_ANGLES
         a = SEGMENT_ANGLES[self._escape] + self._escape_yaw - yaw
         return int(np.floor((a % (2 * math.pi)) / (2 * math.pi / N_SEGMENTS))) % N_SEGMENTS
 
@@ -230,7 +230,7 @@ class MpcPolicy:
                 p.smoothed, free, self._previous_escape(yaw), e, ttc_threat(free, self._closing, e, v),
                 self._closing, range_cap=s.constraints.range_cap, moving_sector=s.constraints.moving_sector)
         self._escape_yaw = yaw
-        if self.variant != "focus":  # a threat seen stays out of the blind wedges (mpc.wedges)
+        if self.variant != "focus":  # a threat seen stays out of the blind wedges (catchme.mpc.wedges)
             seen = tr.bearing if tr is not None else (
                 closing_bearing(self._closing, free, self.wedges.settings, r) if self.variant == "avoid" else None)
             keep = self.wedges.update(yaw, t, seen)

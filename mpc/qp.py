@@ -17,11 +17,11 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from mpc.model import NU, PSI, PX, PY, R, VX, VY, prediction
-from mpc.settings import MpcSettings
+from catchme.mpc.model import NU, PSI, PX, PY, R, VX, VY, prediction
+from catchme.mpc.settings import MpcSettings
 
 N_SEGMENTS = 32
-SEGMENT_ANGLES = (np.arange(N_SEGMENTS) + 0.5) * 2 * np.pi / N_SEGMENTS  # as policy.avoidance
+SEGMENT_ANGLES = (np.arange(N_SEGMENTS) + 0.5) * 2 * np.pi / N_SEGMENTS  # as catchme.policy.avoidance
 
 # Parameter vector layout: name -> length (in this order).
 PARAMS = {

@@ -34,7 +34,7 @@ keep looking where the drone goes. docs/mpc.md, section "Safety layer".
 
 Pure functions (:func:`update_memory`, :func:`safe_command`) on plain
 arrays, mirrored in float32 C by ``codegen/c/step/catchme_safety.c``;
-:class:`SafetyLayer` keeps the memory for :class:`mpc.policy.MpcPolicy`.
+:class:`SafetyLayer` keeps the memory for :class:`catchme.mpc.policy.MpcPolicy`.
 """
 from __future__ import annotations
 
@@ -43,8 +43,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from policy import avoidance as av
-from policy.avoidance import N_SEGMENTS, SEGMENT_ANGLES, SEGMENT_WIDTH
+from catchme.policy import avoidance as av
+from catchme.policy.avoidance import N_SEGMENTS, SEGMENT_ANGLES, SEGMENT_WIDTH
 
 #: Ring slots the C twin has room for (CATCHME_SAFETY_MAX_FRAMES).
 MAX_FRAMES = 16
@@ -216,7 +216,7 @@ def seen_free(frames, rows) -> np.ndarray:
     """(32,) free distance per segment where the zones truly look.
 
     The nearest valid zone of ``rows`` of the segment's two columns
-    (``policy.avoidance.COLUMN_SEGMENT``: each sensor's 45 deg, 5.625 deg a
+    (``catchme.policy.avoidance.COLUMN_SEGMENT``: each sensor's 45 deg, 5.625 deg a
     column); inf when the segment is seen but holds no valid zone (nothing
     in range, the perception's convention); NaN for the 16 segments of the
     four blind wedges. ``frames`` (4, 8, 8), sanitised (NaN invalid:
@@ -489,27 +489,3 @@ class SafetyLayer:
         out, self.active = safe_command(cmd, free, self.memory, yaw, self.settings, body_velocity(v, yaw))
         self.activations += int(self.active)
         return out
-
-
-class _WithoutLayer:
-    """``mpc.MpcPolicy`` with the layer off, for paired measurements only:
-    ``catchme reproduce --policy mpc-nolayer=mpc.safety:FullWithoutLayer``
-    (``AvoidWithoutLayer`` for the protocols the MPC flies in its avoid variant)."""
-
-    variant = "full"
-
-    def __new__(cls):
-        from mpc.policy import MpcPolicy  # here: mpc.policy imports this module
-        from mpc.settings import MpcSettings
-
-        return MpcPolicy(MpcSettings().replace(safety={"enabled": False}), variant=cls.variant)
-
-
-class FullWithoutLayer(_WithoutLayer):
-    """The full-variant MPC without the safety layer."""
-
-
-class AvoidWithoutLayer(_WithoutLayer):
-    """The avoid-variant MPC without the safety layer."""
-
-    variant = "avoid"

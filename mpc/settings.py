@@ -8,9 +8,9 @@ model / objective / bounds / solver split:
 ``constraints``           obstacle margins, free-distance caps, view window
 ``cost``                  objective weights (stage, escape pull, slacks)
 ``yaw``                   the yaw reference (bearing filter, avoid rotation)
-``escape``                the escape rule (``mpc.escape``)
+``escape``                the escape rule (``catchme.mpc.escape``)
 ``solver``                QP encoding and OSQP options
-``safety``                the safety layer on the final command (``mpc.safety``)
+``safety``                the safety layer on the final command (``catchme.mpc.safety``)
 ========================  ====================================================
 
 plus ``perception_rows``. Each part validates itself; an error names the
@@ -31,7 +31,7 @@ import math
 from dataclasses import asdict, dataclass, field, fields
 from typing import ClassVar
 
-from mpc.safety import SafetySettings
+from catchme.mpc.safety import SafetySettings
 
 FRAME_PERIOD = 1.0 / 15.0  # VL53L5CX at 8x8: 15 Hz, the control period
 
@@ -247,7 +247,7 @@ class YawSettings(_Part):
 
 @dataclass(frozen=True)
 class EscapeSettings(_Part):
-    """The escape rule's settings (``mpc.escape``; docs/mpc.md section 2).
+    """The escape rule's settings (``catchme.mpc.escape``; docs/mpc.md section 2).
 
     Attributes
     ----------

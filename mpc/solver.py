@@ -10,8 +10,8 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from mpc.qp import N_PARAMS, build, layout
-from mpc.settings import MpcSettings
+from catchme.mpc.qp import N_PARAMS, build, layout
+from catchme.mpc.settings import MpcSettings
 
 
 @functools.lru_cache(maxsize=8)

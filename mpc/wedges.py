@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from policy.avoidance import BLIND, N_SEGMENTS, SEGMENT_ANGLES
+from catchme.policy.avoidance import BLIND, N_SEGMENTS, SEGMENT_ANGLES
 
 #: Angle between neighbouring sensor axes (rad).
 AXIS_STEP = 0.5 * math.pi

@@ -1,22 +1,14 @@
 """The thesis's heuristic control policy (thesis chapter 4), stage by stage."""
-from policy.frames import (
-    BODY_COLUMN_ANGLES, COLUMN_ANGLES, FRAME_SHAPE, ROW_ANGLES, SENSOR_ANGLES,
-    SENSOR_NAMES, ZONE_ANGLE, sanitize,
-)
-from policy.types import HOVER, Command, Perception, State, TrackedObject, Variant
-from policy.settings import HeuristicSettings
-from policy.clustering import (
-    ClusterFeatures, Label, approach_angle, cluster, cluster_features, is_angled_wall, outer_center,
-)
-from policy.moving import MovingObjectDetector
-from policy.focus import FocusPID, focus_error
-from policy.avoidance import (
-    BLIND, N_SEGMENTS, SEGMENT_ANGLES, SEGMENT_WIDTH, Decision, column_poc, decide, poc,
-    polar_segments, smooth,
-)
-from policy.perception import Perceiver
-from policy.heuristic import HeuristicPolicy
-from policy.inputs import InputGuard
+from catchme.policy.frames import BODY_COLUMN_ANGLES, COLUMN_ANGLES, FRAME_SHAPE, ROW_ANGLES, SENSOR_ANGLES, SENSOR_NAMES, ZONE_ANGLE, sanitize
+from catchme.policy.types import HOVER, Command, Perception, State, TrackedObject, Variant
+from catchme.policy.settings import HeuristicSettings
+from catchme.policy.clustering import ClusterFeatures, Label, approach_angle, cluster, cluster_features, is_angled_wall, outer_center
+from catchme.policy.moving import MovingObjectDetector
+from catchme.policy.focus import FocusPID, focus_error
+from catchme.policy.avoidance import BLIND, N_SEGMENTS, SEGMENT_ANGLES, SEGMENT_WIDTH, Decision, column_poc, decide, poc, polar_segments, smooth
+from catchme.policy.perception import Perceiver
+from catchme.policy.heuristic import HeuristicPolicy
+from catchme.policy.inputs import InputGuard
 
 __all__ = [
     "BLIND", "BODY_COLUMN_ANGLES", "COLUMN_ANGLES", "FRAME_SHAPE", "HOVER", "N_SEGMENTS",

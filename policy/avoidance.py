@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from policy.frames import BODY_COLUMN_ANGLES, N_SENSORS
-from policy.settings import HeuristicSettings
+from catchme.policy.frames import BODY_COLUMN_ANGLES, N_SENSORS
+from catchme.policy.settings import HeuristicSettings
 
 N_SEGMENTS = 32
 SEGMENT_WIDTH = 2 * np.pi / N_SEGMENTS

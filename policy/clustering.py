@@ -18,9 +18,9 @@ import enum
 from dataclasses import dataclass
 
 import numpy as np
-from policy import edge_wall
-from policy.frames import COLUMN_ANGLES, N_COLS, N_ROWS, ZONE_ANGLE
-from policy.settings import AngledWallTest, CenterRule, HeuristicSettings
+from catchme.policy import edge_wall
+from catchme.policy.frames import COLUMN_ANGLES, N_COLS, N_ROWS, ZONE_ANGLE
+from catchme.policy.settings import AngledWallTest, CenterRule, HeuristicSettings
 
 _ALL = (1 << 64) - 1
 _NOT_COL0 = sum(1 << (8 * r + c) for r in range(8) for c in range(1, 8))  # may receive a left shift

@@ -3,8 +3,8 @@ features of the smoothed PoC array, the activation and opposite rules, the
 regularisation with its memory, the speed levels and the velocity.
 
 With the prose reading's settings (the defaults) :class:`Decider` gives
-exactly :func:`policy.avoidance.decide` followed by
-:func:`policy.avoidance.escape_velocity`; the C app's and the Python
+exactly :func:`catchme.policy.avoidance.decide` followed by
+:func:`catchme.policy.avoidance.escape_velocity`; the C app's and the Python
 controller's rules (issue 11, docs/perception.md audit table) are the other
 branches. Inputs: ``smoothed``, shape (32,) float, the smoothed polar PoC
 with blind segments at ``blind_poc``; ``blind``, shape (32,) bool.
@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from policy import avoidance as av
-from policy.settings import HeuristicSettings, MinRule, RegularisationMemory, RegularisationRule
+from catchme.policy import avoidance as av
+from catchme.policy.settings import HeuristicSettings, MinRule, RegularisationMemory, RegularisationRule
 
 N_SEGMENTS = av.N_SEGMENTS
 
@@ -150,7 +150,7 @@ def regularise(segment: int, min_poc: float, max_poc: float, smoothed: np.ndarra
 
 def is_active(max_poc: float, min_poc: float, settings: HeuristicSettings) -> bool:
     """The activation rule: max above ``poc_threshold`` (and min below ``activation_min_below``)."""
-    if max_poc <= settings.poc_threshold:  # as policy.avoidance.decide
+    if max_poc <= settings.poc_threshold:  # as catchme.policy.avoidance.decide
         return False
     return settings.activation_min_below is None or min_poc < settings.activation_min_below
 

@@ -25,9 +25,9 @@ from collections import deque
 
 import numpy as np
 
-from policy.clustering import ClusterFeatures, cluster_features_all
-from policy.frames import N_SENSORS
-from policy.settings import HeuristicSettings
+from catchme.policy.clustering import ClusterFeatures, cluster_features_all
+from catchme.policy.frames import N_SENSORS
+from catchme.policy.settings import HeuristicSettings
 
 
 def range_score(queue, gap: int = 2, pair_max: float = 0.5, period: float = 0.05,
@@ -63,7 +63,7 @@ def range_score(queue, gap: int = 2, pair_max: float = 0.5, period: float = 0.05
 
 class RangeQueueDetector:
     """Per-sensor queues of the closest distance (SEARCH state); the same
-    interface as :class:`policy.moving.MovingObjectDetector`.
+    interface as :class:`catchme.policy.moving.MovingObjectDetector`.
 
     Parameters
     ----------

@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from policy.settings import HeuristicSettings
+from catchme.policy.settings import HeuristicSettings
 
 ZONE = 0.0982  # helper.c computeAproachingAngle: a (the zone angle, rad)
 TWO_ZONES = 0.1963  # helper.c getNextPixelDistance: the second ray's offset (rad)

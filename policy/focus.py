@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from policy.frames import COLUMN_ANGLES
-from policy.settings import HeuristicSettings
+from catchme.policy.frames import COLUMN_ANGLES
+from catchme.policy.settings import HeuristicSettings
 
 
 def focus_error(center_col: int, settings: HeuristicSettings) -> float:

@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 
-from policy.decision import Decider, Decision
-from policy.focus import FocusPID, focus_error
-from policy.inputs import InputGuard
-from policy.perception import Perceiver
-from policy.settings import FocusExit, HeuristicSettings
-from policy.types import Command, Perception, State, Variant
+from catchme.policy.decision import Decider, Decision
+from catchme.policy.focus import FocusPID, focus_error
+from catchme.policy.inputs import InputGuard
+from catchme.policy.perception import Perceiver
+from catchme.policy.settings import FocusExit, HeuristicSettings
+from catchme.policy.types import Command, Perception, State, Variant
 
 FRAME_PERIOD = 1.0 / 15.0  # VL53L5CX at 8x8: 15 Hz
 

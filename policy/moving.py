@@ -13,9 +13,9 @@ from collections import deque
 
 import numpy as np
 
-from policy.clustering import ClusterFeatures, cluster_features_all
-from policy.frames import COLUMN_ANGLES, N_SENSORS, SENSOR_ANGLES
-from policy.settings import HeuristicSettings, SpeedEstimate
+from catchme.policy.clustering import ClusterFeatures, cluster_features_all
+from catchme.policy.frames import COLUMN_ANGLES, N_SENSORS, SENSOR_ANGLES
+from catchme.policy.settings import HeuristicSettings, SpeedEstimate
 
 
 def object_bearing(sensor: int, feat: ClusterFeatures) -> float:

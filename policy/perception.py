@@ -10,18 +10,18 @@ import math
 
 import numpy as np
 
-from policy import poc_histogram as ph
-from policy.clustering import ClusterFeatures, cluster_features_all
-from policy.detector import RangeQueueDetector
-from policy.frames import sanitize
-from policy.moving import MovingObjectDetector, object_bearing, world_position
-from policy.settings import DetectorKind, FocusExit, HeuristicSettings
-from policy.types import Perception, State, TrackedObject
+from catchme.policy import poc_histogram as ph
+from catchme.policy.clustering import ClusterFeatures, cluster_features_all
+from catchme.policy.detector import RangeQueueDetector
+from catchme.policy.frames import sanitize
+from catchme.policy.moving import MovingObjectDetector, object_bearing, world_position
+from catchme.policy.settings import DetectorKind, FocusExit, HeuristicSettings
+from catchme.policy.types import Perception, State, TrackedObject
 
 
 def histogram(frames: np.ndarray, moving_sensor: int | None, settings: HeuristicSettings):
     """Column stats, column PoC, raw and smoothed polar arrays, free distance
-    (:func:`policy.poc_histogram.histogram` has them all, the blind mask included)."""
+    (:func:`catchme.policy.poc_histogram.histogram` has them all, the blind mask included)."""
     h = ph.histogram(frames, moving_sensor, settings)
     return h.column_min, h.column_mean, h.column_poc, h.segments, h.smoothed, h.free_distance
 

@@ -2,7 +2,7 @@
 polar segments and smoothing, selected by :class:`HeuristicSettings`.
 
 With the prose reading's settings (the defaults) each stage calls the
-functions of :mod:`policy.avoidance` unchanged, so ``as_written`` is bit for
+functions of :mod:`catchme.policy.avoidance` unchanged, so ``as_written`` is bit for
 bit what it was; the C app's and the Python controller's rules (issue 11,
 docs/perception.md audit table) are the other branches. Shapes: a frame set
 is (4, 8, 8) (sensor front/left/back/right, row, column; NaN invalid), the
@@ -15,12 +15,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from policy import avoidance as av
-from policy.frames import N_SENSORS
-from policy.settings import HeuristicSettings, SegmentCombine, SmoothingKind
+from catchme.policy import avoidance as av
+from catchme.policy.frames import N_SENSORS
+from catchme.policy.settings import HeuristicSettings, SegmentCombine, SmoothingKind
 
 N_SEGMENTS = av.N_SEGMENTS
-SENSOR_DEG = (0, 90, 180, 270)  # front, left, back, right (policy.frames order)
+SENSOR_DEG = (0, 90, 180, 270)  # front, left, back, right (catchme.policy.frames order)
 # c-app/avoidance.c fill_sensor_data walks the sensors right, back, left, front
 # and the columns 0..7; only the order within one segment matters (running mean).
 C_SENSOR_ORDER = (3, 2, 1, 0)
@@ -72,7 +72,7 @@ def _segment_map(angles_deg: tuple | None, integer_width: bool) -> tuple[np.ndar
 def segment_map(settings: HeuristicSettings) -> tuple[np.ndarray, np.ndarray]:
     """Segment of each column, shape (4, 8) int, and the blind mask, shape (32,) bool.
 
-    The prose geometry is :data:`policy.avoidance.COLUMN_SEGMENT`; with
+    The prose geometry is :data:`catchme.policy.avoidance.COLUMN_SEGMENT`; with
     ``column_angles_deg`` a column at body angle ``a`` (deg, wrapped to
     [0, 360)) lies in segment ``min(floor(a / w), 31)``, ``w`` 11 deg with
     ``sector_integer_width`` (the C's integer SECTOR_ANGLE) else 11.25 deg.
@@ -180,7 +180,7 @@ def _window_max(x: np.ndarray, blind: np.ndarray, reach: int) -> np.ndarray:
 def smooth(segments, blind, settings: HeuristicSettings) -> tuple[np.ndarray, np.ndarray]:
     """Smooth the (32,) polar array; returns (smoothed (32,), blind (32,)).
 
-    ``MEAN_WITH_MAX``: :func:`policy.avoidance.smooth` with
+    ``MEAN_WITH_MAX``: :func:`catchme.policy.avoidance.smooth` with
     ``smoothing_window``. ``C_APP``: ``(x + 2 max(0, m))/3`` with ``m`` the
     maximum of the unsmoothed seen segments k-reach .. k+reach-1
     (c-app/avoidance.c smooth_array with helper.c maximum, which starts at 0

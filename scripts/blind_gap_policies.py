@@ -7,8 +7,8 @@ the variant is fixed per class (docs/mpc.md "Blind gaps")::
         --policy mpc-wedges=scripts.blind_gap_policies:AvoidWedges --runs 30 --workers 2 --out out/bg-avoid
     catchme compare out/bg-avoid --a mpc --b mpc-wedges
 """
-from mpc import MpcPolicy
-from mpc.wedges import WedgeSettings
+from catchme.mpc import MpcPolicy
+from catchme.mpc.wedges import WedgeSettings
 
 ON = WedgeSettings(enabled=True)
 

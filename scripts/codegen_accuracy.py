@@ -4,7 +4,7 @@ Solves recorded frames in order with warm starts chained across flights (as
 ``catchme codegen bench --recorded``), in float32 (``admm.sequence_errors``,
 the C's algorithm without its safety restarts), against OSQP converged to
 1e-9, and prints median / p95 / p99 / max per setting. The rho is the MPC's
-per-row rho (``codegen.mpc_source.RHO``) times each scale. ``--record``
+per-row rho (``catchme.codegen.mpc_source.RHO``) times each scale. ``--record``
 writes the frames as an ``.npz`` the bench takes::
 
     python scripts/codegen_accuracy.py --record heldout.npz --held-out
@@ -24,8 +24,8 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests"), str(ROOT / "scripts")]
 
 
 def main(argv=None) -> int:
-    from codegen.admm import Admm, osqp_reference, sequence_errors
-    from codegen.mpc_source import RHO, mpc_problem
+    from catchme.codegen.admm import Admm, osqp_reference, sequence_errors
+    from catchme.codegen.mpc_source import RHO, mpc_problem
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--npz", help="recorded frames (params) to evaluate")

@@ -37,10 +37,10 @@ TOL = 0.05
 
 
 def main(flights: bool = False) -> dict:
-    from codegen.admm import osqp_reference
-    from codegen.emit import SolverSpec
-    from codegen.host import CSolver
-    from codegen.mpc_source import mpc_problem
+    from catchme.codegen.admm import osqp_reference
+    from catchme.codegen.emit import SolverSpec
+    from catchme.codegen.host import CSolver
+    from catchme.codegen.mpc_source import mpc_problem
     from test_codegen_flights import record
 
     pr = mpc_problem()

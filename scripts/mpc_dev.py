@@ -1,10 +1,10 @@
 """Closed-loop development sweeps of the MPC in the simulator, on dev seeds.
 
 Seeds are plain integers from 10000 on, passed straight to
-``eval.sim.run_episode``: disjoint from the harness's evaluation seeds (those
+``catchme.eval.sim.run_episode``: disjoint from the harness's evaluation seeds (those
 are spawned from its master seed by ``numpy.random.SeedSequence``), so the
 tuning never sees the comparison's own test. Cells are built exactly as the
-harness builds them (``eval.harness.simhook.scenario_for``, calibration
+harness builds them (``catchme.eval.harness.simhook.scenario_for``, calibration
 included) and scored by its metric (``outcome_from``)::
 
     python scripts/mpc_dev.py avoid-through/v2.50 cage/default --seeds 8
@@ -13,14 +13,14 @@ included) and scored by its metric (``outcome_from``)::
     python scripts/mpc_dev.py maze/default --seed0 20000 --seeds 60 --against constraints.margin=0.35 \
         --against cost.w_slack_obs=1000.0 --against cost.w_slack_obs2=1000.0   # paired: current vs those
 
-Overrides name a settings part and its field, ``part.field=value`` (``mpc.settings``:
+Overrides name a settings part and its field, ``part.field=value`` (``catchme.mpc.settings``:
 model, constraints, cost, yaw, escape, solver), or the top-level
 ``perception_rows``; values are Python literals.
 
 Prints per cell: success rate, mean flight time, outcomes, fallbacks. With
 ``--against`` it flies the cell a second time with those overrides (on top of
 ``--set``) on the same seeds and prints the paired tests of the harness
-(``eval.harness.stats``): exact McNemar on success, Wilcoxon signed-rank on
+(``catchme.eval.harness.stats``): exact McNemar on success, Wilcoxon signed-rank on
 the flight times.
 """
 from __future__ import annotations
@@ -40,9 +40,9 @@ DEV_SEED0 = 10_000
 
 def run_cell(spec: str, policy: str, seeds, overrides: dict | None = None) -> list[dict]:
     """Outcomes of ``policy`` on cell ``protocol/cell`` for each seed."""
-    from eval.harness import simhook
-    from eval.harness.protocols import PROTOCOLS
-    from eval.sim import run_episode
+    from catchme.eval.harness import simhook
+    from catchme.eval.harness.protocols import PROTOCOLS
+    from catchme.eval.sim import run_episode
 
     pid, cid = spec.split("/")
     proto = PROTOCOLS[pid]
@@ -54,7 +54,7 @@ def run_cell(spec: str, policy: str, seeds, overrides: dict | None = None) -> li
     for seed in seeds:
         pol = simhook.policy_for(cell)
         if overrides and hasattr(pol, "settings") and type(pol).__name__ == "MpcPolicy":
-            import mpc
+            import catchme.mpc as mpc
             pol = mpc.MpcPolicy(apply_overrides(pol.settings, overrides), variant=pol.variant)
         tr = run_episode(sc, pol, seed, log_frames=False)
         o = simhook.outcome_from(tr, cell)
@@ -108,7 +108,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     overrides = _overrides(args.set)
     against = {**overrides, **_overrides(args.against)} if args.against else None
-    import mpc
+    import catchme.mpc as mpc
     for o in (overrides, against or {}):
         try:
             apply_overrides(mpc.MpcSettings(), o)
@@ -122,7 +122,7 @@ def main(argv=None) -> int:
               flush=True)
         if against is None:
             continue
-        from eval.harness.stats import mcnemar_exact, paired_flight_times
+        from catchme.eval.harness.stats import mcnemar_exact, paired_flight_times
         b = run_cell(spec, args.policy, seeds, against)
         print(f"{spec} {args.policy} {against}: {_summary(b)}", flush=True)
         mc = mcnemar_exact([x["success"] for x in o], [x["success"] for x in b])

@@ -1,6 +1,6 @@
 """Command error of the embedded ADMM at fixed iterations on held-out flights.
 
-The per-row rho (``codegen.mpc_source.RHO``) is searched on the flights of
+The per-row rho (``catchme.codegen.mpc_source.RHO``) is searched on the flights of
 ``tests/test_codegen_flights.py``; this flies six others (seeds the search
 never saw), solves their QPs in flight order with warm starts at ``--iters``,
 and prints median / p95 / p99 / max of the command error against OSQP
@@ -28,8 +28,8 @@ HELD_OUT = (("avoid-wall", 5), ("avoid-stop", 5), ("avoid-through", 5), ("focus"
 
 
 def main(argv=None) -> int:
-    from codegen.admm import Admm, osqp_reference, sequence_errors
-    from codegen.mpc_source import RHO, mpc_problem
+    from catchme.codegen.admm import Admm, osqp_reference, sequence_errors
+    from catchme.codegen.mpc_source import RHO, mpc_problem
     from test_codegen_flights import FLIGHTS, record
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

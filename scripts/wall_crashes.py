@@ -2,7 +2,7 @@
 
     python scripts/wall_crashes.py OUT [OUT ...] [--protocol walls] [--by cell]
 
-Reads each folder's rows (``eval.harness.store.open_results``, no tree check:
+Reads each folder's rows (``catchme.eval.harness.store.open_results``, no tree check:
 the rows of several sweeps may be counted side by side) and prints, per
 policy and room, the runs, the wall crashes (outcome ``crash_wall``), the
 catches, the survivors and the mean flight time. Rooms are the cell ids of
@@ -16,7 +16,7 @@ import argparse
 from collections import defaultdict
 from pathlib import Path
 
-from eval.harness.store import open_results
+from catchme.eval.harness.store import open_results
 
 
 def _rows(folders, protocol):

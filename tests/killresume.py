@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from eval.harness.store import ResultStore
+from catchme.eval.harness.store import ResultStore
 
 
 def kill_midway_then_resume(script_text: str, tmp_path: Path, chunks: int = 3, timeout: float = 30.0):

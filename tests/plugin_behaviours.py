@@ -2,7 +2,7 @@
 ``"plugin_behaviours:Walker"`` (tests/ is on sys.path, as for killresume)."""
 import math
 
-from eval.sim.people import Person
+from catchme.eval.sim.people import Person
 
 
 class Standing(Person):

@@ -2,7 +2,7 @@
 ``LABEL=plugin_policies:Hover`` (tests/ is on sys.path, as for killresume)."""
 from dataclasses import dataclass
 
-from policy import HOVER
+from catchme.policy import HOVER
 
 
 @dataclass(frozen=True)
@@ -31,7 +31,7 @@ def slow_episode(cell, seed):
     """The toy episode, 50 ms a run: time to press Ctrl-C midway."""
     import time
 
-    from eval.harness import toy_episode
+    from catchme.eval.harness import toy_episode
 
     time.sleep(0.05)
     return toy_episode(cell, seed)
@@ -44,7 +44,7 @@ class MpcCFloat32Yaw:
 
         PYTHONPATH=tests catchme reproduce --protocol open-space --policy mpc-c \\
             --policy mpc-c-f32=plugin_policies:MpcCFloat32Yaw --runs 50 --out OUT
-        python -m codegen.step OUT mpc-c-f32
+        python -m catchme.codegen.step OUT mpc-c-f32
     """
 
     variant = "full"
@@ -52,8 +52,8 @@ class MpcCFloat32Yaw:
     def __init__(self):
         import numpy as np
 
-        from codegen.policy_solver import CSolverAdapter
-        from mpc import MpcPolicy, MpcSettings
+        from catchme.codegen.policy_solver import CSolverAdapter
+        from catchme.mpc import MpcPolicy, MpcSettings
 
         settings = MpcSettings()
         self.inner = MpcPolicy(settings, variant=self.variant, solver=CSolverAdapter(settings))

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from eval import cli
+from catchme.eval import cli
 
 PROVENANCE = ("command", "options", "git_commit", "code_version", "versions", "machine")
 

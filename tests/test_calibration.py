@@ -1,13 +1,13 @@
-"""The frozen calibration and the fitting command's pieces (eval/calibrate_cli.py)."""
+"""The frozen calibration and the fitting command's pieces (eval/cli/calibrate.py)."""
 import math
 
 import pytest
 
-from eval import calibration as cal
-from eval.calibrate_cli import GRID, nll, write_toml
-from eval.errors import UserError
-from eval.harness import PROTOCOLS
-from eval.harness.simhook import scenario_for
+from catchme.eval.sim import calibration as cal
+from catchme.eval.cli.calibrate import GRID, nll, write_toml
+from catchme.eval.errors import UserError
+from catchme.eval.harness import PROTOCOLS
+from catchme.eval.harness.simhook import scenario_for
 
 
 def test_shipped_calibration_is_known_and_has_provenance():
@@ -108,7 +108,7 @@ def test_write_toml_refuses_bad_values(tmp_path):
 
 def _fake_fit(runs, workers):
     """A fit result of the real shape, without flying (the grid search takes minutes)."""
-    from eval.calibrate_cli import thesis_counts
+    from catchme.eval.cli.calibrate import thesis_counts
     out = {}
     for pid, grid in GRID.items():
         cells = thesis_counts()[pid]
@@ -125,8 +125,8 @@ def _fake_confirm(best, runs, first, workers):
 
 @pytest.mark.parametrize("write", [None, "fitted/my-calibration.toml"])
 def test_calibrate_writes_only_where_told(tmp_path, monkeypatch, write):
-    import eval.calibrate_cli as cc
-    from eval.cli import main
+    import catchme.eval.cli.calibrate as cc
+    from catchme.eval.cli import main
 
     monkeypatch.setattr(cc, "fit", _fake_fit)
     monkeypatch.setattr(cc, "confirm", _fake_confirm)

@@ -3,8 +3,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from eval.cli import main
-from eval.demo import run_demo
+from catchme.eval.cli import main
+from catchme.eval.cli.demo import run_demo
 
 
 def test_help_lists_commands(capsys):
@@ -35,7 +35,7 @@ HEAVY = ("numpy", "scipy", "statsmodels", "pandas", "pyarrow", "matplotlib", "ca
 def test_building_the_parser_imports_nothing_heavy():
     """``catchme --help`` must start fast (issue 10, point 7): command modules keep
     numpy & co. inside their command functions. A guard on what is imported, not a timing."""
-    code = ("import sys, eval.cli; eval.cli.build_parser(); "
+    code = ("import sys, catchme.eval.cli; catchme.eval.cli.build_parser(); "
             f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules))")
     repo = Path(__file__).resolve().parent.parent
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=repo)
@@ -44,15 +44,15 @@ def test_building_the_parser_imports_nothing_heavy():
 
 
 def test_demo_variants_written_out_are_the_policys():
-    from eval import demo
-    from policy import Variant
+    from catchme.eval.cli import demo
+    from catchme.policy import Variant
 
     assert demo.VARIANTS == tuple(v.value for v in Variant)
 
 
 def test_a_broken_command_module_leaves_the_others(monkeypatch, capsys):
-    import eval.cli as cli
-    monkeypatch.setattr(cli, "COMMAND_MODULES", ("eval.no_such_module", "eval.demo"))
+    import catchme.eval.cli as cli
+    monkeypatch.setattr(cli, "COMMAND_MODULES", ("eval.no_such_module", "catchme.eval.cli.demo"))
     try:
         main(["--help"])
     except SystemExit as e:
@@ -63,7 +63,7 @@ def test_a_broken_command_module_leaves_the_others(monkeypatch, capsys):
 
 
 def test_scenarios_lists_every_shipped_file(capsys):
-    from eval.scenarios_cli import rows
+    from catchme.eval.cli.scenarios import rows
     shipped = sorted(p.stem for p in (Path(__file__).parent.parent / "eval" / "scenarios").glob("*.toml"))
     table = rows()
     assert [r["name"] for r in table] == shipped and not any("error" in r for r in table)

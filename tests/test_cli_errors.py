@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from eval import cli
-from eval.errors import EXIT_INTERRUPTED, EXIT_USAGE, Interrupted, UserError
+from catchme.eval import cli
+from catchme.eval.errors import EXIT_INTERRUPTED, EXIT_USAGE, Interrupted, UserError
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -119,7 +119,7 @@ def test_user_error_is_one_line_and_exit_2(argv, says, tmp_path, ro_dir, monkeyp
 
 def test_cli_subprocess_user_error_has_no_traceback(tmp_path):
     """The same through the installed entry point's path (a fresh interpreter)."""
-    r = subprocess.run([sys.executable, "-m", "eval.cli", "sim", "--duration", "0"], cwd=tmp_path,
+    r = subprocess.run([sys.executable, "-m", "catchme.eval.cli", "sim", "--duration", "0"], cwd=tmp_path,
                        capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(REPO)})
     assert r.returncode == EXIT_USAGE and "Traceback" not in r.stderr
     assert r.stderr.splitlines()[-1].startswith("catchme sim: error: argument --duration:")
@@ -128,7 +128,7 @@ def test_cli_subprocess_user_error_has_no_traceback(tmp_path):
 
 def _command(monkeypatch, behaviour):
     """Make ``catchme scenarios`` run ``behaviour(args)`` instead."""
-    import eval.scenarios_cli as mod
+    import catchme.eval.cli.scenarios as mod
     monkeypatch.setattr(mod, "run", behaviour)
 
 
@@ -194,7 +194,7 @@ def test_ctrl_c_during_a_sim_is_one_line_and_writes_nothing(tmp_path):
     sc.write_text('duration = 3600.0\n[room]\nrectangle = [0.0, 0.0, 7.0, 7.0]\n'
                   '[drone]\nstart = [3.5, 3.5]\n')
     out = tmp_path / "out"
-    p = subprocess.Popen([sys.executable, "-m", "eval.cli", "sim", "--scenario", str(sc), "--out", str(out)],
+    p = subprocess.Popen([sys.executable, "-m", "catchme.eval.cli", "sim", "--scenario", str(sc), "--out", str(out)],
                          cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          env={**os.environ, "PYTHONPATH": str(REPO)}, preexec_fn=sigint_default)
     try:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from codegen import app, build
+from catchme.codegen import app, build
 
 HAVE_ARM = shutil.which(build.ARM_CC) is not None
 needs_arm = pytest.mark.skipif(not HAVE_ARM, reason=f"{build.ARM_CC} not installed (apt-get install gcc-arm-none-eabi)")
@@ -574,7 +574,7 @@ def test_callgraph_stack_refuses_unbounded(tmp_path, nodes, edges, match):
 
 @needs_arm
 def test_cli_writes_the_app(tmp_path, capsys):
-    from eval.cli import main
+    from catchme.eval.cli import main
     assert main(["codegen", "app", "--out", str(tmp_path / "a"), "--crazyflie-base", "/opt/cf"]) == 0
     out = capsys.readouterr().out
     words = re.search(r"CONFIG_APP_STACKSIZE=(\d+) words", out).group(1)
@@ -584,7 +584,7 @@ def test_cli_writes_the_app(tmp_path, capsys):
 
 @needs_arm
 def test_cli_writes_the_mpc_app(tmp_path, capsys):
-    from eval.cli import main
+    from catchme.eval.cli import main
     assert main(["codegen", "app", "--out", str(tmp_path / "a"), "--backend", "mpc"]) == 0
     out = capsys.readouterr().out
     assert "mpc back-end" in out

@@ -1,6 +1,6 @@
 """``catchme codegen``: the C folder it writes compiles on its own."""
-from codegen import build
-from eval.cli import main
+from catchme.codegen import build
+from catchme.eval.cli import main
 
 
 def test_codegen_writes_a_self_contained_folder(tmp_path, capsys):

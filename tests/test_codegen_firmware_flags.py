@@ -10,9 +10,9 @@ import subprocess
 import numpy as np
 import pytest
 
-from codegen import build, peer, target
-from codegen.emit import C_DIR, SOLVER_SOURCES, SolverSpec, generate
-from codegen.problem import get_problem
+from catchme.codegen import build, peer, target
+from catchme.codegen.emit import C_DIR, SOLVER_SOURCES, SolverSpec, generate
+from catchme.codegen.problem import get_problem
 
 HARNESS = ("startup.c", "bench_main.c", "adapter_cmqp.c", "adapter_none.c")
 COMPILERS = ("gcc", build.ARM_CC)

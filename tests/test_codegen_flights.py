@@ -14,10 +14,10 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from codegen.policy_solver import CSolverAdapter  # noqa: E402
-from eval.sim import run_episode, scenario  # noqa: E402
-from mpc.policy import MpcPolicy  # noqa: E402
-from mpc.settings import MpcSettings  # noqa: E402
+from catchme.codegen.policy_solver import CSolverAdapter  # noqa: E402
+from catchme.eval.sim import run_episode, scenario  # noqa: E402
+from catchme.mpc.policy import MpcPolicy  # noqa: E402
+from catchme.mpc.settings import MpcSettings  # noqa: E402
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "eval" / "scenarios"
 # (scenario, seed): about 1500 frames: approaches, a wall behind, focus, search.
@@ -33,7 +33,7 @@ TOL_ITER = 1e-3      # C (float32) vs the numpy iteration (float64) as flown, ma
 
 def _variant(sc) -> str:
     """The scenario's variant when the MPC has it, else ``full``."""
-    from mpc.policy import VARIANTS
+    from catchme.mpc.policy import VARIANTS
     return sc.variant if sc.variant in VARIANTS else "full"
 
 
@@ -81,7 +81,7 @@ def test_recorded_enough_instances(flights):
 
 def test_c_agrees_with_osqp_on_recorded_instances(flights, csolver):
     """The C (float32, warm-started in flight order) vs the policy's OSQP solve."""
-    from mpc.solver import OsqpSolver
+    from catchme.mpc.solver import OsqpSolver
     params, episode, _ = flights
     csolver.set_iters(EQUIV_ITERS)
     try:
@@ -96,8 +96,8 @@ def test_c_agrees_with_osqp_on_recorded_instances(flights, csolver):
 def test_c_is_the_iteration_as_flown(flights, csolver):
     """At the flown iteration count, the C equals the numpy float64 ADMM
     (started cold where the C did: a new flight, or its CMQP_COLD_START 32)."""
-    from codegen.admm import Admm
-    from codegen.mpc_source import mpc_problem
+    from catchme.codegen.admm import Admm
+    from catchme.codegen.mpc_source import mpc_problem
     params, episode, _ = flights
     pr = mpc_problem(MpcSettings())
     adm = Admm.setup(pr.P, pr.A, np.asarray(csolver.c.meta["rho_rows"]), csolver.iters)
@@ -160,6 +160,6 @@ if __name__ == "__main__":
     np.savez_compressed(a.out, params=params, episode=episode, commands=commands)
     print(f"wrote {a.out}: {len(params)} instances from {len(FLIGHTS)} flights")
     if a.search_rho:
-        from codegen.admm import search_rho
-        from codegen.mpc_source import mpc_problem
+        from catchme.codegen.admm import search_rho
+        from catchme.codegen.mpc_source import mpc_problem
         print("RHO =", search_rho(mpc_problem(), params, episode, a.search_rho, log=print))

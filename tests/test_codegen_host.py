@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from codegen.admm import osqp_reference
-from codegen.emit import SolverSpec
-from codegen.host import CSolver
-from codegen.problem import sample_problem
-from codegen.safety import input_ranges
+from catchme.codegen.admm import osqp_reference
+from catchme.codegen.emit import SolverSpec
+from catchme.codegen.host import CSolver
+from catchme.codegen.problem import sample_problem
+from catchme.codegen.safety import input_ranges
 
 TOL_REF = 1e-4   # C float32 vs the same iteration in numpy float64
 TOL_OSQP = 1e-3  # C at 200 iterations vs OSQP converged to 1e-9, max over x

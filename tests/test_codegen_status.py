@@ -19,9 +19,9 @@ from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from codegen.admm import osqp_reference  # noqa: E402
-from codegen.emit import SolverSpec  # noqa: E402
-from codegen.host import CSolver  # noqa: E402
+from catchme.codegen.admm import osqp_reference  # noqa: E402
+from catchme.codegen.emit import SolverSpec  # noqa: E402
+from catchme.codegen.host import CSolver  # noqa: E402
 
 INPUT_FIXED, CROSSED, NOT_CONVERGED, RESET, NOT_OPTIMAL, COLD = 1, 2, 4, 8, 16, 32
 MAY_BE_WRONG = 31
@@ -34,7 +34,7 @@ TOL = 0.05
 @pytest.fixture(scope="module")
 def mpc(tmp_path_factory):
     """The MPC's solver, a second copy that always starts cold, and a recorded focus flight."""
-    from codegen.mpc_source import mpc_problem
+    from catchme.codegen.mpc_source import mpc_problem
     from test_codegen_flights import record
     pr = mpc_problem()
     folder = tmp_path_factory.mktemp("cmqp_status")
@@ -191,7 +191,7 @@ def test_recorded_flight_is_in_range_and_not_flagged_not_optimal(mpc):
     ("u view", -1e5, True),      # ranges are hulls: +1e5 there is as harmless as +inf
 ])
 def test_input_ranges(mpc, entry, value, flagged):
-    from codegen.safety import input_ranges
+    from catchme.codegen.safety import input_ranges
     pr, cs, *_ = mpc
     rng = input_ranges(pr)
     q, l, u = (np.array(a) for a in pr.vectors(pr.p_nominal))
@@ -205,8 +205,8 @@ def test_input_ranges(mpc, entry, value, flagged):
 
 def test_dual_residual_bound_holds_and_is_the_cs(mpc):
     """The step bound is >= the exact dual residual, and the C reports the same bound."""
-    from codegen.admm import Admm
-    from codegen.safety import dual_residual, dual_residual_bound
+    from catchme.codegen.admm import Admm
+    from catchme.codegen.safety import dual_residual, dual_residual_bound
     pr, cs, _, params, _, _ = mpc
     adm = Admm.setup(pr.P, pr.A, np.asarray(cs.meta["rho_rows"]), cs.meta["iters"])
     q, l, u = pr.vectors(params)
@@ -228,14 +228,14 @@ def test_dual_residual_bound_holds_and_is_the_cs(mpc):
 @pytest.mark.parametrize("status,ok", [(0, True), (COLD, True), (NOT_CONVERGED, True), (INPUT_FIXED, True),
                                        (NOT_OPTIMAL, False), (RESET, False), (NOT_OPTIMAL | COLD, False)])
 def test_adapter_falls_back_on_the_failure_flags(status, ok):
-    from codegen.policy_solver import CSolverAdapter
+    from catchme.codegen.policy_solver import CSolverAdapter
 
     class Fake:
         def solve_params(self, p):
             return np.zeros(32), status
 
-    from mpc.qp import layout
-    from mpc.settings import MpcSettings
+    from catchme.mpc.qp import layout
+    from catchme.mpc.settings import MpcSettings
     ad = object.__new__(CSolverAdapter)
     ad.c, ad.iters, ad.layout = Fake(), 20, layout(MpcSettings())
     res = ad.solve(np.zeros(89))
@@ -246,36 +246,36 @@ def test_adapter_falls_back_on_the_failure_flags(status, ok):
 # Item 5: no silent fallback to the test QP.
 
 def test_unknown_problem_is_an_error():
-    from codegen.problem import get_problem
+    from catchme.codegen.problem import get_problem
     with pytest.raises(ValueError, match="unknown problem 'auto'; choose one of mpc, test"):
         get_problem("auto")
 
 
 def test_failing_mpc_build_names_its_cause(monkeypatch, capsys):
-    import codegen.problem as problem
-    from eval.cli import main
+    import catchme.codegen.problem as problem
+    from catchme.eval.cli import main
 
     def broken():
-        raise ImportError("no module named mpc.qp")
+        raise ImportError("no module named catchme.mpc.qp")
 
     monkeypatch.setattr(problem, "mpc_problem", broken)
-    with pytest.raises(problem.ProblemError, match="cannot build the MPC's QP.*ImportError: no module named mpc.qp"):
+    with pytest.raises(problem.ProblemError, match="cannot build the MPC's QP.*ImportError: no module named catchme.mpc.qp"):
         problem.get_problem("mpc")
     assert main(["codegen", "--out", "unused-folder"]) == 1
     err = capsys.readouterr().err
-    assert "ImportError: no module named mpc.qp" in err and "Traceback" not in err and len(err.splitlines()) == 1
+    assert "ImportError: no module named catchme.mpc.qp" in err and "Traceback" not in err and len(err.splitlines()) == 1
 
 
 @pytest.mark.parametrize("argv", [["codegen", "--problem", "auto", "--out", "x"], ["codegen", "--iters", "-5", "--out", "x"]])
 def test_cli_rejects_bad_arguments(argv):
-    from eval.cli import main
+    from catchme.eval.cli import main
     with pytest.raises(SystemExit) as e:
         main(argv)
     assert e.value.code == 2
 
 
 def test_no_import_cycle():
-    """codegen.mpc_source and codegen.qpproblem load without codegen.problem."""
-    code = ("import sys, codegen.mpc_source, codegen.qpproblem; "
-            "assert 'codegen.problem' not in sys.modules, 'mpc_source imports problem'")
+    """catchme.codegen.mpc_source and catchme.codegen.qpproblem load without catchme.codegen.problem."""
+    code = ("import sys, catchme.codegen.mpc_source, catchme.codegen.qpproblem; "
+            "assert 'catchme.codegen.problem' not in sys.modules, 'mpc_source imports problem'")
     subprocess.run([sys.executable, "-c", code], check=True)

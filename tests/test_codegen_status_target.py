@@ -8,9 +8,9 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from codegen import build, target  # noqa: E402
-from codegen.emit import SolverSpec  # noqa: E402
-from codegen.host import CSolver  # noqa: E402
+from catchme.codegen import build, target  # noqa: E402
+from catchme.codegen.emit import SolverSpec  # noqa: E402
+from catchme.codegen.host import CSolver  # noqa: E402
 
 pytestmark = pytest.mark.skipif(
     not build.have_arm(),
@@ -26,7 +26,7 @@ def replay(tmp_path_factory):
     """A recorded focus flight with bad calls spliced in, through cmqp_solve
     ('r': q = 1e5, crossed bounds, an extreme in-range QP) and through
     cmqp_solve_params ('p': extreme and out-of-range parameter vectors)."""
-    from codegen.mpc_source import mpc_problem
+    from catchme.codegen.mpc_source import mpc_problem
     from test_codegen_flights import record
     pr = mpc_problem()
     folder = tmp_path_factory.mktemp("cmqp_status_arm")

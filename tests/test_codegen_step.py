@@ -14,9 +14,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from codegen import build, step
-from policy import HeuristicPolicy, HeuristicSettings, Variant
-from policy.settings import CenterRule, MinRule, SmoothingKind
+from catchme.codegen import build, step
+from catchme.policy import HeuristicPolicy, HeuristicSettings, Variant
+from catchme.policy.settings import CenterRule, MinRule, SmoothingKind
 
 sys.path.insert(0, str(Path(__file__).parent))
 import thesis_c as T  # noqa: E402  (the random sequence generator of the differential test)
@@ -51,7 +51,7 @@ def _random(seed=1, n=3000):
 def _recorded(length=90, limit=None):
     """Sequences of ``length`` steps from the recordings; the first ``limit``
     of them (the same as without a limit) load only the runs they need."""
-    from policy.recordings import list_runs, load_run
+    from catchme.eval.data.recordings import list_runs, load_run
     runs = list_runs() if _have_recordings() else []
     rng = np.random.default_rng(3)
     out = []
@@ -72,7 +72,7 @@ def _recorded(length=90, limit=None):
 
 
 def _have_recordings() -> bool:
-    from policy.recordings import data_root
+    from catchme.eval.data.recordings import data_root
     return data_root() is not None
 
 

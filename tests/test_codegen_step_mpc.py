@@ -1,10 +1,10 @@
 """The MPC back-end of the C step (codegen/c/step/catchme_mpc.c,
-``codegen.step.CMpcStepPolicy``): generated constants, warning-free builds,
+``catchme.codegen.step.CMpcStepPolicy``): generated constants, warning-free builds,
 bounded output, and step-by-step equivalence with the live Python
 ``mpc.MpcPolicy`` on random, recorded and simulated frame sequences.
 
 The Python reference runs the same perception settings
-(``codegen.step.mpc_heuristic_settings``) and the same generated C solver
+(``catchme.codegen.step.mpc_heuristic_settings``) and the same generated C solver
 (``CSolverAdapter``), so a difference is the C glue's: observer, yaw
 reference, closing speeds, escape weights, packing, fallback, bounds.
 ``python tests/test_codegen_step_mpc.py`` prints the figures of
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen import build, step
+from catchme.codegen import build, step
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_codegen_step import _have_recordings, _random, _recorded  # noqa: E402
@@ -29,13 +29,13 @@ TOL = 1e-3
 
 
 def _mpc():
-    from mpc import MpcSettings
+    from catchme.mpc import MpcSettings
     return MpcSettings()
 
 
 def _python(settings, variant, solver="c"):
-    from codegen.policy_solver import CSolverAdapter
-    from mpc import MpcPolicy
+    from catchme.codegen.policy_solver import CSolverAdapter
+    from catchme.mpc import MpcPolicy
     sol = CSolverAdapter(settings) if solver == "c" else "osqp"
     return MpcPolicy(settings, variant, heuristic_settings=step.mpc_heuristic_settings(settings), solver=sol)
 
@@ -183,9 +183,9 @@ def shadow_errors(protocol: str, seeds=range(1), duration: float = 15.0, control
     cell flown by the Python MpcPolicy (C solver) for ``duration`` s per seed;
     the C steps on the very same (float32) inputs each frame. ``control``:
     a second Python policy given its yaw rounded to float32 instead of the C."""
-    from eval.harness import PROTOCOLS as P
-    from eval.harness.simhook import scenario_for
-    from eval.sim.runner import run_episode
+    from catchme.eval.harness import PROTOCOLS as P
+    from catchme.eval.harness.simhook import scenario_for
+    from catchme.eval.sim.runner import run_episode
     from test_codegen_step_sil import Shadow
 
     p = P[protocol]
@@ -212,8 +212,8 @@ def test_mpc_simulated_sequences_match_python(protocol):
 
 @pytest.mark.parametrize("protocol, variant", [("focus", "focus"), ("avoid-stop", "avoid"), ("open-space", "full")])
 def test_mpc_c_step_is_registered_per_protocol_variant(protocol, variant):
-    from eval.harness import PROTOCOLS
-    from eval.harness.policies import build_policy
+    from catchme.eval.harness import PROTOCOLS
+    from catchme.eval.harness.policies import build_policy
 
     pol = build_policy(PROTOCOLS[protocol].make_cells("mpc-c-step")[0])
     assert isinstance(pol, step.CMpcStepPolicy) and pol.variant == variant

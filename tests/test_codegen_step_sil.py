@@ -13,8 +13,8 @@ import math
 import numpy as np
 import pytest
 
-from codegen.step import CStepPolicy
-from policy import HeuristicPolicy, HeuristicSettings, Variant
+from catchme.codegen.step import CStepPolicy
+from catchme.policy import HeuristicPolicy, HeuristicSettings, Variant
 
 AS_FLOWN = HeuristicSettings.as_flown()
 
@@ -45,9 +45,9 @@ PROTOCOLS = ["detection", "focus", "avoid-stop", "avoid-through", "avoid-wall", 
 def shadow_errors(protocol: str, seeds=range(2), duration: float = 40.0) -> np.ndarray:
     """Per-step command differences, C vs Python, on ``protocol``'s first
     cell, flown by the Python policy for ``duration`` s per seed."""
-    from eval.harness import PROTOCOLS as P
-    from eval.harness.simhook import scenario_for
-    from eval.sim.runner import run_episode
+    from catchme.eval.harness import PROTOCOLS as P
+    from catchme.eval.harness.simhook import scenario_for
+    from catchme.eval.sim.runner import run_episode
 
     p = P[protocol]
     variant = p.policies[0] if p.policies else "full"
@@ -70,8 +70,8 @@ def test_simulated_sequences_match_python(protocol):
 
 @pytest.mark.parametrize("protocol, variant", [("focus", "focus"), ("avoid-stop", "avoid"), ("open-space", "full")])
 def test_thesis_c_is_registered_per_protocol_variant(protocol, variant):
-    from eval.harness import PROTOCOLS
-    from eval.harness.policies import build_policy
+    from catchme.eval.harness import PROTOCOLS
+    from catchme.eval.harness.policies import build_policy
 
     cell = PROTOCOLS[protocol].make_cells("thesis-c")[0]
     pol = build_policy(cell)
@@ -88,7 +88,7 @@ def test_thesis_c_is_registered_per_protocol_variant(protocol, variant):
 def test_paired_outcomes_counts_differences(tmp_path, c_outcomes, differs):
     import pandas as pd
 
-    from codegen.step import paired_outcomes
+    from catchme.codegen.step import paired_outcomes
     py = ["survived", "crashed"]
     rows = [{"protocol": "maze", "cell": "default", "seed": s, "policy": pol, "outcome": o,
              "success": o == "survived", "flight_time": 60.0 if o == "survived" else 10.0}
@@ -100,7 +100,7 @@ def test_paired_outcomes_counts_differences(tmp_path, c_outcomes, differs):
 
 
 def test_paired_outcomes_needs_rows(tmp_path):
-    from codegen.step import paired_outcomes
+    from catchme.codegen.step import paired_outcomes
     with pytest.raises(ValueError, match="no result rows"):
         paired_outcomes(tmp_path)
 

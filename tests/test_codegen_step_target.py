@@ -7,13 +7,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from codegen import build, step_bench
+from catchme.codegen import build, step_bench
 
 
 def _need():
     if not build.have_arm():
         pytest.skip("arm-none-eabi-gcc or qemu-system-arm not installed")
-    from policy.recordings import data_root
+    from catchme.eval.data.recordings import data_root
     if data_root() is None:
         pytest.skip("real recordings not found: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")
 
@@ -88,7 +88,7 @@ def test_cli_prints_the_step_table(bench, tmp_path):
     import subprocess
     import sys
     out = tmp_path / "b.json"
-    p = subprocess.run([sys.executable, "-m", "eval.cli", "codegen", "bench", "--step", "--instances", "60",
+    p = subprocess.run([sys.executable, "-m", "catchme.eval.cli", "codegen", "bench", "--step", "--instances", "60",
                         "--opt", "Os", "--json", str(out)], capture_output=True, text=True, cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     both = json.loads(out.read_text())

@@ -3,10 +3,10 @@ netduinoplus2 (STM32F405): same results as the host build, no double."""
 import numpy as np
 import pytest
 
-from codegen import build, target
-from codegen.emit import SolverSpec
-from codegen.host import CSolver
-from codegen.problem import sample_problem
+from catchme.codegen import build, target
+from catchme.codegen.emit import SolverSpec
+from catchme.codegen.host import CSolver
+from catchme.codegen.problem import sample_problem
 
 pytestmark = pytest.mark.skipif(
     not build.have_arm(),
@@ -82,7 +82,7 @@ def mpc_image(tmp_path_factory):
     """The MPC's solver on QEMU, fed 100 frames recorded from a simulated
     flight through ``cmqp_solve_params`` in order (warm starts chain as
     flown), then bad parameter vectors and bad (q, l, u)."""
-    from codegen.mpc_source import mpc_problem
+    from catchme.codegen.mpc_source import mpc_problem
     from test_codegen_flights import record  # tests/ is on sys.path (rootdir-less prepend mode)
     folder = tmp_path_factory.mktemp("cmqp_mpc_arm")
     pr = mpc_problem()
@@ -113,7 +113,7 @@ def test_mpc_recorded_flight_matches_host_on_qemu(mpc_image):
     assert np.array_equal(st_p[:100], [h[1] for h in host_p[:100]])
     assert np.allclose(x_p[:100], [h[0] for h in host_p[:100]], atol=TOL, rtol=TOL)
     st, x, _ = run.select("r")
-    from mpc.settings import MpcSettings
+    from catchme.mpc.settings import MpcSettings
     s = MpcSettings()
     umax = np.tile([s.model.max_speed, s.model.max_speed, s.model.max_yaw_rate], s.model.horizon)
     for xs in (x, x_p):

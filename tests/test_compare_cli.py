@@ -1,12 +1,12 @@
-"""``catchme compare`` and the headline functions of eval.harness.analysis."""
+"""``catchme compare`` and the headline functions of catchme.eval.harness.analysis."""
 import json
 
 import numpy as np
 import pytest
 
-from eval import cli
-from eval.harness import SweepSettings, all_cells, analysis, run_sweep, stats
-from eval.harness.store import open_results
+from catchme.eval import cli
+from catchme.eval.harness import SweepSettings, all_cells, analysis, run_sweep, stats
+from catchme.eval.harness.store import open_results
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""eval.flights: the thesis's Vicon logs, their pitfalls, and bad files.
+"""catchme.eval.data.flights: the thesis's Vicon logs, their pitfalls, and bad files.
 
 The tests on the real logs skip when ``shared/data/thesis-flights`` is absent
 (set ``CATCHME_SHARED`` or ``CATCHME_FLIGHTS``); the pitfall tests run on
@@ -11,8 +11,9 @@ import math
 import numpy as np
 import pytest
 
-from eval import flights as F
-from eval.errors import UserError
+from catchme.eval.data import flights as F
+from catchme.eval.studies import atlas as A
+from catchme.eval.errors import UserError
 
 ROOT = F.data_root()
 needs_data = pytest.mark.skipif(
@@ -161,14 +162,13 @@ def test_yaw_offset_constant_matches_the_logs():
 
 @needs_data
 def test_crash_rule_finds_the_thesis_avoid_stop_crashes():
-    from eval import flights_atlas as A
     got = tuple(A.outcome(F.load_run(f"approach{i}"))["crashed"] for i in range(1, 12))
     assert got == F.THESIS_STOP_CRASHED
 
 
 @needs_data
 def test_script_replica_reproduces_the_published_avoid_stop_speeds():
-    cs = F.corrected_speeds()
+    cs = A.corrected_speeds()
     stop = [r for r in cs.values() if r["group"] == "avoid-stop"]
     assert len(stop) == 11 and len(cs) == 21
     err = np.array([r["thesis_metric"] - r["thesis"] for r in stop])
@@ -194,9 +194,8 @@ def test_thesis_speed_on_a_synthetic_walk(tmp_path):
 @needs_data
 def test_committed_corrected_scale_matches_the_logs():
     """The harness's corrected scale is committed numbers; recompute them here."""
-    from eval import flights_atlas as A
-    from eval.harness import protocols as P
-    cs = F.corrected_speeds()
+    from catchme.eval.harness import protocols as P
+    cs = A.corrected_speeds()
     stop = [cs[f"approach{i}"]["corrected"] for i in range(1, 12)]
     assert P._STOP_CORRECTED == pytest.approx(stop, abs=5e-4)
     assert P.SPEED_FACTOR == pytest.approx(A.bias_summary(cs)["corrected_over_published"]["median"], abs=5e-4)
@@ -204,7 +203,7 @@ def test_committed_corrected_scale_matches_the_logs():
 
 @pytest.mark.parametrize("pid", ["avoid-stop", "avoid-through", "avoid-wall"])
 def test_harness_keeps_both_scales(pid):
-    from eval.harness.protocols import PROTOCOLS, SPEED_FACTOR
+    from catchme.eval.harness.protocols import PROTOCOLS, SPEED_FACTOR
     ref = PROTOCOLS[pid].thesis["*"]
     assert [c for _, c in ref.runs_corrected] == [c for _, c in ref.runs]
     ratio = np.array([a for a, _ in ref.runs_corrected]) / np.array([a for a, _ in ref.runs])
@@ -219,7 +218,7 @@ def test_harness_keeps_both_scales(pid):
     (["--out", "DIR", "--data", "NOWHERE"], r"catchme flights: --data .* has no vicon/ folder"),
 ])
 def test_atlas_cli_mistakes_are_one_line(tmp_path, capsys, argv, match):
-    from eval.cli import main
+    from catchme.eval.cli import main
     (tmp_path / "FILE").write_text("x")
     argv = [str(tmp_path / a) if a in ("FILE", "DIR", "NOWHERE") else a for a in argv]
     assert main(["flights", "atlas", *argv]) == 2
@@ -230,7 +229,7 @@ def test_atlas_cli_mistakes_are_one_line(tmp_path, capsys, argv, match):
 @needs_data
 def test_atlas_cli_writes_markdown_json_and_figures(tmp_path):
     import json
-    from eval.cli import main
+    from catchme.eval.cli import main
     out = tmp_path / "thesis-flights"
     assert main(["flights", "atlas", "--out", str(out)]) == 0
     res = json.loads((out / "atlas.json").read_text())

@@ -1,10 +1,10 @@
-"""eval.flights_outcomes: outcome counts per cell of a reproduce folder."""
+"""catchme.eval.studies.outcomes: outcome counts per cell of a reproduce folder."""
 import json
 
 import pandas as pd
 import pytest
 
-from eval import flights_outcomes as outcomes
+from catchme.eval.studies import outcomes
 
 
 def _folder(tmp_path, rows):

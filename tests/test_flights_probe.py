@@ -1,4 +1,4 @@
-"""eval.flights_probe: controlled changes of the replay world (catchme flights probe)."""
+"""catchme.eval.studies.probe: controlled changes of the replay world (catchme flights probe)."""
 from __future__ import annotations
 
 import json
@@ -6,8 +6,8 @@ import re
 
 import pytest
 
-from eval import flights as F
-from eval import flights_probe as P
+from catchme.eval.data import flights as F
+from catchme.eval.studies import probe as P
 
 needs_data = pytest.mark.skipif(F.data_root() is None, reason="thesis flight logs not found: set "
                                 "CATCHME_SHARED (or CATCHME_FLIGHTS to the folder holding vicon/)")
@@ -36,7 +36,7 @@ def test_a_missing_field_is_an_error():
     (["--seeds", "a"], r"--seeds: expected comma-separated integers"),
 ])
 def test_cli_mistakes_are_one_line(tmp_path, capsys, argv, match):
-    from eval.cli import main
+    from catchme.eval.cli import main
     assert main(["flights", "probe", *argv, "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and re.search(match, err)
@@ -44,7 +44,7 @@ def test_cli_mistakes_are_one_line(tmp_path, capsys, argv, match):
 
 @needs_data
 def test_probe_records_the_first_decision_and_the_summary(tmp_path):
-    from eval.cli import main
+    from catchme.eval.cli import main
     assert main(["flights", "probe", "--change", "baseline,no-noise", "--runs", "approach1,approach8",
                  "--seeds", "0", "--out", str(tmp_path)]) == 0
     res = json.loads((tmp_path / "probe.json").read_text())

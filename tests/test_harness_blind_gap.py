@@ -3,9 +3,9 @@ import math
 
 import pytest
 
-from eval.harness import simhook
-from eval.harness.protocols import BLIND_GAP_ANGLES, BLIND_GAP_SPEEDS, PROTOCOLS, Metric
-from eval.reproduce_cli import policy_name
+from catchme.eval.harness import simhook
+from catchme.eval.harness.protocols import BLIND_GAP_ANGLES, BLIND_GAP_SPEEDS, PROTOCOLS, Metric
+from catchme.eval.cli.reproduce import policy_name
 
 
 @pytest.mark.parametrize("pid, variant", [("blind-gap", "avoid"), ("blind-gap-full", "full")])

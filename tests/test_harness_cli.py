@@ -1,8 +1,8 @@
 """``catchme reproduce`` end to end on the toy episode."""
 import json
 
-from eval import cli
-from eval.harness import simhook
+from catchme.eval import cli
+from catchme.eval.harness import simhook
 
 
 def test_reproduce_quick_toy_json(tmp_path, capsys):

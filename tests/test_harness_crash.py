@@ -11,12 +11,11 @@ import pyarrow as pa
 import pytest
 from scipy import stats as sps
 
-from eval.harness import SweepSettings, all_cells, run_sweep
-from eval.harness import crashspeed as cs
-from eval.harness.analysis import (CONSISTENT, INCONSISTENT, NOT_MEASURED, NOT_TESTABLE, _crash, jsonable,
-                                   summarise)
-from eval.harness.protocols import PROTOCOLS
-from eval.harness.report import _crash_md
+from catchme.eval.harness import SweepSettings, all_cells, run_sweep
+from catchme.eval.harness import crashspeed as cs
+from catchme.eval.harness.analysis import CONSISTENT, INCONSISTENT, NOT_MEASURED, NOT_TESTABLE, _crash, jsonable, summarise
+from catchme.eval.harness.protocols import PROTOCOLS
+from catchme.eval.harness.report import _crash_md
 
 SPEEDS = np.round(np.arange(1.0, 3.01, 0.25), 2)  # the thesis cells, 1.00..3.00 m/s
 

@@ -1,8 +1,7 @@
 """Serial, local pool and Dask executors give identical rows for the same seeds."""
 import pytest
 
-from eval.harness import (DaskExecutor, LocalExecutor, SweepSettings, all_cells, comparable_rows,
-                          run_sweep)
+from catchme.eval.harness import DaskExecutor, LocalExecutor, SweepSettings, all_cells, comparable_rows, run_sweep
 
 CELLS = all_cells(["detection", "focus", "avoid-wall", "cage"]) + all_cells(["cage"], policy="mpc")
 SWEEP = SweepSettings(runs=6, chunk_size=5, progress=False)
@@ -45,8 +44,8 @@ import textwrap
 import time
 from pathlib import Path
 
-from eval.errors import UserError
-from eval.harness.executors import CONNECT_TIMEOUT, SchedulerUnreachable
+from catchme.eval.errors import UserError
+from catchme.eval.harness.executors import CONNECT_TIMEOUT, SchedulerUnreachable
 
 linux_only = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
 REPO = Path(__file__).resolve().parent.parent
@@ -91,7 +90,7 @@ def _wait_gone(procs, deadline=10.0):
 
 DRIVER = textwrap.dedent("""
     import sys, time
-    from eval.harness.executors import LocalExecutor
+    from catchme.eval.harness.executors import LocalExecutor
     ex = LocalExecutor(2)
     futures = [ex.submit(time.sleep, 120) for _ in range(4)]
     while len(ex._pool._processes) < 2 or not any(f.running() for f in futures):

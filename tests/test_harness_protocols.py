@@ -1,7 +1,7 @@
 """The protocol registry matches thesis-notes section 3."""
 import pytest
 
-from eval.harness.protocols import PROTOCOLS, Cell, CrashSpeedResult, Metric, all_cells, thesis_protocols
+from catchme.eval.harness.protocols import PROTOCOLS, Cell, CrashSpeedResult, Metric, all_cells, thesis_protocols
 
 
 def test_eight_protocols_with_thesis_policies():
@@ -74,8 +74,8 @@ def _caught_above_1_6(cell, seed):
 
 
 def test_chase_sweep_analysis_reads_the_pursuer_speed(tmp_path):
-    from eval.harness import analysis
-    from eval.harness.runner import SweepSettings, run_sweep
+    from catchme.eval.harness import analysis
+    from catchme.eval.harness.runner import SweepSettings, run_sweep
 
     cells = PROTOCOLS["chase-cage"].make_cells("mpc")
     res = run_sweep(cells, _caught_above_1_6, tmp_path, SweepSettings(runs=3, progress=False), executor="serial")

@@ -4,9 +4,9 @@ import json
 import numpy as np
 import pytest
 
-from eval.harness import SweepSettings, all_cells, run_sweep
-from eval.harness.analysis import compare_policies, summarise
-from eval.harness.report import write_report
+from catchme.eval.harness import SweepSettings, all_cells, run_sweep
+from catchme.eval.harness.analysis import compare_policies, summarise
+from catchme.eval.harness.report import write_report
 
 
 @pytest.fixture(scope="module")

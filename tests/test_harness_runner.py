@@ -9,8 +9,8 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from eval.harness import ERROR, ResultStore, SweepSettings, all_cells, comparable_rows, run_sweep, toy_episode
-from eval.harness.store import DirectoryBusy, DirectoryLock, ManifestMismatch
+from catchme.eval.harness import ERROR, ResultStore, SweepSettings, all_cells, comparable_rows, run_sweep, toy_episode
+from catchme.eval.harness.store import DirectoryBusy, DirectoryLock, ManifestMismatch
 from killresume import kill_midway_then_resume
 
 CELLS = all_cells(["detection", "focus", "maze"])  # 6 cells
@@ -117,7 +117,7 @@ def test_corrupt_or_partial_chunk_detected_and_redone(tmp_path, damage):
 
 KILL_SCRIPT = textwrap.dedent("""
     import sys, time
-    from eval.harness import SweepSettings, all_cells, run_sweep, toy_episode
+    from catchme.eval.harness import SweepSettings, all_cells, run_sweep, toy_episode
     def slow(cell, seed):
         time.sleep(0.04)  # ~2.4 s in all: time to kill it midway on a loaded machine
         return toy_episode(cell, seed)

@@ -2,9 +2,9 @@
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from eval.harness.protocols import Cell, all_cells
-from eval.harness.seeds import run_seed, seed_sequence
-from eval.harness.runner import SweepSettings, plan
+from catchme.eval.harness.protocols import Cell, all_cells
+from catchme.eval.harness.seeds import run_seed, seed_sequence
+from catchme.eval.harness.runner import SweepSettings, plan
 
 
 def test_reproducible_and_policy_independent():

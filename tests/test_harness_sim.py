@@ -5,12 +5,11 @@ from pathlib import Path
 
 import pytest
 
-from eval.harness import (LocalExecutor, DaskExecutor, PROTOCOLS, SweepSettings, all_cells,
-                          comparable_rows, run_sweep)
-from eval import calibration
-from eval.harness import simhook
-from eval.harness.protocols import Cell
-from eval.sim import Scenario, run_episode
+from catchme.eval.harness import LocalExecutor, DaskExecutor, PROTOCOLS, SweepSettings, all_cells, comparable_rows, run_sweep
+from catchme.eval.sim import calibration
+from catchme.eval.harness import simhook
+from catchme.eval.harness.protocols import Cell
+from catchme.eval.sim import Scenario, run_episode
 from killresume import kill_midway_then_resume
 
 
@@ -125,8 +124,8 @@ def test_local_pool_and_dask_give_identical_rows(tmp_path):
 
 KILL_SCRIPT = textwrap.dedent("""
     import sys
-    from eval.harness import SweepSettings, all_cells, run_sweep
-    from eval.harness.protocols import Cell
+    from catchme.eval.harness import SweepSettings, all_cells, run_sweep
+    from catchme.eval.harness.protocols import Cell
     cells = [Cell(c.protocol, c.cell, c.policy, {**c.params, "duration": 1.0}) for c in all_cells(["avoid-wall"])]
     res = run_sweep(cells, "sim", sys.argv[1], SweepSettings(runs=4, progress=False, chunk_size=2),
                     executor="serial")

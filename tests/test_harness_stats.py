@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy import optimize, stats as sps
 
-from eval.harness import stats
+from catchme.eval.harness import stats
 
 
 def test_wilson_and_clopper_pearson_textbook():
@@ -159,7 +159,7 @@ def test_crash_speed_weak_fit_stays_one_sided_and_flat_slope_gives_none():
     y = np.concatenate([[1.0] * k + [0.0] * (5 - k) for k in [2, 0, 2, 1, 2, 3, 4, 3, 1]])
     r = stats.crash_speed(v, y, p=0.1)
     assert r.b1 > 0 and r.speed < 1.0 and r.profile[0] < 1.0 < r.profile[1] < 1.2
-    from eval.harness.crashspeed import bound_status
+    from catchme.eval.harness.crashspeed import bound_status
     assert [bound_status(x, 1.0, 3.0) for x in r.profile] == ["below", "within"]
     # a falling rate has no crash-speed threshold
     f = stats.crash_speed(v, v < 2.0)

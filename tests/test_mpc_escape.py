@@ -1,4 +1,4 @@
-"""The MPC's escape rule (``mpc.escape``): walls and pursuers.
+"""The MPC's escape rule (``catchme.mpc.escape``): walls and pursuers.
 
 Scenes are body-frame 32-segment histograms. Seen segments: 30, 31, 0, 1
 (front), 6-9 (left), 14-17 (back), 22-25 (right); ``BLIND`` marks the rest.
@@ -8,10 +8,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from mpc.escape import escape_weights, segment_closing, ttc_threat
-from mpc.qp import SEGMENT_ANGLES
-from mpc.settings import MpcSettings
-from policy.avoidance import BLIND, poc
+from catchme.mpc.escape import escape_weights, segment_closing, ttc_threat
+from catchme.mpc.qp import SEGMENT_ANGLES
+from catchme.mpc.settings import MpcSettings
+from catchme.policy.avoidance import BLIND, poc
 
 S = MpcSettings()
 E = S.escape
@@ -131,7 +131,7 @@ def test_segment_closing_removes_own_motion():
 @pytest.mark.parametrize("rate", [0.0, 1.05])
 def test_avoid_variant_yaw_follows_avoid_yaw_rate(rate):
     """Nothing in view: the avoid variant holds its heading, or sweeps at avoid_yaw_rate."""
-    from mpc.policy import MpcPolicy
+    from catchme.mpc.policy import MpcPolicy
 
     pol = MpcPolicy(S.replace(yaw={"avoid_yaw_rate": rate}), variant="avoid")
     frames = np.full((4, 8, 8), np.nan)
@@ -200,5 +200,5 @@ def test_escape_rule_needs_its_geometry():
     ([np.inf, np.inf, 0.2], 1e-5, 2),          # blind (inf) never wins over a seen segment
 ])
 def test_tie_rule_takes_the_lowest_index_within_the_tolerance(values, tol, want):
-    from mpc.escape import first_best
+    from catchme.mpc.escape import first_best
     assert first_best(np.array(values), tol) == want

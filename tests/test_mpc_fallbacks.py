@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from eval.harness import SweepSettings, run_sweep
-from eval.harness.policies import POLICIES, PolicyEntry, register_policy
-from eval.harness.protocols import PROTOCOLS
-from eval.harness.simhook import fallbacks
-from eval.sim import run_episode
-from eval.harness.simhook import scenario_for
-from mpc import MpcPolicy, MpcSettings
-from eval.scenes import approach_scene
+from catchme.eval.harness import SweepSettings, run_sweep
+from catchme.eval.harness.policies import POLICIES, PolicyEntry, register_policy
+from catchme.eval.harness.protocols import PROTOCOLS
+from catchme.eval.harness.simhook import fallbacks
+from catchme.eval.sim import run_episode
+from catchme.eval.harness.simhook import scenario_for
+from catchme.mpc import MpcPolicy, MpcSettings
+from catchme.eval.studies.scenes import approach_scene
 
 
 class Raising:
@@ -31,7 +31,7 @@ class NanSolver:
     """Claims success and returns NaN."""
 
     def solve(self, params):
-        from mpc.solver import SolveResult
+        from catchme.mpc.solver import SolveResult
         return SolveResult(np.full(32, np.nan), np.zeros(98), "solved", True, 1, 0.0)
 
 
@@ -42,14 +42,14 @@ class Fixed:
         self.u = u
 
     def solve(self, params):
-        from mpc.solver import SolveResult
+        from catchme.mpc.solver import SolveResult
         return SolveResult(np.r_[self.u, np.zeros(29)], np.zeros(98), "solved", True, 1, 0.0)
 
 
 def c_failing():
     """The embedded C solver's adapter over a C that reports CMQP_NOT_OPTIMAL."""
-    from codegen.policy_solver import NOT_OPTIMAL, CSolverAdapter
-    from mpc.qp import layout
+    from catchme.codegen.policy_solver import NOT_OPTIMAL, CSolverAdapter
+    from catchme.mpc.qp import layout
 
     class FakeC:
         def solve_params(self, p):
@@ -103,7 +103,7 @@ def test_the_speed_bound_is_a_norm_and_the_yaw_rate_bound_holds(u, expect):
 
 
 def test_the_fallback_command_is_norm_bounded_too():
-    from policy.settings import HeuristicSettings
+    from catchme.policy.settings import HeuristicSettings
 
     hs = HeuristicSettings.as_written(escape_speed=3.0)  # a decision faster than the MPC's bound
     pol = MpcPolicy(MpcSettings().replace(safety={"enabled": False}), variant="avoid", solver=Raising(),

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from eval.scenes import approach_scene
-from mpc import MpcPolicy
+from catchme.eval.studies.scenes import approach_scene
+from catchme.mpc import MpcPolicy
 
 GOLDEN = Path(__file__).parent / "golden" / "mpc_approach.npz"
 SCENE = {"speed": 2.5, "duration": 4.0, "start": (6.0, 4.0)}

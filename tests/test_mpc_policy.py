@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from eval.scenes import focus_scene, in_view_fraction
-from mpc import MpcPolicy, MpcSettings, pack
-from policy import HeuristicPolicy
-from policy.avoidance import BLIND
+from catchme.eval.studies.scenes import focus_scene, in_view_fraction
+from catchme.mpc import MpcPolicy, MpcSettings, pack
+from catchme.policy import HeuristicPolicy
+from catchme.policy.avoidance import BLIND
 
 S = MpcSettings()
 
@@ -67,7 +67,7 @@ def test_solver_failure_falls_back_and_counts(monkeypatch):
     frames[0] = 0.5  # something close in front
 
     def broken(p):
-        from mpc.solver import SolveResult
+        from catchme.mpc.solver import SolveResult
         return SolveResult(np.full(32, np.nan), np.full(98, np.nan), "error: test", False, 0, 0.0)
 
     monkeypatch.setattr(pol.solver, "solve", broken)
@@ -101,8 +101,8 @@ def test_mpc_keeps_circling_object_in_view_better_than_yaw_pid(radius):
 @pytest.mark.parametrize("radius", [0.75, 1.0])
 def test_as_flown_perception_never_detects_in_the_synthetic_focus_scene(radius):
     """Measured, not wished: with the C app's perception neither policy enters
-    FOCUS in ``eval.scenes.focus_scene`` (the prose reading does)."""
-    from policy.settings import HeuristicSettings
+    FOCUS in ``catchme.eval.studies.scenes.focus_scene`` (the prose reading does)."""
+    from catchme.policy.settings import HeuristicSettings
     for pol in (HeuristicPolicy(HeuristicSettings.as_flown(), variant="focus"), MpcPolicy(variant="focus")):
         assert not np.any(focus_scene(pol, radius)["focus"])
     assert np.any(focus_scene(MpcPolicy(variant="focus", perception="as_written"), radius)["focus"])

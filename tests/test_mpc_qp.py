@@ -3,9 +3,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mpc import MpcSettings, N_PARAMS, OsqpSolver, build, kkt_residuals, layout, pack, qp_function, qp_vectors
-from mpc.qp import param_slices
-from policy.avoidance import BLIND
+from catchme.mpc import MpcSettings, N_PARAMS, OsqpSolver, build, kkt_residuals, layout, pack, qp_function, qp_vectors
+from catchme.mpc.qp import param_slices
+from catchme.policy.avoidance import BLIND
 
 S = MpcSettings()
 SL = param_slices()

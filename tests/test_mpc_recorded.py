@@ -4,8 +4,8 @@ residual. Skips when the recordings are absent (as tests/test_recordings.py)."""
 import numpy as np
 import pytest
 
-from mpc import MpcPolicy, kkt_residuals, layout, qp_vectors
-from policy import recordings as R
+from catchme.mpc import MpcPolicy, kkt_residuals, layout, qp_vectors
+from catchme.eval.data import recordings as R
 
 ROOT = R.data_root()
 needs_data = pytest.mark.skipif(ROOT is None, reason="real recordings not found (CATCHME_DATA)")

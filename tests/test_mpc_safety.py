@@ -14,9 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mpc.safety import (MAX_FRAMES, TOLERANCE, SafetyLayer, SafetyMemory, SafetySettings, allowed_speed,
-                        body_velocity, constraints, look_ahead, safe_command, seen_free, update_memory)
-from policy.avoidance import BLIND, N_SEGMENTS, SEGMENT_ANGLES
+from catchme.mpc.safety import MAX_FRAMES, TOLERANCE, SafetyLayer, SafetyMemory, SafetySettings, allowed_speed, body_velocity, constraints, look_ahead, safe_command, seen_free, update_memory
+from catchme.policy.avoidance import BLIND, N_SEGMENTS, SEGMENT_ANGLES
 
 ROOT = Path(__file__).resolve().parent.parent
 S = SafetySettings()
@@ -83,7 +82,7 @@ def test_braking_law_covers_the_flight_model(v, tau_att, drag):
     """From speed v, one frame latency at that speed, then command 0: the
     flight model (slowest attitude lag and least drag the simulator draws)
     stops within v T + v^2 / (2 a), so v_allow(d) brakes in time."""
-    from eval.sim import flight as fm
+    from catchme.eval.sim import flight as fm
 
     p = replace(fm.FlightParams(), tau_att=tau_att, drag=drag)
     s = fm.initial_state(0.0, 0.0, 1.0)
@@ -187,7 +186,7 @@ def test_look_ahead_is_the_nearer_of_slowing_and_turning():
 
 
 def test_seen_free_puts_a_reading_where_its_zone_looks():
-    from policy.avoidance import COLUMN_SEGMENT
+    from catchme.policy.avoidance import COLUMN_SEGMENT
     frames = np.full((4, 8, 8), np.nan)
     frames[1, 3, 0] = 0.8  # left sensor, column 0
     frames[1, 7, 0] = 0.3  # row 7: not an avoid row of the MPC's perception (rows 0-6)
@@ -243,8 +242,8 @@ def test_a_reading_on_a_segment_the_prose_calls_blind_counts():
     """The as-flown perception (11 deg segments) sees segments 2, 10, 18, 26,
     which the prose's geometry calls blind: its readings there bound the
     command (the first version dropped them and flew into a pillar)."""
-    from policy.poc_histogram import segment_map
-    from policy.settings import HeuristicSettings
+    from catchme.policy.poc_histogram import segment_map
+    from catchme.policy.settings import HeuristicSettings
 
     _, blind = segment_map(HeuristicSettings.as_flown())
     assert not blind[2] and BLIND[2]
@@ -400,10 +399,10 @@ def test_c_twin_equals_the_python_on_random_inputs(clib):
 def test_c_twin_equals_the_python_on_recorded_inputs(clib):
     """The layer's inputs as the MPC fed them in a closed loop (a pillars-room
     chase, 4 s at 15 Hz: 60 frames), replayed through both."""
-    from eval.harness.protocols import PROTOCOLS
-    from eval.harness import simhook
-    from eval.sim import run_episode
-    from mpc import MpcPolicy
+    from catchme.eval.harness.protocols import PROTOCOLS
+    from catchme.eval.harness import simhook
+    from catchme.eval.sim import run_episode
+    from catchme.mpc import MpcPolicy
 
     cell = next(c for c in PROTOCOLS["walls"].make_cells("mpc") if c.cell == "pillars-lead")
     sc = simhook.scenario_for(replace(cell, params={**cell.params, "duration": 4.0}))
@@ -453,8 +452,8 @@ def test_walls_rooms_leading_chaser_is_the_calibrated_chaser(room):
     """The leading chaser's reaction, lunge and standoff are written out in the
     rooms (calibration.apply covers the shipped ``chase`` only): they must be
     the calibrated chaser's."""
-    from eval.calibration import values
-    from eval.sim import load
+    from catchme.eval.sim.calibration import values
+    from catchme.eval.sim import load
 
     cal = values()
     lead = [p for p in load(room).people if p.behaviour.endswith("LeadChaser")]
@@ -463,7 +462,7 @@ def test_walls_rooms_leading_chaser_is_the_calibrated_chaser(room):
     assert lead[0].options["commit_distance"] == cal["chaser_commit_distance"]
     assert lead[0].options["standoff"] == cal["chaser_standoff"]
     data = tomllib.loads((ROOT / "eval" / "scenarios" / f"{room}.toml").read_text())
-    assert [p["behaviour"] for p in data["people"]] == ["chase", "eval.sim.lead:LeadChaser", "approach"]
+    assert [p["behaviour"] for p in data["people"]] == ["chase", "catchme.eval.sim.lead:LeadChaser", "approach"]
 
 
 # ------------------------------------------------------------ in the MPC's loop
@@ -477,7 +476,7 @@ class _AtTheWall:
         self.speed = speed
 
     def solve(self, params):
-        from mpc.solver import SolveResult
+        from catchme.mpc.solver import SolveResult
 
         z = np.zeros(32)
         z[0] = self.speed
@@ -485,7 +484,7 @@ class _AtTheWall:
 
 
 def _corridor(duration=4.0):
-    from eval.sim.scenario import parse
+    from catchme.eval.sim.scenario import parse
 
     return parse({"name": "wall-ahead", "duration": duration,
                   "room": {"rectangle": [0.0, 0.0, 6.0, 3.0]},
@@ -498,9 +497,9 @@ def test_no_plan_drives_the_mpc_into_a_wall_it_sees(variant, safe):
     """The QP's answer (here: full speed at the wall 5 m ahead, every frame;
     with ``w_poc`` 1e4 for good measure) is filtered: with the layer the drone
     stops short of the wall, without it it hits the wall."""
-    from eval.sim import run_episode
-    from mpc import MpcPolicy
-    from mpc.settings import MpcSettings
+    from catchme.eval.sim import run_episode
+    from catchme.mpc import MpcPolicy
+    from catchme.mpc.settings import MpcSettings
 
     s = MpcSettings().replace(cost={"w_poc": 1e4}, safety={"enabled": safe})
     pol = MpcPolicy(s, variant=variant, solver=_AtTheWall())
@@ -516,7 +515,7 @@ def test_no_plan_drives_the_mpc_into_a_wall_it_sees(variant, safe):
 def test_the_fallback_is_filtered_too():
     """A raising solver: every step falls back to the heuristic's velocity,
     and the layer still bounds it (diagnostics report it)."""
-    from mpc import MpcPolicy
+    from catchme.mpc import MpcPolicy
 
     class Raises:
         def solve(self, params):
@@ -536,11 +535,11 @@ def test_the_fallback_is_filtered_too():
 def test_the_mpc_without_the_layer_hits_a_wall_in_a_room_and_with_it_does_not():
     """A seed of the walls protocol (pillars-chase; found among the harness's
     runs without the layer) where the MPC flies into a wall within 2.2 s."""
-    from eval.harness.protocols import PROTOCOLS
-    from eval.harness import simhook
-    from eval.sim import run_episode
-    from mpc import MpcPolicy
-    from mpc.settings import MpcSettings
+    from catchme.eval.harness.protocols import PROTOCOLS
+    from catchme.eval.harness import simhook
+    from catchme.eval.sim import run_episode
+    from catchme.mpc import MpcPolicy
+    from catchme.mpc.settings import MpcSettings
 
     cell = next(c for c in PROTOCOLS["walls"].make_cells("mpc") if c.cell == "pillars-chase")
     cell = replace(cell, params={**cell.params, "duration": 4.0})
@@ -554,11 +553,11 @@ def test_the_mpc_without_the_layer_hits_a_wall_in_a_room_and_with_it_does_not():
 
 @pytest.mark.parametrize("cls,variant", [("FullWithoutLayer", "full"), ("AvoidWithoutLayer", "avoid")])
 def test_the_paired_baselines_are_the_mpc_without_the_layer(cls, variant):
-    import mpc.safety
-    from eval.harness.policies import as_entry
-    from mpc import MpcPolicy
+    from catchme.mpc import variants
+    from catchme.eval.harness.policies import as_entry
+    from catchme.mpc import MpcPolicy
 
-    pol = as_entry(getattr(mpc.safety, cls)).build(None)  # as --policy LABEL=mpc.safety:Class builds it
+    pol = as_entry(getattr(variants, cls)).build(None)  # as --policy LABEL=catchme.mpc.variants:Class builds it
     assert isinstance(pol, MpcPolicy) and pol.variant == variant and not pol.settings.safety.enabled
 
 
@@ -570,10 +569,10 @@ def test_pillars_the_layer_once_flew_into_are_avoided(cell_id, seed):
     """Two walls-protocol runs whose MPC, with the layer on the perception's
     segments (up to 8 deg off their zones) and without look_ahead, flew at
     1.1 m/s into a pillar no sensor had seen (docs/mpc.md section 12)."""
-    from eval.harness.protocols import PROTOCOLS
-    from eval.harness import simhook
-    from eval.sim import run_episode
-    from mpc import MpcPolicy
+    from catchme.eval.harness.protocols import PROTOCOLS
+    from catchme.eval.harness import simhook
+    from catchme.eval.sim import run_episode
+    from catchme.mpc import MpcPolicy
 
     cell = next(c for c in PROTOCOLS["walls"].make_cells("mpc") if c.cell == cell_id)
     cell = replace(cell, params={**cell.params, "duration": 5.0})

@@ -1,9 +1,9 @@
-"""The synthetic closed-loop scenes of eval.scenes (shared by the MPC tests,
+"""The synthetic closed-loop scenes of catchme.eval.studies.scenes (shared by the MPC tests,
 the golden file and ``catchme bench mpc``)."""
 import numpy as np
 import pytest
 
-from eval.scenes import circling
+from catchme.eval.studies.scenes import circling
 
 
 def test_circling_scene_speed_and_radius():

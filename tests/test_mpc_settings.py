@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from mpc.settings import CostSettings, EscapeSettings, MpcSettings, ModelSettings
+from catchme.mpc.settings import CostSettings, EscapeSettings, MpcSettings, ModelSettings
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -46,7 +46,7 @@ def test_replace(changes, check):
     base = MpcSettings()
     s = base.replace(**changes)
     assert check(s) and s != base and base == MpcSettings()
-    hash(s)  # cache keys (mpc.solver.qp_function) need hashable settings
+    hash(s)  # cache keys (catchme.mpc.solver.qp_function) need hashable settings
 
 
 def test_replace_unknown_part():

@@ -1,4 +1,4 @@
-"""The MPC in closed loop in the simulator (eval.sim), short fixed-seed episodes."""
+"""The MPC in closed loop in the simulator (catchme.eval.sim), short fixed-seed episodes."""
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -8,8 +8,8 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from eval.sim import load, run_episode  # noqa: E402
-from mpc import MpcPolicy  # noqa: E402
+from catchme.eval.sim import load, run_episode  # noqa: E402
+from catchme.mpc import MpcPolicy  # noqa: E402
 
 
 def _through(speed):

@@ -1,11 +1,11 @@
-"""mpc.wedges: the yaw that keeps a seen threat out of the blind wedges."""
+"""catchme.mpc.wedges: the yaw that keeps a seen threat out of the blind wedges."""
 import math
 
 import numpy as np
 import pytest
 
-from mpc.wedges import WedgeKeeper, WedgeSettings, axis_offset, closing_bearing, yaw_offset
-from policy.avoidance import BLIND, SEGMENT_ANGLES
+from catchme.mpc.wedges import WedgeKeeper, WedgeSettings, axis_offset, closing_bearing, yaw_offset
+from catchme.policy.avoidance import BLIND, SEGMENT_ANGLES
 
 D = math.radians
 
@@ -102,8 +102,8 @@ def test_settings_are_checked(field, value, match):
     ("focus", True, 0.0, None),  # the focus variant never uses it
 ])
 def test_the_policy_flies_the_keepers_reference(variant, enabled, ref0, ref_rate):
-    from mpc import MpcPolicy
-    from mpc.qp import param_slices
+    from catchme.mpc import MpcPolicy
+    from catchme.mpc.qp import param_slices
 
     pol = MpcPolicy(variant=variant, wedges=WedgeSettings(enabled=enabled))
     empty = np.full((4, 8, 8), np.nan)  # nothing in range: no sighting of its own

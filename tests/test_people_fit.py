@@ -1,4 +1,4 @@
-"""People fitted to the thesis's Vicon logs (eval.sim.people_fit): the statistics
+"""People fitted to the thesis's Vicon logs (catchme.eval.studies.people_fit): the statistics
 on synthetic tracks with known answers, the Circle behaviour's new options, the
 calibration hook, and the fit on the real focus runs (skipped without the logs)."""
 import math
@@ -10,10 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from eval import calibration, flights
-from eval.sim import people_fit as pf
-from eval.sim.people import Circle, PersonParams
-from eval.sim.scenario import load
+from catchme.eval.sim import calibration
+from catchme.eval.data import flights
+from catchme.eval.studies import people_fit as pf
+from catchme.eval.sim.people import Circle, PersonParams
+from catchme.eval.sim.scenario import load
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -81,7 +82,7 @@ def test_timescale_of_an_ou_process():
 
 
 def circler(**kw):
-    from eval.sim.world import World
+    from catchme.eval.sim.world import World
 
     world = World(seg=np.zeros((0, 2, 2)), zlo=np.zeros(0), zhi=np.zeros(0), reflectance=np.zeros(0))
     rng = np.random.default_rng(3)
@@ -135,8 +136,8 @@ def test_circle_starts_outside_and_walks_in(offset):
 
 @pytest.mark.parametrize("vals, want", [({"circle_speed": 0.78}, 0.78), ({}, 0.78)])
 def test_calibration_sets_the_circle_speed(vals, want):
-    from eval.harness.protocols import PROTOCOLS
-    from eval.harness.simhook import scenario_for
+    from catchme.eval.harness.protocols import PROTOCOLS
+    from catchme.eval.harness.simhook import scenario_for
 
     cell = PROTOCOLS["focus"].make_cells()[0]
     sc = scenario_for(cell, vals or None)
@@ -185,7 +186,7 @@ def test_focus_fit_is_what_ships(focus_fit):
 
 def test_cli_without_logs_is_one_line(tmp_path):
     env = {"CATCHME_FLIGHTS": str(tmp_path), "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}
-    res = subprocess.run([sys.executable, "-m", "eval.cli", "fit-people", "--out", str(tmp_path / "o")],
+    res = subprocess.run([sys.executable, "-m", "catchme.eval.cli", "fit-people", "--out", str(tmp_path / "o")],
                          capture_output=True, text=True, cwd=ROOT, env=env)
     assert res.returncode == 2
     assert res.stderr.count("\n") == 1 and "thesis flight logs not found" in res.stderr
@@ -229,8 +230,8 @@ def test_held_in_subset_is_the_odd_runs(name, inside):
 
 
 def walker(**kw):
-    from eval.sim.people import Approach
-    from eval.sim.world import World
+    from catchme.eval.sim.people import Approach
+    from catchme.eval.sim.world import World
 
     world = World(seg=np.zeros((0, 2, 2)), zlo=np.zeros(0), zhi=np.zeros(0), reflectance=np.zeros(0))
     p = Approach((-5.0, 0.0), (0.0, 0.0), 2.0, 0.0, False, PersonParams(), world, **kw)
@@ -372,8 +373,8 @@ def test_fit_chase_needs_the_held_in_runs():
 
 
 def chaser(standoff, mean=0.5, peak=0.8, seed=0):
-    from eval.sim.people import Chaser
-    from eval.sim.world import World
+    from catchme.eval.sim.people import Chaser
+    from catchme.eval.sim.world import World
 
     world = World(seg=np.zeros((0, 2, 2)), zlo=np.zeros(0), zhi=np.zeros(0), reflectance=np.zeros(0))
     return Chaser((-3.0, 0.0), mean, peak, 2.0, 0.0, np.random.default_rng(seed),
@@ -396,7 +397,7 @@ def test_chaser_standoff(standoff, v_draw, moves):
 
 
 def test_chaser_standoff_default_keeps_the_old_chaser():
-    from eval.sim.people import Chaser
+    from catchme.eval.sim.people import Chaser
 
     assert Chaser.DEFAULTS["standoff"] == 0.0
 
@@ -411,7 +412,7 @@ def test_calibration_sets_the_standoff(vals, want):
 @pytest.mark.parametrize("protocol, run", [("open-space", "general1"), ("maze", "maze1")])
 def test_long_chase_speeds_are_the_logs(protocol, run):
     """The protocols' pursuer speeds are the logged chase's (the logs outrank the prose)."""
-    from eval.harness.protocols import PROTOCOLS
+    from catchme.eval.harness.protocols import PROTOCOLS
 
     got = pf.chase_speeds(pf.track_of(flights.load_run(run)))
     params = PROTOCOLS[protocol].make_cells()[0].params
@@ -419,7 +420,7 @@ def test_long_chase_speeds_are_the_logs(protocol, run):
 
 
 def test_cage_speeds_are_the_thesis_on_the_corrected_scale():
-    from eval.harness.protocols import PROTOCOLS, SPEED_FACTOR
+    from catchme.eval.harness.protocols import PROTOCOLS, SPEED_FACTOR
 
     params = PROTOCOLS["cage"].make_cells()[0].params
     assert (params["pursuer_speed"], params["pursuer_peak_speed"]) == pytest.approx(

@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from eval.synthetic import render
-from policy import HeuristicPolicy, HeuristicSettings, Label, State, Variant, sanitize
-from policy.clustering import center_index, cluster_c, cluster_features, first_run_center
-from policy.detector import RangeQueueDetector, range_score
-from policy.edge_wall import edge_columns_wall
-from policy.focus import FocusPID, focus_error, pid_step
-from policy.perception import Perceiver
-from policy.settings import CenterRule, DetectorKind, FocusExit
+from catchme.eval.studies.synthetic import render
+from catchme.policy import HeuristicPolicy, HeuristicSettings, Label, State, Variant, sanitize
+from catchme.policy.clustering import center_index, cluster_c, cluster_features, first_run_center
+from catchme.policy.detector import RangeQueueDetector, range_score
+from catchme.policy.edge_wall import edge_columns_wall
+from catchme.policy.focus import FocusPID, focus_error, pid_step
+from catchme.policy.perception import Perceiver
+from catchme.policy.settings import CenterRule, DetectorKind, FocusExit
 
 FLOWN = HeuristicSettings.as_flown()
 WRITTEN = HeuristicSettings.as_written()
@@ -322,7 +322,7 @@ def test_bad_as_flown_settings_name_the_field(field, value, match):
 
 
 def test_as_flown_perception_differs_only_where_the_table_says():
-    from policy.settings import AS_FLOWN_PERCEPTION
+    from catchme.policy.settings import AS_FLOWN_PERCEPTION
     assert FLOWN.detector_kind is DetectorKind.RANGE_QUEUE
     for k, v in AS_FLOWN_PERCEPTION.items():
         assert getattr(FLOWN, k) == v
@@ -337,7 +337,7 @@ def test_as_flown_runs_on_sanitised_synthetic_frames():
 # --- recorded frames (shared/data/matrix-tof-flights; skipped without them)
 
 def _recorded_runs():
-    from policy import recordings as R
+    from catchme.eval.data import recordings as R
     root = R.data_root()
     if root is None:
         return []
@@ -352,7 +352,7 @@ def _recorded_runs():
 @pytest.mark.parametrize("preset", ["as_flown", "as_written"])
 @pytest.mark.parametrize("variant", list(Variant))
 def test_every_variant_runs_on_recorded_frames(preset, variant):
-    from policy import recordings as R
+    from catchme.eval.data import recordings as R
     s = getattr(HeuristicSettings, preset)()
     lim_v, lim_w = s.max_speed + 1e-12, s.max_yaw_rate + 1e-12
     for name in _recorded_runs():

@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-import policy
-from policy import BLIND, N_SEGMENTS, SEGMENT_ANGLES, HeuristicSettings, decide, poc, polar_segments, smooth
-from policy.avoidance import COLUMN_SEGMENT, column_poc, column_stats, escape_velocity
+import catchme.policy as policy
+from catchme.policy import BLIND, N_SEGMENTS, SEGMENT_ANGLES, HeuristicSettings, decide, poc, polar_segments, smooth
+from catchme.policy.avoidance import COLUMN_SEGMENT, column_poc, column_stats, escape_velocity
 
 
 @pytest.mark.parametrize("d, moving, expected", [
@@ -125,7 +125,7 @@ def test_regularisation_margin(prev_poc, keeps):
 
 
 def test_free_distance_is_the_nearer_column_per_segment():
-    from policy.perception import histogram
+    from catchme.policy.perception import histogram
     frames = np.full((4, 8, 8), np.nan)
     frames[0, :, 3] = 1.2  # segment 0
     frames[0, :, 2] = 2.0  # segment 0 too: the nearer counts

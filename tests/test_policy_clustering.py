@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
-import policy
-from policy import HeuristicSettings, Label, approach_angle, cluster, cluster_features, outer_center
-from policy.clustering import is_angled_wall
-from policy.frames import COLUMN_ANGLES, ZONE_ANGLE
+import catchme.policy as policy
+from catchme.policy import HeuristicSettings, Label, approach_angle, cluster, cluster_features, outer_center
+from catchme.policy.clustering import is_angled_wall
+from catchme.policy.frames import COLUMN_ANGLES, ZONE_ANGLE
 
 NaN = np.nan
 

@@ -8,11 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from policy import avoidance as av
-from policy import decision as dec
-from policy import poc_histogram as ph
-from policy.heuristic import HeuristicPolicy
-from policy.settings import HeuristicSettings, RegularisationMemory
+from catchme.policy import avoidance as av
+from catchme.policy import decision as dec
+from catchme.policy import poc_histogram as ph
+from catchme.policy.heuristic import HeuristicPolicy
+from catchme.policy.settings import HeuristicSettings, RegularisationMemory
 from tests import thesis_c as T
 
 WRITTEN = HeuristicSettings.as_written()

@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from eval.synthetic import render
-from policy import FocusPID, HeuristicSettings, MovingObjectDetector, focus_error, sanitize
-from policy.moving import world_position
-from policy.settings import SpeedEstimate
-from policy.clustering import cluster_features
+from catchme.eval.studies.synthetic import render
+from catchme.policy import FocusPID, HeuristicSettings, MovingObjectDetector, focus_error, sanitize
+from catchme.policy.moving import world_position
+from catchme.policy.settings import SpeedEstimate
+from catchme.policy.clustering import cluster_features
 
 DT = 1 / 15
 

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings as hsettings, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from policy import HeuristicPolicy, HeuristicSettings, Variant, sanitize
+from catchme.policy import HeuristicPolicy, HeuristicSettings, Variant, sanitize
 
 S = HeuristicSettings()
 PRESETS = {"as_written": HeuristicSettings.as_written(), "as_flown": HeuristicSettings.as_flown()}

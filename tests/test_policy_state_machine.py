@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from eval.synthetic import render
-from policy import HeuristicPolicy, HeuristicSettings, State, Variant
+from catchme.eval.studies.synthetic import render
+from catchme.policy import HeuristicPolicy, HeuristicSettings, State, Variant
 
 DT = 1 / 15
 DRONE = np.array([3.5, 3.5])

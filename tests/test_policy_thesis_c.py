@@ -15,17 +15,17 @@ import math
 import numpy as np
 import pytest
 
-from policy import edge_wall
-from policy import poc_histogram as ph
-from policy.clustering import Label, cluster_features_all
-from policy.decision import Decider
-from policy.frames import sanitize
-from policy.heuristic import HeuristicPolicy
-from policy.detector import RangeQueueDetector
-from policy.focus import FocusPID, focus_error
-from policy.perception import Perceiver
-from policy.settings import HeuristicSettings
-from policy.types import State
+from catchme.policy import edge_wall
+from catchme.policy import poc_histogram as ph
+from catchme.policy.clustering import Label, cluster_features_all
+from catchme.policy.decision import Decider
+from catchme.policy.frames import sanitize
+from catchme.policy.heuristic import HeuristicPolicy
+from catchme.policy.detector import RangeQueueDetector
+from catchme.policy.focus import FocusPID, focus_error
+from catchme.policy.perception import Perceiver
+from catchme.policy.settings import HeuristicSettings
+from catchme.policy.types import State
 from tests import thesis_c as T
 
 pytestmark = pytest.mark.skipif(T.skip_reason() is not None, reason=T.skip_reason() or "")
@@ -59,7 +59,7 @@ def recorded_raw():
 
 def as_flown_sanitized(frames) -> np.ndarray:
     """What as_flown's perception does to single-sensor frames before any
-    stage (policy.frames.sanitize with its max_range and zero_is_valid)."""
+    stage (catchme.policy.frames.sanitize with its max_range and zero_is_valid)."""
     f = np.asarray(frames, dtype=float)
     pad = (-len(f)) % 4
     sets = np.concatenate([f, np.full((pad, 8, 8), np.nan)]).reshape(-1, 4, 8, 8)

@@ -19,8 +19,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from policy.clustering import center_index
-from policy.settings import CenterRule, HeuristicSettings
+from catchme.policy.clustering import center_index
+from catchme.policy.settings import CenterRule, HeuristicSettings
 from tests import thesis_c as T
 
 PAIRS = [("FocusObjects.csv", "FocusCenterCols.csv"),

@@ -13,11 +13,11 @@ import re
 import numpy as np
 import pytest
 
-from eval import recordings_check as chk
-from eval import recordings_perception as perc
-from eval.cli import main as cli
-from eval.recordings_runs import parse_list, resolve
-from policy import recordings as R
+from catchme.eval.studies import recordings_check as chk
+from catchme.eval.studies import recordings_perception as perc
+from catchme.eval.cli import main as cli
+from catchme.eval.data.recording_runs import parse_list, resolve
+from catchme.eval.data import recordings as R
 
 ROOT = R.data_root()
 needs_data = pytest.mark.skipif(

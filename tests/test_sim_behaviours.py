@@ -12,12 +12,13 @@ import numpy as np
 import pytest
 
 import plugin_behaviours
-from eval import calibration
-from eval.registry import LoadError, Registry, RegistryError, UnknownNameError, source_files
-from eval.sim import BEHAVIOURS, ScenarioError, behaviour_sources, load, parse, register_behaviour, run_episode
-from eval.sim.behaviours import behaviour_class
-from eval.sim.people import Approach, Chaser, Circle
-from eval.sim.runner import build_people
+from catchme.eval.sim import calibration
+from catchme.eval.registry import LoadError, Registry, RegistryError, UnknownNameError
+from catchme.eval.sources import source_files
+from catchme.eval.sim import BEHAVIOURS, ScenarioError, behaviour_sources, load, parse, register_behaviour, run_episode
+from catchme.eval.sim.behaviours import behaviour_class
+from catchme.eval.sim.people import Approach, Chaser, Circle
+from catchme.eval.sim.runner import build_people
 
 HERE = Path(__file__).resolve().parent
 GROUP = "catchme.behaviours"
@@ -166,12 +167,12 @@ def test_source_files_of_a_top_level_module(obj, want):
     assert source_files(obj) == want
 
 
-def test_source_files_of_a_package_are_all_its_py_files_sorted():
+def test_source_files_of_a_shipped_behaviour_are_what_it_executes():
     files = source_files(Chaser)
     root = Path(__file__).resolve().parent.parent / "eval"
-    assert files == sorted(files) and all(f.suffix == ".py" for f in files)
-    assert {root / "registry.py", root / "sim" / "people.py", root / "sim" / "behaviours.py"} <= set(files)
-    assert all(root in f.parents for f in files)
+    assert files == sorted(files)
+    assert {root / "sim" / "people.py", root / "sim" / "planner.py", root / "sim" / "world.py"} <= set(files)
+    assert not any("studies" in f.parts or "cli" in f.parts for f in files)
 
 
 # --- the shipped behaviours go through the registry -----------------------------------
@@ -301,7 +302,7 @@ def test_plugin_behaviour_sources_and_pickle():
 
 def test_plugin_behaviour_in_a_worker_process():
     sc = parse(tomllib.loads(WALK))
-    ctx = multiprocessing.get_context("forkserver")  # what eval.harness.executors uses
+    ctx = multiprocessing.get_context("forkserver")  # what catchme.eval.harness.executors uses
     with ProcessPoolExecutor(1, mp_context=ctx) as pool:
         remote = pool.submit(run_episode, sc, Hover(), 5, log_frames=False).result(timeout=120)
     assert np.array_equal(remote.people, run_episode(sc, Hover(), 5, log_frames=False).people)
@@ -367,6 +368,6 @@ def test_register_behaviour_by_name(monkeypatch):
 def test_registry_import_is_light():
     import subprocess
     import sys
-    code = "import sys, eval.registry; print(sorted({'numpy', 'importlib.metadata'} & set(sys.modules)))"
+    code = "import sys, catchme.eval.registry; print(sorted({'numpy', 'importlib.metadata'} & set(sys.modules)))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"

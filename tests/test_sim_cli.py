@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from eval.cli import main
+from catchme.eval.cli import main
 
 
 @pytest.mark.parametrize("policy, gif", [("heuristic", False), ("hover", True)])
@@ -38,9 +38,9 @@ CUSTOM = {"chaser_reaction": 0.3, "chaser_commit_distance": 0.5}
 def test_sim_applies_and_records_the_calibration(tmp_path, which):
     from dataclasses import replace
 
-    from eval import calibration as cal
-    from eval.sim import load, run_episode
-    from policy import HeuristicPolicy, HeuristicSettings
+    from catchme.eval.sim import calibration as cal
+    from catchme.eval.sim import load, run_episode
+    from catchme.policy import HeuristicPolicy, HeuristicSettings
 
     custom = tmp_path / "my-calibration.toml"
     custom.write_text("[values]\n" + "".join(f"{k} = {v}\n" for k, v in CUSTOM.items()))
@@ -71,8 +71,8 @@ def test_a_custom_calibration_changes_the_flight(tmp_path):
 
 
 def test_default_scenario_written_out_is_the_simulators():
-    from eval.sim.scenario import DEFAULT_SCENARIO
-    from eval.sim_cli import DEFAULT_SCENARIO as CLI_DEFAULT
+    from catchme.eval.sim.scenario import DEFAULT_SCENARIO
+    from catchme.eval.cli.sim import DEFAULT_SCENARIO as CLI_DEFAULT
     assert CLI_DEFAULT == DEFAULT_SCENARIO
 
 
@@ -80,9 +80,9 @@ def test_default_scenario_written_out_is_the_simulators():
 def test_sim_flies_the_preset_it_names(tmp_path, preset):
     from dataclasses import replace
 
-    from eval import calibration as cal
-    from eval.sim import load, run_episode
-    from policy import HeuristicPolicy, HeuristicSettings
+    from catchme.eval.sim import calibration as cal
+    from catchme.eval.sim import load, run_episode
+    from catchme.policy import HeuristicPolicy, HeuristicSettings
 
     out = tmp_path / preset
     assert main(["sim", "--scenario", "avoid-stop", "--seed", "3", "--duration", "5", "--no-gif",

@@ -1,11 +1,11 @@
-"""Flight model of eval.sim.flight: step response, limits, yaw, watchdog."""
+"""Flight model of catchme.eval.sim.flight: step response, limits, yaw, watchdog."""
 import math
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from eval.sim.flight import G, FlightParams, initial_state, motors_stopped, sample_params, step
+from catchme.eval.sim.flight import G, FlightParams, initial_state, motors_stopped, sample_params, step
 
 
 def fly(cmd, seconds, p=FlightParams(), s=None, fresh_every=1):

@@ -9,11 +9,11 @@ import tomllib
 import numpy as np
 import pytest
 
-from eval import flight_replay as fr
-from eval.cli import main
-from eval.sim import ScenarioError, load, parse
-from eval.sim.replay import Replay, TrackError, read_track, transform
-from eval.sim.runner import build_people
+from catchme.eval.studies import flight_replay as fr
+from catchme.eval.cli import main
+from catchme.eval.sim import ScenarioError, load, parse
+from catchme.eval.sim.replay import Replay, TrackError, read_track, transform
+from catchme.eval.sim.runner import build_people
 
 ROOM = """duration = 3.0
 [room]
@@ -144,7 +144,7 @@ def test_track_is_required(tmp_path):
 
 
 def test_replay_is_registered():
-    from eval.sim.behaviours import behaviour_class
+    from catchme.eval.sim.behaviours import behaviour_class
     assert behaviour_class("replay") is Replay
 
 
@@ -237,7 +237,7 @@ def test_summarise_against_the_targets(rows, median, share, agreement, meets):
 # --- catchme flights replay on the thesis's logs ----------------------------------------------
 
 def _root():
-    from eval.flights import data_root
+    from catchme.eval.data.flights import data_root
     return data_root()
 
 
@@ -248,7 +248,7 @@ needs_data = pytest.mark.skipif(_root() is None, reason=(
 
 @needs_data
 def test_replay_command_on_two_runs(tmp_path, capsys):
-    from eval import flights
+    from catchme.eval.data import flights
     runs = ["approach1", "approachThrough1"]
     assert main(["flights", "replay", "--runs", ",".join(runs), "--out", str(tmp_path)]) == 0
     res = json.loads((tmp_path / "replay.json").read_text())
@@ -260,7 +260,7 @@ def test_replay_command_on_two_runs(tmp_path, capsys):
     sc = load(tmp_path / "scenarios" / "approach1.toml")
     assert sc.people[0].behaviour == "replay" and 0.85 < sc.height < 1.0
     assert sc.world.bounds[3] == res["room"][3] and res["room"][3] < 3.5  # the measured wall
-    # The recorded reactions agree with the flight atlas's rule (eval.flights.reaction).
+    # The recorded reactions agree with the flight atlas's rule (catchme.eval.data.flights.reaction).
     for r in res["presets"]["as_flown"]["runs"]:
         atlas = flights.reaction(flights.load_run(r["run"]))
         assert r["recorded"]["reaction_distance"] == pytest.approx(atlas.distance, abs=0.1)

@@ -6,11 +6,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from eval.sim import load, run_episode
-from eval.sim.people import Chaser, PersonParams
-from eval.sim.planner import GridPlanner
-from eval.sim.world import segments_block
-from policy import Command
+from catchme.eval.sim import load, run_episode
+from catchme.eval.sim.people import Chaser, PersonParams
+from catchme.eval.sim.planner import GridPlanner
+from catchme.eval.sim.world import segments_block
+from catchme.policy import Command
 
 
 class Const:
@@ -159,7 +159,7 @@ def test_chaser_commits_to_a_lunge(commit, keeps_heading):
 
 
 def test_policy_state_events():
-    import policy
+    import catchme.policy as policy
     sc = load("detection")
     tr = run_episode(sc, policy.HeuristicPolicy(variant=sc.variant), seed=2)
     kinds = [(k, d) for _, k, d in tr.events]
@@ -170,7 +170,7 @@ def test_policy_state_events():
 @pytest.mark.parametrize("box_height, outcome", [(0.6, "survived"), (2.0, "crash_wall")])
 def test_boxes_below_flight_height_are_flown_over(box_height, outcome):
     import tomllib
-    from eval.sim.scenario import SCENARIO_DIR, parse
+    from catchme.eval.sim.scenario import SCENARIO_DIR, parse
     d = tomllib.loads((SCENARIO_DIR / "open-space.toml").read_text())
     d["people"] = []
     d["drone"]["yaw_deg"] = 0.0

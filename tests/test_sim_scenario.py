@@ -6,7 +6,7 @@ import tomllib
 
 import pytest
 
-from eval.sim.scenario import SCENARIO_DIR, ScenarioError, load, parse
+from catchme.eval.sim.scenario import SCENARIO_DIR, ScenarioError, load, parse
 
 SHIPPED = sorted(glob.glob(os.path.join(SCENARIO_DIR, "*.toml")))
 BASE = tomllib.loads((SCENARIO_DIR / "open-space.toml").read_text())

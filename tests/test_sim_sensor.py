@@ -1,4 +1,4 @@
-"""Sensor geometry and noise of eval.sim.sensor (noise-free readings checked
+"""Sensor geometry and noise of catchme.eval.sim.sensor (noise-free readings checked
 against closed-form geometry)."""
 import math
 from dataclasses import replace
@@ -6,9 +6,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from eval.sim.sensor import SensorParams, ToFDeck, attitude_matrix, corrupt, zone_directions
-from eval.sim.world import World
-from policy.frames import COLUMN_ANGLES, ROW_ANGLES
+from catchme.eval.sim.sensor import SensorParams, ToFDeck, attitude_matrix, corrupt, zone_directions
+from catchme.eval.sim.world import World
+from catchme.policy.frames import COLUMN_ANGLES, ROW_ANGLES
 
 
 def wall_world(segs, refl=0.8, ceiling=None):
@@ -147,7 +147,7 @@ def test_depth_mode_validated():
 ])
 def test_trim_tilts_the_deck(front, left, sensor, down):
     """trim_front_deg / trim_left_deg: a static hover tilt; the sensor it leans toward looks down."""
-    from eval.sim.sensor import SensorParams, ToFDeck
+    from catchme.eval.sim.sensor import SensorParams, ToFDeck
     axes = ToFDeck(SensorParams(trim_front_deg=front, trim_left_deg=left)).axes
     assert (axes[sensor, 2] < 0) == down
     assert abs(axes[sensor, 2]) == pytest.approx(math.sin(math.radians(3.0)), abs=1e-9)

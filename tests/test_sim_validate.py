@@ -3,11 +3,11 @@ them). The fitted values are those stated in docs/simulator.md."""
 import numpy as np
 import pytest
 
-from eval.recordings_runs import resolve
-from eval.sim import validate as v
-from eval.sim.flight import RANDOMISED, FlightParams
-from eval.sim.sensor import SensorParams
-from policy.recordings import data_root, list_runs, load_run
+from catchme.eval.data.recording_runs import resolve
+from catchme.eval.studies import sensor_validation as v
+from catchme.eval.sim.flight import RANDOMISED, FlightParams
+from catchme.eval.sim.sensor import SensorParams
+from catchme.eval.data.recordings import data_root, list_runs, load_run
 
 F = v.FITTED
 needs_data = pytest.mark.skipif(
@@ -17,7 +17,7 @@ needs_data = pytest.mark.skipif(
 
 @pytest.fixture(scope="module")
 def runs():
-    """The runs per role, from the data folder (eval.recordings_runs)."""
+    """The runs per role, from the data folder (catchme.eval.data.recording_runs)."""
     return resolve(data_root(), {})
 
 
@@ -190,7 +190,7 @@ def test_yaw_steps_no_faster_than_model(runs):
 
 
 needs_flights = pytest.mark.skipif(
-    __import__("eval.flights", fromlist=["data_root"]).data_root() is None,
+    __import__("catchme.eval.data.flights", fromlist=["data_root"]).data_root() is None,
     reason="thesis flights absent: ../shared/data/thesis-flights (or its variable) not found")
 
 
@@ -201,7 +201,7 @@ needs_flights = pytest.mark.skipif(
     ("approachThrough5", 1, 7.72, 0.23),
 ])
 def test_loss_of_control_events(run, events, first_t, close):
-    import eval.flights as fl
+    import catchme.eval.data.flights as fl
     ev = v.loss_of_control(fl.load_run(run))
     assert len(ev) == events
     if events:

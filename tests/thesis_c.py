@@ -644,9 +644,9 @@ def random_frames(rng: np.random.Generator, n: int) -> np.ndarray:
 
 
 def recorded_frames() -> np.ndarray | None:
-    """Every frame of the real VL53L5CX recordings (policy/recordings.py), shape
+    """Every frame of the real VL53L5CX recordings (eval/data/recordings.py), shape
     (n, 8, 8), or None when they are absent."""
-    from policy import recordings as R
+    from catchme.eval.data import recordings as R
     root = R.data_root()
     if root is None:
         return None

@@ -1,9 +1,9 @@
 """Evaluation harness: the thesis's eight protocols as a Monte-Carlo sweep.
 
 Simulator-agnostic: a sweep calls an *episode function*
-``episode_fn(cell, seed) -> dict`` (see :mod:`eval.harness.episode`); the
-simulator plugs in through :mod:`eval.harness.simhook`, tests use
-:func:`eval.harness.episode.toy_episode`.
+``episode_fn(cell, seed) -> dict`` (see :mod:`catchme.eval.harness.episode`); the
+simulator plugs in through :mod:`catchme.eval.harness.simhook`, tests use
+:func:`catchme.eval.harness.episode.toy_episode`.
 
 Modules: ``protocols`` (cells and thesis numbers), ``seeds`` (common random
 numbers), ``episode`` (hook and row), ``executors`` (local pool / Dask),

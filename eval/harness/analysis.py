@@ -465,7 +465,7 @@ def headline(table: pa.Table, policy_a: str = THESIS, policy_b: str = "mpc", cel
     Parameters
     ----------
     table : pyarrow.Table
-        Result rows (``eval.harness.store.open_results``).
+        Result rows (``catchme.eval.harness.store.open_results``).
     policy_a, policy_b : str
         Policy names; ``"thesis"`` is each protocol's thesis variant.
     cells : dict, optional

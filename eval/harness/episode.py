@@ -54,7 +54,7 @@ def resolve(episode: str | EpisodeFn) -> EpisodeFn:
     """An episode function from ``"toy"``, ``"sim"``, ``"module:function"`` or a callable."""
     if callable(episode):
         return episode
-    aliases = {"toy": f"{__name__}:toy_episode", "sim": "eval.harness.simhook:simulator_episode"}
+    aliases = {"toy": f"{__name__}:toy_episode", "sim": "catchme.eval.harness.simhook:simulator_episode"}
     module, _, name = aliases.get(episode, episode).partition(":")
     fn = importlib.import_module(module)
     for part in name.split("."):

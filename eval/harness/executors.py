@@ -29,7 +29,7 @@ import threading
 import time
 from typing import Callable, Iterable, Iterator
 
-from eval.errors import UserError
+from catchme.eval.errors import UserError
 
 #: Seconds to wait for a Dask scheduler before giving up.
 CONNECT_TIMEOUT = 5.0

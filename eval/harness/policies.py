@@ -5,13 +5,13 @@ A policy is anything with ``step(frames, yaw, t) -> Command`` (``reset()`` and
 run from its cell, so no state leaks between runs. Shipped names:
 
 ``search``, ``focus``, ``avoid``, ``full``
-    ``policy.HeuristicPolicy`` in that variant with the settings of the C app
+    ``catchme.policy.HeuristicPolicy`` in that variant with the settings of the C app
     as flown (``HeuristicSettings.as_flown()``; detection's ``yaw_rate_deg``
     sets the SEARCH rotation);
 ``search-written``, ``focus-written``, ``avoid-written``, ``full-written``
     the same with the reading of the thesis's prose (``as_written()``);
 ``mpc-full``, ``mpc-avoid``, ``mpc-focus``
-    ``mpc.MpcPolicy`` in that variant; ``mpc`` picks the variant nearest the
+    ``catchme.mpc.MpcPolicy`` in that variant; ``mpc`` picks the variant nearest the
     thesis's policy of the protocol (``cell.variant``);
 ``mpc-c``
     ``mpc`` with the generated embedded C solver (``codegen``), passed in.
@@ -21,10 +21,10 @@ run from its cell, so no state leaks between runs. Shipped names:
     ``mpc`` with the prose reading's perception (``perception="as_written"``).
 ``thesis-c``
     the thesis's variant of each protocol, as flown, the whole step in C
-    (``codegen.step.CStepPolicy``: codegen/c/step built for the host).
+    (``catchme.codegen.step.CStepPolicy``: codegen/c/step built for the host).
 ``mpc-c-step``
     ``mpc-c``'s variant, the whole step in C with the MPC back-end
-    (``codegen.step.CMpcStepPolicy``).
+    (``catchme.codegen.step.CMpcStepPolicy``).
 
 Add one with :func:`register_policy` (or an entry point in the group
 ``catchme.policies`` naming a :class:`PolicyEntry` or a policy class); a
@@ -38,13 +38,10 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
-from eval.registry import Registry, import_ref, source_files
+from catchme.eval.registry import Registry, import_ref
+from catchme.eval.sources import source_files
 
 from .protocols import Cell
-
-#: Our packages whose sources every simulated run executes anyway (the
-#: perception of the heuristic is shared by every shipped policy).
-BASE_PACKAGES = ("policy",)
 
 
 @dataclass(frozen=True)
@@ -55,9 +52,11 @@ class PolicyEntry:
     ----------
     build : callable
         ``build(cell) -> policy``: a fresh controller for one run of ``cell``.
-    packages : tuple of str
-        Our packages (``policy``, ``mpc``, ``codegen``) whose sources the
-        policy runs; their bytes are part of every row's tree.
+    modules : tuple of str
+        Our modules the built policy starts from (``catchme.policy.heuristic``);
+        the bytes of their import closure
+        (:func:`catchme.eval.sources.executed_files`) and of ``build``'s own
+        file are part of every row's tree.
     description : str
         One line for ``catchme reproduce --help`` and the report.
     sources : tuple of str
@@ -69,7 +68,7 @@ class PolicyEntry:
     """
 
     build: Callable[[Cell], object]
-    packages: tuple[str, ...] = BASE_PACKAGES
+    modules: tuple[str, ...] = ()
     description: str = ""
     sources: tuple[str, ...] = ()
     settings: Callable[[Cell], dict] | None = None
@@ -79,7 +78,11 @@ class PolicyEntry:
         return self.settings(cell) if self.settings is not None else settings_of(self.build(cell))
 
 
-POLICIES = Registry("policy", "catchme.policies")
+def _check(obj, name):
+    return as_entry(obj)
+
+
+POLICIES = Registry("policy", "catchme.policies", check=_check)
 
 
 def register_policy(name: str, entry: PolicyEntry | type | Callable, *, replace: bool = False) -> PolicyEntry:
@@ -91,11 +94,12 @@ def register_policy(name: str, entry: PolicyEntry | type | Callable, *, replace:
         The label used with ``--policy`` and in result rows.
     entry : PolicyEntry, class or callable
         A :class:`PolicyEntry`, or a class (or any zero-argument callable)
-        returning a fresh policy; its package's sources join the tree.
+        returning a fresh policy; its package's sources join the tree; or a
+        ``"module:Attr"`` string naming one, imported when first used.
     replace : bool
         Allow replacing an existing name.
     """
-    return POLICIES.register(name, as_entry(entry), replace=replace)
+    return POLICIES.register(name, entry, replace=replace)
 
 
 def as_entry(obj) -> PolicyEntry:
@@ -114,7 +118,7 @@ def entry_for(cell: Cell) -> PolicyEntry:
     (a user's ``module:Class``), else the registered name ``cell.policy``."""
     if cell.policy_ref:
         return as_entry(import_ref(cell.policy_ref))
-    return as_entry(POLICIES.get(cell.policy))
+    return POLICIES.get(cell.policy)
 
 
 def build_policy(cell: Cell):
@@ -168,99 +172,9 @@ def _plain(obj):
     return obj
 
 
-# ------------------------------------------------------------ shipped policies
-
-
-#: Suffix of the heuristic's names for the prose reading (``avoid-written``).
-WRITTEN = "-written"
-
-
-def _heuristic(variant: str, preset: str = "as_flown") -> PolicyEntry:
-    def build(cell: Cell):
-        from policy import HeuristicPolicy, HeuristicSettings, Variant
-
-        s = getattr(HeuristicSettings, preset)()
-        if "yaw_rate_deg" in cell.params:
-            s = dataclasses.replace(s, search_yaw_rate=math.radians(float(cell.params["yaw_rate_deg"])))
-        return HeuristicPolicy(s, Variant(variant))
-
-    how = "as flown (the C app)" if preset == "as_flown" else "as the prose reads"
-    return PolicyEntry(build, BASE_PACKAGES, f"the thesis's heuristic {how}, {variant} variant")
-
-
-def _thesis_variant(cell: Cell) -> str:
-    if cell.variant:
-        return cell.variant.removesuffix(WRITTEN)
-    from .protocols import PROTOCOLS  # a cell built by hand: its registered protocol's
-
-    return PROTOCOLS[cell.protocol].policies[0] if cell.protocol in PROTOCOLS else "full"
-
-
-#: The MPC variant nearest the thesis's policy of a protocol.
-_MPC_FOR_THESIS = {"avoid": "avoid", "focus": "focus"}
-
-
-def _mpc(variant: str | None, solver: str = "osqp", perception: str = "as_flown") -> PolicyEntry:
-    def build(cell: Cell):
-        import mpc
-
-        v = variant or _MPC_FOR_THESIS.get(_thesis_variant(cell), "full")
-        if solver == "c":  # eval drives codegen: build the C solver here and pass it in
-            from codegen.policy_solver import CSolverAdapter
-
-            settings = mpc.MpcSettings()
-            return mpc.MpcPolicy(settings, variant=v, solver=CSolverAdapter(settings), perception=perception)
-        return mpc.MpcPolicy(variant=v, perception=perception)
-
-    def settings(cell: Cell) -> dict:  # building the QP takes a second: state what it would hold
-        from mpc import MpcSettings
-
-        return {"settings": _plain(dataclasses.asdict(MpcSettings())), "solver": solver, "perception": perception,
-                "variant": variant or _MPC_FOR_THESIS.get(_thesis_variant(cell), "full")}
-
-    pk = ("policy", "mpc") + (("codegen",) if solver == "c" else ())
-    what = f"{variant} variant" if variant else "the variant matching the thesis's policy"
-    extra = (", embedded C solver" if solver == "c" else "") + (", prose perception" if perception != "as_flown" else "")
-    return PolicyEntry(build, pk, f"the PoC-histogram MPC, {what}" + extra, settings=settings)
-
-
-for _v in ("search", "focus", "avoid", "full"):
-    register_policy(_v, _heuristic(_v))
-    register_policy(_v + WRITTEN, _heuristic(_v, "as_written"))
-register_policy("mpc", _mpc(None))
-for _v in ("full", "avoid", "focus"):
-    register_policy(f"mpc-{_v}", _mpc(_v))
-register_policy("mpc-c", _mpc(None, solver="c"))
-register_policy("mpc" + WRITTEN, _mpc(None, perception="as_written"))
-
-
-def _thesis_c() -> PolicyEntry:
-    def build(cell: Cell):
-        from codegen.step import CStepPolicy
-        from policy import HeuristicSettings
-
-        s = HeuristicSettings.as_flown()
-        if "yaw_rate_deg" in cell.params:
-            s = dataclasses.replace(s, search_yaw_rate=math.radians(float(cell.params["yaw_rate_deg"])))
-        return CStepPolicy(s, _thesis_variant(cell))
-
-    return PolicyEntry(build, ("policy", "codegen"), "the thesis's heuristic as flown, the whole step in C "
-                       "(codegen/c/step through ctypes), the variant the thesis ran per protocol")
-
-
-register_policy("thesis-c", _thesis_c())
-
-
-def _mpc_c_step() -> PolicyEntry:
-    def build(cell: Cell):
-        import mpc
-        from codegen.step import CMpcStepPolicy
-
-        return CMpcStepPolicy(mpc.MpcSettings(), _MPC_FOR_THESIS.get(_thesis_variant(cell), "full"))
-
-    return PolicyEntry(build, ("policy", "mpc", "codegen"), "the PoC-histogram MPC, the whole step in C "
-                       "(as-flown perception, packing and the generated solver; codegen/c/step through ctypes), "
-                       "the variant matching the thesis's policy")
-
-
-register_policy("mpc-c-step", _mpc_c_step())
+#: The shipped names, each a ``"module:Attr"`` of :mod:`catchme.eval.harness.builders`.
+SHIPPED = {name: f"catchme.eval.harness.builders:{name.replace('-', '_')}" for name in (
+    "search", "focus", "avoid", "full", "search-written", "focus-written", "avoid-written", "full-written",
+    "mpc", "mpc-full", "mpc-avoid", "mpc-focus", "mpc-c", "mpc-written", "thesis-c", "mpc-c-step")}
+for _name, _ref in SHIPPED.items():
+    register_policy(_name, _ref)

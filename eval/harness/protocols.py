@@ -12,8 +12,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from eval.registry import Registry
-from policy.types import Variant
+from catchme.eval.registry import Registry
+from catchme.policy.types import Variant
 
 
 class Metric(enum.Enum):
@@ -45,7 +45,7 @@ class Cell:
     scenario : str
         The scenario: a shipped name or a file path (default: the protocol id).
     score : str
-        The outcome rule (``eval.harness.simhook.SCORES``): ``detection``,
+        The outcome rule (``catchme.eval.harness.simhook.SCORES``): ``detection``,
         ``focus``, ``survival`` or ``flight_time``.
     variant : str
         The heuristic variant the thesis ran in this protocol (policies that
@@ -260,7 +260,7 @@ _ASSUMED = (f"thesis speeds x {SPEED_FACTOR} (the avoid-stop median corrected/th
 
 
 #: The long chases' person speeds from the Vicon chase logs (general1, maze1):
-#: helmet mean and 90th-percentile horizontal speed, eval.sim.people_fit.chase_speeds
+#: helmet mean and 90th-percentile horizontal speed, catchme.eval.studies.people_fit.chase_speeds
 #: (catchme fit-people --fit chase; tests/test_people_fit.py checks them against the logs).
 _LOGGED = {"open-space": {"pursuer_speed": 0.47, "pursuer_peak_speed": 0.79},
            "maze": {"pursuer_speed": 0.67, "pursuer_peak_speed": 0.91}}
@@ -275,7 +275,7 @@ def _avoid(pid: str, description: str, thesis: CrashSpeedResult) -> Protocol:
 
 
 class ProtocolRegistry(Registry):
-    """The protocols by id: a :class:`eval.registry.Registry` that also reads
+    """The protocols by id: a :class:`catchme.eval.registry.Registry` that also reads
     like the dict it replaces (``PROTOCOLS[pid]``, ``.values()``)."""
 
     def __getitem__(self, pid: str) -> "Protocol":
@@ -297,7 +297,7 @@ def register_protocol(protocol: "Protocol", *, replace: bool = False) -> "Protoc
     """Register ``protocol`` under its id (``catchme reproduce --protocol ID``).
 
     Its cells fly ``protocol.scenario`` (a shipped name or a TOML path) with
-    the cell parameters applied by ``eval.harness.simhook.scenario_for``, and
+    the cell parameters applied by ``catchme.eval.harness.simhook.scenario_for``, and
     are scored by ``protocol.score_rule``.
     """
     if not isinstance(protocol, Protocol):
@@ -430,7 +430,7 @@ def scenario_protocol(path, description: str = "", name: str | None = None) -> "
     """
     from pathlib import Path
 
-    from eval.sim.scenario import load
+    from catchme.eval.sim.scenario import load
 
     sc = load(path)
     pid = name or sc.name

@@ -7,6 +7,8 @@ Two names for code:
   two different dirty trees never share a name;
 - :func:`source_digest`: a SHA-256 over the bytes of the files a run depends
   on. This, not the git name, decides whether a stored row may be reused.
+
+Which files a run depends on: :func:`catchme.eval.sources.executed_files`.
 """
 from __future__ import annotations
 
@@ -18,7 +20,7 @@ import platform
 import subprocess
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
+from catchme.eval.sources import ROOT
 #: File kinds that are source in a package directory (C and TOML included:
 #: codegen's C templates and the shipped scenarios change results too).
 SOURCE_SUFFIXES = (".py", ".c", ".h", ".ld", ".toml", ".json")
@@ -93,3 +95,4 @@ def source_digest(files) -> str:
             name = f.name
         h.update(name.encode() + b"\0" + _file_digest(str(f), st.st_mtime_ns, st.st_size).encode())
     return h.hexdigest()[:16]
+

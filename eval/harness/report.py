@@ -261,7 +261,7 @@ def write_report(summaries: list[dict], out_dir, comparisons: list[dict] = (), m
                  title: str = "Reproduction of the thesis's tests", trees: dict | None = None) -> Path:
     """Write ``report.md``, ``summary.json`` and ``figures/*.png`` into ``out_dir``.
 
-    ``trees`` (:func:`eval.harness.store.check_trees` of the rows) names the
+    ``trees`` (:func:`catchme.eval.harness.store.check_trees` of the rows) names the
     exact source tree of every (protocol, policy); the report takes the code's
     name from the rows, never from the tree that happens to render it.
     """

@@ -28,7 +28,7 @@ class SweepSettings:
     Attributes
     ----------
     master_seed : int
-        Root of every run seed (see :mod:`eval.harness.seeds`); >= 0.
+        Root of every run seed (see :mod:`catchme.eval.harness.seeds`); >= 0.
     runs : int, dict or None
         Runs per cell (>= 1); a dict maps protocol id to runs; ``None`` (or a
         protocol missing from the dict) uses the protocol's ``default_runs``.
@@ -63,7 +63,7 @@ class SweepResult:
     computed, reused : int
         Runs executed now, and runs found already finished.
     problems : list
-        Chunks found bad and redone (:class:`eval.harness.store.Problem`).
+        Chunks found bad and redone (:class:`catchme.eval.harness.store.Problem`).
     wall_time : float
         Seconds spent in :func:`run_sweep`.
     stale, retried : int
@@ -144,7 +144,7 @@ def run_sweep(cells: list[Cell], episode: str | Callable, out_dir, sweep: SweepS
         Results directory; finished runs found there are not redone.
     sweep : SweepSettings
     executor : Executor, str or None
-        See :func:`eval.harness.executors.make_executor` (default: local pool).
+        See :func:`catchme.eval.harness.executors.make_executor` (default: local pool).
     command : list of str, optional
         Command line recorded in the manifest (default ``sys.argv``).
 

@@ -1,9 +1,9 @@
-"""The simulator hook: from a harness cell to ``eval.sim`` and back.
+"""The simulator hook: from a harness cell to ``catchme.eval.sim`` and back.
 
 :func:`scenario_for` turns a cell into a scenario (the cell's scenario TOML,
-the cell's parameters, the frozen calibration of :mod:`eval.calibration`),
+the cell's parameters, the frozen calibration of :mod:`catchme.eval.sim.calibration`),
 :func:`policy_for` builds the controller named by the cell
-(:mod:`eval.harness.policies`), and :func:`outcome_from` scores the
+(:mod:`catchme.eval.harness.policies`), and :func:`outcome_from` scores the
 trajectory with the cell's outcome rule (:data:`SCORES`; the thesis's
 metrics below, ``survival`` and ``flight_time`` for any other scenario):
 
@@ -30,13 +30,12 @@ the calibration and the policy's settings); the runner puts it in each row's
 tree, so a change to any of them redoes the rows.
 
 Common random numbers: the scenario depends on the cell only and every random
-draw of ``eval.sim.run_episode`` on the seed, so every policy meets the same
+draw of ``catchme.eval.sim.run_episode`` on the seed, so every policy meets the same
 person and the same sensor noise on a given seed.
 """
 from __future__ import annotations
 
 import functools
-import importlib.util
 import math
 import time
 from dataclasses import replace
@@ -44,11 +43,12 @@ from pathlib import Path
 
 import numpy as np
 
-from eval.registry import Registry, source_files
+from catchme.eval.registry import Registry
+from catchme.eval.sources import executed_files, module_file, source_files
 
 from . import policies
 from .protocols import Cell
-from .provenance import ROOT, package_files, source_digest
+from .provenance import package_files, source_digest
 
 #: Consecutive frames (15 Hz) back in SEARCH after acquisition that count as lost.
 LOST_SEARCH_FRAMES = 0
@@ -58,12 +58,9 @@ LOST_VIEW_FRAMES = 15
 HALF_FOV = math.radians(22.5)
 
 _SENSOR_ANGLES = np.deg2rad([0.0, 90.0, 180.0, 270.0])
-_EVAL = Path(__file__).resolve().parent.parent
-#: Our top-level packages (hashed by name through PolicyEntry.packages).
-OUR_PACKAGES = ("eval", "policy", "mpc", "codegen")
-#: Sources every simulated run executes besides the policy's packages.
-HOOK_SOURCES = (_EVAL / "sim", Path(__file__), _EVAL / "harness" / "episode.py",
-                _EVAL / "harness" / "policies.py", _EVAL / "registry.py", _EVAL / "calibration.py")
+#: Where every simulated run starts besides its policy: this hook (its import
+#: closure holds the simulator, the registries and the frozen calibration).
+HOOK_MODULES = (__name__,)
 
 
 # ----------------------------------------------------------------- scenario
@@ -71,14 +68,14 @@ HOOK_SOURCES = (_EVAL / "sim", Path(__file__), _EVAL / "harness" / "episode.py",
 
 @functools.lru_cache(maxsize=None)
 def _base(spec: str, digest: str):
-    from eval.sim import load
+    from catchme.eval.sim import load
 
     return load(spec)
 
 
 def scenario_path(spec: str) -> Path:
     """The TOML file of a scenario given as a path or a shipped name."""
-    from eval.sim.scenario import SCENARIO_DIR
+    from catchme.eval.sim.scenario import SCENARIO_DIR
 
     p = Path(spec)
     return p.resolve() if p.is_file() else SCENARIO_DIR / f"{spec}.toml"
@@ -113,14 +110,14 @@ def scenario_for(cell: Cell, calibration: dict | None = None):
         (long tests); the rest (room size, yaw rate) is already in the TOML or
         a policy setting, and is checked against it.
     calibration : dict, optional
-        Calibrated values (:func:`eval.calibration.values`); default the
+        Calibrated values (:func:`catchme.eval.sim.calibration.values`); default the
         shipped file.
 
     Returns
     -------
-    eval.sim.Scenario
+    catchme.eval.sim.Scenario
     """
-    from eval import calibration as cal
+    from catchme.eval.sim import calibration as cal
 
     sc = base_scenario(cell)
     p = cell.params
@@ -178,7 +175,7 @@ class TimedPolicy:
 
 
 def policy_for(cell: Cell):
-    """A fresh controller for one run of ``cell`` (:func:`eval.harness.policies.build_policy`)."""
+    """A fresh controller for one run of ``cell`` (:func:`catchme.eval.harness.policies.build_policy`)."""
     return policies.build_policy(cell)
 
 
@@ -286,29 +283,26 @@ def score_of(cell: Cell) -> str:
 # ----------------------------------------------------------------- settings
 
 
-def _package_dir(name: str) -> Path:
-    spec = importlib.util.find_spec(name)
-    if spec is None or not spec.submodule_search_locations:
-        raise ValueError(f"package {name!r} is not importable")
-    return Path(list(spec.submodule_search_locations)[0])
-
-
 def dependencies(cell: Cell) -> dict:
     """Everything the rows of ``cell`` depend on besides its parameters.
 
-    ``sources``: a digest of eval/sim, this hook, the policy's packages
-    (``policy``, ``mpc``, ``codegen`` for the C solver) and plug-in files,
-    the scenario file and the plug-in person behaviours it names;
-    ``calibration``: the values applied; ``policy``: the policy's settings.
+    ``sources``: a digest of what the run executes
+    (:func:`catchme.eval.sources.executed_files` of this hook and of the
+    policy's modules, the file that builds the policy, the policy's further
+    sources and plug-in files), the scenario files and the behaviours they
+    name; ``calibration``: the values applied; ``policy``: the policy's
+    settings.
     """
-    from eval import calibration as cal
-    from eval.sim.scenario import behaviour_sources
+    from catchme.eval.sim import calibration as cal
+    from catchme.eval.sim.scenario import behaviour_sources
 
     entry = policies.entry_for(cell)
-    files = [f for src in HOOK_SOURCES for f in package_files(src)]
-    files += [f for pk in entry.packages for f in package_files(_package_dir(pk))]
+    files = executed_files(HOOK_MODULES + tuple(entry.modules))
     files += [f for src in entry.sources for f in package_files(src)]
-    if getattr(entry.build, "__module__", "").split(".")[0] not in OUR_PACKAGES:
+    build_module = getattr(entry.build, "__module__", "") or ""
+    if module_file(build_module) is not None:
+        files.append(module_file(build_module))  # the factory's own file, not all it may import
+    else:
         files += source_files(entry.build)  # a user's PolicyEntry: the script or package that builds it
     path = scenario_path(cell.scenario or cell.protocol)
     files += [path, *behaviour_sources(base_scenario(cell)), *_protocol_scenarios(cell)]
@@ -335,8 +329,8 @@ def _protocol_scenarios(cell: Cell) -> list:
 def wired(cell: Cell) -> tuple[bool, str]:
     """Whether the hook can run ``cell``, and why not (scenario, policy name,
     outcome rule: checked before the first run; the policy is not built)."""
-    from eval.registry import RegistryError
-    from eval.sim.scenario import ScenarioError
+    from catchme.eval.registry import RegistryError
+    from catchme.eval.sim.scenario import ScenarioError
 
     try:
         scenario_for(cell)
@@ -348,12 +342,12 @@ def wired(cell: Cell) -> tuple[bool, str]:
 
 
 def simulator_episode(cell: Cell, seed: int) -> dict:
-    """Episode function running the simulator: ``eval.sim.run_episode``.
+    """Episode function running the simulator: ``catchme.eval.sim.run_episode``.
 
     The seed fixes the person, the flight-parameter draws and the sensor
     noise; the policy is built fresh per run (no shared state).
     """
-    from eval.sim import run_episode
+    from catchme.eval.sim import run_episode
 
     pol = TimedPolicy(policy_for(cell))
     tr = run_episode(scenario_for(cell), pol, seed, log_frames=False)

@@ -1,6 +1,6 @@
 """The person-behaviour registry: what ``[[people]] behaviour = ...`` names.
 
-A behaviour is a class (normally a subclass of :class:`eval.sim.people.Person`)
+A behaviour is a class (normally a subclass of :class:`catchme.eval.sim.people.Person`)
 with
 
 - ``OPTIONS``: ``{option: kind}``, the scenario fields it reads; kinds in
@@ -9,7 +9,7 @@ with
 - ``build(options, params, scenario, rng, shared)``, a classmethod returning
   one person for one run. ``options`` holds every option (defaults filled in,
   ranges as ``(low, high)``), ``params`` the person's
-  :class:`~eval.sim.people.PersonParams`, ``rng`` the run's people generator
+  :class:`~catchme.eval.sim.people.PersonParams`, ``rng`` the run's people generator
   (draw from it, never from elsewhere, so a seed fixes the run), ``shared`` a
   dict that lives for one run's build (what several people share, e.g. the
   chasers' path planner);
@@ -17,14 +17,15 @@ with
   scenario is loaded; a ``ValueError`` it raises becomes the scenario's
   one-line error (e.g. a bad track file of ``replay``).
 
-The shipped ``chase``, ``approach`` and ``circle`` are registered in
-:mod:`eval.sim.people` (``replay`` in :mod:`eval.sim.replay`) with :func:`register_behaviour`, like any other.
+The shipped behaviours are registered here by ``"module:Class"`` string
+(:data:`SHIPPED`), so this module imports none of them; a plug-in registers
+its own with :func:`register_behaviour`.
 Installed plug-ins use the entry point group :data:`ENTRY_POINT_GROUP`; a
 scenario file may also name any importable class as ``"module:Class"``.
 """
 from __future__ import annotations
 
-from eval.registry import Registry, RegistryError
+from catchme.eval.registry import Registry, RegistryError
 
 ENTRY_POINT_GROUP = "catchme.behaviours"
 #: Option kinds: "num" a number >= 0; "real" any finite number; "range" a
@@ -35,7 +36,13 @@ OPTION_KINDS = ("num", "real", "range", "vec2", "bool", "path")
 #: Person fields every behaviour has (PersonParams; turn rate in degrees in files).
 BODY_FIELDS = ("radius", "height", "accel", "turn_rate_deg", "reaction")
 
-BEHAVIOURS = Registry("person behaviour", ENTRY_POINT_GROUP)
+
+
+def _check(cls, name):
+    return check_behaviour(cls, name)
+
+
+BEHAVIOURS = Registry("person behaviour", ENTRY_POINT_GROUP, check=_check)
 
 
 def check_behaviour(cls, name: str = ""):
@@ -79,7 +86,7 @@ def register_behaviour(name: str, cls, *, replace: bool = False):
     ValueError
         ``name`` is taken (and not ``replace``) or malformed.
     """
-    return BEHAVIOURS.register(name, check_behaviour(cls, name), replace=replace)
+    return BEHAVIOURS.register(name, cls, replace=replace)
 
 
 def behaviour_class(ref: str):
@@ -87,12 +94,9 @@ def behaviour_class(ref: str):
 
     Raises
     ------
-    eval.registry.RegistryError
+    catchme.eval.registry.RegistryError
         Unknown name (the message lists the registered ones) or failed import.
     """
-    import eval.sim.people  # noqa: F401  (registers the shipped behaviours)
-    import eval.sim.replay  # noqa: F401
-    import eval.sim.lead  # noqa: F401  (lead-chase, the walls rooms' aim-leading pursuer)
     cls = BEHAVIOURS.resolve(ref)
     try:
         return check_behaviour(cls, ref)
@@ -101,5 +105,20 @@ def behaviour_class(ref: str):
 
 
 def is_shipped(cls) -> bool:
-    """True for behaviours defined in this package (hashed with eval/sim already)."""
-    return getattr(cls, "__module__", "").startswith("eval.sim.")
+    """True for behaviours defined in this package (part of the runs' executed
+    sources already)."""
+    return getattr(cls, "__module__", "").startswith("catchme.eval.sim.")
+
+
+#: The shipped behaviours: ``chase``, ``approach`` and ``circle`` (scripted
+#: people), ``replay`` (a recorded track) and ``lead-chase`` (the walls rooms'
+#: aim-leading pursuer).
+SHIPPED = {
+    "chase": "catchme.eval.sim.people:Chaser",
+    "approach": "catchme.eval.sim.people:Approach",
+    "circle": "catchme.eval.sim.people:Circle",
+    "replay": "catchme.eval.sim.replay:Replay",
+    "lead-chase": "catchme.eval.sim.lead:LeadChaser",
+}
+for _name, _ref in SHIPPED.items():
+    BEHAVIOURS.register(_name, _ref)

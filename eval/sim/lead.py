@@ -8,20 +8,19 @@ drives the drone into walls it is fleeing along (issue 13: the MPC's wall
 crashes were most frequent against such a pursuer). Everything else (speed
 draws, lunge, standoff, path planning around walls) is the shipped chaser's.
 Registered as ``lead-chase``; scenario files name it
-``behaviour = "eval.sim.lead:LeadChaser"`` (or ``"lead-chase"`` once this
+``behaviour = "catchme.eval.sim.lead:LeadChaser"`` (or ``"lead-chase"`` once this
 module is imported).
 """
 from __future__ import annotations
 
 import math
 
-from eval.sim.behaviours import register_behaviour
-from eval.sim.people import Chaser
-from eval.sim.world import crosses
+from catchme.eval.sim.people import Chaser
+from catchme.eval.sim.world import crosses
 
 
 class LeadChaser(Chaser):
-    """:class:`~eval.sim.people.Chaser` aiming at the drone's predicted position.
+    """:class:`~catchme.eval.sim.people.Chaser` aiming at the drone's predicted position.
 
     Extra options
     -------------
@@ -62,6 +61,3 @@ class LeadChaser(Chaser):
             if not crosses(drone_xy[0], drone_xy[1], ax, ay, self.segs):
                 aim = (ax, ay)
         return super().desired(t, aim)
-
-
-register_behaviour("lead-chase", LeadChaser)

@@ -6,8 +6,8 @@ kinematic step turns them into motion under an acceleration limit and a
 turn-rate limit, then keeps the cylinder out of the walls.
 
 Each behaviour declares its scenario options and builds itself for a run
-(``OPTIONS``, ``DEFAULTS``, ``build``; see :mod:`eval.sim.behaviours`) and is
-registered by name with :func:`~eval.sim.behaviours.register_behaviour`.
+(``OPTIONS``, ``DEFAULTS``, ``build``; see :mod:`catchme.eval.sim.behaviours`) and is
+registered by name in :data:`catchme.eval.sim.behaviours.SHIPPED`.
 """
 from __future__ import annotations
 
@@ -16,9 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from eval.sim.behaviours import register_behaviour
-from eval.sim.planner import GridPlanner
-from eval.sim.world import World, crosses, nearest_distance, segment_list
+from catchme.eval.sim.planner import GridPlanner
+from catchme.eval.sim.world import World, crosses, nearest_distance, segment_list
 
 
 @dataclass(frozen=True)
@@ -36,7 +35,7 @@ class Person:
     """Common kinematics; subclasses set ``desired(t, drone_xy)``.
 
     A behaviour subclass also declares ``OPTIONS`` and ``DEFAULTS`` and a
-    ``build`` classmethod (:mod:`eval.sim.behaviours`). What the runner uses:
+    ``build`` classmethod (:mod:`catchme.eval.sim.behaviours`). What the runner uses:
     ``step``, ``cylinder``, ``xy``, ``x``, ``y`` and ``p.radius``.
 
     Parameters
@@ -149,7 +148,7 @@ class Approach(Person):
         it). Ignored with ``through``. 0 (default): at the target.
 
     The profile options are fitted to the thesis's avoidance runs by
-    :func:`eval.sim.people_fit.fit_approach` (docs/simulator.md).
+    :func:`catchme.eval.studies.people_fit.fit_approach` (docs/simulator.md).
     """
 
     OPTIONS = {"start": "vec2", "target": "vec2", "speed": "num", "t_start": "range",
@@ -225,7 +224,7 @@ class Circle(Person):
         begin (yaw2: 2.9 m for a 1.9 m circle). 0 (default): start on it.
 
     The wander options are fitted to the thesis's focus runs by
-    :func:`eval.sim.people_fit.fit_focus` (docs/simulator.md).
+    :func:`catchme.eval.studies.people_fit.fit_focus` (docs/simulator.md).
     """
 
     OPTIONS = {"centre": "vec2", "circle_radius": "num", "speed": "num", "angle_deg": "range",
@@ -386,10 +385,6 @@ class Chaser(Person):
         return math.atan2(goal[1] - self.y, goal[0] - self.x), self.v
 
 
-# The shipped behaviours, through the same call a plug-in uses.
-register_behaviour("chase", Chaser)
-register_behaviour("approach", Approach)
-register_behaviour("circle", Circle)
 
 
 def _free_ahead(world: World, xy, heading):

@@ -13,7 +13,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from eval.sim.world import World, segment_distance
+from catchme.eval.sim.world import World, segment_distance
 
 
 class GridPlanner:

@@ -22,8 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from eval.sim.behaviours import register_behaviour
-from eval.sim.people import Person
+from catchme.eval.sim.people import Person
 
 HEADER = ("t", "x", "y")
 
@@ -143,6 +142,3 @@ class Replay(Person):
         if self.speed > 0:
             self.heading = math.atan2(vy, vx)
         self.x, self.y = nx, ny
-
-
-register_behaviour("replay", Replay)

@@ -19,11 +19,11 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from eval.sim import flight as fm
-from eval.sim.behaviours import behaviour_class
-from eval.sim.scenario import Scenario
-from eval.sim.sensor import ToFDeck
-from eval.sim.world import nearest_distance, segment_list
+from catchme.eval.sim import flight as fm
+from catchme.eval.sim.behaviours import behaviour_class
+from catchme.eval.sim.scenario import Scenario
+from catchme.eval.sim.sensor import ToFDeck
+from catchme.eval.sim.world import nearest_distance, segment_list
 
 OUTCOMES = ("survived", "caught", "crash_wall", "motors_stopped")
 
@@ -109,7 +109,7 @@ def _as_command(c):
 def build_people(sc: Scenario, rng: np.random.Generator):
     """Instantiate the scenario's people for one run, in file order.
 
-    Each person's behaviour class (:func:`eval.sim.behaviours.behaviour_class`,
+    Each person's behaviour class (:func:`catchme.eval.sim.behaviours.behaviour_class`,
     looked up again here so worker processes resolve ``module:Class`` too)
     builds it from its options; ``shared`` lets the people of one run share
     things (the chasers' planner).
@@ -126,7 +126,7 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     Parameters
     ----------
     scenario : Scenario
-        What to fly (see :func:`eval.sim.scenario.load`).
+        What to fly (see :func:`catchme.eval.sim.scenario.load`).
     policy : object
         Anything with ``step(frames, yaw, t) -> policy.Command`` (or a
         (vx, vy, yaw_rate) sequence). ``None`` means no setpoint sent: the

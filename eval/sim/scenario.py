@@ -15,12 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from eval.registry import RegistryError, UnknownNameError, source_files
-from eval.sim.behaviours import BEHAVIOURS, behaviour_class, is_shipped
-from eval.sim.flight import RANDOMISED, FlightParams
-from eval.sim.people import PersonParams
-from eval.sim.sensor import SensorParams
-from eval.sim.world import World, box_faces
+from catchme.eval.registry import RegistryError, UnknownNameError
+from catchme.eval.sources import source_files
+from catchme.eval.sim.behaviours import BEHAVIOURS, behaviour_class, is_shipped
+from catchme.eval.sim.flight import RANDOMISED, FlightParams
+from catchme.eval.sim.people import PersonParams
+from catchme.eval.sim.sensor import SensorParams
+from catchme.eval.sim.world import World, box_faces
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 DEFAULT_SCENARIO = "open-space"
@@ -36,7 +37,7 @@ class PersonSpec:
     its options (defaults filled in), body and limits.
 
     The behaviour stays a string so a scenario pickles to worker processes,
-    which look the class up again (:func:`eval.sim.behaviours.behaviour_class`).
+    which look the class up again (:func:`catchme.eval.sim.behaviours.behaviour_class`).
     """
 
     behaviour: str
@@ -328,7 +329,7 @@ def behaviour_sources(scenario: Scenario) -> list:
 
     The shipped behaviours live in eval/sim (hashed with it); a plug-in's are
     the ``.py`` files of its top-level package (see
-    :func:`eval.registry.source_files`), so a changed plug-in redoes runs.
+    :func:`catchme.eval.registry.source_files`), so a changed plug-in redoes runs.
 
     Returns
     -------

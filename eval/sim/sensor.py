@@ -5,7 +5,7 @@ own axis (yaw 0, 90, 180, 270 deg; thesis-notes section 1: 2-2.5 cm). A zone
 is a square of the sensor's image plane: its sub-rays have the tangents of
 their azimuth and elevation spread evenly over the zone (a flat SPAD array
 behind a lens; a choice). Row 0 looks up, column 0 is leftmost (CCW-most),
-as :mod:`policy.frames` fixes.
+as :mod:`catchme.policy.frames` fixes.
 
 Reading. Closest-target mode: a zone reports the nearest sub-ray hit whose
 target is within range. ``depth_mode`` picks what is reported: "perpendicular"
@@ -32,8 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from policy.frames import N_COLS, N_ROWS, SENSOR_ANGLES, ZONE_ANGLE
-from eval.sim.world import NONE, PERSON, World, cast
+from catchme.policy.frames import N_COLS, N_ROWS, SENSOR_ANGLES, ZONE_ANGLE
+from catchme.eval.sim.world import NONE, PERSON, World, cast
 
 WHITE = 0.88  # reflectance of the datasheet's white target
 

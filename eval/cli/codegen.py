@@ -1,0 +1,130 @@
+"""``catchme codegen``: write the C folder, or benchmark it (``bench``)."""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+from pathlib import Path
+
+# Validators like catchme.eval.cli.validators's, here because codegen must not import eval
+# (dependency direction policy <- mpc <- codegen <- eval).
+
+
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{n} is not positive; give a whole number >= 1")
+    return n
+
+
+def _nonneg_float(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(x) or x < 0:
+        raise argparse.ArgumentTypeError(f"{text} is not a finite number >= 0")
+    return x
+
+
+def _out_dir(text: str) -> Path:
+    p = Path(text)
+    if p.exists() and not p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a file, not a folder; give a folder path")
+    probe = p
+    while not probe.exists() and probe.parent != probe:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise argparse.ArgumentTypeError(f"{probe} is a file, so {text} cannot be made; give a folder path")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f"{probe} is not writable; give a folder you can write to")
+    return p
+
+
+def _run(args: argparse.Namespace) -> int:
+    from catchme.codegen.problem import ProblemError
+    try:
+        return _action(args)
+    except ProblemError as e:  # a failing MPC build: one line naming the cause, never the test QP
+        print(f"catchme codegen: {e}", file=sys.stderr)
+        return 1
+
+
+def _action(args: argparse.Namespace) -> int:
+    if args.action == "bench" and args.step:
+        from catchme.codegen import step_bench
+        path = "codegen-bench-step.json" if args.json == "codegen-bench.json" else args.json
+        try:
+            return step_bench.main(path, args.instances, args.workdir,
+                                   step_bench.OPTS if args.opt == "both" else (f"-{args.opt}",))
+        except ValueError as e:  # no toolchain, no recordings: one line
+            print(f"catchme codegen: {e}", file=sys.stderr)
+            return 2
+    if args.action == "bench":
+        from catchme.codegen import bench
+        return bench.main(args.problem, args.iters, args.instances, args.json, args.workdir,
+                          args.recorded, args.tol, bench.OPTS if args.opt == "both" else (f"-{args.opt}",))
+    if not args.out:
+        print("catchme codegen: --out DIR is required (or use 'catchme codegen bench')", file=sys.stderr)
+        return 2
+    if args.action == "app":
+        return _app(args)
+    from catchme.codegen.emit import SolverSpec, generate
+    from catchme.codegen.problem import get_problem
+    meta = generate(SolverSpec(get_problem(args.problem), iters=args.iters, tol=args.tol), args.out)
+    print(f"wrote {args.out}: {meta['problem']} QP, n={meta['n']}, m={meta['m']}, "
+          f"{meta['iters']} iterations, rho {meta['rho']}; API in cmqp.h, sources {' '.join(meta['sources'])}")
+    return 0
+
+
+def _app(args: argparse.Namespace) -> int:
+    from catchme.codegen import app
+    try:
+        meta = app.write_app(args.out, args.backend, crazyflie_base=args.crazyflie_base)
+    except (app.ToolchainMissing, ValueError) as e:  # one line: what to install or choose
+        print(f"catchme codegen: {str(e).splitlines()[0]}", file=sys.stderr)
+        return 2
+    st = meta["stack"]
+    print(f"wrote {args.out}: Crazyflie app, {meta['backend']} back-end, sources {' '.join(meta['sources'])}; "
+          f"CONFIG_APP_STACKSIZE={st['words']} words ({st['bytes']} B x {st['margin']}); "
+          f"build: cd {args.out} && make -j2 (CRAZYFLIE_BASE {args.crazyflie_base}; docs/onboard.md)")
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add the ``codegen`` command."""
+    p = subparsers.add_parser("codegen", help="float32 embedded C solver for the MPC's QP (STM32F405)",
+                              description="Write the self-contained C folder (--out DIR), or "
+                              "'bench': build host and ARM, run QEMU, print the table and write JSON; "
+                              "'app': an out-of-tree Crazyflie app around the C step (docs/onboard.md).")
+    p.add_argument("action", nargs="?", choices=("write", "bench", "app"), default="write",
+                   help="write: the solver's C folder; bench: the table; app: a Crazyflie app (docs/onboard.md)")
+    p.add_argument("--out", type=_out_dir, help="folder for the generated C (made if missing)")
+    p.add_argument("--problem", choices=("mpc", "test"), default="mpc",
+                   help="the MPC's QP (default; an error if mpc/ fails to build it) or the documented test QP")
+    p.add_argument("--iters", type=_positive_int, default=22, help="ADMM iteration bound, >= 1 (default 22)")
+    p.add_argument("--tol", type=_nonneg_float, default=0.0,
+                   help="early-termination tolerance, tested every 5 iterations (default 0: off)")
+    p.add_argument("--recorded", metavar="NPZ",
+                   help="bench: parameter vectors recorded from flights, solved in order "
+                   "(python tests/test_codegen_flights.py NPZ); default: random instances")
+    p.add_argument("--instances", type=_positive_int, default=200,
+                   help="bench: instances, >= 1 (default 200); with --step: recorded frame sets replayed")
+    p.add_argument("--step", action="store_true",
+                   help="bench: the whole step (codegen/c/step), both back-ends (thesis heuristic, MPC with "
+                   "its solver), replayed on QEMU over recorded frame sequences instead of the QP solver "
+                   "(JSON default codegen-bench-step.json)")
+    p.add_argument("--json", default="codegen-bench.json", help="bench: JSON output path")
+    p.add_argument("--workdir", help="bench: keep the builds here (default: a temporary directory)")
+    p.add_argument("--opt", choices=("Os", "O2", "both"), default="both",
+                   help="bench: optimisation level of the ARM builds, with the firmware's other flags (default both)")
+    p.add_argument("--backend", choices=("thesis", "mpc"), default="thesis",
+                   help="app: the step's decision after the as-flown perception, the thesis heuristic or "
+                   "the MPC with its generated solver (default thesis)")
+    p.add_argument("--crazyflie-base", default="../crazyflie-firmware",
+                   help="app: CRAZYFLIE_BASE written into the Makefile (default ../crazyflie-firmware)")
+    p.set_defaults(func=_run)

@@ -1,0 +1,256 @@
+"""``catchme reproduce``: re-run the thesis's tests as a statistical statement.
+
+Runs the protocol cells (``catchme.eval.harness``) over many seeds, stores one row per
+run under ``OUT/results`` (resumable: a row is reused only while everything it
+depends on is unchanged), and writes ``OUT/report.md``, ``OUT/summary.json``
+and ``OUT/figures``. With two or more ``--policy`` values every protocol is
+also compared pairwise on the same seeds. ``--scenario FILE`` runs the same
+sweep, seeds, statistics and report in any scenario file.
+
+Exit code: 0 when every run gave a result; 1 when a run errored or a cell has
+no valid run (the report says "not measured"); 2 for a mistake in the command.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from catchme.eval.cli.validators import nonneg_int, out_dir, positive_int
+
+#: Runs per cell in ``--quick`` mode (crash-speed protocols: per speed step).
+QUICK_RUNS, QUICK_SPEED_RUNS = 20, 5
+THESIS = "thesis"
+#: Labels that stand for the thesis's own policy of each protocol: the
+#: heuristic variant it ran, as flown (``thesis``) or as the prose reads.
+THESIS_LABELS = {THESIS: "", "thesis-written": "-written"}
+#: The thesis's eight protocols, for --help without loading the registry.
+SHIPPED = ("detection", "focus", "avoid-stop", "avoid-through", "avoid-wall", "open-space", "maze", "cage")
+MASTER_SEED = 20230601
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("reproduce", help="re-run the thesis's eight tests (or any scenario) and report",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--protocol", action="append", metavar="ID",
+                   help=f"protocol(s) to run, repeatable or comma-separated (default: those with a thesis reference, "
+                        f"{', '.join(SHIPPED)}, and plug-ins that have one); 'all' adds those beyond the thesis "
+                        "(chase-open-space, chase-maze, chase-cage: the pursuer's speed swept; plug-ins)")
+    p.add_argument("--scenario", action="append", metavar="FILE",
+                   help="also (or, without --protocol, only) run this scenario file as a protocol of its own: "
+                        "one cell, flight time over its duration, no thesis reference; repeatable")
+    p.add_argument("--policy", action="append", metavar="NAME",
+                   help="policy to run: 'thesis' (the heuristic variant the thesis used per protocol, as flown by "
+                        "its C app; default), 'thesis-written' (the same as the thesis's prose reads), a registered "
+                        "name (search, focus, avoid, full and their -written forms, mpc, mpc-full, mpc-avoid, "
+                        "mpc-focus, mpc-c, plug-ins), or LABEL=module:Class for your own class; repeat to compare "
+                        "policies on the same seeds")
+    p.add_argument("--runs", type=positive_int, metavar="N", help="runs per cell (default: 100, 20 per speed step)")
+    p.add_argument("--quick", action="store_true",
+                   help=f"{QUICK_RUNS} runs per cell, {QUICK_SPEED_RUNS} per speed step")
+    p.add_argument("--out", type=out_dir, default=Path("out/reproduce"), metavar="DIR",
+                   help="output directory (default %(default)s)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address (default: local process pool)")
+    p.add_argument("--workers", type=positive_int, metavar="N", help="local worker processes (default: all cores)")
+    p.add_argument("--episode", default="sim", metavar="FN",
+                   help="episode function: 'sim' (the simulator, default), 'toy' or module:function")
+    p.add_argument("--master-seed", type=nonneg_int, default=MASTER_SEED, metavar="S",
+                   help="root of every run's seed (default %(default)s)")
+    p.add_argument("--extended", action="store_true",
+                   help="add the harder cells (approach speeds to 4 m/s, the cage at 3 m/s, slower open-space chasers)")
+    p.add_argument("--keep-errors", action="store_true",
+                   help="reuse stored error rows instead of running them again")
+    p.set_defaults(func=run)
+
+
+def parse_policies(values) -> list[tuple[str, str]]:
+    """``--policy`` values as (label, module:Class or "") pairs, each checked now."""
+    from catchme.eval.errors import UserError
+    from catchme.eval.harness.policies import POLICIES
+    from catchme.eval.registry import import_ref
+
+    out = []
+    for v in values or [THESIS]:
+        label, sep, ref = v.partition("=")
+        label, ref = label.strip(), ref.strip()
+        if not sep and ":" in label:  # module:Class without a label: the class's name
+            label, ref = label.rsplit(":", 1)[1].split(".")[-1], label
+        if not label or (sep and not ref):
+            raise UserError(f"--policy {v!r}: expected NAME or LABEL=module:Class")
+        if ref:
+            if ":" in label or label in THESIS_LABELS or label in POLICIES:
+                raise UserError(f"--policy {v!r}: label {label!r} is taken; pick another LABEL for module:Class")
+            cls = import_ref(ref)
+            if not callable(cls):
+                raise UserError(f"--policy {v!r}: {ref} is not a class")
+        elif label not in THESIS_LABELS:
+            POLICIES.get(label)  # unknown names: one line listing the known ones
+        if label in [x[0] for x in out]:
+            raise UserError(f"--policy {label!r} given twice")
+        out.append((label, ref))
+    return out
+
+
+def protocols_for(args) -> list:
+    """The Protocol objects to run: --protocol ids, then --scenario files."""
+    from catchme.eval.errors import UserError
+    from catchme.eval.harness import PROTOCOLS
+    from catchme.eval.harness.protocols import scenario_protocol, thesis_protocols
+    from catchme.eval.sim.scenario import ScenarioError
+
+    ids = [x.strip() for v in (args.protocol or []) for x in v.split(",") if x.strip()]
+    if not ids and not args.scenario:
+        ids = thesis_protocols()
+    if "all" in ids:  # every registered protocol, the thesis's and those beyond it
+        ids = [p for i in ids for p in (list(PROTOCOLS) if i == "all" else [i])]
+    unknown = [p for p in ids if p not in PROTOCOLS]
+    if unknown:
+        raise UserError(f"unknown protocol(s) {', '.join(unknown)}; known: {', '.join(PROTOCOLS)} "
+                        "(or --scenario FILE)")
+    out = [PROTOCOLS[p] for p in dict.fromkeys(ids)]
+    for f in args.scenario or []:
+        try:
+            out.append(scenario_protocol(f))
+        except (ScenarioError, ValueError) as e:
+            raise UserError(str(e)) from None
+    names = [p.id for p in out]
+    if len(set(names)) != len(names):
+        raise UserError(f"two protocols share the id {next(n for n in names if names.count(n) > 1)!r}")
+    return out
+
+
+def _runs(args, protocols):
+    if args.runs is not None:
+        return args.runs
+    if args.quick:
+        return {p.id: QUICK_SPEED_RUNS if p.metric.value == "crash_speed" else QUICK_RUNS for p in protocols}
+    return None
+
+
+def policy_name(label: str, protocol) -> str:
+    """The registered name a label stands for in ``protocol`` (``thesis`` -> its variant)."""
+    if label in THESIS_LABELS:
+        return (protocol.policies[0] if protocol.policies else "full") + THESIS_LABELS[label]
+    return label
+
+
+def plan_cells(protocols, policies, extended: bool) -> list:
+    """Every cell: each protocol with each policy label (``thesis``: its own variant)."""
+    return [c for label, ref in policies for p in protocols
+            for c in p.make_cells(policy_name(label, p), extended, policy_ref=ref)]
+
+
+def run(args) -> int:
+    from catchme.eval.errors import EXIT_FAILED, Interrupted, UserError
+    from catchme.eval.harness import SweepSettings, run_sweep
+    from catchme.eval.harness.episode import resolve
+    from catchme.eval.harness.store import DirectoryBusy, ManifestMismatch
+    from catchme.eval.registry import RegistryError
+
+    policies = parse_policies(args.policy)
+    protocols = protocols_for(args)
+    cells = plan_cells(protocols, policies, args.extended)
+    try:
+        resolve(args.episode)
+    except (ImportError, AttributeError, ValueError) as e:
+        raise UserError(f"--episode {args.episode!r}: {e}; use 'sim', 'toy' or module:function") from None
+    if args.episode == "sim":
+        from catchme.eval.harness.simhook import wired
+
+        for cell in cells:  # every cell, before the first run
+            ok, why = wired(cell)
+            if not ok:
+                raise UserError(f"{cell.protocol}/{cell.cell} with policy {cell.policy!r}: {why}")
+    if args.scheduler and args.workers:
+        raise UserError("--workers is for the local pool; with --scheduler the cluster decides")
+    from catchme.eval.harness import make_executor
+
+    try:
+        executor = make_executor(args.scheduler) if args.scheduler else make_executor("local", args.workers)
+    except (OSError, TimeoutError) as e:
+        raise UserError(str(e)) from None
+    out = Path(args.out)
+    sweep = SweepSettings(master_seed=args.master_seed, runs=_runs(args, protocols), progress=not args.json,
+                          retry_errors=not args.keep_errors)
+    t0 = time.perf_counter()
+    try:
+        res = run_sweep(cells, args.episode, out / "results", sweep, executor=executor, command=sys.argv)
+    except (DirectoryBusy, ManifestMismatch, RegistryError) as e:
+        raise UserError(str(e)) from None
+    except PermissionError as e:
+        raise UserError(f"cannot write {e.filename or out}: permission denied; give another --out") from None
+    except KeyboardInterrupt:
+        raise Interrupted(f"finished runs are saved in {out / 'results'}; run the same command again to resume")
+    finally:
+        executor.close()
+    wall = time.perf_counter() - t0
+    record_plan(out / "results" / "manifest.json", protocols, policies)
+    summaries, comparisons, path = render(res.table, out, protocols, policies,
+                                          manifest_path=out / "results" / "manifest.json")
+    if args.json:
+        import json
+
+        from catchme.eval.harness.analysis import jsonable
+
+        print(json.dumps(jsonable({"report": str(path), "runs": res.table.num_rows, "computed": res.computed,
+                                   "reused": res.reused, "stale": res.stale, "retried": res.retried,
+                                   "wall_time": wall, "protocols": summaries, "comparisons": comparisons}),
+                         indent=1, allow_nan=False))
+    else:
+        extra = "".join(f", {n} {w}" for n, w in ((res.stale, "stale redone"), (res.retried, "errors retried")) if n)
+        print(f"{res.table.num_rows} runs ({res.computed} new, {res.reused} reused{extra}) in {wall:.1f} s; "
+              f"report: {path}")
+    return verdict_exit(summaries, EXIT_FAILED, quiet=args.json)
+
+
+def render(table, out: Path, protocols, policies, manifest_path: Path):
+    """Summaries, paired comparisons and the report of ``table`` into ``out``
+    (shared with ``catchme report``)."""
+    import json
+
+    from catchme.eval.harness.analysis import compare_policies, summarise
+    from catchme.eval.harness.report import write_report
+    from catchme.eval.harness.store import check_trees
+
+    trees = check_trees(table)
+    by_id = {p.id: p for p in protocols}
+    summaries = summarise(table, protocols=by_id)
+    comparisons = []
+    for p in protocols:
+        names = [policy_name(label, p) for label, _ in policies]
+        for other in dict.fromkeys(names[1:]):
+            if other != names[0]:
+                comparisons.append(compare_policies(table, p.id, names[0], other))
+    manifest = json.loads(manifest_path.read_text()) if manifest_path.exists() else None
+    return summaries, comparisons, write_report(summaries, out, comparisons, manifest, trees=trees)
+
+
+def record_plan(manifest_path: Path, protocols, policies) -> None:
+    """Note the policy labels (in command order) and the protocols in the
+    manifest, so ``catchme report`` re-renders the same comparisons."""
+    import json
+
+    from catchme.eval.harness.store import atomic_write_bytes
+
+    m = json.loads(manifest_path.read_text())
+    m["policies"] = [[label, ref] for label, ref in policies]
+    m["protocols"] = [{"id": p.id, "scenario": p.scenario or p.id, "registered": not p.scenario.endswith(".toml")}
+                      for p in protocols]
+    atomic_write_bytes(manifest_path, json.dumps(m, indent=1, sort_keys=True, default=str).encode())
+
+
+def verdict_exit(summaries, failed_code: int, quiet: bool = False) -> int:
+    """0, or ``failed_code`` with one line on stderr per protocol that errored
+    or was not measured; the inconsistent ones are listed on stdout (unless ``quiet``)."""
+    bad = [f"{s['protocol']} ({s['policy']})" for s in summaries if s["verdict"] == "inconsistent"]
+    if not quiet:
+        print("inconsistent with the thesis: " + (", ".join(bad) if bad else "none"))
+    code = 0
+    for s in summaries:
+        if s["errors"] or s["verdict"] == "not measured":
+            print(f"catchme: {s['protocol']} ({s['policy']}): {s['errors']} of {s['runs']} runs errored"
+                  + (", not measured" if s["verdict"] == "not measured" else ""), file=sys.stderr)
+            code = failed_code
+    return code

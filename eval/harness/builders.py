@@ -1,0 +1,115 @@
+"""The shipped policies' factories (registered by name in
+:mod:`catchme.eval.harness.policies`): each a :class:`PolicyEntry` that builds
+a fresh controller for one run of a cell and names the modules it runs.
+
+The imports of the policies sit inside the build functions, so listing the
+shipped names does not import the MPC or the C step; which of our files a
+row is keyed on is each entry's ``modules``, not this file's imports.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from catchme.eval.sources import ROOT
+
+from .policies import PolicyEntry, _plain
+from .protocols import Cell
+
+HEURISTIC = ("catchme.policy.heuristic",)
+MPC = ("catchme.mpc.policy",)
+#: The C the embedded solver and the C step compile at run time.
+C_SOURCES = (str(ROOT / "codegen" / "c"),)
+
+
+
+def _heuristic(variant: str, preset: str = "as_flown") -> PolicyEntry:
+    def build(cell: Cell):
+        from catchme.policy import HeuristicPolicy, HeuristicSettings, Variant
+
+        s = getattr(HeuristicSettings, preset)()
+        if "yaw_rate_deg" in cell.params:
+            s = dataclasses.replace(s, search_yaw_rate=math.radians(float(cell.params["yaw_rate_deg"])))
+        return HeuristicPolicy(s, Variant(variant))
+
+    how = "as flown (the C app)" if preset == "as_flown" else "as the prose reads"
+    return PolicyEntry(build, HEURISTIC, f"the thesis's heuristic {how}, {variant} variant")
+
+
+def _thesis_variant(cell: Cell) -> str:
+    if cell.variant:
+        return cell.variant.removesuffix("-written")
+    from .protocols import PROTOCOLS  # a cell built by hand: its registered protocol's
+
+    return PROTOCOLS[cell.protocol].policies[0] if cell.protocol in PROTOCOLS else "full"
+
+
+#: The MPC variant nearest the thesis's policy of a protocol.
+_MPC_FOR_THESIS = {"avoid": "avoid", "focus": "focus"}
+
+
+def _mpc(variant: str | None, solver: str = "osqp", perception: str = "as_flown") -> PolicyEntry:
+    def build(cell: Cell):
+        from catchme import mpc
+
+        v = variant or _MPC_FOR_THESIS.get(_thesis_variant(cell), "full")
+        if solver == "c":  # eval drives codegen: build the C solver here and pass it in
+            from catchme.codegen.policy_solver import CSolverAdapter
+
+            settings = mpc.MpcSettings()
+            return mpc.MpcPolicy(settings, variant=v, solver=CSolverAdapter(settings), perception=perception)
+        return mpc.MpcPolicy(variant=v, perception=perception)
+
+    def settings(cell: Cell) -> dict:  # building the QP takes a second: state what it would hold
+        from catchme.mpc import MpcSettings
+
+        return {"settings": _plain(dataclasses.asdict(MpcSettings())), "solver": solver, "perception": perception,
+                "variant": variant or _MPC_FOR_THESIS.get(_thesis_variant(cell), "full")}
+
+    mods = MPC + (("catchme.codegen.policy_solver",) if solver == "c" else ())
+    what = f"{variant} variant" if variant else "the variant matching the thesis's policy"
+    extra = (", embedded C solver" if solver == "c" else "") + (", prose perception" if perception != "as_flown" else "")
+    return PolicyEntry(build, mods, f"the PoC-histogram MPC, {what}" + extra, settings=settings,
+                       sources=C_SOURCES if solver == "c" else ())
+
+
+search, focus, avoid, full = (_heuristic(v) for v in ("search", "focus", "avoid", "full"))
+search_written, focus_written, avoid_written, full_written = (
+    _heuristic(v, "as_written") for v in ("search", "focus", "avoid", "full"))
+mpc = _mpc(None)
+mpc_full, mpc_avoid, mpc_focus = (_mpc(v) for v in ("full", "avoid", "focus"))
+mpc_c = _mpc(None, solver="c")
+mpc_written = _mpc(None, perception="as_written")
+
+
+def _thesis_c() -> PolicyEntry:
+    def build(cell: Cell):
+        from catchme.codegen.step import CStepPolicy
+        from catchme.policy import HeuristicSettings
+
+        s = HeuristicSettings.as_flown()
+        if "yaw_rate_deg" in cell.params:
+            s = dataclasses.replace(s, search_yaw_rate=math.radians(float(cell.params["yaw_rate_deg"])))
+        return CStepPolicy(s, _thesis_variant(cell))
+
+    return PolicyEntry(build, HEURISTIC + ("catchme.codegen.step",), "the thesis's heuristic as flown, the whole step in C "
+                       "(codegen/c/step through ctypes), the variant the thesis ran per protocol",
+                       sources=C_SOURCES)
+
+
+thesis_c = _thesis_c()
+
+
+def _mpc_c_step() -> PolicyEntry:
+    def build(cell: Cell):
+        from catchme import mpc
+        from catchme.codegen.step import CMpcStepPolicy
+
+        return CMpcStepPolicy(mpc.MpcSettings(), _MPC_FOR_THESIS.get(_thesis_variant(cell), "full"))
+
+    return PolicyEntry(build, MPC + ("catchme.codegen.step",), "the PoC-histogram MPC, the whole step in C "
+                       "(as-flown perception, packing and the generated solver; codegen/c/step through ctypes), "
+                       "the variant matching the thesis's policy", sources=C_SOURCES)
+
+
+mpc_c_step = _mpc_c_step()
