@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from catchme.mpc.policy import MpcPolicy
 from catchme.mpc.settings import MpcSettings
+from catchme.mpc.wedges import WedgeSettings
 
 
 class _WithoutLayer:
@@ -25,3 +26,22 @@ class AvoidWithoutLayer(_WithoutLayer):
     """The avoid-variant MPC without the safety layer."""
 
     variant = "avoid"
+
+
+#: The blind-wedge keeper on (docs/mpc.md "Blind gaps").
+WEDGES_ON = WedgeSettings(enabled=True)
+
+
+class AvoidWedges(MpcPolicy):
+    """The avoid-variant MPC with the blind-wedge keeper on
+    (``--policy mpc-wedges=catchme.mpc.variants:AvoidWedges``)."""
+
+    def __init__(self):
+        super().__init__(variant="avoid", wedges=WEDGES_ON)
+
+
+class FullWedges(MpcPolicy):
+    """The full-variant MPC with the blind-wedge keeper on."""
+
+    def __init__(self):
+        super().__init__(variant="full", wedges=WEDGES_ON)

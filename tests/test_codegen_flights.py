@@ -1,54 +1,22 @@
-"""The generated C solver on QP instances recorded from simulated flights,
-and flying in the simulator (``MpcPolicy(solver=CSolverAdapter(settings))``).
-
-Run as a script to write the recorded instances for the benchmark::
-
-    python tests/test_codegen_flights.py flights.npz [--search-rho ITERS]
-    catchme codegen bench --recorded flights.npz
-"""
-import sys
+"""The generated C solver on QP instances recorded from simulated flights
+(:mod:`catchme.eval.studies.codegen_flights`), and flying in the simulator
+(``MpcPolicy(solver=CSolverAdapter(settings))``)."""
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from catchme.codegen.policy_solver import CSolverAdapter  # noqa: E402
-from catchme.eval.sim import run_episode, scenario  # noqa: E402
-from catchme.mpc.policy import MpcPolicy  # noqa: E402
-from catchme.mpc.settings import MpcSettings  # noqa: E402
-
-SCENARIOS = Path(__file__).resolve().parents[1] / "eval" / "scenarios"
-# (scenario, seed): about 1500 frames: approaches, a wall behind, focus, search.
-FLIGHTS = (("avoid-wall", 0), ("avoid-stop", 0), ("avoid-through", 0), ("focus", 0), ("detection", 0),
-           ("avoid-wall", 1), ("avoid-stop", 1), ("avoid-through", 1), ("detection", 1))
+from catchme.codegen.policy_solver import CSolverAdapter
+from catchme.eval.sim import run_episode, scenario
+from catchme.eval.studies.codegen_flights import SCENARIOS, _variant, record
+from catchme.mpc.policy import MpcPolicy
+from catchme.mpc.settings import MpcSettings
 # C at EQUIV_ITERS vs the policy's OSQP (eps 1e-5), |du| over the commands (m/s, rad/s):
 # 99 % within TOL_CMD; all within TOL_CMD_MAX (frames with an active view slack
 # converge slowly: one needs about 3000 iterations, see docs/codegen.md).
 TOL_CMD, TOL_CMD_MAX = 1e-2, 1.0
 EQUIV_ITERS = 1000   # 400 sufficed before w_dr 2.0 (p99 3.7e-2 with it; 1000: 3.6e-3)
 TOL_ITER = 1e-3      # C (float32) vs the numpy iteration (float64) as flown, max over the commands
-
-
-def _variant(sc) -> str:
-    """The scenario's variant when the MPC has it, else ``full``."""
-    from catchme.mpc.policy import VARIANTS
-    return sc.variant if sc.variant in VARIANTS else "full"
-
-
-def record(flights=FLIGHTS, solver="osqp", settings=None):
-    """Fly ``flights`` with the MPC; return (params (k, 89), episode (k,), commands (k, 3))."""
-    out, ep, cmd = [], [], []
-    for i, (name, seed) in enumerate(flights):
-        sc = scenario.load(str(SCENARIOS / f"{name}.toml"))
-        pol = MpcPolicy(settings, variant=_variant(sc), solver=solver)
-        tr = run_episode(sc, pol, seed, log_frames=False)
-        rows = [(d["params"], c) for d, c in zip(tr.diagnostics, tr.commands) if d["params"] is not None]
-        out += [r[0] for r in rows]
-        cmd += [r[1] for r in rows]
-        ep += [i] * len(rows)
-    return np.array(out), np.array(ep), np.array(cmd)
 
 
 @pytest.fixture(scope="module")
@@ -148,18 +116,3 @@ def test_closed_loop_outcome_agrees(name, seed, csolver):
     assert tc.outcome == to.outcome
     assert fc == 0
     assert len(tc.commands) == len(to.commands)
-
-
-if __name__ == "__main__":
-    import argparse
-    ap = argparse.ArgumentParser(description="Record MPC instances from simulated flights (for the benchmark).")
-    ap.add_argument("out", nargs="?", default="flights.npz")
-    ap.add_argument("--search-rho", type=int, metavar="ITERS", help="then search the per-row rho at ITERS")
-    a = ap.parse_args()
-    params, episode, commands = record()
-    np.savez_compressed(a.out, params=params, episode=episode, commands=commands)
-    print(f"wrote {a.out}: {len(params)} instances from {len(FLIGHTS)} flights")
-    if a.search_rho:
-        from catchme.codegen.admm import search_rho
-        from catchme.codegen.mpc_source import mpc_problem
-        print("RHO =", search_rho(mpc_problem(), params, episode, a.search_rho, log=print))

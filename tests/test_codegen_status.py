@@ -35,7 +35,7 @@ TOL = 0.05
 def mpc(tmp_path_factory):
     """The MPC's solver, a second copy that always starts cold, and a recorded focus flight."""
     from catchme.codegen.mpc_source import mpc_problem
-    from test_codegen_flights import record
+    from catchme.eval.studies.codegen_flights import record
     pr = mpc_problem()
     folder = tmp_path_factory.mktemp("cmqp_status")
     cs = CSolver(SolverSpec(pr), folder=folder)

@@ -27,7 +27,7 @@ def replay(tmp_path_factory):
     ('r': q = 1e5, crossed bounds, an extreme in-range QP) and through
     cmqp_solve_params ('p': extreme and out-of-range parameter vectors)."""
     from catchme.codegen.mpc_source import mpc_problem
-    from test_codegen_flights import record
+    from catchme.eval.studies.codegen_flights import record
     pr = mpc_problem()
     folder = tmp_path_factory.mktemp("cmqp_status_arm")
     cs = CSolver(SolverSpec(pr), folder=folder)

@@ -1,6 +1,6 @@
 """Wall crashes per policy and room (or cell) of ``catchme reproduce`` results.
 
-    python scripts/wall_crashes.py OUT [OUT ...] [--protocol walls] [--by cell]
+    python -m catchme.eval.studies.wall_crashes OUT [OUT ...] [--protocol walls] [--by cell]
 
 Reads each folder's rows (``catchme.eval.harness.store.open_results``, no tree check:
 the rows of several sweeps may be counted side by side) and prints, per

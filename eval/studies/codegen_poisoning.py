@@ -1,6 +1,6 @@
 """Issue 14's poisoning reproducers on the host build of the MPC's solver.
 
-    python scripts/codegen_poisoning.py [--json FILE]
+    python -m catchme.eval.studies.codegen_poisoning [--json FILE]
 
 1. A recorded focus flight (seed 0) with one ``cmqp_solve`` whose q entries
    are all 1e5 at frame 40: how many later frames are more than 1e-2 off the
@@ -12,7 +12,7 @@
    then the next recorded frame: how many are unflagged and worse than a
    cold solve by more than 0.05, and the largest unflagged error.
 
-4. No bad call: the recorded flights of ``tests/test_codegen_flights.py``
+4. No bad call: the recorded flights of :mod:`catchme.eval.studies.codegen_flights`
    in order (cold at each flight's start): cold starts, command errors,
    frames worse than a cold solve by more than 1e-2, largest dual residual
    bound (``--flights``; about a minute).
@@ -24,13 +24,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 MAY_BE_WRONG = 31
 TOL = 0.05
@@ -41,7 +39,7 @@ def main(flights: bool = False) -> dict:
     from catchme.codegen.emit import SolverSpec
     from catchme.codegen.host import CSolver
     from catchme.codegen.mpc_source import mpc_problem
-    from test_codegen_flights import record
+    from catchme.eval.studies.codegen_flights import record
 
     pr = mpc_problem()
     tmp = tempfile.TemporaryDirectory(prefix="cmqp-poison-")
@@ -98,7 +96,7 @@ def main(flights: bool = False) -> dict:
 
 def clean_flights(cs, cold, pr, ref) -> dict:
     """Part 4: the recorded flights without any bad call."""
-    from test_codegen_flights import record
+    from catchme.eval.studies.codegen_flights import record
     params, ep, _ = record()
     q, l, u = pr.vectors(params)
     e, ec, st, rd = (np.empty(len(q)) for _ in range(4))

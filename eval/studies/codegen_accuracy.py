@@ -7,20 +7,17 @@ the C's algorithm without its safety restarts), against OSQP converged to
 per-row rho (``catchme.codegen.mpc_source.RHO``) times each scale. ``--record``
 writes the frames as an ``.npz`` the bench takes::
 
-    python scripts/codegen_accuracy.py --record heldout.npz --held-out
-    python scripts/codegen_accuracy.py --npz flights.npz --first 800
-    python scripts/codegen_accuracy.py --npz heldout.npz --first 800 --iters 20 22 --scale 0.6 0.7 1.0 --alpha 1.6 1.7
+    python -m catchme.eval.studies.codegen_accuracy --record heldout.npz --held-out
+    python -m catchme.eval.studies.codegen_accuracy --npz flights.npz --first 800
+    python -m catchme.eval.studies.codegen_accuracy --npz heldout.npz --first 800 --iters 20 22 --scale 0.6 0.7 1.0 --alpha 1.6 1.7
 """
 from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT), str(ROOT / "tests"), str(ROOT / "scripts")]
 
 
 def main(argv=None) -> int:
@@ -30,15 +27,15 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--npz", help="recorded frames (params) to evaluate")
     ap.add_argument("--record", metavar="NPZ", help="fly and write the frames here, then evaluate them")
-    ap.add_argument("--held-out", action="store_true", help="--record: the held-out flights of scripts/rho_heldout.py")
+    ap.add_argument("--held-out", action="store_true", help="--record: the held-out flights of catchme.eval.studies.rho_heldout")
     ap.add_argument("--first", type=int, default=0, help="only the first N frames (0: all)")
     ap.add_argument("--iters", type=int, nargs="+", default=[20, 22])
     ap.add_argument("--scale", type=float, nargs="+", default=[1 / 0.7, 0.6 / 0.7, 1.0])
     ap.add_argument("--alpha", type=float, nargs="+", default=[1.6, 1.7])
     args = ap.parse_args(argv)
     if args.record:
-        from rho_heldout import HELD_OUT
-        from test_codegen_flights import FLIGHTS, record
+        from catchme.eval.studies.rho_heldout import HELD_OUT
+        from catchme.eval.studies.codegen_flights import FLIGHTS, record
         params, episode, commands = record(HELD_OUT if args.held_out else FLIGHTS)
         np.savez(args.record, params=params, episode=episode, commands=commands)
         print(f"wrote {args.record}: {len(params)} frames")

@@ -7,10 +7,10 @@ tuning never sees the comparison's own test. Cells are built exactly as the
 harness builds them (``catchme.eval.harness.simhook.scenario_for``, calibration
 included) and scored by its metric (``outcome_from``)::
 
-    python scripts/mpc_dev.py avoid-through/v2.50 cage/default --seeds 8
-    python scripts/mpc_dev.py focus/r1.0 --policy mpc --set yaw.bearing_alpha=0.6 --set cost.w_psi=40
-    python scripts/mpc_dev.py maze/default --policy avoid      # the heuristic, same seeds
-    python scripts/mpc_dev.py maze/default --seed0 20000 --seeds 60 --against constraints.margin=0.35 \
+    python -m catchme.eval.studies.mpc_dev avoid-through/v2.50 cage/default --seeds 8
+    python -m catchme.eval.studies.mpc_dev focus/r1.0 --policy mpc --set yaw.bearing_alpha=0.6 --set cost.w_psi=40
+    python -m catchme.eval.studies.mpc_dev maze/default --policy avoid      # the heuristic, same seeds
+    python -m catchme.eval.studies.mpc_dev maze/default --seed0 20000 --seeds 60 --against constraints.margin=0.35 \
         --against cost.w_slack_obs=1000.0 --against cost.w_slack_obs2=1000.0   # paired: current vs those
 
 Overrides name a settings part and its field, ``part.field=value`` (``catchme.mpc.settings``:
@@ -29,11 +29,9 @@ import argparse
 import ast
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 DEV_SEED0 = 10_000
 

@@ -1,27 +1,24 @@
 """Command error of the embedded ADMM at fixed iterations on held-out flights.
 
 The per-row rho (``catchme.codegen.mpc_source.RHO``) is searched on the flights of
-``tests/test_codegen_flights.py``; this flies six others (seeds the search
+:mod:`catchme.eval.studies.codegen_flights`; this flies six others (seeds the search
 never saw), solves their QPs in flight order with warm starts at ``--iters``,
 and prints median / p95 / p99 / max of the command error against OSQP
 converged to 1e-9, for the current rho and any ``--rho`` given as JSON.
 ``--searched`` flies the search's own flights instead (in-sample)::
 
-    python scripts/rho_heldout.py
-    python scripts/rho_heldout.py --searched --iters 40
-    python scripts/rho_heldout.py --rho '[0.1, {"box": 10, "slack": 0.316, "budget": 3.16, "obstacle": 0.316, "view": 0.01}]'
+    python -m catchme.eval.studies.rho_heldout
+    python -m catchme.eval.studies.rho_heldout --searched --iters 40
+    python -m catchme.eval.studies.rho_heldout --rho '[0.1, {"box": 10, "slack": 0.316, "budget": 3.16, "obstacle": 0.316, "view": 0.01}]'
 """
 from __future__ import annotations
 
 import argparse
 import json
 import sys
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 HELD_OUT = (("avoid-wall", 5), ("avoid-stop", 5), ("avoid-through", 5), ("focus", 2), ("detection", 3),
             ("open-space", 3))
@@ -30,7 +27,7 @@ HELD_OUT = (("avoid-wall", 5), ("avoid-stop", 5), ("avoid-through", 5), ("focus"
 def main(argv=None) -> int:
     from catchme.codegen.admm import Admm, osqp_reference, sequence_errors
     from catchme.codegen.mpc_source import RHO, mpc_problem
-    from test_codegen_flights import FLIGHTS, record
+    from catchme.eval.studies.codegen_flights import FLIGHTS, record
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--rho", action="append", default=[], help="[base, {block: multiplier}] as JSON (repeatable)")
