@@ -6,7 +6,7 @@ stack (``catchme codegen bench --step``), for both back-ends: the heuristic
 solver; its flash and RAM include the solver's).
 
 The inputs are four-sensor sequences built from the one-sensor recordings
-(eval/data/recordings.py: the front sensor plays a run in order, the other three
+(``catchme.eval.data.recordings``, passed in: the front sensor plays a run in order, the other three
 stretches of it from random times, as tests/test_codegen_step.py), followed by
 adversarial frame sets: a serpentine cluster (the flood fill's longest
 growth), a wall, all-invalid and missing (NULL) frame sets, garbage values.
@@ -66,15 +66,18 @@ def adversarial() -> list:
             [(f, 0.0, 200.0 + i / 15) for i, f in enumerate(winding)]]
 
 
-def recorded_inputs(n_steps: int = 300, length: int = 60, seed: int = 3) -> list:
-    """Sequences (lists of (frames, yaw, t)) from the recordings, ``n_steps`` in all."""
-    from catchme.eval.data.recordings import data_root, list_runs, load_run
-    if data_root() is None:
+def recorded_inputs(recordings, n_steps: int = 300, length: int = 60, seed: int = 3) -> list:
+    """Sequences (lists of (frames, yaw, t)) from ``recordings``, ``n_steps`` in all.
+
+    ``recordings`` is an iterable of recorded runs in order (each with
+    ``frames`` (n, 8, 8), ``t`` (n,) and ``yaw_at(t)``, as
+    ``catchme.eval.data.recordings.load_run`` returns them), read lazily.
+    """
+    if recordings is None:
         raise ValueError("real recordings not found: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")
     rng = np.random.default_rng(seed)
     out, total = [], 0
-    for name in list_runs():
-        rec = load_run(name)
+    for rec in recordings:
         fr = np.asarray(rec.frames, dtype=np.float32)
         if len(fr) <= length:
             continue
@@ -168,9 +171,10 @@ def parse(out: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
 
 
 def run(settings=None, variant: str = "full", n_steps: int = 300, opts=("-Os", "-O2"), workdir=None,
-        backend: str = "thesis", mpc=None) -> dict:
+        backend: str = "thesis", mpc=None, recordings=None) -> dict:
     """Build, replay on QEMU, compare with the host build; one row per
-    optimisation level. ``backend="mpc"``: ``settings`` is the perception's
+    optimisation level, on ``recordings`` (see :func:`recorded_inputs`) and
+    the adversarial sequences. ``backend="mpc"``: ``settings`` is the perception's
     (default :func:`catchme.codegen.step.mpc_heuristic_settings`), ``mpc`` the
     ``MpcSettings`` (default ``MpcSettings()``)."""
     from catchme.policy.settings import HeuristicSettings
@@ -183,7 +187,7 @@ def run(settings=None, variant: str = "full", n_steps: int = 300, opts=("-Os", "
     else:
         mpc = None
         settings = settings or HeuristicSettings.as_flown()
-    rec = recorded_inputs(n_steps)
+    rec = recorded_inputs(recordings, n_steps)
     seqs = [*rec, *adversarial()]
     bits, status = host_outputs(seqs, settings, variant, mpc)
     tmp = None
@@ -241,21 +245,18 @@ def table(res: dict) -> str:
 
 
 def main(json_path: str | None = None, n_steps: int = 300, workdir=None, opts=("-Os", "-O2"),
-         backends=step.BACKENDS) -> int:
+         backends=step.BACKENDS, recordings=None) -> int:
     """``catchme codegen bench --step``: print each back-end's table, write
     JSON (one entry per back-end); 1 if any step differs."""
     if not build.have_arm():
         raise ValueError(f"{build.ARM_CC} and {build.QEMU} are needed; install them (scripts/test does with apt-get)")
     results = {}
     for b in backends:
-        results[b] = run(n_steps=n_steps, opts=opts, workdir=workdir, backend=b)
+        results[b] = run(n_steps=n_steps, opts=opts, workdir=workdir, backend=b,
+                         recordings=None if recordings is None else recordings())
         print(table(results[b]) + "\n", flush=True)
     if json_path:
         Path(json_path).write_text(json.dumps(results, indent=2))
     # the MPC back-end within 1e-4 (libm rounding, see run), the heuristic bit for bit
     return 0 if all((r["equal_to_host"] == r["steps"] and r["exit"] == 0) if b == "thesis" else
                     r["within_1e4"] == r["steps"] for b, res in results.items() for r in res["rows"]) else 1
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main(None, n_steps=60, opts=("-Os",)))

@@ -57,8 +57,10 @@ def _imported(name: str, path: str, mtime_ns: int) -> tuple[str, ...]:
                 mod = f"{base}.{node.module}" if node.module else base
             else:
                 mod = node.module or ""
-            out.append(mod)
-            out += [f"{mod}.{a.name}" for a in node.names if a.name != "*"]
+            subs = [f"{mod}.{a.name}" for a in node.names if module_file(f"{mod}.{a.name}") is not None]
+            if len(subs) < len(node.names):  # a name of the module itself, not only its submodules
+                out.append(mod)
+            out += subs
     return tuple(m for m in dict.fromkeys(out) if module_file(m) is not None)
 
 

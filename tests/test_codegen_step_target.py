@@ -8,32 +8,36 @@ import numpy as np
 import pytest
 
 from catchme.codegen import build, step_bench
+from catchme.eval.data import recordings as R
 
 
 def _need():
     if not build.have_arm():
         pytest.skip("arm-none-eabi-gcc or qemu-system-arm not installed")
-    from catchme.eval.data.recordings import data_root
-    if data_root() is None:
+    if R.data_root() is None:
         pytest.skip("real recordings not found: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")
+
+
+def _runs():
+    return (R.load_run(n) for n in R.list_runs())
 
 
 @pytest.fixture(scope="module")
 def bench():
     _need()
-    return step_bench.run(n_steps=120, opts=("-Os",))
+    return step_bench.run(n_steps=120, opts=("-Os",), recordings=_runs())
 
 
 @pytest.fixture(scope="module")
 def mpc_bench():
     _need()
-    return step_bench.run(n_steps=60, opts=("-Os",), backend="mpc")
+    return step_bench.run(n_steps=60, opts=("-Os",), backend="mpc", recordings=_runs())
 
 
 @pytest.mark.parametrize("variant", ["search", "avoid"])
 def test_other_variants_equal_the_host_at_o2(variant):
     _need()
-    r = step_bench.run(variant=variant, n_steps=60, opts=("-O2",))["rows"][0]
+    r = step_bench.run(variant=variant, n_steps=60, opts=("-O2",), recordings=_runs())["rows"][0]
     assert r["exit"] == 0 and r["equal_to_host"] == r["steps"]
 
 

@@ -156,9 +156,13 @@ needs_logs = pytest.mark.skipif(flights.data_root() is None,
                                 reason="thesis flight logs not found (set CATCHME_SHARED)")
 
 
-@pytest.fixture(scope="module")
-def focus_fit():
+def _focus_fit():
     return pf.fit_focus([flights.load_run(n) for n in pf.FOCUS_RUNS])
+
+
+@pytest.fixture(scope="module")
+def focus_fit(study_cache):
+    return study_cache(_focus_fit, modules=(pf.__name__,), data=flights.data_root())
 
 
 @needs_logs

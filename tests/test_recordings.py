@@ -355,9 +355,13 @@ def test_commands_run_on_a_subset_without_a0(subset, capsys, command, extra, exp
 
 
 # ------------------------------------------------ perception, both presets
-@pytest.fixture(scope="module")
-def figs():
+def _figures():
     return perc.figures(_roles())
+
+
+@pytest.fixture(scope="module")
+def figs(study_cache):
+    return study_cache(_figures, modules=(perc.__name__,), data=R.data_root())
 
 
 @needs_data

@@ -57,10 +57,12 @@ def _run(args: argparse.Namespace) -> int:
 def _action(args: argparse.Namespace) -> int:
     if args.action == "bench" and args.step:
         from catchme.codegen import step_bench
+        from catchme.eval.data import recordings as R
         path = "codegen-bench-step.json" if args.json == "codegen-bench.json" else args.json
+        runs = None if R.data_root() is None else (lambda: (R.load_run(n) for n in R.list_runs()))
         try:
             return step_bench.main(path, args.instances, args.workdir,
-                                   step_bench.OPTS if args.opt == "both" else (f"-{args.opt}",))
+                                   step_bench.OPTS if args.opt == "both" else (f"-{args.opt}",), recordings=runs)
         except ValueError as e:  # no toolchain, no recordings: one line
             print(f"catchme codegen: {e}", file=sys.stderr)
             return 2
