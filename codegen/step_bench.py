@@ -7,7 +7,7 @@ solver; its flash and RAM include the solver's).
 
 The inputs are four-sensor sequences built from the one-sensor recordings
 (eval/data/recordings.py: the front sensor plays a run in order, the other three
-stretches of it from random times, as tests/test_codegen_step.py), followed by
+stretches of it from random times, as catchme.eval.studies.step_equivalence), followed by
 adversarial frame sets: a serpentine cluster (the flood fill's longest
 growth), a wall, all-invalid and missing (NULL) frame sets, garbage values.
 """

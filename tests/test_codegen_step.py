@@ -1,13 +1,12 @@
 """The whole heuristic step in C (codegen/c/step, codegen/step.py): generated
 constants, warning-free builds under the firmware's flags, the input guard, and
 step-by-step equivalence with ``HeuristicPolicy(as_flown)`` on random and
-recorded frame sequences."""
+recorded frame sequences (the inputs and replays are
+``catchme.eval.studies.step_equivalence``'s, which prints the full figures)."""
 from __future__ import annotations
 
 import dataclasses
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,65 +14,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from catchme.codegen import build, step
-from catchme.policy import HeuristicPolicy, HeuristicSettings, Variant
+from catchme.eval.studies.step_equivalence import TOL, have_recordings, heuristic_replay, random_steps, recorded_steps
+from catchme.policy import HeuristicSettings
 from catchme.policy.settings import CenterRule, MinRule, SmoothingKind
 
-sys.path.insert(0, str(Path(__file__).parent))
-import thesis_c as T  # noqa: E402  (the random sequence generator of the differential test)
-
 AS_FLOWN = HeuristicSettings.as_flown()
-TOL = 1e-3
 _GUARDED = step.CStepPolicy()  # one instance over all examples: its state carries across them
-
-
-def _replay(sequences, variant="full", settings=AS_FLOWN):
-    """Errors (n, 3) of the C against Python over sequences of (frames, yaw, t)."""
-    py, c = HeuristicPolicy(settings, Variant(variant)), step.CStepPolicy(settings, variant)
-    err, states = [], []
-    for seq in sequences:
-        py.reset()
-        c.reset()
-        for frames, yaw, t in seq:
-            a, b = py.step(frames, yaw, t), c.step(frames, yaw, t)
-            err.append([a.vx - b.vx, a.vy - b.vy, a.yaw_rate - b.yaw_rate])
-            states.append((py.state.value, c.diagnostics()["state"]))
-    return np.abs(np.array(err)), states
-
-
-def _random(seed=1, n=3000):
-    out = []
-    for seq in T.random_sequences(np.random.default_rng(seed), n):
-        f32 = seq.astype(np.float32).astype(float)  # the drone's inputs are float32: both see the same
-        out.append([(f, 0.05 * i, 3.0 + i / 15) for i, f in enumerate(f32)])
-    return out
-
-
-def _recorded(length=90, limit=None):
-    """Sequences of ``length`` steps from the recordings; the first ``limit``
-    of them (the same as without a limit) load only the runs they need."""
-    from catchme.eval.data.recordings import list_runs, load_run
-    runs = list_runs() if _have_recordings() else []
-    rng = np.random.default_rng(3)
-    out = []
-    for name in runs:
-        if limit is not None and len(out) >= limit:
-            break
-        rec = load_run(name)
-        fr = np.asarray(rec.frames, dtype=np.float32).astype(float)
-        if len(fr) <= length:
-            continue
-        yaw = rec.yaw_at(rec.t)
-        for k in range(0, len(fr) - length, length):
-            starts = rng.integers(0, len(fr) - length, 4)
-            starts[0] = k  # the front sensor plays the run in order, the others stretches of it
-            sets = np.stack([fr[s:s + length] for s in starts], axis=1)
-            out.append([(sets[i], yaw[k + i], rec.t[k + i]) for i in range(length)])
-    return out[:limit]
-
-
-def _have_recordings() -> bool:
-    from catchme.eval.data.recordings import data_root
-    return data_root() is not None
 
 
 # --- generated constants -------------------------------------------------------
@@ -187,7 +133,7 @@ def test_non_increasing_time_is_flagged():
 
 
 def test_two_live_policies_do_not_share_state():
-    seq = _random(seed=5, n=200)[0]
+    seq = random_steps(seed=5, n=200)[0]
     a, b = step.CStepPolicy(), step.CStepPolicy()
     ref = [a.step(*x) for x in seq]
     a.reset()
@@ -202,7 +148,7 @@ def test_two_live_policies_do_not_share_state():
 
 @pytest.mark.parametrize("variant", ["full", "search", "focus", "avoid"])
 def test_random_sequences_match_python(variant):
-    err, states = _replay(_random(), variant)
+    err, states = heuristic_replay(random_steps(), variant)
     within = (err.max(axis=1) <= TOL).mean()
     assert within >= 0.99, f"{within:.4f} within {TOL}"
     assert sum(p != c for p, c in states) <= 0.01 * len(states)
@@ -211,30 +157,11 @@ def test_random_sequences_match_python(variant):
 
 
 def test_recorded_sequences_match_python():
-    if not _have_recordings():
+    if not have_recordings():
         pytest.skip("real recordings not found: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")
-    seqs = _recorded()
-    err, states = _replay(seqs)
+    seqs = recorded_steps()
+    err, states = heuristic_replay(seqs)
     within = (err.max(axis=1) <= TOL).mean()
     assert len(err) > 1000
     assert within >= 0.99, f"{within:.4f} within {TOL}"
 
-
-def figures() -> list[str]:
-    """The equivalence figures of docs/codegen.md ("The whole step in C")."""
-    lines = []
-    for name, seqs in (("random", _random()), ("recorded", _recorded() if _have_recordings() else [])):
-        for v in ("full", "search", "focus", "avoid"):
-            if not seqs:
-                continue
-            err, states = _replay(seqs, v)
-            e = err.max(axis=1)
-            lines.append(f"{name:8s} {v:6s} steps {len(e):6d}  within 1e-3 {(e <= TOL).mean():.5f}  "
-                         f"beyond {(e > TOL).sum()}  max {e.max():.2e}  "
-                         f"FOCUS {np.mean([p == 'focus' for p, _ in states]):.2f}  "
-                         f"state differs {sum(p != c for p, c in states)}")
-    return lines
-
-
-if __name__ == "__main__":  # python tests/test_codegen_step.py
-    print("\n".join(figures()))

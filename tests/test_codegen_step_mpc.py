@@ -7,56 +7,27 @@ The Python reference runs the same perception settings
 (``catchme.codegen.step.mpc_heuristic_settings``) and the same generated C solver
 (``CSolverAdapter``), so a difference is the C glue's: observer, yaw
 reference, closing speeds, escape weights, packing, fallback, bounds.
-``python tests/test_codegen_step_mpc.py`` prints the figures of
+The replays are ``catchme.eval.studies.step_equivalence``'s; ``python -m
+catchme.eval.studies.step_equivalence --mpc`` prints the figures of
 docs/codegen.md, also against OSQP.
 """
 from __future__ import annotations
 
 import dataclasses
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from catchme.codegen import build, step
-
-sys.path.insert(0, str(Path(__file__).parent))
-from test_codegen_step import _have_recordings, _random, _recorded  # noqa: E402
-
-TOL = 1e-3
+from catchme.eval.studies.step_equivalence import (TOL, have_recordings, mpc_replay, mpc_shadow_errors,
+                                                   random_steps, recorded_steps)
 
 
 def _mpc():
     from catchme.mpc import MpcSettings
     return MpcSettings()
 
-
-def _python(settings, variant, solver="c"):
-    from catchme.codegen.policy_solver import CSolverAdapter
-    from catchme.mpc import MpcPolicy
-    sol = CSolverAdapter(settings) if solver == "c" else "osqp"
-    return MpcPolicy(settings, variant, heuristic_settings=step.mpc_heuristic_settings(settings), solver=sol)
-
-
-def replay(sequences, variant="full", solver="c", settings=None):
-    """Per step: command error (max over vx, vy, yaw rate), parameter-vector
-    error, Python state, C state, Python fallback, C fallback."""
-    s = settings or _mpc()
-    py, c = _python(s, variant, solver), step.CMpcStepPolicy(s, variant)
-    rows = []
-    for seq in sequences:
-        py.reset()
-        c.reset()
-        if hasattr(py.solver, "reset"):
-            py.solver.reset()
-        for frames, yaw, t in seq:
-            a, b = py.step(frames, yaw, t), c.step(frames, yaw, t)
-            e = max(abs(a.vx - b.vx), abs(a.vy - b.vy), abs(a.yaw_rate - b.yaw_rate))
-            rows.append((e, float(np.abs(py.params - c.params).max()), py.state.value,
-                         c.diagnostics()["state"], py.used_fallback, bool(c.status & 64)))
-    return rows
 
 
 # --- generated constants -------------------------------------------------------
@@ -144,7 +115,7 @@ def test_mpc_bad_inputs_give_finite_bounded_commands(frames, yaw, t):
 
 @pytest.mark.parametrize("variant, n", [("full", 600), ("avoid", 600), ("focus", 600)])
 def test_mpc_random_sequences_match_python(variant, n):
-    rows = replay(_random(n=n), variant)
+    rows = mpc_replay(random_steps(n=n), variant)
     e = np.array([r[0] for r in rows])
     assert (e <= TOL).mean() >= 0.99, f"{(e <= TOL).mean():.4f} within {TOL}"
     assert sum(r[2] != r[3] for r in rows) <= 0.01 * len(rows)
@@ -153,59 +124,21 @@ def test_mpc_random_sequences_match_python(variant, n):
 
 
 def test_mpc_recorded_sequences_match_python():
-    # the first 12 of the 161 sequences (all of them: python tests/test_codegen_step_mpc.py);
+    # the first 12 of the 161 sequences (all of them: python -m catchme.eval.studies.step_equivalence --mpc);
     # 100 % since the escape tie rule, 97.4 % without it (docs/codegen.md)
-    if not _have_recordings():
+    if not have_recordings():
         pytest.skip("real recordings not found: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")
-    rows = replay(_recorded(limit=12))
+    rows = mpc_replay(recorded_steps(limit=12))
     e = np.array([r[0] for r in rows])
     assert len(e) > 1000
     assert (e <= TOL).mean() >= 0.99, f"{(e <= TOL).mean():.4f} within {TOL}"
     assert sum(r[2] != r[3] for r in rows) == 0
 
 
-class _Float32Yaw:
-    """A policy given its yaw rounded to float32: the control of the shadow
-    figures (how far the Python policy itself moves on a float32 input)."""
-
-    def __init__(self, policy):
-        self.policy = policy
-
-    def reset(self):
-        self.policy.reset()
-
-    def step(self, frames, yaw, t):
-        return self.policy.step(frames, float(np.float32(yaw)), t)
-
-
-def shadow_errors(protocol: str, seeds=range(1), duration: float = 15.0, control: bool = False) -> np.ndarray:
-    """Per-step command differences, C vs Python, on ``protocol``'s first
-    cell flown by the Python MpcPolicy (C solver) for ``duration`` s per seed;
-    the C steps on the very same (float32) inputs each frame. ``control``:
-    a second Python policy given its yaw rounded to float32 instead of the C."""
-    from catchme.eval.harness import PROTOCOLS as P
-    from catchme.eval.harness.simhook import scenario_for
-    from catchme.eval.sim.runner import run_episode
-    from test_codegen_step_sil import Shadow
-
-    p = P[protocol]
-    thesis = p.policies[0] if p.policies else "full"
-    variant = {"avoid": "avoid", "focus": "focus"}.get(thesis, "full")
-    sc = scenario_for(p.make_cells(thesis)[0])
-    sc = dataclasses.replace(sc, duration=min(sc.duration, duration))
-    s = _mpc()
-    errors = []
-    for seed in seeds:
-        other = _Float32Yaw(_python(s, variant)) if control else step.CMpcStepPolicy(s, variant)
-        sh = Shadow(_python(s, variant), other)
-        run_episode(sc, sh, seed, log_frames=False, stop_on_crash=False)
-        errors += sh.errors
-    return np.array(errors)
-
 
 @pytest.mark.parametrize("protocol", ["focus", "maze"])
 def test_mpc_simulated_sequences_match_python(protocol):
-    e = shadow_errors(protocol)
+    e = mpc_shadow_errors(protocol)
     assert len(e) > 100
     assert (e <= TOL).mean() >= 0.99, f"{(e <= TOL).mean():.4f} within 1e-3 over {len(e)} steps"
 
@@ -222,35 +155,6 @@ def test_mpc_c_step_is_registered_per_protocol_variant(protocol, variant):
 
 
 def test_float32_yaw_control_moves_the_python_policy_only_slightly():
-    e = shadow_errors("maze", control=True)
+    e = mpc_shadow_errors("maze", control=True)
     assert len(e) > 100 and e.max() < 1e-3
 
-
-def figures(sim_only: bool = False):
-    """The equivalence figures of docs/codegen.md (MPC back-end), line by line:
-    C solver (random, recorded, simulated), then against OSQP; ``sim_only``:
-    the simulated lines alone."""
-    seqs = {} if sim_only else {"random": _random(), "recorded": _recorded() if _have_recordings() else []}
-    for solver, variants in (("c", ("full", "avoid", "focus")),) + ((("osqp", ("full",)),) if seqs else ()):
-        for name, ss in seqs.items():
-            for v in variants if ss else ():
-                rows = replay(ss, v, solver)
-                e = np.array([r[0] for r in rows])
-                pe = np.array([r[1] for r in rows])
-                yield (f"{solver:4s} {name:8s} {v:6s} steps {len(e):6d}  within 1e-3 {(e <= TOL).mean():.5f}  "
-                       f"beyond {(e > TOL).sum()}  max {e.max():.2e}  params max {pe.max():.2e}  "
-                       f"FOCUS {np.mean([r[2] == 'focus' for r in rows]):.2f}  "
-                       f"state differs {sum(r[2] != r[3] for r in rows)}  "
-                       f"fallbacks {sum(r[4] for r in rows)}/{sum(r[5] for r in rows)}")
-        if solver == "c":
-            for proto in ("detection", "focus", "avoid-stop", "avoid-through", "avoid-wall", "open-space",
-                          "maze", "cage"):
-                for control in (False, True):
-                    e = shadow_errors(proto, range(2), 40.0, control)
-                    yield (f"sim  {proto:14s} {'py-f32yaw' if control else 'c':9s} steps {len(e):6d}  "
-                           f"within 1e-3 {(e <= TOL).mean():.5f}  beyond {(e > TOL).sum()}  max {e.max():.2e}")
-
-
-if __name__ == "__main__":  # python tests/test_codegen_step_mpc.py [--sim]
-    for line in figures("--sim" in sys.argv):
-        print(line, flush=True)

@@ -4,66 +4,22 @@ simulated frame sequences, and its harness registration.
 A shadow policy flies the Python ``HeuristicPolicy(as_flown)`` through the
 simulator and steps the C on the very same (float32) inputs each frame, so the
 two see one frame sequence (closed-loop outcomes: ``catchme reproduce --policy
-thesis --policy thesis-c``, docs/codegen.md)."""
+thesis --policy thesis-c``, docs/codegen.md). The shadow flights are
+``catchme.eval.studies.step_equivalence``'s (``--sim`` prints the figures)."""
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from catchme.codegen.step import CStepPolicy
-from catchme.policy import HeuristicPolicy, HeuristicSettings, Variant
-
-AS_FLOWN = HeuristicSettings.as_flown()
-
-
-class Shadow:
-    """Flies ``main``; steps ``other`` alongside and records the differences."""
-
-    def __init__(self, main, other):
-        self.main, self.other, self.errors = main, other, []
-
-    def reset(self):
-        self.main.reset()
-        self.other.reset()
-
-    def step(self, frames, yaw, t):
-        f = None if frames is None else np.asarray(frames, dtype=np.float32).astype(float)
-        a, b = self.main.step(f, yaw, t), self.other.step(f, yaw, t)
-        self.errors.append(max(abs(a.vx - b.vx), abs(a.vy - b.vy), abs(a.yaw_rate - b.yaw_rate)))
-        return a
-
-    def diagnostics(self):
-        return self.main.diagnostics()
-
-
-PROTOCOLS = ["detection", "focus", "avoid-stop", "avoid-through", "avoid-wall", "open-space", "maze", "cage"]
-
-
-def shadow_errors(protocol: str, seeds=range(2), duration: float = 40.0) -> np.ndarray:
-    """Per-step command differences, C vs Python, on ``protocol``'s first
-    cell, flown by the Python policy for ``duration`` s per seed."""
-    from catchme.eval.harness import PROTOCOLS as P
-    from catchme.eval.harness.simhook import scenario_for
-    from catchme.eval.sim.runner import run_episode
-
-    p = P[protocol]
-    variant = p.policies[0] if p.policies else "full"
-    sc = scenario_for(p.make_cells(variant)[0])
-    sc = dataclasses.replace(sc, duration=min(sc.duration, duration))
-    errors = []
-    for seed in seeds:
-        sh = Shadow(HeuristicPolicy(AS_FLOWN, Variant(variant)), CStepPolicy(AS_FLOWN, variant))
-        run_episode(sc, sh, seed, log_frames=False, stop_on_crash=False)
-        errors += sh.errors
-    return np.array(errors)
+from catchme.eval.studies.step_equivalence import heuristic_shadow_errors
 
 
 @pytest.mark.parametrize("protocol", ["detection", "focus", "avoid-stop", "open-space", "maze"])
 def test_simulated_sequences_match_python(protocol):
-    e = shadow_errors(protocol)
+    e = heuristic_shadow_errors(protocol)
     assert len(e) > 100
     assert (e <= 1e-3).mean() >= 0.99, f"{(e <= 1e-3).mean():.4f} within 1e-3 over {len(e)} steps"
 
@@ -104,9 +60,3 @@ def test_paired_outcomes_needs_rows(tmp_path):
     with pytest.raises(ValueError, match="no result rows"):
         paired_outcomes(tmp_path)
 
-
-if __name__ == "__main__":  # python tests/test_codegen_step_sil.py: the figures of docs/codegen.md
-    for proto in PROTOCOLS:
-        e = shadow_errors(proto, range(5), 60.0)
-        print(f"{proto:14s} steps {len(e):6d}  within 1e-3 {(e <= 1e-3).mean():.5f}  beyond {(e > 1e-3).sum()}  "
-              f"max {e.max():.2e}")

@@ -15,6 +15,7 @@ import math
 import numpy as np
 import pytest
 
+from catchme.eval.studies.synthetic import random_sequences
 from catchme.policy import edge_wall
 from catchme.policy import poc_histogram as ph
 from catchme.policy.clustering import Label, cluster_features_all
@@ -26,7 +27,8 @@ from catchme.policy.focus import FocusPID, focus_error
 from catchme.policy.perception import Perceiver
 from catchme.policy.settings import HeuristicSettings
 from catchme.policy.types import State
-from tests import thesis_c as T
+
+import thesis_c as T  # tests/ has no __init__.py: pytest puts it on sys.path
 
 pytestmark = pytest.mark.skipif(T.skip_reason() is not None, reason=T.skip_reason() or "")
 
@@ -93,7 +95,7 @@ def _recorded_sequences(frames, length: int = 60) -> list[np.ndarray]:
 
 def _sequences(source, recorded_fixture) -> list[np.ndarray]:
     if source == "random":
-        return T.random_sequences(np.random.default_rng(1), N)
+        return random_sequences(np.random.default_rng(1), N)
     return _recorded_sequences(recorded_fixture)
 
 
@@ -322,7 +324,7 @@ def test_focus_pid_matches_the_c(capp):
     rng = np.random.default_rng(5)
     capp.focus_reset()
     pid, tick, yaw_c, n, moved = FocusPID(S), 1000, 0.0, 0, 0
-    for seq in T.random_sequences(rng, N):
+    for seq in random_sequences(rng, N):
         m = int(rng.integers(0, 4))
         for fs in seq:
             tick += int(rng.choice([66, 67, 67, 133]))  # 15 Hz, a dropped frame now and then
@@ -343,7 +345,7 @@ def test_whole_loop_matches_the_c(capp, source, c_detections, c_moving, request)
     # PID and avoidance, exits after 200 quiet frames. Both sides get the same
     # frames (as_flown's sanitize applied: see the input-difference test).
     if source == "random":
-        stream = np.concatenate(T.random_sequences(np.random.default_rng(1), N))
+        stream = np.concatenate(random_sequences(np.random.default_rng(1), N))
     else:
         seqs = _recorded_sequences(request.getfixturevalue("recorded"))
         stream = as_flown_sanitized(np.concatenate(seqs).reshape(-1, 8, 8)).reshape(-1, 4, 8, 8)

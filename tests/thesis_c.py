@@ -668,58 +668,6 @@ def poc_storage() -> np.ndarray | None:
     return np.loadtxt(d / "PoCStorage.csv", delimiter=",", skiprows=1)[:, 1:]
 
 
-def _blob_frame(rng, d: float, size: int, background: float | None) -> np.ndarray:
-    """An (8, 8) frame: a size x size blob at distance d over a background
-    (None: invalid zones)."""
-    f = np.full((8, 8), np.nan if background is None else background)
-    if background is not None:
-        f = f + rng.normal(0, 0.01, (8, 8))
-    if size > 0:
-        r, c = rng.integers(0, 9 - size, 2)
-        f[r:r + size, c:c + size] = d + rng.normal(0, 0.005, (size, size))
-    return f
-
-
-def random_sequences(rng: np.random.Generator, n_frames: int) -> list[np.ndarray]:
-    """Sequences of four-sensor frame sets (each (L, 4, 8, 8)) for the detector:
-    per sensor a static, a drifting or a walking object (0-3 m/s at 15 Hz), an
-    object that flickers out (gated away: too small, floor, or nothing), or two
-    objects at different distances taking turns; at least n_frames sets."""
-    out, total = [], 0
-    while total < n_frames:
-        length = int(rng.integers(20, 90))
-        seq = np.empty((length, 4, 8, 8))
-        for s in range(4):
-            kind = rng.integers(0, 5)
-            d = rng.uniform(0.3, 2.8)
-            v = rng.uniform(0.0, 3.0) / 15 * rng.choice([-1, 1])
-            size = int(rng.integers(3, 7))
-            bg = None if rng.random() < 0.4 else rng.uniform(3.2, 3.99)
-            p_gone = rng.choice([0.0, 0.05, 0.3]) if kind != 0 else 0.0
-            d2 = d + rng.uniform(0.3, 1.5)
-            for t in range(length):
-                if kind == 1:  # walking, bouncing inside the range
-                    d += v
-                    if not 0.2 < d < 2.95:
-                        v, d = -v, float(np.clip(d, 0.2, 2.95))
-                elif kind == 2:  # drifting slowly with noise
-                    d = float(np.clip(d + rng.normal(0, 0.03), 0.2, 2.95))
-                elif kind == 3:  # two objects taking turns
-                    d, d2 = (d2, d) if rng.random() < 0.3 else (d, d2)
-                if rng.random() < p_gone:
-                    seq[t, s] = _blob_frame(rng, d, int(rng.choice([0, 2])), bg)
-                else:
-                    seq[t, s] = _blob_frame(rng, min(d, 2.95), size, bg)
-            if kind == 4:  # a sensor without objects: background or nothing
-                seq[:, s] = rng.uniform(3.0, 3.99) if rng.random() < 0.5 else np.nan
-        seq = np.clip(seq, 0.01, 3.99)
-        if rng.random() < 0.5:
-            seq = np.round(seq * 1000) / 1000
-        out.append(as_float32(seq))
-        total += length
-    return out
-
-
 #: Segments the app's histogram never fills (avoidance.c fill_sensor_data with
 #: 11-degree sectors): they stay -1.
 C_BLIND = (3, 4, 5, 11, 12, 13, 19, 20, 21, 27, 28, 29)
