@@ -10,18 +10,15 @@ x = 0 right after a bad call, and extreme parameter vectors through
 """
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from catchme.codegen.admm import osqp_reference  # noqa: E402
-from catchme.codegen.emit import SolverSpec  # noqa: E402
-from catchme.codegen.host import CSolver  # noqa: E402
+from catchme.codegen.admm import osqp_reference
+from catchme.codegen.emit import SolverSpec
+from catchme.codegen.host import CSolver
 
 INPUT_FIXED, CROSSED, NOT_CONVERGED, RESET, NOT_OPTIMAL, COLD = 1, 2, 4, 8, 16, 32
 MAY_BE_WRONG = 31

@@ -1,16 +1,12 @@
 """Correct or flagged on the Cortex-M4F (QEMU netduinoplus2): a poisoning
 sequence replayed on the ARM build gives the host build's flags and answers."""
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from catchme.codegen import build, target  # noqa: E402
-from catchme.codegen.emit import SolverSpec  # noqa: E402
-from catchme.codegen.host import CSolver  # noqa: E402
+from catchme.codegen import build, target
+from catchme.codegen.emit import SolverSpec
+from catchme.codegen.host import CSolver
 
 pytestmark = pytest.mark.skipif(
     not build.have_arm(),

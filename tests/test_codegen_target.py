@@ -83,7 +83,7 @@ def mpc_image(tmp_path_factory):
     flight through ``cmqp_solve_params`` in order (warm starts chain as
     flown), then bad parameter vectors and bad (q, l, u)."""
     from catchme.codegen.mpc_source import mpc_problem
-    from catchme.eval.studies.codegen_flights import record  # tests/ is on sys.path (rootdir-less prepend mode)
+    from catchme.eval.studies.codegen_flights import record
     folder = tmp_path_factory.mktemp("cmqp_mpc_arm")
     pr = mpc_problem()
     cs = CSolver(SolverSpec(pr), folder=folder)

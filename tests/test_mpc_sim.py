@@ -1,15 +1,11 @@
 """The MPC in closed loop in the simulator (catchme.eval.sim), short fixed-seed episodes."""
-import sys
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from catchme.eval.sim import load, run_episode  # noqa: E402
-from catchme.mpc import MpcPolicy  # noqa: E402
+from catchme.eval.sim import load, run_episode
+from catchme.mpc import MpcPolicy
 
 
 def _through(speed):

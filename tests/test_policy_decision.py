@@ -13,7 +13,8 @@ from catchme.policy import decision as dec
 from catchme.policy import poc_histogram as ph
 from catchme.policy.heuristic import HeuristicPolicy
 from catchme.policy.settings import HeuristicSettings, RegularisationMemory
-from tests import thesis_c as T
+
+import thesis_c as T  # tests/ has no __init__.py: pytest puts it on sys.path
 
 WRITTEN = HeuristicSettings.as_written()
 FLOWN = HeuristicSettings.as_flown()

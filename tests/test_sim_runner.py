@@ -194,14 +194,15 @@ def _digest(name, seed):
 
 
 def test_same_seed_same_trajectory_across_processes():
+    import os
     import subprocess
     import sys
     from pathlib import Path
-    here = str(Path(__file__).resolve().parent)
-    code = (f"import sys; sys.path.insert(0, {here!r}); from test_sim_runner import _digest; "
-            "print(_digest('maze', 11))")
+    here = str(Path(__file__).resolve().parent)  # the child imports this file: tests/ on its PYTHONPATH
+    path = os.pathsep.join(p for p in (here, os.environ.get("PYTHONPATH")) if p)
+    code = "from test_sim_runner import _digest; print(_digest('maze', 11))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={**__import__("os").environ, "PYTHONHASHSEED": "123"})
+                         env={**os.environ, "PYTHONPATH": path, "PYTHONHASHSEED": "123"})
     assert out.stdout.strip() == _digest("maze", 11)
 
 
