@@ -18,13 +18,14 @@ from __future__ import annotations
 import argparse
 import sys
 
+from catchme.eval.cli.helptext import plain
 from catchme.eval.cli.validators import out_file, positive_float, positive_int
 
 
 def register(subparsers):
     """Add the ``bench`` command and its subcommands."""
     p = subparsers.add_parser("bench", help="speed benchmarks: policy step, MPC solve, simulator",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=plain(__doc__), formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="bench", metavar="BENCH", required=True)
 
     b = sub.add_parser("policy", help="one HeuristicPolicy.step: median and p99 (us)",

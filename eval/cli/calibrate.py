@@ -1,5 +1,11 @@
-"""``catchme calibrate``: fit the simulator's free parameters on the open-space
-and focus protocols only, and freeze them in ``eval/sim/calibration.toml``.
+"""``catchme calibrate``: fit the simulator's free person parameters to the
+thesis's outcome counts, on the open-space and focus protocols only.
+
+The shipped calibration, ``eval/sim/calibration.toml``, is not this fit: its
+people are fitted to the thesis's Vicon logs (``catchme fit-people``,
+docs/calibration.md). This command is the outcome-count alternative; write
+its result to a file of your own (``--write FILE``) and fly it with
+``catchme sim --calibration FILE``.
 
 Loss: the negative log-likelihood of the thesis's counts under the simulated
 rates, each rate smoothed as (s + 0.5) / (n + 1) so that 0/n or n/n never
@@ -22,6 +28,7 @@ that path.
 """
 from __future__ import annotations
 
+import argparse
 import datetime
 import itertools
 import json
@@ -29,6 +36,7 @@ import sys
 import time
 from pathlib import Path
 
+from catchme.eval.cli.helptext import plain
 from catchme.eval.cli.validators import out_dir, out_file, positive_int
 from catchme.eval.errors import UserError
 
@@ -53,7 +61,8 @@ def thesis_counts() -> dict:
 def register(subparsers) -> None:
     """Add the ``calibrate`` subcommand."""
     p = subparsers.add_parser("calibrate", help="fit the simulator's free parameters (open-space, focus)",
-                              description=__doc__)
+                              description=plain(__doc__),
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--runs", type=positive_int, default=10,
                    help="runs per cell and grid point, >= 1 (default %(default)s)")
     p.add_argument("--confirm", type=positive_int, default=40,
@@ -63,8 +72,8 @@ def register(subparsers) -> None:
                    help="write the fitted calibration to FILE (`catchme sim --calibration FILE` flies "
                         "it); the packaged calibration the harness uses changes only if FILE is "
                         "its path, eval/sim/calibration.toml")
-    p.add_argument("--out", type=out_dir, default=Path("docs/calibration"),
-                   help="directory for the fit table and figure")
+    p.add_argument("--out", type=out_dir, default=Path("out/calibration"),
+                   help="directory for the fit table and figure (default out/calibration)")
     p.set_defaults(func=run)
 
 

@@ -111,7 +111,7 @@ def register(subparsers) -> None:
                    help="early-termination tolerance, tested every 5 iterations (default 0: off)")
     p.add_argument("--recorded", metavar="NPZ",
                    help="bench: parameter vectors recorded from flights, solved in order "
-                   "(python tests/test_codegen_flights.py NPZ); default: random instances")
+                   "(an .npz of the MPC's parameter vectors in flight order); default: random instances")
     p.add_argument("--instances", type=_positive_int, default=200,
                    help="bench: instances, >= 1 (default 200); with --step: recorded frame sets replayed")
     p.add_argument("--step", action="store_true",

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from catchme.eval.cli.helptext import plain
 from catchme.eval.cli.validators import out_file
 
 _LABELS = {"thesis": "heuristic", "mpc": "MPC"}
@@ -21,7 +22,7 @@ _LABELS = {"thesis": "heuristic", "mpc": "MPC"}
 def register(subparsers):
     """Add the ``compare`` subcommand."""
     p = subparsers.add_parser("compare", help="paired headline tables of two policies from a results folder",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=plain(__doc__), formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("results", metavar="RESULTS_DIR",
                    help="results folder (the results/ that `catchme reproduce --out DIR` wrote, or DIR)")
     p.add_argument("--a", default="thesis", metavar="NAME",

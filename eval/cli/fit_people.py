@@ -9,9 +9,11 @@ never silently changes the shipped world.
 """
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 
+from catchme.eval.cli.helptext import plain
 from catchme.eval.cli.validators import out_dir
 from catchme.eval.errors import UserError
 
@@ -22,9 +24,10 @@ CHASE_SEEDS, CHASE_SECONDS = tuple(range(8)), 60.0
 
 def register(sub):
     p = sub.add_parser("fit-people", help="fit the simulated people to the thesis's Vicon logs",
-                       description=__doc__.splitlines()[0])
-    p.add_argument("--out", type=out_dir, default=Path("docs/people-fit"),
-                   help="folder for FIT.json and FIT.png (default docs/people-fit)")
+                       description=plain(__doc__),
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", type=out_dir, default=Path("out/people-fit"),
+                   help="folder for FIT.json and FIT.png (default out/people-fit; the committed fits are docs/people-fit)")
     p.add_argument("--fit", action="append", choices=FITS, help="which fit (default all)")
     p.set_defaults(func=run)
 

@@ -11,14 +11,31 @@ The top level stays light (argparse only); numpy and matplotlib load in :func:`r
 """
 from __future__ import annotations
 
+import argparse
+
+#: ``catchme flights --help`` (plain text; the module docstring is for developers).
+DESCRIPTION = """\
+catchme flights: the thesis's Vicon logs (shared/data/thesis-flights).
+
+- atlas --out DIR: per-run numbers, figures and corrected speeds; writes
+  DIR.md, DIR/*.png and every number in DIR/atlas.json (docs/thesis-flights.md);
+- replay --out DIR: the avoidance runs flown in the simulator with the
+  recorded helmet track, simulated vs recorded drone (docs/simulator.md);
+- probe --out DIR: controlled changes of the replay world, the first escape
+  decisions and the escape and outcome agreement (docs/simulator.md).
+"""
+
 
 def register(subparsers) -> None:
     """Add the ``flights`` command and its ``atlas`` subcommand."""
-    p = subparsers.add_parser("flights", help="the thesis's Vicon flight logs: atlas, corrected speeds",
-                              description=__doc__)
+    p = subparsers.add_parser("flights", help="the thesis's Vicon flight logs: atlas, replay, probe",
+                              description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="flights_command", metavar="SUBCOMMAND")
     p.set_defaults(func=lambda args: (p.print_help(), 0)[1])
-    a = sub.add_parser("atlas", help="per-run numbers, figures and corrected speeds (docs/thesis-flights.md)")
+    a = sub.add_parser("atlas", help="per-run numbers, figures and corrected speeds (docs/thesis-flights.md)",
+                       description="Per-run numbers of the thesis's Vicon logs, the corrected speeds and the "
+                       "figures: writes DIR.md, DIR/*.png and DIR/atlas.json (docs/thesis-flights.md is "
+                       "`catchme flights atlas --out docs/thesis-flights`).")
     a.add_argument("--out", required=True, metavar="DIR",
                    help="figure and JSON folder; the Markdown goes to DIR.md (e.g. docs/thesis-flights)")
     a.add_argument("--data", default=None, metavar="DIR",

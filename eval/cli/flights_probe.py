@@ -2,9 +2,12 @@
 does (:mod:`catchme.eval.studies.probe`)."""
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
+
+from catchme.eval.cli.helptext import plain
 
 
 def add_parser(subparsers):
@@ -12,7 +15,8 @@ def add_parser(subparsers):
     from catchme.eval.studies import probe as P  # its CHANGES name the --change choices
 
     p = subparsers.add_parser("probe", help="controlled changes of the replay world: first escape "
-                              "decisions, escape and outcome agreement", description=P.__doc__)
+                              "decisions, escape and outcome agreement", description=plain(P.__doc__),
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--change", default="baseline", metavar="NAMES",
                    help=f"comma-separated changes (default baseline; 'all'): {', '.join(P.CHANGES)}")
     p.add_argument("--runs", default=None, metavar="NAMES",

@@ -10,10 +10,12 @@ recorded one (:mod:`catchme.eval.studies.flight_replay`). Writes ``replay.json``
 """
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
 
+from catchme.eval.cli.helptext import plain
 from catchme.eval.cli.validators import nonneg_int, out_dir
 from catchme.eval.errors import UserError
 
@@ -24,7 +26,8 @@ def add_parser(subparsers):
     """Add ``replay`` to ``subparsers`` (``catchme flights``'s, :mod:`catchme.eval.cli.flights`)."""
     p = subparsers.add_parser("replay", help="fly the thesis's recorded avoidance runs with the "
                               "recorded helmet track; simulated vs recorded drone",
-                              description=__doc__)
+                              description=plain(__doc__),
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--runs", default=None, metavar="NAMES",
                    help="comma-separated runs (default: every approach* and approachThrough* log)")
     p.add_argument("--preset", default="both", choices=(*PRESETS, "both"),

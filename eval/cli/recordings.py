@@ -15,7 +15,10 @@ for but absent are named in one line and the rest is checked.
 """
 from __future__ import annotations
 
+import argparse
 import re
+
+from catchme.eval.cli.helptext import plain
 
 #: Subcommand -> (help, roles it uses).
 COMMANDS = {
@@ -33,7 +36,8 @@ def register(subparsers) -> None:
     from catchme.eval.data.recording_runs import add_arguments
 
     p = subparsers.add_parser("recordings", help="checks on the real ToF flight recordings",
-                              description=__doc__)
+                              description=plain(__doc__),
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="recordings_command", metavar="SUBCOMMAND")
     p.set_defaults(func=lambda args: (p.print_help(), 0)[1])
     for name, (text, roles) in COMMANDS.items():

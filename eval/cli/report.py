@@ -12,12 +12,13 @@ import argparse
 import os
 from pathlib import Path
 
+from catchme.eval.cli.helptext import plain
 from catchme.eval.cli.validators import out_dir
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("report", help="re-render the report of a results folder",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=plain(__doc__), formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("dir", metavar="DIR", help="what `catchme reproduce --out` wrote (or its results/)")
     p.add_argument("--out", type=out_dir, metavar="OUT", help="where to write the report (default: DIR)")
     p.add_argument("--policy", action="append", metavar="LABEL",

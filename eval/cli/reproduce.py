@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+from catchme.eval.cli.helptext import plain
 from catchme.eval.cli.validators import nonneg_int, out_dir, positive_int
 
 #: Runs per cell in ``--quick`` mode (crash-speed protocols: per speed step).
@@ -32,7 +33,7 @@ MASTER_SEED = 20230601
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("reproduce", help="re-run the thesis's eight tests (or any scenario) and report",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=plain(__doc__), formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--protocol", action="append", metavar="ID",
                    help=f"protocol(s) to run, repeatable or comma-separated (default: those with a thesis reference, "
                         f"{', '.join(SHIPPED)}, and plug-ins that have one); 'all' adds those beyond the thesis "

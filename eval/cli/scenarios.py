@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import json
 
+from catchme.eval.cli.helptext import plain
+
 
 def register(subparsers) -> None:
     """Add the ``scenarios`` subcommand."""
     p = subparsers.add_parser("scenarios", help="list the shipped scenarios (use with --scenario NAME)",
-                              description=__doc__)
+                              description=plain(__doc__))
     p.add_argument("--json", action="store_true", help="print the rows as JSON instead of a table")
     p.set_defaults(func=run)
 
