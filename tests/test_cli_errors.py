@@ -102,7 +102,7 @@ def test_user_error_is_one_line_and_exit_2(argv, says, tmp_path, ro_dir, monkeyp
     work.mkdir()
     (work / "a-file").write_text("not a folder\n")
     argv = _expand(argv, work, ro_dir)
-    monkeypatch.chdir(work)  # the default outputs (sim-out, docs/calibration ...) would land here
+    monkeypatch.chdir(work)  # the default outputs (sim-out, out/calibration ...) would land here
     before = _tree(tmp_path)
     try:
         code = cli.main(argv)

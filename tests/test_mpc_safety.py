@@ -568,7 +568,7 @@ def test_the_paired_baselines_are_the_mpc_without_the_layer(cls, variant):
 def test_pillars_the_layer_once_flew_into_are_avoided(cell_id, seed):
     """Two walls-protocol runs whose MPC, with the layer on the perception's
     segments (up to 8 deg off their zones) and without look_ahead, flew at
-    1.1 m/s into a pillar no sensor had seen (docs/mpc.md section 12)."""
+    1.1 m/s into a pillar no sensor had seen (docs/mpc.md section 11)."""
     from catchme.eval.harness.protocols import PROTOCOLS
     from catchme.eval.harness import simhook
     from catchme.eval.sim import run_episode
