@@ -93,7 +93,7 @@ def run(problem: str = "mpc", iters: int = 22, n: int = 200, seed: int = 0, work
     """Build everything in ``workdir`` (a temporary directory if None); return the table.
 
     ``recorded``: an ``.npz`` of parameter vectors recorded from flights
-    (``python tests/test_codegen_flights.py FILE``); its first ``n`` are solved
+    (``python -m catchme.eval.studies.codegen_flights FILE``); its first ``n`` are solved
     in order (warm starts chain as flown). Else ``n`` random instances of the
     problem's sampler; at most ``MAX_IMAGE_INSTANCES`` (the test image's
     flash). ``tol``: the C's early-termination tolerance (0: off). ``opts``:

@@ -18,7 +18,7 @@ from catchme.codegen.qpproblem import QpProblem
 # Per-row rho, (base, block multipliers): coordinate search (``admm.search_rho``)
 # on the instances recorded from simulated flights, warm-started in flight
 # order, at 20 iterations; re-run with
-# ``python tests/test_codegen_flights.py flights.npz --search-rho``. The base
+# ``python -m catchme.eval.studies.codegen_flights flights.npz --search-rho``. The base
 # was then scaled by 0.7 (0.1 -> 0.07) and alpha raised to 1.7 (admm.Admm)
 # at 22 iterations: below OSQP's generated float code's command error at median,
 # p95 and max on the recorded and on held-out flights (docs/codegen.md, issue 14).

@@ -61,7 +61,7 @@ def ttc_threat(free, closing, settings: EscapeSettings, v_body=None) -> np.ndarr
     ``c`` is the object's own closing speed plus, when ``ttc_head_on`` is set
     and ``v_body`` given, the drone's own speed toward it (``max(0, v . n_j)``):
     a drone flying at a person closes at the sum of the two speeds, and that
-    is the time it has left (maze diagnosis, docs/comparison/maze-diagnosis.md).
+    is the time it has left (maze diagnosis, docs/history/comparison-maze-diagnosis.md).
     """
     s = settings
     f = np.asarray(free, float)
@@ -93,7 +93,7 @@ def escape_weights(smoothed, free, previous, settings: EscapeSettings, extra=Non
 
     **Threats.** With ``c_j = max(PoC_j, extra_j)`` over the seen segments,
     two threats are kept apart, because a wall and a pursuer call for
-    different things (docs/comparison/maze-diagnosis.md):
+    different things (docs/history/comparison-maze-diagnosis.md):
 
     - moving, ``T_m``: the largest ``c_j`` on a segment that closes by itself
       (``closing_j > closing_min``, the mark widened by ``moving_spread``

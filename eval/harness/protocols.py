@@ -341,7 +341,7 @@ for _p in (
         # --fit chase, docs/calibration.md).
         cells={"default": {"room": (7.0, 7.0), "duration": 120.0, **_LOGGED["open-space"]}},
         thesis={"default": FlightTimeResult((120.0,) * 6 + (90.0,) + (120.0,) * 3, 120.0)},
-        # slower chasers (docs/reproduction.md's sensitivity probe), peaks 0.5 m/s above the mean
+        # slower chasers (docs/history/reproduction-superseded.md's sensitivity probe), peaks 0.5 m/s above the mean
         extra_cells={f"chaser-{v:.1f}": {"room": (7.0, 7.0), "duration": 120.0, "pursuer_speed": v,
                                          "pursuer_peak_speed": v + 0.5} for v in (1.0, 0.7)},
     ),
@@ -363,7 +363,7 @@ for _p in (
                            "pursuer_peak_speed": round(3.0 * SPEED_FACTOR, 2)}},
         thesis={"default": FlightTimeResult((60.0, 60.0, 10.0, 34.0, 45.0, 60.0, 60.0,
                                              55.0, 45.0, 60.0), 60.0)},
-        # a faster chaser (docs/comparison/third-round/cage-3ms.md); the id "v3.0" fixes its seeds
+        # a faster chaser (docs/history/comparison-third-round/cage-3ms.md); the id "v3.0" fixes its seeds
         extra_cells={"v3.0": {"room": (3.0, 3.0), "duration": 60.0, "pursuer_speed": 3.0,
                               "pursuer_peak_speed": 3.5}},
     ),

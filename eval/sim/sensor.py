@@ -23,7 +23,7 @@ out with probability ``p_dropout``. People: range limit and near-range loss
 from the person of recording O16 (``person_reflectance``, ``person_near_drop``).
 
 The noise and validity defaults are the fit to the real Approach recordings
-(``python scripts/validate_sensor.py``; docs/simulator.md), so the
+(``catchme recordings validate-sensor``; docs/simulator.md), so the
 tests in tests/test_sim_validate.py fail if either drifts.
 """
 from __future__ import annotations
