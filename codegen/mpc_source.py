@@ -13,6 +13,7 @@ import casadi as ca
 import numpy as np
 
 from catchme.codegen.qpproblem import QpProblem
+from catchme.policy.avoidance import N_SEGMENTS
 
 
 # Per-row rho, (base, block multipliers): coordinate search (``admm.search_rho``)
@@ -69,7 +70,7 @@ def mpc_problem(settings=None) -> QpProblem:
         out[:, sl["v"]] = rng.uniform(-1.2, 1.2, (k, 2))
         out[:, sl["r"]] = rng.uniform(-2, 2, (k, 1))
         out[:, sl["u_prev"]] = rng.uniform(-1, 1, (k, 3)) * [m.max_speed, m.max_speed, m.max_yaw_rate]
-        out[:, sl["poc"]] = rng.uniform(0, 1, (k, 32)) * (rng.uniform(size=(k, 32)) < 0.6)
+        out[:, sl["poc"]] = rng.uniform(0, 1, (k, N_SEGMENTS)) * (rng.uniform(size=(k, N_SEGMENTS)) < 0.6)
         out[:, sl["free"]] = rng.uniform(0.3, cs.range_cap, (k, 16))
         out[:, sl["margin"]] = np.where(rng.uniform(size=(k, 16)) < 0.2, cs.margin_moving, cs.margin)
         out[:, sl["closing"]] = rng.exponential(0.5, (k, 16)) * (rng.uniform(size=(k, 16)) < 0.2)

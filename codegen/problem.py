@@ -14,6 +14,7 @@ import numpy as np
 
 from catchme.codegen.mpc_source import mpc_problem
 from catchme.codegen.qpproblem import INF, QpProblem
+from catchme.policy.frames import FRAME_PERIOD
 
 __all__ = ["INF", "PROBLEMS", "ProblemError", "QpProblem", "get_problem", "sample_problem"]
 
@@ -42,7 +43,7 @@ def sample_problem(horizon: int = 10) -> QpProblem:
     8 obstacle half-spaces at steps N/2 and N (16), a yaw window at 4 steps (8).
     Parameters ``p = (v[2], r, u_prev[3], free[8], ref, win)``.
     """
-    n_steps, dt, umax, rmax, amax = horizon, 1 / 15, 1.5, 3.5, 1.0
+    n_steps, dt, umax, rmax, amax = horizon, FRAME_PERIOD, 1.5, 3.5, 1.0
     (v0, p0), (vel, pos) = _first_order(0.28, dt, n_steps)
     (r0, y0), (rvel, ypos) = _first_order(0.17, dt, n_steps)
     nv = 3 * n_steps

@@ -147,7 +147,8 @@ def config_values(settings, variant: str = "full", mpc=None) -> dict:
     from catchme.policy import avoidance as av
     from catchme.policy import decision, edge_wall
     from catchme.policy.focus import focus_error
-    from catchme.policy.heuristic import FRAME_PERIOD
+    from catchme.policy.avoidance import N_SEGMENTS
+    from catchme.policy.frames import FRAME_PERIOD
     from catchme.policy.poc_histogram import C_SENSOR_ORDER, segment_map
 
     check_supported(settings)
@@ -159,7 +160,7 @@ def config_values(settings, variant: str = "full", mpc=None) -> dict:
     nonwall = max(n for n in range(65) if not (n > s.object_size_max or n > s.wall_fraction * 64))
     seg_of, blind = segment_map(s)
     mask = lambda cols: sum(1 << int(c) for c in cols)  # noqa: E731
-    dirs = [decision.direction(k, s) for k in range(32)]
+    dirs = [decision.direction(k, s) for k in range(N_SEGMENTS)]
     table = s.regularisation_table
     wm = 1 - s.poc_min_weight if s.poc_mean_weight is None else s.poc_mean_weight
     f32 = np.float32
@@ -169,6 +170,7 @@ def config_values(settings, variant: str = "full", mpc=None) -> dict:
         "CATCHME_BACKEND_MPC": str(int(mpc is not None)),
         # the input guard's period: MpcPolicy's InputGuard(dt) for the MPC back-end
         "CATCHME_FRAME_PERIOD": _f(FRAME_PERIOD if mpc is None else mpc_field(mpc, "dt")),
+        "CATCHME_NSEG": str(N_SEGMENTS),
         "CATCHME_MAX_RANGE": _f(s.max_range),
         "CATCHME_ZERO_IS_VALID": str(int(s.zero_is_valid)),
         "CATCHME_CLUSTER_FILL": _f(s.cluster_invalid_distance),
@@ -252,8 +254,9 @@ def _bearing_table() -> str:
 def mpc_config_values(mpc, heuristic, variant: str = "full") -> dict:
     """Every constant of ``catchme_mpc_config.h`` from the ``MpcSettings``
     ``mpc`` and the perception's ``HeuristicSettings`` ``heuristic``."""
-    from catchme.mpc.qp import N_PARAMS, N_SEGMENTS, SEGMENT_ANGLES, param_slices
+    from catchme.mpc.qp import N_PARAMS, param_slices
     from catchme.policy import avoidance as av
+    from catchme.policy.avoidance import N_SEGMENTS, SEGMENT_ANGLES
     from catchme.policy.frames import SENSOR_ANGLES
     from catchme.policy.poc_histogram import segment_map
 
@@ -270,6 +273,7 @@ def mpc_config_values(mpc, heuristic, variant: str = "full") -> dict:
     b = lambda x: str(int(bool(x)))  # noqa: E731
     vals = {
         "CATCHME_MPC_AVOID": b(variant == "avoid"), "CATCHME_MPC_FOCUS": b(variant == "focus"),
+        "CATCHME_MPC_NSEG": str(N_SEGMENTS),
         "CATCHME_MPC_NP": str(N_PARAMS), "CATCHME_MPC_NDIR": str(nd), "CATCHME_MPC_GROUP": str(grp),
         **{f"CATCHME_MPC_P_{k.upper()}": str(sl[n].start) for k, n in
            (("v", "v"), ("r", "r"), ("uprev", "u_prev"), ("poc", "poc"), ("free", "free"), ("margin", "margin"),
@@ -337,11 +341,14 @@ def _safety_values(mpc) -> dict:
 def safety_header(text: str, mpc) -> str:
     """catchme_safety.h's ``text`` with its memory sized for the step's
     ``SafetySettings.memory_frames`` (one slot without a safety layer) in
-    place of the room for ``catchme.mpc.safety.MAX_FRAMES``, and the cosines and
-    sines of its ``seg_angle`` (and of the boundaries) as constants."""
+    place of the room for ``catchme.mpc.safety.MAX_FRAMES``, the segment count
+    (``catchme.policy.avoidance.N_SEGMENTS``), and the cosines and sines of
+    its ``seg_angle`` (and of the boundaries) as constants."""
+    from catchme.policy.avoidance import N_SEGMENTS
     safety = getattr(mpc, "safety", None)
     n = int(safety.memory_frames) if safety is not None else 1
-    lines = [f"#define CATCHME_SAFETY_MAX_FRAMES {n} /* SafetySettings.memory_frames (generated) */"]
+    lines = [f"#define CATCHME_SAFETY_MAX_FRAMES {n} /* SafetySettings.memory_frames (generated) */",
+             f"#define CATCHME_SAFETY_SEGMENTS {N_SEGMENTS} /* catchme.policy.avoidance.N_SEGMENTS (generated) */"]
     if safety is not None:  # the trigonometry of the config's segment angles, in flash
         ang = np.asarray(safety.c_constants()["seg_angle"], dtype=float)
         edges = np.arange(len(ang) // 4 + 1) * (2 * math.pi / len(ang))
@@ -354,7 +361,7 @@ def safety_header(text: str, mpc) -> str:
 
 
 def _direction_angles(nd: int) -> np.ndarray:
-    from catchme.mpc.qp import N_SEGMENTS, SEGMENT_ANGLES
+    from catchme.policy.avoidance import N_SEGMENTS, SEGMENT_ANGLES
     return SEGMENT_ANGLES.reshape(nd, N_SEGMENTS // nd).mean(axis=1)
 
 

@@ -23,6 +23,7 @@ import numpy as np
 from catchme.codegen import build, step, target
 from catchme.codegen.bench import FPU_FRAME
 from catchme.codegen.emit import C_DIR
+from catchme.policy.frames import FRAME_PERIOD
 
 HARNESS = ("startup.c", "semihost.h", "bench_util.h", "link.ld")
 OPTS = ("-Os", "-O2")
@@ -62,8 +63,8 @@ def adversarial() -> list:
     junk = np.where(np.indices((4, 8, 8)).sum(axis=0) % 3 == 0, -1.0, np.inf)
     steps = [snake, wall, None, np.full((4, 8, 8), np.nan), junk, snake]
     winding = [np.stack([_vertical_snake(1.0 + 0.3 * (i % 2))] * 4) for i in range(25)]
-    return [[(f, 0.0, 100.0 + i / 15) for i, f in enumerate(steps)],
-            [(f, 0.0, 200.0 + i / 15) for i, f in enumerate(winding)]]
+    return [[(f, 0.0, 100.0 + i * FRAME_PERIOD) for i, f in enumerate(steps)],
+            [(f, 0.0, 200.0 + i * FRAME_PERIOD) for i, f in enumerate(winding)]]
 
 
 def recorded_inputs(n_steps: int = 300, length: int = 60, seed: int = 3) -> list:

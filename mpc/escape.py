@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from catchme.mpc.packing import _finite
-from catchme.mpc.qp import N_SEGMENTS, SEGMENT_ANGLES
+from catchme.policy.avoidance import N_SEGMENTS, SEGMENT_ANGLES
 from catchme.mpc.settings import EscapeSettings
 from catchme.policy.avoidance import BLIND
 

@@ -12,8 +12,9 @@ import math
 
 import numpy as np
 
-from catchme.mpc.qp import N_PARAMS, N_SEGMENTS, SEGMENT_ANGLES, direction_angles, param_slices
+from catchme.mpc.qp import N_PARAMS, direction_angles, param_slices
 from catchme.mpc.settings import MpcSettings
+from catchme.policy.avoidance import N_SEGMENTS, SEGMENT_ANGLES
 
 _SL = param_slices()
 

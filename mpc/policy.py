@@ -14,6 +14,7 @@ from catchme.mpc.safety import SafetyLayer, seen_free
 from catchme.mpc.settings import MpcSettings
 from catchme.mpc.solver import OsqpSolver, SolveResult
 from catchme.mpc.wedges import WedgeKeeper, WedgeSettings, closing_bearing
+from catchme.policy.avoidance import N_SEGMENTS, SEGMENT_ANGLES
 from catchme.policy.decision import Decider, Decision
 from catchme.policy.frames import SENSOR_ANGLES
 from catchme.policy.inputs import InputGuard
@@ -118,7 +119,7 @@ class MpcPolicy:
         self._escape = -1  # last escape segment (body frame of its frame), -1 none
         self._escape_yaw = 0.0
         self._free_prev: np.ndarray | None = None
-        self._closing = np.zeros(32)
+        self._closing = np.zeros(N_SEGMENTS)
         self.command = Command()
         self.perception: Perception | None = None
         self.result: SolveResult | None = None
@@ -181,7 +182,6 @@ class MpcPolicy:
         """The last escape segment, re-expressed in the current body frame."""
         if self._escape < 0:
             return None
-        from catchme.mpc.qp import N_SEGMENTS, SEGMENT_ANGLES
         a = SEGMENT_ANGLES[self._escape] + self._escape_yaw - yaw
         return int(np.floor((a % (2 * math.pi)) / (2 * math.pi / N_SEGMENTS))) % N_SEGMENTS
 
@@ -220,7 +220,7 @@ class MpcPolicy:
         view_on, ref0, ref_rate = self._yaw_reference(p, yaw, t)
         tr = p.tracked
         if self.variant == "focus":  # yaw only: nothing to escape, no obstacle rows
-            free, weights, self._escape = np.full(32, np.inf), np.zeros(32), -1
+            free, weights, self._escape = np.full(N_SEGMENTS, np.inf), np.zeros(N_SEGMENTS), -1
         else:
             free = p.free_distance
             e = s.escape

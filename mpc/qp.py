@@ -19,16 +19,14 @@ import numpy as np
 
 from catchme.mpc.model import NU, PSI, PX, PY, R, VX, VY, prediction
 from catchme.mpc.settings import MpcSettings
-
-N_SEGMENTS = 32
-SEGMENT_ANGLES = (np.arange(N_SEGMENTS) + 0.5) * 2 * np.pi / N_SEGMENTS  # as catchme.policy.avoidance
+from catchme.policy.avoidance import N_SEGMENTS, SEGMENT_ANGLES
 
 # Parameter vector layout: name -> length (in this order).
 PARAMS = {
     "v": 2,          # body-frame velocity estimate (m/s)
     "r": 1,          # yaw-rate estimate (rad/s)
     "u_prev": 3,     # previous command (vx, vy, yaw rate)
-    "poc": 32,       # per-segment PoC cost weight in [0, 1] (0 for blind segments)
+    "poc": N_SEGMENTS,  # per-segment PoC cost weight in [0, 1] (0 for blind segments)
     "free": 16,      # per-direction free distance (m), finite
     "margin": 16,    # per-direction clearance (m)
     "closing": 16,   # per-direction closing speed of the moving object (m/s, >= 0)

@@ -32,8 +32,8 @@ from dataclasses import asdict, dataclass, field, fields
 from typing import ClassVar
 
 from catchme.mpc.safety import SafetySettings
-
-FRAME_PERIOD = 1.0 / 15.0  # VL53L5CX at 8x8: 15 Hz, the control period
+from catchme.policy.avoidance import N_SEGMENTS
+from catchme.policy.frames import FRAME_PERIOD
 
 
 class _Part:
@@ -78,7 +78,7 @@ class ModelSettings(_Part):
     horizon : int
         N, prediction steps of ``dt``.
     dt : float
-        Step (s): the ToF frame period.
+        Step (s); default the ToF frame period (``catchme.policy.frames.FRAME_PERIOD``).
     tau_v : float
         First-order velocity response, command -> body velocity (s).
     tau_yaw : float
@@ -97,7 +97,7 @@ class ModelSettings(_Part):
     view_steps : tuple of int
         Steps k (1..N) with the two soft view rows.
     n_directions : int
-        Fixed body-frame half-space normals; divides the 32 segments.
+        Fixed body-frame half-space normals; divides the 32 segments (``N_SEGMENTS``).
     """
 
     _where: ClassVar[str] = "MpcSettings.model"
@@ -123,8 +123,8 @@ class ModelSettings(_Part):
         for name in ("obstacle_steps", "view_steps"):
             if any(not 1 <= k <= self.horizon for k in getattr(self, name)):
                 self._fail(name, "steps in 1..N")
-        if self.n_directions < 1 or 32 % self.n_directions:
-            self._fail("n_directions", "must divide the 32 segments")
+        if self.n_directions < 1 or N_SEGMENTS % self.n_directions:
+            self._fail("n_directions", f"must divide the {N_SEGMENTS} segments")
 
 
 @dataclass(frozen=True)
@@ -312,8 +312,8 @@ class EscapeSettings(_Part):
         for name in ("threshold", "static_threshold"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 self._fail(name, "in [0, 1)")
-        if not 1 <= self.width <= 32:
-            self._fail("width", "1..32 segments")
+        if not 1 <= self.width <= N_SEGMENTS:
+            self._fail("width", f"1..{N_SEGMENTS} segments")
         if not 0 <= self.moving_spread <= 16:
             self._fail("moving_spread", "0..16 segments")
         if not 0.0 < self.closing_filter <= 1.0:

@@ -17,6 +17,8 @@ import numpy as np
 from catchme.policy.frames import BODY_COLUMN_ANGLES, N_SENSORS
 from catchme.policy.settings import HeuristicSettings
 
+#: Segments of the polar PoC histogram (thesis Fig. 4.10): its one home, the MPC's
+#: and the generated C's (CATCHME_NSEG, CATCHME_MPC_NSEG, CATCHME_SAFETY_SEGMENTS) included.
 N_SEGMENTS = 32
 SEGMENT_WIDTH = 2 * np.pi / N_SEGMENTS
 SEGMENT_ANGLES = (np.arange(N_SEGMENTS) + 0.5) * SEGMENT_WIDTH  # direction of each segment, rad

@@ -17,9 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from catchme.policy import avoidance as av
+from catchme.policy.avoidance import N_SEGMENTS
 from catchme.policy.settings import HeuristicSettings, MinRule, RegularisationMemory, RegularisationRule
 
-N_SEGMENTS = av.N_SEGMENTS
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,9 @@ An invalid zone is NaN. Angles are in radians and counter-clockwise positive
 (most counter-clockwise) angle: ``COLUMN_ANGLES[j] = (3.5 - j) * ZONE_ANGLE``.
 Likewise row 0 looks up: ``ROW_ANGLES[i] = (3.5 - i) * ZONE_ANGLE`` is the
 elevation of row ``i``.
+
+This module is the one home of the deck's facts (frame rate, sensor yaws,
+field of view): every other module, and the generated C, takes them from here.
 """
 from __future__ import annotations
 
@@ -23,12 +26,21 @@ N_ROWS = 8
 N_COLS = 8
 FRAME_SHAPE = (N_SENSORS, N_ROWS, N_COLS)
 
+#: Frame rate (Hz): the VL53L5CX's maximum at 8x8 (datasheet, thesis), every sensor.
+FRAME_RATE = 15.0
+#: Frame period (s), the heuristic's control period and the MPC's step.
+FRAME_PERIOD = 1.0 / FRAME_RATE
+
 FRONT, LEFT, BACK, RIGHT = range(N_SENSORS)
 SENSOR_NAMES = ("front", "left", "back", "right")
-# Sensor yaw in the body frame (thesis Table 4.1), rad.
-SENSOR_ANGLES = np.deg2rad([0.0, 90.0, 180.0, 270.0])
+#: Sensor yaw in the body frame (thesis Table 4.1), deg, CCW from the front.
+SENSOR_ANGLES_DEG = (0.0, 90.0, 180.0, 270.0)
+SENSOR_ANGLES = np.deg2rad(SENSOR_ANGLES_DEG)  # rad
 
-FOV = np.deg2rad(45.0)
+#: Field of view of a sensor (deg; 8 columns of 5.625 deg), and in rad.
+FOV_DEG = 45.0
+FOV = np.deg2rad(FOV_DEG)
+HALF_FOV = FOV / 2  # rad, 22.5 deg either side of a sensor's axis
 ZONE_ANGLE = FOV / N_COLS  # 5.625 deg
 # Column azimuth within a sensor, rad; column 0 is leftmost (CCW-most).
 COLUMN_ANGLES = (3.5 - np.arange(N_COLS)) * ZONE_ANGLE

@@ -8,12 +8,11 @@ import numpy as np
 
 from catchme.policy.decision import Decider, Decision
 from catchme.policy.focus import FocusPID, focus_error
+from catchme.policy.frames import FRAME_PERIOD
 from catchme.policy.inputs import InputGuard
 from catchme.policy.perception import Perceiver
 from catchme.policy.settings import FocusExit, HeuristicSettings
 from catchme.policy.types import Command, Perception, State, Variant
-
-FRAME_PERIOD = 1.0 / 15.0  # VL53L5CX at 8x8: 15 Hz
 
 
 class HeuristicPolicy:

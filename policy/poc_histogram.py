@@ -16,11 +16,10 @@ from typing import NamedTuple
 import numpy as np
 
 from catchme.policy import avoidance as av
-from catchme.policy.frames import N_SENSORS
+from catchme.policy.avoidance import N_SEGMENTS
+from catchme.policy.frames import FOV_DEG, N_COLS, N_SENSORS, SENSOR_ANGLES_DEG
 from catchme.policy.settings import HeuristicSettings, SegmentCombine, SmoothingKind
 
-N_SEGMENTS = av.N_SEGMENTS
-SENSOR_DEG = (0, 90, 180, 270)  # front, left, back, right (catchme.policy.frames order)
 # c-app/avoidance.c fill_sensor_data walks the sensors right, back, left, front
 # and the columns 0..7; only the order within one segment matters (running mean).
 C_SENSOR_ORDER = (3, 2, 1, 0)
@@ -55,12 +54,13 @@ def _segment_map(angles_deg: tuple | None, integer_width: bool) -> tuple[np.ndar
     if angles_deg is None and not integer_width:
         return av.COLUMN_SEGMENT, av.BLIND
     if angles_deg is None:
-        angles_deg = tuple((3.5 - np.arange(8)) * 5.625)
-    width = 11.0 if integer_width else 11.25
-    seg = np.empty((N_SENSORS, 8), dtype=int)
+        angles_deg = tuple((3.5 - np.arange(N_COLS)) * (FOV_DEG / N_COLS))
+    # the C's SECTOR_ANGLE is 360/NR_OF_AREAS in integer arithmetic (11, not 11.25)
+    width = float(360 // N_SEGMENTS) if integer_width else 360.0 / N_SEGMENTS
+    seg = np.empty((N_SENSORS, N_COLS), dtype=int)
     for s in range(N_SENSORS):
         for j, a in enumerate(angles_deg):
-            ang = (SENSOR_DEG[s] + a) % 360.0  # C: +360 if negative, then % 360
+            ang = (SENSOR_ANGLES_DEG[s] + a) % 360.0  # C: +360 if negative, then % 360
             seg[s, j] = min(int(ang // width), N_SEGMENTS - 1)  # C: clamp to NR_OF_AREAS-1
     blind = np.ones(N_SEGMENTS, dtype=bool)
     blind[seg.ravel()] = False

@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from catchme.codegen import app, build
+from catchme.policy.frames import FRAME_PERIOD
 
 HAVE_ARM = shutil.which(build.ARM_CC) is not None
 needs_arm = pytest.mark.skipif(not HAVE_ARM, reason=f"{build.ARM_CC} not installed (apt-get install gcc-arm-none-eabi)")
@@ -415,12 +416,12 @@ uint32_t ulTaskNotifyTake(BaseType_t clear, TickType_t wait) {
   const uint32_t deadline = tick + wait;
   uint32_t frame = (uint32_t)(next_frame + 0.5);
   while (frame <= deadline && (frame < frames_from || frame >= frames_to)) {  /* no frame then */
-    next_frame += 1000.0 / 15.0;
+    next_frame += FRAME_MS;
     frame = (uint32_t)(next_frame + 0.5);
   }
   const int deliver = frame <= deadline;
   tick = deliver ? frame : deadline;
-  if (deliver) next_frame += 1000.0 / 15.0;
+  if (deliver) next_frame += FRAME_MS;
   *(uint8_t *)param("arm") = tick >= arm_from && tick < arm_to;
   if (tick >= override_at) active_priority = 2;
   if (deliver) {
@@ -448,7 +449,7 @@ def task(tmp_path):
         pytest.skip(f"{build.ARM_CC} not installed (write_app measures the stack with it)")
     meta = app.write_app(out, "thesis")
     stubs = _stub_dir(tmp_path)
-    (out / "src" / "harness.c").write_text(HARNESS)
+    (out / "src" / "harness.c").write_text(f"#define FRAME_MS {1000.0 * FRAME_PERIOD!r} /* ms */\n" + HARNESS)
     flags = [f for f in build.firmware_flags("-O1", arm=False) if f not in ("-Wmissing-prototypes",)]
     lib = tmp_path / "libtask.so"
     build.run(["gcc", *flags, f"-I{stubs}", "-shared", "-fPIC", "-o", lib,
@@ -504,7 +505,7 @@ def test_task_flies_the_hover_setpoint_and_feeds_the_watchdog(task):
     gaps = [b - a for a, b in zip(ticks, ticks[1:])]
     assert max(gaps) <= S.wait_ms < 500  # COMMANDER_WDT_TIMEOUT_STABILIZE
     # the landing began once the frames were stale and HOLD had lasted 2 s
-    last_frame = max(f for f in (round(k * 1000 / 15) for k in range(200)) if f < 10000)  # as the harness
+    last_frame = max(f for f in (round(k * 1000 * FRAME_PERIOD) for k in range(200)) if f < 10000)  # as the harness
     landing = [t for t, _, sp in hover if t > last_frame and sp.position[3] < 0.7 - 1e-6]
     assert landing[0] - last_frame == pytest.approx(S.stale_ms + S.land_after_s * 1000, abs=2 * S.wait_ms)
     assert stops[-1][0] - stops[0][0] <= S.stop_hold_s * 1000

@@ -18,6 +18,7 @@ from catchme.codegen.policy_solver import CSolverAdapter  # noqa: E402
 from catchme.eval.sim import run_episode, scenario  # noqa: E402
 from catchme.mpc.policy import MpcPolicy  # noqa: E402
 from catchme.mpc.settings import MpcSettings  # noqa: E402
+from catchme.policy.frames import FRAME_PERIOD
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "eval" / "scenarios"
 # (scenario, seed): about 1500 frames: approaches, a wall behind, focus, search.
@@ -120,7 +121,7 @@ def test_c_is_the_iteration_as_flown(flights, csolver):
 def test_policy_flies_the_c_solver(csolver):
     pol = MpcPolicy(solver=csolver)
     for k in range(5):
-        cmd = pol.step(np.full((4, 8, 8), 1.5), 0.0, k / 15)
+        cmd = pol.step(np.full((4, 8, 8), 1.5), 0.0, k * FRAME_PERIOD)
         assert all(np.isfinite(cmd.as_array()))
     d = pol.diagnostics()
     assert d["fallbacks"] == 0 and d["solve_iterations"] == csolver.iters

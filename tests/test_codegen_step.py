@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import sys
 from pathlib import Path
 
@@ -15,7 +16,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from catchme.codegen import build, step
+from catchme.mpc import MpcSettings
 from catchme.policy import HeuristicPolicy, HeuristicSettings, Variant
+from catchme.policy.avoidance import N_SEGMENTS
+from catchme.policy.frames import FRAME_PERIOD, SENSOR_ANGLES
 from catchme.policy.settings import CenterRule, MinRule, SmoothingKind
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -44,7 +48,7 @@ def _random(seed=1, n=3000):
     out = []
     for seq in T.random_sequences(np.random.default_rng(seed), n):
         f32 = seq.astype(np.float32).astype(float)  # the drone's inputs are float32: both see the same
-        out.append([(f, 0.05 * i, 3.0 + i / 15) for i, f in enumerate(f32)])
+        out.append([(f, 0.05 * i, 3.0 + i * FRAME_PERIOD) for i, f in enumerate(f32)])
     return out
 
 
@@ -89,6 +93,23 @@ def test_config_follows_the_settings(field, value, define, text):
     h = step.config_header(dataclasses.replace(AS_FLOWN, **{field: value}))
     line = next(x for x in h.splitlines() if x.startswith(f"#define {define} "))
     assert line.split()[2].startswith(text)
+
+
+def test_shared_constants_are_generated_not_written_in_c():
+    """The segment count and the frame period have one home each
+    (catchme.policy.avoidance, catchme.policy.frames): the generated headers
+    carry them, and no C source under codegen/c repeats them."""
+    vals = step.config_values(AS_FLOWN)
+    assert vals["CATCHME_NSEG"] == str(N_SEGMENTS)
+    assert vals["CATCHME_FRAME_PERIOD"] == step._f(FRAME_PERIOD)
+    mpc = step.mpc_config_values(MpcSettings(), AS_FLOWN)
+    assert mpc["CATCHME_MPC_NSEG"] == str(N_SEGMENTS)
+    assert mpc["catchme_mpc_sensor_angle"].endswith("{" + ", ".join(step._f(a) for a in SENSOR_ANGLES) + "};")
+    c_dir = Path(step.__file__).parent / "c"
+    for p in sorted(c_dir.rglob("*.[ch]")):
+        text = re.sub(r"/\*.*?\*/", "", p.read_text(), flags=re.S)  # code, not comments
+        assert not re.search(r"#define\s+\w*(NSEG|SEGMENTS)\s+\d", text), p.name
+        assert not re.search(r"\b1(000)?\.0*f?\s*/\s*15(\.0*)?f?\b", text), p.name
 
 
 def test_regularisation_bound_above_one_stays_above_one():

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from catchme.codegen import build, step
+from catchme.policy.avoidance import N_SEGMENTS
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_codegen_step import _have_recordings, _random, _recorded  # noqa: E402
@@ -88,6 +89,8 @@ def test_safety_memory_is_sized_by_the_settings(tmp_path, frames):
     h = (tmp_path / "catchme_safety.h").read_text()
     assert h.count("#define CATCHME_SAFETY_MAX_FRAMES") == 1
     assert f"#define CATCHME_SAFETY_MAX_FRAMES {frames} " in h
+    assert h.count("#define CATCHME_SAFETY_SEGMENTS") == 1
+    assert f"#define CATCHME_SAFETY_SEGMENTS {N_SEGMENTS} " in h  # catchme.policy.avoidance's
     assert f".memory_frames = {frames}" in (tmp_path / step.MPC_CONFIG).read_text()
 
 

@@ -12,6 +12,7 @@ from catchme.mpc.escape import escape_weights, segment_closing, ttc_threat
 from catchme.mpc.qp import SEGMENT_ANGLES
 from catchme.mpc.settings import MpcSettings
 from catchme.policy.avoidance import BLIND, poc
+from catchme.policy.frames import FRAME_PERIOD
 
 S = MpcSettings()
 E = S.escape
@@ -119,7 +120,7 @@ def test_ttc_head_on_adds_own_speed(head_on, expected):
 def test_segment_closing_removes_own_motion():
     """Flying at 1.5 m/s: a wall ahead approaching at that speed does not close;
     a person behind keeping its distance follows at 1.5 m/s and does."""
-    dt = 1 / 15
+    dt = FRAME_PERIOD
     free_prev = np.full(32, 2.0)
     free = free_prev.copy()
     free[0] -= 1.5 * np.cos(SEGMENT_ANGLES[0]) * dt
@@ -135,7 +136,7 @@ def test_avoid_variant_yaw_follows_avoid_yaw_rate(rate):
 
     pol = MpcPolicy(S.replace(yaw={"avoid_yaw_rate": rate}), variant="avoid")
     frames = np.full((4, 8, 8), np.nan)
-    cmds = [pol.step(frames, 0.0, k / 15) for k in range(30)]
+    cmds = [pol.step(frames, 0.0, k * FRAME_PERIOD) for k in range(30)]
     assert abs(cmds[-1].yaw_rate - rate) < 0.05 * max(rate, 1.0)
     assert all(abs(c.vx) < 1e-3 and abs(c.vy) < 1e-3 for c in cmds)
 

@@ -8,6 +8,7 @@ from catchme.eval.studies.scenes import focus_scene, in_view_fraction
 from catchme.mpc import MpcPolicy, MpcSettings, pack
 from catchme.policy import HeuristicPolicy
 from catchme.policy.avoidance import BLIND
+from catchme.policy.frames import FRAME_PERIOD
 
 S = MpcSettings()
 
@@ -37,7 +38,7 @@ def test_interface():
 
 def test_search_rotation_in_open_space():
     pol = MpcPolicy()
-    rates = [pol.step(np.full((4, 8, 8), np.nan), 0.0, k / 15).yaw_rate for k in range(30)]
+    rates = [pol.step(np.full((4, 8, 8), np.nan), 0.0, k * FRAME_PERIOD).yaw_rate for k in range(30)]
     assert abs(rates[-1] - math.radians(25.0)) < 0.02
     assert MpcPolicy(variant="avoid").step(np.full((4, 8, 8), np.nan), 0.0, 0.0).yaw_rate == pytest.approx(0, abs=1e-4)
 

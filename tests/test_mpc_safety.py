@@ -16,10 +16,11 @@ import pytest
 
 from catchme.mpc.safety import MAX_FRAMES, TOLERANCE, SafetyLayer, SafetyMemory, SafetySettings, allowed_speed, body_velocity, constraints, look_ahead, safe_command, seen_free, update_memory
 from catchme.policy.avoidance import BLIND, N_SEGMENTS, SEGMENT_ANGLES
+from catchme.policy.frames import FRAME_PERIOD
 
 ROOT = Path(__file__).resolve().parent.parent
 S = SafetySettings()
-DT = 1.0 / 15.0
+DT = FRAME_PERIOD
 
 
 def _wall_ahead(d: float, yaw_off: float = 0.0) -> np.ndarray:
@@ -306,11 +307,11 @@ class _Cfg(ctypes.Structure):
                 *[(k, ctypes.c_float) for k in ("margin", "reaction_time", "brake_accel", "range_cap",
                                                  "blind_free", "blind_speed", "memory_time", "velocity_gain", "yaw_slow_speed",
                                                  "yaw_fast_speed", "yaw_rate_max", "yaw_rate_fast")],
-                ("seg_angle", ctypes.c_float * 32)]
+                ("seg_angle", ctypes.c_float * N_SEGMENTS)]
 
 
 class _Mem(ctypes.Structure):
-    _fields_ = [("x", (ctypes.c_float * 32) * MAX_FRAMES), ("y", (ctypes.c_float * 32) * MAX_FRAMES),
+    _fields_ = [("x", (ctypes.c_float * N_SEGMENTS) * MAX_FRAMES), ("y", (ctypes.c_float * N_SEGMENTS) * MAX_FRAMES),
                 ("sx", ctypes.c_float * MAX_FRAMES), ("sy", ctypes.c_float * MAX_FRAMES),
                 ("age", ctypes.c_float * MAX_FRAMES), ("seen", ctypes.c_uint32 * MAX_FRAMES)]
 
@@ -326,7 +327,9 @@ def clib(tmp_path_factory):
         pytest.skip("no gcc")
     src = ROOT / "codegen" / "c" / "step" / "catchme_safety.c"
     so = tmp_path_factory.mktemp("safety") / "libsafety.so"
-    subprocess.run(["gcc", *CFLAGS, "-shared", "-fPIC", str(src), "-o", str(so), "-lm"], check=True)
+    # the segment count comes from Python, as the step's generated copy of the header has it
+    subprocess.run(["gcc", *CFLAGS, f"-DCATCHME_SAFETY_SEGMENTS={N_SEGMENTS}", "-shared", "-fPIC", str(src),
+                    "-o", str(so), "-lm"], check=True)
     lib = ctypes.CDLL(str(so))
     lib.catchme_safety_update.argtypes = [ctypes.POINTER(_Cfg), ctypes.POINTER(_Mem), F32] + [ctypes.c_float] * 4
     lib.catchme_safety_command.argtypes = [ctypes.POINTER(_Cfg), ctypes.POINTER(_Mem), F32, ctypes.c_float,

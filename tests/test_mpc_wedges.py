@@ -6,6 +6,7 @@ import pytest
 
 from catchme.mpc.wedges import WedgeKeeper, WedgeSettings, axis_offset, closing_bearing, yaw_offset
 from catchme.policy.avoidance import BLIND, SEGMENT_ANGLES
+from catchme.policy.frames import FRAME_PERIOD
 
 D = math.radians
 
@@ -109,7 +110,7 @@ def test_the_policy_flies_the_keepers_reference(variant, enabled, ref0, ref_rate
     empty = np.full((4, 8, 8), np.nan)  # nothing in range: no sighting of its own
     pol.step(empty, 0.0, 0.0)
     pol.wedges.world_bearing, pol.wedges.seen_at = D(40.0), 0.0  # as if seen at 40 deg a frame ago
-    pol.step(empty, 0.0, 1.0 / 15.0)
+    pol.step(empty, 0.0, FRAME_PERIOD)
     sl = param_slices()
     assert math.degrees(float(pol.params[sl["ref0"]][0])) == pytest.approx(ref0, abs=1e-6)
     search = pol.heuristic_settings.search_yaw_rate

@@ -15,10 +15,12 @@ from catchme.policy.edge_wall import edge_columns_wall
 from catchme.policy.focus import FocusPID, focus_error, pid_step
 from catchme.policy.perception import Perceiver
 from catchme.policy.settings import CenterRule, DetectorKind, FocusExit
+from catchme.policy.frames import FRAME_PERIOD
+from catchme.eval.studies.scenes import PERSON_R
 
 FLOWN = HeuristicSettings.as_flown()
 WRITTEN = HeuristicSettings.as_written()
-DT = 1 / 15
+DT = FRAME_PERIOD
 DRONE = np.array([3.5, 3.5])
 
 
@@ -286,7 +288,7 @@ def approach_then_leave(settings, variant, n_leave=260):
     states = []
     for k in range(40 + n_leave):
         t = k * DT
-        people = [(DRONE[0] + max(3.0 - 1.0 * t, 0.8), DRONE[1], 0.22)] if k < 40 else []
+        people = [(DRONE[0] + max(3.0 - 1.0 * t, 0.8), DRONE[1], PERSON_R)] if k < 40 else []
         pol.step(render(DRONE, 0.0, people=people), 0.0, t)
         states.append(pol.state)
     return states
@@ -330,7 +332,7 @@ def test_as_flown_perception_differs_only_where_the_table_says():
 
 
 def test_as_flown_runs_on_sanitised_synthetic_frames():
-    frames = sanitize(render(DRONE, 0.0, people=[(4.8, 3.5, 0.22)]))
+    frames = sanitize(render(DRONE, 0.0, people=[(4.8, 3.5, PERSON_R)]))
     assert cluster_features(frames[0], FLOWN).label is Label.OBJECT
 
 
@@ -373,7 +375,7 @@ def test_a_person_in_the_edge_column_is_a_wall_as_flown(distance):
     # Yaw 20 deg puts the synthetic person's closest zone in column 7; its
     # columns are uniform from the bottom up (a vertical cylinder), and so are
     # the far background's columns 0-2: both edges pass the C's test.
-    f = sanitize(render(DRONE, math.radians(20), people=[(DRONE[0] + distance, DRONE[1], 0.22)]))
+    f = sanitize(render(DRONE, math.radians(20), people=[(DRONE[0] + distance, DRONE[1], PERSON_R)]))
     flown, written = cluster_features(f[0], FLOWN), cluster_features(f[0], WRITTEN)
     assert flown.seed[1] == 7 and flown.label is Label.ANGLED_WALL
     assert written.label is Label.OBJECT

@@ -13,6 +13,7 @@ from catchme.policy import decision as dec
 from catchme.policy import poc_histogram as ph
 from catchme.policy.heuristic import HeuristicPolicy
 from catchme.policy.settings import HeuristicSettings, RegularisationMemory
+from catchme.policy.frames import FRAME_PERIOD
 from tests import thesis_c as T
 
 WRITTEN = HeuristicSettings.as_written()
@@ -248,7 +249,7 @@ def test_policy_runs_with_flown_decision(preset):
     pol = HeuristicPolicy(preset, variant="avoid")
     speeds = set()
     for i, frames in enumerate(random_frames(rng, 150)):
-        c = pol.step(frames * 0.5, 0.0, i / 15)
+        c = pol.step(frames * 0.5, 0.0, i * FRAME_PERIOD)
         speeds.add(round(math.hypot(c.vx, c.vy), 1))
     assert speeds <= {0.0, 0.3, 0.6, 0.8} and len(speeds) > 1
 

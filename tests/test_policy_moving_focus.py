@@ -9,8 +9,10 @@ from catchme.policy import FocusPID, HeuristicSettings, MovingObjectDetector, fo
 from catchme.policy.moving import world_position
 from catchme.policy.settings import SpeedEstimate
 from catchme.policy.clustering import cluster_features
+from catchme.policy.frames import FRAME_PERIOD
+from catchme.eval.studies.scenes import PERSON_R
 
-DT = 1 / 15
+DT = FRAME_PERIOD
 
 
 def run_detector(person_path, yaw_rate, n=30, drone=(3.5, 3.5), settings=None):
@@ -18,7 +20,7 @@ def run_detector(person_path, yaw_rate, n=30, drone=(3.5, 3.5), settings=None):
     hits = []
     for k in range(n):
         yaw = yaw_rate * k * DT
-        frames = sanitize(render(drone, yaw, people=[(*person_path(k * DT), 0.22)]))
+        frames = sanitize(render(drone, yaw, people=[(*person_path(k * DT), PERSON_R)]))
         s = det.update(frames, yaw, k * DT)
         if s is not None:
             hits.append((k, s))

@@ -31,6 +31,7 @@ from catchme.eval.studies.scenes import approach_scene, focus_scene
 from catchme.policy.heuristic import HeuristicPolicy
 from catchme.policy.settings import HeuristicSettings
 from catchme.policy.types import State, Variant
+from catchme.policy.frames import FRAME_PERIOD
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from tests import thesis_c as T  # noqa: E402
@@ -74,7 +75,7 @@ def _random_steps(seed=20, n=600):
             if rng.random() < 0.02:
                 f = np.full_like(f, np.nan)
             yaw = math.remainder(yaw + rng.normal(0.0, 0.05), 2 * math.pi)
-            t += 1 / 15 if rng.random() > 0.03 else 0.0
+            t += FRAME_PERIOD if rng.random() > 0.03 else 0.0
             steps.append((f, math.nan if rng.random() < 0.02 else yaw, t))
     return steps
 

@@ -7,6 +7,7 @@ from hypothesis import given, settings as hsettings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from catchme.policy import HeuristicPolicy, HeuristicSettings, Variant, sanitize
+from catchme.policy.frames import FRAME_PERIOD
 
 S = HeuristicSettings()
 PRESETS = {"as_written": HeuristicSettings.as_written(), "as_flown": HeuristicSettings.as_flown()}
@@ -49,7 +50,7 @@ def test_valid_frame_sequences_give_bounded_command(preset, variant, near):
     for k, (d, sensor) in enumerate(near):
         f = base.copy()
         f[sensor, 2:6, 2 + k % 5:4 + k % 5] = d
-        assert_bounded(pol.step(f, 0.1 * k, k / 15), s)
+        assert_bounded(pol.step(f, 0.1 * k, k * FRAME_PERIOD), s)
 
 
 @pytest.mark.parametrize("preset", PRESETS)
@@ -63,7 +64,7 @@ def test_malformed_frames(preset, variant, frames):
     s = PRESETS[preset]
     pol = HeuristicPolicy(s, variant=variant)
     for k in range(20):
-        assert_bounded(pol.step(frames, 0.1 * k, k / 15), s)
+        assert_bounded(pol.step(frames, 0.1 * k, k * FRAME_PERIOD), s)
 
 
 def test_sanitize_makes_invalid_nan():

@@ -6,8 +6,10 @@ import pytest
 
 from catchme.eval.studies.synthetic import render
 from catchme.policy import HeuristicPolicy, HeuristicSettings, State, Variant
+from catchme.policy.frames import FRAME_PERIOD
+from catchme.eval.studies.scenes import PERSON_R
 
-DT = 1 / 15
+DT = FRAME_PERIOD
 DRONE = np.array([3.5, 3.5])
 
 
@@ -20,7 +22,7 @@ def approach(policy, speed=1.0, start=(6.0, 3.5), n=20, stop_at=None, yaw0=0.0):
         t = k * DT
         travel = speed * t if stop_at is None else min(speed * t, stop_at)
         p = start + u * travel
-        cmd = policy.step(render(DRONE, yaw, people=[(p[0], p[1], 0.22)]), yaw, t)
+        cmd = policy.step(render(DRONE, yaw, people=[(p[0], p[1], PERSON_R)]), yaw, t)
         log.append((policy.state, cmd))
         yaw += cmd.yaw_rate * DT
     return log
@@ -58,7 +60,7 @@ def test_focus_to_search_after_lost_frames():
 def test_focus_keeps_object_when_it_returns():
     pol = HeuristicPolicy()
     approach(pol, speed=1.2, n=8)
-    person = render(DRONE, 0.0, people=[(5.0, 3.5, 0.22)])
+    person = render(DRONE, 0.0, people=[(5.0, 3.5, PERSON_R)])
     pol.step(render(DRONE, 0.0), 0.0, 2.0)
     pol.step(person, 0.0, 2.0 + DT)
     assert pol.state is State.FOCUS and pol.perceiver.lost == 0

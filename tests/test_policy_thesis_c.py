@@ -26,6 +26,7 @@ from catchme.policy.focus import FocusPID, focus_error
 from catchme.policy.perception import Perceiver
 from catchme.policy.settings import HeuristicSettings
 from catchme.policy.types import State
+from catchme.policy.frames import FRAME_PERIOD
 from tests import thesis_c as T
 
 pytestmark = pytest.mark.skipif(T.skip_reason() is not None, reason=T.skip_reason() or "")
@@ -233,7 +234,7 @@ def test_detector_queue_matches_the_c(capp, source, c_detections, request):
         for t, fs in enumerate(seq):
             n += 1
             focus, c_sensor = capp.mapping_step(fs)
-            assert py.update(fs, 0.0, t / 15) == (c_sensor if focus else None), (n, t)
+            assert py.update(fs, 0.0, t * FRAME_PERIOD) == (c_sensor if focus else None), (n, t)
             for s in range(4):  # the queues themselves, entry by entry
                 assert np.array_equal(np.float32(py.queue(s)), np.float32(capp.mapping_queue(s))), (n, t, s)
             if focus:  # FOCUS: the C's next call empties its queues; back to SEARCH

@@ -9,6 +9,8 @@ import tomllib
 import numpy as np
 import pytest
 
+from catchme.eval.sim.people import PERSON_RADIUS
+
 from catchme.eval.studies import flight_replay as fr
 from catchme.eval.cli import main
 from catchme.eval.sim import ScenarioError, load, parse
@@ -177,14 +179,14 @@ def test_metrics_on_a_synthetic_run(escape_deg, speed):
     # Closest: found on the 10 ms grid, minus the body radius.
     g = np.arange(0.0, t[-1] + 1e-9, fr.GRID)
     d = np.hypot(np.interp(g, t, drone[:, 0]) - (-3.0 + g), np.interp(g, t, drone[:, 1]))
-    assert m["min_separation"] == pytest.approx(d.min() - fr.RADIUS, abs=1e-9)
+    assert m["min_separation"] == pytest.approx(d.min() - PERSON_RADIUS, abs=1e-9)
 
 
 def test_metrics_without_a_reaction():
     t, drone, helmet = synthetic(react_at=99.0)
     m = fr.metrics(t, drone, helmet)
     assert m["reaction_time"] is None and m["escape_angle_deg"] is None and m["peak_speed"] is None
-    assert m["min_separation"] == pytest.approx(-fr.RADIUS, abs=0.02)  # walked through it
+    assert m["min_separation"] == pytest.approx(-PERSON_RADIUS, abs=0.02)  # walked through it
 
 
 def test_escape_angle_is_undefined_when_the_window_ends_first():

@@ -11,6 +11,7 @@ from catchme.eval.sim.people import Chaser, PersonParams
 from catchme.eval.sim.planner import GridPlanner
 from catchme.eval.sim.world import segments_block
 from catchme.policy import Command
+from catchme.policy.frames import FRAME_PERIOD
 
 
 class Const:
@@ -56,7 +57,7 @@ def test_same_seed_same_trajectory_bit_for_bit(name):
 def test_frames_at_15_hz_with_latency():
     tr = run_episode(short("open-space", 3.0, people=False), Const(), seed=1)
     assert len(tr.frame_t) == pytest.approx(3.0 * 15, abs=1)
-    assert np.diff(tr.frame_t).mean() == pytest.approx(1 / 15, abs=0.005)
+    assert np.diff(tr.frame_t).mean() == pytest.approx(FRAME_PERIOD, abs=0.005)
     assert tr.frame_t[0] == pytest.approx(tr.params["latency"], abs=0.011)
     assert [d["n"] for d in tr.diagnostics] == list(range(1, len(tr.frame_t) + 1))
 

@@ -127,16 +127,18 @@ def _policy_scene(n):
 
     import numpy as np
 
+    from catchme.eval.studies.scenes import PERSON_R
     from catchme.eval.studies.synthetic import render
+    from catchme.policy.frames import FRAME_PERIOD
 
     rng = np.random.default_rng(0)
     frames, yaws = [], []
     for k in range(n):
-        t = k / 15
+        t = k * FRAME_PERIOD
         yaw = math.radians(25) * t
         ang = 0.3 * math.sin(0.5 * t)
         dist = 1.0 + 1.5 * (1 + math.cos(0.7 * t)) / 2
-        person = (3.5 + dist * math.cos(ang), 3.5 + dist * math.sin(ang), 0.22)
+        person = (3.5 + dist * math.cos(ang), 3.5 + dist * math.sin(ang), PERSON_R)
         f = render((3.5, 3.5), yaw, people=[person])
         f[rng.random(f.shape) < 0.05] = np.nan  # some invalid zones
         frames.append(f * (1 + 0.02 * rng.standard_normal(f.shape)))
@@ -149,7 +151,7 @@ def _policy(args) -> int:
 
     import numpy as np
 
-    from catchme.policy import HeuristicPolicy, HeuristicSettings, State
+    from catchme.policy import FRAME_PERIOD, HeuristicPolicy, HeuristicSettings, State
 
     frames, yaws = _policy_scene(args.steps)
     settings = getattr(HeuristicSettings, args.preset)()
@@ -158,7 +160,7 @@ def _policy(args) -> int:
         pol = HeuristicPolicy(settings, variant=args.variant)
         for k, (f, y) in enumerate(zip(frames, yaws)):
             t0 = time.perf_counter()
-            pol.step(f, y, k / 15)
+            pol.step(f, y, k * FRAME_PERIOD)
             per_step.append(time.perf_counter() - t0)
             focus += pol.state is State.FOCUS
     us = np.array(per_step) * 1e6

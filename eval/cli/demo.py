@@ -36,9 +36,10 @@ def run_demo(variant: str = "full", speed: float = 1.5, duration: float = 6.0, s
     """
     import numpy as np
 
+    from catchme.eval.studies.scenes import PERSON_R
     from catchme.eval.studies.synthetic import render
     from catchme.policy import HeuristicPolicy, Variant
-    from catchme.policy.heuristic import FRAME_PERIOD
+    from catchme.policy.frames import FRAME_PERIOD
 
     policy = HeuristicPolicy(variant=Variant(variant))
     drone = np.array([3.5, 3.5])
@@ -51,10 +52,10 @@ def run_demo(variant: str = "full", speed: float = 1.5, duration: float = 6.0, s
     n = max(1, int(round(duration / FRAME_PERIOD)))  # at least one frame to show
     for k in range(n):
         t = k * FRAME_PERIOD
-        frames = render(drone, yaw, people=[(person[0], person[1], 0.22)])
+        frames = render(drone, yaw, people=[(person[0], person[1], PERSON_R)])
         cmd = policy.step(frames, yaw, t)
         diag = policy.diagnostics()
-        sep = float(np.hypot(*(person - drone)) - 0.22)
+        sep = float(np.hypot(*(person - drone)) - PERSON_R)
         rows.append({"t": t, "state": diag["state"], "moving_sensor": diag["moving_sensor"],
                      "max_poc": diag["max_poc"], "segment": diag["segment"], "vx": cmd.vx, "vy": cmd.vy,
                      "yaw_rate": cmd.yaw_rate, "separation": sep})

@@ -45,6 +45,7 @@ import numpy as np
 
 from catchme.eval.registry import Registry
 from catchme.eval.sources import executed_files, module_file, source_files
+from catchme.policy.frames import FRAME_RATE, HALF_FOV, SENSOR_ANGLES
 
 from . import policies
 from .protocols import Cell
@@ -53,11 +54,7 @@ from .provenance import package_files, source_digest
 #: Consecutive frames (15 Hz) back in SEARCH after acquisition that count as lost.
 LOST_SEARCH_FRAMES = 0
 #: Consecutive frames with the person outside the focused sensor's view that count as lost (1 s).
-LOST_VIEW_FRAMES = 15
-#: Half the sensor's field of view (rad).
-HALF_FOV = math.radians(22.5)
-
-_SENSOR_ANGLES = np.deg2rad([0.0, 90.0, 180.0, 270.0])
+LOST_VIEW_FRAMES = round(FRAME_RATE)
 #: Where every simulated run starts besides its policy: this hook (its import
 #: closure holds the simulator, the registries and the frozen calibration).
 HOOK_MODULES = (__name__,)
@@ -188,9 +185,10 @@ def _person_view(tr, sensor: int, k: int) -> tuple[float, float]:
     x, y, _, yaw = tr.pose[i, :4]
     px, py = tr.people[i, 0]
     d = math.hypot(px - x, py - y)
-    off = math.atan2(py - y, px - x) - (yaw + _SENSOR_ANGLES[sensor])
+    from catchme.eval.sim.people import PERSON_RADIUS  # the trajectory does not keep the radius
+    off = math.atan2(py - y, px - x) - (yaw + SENSOR_ANGLES[sensor])
     off = (off + math.pi) % (2 * math.pi) - math.pi
-    half = math.asin(min(1.0, 0.21 / d)) if d > 0 else math.pi
+    half = math.asin(min(1.0, PERSON_RADIUS / d)) if d > 0 else math.pi
     return abs(off), half
 
 

@@ -20,11 +20,16 @@ from catchme.eval.sim.planner import GridPlanner
 from catchme.eval.sim.world import World, crosses, nearest_distance, segment_list
 
 
+#: The simulated person's body radius (m), thesis-notes 4 (shoulder width
+#: 355-465 mm): ``PersonParams.radius``'s default and the harness's view test.
+PERSON_RADIUS = 0.21
+
+
 @dataclass(frozen=True)
 class PersonParams:
     """Body and kinematic limits of one person; sources on each line."""
 
-    radius: float = 0.21  # m, thesis-notes 4 (shoulder width 355-465 mm)
+    radius: float = PERSON_RADIUS  # m, thesis-notes 4 (shoulder width 355-465 mm)
     height: float = 1.75  # m, thesis-notes 4
     accel: float = 3.0  # m/s^2, "a few m/s^2" (thesis-notes 4)
     turn_rate: float = math.radians(240.0)  # rad/s heading-change limit; choice

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from catchme.policy.frames import N_COLS, N_ROWS, SENSOR_ANGLES, ZONE_ANGLE
+from catchme.policy.frames import FRAME_RATE, N_COLS, N_ROWS, SENSOR_ANGLES, ZONE_ANGLE
 from catchme.eval.sim.world import NONE, PERSON, World, cast
 
 WHITE = 0.88  # reflectance of the datasheet's white target
@@ -42,7 +42,7 @@ WHITE = 0.88  # reflectance of the datasheet's white target
 class SensorParams:
     """Sensor-model parameters; each default's source is on its line."""
 
-    rate: float = 15.0  # Hz, VL53L5CX 8x8 maximum (datasheet, thesis)
+    rate: float = FRAME_RATE  # Hz, VL53L5CX 8x8 maximum (datasheet, thesis)
     latency: float = 0.085  # s, scene to policy: fitted stamp delay vs Vicon (docs/simulator.md)
     offset: float = 0.0225  # m, sensor from body centre (thesis-notes 1: 2-2.5 cm)
     subrays: int = 3  # sub-rays per zone side (3x3); choice

@@ -16,7 +16,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Circle, Polygon, Wedge  # noqa: E402
 
-from catchme.policy.frames import FOV, SENSOR_ANGLES  # noqa: E402
+from catchme.policy.avoidance import N_SEGMENTS, SEGMENT_ANGLES, SEGMENT_WIDTH  # noqa: E402
+from catchme.policy.frames import FOV_DEG, SENSOR_ANGLES  # noqa: E402
 
 PERSON_COLOURS = ("tab:red", "tab:orange", "tab:purple")
 
@@ -109,7 +110,7 @@ def animate(traj, scenario, path, fps=10, max_frames=400, wedge_range=2.0, trail
         return artist
 
     drone_line = add(ax.plot([], [], color="tab:blue", lw=1)[0])
-    half = math.degrees(FOV) / 2
+    half = FOV_DEG / 2
     wedges = [(add(ax.add_patch(Wedge((0, 0), wedge_range, 0, 1, color="tab:green", alpha=0.18))),
                add(ax.add_patch(Wedge((0, 0), wedge_range, 0, 1, color="0.5", alpha=0.12))))
               for _ in SENSOR_ANGLES]
@@ -122,8 +123,7 @@ def animate(traj, scenario, path, fps=10, max_frames=400, wedge_range=2.0, trail
                for j in range(n_people)]
     cross = add(ax.plot([], [], "x", color="k", ms=14, mew=3)[0])
     title = add(fig.text(0.28, 0.91, "", ha="center", fontsize=9))
-    seg_ang = (np.arange(32) + 0.5) * (2 * np.pi / 32)
-    bars = [add(b) for b in pax.bar(seg_ang, np.zeros(32), width=2 * np.pi / 32 * 0.9,
+    bars = [add(b) for b in pax.bar(SEGMENT_ANGLES, np.zeros(N_SEGMENTS), width=SEGMENT_WIDTH * 0.9,
                                     color="tab:red", alpha=0.8)]
     fig.canvas.draw()
     background = fig.canvas.copy_from_bbox(fig.bbox)

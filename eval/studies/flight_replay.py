@@ -40,6 +40,8 @@ from pathlib import Path
 
 import numpy as np
 
+from catchme.eval.sim.people import PERSON_RADIUS  # the person's body radius
+
 GROUPS = ("avoid-stop", "avoid-through")
 MOVED = 0.1  # m, the issue's reaction criterion
 ESCAPE_AFTER = 1.5  # s
@@ -48,7 +50,6 @@ LEAD = 1.0  # s of hover before the helmet track starts
 TAIL = 4.0  # s after the recorded reaction
 NEAR = 2.0  # m: the approach begins (catchme.eval.data.flights.NEAR)
 HOVER_WINDOW = 1.0  # s of hover before that: the reference point (catchme.eval.data.flights.HOVER_WINDOW)
-RADIUS = 0.21  # m, the person's body radius (catchme.eval.sim.people.PersonParams)
 GRID = 0.01  # s, the clock both drones are compared on
 ROOM_HALF = 3.5  # m: the 7 x 7 m Vicon area (thesis 5.7), centred on the origin
 
@@ -121,7 +122,7 @@ def room(runs) -> list:
     the body radius (the person stops with the body at the wall).
     """
     through = [r.helmet[:, 2].max() for r in runs if r.group == "avoid-through"]
-    ymax = max(through) + RADIUS if through else ROOM_HALF
+    ymax = max(through) + PERSON_RADIUS if through else ROOM_HALF
     return [-ROOM_HALF, -ROOM_HALF, ROOM_HALF, round(float(ymax), 2)]
 
 
@@ -136,7 +137,7 @@ def scenario_text(run: RecordedRun, rect, track_name: str) -> str:
             f'[drone]\nstart = [{x:.4f}, {y:.4f}]\nyaw_deg = {run.yaw_deg:.2f}\nheight = {z:.3f}\n\n'
             f'[sensor]  # the deck tilted as the drone hovered (Vicon)\n'
             f'trim_front_deg = {run.tilt[0]:.3f}\ntrim_left_deg = {run.tilt[1]:.3f}\n\n'
-            f'[[people]]\nbehaviour = "replay"\ntrack = "{track_name}"\nradius = {RADIUS}\n')
+            f'[[people]]\nbehaviour = "replay"\ntrack = "{track_name}"\nradius = {PERSON_RADIUS}\n')
 
 
 def track_text(run: RecordedRun) -> str:
@@ -170,7 +171,7 @@ def metrics(t, drone_xy, helmet, end=None) -> dict:
     dx, dy = np.interp(g, t, drone_xy[:, 0]), np.interp(g, t, drone_xy[:, 1])
     hx, hy = np.interp(g, helmet[:, 0], helmet[:, 1]), np.interp(g, helmet[:, 0], helmet[:, 2])
     out = {"reaction_time": None, "reaction_distance": None, "escape_angle_deg": None,
-           "peak_speed": None, "min_separation": float(np.min(np.hypot(dx - hx, dy - hy)) - RADIUS)}
+           "peak_speed": None, "min_separation": float(np.min(np.hypot(dx - hx, dy - hy)) - PERSON_RADIUS)}
     # The reference is where the drone hovers just before the person comes
     # within NEAR (as catchme.eval.data.flights.reaction): the hover drifts by decimetres
     # over the seconds before, which would read as an early reaction.

@@ -13,11 +13,12 @@ import math
 import numpy as np
 
 from catchme.eval.studies.synthetic import render
-from catchme.policy.frames import SENSOR_ANGLES
+from catchme.policy.frames import FRAME_PERIOD as DT
+from catchme.policy.frames import HALF_FOV, SENSOR_ANGLES
 
-#: Frame period (s): the sensors' 15 Hz.
-DT = 1.0 / 15.0
-#: Radius (m) of the person's cylinder.
+#: Radius (m) of the synthetic scenes' person: their own, 1 cm wider than the
+#: simulator's (``catchme.eval.sim.people.PERSON_RADIUS``, 0.21 m); the MPC's
+#: golden run and the scene tests were recorded with it.
 PERSON_R = 0.22
 
 
@@ -45,7 +46,7 @@ def focus_scene(policy, radius, duration=7.0, translate=False, tau_yaw=0.17, tau
     """Run a policy against a circling person; returns a dict of per-frame arrays.
 
     ``in_view`` is True when the policy is in FOCUS and the person's centre is
-    within +-22.5 deg of the moving-object sensor's axis.
+    within the half field of view (22.5 deg) of the moving-object sensor's axis.
     """
     drone = np.array([3.5, 3.5])
     vel = np.zeros(2)
@@ -62,7 +63,7 @@ def focus_scene(policy, radius, duration=7.0, translate=False, tau_yaw=0.17, tau
         rel = person - drone
         err = (math.atan2(rel[1], rel[0]) - yaw - (SENSOR_ANGLES[ms] if f else 0.0) + math.pi) % (2 * math.pi) - math.pi
         focus.append(f)
-        in_view.append(f and abs(err) < math.radians(22.5))
+        in_view.append(f and abs(err) < HALF_FOV)
         a_y, a_v = math.exp(-DT / tau_yaw), math.exp(-DT / tau_v)
         rate = a_y * rate + (1 - a_y) * cmd.yaw_rate
         yaw += rate * DT

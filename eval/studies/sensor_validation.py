@@ -583,7 +583,7 @@ def person_counts(rec, bins=PERSON_BINS, draws=40, seed=0):
     2.8 m): the nearest reading of rows 1-5 is taken as the person's distance
     and the zones of rows 1-5 under 2.7 m are counted. The model: the
     simulator's sensor (defaults, noise included, ``draws`` draws) with a
-    person cylinder (0.21 m, 1.75 m) straight ahead at the bin's middle
+    person cylinder (``PersonParams``: 0.21 m, 1.75 m) straight ahead at the bin's middle
     distance, the drone at the frames' median height. The person is not
     tracked, so partial views make the recorded counts the smaller ones.
 
@@ -592,6 +592,7 @@ def person_counts(rec, bins=PERSON_BINS, draws=40, seed=0):
     list of dict
         lo, hi, frames, measured (mean count), model (mean count).
     """
+    from catchme.eval.sim.people import PersonParams
     from catchme.eval.sim.sensor import SensorParams, ToFDeck
     from catchme.eval.sim.world import World
 
@@ -613,7 +614,8 @@ def person_counts(rec, bins=PERSON_BINS, draws=40, seed=0):
     for lo, hi in zip(bins[:-1], bins[1:]):
         s = sel & (near >= lo) & (near < hi)
         mid = (lo + hi) / 2
-        cyl = np.array([[mid + SENSOR_OFFSET + 0.21, 0.0, 0.21, 1.75]])
+        person = PersonParams()
+        cyl = np.array([[mid + SENSOR_OFFSET + person.radius, 0.0, person.radius, person.height]])
         model = [np.isfinite(deck.measure(empty, (0, 0, h, 0, 0, 0), cyl, rng)[0, 1:6]).sum()
                  for _ in range(draws)]
         out.append({"lo": lo, "hi": hi, "frames": int(s.sum()),

@@ -2,10 +2,10 @@
  * catchme_frames: where the four VL53L5CX frames come in. The sensor driver
  * (ST's VL53L5CX ULD and its I2C glue) is not part of this app: the task that
  * reads the four sensors calls catchmeFramesSubmit() once per complete frame
- * set (all four sensors of one 15 Hz ranging cycle).
+ * set (all four sensors of one ranging cycle, catchme.policy.frames.FRAME_RATE).
  *
  * Layout (as catchme_step.h): frames[sensor][row][col], metres, float32.
- *   sensor: 0 front, 1 left, 2 back, 3 right (body yaw 0, 90, 180, 270 deg, CCW);
+ *   sensor: 0 front, 1 left, 2 back, 3 right (body yaws: catchme.policy.frames.SENSOR_ANGLES_DEG);
  *   row 0 the top row, row 7 the bottom row;
  *   col 0 the leftmost zone seen from the drone looking out through that sensor.
  * Invalid zone: NaN (also +-inf, negative, or beyond the step's maximum range).

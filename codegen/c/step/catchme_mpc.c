@@ -4,7 +4,7 @@
  * direction_free, object_terms and pack, in float32. Every constant is in
  * catchme_mpc_config.h (codegen/step.py, from an MpcSettings object).
  *
- * Bounded work: loops over the 32 segments and 16 directions, the escape
+ * Bounded work: loops over the NSEG segments and the directions, the escape
  * spread (a compile-time count) and the solver's fixed iteration bound.
  */
 #pragma GCC optimize("fp-contract=off") /* host and M4F round alike (catchme_step.c) */
@@ -18,10 +18,13 @@
 #include "catchme_safety.h"
 #include "cmqp.h"
 
-#define NSEG 32
+#define NSEG CATCHME_MPC_NSEG /* polar PoC segments (catchme.policy.avoidance.N_SEGMENTS, generated) */
 #define PI_F 3.14159265358979f
 #define TWO_PI_F 6.28318530717959f
 
+#if NSEG != CATCHME_SAFETY_SEGMENTS
+#error "the safety layer's segment count differs from the MPC's (generated from other settings)"
+#endif
 #if CMQP_NP != CATCHME_MPC_NP
 #error "the solver's parameter count differs from the packing's (generated from other settings)"
 #endif

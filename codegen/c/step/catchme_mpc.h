@@ -15,9 +15,9 @@
 
 /* What the perception hands the MPC at one frame set. */
 typedef struct {
-    const float *smoothed; /* [32] smoothed PoC (blind segments at blind_poc) */
-    const float *free;     /* [32] free distance, m: +inf nothing in range, NaN blind */
-    const float *seen_free; /* [32] the same where the zones truly look (the safety layer's) */
+    const float *smoothed; /* [NSEG] smoothed PoC (blind segments at blind_poc) */
+    const float *free;     /* [NSEG] free distance, m: +inf nothing in range, NaN blind */
+    const float *seen_free; /* [NSEG] the same where the zones truly look (the safety layer's) */
     int focus;             /* the machine is in FOCUS (after this frame's detection) */
     int tracked;           /* the object was seen this frame (FOCUS only) */
     int sensor;            /* the moving-object sensor (-1 none) */

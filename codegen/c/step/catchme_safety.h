@@ -7,8 +7,8 @@
  * final scaling toward zero, and a speed-scheduled yaw-rate bound.
  * docs/mpc.md, section "Safety layer".
  *
- * No heap, no I/O, bounded loops (at most CATCHME_SAFETY_MAX_FRAMES x 32
- * remembered points, sweeps <= 16). Every constant is in the config struct,
+ * No heap, no I/O, bounded loops (at most CATCHME_SAFETY_MAX_FRAMES x
+ * CATCHME_SAFETY_SEGMENTS remembered points, sweeps <= 16). Every constant is in the config struct,
  * filled from mpc.safety.SafetySettings.c_constants() (a generator writes
  * it; tests/test_mpc_safety.py fills it through ctypes): no number in here
  * is a tuning value.
@@ -25,8 +25,13 @@
 
 #include <stdint.h>
 
-#define CATCHME_SAFETY_SEGMENTS 32
 #define CATCHME_SAFETY_MAX_FRAMES 16 /* mpc.safety.MAX_FRAMES; the step's copy: SafetySettings.memory_frames */
+/* The segment count (catchme.policy.avoidance.N_SEGMENTS) comes from Python:
+ * codegen/step.py safety_header writes it in the step's copy, a direct build
+ * passes -DCATCHME_SAFETY_SEGMENTS=... (tests/test_mpc_safety.py). */
+#ifndef CATCHME_SAFETY_SEGMENTS
+#error "CATCHME_SAFETY_SEGMENTS undefined: generate the header (codegen/step.py) or pass -D"
+#endif
 #define CATCHME_SAFETY_TOLERANCE 1e-4f /* m/s, mpc.safety.TOLERANCE */
 
 typedef struct {
@@ -51,7 +56,7 @@ typedef struct {
 /* Remembered points relative to the drone where they were seen, world axes
  * (m); per slot the drone's displacement since (m; a point is now x - sx,
  * y - sy from the drone), the slot's age in s (+inf: empty or forgotten) and
- * which of its 32 points were seen (bit j). A point's age is its slot's: the
+ * which of its CATCHME_SAFETY_SEGMENTS points were seen (bit j). A point's age is its slot's: the
  * Python's per-point ages (mpc.safety.SafetyMemory.age) are the slot's age
  * where seen, inf elsewhere. */
 typedef struct {

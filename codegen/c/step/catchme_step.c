@@ -25,7 +25,7 @@
 #define NS 4
 #define NR 8
 #define NZ 64
-#define NSEG 32
+#define NSEG CATCHME_NSEG /* polar PoC segments (catchme.policy.avoidance.N_SEGMENTS, generated) */
 #define ALL ((uint64_t)~(uint64_t)0)
 #define COL0 0x0101010101010101ull
 #define NOT_COL0 (ALL & ~COL0)          /* may receive a left shift */

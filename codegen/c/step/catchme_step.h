@@ -14,7 +14,7 @@
  * written from the same settings objects the Python policies use.
  *
  * Frame layout: frames[sensor][row][col], metres.
- *   sensor: 0 front, 1 left, 2 back, 3 right (body yaw 0, 90, 180, 270 deg CCW);
+ *   sensor: 0 front, 1 left, 2 back, 3 right (body yaws: catchme.policy.frames.SENSOR_ANGLES_DEG);
  *   row 0 is the top row, row 7 the bottom row;
  *   col 0 is the leftmost zone seen from the drone looking out through that sensor.
  * Invalid zone: NaN, +-inf, negative, or beyond the configured maximum range
