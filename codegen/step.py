@@ -87,7 +87,7 @@ def mpc_field(settings, name: str):
 def mpc_heuristic_settings(mpc):
     """The MPC back-end's perception: as flown, on the MPC's perception rows."""
     from catchme.policy.settings import HeuristicSettings
-    return HeuristicSettings.as_flown(avoid_rows=tuple(mpc.perception_rows))
+    return HeuristicSettings.as_flown(histogram={"rows": tuple(mpc.perception_rows)})
 
 
 def sources(backend: str = "thesis") -> tuple:
@@ -96,28 +96,34 @@ def sources(backend: str = "thesis") -> tuple:
     return SOURCES if backend == "thesis" else (*SOURCES, *MPC_SOURCES, *SOLVER_SOURCES)
 
 
+def _setting(settings, path: str):
+    """``settings.clustering.center_rule`` for ``"clustering.center_rule"``."""
+    for name in path.split("."):
+        settings = getattr(settings, name)
+    return settings
+
+
 def _rules():
-    """Field -> the value the C's rules need (as_flown's rule choices)."""
+    """Field path -> the value the C's rules need (as_flown's rule choices;
+    ``clustering.row_wrap`` either way, the C implements both)."""
     from catchme.policy.settings import HeuristicSettings as H
     f = H.as_flown()
-    names = ("cluster_row_wrap", "center_rule", "angled_wall_test", "detector_kind", "focus_exit",
-             "focus_gated", "focus_anti_windup", "focus_stale_last_error", "single_precision",
-             "segment_combine", "smoothing_kind", "min_rule", "regularisation_rule", "regularisation_memory",
-             "avoid_in_search", "blind_in_max")
-    return {n: getattr(f, n) for n in names}
+    paths = ("clustering.center_rule", "clustering.angled_wall_test", "detector.kind", "machine.focus_exit",
+             "machine.focus_gated", "focus.anti_windup", "focus.stale_last_error", "single_precision",
+             "histogram.segment_combine", "histogram.smoothing_kind", "decision.min_rule", "regularisation.rule",
+             "regularisation.memory", "machine.avoid_in_search", "decision.blind_in_max")
+    return {p: _setting(f, p) for p in paths}
 
 
 def check_supported(settings) -> None:
     """Raise ValueError (one line) if ``settings`` picks a rule the C lacks."""
-    for name, want in _rules().items():
-        if name == "cluster_row_wrap":
-            continue  # both are implemented
-        if getattr(settings, name) != want:
-            raise ValueError(f"HeuristicSettings.{name}={getattr(settings, name)!r}: the C step implements "
+    for path, want in _rules().items():
+        if _setting(settings, path) != want:
+            raise ValueError(f"HeuristicSettings.{path}={_setting(settings, path)!r}: the C step implements "
                              f"the as-flown rules only ({want!r}); start from HeuristicSettings.as_flown()")
-    for name in ("cluster_invalid_distance", "cluster_seed_cap", "detector_priority"):
-        if getattr(settings, name) is None:
-            raise ValueError(f"HeuristicSettings.{name}=None: the C step needs a value (as_flown has one)")
+    for path in ("clustering.invalid_distance", "clustering.seed_cap", "detector.priority"):
+        if _setting(settings, path) is None:
+            raise ValueError(f"HeuristicSettings.{path}=None: the C step needs a value (as_flown has one)")
 
 
 def _f(x) -> str:
@@ -157,12 +163,12 @@ def config_values(settings, variant: str = "full", mpc=None) -> dict:
     if mpc is not None and variant not in MPC_VARIANTS:
         raise ValueError(f"variant {variant!r}: the MPC back-end has {', '.join(MPC_VARIANTS)}")
     s = settings
-    nonwall = max(n for n in range(65) if not (n > s.object_size_max or n > s.wall_fraction * 64))
+    nonwall = max(n for n in range(65) if not (n > s.clustering.size_max or n > s.clustering.wall_fraction * 64))
     seg_of, blind = segment_map(s)
     mask = lambda cols: sum(1 << int(c) for c in cols)  # noqa: E731
     dirs = [decision.direction(k, s) for k in range(N_SEGMENTS)]
-    table = s.regularisation_table
-    wm = 1 - s.poc_min_weight if s.poc_mean_weight is None else s.poc_mean_weight
+    table = s.regularisation.table
+    wm = 1 - s.histogram.min_weight if s.histogram.mean_weight is None else s.histogram.mean_weight
     f32 = np.float32
     return {
         "CATCHME_VARIANT": str(VARIANTS[variant]),
@@ -171,61 +177,64 @@ def config_values(settings, variant: str = "full", mpc=None) -> dict:
         # the input guard's period: MpcPolicy's InputGuard(dt) for the MPC back-end
         "CATCHME_FRAME_PERIOD": _f(FRAME_PERIOD if mpc is None else mpc_field(mpc, "dt")),
         "CATCHME_NSEG": str(N_SEGMENTS),
-        "CATCHME_MAX_RANGE": _f(s.max_range),
-        "CATCHME_ZERO_IS_VALID": str(int(s.zero_is_valid)),
-        "CATCHME_CLUSTER_FILL": _f(s.cluster_invalid_distance),
-        "CATCHME_SEED_CAP": _f(s.cluster_seed_cap),
+        "CATCHME_MAX_RANGE": _f(s.inputs.max_range),
+        "CATCHME_ZERO_IS_VALID": str(int(s.inputs.zero_is_valid)),
+        "CATCHME_CLUSTER_FILL": _f(s.clustering.invalid_distance),
+        "CATCHME_SEED_CAP": _f(s.clustering.seed_cap),
         "CATCHME_SEED_NONE": "32",  # helper.c minimum: argmin starts at 32 (catchme.policy.clustering.cluster_c)
-        "CATCHME_MARGIN": _f(s.cluster_margin),
-        "CATCHME_ROW_WRAP": str(int(s.cluster_row_wrap)),
-        "CATCHME_SIZE_MIN": str(s.object_size_min),
+        "CATCHME_MARGIN": _f(s.clustering.margin),
+        "CATCHME_ROW_WRAP": str(int(s.clustering.row_wrap)),
+        "CATCHME_SIZE_MIN": str(s.clustering.size_min),
         "CATCHME_SIZE_NONWALL_MAX": str(nonwall),
-        "CATCHME_CENTER_MIN": str(s.center_min_zones),
-        "CATCHME_WALL_OFFSET": _f(s.angled_wall_column_offset),
-        "CATCHME_SKIP_THIRD": str(int(s.angled_wall_skip_third_column)),
+        "CATCHME_CENTER_MIN": str(s.clustering.center_min_zones),
+        "CATCHME_WALL_OFFSET": _f(s.clustering.angled_wall_column_offset),
+        "CATCHME_SKIP_THIRD": str(int(s.clustering.angled_wall_skip_third_column)),
         "CATCHME_SIN_ZONE": _f(edge_wall._SIN32), "CATCHME_COS_ZONE": _f(edge_wall._COS32),
         "CATCHME_TWO_ZONES": _f(edge_wall.TWO_ZONES),
-        "CATCHME_QLEN": str(s.queue_length), "CATCHME_PAIR_GAP": str(s.range_pair_gap),
-        "CATCHME_PAIR_MAX": _f(s.range_pair_max),
-        "CATCHME_SCORE_DIVISOR": _f(f32(s.queue_length - 1) * f32(s.range_period)),
-        "CATCHME_SPEED_THRESHOLD": _f(s.moving_speed_threshold),
-        "CATCHME_PADDING": str(s.range_padding),
-        "CATCHME_QUIET_FRAMES": str(s.focus_quiet_frames),
-        "CATCHME_KP": _f(s.focus_kp), "CATCHME_KI": _f(s.focus_ki), "CATCHME_KD": _f(s.focus_kd),
-        "CATCHME_FOCUS_LIMIT": _f(s.max_yaw_rate if s.focus_yaw_limit is None else s.focus_yaw_limit),
-        "CATCHME_INTEGRAL_RESET_COLS": f"{mask(s.focus_integral_reset_columns)}u",
-        "CATCHME_SKIP_FIRST": str(int(s.focus_skip_first)),
-        "CATCHME_PID_PERSISTS": str(int(s.focus_pid_persists)),
-        "CATCHME_SEARCH_YAW_RATE": _f(s.search_yaw_rate),
-        "CATCHME_MAX_YAW_RATE": _f(s.max_yaw_rate), "CATCHME_MAX_SPEED": _f(s.max_speed),
-        "CATCHME_DRIVER_ROWS": str(int(s.poc_over_driver_rows)),
-        "CATCHME_AVOID_ROWS": f"{mask(s.avoid_rows)}u",
-        "CATCHME_MIN_WEIGHT": _f(s.poc_min_weight), "CATCHME_MEAN_WEIGHT": _f(wm),
-        "CATCHME_MOV_SCALE": _f(s.poc_moving_scale), "CATCHME_MOV_RANGE": _f(s.poc_moving_range),
-        "CATCHME_MOV_OFFSET": _f(s.poc_moving_offset),
-        "CATCHME_ST_SCALE": _f(s.poc_static_scale), "CATCHME_ST_RANGE": _f(s.poc_static_range),
-        "CATCHME_RANGE_INCLUSIVE": str(int(s.poc_range_inclusive)),
-        "CATCHME_COLUMN_MIN_VALID": str(s.column_min_valid),
-        "CATCHME_COLUMN_DEFAULT_POC": _f(s.column_default_poc),
-        "CATCHME_BLIND_POC": _f(s.blind_poc), "CATCHME_REACH": str(s.smoothing_reach),
-        "CATCHME_POC_THRESHOLD": _f(s.poc_threshold),
-        "CATCHME_ACT_MIN_ON": str(int(s.activation_min_below is not None)),
-        "CATCHME_ACT_MIN_BELOW": _f(s.activation_min_below or 0.0),
-        "CATCHME_OPP_ON": str(int(s.opposite_below is not None)),
-        "CATCHME_OPP_BELOW": _f(s.opposite_below or 0.0), "CATCHME_OPP_POC": _f(s.opposite_assumed_poc),
-        "CATCHME_REG_N": str(len(table)), "CATCHME_REG_DEFAULT": _f(s.regularisation_default),
-        "CATCHME_REG_LOW_MAX_ON": str(int(s.regularisation_low_max_below is not None)),
-        "CATCHME_REG_LOW_MAX_BELOW": _f(s.regularisation_low_max_below or 0.0),
-        "CATCHME_REG_LOW_MAX_THR": _f(s.regularisation_low_max_threshold),
-        "CATCHME_ESCAPE_SPEED": _f(s.escape_speed),
-        "CATCHME_MILD_ON": str(int(s.mild_speed is not None)), "CATCHME_MILD_SPEED": _f(s.mild_speed or 0.0),
-        "CATCHME_MILD_BELOW": _f(s.mild_below),
-        "CATCHME_CROWDED_ON": str(int(s.crowded_speed is not None)),
-        "CATCHME_CROWDED_SPEED": _f(s.crowded_speed or 0.0), "CATCHME_CROWDED_ABOVE": _f(s.crowded_above),
-        "CATCHME_SPEED_ZERO_BELOW": _f(s.speed_zero_below),
+        "CATCHME_QLEN": str(s.detector.queue_length), "CATCHME_PAIR_GAP": str(s.detector.range_pair_gap),
+        "CATCHME_PAIR_MAX": _f(s.detector.range_pair_max),
+        "CATCHME_SCORE_DIVISOR": _f(f32(s.detector.queue_length - 1) * f32(s.detector.range_period)),
+        "CATCHME_SPEED_THRESHOLD": _f(s.detector.speed_threshold),
+        "CATCHME_PADDING": str(s.detector.range_padding),
+        "CATCHME_QUIET_FRAMES": str(s.machine.quiet_frames),
+        "CATCHME_KP": _f(s.focus.kp), "CATCHME_KI": _f(s.focus.ki), "CATCHME_KD": _f(s.focus.kd),
+        "CATCHME_FOCUS_LIMIT": _f(s.limits.max_yaw_rate if s.focus.yaw_limit is None else s.focus.yaw_limit),
+        "CATCHME_INTEGRAL_RESET_COLS": f"{mask(s.focus.integral_reset_columns)}u",
+        "CATCHME_SKIP_FIRST": str(int(s.focus.skip_first)),
+        "CATCHME_PID_PERSISTS": str(int(s.focus.pid_persists)),
+        "CATCHME_SEARCH_YAW_RATE": _f(s.machine.search_yaw_rate),
+        "CATCHME_MAX_YAW_RATE": _f(s.limits.max_yaw_rate), "CATCHME_MAX_SPEED": _f(s.limits.max_speed),
+        "CATCHME_DRIVER_ROWS": str(int(s.histogram.over_driver_rows)),
+        "CATCHME_AVOID_ROWS": f"{mask(s.histogram.rows)}u",
+        "CATCHME_MIN_WEIGHT": _f(s.histogram.min_weight), "CATCHME_MEAN_WEIGHT": _f(wm),
+        "CATCHME_MOV_SCALE": _f(s.histogram.moving_scale), "CATCHME_MOV_RANGE": _f(s.histogram.moving_range),
+        "CATCHME_MOV_OFFSET": _f(s.histogram.moving_offset),
+        "CATCHME_ST_SCALE": _f(s.histogram.static_scale), "CATCHME_ST_RANGE": _f(s.histogram.static_range),
+        "CATCHME_RANGE_INCLUSIVE": str(int(s.histogram.range_inclusive)),
+        "CATCHME_COLUMN_MIN_VALID": str(s.histogram.column_min_valid),
+        "CATCHME_COLUMN_DEFAULT_POC": _f(s.histogram.column_default_poc),
+        "CATCHME_BLIND_POC": _f(s.histogram.blind_poc), "CATCHME_REACH": str(s.histogram.smoothing_reach),
+        "CATCHME_POC_THRESHOLD": _f(s.decision.threshold),
+        "CATCHME_ACT_MIN_ON": str(int(s.decision.activation_min_below is not None)),
+        "CATCHME_ACT_MIN_BELOW": _f(s.decision.activation_min_below or 0.0),
+        "CATCHME_OPP_ON": str(int(s.decision.opposite_below is not None)),
+        "CATCHME_OPP_BELOW": _f(s.decision.opposite_below or 0.0),
+        "CATCHME_OPP_POC": _f(s.decision.opposite_assumed_poc),
+        "CATCHME_REG_N": str(len(table)), "CATCHME_REG_DEFAULT": _f(s.regularisation.default),
+        "CATCHME_REG_LOW_MAX_ON": str(int(s.regularisation.low_max_below is not None)),
+        "CATCHME_REG_LOW_MAX_BELOW": _f(s.regularisation.low_max_below or 0.0),
+        "CATCHME_REG_LOW_MAX_THR": _f(s.regularisation.low_max_threshold),
+        "CATCHME_ESCAPE_SPEED": _f(s.velocity.escape_speed),
+        "CATCHME_MILD_ON": str(int(s.velocity.mild_speed is not None)),
+        "CATCHME_MILD_SPEED": _f(s.velocity.mild_speed or 0.0),
+        "CATCHME_MILD_BELOW": _f(s.velocity.mild_below),
+        "CATCHME_CROWDED_ON": str(int(s.velocity.crowded_speed is not None)),
+        "CATCHME_CROWDED_SPEED": _f(s.velocity.crowded_speed or 0.0),
+        "CATCHME_CROWDED_ABOVE": _f(s.velocity.crowded_above),
+        "CATCHME_SPEED_ZERO_BELOW": _f(s.velocity.zero_below),
         # arrays
         "catchme_priority_rank": _array("uint8_t", "catchme_priority_rank",
-                                        [list(s.detector_priority).index(k) for k in range(4)]),
+                                        [list(s.detector.priority).index(k) for k in range(4)]),
         "catchme_focus_error": _array("float", "catchme_focus_error", [focus_error(c, s) for c in range(8)], _f),
         "catchme_sensor_order": _array("uint8_t", "catchme_sensor_order", list(C_SENSOR_ORDER)),
         "catchme_segment_of": "static const uint8_t catchme_segment_of[4][8] = {"
@@ -280,7 +289,7 @@ def mpc_config_values(mpc, heuristic, variant: str = "full") -> dict:
             ("closing", "closing"), ("view_on", "view_on"), ("ref0", "ref0"), ("ref_rate", "ref_rate"))},
         "CATCHME_MPC_TAU_V": _f(g("tau_v")), "CATCHME_MPC_TAU_YAW": _f(g("tau_yaw")),
         "CATCHME_MPC_MAX_SPEED": _f(g("max_speed")), "CATCHME_MPC_MAX_YAW_RATE": _f(g("max_yaw_rate")),
-        "CATCHME_MPC_SEARCH_YAW_RATE": _f(heuristic.search_yaw_rate),
+        "CATCHME_MPC_SEARCH_YAW_RATE": _f(heuristic.machine.search_yaw_rate),
         "CATCHME_MPC_AVOID_YAW_RATE": _f(g("avoid_yaw_rate")),
         "CATCHME_MPC_BEARING_ALPHA": _f(g("bearing_alpha")), "CATCHME_MPC_OMEGA_FILTER": _f(g("omega_filter")),
         "CATCHME_MPC_OMEGA_MAX": _f(g("omega_max")),

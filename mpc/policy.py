@@ -42,7 +42,7 @@ class MpcPolicy:
     heuristic_settings : HeuristicSettings, optional
         For the perception and decision stages, the search rotation rate and
         the fallback. Default: the reading named by ``perception`` with
-        ``avoid_rows=settings.perception_rows``.
+        ``histogram={"rows": settings.perception_rows}``.
     perception : {"as_flown", "as_written"}
         Which reading of the heuristic's stages the default
         ``heuristic_settings`` take: ``HeuristicSettings.as_flown`` (the C app
@@ -89,7 +89,8 @@ class MpcPolicy:
             raise ValueError(f"MpcPolicy: perception must be one of {PERCEPTIONS}, got {perception!r}")
         self.variant, self.perception_reading = variant, perception
         reading = HeuristicSettings.as_flown if perception == "as_flown" else HeuristicSettings.as_written
-        self.heuristic_settings = heuristic_settings or reading(avoid_rows=tuple(self.settings.perception_rows))
+        rows = tuple(self.settings.perception_rows)
+        self.heuristic_settings = heuristic_settings or reading(histogram={"rows": rows})
         self.perceiver = Perceiver(self.heuristic_settings, detect=variant != "avoid")
         self.decider = Decider(self.heuristic_settings)
         if isinstance(solver, str) and solver == "osqp":
@@ -156,7 +157,7 @@ class MpcPolicy:
             return False, 0.0, s.avoid_yaw_rate
         if self.state is State.SEARCH:
             self._last_obj, self._omega = None, 0.0
-            return False, 0.0, self.heuristic_settings.search_yaw_rate
+            return False, 0.0, self.heuristic_settings.machine.search_yaw_rate
         tr = p.tracked
         if self._last_obj is not None:  # predict
             theta, t0, sensor = self._last_obj

@@ -368,7 +368,7 @@ class MpcSettings:
         dict of its fields, e.g. ``MpcSettings(cost={"w_poc": 30.0})``.
     perception_rows : tuple of int
         ToF rows (0-7) whose zones enter the PoC histogram and the free
-        distances (``HeuristicSettings.avoid_rows`` of the MPC's perception).
+        distances (``HeuristicSettings.histogram.rows`` of the MPC's perception).
     """
 
     model: ModelSettings = field(default_factory=ModelSettings)

@@ -46,15 +46,15 @@ def poc(d, moving, settings: HeuristicSettings = _DEFAULT):
     """
     d = np.asarray(d, dtype=float)
     moving = np.asarray(moving, dtype=bool)
-    scale = np.where(moving, settings.poc_moving_scale, settings.poc_static_scale)
-    rng = np.where(moving, settings.poc_moving_range, settings.poc_static_range)
+    scale = np.where(moving, settings.histogram.moving_scale, settings.histogram.static_scale)
+    rng = np.where(moving, settings.histogram.moving_range, settings.histogram.static_range)
     with np.errstate(invalid="ignore"):
         inside = np.abs(d) < rng
         out = np.where(inside, 1.0 - d * d / scale, 0.0)
     return np.where(np.isfinite(d), out, 0.0)
 
 
-def column_stats(frames: np.ndarray, rows=_DEFAULT.avoid_rows) -> tuple[np.ndarray, np.ndarray]:
+def column_stats(frames: np.ndarray, rows=_DEFAULT.histogram.rows) -> tuple[np.ndarray, np.ndarray]:
     """Per-column min and mean of valid distances, each shape (4, 8), NaN if none."""
     sub = frames[:, list(rows), :]
     valid = np.isfinite(sub)
@@ -72,7 +72,7 @@ def column_poc(col_min, col_mean, moving_sensor: int | None, settings: Heuristic
     moving = np.zeros((N_SENSORS, 1), dtype=bool)
     if moving_sensor is not None:
         moving[moving_sensor] = True
-    w = settings.poc_min_weight
+    w = settings.histogram.min_weight
     return w * poc(col_min, moving, settings) + (1 - w) * poc(col_mean, moving, settings)
 
 
@@ -102,7 +102,7 @@ def smooth(segments, window: int = 5, blind=None) -> np.ndarray:
         Odd window length.
     blind : array_like of bool, optional
         Segments left out of the neighbours' window maximum and left unchanged
-        (the ``blind_in_smoothing=False`` reading; see HeuristicSettings).
+        (the ``histogram.blind_in_smoothing=False`` reading; see HeuristicSettings).
     """
     x = np.asarray(segments, dtype=float)
     half = window // 2
@@ -122,7 +122,7 @@ class Decision:
     Attributes
     ----------
     max_poc : float
-        Highest PoC (nearest object), over seen segments unless ``blind_in_max``.
+        Highest PoC (nearest object), over seen segments unless ``decision.blind_in_max``.
     min_poc : float
     min_segment : int
         Most open segment.
@@ -153,18 +153,18 @@ def _min_segment(smoothed: np.ndarray, threat: int) -> int:
 
 def decide(smoothed: np.ndarray, previous: int | None, settings: HeuristicSettings = _DEFAULT) -> Decision:
     """Features, threshold and regularisation of the smoothed array."""
-    seen = ~BLIND if not settings.blind_in_max else np.ones(N_SEGMENTS, bool)
+    seen = ~BLIND if not settings.decision.blind_in_max else np.ones(N_SEGMENTS, bool)
     masked = np.where(seen, smoothed, -np.inf)
     threat = int(np.argmax(masked))
     max_poc = float(masked[threat])
     min_seg = _min_segment(smoothed, threat)
     min_poc = float(smoothed[min_seg])
-    if max_poc <= settings.poc_threshold:
+    if max_poc <= settings.decision.threshold:
         return Decision(max_poc, min_poc, min_seg, None, False)
     segment = min_seg
     # Regularisation: stay on the previous direction unless the new one is
     # considerably better, so near-equal directions do not alternate.
-    if previous is not None and smoothed[previous] - min_poc <= settings.regularisation_margin:
+    if previous is not None and smoothed[previous] - min_poc <= settings.regularisation.margin:
         segment = previous
     return Decision(max_poc, min_poc, min_seg, segment, True)
 

@@ -6,9 +6,9 @@ component (4-connectivity) of that predicate's mask containing the seed; it is
 grown here on a 64-bit mask (one bit a zone), which needs no recursion and at
 most 64 cheap integer steps.
 
-The C app's reading (``c-app/objects.c``; settings ``cluster_row_wrap``,
-``cluster_invalid_distance``, ``cluster_seed_cap``, ``single_precision``,
-``object_size_min/max``, ``center_rule``, ``angled_wall_test``) is
+The C app's reading (``c-app/objects.c``; settings ``clustering.row_wrap``,
+``clustering.invalid_distance``, ``clustering.seed_cap``, ``single_precision``,
+``clustering.size_min/size_max``, ``clustering.center_rule``, ``clustering.angled_wall_test``) is
 :func:`cluster_c` and the same ``cluster_features_all``; docs/perception.md
 has the audit table.
 """
@@ -38,10 +38,10 @@ class Label(enum.Enum):
     CEILING = "ceiling"
     WALL = "wall"  # more than wall_fraction of the zones
     ANGLED_WALL = "angled_wall"  # eq. 4.5-4.7 predicts the third column
-    SMALL = "small"  # fewer than object_size_min zones (noise)
+    SMALL = "small"  # fewer than clustering.size_min zones (noise)
 
 
-def cluster(frame, margin: float = _DEFAULT.cluster_margin) -> np.ndarray:
+def cluster(frame, margin: float = _DEFAULT.clustering.margin) -> np.ndarray:
     """Flood-fill cluster from the closest valid zone.
 
     Parameters
@@ -82,8 +82,8 @@ def _cluster_bits(flat: np.ndarray, margin: float):
 
 def _c_setting(s: HeuristicSettings) -> bool:
     """Whether the clustering follows the C app (any of its settings is on)."""
-    return (s.cluster_row_wrap or s.cluster_invalid_distance is not None
-            or s.cluster_seed_cap is not None or s.single_precision or s.zero_is_valid)
+    return (s.clustering.row_wrap or s.clustering.invalid_distance is not None
+            or s.clustering.seed_cap is not None or s.single_precision or s.inputs.zero_is_valid)
 
 
 def cluster_c(flat, s: HeuristicSettings):
@@ -94,8 +94,8 @@ def cluster_c(flat, s: HeuristicSettings):
     flat : numpy.ndarray, shape (n, 64)
         Distances (m), NaN invalid, driver order (zone 8 r + c).
     s : HeuristicSettings
-        ``cluster_margin``, ``cluster_row_wrap``, ``cluster_invalid_distance``,
-        ``cluster_seed_cap``, ``single_precision``.
+        ``clustering.margin``, ``clustering.row_wrap``, ``clustering.invalid_distance``,
+        ``clustering.seed_cap``, ``single_precision``.
 
     Returns
     -------
@@ -106,24 +106,24 @@ def cluster_c(flat, s: HeuristicSettings):
     closest : numpy.ndarray, shape (n,)
         The seed's distance (C: ``ObjectDistance``; the cap when nothing is under it).
     values : numpy.ndarray, shape (n, 64)
-        The values the fill compared: invalid zones at ``cluster_invalid_distance``
+        The values the fill compared: invalid zones at ``clustering.invalid_distance``
         (inf when None, so they never join).
     """
     flat = np.asarray(flat, dtype=float)
-    valid = np.isfinite(flat) & ((flat >= 0) if s.zero_is_valid else (flat > 0))
-    fill = np.inf if s.cluster_invalid_distance is None else s.cluster_invalid_distance
+    valid = np.isfinite(flat) & ((flat >= 0) if s.inputs.zero_is_valid else (flat > 0))
+    fill = np.inf if s.clustering.invalid_distance is None else s.clustering.invalid_distance
     values = np.where(valid, flat, fill)
     typ = np.float32 if s.single_precision else np.float64
     v = values.astype(typ)
-    cap = np.inf if s.cluster_seed_cap is None else s.cluster_seed_cap
+    cap = np.inf if s.clustering.seed_cap is None else s.clustering.seed_cap
     cand = np.where(valid & (v < typ(cap)), v, np.inf)
     seeds = cand.argmin(axis=1)
     closest = cand[np.arange(len(cand)), seeds]
     none = ~np.isfinite(closest)
-    if s.cluster_seed_cap is not None:  # helper.c minimum: argmin starts at 32, min at the cap
+    if s.clustering.seed_cap is not None:  # helper.c minimum: argmin starts at 32, min at the cap
         seeds = np.where(none, 32, seeds)
         closest = np.where(none, typ(cap), closest)
-    allowed = v < (closest.astype(typ) + typ(s.cluster_margin))[:, None]
+    allowed = v < (closest.astype(typ) + typ(s.clustering.margin))[:, None]
     packed = np.packbits(allowed, axis=1, bitorder="little")
     bits = []
     for k in range(len(v)):
@@ -131,7 +131,7 @@ def cluster_c(flat, s: HeuristicSettings):
         if not np.isfinite(closest[k]) or seed == 0:
             bits.append(0)
             continue
-        bits.append(_grow(int.from_bytes(packed[k].tobytes(), "little"), seed, s.cluster_row_wrap))
+        bits.append(_grow(int.from_bytes(packed[k].tobytes(), "little"), seed, s.clustering.row_wrap))
     return bits, seeds, closest.astype(float), values
 
 
@@ -199,11 +199,11 @@ def first_run_center(counts, min_zones: int) -> int:
 
 def center_index(counts, settings: HeuristicSettings = _DEFAULT) -> int:
     """Centre column (row) of a cluster from its per-column (per-row) zone
-    counts, shape (8,), by ``settings.center_rule``."""
+    counts, shape (8,), by ``settings.clustering.center_rule``."""
     counts = [int(n) for n in counts]
-    if settings.center_rule is CenterRule.FIRST_RUN:
-        return first_run_center(counts, settings.center_min_zones)
-    return _span_center(counts, settings.center_min_zones)
+    if settings.clustering.center_rule is CenterRule.FIRST_RUN:
+        return first_run_center(counts, settings.clustering.center_min_zones)
+    return _span_center(counts, settings.clustering.center_min_zones)
 
 
 def label_of(size: int, center_row: int, frame, seed: tuple[int, int],
@@ -221,15 +221,15 @@ def label_of(size: int, center_row: int, frame, seed: tuple[int, int],
         Row and column of the closest zone.
     """
     s = settings
-    if size < s.object_size_min:
+    if size < s.clustering.size_min:
         return Label.SMALL
-    if size > s.object_size_max or size > s.wall_fraction * N_ROWS * N_COLS:
+    if size > s.clustering.size_max or size > s.clustering.wall_fraction * N_ROWS * N_COLS:
         return Label.WALL
     if center_row == N_ROWS - 1:
         return Label.FLOOR
     if center_row == 0:
         return Label.CEILING
-    if s.angled_wall_test is AngledWallTest.EDGE_COLUMNS:
+    if s.clustering.angled_wall_test is AngledWallTest.EDGE_COLUMNS:
         wall = edge_wall.edge_columns_wall(frame, seed[1], s)
     else:
         wall = is_angled_wall(frame, seed, s)
@@ -263,7 +263,7 @@ def is_angled_wall(frame: np.ndarray, seed: tuple[int, int], settings: Heuristic
 
     From the edge column inward, d1, d2, d3 are the seed row's first three
     distances; the wall through d1 and d2 predicts d3 = h / cos(b + 2a). A match
-    within ``angled_wall_tolerance`` means a wall seen at an angle, not an
+    within ``clustering.angled_wall_tolerance`` means a wall seen at an angle, not an
     object. Inconclusive (invalid zones, not an edge) is False.
     """
     r, c = seed
@@ -274,7 +274,7 @@ def is_angled_wall(frame: np.ndarray, seed: tuple[int, int], settings: Heuristic
     d = frame[r, cols].astype(float)
     if not np.all(np.isfinite(d)):
         return False
-    if settings.ranges_are_depth:  # the equations hold for slant ranges
+    if settings.clustering.ranges_are_depth:  # the equations hold for slant ranges
         d = d / np.cos(COLUMN_ANGLES[cols])
     a = ZONE_ANGLE
     b = float(approach_angle(d[0], d[1], a))
@@ -282,7 +282,7 @@ def is_angled_wall(frame: np.ndarray, seed: tuple[int, int], settings: Heuristic
     if not (-np.pi / 2 < b + 2 * a < np.pi / 2) or h <= 0:
         return False
     d3_pred = h / np.cos(b + 2 * a)
-    return bool(abs(d[2] - d3_pred) <= settings.angled_wall_tolerance * d3_pred)
+    return bool(abs(d[2] - d3_pred) <= settings.clustering.angled_wall_tolerance * d3_pred)
 
 
 @dataclass(frozen=True)
@@ -330,7 +330,7 @@ def cluster_features_all(frames: np.ndarray, settings: HeuristicSettings = _DEFA
     if _c_setting(settings):
         bits, seeds, closest, values = cluster_c(flat, settings)
     else:
-        (bits, seeds, closest), values = _cluster_bits(flat, settings.cluster_margin), flat
+        (bits, seeds, closest), values = _cluster_bits(flat, settings.clustering.margin), flat
     out: list[ClusterFeatures | None] = []
     for k, b in enumerate(bits):
         if b == 0:

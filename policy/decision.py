@@ -7,7 +7,7 @@ exactly :func:`catchme.policy.avoidance.decide` followed by
 :func:`catchme.policy.avoidance.escape_velocity`; the C app's and the Python
 controller's rules (issue 11, docs/perception.md audit table) are the other
 branches. Inputs: ``smoothed``, shape (32,) float, the smoothed polar PoC
-with blind segments at ``blind_poc``; ``blind``, shape (32,) bool.
+with blind segments at ``histogram.blind_poc``; ``blind``, shape (32,) bool.
 """
 from __future__ import annotations
 
@@ -29,9 +29,9 @@ class Decision:
     Attributes
     ----------
     max_poc : float
-        Highest PoC over seen segments (all with ``blind_in_max``).
+        Highest PoC over seen segments (all with ``decision.blind_in_max``).
     min_poc : float
-        Lowest PoC as the rules use it (``opposite_assumed_poc`` when the
+        Lowest PoC as the rules use it (``decision.opposite_assumed_poc`` when the
         opposite rule fired).
     min_segment : int
         Most open segment before regularisation (the opposite one if the
@@ -79,7 +79,7 @@ class RegularisationState:
 
 def initial_state(settings: HeuristicSettings) -> RegularisationState:
     """The memory at start-up: empty, or segment 0 as the C (lastWidestArea = 0)."""
-    if settings.regularisation_memory is RegularisationMemory.FLOWN:
+    if settings.regularisation.memory is RegularisationMemory.FLOWN:
         return RegularisationState(None, False)
     return RegularisationState(0, False)
 
@@ -89,13 +89,13 @@ def features(smoothed: np.ndarray, blind: np.ndarray, settings: HeuristicSetting
 
     The maximum is over seen segments (first of ties; segment 0 at 0 when no
     seen segment is positive, as helper.c min_max); the minimum per
-    ``min_rule``.
+    ``decision.min_rule``.
     """
-    seen = ~blind if not settings.blind_in_max else np.ones(N_SEGMENTS, bool)
+    seen = ~blind if not settings.decision.blind_in_max else np.ones(N_SEGMENTS, bool)
     masked = np.where(seen, smoothed, -np.inf)
     threat = int(np.argmax(masked))
     max_poc = float(masked[threat])
-    rule = settings.min_rule
+    rule = settings.decision.min_rule
     if rule is MinRule.OPPOSITE_THREAT:
         k = av._min_segment(smoothed, threat)
         return threat, max_poc, k, float(smoothed[k])
@@ -113,66 +113,66 @@ def opposite_rule(smoothed: np.ndarray, blind: np.ndarray, threat: int, min_segm
     """Fly straight away from the threat when that side is clear enough:
     ``(min_segment, min_poc, fired)``. A blind opposite segment counts as -1
     (the C's value), so it always qualifies."""
-    if settings.opposite_below is None:
+    if settings.decision.opposite_below is None:
         return min_segment, min_poc, False
     k = (threat + N_SEGMENTS // 2) % N_SEGMENTS
     value = -1.0 if blind[k] else smoothed[k]
-    if value < settings.opposite_below:
-        return k, settings.opposite_assumed_poc, True
+    if value < settings.decision.opposite_below:
+        return k, settings.decision.opposite_assumed_poc, True
     return min_segment, min_poc, False
 
 
 def regularisation_threshold(min_poc: float, max_poc: float, settings: HeuristicSettings) -> float:
     """``TABLE`` rule's threshold: the first ``(bound, thr)`` with ``min < bound``,
     else the default; the low-maximum override last (c-app regularization)."""
-    thr = settings.regularisation_default
-    for bound, value in settings.regularisation_table:
+    thr = settings.regularisation.default
+    for bound, value in settings.regularisation.table:
         if min_poc < bound:
             thr = value
             break
-    if settings.regularisation_low_max_below is not None and max_poc < settings.regularisation_low_max_below:
-        thr = settings.regularisation_low_max_threshold
+    if settings.regularisation.low_max_below is not None and max_poc < settings.regularisation.low_max_below:
+        thr = settings.regularisation.low_max_threshold
     return thr
 
 
 def regularise(segment: int, min_poc: float, max_poc: float, smoothed: np.ndarray, previous: int | None,
                settings: HeuristicSettings) -> int:
     """Keep ``previous`` instead of ``segment`` unless the new one is
-    considerably better (``regularisation_rule``); ``previous`` None keeps nothing."""
+    considerably better (``regularisation.rule``); ``previous`` None keeps nothing."""
     if previous is None:
         return segment
     prev_poc = smoothed[previous]
-    if settings.regularisation_rule is RegularisationRule.MARGIN:
-        return previous if prev_poc - min_poc <= settings.regularisation_margin else segment
+    if settings.regularisation.rule is RegularisationRule.MARGIN:
+        return previous if prev_poc - min_poc <= settings.regularisation.margin else segment
     thr = regularisation_threshold(min_poc, max_poc, settings)
     return previous if abs(prev_poc - min_poc) < thr else segment
 
 
 def is_active(max_poc: float, min_poc: float, settings: HeuristicSettings) -> bool:
-    """The activation rule: max above ``poc_threshold`` (and min below ``activation_min_below``)."""
-    if max_poc <= settings.poc_threshold:  # as catchme.policy.avoidance.decide
+    """The activation rule: max above ``decision.threshold`` (and min below ``decision.activation_min_below``)."""
+    if max_poc <= settings.decision.threshold:  # as catchme.policy.avoidance.decide
         return False
-    return settings.activation_min_below is None or min_poc < settings.activation_min_below
+    return settings.decision.activation_min_below is None or min_poc < settings.decision.activation_min_below
 
 
 def speed_level(max_poc: float, min_poc: float, settings: HeuristicSettings) -> float:
-    """Escape speed (m/s): ``escape_speed``, ``mild_speed`` below ``mild_below``,
-    ``crowded_speed`` above ``crowded_above`` (the last wins, as in the C)."""
-    speed = settings.escape_speed
-    if settings.mild_speed is not None and max_poc < settings.mild_below:
-        speed = settings.mild_speed
-    if settings.crowded_speed is not None and min_poc > settings.crowded_above:
-        speed = settings.crowded_speed
+    """Escape speed (m/s): ``velocity.escape_speed``, ``velocity.mild_speed`` below ``velocity.mild_below``,
+    ``velocity.crowded_speed`` above ``velocity.crowded_above`` (the last wins, as in the C)."""
+    speed = settings.velocity.escape_speed
+    if settings.velocity.mild_speed is not None and max_poc < settings.velocity.mild_below:
+        speed = settings.velocity.mild_speed
+    if settings.velocity.crowded_speed is not None and min_poc > settings.velocity.crowded_above:
+        speed = settings.velocity.crowded_speed
     return speed
 
 
 def direction(segment: int, settings: HeuristicSettings) -> float:
     """Flight direction of a segment (rad, CCW from the front)."""
-    if not settings.direction_previous_centre and not settings.direction_c_degrees:
+    if not settings.velocity.direction_previous_centre and not settings.velocity.direction_c_degrees:
         return float(av.SEGMENT_ANGLES[segment])
     width = 360.0 / N_SEGMENTS
-    deg = width * segment + (-0.5 if settings.direction_previous_centre else 0.5) * width
-    if settings.direction_c_degrees:
+    deg = width * segment + (-0.5 if settings.velocity.direction_previous_centre else 0.5) * width
+    if settings.velocity.direction_c_degrees:
         deg = float(math.trunc(deg))  # C: (int) cast
         deg = deg + 360.0 if deg < 0 else deg
         return deg * (3.14159 / 180)  # helper.c Convert
@@ -182,20 +182,20 @@ def direction(segment: int, settings: HeuristicSettings) -> float:
 
 def velocity(segment: int | None, speed: float, settings: HeuristicSettings) -> tuple[float, float]:
     """Body-frame ``(vx, vy)`` toward a segment at a speed; components below
-    ``speed_zero_below`` are zeroed; hover for None. ``single_precision``
+    ``velocity.zero_below`` are zeroed; hover for None. ``single_precision``
     multiplies in float32 as the C (``avoidanceSpeed * (float)factor``)."""
     if segment is None:
         return 0.0, 0.0
-    if not (settings.direction_previous_centre or settings.direction_c_degrees or settings.single_precision
-            or settings.speed_zero_below):
+    v = settings.velocity
+    if not (v.direction_previous_centre or v.direction_c_degrees or settings.single_precision or v.zero_below):
         return av.escape_velocity(segment, speed)
     ang = direction(segment, settings)
     if settings.single_precision:
         f32 = np.float32
         vx, vy = f32(speed) * f32(math.cos(ang)), f32(speed) * f32(math.sin(ang))
-        zero = f32(settings.speed_zero_below)
+        zero = f32(v.zero_below)
     else:
-        vx, vy, zero = speed * math.cos(ang), speed * math.sin(ang), settings.speed_zero_below
+        vx, vy, zero = speed * math.cos(ang), speed * math.sin(ang), v.zero_below
     return (0.0 if abs(vx) < zero else float(vx)), (0.0 if abs(vy) < zero else float(vy))
 
 
@@ -207,7 +207,7 @@ def decide(smoothed, blind, state: RegularisationState, settings: HeuristicSetti
     blind = np.asarray(blind, dtype=bool)
     threat, max_poc, k, min_poc = features(smoothed, blind, settings)
     k, min_poc, opp = opposite_rule(smoothed, blind, threat, k, min_poc, settings)
-    memory = settings.regularisation_memory
+    memory = settings.regularisation.memory
     if memory is RegularisationMemory.FLOWN:  # the prose: regularise only what is flown
         active = is_active(max_poc, min_poc, settings)
         seg = regularise(k, min_poc, max_poc, smoothed, state.previous, settings) if active else None
@@ -243,7 +243,7 @@ class Decider:
         self.state = initial_state(self.settings)
 
     def idle(self) -> None:
-        if self.settings.regularisation_memory is RegularisationMemory.FLOWN:
+        if self.settings.regularisation.memory is RegularisationMemory.FLOWN:
             self.state = RegularisationState(None, False)
 
     def step(self, smoothed, blind) -> Decision:

@@ -4,17 +4,17 @@ sensor (``c-app/mapping.c`` mapObjectMovement, findMovingObject;
 
 Per sensor, each SEARCH frame whose cluster is an object appends the
 cluster's closest distance (range only: no bearing, no yaw); a frame without
-an object appends the last entry ``range_padding`` times (a non-empty queue
+an object appends the last entry ``detector.range_padding`` times (a non-empty queue
 only), which flattens the queue so a flickering object reads as still. When
 an object frame leaves the queue full, the score
 
     sum over k of |q[k] - q[(k + gap) % n]|, pairs >= range_pair_max dropped,
     divided by (n - 1) * range_period
 
-(n = ``queue_length``, oldest first; the pairs wrap around, so the last two
-entries are compared with the first two) above ``moving_speed_threshold``
+(n = ``detector.queue_length``, oldest first; the pairs wrap around, so the last two
+entries are compared with the first two) above ``detector.speed_threshold``
 makes that sensor the moving-object sensor. With several at once, the first
-in ``detector_priority`` wins (C: front, left, back, right).
+in ``detector.priority`` wins (C: front, left, back, right).
 
 The C's position gate (``|x|, |y| < 4`` m from yaw and column angle) always
 passes, since its ObjectDistance is at most 3 m, so it is left out.
@@ -68,14 +68,14 @@ class RangeQueueDetector:
     Parameters
     ----------
     settings : HeuristicSettings
-        ``queue_length``, ``range_pair_gap``, ``range_pair_max``,
-        ``range_period``, ``range_padding``, ``moving_speed_threshold``,
-        ``detector_priority``, ``single_precision``.
+        ``detector.queue_length``, ``detector.range_pair_gap``, ``detector.range_pair_max``,
+        ``detector.range_period``, ``detector.range_padding``, ``detector.speed_threshold``,
+        ``detector.priority``, ``single_precision``.
     """
 
     def __init__(self, settings: HeuristicSettings | None = None):
         self.settings = settings or HeuristicSettings()
-        self._queues = [deque(maxlen=self.settings.queue_length) for _ in range(N_SENSORS)]
+        self._queues = [deque(maxlen=self.settings.detector.queue_length) for _ in range(N_SENSORS)]
         self.speeds = np.zeros(N_SENSORS)  # last score per sensor
 
     def reset(self) -> None:
@@ -93,12 +93,13 @@ class RangeQueueDetector:
         s, q = self.settings, self._queues[sensor]
         if feat is None or not feat.is_object:
             if q:
-                q.extend([q[-1]] * s.range_padding)
+                q.extend([q[-1]] * s.detector.range_padding)
             return None
         q.append(feat.min_distance)
         if len(q) < q.maxlen:
             return None
-        score = range_score(q, s.range_pair_gap, s.range_pair_max, s.range_period, s.single_precision)
+        d = s.detector
+        score = range_score(q, d.range_pair_gap, d.range_pair_max, d.range_period, s.single_precision)
         self.speeds[sensor] = score
         return score
 
@@ -112,10 +113,10 @@ class RangeQueueDetector:
         hits = []
         for k in range(N_SENSORS):
             score = self.push(k, features[k])
-            if score is not None and score > s.moving_speed_threshold:
+            if score is not None and score > s.detector.speed_threshold:
                 hits.append(k)
         if not hits:
             return None
-        if s.detector_priority is None:
+        if s.detector.priority is None:
             return min(hits, key=lambda k: features[k].min_distance)
-        return min(hits, key=s.detector_priority.index)
+        return min(hits, key=s.detector.priority.index)

@@ -9,14 +9,14 @@ column 0 or 7, tries the left edge (columns 0, 1, 2) and then the right edge
 (7, 6, 5):
 
 1. the first column, scanned from the bottom row up, is uniform (every reading
-   within ``angled_wall_column_offset`` of the bottom one) until a break row
+   within ``clustering.angled_wall_column_offset`` of the bottom one) until a break row
    ``h`` (an invalid zone or a reading off the reference; a break at row 1
    fails, an invalid bottom zone fails, no break gives ``h = 8``);
 2. the second column breaks within one row of ``h`` (or never);
 3. the two bottom readings give the approach angle (eq. 4.5, acos form) and
    the predicted third-column distance (eq. 4.7);
 4. the third column, read against that prediction, breaks within one row of
-   ``h`` -- unless ``angled_wall_skip_third_column`` (the C's bug: it ends
+   ``h`` -- unless ``clustering.angled_wall_skip_third_column`` (the C's bug: it ends
    with ``isWall = true`` whatever the third column says).
 
 Every function is pure; frames are one sensor's (8, 8) distances (m), NaN
@@ -127,7 +127,7 @@ def third_column(col, h: int, ref3: float, tol: float, f32: bool = False) -> boo
 def edge_is_wall(frame, edge, settings: HeuristicSettings) -> bool:
     """Steps 1-4 on one edge (three column indices, outermost first)."""
     f = np.asarray(frame, dtype=float)
-    tol, f32 = settings.angled_wall_column_offset, settings.single_precision
+    tol, f32 = settings.clustering.angled_wall_column_offset, settings.single_precision
     ok, h, ref1 = first_column(f[:, edge[0]], tol, f32)
     if not ok:
         return False
@@ -137,7 +137,7 @@ def edge_is_wall(frame, edge, settings: HeuristicSettings) -> bool:
     angle = approach_angle_c(ref1, ref2, f32)
     if angle is None:
         return False
-    if settings.angled_wall_skip_third_column:
+    if settings.clustering.angled_wall_skip_third_column:
         return True
     return third_column(f[:, edge[2]], h, predicted_third(ref1, angle), tol, f32)
 
@@ -153,7 +153,7 @@ def edge_columns_wall(frame, closest_col: int, settings: HeuristicSettings) -> b
     closest_col : int
         Column of the cluster's closest zone (the C's ``closestCol``).
     settings : HeuristicSettings
-        ``angled_wall_column_offset``, ``angled_wall_skip_third_column``,
+        ``clustering.angled_wall_column_offset``, ``clustering.angled_wall_skip_third_column``,
         ``single_precision``.
     """
     if closest_col not in (0, 7):

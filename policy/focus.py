@@ -1,7 +1,7 @@
 """The yaw focus PID (thesis section 4.3; the C app's ``c-app/focus.c``
-PID_Controller behind the settings ``focus_error_table``, ``focus_yaw_limit``,
-``focus_integral_reset_columns``, ``focus_anti_windup``,
-``focus_stale_last_error``, ``focus_pid_persists``, ``focus_skip_first``)."""
+PID_Controller behind the settings ``focus.error_table``, ``focus.yaw_limit``,
+``focus.integral_reset_columns``, ``focus.anti_windup``,
+``focus.stale_last_error``, ``focus.pid_persists``, ``focus.skip_first``)."""
 from __future__ import annotations
 
 import numpy as np
@@ -16,12 +16,12 @@ def focus_error(center_col: int, settings: HeuristicSettings) -> float:
     Zero when the centre is one of the centre columns (3 or 4): the thesis's
     converged state (Figure 4.7). Positive when the object is left of centre,
     so a positive (counter-clockwise) yaw rate turns toward it. With
-    ``focus_error_table`` set, that table's entry for the column (C: 4, 2.5, 1,
+    ``focus.error_table`` set, that table's entry for the column (C: 4, 2.5, 1,
     0, 0, -1, -2.5, -4, in degrees).
     """
-    if settings.focus_error_table is not None:
-        return float(settings.focus_error_table[center_col])
-    if center_col in settings.focus_deadband_columns:
+    if settings.focus.error_table is not None:
+        return float(settings.focus.error_table[center_col])
+    if center_col in settings.focus.deadband_columns:
         return 0.0
     return float(COLUMN_ANGLES[center_col])
 
@@ -37,31 +37,31 @@ def pid_step(error: float, dt: float | None, last_error: float, integral: float,
     dt : float or None
         Time since the previous step (s); None or <= 0: no integral, no D term.
     last_error : float
-        The previous step's error (rad); ignored with ``focus_stale_last_error``
+        The previous step's error (rad); ignored with ``focus.stale_last_error``
         (the C differences against a ``lastErr`` that stays 0).
     integral : float
         The integral so far (rad s).
     center_col : int or None
-        The centre column, for ``focus_integral_reset_columns``.
+        The centre column, for ``focus.integral_reset_columns``.
     settings : HeuristicSettings
 
     Returns
     -------
     (yaw_rate, integral) : float, float
-        The yaw rate (rad/s), clipped to ``focus_yaw_limit`` (or
-        ``max_yaw_rate``), and the new integral.
+        The yaw rate (rad/s), clipped to ``focus.yaw_limit`` (or
+        ``limits.max_yaw_rate``), and the new integral.
     """
     s = settings
     derivative = 0.0
     if dt is not None and dt > 0:
         integral += error * dt
-        prev = 0.0 if s.focus_stale_last_error else last_error
+        prev = 0.0 if s.focus.stale_last_error else last_error
         derivative = (error - prev) / dt
-    if center_col in s.focus_integral_reset_columns:
+    if center_col in s.focus.integral_reset_columns:
         integral = 0.0
-    u = s.focus_kp * error + s.focus_ki * integral + s.focus_kd * derivative
-    lim = s.max_yaw_rate if s.focus_yaw_limit is None else s.focus_yaw_limit
-    if s.focus_anti_windup and abs(u) > lim and dt is not None and dt > 0:
+    u = s.focus.kp * error + s.focus.ki * integral + s.focus.kd * derivative
+    lim = s.limits.max_yaw_rate if s.focus.yaw_limit is None else s.focus.yaw_limit
+    if s.focus.anti_windup and abs(u) > lim and dt is not None and dt > 0:
         integral -= error * dt  # anti-windup: undo the step
     return float(np.clip(u, -lim, lim)), integral
 
@@ -72,7 +72,7 @@ class FocusPID:
     Parameters
     ----------
     settings : HeuristicSettings
-        Uses ``focus_kp``, ``focus_ki``, ``focus_kd``, ``max_yaw_rate`` and the
+        Uses ``focus.kp``, ``focus.ki``, ``focus.kd``, ``limits.max_yaw_rate`` and the
         focus-as-flown fields (see :func:`pid_step`).
     """
 
@@ -89,11 +89,11 @@ class FocusPID:
     def update(self, error: float, t: float, center_col: int | None = None) -> float:
         """One PID step; returns the yaw rate (rad/s), clipped to the bound.
 
-        With ``focus_skip_first``, the first step after :meth:`reset` only
+        With ``focus.skip_first``, the first step after :meth:`reset` only
         stores its time and returns the held output.
         """
         s = self.settings
-        if self._last_t is None and s.focus_skip_first:
+        if self._last_t is None and s.focus.skip_first:
             self._last_t = t
             return self.output
         dt = None if self._last_t is None else t - self._last_t

@@ -67,7 +67,7 @@ def sanitize(frames, max_range: float = 4.0, zero_is_valid: bool = False) -> np.
         Readings beyond this are treated as invalid (m).
     zero_is_valid : bool
         Keep readings of exactly 0 m (the C app keeps every status-5/9
-        reading, 0 mm included; ``HeuristicSettings.zero_is_valid``).
+        reading, 0 mm included; ``HeuristicSettings.inputs.zero_is_valid``).
 
     Returns
     -------

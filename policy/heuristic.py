@@ -31,7 +31,7 @@ class HeuristicPolicy:
     Bad input never crashes ``step``: an invalid frame set is all-invalid, a
     non-finite yaw is replaced by the last good one, a non-finite or
     non-increasing time advances the last one by a frame period. The command is
-    always finite and within ``max_speed`` and ``max_yaw_rate``.
+    always finite and within ``limits.max_speed`` and ``limits.max_yaw_rate``.
     """
 
     def __init__(self, settings: HeuristicSettings | None = None, variant: Variant | str = Variant.FULL):
@@ -61,9 +61,9 @@ class HeuristicPolicy:
         if v is Variant.AVOID_ONLY:
             return 0.0
         if self.state is State.SEARCH:
-            if not s.focus_pid_persists:  # the C never resets its PID (a bug, kept as a setting)
+            if not s.focus.pid_persists:  # the C never resets its PID (a bug, kept as a setting)
                 self.focus.reset()
-            return s.search_yaw_rate
+            return s.machine.search_yaw_rate
         if v is Variant.SEARCH_ONLY:
             return 0.0
         if self.perceiver.just_detected:  # c-app/mapping.c: yaw_rate = 0 on detection
@@ -79,7 +79,7 @@ class HeuristicPolicy:
             return True
         if v is not Variant.FULL:
             return False
-        return self.state is State.FOCUS or self.settings.avoid_in_search
+        return self.state is State.FOCUS or self.settings.machine.avoid_in_search
 
     def step(self, frames, yaw, t) -> Command:
         """One control step at a new frame set.
@@ -107,7 +107,7 @@ class HeuristicPolicy:
         # FocusExit.QUIET_FRAMES: the decision ends FOCUS, so it runs in FOCUS
         # in every variant (the C runs avoidance in FOCUS always); only the
         # variants that translate fly its velocity.
-        quiet_exit = s.focus_exit is FocusExit.QUIET_FRAMES and self.state is State.FOCUS
+        quiet_exit = s.machine.focus_exit is FocusExit.QUIET_FRAMES and self.state is State.FOCUS
         if avoid or quiet_exit:
             d = self.decider.step(p.smoothed, p.blind)
             self.decision = d
@@ -118,9 +118,9 @@ class HeuristicPolicy:
             self.decider.idle()
             self.decision = None
         speed = math.hypot(vx, vy)
-        if speed > s.max_speed:
-            vx, vy = vx * s.max_speed / speed, vy * s.max_speed / speed
-        yaw_rate = float(np.clip(yaw_rate, -s.max_yaw_rate, s.max_yaw_rate))
+        if speed > s.limits.max_speed:
+            vx, vy = vx * s.limits.max_speed / speed, vy * s.limits.max_speed / speed
+        yaw_rate = float(np.clip(yaw_rate, -s.limits.max_yaw_rate, s.limits.max_yaw_rate))
         cmd = Command(vx, vy, yaw_rate)
         if not all(math.isfinite(x) for x in (vx, vy, yaw_rate)):  # defensive: never emit NaN
             cmd = Command()

@@ -44,7 +44,7 @@ class MovingObjectDetector:
 
     def __init__(self, settings: HeuristicSettings | None = None):
         self.settings = settings or HeuristicSettings()
-        self._queues = [deque(maxlen=self.settings.queue_length) for _ in range(N_SENSORS)]
+        self._queues = [deque(maxlen=self.settings.detector.queue_length) for _ in range(N_SENSORS)]
         self.speeds = np.zeros(N_SENSORS)  # last speed estimate per sensor, m/s
 
     def reset(self) -> None:
@@ -60,7 +60,7 @@ class MovingObjectDetector:
             q.clear()  # the object left: its track restarts
             return None
         p = world_position(sensor, feat, yaw)
-        if q and np.hypot(*(p - q[-1][1])) > self.settings.moving_max_step:
+        if q and np.hypot(*(p - q[-1][1])) > self.settings.detector.max_step:
             q.clear()  # a jump to another object, not motion
         q.append((t, p))
         if len(q) < q.maxlen:
@@ -69,7 +69,7 @@ class MovingObjectDetector:
         if span <= 0:
             return None
         pts = np.array([e[1] for e in q])
-        if self.settings.moving_speed_estimate is SpeedEstimate.NET:
+        if self.settings.detector.speed_estimate is SpeedEstimate.NET:
             speed = float(np.hypot(*(pts[-1] - pts[0])) / span)
         else:
             # "mean distance between the stored objects" times the frame rate,
@@ -91,7 +91,7 @@ class MovingObjectDetector:
         best, best_d = None, np.inf
         for s in range(N_SENSORS):
             speed = self.push(s, features[s], yaw, t)
-            if speed is not None and speed > self.settings.moving_speed_threshold:
+            if speed is not None and speed > self.settings.detector.speed_threshold:
                 if features[s].min_distance < best_d:
                     best, best_d = s, features[s].min_distance
         return best

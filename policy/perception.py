@@ -27,8 +27,8 @@ def histogram(frames: np.ndarray, moving_sensor: int | None, settings: Heuristic
 
 
 def make_detector(settings: HeuristicSettings):
-    """The moving-object detector ``settings.detector_kind`` names."""
-    if settings.detector_kind is DetectorKind.RANGE_QUEUE:
+    """The moving-object detector ``settings.detector.kind`` names."""
+    if settings.detector.kind is DetectorKind.RANGE_QUEUE:
         return RangeQueueDetector(settings)
     return MovingObjectDetector(settings)
 
@@ -36,7 +36,7 @@ def make_detector(settings: HeuristicSettings):
 class Perceiver:
     """SEARCH/FOCUS tracking over frame sets (thesis Figure 4.1).
 
-    With ``focus_exit = LOST_FRAMES`` FOCUS ends here, after ``lost_frames``
+    With ``machine.focus_exit = LOST_FRAMES`` FOCUS ends here, after ``machine.lost_frames``
     frames without the object. With ``QUIET_FRAMES`` (the C app) it ends on the
     decision stage's word: the caller reports each FOCUS frame's decision with
     :meth:`end_frame`.
@@ -71,12 +71,12 @@ class Perceiver:
     def _track(self, feat: ClusterFeatures | None, yaw: float, t: float) -> TrackedObject | None:
         s = self.settings
         ok = (feat is not None and feat.is_object
-              and (not s.focus_gated or not math.isfinite(self._last_distance)
-                   or abs(feat.min_distance - self._last_distance) <= s.focus_gate))
+              and (not s.machine.focus_gated or not math.isfinite(self._last_distance)
+                   or abs(feat.min_distance - self._last_distance) <= s.machine.focus_gate))
         if not ok:
             self.lost += 1
             self.focus_features = None
-            if s.focus_exit is FocusExit.LOST_FRAMES and self.lost >= s.lost_frames:
+            if s.machine.focus_exit is FocusExit.LOST_FRAMES and self.lost >= s.machine.lost_frames:
                 self.state, self.moving_sensor = State.SEARCH, None
                 self._last_pos, self._last_distance = None, math.nan
             return None
@@ -97,7 +97,7 @@ class Perceiver:
     def update(self, frames, yaw: float, t: float) -> Perception:
         """One frame set (raw; it is sanitised here) -> Perception."""
         s = self.settings
-        f = sanitize(frames, s.max_range, s.zero_is_valid)
+        f = sanitize(frames, s.inputs.max_range, s.inputs.zero_is_valid)
         tracked = None
         self.just_detected = False
         if self.detect:
@@ -118,14 +118,14 @@ class Perceiver:
 
     def end_frame(self, avoiding: bool) -> None:
         """Report a frame's decision (``Decision.avoiding``); with
-        ``focus_exit = QUIET_FRAMES`` in FOCUS, a quiet frame after
-        ``focus_quiet_frames`` earlier ones returns to SEARCH (c-app/avoidance.c
+        ``machine.focus_exit = QUIET_FRAMES`` in FOCUS, a quiet frame after
+        ``machine.quiet_frames`` earlier ones returns to SEARCH (c-app/avoidance.c
         closest_area_avoidance: AbortCounter, never reset by avoiding frames).
         A no-op otherwise."""
         s = self.settings
-        if s.focus_exit is not FocusExit.QUIET_FRAMES or self.state is not State.FOCUS or avoiding:
+        if s.machine.focus_exit is not FocusExit.QUIET_FRAMES or self.state is not State.FOCUS or avoiding:
             return
-        if self.quiet >= s.focus_quiet_frames:
+        if self.quiet >= s.machine.quiet_frames:
             self.state, self.moving_sensor, self.quiet = State.SEARCH, None, 0
             self._last_pos, self._last_distance = None, math.nan
             self.focus_features = None

@@ -31,8 +31,8 @@ class Histogram(NamedTuple):
     column_min, column_mean : (4, 8) float, NaN where the column has no valid zone
     column_valid : (4, 8) int, number of valid zones per column
     column_poc : (4, 8) float
-    segments : (32,) float, raw polar PoC, ``blind_poc`` where blind
-    smoothed : (32,) float, smoothed polar PoC, ``blind_poc`` where blind
+    segments : (32,) float, raw polar PoC, ``histogram.blind_poc`` where blind
+    smoothed : (32,) float, smoothed polar PoC, ``histogram.blind_poc`` where blind
     free_distance : (32,) float, nearest column minimum per segment (inf: seen,
         nothing in range; NaN: blind)
     blind : (32,) bool, segments no column maps to (and, with the Python
@@ -73,28 +73,28 @@ def segment_map(settings: HeuristicSettings) -> tuple[np.ndarray, np.ndarray]:
     """Segment of each column, shape (4, 8) int, and the blind mask, shape (32,) bool.
 
     The prose geometry is :data:`catchme.policy.avoidance.COLUMN_SEGMENT`; with
-    ``column_angles_deg`` a column at body angle ``a`` (deg, wrapped to
+    ``histogram.column_angles_deg`` a column at body angle ``a`` (deg, wrapped to
     [0, 360)) lies in segment ``min(floor(a / w), 31)``, ``w`` 11 deg with
-    ``sector_integer_width`` (the C's integer SECTOR_ANGLE) else 11.25 deg.
+    ``histogram.sector_integer_width`` (the C's integer SECTOR_ANGLE) else 11.25 deg.
     """
-    a = settings.column_angles_deg
-    return _segment_map(None if a is None else tuple(float(x) for x in a), settings.sector_integer_width)
+    a = settings.histogram.column_angles_deg
+    return _segment_map(None if a is None else tuple(float(x) for x in a), settings.histogram.sector_integer_width)
 
 
 def column_stats(frames: np.ndarray, settings: HeuristicSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-column min, mean (NaN if no valid zone) and valid count, each (4, 8).
 
-    ``poc_over_driver_rows`` takes "column" ``j`` from driver row ``j``
-    (``frames[s, j, :]``), as the C does; ``avoid_rows`` then selects zones
+    ``histogram.over_driver_rows`` takes "column" ``j`` from driver row ``j``
+    (``frames[s, j, :]``), as the C does; ``histogram.rows`` then selects zones
     along that row. ``single_precision`` sums float32 distances in order in
     float32 and divides in double, as helper.c calculate_mean_and_min.
     """
-    zones = np.swapaxes(frames, 1, 2) if settings.poc_over_driver_rows else frames
+    zones = np.swapaxes(frames, 1, 2) if settings.histogram.over_driver_rows else frames
     if not settings.single_precision:
-        col_min, col_mean = av.column_stats(zones, settings.avoid_rows)
-        n = np.isfinite(zones[:, list(settings.avoid_rows), :]).sum(axis=1)
+        col_min, col_mean = av.column_stats(zones, settings.histogram.rows)
+        n = np.isfinite(zones[:, list(settings.histogram.rows), :]).sum(axis=1)
         return col_min, col_mean, n
-    sub = np.asarray(zones, dtype=np.float32)[:, list(settings.avoid_rows), :]
+    sub = np.asarray(zones, dtype=np.float32)[:, list(settings.histogram.rows), :]
     valid = np.isfinite(sub)
     n = valid.sum(axis=1)
     # cumsum runs in order (np.sum would pair up); adding 0.0f leaves a float sum unchanged
@@ -109,18 +109,18 @@ def poc_curve(d, moving, settings: HeuristicSettings):
     """PoC of distances (eq. 4.10-4.13 with the as-flown offset, closed range and cap).
 
     ``min(1, 1 + offset - d^2/scale)`` inside the range (``|d| <= range`` with
-    ``poc_range_inclusive``, else ``<``); the offset applies to the moving
+    ``histogram.range_inclusive``, else ``<``); the offset applies to the moving
     curve only. NaN gives 0. Broadcasts ``d`` and ``moving``.
     """
-    if settings.poc_moving_offset == 0.0 and not settings.poc_range_inclusive:
+    if settings.histogram.moving_offset == 0.0 and not settings.histogram.range_inclusive:
         return av.poc(d, moving, settings)
     d = np.asarray(d, dtype=float)
     moving = np.asarray(moving, dtype=bool)
-    scale = np.where(moving, settings.poc_moving_scale, settings.poc_static_scale)
-    rng = np.where(moving, settings.poc_moving_range, settings.poc_static_range)
-    offset = np.where(moving, settings.poc_moving_offset, 0.0)
+    scale = np.where(moving, settings.histogram.moving_scale, settings.histogram.static_scale)
+    rng = np.where(moving, settings.histogram.moving_range, settings.histogram.static_range)
+    offset = np.where(moving, settings.histogram.moving_offset, 0.0)
     with np.errstate(invalid="ignore"):
-        inside = np.abs(d) <= rng if settings.poc_range_inclusive else np.abs(d) < rng
+        inside = np.abs(d) <= rng if settings.histogram.range_inclusive else np.abs(d) < rng
         out = np.where(inside, np.minimum(1.0 - d * d / scale + offset, 1.0), 0.0)
     return np.where(np.isfinite(d), out, 0.0)
 
@@ -128,36 +128,37 @@ def poc_curve(d, moving, settings: HeuristicSettings):
 def column_poc(col_min, col_mean, n_valid, moving_sensor: int | None,
                settings: HeuristicSettings) -> np.ndarray:
     """Column PoC ``w_min PoC(min) + w_mean PoC(mean)``, shape (4, 8); a column
-    with fewer than ``column_min_valid`` valid zones gets ``column_default_poc``."""
-    plain = (settings.poc_mean_weight is None and settings.poc_moving_offset == 0.0
-             and not settings.poc_range_inclusive)
+    with fewer than ``histogram.column_min_valid`` valid zones gets ``histogram.column_default_poc``."""
+    plain = (settings.histogram.mean_weight is None and settings.histogram.moving_offset == 0.0
+             and not settings.histogram.range_inclusive)
     if plain:
         cp = av.column_poc(col_min, col_mean, moving_sensor, settings)
     else:
         moving = np.zeros((N_SENSORS, 1), dtype=bool)
         if moving_sensor is not None:
             moving[moving_sensor] = True
-        w = settings.poc_min_weight
-        wm = 1 - w if settings.poc_mean_weight is None else settings.poc_mean_weight
+        w = settings.histogram.min_weight
+        wm = 1 - w if settings.histogram.mean_weight is None else settings.histogram.mean_weight
         cp = w * poc_curve(col_min, moving, settings) + wm * poc_curve(col_mean, moving, settings)
-    if settings.column_min_valid == 1 and settings.column_default_poc == 0.0:
+    h = settings.histogram
+    if h.column_min_valid == 1 and h.column_default_poc == 0.0:
         return cp  # the prose: a column without a valid zone already has PoC 0
-    return np.where(np.asarray(n_valid) < settings.column_min_valid, settings.column_default_poc, cp)
+    return np.where(np.asarray(n_valid) < h.column_min_valid, h.column_default_poc, cp)
 
 
 def polar_segments(col_values, settings: HeuristicSettings, blind_value: float | None = None,
                    reduce=np.maximum) -> np.ndarray:
     """Place the (4, 8) column values in the (32,) polar array; blind segments
-    get ``blind_value`` (default ``settings.blind_poc``).
+    get ``blind_value`` (default ``settings.histogram.blind_poc``).
 
     ``SegmentCombine.MAX`` combines columns sharing a segment with ``reduce``
     (``np.minimum`` for distances); ``RUNNING_MEAN`` averages each new column
     with the value so far, in the C's order (only used for PoC values).
     """
     seg_of, blind = segment_map(settings)
-    blind_value = settings.blind_poc if blind_value is None else blind_value
+    blind_value = settings.histogram.blind_poc if blind_value is None else blind_value
     vals = np.asarray(col_values, dtype=float)
-    if reduce is np.maximum and settings.segment_combine is SegmentCombine.RUNNING_MEAN:
+    if reduce is np.maximum and settings.histogram.segment_combine is SegmentCombine.RUNNING_MEAN:
         out = np.full(N_SEGMENTS, np.nan)
         for s in C_SENSOR_ORDER:
             for j in range(8):
@@ -181,26 +182,27 @@ def smooth(segments, blind, settings: HeuristicSettings) -> tuple[np.ndarray, np
     """Smooth the (32,) polar array; returns (smoothed (32,), blind (32,)).
 
     ``MEAN_WITH_MAX``: :func:`catchme.policy.avoidance.smooth` with
-    ``smoothing_window``. ``C_APP``: ``(x + 2 max(0, m))/3`` with ``m`` the
+    ``histogram.smoothing_window``. ``C_APP``: ``(x + 2 max(0, m))/3`` with ``m`` the
     maximum of the unsmoothed seen segments k-reach .. k+reach-1
     (c-app/avoidance.c smooth_array with helper.c maximum, which starts at 0
     and so skips the -1 of blind segments). ``PYTHON_CONTROLLER``
     (basicAvoidance.py smoothArray): the same, but a seen segment whose
     window's seen values are all 0 becomes blind. Blind segments keep their
-    value (``blind_poc``).
+    value (``histogram.blind_poc``).
     """
     x = np.asarray(segments, dtype=float)
     blind = np.asarray(blind, dtype=bool)
-    kind = settings.smoothing_kind
+    h = settings.histogram
+    kind = h.smoothing_kind
     if kind is SmoothingKind.MEAN_WITH_MAX:
-        out = av.smooth(x, settings.smoothing_window, None if settings.blind_in_smoothing else blind)
+        out = av.smooth(x, h.smoothing_window, None if h.blind_in_smoothing else blind)
         return out, blind
-    m = _window_max(x, blind, settings.smoothing_reach)
+    m = _window_max(x, blind, h.smoothing_reach)
     out = np.where(blind, x, (x + 2 * np.maximum(m, 0.0)) / 3)
     if kind is SmoothingKind.PYTHON_CONTROLLER:
         empty = ~blind & (m <= 0.0)  # the window's seen values sum to 0 (PoC >= 0)
         blind = blind | empty
-        out = np.where(empty, settings.blind_poc, out)
+        out = np.where(empty, settings.histogram.blind_poc, out)
     return out, blind
 
 

@@ -4,7 +4,6 @@ step-by-step equivalence with ``HeuristicPolicy(as_flown)`` on random and
 recorded frame sequences."""
 from __future__ import annotations
 
-import dataclasses
 import math
 import re
 import sys
@@ -82,15 +81,16 @@ def _have_recordings() -> bool:
 
 # --- generated constants -------------------------------------------------------
 
-@pytest.mark.parametrize("field, value, define, text", [
-    ("search_yaw_rate", math.radians(40.0), "CATCHME_SEARCH_YAW_RATE", repr(float(np.float32(math.radians(40))))),
-    ("queue_length", 12, "CATCHME_QLEN", "12"),
-    ("focus_quiet_frames", 7, "CATCHME_QUIET_FRAMES", "7"),
-    ("max_speed", 1.25, "CATCHME_MAX_SPEED", "1.25f"),
-    ("object_size_max", 60, "CATCHME_SIZE_NONWALL_MAX", "57"),  # wall_fraction 0.9 of 64 bounds it then
+@pytest.mark.parametrize("part, field, value, define, text", [
+    ("machine", "search_yaw_rate", math.radians(40.0), "CATCHME_SEARCH_YAW_RATE",
+     repr(float(np.float32(math.radians(40))))),
+    ("detector", "queue_length", 12, "CATCHME_QLEN", "12"),
+    ("machine", "quiet_frames", 7, "CATCHME_QUIET_FRAMES", "7"),
+    ("limits", "max_speed", 1.25, "CATCHME_MAX_SPEED", "1.25f"),
+    ("clustering", "size_max", 60, "CATCHME_SIZE_NONWALL_MAX", "57"),  # wall_fraction 0.9 of 64 bounds it then
 ])
-def test_config_follows_the_settings(field, value, define, text):
-    h = step.config_header(dataclasses.replace(AS_FLOWN, **{field: value}))
+def test_config_follows_the_settings(part, field, value, define, text):
+    h = step.config_header(AS_FLOWN.replace(**{part: {field: value}}))
     line = next(x for x in h.splitlines() if x.startswith(f"#define {define} "))
     assert line.split()[2].startswith(text)
 
@@ -119,16 +119,16 @@ def test_regularisation_bound_above_one_stays_above_one():
     assert np.float32(last) > np.float32(1.0)
 
 
-@pytest.mark.parametrize("field, value, match", [
-    ("center_rule", CenterRule.SPAN, "center_rule.*as-flown rules only"),
-    ("min_rule", MinRule.OPPOSITE_THREAT, "min_rule.*as-flown"),
-    ("smoothing_kind", SmoothingKind.MEAN_WITH_MAX, "smoothing_kind"),
-    ("single_precision", False, "single_precision"),
-    ("cluster_seed_cap", None, "cluster_seed_cap=None"),
+@pytest.mark.parametrize("changes, match", [
+    ({"clustering": {"center_rule": CenterRule.SPAN}}, r"clustering\.center_rule.*as-flown rules only"),
+    ({"decision": {"min_rule": MinRule.OPPOSITE_THREAT}}, r"decision\.min_rule.*as-flown"),
+    ({"histogram": {"smoothing_kind": SmoothingKind.MEAN_WITH_MAX}}, r"histogram\.smoothing_kind"),
+    ({"single_precision": False}, "single_precision"),
+    ({"clustering": {"seed_cap": None}}, r"clustering\.seed_cap=None"),
 ])
-def test_unsupported_rules_are_refused(field, value, match):
+def test_unsupported_rules_are_refused(changes, match):
     with pytest.raises(ValueError, match=match):
-        step.config_header(dataclasses.replace(AS_FLOWN, **{field: value}))
+        step.config_header(AS_FLOWN.replace(**changes))
 
 
 def test_unknown_variant_is_refused():
@@ -177,8 +177,8 @@ def test_bad_inputs_give_finite_bounded_commands(frames, yaw, t):
         cmd = c.step(f, yaw, t)
         v = (cmd.vx, cmd.vy, cmd.yaw_rate)
         assert all(math.isfinite(x) for x in v)
-        assert math.hypot(cmd.vx, cmd.vy) <= AS_FLOWN.max_speed + 1e-6
-        assert abs(cmd.yaw_rate) <= AS_FLOWN.max_yaw_rate + 1e-6
+        assert math.hypot(cmd.vx, cmd.vy) <= AS_FLOWN.limits.max_speed + 1e-6
+        assert abs(cmd.yaw_rate) <= AS_FLOWN.limits.max_yaw_rate + 1e-6
 
 
 @settings(max_examples=200, deadline=None)
@@ -188,8 +188,8 @@ def test_any_floats_give_finite_bounded_commands(values, yaw, t):
     c = _GUARDED
     cmd = c.step(np.array(values).reshape(4, 8, 8), yaw, t)
     assert all(math.isfinite(x) for x in (cmd.vx, cmd.vy, cmd.yaw_rate))
-    assert math.hypot(cmd.vx, cmd.vy) <= AS_FLOWN.max_speed + 1e-6
-    assert abs(cmd.yaw_rate) <= AS_FLOWN.max_yaw_rate + 1e-6
+    assert math.hypot(cmd.vx, cmd.vy) <= AS_FLOWN.limits.max_speed + 1e-6
+    assert abs(cmd.yaw_rate) <= AS_FLOWN.limits.max_yaw_rate + 1e-6
 
 
 @pytest.mark.parametrize("frames, bit", [(None, 16), (np.full((4, 8, 8), np.nan), 16)])

@@ -62,7 +62,8 @@ def test_changed_policy_setting_redoes_the_rows(scenario, tmp_path, monkeypatch)
 
     speed = {"v": 1.0}
     register_policy("tuned", PolicyEntry(
-        lambda cell: HeuristicPolicy(HeuristicSettings(escape_speed=speed["v"]), Variant.AVOID_ONLY)), replace=True)
+        lambda cell: HeuristicPolicy(HeuristicSettings(velocity={"escape_speed": speed["v"]}), Variant.AVOID_ONLY)),
+        replace=True)
     try:
         cells = _cells(scenario, "tuned")
         _sweep(cells, tmp_path / "r")

@@ -105,7 +105,7 @@ def test_the_speed_bound_is_a_norm_and_the_yaw_rate_bound_holds(u, expect):
 def test_the_fallback_command_is_norm_bounded_too():
     from catchme.policy.settings import HeuristicSettings
 
-    hs = HeuristicSettings.as_written(escape_speed=3.0)  # a decision faster than the MPC's bound
+    hs = HeuristicSettings.as_written(velocity={"escape_speed": 3.0})  # a decision faster than the MPC's bound
     pol = MpcPolicy(MpcSettings().replace(safety={"enabled": False}), variant="avoid", solver=Raising(),
                     heuristic_settings=hs)
     frames = np.full((4, 8, 8), np.nan)

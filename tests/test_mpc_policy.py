@@ -112,7 +112,7 @@ def test_as_flown_perception_never_detects_in_the_synthetic_focus_scene(radius):
 @pytest.mark.parametrize("perception, exit_rule", [("as_flown", "quiet"), ("as_written", "lost")])
 def test_perception_readings(perception, exit_rule):
     pol = MpcPolicy(perception=perception)
-    assert pol.heuristic_settings.focus_exit.value == exit_rule
-    assert pol.heuristic_settings.avoid_rows == pol.settings.perception_rows
+    assert pol.heuristic_settings.machine.focus_exit.value == exit_rule
+    assert pol.heuristic_settings.histogram.rows == pol.settings.perception_rows
     with pytest.raises(ValueError, match="perception must be one of"):
         MpcPolicy(perception="as_guessed")

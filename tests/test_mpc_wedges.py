@@ -113,5 +113,5 @@ def test_the_policy_flies_the_keepers_reference(variant, enabled, ref0, ref_rate
     pol.step(empty, 0.0, FRAME_PERIOD)
     sl = param_slices()
     assert math.degrees(float(pol.params[sl["ref0"]][0])) == pytest.approx(ref0, abs=1e-6)
-    search = pol.heuristic_settings.search_yaw_rate
+    search = pol.heuristic_settings.machine.search_yaw_rate
     assert float(pol.params[sl["ref_rate"]][0]) == pytest.approx(search if ref_rate is None else ref_rate)

@@ -112,7 +112,8 @@ def test_size_gate_between_4_and_55(zones, label):
 def test_centre_rules(counts, first_run, span):
     assert first_run_center(counts, 3) == first_run
     assert center_index(counts, FLOWN) == first_run
-    assert center_index(counts, HeuristicSettings(center_min_zones=3, center_rule=CenterRule.SPAN)) == span
+    span_rule = HeuristicSettings(clustering={"center_min_zones": 3, "center_rule": CenterRule.SPAN})
+    assert center_index(counts, span_rule) == span
 
 
 def test_no_qualifying_row_is_row_3_not_floor():
@@ -165,7 +166,7 @@ def test_edge_columns_wall(case, skip_third, wall):
         f[6, 1] = ref2 + 0.3  # the second column breaks at row 6, the first at row 2
     if case == "bottom_invalid":
         f[7, 0] = np.nan
-    s = HeuristicSettings.as_flown(angled_wall_skip_third_column=skip_third)
+    s = HeuristicSettings.as_flown(clustering={"angled_wall_skip_third_column": skip_third})
     assert edge_columns_wall(f, 0, s) is wall
 
 
@@ -214,7 +215,7 @@ def test_detection_needs_a_full_queue_of_approach():
 
 @pytest.mark.parametrize("priority, winner", [((0, 1, 2, 3), 1), (None, 2), ((3, 2, 1, 0), 2)])
 def test_simultaneous_detections(priority, winner):
-    s = HeuristicSettings.as_flown(detector_priority=priority)
+    s = HeuristicSettings.as_flown(detector={"priority": priority})
     det = RangeQueueDetector(s)
     hit = None
     for k in range(20):
@@ -247,7 +248,7 @@ def test_pid_first_step_ever_only_stores_its_time():
 def test_written_pid_unchanged():
     pid = FocusPID(WRITTEN)
     e = focus_error(0, WRITTEN)
-    assert pid.update(e, 0.0) == pytest.approx(WRITTEN.focus_kp * e)
+    assert pid.update(e, 0.0) == pytest.approx(WRITTEN.focus.kp * e)
 
 
 # --- SEARCH/FOCUS (avoidance.c closest_area_avoidance: AbortCounter)
@@ -276,7 +277,7 @@ def test_losing_the_object_does_not_end_focus_as_flown():
         p.update(empty, 0.0, k * DT)
     assert p.state is State.FOCUS
     w = focused_perceiver(WRITTEN)
-    for k in range(WRITTEN.lost_frames):
+    for k in range(WRITTEN.machine.lost_frames):
         w.update(empty, 0.0, k * DT)
     assert w.state is State.SEARCH
 
@@ -305,29 +306,33 @@ def test_focus_lasts_201_quiet_frames_in_every_variant(variant):
 
 def test_as_written_leaves_focus_after_lost_frames():
     states = approach_then_leave(WRITTEN, Variant.FULL, n_leave=30)
-    assert states[40 + WRITTEN.lost_frames - 1] is State.SEARCH
+    assert states[40 + WRITTEN.machine.lost_frames - 1] is State.SEARCH
 
 
-@pytest.mark.parametrize("field, value, match", [
-    ("object_size_min", 0, "object_size_max"),
-    ("range_pair_gap", 20, "range_pair_gap"),
-    ("detector_priority", (0, 1, 2), "detector_priority"),
-    ("focus_error_table", (0.0,) * 7, "focus_error_table"),
-    ("detector_kind", "range", "detector_kind: must be a DetectorKind"),
-    ("focus_exit", FocusExit.QUIET_FRAMES.value, "focus_exit"),
-    ("cluster_seed_cap", -1.0, "cluster_seed_cap"),
-    ("range_padding", -1, "range_padding"),
+@pytest.mark.parametrize("part, field, value, match", [
+    ("clustering", "size_min", 0, r"clustering\.size_max"),
+    ("detector", "range_pair_gap", 20, r"detector\.range_pair_gap"),
+    ("detector", "priority", (0, 1, 2), r"detector\.priority"),
+    ("focus", "error_table", (0.0,) * 7, r"focus\.error_table"),
+    ("detector", "kind", "range", r"detector\.kind: must be a DetectorKind"),
+    ("machine", "focus_exit", FocusExit.QUIET_FRAMES.value, r"machine\.focus_exit"),
+    ("clustering", "seed_cap", -1.0, r"clustering\.seed_cap"),
+    ("detector", "range_padding", -1, r"detector\.range_padding"),
 ])
-def test_bad_as_flown_settings_name_the_field(field, value, match):
+def test_bad_as_flown_settings_name_the_field(part, field, value, match):
     with pytest.raises(ValueError, match=match):
-        HeuristicSettings.as_flown(**{field: value})
+        HeuristicSettings.as_flown(**{part: {field: value}})
 
 
 def test_as_flown_perception_differs_only_where_the_table_says():
     from catchme.policy.settings import AS_FLOWN_PERCEPTION
-    assert FLOWN.detector_kind is DetectorKind.RANGE_QUEUE
-    for k, v in AS_FLOWN_PERCEPTION.items():
-        assert getattr(FLOWN, k) == v
+    assert FLOWN.detector.kind is DetectorKind.RANGE_QUEUE
+    for part, v in AS_FLOWN_PERCEPTION.items():
+        if isinstance(v, dict):
+            for k, x in v.items():
+                assert getattr(getattr(FLOWN, part), k) == x, (part, k)
+        else:
+            assert getattr(FLOWN, part) == v
     assert WRITTEN == HeuristicSettings()
 
 
@@ -356,7 +361,7 @@ def _recorded_runs():
 def test_every_variant_runs_on_recorded_frames(preset, variant):
     from catchme.eval.data import recordings as R
     s = getattr(HeuristicSettings, preset)()
-    lim_v, lim_w = s.max_speed + 1e-12, s.max_yaw_rate + 1e-12
+    lim_v, lim_w = s.limits.max_speed + 1e-12, s.limits.max_yaw_rate + 1e-12
     for name in _recorded_runs():
         rec = R.load_run(name)
         yaw = rec.yaw_at(rec.t)
@@ -389,5 +394,5 @@ def test_a_zero_reading_is_valid_as_flown(settings, closest):
     f[0, 4, 4] = 0.0
     p = Perceiver(settings)
     p.update(f, 0.0, 0.0)
-    out = sanitize(f, settings.max_range, settings.zero_is_valid)
+    out = sanitize(f, settings.inputs.max_range, settings.inputs.zero_is_valid)
     assert cluster_features(out[0], settings).min_distance == closest

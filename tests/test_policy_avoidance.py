@@ -109,7 +109,7 @@ def test_decide_flies_away_from_threat():
 def test_blind_segments_never_chosen_or_max():
     d = decide(hist({}), None)
     assert d.max_poc == 0.0 and not d.avoiding  # blind 1.0 is not "an object"
-    s = HeuristicSettings(blind_in_max=True)
+    s = HeuristicSettings(decision={"blind_in_max": True})
     assert decide(hist({}), None, s).max_poc == 1.0
     d = decide(hist({k: 0.9 for k in np.flatnonzero(~BLIND)}), None)
     assert not BLIND[d.min_segment]

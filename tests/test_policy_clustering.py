@@ -155,4 +155,4 @@ def test_depth_readings_converted_for_wall_test():
     depth = d * np.cos(COLUMN_ANGLES)  # the sensor reports depth along its axis
     f = np.tile(depth, (8, 1))
     seed = (3, 0)
-    assert is_angled_wall(f, seed, HeuristicSettings(ranges_are_depth=True))
+    assert is_angled_wall(f, seed, HeuristicSettings(clustering={"ranges_are_depth": True}))

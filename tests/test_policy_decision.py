@@ -54,7 +54,7 @@ def test_written_decider_is_decide_then_escape_velocity():
         ref = av.decide(sm, prev, WRITTEN)
         prev = ref.segment
         assert (got.segment, got.avoiding, got.min_segment) == (ref.segment, ref.avoiding, ref.min_segment)
-        assert (got.vx, got.vy) == av.escape_velocity(ref.segment, WRITTEN.escape_speed)
+        assert (got.vx, got.vy) == av.escape_velocity(ref.segment, WRITTEN.velocity.escape_speed)
 
 
 # --- histogram as flown ------------------------------------------------------------
@@ -192,7 +192,7 @@ def test_speed_levels(settings, max_poc, min_poc, speed):
     (PYCTL, 16, 174.375), (WRITTEN, 0, 5.625),
 ])
 def test_segment_direction(settings, segment, degrees):
-    pi = 3.14159 if settings.direction_c_degrees else math.pi
+    pi = 3.14159 if settings.velocity.direction_c_degrees else math.pi
     assert dec.direction(segment, settings) == pytest.approx(degrees * pi / 180, abs=1e-12)
 
 
@@ -232,11 +232,11 @@ def test_c_min_rule(values, expected):
 
 
 @pytest.mark.parametrize("kw, match", [
-    (dict(column_angles_deg=(1.0, 2.0)), "column_angles_deg"),
-    (dict(smoothing_reach=0), "smoothing_reach"),
-    (dict(regularisation_table=((0.5,),)), "regularisation_table"),
-    (dict(min_rule="c_app"), "min_rule"),
-    (dict(poc_mean_weight=1.5), "poc_mean_weight"),
+    (dict(histogram=dict(column_angles_deg=(1.0, 2.0))), "histogram.column_angles_deg"),
+    (dict(histogram=dict(smoothing_reach=0)), "histogram.smoothing_reach"),
+    (dict(regularisation=dict(table=((0.5,),))), "regularisation.table"),
+    (dict(decision=dict(min_rule="c_app")), "decision.min_rule"),
+    (dict(histogram=dict(mean_weight=1.5)), "histogram.mean_weight"),
 ])
 def test_settings_validation(kw, match):
     with pytest.raises(ValueError, match=match):
@@ -283,7 +283,7 @@ def replay(rows, settings):
     out = np.empty((len(rows), 2))
     for i, row in enumerate(rows):
         blind = row == -1
-        r = d.step(np.where(blind, settings.blind_poc, row), blind)
+        r = d.step(np.where(blind, settings.histogram.blind_poc, row), blind)
         out[i] = r.vx, r.vy
     return out
 
@@ -307,8 +307,9 @@ def test_logged_geometry_is_the_python_controllers():
 
 @needs_logs
 @pytest.mark.parametrize("kw", [
-    dict(regularisation_memory=RegularisationMemory.EVERY_FRAME), dict(poc_threshold=0.8),
-    dict(direction_previous_centre=False), dict(speed_zero_below=0.0), dict(opposite_below=0.7),
+    dict(regularisation=dict(memory=RegularisationMemory.EVERY_FRAME)), dict(decision=dict(threshold=0.8)),
+    dict(velocity=dict(direction_previous_centre=False)), dict(velocity=dict(zero_below=0.0)),
+    dict(decision=dict(opposite_below=0.7)),
 ])
 def test_fixture_tells_the_rules_apart(kw):
     """Each Python-controller rule is needed: changing one breaks the fixture."""
@@ -368,5 +369,5 @@ def test_transposition_and_a_thin_object(columns, flown, fixed, written):
         h = ph.histogram(f, None, s)
         return set(np.flatnonzero(~h.blind & (h.segments > 0.5)).tolist())
     assert marked(FLOWN) == flown
-    assert marked(HeuristicSettings.as_flown(poc_over_driver_rows=False)) == fixed
+    assert marked(HeuristicSettings.as_flown(histogram={"over_driver_rows": False})) == fixed
     assert marked(WRITTEN) == written

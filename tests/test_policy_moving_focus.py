@@ -53,14 +53,14 @@ def test_static_person_while_rotating_is_not_moving(yaw_rate_deg):
 
 @pytest.mark.parametrize("mode", list(SpeedEstimate))
 def test_static_person_without_rotation_is_not_moving(mode):
-    s = HeuristicSettings(moving_speed_estimate=mode)
+    s = HeuristicSettings(detector={"speed_estimate": mode})
     assert run_detector(lambda t: (5.5, 3.9), 0.0, n=60, settings=s) == []
 
 
 def test_consecutive_estimate_counts_column_flicker():
     # The literal reading sums every one-column flicker as motion: with a
     # person 1.5 m away and 25 deg/s it fires where the net estimate does not.
-    s = HeuristicSettings(moving_speed_estimate=SpeedEstimate.CONSECUTIVE)
+    s = HeuristicSettings(detector={"speed_estimate": SpeedEstimate.CONSECUTIVE})
     assert run_detector(lambda t: (5.0, 3.5), math.radians(25.0), n=60, settings=s)
 
 
@@ -104,15 +104,15 @@ def test_focus_error_sign_and_deadband(col, expected_sign):
 
 
 def test_focus_pid_turns_toward_object_and_saturates():
-    s = HeuristicSettings(focus_kp=4.0, focus_kd=0.0)
+    s = HeuristicSettings(focus={"kp": 4.0, "kd": 0.0})
     pid = FocusPID(s)
     assert pid.update(focus_error(0, s), 0.0) == pytest.approx(4.0 * math.radians(19.6875))
-    big = FocusPID(HeuristicSettings(focus_kp=100.0))
-    assert big.update(1.0, 0.0) == pytest.approx(s.max_yaw_rate)
+    big = FocusPID(HeuristicSettings(focus={"kp": 100.0}))
+    assert big.update(1.0, 0.0) == pytest.approx(s.limits.max_yaw_rate)
 
 
 def test_focus_pid_integral_and_derivative():
-    s = HeuristicSettings(focus_kp=0.0, focus_ki=2.0, focus_kd=0.5)
+    s = HeuristicSettings(focus={"kp": 0.0, "ki": 2.0, "kd": 0.5})
     pid = FocusPID(s)
     assert pid.update(0.1, 0.0) == 0.0  # no dt yet
     assert pid.update(0.1, 0.1) == pytest.approx(2.0 * 0.01)

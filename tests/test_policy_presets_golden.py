@@ -1,10 +1,11 @@
 """Golden regression of the heuristic's presets: ``as_written``, ``as_flown``
 and ``as_python_controller`` in every variant, step by step, on fixed frames.
 
-Recorded before ``HeuristicSettings`` was grouped by stage (issue 20), so the
-grouping is proven not to change a preset: every decision (state, command,
-segments, maximum PoC, moving sensor) must be identical, floats bit for bit,
-and every preset's values field by field.
+Recorded before ``HeuristicSettings`` was grouped by stage (issue 20, at
+179e025), so the grouping is proven not to change a preset: every decision
+(state, command, segments, maximum PoC, moving sensor) must be identical,
+floats bit for bit, and every preset's values field by field (the values
+file keeps the flat names they had then; :data:`RECORDED_AS` maps them).
 
 Frames: the synthetic scenes (catchme.eval.studies.scenes, closed loop), random
 frame sets from a fixed seed with NaN zones and bad yaws and times, and
@@ -148,6 +149,59 @@ def flat_values(settings) -> dict:
     return out
 
 
+#: The flat field names the golden values were recorded under -> the grouped
+#: settings' field paths (issue 20 grouped HeuristicSettings by stage).
+RECORDED_AS = {
+    "max_range": "inputs.max_range", "zero_is_valid": "inputs.zero_is_valid",
+    "cluster_margin": "clustering.margin", "cluster_row_wrap": "clustering.row_wrap",
+    "cluster_invalid_distance": "clustering.invalid_distance", "cluster_seed_cap": "clustering.seed_cap",
+    "center_min_zones": "clustering.center_min_zones", "center_rule": "clustering.center_rule",
+    "wall_fraction": "clustering.wall_fraction", "object_size_min": "clustering.size_min",
+    "object_size_max": "clustering.size_max", "angled_wall_test": "clustering.angled_wall_test",
+    "angled_wall_tolerance": "clustering.angled_wall_tolerance",
+    "angled_wall_column_offset": "clustering.angled_wall_column_offset",
+    "angled_wall_skip_third_column": "clustering.angled_wall_skip_third_column",
+    "ranges_are_depth": "clustering.ranges_are_depth", "detector_kind": "detector.kind",
+    "queue_length": "detector.queue_length", "moving_speed_threshold": "detector.speed_threshold",
+    "moving_speed_estimate": "detector.speed_estimate", "moving_max_step": "detector.max_step",
+    "range_pair_gap": "detector.range_pair_gap", "range_pair_max": "detector.range_pair_max",
+    "range_period": "detector.range_period", "range_padding": "detector.range_padding",
+    "detector_priority": "detector.priority", "search_yaw_rate": "machine.search_yaw_rate",
+    "lost_frames": "machine.lost_frames", "focus_exit": "machine.focus_exit",
+    "focus_quiet_frames": "machine.quiet_frames", "focus_gate": "machine.focus_gate",
+    "focus_gated": "machine.focus_gated", "avoid_in_search": "machine.avoid_in_search", "focus_kp": "focus.kp",
+    "focus_ki": "focus.ki", "focus_kd": "focus.kd", "focus_deadband_columns": "focus.deadband_columns",
+    "focus_error_table": "focus.error_table", "focus_yaw_limit": "focus.yaw_limit",
+    "focus_integral_reset_columns": "focus.integral_reset_columns", "focus_anti_windup": "focus.anti_windup",
+    "focus_stale_last_error": "focus.stale_last_error", "focus_pid_persists": "focus.pid_persists",
+    "focus_skip_first": "focus.skip_first", "avoid_rows": "histogram.rows",
+    "poc_over_driver_rows": "histogram.over_driver_rows", "poc_min_weight": "histogram.min_weight",
+    "poc_mean_weight": "histogram.mean_weight", "poc_moving_scale": "histogram.moving_scale",
+    "poc_moving_range": "histogram.moving_range", "poc_moving_offset": "histogram.moving_offset",
+    "poc_static_scale": "histogram.static_scale", "poc_static_range": "histogram.static_range",
+    "poc_range_inclusive": "histogram.range_inclusive", "column_min_valid": "histogram.column_min_valid",
+    "column_default_poc": "histogram.column_default_poc", "column_angles_deg": "histogram.column_angles_deg",
+    "sector_integer_width": "histogram.sector_integer_width", "segment_combine": "histogram.segment_combine",
+    "blind_poc": "histogram.blind_poc", "smoothing_kind": "histogram.smoothing_kind",
+    "smoothing_window": "histogram.smoothing_window", "smoothing_reach": "histogram.smoothing_reach",
+    "blind_in_smoothing": "histogram.blind_in_smoothing", "blind_in_max": "decision.blind_in_max",
+    "min_rule": "decision.min_rule", "poc_threshold": "decision.threshold",
+    "activation_min_below": "decision.activation_min_below", "opposite_below": "decision.opposite_below",
+    "opposite_assumed_poc": "decision.opposite_assumed_poc", "regularisation_rule": "regularisation.rule",
+    "regularisation_margin": "regularisation.margin", "regularisation_table": "regularisation.table",
+    "regularisation_default": "regularisation.default",
+    "regularisation_low_max_below": "regularisation.low_max_below",
+    "regularisation_low_max_threshold": "regularisation.low_max_threshold",
+    "regularisation_memory": "regularisation.memory", "escape_speed": "velocity.escape_speed",
+    "mild_speed": "velocity.mild_speed", "mild_below": "velocity.mild_below",
+    "crowded_speed": "velocity.crowded_speed", "crowded_above": "velocity.crowded_above",
+    "speed_zero_below": "velocity.zero_below",
+    "direction_previous_centre": "velocity.direction_previous_centre",
+    "direction_c_degrees": "velocity.direction_c_degrees", "max_speed": "limits.max_speed",
+    "max_yaw_rate": "limits.max_yaw_rate", "single_precision": "single_precision",
+}
+
+
 def _key(preset, variant, scene):
     return f"{preset}/{variant.value}/{scene}"
 
@@ -171,7 +225,11 @@ needs_golden = pytest.mark.skipif(not GOLDEN.exists(), reason="golden file missi
 def test_preset_values_match_golden(preset):
     gold = json.loads(PRESETS_JSON.read_text())[preset]
     now = flat_values(getattr(HeuristicSettings, preset)())
-    assert now == gold
+    assert sorted(RECORDED_AS.values()) == sorted(now)  # every field mapped, none added
+    assert sorted(RECORDED_AS) == sorted(gold)
+    for old, path in RECORDED_AS.items():
+        assert now[path] == gold[old], (old, path)
+        assert type(now[path]) is type(gold[old]), (old, path)  # 1 is not 1.0
 
 
 @needs_golden
@@ -194,7 +252,9 @@ if __name__ == "__main__" and "--regenerate" in sys.argv:
     GOLDEN.parent.mkdir(exist_ok=True)
     arrays = _all()
     np.savez_compressed(GOLDEN, **arrays)
-    PRESETS_JSON.write_text(json.dumps(
-        {p: flat_values(getattr(HeuristicSettings, p)()) for p in PRESETS}, indent=1, sort_keys=True) + "\n")
+    flat = {p: flat_values(getattr(HeuristicSettings, p)()) for p in PRESETS}
+    old = {path: name for name, path in RECORDED_AS.items()}
+    PRESETS_JSON.write_text(json.dumps({p: {old[k]: v for k, v in f.items()} for p, f in flat.items()},
+                                       indent=1, sort_keys=True) + "\n")
     print(f"wrote {GOLDEN} ({sum(len(a) for a in arrays.values())} decisions in {len(arrays)} runs) "
           f"and {PRESETS_JSON}")

@@ -22,8 +22,8 @@ times = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(0, 1
 
 def assert_bounded(cmd, s=S):
     assert all(math.isfinite(x) for x in (cmd.vx, cmd.vy, cmd.yaw_rate))
-    assert math.hypot(cmd.vx, cmd.vy) <= s.max_speed + 1e-12
-    assert abs(cmd.yaw_rate) <= s.max_yaw_rate + 1e-12
+    assert math.hypot(cmd.vx, cmd.vy) <= s.limits.max_speed + 1e-12
+    assert abs(cmd.yaw_rate) <= s.limits.max_yaw_rate + 1e-12
 
 
 @pytest.mark.parametrize("preset", PRESETS)
@@ -75,14 +75,35 @@ def test_sanitize_makes_invalid_nan():
     assert np.isnan(sanitize(np.zeros((3, 8, 8)))).all()
 
 
-@pytest.mark.parametrize("field, value, match", [
-    ("smoothing_window", 4, "smoothing_window: must be odd"),
-    ("queue_length", 1, "queue_length"),
-    ("max_speed", -1.0, "max_speed: must be positive"),
-    ("poc_min_weight", 1.5, "poc_min_weight"),
-    ("escape_speed", float("nan"), "escape_speed: must be finite"),
-    ("avoid_rows", (8,), "avoid_rows"),
+@pytest.mark.parametrize("part, field, value, match", [
+    ("histogram", "smoothing_window", 4, r"histogram\.smoothing_window: must be odd"),
+    ("detector", "queue_length", 1, r"detector\.queue_length"),
+    ("limits", "max_speed", -1.0, r"limits\.max_speed: must be positive"),
+    ("histogram", "min_weight", 1.5, r"histogram\.min_weight"),
+    ("velocity", "escape_speed", float("nan"), r"velocity\.escape_speed: must be finite"),
+    ("histogram", "rows", (8,), r"histogram\.rows"),
 ])
-def test_bad_settings_name_the_field(field, value, match):
+def test_bad_settings_name_the_field(part, field, value, match):
     with pytest.raises(ValueError, match=match):
-        HeuristicSettings(**{field: value})
+        HeuristicSettings(**{part: {field: value}})
+    with pytest.raises(ValueError, match=match):  # the same through replace
+        HeuristicSettings().replace(**{part: {field: value}})
+
+
+def test_replace_changes_only_the_named_fields():
+    s = HeuristicSettings.as_flown()
+    t = s.replace(focus={"kp": 6.0}, single_precision=False)
+    assert t.focus.kp == 6.0 and t.focus.ki == s.focus.ki and not t.single_precision
+    assert t.replace(focus={"kp": s.focus.kp}, single_precision=True) == s
+    assert HeuristicSettings.as_flown(focus={"kp": 6.0}, single_precision=False) == t
+    assert s.replace(histogram=s.histogram) == s  # a whole part
+
+
+@pytest.mark.parametrize("changes, match", [
+    ({"focuss": {"kp": 1.0}}, "no part or field 'focuss'"),
+    ({"focus": {"k_p": 1.0}}, r"HeuristicSettings\.focus: no field 'k_p'"),
+    ({"focus_kp": 1.0}, "no part or field 'focus_kp'"),  # the flat names are gone
+])
+def test_replace_refuses_unknown_names(changes, match):
+    with pytest.raises(ValueError, match=match):
+        HeuristicSettings().replace(**changes)

@@ -45,7 +45,7 @@ def test_search_to_focus_on_approach():
 
 
 def test_focus_to_search_after_lost_frames():
-    s = HeuristicSettings(lost_frames=10)
+    s = HeuristicSettings(machine={"lost_frames": 10})
     pol = HeuristicPolicy(s)
     approach(pol, speed=1.2, n=8)
     assert pol.state is State.FOCUS

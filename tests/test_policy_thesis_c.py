@@ -64,7 +64,7 @@ def as_flown_sanitized(frames) -> np.ndarray:
     f = np.asarray(frames, dtype=float)
     pad = (-len(f)) % 4
     sets = np.concatenate([f, np.full((pad, 8, 8), np.nan)]).reshape(-1, 4, 8, 8)
-    out = np.stack([sanitize(x, S.max_range, S.zero_is_valid) for x in sets]).reshape(-1, 8, 8)
+    out = np.stack([sanitize(x, S.inputs.max_range, S.inputs.zero_is_valid) for x in sets]).reshape(-1, 8, 8)
     return out[:len(f)]
 
 
@@ -282,7 +282,7 @@ def _decide_both(capp, steps) -> tuple[int, int, int]:
             d = dec.step(h.smoothed, h.blind)
         else:
             blind = smoothed == -1
-            d = dec.step(np.where(blind, S.blind_poc, smoothed), blind)
+            d = dec.step(np.where(blind, S.histogram.blind_poc, smoothed), blind)
         per.end_frame(d.avoiding)
         assert abs(c["vx"] - d.vx) <= VEL_TOL and abs(c["vy"] - d.vy) <= VEL_TOL, (n, c, d)
         assert c["last_area"] == dec.state.previous, n

@@ -8,8 +8,8 @@ fastObjectDetection, cluster margin 0.5 m), each FocusCenterCols row the centre
 column it computed (getCenterCol). The masks are given, so this tests the
 centre rule alone. The Python controller's reading is the C app's
 (c-app/objects.c getCenter): the first contiguous run of columns with more
-than two zones, rounded outward; ``center_rule = FIRST_RUN`` with
-``center_min_zones = 3``, as in ``HeuristicSettings.as_flown()``.
+than two zones, rounded outward; ``clustering.center_rule = FIRST_RUN`` with
+``clustering.center_min_zones = 3``, as in ``HeuristicSettings.as_flown()``.
 
 The shared folder is found by tests/thesis_c.py ``shared_root`` (``$CATCHME_SHARED``
 or ``<repo>/../shared``); without the logs the tests skip.
@@ -66,7 +66,7 @@ def test_the_prose_reading_does_not(objects, cols):
     # The fixture tells the readings apart: the as-written span rule (first to
     # last column of two zones) misses about a tenth of the rows.
     masks, centre = load(objects, cols)
-    span = HeuristicSettings.as_written(center_rule=CenterRule.SPAN)
+    span = HeuristicSettings.as_written(clustering={"center_rule": CenterRule.SPAN})
     assert agreement(masks, centre, span) < 0.95
 
 

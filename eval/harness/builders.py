@@ -29,7 +29,7 @@ def _heuristic(variant: str, preset: str = "as_flown") -> PolicyEntry:
 
         s = getattr(HeuristicSettings, preset)()
         if "yaw_rate_deg" in cell.params:
-            s = dataclasses.replace(s, search_yaw_rate=math.radians(float(cell.params["yaw_rate_deg"])))
+            s = s.replace(machine={"search_yaw_rate": math.radians(float(cell.params["yaw_rate_deg"]))})
         return HeuristicPolicy(s, Variant(variant))
 
     how = "as flown (the C app)" if preset == "as_flown" else "as the prose reads"
@@ -89,7 +89,7 @@ def _thesis_c() -> PolicyEntry:
 
         s = HeuristicSettings.as_flown()
         if "yaw_rate_deg" in cell.params:
-            s = dataclasses.replace(s, search_yaw_rate=math.radians(float(cell.params["yaw_rate_deg"])))
+            s = s.replace(machine={"search_yaw_rate": math.radians(float(cell.params["yaw_rate_deg"]))})
         return CStepPolicy(s, _thesis_variant(cell))
 
     return PolicyEntry(build, HEURISTIC + ("catchme.codegen.step",), "the thesis's heuristic as flown, the whole step in C "

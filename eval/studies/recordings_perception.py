@@ -107,7 +107,7 @@ def front_features(rec, settings) -> list:
 
     out = []
     for k in range(len(rec.t)):
-        f = sanitize(_frame_set(rec.frames[k]), settings.max_range, settings.zero_is_valid)
+        f = sanitize(_frame_set(rec.frames[k]), settings.inputs.max_range, settings.inputs.zero_is_valid)
         out.append(cluster_features_all(f, settings)[0])
     return out
 

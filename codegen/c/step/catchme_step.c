@@ -474,7 +474,7 @@ static float pid_update(int col, float t)
     dt = t - S.pid_t;
     if (S.pid_started && dt > 0.0f) {
         S.integral += err * dt;
-        deriv = err / dt; /* focus_stale_last_error: against a lastErr of 0 */
+        deriv = err / dt; /* focus.stale_last_error: against a lastErr of 0 */
     }
     if ((CATCHME_INTEGRAL_RESET_COLS >> col) & 1u)
         S.integral = 0.0f;
