@@ -19,10 +19,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from catchme.policy.avoidance import BLIND, N_SEGMENTS, SEGMENT_ANGLES
+from catchme.policy.avoidance import BLIND, N_SEGMENTS, SEGMENT_ANGLES, SEGMENT_WIDTH
+from catchme.policy.frames import N_SENSORS
 
-#: Angle between neighbouring sensor axes (rad).
-AXIS_STEP = 0.5 * math.pi
+#: Angle between neighbouring sensor axes (rad): catchme.policy.frames.SENSOR_ANGLES are evenly spaced.
+AXIS_STEP = 2 * math.pi / N_SENSORS
 
 
 @dataclass(frozen=True)
@@ -39,7 +40,8 @@ class WedgeSettings:
     deadband : float
         No turn while the threat lies within this angle (rad) of a sensor
         axis; beyond it the reference turns only the excess, so that the
-        quantised bearing (segments of 11.25 deg) does not dither the yaw.
+        quantised bearing (segments of 11.25 deg) does not dither the yaw;
+        default one segment (``catchme.policy.avoidance.SEGMENT_WIDTH``).
     closing_min : float
         Avoidance-only variant: a seen segment whose free distance shrinks
         faster than this (m/s, its own closing speed) is a threat.
@@ -55,7 +57,7 @@ class WedgeSettings:
 
     enabled: bool = False
     hold_time: float = 1.5
-    deadband: float = math.radians(11.25)
+    deadband: float = SEGMENT_WIDTH
     closing_min: float = 0.5
     max_range: float = 3.0
     max_turn_rate: float = math.radians(10.0)

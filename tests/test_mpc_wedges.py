@@ -115,3 +115,9 @@ def test_the_policy_flies_the_keepers_reference(variant, enabled, ref0, ref_rate
     assert math.degrees(float(pol.params[sl["ref0"]][0])) == pytest.approx(ref0, abs=1e-6)
     search = pol.heuristic_settings.machine.search_yaw_rate
     assert float(pol.params[sl["ref_rate"]][0]) == pytest.approx(search if ref_rate is None else ref_rate)
+
+
+def test_axis_step_is_the_sensors_spacing():
+    from catchme.mpc.wedges import AXIS_STEP
+    from catchme.policy.frames import SENSOR_ANGLES
+    assert np.allclose(np.diff(SENSOR_ANGLES), AXIS_STEP) and SENSOR_ANGLES[0] == 0.0

@@ -195,7 +195,7 @@ static float ramp(float threat, float threshold)
     return r > 0.0f ? r : 0.0f;
 }
 
-/* escape_weights: w[32]; returns the escape segment (-1: no threat). */
+/* escape_weights: w[NSEG]; returns the escape segment (-1: no threat). */
 static int escape_weights(const float *smoothed, const float *free, int previous, const float *extra, float w[NSEG])
 {
     float c[NSEG], moving[NSEG], score[NSEG], t_move = 0.0f, t_static = -HUGE_VALF, threat, strength, best;

@@ -341,7 +341,7 @@ static float poc_curve(float d, int moving)
     return inside ? (p < 1.0f ? p : 1.0f) : 0.0f;
 }
 
-/* Smoothed polar PoC (32), as ph.histogram; free (MPC back-end, else NULL):
+/* Smoothed polar PoC (NSEG), as ph.histogram; free (MPC back-end, else NULL):
  * per segment the least column minimum, +inf if none, NaN if blind. */
 static void histogram(const float (*x)[NZ], const uint64_t *valid, int moving, float smoothed[NSEG],
                       float *free)
