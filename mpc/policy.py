@@ -14,6 +14,7 @@ from catchme.mpc.safety import SafetyLayer, seen_free
 from catchme.mpc.settings import MpcSettings
 from catchme.mpc.solver import OsqpSolver, SolveResult
 from catchme.mpc.wedges import WedgeKeeper, WedgeSettings, closing_bearing
+from catchme.policy.avoidance import N_SEGMENTS, SEGMENT_ANGLES
 from catchme.policy.decision import Decider, Decision
 from catchme.policy.frames import SENSOR_ANGLES
 from catchme.policy.inputs import InputGuard
@@ -41,7 +42,7 @@ class MpcPolicy:
     heuristic_settings : HeuristicSettings, optional
         For the perception and decision stages, the search rotation rate and
         the fallback. Default: the reading named by ``perception`` with
-        ``avoid_rows=settings.perception_rows``.
+        ``histogram={"rows": settings.perception_rows}``.
     perception : {"as_flown", "as_written"}
         Which reading of the heuristic's stages the default
         ``heuristic_settings`` take: ``HeuristicSettings.as_flown`` (the C app
@@ -88,7 +89,8 @@ class MpcPolicy:
             raise ValueError(f"MpcPolicy: perception must be one of {PERCEPTIONS}, got {perception!r}")
         self.variant, self.perception_reading = variant, perception
         reading = HeuristicSettings.as_flown if perception == "as_flown" else HeuristicSettings.as_written
-        self.heuristic_settings = heuristic_settings or reading(avoid_rows=tuple(self.settings.perception_rows))
+        rows = tuple(self.settings.perception_rows)
+        self.heuristic_settings = heuristic_settings or reading(histogram={"rows": rows})
         self.perceiver = Perceiver(self.heuristic_settings, detect=variant != "avoid")
         self.decider = Decider(self.heuristic_settings)
         if isinstance(solver, str) and solver == "osqp":
@@ -118,7 +120,7 @@ class MpcPolicy:
         self._escape = -1  # last escape segment (body frame of its frame), -1 none
         self._escape_yaw = 0.0
         self._free_prev: np.ndarray | None = None
-        self._closing = np.zeros(32)
+        self._closing = np.zeros(N_SEGMENTS)
         self.command = Command()
         self.perception: Perception | None = None
         self.result: SolveResult | None = None
@@ -155,7 +157,7 @@ class MpcPolicy:
             return False, 0.0, s.avoid_yaw_rate
         if self.state is State.SEARCH:
             self._last_obj, self._omega = None, 0.0
-            return False, 0.0, self.heuristic_settings.search_yaw_rate
+            return False, 0.0, self.heuristic_settings.machine.search_yaw_rate
         tr = p.tracked
         if self._last_obj is not None:  # predict
             theta, t0, sensor = self._last_obj
@@ -181,7 +183,6 @@ class MpcPolicy:
         """The last escape segment, re-expressed in the current body frame."""
         if self._escape < 0:
             return None
-        from catchme.mpc.qp import N_SEGMENTS, SEGMENT_ANGLES
         a = SEGMENT_ANGLES[self._escape] + self._escape_yaw - yaw
         return int(np.floor((a % (2 * math.pi)) / (2 * math.pi / N_SEGMENTS))) % N_SEGMENTS
 
@@ -220,7 +221,7 @@ class MpcPolicy:
         view_on, ref0, ref_rate = self._yaw_reference(p, yaw, t)
         tr = p.tracked
         if self.variant == "focus":  # yaw only: nothing to escape, no obstacle rows
-            free, weights, self._escape = np.full(32, np.inf), np.zeros(32), -1
+            free, weights, self._escape = np.full(N_SEGMENTS, np.inf), np.zeros(N_SEGMENTS), -1
         else:
             free = p.free_distance
             e = s.escape

@@ -11,6 +11,7 @@ from catchme.eval.sim import run_episode, scenario
 from catchme.eval.studies.codegen_flights import SCENARIOS, _variant, record
 from catchme.mpc.policy import MpcPolicy
 from catchme.mpc.settings import MpcSettings
+from catchme.policy.frames import FRAME_PERIOD
 # C at EQUIV_ITERS vs the policy's OSQP (eps 1e-5), |du| over the commands (m/s, rad/s):
 # 99 % within TOL_CMD; all within TOL_CMD_MAX (frames with an active view slack
 # converge slowly: one needs about 3000 iterations, see docs/codegen.md).
@@ -88,7 +89,7 @@ def test_c_is_the_iteration_as_flown(flights, csolver):
 def test_policy_flies_the_c_solver(csolver):
     pol = MpcPolicy(solver=csolver)
     for k in range(5):
-        cmd = pol.step(np.full((4, 8, 8), 1.5), 0.0, k / 15)
+        cmd = pol.step(np.full((4, 8, 8), 1.5), 0.0, k * FRAME_PERIOD)
         assert all(np.isfinite(cmd.as_array()))
     d = pol.diagnostics()
     assert d["fallbacks"] == 0 and d["solve_iterations"] == csolver.iters

@@ -5,8 +5,9 @@ recorded frame sequences (the inputs and replays are
 ``catchme.eval.studies.step_equivalence``'s, which prints the full figures)."""
 from __future__ import annotations
 
-import dataclasses
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,7 +16,10 @@ from hypothesis import strategies as st
 
 from catchme.codegen import build, step
 from catchme.eval.studies.step_equivalence import TOL, have_recordings, heuristic_replay, random_steps, recorded_steps
+from catchme.mpc import MpcSettings
 from catchme.policy import HeuristicSettings
+from catchme.policy.avoidance import N_SEGMENTS
+from catchme.policy.frames import FRAME_PERIOD, SENSOR_ANGLES
 from catchme.policy.settings import CenterRule, MinRule, SmoothingKind
 
 AS_FLOWN = HeuristicSettings.as_flown()
@@ -24,17 +28,35 @@ _GUARDED = step.CStepPolicy()  # one instance over all examples: its state carri
 
 # --- generated constants -------------------------------------------------------
 
-@pytest.mark.parametrize("field, value, define, text", [
-    ("search_yaw_rate", math.radians(40.0), "CATCHME_SEARCH_YAW_RATE", repr(float(np.float32(math.radians(40))))),
-    ("queue_length", 12, "CATCHME_QLEN", "12"),
-    ("focus_quiet_frames", 7, "CATCHME_QUIET_FRAMES", "7"),
-    ("max_speed", 1.25, "CATCHME_MAX_SPEED", "1.25f"),
-    ("object_size_max", 60, "CATCHME_SIZE_NONWALL_MAX", "57"),  # wall_fraction 0.9 of 64 bounds it then
+@pytest.mark.parametrize("part, field, value, define, text", [
+    ("machine", "search_yaw_rate", math.radians(40.0), "CATCHME_SEARCH_YAW_RATE",
+     repr(float(np.float32(math.radians(40))))),
+    ("detector", "queue_length", 12, "CATCHME_QLEN", "12"),
+    ("machine", "quiet_frames", 7, "CATCHME_QUIET_FRAMES", "7"),
+    ("limits", "max_speed", 1.25, "CATCHME_MAX_SPEED", "1.25f"),
+    ("clustering", "size_max", 60, "CATCHME_SIZE_NONWALL_MAX", "57"),  # wall_fraction 0.9 of 64 bounds it then
 ])
-def test_config_follows_the_settings(field, value, define, text):
-    h = step.config_header(dataclasses.replace(AS_FLOWN, **{field: value}))
+def test_config_follows_the_settings(part, field, value, define, text):
+    h = step.config_header(AS_FLOWN.replace(**{part: {field: value}}))
     line = next(x for x in h.splitlines() if x.startswith(f"#define {define} "))
     assert line.split()[2].startswith(text)
+
+
+def test_shared_constants_are_generated_not_written_in_c():
+    """The segment count and the frame period have one home each
+    (catchme.policy.avoidance, catchme.policy.frames): the generated headers
+    carry them, and no C source under codegen/c repeats them."""
+    vals = step.config_values(AS_FLOWN)
+    assert vals["CATCHME_NSEG"] == str(N_SEGMENTS)
+    assert vals["CATCHME_FRAME_PERIOD"] == step._f(FRAME_PERIOD)
+    mpc = step.mpc_config_values(MpcSettings(), AS_FLOWN)
+    assert mpc["CATCHME_MPC_NSEG"] == str(N_SEGMENTS)
+    assert mpc["catchme_mpc_sensor_angle"].endswith("{" + ", ".join(step._f(a) for a in SENSOR_ANGLES) + "};")
+    c_dir = Path(step.__file__).parent / "c"
+    for p in sorted(c_dir.rglob("*.[ch]")):
+        text = re.sub(r"/\*.*?\*/", "", p.read_text(), flags=re.S)  # code, not comments
+        assert not re.search(r"#define\s+\w*(NSEG|SEGMENTS)\s+\d", text), p.name
+        assert not re.search(r"\b1(000)?\.0*f?\s*/\s*15(\.0*)?f?\b", text), p.name
 
 
 def test_regularisation_bound_above_one_stays_above_one():
@@ -44,16 +66,16 @@ def test_regularisation_bound_above_one_stays_above_one():
     assert np.float32(last) > np.float32(1.0)
 
 
-@pytest.mark.parametrize("field, value, match", [
-    ("center_rule", CenterRule.SPAN, "center_rule.*as-flown rules only"),
-    ("min_rule", MinRule.OPPOSITE_THREAT, "min_rule.*as-flown"),
-    ("smoothing_kind", SmoothingKind.MEAN_WITH_MAX, "smoothing_kind"),
-    ("single_precision", False, "single_precision"),
-    ("cluster_seed_cap", None, "cluster_seed_cap=None"),
+@pytest.mark.parametrize("changes, match", [
+    ({"clustering": {"center_rule": CenterRule.SPAN}}, r"clustering\.center_rule.*as-flown rules only"),
+    ({"decision": {"min_rule": MinRule.OPPOSITE_THREAT}}, r"decision\.min_rule.*as-flown"),
+    ({"histogram": {"smoothing_kind": SmoothingKind.MEAN_WITH_MAX}}, r"histogram\.smoothing_kind"),
+    ({"single_precision": False}, "single_precision"),
+    ({"clustering": {"seed_cap": None}}, r"clustering\.seed_cap=None"),
 ])
-def test_unsupported_rules_are_refused(field, value, match):
+def test_unsupported_rules_are_refused(changes, match):
     with pytest.raises(ValueError, match=match):
-        step.config_header(dataclasses.replace(AS_FLOWN, **{field: value}))
+        step.config_header(AS_FLOWN.replace(**changes))
 
 
 def test_unknown_variant_is_refused():
@@ -102,8 +124,8 @@ def test_bad_inputs_give_finite_bounded_commands(frames, yaw, t):
         cmd = c.step(f, yaw, t)
         v = (cmd.vx, cmd.vy, cmd.yaw_rate)
         assert all(math.isfinite(x) for x in v)
-        assert math.hypot(cmd.vx, cmd.vy) <= AS_FLOWN.max_speed + 1e-6
-        assert abs(cmd.yaw_rate) <= AS_FLOWN.max_yaw_rate + 1e-6
+        assert math.hypot(cmd.vx, cmd.vy) <= AS_FLOWN.limits.max_speed + 1e-6
+        assert abs(cmd.yaw_rate) <= AS_FLOWN.limits.max_yaw_rate + 1e-6
 
 
 @settings(max_examples=200, deadline=None)
@@ -113,8 +135,8 @@ def test_any_floats_give_finite_bounded_commands(values, yaw, t):
     c = _GUARDED
     cmd = c.step(np.array(values).reshape(4, 8, 8), yaw, t)
     assert all(math.isfinite(x) for x in (cmd.vx, cmd.vy, cmd.yaw_rate))
-    assert math.hypot(cmd.vx, cmd.vy) <= AS_FLOWN.max_speed + 1e-6
-    assert abs(cmd.yaw_rate) <= AS_FLOWN.max_yaw_rate + 1e-6
+    assert math.hypot(cmd.vx, cmd.vy) <= AS_FLOWN.limits.max_speed + 1e-6
+    assert abs(cmd.yaw_rate) <= AS_FLOWN.limits.max_yaw_rate + 1e-6
 
 
 @pytest.mark.parametrize("frames, bit", [(None, 16), (np.full((4, 8, 8), np.nan), 16)])

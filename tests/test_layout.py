@@ -171,3 +171,9 @@ def test_packages_named_policy_and_mpc_beside_catchme_break_neither(tmp_path):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
                        env={**os.environ, "PYTHONPATH": path})
     assert r.stdout.strip() == "ok", r.stderr
+
+
+def test_tests_are_not_scripts():
+    """What prints a doc's figures is a study (python -m catchme.eval.studies.X), not a test file."""
+    bad = [f.name for f in (REPO / "tests").glob("*.py") if re.search(r'^if __name__ == "__main__"', f.read_text(), re.M)]
+    assert not bad

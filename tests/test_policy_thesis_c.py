@@ -27,6 +27,7 @@ from catchme.policy.focus import FocusPID, focus_error
 from catchme.policy.perception import Perceiver
 from catchme.policy.settings import HeuristicSettings
 from catchme.policy.types import State
+from catchme.policy.frames import FRAME_PERIOD
 
 import thesis_c as T  # tests/ has no __init__.py: pytest puts it on sys.path
 
@@ -65,7 +66,7 @@ def as_flown_sanitized(frames) -> np.ndarray:
     f = np.asarray(frames, dtype=float)
     pad = (-len(f)) % 4
     sets = np.concatenate([f, np.full((pad, 8, 8), np.nan)]).reshape(-1, 4, 8, 8)
-    out = np.stack([sanitize(x, S.max_range, S.zero_is_valid) for x in sets]).reshape(-1, 8, 8)
+    out = np.stack([sanitize(x, S.inputs.max_range, S.inputs.zero_is_valid) for x in sets]).reshape(-1, 8, 8)
     return out[:len(f)]
 
 
@@ -235,7 +236,7 @@ def test_detector_queue_matches_the_c(capp, source, c_detections, request):
         for t, fs in enumerate(seq):
             n += 1
             focus, c_sensor = capp.mapping_step(fs)
-            assert py.update(fs, 0.0, t / 15) == (c_sensor if focus else None), (n, t)
+            assert py.update(fs, 0.0, t * FRAME_PERIOD) == (c_sensor if focus else None), (n, t)
             for s in range(4):  # the queues themselves, entry by entry
                 assert np.array_equal(np.float32(py.queue(s)), np.float32(capp.mapping_queue(s))), (n, t, s)
             if focus:  # FOCUS: the C's next call empties its queues; back to SEARCH
@@ -283,7 +284,7 @@ def _decide_both(capp, steps) -> tuple[int, int, int]:
             d = dec.step(h.smoothed, h.blind)
         else:
             blind = smoothed == -1
-            d = dec.step(np.where(blind, S.blind_poc, smoothed), blind)
+            d = dec.step(np.where(blind, S.histogram.blind_poc, smoothed), blind)
         per.end_frame(d.avoiding)
         assert abs(c["vx"] - d.vx) <= VEL_TOL and abs(c["vy"] - d.vy) <= VEL_TOL, (n, c, d)
         assert c["last_area"] == dec.state.previous, n

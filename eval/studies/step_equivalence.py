@@ -30,6 +30,7 @@ import numpy as np
 from catchme.codegen import step
 from catchme.eval.studies.synthetic import random_sequences
 from catchme.policy import HeuristicPolicy, HeuristicSettings, Variant
+from catchme.policy.frames import FRAME_PERIOD
 
 #: Command agreement (m/s, rad/s): a step is within when its largest error is at most this.
 TOL = 1e-3
@@ -61,7 +62,7 @@ def random_steps(seed: int = 1, n: int = 3000) -> list[list[tuple]]:
     out = []
     for seq in random_sequences(np.random.default_rng(seed), n):
         f32 = seq.astype(np.float32).astype(float)  # the drone's inputs are float32: both see the same
-        out.append([(f, 0.05 * i, 3.0 + i / 15) for i, f in enumerate(f32)])
+        out.append([(f, 0.05 * i, 3.0 + i * FRAME_PERIOD) for i, f in enumerate(f32)])
     return out
 
 

@@ -25,7 +25,7 @@
 #define NS 4
 #define NR 8
 #define NZ 64
-#define NSEG 32
+#define NSEG CATCHME_NSEG /* polar PoC segments (catchme.policy.avoidance.N_SEGMENTS, generated) */
 #define ALL ((uint64_t)~(uint64_t)0)
 #define COL0 0x0101010101010101ull
 #define NOT_COL0 (ALL & ~COL0)          /* may receive a left shift */
@@ -341,7 +341,7 @@ static float poc_curve(float d, int moving)
     return inside ? (p < 1.0f ? p : 1.0f) : 0.0f;
 }
 
-/* Smoothed polar PoC (32), as ph.histogram; free (MPC back-end, else NULL):
+/* Smoothed polar PoC (NSEG), as ph.histogram; free (MPC back-end, else NULL):
  * per segment the least column minimum, +inf if none, NaN if blind. */
 static void histogram(const float (*x)[NZ], const uint64_t *valid, int moving, float smoothed[NSEG],
                       float *free)
@@ -474,7 +474,7 @@ static float pid_update(int col, float t)
     dt = t - S.pid_t;
     if (S.pid_started && dt > 0.0f) {
         S.integral += err * dt;
-        deriv = err / dt; /* focus_stale_last_error: against a lastErr of 0 */
+        deriv = err / dt; /* focus.stale_last_error: against a lastErr of 0 */
     }
     if ((CATCHME_INTEGRAL_RESET_COLS >> col) & 1u)
         S.integral = 0.0f;
