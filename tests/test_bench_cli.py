@@ -10,6 +10,7 @@ from catchme.eval import cli
 PROVENANCE = ("command", "options", "git_commit", "code_version", "versions", "machine")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("argv, expect, figures", [
     (["policy", "--steps", "20", "--repeats", "2", "--variant", "avoid"],
      {"steps": 40, "repeats": 2, "variant": "avoid"}, ("median_us", "p99_us")),
@@ -36,6 +37,7 @@ def test_bench_writes_figures_and_provenance(tmp_path, capsys, argv, expect, fig
     assert figures[0] in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_bench_mpc_instances_are_solved():
     """The residuals of the benchmarked solves (accuracy, not speed)."""
     import tempfile

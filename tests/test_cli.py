@@ -3,6 +3,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from catchme.eval.cli import main
 from catchme.eval.cli.demo import run_demo
 
@@ -16,6 +18,7 @@ def test_help_lists_commands(capsys):
     assert "demo" in out
 
 
+@pytest.mark.slow
 def test_packages_import():
     subprocess.run([sys.executable, "-c", "import policy, mpc, codegen, eval"], check=True)
 

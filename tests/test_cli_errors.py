@@ -188,6 +188,7 @@ def _wait_until_busy(p, cpu_s: float = 1.5, timeout: float = 60.0) -> None:
         time.sleep(0.1)
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_a_sim_is_one_line_and_writes_nothing(tmp_path):
     """A real SIGINT into a long episode (an empty room for an hour of simulated time)."""
     sc = tmp_path / "empty.toml"

@@ -121,6 +121,7 @@ def app_dir(tmp_path_factory, request):
     return out, meta
 
 
+@pytest.mark.slow
 @needs_arm
 def test_layout(app_dir):
     out, meta = app_dir
@@ -154,6 +155,7 @@ def _stub_dir(tmp_path: Path) -> Path:
     return d
 
 
+@pytest.mark.slow
 @needs_arm
 @pytest.mark.parametrize("opt", ["-Os", "-O2"])
 def test_sources_compile_with_firmware_flags(app_dir, tmp_path, opt):
@@ -487,6 +489,7 @@ MODE_X, MODE_Y, MODE_Z, MODE_ROLL, MODE_PITCH, MODE_YAW, MODE_QUAT = range(7)
 DISABLE, ABS, VELOCITY = range(3)
 
 
+@pytest.mark.slow
 def test_task_flies_the_hover_setpoint_and_feeds_the_watchdog(task):
     """Armed at 1 s, frames stop at 10 s: silent before arming, hover setpoints
     (the hoverDecoder's fields) at most one wait apart, hover then land then stop."""
@@ -513,17 +516,20 @@ def test_task_flies_the_hover_setpoint_and_feeds_the_watchdog(task):
     assert _log(task, "steps", ctypes.c_uint32) == ctypes.c_int.in_dll(task, "frames_delivered").value
 
 
+@pytest.mark.slow
 def test_task_never_takes_off_without_frames(task):
     n = _run(task, 100, arm_from=0, frames_from=0xFFFFFFFF)
     assert n == 0 and _log(task, "phase", ctypes.c_uint8) == IDLE
     assert _log(task, "frameAge", ctypes.c_uint16) == 0xFFFF
 
 
+@pytest.mark.slow
 def test_task_never_takes_off_without_the_estimates(task):
     ctypes.c_int.in_dll(task, "no_log").value = 1
     assert _run(task, 100, arm_from=0) == 0 and _log(task, "phase", ctypes.c_uint8) == IDLE
 
 
+@pytest.mark.slow
 def test_task_yields_to_the_pc(task):
     n = _run(task, 200, arm_from=0, override_at=3000)
     recs = _records(task, n)
@@ -531,6 +537,7 @@ def test_task_yields_to_the_pc(task):
     assert _log(task, "phase", ctypes.c_uint8) == YIELDED
 
 
+@pytest.mark.slow
 def test_task_lands_when_disarmed(task):
     n = _run(task, 300, arm_from=0, arm_to=6000)
     recs = _records(task, n)
@@ -583,6 +590,7 @@ def test_cli_writes_the_app(tmp_path, capsys):
     assert "CRAZYFLIE_BASE ?= /opt/cf\n" in (tmp_path / "a" / "Makefile").read_text()
 
 
+@pytest.mark.slow
 @needs_arm
 def test_cli_writes_the_mpc_app(tmp_path, capsys):
     from catchme.eval.cli import main

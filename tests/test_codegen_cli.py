@@ -1,8 +1,11 @@
 """``catchme codegen``: the C folder it writes compiles on its own."""
+import pytest
+
 from catchme.codegen import build
 from catchme.eval.cli import main
 
 
+@pytest.mark.slow
 def test_codegen_writes_a_self_contained_folder(tmp_path, capsys):
     out = tmp_path / "c"
     assert main(["codegen", "--out", str(out), "--problem", "test", "--iters", "30"]) == 0

@@ -52,6 +52,7 @@ def folder(request, tmp_path_factory):
     return f
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cc, source", CASES)
 def test_compiles_without_a_warning_under_the_firmware_flags(folder, cc, source):
     cmd = _compiler(cc)
@@ -104,6 +105,7 @@ def test_no_dead_work_array(folder):
     assert not re.search(r"(?<![\w.])(\d+\.\d*|\.\d+)([eE][-+]?\d+)?(?![\w.])", code), "unsuffixed float literal"
 
 
+@pytest.mark.slow
 def test_linked_image_has_no_software_double(folder):
     if not build.have_arm():
         pytest.skip("arm-none-eabi-gcc or qemu-system-arm missing (CI installs them)")

@@ -42,12 +42,14 @@ def _sequence(solver, params, episode, osqp=None):
     return np.array(out), np.array(ref)
 
 
+@pytest.mark.slow
 def test_recorded_enough_instances(flights):
     params, episode, _ = flights
     assert len(params) >= 1000 and params.shape[1] == 89
     assert np.all(np.isfinite(params))
 
 
+@pytest.mark.slow
 def test_c_agrees_with_osqp_on_recorded_instances(flights, csolver):
     """The C (float32, warm-started in flight order) vs the policy's OSQP solve."""
     from catchme.mpc.solver import OsqpSolver
@@ -62,6 +64,7 @@ def test_c_agrees_with_osqp_on_recorded_instances(flights, csolver):
     assert np.percentile(err, 99) < TOL_CMD and err.max() < TOL_CMD_MAX, msg
 
 
+@pytest.mark.slow
 def test_c_is_the_iteration_as_flown(flights, csolver):
     """At the flown iteration count, the C equals the numpy float64 ADMM
     (started cold where the C did: a new flight, or its CMQP_COLD_START 32)."""
@@ -96,6 +99,7 @@ def test_policy_flies_the_c_solver(csolver):
     assert d["solve_status"] in ("solved", "not converged")
 
 
+@pytest.mark.slow
 def test_c_solver_build_is_cached(monkeypatch, tmp_path):
     monkeypatch.setenv("CATCHME_CODEGEN_CACHE", str(tmp_path))
     first = CSolverAdapter(MpcSettings())
@@ -104,6 +108,7 @@ def test_c_solver_build_is_cached(monkeypatch, tmp_path):
     assert isinstance(MpcPolicy(variant="avoid", solver=first).solver, CSolverAdapter)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,seed", [("avoid-wall", 2), ("avoid-stop", 3), ("focus", 1)])
 def test_closed_loop_outcome_agrees(name, seed, csolver):
     sc = scenario.load(str(SCENARIOS / f"{name}.toml"))

@@ -20,6 +20,7 @@ def setup():
     return pr, adm, CSolver(spec, adm=adm)
 
 
+@pytest.mark.slow
 def test_shape_like_the_mpc(setup):
     pr, _, cs = setup
     assert (pr.n, pr.m, pr.n_p) == (30, 70, 16)
@@ -40,6 +41,7 @@ def test_matches_the_python_iteration(setup):
         assert np.abs(x - xp).max() < TOL_REF
 
 
+@pytest.mark.slow
 def test_agrees_with_osqp_on_1000_instances(setup):
     pr, _, cs = setup
     params = pr.sample(np.random.default_rng(4), 1000)

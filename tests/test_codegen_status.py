@@ -56,6 +56,7 @@ def check(x, status, cold, qlu, xref, n_out):
     return err
 
 
+@pytest.mark.slow
 def test_one_bad_q_call_does_not_poison_a_focus_flight(mpc):
     """The issue: every q entry 1e5 once made all following frames wrong (up to 2.32, status 0)."""
     pr, cs, cold, params, xs, _ = mpc
@@ -181,6 +182,7 @@ def test_recorded_flight_is_in_range_and_not_flagged_not_optimal(mpc):
     assert np.count_nonzero(sts & COLD) <= 0.1 * len(sts)  # after the few not-converged frames only
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("entry,value,flagged", [
     ("q", 1e5, True), ("q", -1e5, True), ("q", "hi", False), ("q", "lo", False),
     ("u obstacle", np.inf, True),   # obstacle rows are finite over the parameter box

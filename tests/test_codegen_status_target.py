@@ -8,6 +8,9 @@ from catchme.codegen import build, target
 from catchme.codegen.emit import SolverSpec
 from catchme.codegen.host import CSolver
 
+#: QEMU runs of the Cortex-M4F builds: the full suite only.
+pytestmark = pytest.mark.slow
+
 pytestmark = pytest.mark.skipif(
     not build.have_arm(),
     reason="arm-none-eabi-gcc or qemu-system-arm missing "

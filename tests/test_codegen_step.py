@@ -128,6 +128,7 @@ def test_bad_inputs_give_finite_bounded_commands(frames, yaw, t):
         assert abs(cmd.yaw_rate) <= AS_FLOWN.limits.max_yaw_rate + 1e-6
 
 
+@pytest.mark.slow
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32), min_size=256, max_size=256),
        st.floats(allow_nan=True, allow_infinity=True), st.floats(allow_nan=True, allow_infinity=True))
@@ -168,6 +169,7 @@ def test_two_live_policies_do_not_share_state():
 
 # --- equivalence with the Python policy --------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant", ["full", "search", "focus", "avoid"])
 def test_random_sequences_match_python(variant):
     err, states = heuristic_replay(random_steps(), variant)
@@ -178,6 +180,7 @@ def test_random_sequences_match_python(variant):
         assert 0.05 < np.mean([p == "focus" for p, _ in states]) < 0.95
 
 
+@pytest.mark.slow
 def test_recorded_sequences_match_python():
     if not have_recordings():
         pytest.skip("real recordings not found: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")

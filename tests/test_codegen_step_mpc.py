@@ -52,6 +52,7 @@ def test_mpc_config_follows_the_settings(flat, define, value, text):
     assert line.split()[2].startswith(text)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("frames", [12, 3])
 def test_safety_memory_is_sized_by_the_settings(tmp_path, frames):
     s = _mpc()
@@ -86,6 +87,7 @@ def test_mpc_variants_are_checked(variant):
 
 # --- builds ---------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_mpc_step_compiles_warning_free_with_firmware_flags(tmp_path):
     # the host build is CMpcStepPolicy's own library (firmware flags, -Werror); here the M4F's
     if not build.have_arm():
@@ -116,6 +118,7 @@ def test_mpc_bad_inputs_give_finite_bounded_commands(frames, yaw, t):
 
 # --- equivalence with the Python MpcPolicy ----------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant, n", [("full", 600), ("avoid", 600), ("focus", 600)])
 def test_mpc_random_sequences_match_python(variant, n):
     rows = mpc_replay(random_steps(n=n), variant)
@@ -126,6 +129,7 @@ def test_mpc_random_sequences_match_python(variant, n):
         assert 0.05 < np.mean([r[2] == "focus" for r in rows]) < 0.95
 
 
+@pytest.mark.slow
 def test_mpc_recorded_sequences_match_python():
     # the first 12 of the 161 sequences (all of them: python -m catchme.eval.studies.step_equivalence --mpc);
     # 100 % since the escape tie rule, 97.4 % without it (docs/codegen.md)
@@ -139,6 +143,7 @@ def test_mpc_recorded_sequences_match_python():
 
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("protocol", ["focus", "maze"])
 def test_mpc_simulated_sequences_match_python(protocol):
     e = mpc_shadow_errors(protocol)
@@ -157,6 +162,7 @@ def test_mpc_c_step_is_registered_per_protocol_variant(protocol, variant):
     assert math.isfinite(cmd.vx) and pol.diagnostics()["fallbacks"] == 0
 
 
+@pytest.mark.slow
 def test_float32_yaw_control_moves_the_python_policy_only_slightly():
     e = mpc_shadow_errors("maze", control=True)
     assert len(e) > 100 and e.max() < 1e-3

@@ -17,6 +17,7 @@ from catchme.codegen.step import CStepPolicy
 from catchme.eval.studies.step_equivalence import heuristic_shadow_errors
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("protocol", ["detection", "focus", "avoid-stop", "open-space", "maze"])
 def test_simulated_sequences_match_python(protocol):
     e = heuristic_shadow_errors(protocol)

@@ -10,6 +10,9 @@ import pytest
 from catchme.codegen import build, step_bench
 from catchme.eval.data import recordings as R
 
+#: QEMU runs of the Cortex-M4F builds: the full suite only.
+pytestmark = pytest.mark.slow
+
 
 def _need():
     if not build.have_arm():

@@ -22,6 +22,7 @@ def out(tmp_path_factory):
     return d
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("flags, protocols", [
     ([], ["focus", "avoid-wall", "cage"]),
     (["--thesis-range"], ["focus", "avoid-wall", "cage"]),
@@ -42,6 +43,7 @@ def test_compare_prints_and_writes_the_headline(out, tmp_path, capsys, flags, pr
         assert e["success_diff_ci"][0] <= e["success_diff"] <= e["success_diff_ci"][1]
 
 
+@pytest.mark.slow
 def test_thesis_range_drops_the_extended_speeds(out):
     table = open_results(out / "results")
     full = {e["protocol"]: e for e in analysis.headline(table)}
@@ -51,6 +53,7 @@ def test_thesis_range_drops_the_extended_speeds(out):
     assert thesis["focus"]["pairs"] == full["focus"]["pairs"] == 4 * 20
 
 
+@pytest.mark.slow
 def test_headline_figures_are_the_pairs(out):
     """Rates, discordant counts and the flight-time ratio recomputed from the rows."""
     rows = open_results(out / "results").to_pylist()
@@ -70,6 +73,7 @@ def test_headline_figures_are_the_pairs(out):
     assert e["cage"]["time_b_over_a_ci"][0] <= tb / ta <= e["cage"]["time_b_over_a_ci"][1]
 
 
+@pytest.mark.slow
 def test_compare_accepts_the_reproduce_out_folder(out, capsys):
     assert cli.main(["compare", str(out)]) == 0
     assert "| focus |" in capsys.readouterr().out

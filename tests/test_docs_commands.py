@@ -345,6 +345,7 @@ def test_cheap_commands_are_the_docs():
     assert not missing, f"CHEAP commands no document gives: {missing}"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", CHEAP)
 def test_cheap_commands_run(command, tmp_path):
     r = subprocess.run([sys.executable, "-m", "catchme.eval.cli", *_tokens(command)[1:]], cwd=tmp_path,

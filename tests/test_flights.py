@@ -152,6 +152,7 @@ def test_every_shared_log_is_listed():
     assert len(RUNS) == 27 and set(RUNS) <= set(F.GROUPS)
 
 
+@pytest.mark.slow
 @needs_data
 def test_yaw_offset_constant_matches_the_logs():
     e = F.estimate_yaw_offset()
@@ -166,6 +167,7 @@ def test_crash_rule_finds_the_thesis_avoid_stop_crashes():
     assert got == F.THESIS_STOP_CRASHED
 
 
+@pytest.mark.slow
 @needs_data
 def test_script_replica_reproduces_the_published_avoid_stop_speeds():
     cs = A.corrected_speeds()
@@ -191,6 +193,7 @@ def test_thesis_speed_on_a_synthetic_walk(tmp_path):
     assert s["thesis_metric"] == pytest.approx(1.2 * 25 / 20, rel=0.05)
 
 
+@pytest.mark.slow
 @needs_data
 def test_committed_corrected_scale_matches_the_logs():
     """The harness's corrected scale is committed numbers; recompute them here."""
@@ -226,6 +229,7 @@ def test_atlas_cli_mistakes_are_one_line(tmp_path, capsys, argv, match):
     assert len(err.splitlines()) == 1 and __import__("re").search(match, err)
 
 
+@pytest.mark.slow
 @needs_data
 def test_atlas_cli_writes_markdown_json_and_figures(tmp_path):
     import json

@@ -42,6 +42,7 @@ def test_cli_mistakes_are_one_line(tmp_path, capsys, argv, match):
     assert len(err.splitlines()) == 1 and re.search(match, err)
 
 
+@pytest.mark.slow
 @needs_data
 def test_probe_records_the_first_decision_and_the_summary(tmp_path):
     from catchme.eval.cli import main

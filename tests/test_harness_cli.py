@@ -1,3 +1,4 @@
+import pytest
 """``catchme reproduce`` end to end on the toy episode."""
 import json
 
@@ -5,6 +6,7 @@ from catchme.eval import cli
 from catchme.eval.harness import simhook
 
 
+@pytest.mark.slow
 def test_reproduce_quick_toy_json(tmp_path, capsys):
     rc = cli.main(["reproduce", "--quick", "--episode", "toy", "--protocol", "focus,avoid-wall",
                    "--policy", "thesis", "--policy", "mpc", "--out", str(tmp_path), "--json"])
@@ -28,6 +30,7 @@ def test_reproduce_checks_every_cell_before_running(tmp_path, capsys, monkeypatc
     assert "not yet" in err and len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_report_of_some_policies_only(tmp_path, capsys):
     assert cli.main(["reproduce", "--quick", "--episode", "toy", "--protocol", "detection,avoid-wall",
                      "--policy", "thesis", "--policy", "thesis-written", "--policy", "mpc",

@@ -51,6 +51,7 @@ PATTERNS = [  # name, crashes per cell (5 runs), kind, words that must appear
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, crashes, kind, words", PATTERNS, ids=[p[0] for p in PATTERNS])
 def test_pattern_in_words(name, crashes, kind, words):
     p = cs.crash_pattern(*_runs(crashes))

@@ -13,12 +13,14 @@ def serial_rows(tmp_path_factory):
     return comparable_rows(res.table)
 
 
+@pytest.mark.slow
 def test_local_pool_matches_serial(tmp_path, serial_rows):
     with LocalExecutor(max_workers=2) as ex:
         res = run_sweep(CELLS, "toy", tmp_path, SWEEP, executor=ex)
     assert res.computed == len(serial_rows) and comparable_rows(res.table) == serial_rows
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_matches_serial(tmp_path, serial_rows):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
@@ -100,6 +102,7 @@ DRIVER = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 @linux_only
 def test_killed_driver_leaves_no_worker(tmp_path):
     drv = subprocess.Popen([sys.executable, "-c", DRIVER.format(after="time.sleep(120)")], cwd=REPO,
@@ -141,6 +144,7 @@ def test_local_executor_refuses_no_workers(bad):
         LocalExecutor(bad)
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_is_a_user_error_within_the_timeout():
     pytest.importorskip("distributed")
     t0 = time.monotonic()

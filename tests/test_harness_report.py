@@ -19,6 +19,7 @@ def toy(tmp_path_factory):
     return res.table
 
 
+@pytest.mark.slow
 def test_summaries_cover_every_protocol_and_policy(toy):
     s = {(x["protocol"], x["policy"]): x for x in summarise(toy)}
     assert len(s) == 10 and s[("detection", "mpc")]["thesis_policy"] is False
@@ -30,6 +31,7 @@ def test_summaries_cover_every_protocol_and_policy(toy):
     assert cage["thesis"]["ratio"] == pytest.approx(0.815) and 0 < cage["ratio"] <= 1
 
 
+@pytest.mark.slow
 def test_errors_are_counted_not_estimated(toy):
     t = toy.to_pylist()
     t[0] = {**t[0], "outcome": "error", "success": None}
@@ -46,6 +48,7 @@ def test_paired_comparison_sees_the_better_policy(toy):
     assert f["time_ratio_ci"][0] >= 1.0 - 1e-12 and "wilcoxon_p" in f
 
 
+@pytest.mark.slow
 def test_report_files(toy, tmp_path):
     s = summarise(toy)
     path = write_report(s, tmp_path, [compare_policies(toy, "detection", "mpc", "search")])

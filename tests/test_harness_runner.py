@@ -127,6 +127,7 @@ KILL_SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_sigkill_midway_then_resume(tmp_path):
     done, words = kill_midway_then_resume(KILL_SCRIPT, tmp_path, chunks=3, timeout=30)
     assert 0 < done < 60

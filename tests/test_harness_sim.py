@@ -109,6 +109,7 @@ TINY = [short(c, 1.5) for c in all_cells(["avoid-stop"])[:2]] + [short(PROTOCOLS
 TINY_SWEEP = SweepSettings(runs=2, chunk_size=2, progress=False)
 
 
+@pytest.mark.slow
 def test_local_pool_and_dask_give_identical_rows(tmp_path):
     distributed = pytest.importorskip("distributed")
     with LocalExecutor(max_workers=2) as ex:
@@ -133,6 +134,7 @@ KILL_SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_kill_and_resume_with_the_simulator(tmp_path):
     done, words = kill_midway_then_resume(KILL_SCRIPT, tmp_path, chunks=3, timeout=40)
     total = 9 * 4

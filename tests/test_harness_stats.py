@@ -90,6 +90,7 @@ def _independent_logit(v, y):
     return res.x
 
 
+@pytest.mark.slow
 def test_crash_speed_logistic_delta_and_profile():
     rng = np.random.default_rng(3)
     v = np.repeat(np.arange(1.0, 3.01, 0.25), 30)
@@ -105,6 +106,7 @@ def test_crash_speed_logistic_delta_and_profile():
     assert stats.crash_speed(v, y, p=0.1).speed < r.speed
 
 
+@pytest.mark.slow
 def test_crash_speed_coverage_of_delta_interval():
     rng = np.random.default_rng(11)
     v = np.repeat(np.arange(1.0, 3.01, 0.25), 20)
@@ -124,6 +126,7 @@ def _profile_by_grid(v, y, s, p=0.5):
     return float(np.max(np.sum(y * eta - np.logaddexp(0, eta), axis=1)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("crashes, speed, profile", [
     # complete separation: the estimate is the gap's middle, the interval the gap
     ([0, 0, 5, 5], 2.25, (2.0, 2.5)),

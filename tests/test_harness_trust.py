@@ -158,6 +158,7 @@ def frozen():
         subprocess.run(["chattr", "-i", str(p)], check=True)
 
 
+@pytest.mark.slow
 def test_report_reads_a_read_only_folder(tmp_path, frozen, capsys):
     out = tmp_path / "o"
     assert cli.main(["reproduce", "--episode", "toy", "--protocol", "focus", "--runs", "3", "--out", str(out),
@@ -176,6 +177,7 @@ def test_report_reads_a_read_only_folder(tmp_path, frozen, capsys):
 # ------------------------------------------------------ 2. verdicts that fail
 
 
+@pytest.mark.slow
 def test_all_error_sweep_is_not_measured_and_fails(tmp_path, capsys):
     rc = cli.main(["reproduce", "--episode", "plugin_policies:always_raises", "--protocol", "detection,focus",
                    "--runs", "2", "--out", str(tmp_path), "--json"])
@@ -238,6 +240,7 @@ def test_bad_out_folder_is_one_line(tmp_path, capsys, kind):
     assert rc == 2 and "Traceback" not in err and ("file" in err if kind == "file" else "in use" in err)
 
 
+@pytest.mark.slow
 def test_other_master_seed_is_one_line(tmp_path, capsys):
     base = ["reproduce", "--episode", "toy", "--protocol", "focus", "--runs", "2", "--out", str(tmp_path)]
     assert cli.main(base) == 0
@@ -248,6 +251,7 @@ def test_other_master_seed_is_one_line(tmp_path, capsys):
 # ------------------------------------------------- 5. open to extension
 
 
+@pytest.mark.slow
 def test_plugin_policy_behaviour_and_scenario_through_the_cli(scenario, tmp_path, capsys):
     rc = cli.main(["reproduce", "--scenario", str(scenario), "--policy", "thesis",
                    "--policy", "still=plugin_policies:Hover", "--runs", "3", "--workers", "1",
@@ -273,6 +277,7 @@ def test_plugin_policy_through_the_python_api(scenario, tmp_path):
     assert res.table.num_rows == 4 and set(res.table["policy"].to_pylist()) == {"avoid", "still"}
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
     import os
     import signal
@@ -302,6 +307,7 @@ def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path):
     assert again.returncode == 0 and 0 < done < 150 and (res["reused"], res["runs"]) == (done, 150)
 
 
+@pytest.mark.slow
 def test_extra_cells_are_not_pooled_into_the_thesis_figure(tmp_path, capsys):
     assert cli.main(["reproduce", "--episode", "toy", "--protocol", "cage", "--extended", "--runs", "6",
                      "--out", str(tmp_path), "--json"]) == 0

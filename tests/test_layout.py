@@ -56,6 +56,7 @@ def test_pyproject_lists_every_package_folder():
     assert listed == folders
 
 
+@pytest.mark.slow
 def test_no_import_circle():
     edges = _edges()
     state: dict[str, int] = {}
@@ -110,6 +111,7 @@ def test_arrows_run_one_way(module):
     assert not bad, f"{module} ({room}) imports {bad}"
 
 
+@pytest.mark.slow
 def test_nothing_of_ours_imports_bare_top_level_names():
     """Only ``catchme.*``: the old top-level names (policy, mpc, codegen, eval)
     are other projects' on the package index."""
@@ -157,6 +159,7 @@ def test_the_wheel_has_one_top_level_name(tmp_path):
     assert not [n for n in names if n.startswith(("catchme/tests/", "catchme/docs/", "catchme/scripts/"))]
 
 
+@pytest.mark.slow
 def test_packages_named_policy_and_mpc_beside_catchme_break_neither(tmp_path):
     """Another project's ``policy`` and ``mpc`` on the path first: both import
     as themselves, and catchme's rooms as catchme's."""

@@ -127,6 +127,7 @@ def test_a_failing_plugin_solver_falls_back_and_is_counted(solver):
     assert np.max(np.hypot(cmds[:, 0], cmds[:, 1])) > 0.5  # the heuristic's escape, not a frozen drone
 
 
+@pytest.mark.slow
 def test_fallbacks_reach_the_harness_rows(tmp_path):
     names = {f"mpc-fail-{k}": k for k in KINDS}
     for name, kind in names.items():

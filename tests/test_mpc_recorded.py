@@ -11,6 +11,7 @@ ROOT = R.data_root()
 needs_data = pytest.mark.skipif(ROOT is None, reason="real recordings not found (CATCHME_DATA)")
 
 
+@pytest.mark.slow
 @needs_data
 @pytest.mark.parametrize("variant", ["full", "avoid"])
 def test_recorded_instances(variant):

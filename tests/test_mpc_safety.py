@@ -386,6 +386,7 @@ def _run_both(lib, steps, settings=S):
     return worst
 
 
+@pytest.mark.slow
 def test_c_twin_equals_the_python_on_random_inputs(clib):
     rng = np.random.default_rng(11)
     steps, yaw = [], 0.0
@@ -399,6 +400,7 @@ def test_c_twin_equals_the_python_on_random_inputs(clib):
     assert _run_both(clib, steps) < 1e-5
 
 
+@pytest.mark.slow
 def test_c_twin_equals_the_python_on_recorded_inputs(clib):
     """The layer's inputs as the MPC fed them in a closed loop (a pillars-room
     chase, 4 s at 15 Hz: 60 frames), replayed through both."""
@@ -535,6 +537,7 @@ def test_the_fallback_is_filtered_too():
     assert cmd.vx <= allowed_speed(0.3, S) + TOLERANCE
 
 
+@pytest.mark.slow
 def test_the_mpc_without_the_layer_hits_a_wall_in_a_room_and_with_it_does_not():
     """A seed of the walls protocol (pillars-chase; found among the harness's
     runs without the layer) where the MPC flies into a wall within 2.2 s."""
@@ -564,6 +567,7 @@ def test_the_paired_baselines_are_the_mpc_without_the_layer(cls, variant):
     assert isinstance(pol, MpcPolicy) and pol.variant == variant and not pol.settings.safety.enabled
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cell_id,seed", [
     ("pillars-lead", 986370862878364986),  # walls run 18 at 8e51845: into a pillar hidden in a wedge at 2.15 s
     ("pillars-walk", 5802569851558725926),  # walls run 17: at 2.69 s

@@ -165,12 +165,14 @@ def focus_fit(study_cache):
     return study_cache(_focus_fit, modules=(pf.__name__,), data=flights.data_root())
 
 
+@pytest.mark.slow
 @needs_logs
 @pytest.mark.parametrize("run, lo, hi", [("yaw1", 0.55, 0.8), ("yaw2", 0.85, 1.1)])
 def test_focus_runs_speed(focus_fit, run, lo, hi):
     assert lo < focus_fit["runs"][run]["speed_median"] < hi
 
 
+@pytest.mark.slow
 @needs_logs
 def test_focus_fit_is_what_ships(focus_fit):
     """The fitted options are the ones in focus.toml and the calibration file,
@@ -274,6 +276,7 @@ def approach_fit():
     return pf.fit_approach([flights.load_run(n) for n in pf.STOP_RUNS + pf.THROUGH_RUNS])
 
 
+@pytest.mark.slow
 @needs_logs
 def test_approach_fit_is_what_ships(approach_fit):
     """The fitted profiles are in the avoid-* scenarios and the held-out runs

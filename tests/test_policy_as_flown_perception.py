@@ -355,6 +355,7 @@ def _recorded_runs():
     return list(firsts.values())
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not _recorded_runs(), reason="recordings not found (set CATCHME_DATA)")
 @pytest.mark.parametrize("preset", ["as_flown", "as_written"])
 @pytest.mark.parametrize("variant", list(Variant))

@@ -32,6 +32,7 @@ def test_preset_values_match_golden(preset):
         assert type(now[path]) is type(gold[old]), (old, path)  # 1 is not 1.0
 
 
+@pytest.mark.slow
 @needs_golden
 @pytest.mark.parametrize("scene", list(SCENES))
 @pytest.mark.parametrize("preset", PRESETS)

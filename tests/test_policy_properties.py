@@ -26,6 +26,7 @@ def assert_bounded(cmd, s=S):
     assert abs(cmd.yaw_rate) <= s.limits.max_yaw_rate + 1e-12
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset", PRESETS)
 @pytest.mark.parametrize("variant", list(Variant))
 @hsettings(max_examples=60, deadline=None)

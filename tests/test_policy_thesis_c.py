@@ -187,6 +187,7 @@ def _cluster_differences(capp, frames, c_frames=None) -> dict[str, list[int]]:
 C_LABELS = {"random": [1712, 6366, 855, 1067], "recorded": [3379, 4546, 6077, 1841]}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("source", ["random", "recorded"])
 def test_clustering_and_features_match_the_c(capp, source, request):
     frames = _frames(source, request.getfixturevalue("recorded") if source == "recorded" else None)
@@ -196,6 +197,7 @@ def test_clustering_and_features_match_the_c(capp, source, request):
     assert _cluster_differences(capp, frames) == {}
 
 
+@pytest.mark.slow
 def test_readings_beyond_4_m_are_kept_as_in_the_c(capp, recorded_raw):
     # The C keeps every reading with a valid status (test_tof.c appMain), and
     # so does as_flown (max_range 32.767 m, the driver's int16 mm): two zones of
@@ -226,6 +228,7 @@ def test_approach_angle_in_float32_as_the_c(capp, ref1, ref2, c_angle):
 
 # --- detector queue (mapping.c mapObjectMovement, queue_drone.c) ---------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("source, c_detections", [("random", 401), ("recorded", 97)])
 def test_detector_queue_matches_the_c(capp, source, c_detections, request):
     seqs = _sequences(source, request.getfixturevalue("recorded") if source == "recorded" else None)
@@ -249,6 +252,7 @@ def test_detector_queue_matches_the_c(capp, source, c_detections, request):
 
 # --- PoC histogram and smoothing (avoidance.c fill_sensor_data, smooth_array) --
 
+@pytest.mark.slow
 @pytest.mark.parametrize("source", ["random", "recorded"])
 def test_poc_histogram_and_smoothing_match_the_c(capp, source, request):
     rng = np.random.default_rng(3)
@@ -296,6 +300,7 @@ def _decide_both(capp, steps) -> tuple[int, int, int]:
     return n, active, exits
 
 
+@pytest.mark.slow
 def test_decision_on_random_poc_arrays_matches_the_c(capp):
     rows = T.random_poc_sequences(np.random.default_rng(4), N)
     n, active, exits = _decide_both(capp, ((None, r, None) for seq in rows for r in seq))
@@ -310,6 +315,7 @@ def test_decision_on_poc_storage_matches_the_c(capp):
     assert (n, active, exits) == (8282, 7459, 4)
 
 
+@pytest.mark.slow
 def test_decision_on_recorded_frames_matches_the_c(capp, recorded):
     # The whole avoidance stage: frames -> histogram -> smoothing -> decision.
     seqs = _recorded_sequences(recorded)
@@ -321,6 +327,7 @@ def test_decision_on_recorded_frames_matches_the_c(capp, recorded):
 
 # --- focus yaw PID (focus.c focus_main) ----------------------------------------
 
+@pytest.mark.slow
 def test_focus_pid_matches_the_c(capp):
     rng = np.random.default_rng(5)
     capp.focus_reset()
@@ -340,6 +347,7 @@ def test_focus_pid_matches_the_c(capp):
 
 # --- the whole loop (test_tof.c: mapping_main, focus_main, avoidance_main) -----
 
+@pytest.mark.slow
 @pytest.mark.parametrize("source, c_detections, c_moving", [("random", 22, 4907), ("recorded", 2, 15537)])
 def test_whole_loop_matches_the_c(capp, source, c_detections, c_moving, request):
     # One continuous flight (no resets): SEARCH, detections, FOCUS with the yaw

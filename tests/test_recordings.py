@@ -199,6 +199,7 @@ def test_floor_in_bottom_rows_of_low_hover_frame():
     assert np.all(np.nan_to_num(f[:4], nan=9.0) > 2.5)  # nothing near in the top half
 
 
+@pytest.mark.slow
 @needs_data
 def test_floor_rows_statistics():
     frac, n = chk.floor_rows(_roles().approach)
@@ -207,6 +208,7 @@ def test_floor_rows_statistics():
     assert frac[:4].max() < 0.01
 
 
+@pytest.mark.slow
 @needs_data
 @pytest.mark.parametrize("run", ["R0", "R1"])
 def test_panel_side_and_sweep_direction(run):
@@ -217,6 +219,7 @@ def test_panel_side_and_sweep_direction(run):
     assert d["sweep_corr"] > 0.5  # CCW yaw sweeps the scene toward column 7
 
 
+@pytest.mark.slow
 @needs_data
 def test_ranges_are_perpendicular_depth():
     # reported: edge-column ratio RMS depth 0.0184, slant 0.0469
@@ -235,6 +238,7 @@ ROTATE_FALSE_REPORTED = 7
 ROTATE_FALSE_MARGIN = 1
 
 
+@pytest.mark.slow
 @needs_data
 def test_rotate_false_detection_rate_does_not_rise():
     rotate = _roles().rotate
@@ -337,6 +341,7 @@ def subset(tmp_path_factory):
     return root
 
 
+@pytest.mark.slow
 @needs_data
 @pytest.mark.parametrize("command, extra, expect", [
     ("check", [], [r"== 1\. Rows", r"R1: sweep", r"Rotate pooled: \d+ false", r"O16 \(person\)"]),
@@ -364,6 +369,7 @@ def figs(study_cache):
     return study_cache(_figures, modules=(perc.__name__,), data=R.data_root())
 
 
+@pytest.mark.slow
 @needs_data
 @pytest.mark.parametrize("preset", perc.PRESETS)
 def test_perception_figures_finite_and_counted(figs, preset):
@@ -388,6 +394,7 @@ AS_WRITTEN = {"rotate": 7, "object": 109, "person": 34, "in_view": 29,
               "floor_object": 175, "floor_moving": 4, "ceiling_low": 267, "board_merged": 27, "person_wall": 14}
 
 
+@pytest.mark.slow
 @needs_data
 def test_as_written_perception_figures_are_pinned(figs):
     runs, rows = _roles(), figs["as_written"]
@@ -398,6 +405,7 @@ def test_as_written_perception_figures_are_pinned(figs):
     assert got == AS_WRITTEN
 
 
+@pytest.mark.slow
 @needs_data
 def test_perception_table_lists_both_presets(figs):
     lines = perc.tables(_roles(), figs)

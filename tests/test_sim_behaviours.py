@@ -300,6 +300,7 @@ def test_plugin_behaviour_sources_and_pickle():
         plugin_behaviours.Walker, plugin_behaviours.Standing]
 
 
+@pytest.mark.slow
 def test_plugin_behaviour_in_a_worker_process():
     sc = parse(tomllib.loads(WALK))
     ctx = multiprocessing.get_context("forkserver")  # what catchme.eval.harness.executors uses

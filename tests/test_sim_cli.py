@@ -7,6 +7,7 @@ import pytest
 from catchme.eval.cli import main
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("policy, gif", [("heuristic", False), ("hover", True)])
 def test_sim_writes_outputs(tmp_path, policy, gif):
     out = tmp_path / "run"

@@ -248,6 +248,7 @@ needs_data = pytest.mark.skipif(_root() is None, reason=(
     "(or CATCHME_FLIGHTS to the folder holding vicon/)"))
 
 
+@pytest.mark.slow
 @needs_data
 def test_replay_command_on_two_runs(tmp_path, capsys):
     from catchme.eval.data import flights

@@ -194,6 +194,7 @@ def _digest(name, seed):
     return h.hexdigest()
 
 
+@pytest.mark.slow
 def test_same_seed_same_trajectory_across_processes():
     import os
     import subprocess

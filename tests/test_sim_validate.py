@@ -66,12 +66,14 @@ def test_flight_drag_in_range_of_the_fit():
     assert FlightParams().drag == pytest.approx(F["drag"], abs=0.005)
 
 
+@pytest.mark.slow
 @needs_data
 def test_default_approach_runs_are_those_with_vicon(runs):
     assert runs.approach == ["A0", "A1", "A2", "A3", "A4", "A6", "A7"]  # A5 has no Vicon file
     assert runs.rotate == ["R0", "R1"]
 
 
+@pytest.mark.slow
 @needs_data
 def test_delay(approach):
     best, spreads = v.fit_delay(approach, grid=np.arange(0.07, 0.1001, 0.005))
@@ -139,6 +141,7 @@ def test_depth_not_slant(zones):
     assert SensorParams().depth_mode == "perpendicular"
 
 
+@pytest.mark.slow
 @needs_data
 def test_flight_facts_agree_with_model():
     f = v.flight_facts([load_run(n) for n in list_runs()])
