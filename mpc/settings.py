@@ -26,14 +26,14 @@ its fields (or a whole part), or a top-level field::
 """
 from __future__ import annotations
 
-import dataclasses
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field, fields
 from typing import ClassVar
 
 from catchme.mpc.safety import SafetySettings
 from catchme.policy.avoidance import N_SEGMENTS
 from catchme.policy.frames import FRAME_PERIOD
+from catchme.policy.parts import Grouped
 
 
 class _Part:
@@ -358,7 +358,7 @@ PARTS = {"model": ModelSettings, "constraints": ConstraintSettings, "cost": Cost
 
 
 @dataclass(frozen=True)
-class MpcSettings:
+class MpcSettings(Grouped):
     """Parameters of the PoC-histogram MPC (docs/mpc.md has the equations).
 
     Parameters
@@ -380,63 +380,12 @@ class MpcSettings:
     safety: SafetySettings = field(default_factory=SafetySettings)
     perception_rows: tuple[int, ...] = (0, 1, 2, 3, 4, 5, 6)
 
+    PARTS: ClassVar[dict] = PARTS
+    TOP: ClassVar[tuple] = ("perception_rows",)
+
     def __post_init__(self):
-        for name, cls in PARTS.items():
-            v = getattr(self, name)
-            if isinstance(v, dict):
-                object.__setattr__(self, name, _make(cls, name, v))
-            elif not isinstance(v, cls):
-                raise TypeError(f"MpcSettings.{name}: a {cls.__name__} or a dict, got {type(v).__name__}")
+        self._take_parts()
         rows = tuple(self.perception_rows)
         if not rows or any(not 0 <= r <= 7 for r in rows):
             raise ValueError("MpcSettings.perception_rows: non-empty, rows in 0..7")
         object.__setattr__(self, "perception_rows", rows)
-
-    def replace(self, **changes) -> MpcSettings:
-        """A copy with some fields changed.
-
-        Parameters
-        ----------
-        **changes
-            ``part={"field": value, ...}`` changes those fields of a part
-            (the others kept); ``part=PartSettings(...)`` replaces it whole;
-            ``perception_rows=...`` the top-level field.
-
-        Examples
-        --------
-        >>> MpcSettings().replace(cost={"w_poc": 30.0}).cost.w_poc
-        30.0
-        """
-        new = {}
-        for name, v in changes.items():
-            if name in PARTS and isinstance(v, dict):
-                new[name] = _make(PARTS[name], name, {**_fields(getattr(self, name)), **v})
-            elif name in PARTS or name == "perception_rows":
-                new[name] = v
-            else:
-                raise ValueError(f"MpcSettings: no part or field {name!r} (parts: {', '.join(PARTS)})")
-        return dataclasses.replace(self, **new)
-
-    def to_dict(self) -> dict:
-        """Nested plain-dict form (tuples as lists), for logs and settings hashes."""
-        return _plain(asdict(self))
-
-
-def _fields(part) -> dict:
-    return {f.name: getattr(part, f.name) for f in fields(part)}
-
-
-def _make(cls, name: str, values: dict):
-    names = {f.name for f in fields(cls)}
-    unknown = sorted(set(values) - names)
-    if unknown:
-        raise ValueError(f"MpcSettings.{name}: no field {unknown[0]!r}")
-    return cls(**values)
-
-
-def _plain(x):
-    if isinstance(x, dict):
-        return {k: _plain(v) for k, v in x.items()}
-    if isinstance(x, (tuple, list)):
-        return [_plain(v) for v in x]
-    return x

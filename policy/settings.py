@@ -37,11 +37,12 @@ dict of its fields, a whole part, or ``single_precision``::
 """
 from __future__ import annotations
 
-import dataclasses
 import enum
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field, fields
 from typing import ClassVar
+
+from catchme.policy.parts import Grouped
 
 
 class SpeedEstimate(enum.Enum):
@@ -863,7 +864,7 @@ PARTS = {"inputs": InputSettings, "clustering": ClusteringSettings, "detector": 
 
 
 @dataclass(frozen=True)
-class HeuristicSettings:
+class HeuristicSettings(Grouped):
     """Parameters of the thesis's heuristic policy (the module's docstring has the parts).
 
     Parameters
@@ -899,13 +900,11 @@ class HeuristicSettings:
     limits: LimitSettings = field(default_factory=LimitSettings)
     single_precision: bool = False
 
+    PARTS: ClassVar[dict] = PARTS
+    TOP: ClassVar[tuple] = ("single_precision",)
+
     def __post_init__(self):
-        for name, cls in PARTS.items():
-            v = getattr(self, name)
-            if isinstance(v, dict):
-                object.__setattr__(self, name, _make(cls, name, v))
-            elif not isinstance(v, cls):
-                raise TypeError(f"HeuristicSettings.{name}: a {cls.__name__} or a dict, got {type(v).__name__}")
+        self._take_parts()
         if not isinstance(self.single_precision, bool):
             raise ValueError(f"HeuristicSettings.single_precision: must be a bool, got {self.single_precision!r}")
 
@@ -930,35 +929,6 @@ class HeuristicSettings:
         Velocity.csv. Perception stays the C app's."""
         return cls.as_flown(**_merge(AS_PYTHON_CONTROLLER, changes))
 
-    def replace(self, **changes) -> HeuristicSettings:
-        """A copy with some fields changed.
-
-        Parameters
-        ----------
-        **changes
-            ``part={"field": value, ...}`` changes those fields of a part
-            (the others kept); ``part=PartSettings(...)`` replaces it whole;
-            ``single_precision=...`` the top-level field.
-
-        Examples
-        --------
-        >>> HeuristicSettings().replace(focus={"kp": 5.0}).focus.kp
-        5.0
-        """
-        new = {}
-        for name, v in changes.items():
-            if name in PARTS and isinstance(v, dict):
-                new[name] = _make(PARTS[name], name, {**_fields(getattr(self, name)), **v})
-            elif name in PARTS or name == "single_precision":
-                new[name] = v
-            else:
-                raise ValueError(f"HeuristicSettings: no part or field {name!r} (parts: {', '.join(PARTS)})")
-        return dataclasses.replace(self, **new)
-
-    def to_dict(self) -> dict:
-        """Nested plain-dict form (tuples as lists, enums as their values), for logs and settings hashes."""
-        return _plain(asdict(self))
-
 
 def _merge(*dicts: dict) -> dict:
     """Changes of several ``replace`` calls as one: a part's field dicts merge, later ones win."""
@@ -967,23 +937,3 @@ def _merge(*dicts: dict) -> dict:
         for k, v in d.items():
             out[k] = {**out[k], **v} if isinstance(v, dict) and isinstance(out.get(k), dict) else v
     return out
-
-
-def _fields(part) -> dict:
-    return {f.name: getattr(part, f.name) for f in fields(part)}
-
-
-def _make(cls, name: str, values: dict):
-    names = {f.name for f in fields(cls)}
-    unknown = sorted(set(values) - names)
-    if unknown:
-        raise ValueError(f"HeuristicSettings.{name}: no field {unknown[0]!r}")
-    return cls(**values)
-
-
-def _plain(x):
-    if isinstance(x, dict):
-        return {k: _plain(v) for k, v in x.items()}
-    if isinstance(x, (tuple, list)):
-        return [_plain(v) for v in x]
-    return x.value if isinstance(x, enum.Enum) else x

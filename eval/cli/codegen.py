@@ -2,47 +2,9 @@
 from __future__ import annotations
 
 import argparse
-import math
-import os
 import sys
-from pathlib import Path
 
-# Validators like catchme.eval.cli.validators's, here because codegen must not import eval
-# (dependency direction policy <- mpc <- codegen <- eval).
-
-
-def _positive_int(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"{n} is not positive; give a whole number >= 1")
-    return n
-
-
-def _nonneg_float(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(x) or x < 0:
-        raise argparse.ArgumentTypeError(f"{text} is not a finite number >= 0")
-    return x
-
-
-def _out_dir(text: str) -> Path:
-    p = Path(text)
-    if p.exists() and not p.is_dir():
-        raise argparse.ArgumentTypeError(f"{text} is a file, not a folder; give a folder path")
-    probe = p
-    while not probe.exists() and probe.parent != probe:
-        probe = probe.parent
-    if not probe.is_dir():
-        raise argparse.ArgumentTypeError(f"{probe} is a file, so {text} cannot be made; give a folder path")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise argparse.ArgumentTypeError(f"{probe} is not writable; give a folder you can write to")
-    return p
+from catchme.eval.cli.validators import nonneg_float, out_dir, positive_int
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -105,16 +67,16 @@ def register(subparsers) -> None:
                               "'app': an out-of-tree Crazyflie app around the C step (docs/onboard.md).")
     p.add_argument("action", nargs="?", choices=("write", "bench", "app"), default="write",
                    help="write: the solver's C folder; bench: the table; app: a Crazyflie app (docs/onboard.md)")
-    p.add_argument("--out", type=_out_dir, help="folder for the generated C (made if missing)")
+    p.add_argument("--out", type=out_dir, help="folder for the generated C (made if missing)")
     p.add_argument("--problem", choices=("mpc", "test"), default="mpc",
                    help="the MPC's QP (default; an error if mpc/ fails to build it) or the documented test QP")
-    p.add_argument("--iters", type=_positive_int, default=22, help="ADMM iteration bound, >= 1 (default 22)")
-    p.add_argument("--tol", type=_nonneg_float, default=0.0,
+    p.add_argument("--iters", type=positive_int, default=22, help="ADMM iteration bound, >= 1 (default 22)")
+    p.add_argument("--tol", type=nonneg_float, default=0.0,
                    help="early-termination tolerance, tested every 5 iterations (default 0: off)")
     p.add_argument("--recorded", metavar="NPZ",
                    help="bench: parameter vectors recorded from flights, solved in order "
                    "(an .npz of the MPC's parameter vectors in flight order); default: random instances")
-    p.add_argument("--instances", type=_positive_int, default=200,
+    p.add_argument("--instances", type=positive_int, default=200,
                    help="bench: instances, >= 1 (default 200); with --step: recorded frame sets replayed")
     p.add_argument("--step", action="store_true",
                    help="bench: the whole step (codegen/c/step), both back-ends (thesis heuristic, MPC with "
