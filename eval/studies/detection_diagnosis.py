@@ -617,7 +617,7 @@ def factor_table(facs, speeds=WALK_SPEEDS, seeds: int = 4, settings=None, false_
 # ---------------------------------------------------------------- report
 
 
-def report_lines(seeds: int = 4, false_seeds: int = 2, root=None) -> list[str]:
+def report_lines(seeds: int = 4, false_seeds: int = 4, root=None) -> list[str]:
     """Every table of the study as markdown lines."""
     from catchme.eval.studies.recordings_common import poisson_interval
 
@@ -691,7 +691,7 @@ def main(argv=None) -> int:
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, help="also write detection_diagnosis.md into this folder")
     ap.add_argument("--seeds", type=int, default=4, help="seeds per speed and factor (default 4)")
-    ap.add_argument("--false-seeds", type=int, default=2, help="rotating-scene seeds per factor (default 2)")
+    ap.add_argument("--false-seeds", type=int, default=4, help="rotating-scene seeds per factor (default 4)")
     a = ap.parse_args(argv)
     if a.seeds < 1 or a.false_seeds < 1:
         print("detection_diagnosis: --seeds and --false-seeds must be at least 1", file=sys.stderr)
