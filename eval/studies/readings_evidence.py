@@ -1,0 +1,582 @@
+"""Which code flew which test: the three readings of the heuristic scored against the thesis's logs.
+
+Issue 21, point 1 (analysis only: nothing here is fitted, and no preset or default
+is changed). For every protocol with a Vicon log, the same statistics are computed
+on the real flights (:mod:`catchme.eval.data.flights`) and on simulated flights of
+each reading (``as_flown``, ``as_python_controller``, ``as_written``,
+:class:`catchme.policy.HeuristicSettings`), by one function applied to both:
+
+- focus (yaw1, yaw2; :func:`focus_stats`): the share of tracked time with the
+  person within +-:data:`FRONT_HALF_DEG` of the drone's front, the correlation of
+  the heading rate with the rate of the person's bearing from the drone (world
+  frame), and the median absolute bearing. Simulated: each log's helmet track
+  replayed as a ``replay`` person around the drone hovering where the real one
+  hovered (:func:`focus_replay_run`, variant ``focus``), and the ``focus``
+  scenario (a fitted circling walker, 2 m);
+- chases (general1, test1, test2 open space; maze1 maze; :func:`chase_stats`):
+  drone speed quantiles, share of time moving faster than :data:`MOVING`, the
+  speed away from the person while within :data:`AWAY_WITHIN` m (median),
+  separation p5/p50/p90, share of time within :data:`CLOSE` m. Simulated: the
+  ``open-space`` (variant full) and ``maze`` (variant avoid) scenarios flown the
+  whole 120 s (``stop_on_crash=False``: a caught drone flies on, so the
+  distributions cover the same length as the logs; the outcomes are reported);
+- avoid runs (approach*, approachThrough*): reaction distance and escape angle by
+  :func:`catchme.eval.studies.flight_replay.metrics` on the recorded drone and on
+  the replay of each run with the recorded helmet track.
+
+Both kinds of trajectory are first put on one uniform clock (:func:`make_track`,
+:data:`GRID` s, never interpolating across a gap longer than
+:data:`catchme.eval.data.flights.MAX_GAP`): the real drone's Vicon pose (heading =
+Vicon yaw + :data:`catchme.eval.data.flights.YAW_OFFSET_DEG`, airborne samples
+only) and helmet (:func:`from_flight`), the simulated pose and person of a
+:class:`catchme.eval.sim.runner.Trajectory` (:func:`from_trajectory`).
+Separations are horizontal, centre to centre (helmet to drone), as in the flight
+atlas. Rates and speeds are central differences over :data:`RATE_SPAN` s.
+
+Run::
+
+    python -m catchme.eval.studies.readings_evidence [--runs N] [--avoid-runs K] [--out DIR]
+
+writes ``DIR/evidence.json`` and ``DIR/evidence.md`` (the table of
+docs/reproduction.md "Which code flew which test").
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from catchme.eval.errors import UserError
+
+#: The readings compared (HeuristicSettings presets).
+READINGS = ("as_flown", "as_python_controller", "as_written")
+#: Uniform clock of every statistic (s).
+GRID = 0.05
+#: Span of the central differences (s).
+RATE_SPAN = 0.2
+#: Half-width of "in front" (deg): the front sensor's 45 deg field of view is +-22.5.
+FRONT_HALF_DEG = 45.0
+#: "Within" for the speed away from the person (m).
+AWAY_WITHIN = 1.0
+#: "Close" for the chases (m).
+CLOSE = 0.5
+#: A drone faster than this (m/s) counts as moving.
+MOVING = 0.1
+#: Shortest track a statistic is computed on (s).
+MIN_TRACK_S = 2.0
+#: Fewest tracked samples for a correlation or a quantile.
+MIN_SAMPLES = 10
+#: Real runs per protocol.
+FOCUS_LOGS = ("yaw1", "yaw2")
+CHASE_LOGS = {"open-space": ("general1", "test1", "test2"), "maze": ("maze1",)}
+#: Variant each protocol is flown in (the thesis: maze avoidance only, open space full).
+CHASE_VARIANT = {"open-space": "full", "maze": "avoid"}
+#: Seconds of hover before the focus log's helmet track starts, on the simulated clock.
+FOCUS_LEAD = 1.0
+#: The focus scenario's deck tilt (eval/scenarios/focus.toml, from yaw1, yaw2).
+FOCUS_TRIM = (-0.42, -1.7)
+
+
+class EvidenceError(UserError, ValueError):
+    """A trajectory the statistics cannot use (too short, bad times, nothing tracked)."""
+
+
+@dataclass(frozen=True)
+class Track:
+    """A drone and one person on a uniform clock (NaN where either is untracked).
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Times (s), step :data:`GRID`.
+    drone : ndarray (N, 2)
+        Drone horizontal position (m).
+    heading : ndarray (N,)
+        Front sensor heading (rad, world frame, counter-clockwise).
+    person : ndarray (N, 2)
+        Person (helmet) horizontal position (m).
+    """
+
+    t: np.ndarray
+    drone: np.ndarray
+    heading: np.ndarray
+    person: np.ndarray
+
+
+def _resample(t, x, grid, max_gap):
+    """Columns ``x`` (n, k) sampled at ``t`` (n,) linearly on ``grid``; NaN outside
+    the samples, across intervals longer than ``max_gap`` and next to NaN samples."""
+    n = t.size
+    j = np.searchsorted(t, grid, side="right")
+    jj = np.clip(j, 1, n - 1)
+    a = ((grid - t[jj - 1]) / (t[jj] - t[jj - 1]))[:, None]
+    out = x[jj - 1] + a * (x[jj] - x[jj - 1])
+    ok = (j > 0) & ((j < n) | (grid == t[-1])) & ((t[jj] - t[jj - 1]) <= max_gap)
+    out[~ok] = np.nan
+    return out
+
+
+def _check_times(t, what):
+    t = np.asarray(t, float)
+    if t.ndim != 1 or t.size < 2:
+        raise EvidenceError(f"{what}: needs at least 2 samples, got {t.size}")
+    if not np.all(np.isfinite(t)):
+        raise EvidenceError(f"{what}: {int(np.sum(~np.isfinite(t)))} non-finite sample times")
+    if np.any(np.diff(t) <= 0):
+        raise EvidenceError(f"{what}: sample times must increase strictly")
+    return t
+
+
+def make_track(t, drone_xy, heading, person_t, person_xy, grid: float = GRID,
+               max_gap: float = 0.2) -> Track:
+    """Put a drone (``t``, ``drone_xy``, ``heading``) and a person (``person_t``,
+    ``person_xy``) on one uniform clock over their common span.
+
+    Parameters
+    ----------
+    t : array (N,)
+        Drone sample times (s), strictly increasing.
+    drone_xy : array (N, 2)
+        Drone positions (m); NaN rows are untracked (e.g. not airborne).
+    heading : array (N,)
+        Front sensor heading (rad); unwrapped here before interpolation.
+    person_t, person_xy : array (M,), array (M, 2)
+        The person's samples.
+    grid : float
+        Clock step (s).
+    max_gap : float
+        Longest interval interpolated across (s).
+
+    Returns
+    -------
+    Track
+
+    Raises
+    ------
+    EvidenceError
+        Fewer than 2 samples, non-finite or non-increasing times, a common span
+        shorter than :data:`MIN_TRACK_S`, or no sample where both are tracked.
+    """
+    t = _check_times(t, "drone track")
+    pt = _check_times(person_t, "person track")
+    drone_xy, person_xy = np.asarray(drone_xy, float), np.asarray(person_xy, float)
+    heading = np.asarray(heading, float)
+    if drone_xy.shape != (t.size, 2) or heading.shape != (t.size,) or person_xy.shape != (pt.size, 2):
+        raise EvidenceError("track: shapes must be t (N,), drone (N, 2), heading (N,), person (M, 2)")
+    lo, hi = max(t[0], pt[0]), min(t[-1], pt[-1])
+    if hi - lo < MIN_TRACK_S:
+        raise EvidenceError(f"track too short: drone and person overlap {max(hi - lo, 0.0):.2f} s, "
+                            f"need {MIN_TRACK_S} s")
+    g = lo + grid * np.arange(int(math.floor((hi - lo) / grid + 1e-9)) + 1)
+    fin = np.isfinite(heading)
+    unw = heading.copy()
+    if fin.any():
+        unw[fin] = np.unwrap(heading[fin])
+    d = _resample(t, np.column_stack([drone_xy, unw]), g, max_gap)
+    p = _resample(pt, person_xy, g, max_gap)
+    both = np.isfinite(d).all(1) & np.isfinite(p).all(1)
+    if not both.any():
+        raise EvidenceError("track: no sample where both the drone and the person are tracked")
+    return Track(g, d[:, :2], d[:, 2], p)
+
+
+def from_flight(flight, offset_deg: float | None = None, airborne_z: float = 0.5) -> Track:
+    """The :class:`Track` of a :class:`catchme.eval.data.flights.Flight`: airborne drone
+    samples (z > ``airborne_z``), heading = Vicon yaw + ``offset_deg`` (default
+    :data:`catchme.eval.data.flights.YAW_OFFSET_DEG`), the helmet."""
+    from catchme.eval.data import flights as F
+    if flight.helmet is None:
+        raise EvidenceError(f"{flight.name}: no helmet track")
+    off = math.radians(F.YAW_OFFSET_DEG if offset_deg is None else offset_deg)
+    d, h = flight.drone, flight.helmet
+    xy = np.where((d.pos[:, 2] > airborne_z)[:, None], d.pos[:, :2], np.nan)
+    return make_track(d.t, xy, d.yaw() + off, h.t, h.pos[:, :2], max_gap=d.max_gap)
+
+
+def from_trajectory(traj, person: int = 0) -> Track:
+    """The :class:`Track` of a simulated :class:`catchme.eval.sim.runner.Trajectory`
+    (its pose and its ``person``-th person)."""
+    return make_track(traj.t, traj.pose[:, :2], traj.pose[:, 3], traj.t, traj.people[:, person, :],
+                      max_gap=1.0)
+
+
+def _rate(x, wrap_angle=False):
+    """Central difference over :data:`RATE_SPAN` on the track's clock (NaN at the ends)."""
+    n = max(int(round(RATE_SPAN / GRID / 2)), 1)
+    out = np.full(x.shape, np.nan)
+    dx = x[2 * n:] - x[:-2 * n]
+    if wrap_angle:
+        dx = np.angle(np.exp(1j * dx))
+    out[n:-n] = dx / (2 * n * GRID)
+    return out
+
+
+def _q(x, qs):
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    if x.size < MIN_SAMPLES:
+        return {f"p{q}": None for q in qs}
+    return {f"p{q}": float(np.percentile(x, q)) for q in qs}
+
+
+def focus_stats(tr: Track) -> dict:
+    """Focus statistics of one track (module docstring).
+
+    Returns
+    -------
+    dict
+        ``tracked_s``; ``front_share`` (share of tracked time with the person's
+        bearing within +-:data:`FRONT_HALF_DEG` of the heading);
+        ``median_abs_bearing_deg``; ``rate_corr`` (Pearson correlation of the
+        heading rate with the world bearing rate); ``heading_rate_p50_dps``,
+        ``bearing_rate_p50_dps`` (median absolute rates, deg/s). None where fewer
+        than :data:`MIN_SAMPLES` samples.
+    """
+    rel = tr.person - tr.drone
+    bw = np.arctan2(rel[:, 1], rel[:, 0])
+    b = np.angle(np.exp(1j * (bw - tr.heading)))
+    ok = np.isfinite(b)
+    n = int(ok.sum())
+    hr, br = _rate(tr.heading), _rate(bw, wrap_angle=True)
+    both = np.isfinite(hr) & np.isfinite(br)
+    corr = None
+    if both.sum() >= MIN_SAMPLES and np.std(hr[both]) > 1e-6 and np.std(br[both]) > 1e-6:
+        corr = float(np.corrcoef(hr[both], br[both])[0, 1])
+    ab = np.degrees(np.abs(b[ok]))
+    return {"tracked_s": n * GRID,
+            "front_share": float(np.mean(ab <= FRONT_HALF_DEG)) if n >= MIN_SAMPLES else None,
+            "median_abs_bearing_deg": float(np.median(ab)) if n >= MIN_SAMPLES else None,
+            "rate_corr": corr,
+            "heading_rate_p50_dps": float(np.degrees(np.median(np.abs(hr[both])))) if both.sum() >= MIN_SAMPLES else None,
+            "bearing_rate_p50_dps": float(np.degrees(np.median(np.abs(br[both])))) if both.sum() >= MIN_SAMPLES else None}
+
+
+def chase_stats(tr: Track) -> dict:
+    """Chase statistics of one track (module docstring).
+
+    Returns
+    -------
+    dict
+        ``tracked_s``; ``speed`` p10/p50/p90 (m/s); ``moving_share`` (share of
+        time faster than :data:`MOVING`); ``away_within_1m_p50`` (median drone
+        velocity component away from the person while within
+        :data:`AWAY_WITHIN` m, m/s; None with fewer than :data:`MIN_SAMPLES`
+        such samples); ``separation`` p5/p50/p90 (m); ``close_share`` (share of
+        tracked time within :data:`CLOSE` m).
+    """
+    v = np.column_stack([_rate(tr.drone[:, 0]), _rate(tr.drone[:, 1])])
+    sp = np.hypot(v[:, 0], v[:, 1])
+    rel = tr.drone - tr.person
+    sep = np.hypot(rel[:, 0], rel[:, 1])
+    ok = np.isfinite(sep)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        away = np.sum(v * rel, axis=1) / sep
+    near = ok & (sep < AWAY_WITHIN) & np.isfinite(away)
+    spf = sp[np.isfinite(sp)]
+    return {"tracked_s": int(ok.sum()) * GRID,
+            "speed": _q(sp, (10, 50, 90)),
+            "moving_share": float(np.mean(spf > MOVING)) if spf.size >= MIN_SAMPLES else None,
+            "away_within_1m_p50": float(np.median(away[near])) if near.sum() >= MIN_SAMPLES else None,
+            "near_1m_s": int(near.sum()) * GRID,
+            "separation": _q(sep, (5, 50, 90)),
+            "close_share": float(np.mean(sep[ok] < CLOSE)) if ok.sum() >= MIN_SAMPLES else None}
+
+
+# --- simulated flights ---------------------------------------------------------------
+
+def _policy(reading: str, variant: str):
+    """The heuristic in ``variant`` with the ``reading`` preset (as ``catchme sim`` builds it)."""
+    import catchme.policy as policy
+    return policy.HeuristicPolicy(getattr(policy.HeuristicSettings, reading)(), variant=policy.Variant(variant))
+
+
+def focus_replay_run(flight, folder: Path, offset_deg: float | None = None) -> Path:
+    """Write the scenario of one focus log flown again: the drone hovers where and
+    how high the real one hovered (its mean pose over the first second of the
+    window), heading as the real one did, the helmet track as a ``replay`` person,
+    variant ``focus``, in the 7 x 7 m Vicon area; the simulated clock starts
+    :data:`FOCUS_LEAD` s before the helmet track. Returns the scenario path."""
+    from catchme.eval.data import flights as F
+    from catchme.eval.studies.flight_replay import ROOM_HALF
+    from catchme.eval.sim.people import PERSON_RADIUS
+    h, d = flight.helmet, flight.drone
+    if h is None or h.t.size < 2:
+        raise EvidenceError(f"{flight.name}: no helmet track")
+    t0 = float(h.t[0]) - FOCUS_LEAD
+    w = (d.t >= t0) & (d.t <= t0 + 1.0) & (d.pos[:, 2] > 0.5)
+    if not w.any():
+        raise EvidenceError(f"{flight.name}: the drone is not airborne when the helmet track starts")
+    x, y, z = d.pos[w].mean(0)
+    off = math.radians(F.YAW_OFFSET_DEG if offset_deg is None else offset_deg)
+    yaw = math.degrees(float(np.angle(np.exp(1j * (d.yaw()[w] + off)).mean())))
+    dur = float(h.t[-1] - t0)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / f"{flight.name}-helmet.csv").write_text(
+        "t,x,y\n" + "".join(f"{t - t0:.4f},{px:.4f},{py:.4f}\n" for t, (px, py) in zip(h.t, h.pos[:, :2])))
+    path = folder / f"{flight.name}.toml"
+    path.write_text(
+        f'# {flight.name} (focus) flown again with the recorded helmet; written by '
+        f'catchme.eval.studies.readings_evidence\nname = "focus-replay-{flight.name}"\n'
+        f'description = "focus log {flight.name}, recorded helmet track"\nvariant = "focus"\n'
+        f'duration = {dur:.3f}\n\n[room]\nrectangle = [{-ROOM_HALF}, {-ROOM_HALF}, {ROOM_HALF}, {ROOM_HALF}]\n'
+        f'ceiling = 3.0\n\n[drone]\nstart = [{x:.4f}, {y:.4f}]\nyaw_deg = {yaw:.2f}\nheight = {z:.3f}\n\n'
+        f'[sensor]\ntrim_front_deg = {FOCUS_TRIM[0]}\ntrim_left_deg = {FOCUS_TRIM[1]}\n\n'
+        f'[[people]]\nbehaviour = "replay"\ntrack = "{flight.name}-helmet.csv"\nradius = {PERSON_RADIUS}\n')
+    return path
+
+
+def _events(traj):
+    states = [e[2] for e in traj.events if e[1] == "policy_state"]
+    return {"outcome": traj.outcome, "flight_time": traj.flight_time,
+            "detected": any(str(s).lower().endswith("focus") for s in states)}
+
+
+def _fly(scenario, reading, variant, seed, stop_on_crash=True):
+    from catchme.eval.sim import run_episode
+    return run_episode(scenario, _policy(reading, variant), seed, log_frames=False,
+                       stop_on_crash=stop_on_crash)
+
+
+def real_rows(root=None) -> dict:
+    """The statistics of the real focus and chase logs (name -> dict)."""
+    from catchme.eval.data import flights as F
+    out = {}
+    for n in FOCUS_LOGS:
+        f = F.load_run(n, root)
+        out[n] = {"focus": focus_stats(from_flight(f)),
+                  # sensitivity to the front sensor's offset (its spread over the avoidance runs, 9 deg)
+                  "front_share_offset_pm9": [focus_stats(from_flight(f, F.YAW_OFFSET_DEG + s))["front_share"]
+                                              for s in (-9.0, 9.0)]}
+    for proto, names in CHASE_LOGS.items():
+        for n in names:
+            out[n] = {"protocol": proto, "chase": chase_stats(from_flight(F.load_run(n, root)))}
+    return out
+
+
+def simulated_focus(seeds, folder: Path, root=None, log=print) -> dict:
+    """Per reading: the focus statistics of each replayed focus log and of the
+    ``focus`` scenario, per seed (cell -> reading -> list of dicts)."""
+    from catchme.eval.data import flights as F
+    from catchme.eval.sim import load
+    cells = {f"replay-{n}": load(focus_replay_run(F.load_run(n, root), folder)) for n in FOCUS_LOGS}
+    cells["focus-scenario"] = load("focus")
+    out = {}
+    for cell, sc in cells.items():
+        out[cell] = {}
+        for r in READINGS:
+            rows = []
+            for s in seeds:
+                traj = _fly(sc, r, "focus", s)
+                try:
+                    st = focus_stats(from_trajectory(traj))
+                except EvidenceError as e:
+                    st = {"error": str(e)}
+                rows.append({**st, **_events(traj), "seed": s})
+            out[cell][r] = rows
+            log(f"{cell} {r}: front share {_med([x.get('front_share') for x in rows])}, "
+                f"detected {sum(x['detected'] for x in rows)}/{len(rows)}")
+    return out
+
+
+def simulated_chases(seeds, log=print) -> dict:
+    """Per protocol and reading: the chase statistics per seed over the whole duration."""
+    from catchme.eval.sim import load
+    out = {}
+    for proto, variant in CHASE_VARIANT.items():
+        sc = load(proto)
+        out[proto] = {}
+        for r in READINGS:
+            rows = []
+            for s in seeds:
+                traj = _fly(sc, r, variant, s, stop_on_crash=False)
+                rows.append({**chase_stats(from_trajectory(traj)), **_events(traj), "seed": s})
+            out[proto][r] = rows
+            log(f"{proto} {r}: speed p50 {_med([x['speed']['p50'] for x in rows])}, "
+                f"away {_med([x['away_within_1m_p50'] for x in rows])}")
+    return out
+
+
+def avoid_rows(seeds, folder: Path, root=None, log=print) -> dict:
+    """Reaction distance and escape angle of every avoidance run, recorded and
+    replayed per reading and seed (:mod:`catchme.eval.studies.flight_replay`)."""
+    from catchme.eval.data import flights as F
+    from catchme.eval.sim import load
+    from catchme.eval.studies import flight_replay as fr
+    names = [n for n in F.list_runs(root) if F.group_of(n) in fr.GROUPS]
+    prepared = {}
+    for n in names:
+        try:
+            prepared[n] = fr.prepare(F.load_run(n, root), math.radians(F.YAW_OFFSET_DEG))
+        except ValueError as e:
+            log(f"{n}: skipped ({e})")
+    rect = fr.room(prepared.values())
+    out = {"recorded": {}, "simulated": {r: [] for r in READINGS}}
+    for n, run in prepared.items():
+        sc = load(fr.write_run(run, rect, folder))
+        rec = fr.recorded_metrics(run)
+        out["recorded"][n] = {"group": run.group, **rec}
+        for r in READINGS:
+            for s in seeds:
+                sim = fr.simulated_metrics(_fly(sc, r, "avoid", s), run)
+                out["simulated"][r].append({"run": n, "group": run.group, "seed": s, "recorded": rec,
+                                            "simulated": sim, **fr.compare(rec, sim)})
+    for r in READINGS:
+        log(f"avoid {r}: {fr.summarise(out['simulated'][r])}")
+    return out
+
+
+# --- summary -------------------------------------------------------------------------
+
+def _med(xs):
+    xs = [x for x in xs if x is not None and np.isfinite(x)]
+    return float(np.median(xs)) if xs else None
+
+
+def _env(xs):
+    """(median, min, max, n) of the non-None values."""
+    xs = [x for x in xs if x is not None and np.isfinite(x)]
+    return (float(np.median(xs)), float(min(xs)), float(max(xs)), len(xs)) if xs else (None, None, None, 0)
+
+
+def verdict(real: float | None, cells: dict) -> dict:
+    """Per reading whether ``real`` lies in its seeds' [min, max] envelope, and the
+    reading whose median is nearest (``nearest``); ``match`` lists the readings
+    whose envelope holds it (empty: no reading matches)."""
+    env = {r: _env(v) for r, v in cells.items()}
+    if real is None:
+        return {"match": [], "nearest": None, "envelopes": env}
+    match = [r for r, (m, lo, hi, n) in env.items() if n and lo <= real <= hi]
+    ranked = sorted((abs(m - real), r) for r, (m, lo, hi, n) in env.items() if n)
+    return {"match": match, "nearest": ranked[0][1] if ranked else None, "envelopes": env}
+
+
+def summarise(real, focus, chases, avoid) -> list[dict]:
+    """Table rows: protocol, statistic, real value, per-reading envelopes, verdict."""
+    rows = []
+
+    def add(proto, stat, real_v, cells):
+        rows.append({"protocol": proto, "statistic": stat, "real": real_v, **verdict(real_v, cells)})
+
+    for n in FOCUS_LOGS:
+        for k in ("front_share", "rate_corr", "median_abs_bearing_deg"):
+            add(f"focus {n} (replayed)", k, real[n]["focus"][k],
+                {r: [x.get(k) for x in focus[f"replay-{n}"][r]] for r in READINGS})
+        add(f"focus {n} (replayed)", "detected share", 1.0,
+            {r: [float(np.mean([x["detected"] for x in focus[f"replay-{n}"][r]]))] for r in READINGS})
+    fr_real = _med([real[n]["focus"]["front_share"] for n in FOCUS_LOGS])
+    add("focus scenario (2 m walker) vs yaw1/yaw2 median", "front_share", fr_real,
+        {r: [x.get("front_share") for x in focus["focus-scenario"][r]] for r in READINGS})
+    for proto, names in CHASE_LOGS.items():
+        for key, get in (("speed p50", lambda c: c["speed"]["p50"]), ("speed p90", lambda c: c["speed"]["p90"]),
+                         ("moving share", lambda c: c["moving_share"]),
+                         ("away within 1 m p50", lambda c: c["away_within_1m_p50"]),
+                         ("separation p5", lambda c: c["separation"]["p5"]),
+                         ("separation p50", lambda c: c["separation"]["p50"]),
+                         ("separation p90", lambda c: c["separation"]["p90"]),
+                         ("close share (0.5 m)", lambda c: c["close_share"])):
+            rv = [get(real[n]["chase"]) for n in names]
+            add(f"{proto} ({', '.join(names)})", key, _med(rv),
+                {r: [get(x) for x in chases[proto][r]] for r in READINGS})
+    for g in ("avoid-stop", "avoid-through"):
+        rec = [v for v in avoid["recorded"].values() if v["group"] == g]
+        for k in ("reaction_distance", "escape_angle_deg"):
+            sims = {}
+            for r in READINGS:
+                per_run = {}
+                for x in avoid["simulated"][r]:
+                    if x["group"] == g:
+                        per_run.setdefault(x["run"], []).append(x["simulated"][k])
+                f = (lambda v: abs(v)) if k == "escape_angle_deg" else (lambda v: v)
+                # median over the runs of the per-run seed median, per seed index: one value per seed
+                seeds = sorted({x["seed"] for x in avoid["simulated"][r]})
+                sims[r] = [_med([f(v[i]) if v[i] is not None else None for v in per_run.values() if len(v) > i])
+                           for i in range(len(seeds))]
+            f = (lambda v: abs(v)) if k == "escape_angle_deg" else (lambda v: v)
+            label = "abs escape angle (deg)" if k == "escape_angle_deg" else "reaction distance (m)"
+            add(f"{g} ({len(rec)} runs, replayed)", f"median {label}",
+                _med([f(v[k]) if v[k] is not None else None for v in rec]), sims)
+    return rows
+
+
+def _fmt(x):
+    if x is None:
+        return "-"
+    return f"{x:.2f}" if abs(x) < 10 else f"{x:.0f}"
+
+
+def markdown(result) -> str:
+    """The evidence table: each cell the seeds' median [min, max]."""
+    lines = [f"`{result['command']}` at `{result['commit']}`; {result['seeds']} seeds per simulated cell "
+             f"(avoid runs: {result['avoid_seeds']} per run); every number is out-of-sample "
+             "(nothing is fitted here).", "",
+             "| protocol | statistic | real | " + " | ".join(READINGS) + " | in envelope | nearest |",
+             "|---|---|---|" + "---|" * len(READINGS) + "---|---|"]
+    for row in result["table"]:
+        cells = []
+        for r in READINGS:
+            m, lo, hi, n = row["envelopes"][r]
+            cells.append("-" if not n else (_fmt(m) if n == 1 else f"{_fmt(m)} [{_fmt(lo)}, {_fmt(hi)}]"))
+        lines.append(f"| {row['protocol']} | {row['statistic']} | {_fmt(row['real'])} | " + " | ".join(cells)
+                     + f" | {', '.join(row['match']) or '**none**'} | {row['nearest'] or '-'} |")
+    return "\n".join(lines) + "\n"
+
+
+def _commit():
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                              cwd=Path(__file__).resolve().parent, timeout=5).stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def main(argv=None) -> int:
+    """Command line: ``python -m catchme.eval.studies.readings_evidence [--runs N] [--avoid-runs K] [--out DIR]``."""
+    from catchme.eval.data import flights as F
+    ap = argparse.ArgumentParser(prog="python -m catchme.eval.studies.readings_evidence",
+                                 description="The three readings of the heuristic scored against the thesis's "
+                                             "Vicon logs (issue 21, point 1).")
+    ap.add_argument("--runs", type=int, default=10, help="seeds per simulated focus and chase cell (default 10)")
+    ap.add_argument("--avoid-runs", type=int, default=3, help="seeds per replayed avoidance run (default 3)")
+    ap.add_argument("--out", type=Path, default=Path("readings-evidence"), help="output folder")
+    a = ap.parse_args(argv)
+    if a.runs < 1 or a.avoid_runs < 1:
+        print("error: --runs and --avoid-runs must be >= 1", file=sys.stderr)
+        return 2
+    if F.data_root() is None:
+        print("error: the thesis's Vicon logs are not found (set CATCHME_SHARED or CATCHME_FLIGHTS)",
+              file=sys.stderr)
+        return 2
+    a.out.mkdir(parents=True, exist_ok=True)
+    t0 = time.time()
+
+    def log(msg):
+        print(f"[{time.time() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
+
+    real = real_rows()
+    log("real logs done")
+    focus = simulated_focus(range(a.runs), a.out / "scenarios", log=log)
+    chases = simulated_chases(range(a.runs), log=log)
+    avoid = avoid_rows(range(a.avoid_runs), a.out / "scenarios", log=log)
+    result = {"command": f"python -m catchme.eval.studies.readings_evidence --runs {a.runs} "
+                         f"--avoid-runs {a.avoid_runs} --out {a.out}",
+              "commit": _commit(), "seeds": a.runs, "avoid_seeds": a.avoid_runs,
+              "yaw_offset_deg": F.YAW_OFFSET_DEG, "real": real, "focus": focus, "chases": chases,
+              "avoid": avoid, "table": summarise(real, focus, chases, avoid),
+              "wall_s": None}
+    result["wall_s"] = round(time.time() - t0, 1)
+    (a.out / "evidence.json").write_text(json.dumps(result, indent=1, default=str))
+    (a.out / "evidence.md").write_text(markdown(result))
+    print(markdown(result))
+    log(f"wrote {a.out}/evidence.json, evidence.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
