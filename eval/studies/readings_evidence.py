@@ -12,7 +12,9 @@ each reading (``as_flown``, ``as_python_controller``, ``as_written``,
   frame), and the median absolute bearing. Simulated: each log's helmet track
   replayed as a ``replay`` person around the drone hovering where the real one
   hovered (:func:`focus_replay_run`, variant ``focus``), and the ``focus``
-  scenario (a fitted circling walker, 2 m);
+  scenario (a fitted circling walker, 2 m); these cells also fly
+  :data:`DIAGNOSTIC` (the C app with the prose's planar detector), which is no
+  reading and enters no verdict;
 - chases (general1, test1, test2 open space; maze1 maze; :func:`chase_stats`):
   drone speed quantiles, share of time moving faster than :data:`MOVING`, the
   speed away from the person while within :data:`AWAY_WITHIN` m (median),
@@ -57,6 +59,11 @@ from catchme.eval.errors import UserError
 
 #: The readings compared (HeuristicSettings presets).
 READINGS = ("as_flown", "as_python_controller", "as_written")
+#: A diagnostic, not a reading: the C app with the prose's planar detector (flown in the
+#: focus cells only, to separate the detector from the rest of the state machine).
+DIAGNOSTIC = "as_flown+planar_detector"
+#: Columns of the table: the readings, then the diagnostic (never in a verdict).
+COLUMNS = READINGS + (DIAGNOSTIC,)
 #: Uniform clock of every statistic (s).
 GRID = 0.05
 #: Span of the central differences (s).
@@ -294,7 +301,10 @@ def chase_stats(tr: Track) -> dict:
 def _policy(reading: str, variant: str):
     """The heuristic in ``variant`` with the ``reading`` preset (as ``catchme sim`` builds it)."""
     import catchme.policy as policy
-    return policy.HeuristicPolicy(getattr(policy.HeuristicSettings, reading)(), variant=policy.Variant(variant))
+    H = policy.HeuristicSettings
+    settings = (H.as_flown(detector=H.as_written().detector) if reading == DIAGNOSTIC
+                else getattr(H, reading)())
+    return policy.HeuristicPolicy(settings, variant=policy.Variant(variant))
 
 
 def focus_replay_run(flight, folder: Path, offset_deg: float | None = None) -> Path:
@@ -370,7 +380,7 @@ def simulated_focus(seeds, folder: Path, root=None, log=print) -> dict:
     out = {}
     for cell, sc in cells.items():
         out[cell] = {}
-        for r in READINGS:
+        for r in COLUMNS:
             rows = []
             for s in seeds:
                 traj = _fly(sc, r, "focus", s)
@@ -448,12 +458,13 @@ def _env(xs):
 def verdict(real: float | None, cells: dict) -> dict:
     """Per reading whether ``real`` lies in its seeds' [min, max] envelope, and the
     reading whose median is nearest (``nearest``); ``match`` lists the readings
-    whose envelope holds it (empty: no reading matches)."""
+    whose envelope holds it (empty: no reading matches). The :data:`DIAGNOSTIC`
+    column is enveloped but never in ``match`` or ``nearest``."""
     env = {r: _env(v) for r, v in cells.items()}
     if real is None:
         return {"match": [], "nearest": None, "envelopes": env}
-    match = [r for r, (m, lo, hi, n) in env.items() if n and lo <= real <= hi]
-    ranked = sorted((abs(m - real), r) for r, (m, lo, hi, n) in env.items() if n)
+    match = [r for r, (m, lo, hi, n) in env.items() if n and lo <= real <= hi and r != DIAGNOSTIC]
+    ranked = sorted((abs(m - real), r) for r, (m, lo, hi, n) in env.items() if n and r != DIAGNOSTIC)
     return {"match": match, "nearest": ranked[0][1] if ranked else None, "envelopes": env}
 
 
@@ -467,12 +478,13 @@ def summarise(real, focus, chases, avoid) -> list[dict]:
     for n in FOCUS_LOGS:
         for k in ("front_share", "rate_corr", "median_abs_bearing_deg"):
             add(f"focus {n} (replayed)", k, real[n]["focus"][k],
-                {r: [x.get(k) for x in focus[f"replay-{n}"][r]] for r in READINGS})
+                {r: [x.get(k) for x in focus[f"replay-{n}"][r]] for r in focus[f"replay-{n}"]})
+        # real: FOCUS was entered (yaw rates of both signs that follow the person; SEARCH turns one way)
         add(f"focus {n} (replayed)", "detected share", 1.0,
-            {r: [float(np.mean([x["detected"] for x in focus[f"replay-{n}"][r]]))] for r in READINGS})
+            {r: [float(np.mean([x["detected"] for x in v]))] for r, v in focus[f"replay-{n}"].items()})
     fr_real = _med([real[n]["focus"]["front_share"] for n in FOCUS_LOGS])
     add("focus scenario (2 m walker) vs yaw1/yaw2 median", "front_share", fr_real,
-        {r: [x.get("front_share") for x in focus["focus-scenario"][r]] for r in READINGS})
+        {r: [x.get("front_share") for x in v] for r, v in focus["focus-scenario"].items()})
     for proto, names in CHASE_LOGS.items():
         for key, get in (("speed p50", lambda c: c["speed"]["p50"]), ("speed p90", lambda c: c["speed"]["p90"]),
                          ("moving share", lambda c: c["moving_share"]),
@@ -516,12 +528,12 @@ def markdown(result) -> str:
     lines = [f"`{result['command']}` at `{result['commit']}`; {result['seeds']} seeds per simulated cell "
              f"(avoid runs: {result['avoid_seeds']} per run); every number is out-of-sample "
              "(nothing is fitted here).", "",
-             "| protocol | statistic | real | " + " | ".join(READINGS) + " | in envelope | nearest |",
-             "|---|---|---|" + "---|" * len(READINGS) + "---|---|"]
+             "| protocol | statistic | real | " + " | ".join(COLUMNS) + " | in envelope | nearest |",
+             "|---|---|---|" + "---|" * len(COLUMNS) + "---|---|"]
     for row in result["table"]:
         cells = []
-        for r in READINGS:
-            m, lo, hi, n = row["envelopes"][r]
+        for r in COLUMNS:
+            m, lo, hi, n = row["envelopes"].get(r, (None, None, None, 0))
             cells.append("-" if not n else (_fmt(m) if n == 1 else f"{_fmt(m)} [{_fmt(lo)}, {_fmt(hi)}]"))
         lines.append(f"| {row['protocol']} | {row['statistic']} | {_fmt(row['real'])} | " + " | ".join(cells)
                      + f" | {', '.join(row['match']) or '**none**'} | {row['nearest'] or '-'} |")
