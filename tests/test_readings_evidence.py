@@ -84,6 +84,21 @@ def test_chase_stats_known(name, drone, person, speed, away, sep, close):
     assert s["close_share"] == pytest.approx(close)
 
 
+def test_search_signature_known():
+    # 10 s hovering and turning at 25 deg/s with the person 1 m away, then 10 s fleeing at
+    # 0.6 m/s without turning, the person 1 m behind
+    t = T
+    turn = t < 10.0
+    heading = np.where(turn, np.radians(25.0) * t, np.radians(250.0))
+    drone = np.column_stack([np.where(turn, 0.0, 0.6 * (t - 10.0)), 0 * t])
+    person = drone - np.array([1.0, 0.0])
+    s = R.search_signature(R.make_track(t, drone, heading, t, person))
+    assert s["search_rate_p50"] == pytest.approx(25.0, abs=0.01)
+    assert s["near_search_speed_p50"] == pytest.approx(0.0, abs=1e-9)
+    assert s["near_other_speed_p50"] == pytest.approx(0.6, abs=1e-6)
+    assert s["search_windows"] == pytest.approx(37, abs=1)  # windows of 1 s every 0.25 s within the first 10 s
+
+
 def test_track_uses_only_the_common_span_and_never_bridges_gaps():
     pt = T[T >= 5.0]
     tr = R.make_track(T, still(T), np.zeros(T.size), pt, circle(pt, 1.0, 0.1))

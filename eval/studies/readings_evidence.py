@@ -296,6 +296,57 @@ def chase_stats(tr: Track) -> dict:
             "close_share": float(np.mean(sep[ok] < CLOSE)) if ok.sum() >= MIN_SAMPLES else None}
 
 
+#: SEARCH signature: a 1 s window whose heading turns one way, counter-clockwise, at a
+#: rate in this band (deg/s; holds the Python controller's 15 and the C app's 25) ...
+SEARCH_BAND = (10.0, 30.0)
+#: ... with a residual about the straight line below this (deg): a constant rate.
+SEARCH_RESIDUAL = 1.0
+#: Window and step of the signature (s).
+SEARCH_WINDOW, SEARCH_STEP = 1.0, 0.25
+#: "Near" for the signature (m).
+SEARCH_NEAR = 1.5
+
+
+def search_signature(tr: Track) -> dict:
+    """The SEARCH rotation seen in a track, and whether the drone avoids while in it.
+
+    Over 1 s windows every 0.25 s (complete drone samples only): the heading's
+    straight-line rate and residual, the drone's straight-line speed and the
+    person's median distance. A window is *search-like* when its rate is within
+    :data:`SEARCH_BAND` and its residual below :data:`SEARCH_RESIDUAL` (only
+    SEARCH turns at a constant rate one way; the focus PID follows the person).
+
+    Returns
+    -------
+    dict
+        ``windows``, ``search_windows``, ``search_rate_p50`` (deg/s);
+        ``near_search_windows`` and ``near_search_speed_p50`` (drone speed, m/s,
+        in search-like windows with the person within :data:`SEARCH_NEAR` m);
+        ``near_other_windows``, ``near_other_speed_p50`` (the other near windows).
+    """
+    w, k = int(round(SEARCH_WINDOW / GRID)), int(round(SEARCH_STEP / GRID))
+    x = np.arange(w) * GRID
+    rows = []
+    for i in range(0, tr.t.size - w + 1, k):
+        h, d = tr.heading[i:i + w], tr.drone[i:i + w]
+        if not (np.isfinite(h).all() and np.isfinite(d).all()):
+            continue
+        p = np.polyfit(x, h, 1)
+        res = float(np.degrees(np.std(h - np.polyval(p, x))))
+        v = np.polyfit(x, d, 1)[0]
+        dist = np.hypot(*(tr.person[i:i + w] - d).T)
+        rows.append((math.degrees(p[0]), res, float(np.hypot(*v)),
+                     float(np.nanmedian(dist)) if np.isfinite(dist).any() else np.nan))
+    a = np.array(rows).reshape(-1, 4)
+    srch = (a[:, 1] < SEARCH_RESIDUAL) & (a[:, 0] >= SEARCH_BAND[0]) & (a[:, 0] <= SEARCH_BAND[1])
+    near = a[:, 3] < SEARCH_NEAR
+    med = (lambda m: float(np.median(a[m, 2])) if m.any() else None)
+    return {"windows": int(len(a)), "search_windows": int(srch.sum()),
+            "search_rate_p50": float(np.median(a[srch, 0])) if srch.any() else None,
+            "near_search_windows": int((srch & near).sum()), "near_search_speed_p50": med(srch & near),
+            "near_other_windows": int((~srch & near).sum()), "near_other_speed_p50": med(~srch & near)}
+
+
 # --- simulated flights ---------------------------------------------------------------
 
 def _policy(reading: str, variant: str):
@@ -366,7 +417,8 @@ def real_rows(root=None) -> dict:
                                               for s in (-9.0, 9.0)]}
     for proto, names in CHASE_LOGS.items():
         for n in names:
-            out[n] = {"protocol": proto, "chase": chase_stats(from_flight(F.load_run(n, root)))}
+            tr = from_flight(F.load_run(n, root))
+            out[n] = {"protocol": proto, "chase": chase_stats(tr), "search": search_signature(tr)}
     return out
 
 
@@ -406,7 +458,8 @@ def simulated_chases(seeds, log=print) -> dict:
             rows = []
             for s in seeds:
                 traj = _fly(sc, r, variant, s, stop_on_crash=False)
-                rows.append({**chase_stats(from_trajectory(traj)), **_events(traj), "seed": s})
+                tr = from_trajectory(traj)
+                rows.append({**chase_stats(tr), "search": search_signature(tr), **_events(traj), "seed": s})
             out[proto][r] = rows
             log(f"{proto} {r}: speed p50 {_med([x['speed']['p50'] for x in rows])}, "
                 f"away {_med([x['away_within_1m_p50'] for x in rows])}")
@@ -496,6 +549,12 @@ def summarise(real, focus, chases, avoid) -> list[dict]:
             rv = [get(real[n]["chase"]) for n in names]
             add(f"{proto} ({', '.join(names)})", key, _med(rv),
                 {r: [get(x) for x in chases[proto][r]] for r in READINGS})
+    names = CHASE_LOGS["open-space"]
+    for key in ("search_rate_p50", "near_search_speed_p50", "near_other_speed_p50"):
+        # pooled over the open-space logs: the median of the logs that have such windows
+        add(f"open-space SEARCH signature ({', '.join(names)})", key,
+            _med([real[n]["search"][key] for n in names]),
+            {r: [x["search"][key] for x in chases["open-space"][r]] for r in READINGS})
     for g in ("avoid-stop", "avoid-through"):
         rec = [v for v in avoid["recorded"].values() if v["group"] == g]
         for k in ("reaction_distance", "escape_angle_deg"):
