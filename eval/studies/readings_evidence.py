@@ -11,11 +11,13 @@ each reading (``as_flown``, ``as_python_controller``, ``as_written``,
   the heading rate with the rate of the person's bearing from the drone (world
   frame), and the median absolute bearing. Simulated: each log's helmet track
   replayed as a ``replay`` person around the drone hovering where the real one
-  hovered (:func:`focus_replay_run`, variant ``focus``), and the ``focus``
-  scenario (a fitted circling walker, 2 m); these cells also fly
+  hovered (:func:`focus_replay_run`, variant ``focus``), and the harness's
+  ``focus`` cell :data:`FOCUS_CELL` (the fitted circling walker, 2 m); these cells also fly
   :data:`DIAGNOSTIC` (the C app with the prose's planar detector), which is no
   reading and enters no verdict;
-- chases (general1, test1, test2 open space; maze1 maze; :func:`chase_stats`):
+- chases (general1, test1, test2 open space; maze1 maze; :func:`chase_stats`),
+  simulated in the harness's cells (:func:`harness_scenario`: the logged chaser
+  speeds and the calibrated chaser, as ``catchme reproduce`` flies them):
   drone speed quantiles, share of time moving faster than :data:`MOVING`, the
   speed away from the person while within :data:`AWAY_WITHIN` m (median),
   separation p5/p50/p90, share of time within :data:`CLOSE` m. Simulated: the
@@ -83,6 +85,8 @@ MIN_SAMPLES = 10
 #: Real runs per protocol.
 FOCUS_LOGS = ("yaw1", "yaw2")
 CHASE_LOGS = {"open-space": ("general1", "test1", "test2"), "maze": ("maze1",)}
+#: The focus protocol's cell flown beside the replays (radius 2 m, as yaw1/yaw2).
+FOCUS_CELL = "r2.0"
 #: Variant each protocol is flown in (the thesis: maze avoidance only, open space full).
 CHASE_VARIANT = {"open-space": "full", "maze": "avoid"}
 #: Seconds of hover before the focus log's helmet track starts, on the simulated clock.
@@ -428,7 +432,7 @@ def simulated_focus(seeds, folder: Path, root=None, log=print) -> dict:
     from catchme.eval.data import flights as F
     from catchme.eval.sim import load
     cells = {f"replay-{n}": load(focus_replay_run(F.load_run(n, root), folder)) for n in FOCUS_LOGS}
-    cells["focus-scenario"] = load("focus")
+    cells["focus-scenario"] = harness_scenario("focus", "focus", FOCUS_CELL)
     out = {}
     for cell, sc in cells.items():
         out[cell] = {}
@@ -447,12 +451,25 @@ def simulated_focus(seeds, folder: Path, root=None, log=print) -> dict:
     return out
 
 
+def harness_scenario(protocol: str, variant: str, cell: str | None = None):
+    """The scenario of a harness cell (:func:`catchme.eval.harness.simhook.scenario_for`:
+    the protocol's logged chaser speeds and the calibrated people, as ``catchme
+    reproduce`` flies it); ``cell`` by name, default the first."""
+    from catchme.eval.harness import PROTOCOLS as P
+    from catchme.eval.harness.simhook import scenario_for
+    cells = P[protocol].make_cells(variant)
+    pick = [c for c in cells if cell is None or c.cell == cell]
+    if not pick:
+        raise EvidenceError(f"{protocol}: no cell {cell!r} (cells: {', '.join(c.cell for c in cells)})")
+    return scenario_for(pick[0])
+
+
 def simulated_chases(seeds, log=print) -> dict:
-    """Per protocol and reading: the chase statistics per seed over the whole duration."""
-    from catchme.eval.sim import load
+    """Per protocol and reading: the chase statistics per seed over the whole duration,
+    in the harness's cell (:func:`harness_scenario`)."""
     out = {}
     for proto, variant in CHASE_VARIANT.items():
-        sc = load(proto)
+        sc = harness_scenario(proto, variant)
         out[proto] = {}
         for r in READINGS:
             rows = []
