@@ -567,6 +567,10 @@ def summarise(real, focus, chases, avoid) -> list[dict]:
             add(f"{proto} ({', '.join(names)})", key, _med(rv),
                 {r: [get(x) for x in chases[proto][r]] for r in READINGS})
     names = CHASE_LOGS["open-space"]
+    share = (lambda x: x["search_windows"] / x["windows"] if x["windows"] else None)
+    add(f"open-space SEARCH signature ({', '.join(names)})", "search-like share of time",
+        _med([share(real[n]["search"]) for n in names]),
+        {r: [share(x["search"]) for x in chases["open-space"][r]] for r in READINGS})
     for key in ("search_rate_p50", "near_search_speed_p50", "near_other_speed_p50"):
         # pooled over the open-space logs: the median of the logs that have such windows
         add(f"open-space SEARCH signature ({', '.join(names)})", key,
