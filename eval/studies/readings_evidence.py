@@ -636,7 +636,7 @@ def main(argv=None) -> int:
                                              "Vicon logs (issue 21, point 1).")
     ap.add_argument("--runs", type=int, default=10, help="seeds per simulated focus and chase cell (default 10)")
     ap.add_argument("--avoid-runs", type=int, default=3, help="seeds per replayed avoidance run (default 3)")
-    ap.add_argument("--out", type=Path, default=Path("readings-evidence"), help="output folder")
+    ap.add_argument("--out", type=Path, default=Path("out/readings-evidence"), help="output folder (default out/readings-evidence)")
     a = ap.parse_args(argv)
     if a.runs < 1 or a.avoid_runs < 1:
         print("error: --runs and --avoid-runs must be >= 1", file=sys.stderr)
