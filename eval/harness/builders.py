@@ -23,14 +23,22 @@ C_SOURCES = (str(ROOT / "codegen" / "c"),)
 
 
 
+def _heuristic_settings(cell: Cell, preset: str = "as_flown"):
+    """The preset's settings, with the detection protocol's ``yaw_rate_deg``
+    (the SEARCH rotation) when the cell sets one."""
+    from catchme.policy import HeuristicSettings
+
+    s = getattr(HeuristicSettings, preset)()
+    if "yaw_rate_deg" in cell.params:
+        s = s.replace(machine={"search_yaw_rate": math.radians(float(cell.params["yaw_rate_deg"]))})
+    return s
+
+
 def _heuristic(variant: str, preset: str = "as_flown") -> PolicyEntry:
     def build(cell: Cell):
-        from catchme.policy import HeuristicPolicy, HeuristicSettings, Variant
+        from catchme.policy import HeuristicPolicy, Variant
 
-        s = getattr(HeuristicSettings, preset)()
-        if "yaw_rate_deg" in cell.params:
-            s = s.replace(machine={"search_yaw_rate": math.radians(float(cell.params["yaw_rate_deg"]))})
-        return HeuristicPolicy(s, Variant(variant))
+        return HeuristicPolicy(_heuristic_settings(cell, preset), Variant(variant))
 
     how = "as flown (the C app)" if preset == "as_flown" else "as the prose reads"
     return PolicyEntry(build, HEURISTIC, f"the thesis's heuristic {how}, {variant} variant")
@@ -85,12 +93,8 @@ mpc_written = _mpc(None, perception="as_written")
 def _thesis_c() -> PolicyEntry:
     def build(cell: Cell):
         from catchme.codegen.step import CStepPolicy
-        from catchme.policy import HeuristicSettings
 
-        s = HeuristicSettings.as_flown()
-        if "yaw_rate_deg" in cell.params:
-            s = s.replace(machine={"search_yaw_rate": math.radians(float(cell.params["yaw_rate_deg"]))})
-        return CStepPolicy(s, _thesis_variant(cell))
+        return CStepPolicy(_heuristic_settings(cell), _thesis_variant(cell))
 
     return PolicyEntry(build, HEURISTIC + ("catchme.codegen.step",), "the thesis's heuristic as flown, the whole step in C "
                        "(codegen/c/step through ctypes), the variant the thesis ran per protocol",
