@@ -341,7 +341,7 @@ for _p in (
         # --fit chase, docs/calibration.md).
         cells={"default": {"room": (7.0, 7.0), "duration": 120.0, **_LOGGED["open-space"]}},
         thesis={"default": FlightTimeResult((120.0,) * 6 + (90.0,) + (120.0,) * 3, 120.0)},
-        # slower chasers (docs/history/reproduction-superseded.md's sensitivity probe), peaks 0.5 m/s above the mean
+        # slower chasers (the sensitivity probe in git: git show a3c6d39:docs/reproduction.md), peaks 0.5 m/s above the mean
         extra_cells={f"chaser-{v:.1f}": {"room": (7.0, 7.0), "duration": 120.0, "pursuer_speed": v,
                                          "pursuer_peak_speed": v + 0.5} for v in (1.0, 0.7)},
     ),
