@@ -105,7 +105,7 @@ def test_pitch_forward_lowers_front_view():
 
 
 def test_person_cylinder_and_reflectance_limit():
-    deck = ToFDeck(SensorParams(subrays=3))
+    deck = ToFDeck(SensorParams(subrays=3, incidence="none"))
     w = wall_world([[[9, -9], [9, 9]]])
     person = np.array([[2.0, 0.0, 0.2, 1.75]])
     dist, lim = deck.ideal(w, (0.0, 0.0, 1.0, 0.0, 0.0, 0.0), person)
@@ -152,3 +152,35 @@ def test_trim_tilts_the_deck(front, left, sensor, down):
     assert (axes[sensor, 2] < 0) == down
     assert abs(axes[sensor, 2]) == pytest.approx(math.sin(math.radians(3.0)), abs=1e-9)
     assert np.array_equal(ToFDeck(SensorParams()).axes, ToFDeck(SensorParams(trim_front_deg=0.0)).axes)
+
+
+def test_lambert_incidence_dims_the_grazing_floor_not_a_facing_wall():
+    """The return scales with cos(incidence): a wall faced head-on keeps its
+    range limit, the floor seen ~20 deg below the horizon loses most of it
+    (the recordings: the bottom row reads the floor at 0.38 m hover height,
+    almost never above 0.55 m; docs/simulator.md)."""
+    w = wall_world([[[2.0, -9], [2.0, 9]]])
+    lam = ToFDeck(SensorParams(subrays=3))
+    flat = ToFDeck(SensorParams(subrays=3, incidence="none"))
+    pose = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+    _, lim_lam = lam.ideal(w, pose)
+    _, lim_flat = flat.ideal(w, pose)
+    # Centre zones face the wall: cos ~ 1.
+    assert lim_lam[0, 3:5, 3:5] == pytest.approx(lim_flat[0, 3:5, 3:5], rel=0.01)
+    # The floor in the bottom row at 0.72 m: visible without the law, not with it.
+    open_world = World(seg=np.array([[[9.0, -9], [9, 9]]]), zlo=np.zeros(1), zhi=np.full(1, 3.0),
+                       reflectance=np.full(1, 0.8), floor=0.0, bounds=(-10, -10, 10, 10))
+    low = (0.0, 0.0, 0.72, 0.0, 0.0, 0.0)
+    d_flat, _ = flat.ideal(open_world, low)
+    d_lam, _ = lam.ideal(open_world, low)
+    assert np.isfinite(d_flat[0, 7]).all()
+    assert np.isnan(d_lam[0, 7]).all()
+    # Low hover (0.38 m): the floor is near enough to be read with the law too.
+    d_low, _ = lam.ideal(open_world, (0.0, 0.0, 0.38, 0.0, 0.0, 0.0))
+    assert np.isfinite(d_low[0, 7]).all()
+
+
+def test_incidence_setting_is_checked():
+    deck = ToFDeck(SensorParams(incidence="phong"))
+    with pytest.raises(ValueError, match="sensor.incidence"):
+        deck.ideal(wall_world([[[2.0, -9], [2.0, 9]]]), (0.0, 0.0, 1.0, 0.0, 0.0, 0.0))

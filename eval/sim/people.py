@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from catchme.eval.sim.body import BodyKind, BodyParams, gait_phase, parts
 from catchme.eval.sim.planner import GridPlanner
 from catchme.eval.sim.world import World, crosses, nearest_distance, segment_list
 
@@ -34,6 +35,7 @@ class PersonParams:
     accel: float = 3.0  # m/s^2, "a few m/s^2" (thesis-notes 4)
     turn_rate: float = math.radians(240.0)  # rad/s heading-change limit; choice
     reaction: float = 0.3  # s, delay of what a chaser sees; "a few tenths" (notes 4)
+    body: BodyParams = BodyParams(kind=BodyKind.CYLINDER)  # what the sensors see (body.py)
 
 
 class Person:
@@ -65,6 +67,9 @@ class Person:
         self.x, self.y = float(start[0]), float(start[1])
         self.heading = float(heading)
         self.speed = 0.0
+        # Gait: advanced by the distance walked between two looks (parts()),
+        # so every behaviour's own step() drives it.
+        self._gait = (self.x, self.y, 0.0)
 
     @property
     def xy(self):
@@ -77,6 +82,14 @@ class Person:
     def cylinder(self):
         """(x, y, radius, z_top) for the ray caster."""
         return (self.x, self.y, self.p.radius, self.p.height)
+
+    def parts(self) -> np.ndarray:
+        """The body as the caster sees it now, rows (x, y, radius, z_bottom,
+        z_top) (:func:`catchme.eval.sim.body.parts`)."""
+        x0, y0, phase = self._gait
+        phase = gait_phase(phase, math.hypot(self.x - x0, self.y - y0), self.p.body.step_length)
+        self._gait = (self.x, self.y, phase)
+        return parts(self.x, self.y, self.heading, phase, self.p.radius, self.p.height, self.p.body)
 
     def desired(self, t, drone_xy):  # pragma: no cover - abstract
         raise NotImplementedError

@@ -184,7 +184,7 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     for k in steps:
         t = k * dt
         if t >= next_capture - 1e-9:
-            cyl = np.array([p.cylinder() for p in people]) if people else None
+            cyl = np.concatenate([p.parts() for p in people]) if people else None
             frames = deck.measure(world, (s.x, s.y, s.z, s.yaw, s.tx, s.ty), cyl, r_sen)
             pending.append((t + latency, frames))
             next_capture += period

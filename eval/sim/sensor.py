@@ -57,6 +57,8 @@ class SensorParams:
     min_range: float = 0.02  # m, nearer hits are invalid (datasheet minimum ranging)
     person_reflectance: float = 0.45  # range limit 2.5 m: person walking away in O16 (docs/simulator.md)
     person_near_drop: float = 0.0  # a person close up reads in nearly every zone (O16)
+    person_mix_min: float = 0.0  # share of a zone a person part must fill to be reported; fitted (O16)
+    incidence: str = "lambert"  # return ~ reflectance x cos(incidence) / d^2 ("lambert") or no angle ("none")
     trim_front_deg: float = 0.0  # deg, static deck tilt toward the front sensor (it looks down); none
     trim_left_deg: float = 0.0  # deg, static deck tilt toward the left sensor (it looks down); none
 
@@ -142,7 +144,8 @@ class ToFDeck:
             (x, y, z, yaw, tilt_x, tilt_y): position (m), yaw (rad), and the
             tilts (rad) toward +x and +y world that the flight model reports.
         people : numpy.ndarray or None
-            Cylinders (x, y, radius, z_top), shape (P, 4).
+            Cylinders (x, y, radius, z_top), shape (P, 4), or body parts
+            (x, y, radius, z_bottom, z_top), shape (P, 5).
 
         Returns
         -------
@@ -161,8 +164,16 @@ class ToFDeck:
         dirs = self.rays @ r.T
         org4 = self.body_origins @ r.T + (x, y, z)
         org = org4[self.ray_sensor]
-        t, cls, refl = cast(world, org, dirs, people, reach=self.reach, origin_points=org4)
+        t, cls, refl, cosi = cast(world, org, dirs, people, reach=self.reach, origin_points=org4,
+                                  incidence=True)
         refl = np.where(cls == PERSON, self.p.person_reflectance, refl)
+        if self.p.incidence == "lambert":
+            # A diffuse surface returns in proportion to the cosine of the
+            # angle of incidence: the floor seen 20 deg below the horizon
+            # returns a third of what it would face-on (docs/simulator.md).
+            refl = refl * cosi
+        elif self.p.incidence != "none":
+            raise ValueError(f"sensor.incidence: expected 'lambert' or 'none', got {self.p.incidence!r}")
         limit = self.p.range_white * np.sqrt(np.where(cls == NONE, 0.0, refl) / WHITE)
         if self.p.depth_mode == "perpendicular":
             t = t * self.axis_cos
@@ -173,11 +184,20 @@ class ToFDeck:
         t = t.reshape(shape)
         limit = limit.reshape(shape)
         t = np.where((t <= limit) & (t >= self.p.min_range), t, np.inf)
-        k = np.argmin(t, axis=0)
+        cls = cls.reshape(shape)
         cols = np.arange(shape[1])
+        if self.p.person_mix_min > 0:
+            # Zone mixing at a body's edge: a person part filling less than
+            # person_mix_min of the zone (a leg, an arm, the torso's rim) gives
+            # too little of the zone's signal to be reported; the zone reports
+            # what its other sub-rays see, or nothing.
+            on = (cls == PERSON) & np.isfinite(t)
+            thin = on.mean(axis=0) < self.p.person_mix_min
+            t = np.where(on & thin[None, :], np.inf, t)
+        k = np.argmin(t, axis=0)
         dist = t[k, cols].reshape(4, N_ROWS, N_COLS)
         lim = limit[k, cols].reshape(4, N_ROWS, N_COLS)
-        person = (cls.reshape(shape)[k, cols] == PERSON).reshape(4, N_ROWS, N_COLS)
+        person = (cls[k, cols] == PERSON).reshape(4, N_ROWS, N_COLS)
         bad = ~np.isfinite(dist)
         dist[bad] = np.nan
         lim[bad] = np.inf

@@ -85,7 +85,8 @@ def box_faces(centre, size, yaw=0.0, zlo=0.0):
     return segs, np.array([cx, cy, hx, hy, yaw, zlo + size[2]])
 
 
-def cast(world: World, origins, dirs, people=None, max_range=None, reach=None, origin_points=None):
+def cast(world: World, origins, dirs, people=None, max_range=None, reach=None, origin_points=None,
+         incidence=False):
     """Cast rays and return the first hit of each.
 
     Parameters
@@ -97,7 +98,9 @@ def cast(world: World, origins, dirs, people=None, max_range=None, reach=None, o
     dirs : numpy.ndarray
         Unit ray directions, shape (R, 3).
     people : numpy.ndarray or None
-        Cylinders as rows (x, y, radius, z_top), shape (P, 4); bottoms on the floor.
+        Cylinders as rows (x, y, radius, z_top), shape (P, 4), bottoms on the
+        floor; or (x, y, radius, z_bottom, z_top), shape (P, 5): the parts of
+        :func:`catchme.eval.sim.body.parts`.
     max_range : float or None
         Hits beyond this distance may be missed (faces farther from the
         origins are skipped); None casts against every face.
@@ -108,6 +111,8 @@ def cast(world: World, origins, dirs, people=None, max_range=None, reach=None, o
     origin_points : numpy.ndarray or None
         The distinct rows of ``origins`` (K, 3) when the caller knows them
         (the four sensors): saves reductions over all rays.
+    incidence : bool
+        Also return the cosine of each hit's angle of incidence.
 
     Returns
     -------
@@ -117,6 +122,9 @@ def cast(world: World, origins, dirs, people=None, max_range=None, reach=None, o
         Target class (``WALL``, ``FLOOR``, ``CEILING``, ``PERSON``; ``NONE``), shape (R,).
     refl : numpy.ndarray
         Reflectance of the hit surface (NaN when none), shape (R,).
+    cosi : numpy.ndarray
+        Only with ``incidence``: ``|cos|`` of the angle between the ray and the
+        hit surface's normal (NaN when none), shape (R,).
     """
     o = np.asarray(origins, float)
     d = np.asarray(dirs, float)
@@ -124,6 +132,7 @@ def cast(world: World, origins, dirs, people=None, max_range=None, reach=None, o
     t = np.full(n, np.inf)
     cls = np.full(n, NONE)
     refl = np.full(n, np.nan)
+    cosi = np.full(n, np.nan)
     op = o if origin_points is None else np.asarray(origin_points, float)
     zmin, zmax = float(op[:, 2].min()), float(op[:, 2].max())
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -131,10 +140,10 @@ def cast(world: World, origins, dirs, people=None, max_range=None, reach=None, o
         # is out of the rays' reach).
         if reach is None or zmin - world.floor < reach(world.floor_reflectance):
             tf = np.where(d[:, 2] < 0, (world.floor - o[:, 2]) / d[:, 2], np.inf)
-            _take(t, cls, refl, tf, FLOOR, world.floor_reflectance)
+            _take(t, cls, refl, tf, FLOOR, world.floor_reflectance, cosi, np.abs(d[:, 2]))
         if world.ceiling is not None and (reach is None or world.ceiling - zmax < reach(world.ceiling_reflectance)):
             tc = np.where(d[:, 2] > 0, (world.ceiling - o[:, 2]) / d[:, 2], np.inf)
-            _take(t, cls, refl, tc, CEILING, world.ceiling_reflectance)
+            _take(t, cls, refl, tc, CEILING, world.ceiling_reflectance, cosi, np.abs(d[:, 2]))
         # Vertical faces: solve o + t d = p + s (q - p) in the floor plan, (R, W).
         seg, zlo, zhi, wr = world.seg, world.zlo, world.zhi, world.reflectance
         if (max_range is not None or reach is not None) and len(seg):
@@ -161,11 +170,11 @@ def cast(world: World, origins, dirs, people=None, max_range=None, reach=None, o
             z = o[:, 2] + tw * d[:, 2]
             ok = (tw > 1e-9) & (sw >= 0) & (sw <= 1) & (z >= zlo[:, None]) & (z <= zhi[:, None])
             tw = np.where(ok, tw, np.inf)
-            if len(seg) == 1 or np.ptp(wr) == 0:
-                _take(t, cls, refl, tw.min(axis=0), WALL, wr[0])
-            else:
-                j = np.argmin(tw, axis=0)
-                _take(t, cls, refl, tw[j, np.arange(n)], WALL, wr[j])
+            j = np.argmin(tw, axis=0)
+            # The face's unit normal in the plan; rays are unit vectors.
+            el = np.hypot(ex[:, 0], ey[:, 0])
+            cw = np.abs(dx * ey[j, 0] - dy * ex[j, 0]) / np.where(el[j] > 0, el[j], 1.0)
+            _take(t, cls, refl, tw[j, np.arange(n)], WALL, wr[j], cosi, cw)
         # Box tops: horizontal rectangles.
         for k, (cx, cy, hx, hy, yaw, zt) in enumerate(world.tops):
             tt = np.where(d[:, 2] < 0, (zt - o[:, 2]) / d[:, 2], np.inf)
@@ -174,7 +183,7 @@ def cast(world: World, origins, dirs, people=None, max_range=None, reach=None, o
             c, s = np.cos(yaw), np.sin(yaw)
             inside = (np.abs(c * px + s * py) <= hx) & (np.abs(-s * px + c * py) <= hy)
             tt = np.where(inside & (tt > 0), tt, np.inf)
-            _take(t, cls, refl, tt, WALL, world.top_reflectance[k])
+            _take(t, cls, refl, tt, WALL, world.top_reflectance[k], cosi, np.abs(d[:, 2]))
         # People: vertical cylinders, hit from outside only (inside is a crash);
         # laid out (P, R) like the faces.
         if people is not None and len(people):
@@ -187,18 +196,31 @@ def cast(world: World, origins, dirs, people=None, max_range=None, reach=None, o
             disc = b * b - a * c2
             tp = (-b - np.sqrt(disc)) / a
             z = o[:, 2] + tp * d[:, 2]
-            ok = (disc >= 0) & (tp > 0) & (c2 > 0) & (z >= world.floor) & (z <= pp[:, 3:4])
-            tp = np.where(ok, tp, np.inf).min(axis=0)
-            _take(t, cls, refl, tp, PERSON, np.nan)
+            lo, hi = (pp[:, 3:4], pp[:, 4:5]) if pp.shape[1] >= 5 else (world.floor, pp[:, 3:4])
+            ok = (disc >= 0) & (tp > 0) & (c2 > 0) & (z >= lo) & (z <= hi)
+            tp = np.where(ok, tp, np.inf)
+            j = np.argmin(tp, axis=0)
+            cols = np.arange(n)
+            tj = tp[j, cols]
+            # Radial normal at the hit: (hit - axis) / radius, in the plan.
+            with np.errstate(invalid="ignore"):
+                nx = (fx[j, cols] + tj * d[:, 0]) / pp[j, 2]
+                ny = (fy[j, cols] + tj * d[:, 1]) / pp[j, 2]
+                cp = np.abs(nx * d[:, 0] + ny * d[:, 1])
+            _take(t, cls, refl, tj, PERSON, np.nan, cosi, cp)
+    if incidence:
+        return t, cls, refl, cosi
     return t, cls, refl
 
 
-def _take(t, cls, refl, tnew, k, r):
+def _take(t, cls, refl, tnew, k, r, cosi=None, c=None):
     """Keep, in place, the nearer of the current and the new hits."""
     better = tnew < t
     t[better] = tnew[better]
     cls[better] = k
     refl[better] = r[better] if np.ndim(r) else r
+    if cosi is not None:
+        cosi[better] = c[better]
 
 
 def segment_distance(point, seg):
