@@ -239,9 +239,10 @@ def people_digest(sc, seed, steps=600):
 # Computed with the if-chain build_people of commit 4288f05 (before the registry):
 # the registry must not change a single draw or float.
 @pytest.mark.parametrize("name, calibrated, digest", [
-    ("open-space", False, "32b5da1fea6da1dc"),
-    ("open-space", True, "0215a862e45f9e15"),
-    ("maze", False, "d79bab1d68aaf7c8"),  # the maze at the log's scale (1cdbe0f)
+    # open space and maze: the chase logs' speeds in the files (general1, maze1)
+    ("open-space", False, "f4bab66e492bde6b"),
+    ("open-space", True, "4dbd49d0d6d4632a"),
+    ("maze", False, "19252414bca65ce1"),
     ("cage", False, "5abd828d9be5911c"),
     ("cage", True, "e72570b7623df3c9"),
     # avoid-* and focus fitted to the thesis's flights (issue 12: approach profile;
