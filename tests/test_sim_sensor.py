@@ -184,3 +184,14 @@ def test_incidence_setting_is_checked():
     deck = ToFDeck(SensorParams(incidence="phong"))
     with pytest.raises(ValueError, match="sensor.incidence"):
         deck.ideal(wall_world([[[2.0, -9], [2.0, 9]]]), (0.0, 0.0, 1.0, 0.0, 0.0, 0.0))
+
+
+@pytest.mark.parametrize("key, value", [("incidence", "phong"), ("depth_mode", "radial")])
+def test_scenario_names_a_bad_sensor_mode(key, value):
+    import tomllib
+
+    from catchme.eval.sim.scenario import ScenarioError, parse
+
+    text = f'name = "x"\nduration = 5.0\n[room]\nrectangle = [0.0, 0.0, 4.0, 4.0]\n[drone]\nstart = [2.0, 2.0]\n[sensor]\n{key} = "{value}"\n'
+    with pytest.raises(ScenarioError, match=rf"\[sensor\] {key}: expected one of"):
+        parse(tomllib.loads(text), "x")

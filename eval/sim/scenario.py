@@ -205,7 +205,11 @@ def parse(data: dict, source: str = "") -> Scenario:
     cap = top.num("capture_radius", None, lo=0.0, hi=5.0)
     base = Path(source).parent if source else Path.cwd()
     people = tuple(_person(t, base) for t in top.tables("people"))
-    sensor = _params(top.table("sensor"), SensorParams, {"depth_mode": str})
+    sensor = _params(top.table("sensor"), SensorParams, {"depth_mode": str, "incidence": str})
+    for key, allowed in (("depth_mode", ("perpendicular", "slant")), ("incidence", ("lambert", "none"))):
+        if getattr(sensor, key) not in allowed:
+            raise ScenarioError(f"[sensor] {key}: expected one of {', '.join(allowed)}, "
+                                f"got {getattr(sensor, key)!r}")
     flight = _params(top.table("flight"), FlightParams, {})
     rnd = top.table("randomise")
     randomise = dict(RANDOMISED)
