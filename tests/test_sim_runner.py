@@ -222,3 +222,42 @@ def test_bad_commands_refused_and_tuples_accepted():
     assert [k for _, k, _ in tr.events].count("bad_command") == 3
     assert np.isfinite(tr.pose).all() and tr.outcome == "survived"
     assert np.hypot(*tr.velocity[-1]) == pytest.approx(0.2, abs=0.05)
+
+
+class _Recorder:
+    """Commands a constant forward speed and records when it is asked."""
+
+    def __init__(self):
+        self.times = []
+
+    def step(self, frames, yaw, t):
+        self.times.append(t)
+        return (0.5, 0.0, 0.0)
+
+
+def test_hold_hovers_before_the_policy_runs():
+    """[drone] hold: the C app's START_TIME hover; the policy sees no frame
+    and the drone holds its point until then."""
+    sc = replace(load("avoid-stop"), duration=3.0, people=())
+    rec = _Recorder()
+    tr = run_episode(replace(sc, hold=2.0), rec, seed=1)
+    assert rec.times and min(rec.times) >= 2.0
+    before = tr.t < 2.0
+    assert np.abs(tr.velocity[before]).max() < 0.05
+    assert np.abs(tr.velocity[tr.t > 2.9]).max() > 0.1
+    free = _Recorder()
+    run_episode(sc, free, seed=1)
+    assert min(free.times) < 0.2
+
+
+def test_hold_is_read_and_checked(tmp_path):
+    from catchme.eval.sim.scenario import ScenarioError
+
+    base = 'name = "x"\nduration = 5.0\n[room]\nrectangle = [0.0, 0.0, 4.0, 4.0]\n[drone]\nstart = [2.0, 2.0]\n'
+    p = tmp_path / "ok.toml"
+    p.write_text(base + "hold = 5.0\n")
+    assert load(p).hold == 5.0
+    bad = tmp_path / "bad.toml"
+    bad.write_text(base + "hold = -1.0\n")
+    with pytest.raises(ScenarioError, match="hold"):
+        load(bad)

@@ -190,6 +190,12 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
             next_capture += period
         while pending and pending[0][0] <= t + 1e-9:
             frames = pending.pop(0)[1]
+            if t < sc.hold:
+                # The C app hovers START_TIME after take-off before its pipeline
+                # runs (c-app/test_tof.c appMain, `hovering`): the policy sees
+                # no frame and the commander holds the hover setpoint.
+                cmd, fresh = (0.0, 0.0, 0.0), True
+                continue
             c = _as_command(policy.step(frames, s.yaw, t))
             if c is None:
                 pass  # no setpoint sent: the held one ages toward the watchdog

@@ -66,6 +66,7 @@ class Scenario:
     latency_range: tuple = (0.07, 0.10)  # s, frame latency per run: around the fitted 0.085 s
     yaw_range: tuple | None = None  # rad, drone start yaw drawn per run; None: ``yaw``
     source: str = ""
+    hold: float = 0.0  # s of hover before the policy runs (the C app's START_TIME: 5 s)
 
 
 def _show(v):
@@ -201,6 +202,7 @@ def parse(data: dict, source: str = "") -> Scenario:
     yaw_range = None if ylo == yhi else (math.radians(ylo), math.radians(yhi))
     height = dr.num("height", 1.0, lo=0.05, hi=10.0)
     radius = dr.num("radius", 0.07, lo=0.0, hi=1.0)
+    hold = dr.num("hold", 0.0, lo=0.0, hi=3600.0)
     dr.done()
     cap = top.num("capture_radius", None, lo=0.0, hi=5.0)
     base = Path(source).parent if source else Path.cwd()
@@ -229,7 +231,8 @@ def parse(data: dict, source: str = "") -> Scenario:
     return Scenario(name=name, world=world, start=start, yaw=yaw, height=height,
                     duration=duration, people=people, description=desc, variant=variant,
                     drone_radius=radius, capture_radius=cap, sensor=sensor, flight=flight,
-                    randomise=randomise, latency_range=latency, yaw_range=yaw_range, source=source)
+                    randomise=randomise, latency_range=latency, yaw_range=yaw_range, source=source,
+                    hold=hold)
 
 
 def _world(t: _Table) -> World:
