@@ -154,3 +154,18 @@ def test_smoke_on_real_data(tmp_path):
     assert R.main(["--runs", "1", "--avoid-runs", "1", "--out", str(tmp_path)]) == 0
     text = (tmp_path / "evidence.md").read_text()
     assert "focus yaw1 (replayed)" in text and "avoid-through" in text
+
+
+@pytest.mark.parametrize("sep, approaches, share, per_min", [
+    ([2.0] * 10, 0, None, 0.0),
+    ([2.0, 0.9, 0.5, 1.2, 0.9, 0.2, 0.1, 0.9, 2.0, 2.0], 2, 0.5, 1 / (10 * 0.05 / 60)),
+    ([0.9, np.nan, 0.9, 0.2], 2, 0.5, 1 / (3 * 0.05 / 60)),  # a gap ends a run
+])
+def test_approach_stats(sep, approaches, share, per_min):
+    from catchme.eval.studies.readings_evidence import GRID, approach_stats
+
+    assert GRID == 0.05
+    out = approach_stats(np.array(sep, float))
+    assert out["approaches"] == approaches
+    assert out["contact_share"] == share
+    assert out["contacts_per_min"] == pytest.approx(per_min)

@@ -76,6 +76,9 @@ FRONT_HALF_DEG = 45.0
 AWAY_WITHIN = 1.0
 #: "Close" for the chases (m).
 CLOSE = 0.5
+#: Contact (m, drone to person centre): the simulator's capture radius, person
+#: radius 0.21 + drone radius 0.07.
+CONTACT = 0.28
 #: A drone faster than this (m/s) counts as moving.
 MOVING = 0.1
 #: Shortest track a statistic is computed on (s).
@@ -280,7 +283,10 @@ def chase_stats(tr: Track) -> dict:
         velocity component away from the person while within
         :data:`AWAY_WITHIN` m, m/s; None with fewer than :data:`MIN_SAMPLES`
         such samples); ``separation`` p5/p50/p90 (m); ``close_share`` (share of
-        tracked time within :data:`CLOSE` m).
+        tracked time within :data:`CLOSE` m); ``approaches`` (runs of tracked
+        samples within :data:`AWAY_WITHIN` m), ``contact_share`` (share of them
+        that come within :data:`CONTACT` m; None without approaches) and
+        ``contacts_per_min`` (entries within :data:`CONTACT` m per tracked minute).
     """
     v = np.column_stack([_rate(tr.drone[:, 0]), _rate(tr.drone[:, 1])])
     sp = np.hypot(v[:, 0], v[:, 1])
@@ -297,7 +303,30 @@ def chase_stats(tr: Track) -> dict:
             "away_within_1m_p50": float(np.median(away[near])) if near.sum() >= MIN_SAMPLES else None,
             "near_1m_s": int(near.sum()) * GRID,
             "separation": _q(sep, (5, 50, 90)),
-            "close_share": float(np.mean(sep[ok] < CLOSE)) if ok.sum() >= MIN_SAMPLES else None}
+            "close_share": float(np.mean(sep[ok] < CLOSE)) if ok.sum() >= MIN_SAMPLES else None,
+            **approach_stats(sep)}
+
+
+def _runs(mask) -> list[tuple[int, int]]:
+    """(first, last + 1) of every run of True."""
+    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
+    d = np.diff(m.astype(int))
+    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
+
+
+def approach_stats(sep) -> dict:
+    """Approaches within :data:`AWAY_WITHIN` m and contacts within :data:`CONTACT` m
+    of a separation series on the :data:`GRID` clock (NaN: untracked, which
+    ends a run)."""
+    sep = np.asarray(sep, float)
+    ok = np.isfinite(sep)
+    near = _runs(ok & (sep < AWAY_WITHIN))
+    hit = [bool(np.nanmin(sep[a:b]) < CONTACT) for a, b in near]
+    contacts = len(_runs(ok & (sep < CONTACT)))
+    minutes = ok.sum() * GRID / 60.0
+    return {"approaches": len(near),
+            "contact_share": float(np.mean(hit)) if hit else None,
+            "contacts_per_min": contacts / minutes if minutes > 0 else None}
 
 
 #: SEARCH signature: a 1 s window whose heading turns one way, counter-clockwise, at a
@@ -562,7 +591,9 @@ def summarise(real, focus, chases, avoid) -> list[dict]:
                          ("separation p5", lambda c: c["separation"]["p5"]),
                          ("separation p50", lambda c: c["separation"]["p50"]),
                          ("separation p90", lambda c: c["separation"]["p90"]),
-                         ("close share (0.5 m)", lambda c: c["close_share"])):
+                         ("close share (0.5 m)", lambda c: c["close_share"]),
+                         ("1-m approaches reaching contact", lambda c: c["contact_share"]),
+                         ("contacts per minute", lambda c: c["contacts_per_min"])):
             rv = [get(real[n]["chase"]) for n in names]
             add(f"{proto} ({', '.join(names)})", key, _med(rv),
                 {r: [get(x) for x in chases[proto][r]] for r in READINGS})
