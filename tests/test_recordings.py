@@ -282,13 +282,14 @@ def test_parse_list(text, expected):
 
 @pytest.mark.parametrize("asked, roles, notes", [
     ({}, {"approach": ["A1"], "rotate": ["R3"], "object": ["O2"], "person": ["O7"]},
-     [r"approach runs without Vicon Drone/Surface: A4"]),
+     [r"approach run A4 left out of that role: its state_Vicon.csv has the bodies Drone, not Surface"]),
     ({"approach": ["A0", "A1"], "person": ["O2"]},
      {"approach": ["A1"], "rotate": ["R3"], "object": ["O2"], "person": []},
-     [r"approach runs not in .*: A0; going on without them", r"person runs without Vicon Drone: O2"]),
+     [r"approach runs not in .*: A0; going on without them",
+      r"person run O2 left out of that role: it has no state_Vicon.csv"]),
     ({"rotate": [], "object": ["O2", "O2", "O9"]},
      {"approach": ["A1"], "rotate": [], "object": ["O2"], "person": ["O7"]},
-     [r"object runs not in .*: O9", r"approach runs without Vicon"]),
+     [r"object runs not in .*: O9", r"approach run A4 left out of that role"]),
 ])
 def test_roles_come_from_the_folder(tmp_path, asked, roles, notes):
     root = _folder(tmp_path, {"A1": BOTH, "A4": DRONE, "R3": BOTH, "O2": None, "O7": DRONE},

@@ -21,7 +21,7 @@ ROOM = """duration = 3.0
 [room]
 rectangle = [-5.0, -5.0, 5.0, 5.0]
 [drone]
-start = [0.0, 0.0]
+start = [-4.0, 4.0]           # away from the replayed person (a start on the person is refused)
 [[people]]
 behaviour = "replay"
 track = "{track}"

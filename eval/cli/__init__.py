@@ -17,6 +17,8 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
+from pathlib import Path
 
 from catchme.eval.errors import EXIT_INTERRUPTED, EXIT_USAGE, UserError
 
@@ -68,6 +70,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def one_line_warnings(name: str):
+    """A ``warnings.showwarning`` that prints catchme's own warnings (a store
+    repair, a plug-in left out) as one line ``NAME: message``; other
+    libraries' warnings keep their usual form."""
+    import catchme
+
+    ours = str(Path(catchme.__file__).resolve().parent)
+    default = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if str(Path(filename).resolve()).startswith(ours):
+            print(f"{name}: {message}", file=file or sys.stderr)
+        else:
+            default(message, category, filename, lineno, file, line)
+
+    return show
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``catchme`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
     name, args = "catchme", None
@@ -78,7 +98,9 @@ def main(argv: list[str] | None = None) -> int:
             parser.print_help()
             return 0
         name = f"catchme {args.command}"
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = one_line_warnings(name)
+            return int(args.func(args) or 0)
     except UserError as e:
         print(f"{name}: {e}", file=sys.stderr)
         return EXIT_USAGE

@@ -37,7 +37,7 @@ import time
 from pathlib import Path
 
 from catchme.eval.cli.helptext import plain
-from catchme.eval.cli.validators import out_dir, out_file, positive_int
+from catchme.eval.cli.validators import at_most, out_dir, out_file, positive_int, workers
 from catchme.eval.errors import UserError
 
 MASTER = 20230601
@@ -63,11 +63,11 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("calibrate", help="fit the simulator's free parameters (open-space, focus)",
                               description=plain(__doc__),
                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--runs", type=positive_int, default=10,
+    p.add_argument("--runs", type=at_most(positive_int, 10000, "runs per candidate and cell"), default=10,
                    help="runs per cell and grid point, >= 1 (default %(default)s)")
-    p.add_argument("--confirm", type=positive_int, default=40,
+    p.add_argument("--confirm", type=at_most(positive_int, 100000, "confirmation runs per cell"), default=40,
                    help="runs per cell to confirm the chosen point, >= 1 (default %(default)s)")
-    p.add_argument("--workers", type=positive_int, default=2, help="worker processes, >= 1 (default 2)")
+    p.add_argument("--workers", type=workers, default=2, help="worker processes, >= 1 (default 2)")
     p.add_argument("--write", metavar="FILE", type=out_file, default=None,
                    help="write the fitted calibration to FILE (`catchme sim --calibration FILE` flies "
                         "it); the packaged calibration the harness uses changes only if FILE is "

@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from catchme.eval.cli.validators import nonneg_float, out_dir, positive_int
+from catchme.eval.cli.validators import at_most, nonneg_float, out_dir, positive_int
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -70,13 +70,13 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=out_dir, help="folder for the generated C (made if missing)")
     p.add_argument("--problem", choices=("mpc", "test"), default="mpc",
                    help="the MPC's QP (default; an error if mpc/ fails to build it) or the documented test QP")
-    p.add_argument("--iters", type=positive_int, default=22, help="ADMM iteration bound, >= 1 (default 22)")
+    p.add_argument("--iters", type=at_most(positive_int, 100000, "ADMM iterations per solve"), default=22, help="ADMM iteration bound, >= 1 (default 22)")
     p.add_argument("--tol", type=nonneg_float, default=0.0,
                    help="early-termination tolerance, tested every 5 iterations (default 0: off)")
     p.add_argument("--recorded", metavar="NPZ",
                    help="bench: parameter vectors recorded from flights, solved in order "
                    "(an .npz of the MPC's parameter vectors in flight order); default: random instances")
-    p.add_argument("--instances", type=positive_int, default=200,
+    p.add_argument("--instances", type=at_most(positive_int, 1_000_000, "instances solved on QEMU"), default=200,
                    help="bench: instances, >= 1 (default 200); with --step: recorded frame sets replayed")
     p.add_argument("--step", action="store_true",
                    help="bench: the whole step (codegen/c/step), both back-ends (thesis heuristic, MPC with "

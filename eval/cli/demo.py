@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from catchme.eval.cli.validators import positive_float
+from catchme.eval.cli.validators import duration, positive_float
 
 #: The policy's variants (``policy.Variant``), spelt out so that ``--help``
 #: need not import the policy (numpy); tests/test_cli.py checks they agree.
@@ -100,5 +100,5 @@ def register(sub) -> None:
     p = sub.add_parser("demo", help="step the heuristic through a built-in synthetic scene, frame by frame")
     p.add_argument("--variant", default="full", choices=VARIANTS, help="policy variant")
     p.add_argument("--speed", type=positive_float, default=1.5, help="person's speed, m/s > 0 (default 1.5)")
-    p.add_argument("--duration", type=positive_float, default=6.0, help="scene length, s > 0 (default 6)")
+    p.add_argument("--duration", type=duration, default=6.0, help="scene length, s > 0 (default 6)")
     p.set_defaults(func=main)

@@ -61,6 +61,14 @@ def run(args) -> int:
         raise UserError(f"--out {out} is a file; give a folder (the Markdown goes to {out}.md)")
     if args.data is not None and not (Path(args.data) / "vicon").is_dir():
         raise UserError(f"--data {args.data} has no vicon/ folder; give the thesis-flights folder")
+    import argparse
+
+    from catchme.eval.cli.validators import out_dir
+
+    try:  # the folder and, beside it, DIR.md: checked before the atlas is computed
+        out_dir(str(out))
+    except argparse.ArgumentTypeError as e:
+        raise UserError(f"--out {e}") from None
     out.mkdir(parents=True, exist_ok=True)
     md = write_atlas(out, args.data)
     print(f"wrote {md}, {out}/atlas.json and the figures in {out}/")

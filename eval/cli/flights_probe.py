@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from catchme.eval.cli.helptext import plain
+from catchme.eval.cli.validators import out_dir
 
 
 def add_parser(subparsers):
@@ -26,7 +27,7 @@ def add_parser(subparsers):
     p.add_argument("--rows", action="store_true", help="also measure ROW_FACTOR on the matrix-tof recordings")
     p.add_argument("--overshoot", action="store_true",
                    help="also list how far each avoid-stop person walked past the drone's hover point")
-    p.add_argument("--out", type=Path, default=Path("probe-out"), help="output folder (probe.json, probe.md)")
+    p.add_argument("--out", type=out_dir, default=Path("probe-out"), help="output folder (probe.json, probe.md)")
     p.set_defaults(func=run)
 
 

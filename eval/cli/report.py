@@ -27,7 +27,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _protocols(manifest: dict, table) -> list:
+def protocols_of(manifest: dict, table) -> list:
     """The sweep's protocols: registered ids, scenario files still present,
     else rebuilt from the rows (``analysis.protocol_for``)."""
     from catchme.eval.harness import PROTOCOLS
@@ -86,7 +86,7 @@ def run(args) -> int:
     try:
         table = open_results(results, strict=True)
         manifest = json.loads((results / "manifest.json").read_text())
-        protocols = _protocols(manifest, table)
+        protocols = protocols_of(manifest, table)
         policies = [tuple(p) for p in manifest.get("policies", [])] or \
             [(p, "") for p in dict.fromkeys(table["policy"].to_pylist())]
         if args.policy:
@@ -95,4 +95,4 @@ def run(args) -> int:
     except (ManifestMismatch, MixedTrees, OSError) as e:
         raise UserError(str(e)) from None
     print(f"{table.num_rows} rows from {results}; report: {path}")
-    return verdict_exit(summaries, EXIT_FAILED)
+    return verdict_exit(summaries, EXIT_FAILED, quick=bool(manifest.get("quick")))

@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from catchme.eval.cli.helptext import plain
-from catchme.eval.cli.validators import nonneg_int, out_dir, positive_int
+from catchme.eval.cli.validators import at_most, nonneg_int, out_dir, positive_int, workers
 
 #: Runs per cell in ``--quick`` mode (crash-speed protocols: per speed step).
 QUICK_RUNS, QUICK_SPEED_RUNS = 20, 5
@@ -29,6 +29,11 @@ THESIS_LABELS = {THESIS: "", "thesis-written": "-written"}
 #: The thesis's eight protocols, for --help without loading the registry.
 SHIPPED = ("detection", "focus", "avoid-stop", "avoid-through", "avoid-wall", "open-space", "maze", "cage")
 MASTER_SEED = 20230601
+#: Most runs per cell ``--runs`` accepts; the whole sweep is bounded by
+#: ``catchme.eval.harness.runner.MAX_SWEEP_RUNS``.
+MAX_RUNS = 100_000
+#: Distinct error messages printed per protocol and policy (the report has all).
+ERROR_LINES = 3
 
 
 def register(subparsers) -> None:
@@ -47,14 +52,14 @@ def register(subparsers) -> None:
                         "name (search, focus, avoid, full and their -written forms, mpc, mpc-full, mpc-avoid, "
                         "mpc-focus, mpc-c, plug-ins), or LABEL=module:Class for your own class; repeat to compare "
                         "policies on the same seeds")
-    p.add_argument("--runs", type=positive_int, metavar="N", help="runs per cell (default: 100, 20 per speed step)")
+    p.add_argument("--runs", type=at_most(positive_int, MAX_RUNS, "a full reproduction runs 100 per cell"), metavar="N", help="runs per cell (default: 100, 20 per speed step)")
     p.add_argument("--quick", action="store_true",
                    help=f"{QUICK_RUNS} runs per cell, {QUICK_SPEED_RUNS} per speed step")
     p.add_argument("--out", type=out_dir, default=Path("out/reproduce"), metavar="DIR",
                    help="output directory (default %(default)s)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address (default: local process pool)")
-    p.add_argument("--workers", type=positive_int, metavar="N", help="local worker processes (default: all cores)")
+    p.add_argument("--workers", type=workers, metavar="N", help="local worker processes (default: all cores)")
     p.add_argument("--episode", default="sim", metavar="FN",
                    help="episode function: 'sim' (the simulator, default), 'toy' or module:function")
     p.add_argument("--master-seed", type=nonneg_int, default=MASTER_SEED, metavar="S",
@@ -143,6 +148,26 @@ def plan_cells(protocols, policies, extended: bool) -> list:
             for c in p.make_cells(policy_name(label, p), extended, policy_ref=ref)]
 
 
+def check_plugins(cells) -> None:
+    """Build each user's policy (``LABEL=module:Class``, or a registered name
+    that is not shipped) once and step it through synthetic frames
+    (:func:`catchme.eval.harness.policy_check.preflight`), before any run:
+    a broken plug-in is one line and exit 2, not a sweep of error rows."""
+    from catchme.eval.errors import UserError
+    from catchme.eval.harness.policies import SHIPPED
+    from catchme.eval.harness.policy_check import PolicyError, preflight
+
+    seen = set()
+    for cell in cells:
+        if (cell.policy, cell.policy_ref) in seen or (not cell.policy_ref and cell.policy in SHIPPED):
+            continue
+        seen.add((cell.policy, cell.policy_ref))
+        try:
+            preflight(cell, cell.policy)
+        except PolicyError as e:
+            raise UserError(str(e)) from None
+
+
 def run(args) -> int:
     from catchme.eval.errors import EXIT_FAILED, Interrupted, UserError
     from catchme.eval.harness import SweepSettings, run_sweep
@@ -164,8 +189,15 @@ def run(args) -> int:
             ok, why = wired(cell)
             if not ok:
                 raise UserError(f"{cell.protocol}/{cell.cell} with policy {cell.policy!r}: {why}")
+        check_plugins(cells)
     if args.scheduler and args.workers:
         raise UserError("--workers is for the local pool; with --scheduler the cluster decides")
+    from catchme.eval.harness.runner import SweepTooLarge, sweep_size
+
+    try:
+        sweep_size(cells, SweepSettings(runs=_runs(args, protocols)))
+    except SweepTooLarge as e:
+        raise UserError(str(e)) from None
     from catchme.eval.harness import make_executor
 
     try:
@@ -187,7 +219,7 @@ def run(args) -> int:
     finally:
         executor.close()
     wall = time.perf_counter() - t0
-    record_plan(out / "results" / "manifest.json", protocols, policies)
+    record_plan(out / "results" / "manifest.json", protocols, policies, quick=args.quick and args.runs is None)
     summaries, comparisons, path = render(res.table, out, protocols, policies,
                                           manifest_path=out / "results" / "manifest.json")
     if args.json:
@@ -203,7 +235,7 @@ def run(args) -> int:
         extra = "".join(f", {n} {w}" for n, w in ((res.stale, "stale redone"), (res.retried, "errors retried")) if n)
         print(f"{res.table.num_rows} runs ({res.computed} new, {res.reused} reused{extra}) in {wall:.1f} s; "
               f"report: {path}")
-    return verdict_exit(summaries, EXIT_FAILED, quiet=args.json)
+    return verdict_exit(summaries, EXIT_FAILED, quiet=args.json, quick=args.quick and args.runs is None)
 
 
 def render(table, out: Path, protocols, policies, manifest_path: Path):
@@ -212,46 +244,69 @@ def render(table, out: Path, protocols, policies, manifest_path: Path):
     import json
 
     from catchme.eval.harness.analysis import compare_policies, summarise
+    from catchme.eval.harness.reference import annotate
     from catchme.eval.harness.report import write_report
     from catchme.eval.harness.store import check_trees
 
     trees = check_trees(table)
     by_id = {p.id: p for p in protocols}
-    summaries = summarise(table, protocols=by_id)
+    manifest = json.loads(manifest_path.read_text()) if manifest_path.exists() else {}
+    summaries = annotate(summarise(table, protocols=by_id), episode=manifest.get("episode", ""))
     comparisons = []
     for p in protocols:
         names = [policy_name(label, p) for label, _ in policies]
         for other in dict.fromkeys(names[1:]):
             if other != names[0]:
                 comparisons.append(compare_policies(table, p.id, names[0], other))
-    manifest = json.loads(manifest_path.read_text()) if manifest_path.exists() else None
-    return summaries, comparisons, write_report(summaries, out, comparisons, manifest, trees=trees)
+    return summaries, comparisons, write_report(summaries, out, comparisons, manifest or None, trees=trees)
 
 
-def record_plan(manifest_path: Path, protocols, policies) -> None:
-    """Note the policy labels (in command order) and the protocols in the
-    manifest, so ``catchme report`` re-renders the same comparisons."""
+def record_plan(manifest_path: Path, protocols, policies, quick: bool = False) -> None:
+    """Note the policy labels (in command order), the protocols and whether
+    the sweep was ``--quick`` (with its runs per cell) in the manifest, so
+    ``catchme report`` re-renders the same comparisons and warnings."""
     import json
 
     from catchme.eval.harness.store import atomic_write_bytes
 
     m = json.loads(manifest_path.read_text())
+    m["quick"] = bool(quick)
+    m["runs_per_cell"] = {"cell": QUICK_RUNS, "speed_step": QUICK_SPEED_RUNS} if quick else None
     m["policies"] = [[label, ref] for label, ref in policies]
     m["protocols"] = [{"id": p.id, "scenario": p.scenario or p.id, "registered": not p.scenario.endswith(".toml")}
                       for p in protocols]
     atomic_write_bytes(manifest_path, json.dumps(m, indent=1, sort_keys=True, default=str).encode())
 
 
-def verdict_exit(summaries, failed_code: int, quiet: bool = False) -> int:
+def verdict_exit(summaries, failed_code: int, quiet: bool = False, quick: bool = False) -> int:
     """0, or ``failed_code`` with one line on stderr per protocol that errored
-    or was not measured; the inconsistent ones are listed on stdout (unless ``quiet``)."""
+    or was not measured (and its first error messages, grouped); the
+    inconsistent ones are listed on stdout (unless ``quiet``), with how many
+    verdicts are the committed full reproduction's and, after a ``quick``
+    sweep, that its power is low."""
     bad = [f"{s['protocol']} ({s['policy']})" for s in summaries if s["verdict"] == "inconsistent"]
     if not quiet:
         print("inconsistent with the thesis: " + (", ".join(bad) if bad else "none"))
+        ref = [s for s in summaries if s.get("full_reproduction")]
+        if ref:
+            same = [s for s in ref if s["full_reproduction"]["matches"]]
+            differ = [f"{s['protocol']} ({s['policy']}) {s['verdict']} here, {s['full_reproduction']['verdict']} there"
+                      for s in ref if not s["full_reproduction"]["matches"]]
+            print(f"verdicts as in the committed full reproduction (docs/reproduction/report.md): {len(same)} of "
+                  f"{len(ref)}" + (f"; differ: {'; '.join(differ)}" if differ else ""))
+        if quick:
+            print(f"quick mode: {QUICK_RUNS} runs per cell ({QUICK_SPEED_RUNS} per speed step), little power; "
+                  "the report lists the cell sizes")
     code = 0
     for s in summaries:
         if s["errors"] or s["verdict"] == "not measured":
             print(f"catchme: {s['protocol']} ({s['policy']}): {s['errors']} of {s['runs']} runs errored"
                   + (", not measured" if s["verdict"] == "not measured" else ""), file=sys.stderr)
+            groups = s.get("error_messages") or []
+            for g in groups[:ERROR_LINES]:
+                print(f"catchme:   {g['runs']} x {g['message']}", file=sys.stderr)
+            if len(groups) > ERROR_LINES:
+                print(f"catchme:   ... {len(groups) - ERROR_LINES} other message(s): see the report",
+                      file=sys.stderr)
             code = failed_code
     return code

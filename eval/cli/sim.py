@@ -15,7 +15,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from catchme.eval.cli.validators import nonneg_int, out_dir, positive_float
+from catchme.eval.cli.validators import duration, nonneg_int, out_dir
 from catchme.eval.errors import UserError
 
 #: ``catchme.eval.sim.scenario.DEFAULT_SCENARIO``, spelt out so that ``--help`` need
@@ -70,7 +70,7 @@ def register(subparsers):
     p.add_argument("--variant", default=None, choices=("full", "search", "focus", "avoid"),
                    help="policy variant (default: the scenario's)")
     p.add_argument("--seed", type=nonneg_int, default=0, help="episode seed, >= 0 (default 0)")
-    p.add_argument("--duration", type=positive_float, default=None,
+    p.add_argument("--duration", type=duration, default=None,
                    help="override the scenario's (s, > 0)")
     p.add_argument("--out", type=out_dir, default=Path("sim-out"),
                    help="output folder, made if missing (default sim-out)")

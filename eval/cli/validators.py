@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import tempfile
 from pathlib import Path
 
 
@@ -62,12 +63,59 @@ def nonneg_float(text: str) -> float:
     return x
 
 
+def at_most(kind, limit: float, why: str):
+    """``kind`` (:func:`positive_int`, :func:`positive_float`, ...) with an upper
+    limit: a value above ``limit`` is refused, saying ``why`` the limit is there.
+
+    Parameters
+    ----------
+    kind : callable
+        The validator of the value's type and lower bound.
+    limit : float
+        The largest value accepted.
+    why : str
+        What the limit protects (shown after the value), e.g. "a full
+        reproduction runs 100 per cell".
+
+    Returns
+    -------
+    callable
+        A validator for ``type=``.
+    """
+    def check(text: str):
+        x = kind(text)
+        if x > limit:
+            raise argparse.ArgumentTypeError(f"{text} is above the limit {limit:g} ({why}); give at most {limit:g}")
+        return x
+
+    check.__name__ = kind.__name__  # argparse names the type by it
+    return check
+
+
+#: Longest simulated episode a command accepts (s): a scenario file's ``duration`` has the same bound.
+MAX_DURATION = 3600.0
+#: Most local worker processes.
+MAX_WORKERS = 1024
+
+
+def duration(text: str) -> float:
+    """A simulated duration in seconds: > 0 and at most :data:`MAX_DURATION`."""
+    return at_most(positive_float, MAX_DURATION, "an hour of simulated flight, as in a scenario file")(text)
+
+
+def workers(text: str) -> int:
+    """A number of local worker processes: >= 1 and at most :data:`MAX_WORKERS`."""
+    return at_most(positive_int, MAX_WORKERS, "local processes on one machine")(text)
+
+
 def out_dir(text: str) -> Path:
     """A folder to write into: missing (it will be made) or an existing writable folder.
 
-    Checks only what can be told without creating anything, so a rejected
-    value leaves the file system untouched: the path must not be a file, and
-    its nearest existing ancestor must be a writable folder.
+    Checks without leaving anything behind, so a rejected value leaves the
+    file system as it was: the path must not be a file, and its nearest
+    existing ancestor must be a folder where a file can be made (tried with a
+    temporary folder, removed at once: permission bits do not bind root, and
+    /proc or a read-only mount say so only when tried).
     """
     p = Path(text)
     if p.exists() and not p.is_dir():
@@ -79,9 +127,18 @@ def out_dir(text: str) -> Path:
         probe = probe.parent
     if not probe.is_dir():
         raise argparse.ArgumentTypeError(f"{probe} is a file, so {text} cannot be made; give a folder path")
-    if not os.access(probe, os.W_OK | os.X_OK):
+    if not os.access(probe, os.W_OK | os.X_OK) or not _can_create(probe):
         raise argparse.ArgumentTypeError(f"{probe} is not writable; give a folder you can write to")
     return p
+
+
+def _can_create(folder: Path) -> bool:
+    """Whether a folder can be made in ``folder`` (one is made and removed)."""
+    try:
+        tempfile.TemporaryDirectory(prefix=".catchme-probe-", dir=folder).cleanup()
+    except OSError:
+        return False
+    return True
 
 
 def out_file(text: str) -> Path:

@@ -65,6 +65,19 @@ def _vicon_bodies(root: Path, name: str) -> set[str]:
     return set(v) if v else set()
 
 
+def _vicon_why(root: Path, name: str, need) -> str:
+    """Why run ``name`` lacks the Vicon bodies ``need``: no file, an empty one, or other bodies."""
+    from catchme.eval.data.recordings import _run_dir
+
+    path = _run_dir(name, root) / "state_Vicon.csv"
+    if not path.is_file():
+        return f"it has no {path.name} (its checks need the Vicon bodies {'/'.join(need)})"
+    have = _vicon_bodies(root, name)
+    if not have:
+        return f"its {path.name} holds no samples (an empty motion-capture file; its checks need {'/'.join(need)})"
+    return f"its {path.name} has the bodies {', '.join(sorted(have))}, not {'/'.join(sorted(set(need) - have))}"
+
+
 def default_roles(root) -> dict[str, list[str]]:
     """The default run list of every role, from what the folder holds.
 
@@ -117,9 +130,8 @@ def resolve(root, asked: dict[str, list[str] | None], vicon_roles=NEEDS_VICON) -
         need = vicon_roles.get(role, ())
         if need:
             lacking = [n for n in names if not set(need) <= _vicon_bodies(root, n)]
-            if lacking:
-                out.notes.append(f"{role} runs without Vicon {'/'.join(need)}: {', '.join(lacking)}; "
-                                 "left out of that role")
+            for n in lacking:
+                out.notes.append(f"{role} run {n} left out of that role: {_vicon_why(root, n, need)}")
             names = [n for n in names if n not in lacking]
         setattr(out, role, names)
     return out

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pyarrow as pa
@@ -98,7 +99,8 @@ def summarise(table: pa.Table, alpha: float = ALPHA, protocols=None) -> list[dic
         ok = [r for r in rows if r["outcome"] != ERROR]
         head = {"protocol": pid, "policy": policy, "metric": proto.metric.value, "speed_param": proto.speed_param,
                 "thesis_policy": policy.removesuffix("-written") in proto.policies, "runs": len(rows),
-                "errors": len(rows) - len(ok), "description": proto.description,
+                "errors": len(rows) - len(ok), "error_messages": error_groups(rows),
+                "description": proto.description,
                 # steps the policy fell back to its safe command, and runs with any
                 # (None: the policy does not report fallbacks)
                 "fallbacks": _sum_or_none([r.get("fallbacks") for r in rows]),
@@ -115,6 +117,26 @@ def summarise(table: pa.Table, alpha: float = ALPHA, protocols=None) -> list[dic
             verdict = NOT_MEASURED
         out.append({**head, **summary, "verdict": verdict, "consistent": _as_bool(verdict)})
     return out
+
+
+#: What :func:`error_groups` drops from a message to group it: the moment of the run it came at.
+_RUN_TIME = re.compile(r" \(at t = [-+0-9.e]+ s\)")
+
+
+def error_groups(rows) -> list[dict]:
+    """The error rows' messages grouped, most frequent first:
+    ``[{"message", "runs", "cells"}]`` (the message with the time of the run
+    dropped; ``cells``: the cells it came in, in order of first sight)."""
+    groups: dict = {}
+    for r in rows:
+        if r["outcome"] != ERROR:
+            continue
+        key = _RUN_TIME.sub("", r.get("message") or "(no message)")
+        g = groups.setdefault(key, {"message": key, "runs": 0, "cells": []})
+        g["runs"] += 1
+        if r["cell"] not in g["cells"]:
+            g["cells"].append(r["cell"])
+    return sorted(groups.values(), key=lambda g: -g["runs"])
 
 
 def _sum_or_none(values):
@@ -403,14 +425,35 @@ def _paired_keys(rows, pid, a, b):
     return keys, ra, rb
 
 
-def _headline(rows, policy_a, policy_b, cells, n_resamples, seed):
+def _name_in(policy, pid: str, proto) -> str | None:
+    """The row name of ``policy`` in protocol ``pid``: a name, :data:`THESIS`
+    (the protocol's thesis variant), or a mapping protocol id -> name (None:
+    the policy has no rows there)."""
+    if isinstance(policy, dict):
+        return policy.get(pid)
+    return proto.policies[0] if policy == THESIS and proto.policies else policy
+
+
+def protocol_order(protocols=None) -> dict:
+    """``protocols`` (a mapping id -> Protocol, default the registry) with the
+    registered ones first in registry order, then the others (scenario files)
+    in their given order: the order the headline's one generator draws in."""
+    if protocols is None:
+        return dict(PROTOCOLS.items())
+    registered = [pid for pid in PROTOCOLS.names() if pid in protocols]
+    return {pid: protocols[pid] for pid in registered + [p for p in protocols if p not in registered]}
+
+
+def _headline(rows, policy_a, policy_b, cells, n_resamples, seed, protocols=None):
     out = []
     # One generator for the whole table, in PROTOCOLS order: the published
     # headline files were drawn this way, so keeping it keeps their digits.
     rng = np.random.default_rng(seed)
-    for pid, proto in PROTOCOLS.items():
-        a = proto.policies[0] if policy_a == THESIS else policy_a
-        keys, ra, rb = _paired_keys(rows, pid, a, policy_b)
+    for pid, proto in protocol_order(protocols).items():
+        a, b = _name_in(policy_a, pid, proto), _name_in(policy_b, pid, proto)
+        if a is None or b is None:
+            continue
+        keys, ra, rb = _paired_keys(rows, pid, a, b)
         if cells is not None:
             keys = [k for k in keys if k[0] in cells.get(pid, [k[0]])]
         if not keys:
@@ -428,7 +471,7 @@ def _headline(rows, policy_a, policy_b, cells, n_resamples, seed):
 
         m = stats.mcnemar_exact(sa.tolist(), sb.tolist())
         diff, diff_ci = boot(lambda i: sb[i].mean() - sa[i].mean())
-        e = {"protocol": pid, "a": a, "b": policy_b, "pairs": len(keys), "metric": proto.metric.value,
+        e = {"protocol": pid, "a": a, "b": b, "pairs": len(keys), "metric": proto.metric.value,
              "success_a": float(sa.mean()), "success_b": float(sb.mean()),
              "success_diff": diff, "success_diff_ci": diff_ci,
              "only_a": m.only_a, "only_b": m.only_b, "mcnemar_p": m.pvalue}
@@ -449,8 +492,9 @@ def _headline(rows, policy_a, policy_b, cells, n_resamples, seed):
     return out
 
 
-def headline(table: pa.Table, policy_a: str = THESIS, policy_b: str = "mpc", cells: dict | None = None,
-             n_resamples: int = 2000, seed: int = 0) -> list[dict]:
+def headline(table: pa.Table, policy_a: str | dict = THESIS, policy_b: str | dict = "mpc",
+             cells: dict | None = None, n_resamples: int = 2000, seed: int = 0,
+             protocols: dict | None = None) -> list[dict]:
     """Per protocol, policy B against policy A on the same seeds.
 
     Runs are paired on ``(cell, run_index, seed)``, pairs with an error on
@@ -466,8 +510,10 @@ def headline(table: pa.Table, policy_a: str = THESIS, policy_b: str = "mpc", cel
     ----------
     table : pyarrow.Table
         Result rows (``catchme.eval.harness.store.open_results``).
-    policy_a, policy_b : str
-        Policy names; ``"thesis"`` is each protocol's thesis variant.
+    policy_a, policy_b : str or dict
+        Policy names; ``"thesis"`` is each protocol's thesis variant; a dict
+        maps protocol id -> the policy's name in that protocol's rows (a
+        label of ``catchme reproduce --policy``, resolved per protocol).
     cells : dict, optional
         Protocol id -> cell ids to keep (others of that protocol dropped;
         protocols not named keep all); :func:`thesis_range` gives the
@@ -476,26 +522,33 @@ def headline(table: pa.Table, policy_a: str = THESIS, policy_b: str = "mpc", cel
         Bootstrap resamples, and the seed of the one generator all intervals
         draw from in protocol order (so an interval depends on the earlier
         protocols' pairs too, as in the published files).
+    protocols : dict, optional
+        Protocol id -> Protocol to compare in (default the registry); a
+        results folder's own scenario files come in here
+        (:func:`protocol_order` gives the drawing order).
 
     Returns
     -------
     list of dict
         One JSON-ready entry per protocol with at least one pair.
     """
-    return _headline(_rows(table), policy_a, policy_b, cells, n_resamples, seed)
+    return _headline(_rows(table), policy_a, policy_b, cells, n_resamples, seed, protocols)
 
 
-def per_cell(table: pa.Table, protocol: str, policy_a: str = THESIS, policy_b: str = "mpc",
-             extra: bool = True, n_resamples: int = 2000, seed: int = 0) -> list[dict]:
+def per_cell(table: pa.Table, protocol: str, policy_a: str | dict = THESIS, policy_b: str | dict = "mpc",
+             extra: bool = True, n_resamples: int = 2000, seed: int = 0, protocols: dict | None = None) -> list[dict]:
     """:func:`headline` of one protocol, one entry per cell with pairs, the
     thesis's cells first, then (``extra``) the extra ones; ``protocol`` reads
-    ``"focus r1.0"``. Each cell is a fresh :func:`headline` call."""
-    if protocol not in PROTOCOLS:
-        raise KeyError(f"unknown protocol {protocol!r}; known: {list(PROTOCOLS)}")
+    ``"focus r1.0"``. Each cell is a fresh :func:`headline` call over every
+    protocol of ``protocols`` (as for :func:`headline`), so its interval
+    draws as the published per-cell files did."""
+    known = protocol_order(protocols)
+    if protocol not in known:
+        raise KeyError(f"unknown protocol {protocol!r}; known: {list(known)}")
     rows, out = _rows(table), []
-    proto = PROTOCOLS[protocol]
+    proto = known[protocol]
     for c in [*proto.cells, *(proto.extra_cells if extra else ())]:
-        for e in _headline(rows, policy_a, policy_b, {protocol: [c]}, n_resamples, seed):
+        for e in _headline(rows, policy_a, policy_b, {protocol: [c]}, n_resamples, seed, known):
             if e["protocol"] == protocol:
                 out.append({**e, "protocol": f"{protocol} {c}"})
     return out
@@ -519,14 +572,20 @@ def headline_markdown(entries: list[dict], label_a: str = "heuristic", label_b: 
     """The :func:`headline` entries as the Markdown tables of docs/comparison."""
     lines = [f"| protocol | {label_a} | {label_b} | {label_b} - {label_a} (95 % paired bootstrap) "
              "| McNemar exact p | pairs |", "|---|---|---|---|---|---|"]
+
+    def diff(x, ci, fmt):  # an interval of zero width (every pair alike) is not printed as one
+        if ci[0] == ci[1]:
+            return f"{x:{fmt}} (no interval: every pair gave the same)"
+        return f"{x:{fmt}} [{ci[0]:{fmt}}, {ci[1]:{fmt}}]"
+
     for e in entries:
         if e["metric"] == Metric.FLIGHT_TIME.value:
             h, m = f"{_num(e['ratio_a'], 3)} (time ratio)", f"{_num(e['ratio_b'], 3)}"
-            d = f"{e['ratio_diff']:+.3f} [{e['ratio_diff_ci'][0]:+.3f}, {e['ratio_diff_ci'][1]:+.3f}]"
+            d = diff(e["ratio_diff"], e["ratio_diff_ci"], "+.3f")
             p = f"{e['mcnemar_p']:.2g} (survival); Wilcoxon {e['wilcoxon_p']:.2g}"
         else:
             h, m = f"{e['success_a']:.1%}", f"{e['success_b']:.1%}"
-            d = f"{e['success_diff']:+.1%} [{e['success_diff_ci'][0]:+.1%}, {e['success_diff_ci'][1]:+.1%}]"
+            d = diff(e["success_diff"], e["success_diff_ci"], "+.1%")
             p = f"{e['mcnemar_p']:.2g}"
         lines.append(f"| {e['protocol']} | {h} | {m} | {d} | {p} | {e['pairs']} |")
     cs = [e for e in entries if e["metric"] == Metric.CRASH_SPEED.value]

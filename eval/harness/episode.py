@@ -117,7 +117,8 @@ def run_one(episode_fn: EpisodeFn, spec: RunSpec) -> dict:
         out = {k: math.nan for k in OUTCOME_FIELDS}
         out["fallbacks"] = None
         last = traceback.extract_tb(exc.__traceback__)[-1:] or [None]
-        where = f" at {last[0].filename}:{last[0].lineno}" if last[0] else ""
+        # an error that names its own cause (a policy's bad command) needs no place in the harness
+        where = f" at {last[0].filename}:{last[0].lineno}" if last[0] and getattr(exc, "show_location", True) else ""
         out.update(outcome=ERROR, success=None, extra="",
                    message=f"{type(exc).__name__}: {exc}{where}")
     c = spec.cell

@@ -313,7 +313,8 @@ for _p in (
         thesis={"default": BinaryResult(8, 10)}, score="detection",
     ),
     Protocol(
-        "focus", "A person circles the drone at a fixed radius, ~2 m/s, with sudden reversals.",
+        "focus", "A person circles the drone at a fixed radius with sudden reversals (the thesis: ~2 m/s; "
+                 "simulated at the focus logs' 0.78 m/s, docs/calibration.md).",
         Metric.BINARY, (_FOCUS,),
         cells={f"r{r:.1f}": {"radius": r, "speed": 2.0} for r in (3.0, 2.0, 1.0, 0.5)},
         thesis={"r3.0": BinaryResult(0, 5), "r2.0": BinaryResult(5, 5),
@@ -420,19 +421,25 @@ register_protocol(Protocol(
 ))
 
 
-def scenario_protocol(path, description: str = "", name: str | None = None) -> "Protocol":
+def scenario_protocol(path, description: str = "", name: str | None = None,
+                      empty_room: bool = False) -> "Protocol":
     """A protocol for any scenario file: one cell (``default``), the
     scenario's heuristic variant as its "thesis" policy, flight time over the
     scenario's duration as its metric, and no thesis reference.
 
     The id is ``name``, default the scenario's ``name``; it must not be a
-    registered protocol's (seeds and result rows are keyed by it).
+    registered protocol's (seeds and result rows are keyed by it). A room
+    without people is refused unless ``empty_room``: flight time with nobody
+    to escape measures nothing.
     """
     from pathlib import Path
 
-    from catchme.eval.sim.scenario import load
+    from catchme.eval.sim.scenario import ScenarioError, load
 
     sc = load(path)
+    if not sc.people and not empty_room:
+        raise ScenarioError(f"{path}: the room has no people, so every flight lasts its whole duration; "
+                            "add a [[people]] table (behaviour = \"chase\", start = [x, y]; docs/simulator.md)")
     pid = name or sc.name
     if pid in PROTOCOLS:
         raise ValueError(f"scenario {path} is named {pid!r}, a registered protocol; "

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .analysis import jsonable
+from .reference import FULL_NAME
 
 _VERDICT = {True: "consistent", False: "**not consistent**", None: "n/a"}
 
@@ -38,10 +39,39 @@ def _pct(x) -> str:
     return "-" if x is None or not np.isfinite(x) else f"{100 * x:.1f} %"
 
 
+#: Said instead of an interval of zero width (a bootstrap over runs that are all alike).
+ZERO_WIDTH = "(no interval: every run gave the same)"
+
+
 def _ci(pair, pct=True) -> str:
+    """``[lo, hi]``; an interval of zero width is no interval and is said so (:data:`ZERO_WIDTH`)."""
     lo, hi = pair
+    if lo is not None and hi is not None and np.isfinite(lo) and lo == hi:
+        return ZERO_WIDTH
     f = _pct if pct else (lambda v: "-inf" if v == -np.inf else "inf" if v == np.inf else f"{v:.2f}")
     return f"[{f(lo)}, {f(hi)}]"
+
+
+def _full(s: dict) -> str:
+    """The row's verdict beside the committed full reproduction's."""
+    r = s.get("full_reproduction")
+    if not r:
+        return "-"
+    return f"same ({r['runs']} runs)" if r["matches"] else f"**differs**: {r['verdict']} ({r['runs']} runs)"
+
+
+def _quick_md(summaries, manifest) -> list[str]:
+    """The quick mode's warning: small cells, little power, with the cell sizes."""
+    from .reference import sizes_in_words
+
+    runs = manifest.get("runs_per_cell") or {}
+    lines = ["**Quick mode: little power.** Each verdict below rests on small cells "
+             f"({runs.get('cell', '?')} runs per cell, {runs.get('speed_step', '?')} per approach-speed step), "
+             "so a real difference from the thesis is often missed and a verdict can differ from the full "
+             f"reproduction's ({FULL_NAME}: 100 runs per cell, 20 per speed step). Use the quick run to see that "
+             "everything works; read the full reproduction for the findings. Cell sizes:", ""]
+    lines += [f"- {s['protocol']} ({s['policy']}): {sizes_in_words(s)}" for s in summaries]
+    return lines + [""]
 
 
 def _binary_md(s) -> list[str]:
@@ -187,7 +217,7 @@ def _crash_figure(summaries, fig_dir, plt) -> dict:
 #: Fig. 5.4) and the chase-speed sweeps.
 _CRASH_FIGURES = {
     "approach_speed": ("avoid_crash_vs_speed.png", "approach speed (m/s)",
-                       "Crash rate vs approach speed (shaded: thesis onset range)"),
+                       "Crash rate vs approach speed"),
     "pursuer_speed": ("chase_crash_vs_speed.png", "pursuer mean speed (m/s)",
                       "Flights ended early vs the pursuer's speed"),
 }
@@ -195,22 +225,29 @@ _CRASH_FIGURES = {
 
 def _crash_axes(crash, fig_dir, plt, fname, xlabel, title) -> dict:
     fig, ax = plt.subplots(figsize=(6.5, 4.8))
+    banded = set()
     for i, s in enumerate(crash):
         cells = [c for c in s["cells"] if c["n"]]
         v = np.array([c["approach_speed"] for c in cells])
         dodge = 0.025 * (i - (len(crash) - 1) / 2)  # keep overlapping error bars apart
         r = np.array([c["crash_rate"] for c in cells])
         err = np.abs(np.array([c["wilson"] for c in cells], float).T - r)
-        line = ax.errorbar(v + dodge, r, yerr=err, fmt="o", capsize=3, label=f"{s['protocol']} ({s['policy']})")
+        line = ax.errorbar(v + dodge, r, yerr=err, fmt="o", capsize=3,
+                           label=f"{s['protocol']} ({s['policy']}): crash rate, 95 % Wilson")
         color = line[0].get_color()
         f, pat = s.get("v50"), s.get("pattern") or {}
         if f and pat.get("kind") == "graded" and f["b1"] is not None and f["b1"] > 0:
             x = np.linspace(v.min(), v.max(), 200)
-            ax.plot(x, 1 / (1 + np.exp(-(f["b0"] + f["b1"] * x))), color=color, lw=1)
+            ax.plot(x, 1 / (1 + np.exp(-(f["b0"] + f["b1"] * x))), color=color, lw=1,
+                    label=f"{s['protocol']} ({s['policy']}): logistic fit")
         t = s.get("thesis")
         if t:
             lo, hi = t.get("threshold_range_corrected") or (t["safe_up_to"], t["crashes_from"])
-            ax.axvspan(lo, hi, color=color, alpha=0.08)
+            scale = "corrected scale" if t.get("threshold_range_corrected") else "thesis scale"
+            first = s["protocol"] not in banded  # one band (and one legend entry) per protocol
+            banded.add(s["protocol"])
+            ax.axvspan(lo, hi, color=color, alpha=0.08 if first else 0.0,
+                       label=f"{s['protocol']}: thesis onset range {lo:.2f}-{hi:.2f} m/s ({scale})" if first else None)
             runs = np.array(t.get("runs_corrected") or t.get("runs") or [], float).reshape(-1, 2)
             y = np.where(runs[:, 1] > 0, 1.04 + 0.03 * i, -0.04 - 0.03 * i)
             ax.plot(runs[:, 0], y, "|", ms=9, mew=1.5, color=color)
@@ -219,7 +256,7 @@ def _crash_axes(crash, fig_dir, plt, fname, xlabel, title) -> dict:
     ax.set(xlabel=xlabel, ylabel="crash rate", ylim=(-0.15, 1.15), title=title)
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
     fig.tight_layout()
-    fig.savefig(Path(fig_dir) / fname, dpi=120)
+    fig.savefig(Path(fig_dir) / fname, dpi=120, bbox_inches="tight")  # the legend below the axes too
     plt.close(fig)
     return {(s["protocol"], s["policy"]): fname for s in crash}
 
@@ -273,16 +310,24 @@ def write_report(summaries: list[dict], out_dir, comparisons: list[dict] = (), m
         md += [f"Episode function `{manifest.get('episode')}`, master seed {manifest.get('master_seed')}.", ""]
     if trees:
         md += _trees_md(trees)
-    md += ["| protocol | policy | runs | errors | fallback steps (runs with any) | verdict |", "|---|---|---|---|---|---|"]
+    if manifest and manifest.get("quick"):
+        md += _quick_md(summaries, manifest)
+    md += [f"Each verdict is against the thesis; the last column says whether the committed full reproduction "
+           f"({FULL_NAME}) came to the same one (\"-\": it has no such row, or this sweep did not run the "
+           "simulator).", "",
+           "| protocol | policy | runs | errors | fallback steps (runs with any) | verdict | full reproduction |",
+           "|---|---|---|---|---|---|---|"]
     md += [f"| {s['protocol']} | {s['policy']} | {s['runs']} | {s['errors']} | "
-           f"{_fallbacks(s)} | {_verdict(s)} |" for s in summaries]
+           f"{_fallbacks(s)} | {_verdict(s)} | {_full(s)} |" for s in summaries]
     for s in summaries:
         md += ["", f"## {s['protocol']} ({s['policy']})", "", s["description"], ""]
         if not s["thesis_policy"]:
             md += ["*Not the policy the thesis ran here: the thesis column is for reference.*", ""]
         md += {"binary": _binary_md, "crash_speed": _crash_md, "flight_time": _flight_md}[s["metric"]](s)
         if s["errors"]:
-            md += ["", f"{s['errors']} run(s) ended in an error and are left out of the estimates."]
+            md += ["", f"{s['errors']} run(s) ended in an error and are left out of the estimates:", ""]
+            md += [f"- {g['runs']} run(s) ({', '.join(g['cells'])}): `{g['message']}`"
+                   for g in s.get("error_messages", [])]
         fig = figs.get((s["protocol"], s["policy"]))
         if fig:
             md += ["", f"![{s['protocol']}](figures/{fig})"]

@@ -100,8 +100,28 @@ def _runs_for(cell: Cell, sweep: SweepSettings) -> int:
     return n
 
 
+#: Most runs one sweep plans: every run is a planned spec in memory before the
+#: first starts (and at 1 s a run, a million take 6 days on 2 cores).
+MAX_SWEEP_RUNS = 1_000_000
+
+
+class SweepTooLarge(ValueError):
+    """A sweep asks for more than :data:`MAX_SWEEP_RUNS` runs."""
+
+
+def sweep_size(cells: list[Cell], sweep: SweepSettings) -> int:
+    """The number of runs ``cells`` plan under ``sweep``; raises
+    :class:`SweepTooLarge` above :data:`MAX_SWEEP_RUNS` (nothing is planned)."""
+    n = sum(_runs_for(c, sweep) for c in cells)
+    if n > MAX_SWEEP_RUNS:
+        raise SweepTooLarge(f"the sweep asks for {n} runs ({len(cells)} cells), above the limit of "
+                            f"{MAX_SWEEP_RUNS}; give fewer --runs or fewer protocols and policies")
+    return n
+
+
 def plan(cells: list[Cell], sweep: SweepSettings, episode: str | Callable, version: str) -> list[ep.RunSpec]:
-    """Every run of the sweep, in canonical order."""
+    """Every run of the sweep, in canonical order (at most :data:`MAX_SWEEP_RUNS`)."""
+    sweep_size(cells, sweep)
     fn = ep.resolve(episode)
     name = ep.episode_name(fn)
     if isinstance(sweep.master_seed, bool) or not isinstance(sweep.master_seed, int) or sweep.master_seed < 0:

@@ -48,6 +48,7 @@ from catchme.eval.sources import executed_files, module_file, source_files
 from catchme.policy.frames import FRAME_RATE, HALF_FOV, SENSOR_ANGLES
 
 from . import policies
+from .policy_check import BadCommand, check_command
 from .protocols import Cell
 from .provenance import package_files, source_digest
 
@@ -147,7 +148,10 @@ def scenario_for(cell: Cell, calibration: dict | None = None):
 
 
 class TimedPolicy:
-    """Wraps a policy to measure its mean compute time per step (s)."""
+    """Wraps a policy to measure its mean compute time per step (s) and to
+    check every command it returns (:func:`catchme.eval.harness.policy_check.check_command`:
+    a non-finite or malformed command ends the run as an error with that
+    reason, not as a silent motor stop)."""
 
     def __init__(self, inner):
         self.inner, self.total, self.steps = inner, 0.0, 0
@@ -164,6 +168,10 @@ class TimedPolicy:
         out = self.inner.step(frames, yaw, t)
         self.total += time.perf_counter() - t0
         self.steps += 1
+        try:
+            check_command(out)
+        except BadCommand as e:
+            raise BadCommand(f"{e} (at t = {t:.2f} s)") from None
         return out
 
     @property

@@ -58,6 +58,21 @@ class ManifestMismatch(ValueError):
     """The results directory was produced by an incompatible sweep."""
 
 
+class DamagedResults(OSError):
+    """A strict read found chunks that disagree with the manifest (it repairs nothing)."""
+
+
+def repair_hint(manifest: dict) -> str:
+    """What to run to repair a results folder: the sweep's own command again
+    (it moves bad chunks to quarantine/ and redoes their runs)."""
+    import shlex
+
+    cmd = manifest.get("command") or []
+    again = ("catchme " + shlex.join(cmd[1:]) if len(cmd) > 1 and cmd[1] == "reproduce"
+             else "the sweep that wrote it (its catchme reproduce command, or run_sweep)")
+    return f"To repair it, run {again} again (it moves the bad chunks to quarantine/ and redoes their runs)."
+
+
 class MixedTrees(ValueError):
     """Rows of one (protocol, policy) come from different source trees or settings."""
 
@@ -68,6 +83,7 @@ class Problem:
 
     name: str
     reason: str
+    rows: int | None = None  # as the manifest lists them (None: an unlisted chunk)
 
 
 def sha256_file(path: Path) -> str:
@@ -199,7 +215,7 @@ class ResultStore:
         good, problems = [], []
         for name, info in sorted(self.manifest["chunks"].items()):
             reason = self._check(self.chunk_dir / name, info)
-            (problems.append(Problem(name, reason)) if reason else good.append(name))
+            (problems.append(Problem(name, reason, info.get("rows"))) if reason else good.append(name))
         listed = set(self.manifest["chunks"])
         for path in sorted(self.chunk_dir.iterdir()):
             if path.name.endswith(".tmp"):
@@ -216,10 +232,11 @@ class ResultStore:
                     os.replace(src, qdir / p.name)
                 self.manifest["chunks"].pop(p.name, None)
             self._save_manifest()
-        for p in problems:
-            warnings.warn(f"results chunk {p.name}: {p.reason}; not read"
-                          + ("; moved to quarantine/, its runs will be redone" if quarantine else ""),
-                          stacklevel=2)
+        if quarantine:  # read-only callers (strict reads) raise with the problems instead
+            for p in problems:
+                rows = f"its {p.rows} run(s)" if p.rows else "its runs"
+                warnings.warn(f"results chunk {p.name}: {p.reason}; moved to {self.root / 'quarantine'}/, "
+                              f"{rows} are redone by this sweep", stacklevel=2)
         return good, problems
 
     @staticmethod
@@ -249,7 +266,8 @@ class ResultStore:
         """
         good, problems = self.verify(quarantine=not strict)
         if strict and problems:
-            raise OSError("; ".join(f"{p.name}: {p.reason}" for p in problems))
+            raise DamagedResults("; ".join(f"results chunk {p.name}: {p.reason}" for p in problems)
+                                 + f"; nothing was changed. {repair_hint(self.manifest)}")
         tables = [pq.read_table(self.chunk_dir / n, schema=SCHEMA) for n in good]
         table = pa.concat_tables(tables) if tables else SCHEMA.empty_table()
         return table.sort_by([(k, "ascending") for k in SORT_KEY])

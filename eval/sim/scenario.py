@@ -2,7 +2,10 @@
 
 Every field is checked; a bad one raises :class:`ScenarioError` naming it,
 e.g. ``people[0].mean_speed: expected a number, got "fast"``. Unknown fields
-are errors too (a typo must not silently fall back to a default). The format
+are errors too (a typo must not silently fall back to a default). So is a
+layout nobody can fly (:func:`check_placement`): a drone or person starting
+on a wall, in a box, outside the room or on top of another, a track that
+leaves the room. The format
 is documented in docs/simulator.md; angles in files are in degrees (keys end
 in ``_deg``), everything else SI.
 """
@@ -17,6 +20,7 @@ import numpy as np
 
 from catchme.eval.registry import RegistryError, UnknownNameError
 from catchme.eval.sources import source_files
+from catchme.eval.sim import placement
 from catchme.eval.sim.behaviours import BEHAVIOURS, behaviour_class, is_shipped
 from catchme.eval.sim.flight import RANDOMISED, FlightParams
 from catchme.eval.sim.people import PersonParams
@@ -193,7 +197,7 @@ def parse(data: dict, source: str = "") -> Scenario:
     desc = top.text("description", default="")
     variant = top.text("variant", default="full", choices=("full", "search", "focus", "avoid"))
     duration = top.num("duration", required=True, lo=0.0, hi=3600.0)
-    world = _world(top.table("room"))
+    world, faces = _world(top.table("room"))
     dr = top.table("drone")
     start = dr.vec("start", 2, required=True)
     ylo, yhi = dr.num_or_range("yaw_deg", 0.0)
@@ -221,15 +225,116 @@ def parse(data: dict, source: str = "") -> Scenario:
     rnd.done()
     top.done()
     if not world.bounds[0] <= start[0] <= world.bounds[2] or not world.bounds[1] <= start[1] <= world.bounds[3]:
-        raise ScenarioError(f"drone.start: {start} is outside the room {world.bounds}")
-    return Scenario(name=name, world=world, start=start, yaw=yaw, height=height,
-                    duration=duration, people=people, description=desc, variant=variant,
-                    drone_radius=radius, capture_radius=cap, sensor=sensor, flight=flight,
-                    randomise=randomise, latency_range=latency, yaw_range=yaw_range, source=source)
+        raise ScenarioError(f"drone.start: {list(start)} is outside the room {world.bounds}")
+    sc = Scenario(name=name, world=world, start=start, yaw=yaw, height=height,
+                  duration=duration, people=people, description=desc, variant=variant,
+                  drone_radius=radius, capture_radius=cap, sensor=sensor, flight=flight,
+                  randomise=randomise, latency_range=latency, yaw_range=yaw_range, source=source)
+    check_placement(sc, faces)
+    return sc
 
 
-def _world(t: _Table) -> World:
-    segs = []
+def _pt(xy) -> str:
+    return f"[{xy[0]:g}, {xy[1]:g}]"
+
+
+def _free(world, faces, xy, radius, what: str, fix: str) -> None:
+    """Raise unless ``xy`` is in the room, outside every box and ``radius`` clear of every wall face."""
+    ray = placement.open_direction(world, xy)
+    x0, y0, x1, y1 = world.bounds
+    if ray is not None or not (x0 <= xy[0] <= x1 and y0 <= xy[1] <= y1):
+        why = f"no wall toward {ray:g} deg" if ray is not None else f"the room spans {world.bounds}"
+        raise ScenarioError(f"{what}: {_pt(xy)} is outside the room ({why}); {fix}")
+    box = placement.box_at(world, xy)
+    if box is not None:
+        raise ScenarioError(f"{what}: {_pt(xy)} is inside room.boxes[{box}]; {fix}")
+    d, i = placement.wall_distance(world, xy)
+    if d < radius:
+        raise ScenarioError(f"{what}: {_pt(xy)} is {d:.2f} m from {faces[i]}, closer than its radius "
+                            f"{radius:g} m; {fix}")
+
+
+def _person_starts(spec: PersonSpec, sc: Scenario) -> tuple[list, str, list, str, str]:
+    """(start points, the field they come from, path points, the field of the
+    path, the fix when a start is bad) of one person: ``start``, a circler's
+    start arc and circle, a replayed track (the first sample and every one)."""
+    o = spec.options
+    if "track" in o and spec.behaviour in ("replay", "catchme.eval.sim.replay:Replay"):
+        from catchme.eval.sim.replay import read_track, transform
+
+        tr = transform(read_track(o["track"]), o["t_offset"], o["rotate_deg"], o["translate"])
+        return ([tuple(tr[0, 1:])], "track", [tuple(p) for p in tr[:, 1:]], "track",
+                "move the track's first sample into free space (its translate / rotate_deg, or the file)")
+    if "circle_radius" in o:
+        c = o.get("centre") or sc.start
+        r0 = o["circle_radius"] + o.get("start_offset", 0.0)
+        lo, hi = o.get("angle_deg", (0.0, 360.0))
+        arc = np.radians(np.linspace(lo, hi, 25))
+        ring = np.radians(np.arange(0.0, 360.0, 5.0))
+        return ([(c[0] + r0 * math.cos(a), c[1] + r0 * math.sin(a)) for a in arc], "circle_radius",
+                [(c[0] + o["circle_radius"] * math.cos(a), c[1] + o["circle_radius"] * math.sin(a)) for a in ring],
+                "circle_radius", "give a smaller circle_radius or start_offset, or another centre")
+    start = o.get("start")
+    if isinstance(start, (tuple, list)) and len(start) == 2:
+        return [tuple(start)], "start", [], "", ""
+    return [], "", [], "", ""
+
+
+def check_placement(sc: Scenario, faces: list[str]) -> None:
+    """Refuse a scenario whose drone or people cannot start where it puts them.
+
+    The drone and every person start inside the room (enclosed by walls),
+    outside every box and clear of every wall face by their radius; each
+    person starts clear of the drone (the capture distance) and of the other
+    people (their radii); a circler's circle and a replayed track stay in the
+    room.
+
+    Parameters
+    ----------
+    sc : Scenario
+    faces : list of str
+        The scenario field each face of ``sc.world.seg`` comes from
+        (``room.rectangle``, ``room.walls[2]``, ``room.boxes[0]``).
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the item and the fix.
+    """
+    w = sc.world
+    _free(w, faces, sc.start, sc.drone_radius, "drone.start",
+          f"move it into free space, at least {sc.drone_radius:g} m (drone.radius) from every wall and box")
+    seen = []
+    for i, spec in enumerate(sc.people):
+        starts, key, path, pkey, fix = _person_starts(spec, sc)
+        r = spec.params.radius
+        what = f"people[{i}].{key}"
+        for xy in starts:
+            _free(w, faces, xy, r, what, fix or f"start the person in free space, at least {r:g} m (its radius) "
+                                                "from every wall and box")
+            catch = sc.capture_radius if sc.capture_radius is not None else r + sc.drone_radius
+            d = math.dist(xy, sc.start)
+            if d < catch:
+                raise ScenarioError(f"{what}: {_pt(xy)} is {d:.2f} m from the drone's start, inside the capture "
+                                    f"distance {catch:g} m; start the person farther from the drone")
+            for j, (other, r2) in enumerate(seen):
+                if math.dist(xy, other) < r + r2:
+                    raise ScenarioError(f"{what}: {_pt(xy)} overlaps people[{j}] at {_pt(other)} (their radii "
+                                        f"{r + r2:g} m); start them apart")
+        if starts:
+            seen.append((starts[0], r))
+        out = placement.outside(w, path) if path else []
+        if len(out):
+            k = int(out[0])
+            raise ScenarioError(f"people[{i}].{pkey}: its path leaves the room at {_pt(path[k])} "
+                                f"(point {k + 1} of {len(path)}); " + (
+                                    "fix the track or its translate / rotate_deg" if pkey == "track"
+                                    else "give a smaller circle_radius or another centre"))
+
+
+def _world(t: _Table) -> tuple[World, list[str]]:
+    """The room, and the field each of its wall faces comes from."""
+    segs, faces = [], []
     refl = []
     zlo, zhi = [], []
     floor = t.num("floor", 0.0)
@@ -247,12 +352,14 @@ def _world(t: _Table) -> World:
         for i in range(4):
             segs.append((c[i], c[(i + 1) % 4]))
             refl.append(wall_r), zlo.append(floor), zhi.append(top)
+            faces.append("room.rectangle")
     for i, w in enumerate(t.get("walls", [])):
         wt = _Table({f"walls[{i}]": w}, "room").vec(f"walls[{i}]", 4, required=True)
         segs.append(((wt[0], wt[1]), (wt[2], wt[3])))
         refl.append(wall_r), zlo.append(floor), zhi.append(top)
+        faces.append(f"room.walls[{i}]")
     tops, top_r = [], []
-    for b in t.tables("boxes"):
+    for k, b in enumerate(t.tables("boxes")):
         centre = b.vec("centre", 2, required=True)
         size = b.vec("size", 3, required=True)
         if min(size) <= 0:
@@ -263,6 +370,7 @@ def _world(t: _Table) -> World:
         for s in s4:
             segs.append((tuple(s[0]), tuple(s[1])))
             refl.append(r), zlo.append(floor), zhi.append(floor + size[2])
+            faces.append(f"room.boxes[{k}]")
         tops.append(tp), top_r.append(r)
     fr = t.num("floor_reflectance", 0.5, lo=0.0, hi=1.0)
     cr = t.num("ceiling_reflectance", 0.7, lo=0.0, hi=1.0)
@@ -275,7 +383,7 @@ def _world(t: _Table) -> World:
     return World(seg=seg, zlo=np.array(zlo), zhi=np.array(zhi), reflectance=np.array(refl),
                  tops=np.array(tops).reshape(-1, 6), top_reflectance=np.array(top_r),
                  floor=floor, ceiling=ceiling, floor_reflectance=fr, ceiling_reflectance=cr,
-                 bounds=tuple(float(b) for b in bounds))
+                 bounds=tuple(float(b) for b in bounds)), faces
 
 
 def _person(t: _Table, base: Path) -> PersonSpec:
