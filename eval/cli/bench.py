@@ -35,7 +35,9 @@ def register(subparsers):
     b.add_argument("--repeats", type=positive_int, default=5, help="passes over the scene (default 5)")
     b.add_argument("--variant", default="full", choices=("full", "search", "focus", "avoid"))
     b.add_argument("--preset", default="as_written", choices=("as_written", "as_flown"),
-                   help="HeuristicSettings preset: the prose reading (default) or the C app as flown")
+                   help="HeuristicSettings preset: the prose reading (default, the reading of "
+                        "docs/perception.md's timings) or the C app as flown (what `catchme sim` and "
+                        "`catchme reproduce` fly by default)")
     b.set_defaults(func=_policy)
 
     b = sub.add_parser("mpc", help="the MPC's OSQP solve per step: median, p99, max (ms)",

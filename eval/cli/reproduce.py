@@ -209,7 +209,8 @@ def run(args) -> int:
                           retry_errors=not args.keep_errors)
     t0 = time.perf_counter()
     try:
-        res = run_sweep(cells, args.episode, out / "results", sweep, executor=executor, command=sys.argv)
+        res = run_sweep(cells, args.episode, out / "results", sweep, executor=executor,
+                        command=getattr(args, "argv", None) or sys.argv)
     except (DirectoryBusy, ManifestMismatch, RegistryError) as e:
         raise UserError(str(e)) from None
     except PermissionError as e:
@@ -252,6 +253,9 @@ def render(table, out: Path, protocols, policies, manifest_path: Path):
     by_id = {p.id: p for p in protocols}
     manifest = json.loads(manifest_path.read_text()) if manifest_path.exists() else {}
     summaries = annotate(summarise(table, protocols=by_id), episode=manifest.get("episode", ""))
+    typed = {(p.id, policy_name(label, p)): label for label, _ in reversed(policies) for p in protocols}
+    for s in summaries:  # the label the user typed (--policy thesis -> rows named by the variant)
+        s["label"] = typed.get((s["protocol"], s["policy"]), s["policy"])
     comparisons = []
     for p in protocols:
         names = [policy_name(label, p) for label, _ in policies]

@@ -52,6 +52,15 @@ def _ci(pair, pct=True) -> str:
     return f"[{f(lo)}, {f(hi)}]"
 
 
+def _policy(s: dict, long: bool = False) -> str:
+    """The row's policy, with the label it was asked for by when that differs:
+    ``avoid (thesis)``, or (``long``) ``avoid, from --policy thesis``."""
+    label = s.get("label")
+    if not label or label == s["policy"]:
+        return s["policy"]
+    return f"{s['policy']}, from --policy {label}" if long else f"{s['policy']} ({label})"
+
+
 def _full(s: dict) -> str:
     """The row's verdict beside the committed full reproduction's."""
     r = s.get("full_reproduction")
@@ -317,10 +326,10 @@ def write_report(summaries: list[dict], out_dir, comparisons: list[dict] = (), m
            "simulator).", "",
            "| protocol | policy | runs | errors | fallback steps (runs with any) | verdict | full reproduction |",
            "|---|---|---|---|---|---|---|"]
-    md += [f"| {s['protocol']} | {s['policy']} | {s['runs']} | {s['errors']} | "
+    md += [f"| {s['protocol']} | {_policy(s)} | {s['runs']} | {s['errors']} | "
            f"{_fallbacks(s)} | {_verdict(s)} | {_full(s)} |" for s in summaries]
     for s in summaries:
-        md += ["", f"## {s['protocol']} ({s['policy']})", "", s["description"], ""]
+        md += ["", f"## {s['protocol']} ({_policy(s, long=True)})", "", s["description"], ""]
         if not s["thesis_policy"]:
             md += ["*Not the policy the thesis ran here: the thesis column is for reference.*", ""]
         md += {"binary": _binary_md, "crash_speed": _crash_md, "flight_time": _flight_md}[s["metric"]](s)
