@@ -193,35 +193,64 @@ def test_every_shipped_scenario_still_loads(path):
     (["report", "{w}", "--out", "/proc/catchme-report"], "--out: /proc is not writable"),
     (["compare", "{w}", "--json", "/proc/catchme.json"], "--json: /proc is not writable"),
     (["flights", "atlas", "--out", "/proc/catchme-atlas"], "--out /proc is not writable"),
+    (["codegen", "bench", "--json", "/proc/catchme.json"], "--json /proc is not writable"),
+    (["codegen", "bench", "--step", "--json", "{w}"], "is a folder; give a file path"),
 ])
 def test_impossible_sizes_and_unwritable_outputs_are_one_line(tmp_path, capsys, argv, says):
     code, out, err = call([a.replace("{w}", str(tmp_path)) for a in argv], capsys)
     assert code == EXIT_USAGE and says in one_line(err) and out == ""
 
 
-@pytest.fixture
-def damaged(tmp_path):
-    """A toy sweep whose first chunk has the right size and the wrong bytes."""
-    argv = ["reproduce", "--episode", "toy", "--protocol", "detection", "--runs", "3", "--workers", "1",
-            "--json", "--out", str(tmp_path / "d")]
-    assert cli.main(argv) == 0
-    chunk = sorted((tmp_path / "d" / "results" / "chunks").glob("*.parquet"))[0]
-    chunk.write_bytes(chunk.read_bytes()[:-20] + b"\0" * 20)
-    return tmp_path / "d", argv, chunk
+@pytest.mark.parametrize("command", ["report", "compare"])
+def test_a_results_folder_without_runs_is_said(tmp_path, capsys, command):
+    """A manifest and no chunks/ (a first sweep killed before its first chunk)."""
+    from catchme.eval.harness.store import FORMAT
+
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "manifest.json").write_text(json.dumps({"format": FORMAT, "chunks": {}}))
+    code, _, err = call([command, tmp_path], capsys)
+    assert code == EXIT_USAGE and "holds no runs" in one_line(err)
 
 
-@pytest.mark.parametrize("command, code, says", [
-    ("report", 2, ["SHA-256 differs", "nothing was changed", "To repair it, run catchme reproduce --episode toy"]),
-    ("compare", 2, ["SHA-256 differs", "To repair it, run catchme reproduce"]),
-    ("rerun", 0, ["SHA-256 differs", "moved to", "quarantine/, its 3 run(s) are redone by this sweep"]),
+TOY = ["reproduce", "--episode", "toy", "--protocol", "detection", "--runs", "3", "--workers", "1", "--json"]
+
+
+def _damage(d, kind):
+    """Damage a finished toy sweep in ``d`` the way a crash or a disk would; returns the file concerned."""
+    chunks = d / "results" / "chunks"
+    if kind == "corrupt":  # the right size, the wrong bytes
+        chunk = sorted(chunks.glob("*.parquet"))[0]
+        chunk.write_bytes(chunk.read_bytes()[:-20] + b"\0" * 20)
+        return chunk
+    if kind == "lock":  # left by a sweep that was killed (pid 2**22 + 1 is above Linux's pid_max)
+        (d / "results" / ".lock").write_text(str(2 ** 22 + 1))
+        return d / "results" / ".lock"
+    tmp = chunks / ".part-x.parquet.1.tmp"  # an interrupted write
+    tmp.write_bytes(b"half")
+    return tmp
+
+
+@pytest.mark.parametrize("kind, command, code, says", [
+    ("corrupt", "report", 2, ["SHA-256 differs", "nothing was changed",
+                              "To repair it, run catchme reproduce --episode toy"]),
+    ("corrupt", "compare", 2, ["SHA-256 differs", "To repair it, run catchme reproduce"]),
+    ("corrupt", "rerun", 0, ["SHA-256 differs", "moved to", "quarantine/, its 3 run(s) are redone by this sweep"]),
+    ("lock", "rerun", 0, ["took over the lock of sweep process 4194305, which is no longer running"]),
+    ("tmp", "rerun", 0, [".part-x.parquet.1.tmp: the remains of an interrupted write, removed"]),
 ])
-def test_store_repairs_say_what_they_did_and_what_to_run(damaged, capsys, command, code, says):
-    d, argv, chunk = damaged
+def test_store_repairs_say_what_they_did_and_what_to_run(tmp_path, capsys, kind, command, code, says):
+    d = tmp_path / "d"
+    argv = TOY + ["--out", str(d)]
+    assert cli.main(argv) == 0
+    damaged = _damage(d, kind)
     got, _, err = call(argv if command == "rerun" else [command, d], capsys)
     line = one_line(err)
     assert got == code and all(s in line for s in says), line
     assert "UserWarning" not in err and line.startswith(f"catchme {'reproduce' if command == 'rerun' else command}: ")
-    assert (d / "results" / "quarantine" / chunk.name).exists() == (command == "rerun")
+    if kind == "corrupt":
+        assert (d / "results" / "quarantine" / damaged.name).exists() == (command == "rerun")
+    else:
+        assert not damaged.exists()
 
 
 # ------------------------------------------------ 5. what the quick start's verdicts mean

@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from catchme.eval.cli.validators import at_most, nonneg_float, out_dir, positive_int
+from catchme.eval.cli.validators import at_most, nonneg_float, out_dir, out_file, positive_int
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -17,6 +17,14 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _action(args: argparse.Namespace) -> int:
+    if args.action == "bench":  # the JSON path, checked before minutes of builds and QEMU runs
+        from catchme.eval.errors import UserError
+
+        path = "codegen-bench-step.json" if args.step and args.json == "codegen-bench.json" else args.json
+        try:
+            out_file(path)
+        except argparse.ArgumentTypeError as e:
+            raise UserError(f"--json {e}") from None
     if args.action == "bench" and args.step:
         from catchme.codegen import step_bench
         from catchme.eval.data import recordings as R

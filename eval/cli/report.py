@@ -86,6 +86,9 @@ def run(args) -> int:
     try:
         table = open_results(results, strict=True)
         manifest = json.loads((results / "manifest.json").read_text())
+        if not table.num_rows:
+            raise UserError(f"{results} holds no runs (an interrupted first sweep?); run the sweep into "
+                            f"{base} (catchme reproduce --out {base}) before reporting it")
         protocols = protocols_of(manifest, table)
         policies = [tuple(p) for p in manifest.get("policies", [])] or \
             [(p, "") for p in dict.fromkeys(table["policy"].to_pylist())]

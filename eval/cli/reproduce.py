@@ -233,7 +233,8 @@ def run(args) -> int:
                                    "wall_time": wall, "protocols": summaries, "comparisons": comparisons}),
                          indent=1, allow_nan=False))
     else:
-        extra = "".join(f", {n} {w}" for n, w in ((res.stale, "stale redone"), (res.retried, "errors retried")) if n)
+        extra = "".join(f", {n} {w}" for n, w in ((res.stale, "stale redone (old rows moved to results/superseded/)"),
+                                                  (res.retried, "errors retried")) if n)
         print(f"{res.table.num_rows} runs ({res.computed} new, {res.reused} reused{extra}) in {wall:.1f} s; "
               f"report: {path}")
     return verdict_exit(summaries, EXIT_FAILED, quiet=args.json, quick=args.quick and args.runs is None)

@@ -217,10 +217,12 @@ class ResultStore:
             reason = self._check(self.chunk_dir / name, info)
             (problems.append(Problem(name, reason, info.get("rows"))) if reason else good.append(name))
         listed = set(self.manifest["chunks"])
-        for path in sorted(self.chunk_dir.iterdir()):
+        for path in sorted(self.chunk_dir.iterdir()) if self.chunk_dir.is_dir() else []:  # chunks/ may be gone
             if path.name.endswith(".tmp"):
                 if quarantine:
                     path.unlink()  # an interrupted write, never listed
+                    warnings.warn(f"{path}: the remains of an interrupted write, removed (its runs were never "
+                                  "listed, so they are redone)", stacklevel=2)
             elif path.name not in listed:
                 problems.append(Problem(path.name, "not listed in the manifest (interrupted write?)"))
         if quarantine and problems:
@@ -298,6 +300,9 @@ class DirectoryLock:
                     raise DirectoryBusy(f"{self.path.parent} is in use by process {pid}; wait for that sweep "
                                         "to finish or use another --out") from None
                 self.path.unlink(missing_ok=True)  # stale: its sweep was killed
+                if pid != os.getpid():
+                    warnings.warn(f"{self.path.parent}: took over the lock of sweep process {pid or '?'}, which "
+                                  "is no longer running (killed?); its finished runs are kept", stacklevel=2)
                 continue
             with os.fdopen(fd, "w") as f:
                 f.write(str(os.getpid()))
