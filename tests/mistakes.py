@@ -121,6 +121,7 @@ CASES = [
     ("bounds", "reproduce --episode toy --protocol detection --runs 2 --out /proc/catchme-r", ()),
     ("bounds", "compare {w}/own --a thesis --b mine --json /proc/catchme.json", ("own",)),
     ("bounds", "report {w}/toy --out /proc/catchme-report", ("toy",)),
+    ("bounds", "codegen bench --json /proc/catchme-bench.json", ()),
     ("bounds", "report {w}/corrupt", ("corrupt",)),
     ("bounds", TOY.replace("{w}/toy", "{w}/corrupt2"), ("corrupt2",)),
     ("recordings", "recordings check --data {w}/rec", ("rec",)),

@@ -368,6 +368,31 @@ def test_a_recording_left_out_says_why(tmp_path, capsys, vicon, why, command):
     assert f"catchme recordings {command}: approach run A1 left out of that role: {why}" in err
 
 
+@pytest.mark.parametrize("damage, says", [
+    ({}, None),
+    ({"error": 1}, "detection: 1 pair(s) with an error on either side"),
+    ({"drop": 2}, "detection: 2 run(s) without a partner on the same seed"),
+    ({"error": 1, "drop": 1}, "1 pair(s) with an error on either side, 1 run(s) without a partner"),
+])
+def test_pairs_left_out_of_a_comparison_are_said(tmp_path, damage, says):
+    import pyarrow as pa
+
+    from catchme.eval.harness import SweepSettings, all_cells, analysis, run_sweep
+    from catchme.eval.harness.store import SCHEMA
+
+    cells = all_cells(["detection"]) + all_cells(["detection"], policy="mpc")
+    rows = run_sweep(cells, "toy", tmp_path, SweepSettings(runs=6, progress=False), executor="serial").table.to_pylist()
+    b = [i for i, r in enumerate(rows) if r["policy"] == "mpc"]
+    for i in b[:damage.get("error", 0)]:
+        rows[i] = {**rows[i], "outcome": "error", "success": None, "message": "boom"}
+    drop = set(b[len(b) - damage.get("drop", 0):])
+    table = pa.Table.from_pylist([r for i, r in enumerate(rows) if i not in drop], schema=SCHEMA)
+    [e] = analysis.headline(table, "thesis", "mpc")
+    md = analysis.headline_markdown([e])
+    assert e["pairs"] == 6 - damage.get("error", 0) - damage.get("drop", 0)
+    assert ("Left out of the pairs" in md) == (says is not None) and (says is None or says in md)
+
+
 # ------------------------------------------------ 7. papercuts
 def test_the_focus_description_gives_the_simulated_speed():
     from catchme.eval.sim import calibration

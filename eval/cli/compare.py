@@ -44,13 +44,28 @@ def _results_dir(path: str) -> Path:
 
 
 def labels(table, protocols: list, manifest: dict) -> dict[str, dict[str, str]]:
-    """The policy labels of a results folder: label -> {protocol id: the
-    policy's name in that protocol's rows}.
+    """The policy labels of a results folder.
 
     The labels given to ``catchme reproduce --policy`` (noted in the
     manifest, in command order) come first, ``thesis`` standing for each
-    protocol's thesis variant; then ``thesis`` when its rows are here, then
-    every policy name of the rows not covered yet, as itself.
+    protocol's thesis variant; then ``thesis`` when its rows are here; then
+    every policy name of the rows stands for itself, unless a typed label
+    has that name.
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+        The folder's rows.
+    protocols : list of Protocol
+        The folder's protocols (``catchme.eval.cli.report.protocols_of``).
+    manifest : dict
+        The folder's manifest.
+
+    Returns
+    -------
+    dict
+        Label -> {protocol id: the policy's name in that protocol's rows},
+        only where it has rows.
     """
     from catchme.eval.cli.reproduce import THESIS, policy_name
 
@@ -73,7 +88,7 @@ def labels(table, protocols: list, manifest: dict) -> dict[str, dict[str, str]]:
 
 
 def _describe(labels_: dict) -> str:
-    """``thesis (avoid in myroom), mine``: each label, with the row names it stands for when they differ."""
+    """``thesis (avoid), mine``: each label, with the row names it stands for when they differ."""
     parts = []
     for label, m in labels_.items():
         names = sorted(set(m.values()))

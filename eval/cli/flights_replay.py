@@ -69,6 +69,7 @@ def run(args) -> int:
         except ValueError as e:
             if n in names:
                 raise UserError(f"--runs: {e}") from None
+            print(f"catchme flights: {n} left out of the room's measure: {e}", file=sys.stderr)
     rect = fr.room(prepared.values())
     out = Path(args.out)
     folder = out / "scenarios"

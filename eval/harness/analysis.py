@@ -124,9 +124,20 @@ _RUN_TIME = re.compile(r" \(at t = [-+0-9.e]+ s\)")
 
 
 def error_groups(rows) -> list[dict]:
-    """The error rows' messages grouped, most frequent first:
-    ``[{"message", "runs", "cells"}]`` (the message with the time of the run
-    dropped; ``cells``: the cells it came in, in order of first sight)."""
+    """The error rows' messages grouped, most frequent first.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Result rows (any outcome; only errors are counted).
+
+    Returns
+    -------
+    list of dict
+        ``{"message", "runs", "cells"}``: the message with the moment of the
+        run dropped (so one cause is one group), how many runs gave it, and
+        the cells it came in, in order of first sight.
+    """
     groups: dict = {}
     for r in rows:
         if r["outcome"] != ERROR:
@@ -458,6 +469,10 @@ def _headline(rows, policy_a, policy_b, cells, n_resamples, seed, protocols=None
             keys = [k for k in keys if k[0] in cells.get(pid, [k[0]])]
         if not keys:
             continue
+        kept = (lambda k: k[0] in cells.get(pid, [k[0]])) if cells is not None else (lambda k: True)
+        both = {k for k in set(ra) & set(rb) if kept(k)}
+        left_out = {"error_pairs": len(both) - len(keys),  # said beside the table, never dropped silently
+                    "unpaired_runs": sum(kept(k) for k in set(ra) ^ set(rb))}
         sa = np.array([bool(ra[k]["success"]) for k in keys])
         sb = np.array([bool(rb[k]["success"]) for k in keys])
         by_cell: dict = {}
@@ -474,7 +489,7 @@ def _headline(rows, policy_a, policy_b, cells, n_resamples, seed, protocols=None
         e = {"protocol": pid, "a": a, "b": b, "pairs": len(keys), "metric": proto.metric.value,
              "success_a": float(sa.mean()), "success_b": float(sb.mean()),
              "success_diff": diff, "success_diff_ci": diff_ci,
-             "only_a": m.only_a, "only_b": m.only_b, "mcnemar_p": m.pvalue}
+             "only_a": m.only_a, "only_b": m.only_b, "mcnemar_p": m.pvalue, "left_out": left_out}
         if proto.metric is Metric.FLIGHT_TIME:
             ta = np.array([ra[k]["flight_time"] for k in keys], float)
             tb = np.array([rb[k]["flight_time"] for k in keys], float)
@@ -588,6 +603,15 @@ def headline_markdown(entries: list[dict], label_a: str = "heuristic", label_b: 
             d = diff(e["success_diff"], e["success_diff_ci"], "+.1%")
             p = f"{e['mcnemar_p']:.2g}"
         lines.append(f"| {e['protocol']} | {h} | {m} | {d} | {p} | {e['pairs']} |")
+    gone = [(e["protocol"], e.get("left_out") or {}) for e in entries]
+    gone = [(pid, x) for pid, x in gone if x.get("error_pairs") or x.get("unpaired_runs")]
+    if gone:
+        lines += ["", "Left out of the pairs: " + "; ".join(
+            f"{pid}: " + ", ".join(w for w in (f"{x['error_pairs']} pair(s) with an error on either side"
+                                              if x.get("error_pairs") else "",
+                                              f"{x['unpaired_runs']} run(s) without a partner on the same seed"
+                                              if x.get("unpaired_runs") else "") if w)
+            for pid, x in gone) + "."]
     cs = [e for e in entries if e["metric"] == Metric.CRASH_SPEED.value]
     if cs:
         lines += ["", f"| protocol | speeds | {label_a} 50 % crash speed (m/s, profile 95 %) | {label_b} |",

@@ -348,7 +348,9 @@ def write_report(summaries: list[dict], out_dir, comparisons: list[dict] = (), m
             ft = "time_ratio" in c
             tr = f"{c['time_ratio']:.3f} {_ci(c['time_ratio_ci'], False)}" if ft else "-"
             wp = f"{c['wilcoxon_p']:.3g}" if ft else "-"
-            md.append(f"| {c['protocol']} | {c['a']} | {c['b']} | {c['pairs']} | {_pct(c.get('success_a'))} | "
+            pairs = f"{c['pairs']}" + (f" ({c['dropped_error_pairs']} left out: an error on either side)"
+                                       if c.get("dropped_error_pairs") else "")
+            md.append(f"| {c['protocol']} | {c['a']} | {c['b']} | {pairs} | {_pct(c.get('success_a'))} | "
                       f"{_pct(c.get('success_b'))} | {c.get('only_a', '-')} | {c.get('only_b', '-')} | "
                       f"{c.get('mcnemar_p', float('nan')):.3g} | {tr} | {wp} |")
     path = out / "report.md"

@@ -110,8 +110,23 @@ class SweepTooLarge(ValueError):
 
 
 def sweep_size(cells: list[Cell], sweep: SweepSettings) -> int:
-    """The number of runs ``cells`` plan under ``sweep``; raises
-    :class:`SweepTooLarge` above :data:`MAX_SWEEP_RUNS` (nothing is planned)."""
+    """The number of runs ``cells`` plan under ``sweep``, counted without planning them.
+
+    Parameters
+    ----------
+    cells : list of Cell
+    sweep : SweepSettings
+        Its ``runs`` (per cell, per protocol or the protocols' defaults).
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    SweepTooLarge
+        Above :data:`MAX_SWEEP_RUNS`: one line with the count and what to give instead.
+    """
     n = sum(_runs_for(c, sweep) for c in cells)
     if n > MAX_SWEEP_RUNS:
         raise SweepTooLarge(f"the sweep asks for {n} runs ({len(cells)} cells), above the limit of "
