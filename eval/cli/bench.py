@@ -31,7 +31,8 @@ def register(subparsers):
     b = sub.add_parser("policy", help="one HeuristicPolicy.step: median and p99 (us)",
                        description="Wall time of one HeuristicPolicy.step over a synthetic approach "
                                    "(frames rendered beforehand); median and 99th percentile per step.")
-    b.add_argument("--steps", type=at_most(positive_int, 10_000_000, "frames of the scene"), default=2000, help="frames of the scene (default 2000)")
+    b.add_argument("--steps", type=at_most(positive_int, 10_000_000, "frames of the scene"), default=2000,
+                   help="frames of the scene (default 2000)")
     b.add_argument("--repeats", type=positive_int, default=5, help="passes over the scene (default 5)")
     b.add_argument("--variant", default="full", choices=("full", "search", "focus", "avoid"))
     b.add_argument("--preset", default="as_written", choices=("as_written", "as_flown"),
@@ -56,7 +57,8 @@ def register(subparsers):
                        description="Simulated seconds per wall-clock and per CPU second of a scenario "
                                    "with the heuristic (flying on after a catch so every run covers the "
                                    "whole duration), seeds 0..N-1; then a cProfile of seed 0 by part.")
-    b.add_argument("--runs", type=at_most(positive_int, 10000, "seeds of the benchmark"), default=5, help="seeds 0..N-1 (default 5)")
+    b.add_argument("--runs", type=at_most(positive_int, 10000, "seeds of the benchmark"), default=5,
+                   help="seeds 0..N-1 (default 5)")
     b.add_argument("--scenario", default="open-space", help="scenario file or shipped name (default open-space)")
     b.add_argument("--subrays", type=positive_int, default=None,
                    help="override sensor.subrays (default: the scenario's)")

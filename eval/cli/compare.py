@@ -7,6 +7,13 @@ with a paired bootstrap 95 % interval, the exact McNemar p and, for the
 crash-speed protocols, each policy's 50 % crash speed; the statistics are
 ``catchme.eval.harness.analysis.headline``'s. docs/comparison/headline*.json are its
 ``--json`` output.
+
+Any folder with two or more policies on the same seeds works, its own
+scenario files included. ``--a`` and ``--b`` are the labels given to
+``catchme reproduce --policy`` (``thesis``: each protocol's thesis variant)
+or the policy names of the rows; a wrong one is told the labels found. What
+the table leaves out (pairs with an error, runs without a partner) is said
+below it.
 """
 from __future__ import annotations
 
@@ -48,7 +55,8 @@ def labels(table, protocols: list, manifest: dict) -> dict[str, dict[str, str]]:
 
     The labels given to ``catchme reproduce --policy`` (noted in the
     manifest, in command order) come first, ``thesis`` standing for each
-    protocol's thesis variant; then ``thesis`` when its rows are here; then
+    protocol's thesis variant; then ``thesis`` and ``thesis-written`` when
+    their rows are here; then
     every policy name of the rows stands for itself, unless a typed label
     has that name.
 
@@ -67,7 +75,7 @@ def labels(table, protocols: list, manifest: dict) -> dict[str, dict[str, str]]:
         Label -> {protocol id: the policy's name in that protocol's rows},
         only where it has rows.
     """
-    from catchme.eval.cli.reproduce import THESIS, policy_name
+    from catchme.eval.cli.reproduce import THESIS_LABELS, policy_name
 
     present = set(zip(table["protocol"].to_pylist(), table["policy"].to_pylist()))
     out: dict[str, dict[str, str]] = {}
@@ -79,7 +87,8 @@ def labels(table, protocols: list, manifest: dict) -> dict[str, dict[str, str]]:
 
     for label, _ in manifest.get("policies") or []:
         add(label, lambda p, lab=label: policy_name(lab, p))
-    add(THESIS, lambda p: policy_name(THESIS, p))
+    for label in THESIS_LABELS:  # thesis, thesis-written: each protocol's variant, in either reading
+        add(label, lambda p, lab=label: policy_name(lab, p))
     typed = set(out)
     for pid, pol in sorted(present):  # every name of the rows is a label of itself, unless typed for another
         if pol not in typed:

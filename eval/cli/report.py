@@ -95,7 +95,11 @@ def run(args) -> int:
         if args.policy:
             table, policies = _only(table, protocols, policies, args.policy)
         summaries, _, path = render(table, out, protocols, policies, results / "manifest.json")
-    except (ManifestMismatch, MixedTrees, OSError) as e:
+    except MixedTrees as e:  # rows of two trees: the sweep's own command, run again, retires the stale ones
+        from catchme.eval.harness.store import repair_hint
+
+        raise UserError(f"{e}" + (f". {repair_hint(manifest)}" if "two source trees" in str(e) else "")) from None
+    except (ManifestMismatch, OSError) as e:
         raise UserError(str(e)) from None
     print(f"{table.num_rows} rows from {results}; report: {path}")
     return verdict_exit(summaries, EXIT_FAILED, quick=bool(manifest.get("quick")))

@@ -52,7 +52,8 @@ def register(subparsers) -> None:
                         "name (search, focus, avoid, full and their -written forms, mpc, mpc-full, mpc-avoid, "
                         "mpc-focus, mpc-c, plug-ins), or LABEL=module:Class for your own class; repeat to compare "
                         "policies on the same seeds")
-    p.add_argument("--runs", type=at_most(positive_int, MAX_RUNS, "a full reproduction runs 100 per cell"), metavar="N", help="runs per cell (default: 100, 20 per speed step)")
+    p.add_argument("--runs", type=at_most(positive_int, MAX_RUNS, "a full reproduction runs 100 per cell"),
+                   metavar="N", help=f"runs per cell, at most {MAX_RUNS} (default: 100, 20 per speed step)")
     p.add_argument("--quick", action="store_true",
                    help=f"{QUICK_RUNS} runs per cell, {QUICK_SPEED_RUNS} per speed step")
     p.add_argument("--out", type=out_dir, default=Path("out/reproduce"), metavar="DIR",

@@ -70,7 +70,8 @@ def repair_hint(manifest: dict) -> str:
     cmd = manifest.get("command") or []
     again = ("catchme " + shlex.join(cmd[1:]) if len(cmd) > 1 and cmd[1] == "reproduce"
              else "the sweep that wrote it (its catchme reproduce command, or run_sweep)")
-    return f"To repair it, run {again} again (it moves the bad chunks to quarantine/ and redoes their runs)."
+    return (f"To repair it, run {again} again (it moves bad chunks to quarantine/ and stale rows to "
+            "superseded/, and redoes their runs).")
 
 
 class MixedTrees(ValueError):
