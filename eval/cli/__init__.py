@@ -98,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.print_help()
             return 0
         name = f"catchme {args.command}"
-        args.argv = ["catchme", *(sys.argv[1:] if argv is None else argv)]  # as typed, for manifests
+        args._argv = ["catchme", *(sys.argv[1:] if argv is None else argv)]  # as typed, for manifests
         with warnings.catch_warnings():
             warnings.showwarning = one_line_warnings(name)
             return int(args.func(args) or 0)

@@ -99,7 +99,8 @@ def _provenance(args) -> dict:
         load = round(os.getloadavg()[0], 2)
     except OSError:
         load = None
-    options = {k: v for k, v in vars(args).items() if k not in ("func", "command", "bench", "json")}
+    options = {k: v for k, v in vars(args).items()
+               if k not in ("func", "command", "bench", "json") and not k.startswith("_")}
     flags = [f"--{k.replace('_', '-')}" + ("" if v is True else f" {v}")
              for k, v in options.items() if v is not None and v is not False]
     return {"command": " ".join(["catchme bench", args.bench, *flags]), "options": options,

@@ -211,7 +211,7 @@ def run(args) -> int:
     t0 = time.perf_counter()
     try:
         res = run_sweep(cells, args.episode, out / "results", sweep, executor=executor,
-                        command=getattr(args, "argv", None) or sys.argv)
+                        command=getattr(args, "_argv", None) or sys.argv)
     except (DirectoryBusy, ManifestMismatch, RegistryError) as e:
         raise UserError(str(e)) from None
     except PermissionError as e:
