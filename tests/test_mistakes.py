@@ -81,6 +81,18 @@ def test_compare_works_on_an_own_room_with_the_typed_labels(own, capsys, args, c
         assert "[+0.000, +0.000]" not in out  # two hovering policies that both survive: no interval to print
 
 
+def test_the_report_labels_rows_as_typed(own):
+    """``--policy thesis`` rows are named by the variant the thesis flew (avoid); the report says both."""
+    md = (own / "report.md").read_text()
+    summary = json.loads((own / "summary.json").read_text())
+    assert "| myroom | avoid (thesis) | 2 |" in md and "| myroom | mine | 2 |" in md
+    assert "## myroom (avoid, from --policy thesis)" in md
+    assert re.search(r"^\| myroom \| avoid \(thesis\) \| mine \| 2 \|", md, re.M)  # the paired comparison
+    assert {s["policy"]: s["label"] for s in summary["protocols"]} == {"avoid": "thesis", "mine": "mine"}
+    [c] = summary["comparisons"]
+    assert (c["a"], c["label_a"], c["b"], c["label_b"]) == ("avoid", "thesis", "mine", "mine")
+
+
 # ------------------------------------------------ 2. plug-in policies
 @pytest.mark.parametrize("cls, says", [
     ("NoStep", "has no step(frames, yaw, t) method"),

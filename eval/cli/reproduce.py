@@ -263,7 +263,9 @@ def render(table, out: Path, protocols, policies, manifest_path: Path):
         names = [policy_name(label, p) for label, _ in policies]
         for other in dict.fromkeys(names[1:]):
             if other != names[0]:
-                comparisons.append(compare_policies(table, p.id, names[0], other))
+                c = compare_policies(table, p.id, names[0], other)
+                comparisons.append({**c, "label_a": typed.get((p.id, c["a"]), c["a"]),
+                                    "label_b": typed.get((p.id, c["b"]), c["b"])})
     return summaries, comparisons, write_report(summaries, out, comparisons, manifest or None, trees=trees)
 
 

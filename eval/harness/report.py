@@ -350,7 +350,8 @@ def write_report(summaries: list[dict], out_dir, comparisons: list[dict] = (), m
             wp = f"{c['wilcoxon_p']:.3g}" if ft else "-"
             pairs = f"{c['pairs']}" + (f" ({c['dropped_error_pairs']} left out: an error on either side)"
                                        if c.get("dropped_error_pairs") else "")
-            md.append(f"| {c['protocol']} | {c['a']} | {c['b']} | {pairs} | {_pct(c.get('success_a'))} | "
+            a, b = (_policy({"policy": c[k], "label": c.get(f"label_{k}")}) for k in ("a", "b"))
+            md.append(f"| {c['protocol']} | {a} | {b} | {pairs} | {_pct(c.get('success_a'))} | "
                       f"{_pct(c.get('success_b'))} | {c.get('only_a', '-')} | {c.get('only_b', '-')} | "
                       f"{c.get('mcnemar_p', float('nan')):.3g} | {tr} | {wp} |")
     path = out / "report.md"
