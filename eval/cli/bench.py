@@ -19,7 +19,7 @@ import argparse
 import sys
 
 from catchme.eval.cli.helptext import plain
-from catchme.eval.cli.validators import out_file, positive_float, positive_int
+from catchme.eval.cli.validators import at_most, duration, out_file, positive_int
 
 
 def register(subparsers):
@@ -31,11 +31,14 @@ def register(subparsers):
     b = sub.add_parser("policy", help="one HeuristicPolicy.step: median and p99 (us)",
                        description="Wall time of one HeuristicPolicy.step over a synthetic approach "
                                    "(frames rendered beforehand); median and 99th percentile per step.")
-    b.add_argument("--steps", type=positive_int, default=2000, help="frames of the scene (default 2000)")
+    b.add_argument("--steps", type=at_most(positive_int, 10_000_000, "frames of the scene"), default=2000,
+                   help="frames of the scene (default 2000)")
     b.add_argument("--repeats", type=positive_int, default=5, help="passes over the scene (default 5)")
     b.add_argument("--variant", default="full", choices=("full", "search", "focus", "avoid"))
     b.add_argument("--preset", default="as_written", choices=("as_written", "as_flown"),
-                   help="HeuristicSettings preset: the prose reading (default) or the C app as flown")
+                   help="HeuristicSettings preset: the prose reading (default, the reading of "
+                        "docs/perception.md's timings) or the C app as flown (what `catchme sim` and "
+                        "`catchme reproduce` fly by default)")
     b.set_defaults(func=_policy)
 
     b = sub.add_parser("mpc", help="the MPC's OSQP solve per step: median, p99, max (ms)",
@@ -54,11 +57,12 @@ def register(subparsers):
                        description="Simulated seconds per wall-clock and per CPU second of a scenario "
                                    "with the heuristic (flying on after a catch so every run covers the "
                                    "whole duration), seeds 0..N-1; then a cProfile of seed 0 by part.")
-    b.add_argument("--runs", type=positive_int, default=5, help="seeds 0..N-1 (default 5)")
+    b.add_argument("--runs", type=at_most(positive_int, 10000, "seeds of the benchmark"), default=5,
+                   help="seeds 0..N-1 (default 5)")
     b.add_argument("--scenario", default="open-space", help="scenario file or shipped name (default open-space)")
     b.add_argument("--subrays", type=positive_int, default=None,
                    help="override sensor.subrays (default: the scenario's)")
-    b.add_argument("--duration", type=positive_float, default=None, help="override the scenario's duration (s)")
+    b.add_argument("--duration", type=duration, default=None, help="override the scenario's duration (s)")
     b.add_argument("--no-profile", action="store_true", help="skip the profiled run")
     b.set_defaults(func=_sim)
 
@@ -95,7 +99,8 @@ def _provenance(args) -> dict:
         load = round(os.getloadavg()[0], 2)
     except OSError:
         load = None
-    options = {k: v for k, v in vars(args).items() if k not in ("func", "command", "bench", "json")}
+    options = {k: v for k, v in vars(args).items()
+               if k not in ("func", "command", "bench", "json") and not k.startswith("_")}
     flags = [f"--{k.replace('_', '-')}" + ("" if v is True else f" {v}")
              for k, v in options.items() if v is not None and v is not False]
     return {"command": " ".join(["catchme bench", args.bench, *flags]), "options": options,

@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from catchme.eval.cli.validators import nonneg_float, out_dir, positive_int
+from catchme.eval.cli.validators import at_most, nonneg_float, out_dir, out_file, positive_int
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -17,6 +17,14 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _action(args: argparse.Namespace) -> int:
+    if args.action == "bench":  # the JSON path, checked before minutes of builds and QEMU runs
+        from catchme.eval.errors import UserError
+
+        path = "codegen-bench-step.json" if args.step and args.json == "codegen-bench.json" else args.json
+        try:
+            out_file(path)
+        except argparse.ArgumentTypeError as e:
+            raise UserError(f"--json {e}") from None
     if args.action == "bench" and args.step:
         from catchme.codegen import step_bench
         from catchme.eval.data import recordings as R
@@ -70,13 +78,14 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=out_dir, help="folder for the generated C (made if missing)")
     p.add_argument("--problem", choices=("mpc", "test"), default="mpc",
                    help="the MPC's QP (default; an error if mpc/ fails to build it) or the documented test QP")
-    p.add_argument("--iters", type=positive_int, default=22, help="ADMM iteration bound, >= 1 (default 22)")
+    p.add_argument("--iters", type=at_most(positive_int, 100000, "ADMM iterations per solve"), default=22,
+                   help="ADMM iteration bound, >= 1 (default 22)")
     p.add_argument("--tol", type=nonneg_float, default=0.0,
                    help="early-termination tolerance, tested every 5 iterations (default 0: off)")
     p.add_argument("--recorded", metavar="NPZ",
                    help="bench: parameter vectors recorded from flights, solved in order "
                    "(an .npz of the MPC's parameter vectors in flight order); default: random instances")
-    p.add_argument("--instances", type=positive_int, default=200,
+    p.add_argument("--instances", type=at_most(positive_int, 1_000_000, "instances solved on QEMU"), default=200,
                    help="bench: instances, >= 1 (default 200); with --step: recorded frame sets replayed")
     p.add_argument("--step", action="store_true",
                    help="bench: the whole step (codegen/c/step), both back-ends (thesis heuristic, MPC with "

@@ -27,7 +27,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _protocols(manifest: dict, table) -> list:
+def protocols_of(manifest: dict, table) -> list:
     """The sweep's protocols: registered ids, scenario files still present,
     else rebuilt from the rows (``analysis.protocol_for``)."""
     from catchme.eval.harness import PROTOCOLS
@@ -86,13 +86,20 @@ def run(args) -> int:
     try:
         table = open_results(results, strict=True)
         manifest = json.loads((results / "manifest.json").read_text())
-        protocols = _protocols(manifest, table)
+        if not table.num_rows:
+            raise UserError(f"{results} holds no runs (an interrupted first sweep?); run the sweep into "
+                            f"{base} (catchme reproduce --out {base}) before reporting it")
+        protocols = protocols_of(manifest, table)
         policies = [tuple(p) for p in manifest.get("policies", [])] or \
             [(p, "") for p in dict.fromkeys(table["policy"].to_pylist())]
         if args.policy:
             table, policies = _only(table, protocols, policies, args.policy)
         summaries, _, path = render(table, out, protocols, policies, results / "manifest.json")
-    except (ManifestMismatch, MixedTrees, OSError) as e:
+    except MixedTrees as e:  # rows of two trees: the sweep's own command, run again, retires the stale ones
+        from catchme.eval.harness.store import repair_hint
+
+        raise UserError(f"{e}" + (f". {repair_hint(manifest)}" if "two source trees" in str(e) else "")) from None
+    except (ManifestMismatch, OSError) as e:
         raise UserError(str(e)) from None
     print(f"{table.num_rows} rows from {results}; report: {path}")
-    return verdict_exit(summaries, EXIT_FAILED)
+    return verdict_exit(summaries, EXIT_FAILED, quick=bool(manifest.get("quick")))
