@@ -268,14 +268,16 @@ def test_replay_command_on_two_runs(tmp_path, capsys):
         atlas = flights.reaction(flights.load_run(r["run"]))
         assert r["recorded"]["reaction_distance"] == pytest.approx(atlas.distance, abs=0.1)
         assert r["recorded"]["crashed"] is False and r["recorded"]["cause"] is None  # both avoided
-    assert res["command"].startswith("catchme flights replay --runs approach1,approachThrough1 --preset both")
+    assert res["command"].startswith("catchme flights replay --group all --runs approach1,approachThrough1 "
+                                      "--preset both")
+    assert set(res["groups"]) == {"avoid-stop", "avoid-through"}
     md = (tmp_path / "replay.md").read_text()
     assert "| approach1 |" in md and "as_written" in md
 
 
 @needs_data
 @pytest.mark.parametrize("argv, match", [
-    (["--runs", "maze1"], r"--runs: maze1 not among the avoidance runs"),
+    (["--group", "avoid-stop", "--runs", "maze1"], r"--runs: maze1 not among the avoid-stop runs"),
     (["--data", "/nonexistent"], r"--data /nonexistent: no vicon/ folder"),
 ])
 def test_replay_command_mistakes_are_one_line(tmp_path, capsys, argv, match):

@@ -166,6 +166,8 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
            for p in people]
 
     s = fm.initial_state(sc.start[0], sc.start[1], sc.height, yaw0)
+    if any(sc.velocity):  # a replay window starts the drone moving as the recorded one
+        s = s._replace(vx=float(sc.velocity[0]), vy=float(sc.velocity[1]))
     dt = fp.dt
     n = int(round(sc.duration / dt))
     period = 1.0 / sp.rate

@@ -56,6 +56,7 @@ class Scenario:
     height: float
     duration: float
     people: tuple = ()
+    velocity: tuple = (0.0, 0.0)  # m/s, world frame: the drone's velocity at time 0 (a replay window)
     description: str = ""
     variant: str = "full"
     drone_radius: float = 0.07  # m, CF2.1 motor axis 46 mm from centre + 23 mm prop
@@ -201,6 +202,9 @@ def parse(data: dict, source: str = "") -> Scenario:
     yaw_range = None if ylo == yhi else (math.radians(ylo), math.radians(yhi))
     height = dr.num("height", 1.0, lo=0.05, hi=10.0)
     radius = dr.num("radius", 0.07, lo=0.0, hi=1.0)
+    velocity = dr.vec("velocity", 2, (0.0, 0.0))
+    if math.hypot(*velocity) > 5.0:
+        raise ScenarioError(f"drone.velocity: {list(velocity)} is faster than 5 m/s")
     dr.done()
     cap = top.num("capture_radius", None, lo=0.0, hi=5.0)
     base = Path(source).parent if source else Path.cwd()
@@ -227,7 +231,7 @@ def parse(data: dict, source: str = "") -> Scenario:
     if not world.bounds[0] <= start[0] <= world.bounds[2] or not world.bounds[1] <= start[1] <= world.bounds[3]:
         raise ScenarioError(f"drone.start: {start} is outside the room {world.bounds}")
     return Scenario(name=name, world=world, start=start, yaw=yaw, height=height,
-                    duration=duration, people=people, description=desc, variant=variant,
+                    duration=duration, people=people, velocity=tuple(velocity), description=desc, variant=variant,
                     drone_radius=radius, capture_radius=cap, sensor=sensor, flight=flight,
                     randomise=randomise, latency_range=latency, yaw_range=yaw_range, source=source)
 

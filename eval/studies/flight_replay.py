@@ -127,13 +127,16 @@ def room(runs) -> list:
 
 
 def scenario_text(run: RecordedRun, rect, track_name: str) -> str:
-    """The TOML scenario of one run (the track file beside it)."""
+    """The TOML scenario of one run (the track file beside it); ``rect`` is the
+    room's rectangle, or a whole ``[room]`` table (:func:`catchme.eval.sim.replay.read_room`)."""
+    from catchme.eval.sim.replay import room_toml
+    room = rect if isinstance(rect, dict) else {"rectangle": list(map(float, rect)), "ceiling": 3.0}
     x, y, z = run.hover
     return (f'# {run.name} ({run.group}) as recorded, Vicon frame; written by catchme flights replay\n'
             f'name = "replay-{run.name}"\n'
             f'description = "{run.group} run {run.name}, recorded helmet track"\n'
             f'variant = "avoid"\nduration = {run.duration:.3f}\n\n'
-            f'[room]\nrectangle = {list(map(float, rect))}\nceiling = 3.0\n\n'
+            f'{room_toml(room)}\n'
             f'[drone]\nstart = [{x:.4f}, {y:.4f}]\nyaw_deg = {run.yaw_deg:.2f}\nheight = {z:.3f}\n\n'
             f'[sensor]  # the deck tilted as the drone hovered (Vicon)\n'
             f'trim_front_deg = {run.tilt[0]:.3f}\ntrim_left_deg = {run.tilt[1]:.3f}\n\n'

@@ -362,15 +362,19 @@ def _policy(reading: str, variant: str):
     return policy.HeuristicPolicy(settings, variant=policy.Variant(variant))
 
 
-def focus_replay_run(flight, folder: Path, offset_deg: float | None = None) -> Path:
+def focus_replay_run(flight, folder: Path, offset_deg: float | None = None, room: dict | None = None) -> Path:
     """Write the scenario of one focus log flown again: the drone hovers where and
     how high the real one hovered (its mean pose over the first second of the
     window), heading as the real one did, the helmet track as a ``replay`` person,
-    variant ``focus``, in the 7 x 7 m Vicon area; the simulated clock starts
+    variant ``focus``, in ``room`` (a ``[room]`` table, :func:`catchme.eval.sim.replay.read_room`;
+    default the 7 x 7 m Vicon area); the simulated clock starts
     :data:`FOCUS_LEAD` s before the helmet track. Returns the scenario path."""
     from catchme.eval.data import flights as F
     from catchme.eval.studies.flight_replay import ROOM_HALF
     from catchme.eval.sim.people import PERSON_RADIUS
+    from catchme.eval.sim.replay import room_toml
+    if room is None:
+        room = {"rectangle": [-ROOM_HALF, -ROOM_HALF, ROOM_HALF, ROOM_HALF], "ceiling": 3.0}
     h, d = flight.helmet, flight.drone
     if h is None or h.t.size < 2:
         raise EvidenceError(f"{flight.name}: no helmet track")
@@ -390,8 +394,7 @@ def focus_replay_run(flight, folder: Path, offset_deg: float | None = None) -> P
         f'# {flight.name} (focus) flown again with the recorded helmet; written by '
         f'catchme.eval.studies.readings_evidence\nname = "focus-replay-{flight.name}"\n'
         f'description = "focus log {flight.name}, recorded helmet track"\nvariant = "focus"\n'
-        f'duration = {dur:.3f}\n\n[room]\nrectangle = [{-ROOM_HALF}, {-ROOM_HALF}, {ROOM_HALF}, {ROOM_HALF}]\n'
-        f'ceiling = 3.0\n\n[drone]\nstart = [{x:.4f}, {y:.4f}]\nyaw_deg = {yaw:.2f}\nheight = {z:.3f}\n\n'
+        f'duration = {dur:.3f}\n\n{room_toml(room)}\n[drone]\nstart = [{x:.4f}, {y:.4f}]\nyaw_deg = {yaw:.2f}\nheight = {z:.3f}\n\n'
         f'[sensor]\ntrim_front_deg = {FOCUS_TRIM[0]}\ntrim_left_deg = {FOCUS_TRIM[1]}\n\n'
         f'[[people]]\nbehaviour = "replay"\ntrack = "{flight.name}-helmet.csv"\nradius = {PERSON_RADIUS}\n')
     return path
