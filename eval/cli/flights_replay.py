@@ -206,7 +206,7 @@ def run(args) -> int:
                 sim = fr.simulated_metrics(traj, obj)
                 grp[p].append({"run": f.name, "group": g, "recorded": rec, "simulated": sim, **fr.compare(rec, sim)})
             elif g == "focus":
-                grp[p].append({"run": f.name, "group": g, "recorded": rec, "simulated": rg.focus_simulated(traj)})
+                grp[p].append({"run": f.name, "group": g, "recorded": rec, "simulated": rg.focus_simulated(traj, f)})
             else:
                 grp[p].append({"run": obj.name, "flight": f.name, "group": g, "t0": obj.t0, "length": obj.length,
                                "start_speed": float(math.hypot(*obj.velocity)),

@@ -95,10 +95,19 @@ def focus_recorded(flight) -> dict:
     return {**st, "entered_focus": True, "first_focus_s": None}
 
 
-def focus_simulated(traj) -> dict:
-    """Focus statistics of a simulated focus replay, whether and when it entered FOCUS."""
+def focus_simulated(traj, flight=None) -> dict:
+    """Focus statistics of a simulated focus replay, whether and when it entered FOCUS.
+
+    With ``flight`` (the recorded log), the statistics count only the times its
+    helmet was tracked, as on the recorded side: not the lead before the track
+    starts nor its tracking gaps (where the replayed person walks the straight
+    line between the samples either side)."""
     try:
-        st = ev.focus_stats(ev.from_trajectory(traj))
+        people = traj.people[:, 0, :].copy()
+        if flight is not None:
+            t0 = float(flight.helmet.t[0]) - ev.FOCUS_LEAD
+            people[~np.isfinite(flight.helmet.at(traj.t + t0)[:, 0])] = np.nan
+        st = ev.focus_stats(ev.make_track(traj.t, traj.pose[:, :2], traj.pose[:, 3], traj.t, people, max_gap=1.0))
     except ev.EvidenceError as e:
         st = {"error": str(e), "front_share": None, "rate_corr": None}
     first = next((float(t) for t, kind, s in traj.events
