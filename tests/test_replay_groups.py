@@ -223,6 +223,26 @@ def test_any_flight_with_its_room_focus(tmp_path, room):
     assert load(out / "scenarios" / "mycircle.toml").variant == "focus"
 
 
+def test_any_flight_with_its_room_avoid_stop(tmp_path, room):
+    def helmet(t):  # walks at the hovering drone from 3 m, at 1 m/s from 2 s, stops 0.3 m short
+        return None if t < 2.0 else (0.0, max(3.0 - (t - 2.0), 0.3))
+
+    def drone(t):  # hovers, then backs off along +x at 0.5 m/s once the person is within 0.8 m
+        return (0.5 * max(t - 4.2, 0.0), 0.0, 1.0, 0.0)
+
+    log = vicon(tmp_path / "myavoid.csv", fn(drone, 9.0), fn(helmet, 9.0))
+    room.write_text("[room]\nrectangle = [-3.0, -3.0, 3.0, 3.5]\n")
+    out = tmp_path / "out"
+    assert main(["flights", "replay", "--flight", str(log), "--room", str(room), "--group", "avoid-stop",
+                 "--preset", "as_flown", "--out", str(out)]) == 0
+    res = json.loads((out / "replay.json").read_text())
+    (row,) = res["groups"]["avoid-stop"]["as_flown"]["rows"]
+    # 0.1 m moved (the reaction) at 4.4 s, the person then 0.6 m away
+    assert row["recorded"]["reaction_distance"] == pytest.approx(0.6, abs=0.05)
+    assert res["presets"]["as_flown"]["summary"]["runs"] == 1
+    assert load(out / "scenarios" / "myavoid.toml").world.bounds == (-3.0, -3.0, 3.0, 3.5)
+
+
 def _one_line(capsys, argv, match):
     assert main(["flights", "replay", *argv]) == 2
     err = capsys.readouterr().err
@@ -330,6 +350,14 @@ def test_thesis_chase_windows_never_cross_a_gap():
 ])
 def test_thesis_bad_windows_are_one_line(tmp_path, capsys, argv, match):
     _one_line(capsys, [*argv, "--out", str(tmp_path)], match)
+
+
+@needs_data
+def test_a_room_file_replaces_the_thesis_runs_room(tmp_path, room):
+    assert main(["flights", "replay", "--runs", "approach1", "--room", str(room), "--preset", "as_flown",
+                 "--out", str(tmp_path)]) == 0
+    sc = load(tmp_path / "scenarios" / "approach1.toml")
+    assert sc.world.bounds == (-3.0, -3.0, 3.0, 3.0) and len(sc.world.seg) == 5
 
 
 @pytest.mark.slow
