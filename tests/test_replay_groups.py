@@ -375,3 +375,62 @@ def test_thesis_focus_and_chase_groups(tmp_path):
                  "--out", str(tmp_path / "c")]) == 0
     res = json.loads((tmp_path / "c" / "replay.json").read_text())
     assert list(res["groups"]) == ["chase"] and res["groups"]["chase"]["as_flown"]["summary"]["windows"] == 2
+
+
+# --- the lead-in: the drone led along the recorded path first -----------------------------
+
+LEAD = "t,x,y,yaw_deg\n0.0,0.0,0.0,0.0\n1.0,1.0,0.0,90.0\n"
+
+
+def _led(tmp_path, lead=LEAD, person=True):
+    (tmp_path / "lead.csv").write_text(lead)
+    (tmp_path / "p.csv").write_text("t,x,y\n0.0,0.5,0.0\n")
+    people = '[[people]]\nbehaviour = "replay"\ntrack = "p.csv"\n' if person else ""
+    path = tmp_path / "led.toml"
+    path.write_text(f'duration = 2.0\n{ROOM}\n[drone]\nstart = [0.0, 0.0]\nlead_track = "lead.csv"\n{people}')
+    return path
+
+
+def test_a_led_drone_follows_its_track_then_flies(tmp_path):
+    sc = load(_led(tmp_path))
+    traj = run_episode(sc, Hold(), 0, log_frames=False)
+    led = traj.t <= 1.0 + 1e-9
+    assert np.allclose(traj.pose[led, 0], traj.t[led], atol=1e-9) and np.allclose(traj.pose[led, 1], 0.0)
+    assert np.degrees(traj.pose[led, 3][-1]) == pytest.approx(90.0)
+    # through the standing person while led: the recording is what happened, no contact
+    assert traj.outcome == "survived" and traj.min_separation > 0.2
+    free = traj.t > 1.0 + 1e-9
+    assert traj.velocity[free][0, 0] == pytest.approx(1.0, abs=0.05)  # released at the track's speed
+    assert traj.pose[free, 0].min() > 1.0 and abs(traj.velocity[-1, 0]) < 0.2  # then brakes
+
+
+@pytest.mark.parametrize("lead, match", [
+    ("t,x,y\n0,0,0\n1,1,0\n", r"line 1: expected the header t,x,y,yaw_deg"),
+    ("t,x,y,yaw_deg\n0,0,0,0\n0,1,0,0\n", r"line 3: time 0.0 does not increase"),
+    ("t,x,y,yaw_deg\n0,0,0,0\n", r"needs at least two samples from time 0"),
+    ("t,x,y,yaw_deg\n0,0,0,0\n1,1,nan,0\n", r"line 3: expected four finite numbers"),
+])
+def test_bad_lead_track_is_a_one_line_scenario_error(tmp_path, lead, match):
+    with pytest.raises(ScenarioError, match=r"drone.lead_track: lead track .*lead\.csv: " + match) as e:
+        load(_led(tmp_path, lead))
+    assert "\n" not in str(e.value)
+
+
+def test_windows_with_a_lead_in(tmp_path, room, capsys):
+    log = synthetic(tmp_path, T=14.0, gap=(6.0, 7.0))
+    f = F.parse(log)
+    for t0 in rg.find_windows(f, 3.0, 10, lead=2.0):  # window and lead-in clear of the gap
+        assert t0 + 3.0 <= 6.0 or t0 - 2.0 - rg.PRE >= 7.0
+    out = tmp_path / "out"
+    assert main(["flights", "replay", "--flight", str(log), "--room", str(room), "--group", "chase", "--lead", "2",
+                 "--at", "10", "--preset", "as_flown", "--out", str(out)]) == 0
+    sc = load(out / "scenarios" / "mychase-10.0.toml")
+    assert sc.duration == pytest.approx(5.0) and sc.lead_track.endswith("mychase-10.0-lead.csv")
+    res = json.loads((out / "replay.json").read_text())
+    (row,) = res["groups"]["chase"]["as_flown"]["rows"]
+    assert row["simulated"]["error_at"]["1"] < 0.15 and res["windows"]["lead"] == 2.0
+    assert "--lead 2" in res["command"]
+    capsys.readouterr()
+    _one_line(capsys, ["--flight", str(log), "--room", str(room), "--group", "chase", "--lead", "2", "--at", "8",
+                       "--out", str(out)],
+              r"mychase: window 8\.0-11\.0 s with its 2 s lead-in crosses a helmet tracking gap \(6\.0-7\.0 s\)")

@@ -27,7 +27,7 @@ import sys
 from pathlib import Path
 
 from catchme.eval.cli.helptext import plain
-from catchme.eval.cli.validators import nonneg_int, out_dir, positive_int, positive_float
+from catchme.eval.cli.validators import nonneg_float, nonneg_int, out_dir, positive_float, positive_int
 from catchme.eval.errors import UserError
 
 PRESETS = ("as_flown", "as_written")
@@ -55,6 +55,9 @@ def add_parser(subparsers):
                    help="chase and maze window length in s (default 3, at least 2)")
     p.add_argument("--windows", type=positive_int, default=None, metavar="K",
                    help="windows per chase or maze log, spread over its tracked time (default 8)")
+    p.add_argument("--lead", type=nonneg_float, default=0.0, metavar="S",
+                   help="chase and maze windows: first lead the simulated drone along the recorded path "
+                        "for S s while the policy flies on the frames (its history); default 0")
     p.add_argument("--at", default=None, metavar="T[,T...]",
                    help="chase and maze window starts (log time, s) instead of the spread ones")
     p.add_argument("--preset", default="both", choices=(*PRESETS, "both"),
@@ -167,9 +170,9 @@ def run(args) -> int:
         elif g == "focus":
             plan.append((g, f, None))
         else:
-            wins = starts if starts is not None else rg.find_windows(f, length, count)
+            wins = starts if starts is not None else rg.find_windows(f, length, count, args.lead)
             for t0 in wins:
-                plan.append((g, f, rg.prepare_window(f, t0, length, offset, g)))
+                plan.append((g, f, rg.prepare_window(f, t0, length, offset, g, args.lead)))
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as e:
@@ -219,7 +222,8 @@ def run(args) -> int:
         "room": rect if room_file is None else room_file,
         "room_file": None if args.room is None else str(args.room),
         "window": {"lead": fr.LEAD, "tail": fr.TAIL},
-        "windows": {"length": length, "per_log": count, "at": starts, "horizons": list(rg.HORIZONS)},
+        "windows": {"length": length, "per_log": count, "at": starts, "lead": args.lead,
+                    "horizons": list(rg.HORIZONS)},
         "crash_rule": {"recorded": "catchme.eval.studies.atlas.outcome", "simulated": "outcome other than survived"},
         "groups": {g: {p: {"summary": summarise.get(g, fr.summarise)(rows), "rows": rows}
                        for p, rows in groups[g].items()} for g in rg.GROUPS if g in groups},
@@ -258,6 +262,8 @@ def command(args) -> str:
         parts.append(f"--flight {f}")
     if args.room is not None:
         parts.append(f"--room {args.room}")
+    if args.lead:
+        parts.append(f"--lead {args.lead:g}")
     for opt in ("window", "windows", "at"):
         if getattr(args, opt) is not None:
             parts.append(f"--{opt} {getattr(args, opt)}")
@@ -358,7 +364,9 @@ def _windows_md(result, v) -> list:
     w = result["windows"]
     keys = [k for k in v[names[0]]["summary"] if k.startswith("error_at_")]
     head = " | ".join(f"error after {k[9:]}{'' if k.endswith('end') else ' s'} (m) [recorded moved]" for k in keys)
-    lines = [f"Windows of {w['length']:g} s, the simulated drone started from the recorded state.", "",
+    lead = (f" after a {w['lead']:g} s lead-in along the recorded path (the policy flying on its frames)"
+            if w.get("lead") else "")
+    lines = [f"Windows of {w['length']:g} s, the simulated drone started from the recorded state{lead}.", "",
              f"| preset | windows (logs) | {head} | end separation, real / sim (m) | away from the person "
              "within 1 m, real / sim (m/s) [windows] | drone speed p50, real / sim (m/s) | simulated outcomes |",
              "|---|---|" + "---|" * len(keys) + "---|---|---|---|"]

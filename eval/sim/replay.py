@@ -224,3 +224,87 @@ def room_bounds(room: dict) -> tuple:
     """(xmin, ymin, xmax, ymax) of a checked ``[room]`` table's walls."""
     from catchme.eval.sim.scenario import _Table, _world
     return _world(_Table(room, "room")).bounds
+
+
+# --- a drone led along a recorded path ---------------------------------------------------
+# A replay window can start with a lead-in: for its first seconds the drone's pose
+# is the recorded one (kinematic, as the replayed person) while the deck measures
+# and the policy flies on those frames, so the policy enters the window with the
+# history (state, tracked person, memory) the recorded situation gives it; then
+# the flight model takes over from the recorded state. Scenario key:
+# ``[drone] lead_track = "FILE"``, a CSV with the header ``t,x,y,yaw_deg``
+# (simulation clock, from 0; metres, degrees).
+
+LEAD_HEADER = ("t", "x", "y", "yaw_deg")
+#: Half span (s) of the central difference giving the led drone's velocity.
+LEAD_SPAN = 0.1
+
+
+def read_lead(path) -> np.ndarray:
+    """Read a ``t,x,y,yaw_deg`` lead track: (N, 4) rows, N >= 2, times strictly
+    increasing from at most 0, yaw in radians and unwrapped.
+
+    Raises
+    ------
+    TrackError
+        As :func:`read_track`, naming the file and the line.
+    """
+    p = Path(path)
+    try:
+        st = os.stat(p)
+    except OSError as e:
+        raise TrackError(f"lead track {p}: cannot read it ({e.strerror})") from None
+    return _read_lead(str(p), st.st_size, st.st_mtime_ns).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _read_lead(path, size, mtime):
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.reader(f))
+    except (OSError, UnicodeDecodeError) as e:
+        raise TrackError(f"lead track {path}: cannot read it ({e})") from None
+    head = tuple(c.strip() for c in rows[0]) if rows else ()
+    if head != LEAD_HEADER:
+        raise TrackError(f"lead track {path}: line 1: expected the header t,x,y,yaw_deg, got {','.join(head)!r}")
+    out = []
+    for n, row in enumerate(rows[1:], start=2):
+        if not row or all(not c.strip() for c in row):
+            continue
+        try:
+            vals = [float(c) for c in row]
+        except ValueError:
+            vals = []
+        if len(vals) != 4 or not all(math.isfinite(v) for v in vals):
+            raise TrackError(f"lead track {path}: line {n}: expected four finite numbers t,x,y,yaw_deg, "
+                             f"got {','.join(row)!r}")
+        if out and vals[0] <= out[-1][0]:
+            raise TrackError(f"lead track {path}: line {n}: time {vals[0]} does not increase")
+        out.append(vals)
+    if len(out) < 2 or out[0][0] > 0.0:
+        raise TrackError(f"lead track {path}: needs at least two samples from time 0")
+    a = np.array(out, float)
+    a[:, 3] = np.unwrap(np.radians(a[:, 3]))
+    return a
+
+
+def led_state(s, lead: np.ndarray, t: float):
+    """The flight state ``s`` moved onto the lead track at time ``t``: position,
+    velocity (central difference over 2 x :data:`LEAD_SPAN` s, one-sided at the
+    ends), heading and its rate; attitude, velocity integrals and yaw setpoint
+    reset to hover at that pose. The setpoint's age is kept."""
+    tt = lead[:, 0]
+
+    def at(x):
+        return np.interp(x, tt, lead[:, 1]), np.interp(x, tt, lead[:, 2]), np.interp(x, tt, lead[:, 3])
+
+    a, b = max(t - LEAD_SPAN, tt[0]), min(t + LEAD_SPAN, tt[-1])
+    x, y, yaw = at(t)
+    if b > a:
+        xa, ya, wa = at(a)
+        xb, yb, wb = at(b)
+        vx, vy, rate = (xb - xa) / (b - a), (yb - ya) / (b - a), (wb - wa) / (b - a)
+    else:
+        vx = vy = rate = 0.0
+    return s._replace(x=float(x), y=float(y), vx=float(vx), vy=float(vy), tx=0.0, ty=0.0, ix=0.0, iy=0.0,
+                      yaw=float(yaw), yaw_rate=float(rate), yaw_sp=float(yaw))

@@ -168,6 +168,11 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     s = fm.initial_state(sc.start[0], sc.start[1], sc.height, yaw0)
     if any(sc.velocity):  # a replay window starts the drone moving as the recorded one
         s = s._replace(vx=float(sc.velocity[0]), vy=float(sc.velocity[1]))
+    lead = None
+    if sc.lead_track is not None:  # led along a recorded path first (catchme.eval.sim.replay)
+        from catchme.eval.sim.replay import led_state, read_lead
+        lead = read_lead(sc.lead_track)
+        s = led_state(s, lead, 0.0)
     dt = fp.dt
     n = int(round(sc.duration / dt))
     period = 1.0 / sp.rate
@@ -212,12 +217,17 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
                     last_state = state
         s = fm.step(s, fp, cmd, fresh)
         fresh = False
+        led = lead is not None and t + dt <= lead[-1, 0] + 1e-9
+        if led:
+            s = led_state(s, lead, t + dt)
         for p in people:
             p.step(t, dt, (s.x, s.y))
         ts.append(t + dt)
         poses.append((s.x, s.y, s.z, s.yaw, s.tx, s.ty))
         vels.append((s.vx, s.vy))
         ppl.append([p.xy for p in people])
+        if led:
+            continue  # the recording is what happened: no collisions while led
         # Collisions, after the step.
         for p, r in zip(people, cap):
             d = math.hypot(s.x - p.x, s.y - p.y)

@@ -57,6 +57,7 @@ class Scenario:
     duration: float
     people: tuple = ()
     velocity: tuple = (0.0, 0.0)  # m/s, world frame: the drone's velocity at time 0 (a replay window)
+    lead_track: str | None = None  # a t,x,y,yaw_deg file: the drone led along it first (catchme.eval.sim.replay)
     description: str = ""
     variant: str = "full"
     drone_radius: float = 0.07  # m, CF2.1 motor axis 46 mm from centre + 23 mm prop
@@ -205,6 +206,14 @@ def parse(data: dict, source: str = "") -> Scenario:
     velocity = dr.vec("velocity", 2, (0.0, 0.0))
     if math.hypot(*velocity) > 5.0:
         raise ScenarioError(f"drone.velocity: {list(velocity)} is faster than 5 m/s")
+    lead_track = None
+    if dr.has("lead_track"):
+        from catchme.eval.sim.replay import TrackError, read_lead
+        lead_track = str((Path(source).parent if source else Path.cwd()) / dr.text("lead_track"))
+        try:
+            read_lead(lead_track)
+        except TrackError as e:
+            raise ScenarioError(f"drone.lead_track: {e}") from None
     dr.done()
     cap = top.num("capture_radius", None, lo=0.0, hi=5.0)
     base = Path(source).parent if source else Path.cwd()
@@ -231,7 +240,7 @@ def parse(data: dict, source: str = "") -> Scenario:
     if not world.bounds[0] <= start[0] <= world.bounds[2] or not world.bounds[1] <= start[1] <= world.bounds[3]:
         raise ScenarioError(f"drone.start: {start} is outside the room {world.bounds}")
     return Scenario(name=name, world=world, start=start, yaw=yaw, height=height,
-                    duration=duration, people=people, velocity=tuple(velocity), description=desc, variant=variant,
+                    duration=duration, people=people, velocity=tuple(velocity), lead_track=lead_track, description=desc, variant=variant,
                     drone_radius=radius, capture_radius=cap, sensor=sensor, flight=flight,
                     randomise=randomise, latency_range=latency, yaw_range=yaw_range, source=source)
 

@@ -144,6 +144,8 @@ class Window:
     velocity: tuple  # (vx, vy), m/s
     drone: np.ndarray  # (t, x, y, heading) rows of the recorded drone
     helmet: np.ndarray  # (t, x, y) rows of the recorded helmet
+    lead: float = 0.0  # s before the start the drone is led along its recorded path (lead_path)
+    lead_path: np.ndarray | None = None  # (t, x, y, heading) rows from -lead to 0
 
 
 def _overlap(gaps, lo, hi):
@@ -176,10 +178,10 @@ def check_window(flight, t0: float, length: float) -> None:
         raise ReplayInputError(f"{flight.name}: window {t0:.1f}-{t0 + length:.1f} s {why}")
 
 
-def find_windows(flight, length: float = WINDOW, count: int = WINDOWS) -> list[float]:
+def find_windows(flight, length: float = WINDOW, count: int = WINDOWS, lead: float = 0.0) -> list[float]:
     """Up to ``count`` window starts (log time, s), evenly spread over the log's
     valid windows on a grid of ``length`` s (non-overlapping) from the first time
-    both bodies are tracked.
+    both bodies are tracked; each valid over its ``lead`` s lead-in too.
 
     Raises
     ------
@@ -189,17 +191,18 @@ def find_windows(flight, length: float = WINDOW, count: int = WINDOWS) -> list[f
     d, h = flight.drone, flight.helmet
     if h is None or h.t.size < 2:
         raise ReplayInputError(f"{flight.name}: no helmet track to replay")
-    lo, hi = max(d.t[0], h.t[0]) + PRE, min(d.t[-1], h.t[-1])
+    lo, hi = max(d.t[0], h.t[0]) + PRE + lead, min(d.t[-1], h.t[-1])
     starts = []
     t = lo
     while t + length <= hi + 1e-9:
-        if window_problem(flight, t, length) is None:
+        if window_problem(flight, t - lead, length + lead) is None:
             starts.append(float(t))
             t += length
         else:
             t += 0.25  # slide past the gap
     if not starts:
-        raise ReplayInputError(f"{flight.name}: too short to replay: no {length:g} s window with the drone "
+        with_lead = f" (after a {lead:g} s lead-in)" if lead > 0 else ""
+        raise ReplayInputError(f"{flight.name}: too short to replay: no {length:g} s window{with_lead} with the drone "
                                f"airborne and both bodies tracked without a gap (tracked together "
                                f"{max(hi - lo, 0.0):.1f} s)")
     if len(starts) > count:
@@ -207,15 +210,29 @@ def find_windows(flight, length: float = WINDOW, count: int = WINDOWS) -> list[f
     return starts
 
 
-def prepare_window(flight, t0: float, length: float, offset_deg: float, group: str) -> Window:
-    """Cut the window at ``t0`` (log time) of ``flight`` (checked, :func:`check_window`)."""
+def prepare_window(flight, t0: float, length: float, offset_deg: float, group: str,
+                   lead: float = 0.0) -> Window:
+    """Cut the window at ``t0`` (log time) of ``flight`` (checked, :func:`check_window`,
+    over the ``lead`` s before it too: there the simulated drone is led along the
+    recorded path while the policy flies on the frames, :func:`catchme.eval.sim.replay.led_state`)."""
+    if lead > 0:
+        why = window_problem(flight, t0 - lead, length + lead)
+        if why:
+            raise ReplayInputError(f"{flight.name}: window {t0:.1f}-{t0 + length:.1f} s with its {lead:g} s "
+                                   f"lead-in {why}")
     check_window(flight, t0, length)
     d, h = flight.drone, flight.helmet
     pos = d.at([t0 - PRE, t0, t0 + PRE])
     vel = (pos[2, :2] - pos[0, :2]) / (2 * PRE)
     yaw = np.unwrap(d.yaw()) + math.radians(offset_deg)
     w = (d.t >= t0) & (d.t <= t0 + length)
-    wh = (h.t >= t0 - PRE) & (h.t <= t0 + length + 0.5)
+    wh = (h.t >= t0 - lead - PRE) & (h.t <= t0 + length + 0.5)
+    lead_path = None
+    if lead > 0:
+        wl = (d.t > t0 - lead) & (d.t < t0)
+        tl = np.concatenate([[-lead], d.t[wl] - t0, [0.0]])
+        lead_path = np.column_stack([tl, np.interp(tl + t0, d.t, d.pos[:, 0]), np.interp(tl + t0, d.t, d.pos[:, 1]),
+                                     np.interp(tl + t0, d.t, yaw)])
     drone = np.column_stack([np.concatenate([[0.0], d.t[w] - t0]),
                              np.vstack([pos[1, :2], d.pos[w, :2]]),
                              np.concatenate([[np.interp(t0, d.t, yaw)], yaw[w]])])
@@ -224,24 +241,30 @@ def prepare_window(flight, t0: float, length: float, offset_deg: float, group: s
     return Window(f"{flight.name}@{t0:.1f}", flight.name, group, float(t0), float(length),
                   (float(pos[1, 0]), float(pos[1, 1])), float(pos[1, 2]),
                   math.degrees(math.atan2(math.sin(np.interp(t0, d.t, yaw)), math.cos(np.interp(t0, d.t, yaw)))),
-                  (float(vel[0]), float(vel[1])), drone[keep], helmet)
+                  (float(vel[0]), float(vel[1])), drone[keep], helmet, float(lead), lead_path)
 
 
-def window_scenario_text(win: Window, room: dict, track_name: str) -> str:
-    """The TOML scenario of one window (the track file beside it)."""
+def window_scenario_text(win: Window, room: dict, track_name: str, lead_name: str = "") -> str:
+    """The TOML scenario of one window (the track files beside it; the simulated
+    clock starts ``win.lead`` s before the window)."""
     from catchme.eval.sim.people import PERSON_RADIUS
     from catchme.eval.sim.replay import room_toml
     x, y = win.start
+    lead = ""
+    if win.lead > 0:
+        x, y = win.lead_path[0, 1:3]
+        lead = f'lead_track = "{lead_name}"  # led along the recorded path for {win.lead:g} s\n'
     return (f'# {win.flight} ({win.group}) from {win.t0:.2f} s of the log, the drone started as recorded; '
             f'written by catchme flights replay\n'
             f'name = "replay-{win.flight}-{win.t0:.1f}"\n'
             f'description = "{win.group} log {win.flight}, {win.length:g} s from {win.t0:.2f} s, '
             f'recorded helmet track"\n'
-            f'variant = "{WINDOW_VARIANT[win.group]}"\nduration = {win.length:.3f}\n\n'
+            f'variant = "{WINDOW_VARIANT[win.group]}"\nduration = {win.length + win.lead:.3f}\n\n'
             f'{room_toml(room)}\n'
             f'[drone]\nstart = [{x:.4f}, {y:.4f}]\nyaw_deg = {win.yaw_deg:.2f}\nheight = {win.height:.3f}\n'
-            f'velocity = [{win.velocity[0]:.4f}, {win.velocity[1]:.4f}]\n\n'
-            f'[[people]]\nbehaviour = "replay"\ntrack = "{track_name}"\nradius = {PERSON_RADIUS}\n')
+            f'velocity = [{win.velocity[0]:.4f}, {win.velocity[1]:.4f}]\n{lead}\n'
+            f'[[people]]\nbehaviour = "replay"\ntrack = "{track_name}"\nradius = {PERSON_RADIUS}\n'
+            f't_offset = {win.lead:.3f}\n')
 
 
 def write_window(win: Window, room: dict, folder: Path) -> Path:
@@ -250,8 +273,13 @@ def write_window(win: Window, room: dict, folder: Path) -> Path:
     stem = f"{win.flight}-{win.t0:.1f}"
     (folder / f"{stem}-helmet.csv").write_text(
         "t,x,y\n" + "".join(f"{t:.4f},{x:.4f},{y:.4f}\n" for t, x, y in win.helmet))
+    lead_name = ""
+    if win.lead > 0:
+        lead_name = f"{stem}-lead.csv"
+        (folder / lead_name).write_text("t,x,y,yaw_deg\n" + "".join(
+            f"{t + win.lead:.4f},{x:.4f},{y:.4f},{math.degrees(h):.3f}\n" for t, x, y, h in win.lead_path))
     path = folder / f"{stem}.toml"
-    path.write_text(window_scenario_text(win, room, f"{stem}-helmet.csv"))
+    path.write_text(window_scenario_text(win, room, f"{stem}-helmet.csv", lead_name))
     return path
 
 
@@ -270,9 +298,10 @@ def window_metrics(win: Window, traj=None) -> dict:
     if traj is None:
         t, xy, hd = win.drone[:, 0], win.drone[:, 1:3], win.drone[:, 3]
     else:
-        t = np.concatenate([[0.0], traj.t])
-        xy = np.vstack([win.start, traj.pose[:, :2]])
-        hd = np.concatenate([[math.radians(win.yaw_deg)], np.unwrap(traj.pose[:, 3])])
+        k = traj.t > win.lead + 1e-9  # the window proper (the lead-in is the recording)
+        t = np.concatenate([[0.0], traj.t[k] - win.lead])
+        xy = np.vstack([win.start, traj.pose[k, :2]])
+        hd = np.concatenate([[math.radians(win.yaw_deg)], np.unwrap(traj.pose[k, 3])])
     tr = ev.make_track(t, xy, hd, win.helmet[:, 0], win.helmet[:, 1:3], grid=GRID, max_gap=1.0)
     cs = ev.chase_stats(tr)
     end = min(win.length, t[-1])
