@@ -368,8 +368,9 @@ def _windows_md(result, v) -> list:
             if w.get("lead") else "")
     lines = [f"Windows of {w['length']:g} s, the simulated drone started from the recorded state{lead}.", "",
              f"| preset | windows (logs) | {head} | end separation, real / sim (m) | away from the person "
-             "within 1 m, real / sim (m/s) [windows] | drone speed p50, real / sim (m/s) | simulated outcomes |",
-             "|---|---|" + "---|" * len(keys) + "---|---|---|---|"]
+             "within 1 m, real / sim (m/s) [windows] | drone speed p50, real / sim (m/s) | simulated outcomes "
+             "| simulated FOCUS at the start / ever |",
+             "|---|---|" + "---|" * len(keys) + "---|---|---|---|---|"]
     for p, pv in v.items():
         s = pv["summary"]
         errs = " | ".join(f"{_f(s[k])} [{_f(s['displacement_at_' + k[9:]])}]" for k in keys)
@@ -378,7 +379,8 @@ def _windows_md(result, v) -> list:
                      f"| {_f(s['end_separation_recorded'])} / {_f(s['end_separation_simulated'])} "
                      f"| {_f(s['away_within_1m_recorded'])} / {_f(s['away_within_1m_simulated'])} "
                      f"[{s['away_windows_recorded']} / {s['away_windows_simulated']}] "
-                     f"| {_f(s['speed_p50_recorded'])} / {_f(s['speed_p50_simulated'])} | {outs} |")
+                     f"| {_f(s['speed_p50_recorded'])} / {_f(s['speed_p50_simulated'])} | {outs} "
+                     f"| {s['focus_at_start']} / {s['entered_focus']} |")
     lines += ["", f"Per window, recorded / {' / '.join(names)} (error: simulated / each preset):", "",
               "| window | start speed (m/s) | recorded moved at end (m) | error at end (m) "
               "| end separation (m) | away within 1 m (m/s) | simulated outcome |",

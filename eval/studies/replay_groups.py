@@ -321,6 +321,10 @@ def window_metrics(win: Window, traj=None) -> dict:
     else:
         out["error_at"] = {k: float(np.hypot(*(at(t, xy, s) - at(rt, rxy, s)))) for k, s in marks.items()}
         out["sim_outcome"] = traj.outcome
+        states = [(float(tt), str(x)) for tt, kind, x in traj.events if kind == "policy_state"]
+        before = [x for tt, x in states if tt <= win.lead + 1e-9]
+        out["state_at_start"] = before[-1] if before else None  # the policy's state when the window starts
+        out["entered_focus"] = any(x.lower().endswith("focus") for _, x in states)
     return out
 
 
@@ -341,6 +345,8 @@ def summarise_windows(rows) -> dict:
         s[f"speed_p50_{side}"] = med([r[side]["speed_p50"] for r in rows])
     s["end_separation_error"] = med([abs(r["simulated"]["end_separation"] - r["recorded"]["end_separation"])
                                      for r in rows])
+    s["focus_at_start"] = sum(str(r["simulated"].get("state_at_start")).lower().endswith("focus") for r in rows)
+    s["entered_focus"] = sum(bool(r["simulated"].get("entered_focus")) for r in rows)
     s["sim_outcomes"] = {o: sum(r["simulated"]["sim_outcome"] == o for r in rows)
                          for o in sorted({r["simulated"]["sim_outcome"] for r in rows})}
     return s
