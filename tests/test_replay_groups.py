@@ -13,7 +13,8 @@ import pytest
 from catchme.eval.cli import main
 from catchme.eval.data import flights as F
 from catchme.eval.sim import ScenarioError, load, parse, run_episode
-from catchme.eval.sim.replay import read_room, room_bounds, room_toml
+from catchme.eval.sim.replay import room_toml
+from catchme.eval.sim.scenario import read_room, room_bounds
 from catchme.eval.studies import readings_evidence as ev
 from catchme.eval.studies import replay_groups as rg
 

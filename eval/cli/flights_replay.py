@@ -126,7 +126,7 @@ def run(args) -> int:
     from catchme.eval.studies import replay_groups as rg
     from catchme.eval.data import flights
     from catchme.eval.sim import ScenarioError, load, run_episode
-    from catchme.eval.sim.replay import read_room
+    from catchme.eval.sim.scenario import read_room
     from catchme.eval.cli.sim import make_policy
 
     length = rg.WINDOW if args.window is None else args.window

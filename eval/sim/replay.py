@@ -147,51 +147,8 @@ class Replay(Person):
 # --- rooms for replays ---------------------------------------------------------------
 # A replayed flight needs the walls it was flown between. A room file is any TOML
 # document with a ``[room]`` table as in a scenario file (a scenario file itself
-# will do); :func:`read_room` checks it as the scenario loader does and
-# :func:`room_toml` writes the table back into a generated scenario.
-
-def read_room(path) -> dict:
-    """The ``[room]`` table of a room (or scenario) file, checked.
-
-    Parameters
-    ----------
-    path : str or pathlib.Path
-        A TOML file with a ``[room]`` table (rectangle, walls, boxes, heights,
-        reflectances; see the scenario format).
-
-    Returns
-    -------
-    dict
-        The table as parsed (to pass to :func:`room_toml`).
-
-    Raises
-    ------
-    ScenarioError
-        Missing or unreadable file, not TOML, no ``[room]`` table, or a bad
-        field; one line naming the file.
-    """
-    import tomllib
-
-    from catchme.eval.sim.scenario import ScenarioError, _Table, _world
-    p = Path(path)
-    try:
-        text = p.read_text()
-    except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioError(f"room file {p}: cannot read it ({getattr(e, 'strerror', None) or e})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"room file {p}: not valid TOML: {e}") from None
-    room = data.get("room")
-    if not isinstance(room, dict):
-        raise ScenarioError(f"room file {p}: no [room] table (give rectangle = [xmin, ymin, xmax, ymax] "
-                            f"and/or walls = [[x0, y0, x1, y1], ...])")
-    try:
-        _world(_Table(room, "room"))
-    except ScenarioError as e:
-        raise ScenarioError(f"room file {p}: {e}") from None
-    return room
-
+# will do); :func:`catchme.eval.sim.scenario.read_room` checks it as the scenario
+# loader does and :func:`room_toml` writes the table back into a generated scenario.
 
 def _toml_value(v) -> str:
     if isinstance(v, bool):
@@ -215,15 +172,9 @@ def _toml_key(k) -> str:
 
 
 def room_toml(room: dict) -> str:
-    """A ``[room]`` table (as :func:`read_room` returns it) written as TOML text,
+    """A ``[room]`` table (as :func:`catchme.eval.sim.scenario.read_room` returns it) written as TOML text,
     ``[room]`` header included; tables inside it (boxes) become inline tables."""
     return "[room]\n" + "".join(f"{_toml_key(k)} = {_toml_value(v)}\n" for k, v in room.items())
-
-
-def room_bounds(room: dict) -> tuple:
-    """(xmin, ymin, xmax, ymax) of a checked ``[room]`` table's walls."""
-    from catchme.eval.sim.scenario import _Table, _world
-    return _world(_Table(room, "room")).bounds
 
 
 # --- a drone led along a recorded path ---------------------------------------------------

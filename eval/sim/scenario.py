@@ -375,3 +375,50 @@ def _params(t: _Table, cls, kinds):
             vals[key] = t.num(key)
     t.done()
     return replace(cls(), **vals)
+
+
+# --- room files (catchme flights replay --room) --------------------------------------
+
+def read_room(path) -> dict:
+    """The ``[room]`` table of a room (or scenario) file, checked.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        A TOML file with a ``[room]`` table (rectangle, walls, boxes, heights,
+        reflectances; see the scenario format).
+
+    Returns
+    -------
+    dict
+        The table as parsed (to pass to :func:`room_toml`).
+
+    Raises
+    ------
+    ScenarioError
+        Missing or unreadable file, not TOML, no ``[room]`` table, or a bad
+        field; one line naming the file.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"room file {p}: cannot read it ({getattr(e, 'strerror', None) or e})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"room file {p}: not valid TOML: {e}") from None
+    room = data.get("room")
+    if not isinstance(room, dict):
+        raise ScenarioError(f"room file {p}: no [room] table (give rectangle = [xmin, ymin, xmax, ymax] "
+                            f"and/or walls = [[x0, y0, x1, y1], ...])")
+    try:
+        _world(_Table(room, "room"))
+    except ScenarioError as e:
+        raise ScenarioError(f"room file {p}: {e}") from None
+    return room
+
+
+def room_bounds(room: dict) -> tuple:
+    """(xmin, ymin, xmax, ymax) of a checked ``[room]`` table's walls."""
+    return _world(_Table(room, "room")).bounds

@@ -128,7 +128,7 @@ def room(runs) -> list:
 
 def scenario_text(run: RecordedRun, rect, track_name: str) -> str:
     """The TOML scenario of one run (the track file beside it); ``rect`` is the
-    room's rectangle, or a whole ``[room]`` table (:func:`catchme.eval.sim.replay.read_room`)."""
+    room's rectangle, or a whole ``[room]`` table (:func:`catchme.eval.sim.scenario.read_room`)."""
     from catchme.eval.sim.replay import room_toml
     room = rect if isinstance(rect, dict) else {"rectangle": list(map(float, rect)), "ceiling": 3.0}
     x, y, z = run.hover

@@ -366,7 +366,7 @@ def focus_replay_run(flight, folder: Path, offset_deg: float | None = None, room
     """Write the scenario of one focus log flown again: the drone hovers where and
     how high the real one hovered (its mean pose over the first second of the
     window), heading as the real one did, the helmet track as a ``replay`` person,
-    variant ``focus``, in ``room`` (a ``[room]`` table, :func:`catchme.eval.sim.replay.read_room`;
+    variant ``focus``, in ``room`` (a ``[room]`` table, :func:`catchme.eval.sim.scenario.read_room`;
     default the 7 x 7 m Vicon area); the simulated clock starts
     :data:`FOCUS_LEAD` s before the helmet track. Returns the scenario path."""
     from catchme.eval.data import flights as F

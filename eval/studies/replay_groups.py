@@ -32,7 +32,7 @@ The policy starts every window fresh (SEARCH, no memory), whatever state the
 real drone's state machine was in: the window's first second shows the
 simulated drone's own reaction, not a continuation of the real one's.
 Rooms: the 7 x 7 m Vicon area unless a room file is given
-(:func:`catchme.eval.sim.replay.read_room`); maze1's walls in the Vicon frame are
+(:func:`catchme.eval.sim.scenario.read_room`); maze1's walls in the Vicon frame are
 not known to the project, so its windows fly in the open area by default.
 """
 from __future__ import annotations
