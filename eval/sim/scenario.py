@@ -60,6 +60,8 @@ class Scenario:
     height: float
     duration: float
     people: tuple = ()
+    velocity: tuple = (0.0, 0.0)  # m/s, world frame: the drone's velocity at time 0 (a replay window)
+    lead_track: str | None = None  # a t,x,y,yaw_deg file: the drone led along it first (catchme.eval.sim.replay)
     description: str = ""
     variant: str = "full"
     drone_radius: float = 0.07  # m, CF2.1 motor axis 46 mm from centre + 23 mm prop
@@ -207,6 +209,17 @@ def parse(data: dict, source: str = "") -> Scenario:
     height = dr.num("height", 1.0, lo=0.05, hi=10.0)
     radius = dr.num("radius", 0.07, lo=0.0, hi=1.0)
     hold = dr.num("hold", 0.0, lo=0.0, hi=3600.0)
+    velocity = dr.vec("velocity", 2, (0.0, 0.0))
+    if math.hypot(*velocity) > 5.0:
+        raise ScenarioError(f"drone.velocity: {list(velocity)} is faster than 5 m/s")
+    lead_track = None
+    if dr.has("lead_track"):
+        from catchme.eval.sim.replay import TrackError, read_lead
+        lead_track = str((Path(source).parent if source else Path.cwd()) / dr.text("lead_track"))
+        try:
+            read_lead(lead_track)
+        except TrackError as e:
+            raise ScenarioError(f"drone.lead_track: {e}") from None
     dr.done()
     cap = top.num("capture_radius", None, lo=0.0, hi=5.0)
     base = Path(source).parent if source else Path.cwd()
@@ -233,7 +246,8 @@ def parse(data: dict, source: str = "") -> Scenario:
     if not world.bounds[0] <= start[0] <= world.bounds[2] or not world.bounds[1] <= start[1] <= world.bounds[3]:
         raise ScenarioError(f"drone.start: {list(start)} is outside the room {world.bounds}")
     sc = Scenario(name=name, world=world, start=start, yaw=yaw, height=height,
-                  duration=duration, people=people, description=desc, variant=variant,
+                  duration=duration, people=people, velocity=tuple(velocity), lead_track=lead_track,
+                  description=desc, variant=variant,
                   drone_radius=radius, capture_radius=cap, sensor=sensor, flight=flight,
                   randomise=randomise, latency_range=latency, yaw_range=yaw_range, source=source,
                   hold=hold)
@@ -473,3 +487,50 @@ def _params(t: _Table, cls, kinds):
             vals[key] = t.num(key)
     t.done()
     return replace(cls(), **vals)
+
+
+# --- room files (catchme flights replay --room) --------------------------------------
+
+def read_room(path) -> dict:
+    """The ``[room]`` table of a room (or scenario) file, checked.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        A TOML file with a ``[room]`` table (rectangle, walls, boxes, heights,
+        reflectances; see the scenario format).
+
+    Returns
+    -------
+    dict
+        The table as parsed (to pass to :func:`room_toml`).
+
+    Raises
+    ------
+    ScenarioError
+        Missing or unreadable file, not TOML, no ``[room]`` table, or a bad
+        field; one line naming the file.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"room file {p}: cannot read it ({getattr(e, 'strerror', None) or e})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"room file {p}: not valid TOML: {e}") from None
+    room = data.get("room")
+    if not isinstance(room, dict):
+        raise ScenarioError(f"room file {p}: no [room] table (give rectangle = [xmin, ymin, xmax, ymax] "
+                            f"and/or walls = [[x0, y0, x1, y1], ...])")
+    try:
+        _world(_Table(room, "room"))
+    except ScenarioError as e:
+        raise ScenarioError(f"room file {p}: {e}") from None
+    return room
+
+
+def room_bounds(room: dict) -> tuple:
+    """(xmin, ymin, xmax, ymax) of a checked ``[room]`` table's walls."""
+    return _world(_Table(room, "room")).bounds
