@@ -18,7 +18,7 @@ from catchme.eval.sim.scenario import read_room, room_bounds
 from catchme.eval.studies import readings_evidence as ev
 from catchme.eval.studies import replay_groups as rg
 
-ROOM = '[room]\nrectangle = [-3.0, -3.0, 3.0, 3.0]\nwalls = [[1.0, 2.0, 2.0, 2.0]]\n'
+ROOM = '[room]\nrectangle = [-3.0, -3.0, 6.0, 6.0]\nwalls = [[1.0, 2.0, 2.0, 2.0]]\n'
 
 
 # --- synthetic logs ---------------------------------------------------------------------
@@ -75,17 +75,21 @@ def synthetic(tmp_path, name="mychase", T=12.0, helmet=walker, gap=None, drone=d
 
 # --- rooms ------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("table", [
-    {"rectangle": [-3.0, -3.0, 3.0, 3.0]},
-    {"rectangle": [0.0, 0.0, 6.9, 6.9], "walls": [[1.0, 1.0, 2.0, 1.0]], "ceiling": 2.5},
-    {"walls": [[0.0, 0.0, 4.0, 0.0], [4.0, 0.0, 4.0, 3.0]],
-     "boxes": [{"centre": [1.0, 1.0], "size": [0.5, 0.5, 1.0], "yaw_deg": 30.0}], "wall_reflectance": 0.6},
+@pytest.mark.parametrize("table, start", [
+    ({"rectangle": [-3.0, -3.0, 3.0, 3.0]}, [1.0, 1.0]),
+    ({"rectangle": [0.0, 0.0, 6.9, 6.9], "walls": [[1.0, 1.0, 2.0, 1.0]], "ceiling": 2.5}, [3.0, 3.0]),
+    # Two walls only: an open room, which a scenario refuses (the drone must be
+    # enclosed), but a room file may give for a replay's walls.
+    ({"walls": [[0.0, 0.0, 4.0, 0.0], [4.0, 0.0, 4.0, 3.0]],
+      "boxes": [{"centre": [1.0, 1.0], "size": [0.5, 0.5, 1.0], "yaw_deg": 30.0}], "wall_reflectance": 0.6}, None),
 ])
-def test_room_table_round_trips_through_toml(table):
+def test_room_table_round_trips_through_toml(table, start):
     assert tomllib.loads(room_toml(table))["room"] == table
     doc = tomllib.loads(room_toml(table) + "")
-    sc = parse({"duration": 1.0, "room": doc["room"], "drone": {"start": [1.0, 1.0]}})
-    assert sc.world.bounds == room_bounds(table)
+    assert len(room_bounds(doc["room"])) == 4
+    if start is not None:
+        sc = parse({"duration": 1.0, "room": doc["room"], "drone": {"start": start}})
+        assert sc.world.bounds == room_bounds(table)
 
 
 @pytest.mark.parametrize("text, match", [
@@ -207,7 +211,7 @@ def test_any_flight_with_its_room_chase_windows(tmp_path, room):
     assert len(rows) == 2 and {r["flight"] for r in rows} == {"mychase"}
     assert res["room_file"] == str(room) and "presets" not in res
     sc = load(out / "scenarios" / f"mychase-{rows[0]['t0']:.1f}.toml")
-    assert sc.world.bounds == (-3.0, -3.0, 3.0, 3.0) and len(sc.world.seg) == 5  # the room file's walls
+    assert sc.world.bounds == (-3.0, -3.0, 6.0, 6.0) and len(sc.world.seg) == 5  # the room file's walls
     md = (out / "replay.md").read_text()
     assert "## chase" in md and "| as_flown | 2 (mychase) |" in md
 
@@ -358,7 +362,7 @@ def test_a_room_file_replaces_the_thesis_runs_room(tmp_path, room):
     assert main(["flights", "replay", "--runs", "approach1", "--room", str(room), "--preset", "as_flown",
                  "--out", str(tmp_path)]) == 0
     sc = load(tmp_path / "scenarios" / "approach1.toml")
-    assert sc.world.bounds == (-3.0, -3.0, 3.0, 3.0) and len(sc.world.seg) == 5
+    assert sc.world.bounds == (-3.0, -3.0, 6.0, 6.0) and len(sc.world.seg) == 5
 
 
 @pytest.mark.slow

@@ -533,4 +533,4 @@ def read_room(path) -> dict:
 
 def room_bounds(room: dict) -> tuple:
     """(xmin, ymin, xmax, ymax) of a checked ``[room]`` table's walls."""
-    return _world(_Table(room, "room")).bounds
+    return _world(_Table(room, "room"))[0].bounds
