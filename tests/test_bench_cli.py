@@ -70,3 +70,17 @@ def test_bench_sim_unknown_scenario_is_one_line(capsys):
     assert cli.main(["bench", "sim", "--scenario", "no-such-room", "--runs", "1"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("catchme bench: ") and "no-such-room" in err and len(err.splitlines()) == 1
+
+
+def test_bench_policy_defaults_to_the_reading_sim_flies():
+    """Issue 24's papercut: bench policy, sim and reproduce default to the C app as flown."""
+    import argparse
+
+    from catchme.eval.cli import bench, sim
+
+    ap = argparse.ArgumentParser()
+    sub = ap.add_subparsers()
+    bench.register(sub)
+    sim.register(sub)
+    assert ap.parse_args(["bench", "policy"]).preset == "as_flown"
+    assert ap.parse_args(["sim"]).preset == "as_flown"

@@ -35,10 +35,9 @@ def register(subparsers):
                    help="frames of the scene (default 2000)")
     b.add_argument("--repeats", type=positive_int, default=5, help="passes over the scene (default 5)")
     b.add_argument("--variant", default="full", choices=("full", "search", "focus", "avoid"))
-    b.add_argument("--preset", default="as_written", choices=("as_written", "as_flown"),
-                   help="HeuristicSettings preset: the prose reading (default, the reading of "
-                        "docs/perception.md's timings) or the C app as flown (what `catchme sim` and "
-                        "`catchme reproduce` fly by default)")
+    b.add_argument("--preset", default="as_flown", choices=("as_flown", "as_written"),
+                   help="HeuristicSettings preset: the C app as flown (default, as `catchme sim` and "
+                        "`catchme reproduce`) or the prose reading")
     b.set_defaults(func=_policy)
 
     b = sub.add_parser("mpc", help="the MPC's OSQP solve per step: median, p99, max (ms)",
