@@ -34,12 +34,14 @@ BACKENDS = ("thesis", "mpc")
 
 # Bytes on the app task's stack that -fcallgraph-info cannot see in the step:
 STACK_BUDGET = {
-    # appMain's and send()'s own frames (setpoint_t is 120 B); the CI test
+    # appMain's and send()'s own frames (setpoint_t is 120 B; appMain holds the
+    # guard's inputs, the flown state and the deck parameter ids); the CI test
     # measures them with -fstack-usage against the stub headers and fails above this
-    "app_frames": 320,
+    "app_frames": 448,
     # the firmware calls made from the task (commanderSetSetpoint ->
-    # xQueuePeek/xQueueOverwrite, logGetFloat, ulTaskNotifyTake, usecTimestamp,
-    # uxTaskGetStackHighWaterMark); none recurses or holds arrays
+    # xQueuePeek/xQueueOverwrite, logGetFloat, paramGetVarId/paramGetUint, the
+    # supervisor's queries, crtpCommanderHighLevelIsStopped, ulTaskNotifyTake,
+    # usecTimestamp, uxTaskGetStackHighWaterMark); none recurses or holds arrays
     "firmware_calls": 512,
     # a libm leaf the step calls (atan2f, expf: newlib, no .su available)
     "libm_leaf": 128,
@@ -191,7 +193,7 @@ def measure_stack(src: Path, step_sources: list) -> dict:
             build.run([build.ARM_CC, *build.firmware_flags(), f"-I{src}", "-fcallgraph-info=su",
                        "-c", src / s, "-o", o], cwd=tmp)
             cis.append(o.with_suffix(".ci"))
-        chains = callgraph_stack(cis, ("catchme_step", "catchme_reset", "catchme_guard"),
+        chains = callgraph_stack(cis, ("catchme_step", "catchme_reset", "catchme_guard", "catchme_guard_step_reset"),
                                  STACK_BUDGET["libm_leaf"])
     deepest = max(max(chains.values()), STACK_BUDGET["firmware_calls"])
     total = STACK_BUDGET["app_frames"] + deepest + STACK_BUDGET["context"]

@@ -11,6 +11,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from catchme.codegen import app, build
@@ -101,6 +102,10 @@ struct log_s { uint8_t type; const char *name; const void *address; };
 #include <stdint.h>
 #define PARAM_UINT8 0x08
 #define PARAM_FLOAT 0x06
+typedef struct paramVarId_s { uint16_t id; uint16_t index; } __attribute__((packed)) paramVarId_t;
+paramVarId_t paramGetVarId(const char* group, const char* name);
+#define PARAM_VARID_IS_VALID(varId) (varId.id != 0xffffu)
+unsigned int paramGetUint(paramVarId_t varid);
 struct param_s { uint8_t type; const char *name; void *address; };
 #define PARAM_GROUP_START(NAME) \\
   const struct param_s __params_##NAME[] __attribute__((section(".param." #NAME), used)) = { {0, #NAME, 0},
@@ -108,6 +113,18 @@ struct param_s { uint8_t type; const char *name; void *address; };
 #define PARAM_GROUP_STOP(NAME) {0, "stop_" #NAME, 0} };
 """,
     "usec_time.h": "#pragma once\n#include <stdint.h>\nuint64_t usecTimestamp(void);\n",
+    "supervisor.h": """#pragma once
+#include <stdbool.h>
+#include "stabilizer_types.h"
+bool supervisorCanFly(void);
+bool supervisorIsFlying(void);
+bool supervisorIsTumbled(void);
+""",
+    "crtp_commander_high_level.h": """#pragma once
+#include <stdbool.h>
+#include "stabilizer_types.h"
+bool crtpCommanderHighLevelIsStopped();
+""",
 }
 
 
@@ -189,24 +206,28 @@ def test_compile_fails_on_a_wrong_api(app_dir, tmp_path):
 
 # ---- the flight phases (catchme_guard.c) on the host -----------------------
 
-class In(ctypes.Structure):
-    _fields_ = [("now_ms", ctypes.c_uint32), ("frame_age_ms", ctypes.c_uint32), ("armed", ctypes.c_bool),
-                ("use_policy", ctypes.c_bool), ("inputs_ok", ctypes.c_bool), ("overridden", ctypes.c_bool),
+BOOLS = ("armed", "use_policy", "inputs_ok", "overridden", "can_fly", "tumbled", "is_flying", "positioning",
+         "hl_idle", "stop")
+
+
+class In(ctypes.Structure):  # catchme_guard_in_t
+    _fields_ = [("now_ms", ctypes.c_uint32), ("frame_age_ms", ctypes.c_uint32),
+                *[(b, ctypes.c_bool) for b in BOOLS],
                 ("height", ctypes.c_float), ("z", ctypes.c_float), ("vx", ctypes.c_float),
                 ("vy", ctypes.c_float), ("yaw_rate", ctypes.c_float)]
 
 
 class Sp(ctypes.Structure):
-    _fields_ = [("kind", ctypes.c_uint8), ("vx", ctypes.c_float), ("vy", ctypes.c_float),
+    _fields_ = [("kind", ctypes.c_uint8), ("flown", ctypes.c_uint8), ("vx", ctypes.c_float), ("vy", ctypes.c_float),
                 ("yaw_rate_dps", ctypes.c_float), ("z", ctypes.c_float)]
 
 
 class Guard(ctypes.Structure):
-    _fields_ = [("phase", ctypes.c_uint8), ("z_target", ctypes.c_float), ("last_ms", ctypes.c_uint32),
-                ("phase_ms", ctypes.c_uint32)]
+    _fields_ = [("phase", ctypes.c_uint8), ("flew", ctypes.c_uint8), ("z_target", ctypes.c_float),
+                ("last_ms", ctypes.c_uint32), ("phase_ms", ctypes.c_uint32)]
 
 
-IDLE, TAKEOFF, RUN, HOLD, LAND, DONE, YIELDED = range(7)
+IDLE, TAKEOFF, RUN, HOLD, LAND, DONE, YIELDED, STOPPED = range(8)
 NONE, HOVER, STOP = range(3)
 S = app.AppSettings()
 
@@ -220,6 +241,10 @@ def guard_lib(tmp_path_factory):
     lib = ctypes.CDLL(str(build.host_library(d, ["catchme_guard.c"], d / "libguard.so")))
     lib.catchme_guard.restype = Sp
     lib.catchme_guard.argtypes = [ctypes.POINTER(Guard), ctypes.POINTER(In)]
+    lib.catchme_guard_blockers.restype = ctypes.c_uint32
+    lib.catchme_guard_blockers.argtypes = [ctypes.POINTER(In)]
+    lib.catchme_guard_step_reset.restype = ctypes.c_int
+    lib.catchme_guard_step_reset.argtypes = [ctypes.POINTER(Guard), ctypes.POINTER(In)]
     return lib
 
 
@@ -230,15 +255,21 @@ class Flight:
         self.lib, self.g, self.t, self.z, self.last_frame = lib, Guard(), 0, 0.0, None
         lib.catchme_guard_reset(ctypes.byref(self.g), ctypes.c_uint32(0))
 
-    def tick(self, dt=S.wait_ms, frames=True, **kw):
+    def inputs(self, dt=S.wait_ms, frames=True, **kw):
         self.t += dt
         if frames:
             self.last_frame = self.t
         age = 0xFFFFFFFF if self.last_frame is None else self.t - self.last_frame
-        args = dict(armed=True, use_policy=True, inputs_ok=True, overridden=False, height=0.7, z=self.z,
+        args = dict(armed=True, use_policy=True, inputs_ok=True, overridden=False, can_fly=True, tumbled=False,
+                    is_flying=self.z > 0.05, positioning=True, hl_idle=True, stop=False, height=0.7, z=self.z,
                     vx=0.4, vy=-0.2, yaw_rate=0.5)
         args.update(kw)
-        sp = self.lib.catchme_guard(ctypes.byref(self.g), ctypes.byref(In(self.t, age, **args)))
+        return In(self.t, age, **args)
+
+    def tick(self, dt=S.wait_ms, frames=True, **kw):
+        inp = self.inputs(dt, frames, **kw)
+        self.reset = self.lib.catchme_guard_step_reset(ctypes.byref(self.g), ctypes.byref(inp))
+        sp = self.lib.catchme_guard(ctypes.byref(self.g), ctypes.byref(inp))
         if sp.kind == HOVER:
             self.z = sp.z
         return sp
@@ -354,6 +385,7 @@ def test_landing_times_out_without_a_height_estimate(guard_lib):
 # active one, as commander.c:81) and the drone's height follows the setpoint;
 # after max_wakes wake-ups the harness jumps out of appMain.
 HARNESS = r"""
+#include <math.h>
 #include <setjmp.h>
 #include <stddef.h>
 #include <string.h>
@@ -362,26 +394,35 @@ HARNESS = r"""
 #include "commander.h"
 #include "log.h"
 #include "param.h"
+#include "supervisor.h"
+#include "crtp_commander_high_level.h"
 #include "usec_time.h"
 #include "catchme_frames.h"
+#include "catchme_step.h"
 void appMain(void);
 int harness_run(void);
 extern const struct param_s __params_catchme[];
 extern const struct log_s __logs_catchme[];
 #define MAXREC 20000
+#define MAXWAKE 4000
 setpoint_t rec[MAXREC]; uint32_t rec_tick[MAXREC]; int rec_prio[MAXREC]; int nrec;
-int max_wakes, active_priority = 1, no_log, frames_delivered;
+/* per wake-up, after the previous loop iteration: the logged belief, the phase, the true body velocity */
+float wake_belief[MAXWAKE][3], wake_true[MAXWAKE][3]; uint32_t wake_tick[MAXWAKE]; uint8_t wake_phase[MAXWAKE];
+int max_wakes, active_priority = 1, no_log, frames_delivered, person, have_flow = 1, can_fly = 1, tumbled = 0, hl_stopped = 1;
 uint32_t frames_from = 0, frames_to = 0xffffffffu, arm_from = 0xffffffffu, arm_to = 0xffffffffu;
-uint32_t override_at = 0xffffffffu;
-float yaw_deg, z_est;
+uint32_t override_at = 0xffffffffu, relax_at = 0xffffffffu, dry_from = 0xffffffffu, dry_to = 0xffffffffu;
+uint32_t stop_at = 0xffffffffu, tumble_at = 0xffffffffu;
+float yaw_deg, z_est, tau_v = 0.2f;
+double vw[2], rate_dps;               /* the drone: world velocity, yaw rate */
+static double target_b[2], target_rate; /* the accepted setpoint's body velocity, yaw rate */
 static jmp_buf out;
 static uint32_t tick;
 static int wakes;
 static double next_frame;
 static float scene[4][8][8];
 
-static void *param(const char *name) {
-  for (int i = 1; __params_catchme[i].name[0] != 's'; i++)
+static void *param_addr(const char *name) {
+  for (int i = 1; strncmp(__params_catchme[i].name, "stop_", 5); i++)
     if (!strcmp(__params_catchme[i].name, name)) return __params_catchme[i].address;
   return NULL;
 }
@@ -392,7 +433,7 @@ const void *log_address(const char *name) {
   return NULL;
 }
 void set_param_u8(const char *name, uint8_t v);
-void set_param_u8(const char *name, uint8_t v) { *(uint8_t *)param(name) = v; }
+void set_param_u8(const char *name, uint8_t v) { *(uint8_t *)param_addr(name) = v; }
 
 TickType_t xTaskGetTickCount(void) { return tick; }
 TaskHandle_t xTaskGetCurrentTaskHandle(void) { return (TaskHandle_t)&out; }
@@ -402,18 +443,62 @@ void vPortEnterCritical(void) {}
 void vPortExitCritical(void) {}
 uint64_t usecTimestamp(void) { return (uint64_t)tick * 1000u; }
 logVarId_t logGetVarId(const char *group, const char *name) {
-  if (no_log || strcmp(group, "stateEstimate")) return 0xffffu;
-  return !strcmp(name, "yaw") ? 0 : !strcmp(name, "z") ? 1 : 0xffffu;
+  if (no_log) return 0xffffu;
+  if (!strcmp(group, "gyro")) return !strcmp(name, "z") ? 4 : 0xffffu;
+  if (strcmp(group, "stateEstimate")) return 0xffffu;
+  return !strcmp(name, "yaw") ? 0 : !strcmp(name, "z") ? 1 : !strcmp(name, "vx") ? 2 : !strcmp(name, "vy") ? 3 : 0xffffu;
 }
-float logGetFloat(logVarId_t id) { return id == 0 ? yaw_deg : z_est; }
+float logGetFloat(logVarId_t id) {
+  switch (id) {
+  case 0: return yaw_deg;
+  case 1: return z_est;
+  case 2: return (float)vw[0];
+  case 3: return (float)vw[1];
+  default: return (float)rate_dps;
+  }
+}
+paramVarId_t paramGetVarId(const char *group, const char *name) {
+  paramVarId_t id = {0xffffu, 0};
+  if (have_flow && !strcmp(group, "deck") && !strcmp(name, "bcFlow2")) id.id = 7;
+  return id;
+}
+unsigned int paramGetUint(paramVarId_t id) { return id.id == 7; }
+bool supervisorCanFly(void) { return can_fly; }
+bool supervisorIsFlying(void) { return z_est > 0.05f; }
+bool supervisorIsTumbled(void) { return tumbled; }
+bool crtpCommanderHighLevelIsStopped(void) { return hl_stopped; }
 int commanderGetActivePriority(void) { return active_priority; }
 void commanderSetSetpoint(setpoint_t *sp, int priority) {
   if (priority < active_priority || nrec >= MAXREC) return;
   active_priority = priority;
   rec[nrec] = *sp; rec_tick[nrec] = tick; rec_prio[nrec] = priority; nrec++;
   if (sp->mode.z == modeAbs) z_est = sp->position.z;  /* the drone follows */
+  if (sp->mode.x == modeVelocity) {
+    target_b[0] = sp->velocity.x; target_b[1] = sp->velocity.y; target_rate = sp->attitudeRate.yaw;
+  } else {
+    target_b[0] = target_b[1] = target_rate = 0.0;  /* stop setpoint: motors off */
+  }
+}
+static void fly(uint32_t dt_ms) {  /* the drone's velocity follows the setpoint with a first-order lag */
+  const double dt = dt_ms * 1e-3, a = 1.0 - exp(-dt / (double)tau_v), y = (double)yaw_deg * M_PI / 180.0;
+  const double tw0 = cos(y) * target_b[0] - sin(y) * target_b[1], tw1 = sin(y) * target_b[0] + cos(y) * target_b[1];
+  vw[0] += a * (tw0 - vw[0]);
+  vw[1] += a * (tw1 - vw[1]);
+  rate_dps += a * (target_rate - rate_dps);
+  yaw_deg += (float)(rate_dps * dt);
+  yaw_deg = (float)(fmod((double)yaw_deg + 540.0, 360.0) - 180.0);
 }
 uint32_t ulTaskNotifyTake(BaseType_t clear, TickType_t wait) {
+  if (wakes < MAXWAKE) {
+    const float *b = (const float *)log_address("beliefVx");
+    const double y = (double)yaw_deg * M_PI / 180.0;
+    wake_belief[wakes][0] = b[0]; wake_belief[wakes][1] = b[1]; wake_belief[wakes][2] = b[2];
+    wake_true[wakes][0] = (float)(cos(y) * vw[0] + sin(y) * vw[1]);
+    wake_true[wakes][1] = (float)(-sin(y) * vw[0] + cos(y) * vw[1]);
+    wake_true[wakes][2] = (float)(rate_dps * M_PI / 180.0);
+    wake_tick[wakes] = tick;
+    wake_phase[wakes] = *(const uint8_t *)log_address("phase");
+  }
   if (++wakes > max_wakes) longjmp(out, 1);
   const uint32_t deadline = tick + wait;
   uint32_t frame = (uint32_t)(next_frame + 0.5);
@@ -422,17 +507,32 @@ uint32_t ulTaskNotifyTake(BaseType_t clear, TickType_t wait) {
     frame = (uint32_t)(next_frame + 0.5);
   }
   const int deliver = frame <= deadline;
+  const uint32_t was = tick;
   tick = deliver ? frame : deadline;
+  fly(tick - was);
   if (deliver) next_frame += FRAME_MS;
-  *(uint8_t *)param("arm") = tick >= arm_from && tick < arm_to;
-  if (tick >= override_at) active_priority = 2;
+  set_param_u8("arm", tick >= arm_from && tick < arm_to);
+  set_param_u8("policy", !(tick >= dry_from && tick < dry_to));
+  set_param_u8("stop", tick >= stop_at);
+  if (tick >= tumble_at) tumbled = 1, can_fly = 0;
+  if (tick >= override_at && tick < relax_at) active_priority = 2;
+  if (tick >= relax_at && active_priority == 2) active_priority = 1;  /* commanderRelaxPriority */
   if (deliver) {
+    /* a person in front of the front sensor, coming and going: 1.5 +- 0.8 m over 3 s */
+    const float d = person ? 1.5f + 0.8f * (float)sin(2.0 * M_PI * tick / 3000.0) : 3.0f;
+    for (int r = 1; r < 7; r++)
+      for (int c = 3; c < 5; c++) scene[0][r][c] = d;
     catchmeFramesSubmit((const float (*)[8][8])scene);
     frames_delivered++;
     return 1;
   }
   return 0;
 }
+#ifdef WRAP_FLOWN  /* the step as before: never told what was flown (the open-loop observer) */
+void __real_catchme_set_flown(const catchme_flown_t *f);
+void __wrap_catchme_set_flown(const catchme_flown_t *f);
+void __wrap_catchme_set_flown(const catchme_flown_t *f) { (void)f; }
+#endif
 int harness_run(void) {
   for (int s = 0; s < 4; s++)
     for (int r = 0; r < 8; r++)
@@ -443,27 +543,57 @@ int harness_run(void) {
 """
 
 
-@pytest.fixture
-def task(tmp_path):
-    """A fresh host build of the whole app against the scripted firmware."""
-    out = tmp_path / "app"
+def _build_task(tmp_path, backend, open_loop=False):
+    """``open_loop``: link catchme_set_flown to a no-op (the step as it was before it was told what flew)."""
+    out = tmp_path / ("app_open" if open_loop else "app")
     if not HAVE_ARM:
         pytest.skip(f"{build.ARM_CC} not installed (write_app measures the stack with it)")
-    meta = app.write_app(out, "thesis")
-    stubs = _stub_dir(tmp_path)
+    meta = app.write_app(out, backend)
+    stubs = tmp_path / "stubs" if (tmp_path / "stubs").is_dir() else _stub_dir(tmp_path)
     (out / "src" / "harness.c").write_text(f"#define FRAME_MS {1000.0 * FRAME_PERIOD!r} /* ms */\n" + HARNESS)
     flags = [f for f in build.firmware_flags("-O1", arm=False) if f not in ("-Wmissing-prototypes",)]
-    lib = tmp_path / "libtask.so"
+    lib = tmp_path / ("libtask_open.so" if open_loop else "libtask.so")
+    if open_loop:
+        flags += ["-DWRAP_FLOWN", "-Wl,--wrap=catchme_set_flown"]
     build.run(["gcc", *flags, f"-I{stubs}", "-shared", "-fPIC", "-o", lib,
                *[out / "src" / s for s in [*meta["sources"], "harness.c"]], "-lm"], cwd=tmp_path)
     return ctypes.CDLL(str(lib))
 
 
+@pytest.fixture
+def task(tmp_path):
+    """A fresh host build of the whole app (thesis back-end) against the scripted firmware."""
+    return _build_task(tmp_path, "thesis")
+
+
+@pytest.fixture
+def task_mpc(tmp_path):
+    """The same with the MPC back-end (the one with motion state: observer, obstacle memory)."""
+    return _build_task(tmp_path, "mpc")
+
+
+HARNESS_INTS = ("max_wakes", "active_priority", "no_log", "person", "have_flow", "can_fly", "tumbled", "hl_stopped")
+
+
 def _run(lib, wakes, **script):
     for k, v in script.items():
-        ctypes.c_uint32.in_dll(lib, k).value = v
+        if isinstance(v, float):
+            ctypes.c_float.in_dll(lib, k).value = v
+        elif k in HARNESS_INTS:
+            ctypes.c_int.in_dll(lib, k).value = v
+        else:
+            ctypes.c_uint32.in_dll(lib, k).value = v
     ctypes.c_int.in_dll(lib, "max_wakes").value = wakes
     return lib.harness_run()
+
+
+def _wakes(lib, n):
+    """Per wake-up: tick, phase, the step's logged belief (vx, vy, yaw rate) and the true body velocity."""
+    bel = np.ctypeslib.as_array((ctypes.c_float * (4000 * 3)).in_dll(lib, "wake_belief")).reshape(4000, 3)[:n]
+    true = np.ctypeslib.as_array((ctypes.c_float * (4000 * 3)).in_dll(lib, "wake_true")).reshape(4000, 3)[:n]
+    tick = np.ctypeslib.as_array((ctypes.c_uint32 * 4000).in_dll(lib, "wake_tick"))[:n]
+    phase = np.ctypeslib.as_array((ctypes.c_uint8 * 4000).in_dll(lib, "wake_phase"))[:n]
+    return tick.copy(), phase.copy(), bel.copy(), true.copy()
 
 
 class SetpointC(ctypes.Structure):  # the stub's setpoint_t
@@ -648,3 +778,50 @@ def test_firmware_build(tmp_path, backend):
     assert max(calls.values()) <= app.STACK_BUDGET["firmware_calls"], calls
     task = app.callgraph_stack(cis, ("appMain",), app.STACK_BUDGET["libm_leaf"], stop=("assertFail",))
     assert task["appMain"] + app.STACK_BUDGET["context"] <= 4 * r["meta"]["stack"]["words"]
+
+
+# ---- the step knows what was flown (SIL: the whole MPC app, scripted firmware) ----
+
+# Take-off at 1 s in a dry run (catchme.policy = 0) with a person coming and
+# going in front (1.5 +- 0.8 m over 3 s: the MPC wants to move), the dry run until 9 s, then 4 s flying the
+# step's command, then the frames stop at 13 s: HOLD, LAND, DONE. The drone's
+# velocity follows the accepted setpoint with a 0.2 s lag (the estimator reads
+# it exactly).
+SIL_SCRIPT = dict(arm_from=1000, dry_from=0, dry_to=9000, frames_to=13000, person=1)
+NOT_FLOWN = (TAKEOFF, HOLD, LAND, DONE, IDLE)
+
+
+def _sil(lib):
+    n = _run(lib, 400, **SIL_SCRIPT)
+    tick, phase, bel, true = _wakes(lib, 400)
+    return n, tick, phase, bel, true
+
+
+@pytest.mark.slow
+def test_sil_the_step_knows_what_was_flown(task_mpc, tmp_path, capsys):
+    """No drift in the step's state while its command does not fly (take-off,
+    dry run, hold, landing), the estimator's velocity while it does; against
+    the step as it was (never told what flew), which drifts."""
+    n, tick, phase, bel, true = _sil(task_mpc)
+    dry = (tick >= 1000) & (tick < 9000) & np.isin(phase, (TAKEOFF, RUN))
+    flying = (phase == RUN) & (tick >= 9000) & (tick < 13000)
+    stepping = (tick >= 1000) & (tick < 13000)  # frames arrive: a step at (nearly) every wake-up
+    assert dry.sum() > 50 and flying.sum() > 30
+    assert {HOLD, LAND, DONE} <= set(phase[tick >= 13000].tolist())
+    speed = np.hypot(bel[:, 0], bel[:, 1])
+    assert np.abs(true[dry]).max() == 0.0  # the drone did hover
+    assert speed[dry].max() < 1e-3 and np.abs(bel[dry, 2]).max() < 1e-3  # no drift
+    moved = np.hypot(true[flying, 0], true[flying, 1])
+    assert moved.max() > 0.1  # the step's command flew
+    err = np.abs(bel[stepping] - true[stepping]).max()
+    assert err < 0.05, err  # the belief is the estimate (at most one wake-up old)
+    assert _log(task_mpc, "resets", ctypes.c_uint16) >= 2  # at take-off and when the dry run ended
+    before = _build_task(tmp_path, "mpc", open_loop=True)
+    _, tick0, phase0, bel0, true0 = _sil(before)
+    dry0 = (tick0 >= 1000) & (tick0 < 9000) & np.isin(phase0, (TAKEOFF, RUN))
+    speed0 = np.hypot(bel0[:, 0], bel0[:, 1])
+    assert np.median(speed0[dry0]) > 0.1  # the open-loop observer believes it moves while it hovers
+    with capsys.disabled():
+        print(f"\nbelief speed while hovering (take-off + dry run, {dry.sum()} wake-ups): "
+              f"told what flew: max {speed[dry].max():.2e} m/s; open-loop: median {np.median(speed0[dry0]):.2f}, "
+              f"max {speed0[dry0].max():.2f} m/s; flying: |belief - estimate| max {err:.3f}")

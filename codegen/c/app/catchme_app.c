@@ -5,7 +5,10 @@
  * one frame period after the last wake-up, so a setpoint goes out at least
  * every CATCHME_WAIT_MS (67 ms) while flying: far inside the supervisor's
  * 500 ms level-out and 2 s shutdown (supervisor.c COMMANDER_WDT_TIMEOUT_*).
- * Phases and stale-frame handling: catchme_guard.h.
+ * Phases and stale-frame handling: catchme_guard.h. Before every step the
+ * task tells it what was flown (catchme_set_flown: the estimator's velocity
+ * and yaw rate, the command actually sent) and resets it at every take-off
+ * and before its first command that flies after any mode in which it did not.
  */
 #include <math.h>
 #include <stdbool.h>
@@ -18,6 +21,8 @@
 #include "commander.h"
 #include "log.h"
 #include "param.h"
+#include "supervisor.h"
+#include "crtp_commander_high_level.h"
 #include "usec_time.h"
 
 #include "catchme_app_config.h"
@@ -25,8 +30,15 @@
 #include "catchme_guard.h"
 #include "catchme_step.h"
 
-/* Lowest priority: any setpoint from the PC (priority 2) takes over (an abort). */
-#define CATCHME_PRIORITY COMMANDER_PRIORITY_HIGHLEVEL
+/* Lowest priority: any setpoint from the PC (priority 2) takes over (an abort);
+ * the PC hands back with commanderRelaxPriority (cflib: notify_setpoint_stop).
+ * The high-level commander shares this priority: the app does not take off
+ * while it runs (crtpCommanderHighLevelIsStopped). */
+#define CATCHME_PRIORITY COMMANDER_PRIORITY_LOWEST
+
+#if CATCHME_WAIT_MS >= 500
+#error "setpoints must be closer than the supervisor's COMMANDER_WDT_TIMEOUT_STABILIZE (500 ms)"
+#endif
 
 static float inbox[4][8][8];     /* written by the sensor task */
 static float work[4][8][8];      /* the step's copy */
@@ -36,6 +48,7 @@ static TaskHandle_t appTask;
 
 /* parameters */
 static uint8_t armParam;
+static uint8_t stopParam;
 static uint8_t policyParam = 1;
 static float heightParam = CATCHME_DEFAULT_HEIGHT;
 
@@ -47,6 +60,9 @@ static uint16_t logFrameAge;
 static uint16_t logStepUs;
 static uint16_t logStackFree;
 static uint32_t logSteps;
+static uint32_t logBlocked;
+static uint16_t logResets;
+static float logBelief[3]; /* the step's belief: body vx, vy (m/s), yaw rate (rad/s) */
 
 void catchmeFramesSubmit(const float frames[4][8][8])
 {
@@ -62,6 +78,17 @@ float catchmeZoneMetres(int16_t distance_mm, uint8_t target_status, uint8_t nb_t
 {
     if (nb_target_detected == 0 || (target_status != 5 && target_status != 9)) return NAN;
     return (float)distance_mm / 1000.0f;
+}
+
+/* The positioning decks the firmware's velocity setpoints need (deck.bc* parameters). */
+static const char *const positioningDecks[] = {"bcFlow2", "bcFlow", "bcLighthouse4", "bcLoco", "bcDWM1000"};
+#define NDECKS (sizeof(positioningDecks) / sizeof(positioningDecks[0]))
+
+static bool positioningDeck(const paramVarId_t *ids)
+{
+    for (unsigned i = 0; i < NDECKS; i++)
+        if (PARAM_VARID_IS_VALID(ids[i]) && paramGetUint(ids[i]) != 0u) return true;
+    return false;
 }
 
 static void send(const catchme_sp_t *sp)
@@ -89,9 +116,17 @@ void appMain(void)
     static catchme_guard_t guard;
     const logVarId_t yawId = logGetVarId("stateEstimate", "yaw");  /* deg, CCW */
     const logVarId_t zId = logGetVarId("stateEstimate", "z");      /* m */
-    const bool inputsOk = logVarIdIsValid(yawId) && logVarIdIsValid(zId);
+    const logVarId_t vxId = logGetVarId("stateEstimate", "vx");    /* m/s, world frame */
+    const logVarId_t vyId = logGetVarId("stateEstimate", "vy");
+    const logVarId_t rateId = logGetVarId("gyro", "z");            /* deg/s, CCW */
+    const bool inputsOk = logVarIdIsValid(yawId) && logVarIdIsValid(zId) && logVarIdIsValid(vxId)
+                          && logVarIdIsValid(vyId) && logVarIdIsValid(rateId);
+    paramVarId_t deckIds[NDECKS];
     uint32_t seen = 0;
     catchme_cmd_t cmd = {0.0f, 0.0f, 0.0f, 0u};
+    float sent[3] = {0.0f, 0.0f, 0.0f};  /* the command the last setpoint carried (body, rad/s) */
+
+    for (unsigned i = 0; i < NDECKS; i++) deckIds[i] = paramGetVarId("deck", positioningDecks[i]);
 
     const uint32_t start = xTaskGetTickCount();  /* t counts from here: float32 steps <= 1 ms up to 2^14 s (4.5 h) */
 
@@ -103,28 +138,52 @@ void appMain(void)
         const uint32_t now = xTaskGetTickCount();
         const float yaw = inputsOk ? logGetFloat(yawId) * (3.14159265f / 180.0f) : NAN;
         const float z = inputsOk ? logGetFloat(zId) : NAN;
+        const float vxw = inputsOk ? logGetFloat(vxId) : NAN, vyw = inputsOk ? logGetFloat(vyId) : NAN;
+        const float rate = inputsOk ? logGetFloat(rateId) * (3.14159265f / 180.0f) : NAN;
         uint32_t count, tick;
         taskENTER_CRITICAL();
         count = inboxCount;
         tick = inboxTick;
         if (count != seen) memcpy(work, inbox, sizeof(work));
         taskEXIT_CRITICAL();
-        if (count != seen) {  /* a new frame set: one step */
+        const uint32_t age = count ? T2M(now - tick) : UINT32_MAX;  /* the newest frame set's */
+        catchme_guard_in_t in = {
+            .now_ms = T2M(now), .frame_age_ms = age, .armed = armParam != 0,
+            .use_policy = policyParam != 0, .inputs_ok = inputsOk,
+            .overridden = commanderGetActivePriority() > CATCHME_PRIORITY,
+            .can_fly = supervisorCanFly(), .tumbled = supervisorIsTumbled(), .is_flying = supervisorIsFlying(),
+            .positioning = positioningDeck(deckIds), .hl_idle = crtpCommanderHighLevelIsStopped(),
+            .stop = stopParam != 0, .height = heightParam, .z = z, .vx = cmd.vx, .vy = cmd.vy,
+            .yaw_rate = cmd.yaw_rate};
+        if (catchme_guard_step_reset(&guard, &in)) {  /* take-off, or the first flown command */
+            catchme_reset();
+            cmd.vx = cmd.vy = cmd.yaw_rate = 0.0f;
+            in.vx = in.vy = in.yaw_rate = 0.0f;
+            logResets++;
+        }
+        if (count != seen) {  /* a new frame set: one step, told what was flown */
             seen = count;
+            const float c = cosf(yaw), sn = sinf(yaw);
+            const catchme_flown_t flown = {.vx = c * vxw + sn * vyw, .vy = -sn * vxw + c * vyw,  /* world -> body */
+                                           .yaw_rate = rate, .sent = {sent[0], sent[1], sent[2]}};
             const uint64_t t0 = usecTimestamp();
+            catchme_set_flown(&flown);
             cmd = catchme_step((const float (*)[8][8])work, yaw, (float)T2M(tick - start) * 0.001f);
             const uint64_t us = usecTimestamp() - t0;
             logStepUs = us > 0xffffu ? 0xffffu : (uint16_t)us;
             logSteps++;
+            in.vx = cmd.vx;
+            in.vy = cmd.vy;
+            in.yaw_rate = cmd.yaw_rate;
         }
-        const uint32_t age = seen ? T2M(now - tick) : UINT32_MAX;
-        const catchme_guard_in_t in = {
-            .now_ms = T2M(now), .frame_age_ms = age, .armed = armParam != 0,
-            .use_policy = policyParam != 0, .inputs_ok = inputsOk,
-            .overridden = commanderGetActivePriority() > CATCHME_PRIORITY,
-            .height = heightParam, .z = z, .vx = cmd.vx, .vy = cmd.vy, .yaw_rate = cmd.yaw_rate};
+        logBlocked = catchme_guard_blockers(&in);
         const catchme_sp_t sp = catchme_guard(&guard, &in);
         if (sp.kind != CATCHME_SP_NONE) send(&sp);
+        /* what flew until the next step: the hover setpoint's velocity, else nothing */
+        sent[0] = sp.kind == CATCHME_SP_HOVER ? sp.vx : 0.0f;
+        sent[1] = sp.kind == CATCHME_SP_HOVER ? sp.vy : 0.0f;
+        sent[2] = sp.kind == CATCHME_SP_HOVER ? sp.yaw_rate_dps * (3.14159265f / 180.0f) : 0.0f;
+        catchme_belief(logBelief);
         logVx = sp.vx;
         logVy = sp.vy;
         logYawRate = sp.yaw_rate_dps;
@@ -142,6 +201,8 @@ void appMain(void)
 PARAM_GROUP_START(catchme)
 /** @brief 1: fly (take off to height, run, land on 0); 0: land and stay down */
 PARAM_ADD(PARAM_UINT8, arm, &armParam)
+/** @brief 1: stop at once (stop setpoint: motors off), whatever the phase; 0 and arm 0 to fly again */
+PARAM_ADD(PARAM_UINT8, stop, &stopParam)
 /** @brief 1: send the step's command; 0: hover in place (the step still runs) */
 PARAM_ADD(PARAM_UINT8, policy, &policyParam)
 /** @brief hover height [m], clamped to [CATCHME_MIN_HEIGHT, CATCHME_MAX_HEIGHT] */
@@ -162,4 +223,9 @@ LOG_ADD(LOG_UINT16, frameAge, &logFrameAge)
 LOG_ADD(LOG_UINT16, stepUs, &logStepUs)
 LOG_ADD(LOG_UINT16, stackFree, &logStackFree)
 LOG_ADD(LOG_UINT32, steps, &logSteps)
+LOG_ADD(LOG_UINT32, blocked, &logBlocked)
+LOG_ADD(LOG_UINT16, resets, &logResets)
+LOG_ADD(LOG_FLOAT, beliefVx, &logBelief[0])
+LOG_ADD(LOG_FLOAT, beliefVy, &logBelief[1])
+LOG_ADD(LOG_FLOAT, beliefYawRate, &logBelief[2])
 LOG_GROUP_STOP(catchme)

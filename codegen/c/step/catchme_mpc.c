@@ -38,6 +38,10 @@ static struct {
     int has_free_prev;
     float free_prev[NSEG], closing[NSEG];
 } M;
+static struct { /* catchme_mpc_set_flown: what was flown, for the next step only */
+    int valid;
+    float v[2], r, sent[3];
+} F;
 static float params[CATCHME_MPC_NP]; /* the last parameter vector (catchme_mpc_params) */
 #if CATCHME_MPC_SAFETY
 static catchme_safety_memory_t safety_mem; /* mpc.safety.SafetyLayer's memory */
@@ -56,6 +60,7 @@ void catchme_mpc_reset(void)
     M.escape = -1;
     M.escape_yaw = 0.0f;
     M.has_free_prev = 0;
+    F.valid = 0;
     for (k = 0; k < NSEG; k++)
         M.free_prev[k] = M.closing[k] = 0.0f;
     cmqp_reset();
@@ -81,9 +86,45 @@ static float wrapf(float a)
 /* cos(SEGMENT_ANGLES[i] - SEGMENT_ANGLES[j]) */
 static float cosdiff(int i, int j) { return catchme_mpc_seg_cosdiff[((i - j) % NSEG + NSEG) % NSEG]; }
 
-/* _observe: advance the open-loop estimate by the last command; body-frame v, r. */
+int catchme_mpc_set_flown(const float v[2], float r, const float sent[3])
+{
+    int k;
+    F.valid = isfinite(v[0]) && isfinite(v[1]) && isfinite(r);
+    F.v[0] = v[0];
+    F.v[1] = v[1];
+    F.r = r;
+    for (k = 0; k < 3; k++) /* what was sent is the QP's previous command in any case */
+        F.sent[k] = isfinite(sent[k]) ? sent[k] : 0.0f;
+    M.cmd[0] = F.sent[0];
+    M.cmd[1] = F.sent[1];
+    M.cmd[2] = F.sent[2];
+    return F.valid;
+}
+
+void catchme_mpc_belief(float out[3])
+{
+    float cy = cosf(M.escape_yaw), sy = sinf(M.escape_yaw); /* the last step's yaw */
+    out[0] = cy * M.v_world[0] + sy * M.v_world[1];
+    out[1] = -sy * M.v_world[0] + cy * M.v_world[1];
+    out[2] = M.r;
+}
+
+/* _observe: advance the open-loop estimate by the last command; body-frame v, r.
+ * After catchme_mpc_set_flown with finite values: the estimator's velocity and
+ * yaw rate instead (what was flown, not what the step asked for). */
 static void observe(float yaw, float elapsed, float vb[2], float *r)
 {
+    if (F.valid) {
+        float c = cosf(yaw), s = sinf(yaw);
+        F.valid = 0;
+        M.v_world[0] = c * F.v[0] - s * F.v[1]; /* body -> world: rotation by yaw */
+        M.v_world[1] = s * F.v[0] + c * F.v[1];
+        M.r = F.r;
+        vb[0] = F.v[0];
+        vb[1] = F.v[1];
+        *r = M.r;
+        return;
+    }
     float a_v = expf(-elapsed / CATCHME_MPC_TAU_V), a_r = expf(-elapsed / CATCHME_MPC_TAU_YAW);
     float cy = cosf(yaw), sy = sinf(yaw);
     float uw0 = cy * M.cmd[0] - sy * M.cmd[1], uw1 = sy * M.cmd[0] + cy * M.cmd[1];

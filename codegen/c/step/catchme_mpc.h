@@ -34,6 +34,14 @@ typedef struct {
 
 void catchme_mpc_reset(void);
 
+/* What was flown, for the next catchme_mpc_step only (catchme_set_flown):
+ * v[2] body-frame velocity (m/s), r yaw rate (rad/s), sent[3] the command sent.
+ * Returns 0 when v or r is not finite (the step then predicts open-loop). */
+int catchme_mpc_set_flown(const float v[2], float r, const float sent[3]);
+
+/* The observer's body-frame velocity and yaw rate after the last step. */
+void catchme_mpc_belief(float out[3]);
+
 /* The last step's QP parameter vector (mpc.qp.PARAMS layout, CMQP_NP entries). */
 const float *catchme_mpc_params(void);
 

@@ -52,7 +52,30 @@ static struct {
     int reg_prev, reg_primed;
     int has_pos;                   /* the tracked object's last world position (MPC back-end) */
     float pos_w[2], pos_t;
+    int flown_bad;                 /* catchme_set_flown had a non-finite estimate */
 } S;
+
+void catchme_set_flown(const catchme_flown_t *flown)
+{
+    S.flown_bad = 0;
+    if (flown == NULL)
+        return;
+#if CATCHME_BACKEND_MPC
+    {
+        const float v[2] = {flown->vx, flown->vy};
+        S.flown_bad = !catchme_mpc_set_flown(v, flown->yaw_rate, flown->sent);
+    }
+#endif
+}
+
+void catchme_belief(float out[3])
+{
+#if CATCHME_BACKEND_MPC
+    catchme_mpc_belief(out);
+#else
+    out[0] = out[1] = out[2] = 0.0f; /* the heuristic keeps no motion state */
+#endif
+}
 
 void catchme_reset(void)
 {
@@ -74,6 +97,7 @@ void catchme_reset(void)
     S.reg_prev = 0; /* RegularisationMemory.EVERY_FRAME: lastWidestArea = 0 */
     S.reg_primed = 0;
     S.has_pos = 0;
+    S.flown_bad = 0;
 #if CATCHME_BACKEND_MPC
     catchme_mpc_reset();
 #endif
@@ -614,6 +638,10 @@ catchme_cmd_t catchme_step(const float frames[4][8][8], float yaw, float t)
 #endif
 
     /* inputs (policy/inputs.py InputGuard) */
+    if (S.flown_bad) { /* the estimator's velocity was not finite: open-loop this step */
+        cmd.status |= CATCHME_ST_INPUT_FIXED;
+        S.flown_bad = 0;
+    }
     if (isfinite(yaw))
         S.yaw = yaw;
     else

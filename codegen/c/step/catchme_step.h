@@ -55,8 +55,31 @@ typedef struct {
 #define CATCHME_ST_SENSOR_SHIFT 8
 #define CATCHME_ST_SENSOR(status) ((int)(((status) >> CATCHME_ST_SENSOR_SHIFT) & 7u) - 1)
 
-/* Forget all state (SEARCH, empty queues, PID at zero). Call before the first step. */
+/* What was flown since the last step, from the state estimator (docs/onboard.md,
+ * "What the step is told"): the drone's velocity and yaw rate, and the command
+ * the app actually sent (zero while taking off, holding, landing, in a dry run
+ * or on the ground). */
+typedef struct {
+    float vx, vy;    /* m/s, body frame (stateEstimate.vx/vy rotated by -yaw) */
+    float yaw_rate;  /* rad/s, CCW (gyro.z) */
+    float sent[3];   /* the command sent: vx, vy (m/s, body frame), yaw rate (rad/s, CCW) */
+} catchme_flown_t;
+
+/* Forget all state (SEARCH, empty queues, PID at zero). Call before the first
+ * step, at every take-off, and before the first step whose command flies after
+ * any mode in which it did not (the app does: catchme_guard_step_reset). */
 void catchme_reset(void);
+
+/* Tell the next catchme_step what was flown (one step only; NULL, or not
+ * called: the open-loop observer of the Python reference, which integrates the
+ * step's own commands). A non-finite velocity or yaw rate: that step falls
+ * back to the open-loop prediction and sets CATCHME_ST_INPUT_FIXED. The
+ * heuristic back-end has no motion state: it ignores the velocities. */
+void catchme_set_flown(const catchme_flown_t *flown);
+
+/* The step's belief about its own motion after the last step: body vx, vy
+ * (m/s) and yaw rate (rad/s). MPC back-end: its observer; heuristic: zeros. */
+void catchme_belief(float out[3]);
 
 /* One step at a new frame set (see above for the layout). */
 catchme_cmd_t catchme_step(const float frames[4][8][8], float yaw, float t);
