@@ -14,11 +14,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from catchme.codegen import app, build
+from catchme.codegen import app, build, uld
 from catchme.policy.frames import FRAME_PERIOD
 
 HAVE_ARM = shutil.which(build.ARM_CC) is not None
 needs_arm = pytest.mark.skipif(not HAVE_ARM, reason=f"{build.ARM_CC} not installed (apt-get install gcc-arm-none-eabi)")
+
+# a local clone of the ULD's repository: CATCHME_ULD_SOURCE, or the offline mirror of this machine
+_MIRROR = Path("/work/.mirror/STMicroelectronics+x-cube-tof1/repo")
+ULD_SOURCE = os.environ.get("CATCHME_ULD_SOURCE") or (str(_MIRROR) if _MIRROR.is_dir() else None)
+needs_uld = pytest.mark.skipif(ULD_SOURCE is None, reason="no local clone of STMicroelectronics/x-cube-tof1 "
+                               "(set CATCHME_ULD_SOURCE)")
+
+
 
 # Minimal stand-ins for the firmware APIs the app uses, with the firmware's
 # signatures and types (crazyflie-firmware 2a18fc29: src/modules/interface/
@@ -53,6 +61,12 @@ void vPortEnterCritical(void);
 void vPortExitCritical(void);
 #define taskENTER_CRITICAL() vPortEnterCritical()
 #define taskEXIT_CRITICAL() vPortExitCritical()
+typedef void (*TaskFunction_t)(void *);
+typedef struct { void *pxDummy1; uint8_t ucDummy[96]; } StaticTask_t;
+void vTaskDelay(const TickType_t xTicksToDelay);
+TaskHandle_t xTaskCreateStatic(TaskFunction_t pxTaskCode, const char *const pcName, const uint32_t ulStackDepth,
+                               void *const pvParameters, UBaseType_t uxPriority, StackType_t *const puxStackBuffer,
+                               StaticTask_t *const pxTaskBuffer);
 """,
     "stabilizer_types.h": """#pragma once
 #include <stdbool.h>
@@ -113,6 +127,29 @@ struct param_s { uint8_t type; const char *name; void *address; };
 #define PARAM_GROUP_STOP(NAME) {0, "stop_" #NAME, 0} };
 """,
     "usec_time.h": "#pragma once\n#include <stdint.h>\nuint64_t usecTimestamp(void);\n",
+    "i2cdev.h": """#pragma once
+#include <stdbool.h>
+#include <stdint.h>
+typedef struct _I2cDrv { int bus; } I2cDrv;
+typedef I2cDrv I2C_Dev;
+extern I2cDrv deckBus;
+#define I2C1_DEV &deckBus
+bool i2cdevReadReg16(I2C_Dev *dev, uint8_t devAddress, uint16_t memAddress, uint16_t len, uint8_t *data);
+bool i2cdevWriteReg16(I2C_Dev *dev, uint8_t devAddress, uint16_t memAddress, uint16_t len, const uint8_t *data);
+bool i2cdevWriteByte(I2C_Dev *dev, uint8_t devAddress, uint8_t memAddress, uint8_t data);
+""",
+    "static_mem.h": """#pragma once
+#include "FreeRTOS.h"
+#include "task.h"
+#define NO_DMA_CCM_SAFE_ZERO_INIT
+#define STATIC_MEM_TASK_ALLOC(NAME, STACK_DEPTH) \\
+  static const int osSys_ ## NAME ## StackDepth = (STACK_DEPTH); \\
+  static StackType_t osSys_ ## NAME ## StackBuffer[(STACK_DEPTH)]; \\
+  NO_DMA_CCM_SAFE_ZERO_INIT static StaticTask_t osSys_ ## NAME ## TaskBuffer;
+#define STATIC_MEM_TASK_CREATE(NAME, FUNCTION, TASK_NAME, PARAMETERS, PRIORITY) xTaskCreateStatic((FUNCTION), \\
+  (TASK_NAME), osSys_ ## NAME ## StackDepth, (PARAMETERS), (PRIORITY), osSys_ ## NAME ## StackBuffer, \\
+  &osSys_ ## NAME ## TaskBuffer)
+""",
     "supervisor.h": """#pragma once
 #include <stdbool.h>
 #include "stabilizer_types.h"
@@ -369,6 +406,172 @@ def test_abort_from_run(guard_lib, kw, phase):
     assert sp.kind == (NONE if phase == YIELDED else HOVER)
 
 
+# ---- every transition of the state diagram (docs/onboard.md, "Phases") ----------
+
+def _reach(lib, phase) -> "Flight":
+    """A guard driven to ``phase`` the way a flight gets there."""
+    f = Flight(lib)
+    if phase == IDLE:
+        return f
+    if phase == TAKEOFF:
+        for _ in range(5):  # some height: 0.1 m
+            f.tick()
+    elif phase == RUN:
+        f.fly_to_run()
+    elif phase == HOLD:
+        f.fly_to_run()
+        while f.g.phase != HOLD:
+            f.tick(frames=False)
+    elif phase == LAND:
+        f.fly_to_run()
+        f.tick(armed=False)
+    elif phase == DONE:
+        f.fly_to_run()
+        while f.g.phase != DONE:
+            f.tick(armed=False)
+    elif phase == YIELDED:
+        f.fly_to_run()
+        f.tick(overridden=True)
+    elif phase == STOPPED:
+        f.fly_to_run()
+        f.tick(stop=True)
+    assert f.g.phase == phase
+    return f
+
+
+BLOCKERS = [  # (input, value, CATCHME_BLK_* bit)
+    ("armed", False, 1), ("frames", False, 2), ("inputs_ok", False, 4), ("positioning", False, 8),
+    ("can_fly", False, 16), ("tumbled", True, 16), ("overridden", True, 32), ("hl_idle", False, 64),
+]
+
+
+@pytest.mark.parametrize("name, value, bit", BLOCKERS)
+def test_idle_stays_silent_while_a_take_off_condition_fails(guard_lib, name, value, bit):
+    f = Flight(guard_lib)
+    kw = {name: value}
+    inp = f.inputs(**kw)
+    assert guard_lib.catchme_guard_blockers(ctypes.byref(inp)) == bit
+    f.t -= S.wait_ms
+    sp = f.tick(**kw)
+    assert (f.g.phase, sp.kind) == (IDLE, NONE)
+    assert (f.tick().kind, f.g.phase) == (HOVER, TAKEOFF)  # the condition back: take-off
+    assert f.reset  # the step is reset at take-off
+
+
+FLYING = (TAKEOFF, RUN, HOLD, LAND)
+# (inputs, phases it applies in, the phase after, the setpoint kind)
+FLIGHT_EXITS = [
+    ({"stop": True}, (*FLYING, IDLE, DONE, YIELDED), STOPPED, STOP),
+    ({"overridden": True}, FLYING, YIELDED, NONE),
+    ({"can_fly": False}, FLYING, STOPPED, STOP),  # the supervisor locked, crashed, reset or in free fall
+    ({"tumbled": True}, FLYING, STOPPED, STOP),
+    ({"armed": False}, (TAKEOFF, RUN, HOLD), LAND, HOVER),
+    ({"inputs_ok": False}, (TAKEOFF, RUN, HOLD), LAND, HOVER),
+    ({"positioning": False}, (TAKEOFF, RUN, HOLD), LAND, HOVER),
+    ({"armed": False}, (LAND,), LAND, HOVER),  # already landing: go on
+    ({"positioning": False}, (LAND,), LAND, HOVER),
+]
+
+
+@pytest.mark.parametrize("kw, phases, after, kind",
+                         [pytest.param(kw, (ph,), a, k, id=f"{ph}-{'-'.join(kw)}")
+                          for kw, phs, a, k in FLIGHT_EXITS for ph in phs])
+def test_flight_exits(guard_lib, kw, phases, after, kind):
+    f = _reach(guard_lib, phases[0])
+    sp = f.tick(**kw)
+    assert (f.g.phase, sp.kind) == (after, kind)
+    if after == LAND:
+        z = sp.z
+        assert f.tick(**kw).z < z  # descending
+    if kind == STOP:  # the stop setpoint for CATCHME_STOP_HOLD_MS, then silence
+        sp = f.tick(dt=int(S.stop_hold_s * 1000), **kw)
+        assert (f.g.phase, sp.kind) == (after, NONE)
+
+
+@pytest.mark.parametrize("kw, phase", [({}, STOPPED), ({"stop": False}, STOPPED), ({"armed": False}, STOPPED),
+                                       ({"stop": False, "armed": False}, IDLE)])
+def test_stopped_needs_stop_and_arm_cleared(guard_lib, kw, phase):
+    f = _reach(guard_lib, STOPPED)
+    args = {"stop": True, **kw}
+    f.tick(**args)
+    assert f.g.phase == phase
+
+
+def test_yielded_waits_while_the_pc_holds_priority(guard_lib):
+    f = _reach(guard_lib, YIELDED)
+    for _ in range(30):
+        assert f.tick(overridden=True).kind == NONE
+    assert f.g.phase == YIELDED
+
+
+def test_yielded_handed_back_in_the_air_takes_over(guard_lib):
+    f = _reach(guard_lib, YIELDED)
+    f.z = 0.5  # where the PC left the drone
+    sp = f.tick()  # priority relaxed, still armed, flying
+    assert (f.g.phase, sp.kind) == (TAKEOFF, HOVER) and f.reset
+    assert sp.z == pytest.approx(0.5)  # from where it is, then the climb to catchme.height
+    f.fly_to_run()
+
+
+@pytest.mark.parametrize("kw", [{"is_flying": False}, {"frames": False, "dt": S.stale_ms + 1},
+                                {"positioning": False}])
+def test_yielded_handed_back_not_ready_waits_for_disarm(guard_lib, kw):
+    f = _reach(guard_lib, YIELDED)
+    assert f.tick(**kw).kind == NONE and f.g.phase == YIELDED
+    kw.pop("dt", None)
+    f.tick(armed=False, **kw)
+    assert f.g.phase == IDLE
+
+
+def test_yielded_disarmed_goes_idle(guard_lib):
+    f = _reach(guard_lib, YIELDED)
+    f.tick(armed=False, overridden=True)
+    assert f.g.phase == IDLE
+
+
+@pytest.mark.parametrize("phase", [DONE, STOPPED])
+def test_no_second_take_off_without_disarming(guard_lib, phase):
+    f = _reach(guard_lib, phase)
+    for _ in range(40):
+        assert f.tick().kind != HOVER
+    assert f.g.phase == phase
+
+
+# ---- when the step is reset (catchme_guard_step_reset) ---------------------
+
+def test_step_reset_at_take_off_and_first_flown_command(guard_lib):
+    f = Flight(guard_lib)
+    f.tick(armed=False)
+    assert not f.reset
+    f.tick(use_policy=False)
+    assert f.reset and f.g.phase == TAKEOFF  # take-off
+    resets = []
+    for _ in range(60):  # climb and a dry run: the command does not fly
+        sp = f.tick(use_policy=False)
+        resets.append(f.reset)
+        assert not sp.flown
+    assert f.g.phase == RUN and not any(resets)
+    sp = f.tick()  # the dry run ends: the first command that flies
+    assert f.reset and sp.flown
+    for _ in range(10):
+        assert f.tick().flown and not f.reset  # flying on: no reset
+    for _ in range(5):
+        f.tick(frames=False)  # HOLD: not flown
+    assert f.g.phase == HOLD and not f.reset
+    sp = f.tick()
+    assert f.g.phase == RUN and not sp.flown  # back from HOLD: one hover setpoint
+    sp = f.tick()
+    assert sp.flown and f.reset  # then the first flown command, from a reset step
+
+
+def test_step_reset_is_pure(guard_lib):
+    f = _reach(guard_lib, RUN)
+    before = bytes(f.g)
+    inp = f.inputs(use_policy=False)
+    guard_lib.catchme_guard_step_reset(ctypes.byref(f.g), ctypes.byref(inp))
+    assert bytes(f.g) == before
+
+
 def test_landing_times_out_without_a_height_estimate(guard_lib):
     f = Flight(guard_lib)
     f.fly_to_run()
@@ -411,7 +614,7 @@ float wake_belief[MAXWAKE][3], wake_true[MAXWAKE][3]; uint32_t wake_tick[MAXWAKE
 int max_wakes, active_priority = 1, no_log, frames_delivered, person, have_flow = 1, can_fly = 1, tumbled = 0, hl_stopped = 1;
 uint32_t frames_from = 0, frames_to = 0xffffffffu, arm_from = 0xffffffffu, arm_to = 0xffffffffu;
 uint32_t override_at = 0xffffffffu, relax_at = 0xffffffffu, dry_from = 0xffffffffu, dry_to = 0xffffffffu;
-uint32_t stop_at = 0xffffffffu, tumble_at = 0xffffffffu;
+uint32_t stop_at = 0xffffffffu, tumble_at = 0xffffffffu, live_at = 0xffffffffu, live_after = 0x0fu;
 float yaw_deg, z_est, tau_v = 0.2f;
 double vw[2], rate_dps;               /* the drone: world velocity, yaw rate */
 static double target_b[2], target_rate; /* the accepted setpoint's body velocity, yaw rate */
@@ -522,7 +725,16 @@ uint32_t ulTaskNotifyTake(BaseType_t clear, TickType_t wait) {
     const float d = person ? 1.5f + 0.8f * (float)sin(2.0 * M_PI * tick / 3000.0) : 3.0f;
     for (int r = 1; r < 7; r++)
       for (int c = 3; c < 5; c++) scene[0][r][c] = d;
-    catchmeFramesSubmit((const float (*)[8][8])scene);
+    if (tick >= live_at) {  /* the sensor task's sets: sensors outside live_after are blind (NaN) */
+      for (int s = 0; s < 4; s++)
+        if (!(live_after >> s & 1))
+          for (int r = 0; r < 8; r++)
+            for (int c = 0; c < 8; c++) scene[s][r][c] = NAN;
+      catchmeFramesSubmitSet((const float (*)[8][8])scene, tick, (uint8_t)live_after);
+      if (!live_after) return 1;  /* not a frame set for the app */
+    } else {
+      catchmeFramesSubmit((const float (*)[8][8])scene);
+    }
     frames_delivered++;
     return 1;
   }
@@ -713,7 +925,7 @@ def test_callgraph_stack_refuses_unbounded(tmp_path, nodes, edges, match):
 @needs_arm
 def test_cli_writes_the_app(tmp_path, capsys):
     from catchme.eval.cli import main
-    assert main(["codegen", "app", "--out", str(tmp_path / "a"), "--crazyflie-base", "/opt/cf"]) == 0
+    assert main(["codegen", "app", "--out", str(tmp_path / "a"), "--crazyflie-base", "/opt/cf", "--sensors", "none"]) == 0
     out = capsys.readouterr().out
     words = re.search(r"CONFIG_APP_STACKSIZE=(\d+) words", out).group(1)
     assert f"CONFIG_APP_STACKSIZE={words}\n" in (tmp_path / "a" / "app-config").read_text()
@@ -724,7 +936,7 @@ def test_cli_writes_the_app(tmp_path, capsys):
 @needs_arm
 def test_cli_writes_the_mpc_app(tmp_path, capsys):
     from catchme.eval.cli import main
-    assert main(["codegen", "app", "--out", str(tmp_path / "a"), "--backend", "mpc"]) == 0
+    assert main(["codegen", "app", "--out", str(tmp_path / "a"), "--backend", "mpc", "--sensors", "none"]) == 0
     out = capsys.readouterr().out
     assert "mpc back-end" in out
     for name in ("catchme_mpc.c", "catchme_mpc_config.h", "cmqp_gen.c", "cmqp_data.c"):
@@ -742,11 +954,12 @@ def test_unknown_backend(tmp_path):
 FIRMWARE = os.environ.get("CATCHME_CF_FIRMWARE")
 
 
-def firmware_build(firmware: Path, out: Path, extra_cflags: str = "", backend: str = "thesis") -> dict:
+def firmware_build(firmware: Path, out: Path, extra_cflags: str = "", backend: str = "thesis",
+                   sensors: str = "none") -> dict:
     """Generate the app against ``firmware`` and build it (``make -j2`` in the app
     folder: oot.mk takes the app's path from $PWD); return cf2.elf's and the app
     objects' sizes and the symbols of cf2.elf."""
-    meta = app.write_app(out, backend, crazyflie_base=str(firmware))
+    meta = app.write_app(out, backend, crazyflie_base=str(firmware), sensors=sensors, uld_source=ULD_SOURCE)
     cmd = ["make", "-j2"] + ([f"EXTRA_CFLAGS={extra_cflags}"] if extra_cflags else [])
     p = subprocess.run(cmd, cwd=out, capture_output=True, text=True, env={**os.environ, "PWD": str(out)})
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
@@ -759,21 +972,29 @@ def firmware_build(firmware: Path, out: Path, extra_cflags: str = "", backend: s
 @needs_arm
 @pytest.mark.skipif(not FIRMWARE, reason="set CATCHME_CF_FIRMWARE to a crazyflie-firmware checkout "
                     "(/work/shared/tools/setup-crazyflie-firmware.sh) to build the app inside it")
-@pytest.mark.parametrize("backend", app.BACKENDS)
-def test_firmware_build(tmp_path, backend):
+@pytest.mark.parametrize("backend, sensors", [("thesis", "none"), ("mpc", "none"),
+                                             pytest.param("mpc", "thesis-deck", marks=needs_uld)])
+def test_firmware_build(tmp_path, backend, sensors):
     out = tmp_path / "catchme"
-    r = firmware_build(Path(FIRMWARE), out, "-fcallgraph-info=su", backend)
-    # catchmeFramesSubmit is not there: nothing calls it until the sensor task does (--gc-sections)
-    for sym in ("appMain", "catchme_step", "catchme_guard", "__params_catchme", "__logs_catchme"):
+    r = firmware_build(Path(FIRMWARE), out, "-fcallgraph-info=su", backend, sensors)
+    # without the sensor task catchmeFramesSubmit* are not there: nothing calls them (--gc-sections)
+    syms = ["appMain", "catchme_step", "catchme_guard", "__params_catchme", "__logs_catchme"]
+    if sensors == "thesis-deck":
+        syms += ["catchmeTofStart", "catchmeFramesSubmitSet", "vl53l5cx_init", "vl53l5cx_get_ranging_data",
+                 "__logs_catchmeTof"]
+    for sym in syms:
         assert re.search(rf" {sym}$", r["symbols"], re.M), f"{sym} not linked into cf2.elf"
-    app_flash = sum(s["flash"] for s in r["app"].values())
-    assert 0 < app_flash < 64 * 1024  # issue 15: whole app code at most 64 KB flash
+    driver = (*app.TOF_SOURCES, *uld.SOURCES)  # the sensor task and ST's driver (its 84 KB sensor firmware blob)
+    app_flash = sum(v["flash"] for k, v in r["app"].items() if k not in driver)
+    assert 0 < app_flash < 64 * 1024  # issue 15: the app's code (step, solver, task, guard) at most 64 KB flash
     # the firmware calls the task makes, measured: within the budget the stack size assumes,
     # and the task's whole chain (appMain down, the step included) plus its saved context
     # within CONFIG_APP_STACKSIZE
     cis = list(out.rglob("*.ci"))
     roots = ("commanderSetSetpoint", "commanderGetActivePriority", "logGetFloat", "ulTaskGenericNotifyTake",
-             "xTaskGenericNotify", "uxTaskGetStackHighWaterMark", "usecTimestamp", "vPortEnterCritical")
+             "xTaskGenericNotify", "uxTaskGetStackHighWaterMark", "usecTimestamp", "vPortEnterCritical",
+             "paramGetUint", "supervisorCanFly", "supervisorIsFlying", "supervisorIsTumbled",
+             "crtpCommanderHighLevelIsStopped")
     calls = app.callgraph_stack(cis, roots, app.STACK_BUDGET["libm_leaf"], stop=("assertFail",))
     assert max(calls.values()) <= app.STACK_BUDGET["firmware_calls"], calls
     task = app.callgraph_stack(cis, ("appMain",), app.STACK_BUDGET["libm_leaf"], stop=("assertFail",))
@@ -825,3 +1046,348 @@ def test_sil_the_step_knows_what_was_flown(task_mpc, tmp_path, capsys):
         print(f"\nbelief speed while hovering (take-off + dry run, {dry.sum()} wake-ups): "
               f"told what flew: max {speed[dry].max():.2e} m/s; open-loop: median {np.median(speed0[dry0]):.2f}, "
               f"max {speed0[dry0].max():.2f} m/s; flying: |belief - estimate| max {err:.3f}")
+
+
+# ---- flight safety, the whole task against the scripted firmware -----------
+
+@pytest.mark.slow
+@pytest.mark.parametrize("script, blocked", [({"have_flow": 0}, 8), ({"hl_stopped": 0}, 64), ({"can_fly": 0}, 16)])
+def test_task_never_takes_off_unless_the_firmware_lets_it(task, script, blocked):
+    assert _run(task, 100, arm_from=0, **script) == 0
+    assert _log(task, "phase", ctypes.c_uint8) == IDLE
+    assert _log(task, "blocked", ctypes.c_uint32) == blocked
+
+
+@pytest.mark.slow
+def test_task_pc_takes_over_and_hands_back(task):
+    """Priority 2 from 3 s (the app falls silent), relaxed at 5 s: the app takes over again in the air."""
+    n = _run(task, 200, arm_from=0, override_at=3000, relax_at=5000)
+    recs = _records(task, n)
+    silent = [t for t, _, _ in recs if 3000 + S.wait_ms < t < 5000]
+    assert not silent
+    back = [t for t, p, sp in recs if t >= 5000 and p == 1 and sp.mode[MODE_Z] == ABS]
+    assert back and back[0] - 5000 <= S.wait_ms  # the next wake-up
+    assert _log(task, "phase", ctypes.c_uint8) == RUN
+    assert _log(task, "resets", ctypes.c_uint16) >= 2  # take-off, and the hand-back's take-over
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("script", [{"stop_at": 4000}, {"tumble_at": 4000}])
+def test_task_stops_at_once(task, script):
+    """catchme.stop, or the supervisor tumbled: the stop setpoint at the next wake-up, then silence."""
+    n = _run(task, 200, arm_from=0, **script)
+    recs = _records(task, n)
+    stops = [t for t, _, sp in recs if list(sp.mode) == [DISABLE] * 7]
+    assert stops and stops[0] - 4000 <= S.wait_ms
+    assert all(list(sp.mode) == [DISABLE] * 7 for t, _, sp in recs if t >= stops[0])
+    assert stops[-1] - stops[0] <= S.stop_hold_s * 1000
+    assert _log(task, "phase", ctypes.c_uint8) == STOPPED
+
+
+# ---- the stubs against the firmware's own headers ---------------------------
+
+# The host tests above run the app against stub headers with the firmware's
+# functions stubbed at the app's boundary (the scripted firmware). With a
+# checkout (CATCHME_CF_FIRMWARE) this checks that every firmware function the
+# stubs declare has the same return and parameter types in the firmware's own
+# header, and that the constants and setpoint_t's fields are the firmware's.
+# FreeRTOS's task API is left out: the firmware's task.h makes several of
+# those calls macros over the Generic variants.
+FIRMWARE_HEADERS = {  # stub -> the firmware's header(s), relative to the checkout
+    "commander.h": ["src/modules/interface/commander.h"],
+    "log.h": ["src/modules/interface/log.h"],
+    "param.h": ["src/modules/interface/param_logic.h", "src/modules/interface/param.h"],
+    "supervisor.h": ["src/modules/interface/supervisor.h"],
+    "crtp_commander_high_level.h": ["src/modules/interface/crtp_commander_high_level.h"],
+    "usec_time.h": ["src/hal/interface/usec_time.h"],
+    "i2cdev.h": ["src/drivers/interface/i2cdev.h"],
+}
+
+
+def _prototypes(text: str) -> dict:
+    """name -> (return type, parameter types) of the function declarations in C text."""
+    text = re.sub(r"/\*.*?\*/|//[^\n]*", " ", text, flags=re.S)
+    out = {}
+    for m in re.finditer(r"(?:^|[;}\n])\s*((?:static\s+inline\s+)?[A-Za-z_][\w\s\*]*?)\b([A-Za-z_]\w*)\s*\(([^()]*)\)\s*[;{]", text):
+        ret = " ".join(m.group(1).replace("static", "").replace("inline", "").split())
+        params = []
+        for p in m.group(3).split(","):
+            p = " ".join(p.replace("*", " * ").split())
+            toks = p.split()
+            if len(toks) > 1 and toks[-1] != "*":
+                toks = toks[:-1]  # the parameter's name
+            params.append(" ".join(toks))
+        params = [] if params in ([""], ["void"]) else params
+        out[m.group(2)] = (ret.replace(" *", "*"), tuple(q.replace(" *", "*") for q in params))
+    return out
+
+
+@pytest.mark.skipif(not FIRMWARE, reason="set CATCHME_CF_FIRMWARE to a crazyflie-firmware checkout")
+@pytest.mark.parametrize("stub", sorted(FIRMWARE_HEADERS))
+def test_stubs_match_the_firmware_headers(stub):
+    fw = "\n".join((Path(FIRMWARE) / h).read_text() for h in FIRMWARE_HEADERS[stub])
+    mine, theirs = _prototypes(STUBS[stub]), _prototypes(fw)
+    assert mine, stub
+    for name, proto in mine.items():
+        assert name in theirs, f"{stub}: {name} is not declared in {FIRMWARE_HEADERS[stub]}"
+        assert proto == theirs[name], f"{stub}: {name} {proto} != the firmware's {theirs[name]}"
+    for name, value in re.findall(r"#define (COMMANDER_PRIORITY_\w+|LOG_[A-Z0-9]+) (\S+)\n", STUBS[stub]):
+        assert re.search(rf"#define {name}\s+{re.escape(value)}\b", fw), f"{name} {value}"
+
+
+@pytest.mark.skipif(not FIRMWARE, reason="set CATCHME_CF_FIRMWARE to a crazyflie-firmware checkout")
+def test_stub_setpoint_has_the_firmware_fields():
+    fw = (Path(FIRMWARE) / "src/modules/interface/stabilizer_types.h").read_text()
+    body = re.search(r"typedef struct setpoint_s \{(.*?)\} setpoint_t;", fw, re.S).group(1)
+    body = re.sub(r"//[^\n]*", "", body)
+    theirs = [tuple(f.split()) for f in body.split(";") if f.strip()]
+    stub = re.search(r"typedef struct setpoint_s \{(.*?)\} setpoint_t;", STUBS["stabilizer_types.h"], re.S).group(1)
+    mine = [tuple(f.split()) for f in stub.replace(" attitude_t attitudeRate", "; attitude_t attitudeRate")
+            .replace("float thrust;", "float thrust;").split(";") if f.strip()]
+    assert mine == theirs
+
+
+# ---- the sensor task (--sensors thesis-deck) -------------------------------
+
+@pytest.fixture(scope="module")
+def tof_app(tmp_path_factory):
+    if not HAVE_ARM:
+        pytest.skip(f"{build.ARM_CC} not installed")
+    if ULD_SOURCE is None:
+        pytest.skip("no local clone of the ULD's repository (CATCHME_ULD_SOURCE)")
+    out = tmp_path_factory.mktemp("app_tof") / "catchme"
+    return out, app.write_app(out, "mpc", sensors="thesis-deck", uld_source=ULD_SOURCE)
+
+
+@needs_uld
+def test_tof_app_layout(tof_app):
+    out, meta = tof_app
+    for name in ("catchme_tof.c", "catchme_tofset.c", "catchme_tof_platform.c", "platform.h", "vl53l5cx_api.c",
+                 "vl53l5cx_api.h", "vl53l5cx_buffers.h", "LICENSE-VL53L5CX-ULD.md"):
+        assert (out / "src" / name).is_file(), name
+    assert meta["uld"]["rev"] == uld.ULD_REV and meta["uld"]["licence"] == "BSD-3-Clause"
+    kbuild = (out / "src" / "Kbuild").read_text()
+    assert "obj-y += vl53l5cx_api.o" in kbuild and "obj-y += catchme_tof.o" in kbuild
+    cfg = (out / "src" / "catchme_app_config.h").read_text()
+    assert "#define CATCHME_TOF 1" in cfg and "#define CATCHME_TOF_SLOT_SENSOR {0, 2, 1, 3}" in cfg
+    assert f"#define CATCHME_TOF_STACK_WORDS {meta['tof_stack']['words']}" in cfg
+    ignore = (out / ".gitignore").read_text()
+    assert "src/vl53l5cx_api.c" in ignore  # ST's driver is not to be committed with the app
+
+
+@pytest.mark.slow
+@needs_uld
+@pytest.mark.parametrize("opt", ["-Os", "-O2"])
+def test_tof_app_compiles_with_firmware_flags(tof_app, tmp_path, opt):
+    """Every source, the ULD's included, warning-free under the firmware's flags (stub headers)."""
+    out, meta = tof_app
+    stubs = _stub_dir(tmp_path)
+    for s in meta["sources"]:
+        o = tmp_path / (Path(s).stem + ".o")
+        build.run([build.ARM_CC, *build.firmware_flags(opt), f"-I{stubs}", "-c", out / "src" / s, "-o", o],
+                  cwd=tmp_path)
+        undefined = build.run(["arm-none-eabi-nm", "-u", o], cwd=tmp_path)
+        assert not re.search(r"__aeabi_d|__aeabi_[if]2d|__aeabi_d2", undefined), f"{s}: software double"
+        assert not re.search(r"\b(malloc|free|printf|calloc)\b", undefined), f"{s}: heap or printf"
+
+
+def test_uld_refuses_an_unknown_source(tmp_path):
+    with pytest.raises(uld.UldError, match="cannot fetch"):
+        uld.fetch_uld(tmp_path / "u", str(tmp_path / "nowhere"))
+
+
+@needs_uld
+def test_uld_checks_the_pinned_files(tmp_path, monkeypatch):
+    monkeypatch.setitem(uld.ULD_FILES, "LICENSE.md", "0" * 64)
+    with pytest.raises(uld.UldError, match="licence LICENSE.md differs"):
+        uld.fetch_uld(tmp_path / "u", ULD_SOURCE)
+
+
+# The frame assembler (catchme_tofset.c) on the host.
+
+class TofSet(ctypes.Structure):
+    _fields_ = [("m", ctypes.c_float * 256), ("valid", ctypes.c_uint64 * 4), ("sensor_ms", ctypes.c_uint32 * 4),
+                ("stamp_ms", ctypes.c_uint32), ("live", ctypes.c_uint8)]
+
+
+class TofAsm(ctypes.Structure):
+    _fields_ = [("m", ctypes.c_float * 256), ("valid", ctypes.c_uint64 * 4), ("ms", ctypes.c_uint32 * 4),
+                ("errors", ctypes.c_uint32 * 4), ("has", ctypes.c_uint8), ("pending", ctypes.c_uint8),
+                ("started", ctypes.c_uint8), ("ever", ctypes.c_uint8), ("cycle_ms", ctypes.c_uint32)]
+
+
+@pytest.fixture(scope="module")
+def tofset_lib(tmp_path_factory):
+    d = tmp_path_factory.mktemp("tofset")
+    for f in ("catchme_tofset.c", "catchme_tofset.h"):
+        shutil.copy(app.TOF_DIR / f, d / f)
+    (d / "catchme_app_config.h").write_text(S.header("thesis", 0, True, 0))
+    lib = ctypes.CDLL(str(build.host_library(d, ["catchme_tofset.c"], d / "libtofset.so")))
+    lib.catchme_tofasm_poll.restype = ctypes.c_int
+    lib.catchme_tofasm_live.restype = ctypes.c_uint8
+    return lib
+
+
+class Tof:
+    def __init__(self, lib, started=0xF):
+        self.lib, self.a, self.out = lib, TofAsm(), TofSet()
+        lib.catchme_tofasm_reset(ctypes.byref(self.a), ctypes.c_uint8(started))
+
+    def frame(self, s, ms, mm=1500, status=5, nb=1):
+        arr = lambda t, v: (t * 64)(*(np.broadcast_to(v, 64).tolist()))  # noqa: E731
+        self.lib.catchme_tofasm_frame(ctypes.byref(self.a), s, ctypes.c_uint32(ms), arr(ctypes.c_int16, mm),
+                                      arr(ctypes.c_uint8, status), arr(ctypes.c_uint8, nb))
+
+    def poll(self, ms):
+        return self.lib.catchme_tofasm_poll(ctypes.byref(self.a), ctypes.c_uint32(ms), ctypes.byref(self.out))
+
+    @property
+    def m(self):
+        return np.ctypeslib.as_array(self.out.m).reshape(4, 8, 8).copy()
+
+
+def test_tofset_a_set_when_all_four_delivered(tofset_lib):
+    t = Tof(tofset_lib)
+    for s in range(3):
+        t.frame(s, 100 + s)
+        assert not t.poll(100 + s)
+    t.frame(3, 110, mm=np.arange(64) * 10)
+    assert t.poll(110)
+    assert t.out.live == 0xF and t.out.stamp_ms == 110 and list(t.out.sensor_ms) == [100, 101, 102, 110]
+    m = t.m
+    assert np.allclose(m[:3], 1.5) and m[3, 0, 1] == pytest.approx(0.01) and m[3, 7, 7] == pytest.approx(0.63)
+    assert not t.poll(111)  # nothing new
+
+
+@pytest.mark.parametrize("status, nb, valid", [(5, 1, True), (9, 1, True), (5, 0, False), (4, 1, False),
+                                              (255, 1, False), (6, 1, False)])
+def test_tofset_zone_status(tofset_lib, status, nb, valid):
+    t = Tof(tofset_lib)
+    z = np.full(64, 5)
+    z[10] = status
+    n = np.ones(64, int)
+    n[10] = nb
+    for s in range(4):
+        t.frame(s, 10, status=z, nb=n)
+    assert t.poll(10)
+    assert math.isnan(t.m[0, 1, 2]) != valid and bool(t.out.valid[0] >> 10 & 1) == valid
+    assert t.m[0, 1, 3] == pytest.approx(1.5)
+
+
+def test_tofset_a_dead_sensor_is_blind_never_stale(tofset_lib):
+    t = Tof(tofset_lib)
+    for s in range(4):
+        t.frame(s, 0)
+    assert t.poll(0)
+    ms = 0
+    for k in range(1, 6):  # the back sensor (2) stops; the others go on at 15 Hz
+        ms = round(k * 1000 / 15)
+        for s in (0, 1, 3):
+            t.frame(s, ms)
+        t.poll(ms)
+    assert t.out.live == 0b1011  # no longer live once its frame is older than two periods
+    assert np.isnan(t.m[2]).all() and not np.isnan(t.m[0]).any()
+    assert t.out.valid[2] == 0
+
+
+def test_tofset_silent_sensors_delay_the_set_by_at_most_their_staleness(tofset_lib):
+    t = Tof(tofset_lib)
+    for s in range(4):
+        t.frame(s, 0)
+    assert t.poll(0)
+    t.frame(0, 67)
+    t.frame(1, 67)
+    due = min(67 + S.tof_cycle_ms, S.tof_stale_ms + 1)  # the cycle's time-out, or 2 and 3 going stale
+    assert not t.poll(due - 1)  # 2 and 3 still live: wait for them
+    assert t.poll(due)
+    assert t.out.live == 0b0011 and np.isnan(t.m[2:]).all() and t.out.stamp_ms == 67
+
+
+def test_tofset_cycle_times_out_on_a_late_sensor(tofset_lib):
+    t = Tof(tofset_lib)
+    for s in range(4):
+        t.frame(s, 0)
+    assert t.poll(0)
+    for s in (0, 1, 2):
+        t.frame(s, 60)
+    t.frame(3, 90)  # one sensor out of step: delivered, then set taken
+    assert t.poll(90)
+    t.frame(0, 120)
+    assert not t.poll(120 + S.tof_cycle_ms - 1)
+    assert t.poll(120 + S.tof_cycle_ms)  # 3 still live (its frame 130 ms old): the cycle's time-out
+    assert t.out.live == 0b1001 and np.isnan(t.m[1:3]).all() and not np.isnan(t.m[3]).any()
+
+
+def test_tofset_a_failed_read_blinds_the_sensor(tofset_lib):
+    t = Tof(tofset_lib)
+    for s in range(4):
+        t.frame(s, 0)
+    tofset_lib.catchme_tofasm_error(ctypes.byref(t.a), 1)
+    assert t.poll(0)
+    assert t.out.live == 0b1101 and np.isnan(t.m[1]).all()
+
+
+def test_tofset_a_sensor_that_never_started_is_not_waited_for(tofset_lib):
+    t = Tof(tofset_lib, started=0b0111)
+    for s in range(3):
+        t.frame(s, 0)
+    assert t.poll(0) and t.out.live == 0b0111 and np.isnan(t.m[3]).all()
+
+
+def test_tofset_a_started_sensor_never_heard_from_delays_to_the_cycle(tofset_lib):
+    t = Tof(tofset_lib)
+    for s in range(3):
+        t.frame(s, 0)
+    assert not t.poll(S.tof_cycle_ms - 1)
+    assert t.poll(S.tof_cycle_ms) and t.out.live == 0b0111
+
+
+def test_tofset_no_live_sensor_no_set(tofset_lib):
+    t = Tof(tofset_lib)
+    assert not t.poll(0)
+    for s in range(4):
+        t.frame(s, 0)
+    assert t.poll(0)
+    assert not t.poll(5000)  # all lost: no set at all (the app holds, then lands)
+    assert tofset_lib.catchme_tofasm_live(ctypes.byref(t.a), ctypes.c_uint32(5000)) == 0
+
+
+@needs_arm
+@needs_uld
+def test_cli_writes_the_app_with_the_sensor_task(tmp_path, capsys):
+    from catchme.eval.cli import main
+    assert main(["codegen", "app", "--out", str(tmp_path / "a"), "--uld-source", ULD_SOURCE]) == 0
+    out = capsys.readouterr().out
+    assert f"VL53L5CX ULD {uld.ULD_VERSION} at {uld.ULD_REV[:12]}, BSD-3-Clause" in out
+    assert (tmp_path / "a" / "src" / "vl53l5cx_api.c").is_file()
+
+
+def test_cli_unreachable_uld_is_one_line(tmp_path, capsys):
+    from catchme.eval.cli import main
+    assert main(["codegen", "app", "--out", str(tmp_path / "a"), "--uld-source", str(tmp_path / "nowhere")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("catchme codegen: cannot fetch the VL53L5CX ULD") and err.count("\n") == 1
+
+
+@pytest.mark.slow
+def test_task_all_sensors_lost_hold_then_land(task):
+    """From 6 s the sensor task's sets have no live sensor: the app holds in place, then lands and stops,
+    a setpoint at every wake-up (the watchdog fed)."""
+    n = _run(task, 400, arm_from=0, live_at=6000, live_after=0)
+    recs = _records(task, n)
+    after = [(t, sp) for t, _, sp in recs if t >= 6000]
+    hold = [sp for t, sp in after if 6000 + S.stale_ms + S.wait_ms < t < 6000 + S.stale_ms + S.land_after_s * 1000
+            and sp.mode[MODE_Z] == ABS]  # HOLD: from the frames' staleness for CATCHME_LAND_AFTER_MS
+    assert hold and all((sp.velocity[1], sp.velocity[2], sp.attitudeRate[3]) == (0, 0, 0) for sp in hold)
+    assert list(recs[-1][2].mode) == [DISABLE] * 7
+    ticks = [t for t, _, _ in recs]
+    assert max(b - a for a, b in zip(ticks, ticks[1:])) <= S.wait_ms
+    assert _log(task, "phase", ctypes.c_uint8) == DONE
+
+
+@pytest.mark.slow
+def test_task_dead_sensors_are_blind_for_the_step(task):
+    """Front and back dead from 3 s: the sets go on with their zones NaN, the app keeps flying (RUN)."""
+    n = _run(task, 200, arm_from=0, live_at=3000, live_after=0b1010)
+    assert n > 0 and _log(task, "phase", ctypes.c_uint8) == RUN
+    assert _log(task, "live", ctypes.c_uint8) == 0b1010

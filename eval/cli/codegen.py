@@ -46,15 +46,19 @@ def _action(args: argparse.Namespace) -> int:
 
 
 def _app(args: argparse.Namespace) -> int:
-    from catchme.codegen import app
+    from catchme.codegen import app, uld
     try:
-        meta = app.write_app(args.out, args.backend, crazyflie_base=args.crazyflie_base)
-    except (app.ToolchainMissing, ValueError) as e:  # one line: what to install or choose
+        meta = app.write_app(args.out, args.backend, crazyflie_base=args.crazyflie_base, sensors=args.sensors,
+                             uld_source=args.uld_source)
+    except (app.ToolchainMissing, uld.UldError, ValueError) as e:  # one line: what to install or choose
         print(f"catchme codegen: {str(e).splitlines()[0]}", file=sys.stderr)
         return 2
     st = meta["stack"]
-    print(f"wrote {args.out}: Crazyflie app, {meta['backend']} back-end, sources {' '.join(meta['sources'])}; "
-          f"CONFIG_APP_STACKSIZE={st['words']} words ({st['bytes']} B x {st['margin']}); "
+    sensors = ("sensor task for the thesis deck (VL53L5CX ULD " f"{meta['uld']['version']} at "
+               f"{meta['uld']['rev'][:12]}, {meta['uld']['licence']}; task stack {meta['tof_stack']['words']} words)"
+               if meta["uld"] else "no sensor task (catchme_frames.h)")
+    print(f"wrote {args.out}: Crazyflie app, {meta['backend']} back-end, {sensors}, sources "
+          f"{' '.join(meta['sources'])}; CONFIG_APP_STACKSIZE={st['words']} words ({st['bytes']} B x {st['margin']}); "
           f"build: cd {args.out} && make -j2 (CRAZYFLIE_BASE {args.crazyflie_base}; docs/onboard.md)")
     return 0
 
@@ -89,6 +93,13 @@ def register(subparsers) -> None:
     p.add_argument("--backend", choices=("thesis", "mpc"), default="thesis",
                    help="app: the step's decision after the as-flown perception, the thesis heuristic or "
                    "the MPC with its generated solver (default thesis)")
+    p.add_argument("--sensors", choices=("thesis-deck", "none"), default="thesis-deck",
+                   help="app: the sensor task for the thesis's four VL53L5CX on ST's ULD, fetched at its pinned "
+                   "revision (default; CATCHME_ULD_SOURCE or --uld-source for a local clone), or none "
+                   "(frames from a sensor task of your own)")
+    p.add_argument("--uld-source", metavar="GIT",
+                   help="app: where to fetch ST's ULD from (a clone of STMicroelectronics/x-cube-tof1; "
+                   "default CATCHME_ULD_SOURCE, else GitHub)")
     p.add_argument("--crazyflie-base", default="../crazyflie-firmware",
                    help="app: CRAZYFLIE_BASE written into the Makefile (default ../crazyflie-firmware)")
     p.set_defaults(func=_run)

@@ -29,6 +29,9 @@
 #include "catchme_frames.h"
 #include "catchme_guard.h"
 #include "catchme_step.h"
+#if CATCHME_TOF
+#include "catchme_tof.h"
+#endif
 
 /* Lowest priority: any setpoint from the PC (priority 2) takes over (an abort);
  * the PC hands back with commanderRelaxPriority (cflib: notify_setpoint_stop).
@@ -42,8 +45,8 @@
 
 static float inbox[4][8][8];     /* written by the sensor task */
 static float work[4][8][8];      /* the step's copy */
-static volatile uint32_t inboxTick;
-static volatile uint32_t inboxCount;
+static volatile uint32_t inboxTick;   /* the set's time stamp, ticks */
+static volatile uint32_t inboxCount;  /* sets with a live sensor */
 static TaskHandle_t appTask;
 
 /* parameters */
@@ -61,17 +64,25 @@ static uint16_t logStepUs;
 static uint16_t logStackFree;
 static uint32_t logSteps;
 static uint32_t logBlocked;
+static uint8_t logLive;  /* the last set's live sensors */
 static uint16_t logResets;
 static float logBelief[3]; /* the step's belief: body vx, vy (m/s), yaw rate (rad/s) */
 
-void catchmeFramesSubmit(const float frames[4][8][8])
+void catchmeFramesSubmitSet(const float frames[4][8][8], uint32_t stamp_ms, uint8_t live)
 {
+    if (!(live & 0x0Fu)) return;  /* no live sensor: not a frame set (stale -> HOLD -> LAND) */
     taskENTER_CRITICAL();
     memcpy(inbox, frames, sizeof(inbox));
-    inboxTick = xTaskGetTickCount();
+    inboxTick = M2T(stamp_ms);
     inboxCount++;
+    logLive = live;
     taskEXIT_CRITICAL();
     if (appTask) xTaskNotifyGive(appTask);
+}
+
+void catchmeFramesSubmit(const float frames[4][8][8])
+{
+    catchmeFramesSubmitSet(frames, T2M(xTaskGetTickCount()), 0x0Fu);
 }
 
 float catchmeZoneMetres(int16_t distance_mm, uint8_t target_status, uint8_t nb_target_detected)
@@ -131,6 +142,9 @@ void appMain(void)
     const uint32_t start = xTaskGetTickCount();  /* t counts from here: float32 steps <= 1 ms up to 2^14 s (4.5 h) */
 
     appTask = xTaskGetCurrentTaskHandle();
+#if CATCHME_TOF
+    catchmeTofStart();  /* the four VL53L5CX: frame sets through catchmeFramesSubmitSet */
+#endif
     catchme_reset();
     catchme_guard_reset(&guard, T2M(xTaskGetTickCount()));
     for (;;) {
@@ -224,6 +238,7 @@ LOG_ADD(LOG_UINT16, stepUs, &logStepUs)
 LOG_ADD(LOG_UINT16, stackFree, &logStackFree)
 LOG_ADD(LOG_UINT32, steps, &logSteps)
 LOG_ADD(LOG_UINT32, blocked, &logBlocked)
+LOG_ADD(LOG_UINT8, live, &logLive)
 LOG_ADD(LOG_UINT16, resets, &logResets)
 LOG_ADD(LOG_FLOAT, beliefVx, &logBelief[0])
 LOG_ADD(LOG_FLOAT, beliefVy, &logBelief[1])

@@ -1,8 +1,8 @@
 /*
- * catchme_frames: where the four VL53L5CX frames come in. The sensor driver
- * (ST's VL53L5CX ULD and its I2C glue) is not part of this app: the task that
- * reads the four sensors calls catchmeFramesSubmit() once per complete frame
- * set (all four sensors of one ranging cycle, catchme.policy.frames.FRAME_RATE).
+ * catchme_frames: where the four VL53L5CX frames come in. The app's sensor
+ * task (catchme_tof.c, with --sensors thesis-deck) calls
+ * catchmeFramesSubmitSet() once per frame set (catchme_tofset.h); a sensor
+ * task of your own may call either function.
  *
  * Layout (as catchme_step.h): frames[sensor][row][col], metres, float32.
  *   sensor: 0 front, 1 left, 2 back, 3 right (body yaws: catchme.policy.frames.SENSOR_ANGLES_DEG);
@@ -20,7 +20,15 @@
 
 #include <stdint.h>
 
-/* Copy one frame set and wake the app task. Task context only (not an ISR). */
+/* Copy one frame set and wake the app task. Task context only (not an ISR).
+ * stamp_ms: the set's time (task ms: T2M(xTaskGetTickCount()) when its newest
+ * frame arrived); live: bit s set when sensor s's frame is in it (its zones are
+ * NaN otherwise). A set with no live sensor counts as no frame set: the app's
+ * stale-frames rule holds, then lands. The app's own sensor task
+ * (catchme_tof.c) calls this. */
+void catchmeFramesSubmitSet(const float frames[4][8][8], uint32_t stamp_ms, uint8_t live);
+
+/* The same, stamped now, every sensor live: for a sensor task of your own. */
 void catchmeFramesSubmit(const float frames[4][8][8]);
 
 /* One ST result zone to metres (NaN: invalid), the thesis app's rule. */
