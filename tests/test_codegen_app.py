@@ -1342,6 +1342,28 @@ def test_tofset_a_started_sensor_never_heard_from_delays_to_the_cycle(tofset_lib
     assert t.poll(S.tof_cycle_ms) and t.out.live == 0b0111
 
 
+def test_tofset_nearest_zone_for_the_hand_test(tofset_lib):
+    t = Tof(tofset_lib)
+    mm = np.full(64, 2000)
+    mm[8 * 0 + 0] = 500  # top-left, seen from the drone looking out
+    st = np.full(64, 5)
+    st[1] = 4  # nearer but invalid: not taken
+    mm[1] = 300
+    for s in range(4):
+        t.frame(s, 0, mm=mm if s == 0 else 2000, status=st if s == 0 else 5)
+    assert t.poll(0)
+    tofset_lib.catchme_tofset_nearest.restype = ctypes.c_uint8
+    d = ctypes.c_float()
+    assert tofset_lib.catchme_tofset_nearest(ctypes.byref(t.out), 0, ctypes.byref(d)) == 0
+    assert d.value == pytest.approx(0.5)
+    t2 = Tof(tofset_lib)
+    for s in range(4):
+        t2.frame(s, 0, status=4)
+    assert t2.poll(0)
+    assert tofset_lib.catchme_tofset_nearest(ctypes.byref(t2.out), 2, ctypes.byref(d)) == 255
+    assert math.isnan(d.value)
+
+
 def test_tofset_no_live_sensor_no_set(tofset_lib):
     t = Tof(tofset_lib)
     assert not t.poll(0)

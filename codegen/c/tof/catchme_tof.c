@@ -48,6 +48,8 @@ static uint8_t expanderOut;
 
 /* log */
 static uint8_t logStarted, logLive;
+static uint8_t logNear[CATCHME_TOF_SENSORS]; /* per sensor: the nearest valid zone, row * 8 + col (255: none) */
+static float logNearM[CATCHME_TOF_SENSORS];  /* its range, m */
 static uint32_t logSets, logErrors, logFrames;
 
 STATIC_MEM_TASK_ALLOC(catchmeTof, CATCHME_TOF_STACK_WORDS);
@@ -113,6 +115,8 @@ static void tofTask(void *param)
         if (catchme_tofasm_poll(&assembler, now, &frameSet)) {
             catchmeFramesSubmitSet((const float (*)[8][8])frameSet.m, frameSet.stamp_ms, frameSet.live);
             logSets++;
+            for (int s = 0; s < CATCHME_TOF_SENSORS; s++)
+                logNear[s] = catchme_tofset_nearest(&frameSet, s, &logNearM[s]);
         }
         logLive = catchme_tofasm_live(&assembler, now);
     }
@@ -132,4 +136,12 @@ LOG_ADD(LOG_UINT8, live, &logLive)
 LOG_ADD(LOG_UINT32, sets, &logSets)
 LOG_ADD(LOG_UINT32, frames, &logFrames)
 LOG_ADD(LOG_UINT32, errors, &logErrors)
+LOG_ADD(LOG_UINT8, near0, &logNear[0])
+LOG_ADD(LOG_UINT8, near1, &logNear[1])
+LOG_ADD(LOG_UINT8, near2, &logNear[2])
+LOG_ADD(LOG_UINT8, near3, &logNear[3])
+LOG_ADD(LOG_FLOAT, nearM0, &logNearM[0])
+LOG_ADD(LOG_FLOAT, nearM1, &logNearM[1])
+LOG_ADD(LOG_FLOAT, nearM2, &logNearM[2])
+LOG_ADD(LOG_FLOAT, nearM3, &logNearM[3])
 LOG_GROUP_STOP(catchmeTof)

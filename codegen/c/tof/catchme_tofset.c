@@ -76,3 +76,17 @@ int catchme_tofasm_poll(catchme_tofasm_t *a, uint32_t now_ms, catchme_tofset_t *
     a->pending = 0u;
     return 1;
 }
+
+uint8_t catchme_tofset_nearest(const catchme_tofset_t *set, int sensor, float *metres)
+{
+    uint8_t best = 255u;
+    float d = NAN;
+    if (sensor >= 0 && sensor < CATCHME_TOF_SENSORS)
+        for (int k = 0; k < CATCHME_TOF_ZONES; k++)
+            if ((set->valid[sensor] >> k & 1u) && !(set->m[sensor][k / 8][k % 8] >= d)) {
+                d = set->m[sensor][k / 8][k % 8];
+                best = (uint8_t)k;
+            }
+    *metres = d;
+    return best;
+}

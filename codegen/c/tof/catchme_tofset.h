@@ -62,6 +62,10 @@ void catchme_tofasm_error(catchme_tofasm_t *a, int sensor);
 /* 1 when a set is due now (written to *out), else 0. */
 int catchme_tofasm_poll(catchme_tofasm_t *a, uint32_t now_ms, catchme_tofset_t *out);
 
+/* The nearest valid zone of sensor s in a set: its index row * 8 + col, its
+ * range in *metres; 255 and NaN when the sensor has none (the hand test's log). */
+uint8_t catchme_tofset_nearest(const catchme_tofset_t *set, int sensor, float *metres);
+
 /* Bit s: sensor s has a frame no older than CATCHME_TOF_STALE_MS. */
 uint8_t catchme_tofasm_live(const catchme_tofasm_t *a, uint32_t now_ms);
 
