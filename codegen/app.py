@@ -169,9 +169,10 @@ class AppSettings:
                 "#ifndef CATCHME_APP_CONFIG_H\n#define CATCHME_APP_CONFIG_H\n" + body + "\n#endif\n")
 
 
-def write_step(src: Path, backend: str) -> list:
+def write_step(src: Path, backend: str, mpc=None) -> list:
     """Write the step into ``src`` (``catchme.codegen.step.write_sources``, as-flown settings;
-    for ``mpc`` also the generated solver); return its C sources.
+    for ``mpc`` also the generated solver, for ``mpc`` (``MpcSettings``, default
+    ``MpcSettings()``)); return its C sources.
 
     Raises ValueError (one line) when the step has no such back-end.
     """
@@ -189,7 +190,7 @@ def write_step(src: Path, backend: str) -> list:
         return [p.name for p in sorted(STEP_DIR.glob("*.c"))]
     if backend == "mpc":  # the as-flown perception on the MPC's rows, MpcSettings(), the solver CSolverAdapter runs
         from catchme.mpc import MpcSettings
-        mpc = MpcSettings()
+        mpc = mpc or MpcSettings()
         step.write_sources(src, step.mpc_heuristic_settings(mpc), "full", mpc)
     else:
         from catchme.policy.settings import HeuristicSettings
@@ -284,13 +285,14 @@ include $(CRAZYFLIE_BASE)/tools/make/oot.mk
 
 def write_app(out: str | Path, backend: str = "thesis", settings: AppSettings | None = None,
               crazyflie_base: str = "../crazyflie-firmware", sensors: str = "none",
-              uld_source: str | None = None) -> dict:
+              uld_source: str | None = None, mpc=None) -> dict:
     """Write the app folder; return what was written (sources, stack figures).
 
     ``sensors="thesis-deck"`` adds the sensor task for the thesis's four
     VL53L5CX and fetches ST's ULD into ``src/`` at its pinned revision
     (:mod:`catchme.codegen.uld`, raises UldError when it cannot); ``"none"``
     leaves the frames to a sensor task of your own (catchme_frames.h).
+    ``mpc``: the MPC back-end's ``MpcSettings`` (default ``MpcSettings()``).
     """
     from catchme.codegen import uld
     settings = settings or AppSettings()
@@ -300,7 +302,7 @@ def write_app(out: str | Path, backend: str = "thesis", settings: AppSettings | 
     out = Path(out)
     src = out / "src"
     src.mkdir(parents=True, exist_ok=True)
-    step_sources = write_step(src, backend)
+    step_sources = write_step(src, backend, mpc)
     for name in (*APP_SOURCES, *APP_HEADERS):
         shutil.copy(APP_DIR / name, src / name)
     fetched = None

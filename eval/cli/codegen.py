@@ -17,6 +17,16 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _action(args: argparse.Namespace) -> int:
+    if args.settings:
+        return _with_settings(args)
+    if args.backend is None:
+        args.backend = "thesis"
+    if args.action == "bench" and args.convergence:
+        from catchme.codegen import convergence
+        from catchme.eval.data import recordings as R
+        if R.data_root() is None:
+            return _fail("the recordings are needed: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")
+        return convergence.main(lambda: (R.load_run(n) for n in R.list_runs()))
     if args.action == "bench" and args.step:
         from catchme.codegen import step_bench
         from catchme.eval.data import recordings as R
@@ -45,11 +55,65 @@ def _action(args: argparse.Namespace) -> int:
     return 0
 
 
-def _app(args: argparse.Namespace) -> int:
+def _fail(msg: str, code: int = 2) -> int:
+    print(f"catchme codegen: {msg}", file=sys.stderr)
+    return code
+
+
+def _with_settings(args: argparse.Namespace) -> int:
+    """``--settings FILE``: the solver (``write``: OUT/solver) and the app
+    (``write``: OUT/app; ``app``: OUT) for those MPC settings, then the budget check."""
+    from pathlib import Path
+
+    from catchme.codegen import budget, build
+    from catchme.eval.data import recordings as R
+    if args.action == "bench":
+        return _fail("--settings goes with 'write' or 'app' (it runs the budget check itself)")
+    if args.backend == "thesis":
+        return _fail("--settings are the MPC's: use --backend mpc (or leave --backend out)")
+    if not args.out:
+        return _fail("--out DIR is required with --settings")
+    try:
+        mpc = budget.load_settings(args.settings)
+    except budget.SettingsError as e:
+        return _fail(str(e).splitlines()[0])
+    if not build.have_arm():
+        return _fail(f"{build.ARM_CC} and {build.QEMU} are needed for the budget check; install them "
+                     "(apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm)")
+    if R.data_root() is None:
+        return _fail("the budget check replays the real recordings: set CATCHME_DATA or provide "
+                     "../shared/data/matrix-tof-flights")
+    out = Path(args.out)
+    args.backend = "mpc"
+    if args.action == "write":
+        from catchme.codegen.emit import SolverSpec, generate
+        from catchme.codegen.mpc_source import mpc_problem
+        try:
+            problem = mpc_problem(mpc)
+        except Exception as e:  # noqa: BLE001 - the settings' QP does not build: one line naming why
+            return _fail(f"the MPC's QP for {args.settings} does not build: {type(e).__name__}: "
+                         f"{str(e).splitlines()[0] if str(e) else ''}", 1)
+        meta = generate(SolverSpec(problem, iters=args.iters, tol=args.tol), out / "solver")
+        print(f"wrote {out / 'solver'}: {meta['problem']} QP for {args.settings}, n={meta['n']}, m={meta['m']}, "
+              f"{meta['iters']} iterations")
+        args.out = str(out / "app")
+    rc = _app(args, mpc)
+    if rc:
+        return rc
+    runs = lambda: (R.load_run(n) for n in R.list_runs())  # noqa: E731
+    res = budget.check(mpc, args.instances, runs(), args.workdir)
+    print(budget.report(res))
+    if not res["fits"]:
+        over = [f"{k} {v:.0f} > {lim}" for k, (v, lim, ok) in res["items"].items() if not ok]
+        return _fail("these settings do not fit the budget: " + ", ".join(over or ["software double linked"]), 1)
+    return 0
+
+
+def _app(args: argparse.Namespace, mpc=None) -> int:
     from catchme.codegen import app, uld
     try:
         meta = app.write_app(args.out, args.backend, crazyflie_base=args.crazyflie_base, sensors=args.sensors,
-                             uld_source=args.uld_source)
+                             uld_source=args.uld_source, mpc=mpc)
     except (app.ToolchainMissing, uld.UldError, ValueError) as e:  # one line: what to install or choose
         print(f"catchme codegen: {str(e).splitlines()[0]}", file=sys.stderr)
         return 2
@@ -86,13 +150,21 @@ def register(subparsers) -> None:
                    help="bench: the whole step (codegen/c/step), both back-ends (thesis heuristic, MPC with "
                    "its solver), replayed on QEMU over recorded frame sequences instead of the QP solver "
                    "(JSON default codegen-bench-step.json)")
+    p.add_argument("--convergence", action="store_true",
+                   help="bench: how often the MPC step's solver ends NOT_CONVERGED on recorded frames (host build), "
+                   "and the float32 model with the shipped and a candidate per-row rho (docs/onboard.md)")
     p.add_argument("--json", default="codegen-bench.json", help="bench: JSON output path")
     p.add_argument("--workdir", help="bench: keep the builds here (default: a temporary directory)")
     p.add_argument("--opt", choices=("Os", "O2", "both"), default="both",
                    help="bench: optimisation level of the ARM builds, with the firmware's other flags (default both)")
-    p.add_argument("--backend", choices=("thesis", "mpc"), default="thesis",
+    p.add_argument("--backend", choices=("thesis", "mpc"), default=None,
                    help="app: the step's decision after the as-flown perception, the thesis heuristic or "
-                   "the MPC with its generated solver (default thesis)")
+                   "the MPC with its generated solver (default thesis; mpc with --settings)")
+    p.add_argument("--settings", metavar="FILE",
+                   help="a TOML file of the MPC's settings (MpcSettings' parts as tables: [model], [cost], ...): "
+                   "write the solver (write: OUT/solver) and the app (write: OUT/app; app: OUT) for them and "
+                   "check them on QEMU against the MPC step's budget (flash, RAM, stack, worst instructions); "
+                   "exit 1 when they do not fit")
     p.add_argument("--sensors", choices=("thesis-deck", "none"), default="thesis-deck",
                    help="app: the sensor task for the thesis's four VL53L5CX on ST's ULD, fetched at its pinned "
                    "revision (default; CATCHME_ULD_SOURCE or --uld-source for a local clone), or none "
