@@ -33,6 +33,7 @@ COMMAND_MODULES = (
     "catchme.eval.cli.recordings",
     "catchme.eval.cli.flights",
     "catchme.eval.cli.fit_people",
+    "catchme.eval.cli.fly",
 )
 
 
