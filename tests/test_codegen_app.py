@@ -602,10 +602,14 @@ HARNESS = r"""
 #include "usec_time.h"
 #include "catchme_frames.h"
 #include "catchme_step.h"
+#ifdef REAL_HEADERS  /* the firmware's own headers: their tables are static, so the app is in this unit */
+#include "catchme_app.c"
+#else
 void appMain(void);
-int harness_run(void);
 extern const struct param_s __params_catchme[];
 extern const struct log_s __logs_catchme[];
+#endif
+int harness_run(void);
 #define MAXREC 20000
 #define MAXWAKE 4000
 setpoint_t rec[MAXREC]; uint32_t rec_tick[MAXREC]; int rec_prio[MAXREC]; int nrec;
@@ -755,8 +759,18 @@ int harness_run(void) {
 """
 
 
-def _build_task(tmp_path, backend, open_loop=False):
-    """``open_loop``: link catchme_set_flown to a no-op (the step as it was before it was told what flew)."""
+# The firmware's own include folders (crazyflie-firmware 2a18fc29) for the
+# host build against its real headers: only FreeRTOS (the kernel, whose port
+# headers are the M4F's) stays a stub.
+FIRMWARE_INCLUDES = ("src/modules/interface", "src/hal/interface", "src/utils/interface", "src/drivers/interface",
+                     "src/config", "src/modules/interface/controller", "src/modules/interface/estimator",
+                     "src/modules/interface/kalman_core", "src/modules/interface/lighthouse",
+                     "src/utils/interface/lighthouse", "src/deck/interface", "src/platform/interface")
+
+
+def _build_task(tmp_path, backend, open_loop=False, real_headers=False):
+    """``open_loop``: link catchme_set_flown to a no-op (the step as it was before it was told what flew).
+    ``real_headers``: compile against the firmware's own headers (CATCHME_CF_FIRMWARE), FreeRTOS stubbed."""
     out = tmp_path / ("app_open" if open_loop else "app")
     if not HAVE_ARM:
         pytest.skip(f"{build.ARM_CC} not installed (write_app measures the stack with it)")
@@ -767,8 +781,20 @@ def _build_task(tmp_path, backend, open_loop=False):
     lib = tmp_path / ("libtask_open.so" if open_loop else "libtask.so")
     if open_loop:
         flags += ["-DWRAP_FLOWN", "-Wl,--wrap=catchme_set_flown"]
-    build.run(["gcc", *flags, f"-I{stubs}", "-shared", "-fPIC", "-o", lib,
-               *[out / "src" / s for s in [*meta["sources"], "harness.c"]], "-lm"], cwd=tmp_path)
+    sources = [*meta["sources"], "harness.c"]
+    includes = [f"-I{stubs}"]
+    if real_headers:
+        rtos = tmp_path / "rtos"
+        rtos.mkdir(exist_ok=True)
+        for name in ("FreeRTOS.h", "task.h", "static_mem.h"):
+            (rtos / name).write_text(STUBS[name])
+        includes = [f"-I{rtos}", *[f"-I{Path(FIRMWARE) / d}" for d in FIRMWARE_INCLUDES]]
+        # math3d.h (pulled in by crtp_commander_high_level.h) trips the host gcc's -Wabsolute-value
+        # (fabsf of an int, line 96): the firmware's header, not the app's code
+        flags += ["-DREAL_HEADERS", "-Wno-absolute-value"]
+        sources = [s for s in sources if s != "catchme_app.c"]  # included by harness.c
+    build.run(["gcc", *flags, *includes, f"-I{out / 'src'}", "-shared", "-fPIC", "-o", lib,
+               *[out / "src" / s for s in sources], "-lm"], cwd=tmp_path)
     return ctypes.CDLL(str(lib))
 
 
@@ -1413,3 +1439,29 @@ def test_task_dead_sensors_are_blind_for_the_step(task):
     n = _run(task, 200, arm_from=0, live_at=3000, live_after=0b1010)
     assert n > 0 and _log(task, "phase", ctypes.c_uint8) == RUN
     assert _log(task, "live", ctypes.c_uint8) == 0b1010
+
+
+# ---- the whole task against the firmware's own headers ---------------------
+
+@pytest.fixture
+def task_real(tmp_path):
+    """The app compiled on the host against crazyflie-firmware's own headers
+    (commander.h, stabilizer_types.h, log.h, param.h, supervisor.h,
+    crtp_commander_high_level.h, usec_time.h), its functions stubbed at the
+    app's boundary by the scripted firmware; FreeRTOS stubbed."""
+    if not FIRMWARE:
+        pytest.skip("set CATCHME_CF_FIRMWARE to a crazyflie-firmware checkout")
+    return _build_task(tmp_path, "thesis", real_headers=True)
+
+
+@pytest.mark.slow
+def test_task_against_the_firmware_headers(task_real):
+    n = _run(task_real, 400, arm_from=1000, frames_to=10000, override_at=4000, relax_at=5000)
+    recs = _records(task_real, n)
+    assert recs and recs[0][0] >= 1000 and {p for _, p, _ in recs} == {1}
+    ticks = [t for t, _, _ in recs if not 4000 <= t < 5000 + S.wait_ms]
+    assert not [t for t, _, _ in recs if 4000 + S.wait_ms < t < 5000]  # silent while the PC holds priority
+    gaps = [b - a for a, b in zip(ticks, ticks[1:]) if not (a < 5000 <= b)]
+    assert max(gaps) <= S.wait_ms
+    assert list(recs[-1][2].mode) == [DISABLE] * 7 and _log(task_real, "phase", ctypes.c_uint8) == DONE
+    assert _log(task_real, "resets", ctypes.c_uint16) >= 2

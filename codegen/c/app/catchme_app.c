@@ -92,7 +92,7 @@ float catchmeZoneMetres(int16_t distance_mm, uint8_t target_status, uint8_t nb_t
 }
 
 /* The positioning decks the firmware's velocity setpoints need (deck.bc* parameters). */
-static const char *const positioningDecks[] = {"bcFlow2", "bcFlow", "bcLighthouse4", "bcLoco", "bcDWM1000"};
+static const char *const positioningDecks[] = {"bcFlow2", "bcFlow", "bcLighthouse4", "bcLoco"};  /* bcDWM1000 = bcLoco */
 #define NDECKS (sizeof(positioningDecks) / sizeof(positioningDecks[0]))
 
 static bool positioningDeck(const paramVarId_t *ids)
