@@ -172,7 +172,7 @@ def parse(out: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
 
 
 def run(settings=None, variant: str = "full", n_steps: int = 300, opts=("-Os", "-O2"), workdir=None,
-        backend: str = "thesis", mpc=None, recordings=None) -> dict:
+        backend: str = "thesis", mpc=None, recordings=None, seed: int = 3) -> dict:
     """Build, replay on QEMU, compare with the host build; one row per
     optimisation level, on ``recordings`` (see :func:`recorded_inputs`) and
     the adversarial sequences. ``backend="mpc"``: ``settings`` is the perception's
@@ -188,7 +188,7 @@ def run(settings=None, variant: str = "full", n_steps: int = 300, opts=("-Os", "
     else:
         mpc = None
         settings = settings or HeuristicSettings.as_flown()
-    rec = recorded_inputs(recordings, n_steps)
+    rec = recorded_inputs(recordings, n_steps, seed=seed)
     seqs = [*rec, *adversarial()]
     bits, status = host_outputs(seqs, settings, variant, mpc)
     tmp = None
@@ -246,7 +246,7 @@ def table(res: dict) -> str:
 
 
 def main(json_path: str | None = None, n_steps: int = 300, workdir=None, opts=("-Os", "-O2"),
-         backends=step.BACKENDS, recordings=None) -> int:
+         backends=step.BACKENDS, recordings=None, seed: int = 3) -> int:
     """``catchme codegen bench --step``: print each back-end's table, write
     JSON (one entry per back-end); 1 if any step differs."""
     if not build.have_arm():
@@ -254,7 +254,7 @@ def main(json_path: str | None = None, n_steps: int = 300, workdir=None, opts=("
     results = {}
     for b in backends:
         results[b] = run(n_steps=n_steps, opts=opts, workdir=workdir, backend=b,
-                         recordings=None if recordings is None else recordings())
+                         recordings=None if recordings is None else recordings(), seed=seed)
         print(table(results[b]) + "\n", flush=True)
     if json_path:
         Path(json_path).write_text(json.dumps(results, indent=2))

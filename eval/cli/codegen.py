@@ -34,7 +34,8 @@ def _action(args: argparse.Namespace) -> int:
         runs = None if R.data_root() is None else (lambda: (R.load_run(n) for n in R.list_runs()))
         try:
             return step_bench.main(path, args.instances, args.workdir,
-                                   step_bench.OPTS if args.opt == "both" else (f"-{args.opt}",), recordings=runs)
+                                   step_bench.OPTS if args.opt == "both" else (f"-{args.opt}",), recordings=runs,
+                                   seed=args.seed)
         except ValueError as e:  # no toolchain, no recordings: one line
             print(f"catchme codegen: {e}", file=sys.stderr)
             return 2
@@ -150,6 +151,8 @@ def register(subparsers) -> None:
                    help="bench: the whole step (codegen/c/step), both back-ends (thesis heuristic, MPC with "
                    "its solver), replayed on QEMU over recorded frame sequences instead of the QP solver "
                    "(JSON default codegen-bench-step.json)")
+    p.add_argument("--seed", type=int, default=3,
+                   help="bench --step: which recorded stretches are replayed (default 3, the documented set)")
     p.add_argument("--convergence", action="store_true",
                    help="bench: how often the MPC step's solver ends NOT_CONVERGED on recorded frames (host build), "
                    "and the float32 model with the shipped and a candidate per-row rho (docs/onboard.md)")
