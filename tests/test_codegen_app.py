@@ -1384,10 +1384,20 @@ def test_tofset_nearest_zone_for_the_hand_test(tofset_lib):
     assert d.value == pytest.approx(0.5)
     t2 = Tof(tofset_lib)
     for s in range(4):
-        t2.frame(s, 0, status=4)
+        t2.frame(s, 0, status=4 if s == 2 else 5)  # sensor 2 sees nothing valid
     assert t2.poll(0)
     assert tofset_lib.catchme_tofset_nearest(ctypes.byref(t2.out), 2, ctypes.byref(d)) == 255
     assert math.isnan(d.value)
+
+
+def test_tofset_all_invalid_frames_are_no_set(tofset_lib):
+    t = Tof(tofset_lib)
+    for s in range(4):
+        t.frame(s, 0, nb=0)  # four live sensors, not one target
+    assert not t.poll(0)
+    for s in range(4):
+        t.frame(s, 67, nb=1 if s == 2 else 0)  # one sensor sees something: a set
+    assert t.poll(67) and t.out.live == 0xF
 
 
 def test_tofset_no_live_sensor_no_set(tofset_lib):

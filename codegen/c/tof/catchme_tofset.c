@@ -74,7 +74,8 @@ int catchme_tofasm_poll(catchme_tofasm_t *a, uint32_t now_ms, catchme_tofset_t *
     out->stamp_ms = stamp;
     out->live = live;
     a->pending = 0u;
-    return 1;
+    /* not one valid zone in four live sensors (the floor is in view when flying): not a frame set */
+    return (out->valid[0] | out->valid[1] | out->valid[2] | out->valid[3]) != 0u;
 }
 
 uint8_t catchme_tofset_nearest(const catchme_tofset_t *set, int sensor, float *metres)

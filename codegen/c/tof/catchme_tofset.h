@@ -15,8 +15,9 @@
  *     blind: all 64 zones NaN, never its old data;
  *   - the time stamp is that of the newest frame in the set; `live` has bit s
  *     set for each sensor whose frame is in it, `valid[s]` bit k for each
- *     zone k with a valid reading. No live sensor: no set (the app then holds
- *     and lands on its stale-frames rule).
+ *     zone k with a valid reading. No live sensor, or not one valid zone in
+ *     the live ones (all-invalid frames: the floor is always in view in
+ *     flight): no set (the app then holds and lands on its stale-frames rule).
  * Zone k of ST's results is row k / 8, column k % 8 of the sensor's frame:
  * the thesis deck's mounting, as its recordings show (docs/recordings.md,
  * "Zone order").
