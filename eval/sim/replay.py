@@ -59,16 +59,22 @@ def read_track(path) -> np.ndarray:
     return _read(str(p), st.st_size, st.st_mtime_ns).copy()
 
 
+_COUNT = {3: "three", 4: "four"}
+
+
 @functools.lru_cache(maxsize=64)
-def _read(path, size, mtime):
+def _read_rows(path, size, mtime, header: tuple, what: str) -> np.ndarray:
+    """The rows of a headed CSV of finite numbers with increasing times, shape
+    (N, len(header)); cached on size and mtime (every run of a batch reads it
+    again). ``what`` names the file in the one-line errors."""
     try:
         with open(path, newline="") as f:
             rows = list(csv.reader(f))
     except (OSError, UnicodeDecodeError) as e:
-        raise TrackError(f"track {path}: cannot read it ({e})") from None
+        raise TrackError(f"{what} {path}: cannot read it ({e})") from None
     head = tuple(c.strip() for c in rows[0]) if rows else ()
-    if head != HEADER:
-        raise TrackError(f"track {path}: line 1: expected the header t,x,y, got {','.join(head)!r}")
+    if head != header:
+        raise TrackError(f"{what} {path}: line 1: expected the header {','.join(header)}, got {','.join(head)!r}")
     out = []
     for n, row in enumerate(rows[1:], start=2):
         if not row or all(not c.strip() for c in row):
@@ -77,16 +83,21 @@ def _read(path, size, mtime):
             vals = [float(c) for c in row]
         except ValueError:
             vals = []
-        if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
-            raise TrackError(f"track {path}: line {n}: expected three finite numbers t,x,y, "
-                             f"got {','.join(row)!r}")
+        if len(vals) != len(header) or not all(math.isfinite(v) for v in vals):
+            raise TrackError(f"{what} {path}: line {n}: expected {_COUNT[len(header)]} finite numbers "
+                             f"{','.join(header)}, got {','.join(row)!r}")
         if out and vals[0] <= out[-1][0]:
-            raise TrackError(f"track {path}: line {n}: time {vals[0]} does not increase "
+            raise TrackError(f"{what} {path}: line {n}: time {vals[0]} does not increase "
                              f"(previous {out[-1][0]})")
         out.append(vals)
-    if not out:
+    return np.array(out, float).reshape(-1, len(header))
+
+
+def _read(path, size, mtime):
+    out = _read_rows(path, size, mtime, HEADER, "track")
+    if not len(out):
         raise TrackError(f"track {path}: no samples after the header")
-    return np.array(out, float)
+    return out
 
 
 def transform(track, t_offset=0.0, rotate_deg=0.0, translate=(0.0, 0.0)) -> np.ndarray:
@@ -208,33 +219,10 @@ def read_lead(path) -> np.ndarray:
     return _read_lead(str(p), st.st_size, st.st_mtime_ns).copy()
 
 
-@functools.lru_cache(maxsize=64)
 def _read_lead(path, size, mtime):
-    try:
-        with open(path, newline="") as f:
-            rows = list(csv.reader(f))
-    except (OSError, UnicodeDecodeError) as e:
-        raise TrackError(f"lead track {path}: cannot read it ({e})") from None
-    head = tuple(c.strip() for c in rows[0]) if rows else ()
-    if head != LEAD_HEADER:
-        raise TrackError(f"lead track {path}: line 1: expected the header t,x,y,yaw_deg, got {','.join(head)!r}")
-    out = []
-    for n, row in enumerate(rows[1:], start=2):
-        if not row or all(not c.strip() for c in row):
-            continue
-        try:
-            vals = [float(c) for c in row]
-        except ValueError:
-            vals = []
-        if len(vals) != 4 or not all(math.isfinite(v) for v in vals):
-            raise TrackError(f"lead track {path}: line {n}: expected four finite numbers t,x,y,yaw_deg, "
-                             f"got {','.join(row)!r}")
-        if out and vals[0] <= out[-1][0]:
-            raise TrackError(f"lead track {path}: line {n}: time {vals[0]} does not increase")
-        out.append(vals)
-    if len(out) < 2 or out[0][0] > 0.0:
+    a = _read_rows(path, size, mtime, LEAD_HEADER, "lead track").copy()
+    if len(a) < 2 or a[0, 0] > 0.0:
         raise TrackError(f"lead track {path}: needs at least two samples from time 0")
-    a = np.array(out, float)
     a[:, 3] = np.unwrap(np.radians(a[:, 3]))
     return a
 
