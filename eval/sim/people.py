@@ -1,7 +1,8 @@
 """People: scripted walkers and chasers, planar kinematics with limits.
 
 A person is a vertical cylinder (thesis-notes section 4: radius 0.20-0.23 m,
-1.75 m tall). Every behaviour produces a desired heading and speed; one
+1.75 m tall) to walls and the drone; what the sensors see is its body
+(``PersonParams.body``: that cylinder, or a walker with limbs, body.py). Every behaviour produces a desired heading and speed; one
 kinematic step turns them into motion under an acceleration limit and a
 turn-rate limit, then keeps the cylinder out of the walls.
 

@@ -57,7 +57,7 @@ class SensorParams:
     min_range: float = 0.02  # m, nearer hits are invalid (datasheet minimum ranging)
     person_reflectance: float = 0.45  # range limit 2.5 m: person walking away in O16 (docs/simulator.md)
     person_near_drop: float = 0.0  # a person close up reads in nearly every zone (O16)
-    person_mix_min: float = 0.0  # share of a zone a person part must fill to be reported; fitted (O16)
+    person_mix_min: float = 0.0  # share of a zone a person part must fill to be reported; 0: off (body.py)
     incidence: str = "lambert"  # return ~ reflectance x cos(incidence) / d^2 ("lambert") or no angle ("none")
     trim_front_deg: float = 0.0  # deg, static deck tilt toward the front sensor (it looks down); none
     trim_left_deg: float = 0.0  # deg, static deck tilt toward the left sensor (it looks down); none
