@@ -50,13 +50,18 @@ def read_track(path) -> np.ndarray:
         Missing or unreadable file, wrong header, a row that is not three
         finite numbers, or times that do not increase.
     """
+    return _cached(path, "track", _read)
+
+
+def _cached(path, what: str, read) -> np.ndarray:
+    """``read(path, size, mtime)`` of a file, a copy: the readers cache on size
+    and mtime, since every run of a batch builds the person again."""
     p = Path(path)
     try:
         st = os.stat(p)
     except OSError as e:
-        raise TrackError(f"track {p}: cannot read it ({e.strerror})") from None
-    # Cached on size and mtime: every run of a batch builds the person again.
-    return _read(str(p), st.st_size, st.st_mtime_ns).copy()
+        raise TrackError(f"{what} {p}: cannot read it ({e.strerror})") from None
+    return read(str(p), st.st_size, st.st_mtime_ns).copy()
 
 
 _COUNT = {3: "three", 4: "four"}
@@ -211,12 +216,7 @@ def read_lead(path) -> np.ndarray:
     TrackError
         As :func:`read_track`, naming the file and the line.
     """
-    p = Path(path)
-    try:
-        st = os.stat(p)
-    except OSError as e:
-        raise TrackError(f"lead track {p}: cannot read it ({e.strerror})") from None
-    return _read_lead(str(p), st.st_size, st.st_mtime_ns).copy()
+    return _cached(path, "lead track", _read_lead)
 
 
 def _read_lead(path, size, mtime):

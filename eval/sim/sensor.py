@@ -164,14 +164,15 @@ class ToFDeck:
         dirs = self.rays @ r.T
         org4 = self.body_origins @ r.T + (x, y, z)
         org = org4[self.ray_sensor]
-        t, cls, refl, cosi = cast(world, org, dirs, people, reach=self.reach, origin_points=org4,
-                                  incidence=True)
+        lambert = self.p.incidence == "lambert"
+        hit = cast(world, org, dirs, people, reach=self.reach, origin_points=org4, incidence=lambert)
+        t, cls, refl = hit[:3]
         refl = np.where(cls == PERSON, self.p.person_reflectance, refl)
-        if self.p.incidence == "lambert":
+        if lambert:
             # A diffuse surface returns in proportion to the cosine of the
             # angle of incidence: the floor seen 20 deg below the horizon
             # returns a third of what it would face-on (docs/simulator.md).
-            refl = refl * cosi
+            refl = refl * hit[3]
         elif self.p.incidence != "none":
             raise ValueError(f"sensor.incidence: expected 'lambert' or 'none', got {self.p.incidence!r}")
         limit = self.p.range_white * np.sqrt(np.where(cls == NONE, 0.0, refl) / WHITE)

@@ -170,11 +170,15 @@ def cast(world: World, origins, dirs, people=None, max_range=None, reach=None, o
             z = o[:, 2] + tw * d[:, 2]
             ok = (tw > 1e-9) & (sw >= 0) & (sw <= 1) & (z >= zlo[:, None]) & (z <= zhi[:, None])
             tw = np.where(ok, tw, np.inf)
-            j = np.argmin(tw, axis=0)
-            # The face's unit normal in the plan; rays are unit vectors.
-            el = np.hypot(ex[:, 0], ey[:, 0])
-            cw = np.abs(dx * ey[j, 0] - dy * ex[j, 0]) / np.where(el[j] > 0, el[j], 1.0)
-            _take(t, cls, refl, tw[j, np.arange(n)], WALL, wr[j], cosi, cw)
+            if not incidence and (len(seg) == 1 or np.ptp(wr) == 0):
+                _take(t, cls, refl, tw.min(axis=0), WALL, wr[0])
+            else:
+                j = np.argmin(tw, axis=0)
+                cw = None
+                if incidence:  # |cos| to the face's unit normal in the plan; rays are unit vectors
+                    el = np.hypot(ex[:, 0], ey[:, 0])
+                    cw = np.abs(dx * ey[j, 0] - dy * ex[j, 0]) / np.where(el[j] > 0, el[j], 1.0)
+                _take(t, cls, refl, tw[j, np.arange(n)], WALL, wr[j], cosi, cw)
         # Box tops: horizontal rectangles.
         for k, (cx, cy, hx, hy, yaw, zt) in enumerate(world.tops):
             tt = np.where(d[:, 2] < 0, (zt - o[:, 2]) / d[:, 2], np.inf)
@@ -202,11 +206,12 @@ def cast(world: World, origins, dirs, people=None, max_range=None, reach=None, o
             j = np.argmin(tp, axis=0)
             cols = np.arange(n)
             tj = tp[j, cols]
-            # Radial normal at the hit: (hit - axis) / radius, in the plan.
-            with np.errstate(invalid="ignore"):
-                nx = (fx[j, cols] + tj * d[:, 0]) / pp[j, 2]
-                ny = (fy[j, cols] + tj * d[:, 1]) / pp[j, 2]
-                cp = np.abs(nx * d[:, 0] + ny * d[:, 1])
+            cp = None
+            if incidence:  # radial normal at the hit: (hit - axis) / radius, in the plan
+                with np.errstate(invalid="ignore"):
+                    nx = (fx[j, cols] + tj * d[:, 0]) / pp[j, 2]
+                    ny = (fy[j, cols] + tj * d[:, 1]) / pp[j, 2]
+                    cp = np.abs(nx * d[:, 0] + ny * d[:, 1])
             _take(t, cls, refl, tj, PERSON, np.nan, cosi, cp)
     if incidence:
         return t, cls, refl, cosi
@@ -214,12 +219,13 @@ def cast(world: World, origins, dirs, people=None, max_range=None, reach=None, o
 
 
 def _take(t, cls, refl, tnew, k, r, cosi=None, c=None):
-    """Keep, in place, the nearer of the current and the new hits."""
+    """Keep, in place, the nearer of the current and the new hits (and
+    their incidence cosine ``c`` into ``cosi`` when both are given)."""
     better = tnew < t
     t[better] = tnew[better]
     cls[better] = k
     refl[better] = r[better] if np.ndim(r) else r
-    if cosi is not None:
+    if cosi is not None and c is not None:
         cosi[better] = c[better]
 
 
