@@ -127,6 +127,11 @@ class MpcPolicy:
         self.params: np.ndarray | None = None
         self.used_fallback = False
 
+    def start_focus(self, sensor: int) -> None:
+        """Begin the next flight in FOCUS on ``sensor`` (0-3); call after
+        :meth:`reset` (:meth:`catchme.policy.perception.Perceiver.start_focus`)."""
+        self.perceiver.start_focus(sensor)
+
     @property
     def state(self) -> State:
         return self.perceiver.state

@@ -52,6 +52,11 @@ class HeuristicPolicy:
         self.decision: Decision | None = None
         self.command = Command()
 
+    def start_focus(self, sensor: int) -> None:
+        """Begin the next flight in FOCUS on ``sensor`` (0-3); call after
+        :meth:`reset` (:meth:`catchme.policy.perception.Perceiver.start_focus`)."""
+        self.perceiver.start_focus(sensor)
+
     @property
     def state(self) -> State:
         return self.perceiver.state

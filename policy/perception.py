@@ -68,6 +68,19 @@ class Perceiver:
         self._last_distance = math.nan
         self.focus_features: ClusterFeatures | None = None
 
+    def start_focus(self, sensor: int) -> None:
+        """Begin in FOCUS on ``sensor`` (0-3), as the detector's switch does,
+        for a flight whose detection happened before it starts (the thesis's
+        focus logs: the drone holds still with the person in front at their
+        first tracked sample)."""
+        if not self.detect:
+            raise ValueError("this variant never leaves SEARCH: it cannot start in FOCUS")
+        if sensor not in range(4):
+            raise ValueError(f"sensor must be 0-3 (front, left, back, right), got {sensor!r}")
+        self.detector.reset()
+        self.state, self.moving_sensor, self.lost, self.quiet = State.FOCUS, int(sensor), 0, 0
+        self._last_distance, self._last_pos = math.nan, None
+
     def _track(self, feat: ClusterFeatures | None, yaw: float, t: float) -> TrackedObject | None:
         s = self.settings
         ok = (feat is not None and feat.is_object

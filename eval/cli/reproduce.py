@@ -24,7 +24,9 @@ from catchme.eval.cli.validators import at_most, nonneg_int, out_dir, positive_i
 QUICK_RUNS, QUICK_SPEED_RUNS = 20, 5
 THESIS = "thesis"
 #: Labels that stand for the thesis's own policy of each protocol: the
-#: heuristic variant it ran, as flown (``thesis``) or as the prose reads.
+#: heuristic variant it ran, in the reading its flight logs support
+#: (``thesis``: the protocol's ``reading``, as flown but for focus) or as the
+#: prose reads (``thesis-written``).
 THESIS_LABELS = {THESIS: "", "thesis-written": "-written"}
 #: The thesis's eight protocols, for --help without loading the registry.
 SHIPPED = ("detection", "focus", "avoid-stop", "avoid-through", "avoid-wall", "open-space", "maze", "cage")
@@ -47,9 +49,10 @@ def register(subparsers) -> None:
                    help="also (or, without --protocol, only) run this scenario file as a protocol of its own: "
                         "one cell, flight time over its duration, no thesis reference; repeatable")
     p.add_argument("--policy", action="append", metavar="NAME",
-                   help="policy to run: 'thesis' (the heuristic variant the thesis used per protocol, as flown by "
-                        "its C app; default), 'thesis-written' (the same as the thesis's prose reads), a registered "
-                        "name (search, focus, avoid, full and their -written forms, mpc, mpc-full, mpc-avoid, "
+                   help="policy to run: 'thesis' (the heuristic variant the thesis used per protocol, in the reading "
+                        "its logs support: the C app as flown, the Python controller for focus; default), "
+                        "'thesis-written' (the same as the thesis's prose reads), a registered "
+                        "name (search, focus, avoid, full and their -written and -python forms, mpc, mpc-full, mpc-avoid, "
                         "mpc-focus, mpc-c, plug-ins), or LABEL=module:Class for your own class; repeat to compare "
                         "policies on the same seeds")
     p.add_argument("--runs", type=at_most(positive_int, MAX_RUNS, "a full reproduction runs 100 per cell"),
@@ -139,7 +142,9 @@ def _runs(args, protocols):
 def policy_name(label: str, protocol) -> str:
     """The registered name a label stands for in ``protocol`` (``thesis`` -> its variant)."""
     if label in THESIS_LABELS:
-        return (protocol.policies[0] if protocol.policies else "full") + THESIS_LABELS[label]
+        from catchme.eval.harness.protocols import READING_SUFFIX
+        suffix = THESIS_LABELS[label] or READING_SUFFIX[getattr(protocol, "reading", "as_flown")]
+        return (protocol.policies[0] if protocol.policies else "full") + suffix
     return label
 
 

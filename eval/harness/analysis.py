@@ -16,7 +16,7 @@ import pyarrow as pa
 
 from . import crashspeed, stats
 from .episode import ERROR
-from .protocols import PROTOCOLS, Metric
+from .protocols import PROTOCOLS, Metric, variant_of
 
 ALPHA = 0.05
 
@@ -98,7 +98,7 @@ def summarise(table: pa.Table, alpha: float = ALPHA, protocols=None) -> list[dic
         proto = protocol_for(pid, rows, protocols)
         ok = [r for r in rows if r["outcome"] != ERROR]
         head = {"protocol": pid, "policy": policy, "metric": proto.metric.value, "speed_param": proto.speed_param,
-                "thesis_policy": policy.removesuffix("-written") in proto.policies, "runs": len(rows),
+                "thesis_policy": variant_of(policy) in proto.policies, "runs": len(rows),
                 "errors": len(rows) - len(ok), "error_messages": error_groups(rows),
                 "description": proto.description,
                 # steps the policy fell back to its safe command, and runs with any

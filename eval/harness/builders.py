@@ -14,7 +14,7 @@ import math
 from catchme.eval.sources import ROOT
 
 from .policies import PolicyEntry, _plain
-from .protocols import Cell
+from .protocols import Cell, variant_of
 
 HEURISTIC = ("catchme.policy.heuristic",)
 MPC = ("catchme.mpc.policy",)
@@ -40,13 +40,14 @@ def _heuristic(variant: str, preset: str = "as_flown") -> PolicyEntry:
 
         return HeuristicPolicy(_heuristic_settings(cell, preset), Variant(variant))
 
-    how = "as flown (the C app)" if preset == "as_flown" else "as the prose reads"
+    how = {"as_flown": "as flown (the C app)", "as_python_controller": "as the Python controller flew it",
+           "as_written": "as the prose reads"}[preset]
     return PolicyEntry(build, HEURISTIC, f"the thesis's heuristic {how}, {variant} variant")
 
 
 def _thesis_variant(cell: Cell) -> str:
     if cell.variant:
-        return cell.variant.removesuffix("-written")
+        return variant_of(cell.variant)
     from .protocols import PROTOCOLS  # a cell built by hand: its registered protocol's
 
     return PROTOCOLS[cell.protocol].policies[0] if cell.protocol in PROTOCOLS else "full"
@@ -82,6 +83,8 @@ def _mpc(variant: str | None, solver: str = "osqp", perception: str = "as_flown"
 
 
 search, focus, avoid, full = (_heuristic(v) for v in ("search", "focus", "avoid", "full"))
+search_python, focus_python, avoid_python, full_python = (
+    _heuristic(v, "as_python_controller") for v in ("search", "focus", "avoid", "full"))
 search_written, focus_written, avoid_written, full_written = (
     _heuristic(v, "as_written") for v in ("search", "focus", "avoid", "full"))
 mpc = _mpc(None)

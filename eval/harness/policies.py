@@ -10,6 +10,9 @@ run from its cell, so no state leaks between runs. Shipped names:
     sets the SEARCH rotation);
 ``search-written``, ``focus-written``, ``avoid-written``, ``full-written``
     the same with the reading of the thesis's prose (``as_written()``);
+``search-python``, ``focus-python``, ``avoid-python``, ``full-python``
+    the same with the Python controller's reading (``as_python_controller()``),
+    the reading the focus protocol's ``thesis`` flies (its ``reading``);
 ``mpc-full``, ``mpc-avoid``, ``mpc-focus``
     ``catchme.mpc.MpcPolicy`` in that variant; ``mpc`` picks the variant nearest the
     thesis's policy of the protocol (``cell.variant``);
@@ -175,6 +178,7 @@ def _plain(obj):
 #: The shipped names, each a ``"module:Attr"`` of :mod:`catchme.eval.harness.builders`.
 SHIPPED = {name: f"catchme.eval.harness.builders:{name.replace('-', '_')}" for name in (
     "search", "focus", "avoid", "full", "search-written", "focus-written", "avoid-written", "full-written",
+    "search-python", "focus-python", "avoid-python", "full-python",
     "mpc", "mpc-full", "mpc-avoid", "mpc-focus", "mpc-c", "mpc-written", "thesis-c", "mpc-c-step")}
 for _name, _ref in SHIPPED.items():
     register_policy(_name, _ref)

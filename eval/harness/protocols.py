@@ -185,6 +185,10 @@ class Protocol:
         Crash-speed protocols: the cell parameter that is the speed axis
         (``approach_speed`` for the single approaches, ``pursuer_speed`` for
         the chase-speed sweeps).
+    reading : str
+        The heuristic's reading the ``thesis`` label flies here, the one the
+        flight logs support (docs/reproduction.md "Which code flew which
+        test"): a key of :data:`READING_SUFFIX`.
     """
 
     id: str
@@ -198,6 +202,12 @@ class Protocol:
     scenario: str = ""
     score: str = ""
     speed_param: str = "approach_speed"
+    reading: str = "as_flown"
+
+    def __post_init__(self):
+        if self.reading not in READING_SUFFIX:
+            raise ValueError(f"Protocol {self.id!r}: reading must be one of {', '.join(READING_SUFFIX)}, "
+                             f"got {self.reading!r}")
 
     @property
     def score_rule(self) -> str:
@@ -218,6 +228,19 @@ class Protocol:
                      score=self.score_rule,
                      variant=variant, policy_ref=policy_ref)
                 for p in policies for c, params in table.items()]
+
+
+#: The suffix of a heuristic's registered policy names per reading
+#: (``focus``, ``focus-python``, ``focus-written``).
+READING_SUFFIX = {"as_flown": "", "as_python_controller": "-python", "as_written": "-written"}
+
+
+def variant_of(policy: str) -> str:
+    """The heuristic variant a registered name flies: its reading's suffix removed."""
+    for suffix in READING_SUFFIX.values():
+        if suffix and policy.endswith(suffix):
+            return policy.removesuffix(suffix)
+    return policy
 
 
 def _speed_cells(lo: float, hi: float, step: float = 0.25) -> dict:
@@ -320,6 +343,11 @@ for _p in (
         thesis={"r3.0": BinaryResult(0, 5), "r2.0": BinaryResult(5, 5),
                 "r1.0": BinaryResult(5, 5), "r0.5": BinaryResult(1, 5)},
         score="focus",
+        # The focus logs yaw1, yaw2 hold FOCUS 27 s with the person at 1.6-2.0 m
+        # and no avoidance; the C app's ABORT_COUNTER_LIMIT would return it to
+        # SEARCH after 200 quiet frames (13 s). The Python controller's 0.7
+        # threshold keeps it (docs/reproduction.md "Which code flew which test").
+        reading="as_python_controller",
     ),
     _avoid("avoid-stop", "A person walks at the drone and stops at its start point.",
            CrashSpeedResult(safe_up_to=2.2, crashes_from=2.5, runs=_STOP_RUNS,

@@ -24,6 +24,7 @@ from catchme.eval.sim.behaviours import behaviour_class
 from catchme.eval.sim.scenario import Scenario
 from catchme.eval.sim.sensor import ToFDeck
 from catchme.eval.sim.world import nearest_distance, segment_list
+from catchme.policy.frames import SENSOR_ANGLES
 
 OUTCOMES = ("survived", "caught", "crash_wall", "motors_stopped")
 
@@ -119,6 +120,27 @@ def build_people(sc: Scenario, rng: np.random.Generator):
             for spec in sc.people]
 
 
+def facing_sensor(drone_xy, yaw: float, person_xy) -> int:
+    """The sensor (0 front, 1 left, 2 back, 3 right) whose axis is nearest the
+    person's bearing from the drone."""
+    b = math.atan2(person_xy[1] - drone_xy[1], person_xy[0] - drone_xy[0]) - yaw
+    off = [abs((b - a + math.pi) % (2 * math.pi) - math.pi) for a in SENSOR_ANGLES]
+    return int(np.argmin(off))
+
+
+def _start_focus(policy, sc, yaw0: float, people) -> tuple:
+    """``[drone] start_state = "focus"``: the policy begins focused on the
+    sensor facing the first person; the run's ``start_state`` event says
+    which, or that the policy has no ``start_focus`` and starts as built
+    (a policy without states: a hover, a plug-in)."""
+    sensor = facing_sensor(sc.start, yaw0, people[0].xy)
+    start = getattr(policy, "start_focus", None)
+    if not callable(start):
+        return (0.0, "start_state", f"{type(policy).__name__} has no start_focus(sensor): starts as built")
+    start(sensor)
+    return (0.0, "start_state", f"focus on sensor {sensor}")
+
+
 def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
                 log_frames: bool = True, stop_on_crash: bool = True) -> Trajectory:
     """Fly one episode.
@@ -158,6 +180,7 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     people = build_people(sc, r_ppl)
     if hasattr(policy, "reset"):
         policy.reset()
+    start_event = _start_focus(policy, sc, yaw0, people) if sc.start_state == "focus" else None
     diag_fn = getattr(policy, "diagnostics", None)
     world = sc.world
     walls_at_height = (world.zlo <= sc.height) & (world.zhi >= sc.height)
@@ -181,6 +204,8 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     cmd, fresh = (0.0, 0.0, 0.0), False
     ts, poses, vels, ppl = [], [], [], []
     f_t, f_sets, cmds, diags, events = [], [], [], [], []
+    if start_event is not None:
+        events.append(start_event)
     outcome, crash, min_sep = "survived", None, math.inf
     last_state = None
     steps = range(n)

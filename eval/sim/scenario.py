@@ -29,6 +29,9 @@ from catchme.eval.sim.world import World, box_faces
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 DEFAULT_SCENARIO = "open-space"
+#: ``[drone] start_state``: how the policy begins. ``focus`` is for flights whose
+#: detection happened before the recording (the focus logs yaw1, yaw2).
+START_STATES = ("search", "focus")
 
 
 class ScenarioError(ValueError):
@@ -73,6 +76,7 @@ class Scenario:
     yaw_range: tuple | None = None  # rad, drone start yaw drawn per run; None: ``yaw``
     source: str = ""
     hold: float = 0.0  # s of hover before the policy runs (the C app's START_TIME: 5 s)
+    start_state: str = "search"  # "focus": the policy starts focused on the sensor facing the first person
 
 
 def _show(v):
@@ -209,6 +213,7 @@ def parse(data: dict, source: str = "") -> Scenario:
     height = dr.num("height", 1.0, lo=0.05, hi=10.0)
     radius = dr.num("radius", 0.07, lo=0.0, hi=1.0)
     hold = dr.num("hold", 0.0, lo=0.0, hi=3600.0)
+    start_state = dr.text("start_state", default="search", choices=START_STATES)
     velocity = dr.vec("velocity", 2, (0.0, 0.0))
     if math.hypot(*velocity) > 5.0:
         raise ScenarioError(f"drone.velocity: {list(velocity)} is faster than 5 m/s")
@@ -250,7 +255,9 @@ def parse(data: dict, source: str = "") -> Scenario:
                   description=desc, variant=variant,
                   drone_radius=radius, capture_radius=cap, sensor=sensor, flight=flight,
                   randomise=randomise, latency_range=latency, yaw_range=yaw_range, source=source,
-                  hold=hold)
+                  hold=hold, start_state=start_state)
+    if start_state == "focus" and not people:
+        raise ScenarioError("drone.start_state: 'focus' needs a person to focus on; the room has none")
     check_placement(sc, faces)
     return sc
 

@@ -94,6 +94,11 @@ FOCUS_CELL = "r2.0"
 CHASE_VARIANT = {"open-space": "full", "maze": "avoid"}
 #: Seconds of hover before the focus log's helmet track starts, on the simulated clock.
 FOCUS_LEAD = 1.0
+#: How a focus replay's policy starts. "focus": at the first tracked sample of
+#: both focus logs the person is within 20 deg of the front sensor and the
+#: heading stands still over the next 2 s (:func:`focus_start_evidence`; a
+#: SEARCH drone turns 30-50 deg in 2 s), so the detection came before the track.
+FOCUS_START = "focus"
 #: The focus scenario's deck tilt (eval/scenarios/focus.toml, from yaw1, yaw2).
 FOCUS_TRIM = (-0.42, -1.7)
 
@@ -272,6 +277,22 @@ def focus_stats(tr: Track) -> dict:
             "bearing_rate_p50_dps": float(np.degrees(np.median(np.abs(br[both])))) if both.sum() >= MIN_SAMPLES else None}
 
 
+def focus_start_evidence(tr: Track, span: float = 2.0) -> dict:
+    """What the drone did as a focus log's helmet track begins: the person's
+    bearing off the front sensor at the first tracked sample (deg) and the
+    heading's net turn over the next ``span`` s (deg)."""
+    ok = np.flatnonzero(np.isfinite(tr.person[:, 0]) & np.isfinite(tr.heading))
+    if ok.size == 0:
+        raise EvidenceError("no sample with both bodies tracked")
+    i = ok[0]
+    j = ok[ok <= i + int(round(span / GRID))][-1]
+    rel = tr.person[i] - tr.drone[i]
+    bearing = math.atan2(rel[1], rel[0]) - tr.heading[i]
+    turn = np.unwrap(tr.heading[i:j + 1])
+    return {"bearing_deg": float(np.degrees(np.angle(np.exp(1j * bearing)))),
+            "turn_deg": float(np.degrees(turn[-1] - turn[0])), "span_s": float((j - i) * GRID)}
+
+
 def chase_stats(tr: Track) -> dict:
     """Chase statistics of one track (module docstring).
 
@@ -391,13 +412,15 @@ def _policy(reading: str, variant: str):
     return policy.HeuristicPolicy(settings, variant=policy.Variant(variant))
 
 
-def focus_replay_run(flight, folder: Path, offset_deg: float | None = None, room: dict | None = None) -> Path:
+def focus_replay_run(flight, folder: Path, offset_deg: float | None = None, room: dict | None = None,
+                     start_state: str = FOCUS_START) -> Path:
     """Write the scenario of one focus log flown again: the drone hovers where and
     how high the real one hovered (its mean pose over the first second of the
     window), heading as the real one did, the helmet track as a ``replay`` person,
     variant ``focus``, in ``room`` (a ``[room]`` table, :func:`catchme.eval.sim.scenario.read_room`;
     default the 7 x 7 m Vicon area); the simulated clock starts
-    :data:`FOCUS_LEAD` s before the helmet track. Returns the scenario path."""
+    :data:`FOCUS_LEAD` s before the helmet track; the policy starts in
+    ``start_state`` (default :data:`FOCUS_START`). Returns the scenario path."""
     from catchme.eval.data import flights as F
     from catchme.eval.studies.flight_replay import ROOM_HALF
     from catchme.eval.sim.people import PERSON_RADIUS
@@ -423,7 +446,8 @@ def focus_replay_run(flight, folder: Path, offset_deg: float | None = None, room
         f'# {flight.name} (focus) flown again with the recorded helmet; written by '
         f'catchme.eval.studies.readings_evidence\nname = "focus-replay-{flight.name}"\n'
         f'description = "focus log {flight.name}, recorded helmet track"\nvariant = "focus"\n'
-        f'duration = {dur:.3f}\n\n{room_toml(room)}\n[drone]\nstart = [{x:.4f}, {y:.4f}]\nyaw_deg = {yaw:.2f}\nheight = {z:.3f}\n\n'
+        f'duration = {dur:.3f}\n\n{room_toml(room)}\n[drone]\nstart = [{x:.4f}, {y:.4f}]\nyaw_deg = {yaw:.2f}\nheight = {z:.3f}\n'
+        f'start_state = "{start_state}"\n\n'
         f'[sensor]\ntrim_front_deg = {FOCUS_TRIM[0]}\ntrim_left_deg = {FOCUS_TRIM[1]}\n\n'
         f'[[people]]\nbehaviour = "replay"\ntrack = "{flight.name}-helmet.csv"\nradius = {PERSON_RADIUS}\n')
     return path
@@ -447,7 +471,7 @@ def real_rows(root=None) -> dict:
     out = {}
     for n in FOCUS_LOGS:
         f = F.load_run(n, root)
-        out[n] = {"focus": focus_stats(from_flight(f)),
+        out[n] = {"focus": focus_stats(from_flight(f)), "start": focus_start_evidence(from_flight(f)),
                   # sensitivity to the front sensor's offset (its spread over the avoidance runs, 9 deg)
                   "front_share_offset_pm9": [focus_stats(from_flight(f, F.YAW_OFFSET_DEG + s))["front_share"]
                                               for s in (-9.0, 9.0)]}
