@@ -269,7 +269,7 @@ def test_replay_command_on_two_runs(tmp_path, capsys):
         assert r["recorded"]["reaction_distance"] == pytest.approx(atlas.distance, abs=0.1)
         assert r["recorded"]["crashed"] is False and r["recorded"]["cause"] is None  # both avoided
     assert res["command"].startswith("catchme flights replay --group all --runs approach1,approachThrough1 "
-                                      "--preset both")
+                                      "--preset all")
     assert set(res["groups"]) == {"avoid-stop", "avoid-through"}
     md = (tmp_path / "replay.md").read_text()
     assert "| approach1 |" in md and "as_written" in md

@@ -30,7 +30,7 @@ from catchme.eval.cli.helptext import plain
 from catchme.eval.cli.validators import nonneg_float, nonneg_int, out_dir, positive_float, positive_int
 from catchme.eval.errors import UserError
 
-PRESETS = ("as_flown", "as_written")
+PRESETS = ("as_flown", "as_python_controller", "as_written")
 GROUP_CHOICES = ("avoid-stop", "avoid-through", "focus", "chase", "maze", "all")
 AVOID = ("avoid-stop", "avoid-through")
 
@@ -60,8 +60,8 @@ def add_parser(subparsers):
                         "for S s while the policy flies on the frames (its history); default 0")
     p.add_argument("--at", default=None, metavar="T[,T...]",
                    help="chase and maze window starts (log time, s) instead of the spread ones")
-    p.add_argument("--preset", default="both", choices=(*PRESETS, "both"),
-                   help="the heuristic's reading (default both)")
+    p.add_argument("--preset", default="all", choices=(*PRESETS, "both", "all"),
+                   help="the heuristic's reading: one, both (as_flown and as_written) or all three (default)")
     p.add_argument("--seed", type=nonneg_int, default=0, help="episode seed of every run (default 0)")
     p.add_argument("--data", type=Path, default=None, metavar="DIR",
                    help="the thesis-flights folder holding vicon/ (default: $CATCHME_FLIGHTS, "
@@ -143,7 +143,7 @@ def run(args) -> int:
     selected, avoid_all = _select(args, flights, rg)
     if starts is not None and not any(g in rg.WINDOW_VARIANT for _, g in selected):
         raise UserError("--at: window starts apply to the chase and maze groups only")
-    presets = PRESETS if args.preset == "both" else (args.preset,)
+    presets = {"all": PRESETS, "both": ("as_flown", "as_written")}.get(args.preset, (args.preset,))
     offset = flights.YAW_OFFSET_DEG
     out = Path(args.out)
     folder = out / "scenarios"
