@@ -154,5 +154,33 @@ def test_smoke_on_real_data():
     assert 0 < real.non_object_share < 1
     assert real.hits and all(h["score"] > 1.5 for h in real.hits)
     assert real.rotate_minutes > 0
+    # the rotation phase is part of the runs; every detection has its height
+    assert 0 < real.rotate_phase_minutes < real.rotate_minutes
+    assert real.rotate_phase_hits <= real.rotate_hits == len(real.rotate_hit_heights)
     r = dd.sim_approach(0.3, dd.Factor("baseline"), seed=0)
     assert r["detected"] and math.isfinite(r["non_object"])
+
+
+class _Track:
+    def __init__(self, t, z):
+        self.t = t
+        self.pos = np.column_stack([np.zeros_like(t), np.zeros_like(t), z])
+        self.quat = np.tile([1.0, 0.0, 0.0, 0.0], (t.size, 1))
+
+
+class _Rec:
+    def __init__(self, z):
+        self.t = np.arange(z.size) / 15.0
+        self.vicon = {"Drone": _Track(self.t, z)}
+
+
+@pytest.mark.parametrize("z, phase", [
+    # on the ground, climb, hover at 0.5 m, land: only the hover is the rotation phase
+    (np.r_[np.full(5, 0.03), np.linspace(0.05, 0.5, 5), np.full(20, 0.5), np.linspace(0.5, 0.05, 5)],
+     np.r_[np.zeros(9, bool), np.ones(22, bool), np.zeros(4, bool)]),
+    (np.full(10, 0.03), np.zeros(10, bool)),  # never airborne: no phase
+])
+def test_rotation_phase(z, phase):
+    got, height = dd.rotation_phase(_Rec(z))
+    assert np.array_equal(got, phase)
+    assert np.allclose(height, z)

@@ -302,8 +302,9 @@ def markdown(result) -> str:
 
 def _avoid_md(result, g, v) -> list:
     t = result["targets"]
-    lines = ["| preset | runs | median reaction error (m) | escape within 30 deg | outcome agreement |",
-             "|---|---|---|---|---|"]
+    lines = ["| preset | runs | median reaction error (m) | escape within 30 deg | outcome agreement "
+             "| hover drift before the person, recorded / simulated (m) |",
+             "|---|---|---|---|---|---|"]
     for p, pv in v.items():
         s, m = pv["summary"], pv["summary"]["meets"]
         lines.append(f"| {p} | {s['runs']} | {_f(s['median_reaction_error'])} "
@@ -312,14 +313,15 @@ def _avoid_md(result, g, v) -> list:
                      f"| {_pct(s['escape_within_30_share'])} of {s['escape_runs']} "
                      f"({'meets' if m['escape_within_30_share'] else 'misses'} "
                      f">= {t['escape_within_30_share']:.0%}) | {_pct(s['outcome_agreement'])} "
-                     f"({'meets' if m['outcome_agreement'] else 'misses'} >= {t['outcome_agreement']:.0%}) |")
+                     f"({'meets' if m['outcome_agreement'] else 'misses'} >= {t['outcome_agreement']:.0%}) "
+                     f"| {_f(s.get('hover_drift_recorded'))} / {_f(s.get('hover_drift_simulated'))} |")
     names = list(v)
     runs = [r["run"] for r in v[names[0]]["rows"]]
     by = {p: {r["run"]: r for r in pv["rows"]} for p, pv in v.items()}
     lines += ["", f"Per run, recorded / {' / '.join(names)}:", "",
               "| run | reaction distance (m) | escape angle at 1.5 s (deg) | peak speed (m/s) "
-              "| min separation (m) | crashed | recorded cause | simulated outcome |",
-              "|---|---|---|---|---|---|---|---|"]
+              "| min separation (m) | hover drift (m) | crashed | recorded cause | simulated outcome |",
+              "|---|---|---|---|---|---|---|---|---|"]
 
     def cell(run, key, fmt="{:.2f}"):
         first = by[names[0]][run]["recorded"][key]
@@ -328,7 +330,8 @@ def _avoid_md(result, g, v) -> list:
 
     for n in runs:
         lines.append(f"| {n} | {cell(n, 'reaction_distance')} | {cell(n, 'escape_angle_deg', '{:.0f}')} "
-                     f"| {cell(n, 'peak_speed')} | {cell(n, 'min_separation')} | {cell(n, 'crashed')} "
+                     f"| {cell(n, 'peak_speed')} | {cell(n, 'min_separation')} | {cell(n, 'hover_drift')} "
+                     f"| {cell(n, 'crashed')} "
                      f"| {by[names[0]][n]['recorded']['cause'] or '-'} "
                      f"| {' / '.join(by[p][n]['simulated']['sim_outcome'] for p in names)} |")
     return lines

@@ -291,6 +291,9 @@ class RealFigures:
     rotate_minutes: float
     episodes: list
     hits: list
+    rotate_phase_hits: int = 0
+    rotate_phase_minutes: float = 0.0
+    rotate_hit_heights: tuple = ()
 
 
 def real_figures(root=None, settings=None) -> RealFigures:
@@ -336,11 +339,16 @@ def real_figures(root=None, settings=None) -> RealFigures:
             first = hf[(hf >= a - 3) & (hf <= b + 3)]
             eps.append({"run": name, "start": float(rec.t[a] - rec.t[0]), "length": float(rec.t[b] - rec.t[a]),
                         "detect": float(rec.t[first[0]] - rec.t[a]) if first.size else None})
-    rot_hits, rot_min = 0, 0.0
+    rot_hits, rot_min, ph_hits, ph_min, heights = 0, 0.0, 0, 0.0, []
     for name in runs.rotate:
         rec = load_run(name, runs.root)
-        rot_hits += len(rp.detections(rec, s))
+        found = rp.detections(rec, s)
+        rot_hits += len(found)
         rot_min += rec.duration / 60.0
+        phase, z = rotation_phase(rec)
+        ph_hits += int(phase[found].sum())
+        ph_min += float(np.sum(np.gradient(rec.t)[phase])) / 60.0
+        heights += [float(z[k]) for k in found]
     dt = np.concatenate(dts)
     no = np.concatenate(non_obj)
     lab_vals, lab_counts = np.unique(np.array(labs, dtype=str), return_counts=True)
@@ -354,7 +362,28 @@ def real_figures(root=None, settings=None) -> RealFigures:
         radial_speed={"median": float(np.median(sp)), "p25": float(np.percentile(sp, 25)),
                       "p75": float(np.percentile(sp, 75)), "segments": int(sp.size)},
         hover={k: float(np.mean([h[k] for h in hov])) for k in hov[0]},
-        rotate_hits=rot_hits, rotate_minutes=rot_min, episodes=eps, hits=hits)
+        rotate_hits=rot_hits, rotate_minutes=rot_min, episodes=eps, hits=hits,
+        rotate_phase_hits=ph_hits, rotate_phase_minutes=ph_min, rotate_hit_heights=tuple(heights))
+
+
+#: A Rotate run's rotation phase: within this of its median airborne height (m).
+PHASE_BAND = 0.1
+#: Airborne: Vicon height above this (m).
+AIRBORNE = 0.15
+
+
+def rotation_phase(rec) -> tuple[np.ndarray, np.ndarray]:
+    """Frames of a Rotate run's rotation (the drone within :data:`PHASE_BAND`
+    of its median airborne height: not the take-off or the landing, whose
+    frames the C app's pipeline does not see at the START_TIME start) and the
+    Vicon height at every frame, each (n,)."""
+    from catchme.eval.studies.recordings_common import pose_at
+
+    z = pose_at(rec.vicon["Drone"], rec.t)[0][:, 2]
+    air = z > AIRBORNE
+    if not air.any():
+        return np.zeros(z.size, bool), z
+    return np.abs(z - np.median(z[air])) < PHASE_BAND, z
 
 
 # ---------------------------------------------------------------- part c
@@ -654,7 +683,15 @@ def report_lines(seeds: int = 4, false_seeds: int = 4, root=None) -> list[str]:
           f"{real.hover['roll_sd']:.2f}, {real.hover['pitch_sd']:.2f} |"]
     a, b = poisson_interval(real.rotate_hits, real.rotate_minutes)
     L += [f"| Rotate runs: false detections per min | {real.rotate_hits} in {real.rotate_minutes:.2f} min = "
-          f"{real.rotate_hits / real.rotate_minutes:.2f} (95 %: {a:.1f}-{b:.1f}) |", ""]
+          f"{real.rotate_hits / real.rotate_minutes:.2f} (95 %: {a:.1f}-{b:.1f}) |"]
+    if real.rotate_phase_minutes > 0:
+        a, b = poisson_interval(real.rotate_phase_hits, real.rotate_phase_minutes)
+        hz = ", ".join(f"{h:.2f}" for h in real.rotate_hit_heights) or "-"
+        L += [f"| Rotate runs, rotation phase only (within {PHASE_BAND} m of the median airborne height): "
+              f"false detections per min | {real.rotate_phase_hits} in {real.rotate_phase_minutes:.2f} min = "
+              f"{real.rotate_phase_hits / real.rotate_phase_minutes:.2f} (95 %: {a:.1f}-{b:.1f}); "
+              f"heights of all detections (m): {hz} |"]
+    L += [""]
     L += ["Person episodes (person frames, gaps of 3 frames bridged) and the first detection in each:", "",
           "| run | start (s) | length (s) | time to first detection (s) |", "|---|---|---|---|"]
     for e in real.episodes:

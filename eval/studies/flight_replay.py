@@ -166,14 +166,17 @@ def metrics(t, drone_xy, helmet, end=None) -> dict:
     -------
     dict
         ``reaction_time``, ``reaction_distance``, ``escape_angle_deg``,
-        ``peak_speed``, ``min_separation`` (None where undefined).
+        ``peak_speed``, ``min_separation``, ``hover_drift`` (how far the
+        hover point moved from the window's start before the person came
+        within :data:`NEAR`: the reference point's distance from the first
+        sample, m) (None where undefined).
     """
     t = np.asarray(t, float)
     end = t[-1] if end is None else min(end, t[-1])
     g = np.arange(max(t[0], 0.0), end + 1e-9, GRID)
     dx, dy = np.interp(g, t, drone_xy[:, 0]), np.interp(g, t, drone_xy[:, 1])
     hx, hy = np.interp(g, helmet[:, 0], helmet[:, 1]), np.interp(g, helmet[:, 0], helmet[:, 2])
-    out = {"reaction_time": None, "reaction_distance": None, "escape_angle_deg": None,
+    out = {"reaction_time": None, "reaction_distance": None, "escape_angle_deg": None, "hover_drift": None,
            "peak_speed": None, "min_separation": float(np.min(np.hypot(dx - hx, dy - hy)) - PERSON_RADIUS)}
     # The reference is where the drone hovers just before the person comes
     # within NEAR (as catchme.eval.data.flights.reaction): the hover drifts by decimetres
@@ -185,6 +188,7 @@ def metrics(t, drone_xy, helmet, end=None) -> dict:
     tn = g[near[0]]
     w = (g >= tn - HOVER_WINDOW) & (g <= tn)
     ref = (float(dx[w].mean()), float(dy[w].mean()))
+    out["hover_drift"] = float(math.hypot(ref[0] - dx[0], ref[1] - dy[0]))
     moved = (g > tn) & (np.hypot(dx - ref[0], dy - ref[1]) > MOVED)
     if not moved.any():
         return out
@@ -252,7 +256,12 @@ def summarise(rows) -> dict:
     within = [r["escape_error_deg"] is not None and r["escape_error_deg"] <= 30
               for r in rows if r["recorded"]["escape_angle_deg"] is not None]
     agree = [r["outcome_agrees"] for r in rows]
+    drift = {side: [r[side]["hover_drift"] for r in rows if r.get(side, {}).get("hover_drift") is not None]
+             for side in ("recorded", "simulated")}
     s = {"runs": len(rows), "median_reaction_error": float(np.median(rd)) if rd else None,
+         # the hover before the person comes: how far it moved, recorded and simulated (m)
+         "hover_drift_recorded": float(np.median(drift["recorded"])) if drift["recorded"] else None,
+         "hover_drift_simulated": float(np.median(drift["simulated"])) if drift["simulated"] else None,
          "escape_runs": len(within),
          "escape_within_30_share": float(np.mean(within)) if within else None,
          "outcome_agreement": float(np.mean(agree)) if rows else None}
