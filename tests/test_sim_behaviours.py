@@ -249,7 +249,8 @@ def people_digest(sc, seed, steps=600):
     # speed, wander, walk-in); the crowd rows still pin the default behaviours.
     ("avoid-stop", False, "82452cd6fccd4c40"),
     ("avoid-through", False, "2cae2f2a703e2f93"),
-    ("avoid-wall", False, "1bd580474ff5b1f2"),
+    # avoid-wall: drone and person 0.2 m further from the wall (1.0 m, eval/studies/wall_hold.py)
+    ("avoid-wall", False, "c021ab639f8451d9"),
     ("focus", False, "5d649fcaa6e32bfe"),
     ("focus", True, "e5f2b5b49cf6e723"),
     ("detection", False, "624ea33ddfcae9c6"),
