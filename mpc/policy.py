@@ -74,7 +74,9 @@ class MpcPolicy:
     solve (status not solved, a raising solver, a result that is not a
     ``SolveResult``, a non-finite command) the command is that velocity with
     zero yaw rate; ``diagnostics()["fallback"]`` flags the step and
-    ``["fallbacks"]`` counts them. The command's planar speed is at most
+    ``["fallbacks"]`` counts them. ``diagnostics()["command_before_safety"]``
+    is the bounded command (vx, vy, yaw rate) the safety layer was given, the
+    flown one its output. The command's planar speed is at most
     ``max_speed`` (the vector is scaled, its direction kept) and its yaw
     rate within ``max_yaw_rate``, fallback included.
     """
@@ -122,6 +124,7 @@ class MpcPolicy:
         self._free_prev: np.ndarray | None = None
         self._closing = np.zeros(N_SEGMENTS)
         self.command = Command()
+        self.command_before_safety: Command | None = None
         self.perception: Perception | None = None
         self.result: SolveResult | None = None
         self.params: np.ndarray | None = None
@@ -266,6 +269,7 @@ class MpcPolicy:
         cmd = self._bounded(cmd)
         # the safety layer (mpc/safety.py), on the MPC's command and the fallback alike
         free = seen_free(p.frames, s.perception_rows)  # where the zones look, not the perception's segments
+        self.command_before_safety = cmd
         cmd = Command(*map(float, self.safety.filter(cmd.as_array(), free, yaw, self._v_world, elapsed)))
         self.perception, self.result, self.command = p, res, cmd
         return cmd
@@ -292,6 +296,8 @@ class MpcPolicy:
             "avoiding": None if self.decision is None else self.decision.avoiding,
             "fallbacks": self.fallbacks,
             "safety_active": self.safety.active,
+            "command_before_safety": None if self.command_before_safety is None
+            else (self.command_before_safety.vx, self.command_before_safety.vy, self.command_before_safety.yaw_rate),
             "params": None if sl is None else sl.copy(),
         }
 
