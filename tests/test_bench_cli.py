@@ -51,12 +51,13 @@ def test_bench_mpc_instances_are_solved():
 
 def test_bench_sim_profile_shares_and_runs(tmp_path):
     dest = tmp_path / "s.json"
-    assert cli.main(["bench", "sim", "--runs", "2", "--duration", "1", "--json", str(dest)]) == 0
+    # 5 s: the open space hovers 3.6 s (its take-off hold) before the policy runs
+    assert cli.main(["bench", "sim", "--runs", "2", "--duration", "5", "--json", str(dest)]) == 0
     doc = json.loads(dest.read_text())
     shares = [v for k, v in doc.items() if k.startswith("share ")]
     assert len(shares) == 5 and all(0 <= s <= 100 for s in shares) and sum(shares) <= 100 + 1e-6
     assert [r["seed"] for r in doc["per_run"]] == [0, 1]
-    assert len({r["frames"] for r in doc["per_run"]}) == 1 and doc["per_run"][0]["frames"] >= 14  # 1 s at 15 Hz
+    assert len({r["frames"] for r in doc["per_run"]}) == 1 and doc["per_run"][0]["frames"] >= 14  # 1.4 s at 15 Hz
 
 
 @pytest.mark.parametrize("argv", [["bench"], ["bench", "policy", "--steps", "0"], ["bench", "mpc", "--repeats", "-1"],

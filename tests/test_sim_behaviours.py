@@ -240,8 +240,10 @@ def people_digest(sc, seed, steps=600):
 # the registry must not change a single draw or float.
 @pytest.mark.parametrize("name, calibrated, digest", [
     # open space and maze: the chase logs' speeds in the files (general1, maze1)
-    ("open-space", False, "f4bab66e492bde6b"),
-    ("open-space", True, "4dbd49d0d6d4632a"),
+    # open space: the person 2.4 m away, setting off at 5.9-7.9 s (the chase logs' start),
+    # so within the 6 s stepped here calibrated and not give one trajectory
+    ("open-space", False, "3da0dcc21a859b69"),
+    ("open-space", True, "3da0dcc21a859b69"),
     ("maze", False, "19252414bca65ce1"),
     ("cage", False, "5abd828d9be5911c"),
     ("cage", True, "e72570b7623df3c9"),

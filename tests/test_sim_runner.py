@@ -38,8 +38,10 @@ class Silent:
 
 
 def short(name, duration, people=True):
+    """A shipped scenario cut to ``duration``, the policy running from the
+    first frame (no take-off ``hold``: these tests are of the loop)."""
     sc = load(name)
-    return replace(sc, duration=duration, people=sc.people if people else ())
+    return replace(sc, duration=duration, people=sc.people if people else (), hold=0.0)
 
 
 @pytest.mark.parametrize("name", ["open-space", "maze", "focus"])
@@ -175,6 +177,7 @@ def test_boxes_below_flight_height_are_flown_over(box_height, outcome):
     d = tomllib.loads((SCENARIO_DIR / "open-space.toml").read_text())
     d["people"] = []
     d["drone"]["yaw_deg"] = 0.0
+    d["drone"]["hold"] = 0.0
     d["duration"] = 4.0
     d["room"]["boxes"] = [{"centre": [5.0, 3.5], "size": [0.6, 0.6, box_height]}]
     tr = run_episode(parse(d), Const(0.8, 0, 0), seed=0)
