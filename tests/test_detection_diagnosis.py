@@ -143,7 +143,8 @@ def test_hit_anatomy_smooth_walker_at_045_never_fires():
 
 def test_factor_defaults_are_off():
     f = dd.Factor("x")
-    assert all(getattr(f, k) in (0.0, 1.0, None) for k in f.__dataclass_fields__ if k != "name")
+    assert all(getattr(f, k) in (0.0, 1.0, None) for k in f.__dataclass_fields__ if k not in ("name", "body"))
+    assert f.body == "cylinder"  # the simulator's default person
 
 
 @pytest.mark.slow
@@ -184,3 +185,17 @@ def test_rotation_phase(z, phase):
     got, height = dd.rotation_phase(_Rec(z))
     assert np.array_equal(got, phase)
     assert np.allclose(height, z)
+
+
+def test_walker_factor_casts_the_limbed_body():
+    """The walker factor casts torso, legs and arms: another scene than the
+    cylinder's, and still a person the clustering sees."""
+    s = HeuristicSettings.as_flown()
+    feats = {}
+    for body in ("cylinder", "walker"):
+        sc = dd._Scene(dd.Factor(body, body=body), np.random.default_rng(0), s)
+        feats[body] = [sc.frame(0.0, (1.2 - 0.05 * k, 0.0)) for k in range(6)]
+    assert all(f is not None for fs in feats.values() for f in fs)
+    assert [f.mask.sum() for f in feats["cylinder"]] != [f.mask.sum() for f in feats["walker"]]
+    with pytest.raises(ValueError):
+        dd.sim_approach(0.0, dd.Factor("walker", body="walker"), 0)

@@ -422,6 +422,9 @@ class Factor:
         zones stay valid (a SMALL cluster, as the real person's limbs give).
     yaw_rate : float or None
         The drone yaws at this rate (rad/s) while the person walks; None: hover still.
+    body : str
+        ``cylinder`` (the default person) or ``walker``: torso, legs and arms
+        with a gait (:mod:`catchme.eval.sim.body`), walking toward the drone.
     """
 
     name: str
@@ -439,6 +442,7 @@ class Factor:
     flicker_share: float = 0.0
     flicker_run: float = 1.0
     yaw_rate: float | None = None
+    body: str = "cylinder"
 
 
 def room():
@@ -469,6 +473,7 @@ class _Scene:
         self.vx, self.x = 0.0, 0.0
         self.off = False
         self.phase = rng.uniform(0, 2 * math.pi, 2)
+        self.gait, self.last_xy = rng.uniform(0, 2 * math.pi), None
 
     def advance(self, dt: float) -> None:
         """Drift the drone by ``dt`` s."""
@@ -489,7 +494,16 @@ class _Scene:
         if f.tilt_sd:
             self.tilt = 0.9 * self.tilt + math.sqrt(1 - 0.81) * f.tilt_sd * rng.standard_normal(2)
         pose = (self.x * math.cos(yaw), self.x * math.sin(yaw), HOVER_Z, yaw, self.tilt[0], self.tilt[1])
-        people = np.array([[person_xy[0], person_xy[1], PERSON_RADIUS, 1.75]])
+        if f.body == "walker":
+            from catchme.eval.sim.body import BodyKind, BodyParams, gait_phase, parts
+            b = BodyParams(kind=BodyKind.WALKER)
+            if self.last_xy is not None:
+                self.gait = gait_phase(self.gait, math.dist(person_xy, self.last_xy), b.step_length)
+            self.last_xy = tuple(person_xy)
+            heading = math.atan2(pose[1] - person_xy[1], pose[0] - person_xy[0])  # walking at the drone
+            people = parts(person_xy[0], person_xy[1], heading, self.gait, PERSON_RADIUS, 1.75, b)
+        else:
+            people = np.array([[person_xy[0], person_xy[1], PERSON_RADIUS, 0.0, 1.75]])
         d, lim, person = self.deck.ideal_full(self.world, pose, people)
         if f.body_sigma:
             self.body = f.body_rho * self.body + math.sqrt(1 - f.body_rho ** 2) * f.body_sigma * rng.standard_normal()
@@ -613,6 +627,7 @@ def factors(real: RealFigures | None = None) -> list[Factor]:
         Factor("body range jitter (real sd, ac1)", body_sigma=body_sd, body_rho=max(body_ac, 0.0)),
         Factor("label flicker (real share, run)", flicker_share=share, flicker_run=run),
         Factor("SEARCH yaw 25 deg/s", yaw_rate=math.radians(25.0)),
+        Factor("walker body (limbs, gait)", body="walker"),
     ]
 
 
