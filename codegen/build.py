@@ -70,9 +70,10 @@ def run(cmd: list, cwd=None) -> str:
     return p.stdout + p.stderr
 
 
-def host_library(folder: Path, sources: list, out: Path, opt: str = "-O2") -> Path:
+def host_library(folder: Path, sources: list, out: Path, opt: str = "-O2", defines: tuple = ()) -> Path:
     """``gcc -shared -fPIC`` the sources (paths relative to ``folder``), firmware flags."""
-    run(["gcc", *firmware_flags(opt, arm=False), "-shared", "-fPIC", "-o", out, *sources], cwd=folder)
+    run(["gcc", *firmware_flags(opt, arm=False), *[f"-D{d}" for d in defines], "-shared", "-fPIC", "-o", out,
+         *sources], cwd=folder)
     return out
 
 

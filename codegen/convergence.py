@@ -1,26 +1,47 @@
-"""How often the MPC step's solver ends NOT_CONVERGED on recorded frames, and
-what a per-row rho retuned on them would change.
+"""How often the MPC step's solver ends NOT_CONVERGED on recorded frames,
+for the shipped per-row rho (``mpc_source.RHO``) and the one before it
+(``mpc_source.RHO_ISSUE14``), in and out of the sample the rho was searched on.
 
 ``catchme codegen bench --convergence`` replays the real recordings through
 the C step (MPC back-end, host build: ``CMpcStepPolicy``) as the step bench
-does (``step_bench.recorded_inputs``: the bench's 300 steps, seed 3, and a
-held-out 600, seed 11), counts the steps whose solver status has
-``CMQP_NOT_CONVERGED`` (a row violated by more than 1e-2 at the end), and
-then solves the same parameter vectors, warm-started in order, with the
-solver's float32 model (``admm.Admm.run``) for the shipped per-row rho
-(``mpc_source.RHO``) and for :data:`CANDIDATE`, at 22 and 30 iterations:
-the NOT_CONVERGED rate and the command error against OSQP converged to 1e-9.
-Needs the recordings (``CATCHME_DATA`` or ../shared/data/matrix-tof-flights).
+does (``step_bench.recorded_inputs``) and counts the steps whose solver status
+has ``CMQP_NOT_CONVERGED`` (a row violated by more than 1e-2 by the last
+iterate, before the box rows' clamp). The sets: the bench's 300 steps (seed 3) and two more of
+600 (seeds 12, 13), all from the first ten runs (the search's sample,
+:data:`FIT`); seed 11 on the same ten runs (other stretches of the sample's
+runs); and seeds 11 and 21 on the other nineteen runs (held out: runs the
+search never saw, :data:`HELD_OUT`). Then the same parameter vectors, warm-started
+in order, through the solver's float32 model (``admm.Admm.run``) for both rho:
+the NOT_CONVERGED rate and the command error against OSQP converged to 1e-9
+(the model counts a row violated after the box clamp, so its rate is lower
+than the C's; counting after the clamp in the C too broke the cold restart
+that ``tests/test_codegen_status.py`` checks, and was reverted).
+``search`` is the coordinate search that gave ``RHO``. Needs the recordings
+(``CATCHME_DATA`` or ../shared/data/matrix-tof-flights).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from catchme.codegen.mpc_source import RHO
+from catchme.codegen.mpc_source import RHO, RHO_ISSUE14
 
-#: per-row rho found by a grid over (base, obstacle, budget, slack, box, alpha)
-#: on the bench's 300 recorded steps (not the held-out ones), at 22 iterations
-CANDIDATE = (0.05, {"box": 3.16, "slack": 31.6, "budget": 10.0, "obstacle": 7.0, "view": 10.0})
+#: the search's sample: (label, first or other runs, steps, seed)
+FIT = (("bench, seed 3", "first", 300, 3), ("seed 12", "first", 600, 12), ("seed 13", "first", 600, 13))
+#: out of the sample: other stretches of the sample's runs, and runs it never saw
+HELD_OUT = (("seed 11, the sample's runs", "first", 600, 11), ("seed 11, the other 19 runs", "other", 1140, 11),
+            ("seed 21, the other 19 runs", "other", 1140, 21))
+N_FIT_RUNS = 10
+
+
+def frame_sets(recordings, sets) -> dict:
+    """label -> (parameter vectors per sequence, the C step's NOT_CONVERGED
+    rate); ``recordings()`` gives a fresh list of recorded runs in order."""
+    out = {}
+    for label, which, n, seed in sets:
+        runs = recordings()
+        runs = runs[:N_FIT_RUNS] if which == "first" else runs[N_FIT_RUNS:]
+        out[label] = recorded_params(iter(runs), n, seed)
+    return out
 
 
 def recorded_params(recordings, n_steps: int, seed: int) -> tuple[list, float]:
@@ -65,18 +86,52 @@ def model_rates(params: list, rho: tuple, iters: int, alpha: float = 1.7, viol_t
             "err_p95": float(np.percentile(err, 95)), "err_max": float(err.max()), "steps": len(err)}
 
 
-def main(recordings, steps: int = 300, heldout: int = 600) -> int:
-    """Print the table; ``recordings()`` gives a fresh iterable of recorded runs."""
-    sets = {"bench (seed 3)": recorded_params(recordings(), steps, 3),
-            "held-out (seed 11)": recorded_params(recordings(), heldout, 11)}
-    for name, (_, rate) in sets.items():
-        print(f"C step (host), shipped solver, {name}: NOT_CONVERGED {100 * rate:.1f} %")
-    print("\n| solver (float32 model) | iterations | set | NOT_CONVERGED | command error p50 / p95 / max |")
-    print("|---|---:|---|---:|---|")
-    for label, rho in (("shipped rho", RHO), ("candidate rho", CANDIDATE)):
-        for iters in (22, 30):
-            for name, (params, _) in sets.items():
-                r = model_rates(params, rho, iters)
-                print(f"| {label} | {iters} | {name} | {100 * r['not_converged']:.1f} % | "
-                      f"{r['err_p50']:.2g} / {r['err_p95']:.2g} / {r['err_max']:.2g} |", flush=True)
+#: where the search started: the candidate of the session before (a grid on the
+#: bench's 300 steps), itself from RHO_ISSUE14
+START = (0.05, {"box": 3.16, "slack": 31.6, "budget": 10.0, "obstacle": 7.0, "view": 10.0})
+
+
+def search(sets: list, iters: int = 22, start=START, rounds: int = 3,
+           factors=(0.5, 0.7, 0.85, 1.2, 1.4, 2.0), log=print) -> tuple:
+    """Coordinate search of the per-row rho (each block's multiplier, then the
+    base) for the fewest NOT_CONVERGED steps of the float32 model, the mean
+    rate over ``sets`` (each a list of sequences of parameter vectors), each
+    value tried at ``factors`` of its current one, for ``rounds`` rounds or
+    until none improves. RHO is ``search([p for p, _ in frame_sets(runs,
+    FIT).values()])`` (``runs`` as ``main`` takes it)."""
+    base, mult = start[0], dict(start[1])
+
+    def rate(rho):
+        return float(np.mean([model_rates(p, rho, iters)["not_converged"] for p in sets]))
+    best = rate((base, mult))
+    for _ in range(rounds):
+        improved = False
+        for name in [*mult, "base"]:
+            for f in factors:
+                b2, m2 = (base * f, mult) if name == "base" else (base, {**mult, name: mult[name] * f})
+                r = rate((b2, m2))
+                if r < best - 1e-12:
+                    best, base, mult, improved = r, b2, m2, True
+                    log(f"{name} x{f}: {100 * r:.2f} %")
+        if not improved:
+            break
+    return base, mult
+
+
+def main(recordings, iters: int = 22) -> int:
+    """Print the tables; ``recordings()`` gives a fresh list of recorded runs in order."""
+    sets = frame_sets(recordings, (*FIT, *HELD_OUT))
+    held = {label for label, *_ in HELD_OUT}
+    print("C step (host build, the shipped solver: RHO, 22 iterations), NOT_CONVERGED:")
+    print("\n| frame set | in the search's sample | steps | NOT_CONVERGED |\n|---|---|---:|---:|")
+    for label, (params, rate) in sets.items():
+        print(f"| {label} | {'no' if label in held else 'yes'} | {sum(len(p) for p in params)} | {100 * rate:.1f} % |")
+    print("\nThe solver's float32 model on the same parameter vectors:")
+    print("\n| rho | set | NOT_CONVERGED | command error p50 / p95 / max |\n|---|---|---:|---|")
+    for name, rho in (("RHO", RHO), ("RHO_ISSUE14", RHO_ISSUE14)):
+        for label, (params, _) in sets.items():
+            r = model_rates(params, rho, iters)
+            print(f"| {name} | {label} | {100 * r['not_converged']:.1f} % | "
+                  f"{r['err_p50']:.2g} / {r['err_p95']:.2g} / {r['err_max']:.2g} |", flush=True)
     return 0
+

@@ -114,6 +114,8 @@ def write_data(adm: Admm, spec: SolverSpec, sizes: dict, folder: Path) -> None:
          "#ifndef CMQP_DATA_H", "#define CMQP_DATA_H",
          f"#define CMQP_N {pr.n}", f"#define CMQP_M {pr.m}", f"#define CMQP_NP {pr.n_p}",
          f"#define CMQP_ITERS {spec.iters}", f"#define CMQP_NBOX {len(box)}",
+         "#ifndef CMQP_MAX_ITERS /* cmqp_set_iters' ceiling: the loop's bound by construction */",
+         "#define CMQP_MAX_ITERS CMQP_ITERS", "#endif",
          f"#define CMQP_BOUND_MAX {spec.bound_max:.9e}f",
          f"#define CMQP_TOL {spec.tol:.9e}f", f"#define CMQP_CHECK_EVERY {max(1, int(spec.check_every))}", f"#define CMQP_VIOL_TOL {spec.viol_tol:.9e}f",
          f"#define CMQP_SZ_ARG {sizes['sz_arg']}", f"#define CMQP_SZ_RES {sizes['sz_res']}",

@@ -16,6 +16,11 @@ _F = ctypes.POINTER(ctypes.c_float)
 LIBRARY = "libcmqp.so"
 
 
+#: host studies may run more iterations than the bound (``set_iters``); the
+#: firmware's and the QEMU images' builds keep ``CMQP_MAX_ITERS = CMQP_ITERS``
+HOST_MAX_ITERS = 100000
+
+
 class CSolver:
     """The generated C solver, in process.
 
@@ -39,7 +44,8 @@ class CSolver:
         self.spec = spec
         if spec is not None:
             self.meta = generate(spec, self.folder, adm)
-            build.host_library(self.folder, list(SOLVER_SOURCES), self.folder / LIBRARY)
+            build.host_library(self.folder, list(SOLVER_SOURCES), self.folder / LIBRARY,
+                               defines=(f"CMQP_MAX_ITERS={HOST_MAX_ITERS}",))
         else:
             self.meta = json.loads((self.folder / "cmqp.json").read_text())
         # A private copy per instance: the workspace is static, so two solvers

@@ -23,7 +23,13 @@ from catchme.policy.avoidance import N_SEGMENTS
 # was then scaled by 0.7 (0.1 -> 0.07) and alpha raised to 1.7 (admm.Admm)
 # at 22 iterations: below OSQP's generated float code's command error at median,
 # p95 and max on the recorded and on held-out flights (docs/codegen.md, issue 14).
-RHO = (0.07, {"box": 3.16, "slack": 31.6, "budget": 3.16, "obstacle": 1.0, "view": 10.0})
+RHO = (0.05, {"box": 3.223, "slack": 13.43, "budget": 8.5, "obstacle": 7.0, "view": 10.0})
+#: the per-row rho shipped before issue 23 (the comparisons of docs/codegen.md
+#: measured before it used it); RHO above is a coordinate search
+#: (``catchme.codegen.convergence.search``) from its candidate for the fewest
+#: NOT_CONVERGED steps on recorded frame sets of the first ten runs, checked on
+#: the other nineteen (docs/codegen.md, "NOT_CONVERGED on recorded frames")
+RHO_ISSUE14 = (0.07, {"box": 3.16, "slack": 31.6, "budget": 3.16, "obstacle": 1.0, "view": 10.0})
 
 
 def _ranges(settings, params: dict) -> dict:

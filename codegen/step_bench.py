@@ -57,14 +57,35 @@ def _vertical_snake(d: float) -> np.ndarray:
 def adversarial() -> list:
     """Sequences of (frames or None, yaw, t) steps: snake, wall, invalid,
     garbage; then 25 frames of winding objects in all four sensors whose
-    range flickers (full queues, scored every frame, never moving)."""
+    range flickers (full queues, scored every frame, never moving); then the
+    turning rings of :func:`_ring` (a full safety memory, blind segments)."""
     snake = np.stack([_serpentine()] * 4)
     wall = np.full((4, 8, 8), 1.2)
     junk = np.where(np.indices((4, 8, 8)).sum(axis=0) % 3 == 0, -1.0, np.inf)
     steps = [snake, wall, None, np.full((4, 8, 8), np.nan), junk, snake]
     winding = [np.stack([_vertical_snake(1.0 + 0.3 * (i % 2))] * 4) for i in range(25)]
     return [[(f, 0.0, 100.0 + i * FRAME_PERIOD) for i, f in enumerate(steps)],
-            [(f, 0.0, 200.0 + i * FRAME_PERIOD) for i, f in enumerate(winding)]]
+            [(f, 0.0, 200.0 + i * FRAME_PERIOD) for i, f in enumerate(winding)],
+            *[_ring(turn, blind) for turn in (0.3, 0.7) for blind in ((1, 3), (0, 1, 2))]]
+
+
+def _ring(turn: float, blind: tuple) -> list:
+    """The safety layer's and the MPC's worst: 14 frames (more than the
+    memory's 12) of near walls in all four sensors while the drone turns by
+    ``turn`` rad a frame, so the remembered points cover every segment; then
+    10 frames with the sensors ``blind`` invalid while it turns on, so those
+    points fall in blind segments within reach and every sweep has points to
+    project on; the walls' ranges differ per sensor and frame so the
+    obstacle rows, the view rows and the budget change every solve."""
+    out, yaw = [], 0.0
+    for i in range(24):
+        f = np.stack([np.full((8, 8), 0.45 + 0.07 * ((i + 3 * k) % 5)) for k in range(4)])
+        f[:, :, (i % 8)] = 0.35 + 0.05 * (i % 3)  # a nearer column moving across
+        if i >= 14:
+            f[list(blind)] = np.nan
+        out.append((f, float(np.angle(np.exp(1j * yaw))), 300.0 + 10 * turn + len(blind) + i * FRAME_PERIOD))
+        yaw += turn
+    return out
 
 
 def recorded_inputs(recordings, n_steps: int = 300, length: int = 60, seed: int = 3) -> list:

@@ -31,7 +31,8 @@ void cmqp_reset(void) {
   stale = 0;
 }
 
-void cmqp_set_iters(int iters) { n_iters = iters < 1 ? 1 : (iters > 10000 ? 10000 : iters); }
+/* The loop's bound by construction: never more than CMQP_MAX_ITERS (cmqp.h). */
+void cmqp_set_iters(int iters) { n_iters = iters < 1 ? 1 : (iters > CMQP_MAX_ITERS ? CMQP_MAX_ITERS : iters); }
 
 void cmqp_set_tol(float t) { tol = t > 0.0f ? t : 0.0f; } /* NaN -> 0: off */
 

@@ -68,7 +68,10 @@ int cmqp_solve_params(const float *p, float *x);
 /* Cold start the next solve. */
 void cmqp_reset(void);
 
-/* Set the fixed iteration count (clamped to 1..10000). Default CMQP_ITERS. */
+/* Set the fixed iteration count, clamped to 1..CMQP_MAX_ITERS (CMQP_ITERS
+ * unless the build defines it: host studies do, the firmware and the QEMU
+ * images do not, so there the bound is CMQP_ITERS by construction). Default
+ * CMQP_ITERS. */
 void cmqp_set_iters(int iters);
 
 /* Early termination: every CMQP_CHECK_EVERY iterations the solve stops when

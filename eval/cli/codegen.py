@@ -26,7 +26,7 @@ def _action(args: argparse.Namespace) -> int:
         from catchme.eval.data import recordings as R
         if R.data_root() is None:
             return _fail("the recordings are needed: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")
-        return convergence.main(lambda: (R.load_run(n) for n in R.list_runs()))
+        return convergence.main(lambda: [R.load_run(n) for n in R.list_runs()])
     if args.action == "bench":  # the JSON path, checked before minutes of builds and QEMU runs
         from catchme.eval.errors import UserError
 
