@@ -133,7 +133,7 @@ def write_data(adm: Admm, spec: SolverSpec, sizes: dict, folder: Path) -> None:
          _arr("cmqp_xscale", "float", adm.D),
          _arr("cmqp_rho", "float", adm.rho), _arr("cmqp_rho_inv", "float", 1 / adm.rho),
          _arr("cmqp_box_row", "int", [b[0] for b in box]), _arr("cmqp_box_var", "int", [b[1] for b in box]),
-         _arr("cmqp_box_scale", "float", [1 / (adm.E[r] * a) for r, _, a in box]),
+         _arr("cmqp_box_scale", "float", [1 / adm.As[r, j] for r, j, _ in box]),  # scaled: 1 / (E_r A_rj D_j)
          _arr("cmqp_xlo", "float", xlo), _arr("cmqp_xhi", "float", xhi),
          _arr("cmqp_p_lo", "float", pr.p_lo), _arr("cmqp_p_hi", "float", pr.p_hi),
          _arr("cmqp_p_nominal", "float", pr.p_nominal),

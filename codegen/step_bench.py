@@ -66,12 +66,13 @@ def adversarial() -> list:
     winding = [np.stack([_vertical_snake(1.0 + 0.3 * (i % 2))] * 4) for i in range(25)]
     return [[(f, 0.0, 100.0 + i * FRAME_PERIOD) for i, f in enumerate(steps)],
             [(f, 0.0, 200.0 + i * FRAME_PERIOD) for i, f in enumerate(winding)],
-            *[_ring(turn, blind) for turn in (0.3, 0.7) for blind in ((1, 3), (0, 1, 2))]]
+            *[_ring(turn, blind, near) for near in (0.45, 0.12) for turn in (0.3, 0.7)
+              for blind in ((1, 3), (0, 1, 2), (0, 1, 2, 3))]]
 
 
-def _ring(turn: float, blind: tuple) -> list:
+def _ring(turn: float, blind: tuple, near: float = 0.45) -> list:
     """The safety layer's and the MPC's worst: 14 frames (more than the
-    memory's 12) of near walls in all four sensors while the drone turns by
+    memory's 12) of walls ``near`` (m; 0.12: inside the margin) in all four sensors while the drone turns by
     ``turn`` rad a frame, so the remembered points cover every segment; then
     10 frames with the sensors ``blind`` invalid while it turns on, so those
     points fall in blind segments within reach and every sweep has points to
@@ -79,11 +80,11 @@ def _ring(turn: float, blind: tuple) -> list:
     obstacle rows, the view rows and the budget change every solve."""
     out, yaw = [], 0.0
     for i in range(24):
-        f = np.stack([np.full((8, 8), 0.45 + 0.07 * ((i + 3 * k) % 5)) for k in range(4)])
-        f[:, :, (i % 8)] = 0.35 + 0.05 * (i % 3)  # a nearer column moving across
+        f = np.stack([np.full((8, 8), near + 0.07 * ((i + 3 * k) % 5)) for k in range(4)])
+        f[:, :, (i % 8)] = near - 0.1 * near + 0.05 * near * (i % 3)  # a nearer column moving across
         if i >= 14:
             f[list(blind)] = np.nan
-        out.append((f, float(np.angle(np.exp(1j * yaw))), 300.0 + 10 * turn + len(blind) + i * FRAME_PERIOD))
+        out.append((f, float(np.angle(np.exp(1j * yaw))), 300.0 + 10 * turn + len(blind) + 10 * near + i * FRAME_PERIOD))
         yaw += turn
     return out
 

@@ -6,9 +6,10 @@ A loop passes when its header is ``for (init; i OP BOUND; i++ / i--)`` with
 BOUND a compile-time constant (literals and upper-case macros) and the body
 never writes ``i``; every other loop is listed in :data:`DATA_DEPENDENT` with
 the argument for its bound, and the list must stay exact (a new loop, or one
-whose header changed, fails until its bound is argued here). The adversarial
-steps that drive these loops to their bounds on QEMU are
-``catchme.codegen.step_bench.adversarial`` (docs/codegen.md, "A bound, not a
+whose header changed, fails until its bound is argued here). Bounded is not
+within budget: the safety layer at its loops' bounds (``codegen.safety_bench``)
+costs 216 k instructions alone, the step's adversarial steps
+(``step_bench.adversarial``) reach 248.6 k (docs/codegen.md, "A bound, not a
 sample").
 """
 import re
@@ -157,3 +158,20 @@ def test_the_solver_is_straight_line_and_its_iterations_capped(tmp_path):
 def test_no_goto_or_heap(path):
     src = re.sub(r"/\*.*?\*/", " ", path.read_text(), flags=re.S)
     assert not re.search(r"\bgoto\b|\bsetjmp\b|\balloca\b|\bmalloc\b", src)
+
+
+@pytest.mark.slow
+def test_the_safety_layers_worst_case_is_measured_at_its_bounds():
+    """codegen.safety_bench runs the layer at its loops' bounds on QEMU: a
+    full memory, every point in reach in a blind segment. Its command then
+    costs far more than a recorded step's layer (docs/codegen.md: the sum of
+    the parts does not fit the budget; this test measures, it does not hold
+    the layer to a bound it does not have)."""
+    from catchme.codegen import build, safety_bench
+    if not build.have_arm():
+        pytest.skip("arm-none-eabi-gcc or qemu-system-arm missing")
+    near, far = (0.15, 0.45, 1.5, 1.5), (3.9, 0.45, 0.0, 0.0)  # in reach of everything / of nothing
+    r = safety_bench.worst(cases=(near,))
+    r_far = safety_bench.worst(cases=(far,))
+    assert r["case"] == near and r["update_worst"] < 5_000
+    assert r["command_worst"] > 3 * r_far["command_worst"] > 0  # measured 216 k against 47 k

@@ -25,8 +25,7 @@ static int cmqp_finite(float v) { return (v < 0.0f ? -v : v) <= CMQP_FLT_MAX; } 
 static float clampf(float v, float lo, float hi) { return v < lo ? lo : (v > hi ? hi : v); }
 
 void cmqp_reset(void) {
-  int i;
-  for (i = 0; i < CMQP_N + 2 * CMQP_M; ++i) ws[0][i] = ws[1][i] = 0.0f;
+  __builtin_memset(ws, 0, sizeof ws); /* both buffers: +0.0f is all-zero bits */
   cur = 0;
   stale = 0;
 }
@@ -91,8 +90,15 @@ static float dual_residual(const float *s1, const float *s0) {
   return r;
 }
 
+/* Largest row violation of the scaled xs (original units), kept as last_viol. */
+static float violation(const float *xs) {
+  arg[0] = xs; arg[1] = ls; arg[2] = us; res[0] = &last_viol;
+  cmqp_viol(arg, res, iw, w, 0);
+  return last_viol;
+}
+
 int cmqp_solve(const float *q, const float *l, const float *u, float *x) {
-  int i, k, implausible, status = CMQP_OK;
+  int i, k, implausible, box_out, status = CMQP_OK;
   float *s;
   for (i = 0; i < CMQP_N; ++i) {
     float v = q[i];
@@ -135,23 +141,29 @@ int cmqp_solve(const float *q, const float *l, const float *u, float *x) {
     if (a > cmqp_ws_max[i]) implausible = 1;
   }
   if (i < CMQP_N + 2 * CMQP_M) { status |= CMQP_RESET; cmqp_reset(); s = ws[cur]; }
-  arg[0] = s; arg[1] = ls; arg[2] = us; res[0] = &last_viol;
-  cmqp_viol(arg, res, iw, w, 0);
-  if (!(last_viol <= CMQP_VIOL_TOL)) status |= CMQP_NOT_CONVERGED;
   last_dual = dual_residual(s, ws[cur ^ 1]);
   if (!(last_dual <= CMQP_DUAL_TOL)) status |= CMQP_NOT_OPTIMAL;
-  for (i = 0; i < CMQP_N; ++i) x[i] = cmqp_xscale[i] * s[i];
-  for (k = 0; k < CMQP_NBOX; ++k) {   /* rows a x_j in [l, u]: clamp x_j */
+  __builtin_memcpy(qs, s, sizeof qs); /* the answer, scaled, in qs (free by now) */
+  box_out = 0;
+  for (k = 0; k < CMQP_NBOX; ++k) {   /* rows a x_j in [l, u]: clamp x_j; how far it was out (row units) */
     int r = cmqp_box_row[k], j = cmqp_box_var[k];
-    float a = cmqp_box_scale[k], lo = a * ls[r], hi = a * us[r];
+    float a = cmqp_box_scale[k], lo = a * ls[r], hi = a * us[r], c;
     if (a < 0.0f) { float t = lo; lo = hi; hi = t; }
-    x[j] = clampf(x[j], lo, hi);
+    c = clampf(qs[j], lo, hi);
+    /* |x_j - c| |A_rj| above CMQP_STALE_VIOL (a is 1 / (E_r A_rj D_j)) */
+    if (absf(c - qs[j]) > CMQP_STALE_VIOL * absf(cmqp_rowscale[r] * a)) box_out = 1;
+    qs[j] = c;
   }
-  for (i = 0; i < CMQP_N; ++i) {  /* hard limits: the box rows' hull, whatever the inputs */
+  for (i = 0; i < CMQP_N; ++i) {  /* unscaled; hard limits: the box rows' hull, whatever the inputs */
+    x[i] = cmqp_xscale[i] * qs[i];
     if (!cmqp_finite(x[i])) { x[i] = 0.0f; status |= CMQP_RESET; }
     x[i] = clampf(x[i], cmqp_xlo[i], cmqp_xhi[i]);
   }
-  stale = (status & CMQP_STALE_AFTER) != 0 || !(last_viol <= CMQP_STALE_VIOL) || implausible;
+  /* NOT_CONVERGED is the answer's: a row of x clamped to its box rows
+   * violated (the hard limits, their hull, change nothing on a valid QP). The cold restart also counts how far the last
+   * iterate was outside its box rows (as the iterate's own violation did). */
+  if (!(violation(qs) <= CMQP_VIOL_TOL)) status |= CMQP_NOT_CONVERGED;
+  stale = (status & CMQP_STALE_AFTER) != 0 || !(last_viol <= CMQP_STALE_VIOL) || box_out || implausible;
   return status;
 }
 

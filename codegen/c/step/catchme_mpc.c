@@ -51,18 +51,10 @@ const float *catchme_mpc_params(void) { return params; }
 
 void catchme_mpc_reset(void)
 {
-    int k;
-    M.v_world[0] = M.v_world[1] = M.r = 0.0f;
-    M.cmd[0] = M.cmd[1] = M.cmd[2] = 0.0f;
-    M.has_obj = 0;
+    __builtin_memset(&M, 0, sizeof M); /* every field 0 (+0.0f is all-zero bits) but: */
     M.obj_sensor = -1;
-    M.obj_theta = M.obj_t = M.omega = 0.0f;
     M.escape = -1;
-    M.escape_yaw = 0.0f;
-    M.has_free_prev = 0;
     F.valid = 0;
-    for (k = 0; k < NSEG; k++)
-        M.free_prev[k] = M.closing[k] = 0.0f;
     cmqp_reset();
 #if CATCHME_MPC_SAFETY
     catchme_safety_reset(&safety_mem);

@@ -107,16 +107,8 @@ static int frames_of(const catchme_safety_config_t *cfg)
 
 void catchme_safety_reset(catchme_safety_memory_t *mem)
 {
-    for (int k = 0; k < CATCHME_SAFETY_MAX_FRAMES; k++) {
-        mem->sx[k] = 0.0f;
-        mem->sy[k] = 0.0f;
-        mem->age[k] = INFINITY;
-        mem->seen[k] = 0u;
-        for (int j = 0; j < NSEG; j++) {
-            mem->x[k][j] = 0.0f;
-            mem->y[k][j] = 0.0f;
-        }
-    }
+    __builtin_memset(mem, 0, sizeof *mem); /* points, shifts, seen masks: 0 (+0.0f is all-zero bits) */
+    for (int k = 0; k < CATCHME_SAFETY_MAX_FRAMES; k++) mem->age[k] = INFINITY;
 }
 
 void catchme_safety_update(const catchme_safety_config_t *cfg, catchme_safety_memory_t *mem,

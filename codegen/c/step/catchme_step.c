@@ -79,25 +79,8 @@ void catchme_belief(float out[3])
 
 void catchme_reset(void)
 {
-    int k;
-    S.yaw = 0.0f;
-    S.t = 0.0f;
-    S.has_t = 0;
-    for (k = 0; k < NS; k++) {
-        S.qhead[k] = 0;
-        S.qlen[k] = 0;
-    }
-    S.focus = 0;
+    __builtin_memset(&S, 0, sizeof S); /* every field 0 (+0.0f is all-zero bits; empty queues) but: */
     S.moving = -1;
-    S.quiet = 0;
-    S.integral = 0.0f;
-    S.pid_t = 0.0f;
-    S.output = 0.0f;
-    S.pid_started = 0;
-    S.reg_prev = 0; /* RegularisationMemory.EVERY_FRAME: lastWidestArea = 0 */
-    S.reg_primed = 0;
-    S.has_pos = 0;
-    S.flown_bad = 0;
 #if CATCHME_BACKEND_MPC
     catchme_mpc_reset();
 #endif

@@ -1,0 +1,54 @@
+"""The MPC step's worst case, part by part (docs/codegen.md, "A bound, not a sample").
+
+Prints, on QEMU's STM32F405 at -Os with the firmware's flags:
+
+- the step bench (``catchme codegen bench --step``: 300 recorded steps and
+  the adversarial ones) as shipped, and with the safety layer disabled
+  (``SafetySettings(enabled=False)``: its update still runs, its command
+  returns at once), so the second is the step's worst without the layer's
+  command;
+- the safety layer's command at its loops' bounds (``codegen.safety_bench``:
+  a full memory whose every point is in reach in a blind segment);
+- their sum: the step's worst case with every part at its worst at once, an
+  upper estimate (the parts' worst inputs need not be one input) set
+  against the 250 k budget::
+
+    python -m catchme.eval.studies.step_bound [--instances 300]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def main(argv=None) -> int:
+    from catchme.codegen import safety_bench, step_bench
+    from catchme.eval.data import recordings as R
+    from catchme.mpc import MpcSettings
+    ap = argparse.ArgumentParser(prog="python -m catchme.eval.studies.step_bound")
+    ap.add_argument("--instances", type=int, default=300)
+    a = ap.parse_args(argv)
+    if R.data_root() is None:
+        print("the recordings are needed: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights",
+              file=sys.stderr)
+        return 1
+    rows = {}
+    for label, mpc in (("as shipped", MpcSettings()), ("safety layer disabled", MpcSettings(safety={"enabled": False}))):
+        res = step_bench.run(n_steps=a.instances, opts=("-Os",), backend="mpc", mpc=mpc,
+                             recordings=(R.load_run(n) for n in R.list_runs()))
+        rows[label] = r = res["rows"][0]
+        print(f"step, {label}: mean {r['instr_mean']:.0f}, worst recorded {r['instr_worst']:.0f}, "
+              f"worst adversarial {r['instr_worst_adversarial']:.0f} ({res['steps']} steps)", flush=True)
+    sb = safety_bench.worst()
+    print(f"safety layer at its bounds ({sb['cases']} cases): command {sb['command_worst']:.0f} "
+          f"(case d, turn, v, u = {sb['case']}), update {sb['update_worst']:.0f}")
+    off = rows["safety layer disabled"]
+    base = max(off["instr_worst"], off["instr_worst_adversarial"])
+    total = base + sb["command_worst"]
+    print(f"sum: {base:.0f} + {sb['command_worst']:.0f} = {total:.0f} against 250000: "
+          f"{'fits' if total <= 250000 else 'does NOT fit'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
