@@ -15,7 +15,9 @@ for them (perception, packing, the generated solver, the safety layer) under
 the firmware's flags at -Os, replays it on QEMU's STM32F405 over recorded
 frame sequences and the adversarial ones (``codegen/step_bench.py``), and
 sets flash, static RAM, stack and mean and worst instructions against
-:data:`BUDGET` (the MPC step's targets, ``step_bench.TARGETS["mpc"]``).
+:data:`BUDGET` (the MPC step's targets, ``step_bench.TARGETS["mpc"]``); it
+also reports the safety layer's command at its loops' bounds
+(``safety_bench.worst``), which the measured worst does not reach.
 """
 from __future__ import annotations
 
@@ -90,7 +92,9 @@ def check(mpc, n_steps: int = 300, recordings=None, workdir=None) -> dict:
     items = {"instructions worst": (worst, BUDGET["instr_worst"]),
              "flash B (step, solver and guard objects)": (object_flash(mpc), BUDGET["flash"]),
              "static RAM B": (row["ram"], BUDGET["ram"]), "stack B": (row["stack"], BUDGET["stack"])}
+    from catchme.codegen import safety_bench
     return {"row": row, "steps": res["steps"], "recorded_steps": res["recorded_steps"],
+            "safety": safety_bench.worst(mpc, workdir=None if workdir is None else Path(workdir) / "safety"),
             "items": {k: (v, lim, v <= lim) for k, (v, lim) in items.items()},
             "fits": all(v <= lim for v, lim in items.values()) and not row["double_helpers"]}
 
@@ -105,6 +109,11 @@ def report(res: dict) -> str:
              "| budget item | measured | limit | fits |", "|---|---:|---:|---|"]
     for k, (v, lim, ok) in res["items"].items():
         lines.append(f"| {k} | {v:.0f} | {lim} | {'yes' if ok else 'NO'} |")
+    sb = res.get("safety")
+    if sb:
+        lines.append(f"the safety layer's command at its loops' bounds (a full memory, every point in reach): "
+                     f"{sb['command_worst']:.0f} instructions alone; the worst above is measured, not a bound "
+                     f"(docs/codegen.md, 'A bound, not a sample')")
     if r["double_helpers"]:
         lines.append(f"software double linked: {', '.join(r['double_helpers'])}")
     return "\n".join(lines)

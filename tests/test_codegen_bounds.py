@@ -175,3 +175,29 @@ def test_the_safety_layers_worst_case_is_measured_at_its_bounds():
     r_far = safety_bench.worst(cases=(far,))
     assert r["case"] == near and r["update_worst"] < 5_000
     assert r["command_worst"] > 3 * r_far["command_worst"] > 0  # measured 216 k against 47 k
+
+
+def test_reset_forgets_everything_the_step_carries():
+    """catchme_reset (the app calls it at every take-off and after any mode
+    that did not fly) leaves no trace of earlier steps: the solver's warm
+    start, its cold-restart flag, the observer, the escape and yaw filters,
+    the safety memory. After a turning ring near walls (full memory, not
+    converged and flagged solves) and a reset, a sequence gives bit for bit
+    what a fresh step gives."""
+    from catchme.codegen import step_bench
+    from catchme.codegen.step import CMpcStepPolicy
+    ring, other = step_bench._ring(0.7, (0, 1, 2), 0.12), step_bench._ring(0.3, (1, 3), 0.45)
+
+    def run(pol, seq):
+        out = []
+        for f, yaw, t in seq:
+            c = pol.step(f, yaw, t)
+            out.append((c.vx, c.vy, c.yaw_rate, pol.status))
+        return out
+    used = CMpcStepPolicy()
+    run(used, ring)
+    without = run(used, other)  # no reset: the earlier steps show
+    used.reset()
+    fresh = CMpcStepPolicy()
+    again, first = run(used, other), run(fresh, other)
+    assert again == first and without != first

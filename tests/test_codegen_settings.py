@@ -91,3 +91,4 @@ def test_cli_settings_writes_and_checks(tmp_path, capsys):
     assert rc in (0, 1)
     assert (tmp_path / "o" / "solver" / "cmqp_gen.c").is_file() and (tmp_path / "o" / "app" / "Makefile").is_file()
     assert "| flash B (step, solver and guard objects) |" in out and "instructions mean" in out
+    assert "the safety layer's command at its loops' bounds" in out
