@@ -5,17 +5,16 @@ for the shipped per-row rho (``mpc_source.RHO``) and the one before it
 ``catchme codegen bench --convergence`` replays the real recordings through
 the C step (MPC back-end, host build: ``CMpcStepPolicy``) as the step bench
 does (``step_bench.recorded_inputs``) and counts the steps whose solver status
-has ``CMQP_NOT_CONVERGED`` (a row violated by more than 1e-2 by the last
-iterate, before the box rows' clamp). The sets: the bench's 300 steps (seed 3) and two more of
+has ``CMQP_NOT_CONVERGED`` (a row of the answer, clamped to its box rows,
+violated by more than 1e-2). The sets: the bench's 300 steps (seed 3) and two more of
 600 (seeds 12, 13), all from the first ten runs (the search's sample,
 :data:`FIT`); seed 11 on the same ten runs (other stretches of the sample's
 runs); and seeds 11 and 21 on the other nineteen runs (held out: runs the
 search never saw, :data:`HELD_OUT`). Then the same parameter vectors, warm-started
 in order, through the solver's float32 model (``admm.Admm.run``) for both rho:
 the NOT_CONVERGED rate and the command error against OSQP converged to 1e-9
-(the model counts a row violated after the box clamp, so its rate is lower
-than the C's; counting after the clamp in the C too broke the cold restart
-that ``tests/test_codegen_status.py`` checks, and was reverted).
+(the model counts as the C does, but chains its warm starts without the C's
+cold restarts).
 ``search`` is the coordinate search that gave ``RHO``. Needs the recordings
 (``CATCHME_DATA`` or ../shared/data/matrix-tof-flights).
 """

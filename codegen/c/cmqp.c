@@ -160,8 +160,9 @@ int cmqp_solve(const float *q, const float *l, const float *u, float *x) {
     x[i] = clampf(x[i], cmqp_xlo[i], cmqp_xhi[i]);
   }
   /* NOT_CONVERGED is the answer's: a row of x clamped to its box rows
-   * violated (the hard limits, their hull, change nothing on a valid QP). The cold restart also counts how far the last
-   * iterate was outside its box rows (as the iterate's own violation did). */
+   * violated (the hard limits, their hull, change nothing on a valid QP).
+   * The cold restart also counts how far the last iterate was outside its
+   * box rows, which the answer's violation no longer shows. */
   if (!(violation(qs) <= CMQP_VIOL_TOL)) status |= CMQP_NOT_CONVERGED;
   stale = (status & CMQP_STALE_AFTER) != 0 || !(last_viol <= CMQP_STALE_VIOL) || box_out || implausible;
   return status;
