@@ -96,8 +96,13 @@ def search(sets: list, iters: int = 22, start=START, rounds: int = 3,
     base) for the fewest NOT_CONVERGED steps of the float32 model, the mean
     rate over ``sets`` (each a list of sequences of parameter vectors), each
     value tried at ``factors`` of its current one, for ``rounds`` rounds or
-    until none improves. RHO is ``search([p for p, _ in frame_sets(runs,
-    FIT).values()])`` (``runs`` as ``main`` takes it)."""
+    until none improves. RHO came from it on the parameter vectors of the C
+    step before RHO (with RHO_ISSUE14, the same runs, steps and seeds as
+    :data:`FIT`); on those of the step with RHO (``search([p for p, _ in
+    frame_sets(runs, FIT).values()])``, ``runs`` as ``main`` takes it) it gives
+    base 0.05 and box 2.686, slack 15.8, budget 8.5, obstacle 7.0, view 8.5:
+    close to RHO, not the same (the vectors depend on the solver that made
+    them), not shipped."""
     base, mult = start[0], dict(start[1])
 
     def rate(rho):

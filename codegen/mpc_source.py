@@ -26,9 +26,9 @@ from catchme.policy.avoidance import N_SEGMENTS
 RHO = (0.05, {"box": 3.223, "slack": 13.43, "budget": 8.5, "obstacle": 7.0, "view": 10.0})
 #: the per-row rho shipped before issue 23 (the comparisons of docs/codegen.md
 #: measured before it used it); RHO above is a coordinate search
-#: (``catchme.codegen.convergence.search``) from its candidate for the fewest
-#: NOT_CONVERGED steps on recorded frame sets of the first ten runs, checked on
-#: the other nineteen (docs/codegen.md, "NOT_CONVERGED on recorded frames")
+#: (``catchme.codegen.convergence.search``) for the fewest NOT_CONVERGED steps
+#: on recorded frame sets of the first ten runs, checked on the other nineteen
+#: (docs/codegen.md, "A bound, not a sample")
 RHO_ISSUE14 = (0.07, {"box": 3.16, "slack": 31.6, "budget": 3.16, "obstacle": 1.0, "view": 10.0})
 
 
