@@ -472,6 +472,7 @@ def real_rows(root=None) -> dict:
     for n in FOCUS_LOGS:
         f = F.load_run(n, root)
         out[n] = {"focus": focus_stats(from_flight(f)), "start": focus_start_evidence(from_flight(f)),
+                  "search": search_signature(from_flight(f)),
                   # sensitivity to the front sensor's offset (its spread over the avoidance runs, 9 deg)
                   "front_share_offset_pm9": [focus_stats(from_flight(f, F.YAW_OFFSET_DEG + s))["front_share"]
                                               for s in (-9.0, 9.0)]}
@@ -498,6 +499,8 @@ def simulated_focus(seeds, folder: Path, root=None, log=print) -> dict:
                 traj = _fly(sc, r, "focus", s)
                 try:
                     st = focus_stats(from_trajectory(traj))
+                    sg = search_signature(from_trajectory(traj))
+                    st["search_share"] = sg["search_windows"] / sg["windows"] if sg["windows"] else None
                 except EvidenceError as e:
                     st = {"error": str(e)}
                 rows.append({**st, **_events(traj), "seed": s})
@@ -605,6 +608,11 @@ def summarise(real, focus, chases, avoid) -> list[dict]:
         for k in ("front_share", "rate_corr", "median_abs_bearing_deg"):
             add(f"focus {n} (replayed)", k, real[n]["focus"][k],
                 {r: [x.get(k) for x in focus[f"replay-{n}"][r]] for r in focus[f"replay-{n}"]})
+        # a heading turning at a constant SEARCH-like rate: the focus PID following a steady
+        # circler does it too, but the C's return to SEARCH after 200 quiet frames does it for good
+        sg = real[n]["search"]
+        add(f"focus {n} (replayed)", "search-like share of time", sg["search_windows"] / sg["windows"],
+            {r: [x.get("search_share") for x in focus[f"replay-{n}"][r]] for r in focus[f"replay-{n}"]})
         # real: FOCUS was entered (yaw rates of both signs that follow the person; SEARCH turns one way)
         add(f"focus {n} (replayed)", "detected share", 1.0,
             {r: [float(np.mean([x["detected"] for x in v]))] for r, v in focus[f"replay-{n}"].items()})
