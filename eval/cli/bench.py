@@ -7,7 +7,10 @@
   instances of closed-loop synthetic scenes (``catchme.eval.studies.scenes``), plus their KKT
   residuals; ``--sim`` adds simulator episodes' instances.
 - ``sim``: simulated seconds per wall-clock (and per CPU) second of a 120 s
-  open-space chase with the heuristic on one core, and where the time goes.
+  open-space chase with the heuristic as flown (``--policy``, ``--preset``:
+  ``catchme sim``'s) on one core, and where the time goes; ``--against REV``
+  flies the same seeds with git revision REV in turn (this tree, REV, this
+  tree, ...) and reports the median of the per-seed ratios with its spread.
 
 Each prints its figures and with ``--json FILE`` writes them with what
 produced them (command, git commit, library versions, machine, load).
@@ -19,6 +22,7 @@ import argparse
 import sys
 
 from catchme.eval.cli.helptext import plain
+from catchme.eval.cli.sim import POLICIES as SIM_POLICIES, PRESETS as SIM_PRESETS
 from catchme.eval.cli.validators import at_most, duration, out_file, positive_int
 
 
@@ -54,14 +58,27 @@ def register(subparsers):
 
     b = sub.add_parser("sim", help="simulated seconds per wall-clock second of an episode",
                        description="Simulated seconds per wall-clock and per CPU second of a scenario "
-                                   "with the heuristic (flying on after a catch so every run covers the "
-                                   "whole duration), seeds 0..N-1; then a cProfile of seed 0 by part.")
+                                   "(flying on after a catch so every run covers the whole duration), "
+                                   "seeds 0..N-1; then a cProfile of seed 0 by part. With --against REV, "
+                                   "git revision REV (exported clean to a temporary folder, removed "
+                                   "afterwards) flies the same seeds in a second process, alternating "
+                                   "with this tree (seed 0 here, seed 0 there, seed 1 here, ...); the "
+                                   "figure is the median of the per-seed ratios (this tree / REV, per "
+                                   "CPU second) with its interquartile range and a 95 %% bootstrap "
+                                   "interval.")
     b.add_argument("--runs", type=at_most(positive_int, 10000, "seeds of the benchmark"), default=5,
-                   help="seeds 0..N-1 (default 5)")
+                   help="seeds 0..N-1 (default 5); with --against, pairs")
     b.add_argument("--scenario", default="open-space", help="scenario file or shipped name (default open-space)")
+    b.add_argument("--policy", default="heuristic", choices=SIM_POLICIES,
+                   help="as `catchme sim --policy` (default heuristic)")
+    b.add_argument("--preset", default="as_flown", choices=SIM_PRESETS,
+                   help="the heuristic's reading, as `catchme sim --preset`: the C app as flown "
+                        "(default) or the prose")
     b.add_argument("--subrays", type=positive_int, default=None,
                    help="override sensor.subrays (default: the scenario's)")
     b.add_argument("--duration", type=duration, default=None, help="override the scenario's duration (s)")
+    b.add_argument("--against", metavar="REV", default=None,
+                   help="also fly git revision REV (hash, branch, HEAD~1), alternating; report the ratio")
     b.add_argument("--no-profile", action="store_true", help="skip the profiled run")
     b.set_defaults(func=_sim)
 
@@ -277,7 +294,8 @@ def _mpc(args) -> int:
 
 # --------------------------------------------------------------------- sim
 
-#: Parts of an episode in the profile: (file suffix, function).
+#: Parts of an episode in the profile: (file suffix, function); the policy's
+#: entry is the flown policy's own ``step`` (see :func:`_parts`).
 _PARTS = {"sensor (ToFDeck.measure)": ("sensor.py", "measure"),
           "policy (HeuristicPolicy.step)": ("heuristic.py", "step"),
           "people (Person.step)": ("people.py", "step"),
@@ -285,16 +303,27 @@ _PARTS = {"sensor (ToFDeck.measure)": ("sensor.py", "measure"),
           "collision checks (nearest_distance)": ("world.py", "nearest_distance")}
 
 
-def _sim(args) -> int:
-    import cProfile
-    import pstats
-    import statistics
-    import time
+def _parts(pol) -> dict:
+    """:data:`_PARTS` with the policy's line naming ``pol``'s class and file."""
+    import os
+
+    step = getattr(type(pol), "step", None)
+    code = getattr(step, "__code__", None)
+    if code is None:
+        return dict(_PARTS)
+    out = {}
+    for label, where in _PARTS.items():
+        if label.startswith("policy "):
+            label, where = f"policy ({type(pol).__name__}.step)", (os.sep + os.path.basename(code.co_filename), "step")
+        out[label] = where
+    return out
+
+
+def _scenario(args):
     from dataclasses import replace
 
-    import catchme.policy as policy
     from catchme.eval.errors import UserError
-    from catchme.eval.sim import load, run_episode
+    from catchme.eval.sim import load
 
     try:
         sc = load(args.scenario)
@@ -304,31 +333,63 @@ def _sim(args) -> int:
         sc = replace(sc, sensor=replace(sc.sensor, subrays=args.subrays))
     if args.duration is not None:
         sc = replace(sc, duration=args.duration)
-    runs, ratios, cpu_ratios = [], [], []
-    for seed in range(args.runs):
-        pol = policy.HeuristicPolicy(variant=policy.Variant(sc.variant))
-        t0, c0 = time.perf_counter(), time.process_time()
-        tr = run_episode(sc, pol, seed, stop_on_crash=False)
-        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-        ratios.append(sc.duration / wall)
-        cpu_ratios.append(sc.duration / cpu)
-        runs.append({"seed": seed, "wall_s": wall, "cpu_s": cpu, "frames": len(tr.frame_t),
-                     "first_outcome": tr.outcome})
-        print(f"seed {seed}: {sc.duration:.0f} s simulated in {wall:.2f} s wall ({cpu:.2f} s CPU) = "
-              f"{ratios[-1]:.0f}x real time ({cpu_ratios[-1]:.0f}x per CPU second; "
-              f"{len(tr.frame_t)} frames, first outcome {tr.outcome})")
-    figures = {"scenario": args.scenario, "duration_s": sc.duration, "subrays": sc.sensor.subrays,
-               "runs": args.runs, "realtime_median": statistics.median(ratios),
-               "realtime_per_cpu_median": statistics.median(cpu_ratios)}
+    return sc
+
+
+def _sim(args) -> int:
+    import cProfile
+    import pstats
+    import statistics
+    import time
+
+    from catchme.eval.cli.sim import make_policy
+    from catchme.eval.sim import run_episode
+
+    sc = _scenario(args)
+
+    def build():
+        return make_policy(args.policy, sc.variant, args.preset)
+
+    figures = {"scenario": args.scenario, "policy": args.policy, "preset": args.preset,
+               "duration_s": sc.duration, "subrays": sc.sensor.subrays, "runs": args.runs}
+    details: dict = {}
+    if args.against is not None:
+        from catchme.eval.harness.simbench import SimOptions, compare
+
+        res = compare(args.against, args.runs, SimOptions(args.scenario, args.policy, args.preset, None,
+                                                          args.duration, args.subrays))
+        details["per_pair"] = res.pop("per_pair")
+        figures.update(res)
+        print(f"this tree / {res['against'][:7]}: median ratio {res['ratio_median']:.3f} per CPU second "
+              f"(IQR {res['ratio_q25']:.3f}-{res['ratio_q75']:.3f}, 95 % bootstrap interval of the median "
+              f"{res['ratio_ci_low']:.3f}-{res['ratio_ci_high']:.3f}; {res['pairs']} pairs, "
+              f"{res['identical_runs']} flown identically)")
+    else:
+        runs, ratios, cpu_ratios = [], [], []
+        for seed in range(args.runs):
+            pol = build()
+            t0, c0 = time.perf_counter(), time.process_time()
+            tr = run_episode(sc, pol, seed, stop_on_crash=False)
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            ratios.append(sc.duration / wall)
+            cpu_ratios.append(sc.duration / cpu)
+            runs.append({"seed": seed, "wall_s": wall, "cpu_s": cpu, "frames": len(tr.frame_t),
+                         "first_outcome": tr.outcome})
+            print(f"seed {seed}: {sc.duration:.0f} s simulated in {wall:.2f} s wall ({cpu:.2f} s CPU) = "
+                  f"{ratios[-1]:.0f}x real time ({cpu_ratios[-1]:.0f}x per CPU second; "
+                  f"{len(tr.frame_t)} frames, first outcome {tr.outcome})")
+        figures.update({"realtime_median": statistics.median(ratios),
+                        "realtime_per_cpu_median": statistics.median(cpu_ratios)})
+        details["per_run"] = runs
     if not args.no_profile:
         prof = cProfile.Profile()
-        pol = policy.HeuristicPolicy(variant=policy.Variant(sc.variant))
+        pol = build()
         prof.enable()
         run_episode(sc, pol, 0, stop_on_crash=False)
         prof.disable()
         st = pstats.Stats(prof)
         total = max(v[3] for v in st.stats.values())  # cumulative time of run_episode
-        for label, (mod, func) in _PARTS.items():
+        for label, (mod, func) in _parts(pol).items():
             cum = sum(v[3] for (fn, _, fu), v in st.stats.items() if fn.endswith(mod) and fu == func)
             figures[f"share {label}"] = 100 * cum / total
     try:
@@ -336,4 +397,4 @@ def _sim(args) -> int:
         print(f"load average while running: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     except OSError:
         pass
-    return _finish(args, figures, {"per_run": runs})
+    return _finish(args, figures, details)
