@@ -67,6 +67,10 @@ class Executor:
     def describe(self) -> str:
         return self.kind
 
+    def workers(self) -> int:
+        """How many tasks can run at once (for throughput per worker)."""
+        return 1
+
     def __enter__(self):
         return self
 
@@ -151,6 +155,9 @@ class LocalExecutor(Executor):
     def describe(self):
         return f"local process pool ({self.max_workers} workers)"
 
+    def workers(self) -> int:
+        return self.max_workers
+
 
 def _worker_init(driver_pid: int) -> None:
     """Pool-worker initializer: ignore Ctrl-C and exit when the driver dies.
@@ -232,6 +239,14 @@ class DaskExecutor(Executor):
 
     def describe(self):
         return f"dask ({self.client.scheduler.address})"
+
+    def workers(self) -> int:
+        """Worker threads of the cluster now (Dask runs one task per thread)."""
+        try:
+            info = self.client.scheduler_info()["workers"]
+            return max(1, sum(int(w.get("nthreads", 1)) for w in info.values()))
+        except Exception:  # a cluster that cannot say: count one
+            return 1
 
 
 def _connect(distributed, address: str):

@@ -303,6 +303,16 @@ def _trees_md(trees: dict) -> list[str]:
     return md + [""]
 
 
+def _throughput_md(t: dict | None) -> list[str]:
+    """The last execution's throughput (``manifest["throughput"]``), per worker."""
+    if not t:
+        return []
+    return [f"Last execution: {t['runs']} runs on {t['executor']} in {t['wall_s']:.1f} s wall, "
+            f"{t['workers']} worker(s): {t['runs_per_s_per_worker']:.3g} runs and "
+            f"{t['simulated_s_per_s_per_worker']:.3g} simulated seconds per second per worker "
+            f"({t['runs_per_s']:.3g} runs/s in all). Timings are the machine's, not the code's.", ""]
+
+
 def write_report(summaries: list[dict], out_dir, comparisons: list[dict] = (), manifest: dict | None = None,
                  title: str = "Reproduction of the thesis's tests", trees: dict | None = None) -> Path:
     """Write ``report.md``, ``summary.json`` and ``figures/*.png`` into ``out_dir``.
@@ -317,6 +327,7 @@ def write_report(summaries: list[dict], out_dir, comparisons: list[dict] = (), m
     md = [f"# {title}", ""]
     if manifest:
         md += [f"Episode function `{manifest.get('episode')}`, master seed {manifest.get('master_seed')}.", ""]
+        md += _throughput_md(manifest.get("throughput"))
     if trees:
         md += _trees_md(trees)
     if manifest and manifest.get("quick"):

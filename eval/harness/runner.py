@@ -5,6 +5,7 @@ are written by this (driver) process only, so workers need no shared disk.
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -69,6 +70,9 @@ class SweepResult:
     stale, retried : int
         Stored rows retired because what they depend on changed, and stored
         error rows retired to be run again (both moved to ``superseded/``).
+    throughput : dict or None
+        The runs executed now (None when none were): :func:`throughput`'s
+        figures, also kept in the manifest (``throughput``) for the report.
     """
 
     table: pa.Table
@@ -78,6 +82,29 @@ class SweepResult:
     wall_time: float
     stale: int = 0
     retried: int = 0
+    throughput: dict | None = None
+
+
+def throughput(executor: str, workers: int, runs: int, wall: float, simulated: float) -> dict:
+    """Throughput of executed runs, in all and per worker.
+
+    Parameters
+    ----------
+    executor : str
+        What ran them (``Executor.describe()``).
+    workers : int
+        Tasks the executor runs at once (``Executor.workers()``).
+    runs : int
+        Runs executed.
+    wall : float
+        Seconds from the first submission to the last result.
+    simulated : float
+        Sum of the runs' ``flight_time`` (s).
+    """
+    w, t = max(1, int(workers)), max(float(wall), 1e-9)
+    return {"executor": executor, "workers": w, "runs": int(runs), "wall_s": float(wall),
+            "runs_per_s": runs / t, "runs_per_s_per_worker": runs / t / w,
+            "simulated_s_per_s_per_worker": simulated / t / w}
 
 
 def cell_tree(cell: Cell, deps: dict, settings: dict, episode_name: str) -> str:
@@ -189,8 +216,9 @@ def run_sweep(cells: list[Cell], episode: str | Callable, out_dir, sweep: SweepS
     """
     t0 = time.perf_counter()
     with DirectoryLock(out_dir):
-        table, computed, total, problems, stale, retried = _sweep(cells, episode, out_dir, sweep, executor, command)
-    return SweepResult(table, computed, total - computed, problems, time.perf_counter() - t0, stale, retried)
+        table, computed, total, problems, stale, retried, tput = _sweep(cells, episode, out_dir, sweep, executor,
+                                                                        command)
+    return SweepResult(table, computed, total - computed, problems, time.perf_counter() - t0, stale, retried, tput)
 
 
 def _sweep(cells, episode, out_dir, sweep, executor, command):
@@ -208,11 +236,13 @@ def _sweep(cells, episode, out_dir, sweep, executor, command):
     done = store.done_keys()
     todo = [s for s in specs if _key(s) not in done]
     chunks = _chunks(todo, max(1, sweep.chunk_size))
-    computed = 0
+    computed, simulated, tput = 0, 0.0, None
     if chunks:
         owned = not isinstance(executor, Executor)
         ex = make_executor(executor)
         store.update_meta(executor=ex.describe())
+        workers = ex.workers()
+        t_start = time.perf_counter()
         futures = [ex.submit(ep.run_chunk, episode, c) for c in chunks]
         bar = tqdm(total=len(todo), disable=not sweep.progress, unit="run", desc="episodes")
         finished = False
@@ -221,8 +251,11 @@ def _sweep(cells, episode, out_dir, sweep, executor, command):
                 rows = fut.result()
                 store.write_chunk(rows)
                 computed += len(rows)
+                simulated += sum(_seconds(r.get("flight_time")) for r in rows)
                 bar.update(len(rows))
             finished = True
+            tput = throughput(ex.describe(), workers, computed, time.perf_counter() - t_start, simulated)
+            store.update_meta(throughput=tput)
         finally:
             bar.close()
             if finished:
@@ -233,7 +266,12 @@ def _sweep(cells, episode, out_dir, sweep, executor, command):
                 (ex.abort if hasattr(ex, "abort") else ex.cancel)(futures)
                 if owned:
                     ex.close()
-    return _select(store.read(), specs), computed, len(specs), problems, stale, retried
+    return _select(store.read(), specs), computed, len(specs), problems, stale, retried, tput
+
+
+def _seconds(x) -> float:
+    """A row's flight time, 0 when it has none (an error row)."""
+    return float(x) if isinstance(x, (int, float)) and math.isfinite(x) else 0.0
 
 
 def _retire(store: ResultStore, specs: list[ep.RunSpec], retry_errors: bool) -> tuple[int, int]:
