@@ -15,6 +15,7 @@ has the audit table.
 from __future__ import annotations
 
 import enum
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,14 +70,9 @@ def _cluster_bits(flat: np.ndarray, margin: float):
     dv = np.where(valid, flat, np.inf)
     seeds = dv.argmin(axis=1)
     closest = dv[np.arange(len(dv)), seeds]
-    packed = np.packbits(dv < (closest + margin)[:, None], axis=1, bitorder="little")
-    out = []
-    for k in range(len(dv)):
-        if not np.isfinite(closest[k]):
-            out.append(0)
-            continue
-        allowed = int.from_bytes(packed[k].tobytes(), "little")
-        out.append(_grow(allowed, 1 << int(seeds[k])))
+    masks = _as_ints(np.packbits(dv < (closest + margin)[:, None], axis=1, bitorder="little"))
+    out = [_grow(m, 1 << k) if fine else 0
+           for m, k, fine in zip(masks, seeds.tolist(), np.isfinite(closest).tolist())]
     return out, seeds, closest
 
 
@@ -124,15 +120,31 @@ def cluster_c(flat, s: HeuristicSettings):
         seeds = np.where(none, 32, seeds)
         closest = np.where(none, typ(cap), closest)
     allowed = v < (closest.astype(typ) + typ(s.clustering.margin))[:, None]
-    packed = np.packbits(allowed, axis=1, bitorder="little")
+    masks = _as_ints(np.packbits(allowed, axis=1, bitorder="little"))
+    ok = np.isfinite(closest).tolist()
     bits = []
-    for k in range(len(v)):
-        seed = (1 << int(seeds[k])) & int.from_bytes(packed[k].tobytes(), "little")
-        if not np.isfinite(closest[k]) or seed == 0:
-            bits.append(0)
-            continue
-        bits.append(_grow(int.from_bytes(packed[k].tobytes(), "little"), seed, s.clustering.row_wrap))
+    for m, k, fine in zip(masks, seeds.tolist(), ok):
+        seed = (1 << k) & m
+        bits.append(_grow(m, seed, s.clustering.row_wrap) if fine and seed else 0)
     return bits, seeds, closest.astype(float), values
+
+
+def _as_ints(packed: np.ndarray) -> list[int]:
+    """Rows of little-endian packed bits (n, 8) uint8 -> n 64-bit Python ints."""
+    return np.ascontiguousarray(packed).view("<u8").ravel().tolist()
+
+
+def _zones(bits: list[int]) -> np.ndarray:
+    """64-bit masks -> (n, 64) uint8 of 0/1, bit 8 r + c at [:, 8 r + c]."""
+    raw = np.array(bits, dtype="<u8").view(np.uint8).reshape(len(bits), 8)
+    return np.unpackbits(raw, axis=1, bitorder="little")
+
+
+#: Zone -> its column's count (0-7) and its row's (8-15): ``zones @ _COUNT``
+#: is each cluster's zones per column, then per row.
+_COUNT = np.zeros((N_ROWS * N_COLS, N_COLS + N_ROWS), dtype=np.uint8)
+for _z in range(N_ROWS * N_COLS):
+    _COUNT[_z, _z % N_COLS] = _COUNT[_z, N_COLS + _z // N_COLS] = 1
 
 
 def _grow(allowed: int, grown: int, wrap: bool = False) -> int:
@@ -332,17 +344,49 @@ def cluster_features_all(frames: np.ndarray, settings: HeuristicSettings = _DEFA
     else:
         (bits, seeds, closest), values = _cluster_bits(flat, settings.clustering.margin), flat
     out: list[ClusterFeatures | None] = []
+    if not any(bits):
+        return [None] * len(bits)
+    zones = _zones(bits)
+    masks = zones.view(bool)
+    cols, rows = _centers(zones @ _COUNT, settings)
+    seeds = seeds.tolist()
+    closest = closest.tolist()
     for k, b in enumerate(bits):
         if b == 0:
             out.append(None)
             continue
         size = b.bit_count()
-        col = center_index([(b & m).bit_count() for m in _COL_BITS], settings)
-        row = center_index([(b & m).bit_count() for m in _ROW_BITS], settings)
-        seed = divmod(int(seeds[k]), N_COLS)
-        label = label_of(size, row, d[k], seed, settings)
-        mask = _from_bits(b)
-        mean = float(values[k][mask].mean())  # C: invalid zones in it count at their fill value
-        out.append(ClusterFeatures(mask.reshape(N_ROWS, N_COLS), size, col, row, float(closest[k]),
+        seed = divmod(seeds[k], N_COLS)
+        label = label_of(size, rows[k], d[k], seed, settings)
+        mask = masks[k]
+        # C: invalid zones in it count at their fill value; mean() is add.reduce / count
+        mean = float(np.add.reduce(values[k][mask])) / size
+        out.append(ClusterFeatures(mask.reshape(N_ROWS, N_COLS), size, cols[k], rows[k], float(closest[k]),
                                    mean, seed, label))
     return out
+
+
+def _centers(counts: np.ndarray, settings: HeuristicSettings) -> tuple[list[int], list[int]]:
+    """:func:`center_index` of each cluster's column and row counts ``counts``
+    (n, 16: per column, then per row), by table: a centre depends only on which
+    counts reach ``center_min_zones`` (and, for the span rule, which are non-zero)."""
+    c = settings.clustering
+    ge = np.packbits(counts >= c.center_min_zones, axis=1, bitorder="little").tolist()
+    if c.center_rule is CenterRule.FIRST_RUN:
+        table = _first_run_table(c.center_min_zones)
+        return [table[g[0]] for g in ge], [table[g[1]] for g in ge]
+    pos = np.packbits(counts > 0, axis=1, bitorder="little").tolist()
+    return ([_span_from_patterns(g[0], p[0]) for g, p in zip(ge, pos)],
+            [_span_from_patterns(g[1], p[1]) for g, p in zip(ge, pos)])
+
+
+@functools.lru_cache(maxsize=8)
+def _first_run_table(min_zones: int) -> tuple[int, ...]:
+    return tuple(first_run_center([min_zones if (g >> i) & 1 else 0 for i in range(N_COLS)], min_zones)
+                 for g in range(256))
+
+
+@functools.lru_cache(maxsize=4096)
+def _span_from_patterns(ge: int, pos: int) -> int:
+    idx = [i for i in range(N_COLS) if (ge >> i) & 1] or [i for i in range(N_COLS) if (pos >> i) & 1]
+    return outer_center(idx[0], idx[-1]) if idx else outer_center(0, 0)

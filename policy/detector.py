@@ -55,7 +55,8 @@ def range_score(queue, gap: int = 2, pair_max: float = 0.5, period: float = 0.05
     typ = np.float32 if single else np.float64
     q = np.asarray(queue, dtype=typ)
     n = q.size
-    diff = np.abs(q - np.roll(q, -gap))
+    g = gap % n if n else 0
+    diff = np.abs(q - np.concatenate((q[g:], q[:g])))  # np.roll(q, -gap)
     kept = np.where(diff < typ(pair_max), diff, typ(0))
     total = np.cumsum(kept, dtype=typ)[-1]  # sequential, as the C's loop
     return float(total / (typ(n - 1) * typ(period)))

@@ -63,7 +63,12 @@ def pid_step(error: float, dt: float | None, last_error: float, integral: float,
     lim = s.limits.max_yaw_rate if s.focus.yaw_limit is None else s.focus.yaw_limit
     if s.focus.anti_windup and abs(u) > lim and dt is not None and dt > 0:
         integral -= error * dt  # anti-windup: undo the step
-    return float(np.clip(u, -lim, lim)), integral
+    return float(_clip(u, lim)), integral
+
+
+def _clip(x, lim: float):
+    """``np.clip(x, -lim, lim)`` of a scalar (NaN stays NaN, -0.0 stays -0.0)."""
+    return lim if x > lim else (-lim if x < -lim else x)
 
 
 class FocusPID:

@@ -74,16 +74,16 @@ def sanitize(frames, max_range: float = 4.0, zero_is_valid: bool = False) -> np.
     numpy.ndarray
         Shape (4, 8, 8), float64, NaN where invalid.
     """
-    out = np.full(FRAME_SHAPE, np.nan)
     if frames is None:
-        return out
+        return np.full(FRAME_SHAPE, np.nan)
     try:
         arr = np.asarray(frames, dtype=float)
     except (TypeError, ValueError):
-        return out
+        return np.full(FRAME_SHAPE, np.nan)
     if arr.shape != FRAME_SHAPE:
-        return out
-    with np.errstate(invalid="ignore"):
-        ok = np.isfinite(arr) & ((arr > 0.0) | ((arr == 0.0) if zero_is_valid else False)) & (arr <= max_range)
-    out[ok] = arr[ok]
-    return out
+        return np.full(FRAME_SHAPE, np.nan)
+    # NaN fails every comparison; +-inf fail one of them unless max_range is inf
+    ok = ((arr >= 0.0) if zero_is_valid else (arr > 0.0)) & (arr <= max_range)
+    if not np.isfinite(max_range):
+        ok &= np.isfinite(arr)
+    return np.where(ok, arr, np.nan)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from catchme.policy.decision import Decider, Decision
-from catchme.policy.focus import FocusPID, focus_error
+from catchme.policy.focus import FocusPID, _clip, focus_error
 from catchme.policy.frames import FRAME_PERIOD
 from catchme.policy.inputs import InputGuard
 from catchme.policy.perception import Perceiver
@@ -120,7 +120,7 @@ class HeuristicPolicy:
         speed = math.hypot(vx, vy)
         if speed > s.limits.max_speed:
             vx, vy = vx * s.limits.max_speed / speed, vy * s.limits.max_speed / speed
-        yaw_rate = float(np.clip(yaw_rate, -s.limits.max_yaw_rate, s.limits.max_yaw_rate))
+        yaw_rate = float(_clip(yaw_rate, s.limits.max_yaw_rate))
         cmd = Command(vx, vy, yaw_rate)
         if not all(math.isfinite(x) for x in (vx, vy, yaw_rate)):  # defensive: never emit NaN
             cmd = Command()

@@ -81,6 +81,60 @@ def segment_map(settings: HeuristicSettings) -> tuple[np.ndarray, np.ndarray]:
     return _segment_map(None if a is None else tuple(float(x) for x in a), settings.histogram.sector_integer_width)
 
 
+class _Plan(NamedTuple):
+    """What one settings object's histogram needs, worked out once
+    (:func:`_plan`): the segment map, the gathers that place columns in
+    segments, the smoothing window and the PoC curves' constants."""
+
+    seg_of: np.ndarray
+    blind: np.ndarray
+    rows: list | None  # None: every row, in order (no gather needed)
+    gather: np.ndarray  # (32, most columns a segment has): flat column index, 32 pads
+    rounds: tuple  # RUNNING_MEAN: per round, (segments, flat columns) in the C's order
+    window: dict  # smoothing reach -> (2 reach, 32) circular index
+    curves: dict  # moving sensor (or None) -> (scale, range, offset), each (8, 1): minima then means
+
+
+#: Plans by ``id(settings)``, each kept with its settings object (so a reused
+#: id never finds another object's plan); cleared when it grows large.
+_PLANS: dict = {}
+
+
+def _plan(settings: HeuristicSettings) -> _Plan:
+    hit = _PLANS.get(id(settings))
+    if hit is not None and hit[0] is settings:
+        return hit[1]
+    seg_of, blind = segment_map(settings)
+    flat = seg_of.ravel()
+    members = [[int(c) for c in np.flatnonzero(flat == k)] for k in range(N_SEGMENTS)]
+    width = max(1, max(len(m) for m in members))
+    gather = np.full((N_SEGMENTS, width), N_SENSORS * N_COLS, dtype=np.intp)
+    for k, m in enumerate(members):
+        gather[k, :len(m)] = m
+    order = [[] for _ in range(N_SEGMENTS)]  # the C's visiting order per segment
+    for sensor in C_SENSOR_ORDER:
+        for j in range(N_COLS):
+            order[seg_of[sensor, j]].append(sensor * N_COLS + j)
+    rounds = tuple((np.array([k for k in range(N_SEGMENTS) if len(order[k]) > r], dtype=np.intp),
+                    np.array([order[k][r] for k in range(N_SEGMENTS) if len(order[k]) > r], dtype=np.intp))
+                   for r in range(max(len(o) for o in order)))
+    h = settings.histogram
+    curves = {}
+    for ms in (None, *range(N_SENSORS)):
+        moving = np.zeros((N_SENSORS, 1), dtype=bool)
+        if ms is not None:
+            moving[ms] = True
+        moving = np.concatenate((moving, moving))  # minima, then means
+        curves[ms] = (np.where(moving, h.moving_scale, h.static_scale), np.where(moving, h.moving_range, h.static_range),
+                      np.where(moving, h.moving_offset, 0.0))
+    rows = None if tuple(h.rows) == tuple(range(N_COLS)) else list(h.rows)
+    plan = _Plan(seg_of, blind, rows, gather, rounds, {}, curves)
+    if len(_PLANS) > 64:
+        _PLANS.clear()
+    _PLANS[id(settings)] = (settings, plan)
+    return plan
+
+
 def column_stats(frames: np.ndarray, settings: HeuristicSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-column min, mean (NaN if no valid zone) and valid count, each (4, 8).
 
@@ -94,15 +148,18 @@ def column_stats(frames: np.ndarray, settings: HeuristicSettings) -> tuple[np.nd
         col_min, col_mean = av.column_stats(zones, settings.histogram.rows)
         n = np.isfinite(zones[:, list(settings.histogram.rows), :]).sum(axis=1)
         return col_min, col_mean, n
-    sub = np.asarray(zones, dtype=np.float32)[:, list(settings.histogram.rows), :]
+    rows = _plan(settings).rows
+    sub = np.asarray(zones, dtype=np.float32)
+    if rows is not None:
+        sub = sub[:, rows, :]
     valid = np.isfinite(sub)
     n = valid.sum(axis=1)
+    seen = n > 0
     # cumsum runs in order (np.sum would pair up); adding 0.0f leaves a float sum unchanged
     total = np.cumsum(np.where(valid, sub, np.float32(0.0)), axis=1, dtype=np.float32)[:, -1, :]
     col_min = np.where(valid, sub, np.float32(np.inf)).min(axis=1).astype(float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        col_mean = np.where(n > 0, total.astype(float) / np.maximum(n, 1), np.nan)
-    return np.where(n > 0, col_min, np.nan), col_mean, n
+    col_mean = np.where(seen, total.astype(float) / np.maximum(n, 1), np.nan)  # no 0 division: n >= 1
+    return np.where(seen, col_min, np.nan), col_mean, n
 
 
 def poc_curve(d, moving, settings: HeuristicSettings):
@@ -125,6 +182,17 @@ def poc_curve(d, moving, settings: HeuristicSettings):
     return np.where(np.isfinite(d), out, 0.0)
 
 
+def _poc_curves(d: np.ndarray, moving_sensor: int | None, settings: HeuristicSettings) -> np.ndarray:
+    """:func:`poc_curve` of (8, 8) distances, the column minima (4, 8) over the
+    column means (4, 8), with the moving curve on ``moving_sensor``'s columns
+    (the same operations, element by element)."""
+    scale, rng, offset = _plan(settings).curves[moving_sensor]
+    with np.errstate(invalid="ignore"):
+        inside = np.abs(d) <= rng if settings.histogram.range_inclusive else np.abs(d) < rng
+        out = np.where(inside, np.minimum(1.0 - d * d / scale + offset, 1.0), 0.0)
+    return np.where(np.isfinite(d), out, 0.0)
+
+
 def column_poc(col_min, col_mean, n_valid, moving_sensor: int | None,
                settings: HeuristicSettings) -> np.ndarray:
     """Column PoC ``w_min PoC(min) + w_mean PoC(mean)``, shape (4, 8); a column
@@ -134,12 +202,10 @@ def column_poc(col_min, col_mean, n_valid, moving_sensor: int | None,
     if plain:
         cp = av.column_poc(col_min, col_mean, moving_sensor, settings)
     else:
-        moving = np.zeros((N_SENSORS, 1), dtype=bool)
-        if moving_sensor is not None:
-            moving[moving_sensor] = True
         w = settings.histogram.min_weight
         wm = 1 - w if settings.histogram.mean_weight is None else settings.histogram.mean_weight
-        cp = w * poc_curve(col_min, moving, settings) + wm * poc_curve(col_mean, moving, settings)
+        p = _poc_curves(np.concatenate((col_min, col_mean)), moving_sensor, settings)
+        cp = w * p[:N_SENSORS] + wm * p[N_SENSORS:]
     h = settings.histogram
     if h.column_min_valid == 1 and h.column_default_poc == 0.0:
         return cp  # the prose: a column without a valid zone already has PoC 0
@@ -155,27 +221,37 @@ def polar_segments(col_values, settings: HeuristicSettings, blind_value: float |
     (``np.minimum`` for distances); ``RUNNING_MEAN`` averages each new column
     with the value so far, in the C's order (only used for PoC values).
     """
-    seg_of, blind = segment_map(settings)
+    plan = _plan(settings)
     blind_value = settings.histogram.blind_poc if blind_value is None else blind_value
-    vals = np.asarray(col_values, dtype=float)
+    vals = np.asarray(col_values, dtype=float).ravel()
     if reduce is np.maximum and settings.histogram.segment_combine is SegmentCombine.RUNNING_MEAN:
+        # (out + v) / 2 per segment in the C's order, one round per rank in that order;
+        # a NaN so far (nothing yet) takes the value as it is
         out = np.full(N_SEGMENTS, np.nan)
-        for s in C_SENSOR_ORDER:
-            for j in range(8):
-                k, v = seg_of[s, j], vals[s, j]
-                out[k] = v if np.isnan(out[k]) else (out[k] + v) / 2
+        for k, c in plan.rounds:
+            cur, v = out[k], vals[c]
+            out[k] = np.where(np.isnan(cur), v, (cur + v) / 2)
+    elif reduce is np.maximum or reduce is np.minimum:
+        pad = np.inf if reduce is np.minimum else -np.inf
+        out = reduce.reduce(np.append(vals, pad)[plan.gather], axis=1)
     else:
-        out = np.full(N_SEGMENTS, np.inf if reduce is np.minimum else -np.inf)
-        reduce.at(out, seg_of.ravel(), vals.ravel())
-    out[blind] = blind_value
+        out = np.full(N_SEGMENTS, -np.inf)
+        reduce.at(out, plan.seg_of.ravel(), vals)
+    out[plan.blind] = blind_value
     return out
+
+
+@functools.lru_cache(maxsize=8)
+def _window(reach: int) -> np.ndarray:
+    idx = (np.arange(N_SEGMENTS)[None, :] + np.arange(-reach, reach)[:, None]) % N_SEGMENTS
+    idx.setflags(write=False)
+    return idx
 
 
 def _window_max(x: np.ndarray, blind: np.ndarray, reach: int) -> np.ndarray:
     """Max of the seen values of segments k-reach .. k+reach-1 (circular), per k."""
     src = np.where(blind, -np.inf, x)
-    idx = (np.arange(N_SEGMENTS)[None, :] + np.arange(-reach, reach)[:, None]) % N_SEGMENTS
-    return src[idx].max(axis=0)
+    return src[_window(reach)].max(axis=0)
 
 
 def smooth(segments, blind, settings: HeuristicSettings) -> tuple[np.ndarray, np.ndarray]:
@@ -214,7 +290,7 @@ def histogram(frames: np.ndarray, moving_sensor: int | None, settings: Heuristic
     """
     col_min, col_mean, n = column_stats(frames, settings)
     cpoc = column_poc(col_min, col_mean, n, moving_sensor, settings)
-    _, blind = segment_map(settings)
+    blind = _plan(settings).blind
     segments = polar_segments(cpoc, settings)
     smoothed, blind_out = smooth(segments, blind, settings)
     free = polar_segments(np.where(np.isfinite(col_min), col_min, np.inf), settings, np.nan, np.minimum)

@@ -2,7 +2,8 @@
 
 - ``policy``: wall time of one ``HeuristicPolicy.step`` in Python over a
   synthetic approach (frames rendered beforehand, so only the policy is timed);
-  median and 99th percentile per step.
+  median and 99th percentile per step; ``--against REV`` times REV's step on
+  the same frames, pass by pass in turn, and reports the ratio.
 - ``mpc``: the MPC's Python solve per step with OSQP (warm-started) on the QP
   instances of closed-loop synthetic scenes (``catchme.eval.studies.scenes``), plus their KKT
   residuals; ``--sim`` adds simulator episodes' instances.
@@ -42,6 +43,9 @@ def register(subparsers):
     b.add_argument("--preset", default="as_flown", choices=("as_flown", "as_written"),
                    help="HeuristicSettings preset: the C app as flown (default, as `catchme sim` and "
                         "`catchme reproduce`) or the prose reading")
+    b.add_argument("--against", metavar="REV", default=None,
+                   help="also time git revision REV's step on the same frames, alternating passes "
+                        "(REPEATS pairs); report the ratio REV / this tree with its spread")
     b.set_defaults(func=_policy)
 
     b = sub.add_parser("mpc", help="the MPC's OSQP solve per step: median, p99, max (ms)",
@@ -176,6 +180,17 @@ def _policy(args) -> int:
     from catchme.policy import FRAME_PERIOD, HeuristicPolicy, HeuristicSettings, State
 
     frames, yaws = _policy_scene(args.steps)
+    if args.against is not None:
+        from catchme.eval.harness.simbench import compare_policy
+
+        res = compare_policy(args.against, frames, yaws, args.repeats, args.variant, args.preset)
+        per_pair = res.pop("per_pair")
+        print(f"{res['against'][:7]} / this tree: median ratio {res['ratio_median']:.3f} per step "
+              f"(IQR {res['ratio_q25']:.3f}-{res['ratio_q75']:.3f}, 95 % bootstrap interval of the median "
+              f"{res['ratio_ci_low']:.3f}-{res['ratio_ci_high']:.3f}; {res['pairs']} pairs, "
+              f"{res['identical_passes']} with the same commands)")
+        return _finish(args, {"variant": args.variant, "preset": args.preset, "steps": len(frames),
+                              "repeats": args.repeats, **res}, {"per_pair": per_pair})
     settings = getattr(HeuristicSettings, args.preset)()
     per_step, focus = [], 0
     for _ in range(args.repeats):

@@ -168,17 +168,52 @@ class SimOptions:
     subrays: int | None = None
 
 
-class Worker:
-    """One side's worker process: ``run(seed) -> dict``."""
+#: ``catchme bench policy --against``'s worker: one ``HeuristicPolicy`` pass
+#: over the frames of ``opt["scene"]`` (an .npz both sides read) per line.
+POLICY_WORKER = r'''
+import hashlib, json, sys, time
+opt = json.loads(sys.argv[1])
+import catchme
+from pathlib import Path
+if not Path(catchme.__file__).resolve().is_relative_to(Path(opt["root"]).resolve()):
+    sys.exit(f"imported catchme from {catchme.__file__}, not from {opt['root']}")
+import numpy as np
+from catchme.policy import FRAME_PERIOD, HeuristicPolicy, HeuristicSettings
+scene = np.load(opt["scene"])
+frames, yaws = list(scene["frames"]), scene["yaws"].tolist()
+settings = getattr(HeuristicSettings, opt["preset"])()
+def one_pass(n):
+    pol, per, h = HeuristicPolicy(settings, variant=opt["variant"]), [], hashlib.sha256()
+    for k in range(n):
+        t0 = time.perf_counter()
+        cmd = pol.step(frames[k], yaws[k], k * FRAME_PERIOD)
+        per.append(time.perf_counter() - t0)
+        h.update(np.array([cmd.vx, cmd.vy, cmd.yaw_rate]).tobytes())
+    return per, h.hexdigest()[:16]
+one_pass(min(50, len(frames)))  # warm-up
+print(json.dumps({"ready": True, "catchme": catchme.__file__}), flush=True)
+for line in sys.stdin:
+    per, digest = one_pass(len(frames))
+    us = np.array(per) * 1e6
+    print(json.dumps({"pass": int(line), "steps": len(per), "median_us": float(np.median(us)),
+                      "p99_us": float(np.percentile(us, 99)), "digest": digest}), flush=True)
+'''
 
-    def __init__(self, label: str, root: Path, opts: SimOptions):
+
+class Worker:
+    """One side's worker process: ``run(seed) -> dict``.
+
+    ``opts`` (a dataclass or a dict) goes to ``script`` (default :data:`WORKER`)
+    as JSON, with ``root`` added."""
+
+    def __init__(self, label: str, root: Path, opts, script: str = WORKER):
         self.label, self.root = label, Path(root)
         keep = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep)
                 if p and Path(p).resolve() != HERE.parent]  # never this tree's package on the other side
         env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(self.root), *keep]),
                "PYTHONDONTWRITEBYTECODE": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
-        opt = {**vars(opts), "root": str(self.root)}
-        self.proc = subprocess.Popen([sys.executable, "-c", WORKER, json.dumps(opt)], cwd=self.root,
+        opt = {**(opts if isinstance(opts, dict) else vars(opts)), "root": str(self.root)}
+        self.proc = subprocess.Popen([sys.executable, "-c", script, json.dumps(opt)], cwd=self.root,
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True, env=env)
         hello = self._read()
@@ -333,3 +368,55 @@ def compare(rev: str, runs: int = 5, opts: SimOptions = SimOptions(), repo: Path
                     w.close()
     return {"against": sha, **summarise(pairs), **where,
             "per_pair": [{"seed": x["seed"], "this": x, "against": y} for x, y in pairs]}
+
+
+def compare_policy(rev: str, frames, yaws, passes: int = 5, variant: str = "full", preset: str = "as_flown",
+                   repo: Path = HERE, progress: Callable[[str], None] | None = print) -> dict:
+    """``HeuristicPolicy.step`` of this tree against ``rev``'s on the same frames, alternating passes.
+
+    Parameters
+    ----------
+    rev : str
+        A git revision of ``repo``.
+    frames, yaws : sequences
+        The scene, (n, 4, 8, 8) and (n,) (``catchme bench policy``'s); both
+        sides read the very same arrays.
+    passes : int
+        Pairs of passes (a pass: a fresh policy over every frame).
+
+    Returns
+    -------
+    dict
+        ``median_us`` and ``against_median_us`` (median over passes of each
+        pass's median per step), :func:`ratio_summary` of REV's over this
+        tree's per pass (above 1: this tree is faster), ``identical_passes``
+        (same commands on both sides), ``against`` and ``per_pair``.
+    """
+    if passes < 1:
+        raise ValueError(f"passes must be >= 1, got {passes}")
+    with checkout(rev, repo) as (root, sha):
+        scene = root / "scene.npz"
+        np.savez(scene, frames=np.asarray(frames, dtype=float), yaws=np.asarray(yaws, dtype=float))
+        opts = {"scene": str(scene), "variant": variant, "preset": preset}
+        a = b = None
+        try:
+            a = Worker("this tree", HERE.parent, opts, POLICY_WORKER)
+            b = Worker(f"--against {rev} ({sha[:7]})", root, opts, POLICY_WORKER)
+
+            def show(k, x, y):
+                if progress is not None:
+                    progress(f"pass {k}: this tree {x['median_us']:.1f} us, {sha[:7]} {y['median_us']:.1f} us "
+                             f"per step (median), ratio {y['median_us'] / x['median_us']:.3f} "
+                             f"({'same commands' if x['digest'] == y['digest'] else 'commands differ'})")
+
+            pairs = alternate(a.run, b.run, range(passes), show)
+        finally:
+            for w in (a, b):
+                if w is not None:
+                    w.close()
+    out = {"against": sha, "median_us": float(np.median([x["median_us"] for x, _ in pairs])),
+           "against_median_us": float(np.median([y["median_us"] for _, y in pairs])),
+           **ratio_summary([y["median_us"] / x["median_us"] for x, y in pairs]),
+           "identical_passes": sum(x["digest"] == y["digest"] for x, y in pairs)}
+    out["per_pair"] = [{"pass": k, "this": x, "against": y} for k, (x, y) in enumerate(pairs)]
+    return out
