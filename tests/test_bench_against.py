@@ -132,3 +132,14 @@ def test_tiny_run_against_head(tmp_path):
     assert not Path(doc["against_catchme"]).exists()  # the export is gone
     assert doc["ratio_q25"] <= doc["ratio_median"] <= doc["ratio_q75"]
     assert doc["ratio_ci_low"] <= doc["ratio_median"] <= doc["ratio_ci_high"]
+
+
+@needs_git
+def test_policy_against_head_pairs_passes(tmp_path):
+    dest = tmp_path / "p.json"
+    assert cli.main(["bench", "policy", "--steps", "30", "--repeats", "2", "--against", "HEAD",
+                     "--json", str(dest)]) == 0
+    doc = json.loads(dest.read_text())
+    assert doc["pairs"] == 2 and doc["steps"] == 30 and [p["pass"] for p in doc["per_pair"]] == [0, 1]
+    assert all(p["this"]["steps"] == p["against"]["steps"] == 30 for p in doc["per_pair"])
+    assert doc["ratio_ci_low"] <= doc["ratio_median"] <= doc["ratio_ci_high"]
