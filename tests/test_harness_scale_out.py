@@ -73,3 +73,38 @@ def test_simulator_rows_identical_on_a_threaded_local_cluster(tmp_path):
         by_addr = run_sweep(cells, "sim", tmp_path / "addr", sweep, executor=cluster.scheduler_address)
     assert len(rows) == 4 and comparable_rows(dask.table) == rows == comparable_rows(by_addr.table)
     assert dask.throughput["workers"] == by_addr.throughput["workers"] == 2
+
+
+def test_compare_executors_says_identical_and_per_worker(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    from catchme.eval.harness.scaleout import compare_executors
+
+    cells = [short(c, 0.5) for c in all_cells(["avoid-stop"])[:1]]
+
+    def threads():
+        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None)
+
+        class Own:
+            def __enter__(self):
+                self.ex = DaskExecutor(cluster)
+                return self.ex
+
+            def __exit__(self, *exc):
+                self.ex.close()
+                cluster.close()
+        return Own()
+
+    lines = []
+    res = compare_executors(cells, SweepSettings(runs=2), {"serial": "serial", "threads": threads}, out_dir=tmp_path,
+                            progress=lines.append)
+    assert res["identical"] and res["rows"] == 2 and set(res["executors"]) == {"serial", "threads"}
+    assert res["executors"]["threads"]["workers"] == 2 and res["executors"]["serial"]["workers"] == 1
+    assert len(lines) == 2 and "per worker; rows identical to serial's" in lines[1]
+
+
+def test_bench_executors_unknown_protocol_is_one_line(capsys):
+    from catchme.eval import cli
+
+    assert cli.main(["bench", "executors", "--protocol", "nope"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("catchme bench: --protocol nope: no such protocol") and len(err.splitlines()) == 1

@@ -86,6 +86,22 @@ def register(subparsers):
     b.add_argument("--no-profile", action="store_true", help="skip the profiled run")
     b.set_defaults(func=_sim)
 
+    b = sub.add_parser("executors", help="one sweep on the local pool and on Dask: identical rows? throughput",
+                       description="The same simulator sweep (cells, seeds) on the local process pool, on a "
+                                   "Dask LocalCluster of as many workers and, with --scheduler, on that "
+                                   "cluster; per executor its throughput per worker and whether its rows "
+                                   "equal the local pool's (timing columns aside). Exit 1 when they differ.")
+    b.add_argument("--protocol", action="append", metavar="ID",
+                   help="protocol(s), repeatable or comma-separated (default: the thesis's eight)")
+    b.add_argument("--policy", default=None, metavar="NAME",
+                   help="a registered policy name (default: each protocol's thesis variant, as flown)")
+    b.add_argument("--runs", type=at_most(positive_int, 100000, "runs per cell"), default=None,
+                   help="runs per cell (default: catchme reproduce --quick's)")
+    b.add_argument("--workers", type=positive_int, default=2, help="local pool and LocalCluster workers (default 2)")
+    b.add_argument("--scheduler", metavar="ADDR", default=None, help="also this Dask scheduler's cluster")
+    b.add_argument("--no-local-cluster", action="store_true", help="skip the LocalCluster")
+    b.set_defaults(func=_executors)
+
     for b in sub.choices.values():
         b.add_argument("--json", type=out_file, metavar="FILE", help="also write the figures here")
 
@@ -413,3 +429,37 @@ def _sim(args) -> int:
     except OSError:
         pass
     return _finish(args, figures, details)
+
+
+# --------------------------------------------------------------- executors
+
+
+def _executors(args) -> int:
+    from catchme.eval.cli.reproduce import QUICK_RUNS, QUICK_SPEED_RUNS
+    from catchme.eval.errors import UserError
+    from catchme.eval.harness import PROTOCOLS, SweepSettings, all_cells
+    from catchme.eval.harness.protocols import thesis_protocols
+    from catchme.eval.harness.scaleout import compare_executors, local_cluster
+
+    ids = [p for v in (args.protocol or []) for p in v.split(",") if p] or thesis_protocols()
+    unknown = [p for p in ids if p not in PROTOCOLS]
+    if unknown:
+        raise UserError(f"--protocol {unknown[0]}: no such protocol (known: {', '.join(PROTOCOLS)})")
+    cells = all_cells(ids, policy=args.policy)
+    runs = args.runs or {p: QUICK_SPEED_RUNS if PROTOCOLS[p].metric.value == "crash_speed" else QUICK_RUNS
+                         for p in ids}
+    from catchme.eval.harness.executors import LocalExecutor
+
+    executors: dict = {f"local pool ({args.workers})": lambda: LocalExecutor(args.workers)}
+    if not args.no_local_cluster:
+        executors[f"dask LocalCluster ({args.workers})"] = lambda: local_cluster(args.workers)
+    if args.scheduler:
+        executors[f"dask {args.scheduler}"] = args.scheduler  # unreachable: one line within 5 s
+    res = compare_executors(cells, SweepSettings(runs=runs), executors)
+    figures = {"protocols": ",".join(ids), "cells": len(cells), "rows": res["rows"], "identical": res["identical"]}
+    for name, t in res["executors"].items():
+        figures[f"{name}: runs/s per worker"] = t["runs_per_s_per_worker"]
+        figures[f"{name}: simulated s/s per worker"] = t["simulated_s_per_s_per_worker"]
+        figures[f"{name}: wall s"] = t["wall_s"]
+    _finish(args, figures, {"executors": res["executors"]})
+    return 0 if res["identical"] else 1
