@@ -204,7 +204,7 @@ def _policy(args) -> int:
         print(f"{res['against'][:7]} / this tree: median ratio {res['ratio_median']:.3f} per step "
               f"(IQR {res['ratio_q25']:.3f}-{res['ratio_q75']:.3f}, 95 % bootstrap interval of the median "
               f"{res['ratio_ci_low']:.3f}-{res['ratio_ci_high']:.3f}; {res['pairs']} pairs, "
-              f"{res['identical_passes']} with the same commands)")
+              f"{res['identical_passes']} with the same outputs)")
         return _finish(args, {"variant": args.variant, "preset": args.preset, "steps": len(frames),
                               "repeats": args.repeats, **res}, {"per_pair": per_pair})
     settings = getattr(HeuristicSettings, args.preset)()

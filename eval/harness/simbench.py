@@ -96,7 +96,10 @@ def checkout(rev: str, repo: Path = HERE):
     try:
         pkg = tmp / "catchme"
         with tarfile.open(fileobj=io.BytesIO(r.stdout)) as tar:
-            tar.extractall(pkg, filter="data")
+            try:
+                tar.extractall(pkg, filter="data")
+            except TypeError:  # a Python before extraction filters (3.11.4, 3.10.12)
+                tar.extractall(pkg)
         if sub:  # the package sat in a folder of the repository
             inner = pkg / sub
             moved = tmp / "inner"
@@ -169,7 +172,9 @@ class SimOptions:
 
 
 #: ``catchme bench policy --against``'s worker: one ``HeuristicPolicy`` pass
-#: over the frames of ``opt["scene"]`` (an .npz both sides read) per line.
+#: over the frames of ``opt["scene"]`` (an .npz both sides read) per line; its
+#: digest covers every step's command, state, perception (arrays bit for bit,
+#: the tracked object) and decision.
 POLICY_WORKER = r'''
 import hashlib, json, sys, time
 opt = json.loads(sys.argv[1])
@@ -189,6 +194,11 @@ def one_pass(n):
         cmd = pol.step(frames[k], yaws[k], k * FRAME_PERIOD)
         per.append(time.perf_counter() - t0)
         h.update(np.array([cmd.vx, cmd.vy, cmd.yaw_rate]).tobytes())
+        h.update(pol.state.value.encode())
+        for part in (pol.perception, pol.perception.tracked, pol.decision):
+            h.update(b"|")
+            for name, v in (vars(part) if part is not None else {}).items():
+                h.update(name.encode() + (np.asarray(v).tobytes() if isinstance(v, np.ndarray) else repr(v).encode()))
     return per, h.hexdigest()[:16]
 one_pass(min(50, len(frames)))  # warm-up
 print(json.dumps({"ready": True, "catchme": catchme.__file__}), flush=True)
@@ -390,7 +400,8 @@ def compare_policy(rev: str, frames, yaws, passes: int = 5, variant: str = "full
         ``median_us`` and ``against_median_us`` (median over passes of each
         pass's median per step), :func:`ratio_summary` of REV's over this
         tree's per pass (above 1: this tree is faster), ``identical_passes``
-        (same commands on both sides), ``against`` and ``per_pair``.
+        (the same commands, states, perceptions and decisions on both sides:
+        the worker's digest), ``against`` and ``per_pair``.
     """
     if passes < 1:
         raise ValueError(f"passes must be >= 1, got {passes}")
@@ -407,7 +418,7 @@ def compare_policy(rev: str, frames, yaws, passes: int = 5, variant: str = "full
                 if progress is not None:
                     progress(f"pass {k}: this tree {x['median_us']:.1f} us, {sha[:7]} {y['median_us']:.1f} us "
                              f"per step (median), ratio {y['median_us'] / x['median_us']:.3f} "
-                             f"({'same commands' if x['digest'] == y['digest'] else 'commands differ'})")
+                             f"({'same outputs' if x['digest'] == y['digest'] else 'outputs differ'})")
 
             pairs = alternate(a.run, b.run, range(passes), show)
         finally:
