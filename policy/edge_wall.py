@@ -41,6 +41,15 @@ def _off(a, b, tol, f32: bool) -> bool:
     return abs(a - b) > tol
 
 
+def _offs(col, tol, f32: bool):
+    """``off(v, ref)`` for one column's values as :func:`_off` computes it, the
+    float32 conversions done once: ``off(i, ref)`` compares row ``i``."""
+    if not f32:
+        return lambda i, ref: abs(col[i] - ref) > tol
+    c32, t32 = np.asarray(col, dtype=np.float32), np.float32(tol)
+    return lambda i, ref: bool(abs(c32[i] - np.float32(ref)) > t32)
+
+
 def first_column(col, tol: float, f32: bool = False) -> tuple[bool, int, float]:
     """Step 1 on one column, shape (8,) top to bottom.
 
@@ -51,13 +60,14 @@ def first_column(col, tol: float, f32: bool = False) -> tuple[bool, int, float]:
         (8: none) and its reference (bottom) reading.
     """
     ref = math.nan
+    off = _offs(col, tol, f32)
     for i in range(7, -1, -1):
         v = col[i]
         if not math.isfinite(v):
             return (False, 8, ref) if math.isnan(ref) or i == 1 else (True, i, ref)
         if math.isnan(ref):
             ref = float(v)
-        elif _off(v, ref, tol, f32):
+        elif off(i, ref):
             return (False, 8, ref) if i == 1 else (True, i, ref)
     return True, 8, ref
 
@@ -66,13 +76,14 @@ def next_column(col, h: int, tol: float, f32: bool = False) -> tuple[bool, float
     """Step 2: the second column breaks within one row of ``h`` (or never).
     Returns (passed, its bottom reading)."""
     ref = math.nan
+    off = _offs(col, tol, f32)
     for i in range(7, -1, -1):
         v = col[i]
         if not math.isfinite(v):
             return (not math.isnan(ref) and h - 1 <= i <= h + 1), ref
         if math.isnan(ref):
             ref = float(v)
-        elif _off(v, ref, tol, f32):
+        elif off(i, ref):
             return h - 1 <= i <= h + 1, ref
     return True, ref
 

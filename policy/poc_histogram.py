@@ -143,21 +143,23 @@ def column_stats(frames: np.ndarray, settings: HeuristicSettings) -> tuple[np.nd
     along that row. ``single_precision`` sums float32 distances in order in
     float32 and divides in double, as helper.c calculate_mean_and_min.
     """
-    zones = np.swapaxes(frames, 1, 2) if settings.histogram.over_driver_rows else frames
     if not settings.single_precision:
+        zones = np.swapaxes(frames, 1, 2) if settings.histogram.over_driver_rows else frames
         col_min, col_mean = av.column_stats(zones, settings.histogram.rows)
         n = np.isfinite(zones[:, list(settings.histogram.rows), :]).sum(axis=1)
         return col_min, col_mean, n
     rows = _plan(settings).rows
-    sub = np.asarray(zones, dtype=np.float32)
+    sub = np.asarray(frames, dtype=np.float32)
+    if settings.histogram.over_driver_rows:
+        sub = sub.transpose(0, 2, 1)
     if rows is not None:
         sub = sub[:, rows, :]
     valid = np.isfinite(sub)
-    n = valid.sum(axis=1)
+    n = np.add.reduce(valid, axis=1)  # valid.sum(axis=1)
     seen = n > 0
-    # cumsum runs in order (np.sum would pair up); adding 0.0f leaves a float sum unchanged
-    total = np.cumsum(np.where(valid, sub, np.float32(0.0)), axis=1, dtype=np.float32)[:, -1, :]
-    col_min = np.where(valid, sub, np.float32(np.inf)).min(axis=1).astype(float)
+    # a cumulative sum runs in order (np.sum would pair up); adding 0.0f leaves a float sum unchanged
+    total = np.add.accumulate(np.where(valid, sub, np.float32(0.0)), axis=1, dtype=np.float32)[:, -1, :]
+    col_min = np.minimum.reduce(np.where(valid, sub, np.float32(np.inf)), axis=1).astype(float)
     col_mean = np.where(seen, total.astype(float) / np.maximum(n, 1), np.nan)  # no 0 division: n >= 1
     return np.where(seen, col_min, np.nan), col_mean, n
 
