@@ -2,12 +2,16 @@
 
 - ``policy``: wall time of one ``HeuristicPolicy.step`` in Python over a
   synthetic approach (frames rendered beforehand, so only the policy is timed);
-  median and 99th percentile per step.
+  median and 99th percentile per step; ``--against REV`` times REV's step on
+  the same frames, pass by pass in turn, and reports the ratio.
 - ``mpc``: the MPC's Python solve per step with OSQP (warm-started) on the QP
   instances of closed-loop synthetic scenes (``catchme.eval.studies.scenes``), plus their KKT
   residuals; ``--sim`` adds simulator episodes' instances.
 - ``sim``: simulated seconds per wall-clock (and per CPU) second of a 120 s
-  open-space chase with the heuristic on one core, and where the time goes.
+  open-space chase with the heuristic as flown (``--policy``, ``--preset``:
+  ``catchme sim``'s) on one core, and where the time goes; ``--against REV``
+  flies the same seeds with git revision REV in turn (this tree, REV, this
+  tree, ...) and reports the median of the per-seed ratios with its spread.
 
 Each prints its figures and with ``--json FILE`` writes them with what
 produced them (command, git commit, library versions, machine, load).
@@ -19,6 +23,7 @@ import argparse
 import sys
 
 from catchme.eval.cli.helptext import plain
+from catchme.eval.cli.sim import POLICIES as SIM_POLICIES, PRESETS as SIM_PRESETS
 from catchme.eval.cli.validators import at_most, duration, out_file, positive_int
 
 
@@ -38,6 +43,9 @@ def register(subparsers):
     b.add_argument("--preset", default="as_flown", choices=("as_flown", "as_written"),
                    help="HeuristicSettings preset: the C app as flown (default, as `catchme sim` and "
                         "`catchme reproduce`) or the prose reading")
+    b.add_argument("--against", metavar="REV", default=None,
+                   help="also time git revision REV's step on the same frames, alternating passes "
+                        "(REPEATS pairs); report the ratio REV / this tree with its spread")
     b.set_defaults(func=_policy)
 
     b = sub.add_parser("mpc", help="the MPC's OSQP solve per step: median, p99, max (ms)",
@@ -54,16 +62,45 @@ def register(subparsers):
 
     b = sub.add_parser("sim", help="simulated seconds per wall-clock second of an episode",
                        description="Simulated seconds per wall-clock and per CPU second of a scenario "
-                                   "with the heuristic (flying on after a catch so every run covers the "
-                                   "whole duration), seeds 0..N-1; then a cProfile of seed 0 by part.")
+                                   "(flying on after a catch so every run covers the whole duration), "
+                                   "seeds 0..N-1; then a cProfile of seed 0 by part. With --against REV, "
+                                   "git revision REV (exported clean to a temporary folder, removed "
+                                   "afterwards) flies the same seeds in a second process, alternating "
+                                   "with this tree (seed 0 here, seed 0 there, seed 1 here, ...); the "
+                                   "figure is the median of the per-seed ratios (this tree / REV, per "
+                                   "CPU second) with its interquartile range and a 95 %% bootstrap "
+                                   "interval.")
     b.add_argument("--runs", type=at_most(positive_int, 10000, "seeds of the benchmark"), default=5,
-                   help="seeds 0..N-1 (default 5)")
+                   help="seeds 0..N-1 (default 5); with --against, pairs")
     b.add_argument("--scenario", default="open-space", help="scenario file or shipped name (default open-space)")
+    b.add_argument("--policy", default="heuristic", choices=SIM_POLICIES,
+                   help="as `catchme sim --policy` (default heuristic)")
+    b.add_argument("--preset", default="as_flown", choices=SIM_PRESETS,
+                   help="the heuristic's reading, as `catchme sim --preset`: the C app as flown "
+                        "(default) or the prose")
     b.add_argument("--subrays", type=positive_int, default=None,
                    help="override sensor.subrays (default: the scenario's)")
     b.add_argument("--duration", type=duration, default=None, help="override the scenario's duration (s)")
+    b.add_argument("--against", metavar="REV", default=None,
+                   help="also fly git revision REV (hash, branch, HEAD~1), alternating; report the ratio")
     b.add_argument("--no-profile", action="store_true", help="skip the profiled run")
     b.set_defaults(func=_sim)
+
+    b = sub.add_parser("executors", help="one sweep on the local pool and on Dask: identical rows? throughput",
+                       description="The same simulator sweep (cells, seeds) on the local process pool, on a "
+                                   "Dask LocalCluster of as many workers and, with --scheduler, on that "
+                                   "cluster; per executor its throughput per worker and whether its rows "
+                                   "equal the local pool's (timing columns aside). Exit 1 when they differ.")
+    b.add_argument("--protocol", action="append", metavar="ID",
+                   help="protocol(s), repeatable or comma-separated (default: the thesis's eight)")
+    b.add_argument("--policy", default=None, metavar="NAME",
+                   help="a registered policy name (default: each protocol's thesis variant, as flown)")
+    b.add_argument("--runs", type=at_most(positive_int, 100000, "runs per cell"), default=None,
+                   help="runs per cell (default: catchme reproduce --quick's)")
+    b.add_argument("--workers", type=positive_int, default=2, help="local pool and LocalCluster workers (default 2)")
+    b.add_argument("--scheduler", metavar="ADDR", default=None, help="also this Dask scheduler's cluster")
+    b.add_argument("--no-local-cluster", action="store_true", help="skip the LocalCluster")
+    b.set_defaults(func=_executors)
 
     for b in sub.choices.values():
         b.add_argument("--json", type=out_file, metavar="FILE", help="also write the figures here")
@@ -159,6 +196,17 @@ def _policy(args) -> int:
     from catchme.policy import FRAME_PERIOD, HeuristicPolicy, HeuristicSettings, State
 
     frames, yaws = _policy_scene(args.steps)
+    if args.against is not None:
+        from catchme.eval.harness.simbench import compare_policy
+
+        res = compare_policy(args.against, frames, yaws, args.repeats, args.variant, args.preset)
+        per_pair = res.pop("per_pair")
+        print(f"{res['against'][:7]} / this tree: median ratio {res['ratio_median']:.3f} per step "
+              f"(IQR {res['ratio_q25']:.3f}-{res['ratio_q75']:.3f}, 95 % bootstrap interval of the median "
+              f"{res['ratio_ci_low']:.3f}-{res['ratio_ci_high']:.3f}; {res['pairs']} pairs, "
+              f"{res['identical_passes']} with the same outputs)")
+        return _finish(args, {"variant": args.variant, "preset": args.preset, "steps": len(frames),
+                              "repeats": args.repeats, **res}, {"per_pair": per_pair})
     settings = getattr(HeuristicSettings, args.preset)()
     per_step, focus = [], 0
     for _ in range(args.repeats):
@@ -277,7 +325,8 @@ def _mpc(args) -> int:
 
 # --------------------------------------------------------------------- sim
 
-#: Parts of an episode in the profile: (file suffix, function).
+#: Parts of an episode in the profile: (file suffix, function); the policy's
+#: entry is the flown policy's own ``step`` (see :func:`_parts`).
 _PARTS = {"sensor (ToFDeck.measure)": ("sensor.py", "measure"),
           "policy (HeuristicPolicy.step)": ("heuristic.py", "step"),
           "people (Person.step)": ("people.py", "step"),
@@ -285,16 +334,27 @@ _PARTS = {"sensor (ToFDeck.measure)": ("sensor.py", "measure"),
           "collision checks (nearest_distance)": ("world.py", "nearest_distance")}
 
 
-def _sim(args) -> int:
-    import cProfile
-    import pstats
-    import statistics
-    import time
+def _parts(pol) -> dict:
+    """:data:`_PARTS` with the policy's line naming ``pol``'s class and file."""
+    import os
+
+    step = getattr(type(pol), "step", None)
+    code = getattr(step, "__code__", None)
+    if code is None:
+        return dict(_PARTS)
+    out = {}
+    for label, where in _PARTS.items():
+        if label.startswith("policy "):
+            label, where = f"policy ({type(pol).__name__}.step)", (os.sep + os.path.basename(code.co_filename), "step")
+        out[label] = where
+    return out
+
+
+def _scenario(args):
     from dataclasses import replace
 
-    import catchme.policy as policy
     from catchme.eval.errors import UserError
-    from catchme.eval.sim import load, run_episode
+    from catchme.eval.sim import load
 
     try:
         sc = load(args.scenario)
@@ -304,31 +364,63 @@ def _sim(args) -> int:
         sc = replace(sc, sensor=replace(sc.sensor, subrays=args.subrays))
     if args.duration is not None:
         sc = replace(sc, duration=args.duration)
-    runs, ratios, cpu_ratios = [], [], []
-    for seed in range(args.runs):
-        pol = policy.HeuristicPolicy(variant=policy.Variant(sc.variant))
-        t0, c0 = time.perf_counter(), time.process_time()
-        tr = run_episode(sc, pol, seed, stop_on_crash=False)
-        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-        ratios.append(sc.duration / wall)
-        cpu_ratios.append(sc.duration / cpu)
-        runs.append({"seed": seed, "wall_s": wall, "cpu_s": cpu, "frames": len(tr.frame_t),
-                     "first_outcome": tr.outcome})
-        print(f"seed {seed}: {sc.duration:.0f} s simulated in {wall:.2f} s wall ({cpu:.2f} s CPU) = "
-              f"{ratios[-1]:.0f}x real time ({cpu_ratios[-1]:.0f}x per CPU second; "
-              f"{len(tr.frame_t)} frames, first outcome {tr.outcome})")
-    figures = {"scenario": args.scenario, "duration_s": sc.duration, "subrays": sc.sensor.subrays,
-               "runs": args.runs, "realtime_median": statistics.median(ratios),
-               "realtime_per_cpu_median": statistics.median(cpu_ratios)}
+    return sc
+
+
+def _sim(args) -> int:
+    import cProfile
+    import pstats
+    import statistics
+    import time
+
+    from catchme.eval.cli.sim import make_policy
+    from catchme.eval.sim import run_episode
+
+    sc = _scenario(args)
+
+    def build():
+        return make_policy(args.policy, sc.variant, args.preset)
+
+    figures = {"scenario": args.scenario, "policy": args.policy, "preset": args.preset,
+               "duration_s": sc.duration, "subrays": sc.sensor.subrays, "runs": args.runs}
+    details: dict = {}
+    if args.against is not None:
+        from catchme.eval.harness.simbench import SimOptions, compare
+
+        res = compare(args.against, args.runs, SimOptions(args.scenario, args.policy, args.preset, None,
+                                                          args.duration, args.subrays))
+        details["per_pair"] = res.pop("per_pair")
+        figures.update(res)
+        print(f"this tree / {res['against'][:7]}: median ratio {res['ratio_median']:.3f} per CPU second "
+              f"(IQR {res['ratio_q25']:.3f}-{res['ratio_q75']:.3f}, 95 % bootstrap interval of the median "
+              f"{res['ratio_ci_low']:.3f}-{res['ratio_ci_high']:.3f}; {res['pairs']} pairs, "
+              f"{res['identical_runs']} flown identically)")
+    else:
+        runs, ratios, cpu_ratios = [], [], []
+        for seed in range(args.runs):
+            pol = build()
+            t0, c0 = time.perf_counter(), time.process_time()
+            tr = run_episode(sc, pol, seed, stop_on_crash=False)
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            ratios.append(sc.duration / wall)
+            cpu_ratios.append(sc.duration / cpu)
+            runs.append({"seed": seed, "wall_s": wall, "cpu_s": cpu, "frames": len(tr.frame_t),
+                         "first_outcome": tr.outcome})
+            print(f"seed {seed}: {sc.duration:.0f} s simulated in {wall:.2f} s wall ({cpu:.2f} s CPU) = "
+                  f"{ratios[-1]:.0f}x real time ({cpu_ratios[-1]:.0f}x per CPU second; "
+                  f"{len(tr.frame_t)} frames, first outcome {tr.outcome})")
+        figures.update({"realtime_median": statistics.median(ratios),
+                        "realtime_per_cpu_median": statistics.median(cpu_ratios)})
+        details["per_run"] = runs
     if not args.no_profile:
         prof = cProfile.Profile()
-        pol = policy.HeuristicPolicy(variant=policy.Variant(sc.variant))
+        pol = build()
         prof.enable()
         run_episode(sc, pol, 0, stop_on_crash=False)
         prof.disable()
         st = pstats.Stats(prof)
         total = max(v[3] for v in st.stats.values())  # cumulative time of run_episode
-        for label, (mod, func) in _PARTS.items():
+        for label, (mod, func) in _parts(pol).items():
             cum = sum(v[3] for (fn, _, fu), v in st.stats.items() if fn.endswith(mod) and fu == func)
             figures[f"share {label}"] = 100 * cum / total
     try:
@@ -336,4 +428,38 @@ def _sim(args) -> int:
         print(f"load average while running: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     except OSError:
         pass
-    return _finish(args, figures, {"per_run": runs})
+    return _finish(args, figures, details)
+
+
+# --------------------------------------------------------------- executors
+
+
+def _executors(args) -> int:
+    from catchme.eval.cli.reproduce import QUICK_RUNS, QUICK_SPEED_RUNS
+    from catchme.eval.errors import UserError
+    from catchme.eval.harness import PROTOCOLS, SweepSettings, all_cells
+    from catchme.eval.harness.protocols import thesis_protocols
+    from catchme.eval.harness.scaleout import compare_executors, local_cluster
+
+    ids = [p for v in (args.protocol or []) for p in v.split(",") if p] or thesis_protocols()
+    unknown = [p for p in ids if p not in PROTOCOLS]
+    if unknown:
+        raise UserError(f"--protocol {unknown[0]}: no such protocol (known: {', '.join(PROTOCOLS)})")
+    cells = all_cells(ids, policy=args.policy)
+    runs = args.runs or {p: QUICK_SPEED_RUNS if PROTOCOLS[p].metric.value == "crash_speed" else QUICK_RUNS
+                         for p in ids}
+    from catchme.eval.harness.executors import LocalExecutor
+
+    executors: dict = {f"local pool ({args.workers})": lambda: LocalExecutor(args.workers)}
+    if not args.no_local_cluster:
+        executors[f"dask LocalCluster ({args.workers})"] = lambda: local_cluster(args.workers)
+    if args.scheduler:
+        executors[f"dask {args.scheduler}"] = args.scheduler  # unreachable: one line within 5 s
+    res = compare_executors(cells, SweepSettings(runs=runs), executors)
+    figures = {"protocols": ",".join(ids), "cells": len(cells), "rows": res["rows"], "identical": res["identical"]}
+    for name, t in res["executors"].items():
+        figures[f"{name}: runs/s per worker"] = t["runs_per_s_per_worker"]
+        figures[f"{name}: simulated s/s per worker"] = t["simulated_s_per_s_per_worker"]
+        figures[f"{name}: wall s"] = t["wall_s"]
+    _finish(args, figures, {"executors": res["executors"]})
+    return 0 if res["identical"] else 1
