@@ -148,3 +148,16 @@ def test_focus_start_evidence_on_a_synthetic_track():
     assert ev["bearing_deg"] == pytest.approx(10.0, abs=1e-6)
     assert ev["turn_deg"] == pytest.approx(0.0, abs=1e-9)
     assert ev["span_s"] == pytest.approx(2.0, abs=GRID)
+
+
+def test_the_harness_episode_starts_the_focus_cells_in_focus():
+    """The harness wraps the policy (timing, command checks): the FOCUS start
+    must reach the wrapped policy."""
+    from catchme.eval.harness import PROTOCOLS
+    from catchme.eval.harness.simhook import TimedPolicy, policy_for, scenario_for
+
+    cell = [c for c in PROTOCOLS["focus"].make_cells("focus-python") if c.cell == "r2.0"][0]
+    sc = replace(scenario_for(cell), duration=0.5)
+    tr = run_episode(sc, TimedPolicy(policy_for(cell)), seed=0, log_frames=False)
+    assert tr.diagnostics[0]["state"] == "focus"
+    assert any(e[1] == "start_state" and e[2].startswith("focus on sensor") for e in tr.events)

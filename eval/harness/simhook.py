@@ -157,6 +157,8 @@ class TimedPolicy:
         self.inner, self.total, self.steps = inner, 0.0, 0
         if hasattr(inner, "diagnostics"):
             self.diagnostics = inner.diagnostics
+        if hasattr(inner, "start_focus"):  # [drone] start_state = "focus" reaches the policy
+            self.start_focus = inner.start_focus
 
     def reset(self):
         self.total, self.steps = 0.0, 0
