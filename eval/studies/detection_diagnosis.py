@@ -473,7 +473,9 @@ class _Scene:
         self.vx, self.x = 0.0, 0.0
         self.off = False
         self.phase = rng.uniform(0, 2 * math.pi, 2)
-        self.gait, self.last_xy = rng.uniform(0, 2 * math.pi), None
+        # the walker's gait phase; drawn for it only, so the other factors' noise streams stay as they were
+        self.gait = rng.uniform(0, 2 * math.pi) if factor.body == "walker" else 0.0
+        self.last_xy = None
 
     def advance(self, dt: float) -> None:
         """Drift the drone by ``dt`` s."""
