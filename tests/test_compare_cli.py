@@ -39,7 +39,7 @@ def test_compare_prints_and_writes_the_headline(out, tmp_path, capsys, flags, pr
     assert [e["protocol"] for e in doc["entries"]] == protocols
     assert printed.strip() == doc["markdown"] == analysis.headline_markdown(doc["entries"])
     for e in doc["entries"]:
-        assert e["a"] in ("focus", "avoid") and e["b"] == "mpc"
+        assert e["a"] in ("focus-python", "avoid") and e["b"] == "mpc"  # focus: its reading's name
         assert e["success_diff_ci"][0] <= e["success_diff"] <= e["success_diff_ci"][1]
 
 
@@ -58,7 +58,7 @@ def test_headline_figures_are_the_pairs(out):
     """Rates, discordant counts and the flight-time ratio recomputed from the rows."""
     rows = open_results(out / "results").to_pylist()
     e = {x["protocol"]: x for x in analysis.headline(open_results(out / "results"))}
-    for pid, a in (("focus", "focus"), ("cage", "avoid")):
+    for pid, a in (("focus", "focus-python"), ("cage", "avoid")):
         ra = {(r["cell"], r["run_index"]): r for r in rows if r["protocol"] == pid and r["policy"] == a}
         rb = {(r["cell"], r["run_index"]): r for r in rows if r["protocol"] == pid and r["policy"] == "mpc"}
         keys = sorted(ra)
@@ -82,7 +82,7 @@ def test_compare_accepts_the_reproduce_out_folder(out, capsys):
 @pytest.mark.parametrize("args, message", [
     (["--per-cell", "nope"], "is not a protocol"),
     (["--b", "hover"], "no runs of policy 'hover'"),
-    (["--a", "avoid", "--b", "focus"], "no paired runs"),
+    (["--a", "avoid", "--b", "focus-python"], "no paired runs"),
 ])
 def test_compare_user_errors_are_one_line(out, capsys, args, message):
     assert cli.main(["compare", str(out / "results"), *args]) == 2

@@ -14,7 +14,7 @@ def test_reproduce_quick_toy_json(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["runs"] == 2 * (4 * 20 + 9 * 5) and out["computed"] == out["runs"]
     assert {(s["protocol"], s["policy"]) for s in out["protocols"]} == {
-        ("focus", "focus"), ("focus", "mpc"), ("avoid-wall", "avoid"), ("avoid-wall", "mpc")}
+        ("focus", "focus-python"), ("focus", "mpc"), ("avoid-wall", "avoid"), ("avoid-wall", "mpc")}
     assert [c["b"] for c in out["comparisons"]] == ["mpc", "mpc"]
     assert (tmp_path / "report.md").exists() and (tmp_path / "results" / "manifest.json").exists()
     # second call resumes: nothing recomputed

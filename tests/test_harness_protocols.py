@@ -36,7 +36,8 @@ def test_speed_sweep_and_extended_cells():
 
 def test_cell_is_frozen_hashable_and_pairs_policies():
     c = PROTOCOLS["focus"].make_cells()[0]
-    assert hash(c) == hash(Cell("focus", "r3.0", "focus", {"radius": 99}))
+    assert c.policy == "focus-python"  # the focus protocol's reading (Protocol.reading)
+    assert hash(c) == hash(Cell("focus", "r3.0", "focus-python", {"radius": 99}))
     m = c.with_policy("mpc")
     assert (m.protocol, m.cell, m.params) == (c.protocol, c.cell, c.params) and m.policy == "mpc"
     with pytest.raises(AttributeError):

@@ -13,6 +13,9 @@ from catchme.eval.sim import Scenario, run_episode
 from killresume import kill_midway_then_resume
 
 
+from catchme.eval.harness.protocols import variant_of
+
+
 def short(cell, duration):
     return Cell(cell.protocol, cell.cell, cell.policy, {**cell.params, "duration": duration})
 
@@ -36,7 +39,7 @@ def test_every_cell_builds_a_scenario_and_policy(pid):
             assert sc.duration == p["duration"]
         if "pursuer_speed" in p:
             assert opts["mean_speed"] == p["pursuer_speed"]
-        assert simhook.policy_for(cell).variant.value == cell.policy
+        assert simhook.policy_for(cell).variant.value == variant_of(cell.policy)
         assert simhook.wired(cell) == (True, "")
 
 

@@ -255,7 +255,7 @@ def test_replay_command_on_two_runs(tmp_path, capsys):
     runs = ["approach1", "approachThrough1"]
     assert main(["flights", "replay", "--runs", ",".join(runs), "--out", str(tmp_path)]) == 0
     res = json.loads((tmp_path / "replay.json").read_text())
-    assert set(res["presets"]) == {"as_flown", "as_written"}
+    assert set(res["presets"]) == {"as_flown", "as_python_controller", "as_written"}  # --preset all, the default
     assert res["yaw_offset_deg"] == flights.YAW_OFFSET_DEG
     for p in res["presets"].values():
         assert [r["run"] for r in p["runs"]] == runs and p["summary"]["runs"] == 2

@@ -442,7 +442,7 @@ def _name_in(policy, pid: str, proto) -> str | None:
     the policy has no rows there)."""
     if isinstance(policy, dict):
         return policy.get(pid)
-    return proto.policies[0] if policy == THESIS and proto.policies else policy
+    return proto.thesis_policies[0] if policy == THESIS and proto.policies else policy
 
 
 def protocol_order(protocols=None) -> dict:

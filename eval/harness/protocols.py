@@ -204,6 +204,11 @@ class Protocol:
     speed_param: str = "approach_speed"
     reading: str = "as_flown"
 
+    @property
+    def thesis_policies(self) -> tuple[str, ...]:
+        """The registered names the ``thesis`` label flies: each variant in the protocol's reading."""
+        return tuple(p + READING_SUFFIX[self.reading] for p in self.policies)
+
     def __post_init__(self):
         if self.reading not in READING_SUFFIX:
             raise ValueError(f"Protocol {self.id!r}: reading must be one of {', '.join(READING_SUFFIX)}, "
@@ -217,8 +222,9 @@ class Protocol:
 
     def make_cells(self, policy: str | None = None, extended: bool = False,
                    policy_ref: str = "") -> list[Cell]:
-        """The protocol's cells for one policy (default: each thesis policy)."""
-        policies = self.policies if policy is None else (policy,)
+        """The protocol's cells for one policy (default: each thesis policy,
+        in the protocol's ``reading``: ``focus-python`` for focus)."""
+        policies = self.thesis_policies if policy is None else (policy,)
         table = dict(self.cells)
         if extended:
             table.update(self.extra_cells)
