@@ -53,8 +53,8 @@ def test_report_files(toy, tmp_path):
     s = summarise(toy)
     path = write_report(s, tmp_path, [compare_policies(toy, "detection", "mpc", "search")])
     md = path.read_text()
-    assert "## focus (focus)" in md and "Boschloo" in md and "McNemar" in md
+    assert "## focus (focus-python)" in md and "Boschloo" in md and "McNemar" in md
     assert {p.name for p in (tmp_path / "figures").iterdir()} >= {
-        "avoid_crash_vs_speed.png", "focus_focus_vs_radius.png", "maze_avoid_flight_times.png"}
+        "avoid_crash_vs_speed.png", "focus_focus-python_vs_radius.png", "maze_avoid_flight_times.png"}
     data = json.loads((tmp_path / "summary.json").read_text())
     assert len(data["protocols"]) == 10 and np.isfinite(data["protocols"][0]["cells"][0]["rate"])
