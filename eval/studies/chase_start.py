@@ -25,7 +25,6 @@ has no hold. Run ``python -m catchme.eval.studies.chase_start``.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 
 import numpy as np
@@ -37,34 +36,17 @@ SPAN = 1.0  # s over which the approach speed is measured
 FLYING = 0.3  # m/s: the drone flies (avoids)
 
 
-def _windows(tr):
-    """Start time, rate (deg/s) and residual (deg) of each complete 1 s heading window."""
-    from catchme.eval.studies.readings_evidence import GRID, SEARCH_STEP, SEARCH_WINDOW
-
-    w, k = int(round(SEARCH_WINDOW / GRID)), int(round(SEARCH_STEP / GRID))
-    x = np.arange(w) * GRID
-    out = []
-    for i in range(0, tr.t.size - w + 1, k):
-        h = tr.heading[i:i + w]
-        if not np.isfinite(h).all():
-            continue
-        p = np.polyfit(x, h, 1)
-        out.append((float(tr.t[i]), math.degrees(p[0]), float(np.degrees(np.std(h - np.polyval(p, x))))))
-    return np.array(out).reshape(-1, 3)
-
-
 def start_facts(flight) -> dict:
     """The facts of the module docstring for one chase log (None where undefined)."""
-    from catchme.eval.studies.readings_evidence import (GRID, SEARCH_BAND, SEARCH_RESIDUAL, EvidenceError,
-                                                        from_flight)
+    from catchme.eval.studies.readings_evidence import GRID, EvidenceError, from_flight, search_like, turn_windows
 
     tr = from_flight(flight)
     up = tr.t[np.isfinite(tr.drone[:, 0])]
     if up.size == 0:
         raise EvidenceError(f"{flight.name}: the drone is never airborne")
     take_off = float(up[0])
-    win = _windows(tr)
-    search = (win[:, 2] < SEARCH_RESIDUAL) & (win[:, 1] >= SEARCH_BAND[0]) & (win[:, 1] <= SEARCH_BAND[1])
+    win = turn_windows(tr)
+    search = search_like(win)
     if not search.any():
         raise EvidenceError(f"{flight.name}: no SEARCH rotation found")
     t_search = float(win[search, 0][0])

@@ -361,6 +361,33 @@ SEARCH_WINDOW, SEARCH_STEP = 1.0, 0.25
 SEARCH_NEAR = 1.5
 
 
+def turn_windows(tr: Track) -> np.ndarray:
+    """Per 1 s window every 0.25 s with complete drone samples: start time (s),
+    the heading's straight-line rate (deg/s) and residual (deg), the drone's
+    straight-line speed (m/s) and the person's median distance (m, NaN
+    untracked); shape (n, 5)."""
+    w, k = int(round(SEARCH_WINDOW / GRID)), int(round(SEARCH_STEP / GRID))
+    x = np.arange(w) * GRID
+    rows = []
+    for i in range(0, tr.t.size - w + 1, k):
+        h, d = tr.heading[i:i + w], tr.drone[i:i + w]
+        if not (np.isfinite(h).all() and np.isfinite(d).all()):
+            continue
+        p = np.polyfit(x, h, 1)
+        res = float(np.degrees(np.std(h - np.polyval(p, x))))
+        v = np.polyfit(x, d, 1)[0]
+        dist = np.hypot(*(tr.person[i:i + w] - d).T)
+        rows.append((float(tr.t[i]), math.degrees(p[0]), res, float(np.hypot(*v)),
+                     float(np.nanmedian(dist)) if np.isfinite(dist).any() else np.nan))
+    return np.array(rows).reshape(-1, 5)
+
+
+def search_like(windows: np.ndarray) -> np.ndarray:
+    """The :func:`turn_windows` rows that turn at a constant rate in :data:`SEARCH_BAND`, shape (n,) bool."""
+    rate, res = windows[:, 1], windows[:, 2]
+    return (res < SEARCH_RESIDUAL) & (rate >= SEARCH_BAND[0]) & (rate <= SEARCH_BAND[1])
+
+
 def search_signature(tr: Track) -> dict:
     """The SEARCH rotation seen in a track, and whether the drone avoids while in it.
 
@@ -378,21 +405,9 @@ def search_signature(tr: Track) -> dict:
         in search-like windows with the person within :data:`SEARCH_NEAR` m);
         ``near_other_windows``, ``near_other_speed_p50`` (the other near windows).
     """
-    w, k = int(round(SEARCH_WINDOW / GRID)), int(round(SEARCH_STEP / GRID))
-    x = np.arange(w) * GRID
-    rows = []
-    for i in range(0, tr.t.size - w + 1, k):
-        h, d = tr.heading[i:i + w], tr.drone[i:i + w]
-        if not (np.isfinite(h).all() and np.isfinite(d).all()):
-            continue
-        p = np.polyfit(x, h, 1)
-        res = float(np.degrees(np.std(h - np.polyval(p, x))))
-        v = np.polyfit(x, d, 1)[0]
-        dist = np.hypot(*(tr.person[i:i + w] - d).T)
-        rows.append((math.degrees(p[0]), res, float(np.hypot(*v)),
-                     float(np.nanmedian(dist)) if np.isfinite(dist).any() else np.nan))
-    a = np.array(rows).reshape(-1, 4)
-    srch = (a[:, 1] < SEARCH_RESIDUAL) & (a[:, 0] >= SEARCH_BAND[0]) & (a[:, 0] <= SEARCH_BAND[1])
+    win = turn_windows(tr)
+    a = win[:, 1:]
+    srch = search_like(win)
     near = a[:, 3] < SEARCH_NEAR
     med = (lambda m: float(np.median(a[m, 2])) if m.any() else None)
     return {"windows": int(len(a)), "search_windows": int(srch.sum()),
