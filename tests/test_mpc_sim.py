@@ -11,12 +11,13 @@ from catchme.mpc import MpcPolicy
 def _through(speed):
     sc = load("avoid-through")
     p0 = sc.people[0]
-    return replace(sc, people=(replace(p0, options={**p0.options, "speed": speed}),))
+    # run_in off: ``speed`` is the walker's peak, not the thesis's run-in measure.
+    return replace(sc, people=(replace(p0, options={**p0.options, "speed": speed, "run_in": None}),))
 
 
 @pytest.mark.parametrize("seed", [7, 8])
 def test_mpc_avoid_dodges_a_person_walking_through_at_2_5(seed):
-    """Person at 2.5 m/s walking on through the drone's start to the wall behind:
+    """Person at a 2.5 m/s peak walking on through the drone's start to the wall behind:
     the escape direction is sideways (lateral preference, hysteresis), so the
     drone survives with room to spare; the solver never falls back."""
     pol = MpcPolicy(variant="avoid")

@@ -249,10 +249,12 @@ def people_digest(sc, seed, steps=600):
     ("cage", True, "e72570b7623df3c9"),
     # avoid-* and focus fitted to the thesis's flights (issue 12: approach profile;
     # speed, wander, walk-in); the crowd rows still pin the default behaviours.
-    ("avoid-stop", False, "82452cd6fccd4c40"),
-    ("avoid-through", False, "2cae2f2a703e2f93"),
+    # avoid-*: the speed is the thesis's run-in measure (run_in), avoid-stop and
+    # avoid-wall stop at a speed-dependent, per-run farthest point (stop_slope, stop_sd).
+    ("avoid-stop", False, "82ca0119f6f57b10"),
+    ("avoid-through", False, "24784f1452cef8a9"),
     # avoid-wall: drone and person 0.2 m further from the wall (1.0 m, eval/studies/wall_hold.py)
-    ("avoid-wall", False, "c021ab639f8451d9"),
+    ("avoid-wall", False, "68c710538fe72597"),
     ("focus", False, "5d649fcaa6e32bfe"),
     ("focus", True, "e5f2b5b49cf6e723"),
     ("detection", False, "624ea33ddfcae9c6"),

@@ -164,7 +164,22 @@ class Approach(Person):
         0 (default): at the acceleration limit.
     stop_offset : float
         Stop this far past ``target`` along the line (m; negative: short of
-        it). Ignored with ``through``. 0 (default): at the target.
+        it): the person's farthest point. Ignored with ``through``. 0
+        (default): at the target.
+    stop_slope, stop_sd : float
+        A faster walker walks on farther: the run's stop point is
+        ``stop_offset + stop_slope * (speed - stop_ref) + N(0, stop_sd)``
+        (m per m/s, m; ``speed`` the option as given, so on the run-in scale
+        when ``run_in`` is set). 0 (default): every run at ``stop_offset``.
+    stop_ref : float
+        The speed (m/s) at which the mean stop point is ``stop_offset``.
+    run_in : [far, near] or None
+        The thesis's speed measure: with it, ``speed`` is the walker's mean
+        speed over the stretch from ``far`` to ``near`` metres before
+        ``target`` (path over time, as ``catchme.eval.data.flights.thesis_speed``
+        measures the recorded runs from where the helmet is first seen to the
+        drone's reaction), and the profile's peak is solved for
+        (:func:`run_in_peak`). None (default): ``speed`` is the peak.
 
     The profile options are fitted to the thesis's avoidance runs by
     :func:`catchme.eval.studies.people_fit.fit_approach` (docs/simulator.md).
@@ -172,16 +187,37 @@ class Approach(Person):
 
     OPTIONS = {"start": "vec2", "target": "vec2", "speed": "num", "t_start": "range",
                "through": "bool", "ramp_time": "num", "peak_margin": "num", "brake_time": "num",
-               "stop_offset": "real"}
+               "stop_offset": "real", "stop_slope": "real", "stop_sd": "num", "stop_ref": "num",
+               "run_in": "vec2"}
     DEFAULTS = {"target": None, "speed": 1.5, "t_start": (0.0, 0.0), "through": False,
-                "ramp_time": 0.0, "peak_margin": 0.0, "brake_time": 0.0, "stop_offset": 0.0}
+                "ramp_time": 0.0, "peak_margin": 0.0, "brake_time": 0.0, "stop_offset": 0.0,
+                "stop_slope": 0.0, "stop_sd": 0.0, "stop_ref": 0.0, "run_in": None}
+
+    @classmethod
+    def check_options(cls, options):
+        """Refuse a ``run_in`` that is not ``[far, near]`` with far > near >= 0 at load time."""
+        r = options.get("run_in")
+        if r is not None and not float(r[0]) > float(r[1]) >= 0.0:
+            raise ValueError(f"run_in = [{float(r[0]):g}, {float(r[1]):g}]: give [far, near] with "
+                             "far > near >= 0 (m before the target)")
 
     @classmethod
     def build(cls, o, params, scenario, rng, shared):
         """One walker for a run; ``target`` defaults to the drone's start."""
-        return cls(o["start"], o["target"] or scenario.start, o["speed"], rng.uniform(*o["t_start"]),
-                   o["through"], params, scenario.world, ramp_time=o["ramp_time"],
-                   peak_margin=o["peak_margin"], brake_time=o["brake_time"], stop_offset=o["stop_offset"])
+        target = o["target"] or scenario.start
+        t_start = rng.uniform(*o["t_start"])
+        mean_stop = o["stop_offset"] + o["stop_slope"] * (o["speed"] - o["stop_ref"])
+        # Drawn after t_start, and only when spread is asked for, so files
+        # without it keep every other draw of the run.
+        stop = mean_stop + (float(rng.normal(0.0, o["stop_sd"])) if o["stop_sd"] > 0 else 0.0)
+        peak = o["speed"]
+        if o["run_in"] is not None:
+            peak = run_in_peak(o["start"], target, o["speed"], o["run_in"], o["through"], params,
+                               scenario.world, ramp_time=o["ramp_time"], peak_margin=o["peak_margin"],
+                               brake_time=o["brake_time"], stop_offset=mean_stop)
+        return cls(o["start"], target, peak, t_start, o["through"], params, scenario.world,
+                   ramp_time=o["ramp_time"], peak_margin=o["peak_margin"], brake_time=o["brake_time"],
+                   stop_offset=stop)
 
     def __init__(self, start, target, speed, t_start, through, params, world,
                  ramp_time=0.0, brake_time=0.0, stop_offset=0.0, peak_margin=0.0):
@@ -404,6 +440,78 @@ class Chaser(Person):
         return math.atan2(goal[1] - self.y, goal[0] - self.x), self.v
 
 
+
+
+def run_in_speed(walker: "Approach", run_in, dt: float = 0.01, t_max: float = 30.0) -> float:
+    """The walker's mean speed (m/s) from ``far`` to ``near`` metres before its
+    target, ``run_in = (far, near)``, walking alone (no drone in its way):
+    the stretch's length over the time it took. NaN if it never gets that near."""
+    far, near = float(run_in[0]), float(run_in[1])
+    u = np.array([math.cos(walker.dir), math.sin(walker.dir)])
+    t, t_far = walker.t_start, None
+    left = float(np.dot(walker.target - walker.xy, u))
+    while t < walker.t_start + t_max:
+        before = left
+        walker.step(t, dt, None)
+        t += dt
+        left = float(np.dot(walker.target - walker.xy, u))
+        # Crossing times interpolated within the step (the step is 10 ms).
+        if t_far is None and left <= far < before:
+            t_far = t - dt * (far - left) / (before - left)
+        if left <= near < before:
+            t_near = t - dt * (near - left) / (before - left)
+            return (far - near) / (t_near - t_far) if t_far is not None and t_near > t_far else math.nan
+        if walker.speed == 0.0 and t > walker.t_start + 1.0:
+            return math.nan
+    return math.nan
+
+
+_PEAKS: dict = {}
+
+
+def run_in_peak(start, target, speed, run_in, through, params, world, *, ramp_time=0.0,
+                peak_margin=0.0, brake_time=0.0, stop_offset=0.0, tol: float = 1e-3) -> float:
+    """The peak speed (m/s) at which an :class:`Approach` walker's run-in speed
+    (:func:`run_in_speed`) is ``speed``: bisection on the walker's own
+    kinematics (deterministic; memoised per walker and room).
+
+    Raises
+    ------
+    ValueError
+        ``run_in`` is not ``far > near >= 0``, or no peak up to four times
+        ``speed`` reaches it (a run-up too short for that speed).
+    """
+    far, near = float(run_in[0]), float(run_in[1])
+    if not far > near >= 0.0:
+        raise ValueError(f"run_in = [{far:g}, {near:g}]: give [far, near] with far > near >= 0 (m before the target)")
+    length = float(np.hypot(*np.subtract(target, start)))
+    if far >= length:
+        raise ValueError(f"run_in starts {far:g} m before the target, but the walk is only {length:.2f} m long")
+    if speed <= 0:
+        return float(speed)
+    key = (tuple(map(float, start)), tuple(map(float, target)), float(speed), far, near, bool(through), params,
+           world.seg.tobytes(), float(ramp_time), float(peak_margin), float(brake_time), float(stop_offset))
+    if key in _PEAKS:
+        return _PEAKS[key]
+
+    def measure(peak):
+        w = Approach(start, target, peak, 0.0, through, params, world, ramp_time=ramp_time,
+                     brake_time=brake_time, stop_offset=stop_offset, peak_margin=peak_margin)
+        v = run_in_speed(w, (far, near))
+        return -math.inf if math.isnan(v) else v
+
+    lo, hi = float(speed), 4.0 * float(speed)
+    if measure(hi) < speed:
+        raise ValueError(f"no peak speed up to {hi:.2f} m/s gives a {speed:g} m/s run-in over "
+                         f"[{far:g}, {near:g}] m: lengthen the run-up (start) or lower the speed")
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if measure(mid) < speed:
+            lo = mid
+        else:
+            hi = mid
+    _PEAKS[key] = hi
+    return hi
 
 
 def _free_ahead(world: World, xy, heading):

@@ -420,6 +420,107 @@ def simulate_approach(options: dict, peak: float, through: bool = False, dt: flo
     return approach_stats(t[k0:], xy[k0:], v[k0:], (0.0, 0.0))
 
 
+#: How long after the drone's reaction a run's first pass is read (s): the
+#: replay window's tail (catchme.eval.studies.flight_replay.TAIL, 4 s) plus 0.5 s.
+TAIL_S = 4.5
+
+
+def run_in_stats(flight) -> dict:
+    """The thesis's speed measure of one run and where it is taken:
+    ``run_in_speed`` (m/s, :func:`catchme.eval.data.flights.thesis_speed`'s
+    corrected speed), ``run_in_far`` (m, the helmet's distance from the hover
+    point where that window starts), ``reaction_distance`` (m, where it ends:
+    the drone's reaction) and ``past_hover`` (m, the person's farthest point
+    along the approach past the hover point; negative: short of it). NaN
+    where the run has no reaction."""
+    from catchme.eval.data import flights as fl
+
+    out = {"run_in_speed": math.nan, "run_in_far": math.nan, "reaction_distance": math.nan,
+           "past_hover": math.nan}
+    r, w, sp = fl.reaction(flight), fl.run_in(flight), fl.thesis_speed(flight)
+    if r is None or w is None or sp is None:
+        return out
+    h, hv = flight.helmet.pos[:, :2], r.hover[:2]
+    u = (hv - h[w[0]]) / np.linalg.norm(hv - h[w[0]])
+    # The first pass only: up to the replay window's end (the reaction plus
+    # flight_replay's TAIL and 0.5 s, as catchme.eval.studies.probe.stop_overshoot)
+    # and before the person turns back by 0.5 m (a walk on to a fallen drone
+    # is not the approach).
+    s = (h[w[0]:] - hv) @ u
+    s = s[flight.helmet.t[w[0]:] <= r.t + TAIL_S]
+    back = np.flatnonzero(np.maximum.accumulate(s) - s > 0.5)
+    s = s[: back[0]] if back.size else s
+    return {"run_in_speed": sp["corrected"], "run_in_far": float(np.hypot(*(h[w[0]] - hv))),
+            "reaction_distance": r.distance, "past_hover": float(s.max())}
+
+
+def overshoot_fit(rows) -> dict:
+    """The walker's stop point against its run-in speed, least squares over
+    ``rows`` (:func:`run_in_stats`): ``stop_offset`` (m, the mean farthest
+    point past the hover point at ``stop_ref``, the rows' median speed),
+    ``stop_slope`` (m per m/s) and ``stop_sd`` (m, the residual sd, two
+    parameters off)."""
+    v = np.array([r["run_in_speed"] for r in rows], float)
+    d = np.array([r["past_hover"] for r in rows], float)
+    ok = np.isfinite(v) & np.isfinite(d)
+    v, d = v[ok], d[ok]
+    ref = float(np.median(v))
+    slope, icpt = np.polyfit(v - ref, d, 1)
+    res = d - (icpt + slope * (v - ref))
+    sd = float(np.sqrt((res ** 2).sum() / max(v.size - 2, 1)))
+    return {"stop_offset": round(float(icpt), 2), "stop_slope": round(float(slope), 2),
+            "stop_sd": round(sd, 2), "stop_ref": round(ref, 2)}
+
+
+def overshoot_check(options: dict, rows) -> dict:
+    """How :func:`overshoot_fit`'s line predicts ``rows`` (other runs): per
+    run the residual (m), their RMS and the share within one ``stop_sd``."""
+    res = {}
+    for n, r in rows.items():
+        if np.isfinite(r["run_in_speed"]) and np.isfinite(r["past_hover"]):
+            pred = options["stop_offset"] + options["stop_slope"] * (r["run_in_speed"] - options["stop_ref"])
+            res[n] = float(r["past_hover"] - pred)
+    e = np.array(list(res.values()))
+    return {"residuals": res, "rms": float(np.sqrt(np.mean(e ** 2))) if e.size else math.nan,
+            "within_sd": float(np.mean(np.abs(e) <= options["stop_sd"])) if e.size else math.nan}
+
+
+def speed_axis_check(options: dict, runs: dict) -> dict:
+    """What a cell speed means, run by run: a walker with the fitted profile
+    asked for each run's run-in speed (the thesis's measure), with the
+    ``run_in`` window (the peak solved for) and without it (the speed taken
+    as the peak), against the run's own peak. Returns per run ``speed``,
+    ``peak`` (real), ``peak_run_in`` and ``peak_as_speed``, and per group and
+    held in / out the median relative error of either reading."""
+    from catchme.eval.sim.people import PersonParams, run_in_peak
+    from catchme.eval.sim.world import World
+
+    per = {}
+    for n, r in runs.items():
+        if not (np.isfinite(r["run_in_speed"]) and np.isfinite(r["peak"])):
+            continue
+        o = options[r["group"]]
+        through = r["group"] == "through"
+        wall = np.array([[[3.0 + 0.26, -5.0], [3.0 + 0.26, 5.0]]]) if through else np.zeros((0, 2, 2))
+        world = World(seg=wall, zlo=np.zeros(len(wall)), zhi=np.full(len(wall), 3.0),
+                      reflectance=np.full(len(wall), 0.5))
+        stop = 0.0 if through else o["stop_offset"] + o["stop_slope"] * (r["run_in_speed"] - o["stop_ref"])
+        pk = run_in_peak((-5.0, 0.0), (0.0, 0.0), r["run_in_speed"], o["run_in"], through, PersonParams(), world,
+                         ramp_time=o["ramp_time"], peak_margin=o["peak_margin"], brake_time=o["brake_time"],
+                         stop_offset=stop)
+        per[n] = {"group": r["group"], "held_in": r["held_in"], "speed": r["run_in_speed"], "peak": r["peak"],
+                  "peak_run_in": pk, "peak_as_speed": r["run_in_speed"]}
+    summary = {}
+    for g in ("stop", "through"):
+        for label, hi in (("held in", True), ("held out", False)):
+            rows = [v for v in per.values() if v["group"] == g and v["held_in"] == hi]
+            if rows:
+                summary[f"{g}, {label}"] = {
+                    k: float(np.median([abs(v[k] / v["peak"] - 1.0) for v in rows]))
+                    for k in ("peak_run_in", "peak_as_speed")}
+    return {"runs": per, "median_abs_rel_error": summary}
+
+
 def fit_approach(flights) -> dict:
     """Fit the ``approach`` profile on the odd-numbered avoidance runs.
 
@@ -441,6 +542,7 @@ def fit_approach(flights) -> dict:
     runs = {}
     for f in flights:
         st = flight_approach_stats(f)
+        st.update(run_in_stats(f))
         st.update(group="through" if f.name.startswith("approachThrough") else "stop",
                   held_in=held_in(f.name))
         runs[f.name] = st
@@ -449,9 +551,10 @@ def fit_approach(flights) -> dict:
         inn = [r for r in runs.values() if r["held_in"] and r["group"] == g]
         opts[g] = {"ramp_time": round(_median(inn, "ramp_time"), 2),
                    "peak_margin": round(-_median(inn, "s_peak"), 2),
-                   "brake_time": round(_median(inn, "brake_time"), 2)}
+                   "brake_time": round(_median(inn, "brake_time"), 2),
+                   "run_in": [round(_median(inn, "run_in_far"), 2), round(_median(inn, "reaction_distance"), 2)]}
         if g == "stop":  # a through walker stops at the wall, not at an offset
-            opts[g]["stop_offset"] = round(_median(inn, "stop_offset"), 2)
+            opts[g].update(overshoot_fit(inn))
     sims = {n: simulate_approach(opts[r["group"]], r["peak"], r["group"] == "through")
             for n, r in runs.items()}
     keys = ("peak", "s_peak", "ramp_time", "brake_time", "stop_offset")
@@ -461,7 +564,11 @@ def fit_approach(flights) -> dict:
                             ("held out", [r for r in runs.values() if r["group"] == g and not r["held_in"]]),
                             ("fit", [sims[n] for n, r in runs.items() if r["group"] == g])):
             med[f"{g}, {label}"] = {k: _median(rows, k) for k in keys}
-    return {"options": opts, "runs": runs, "simulated": sims, "medians": med,
+    stop = {n: r for n, r in runs.items() if r["group"] == "stop"}
+    checks = {"overshoot": {"held in": overshoot_check(opts["stop"], {n: r for n, r in stop.items() if r["held_in"]}),
+                            "held out": overshoot_check(opts["stop"], {n: r for n, r in stop.items() if not r["held_in"]})},
+              "speed_axis": speed_axis_check(opts, runs)}
+    return {"options": opts, "runs": runs, "simulated": sims, "medians": med, "checks": checks,
             "held_in": sorted(n for n, r in runs.items() if r["held_in"]),
             "held_out": sorted(n for n, r in runs.items() if not r["held_in"])}
 
