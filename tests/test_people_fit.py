@@ -441,5 +441,9 @@ def test_chase_fit_is_what_ships():
     fit = json.loads((ROOT / "docs/people-fit/chase.json").read_text())
     vals = calibration.values()
     for key, value in fit["options"].items():
+        if key == "reach":  # a scenario option of the chasers, not a calibration value
+            for name in ("open-space", "maze", "cage"):
+                assert list(load(ROOT / f"eval/scenarios/{name}.toml").people[0].options["reach"]) == value, name
+            continue
         assert vals[key] == pytest.approx(value), key
     assert "general1, maze1" in calibration.load()["provenance"]["chaser"]

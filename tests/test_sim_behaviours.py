@@ -245,8 +245,9 @@ def people_digest(sc, seed, steps=600):
     ("open-space", False, "3da0dcc21a859b69"),
     ("open-space", True, "3da0dcc21a859b69"),
     ("maze", False, "19252414bca65ce1"),
-    ("cage", False, "5abd828d9be5911c"),
-    ("cage", True, "e72570b7623df3c9"),
+    # cage: the chaser stops at arm's length (reach, fitted to the chase logs)
+    ("cage", False, "53a271b8160ae9cb"),
+    ("cage", True, "2fef4046703efa57"),
     # avoid-* and focus fitted to the thesis's flights (issue 12: approach profile;
     # speed, wander, walk-in); the crowd rows still pin the default behaviours.
     # avoid-*: the speed is the thesis's run-in measure (run_in), avoid-stop and

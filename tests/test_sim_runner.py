@@ -100,8 +100,22 @@ def test_circler_keeps_radius_and_reverses():
     assert tr.outcome == "survived"
 
 
-def test_chaser_limits_and_catch():
+def no_reach(sc):
+    """The scenario's chaser walking into the drone (reach off): a test of the pursuit itself."""
+    p = sc.people[0]
+    return replace(sc, people=(replace(p, options={**p.options, "reach": (0.0, 0.0)}), *sc.people[1:]))
+
+
+def test_chaser_with_reach_stands_off_a_hovering_drone():
+    """The shipped chaser stops at arm's length (reach 0.66-0.90 m as seen) from a drone that does not move."""
     sc = short("open-space", 20.0)
+    tr = run_episode(sc, Const(), seed=5)
+    sep = np.hypot(*(tr.people[:, 0, :] - tr.pose[:, :2]).T)
+    assert tr.outcome == "survived" and 0.6 < sep[-1] < 0.95 and sep.min() > 0.55
+
+
+def test_chaser_limits_and_catch():
+    sc = no_reach(short("open-space", 20.0))
     tr = run_episode(sc, Const(), seed=5)
     assert tr.outcome == "caught"
     v = np.diff(tr.people[:, 0, :], axis=0) / 0.01
@@ -112,7 +126,7 @@ def test_chaser_limits_and_catch():
 
 
 def test_chaser_goes_around_maze_walls():
-    sc = short("maze", 30.0)
+    sc = no_reach(short("maze", 30.0))
     tr = run_episode(sc, Const(), seed=6)
     assert tr.outcome == "caught"  # the hovering drone is reached around the walls
     path = tr.people[:, 0, :]

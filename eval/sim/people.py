@@ -375,12 +375,22 @@ class Chaser(Person):
         facing it, above it they press on (the thesis's chasers hovered about
         1.5 m away and closed in bursts, docs/simulator.md); 0 (the default)
         gives a chaser that always presses on.
+    reach : (low, high)
+        The closest the person comes (m, centre to the drone as seen): within
+        it they stand facing the drone, lunge or not. Drawn uniform in
+        [low, high] for each approach (each time the drone, as seen, comes
+        within :data:`APPROACH` m after being beyond it). The chase logs'
+        people never walked into the drone, not even into a still one turning
+        in SEARCH (docs/simulator.md). (0, 0) (the default): no limit, the
+        chaser walks into the drone.
     """
 
     OPTIONS = {"start": "vec2", "mean_speed": "num", "peak_speed": "num", "speed_period": "num",
-               "t_start": "range", "commit_distance": "num", "standoff": "num"}
+               "t_start": "range", "commit_distance": "num", "standoff": "num", "reach": "range"}
     DEFAULTS = {"mean_speed": 1.5, "peak_speed": 2.0, "speed_period": 2.0, "t_start": (0.0, 0.0),
-                "commit_distance": 1.0, "standoff": 0.0}
+                "commit_distance": 1.0, "standoff": 0.0, "reach": (0.0, 0.0)}
+    #: An approach starts when the drone, as seen, comes within this distance (m).
+    APPROACH = 1.0
 
     @classmethod
     def build(cls, o, params, scenario, rng, shared):
@@ -389,11 +399,11 @@ class Chaser(Person):
             shared["grid_planner"] = GridPlanner(scenario.world, clearance=params.radius + 0.05)
         return cls(o["start"], o["mean_speed"], o["peak_speed"], o["speed_period"],
                    rng.uniform(*o["t_start"]), rng, params, scenario.world, shared["grid_planner"],
-                   o["commit_distance"], o["standoff"])
+                   o["commit_distance"], o["standoff"], reach=o["reach"])
 
     def __init__(self, start, mean_speed, peak_speed, speed_period, t_start, rng,
                  params, world, planner: GridPlanner | None, commit_distance: float = 1.0,
-                 standoff: float = 0.0):
+                 standoff: float = 0.0, reach=(0.0, 0.0)):
         super().__init__(start, 0.0, params, world)
         self.mean, self.peak = float(mean_speed), float(max(peak_speed, mean_speed))
         self.period = float(speed_period)
@@ -407,6 +417,8 @@ class Chaser(Person):
         self.commit_distance = float(commit_distance)
         self.standoff = float(standoff)
         self.commit_heading, self.commit_until = 0.0, -1.0
+        self.reach_range = (float(reach[0]), float(reach[1]))
+        self.reach, self.approaching = self.reach_range[0], False
 
     def desired(self, t, drone_xy):
         self.history.append((t, drone_xy[0], drone_xy[1]))
@@ -420,10 +432,23 @@ class Chaser(Person):
             self.next_draw = t + self.period
         if t < self.t_start:
             return self.heading, 0.0
-        if t < self.commit_until:
-            return self.commit_heading, self.v
         goal = (gx, gy)
         dist = math.hypot(gx - self.x, gy - self.y)
+        if self.reach_range[1] > 0.0:
+            if dist < self.APPROACH and not self.approaching:
+                lo, hi = self.reach_range
+                # A draw only where there is a range: a fixed reach keeps the stream.
+                self.reach = float(self.rng.uniform(lo, hi)) if hi > lo else lo
+            self.approaching = dist < self.APPROACH
+            if dist < self.reach:
+                self.commit_until = -1.0
+                return math.atan2(gy - self.y, gx - self.x), 0.0  # at arm's length, facing it
+            # Brake so as to stop at arm's length (v = sqrt(2 a d)), lunge or not.
+            cap = math.sqrt(2.0 * self.p.accel * (dist - self.reach))
+            if cap < self.v:
+                return (self.commit_heading if t < self.commit_until else math.atan2(gy - self.y, gx - self.x)), cap
+        if t < self.commit_until:
+            return self.commit_heading, self.v
         if dist < self.commit_distance and not crosses(self.x, self.y, gx, gy, self.segs):
             self.commit_heading = math.atan2(gy - self.y, gx - self.x)
             self.commit_until = t + 2 * self.commit_distance / max(self.v, 0.1)

@@ -647,6 +647,57 @@ def trajectory_track(tr, person: int = 0) -> Track:
     return track_from_arrays(tr.t, tr.people[:, person, :2], tr.pose[:, :2])
 
 
+#: The drone counts as airborne above this height (m).
+AIRBORNE_Z = 0.5
+#: Seconds before the last airborne sample left out of the approaches: the
+#: person takes the drone by hand to land it (test1, test2 end in contact).
+LANDING_S = 3.0
+
+
+def approach_minima(t, drone_xy, person_xy, within: float = CLOSE[0]) -> list[float]:
+    """The closest separation (m) of each approach: each stretch of at least
+    two samples with the person within ``within`` m of the drone (NaN samples
+    end a stretch). Inputs on one clock, shapes (n,), (n, 2), (n, 2)."""
+    sep = np.hypot(*(np.asarray(person_xy, float) - np.asarray(drone_xy, float)).T)
+    inside = np.isfinite(sep) & (sep < within)
+    edges = np.flatnonzero(np.diff(np.r_[0, inside.astype(int), 0]) != 0).reshape(-1, 2)
+    return [float(sep[a:b].min()) for a, b in edges if b - a >= 2]
+
+
+def flight_approach_minima(flight) -> list[float]:
+    """:func:`approach_minima` of a chase log: airborne samples (z >
+    :data:`AIRBORNE_Z`) on a :data:`DT` grid, the last :data:`LANDING_S` s of
+    flight left out."""
+    h, d = flight.helmet, flight.drone
+    t = np.arange(max(h.t[0], d.t[0]), min(h.t[-1], d.t[-1]), DT)
+    dp, hp = d.at(t), h.at(t)
+    air = dp[:, 2] > AIRBORNE_Z
+    if not air.any():
+        return []
+    keep = air & (t < t[np.flatnonzero(air)[-1]] - LANDING_S)
+    dp[~keep] = np.nan
+    return approach_minima(t, dp[:, :2], hp[:, :2])
+
+
+def fit_reach(flights) -> dict:
+    """The chaser's ``reach``: the 10th and 90th percentiles of the held-in
+    logs' closest approaches (:func:`flight_approach_minima`), beside each
+    run's minima and the held-out share inside / below the range."""
+    per = {f.name: flight_approach_minima(f) for f in flights}
+    inn = [m for n in CHASE_HELD_IN for m in per.get(n, [])]
+    out = [m for n in CHASE_HELD_OUT for m in per.get(n, [])]
+    if len(inn) < 5:
+        raise ValueError(f"fit_reach needs the held-in runs' approaches; found {len(inn)}")
+    lo, hi = (round(float(np.percentile(inn, q)), 2) for q in (10, 90))
+    res = {"reach": [lo, hi], "runs": per, "held in": sorted(inn), "held out": sorted(out)}
+    if out:
+        o = np.array(out)
+        res["held out check"] = {"n": int(o.size), "median": float(np.median(o)),
+                                 "below": float(np.mean(o < lo)), "inside": float(np.mean((o >= lo) & (o <= hi))),
+                                 "above": float(np.mean(o > hi)), "held in median": float(np.median(inn))}
+    return res
+
+
 def measure_chase(flights, simulated: dict | None = None) -> dict:
     """Chase distributions of the held-in and held-out runs, per run and pooled,
     beside ``simulated`` (label -> list of Tracks) when given. A measurement:
@@ -741,6 +792,13 @@ def fit_chase(flights, simulate) -> dict:
             best = (err, cand, st)
     out.update(options=dict(zip(("chaser_reaction", "chaser_commit_distance", "chaser_standoff"), best[1])),
                speeds=speeds, grid=grid, fit=best[2], fit_error=best[0])
+    # The reach is read off the logs directly (fit_reach); the grid's chases fly
+    # the scenario files' reach, so it is fitted first and copied there.
+    try:
+        out["reach"] = fit_reach(flights)
+        out["options"]["reach"] = out["reach"]["reach"]
+    except ValueError as e:  # logs without approaches within 1 m: no reach to read
+        out["reach"] = {"error": str(e)}
     return out
 
 
