@@ -128,3 +128,29 @@ def test_overshoot_line_holds_on_the_held_out_runs():
     out = pf.overshoot_check(fit, {n: r for n, r in runs.items() if not r["held_in"]})
     assert fit["stop_slope"] > 0.3
     assert out["rms"] < fit["stop_sd"]
+
+
+def test_approach_effect_variants_change_the_walker():
+    """Each variant of the effect study flies another walker (one run, one speed)."""
+    from catchme.eval.studies import approach_effect as ae
+
+    got = ae.crash_counts("avoid-stop", runs=1, speeds=(2.0,))
+    assert set(got) == set(ae.VARIANTS) and all(set(r) == {2.0} for r in got.values())
+    assert ae.markdown("avoid-stop", got, 1).count("\n") == 1 + len(ae.VARIANTS)
+
+
+def test_approach_effect_bad_arguments_are_one_line(capsys):
+    from catchme.eval.studies import approach_effect as ae
+
+    assert ae.main(["--protocol", "maze"]) == 2
+    assert "not maze" in capsys.readouterr().err
+
+
+def test_approach_effect_variants_are_the_walkers_they_name():
+    from catchme.eval.studies import approach_effect as ae
+
+    w = {n: _built("avoid-stop", 1, speed=2.5, **o) for n, o in ae.VARIANTS.items()}
+    assert w["neither"].v == pytest.approx(2.5) and w["neither"].stop_offset == pytest.approx(-0.04)
+    assert w["run-in speed only"].v > 2.55 and w["run-in speed only"].stop_offset == pytest.approx(-0.04)
+    assert w["stop point only"].v == pytest.approx(2.5) and w["stop point only"].stop_offset != pytest.approx(-0.04)
+    assert w["both (shipped)"].v > 2.55

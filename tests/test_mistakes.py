@@ -291,8 +291,8 @@ def test_each_row_says_whether_the_full_reproduction_agrees(verdict, episode, fu
     from catchme.eval.harness.reference import annotate, committed
     from catchme.eval.harness.report import _full
 
-    assert committed()[("open-space", "full")] == {"verdict": "inconsistent", "runs": 100}
-    [s] = annotate([{"protocol": "open-space", "policy": "full", "verdict": verdict}], episode=episode)
+    assert committed()[("cage", "avoid")] == {"verdict": "inconsistent", "runs": 100}
+    [s] = annotate([{"protocol": "cage", "policy": "avoid", "verdict": verdict}], episode=episode)
     assert _full(s) == full
 
 
