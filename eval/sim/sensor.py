@@ -28,12 +28,13 @@ tests in tests/test_sim_validate.py fail if either drifts.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from catchme.policy.frames import FRAME_RATE, N_COLS, N_ROWS, SENSOR_ANGLES, ZONE_ANGLE
-from catchme.eval.sim.world import NONE, PERSON, World, cast
+from catchme.eval.sim.world import CEILING, FLOOR, NONE, PERSON, WALL, World
 
 WHITE = 0.88  # reflectance of the datasheet's white target
 
@@ -115,8 +116,7 @@ class ToFDeck:
         self.axes = rot[:, :, 0]  # sensor boresights in the body frame, (4, 3)
         self.body_origins = self.axes * params.offset  # (4, 3)
         self.n_sub = local.shape[2]
-        # Rays sub-ray major, (S, 4 * 8 * 8): the closest-hit reduction then runs
-        # over the first axis (numpy is slow at many tiny reductions).
+        # Rays sub-ray major, (S * 4 * 8 * 8, 3), as the directions are rotated.
         self.rays = np.moveaxis(self.body_dirs, 3, 0).reshape(-1, 3)
         self.ray_sensor = np.tile(np.repeat(np.arange(4), N_ROWS * N_COLS), self.n_sub)
         # No target of reflectance <= 1 is seen beyond this (m).
@@ -124,6 +124,26 @@ class ToFDeck:
         # Depth of every ray along its sensor's axis per metre of ray: rotations
         # keep dot products, so this is fixed in the body frame.
         self.axis_cos = np.einsum("ri,ri->r", self.rays, self.axes[self.ray_sensor])
+        # The caster works sensor major, (4, S * 64): a sensor's rays are one row,
+        # so a face, box top or body part is cast only against the sensors that
+        # can see it. ``order`` takes the rotated rays into that layout.
+        zones = N_ROWS * N_COLS
+        self.order = (np.arange(self.n_sub)[None, :, None] * 4 * zones
+                      + np.arange(4)[:, None, None] * zones + np.arange(zones)[None, None, :]).reshape(4, -1)
+        self.axis_cos4 = self.axis_cos[self.order]
+        self.zone_base = np.arange(4)[:, None] * self.order.shape[1] + np.arange(zones)[None, :]
+        # Corners of each sensor's field of view (zone edges), body frame (4, 4, 3):
+        # every ray's floor-plan direction lies within their angular hull.
+        half = np.tan(N_COLS / 2 * ZONE_ANGLE)
+        corner = np.array([[1.0, sy * half, sz * half] for sy in (1, -1) for sz in (1, -1)])
+        self.fan_dirs = np.concatenate([self.axes, np.einsum("kij,cj->kci", rot, corner).reshape(-1, 3)])
+        self._room_of = None
+
+    def _room(self, world: World) -> "_Room":
+        """The static part of ``world``'s cast for this deck (kept for the last world)."""
+        if self._room_of is None or self._room_of[0] is not world:
+            self._room_of = (world, _Room(world, self.reach))
+        return self._room_of[1]
 
     def reach(self, reflectance):
         """Farthest slant distance (m) at which a surface of ``reflectance`` can
@@ -159,51 +179,177 @@ class ToFDeck:
 
     def ideal_full(self, world: World, pose, people=None):
         """As :meth:`ideal`, plus a (4, 8, 8) mask of zones reporting a person."""
-        x, y, z, yaw, tx, ty = pose
-        r = attitude_matrix(yaw, tx, ty)
-        dirs = self.rays @ r.T
-        org4 = self.body_origins @ r.T + (x, y, z)
-        org = org4[self.ray_sensor]
         lambert = self.p.incidence == "lambert"
-        hit = cast(world, org, dirs, people, reach=self.reach, origin_points=org4, incidence=lambert)
-        t, cls, refl = hit[:3]
+        t, cls, refl, cosi = self._cast(world, pose, people, lambert)
         refl = np.where(cls == PERSON, self.p.person_reflectance, refl)
         if lambert:
             # A diffuse surface returns in proportion to the cosine of the
             # angle of incidence: the floor seen 20 deg below the horizon
             # returns a third of what it would face-on (docs/simulator.md).
-            refl = refl * hit[3]
+            refl = refl * cosi
         elif self.p.incidence != "none":
             raise ValueError(f"sensor.incidence: expected 'lambert' or 'none', got {self.p.incidence!r}")
         limit = self.p.range_white * np.sqrt(np.where(cls == NONE, 0.0, refl) / WHITE)
         if self.p.depth_mode == "perpendicular":
-            t = t * self.axis_cos
+            t = t * self.axis_cos4
         elif self.p.depth_mode != "slant":
             raise ValueError(f"sensor.depth_mode: expected 'perpendicular' or 'slant', "
                              f"got {self.p.depth_mode!r}")
-        shape = (self.n_sub, 4 * N_ROWS * N_COLS)
+        t = np.where((t <= limit) & (t >= self.p.min_range), t, np.inf)
+        shape = (4, self.n_sub, N_ROWS * N_COLS)  # sensor, sub-ray, zone
         t = t.reshape(shape)
         limit = limit.reshape(shape)
-        t = np.where((t <= limit) & (t >= self.p.min_range), t, np.inf)
         cls = cls.reshape(shape)
-        cols = np.arange(shape[1])
         if self.p.person_mix_min > 0:
             # Zone mixing at a body's edge: a person part filling less than
             # person_mix_min of the zone (a leg, an arm, the torso's rim) gives
             # too little of the zone's signal to be reported; the zone reports
             # what its other sub-rays see, or nothing.
             on = (cls == PERSON) & np.isfinite(t)
-            thin = on.mean(axis=0) < self.p.person_mix_min
-            t = np.where(on & thin[None, :], np.inf, t)
-        k = np.argmin(t, axis=0)
-        dist = t[k, cols].reshape(4, N_ROWS, N_COLS)
-        lim = limit[k, cols].reshape(4, N_ROWS, N_COLS)
-        person = (cls[k, cols] == PERSON).reshape(4, N_ROWS, N_COLS)
+            thin = on.mean(axis=1) < self.p.person_mix_min
+            t = np.where(on & thin[:, None, :], np.inf, t)
+        # The closest sub-ray of each zone, as a flat index.
+        k = (np.argmin(t, axis=1) * (N_ROWS * N_COLS) + self.zone_base).ravel()
+        dist = t.ravel()[k].reshape(4, N_ROWS, N_COLS)
+        lim = limit.ravel()[k].reshape(4, N_ROWS, N_COLS)
+        person = (cls.ravel()[k] == PERSON).reshape(4, N_ROWS, N_COLS)
         bad = ~np.isfinite(dist)
         dist[bad] = np.nan
         lim[bad] = np.inf
         person &= ~bad
         return dist, lim, person
+
+    def _fan(self, r):
+        """Each sensor's field of view in the floor plan at attitude ``r``, as
+        the unit normals (4, 3, 2) of three half-planes through the sensor
+        that hold every ray: inside its right and left edges, and in front.
+        A sensor tilted so far that no half-plane holds its rays has zero
+        normals (it culls nothing). Plain floats: only a bound, never a hit."""
+        v = (self.fan_dirs @ r.T).tolist()  # the 4 axes, then the 4 x 4 corners
+        normals = []
+        for k in range(4):
+            phi = math.atan2(v[k][1], v[k][0])
+            half = max(abs((math.atan2(y, x) - phi + math.pi) % (2 * math.pi) - math.pi)
+                       for x, y, _ in v[4 + 4 * k:8 + 4 * k]) + _MARGIN
+            if half < 0.5 * math.pi - 1e-3:
+                a, b = phi + 0.5 * math.pi - half, phi - 0.5 * math.pi + half
+                normals.append(((math.cos(a), math.sin(a)), (math.cos(b), math.sin(b)),
+                                (math.cos(phi), math.sin(phi))))
+            else:
+                normals.append(((0.0, 0.0),) * 3)
+        return np.array(normals)
+
+    def _cast(self, world: World, pose, people, incidence):
+        """Closest hit of every ray: :func:`catchme.eval.sim.world.cast` for the
+        four sensors at ``pose``, each face, box top and body part cast only
+        against the sensors whose field of view holds it (the others cannot
+        hit it), sensor major.
+
+        Returns
+        -------
+        t, cls, refl, cosi : numpy.ndarray
+            As :func:`~catchme.eval.sim.world.cast`'s, shape (4, S * 64),
+            ``cosi`` None without ``incidence``; where ``t`` is inf the
+            others are unspecified (a zone never reports such a ray).
+        """
+        x, y, z, yaw, tx, ty = pose
+        r = attitude_matrix(yaw, tx, ty)
+        dirs = self.rays @ r.T
+        org4 = self.body_origins @ r.T + (x, y, z)
+        room = self._room(world)
+        dx, dy, dz = dirs.reshape(self.n_sub, 4, -1, 3).transpose(3, 1, 0, 2).reshape(3, 4, -1)
+        oz = org4[:, 2:3]
+        zs = org4[:, 2].tolist()
+        zmin, zmax = min(zs), max(zs)
+        pp = None if people is None or not len(people) else np.asarray(people, float)
+        fan = None
+        blocks = []  # (sensors, t, targets, cos) of the faces, box tops and parts cast
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            # Floor and ceiling planes, skipped where they are out of reach; a
+            # ray can meet only one of them.
+            floor = zmin - world.floor < room.floor_reach
+            ceiling = world.ceiling is not None and world.ceiling - zmax < room.ceiling_reach
+            down = dz < 0
+            if floor or ceiling:
+                t = np.where(down, world.floor - oz if floor else np.nan,
+                             world.ceiling - oz if ceiling else np.nan) / dz
+                np.copyto(t, np.inf, where=np.isnan(t) | (dz == 0))
+                win = np.where(down, 0, 1)  # the hit's row of the target tables
+            else:
+                t = np.full(dx.shape, np.inf)
+                win = np.zeros(dx.shape, np.intp)
+            absdz = np.abs(dz)
+            cosi = absdz.copy() if incidence else None  # floor, ceiling and box tops
+            # Vertical faces: solve o + t d = p + s (q - p) in the floor plan,
+            # for the faces within reach (the test world.cast makes) seen by each sensor.
+            if room.n_walls:
+                kw = room.within_reach(org4)
+                if len(kw):
+                    fan = self._fan(r)
+                    wi, ki = np.nonzero(_segments_seen(room.seg[kw], org4, fan))
+                    if len(wi):
+                        j = kw[wi]
+                        ddx, ddy = dx[ki], dy[ki]
+                        ex, ey = room.ex[j, None], room.ey[j, None]
+                        wx = (room.px[j] - org4[ki, 0])[:, None]
+                        wy = (room.py[j] - org4[ki, 1])[:, None]
+                        den = ddx * ey - ddy * ex
+                        tw = (wx * ey - wy * ex) / den
+                        sw = (wx * ddy - wy * ddx) / den
+                        zw = org4[ki, 2:3] + tw * dz[ki]
+                        ok = ((tw > 1e-9) & (sw >= 0) & (sw <= 1) & (zw >= room.zlo[j, None])
+                              & (zw <= room.zhi[j, None]))
+                        tw = np.where(ok, tw, np.inf)
+                        # |cos| to the face's unit normal in the plan; rays are unit vectors
+                        cw = np.abs(den) / room.el[j, None] if incidence else None
+                        blocks.append((ki, tw, 2 + j, cw))
+            # Box tops: horizontal rectangles, seen from above.
+            if room.n_tops:
+                if fan is None:
+                    fan = self._fan(r)
+                fx = org4[None, :, 0] - room.tops[:, 0:1]
+                fy = org4[None, :, 1] - room.tops[:, 1:2]
+                above = org4[None, :, 2] > room.tops[:, 5:6]
+                ti, ki = np.nonzero(above & _circles_seen(fx, fy, room.top_radius[:, None], fan))
+                if len(ti):
+                    cx, cy, hx, hy, _, zt = (room.tops[ti, q, None] for q in range(6))
+                    ddz = dz[ki]
+                    tt = np.where(ddz < 0, (zt - org4[ki, 2:3]) / ddz, np.inf)
+                    px = org4[ki, 0:1] + tt * dx[ki] - cx
+                    py = org4[ki, 1:2] + tt * dy[ki] - cy
+                    ct, st = room.top_cos[ti, None], room.top_sin[ti, None]
+                    inside = (np.abs(ct * px + st * py) <= hx) & (np.abs(-st * px + ct * py) <= hy)
+                    tt = np.where(inside & (tt > 0), tt, np.inf)
+                    blocks.append((ki, tt, room.n_static - room.n_tops + ti, absdz[ki] if incidence else None))
+            # People: vertical cylinders, hit from outside only (inside is a crash).
+            if pp is not None:
+                if fan is None:
+                    fan = self._fan(r)
+                fx = org4[None, :, 0] - pp[:, 0:1]  # (P, 4)
+                fy = org4[None, :, 1] - pp[:, 1:2]
+                c2 = fx * fx + fy * fy - pp[:, 2:3] ** 2
+                pi, ki = np.nonzero((c2 > 0) & _circles_seen(fx, fy, pp[:, 2:3], fan))
+                if len(pi):
+                    ddx, ddy = dx[ki], dy[ki]
+                    a = ddx ** 2 + ddy ** 2
+                    fxm, fym = fx[pi, ki, None], fy[pi, ki, None]
+                    b = fxm * ddx + fym * ddy
+                    disc = b * b - a * c2[pi, ki, None]
+                    tp = (-b - np.sqrt(disc)) / a  # NaN where the ray misses (disc < 0)
+                    zp = org4[ki, 2:3] + tp * dz[ki]
+                    lo, hi = (pp[pi, 3:4], pp[pi, 4:5]) if pp.shape[1] >= 5 else (world.floor, pp[pi, 3:4])
+                    tp = np.where((tp > 0) & (zp >= lo) & (zp <= hi), tp, np.inf)
+                    cp = None
+                    if incidence:  # radial normal at the hit: (hit - axis) / radius, in the plan
+                        rp = pp[pi, 2:3]
+                        nx = (fxm + tp * ddx) / rp
+                        ny = (fym + tp * ddy) / rp
+                        cp = np.abs(nx * ddx + ny * ddy)
+                    blocks.append((ki, tp, room.n_static + pi, cp))
+            if blocks:
+                _merge(t, win, cosi, blocks)
+        cls, refl = room.tables(0 if pp is None else len(pp))
+        return t, cls[win], refl[win], cosi
 
     def measure(self, world: World, pose, people, rng: np.random.Generator):
         """One noisy frame set, NaN invalid (see module docstring).
@@ -222,6 +368,127 @@ class ToFDeck:
         """
         d, lim, person = self.ideal_full(world, pose, people)
         return corrupt(d, lim, self.p, rng, person)
+
+
+#: Slack (rad) of the field-of-view tests: a face or part is cast against a
+#: sensor unless it lies this far outside the sensor's fan of rays.
+_MARGIN = 1e-6
+
+
+def _merge(t, win, cosi, blocks):
+    """Keep, in place, the nearest hit of each ray among the current one
+    (floor or ceiling) and the blocks' (rows of ``t`` cast against a face,
+    box top or body part, in target order); ties keep the earlier target, as
+    :func:`catchme.eval.sim.world.cast` does. The blocks' rows go in layers,
+    a sensor's n-th row in layer n."""
+    if len(blocks) == 1:
+        ks, tb, items, cb = blocks[0]
+    else:
+        ks, tb, items = (np.concatenate([b[q] for b in blocks]) for q in range(3))
+        cb = None if cosi is None else np.concatenate([b[3] for b in blocks])
+    count, rank = [0, 0, 0, 0], []
+    for k in ks.tolist():
+        rank.append(count[k])
+        count[k] += 1
+    layers = max(count)
+    lt = np.full((layers,) + t.shape, np.inf)
+    lt[rank, ks] = tb
+    li = np.zeros((layers, t.shape[0], 1), np.intp)
+    li[rank, ks, 0] = items
+    if cosi is not None:
+        lc = np.empty_like(lt)
+        lc[rank, ks] = cb
+    for n in range(layers):
+        better = lt[n] < t
+        np.copyto(t, lt[n], where=better)
+        np.copyto(win, li[n], where=better)
+        if cosi is not None:
+            np.copyto(cosi, lc[n], where=better)
+
+
+def _segments_seen(seg, org4, normals):
+    """Whether any ray of each sensor can meet each floor-plan segment, (W, 4):
+    no half-plane of the sensor's fan (:meth:`ToFDeck._fan`) leaves both
+    ends outside."""
+    q = seg[:, :, None, :] - org4[None, None, :, :2]  # (W, 2 ends, 4, 2)
+    side = q[..., None, 0] * normals[..., 0] + q[..., None, 1] * normals[..., 1]  # (W, 2, 4, 3)
+    return ~(side < -1e-9).all(axis=1).any(axis=-1)
+
+
+def _circles_seen(fx, fy, radius, normals):
+    """Whether any ray of each sensor can meet each floor-plan circle, (N, 4);
+    ``fx, fy`` are the sensors' offsets from the centres, (N, 4), ``radius``
+    (N, 1): no half-plane of the fan leaves the whole circle outside."""
+    side = fx[..., None] * normals[..., 0] + fy[..., None] * normals[..., 1]  # (N, 4, 3)
+    return ~(side > radius[..., None] + 1e-9).any(axis=-1)
+
+
+class _Room:
+    """The static part of a world's cast for one deck: faces, box tops, the
+    reach tests' limits, and the target tables whose rows are the floor, the
+    ceiling, the faces, the box tops, then (per frame) the body parts, and
+    last "none"."""
+
+    def __init__(self, world: World, reach):
+        self.floor_reach = reach(world.floor_reflectance)
+        self.ceiling_reach = None if world.ceiling is None else reach(world.ceiling_reflectance)
+        seg = np.asarray(world.seg, float).reshape(-1, 2, 2)
+        self.seg, self.n_walls = seg, len(seg)
+        self.p = seg[:, 0]
+        self.e = seg[:, 1] - self.p
+        self.ee = np.maximum((self.e * self.e).sum(axis=1), 1e-12)
+        self.px, self.py = self.p[:, 0].copy(), self.p[:, 1].copy()
+        self.ex, self.ey = self.e[:, 0].copy(), self.e[:, 1].copy()
+        self.zlo, self.zhi = np.asarray(world.zlo, float), np.asarray(world.zhi, float)
+        wr = np.asarray(world.reflectance, float)
+        self.wall_reach = reach(wr) if len(seg) else np.zeros(0)
+        self._reach_rows = list(zip(*(a.tolist() for a in (self.px, self.py, self.ex, self.ey, self.ee,
+                                                              self.wall_reach))))
+        el = np.hypot(self.ex, self.ey)
+        self.el = np.where(el > 0, el, 1.0)
+        tops = np.asarray(world.tops, float).reshape(-1, 6)
+        self.tops, self.n_tops = tops, len(tops)
+        self.top_cos = np.array([np.cos(yaw) for yaw in tops[:, 4]])
+        self.top_sin = np.array([np.sin(yaw) for yaw in tops[:, 4]])
+        self.top_radius = np.hypot(tops[:, 2], tops[:, 3]) * (1 + 1e-9) + 1e-9
+        self.n_static = 2 + len(seg) + len(tops)
+        self.cls = np.array([FLOOR, CEILING] + [WALL] * (len(seg) + len(tops)) + [NONE])
+        self.refl = np.concatenate([[world.floor_reflectance, world.ceiling_reflectance], wr,
+                                    np.asarray(world.top_reflectance, float).reshape(-1), [np.nan]])
+        self._tables = {0: (self.cls, self.refl)}
+
+    def within_reach(self, origins):
+        """Indices of the faces that :func:`catchme.eval.sim.world.cast` keeps
+        for the four sensors at ``origins`` (4, 3): its reach test, worked in
+        floats; a face within 1e-9 m of the limit takes world.cast's own numpy
+        arithmetic, so the choice is the same to the last bit."""
+        o = origins.tolist()
+        cx, cy = (o[0][0] + o[1][0] + o[2][0] + o[3][0]) / 4, (o[0][1] + o[1][1] + o[2][1] + o[3][1]) / 4
+        spread = max(max(abs(q[0] - cx), abs(q[1] - cy)) for q in o)
+        keep = []
+        for i, (px, py, ex, ey, ee, lim) in enumerate(self._reach_rows):
+            wx, wy = cx - px, cy - py
+            s = (wx * ex + wy * ey) / ee
+            s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+            d, limit = math.hypot(wx - s * ex, wy - s * ey), lim + spread
+            if d <= limit - 1e-9:
+                keep.append(i)
+            elif d <= limit + 1e-9:  # world.cast's own arithmetic
+                c = origins.mean(axis=0)
+                spread = float(np.abs(origins[:, :2] - c[:2]).max())
+                w = c[:2] - self.p
+                s = np.clip((w * self.e).sum(axis=1) / self.ee, 0.0, 1.0)
+                r = w - s[:, None] * self.e
+                return np.flatnonzero(np.hypot(r[:, 0], r[:, 1]) <= self.wall_reach + spread)
+        return np.array(keep, np.intp)
+
+    def tables(self, n_parts: int):
+        """Class and reflectance per target row with ``n_parts`` body parts."""
+        if n_parts not in self._tables:
+            self._tables[n_parts] = (
+                np.concatenate([self.cls[:-1], np.full(n_parts, PERSON), self.cls[-1:]]),
+                np.concatenate([self.refl[:-1], np.full(n_parts, np.nan), self.refl[-1:]]))
+        return self._tables[n_parts]
 
 
 def corrupt(d, limit, p: SensorParams, rng: np.random.Generator, person=None):
@@ -249,8 +516,10 @@ def corrupt(d, limit, p: SensorParams, rng: np.random.Generator, person=None):
     """
     noise = rng.standard_normal(d.shape)
     u = rng.random(d.shape)
-    out = d + noise * (p.noise_abs + p.noise_rel * np.nan_to_num(d))
     with np.errstate(invalid="ignore", over="ignore"):
+        # A zone without a finite target is invalid whatever its noise: NaN
+        # passes through the noise unharmed.
+        out = d + noise * (p.noise_abs + p.noise_rel * d)
         near = p.near_drop if person is None else np.where(person, p.person_near_drop, p.near_drop)
         p_valid = valid_probability(d, limit, p.p_dropout, p.limit_width, near, p.near_range)
         ok = np.isfinite(d) & (u < p_valid) & (out > p.min_range)
