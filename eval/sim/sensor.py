@@ -180,8 +180,8 @@ class ToFDeck:
     def ideal_full(self, world: World, pose, people=None):
         """As :meth:`ideal`, plus a (4, 8, 8) mask of zones reporting a person."""
         lambert = self.p.incidence == "lambert"
+        # Reflectance of each ray's target (a person's: person_reflectance).
         t, cls, refl, cosi = self._cast(world, pose, people, lambert)
-        refl = np.where(cls == PERSON, self.p.person_reflectance, refl)
         if lambert:
             # A diffuse surface returns in proportion to the cosine of the
             # angle of incidence: the floor seen 20 deg below the horizon
@@ -189,7 +189,7 @@ class ToFDeck:
             refl = refl * cosi
         elif self.p.incidence != "none":
             raise ValueError(f"sensor.incidence: expected 'lambert' or 'none', got {self.p.incidence!r}")
-        limit = self.p.range_white * np.sqrt(np.where(cls == NONE, 0.0, refl) / WHITE)
+        limit = self.p.range_white * np.sqrt(refl / WHITE)
         if self.p.depth_mode == "perpendicular":
             t = t * self.axis_cos4
         elif self.p.depth_mode != "slant":
@@ -248,9 +248,10 @@ class ToFDeck:
         Returns
         -------
         t, cls, refl, cosi : numpy.ndarray
-            As :func:`~catchme.eval.sim.world.cast`'s, shape (4, S * 64),
-            ``cosi`` None without ``incidence``; where ``t`` is inf the
-            others are unspecified (a zone never reports such a ray).
+            As :func:`~catchme.eval.sim.world.cast`'s, shape (4, S * 64), but a
+            person's reflectance is ``person_reflectance``; ``cosi`` None
+            without ``incidence``. Where ``t`` is inf the others are
+            unspecified (a zone never reports such a ray).
         """
         x, y, z, yaw, tx, ty = pose
         r = attitude_matrix(yaw, tx, ty)
@@ -293,15 +294,24 @@ class ToFDeck:
                         ex, ey = room.ex[j, None], room.ey[j, None]
                         wx = (room.px[j] - org4[ki, 0])[:, None]
                         wy = (room.py[j] - org4[ki, 1])[:, None]
-                        den = ddx * ey - ddy * ex
+                        # In place where it keeps each operation's operands: fewer
+                        # temporaries (the arithmetic is world.cast's, term by term).
+                        den = ddx * ey
+                        den -= ddy * ex
                         tw = (wx * ey - wy * ex) / den
-                        sw = (wx * ddy - wy * ddx) / den
-                        zw = org4[ki, 2:3] + tw * dz[ki]
-                        ok = ((tw > 1e-9) & (sw >= 0) & (sw <= 1) & (zw >= room.zlo[j, None])
-                              & (zw <= room.zhi[j, None]))
-                        tw = np.where(ok, tw, np.inf)
+                        sw = wx * ddy
+                        sw -= wy * ddx
+                        sw /= den
+                        zw = tw * dz[ki]
+                        zw += org4[ki, 2:3]
+                        ok = tw > 1e-9
+                        ok &= sw >= 0
+                        ok &= sw <= 1
+                        ok &= zw >= room.zlo[j, None]
+                        ok &= zw <= room.zhi[j, None]
+                        np.copyto(tw, np.inf, where=~ok)
                         # |cos| to the face's unit normal in the plan; rays are unit vectors
-                        cw = np.abs(den) / room.el[j, None] if incidence else None
+                        cw = np.abs(den, out=den) / room.el[j, None] if incidence else None
                         blocks.append((ki, tw, 2 + j, cw))
             # Box tops: horizontal rectangles, seen from above.
             if room.n_tops:
@@ -348,7 +358,7 @@ class ToFDeck:
                     blocks.append((ki, tp, room.n_static + pi, cp))
             if blocks:
                 _merge(t, win, cosi, blocks)
-        cls, refl = room.tables(0 if pp is None else len(pp))
+        cls, refl = room.tables(0 if pp is None else len(pp), self.p.person_reflectance)
         return t, cls[win], refl[win], cosi
 
     def measure(self, world: World, pose, people, rng: np.random.Generator):
@@ -400,10 +410,10 @@ def _merge(t, win, cosi, blocks):
         lc[rank, ks] = cb
     for n in range(layers):
         better = lt[n] < t
-        np.copyto(t, lt[n], where=better)
-        np.copyto(win, li[n], where=better)
+        np.minimum(t, lt[n], out=t)  # the same as taking the better ones: no NaN, no signed zero tie
+        win[...] = np.where(better, li[n], win)
         if cosi is not None:
-            np.copyto(cosi, lc[n], where=better)
+            cosi[...] = np.where(better, lc[n], cosi)
 
 
 def _segments_seen(seg, org4, normals):
@@ -455,7 +465,7 @@ class _Room:
         self.cls = np.array([FLOOR, CEILING] + [WALL] * (len(seg) + len(tops)) + [NONE])
         self.refl = np.concatenate([[world.floor_reflectance, world.ceiling_reflectance], wr,
                                     np.asarray(world.top_reflectance, float).reshape(-1), [np.nan]])
-        self._tables = {0: (self.cls, self.refl)}
+        self._tables = {}
 
     def within_reach(self, origins):
         """Indices of the faces that :func:`catchme.eval.sim.world.cast` keeps
@@ -482,13 +492,14 @@ class _Room:
                 return np.flatnonzero(np.hypot(r[:, 0], r[:, 1]) <= self.wall_reach + spread)
         return np.array(keep, np.intp)
 
-    def tables(self, n_parts: int):
+    def tables(self, n_parts: int, person_reflectance: float):
         """Class and reflectance per target row with ``n_parts`` body parts."""
-        if n_parts not in self._tables:
-            self._tables[n_parts] = (
+        key = (n_parts, person_reflectance)
+        if key not in self._tables:
+            self._tables[key] = (
                 np.concatenate([self.cls[:-1], np.full(n_parts, PERSON), self.cls[-1:]]),
-                np.concatenate([self.refl[:-1], np.full(n_parts, np.nan), self.refl[-1:]]))
-        return self._tables[n_parts]
+                np.concatenate([self.refl[:-1], np.full(n_parts, float(person_reflectance)), self.refl[-1:]]))
+        return self._tables[key]
 
 
 def corrupt(d, limit, p: SensorParams, rng: np.random.Generator, person=None):
@@ -547,8 +558,8 @@ def valid_probability(d, limit, p_dropout, width, near_drop, near_range):
     d = np.asarray(d, float)
     with np.errstate(invalid="ignore", over="ignore"):
         z = (limit - 0.5 * width - d) / max(width / 4, 1e-9)
-        far = 1 / (1 + np.exp(-np.clip(z, -50, 50)))
-        near = near_drop * np.clip((near_range - d) / max(near_range, 1e-9), 0, 1)
+        far = 1 / (1 + np.exp(-np.minimum(np.maximum(z, -50.0), 50.0)))  # np.clip, without its overhead
+        near = near_drop * np.minimum(np.maximum((near_range - d) / max(near_range, 1e-9), 0.0), 1.0)
         return np.where(d <= limit, (1 - p_dropout) * (1 - near) * far, 0.0)
 
 
