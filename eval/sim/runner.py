@@ -207,6 +207,7 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     if start_event is not None:
         events.append(start_event)
     outcome, crash, min_sep = "survived", None, math.inf
+    clear, clear_x, clear_y = -math.inf, 0.0, 0.0  # the last wall distance measured, and where
     last_state = None
     steps = range(n)
     if progress:
@@ -216,18 +217,21 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     for k in steps:
         t = k * dt
         if t >= next_capture - 1e-9:
+            # The scene as captured; it is cast when the frame arrives (in
+            # capture order, so the noise draws keep theirs).
             cyl = np.concatenate([p.parts() for p in people]) if people else None
-            frames = deck.measure(world, (s.x, s.y, s.z, s.yaw, s.tx, s.ty), cyl, r_sen)
-            pending.append((t + latency, frames))
+            pending.append((t + latency, (s.x, s.y, s.z, s.yaw, s.tx, s.ty), cyl))
             next_capture += period
         while pending and pending[0][0] <= t + 1e-9:
-            frames = pending.pop(0)[1]
+            _, pose, cyl = pending.pop(0)
             if t < sc.hold:
                 # The C app hovers START_TIME after take-off before its pipeline
                 # runs (c-app/test_tof.c appMain, `hovering`): the policy sees
                 # no frame and the commander holds the hover setpoint.
+                deck.skip(r_sen)
                 cmd, fresh = (0.0, 0.0, 0.0), True
                 continue
+            frames = deck.measure(world, pose, cyl, r_sen)
             c = _as_command(policy.step(frames, s.yaw, t))
             if c is None:
                 pass  # no setpoint sent: the held one ages toward the watchdog
@@ -266,8 +270,13 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
             if d < r and outcome == "survived":
                 outcome = "caught"
         if outcome == "survived" and wall_seg:
-            if nearest_distance(s.x, s.y, wall_seg) < sc.drone_radius:
-                outcome = "crash_wall"
+            # The distance to the walls falls by at most the path flown since
+            # it was last measured: measured again only when that could reach
+            # the drone's radius.
+            if clear - math.hypot(s.x - clear_x, s.y - clear_y) < sc.drone_radius + 1e-9:
+                clear, clear_x, clear_y = nearest_distance(s.x, s.y, wall_seg), s.x, s.y
+                if clear < sc.drone_radius:
+                    outcome = "crash_wall"
         if outcome == "survived" and fm.motors_stopped(s, fp):
             outcome = "motors_stopped"
         if outcome != "survived" and crash is None:

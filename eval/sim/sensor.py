@@ -379,6 +379,11 @@ class ToFDeck:
         d, lim, person = self.ideal_full(world, pose, people)
         return corrupt(d, lim, self.p, rng, person)
 
+    def skip(self, rng: np.random.Generator):
+        """Draw from ``rng`` what :meth:`measure` draws, for a frame nobody
+        reads: the next frame's noise is then the same as if it had been measured."""
+        _noise_draws(rng, (4, N_ROWS, N_COLS))
+
 
 #: Slack (rad) of the field-of-view tests: a face or part is cast against a
 #: sensor unless it lies this far outside the sensor's fan of rays.
@@ -525,8 +530,7 @@ def corrupt(d, limit, p: SensorParams, rng: np.random.Generator, person=None):
     numpy.ndarray
         Noisy distances, NaN invalid, same shape as ``d``.
     """
-    noise = rng.standard_normal(d.shape)
-    u = rng.random(d.shape)
+    noise, u = _noise_draws(rng, d.shape)
     with np.errstate(invalid="ignore", over="ignore"):
         # A zone without a finite target is invalid whatever its noise: NaN
         # passes through the noise unharmed.
@@ -535,6 +539,11 @@ def corrupt(d, limit, p: SensorParams, rng: np.random.Generator, person=None):
         p_valid = valid_probability(d, limit, p.p_dropout, p.limit_width, near, p.near_range)
         ok = np.isfinite(d) & (u < p_valid) & (out > p.min_range)
     return np.where(ok, out, np.nan)
+
+
+def _noise_draws(rng: np.random.Generator, shape):
+    """The random draws of one frame set: range noise, then the validity draw."""
+    return rng.standard_normal(shape), rng.random(shape)
 
 
 def valid_probability(d, limit, p_dropout, width, near_drop, near_range):
