@@ -83,3 +83,29 @@ def test_every_frame_of_the_hold_draws_its_noise(monkeypatch):
     assert calls["measure"] == len(tr.frame_t) and calls["skip"] > 0
     assert np.sum(arrive < sc.hold - 0.02) <= calls["skip"] <= np.sum(arrive < sc.hold + 0.02)
     assert len(arrive) <= calls["measure"] + calls["skip"] <= len(arrive) + 1
+
+
+@pytest.mark.parametrize("scenario, seed", [("doorway", 0), ("maze", 1), ("pillars", 2), ("l-room", 3), ("cage", 4)])
+def test_people_walk_the_same_without_the_wall_shortcut(monkeypatch, scenario, seed):
+    """Person._respect_walls skips its wall tests only where they would pass:
+    the same runs with the wall distance measured at every step."""
+    from catchme.eval.cli.sim import make_policy
+    from catchme.eval.sim.people import Person
+
+    sc = replace(load(scenario), duration=10.0)
+
+    def fly():
+        return run_episode(sc, make_policy("heuristic", sc.variant, "as_flown"), seed, stop_on_crash=False)
+
+    fast = fly()
+    respect = Person._respect_walls
+
+    def always_measured(self, nx, ny):
+        self._clear = (0.0, 0.0, -math.inf)
+        return respect(self, nx, ny)
+
+    monkeypatch.setattr(Person, "_respect_walls", always_measured)
+    ref = fly()
+    assert np.array_equal(fast.people, ref.people) and np.array_equal(fast.pose, ref.pose)
+    assert fast.outcome == ref.outcome
+    assert np.ptp(fast.people[..., 0]) > 0.5  # somebody walked

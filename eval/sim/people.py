@@ -109,15 +109,24 @@ class Person:
         ny = self.y + self.speed * math.sin(self.heading) * dt
         self.x, self.y = self._respect_walls(nx, ny)
 
+    #: (x, y, distance to the nearest wall) where last measured; a speed shortcut only.
+    _clear = (0.0, 0.0, -math.inf)
+
     def _respect_walls(self, nx, ny):
         segs = self.segs
         if not segs:
+            return nx, ny
+        # Farther from every wall than the radius all along the step (the
+        # distance last measured less the way from there): the tests below pass.
+        ax, ay, clear = self._clear
+        if clear - max(math.hypot(self.x - ax, self.y - ay), math.hypot(nx - ax, ny - ay)) > self.p.radius + 1e-9:
             return nx, ny
         if crosses(self.x, self.y, nx, ny, segs):
             self.speed = 0.0  # never step through a wall
             return self.x, self.y
         r = self.p.radius
-        if nearest_distance(nx, ny, segs) >= r:
+        self._clear = (nx, ny, nearest_distance(nx, ny, segs))
+        if self._clear[2] >= r:
             return nx, ny
         # Push the cylinder out of the walls it overlaps (nearest first).
         for _ in range(2):
