@@ -110,6 +110,7 @@ def poses(rng, xs, ys, n):
         out.append((rng.uniform(*xs), rng.uniform(*ys), rng.uniform(0.05, 2.5), rng.uniform(-4, 4),
                     tilt * rng.uniform(-1, 1), tilt * rng.uniform(-1, 1)))
     out.append((3.5, 3.5, 0.72, 0.0, 0.0, 0.0))  # axis-aligned: rays parallel to the faces
+    out.append((1.5, 1.2, 1.0, 0.3, 1.4, 0.3))  # tilted so far that two fans cull nothing
     out.append((3.5, 3.5, 0.72, np.pi / 2, 0.0, 0.0))
     return out
 
