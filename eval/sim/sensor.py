@@ -213,7 +213,7 @@ class ToFDeck:
         dist = t.ravel()[k].reshape(4, N_ROWS, N_COLS)
         lim = limit.ravel()[k].reshape(4, N_ROWS, N_COLS)
         person = (cls.ravel()[k] == PERSON).reshape(4, N_ROWS, N_COLS)
-        bad = ~np.isfinite(dist)
+        bad = dist == np.inf  # (no NaN here)
         dist[bad] = np.nan
         lim[bad] = np.inf
         person &= ~bad
@@ -274,13 +274,13 @@ class ToFDeck:
             if floor or ceiling:
                 t = np.where(down, world.floor - oz if floor else np.nan,
                              world.ceiling - oz if ceiling else np.nan) / dz
-                np.copyto(t, np.inf, where=np.isnan(t) | (dz == 0))
+                # No hit along a level ray, nor at a plane out of reach (NaN).
+                np.copyto(t, np.inf, where=(dz == 0) if floor and ceiling else np.isnan(t) | (dz == 0))
                 win = np.where(down, 0, 1)  # the hit's row of the target tables
             else:
                 t = np.full(dx.shape, np.inf)
                 win = np.zeros(dx.shape, np.intp)
-            absdz = np.abs(dz)
-            cosi = absdz.copy() if incidence else None  # floor, ceiling and box tops
+            cosi = np.abs(dz) if incidence else None  # floor, ceiling and box tops
             # Vertical faces: solve o + t d = p + s (q - p) in the floor plan,
             # for the faces within reach (the test world.cast makes) seen by each sensor.
             if room.n_walls:
@@ -330,7 +330,7 @@ class ToFDeck:
                     ct, st = room.top_cos[ti, None], room.top_sin[ti, None]
                     inside = (np.abs(ct * px + st * py) <= hx) & (np.abs(-st * px + ct * py) <= hy)
                     tt = np.where(inside & (tt > 0), tt, np.inf)
-                    blocks.append((ki, tt, room.n_static - room.n_tops + ti, absdz[ki] if incidence else None))
+                    blocks.append((ki, tt, room.n_static - room.n_tops + ti, np.abs(ddz) if incidence else None))
             # People: vertical cylinders, hit from outside only (inside is a crash).
             if pp is not None:
                 if fan is None:
@@ -396,23 +396,22 @@ def _merge(t, win, cosi, blocks):
     box top or body part, in target order); ties keep the earlier target, as
     :func:`catchme.eval.sim.world.cast` does. The blocks' rows go in layers,
     a sensor's n-th row in layer n."""
-    if len(blocks) == 1:
-        ks, tb, items, cb = blocks[0]
-    else:
-        ks, tb, items = (np.concatenate([b[q] for b in blocks]) for q in range(3))
-        cb = None if cosi is None else np.concatenate([b[3] for b in blocks])
-    count, rank = [0, 0, 0, 0], []
-    for k in ks.tolist():
-        rank.append(count[k])
-        count[k] += 1
+    count, ranks = [0, 0, 0, 0], []
+    for b in blocks:
+        rank = []
+        for k in b[0].tolist():
+            rank.append(count[k])
+            count[k] += 1
+        ranks.append(rank)
     layers = max(count)
     lt = np.full((layers,) + t.shape, np.inf)
-    lt[rank, ks] = tb
     li = np.zeros((layers, t.shape[0], 1), np.intp)
-    li[rank, ks, 0] = items
-    if cosi is not None:
-        lc = np.empty_like(lt)
-        lc[rank, ks] = cb
+    lc = None if cosi is None else np.empty_like(lt)
+    for (ks, tb, items, cb), rank in zip(blocks, ranks):
+        lt[rank, ks] = tb
+        li[rank, ks, 0] = items
+        if cosi is not None:
+            lc[rank, ks] = cb
     for n in range(layers):
         better = lt[n] < t
         np.minimum(t, lt[n], out=t)  # the same as taking the better ones: no NaN, no signed zero tie
