@@ -296,6 +296,7 @@ class MpcPolicy:
             "avoiding": None if self.decision is None else self.decision.avoiding,
             "fallbacks": self.fallbacks,
             "safety_active": self.safety.active,
+            "safety_rules": None if self.safety.rules is None else dict(self.safety.rules),
             "command_before_safety": None if self.command_before_safety is None
             else (self.command_before_safety.vx, self.command_before_safety.vy, self.command_before_safety.yaw_rate),
             "params": None if sl is None else sl.copy(),

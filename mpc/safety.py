@@ -450,6 +450,58 @@ def safe_command(cmd, free, memory: SafetyMemory, yaw: float, settings: SafetySe
     return out, bool(np.any(np.abs(out - c) > 1e-9))
 
 
+#: The rules of :func:`safe_command`, as :func:`acting_rules` names them.
+RULES = ("frame", "braking", "blind_point", "memory", "look_ahead", "yaw")
+
+
+def acting_rules(cmd, free, memory: SafetyMemory, yaw: float, settings: SafetySettings, v_body=None,
+                 tol: float = 1e-3) -> dict:
+    """Which of the layer's rules act on ``cmd`` (the arguments of :func:`safe_command`).
+
+    A half-plane rule acts when ``cmd``'s planar part exceeds one of its
+    bounds by more than ``tol`` (m/s): ``frame`` this frame's points,
+    ``blind_point`` the virtual points of uncovered blind segments,
+    ``memory`` the remembered points, each with the braking law's bound
+    alone; ``braking`` a bound exceeded only once the braking term
+    (``velocity_gain``, the velocity estimate ``v_body``) lowers it.
+    ``look_ahead`` acts when :func:`look_ahead` moves the projected command
+    by more than ``tol``; ``yaw`` when the yaw rate is clipped by more than
+    ``tol`` (rad/s). Several may act on one command; none when the layer
+    leaves it alone or is disabled.
+
+    Returns
+    -------
+    dict
+        ``{rule: bool}`` for each of :data:`RULES`.
+    """
+    out = dict.fromkeys(RULES, False)
+    c = np.array(cmd, dtype=float).ravel()
+    c = np.where(np.isfinite(c), c, 0.0) if c.size == 3 else np.zeros(3)
+    if not settings.enabled:
+        return out
+    n, b_brake, blind = constraints(free, memory, yaw, settings, v_body, with_blind=True)
+    _, b_law = constraints(free, memory, yaw, settings, None)
+    n_frame = int(np.isfinite(_clean_free(free, settings)).sum())
+    n_virtual = int(blind.sum())
+    group = np.array(["frame"] * n_frame + ["blind_point"] * n_virtual
+                     + ["memory"] * (len(b_law) - n_frame - n_virtual))
+    a = n @ c[:2]
+    over_law = a > b_law + tol
+    for g in ("frame", "blind_point", "memory"):
+        out[g] = bool(np.any(over_law[group == g]))
+    out["braking"] = bool(np.any((a > b_brake + tol) & ~over_law))
+    full, _ = safe_command(c, free, memory, yaw, settings, v_body)
+    u = c[:2].copy()
+    for _ in range(settings.sweeps):  # safe_command's projection, then its look-ahead
+        for i in range(len(b_brake)):
+            e = u @ n[i] - b_brake[i]
+            if e > 0.0:
+                u = u - e * n[i]
+    out["look_ahead"] = bool(np.hypot(*(look_ahead(u, blind, settings) - u)) > tol)
+    out["yaw"] = bool(abs(full[2] - c[2]) > tol)
+    return out
+
+
 def body_velocity(v_world, yaw: float) -> np.ndarray:
     """World-axes velocity -> body frame at ``yaw`` (garbage -> 0)."""
     v = _clean_velocity(v_world)
@@ -464,16 +516,24 @@ class SafetyLayer:
     Parameters
     ----------
     settings : SafetySettings, optional
+
+    Attributes
+    ----------
+    explain : bool
+        When True (off by default; kept across :meth:`reset`), each
+        :meth:`filter` sets ``rules`` to :func:`acting_rules` of its command.
     """
 
     def __init__(self, settings: SafetySettings | None = None):
         self.settings = settings or SafetySettings()
+        self.explain = False
         self.reset()
 
     def reset(self) -> None:
         self.memory = SafetyMemory.empty(self.settings)
         self.active = False
         self.activations = 0
+        self.rules: dict | None = None
 
     def filter(self, cmd, free, yaw: float, v_world, elapsed: float):
         """Remember this frame, then return the safe command (numpy (3,)).
@@ -486,6 +546,10 @@ class SafetyLayer:
         with np.errstate(invalid="ignore", over="ignore"):  # non-finite shifts count as 0 (update_memory)
             shift = v * el if v.size == 2 else np.zeros(2)
         self.memory = update_memory(self.memory, free, yaw, shift, el, self.settings)
-        out, self.active = safe_command(cmd, free, self.memory, yaw, self.settings, body_velocity(v, yaw))
+        vb = body_velocity(v, yaw)
+        out, self.active = safe_command(cmd, free, self.memory, yaw, self.settings, vb)
         self.activations += int(self.active)
+        if self.explain:  # which rules acted (acting_rules): for the studies, off in flight
+            self.rules = (acting_rules(cmd, free, self.memory, yaw, self.settings, vb) if self.active
+                          else dict.fromkeys(RULES, False))
         return out

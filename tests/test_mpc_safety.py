@@ -585,3 +585,91 @@ def test_pillars_the_layer_once_flew_into_are_avoided(cell_id, seed):
     cell = replace(cell, params={**cell.params, "duration": 5.0})
     tr = run_episode(simhook.scenario_for(cell), MpcPolicy(), seed, log_frames=False)
     assert tr.outcome != "crash_wall"
+
+
+# --- acting_rules: which rule acts ------------------------------------------------------
+
+def _rules_case(free, cmd, v_body=None, memory=None):
+    from catchme.mpc import safety as sf
+    st = sf.SafetySettings()
+    mem = memory if memory is not None else sf.update_memory(sf.SafetyMemory.empty(st), free, 0.0, (0, 0), 1 / 15, st)
+    return sf.acting_rules(cmd, free, mem, 0.0, st, v_body)
+
+
+def _free_all(d):
+    f = np.full(32, float(d))
+    return f
+
+
+def test_acting_rules_none_when_command_is_safe():
+    r = _rules_case(_free_all(4.0), (0.3, 0.0, 0.5))
+    assert not any(r.values())
+
+
+def test_acting_rules_frame_point():
+    f = _free_all(4.0)
+    f[0] = 0.5  # a wall 0.5 m ahead: allowed speed toward it ~0.5 m/s
+    r = _rules_case(f, (1.2, 0.0, 0.0))
+    assert r["frame"] and not r["memory"] and not r["blind_point"] and not r["yaw"]
+
+
+def test_acting_rules_braking_term_only():
+    from catchme.mpc import safety as sf
+    f = _free_all(4.0)
+    f[0] = 1.0
+    b = float(sf.allowed_speed(1.0, sf.SafetySettings()))
+    # a command just under the law's bound, the drone already much faster toward the wall
+    r = _rules_case(f, (b - 0.01, 0.0, 0.0), v_body=(b + 0.5, 0.0))
+    assert r["braking"] and not r["frame"]
+    assert not _rules_case(f, (b - 0.01, 0.0, 0.0))["braking"]
+
+
+def test_acting_rules_blind_point_and_look_ahead():
+    f = _free_all(4.0)
+    f[4] = np.nan  # segment 4 (45-56 deg) blind, nothing remembered there
+    from catchme.mpc import safety as sf
+    from catchme.policy.avoidance import SEGMENT_ANGLES
+    st = sf.SafetySettings()
+    mem = sf.SafetyMemory.empty(st)  # empty memory: the blind segment is uncovered
+    a = SEGMENT_ANGLES[4]
+    r = sf.acting_rules((1.45 * np.cos(a), 1.45 * np.sin(a), 0.0), f, mem, 0.0, st)
+    assert r["blind_point"] and r["look_ahead"]
+    r = sf.acting_rules((0.4 * np.cos(a), 0.4 * np.sin(a), 0.0), f, mem, 0.0, st)
+    assert not r["look_ahead"] and not r["blind_point"]
+
+
+def test_acting_rules_memory_point():
+    from catchme.mpc import safety as sf
+    st = sf.SafetySettings()
+    f = _free_all(4.0)
+    f[0] = 0.5
+    mem = sf.update_memory(sf.SafetyMemory.empty(st), f, 0.0, (0, 0), 1 / 15, st)
+    now = _free_all(4.0)
+    now[0] = np.nan  # the wall ahead is remembered, not seen now
+    r = sf.acting_rules((1.2, 0.0, 0.0), now, mem, 0.0, st)
+    assert r["memory"] and not r["frame"] and not r["blind_point"]
+
+
+def test_acting_rules_yaw_at_speed():
+    r = _rules_case(_free_all(4.0), (1.2, 0.0, 3.0))
+    assert r["yaw"] and not r["frame"]
+
+
+def test_acting_rules_match_the_layer_changing():
+    """On random cases, some rule acts whenever safe_command changes the
+    command by more than the tolerance, and none when it leaves it alone."""
+    from catchme.mpc import safety as sf
+    st = sf.SafetySettings()
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        f = rng.uniform(0.2, 4.0, 32)
+        f[rng.random(32) < 0.2] = np.nan
+        mem = sf.update_memory(sf.SafetyMemory.empty(st), rng.uniform(0.2, 4.0, 32), 0.0, (0, 0), 1 / 15, st)
+        cmd = np.array([*rng.uniform(-1.5, 1.5, 2), rng.uniform(-3.5, 3.5)])
+        v = rng.uniform(-1.5, 1.5, 2)
+        out, _ = sf.safe_command(cmd, f, mem, 0.0, st, v)
+        r = sf.acting_rules(cmd, f, mem, 0.0, st, v)
+        if np.max(np.abs(out - cmd)) > 2e-3:
+            assert any(r.values())
+        if np.max(np.abs(out - cmd)) < 1e-9:
+            assert not any(r.values())

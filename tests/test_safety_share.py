@@ -121,3 +121,28 @@ def test_main_writes_json_and_markdown(tmp_path, monkeypatch):
     assert "--no-recorded" in res["command"]
     md = (tmp_path / "safety_share.md").read_text()
     assert "| simulated | avoid-stop (v2.00) | avoid |" in md
+
+
+# --- which rules act -----------------------------------------------------------------
+
+def test_summarise_yaw_change_size():
+    r = S.summarise([[0, 0, 3.0], [0, 0, 1.0], [0, 0, 0]], [[0, 0, 1.0], [0, 0, 0.5], [0, 0, 0]], [False] * 3)
+    assert r["dr_median"] == pytest.approx(1.25) and r["dr_p90"] == pytest.approx(1.85)
+    assert S.summarise([[0, 0, 1.0]], [[0, 0, 1.0]], [False])["dr_median"] is None
+
+
+def test_rule_shares():
+    from catchme.mpc.safety import RULES
+    rows = [dict.fromkeys(RULES, False), {**dict.fromkeys(RULES, False), "yaw": True, "frame": True}, None]
+    r = S.rule_shares(rows)
+    assert r["yaw"] == 0.5 and r["frame"] == 0.5 and r["memory"] == 0.0
+    assert S.rule_shares([None])["yaw"] is None
+
+
+def test_replayed_records_rules():
+    rng = np.random.default_rng(1)
+    seqs = [[(rng.uniform(0.3, 1.0, (4, 8, 8)), 0.0, k / 15) for k in range(8)]]
+    r = S.replayed(seqs, "avoid")
+    from catchme.mpc.safety import RULES
+    assert set(r["rules"]) == set(RULES) and all(0.0 <= v <= 1.0 for v in r["rules"].values())
+    assert r["changed"] == 0.0 or any(v > 0 for v in r["rules"].values())

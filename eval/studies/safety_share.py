@@ -13,7 +13,12 @@ layer, so this measures, per protocol, over every control step:
 - the size of the change: median / p90 / max of the planar velocity
   difference norm |u_before - u_after| over the steps where the velocity
   changed, and the share of all steps where the layer cut the planar speed to
-  less than half (a speed above ``VEL_TOL`` before).
+  less than half (a speed above ``VEL_TOL`` before); median / p90 of the
+  yaw-rate change over the steps where the yaw rate changed;
+- which of the layer's rules acted (``catchme.mpc.safety.acting_rules``:
+  this frame's points, the braking term, the blind segments' virtual
+  points, the memory, the look-ahead, the yaw-rate bound at speed), as a
+  share of all steps.
 
 Simulated: ``catchme.mpc.MpcPolicy`` (OSQP) flies the harness's cell of each
 protocol in :data:`PROTOCOLS` (``catchme.eval.studies.readings_evidence.harness_scenario``:
@@ -63,12 +68,23 @@ YAW_TOL = 1e-3
 
 def _default_policy(variant: str):
     from catchme.mpc import MpcPolicy
-    return MpcPolicy(variant=variant)
+    pol = MpcPolicy(variant=variant)
+    pol.safety.explain = True  # diagnostics()["safety_rules"]: which rules acted
+    return pol
 
 
 def _share(mask) -> float | None:
     mask = np.asarray(mask, bool)
     return float(mask.mean()) if mask.size else None
+
+
+def rule_shares(rules) -> dict:
+    """Per rule of the layer (``catchme.mpc.safety.RULES``), the share of the
+    steps it acted on; ``rules`` is one ``{rule: bool}`` (or None: not
+    recorded) per step. None per rule when no step was recorded."""
+    from catchme.mpc.safety import RULES
+    rec = [r for r in rules if r is not None]
+    return {k: (float(np.mean([bool(r.get(k)) for r in rec])) if rec else None) for k in RULES}
 
 
 def summarise(before, after, fallback) -> dict:
@@ -89,7 +105,8 @@ def summarise(before, after, fallback) -> dict:
         to take one of): ``changed``, ``velocity_changed``, ``yaw_changed``,
         ``changed_solved``, ``changed_fallback``, ``speed_halved``; and
         ``dv_median``, ``dv_p90``, ``dv_max`` (m/s, over the steps where the
-        velocity changed; None without one).
+        velocity changed; None without one); ``dr_median``, ``dr_p90``
+        (rad/s, |yaw-rate change| over the steps where the yaw rate changed).
     """
     b = np.asarray(before, float).reshape(-1, 3)
     a = np.asarray(after, float).reshape(-1, 3)
@@ -101,6 +118,7 @@ def summarise(before, after, fallback) -> dict:
     yaw = d[:, 2] > YAW_TOL
     changed = vel | yaw
     dv = np.hypot(a[:, 0] - b[:, 0], a[:, 1] - b[:, 1])[vel]
+    dr = d[yaw, 2]
     sb, sa = np.hypot(b[:, 0], b[:, 1]), np.hypot(a[:, 0], a[:, 1])
     halved = (sb > VEL_TOL) & (sa < 0.5 * sb)
     return {
@@ -111,14 +129,17 @@ def summarise(before, after, fallback) -> dict:
         "dv_median": float(np.median(dv)) if dv.size else None,
         "dv_p90": float(np.percentile(dv, 90)) if dv.size else None,
         "dv_max": float(dv.max()) if dv.size else None,
+        "dr_median": float(np.median(dr)) if dr.size else None,
+        "dr_p90": float(np.percentile(dr, 90)) if dr.size else None,
     }
 
 
-def episode_steps(trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(before, after, fallback) per control step of a simulated episode
-    (``Trajectory.commands`` and ``.diagnostics`` are one row per step);
-    steps without a command sent are left out."""
-    before, after, fb = [], [], []
+def episode_steps(trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
+    """(before, after, fallback, rules) per control step of a simulated episode
+    (``Trajectory.commands`` and ``.diagnostics`` are one row per step;
+    rules: ``diagnostics()["safety_rules"]`` or None); steps without a
+    command sent are left out."""
+    before, after, fb, rules = [], [], [], []
     for c, d in zip(trajectory.commands, trajectory.diagnostics):
         pre = d.get("command_before_safety")
         if pre is None or not np.all(np.isfinite(c)):
@@ -126,7 +147,9 @@ def episode_steps(trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         before.append(pre)
         after.append(c)
         fb.append(bool(d.get("fallback")))
-    return np.array(before, float).reshape(-1, 3), np.array(after, float).reshape(-1, 3), np.array(fb, bool)
+        rules.append(d.get("safety_rules"))
+    return (np.array(before, float).reshape(-1, 3), np.array(after, float).reshape(-1, 3),
+            np.array(fb, bool), rules)
 
 
 def simulated(scenario, variant: str, seeds, make_policy=_default_policy) -> dict:
@@ -156,14 +179,15 @@ def simulated(scenario, variant: str, seeds, make_policy=_default_policy) -> dic
         parts.append(episode_steps(tr))
         outcomes[tr.outcome] = outcomes.get(tr.outcome, 0) + 1
     b, a, f = (np.concatenate([p[i] for p in parts]) for i in range(3))
-    return {**summarise(b, a, f), "seeds": seeds, "outcomes": outcomes}
+    rules = [r for p in parts for r in p[3]]
+    return {**summarise(b, a, f), "rules": rule_shares(rules), "seeds": seeds, "outcomes": outcomes}
 
 
 def replayed(sequences, variant: str, make_policy=_default_policy) -> dict:
     """The policy stepped through recorded step sequences (reset at each);
     :func:`summarise`'s statistics plus ``sequences``."""
     pol = make_policy(variant)
-    before, after, fb = [], [], []
+    before, after, fb, rules = [], [], [], []
     for seq in sequences:
         pol.reset()
         for frames, yaw, t in seq:
@@ -172,7 +196,8 @@ def replayed(sequences, variant: str, make_policy=_default_policy) -> dict:
             before.append(d["command_before_safety"])
             after.append((c.vx, c.vy, c.yaw_rate))
             fb.append(bool(d["fallback"]))
-    return {**summarise(before, after, fb), "sequences": len(sequences)}
+            rules.append(d.get("safety_rules"))
+    return {**summarise(before, after, fb), "rules": rule_shares(rules), "sequences": len(sequences)}
 
 
 def _commit() -> str:
@@ -191,14 +216,18 @@ def _ms(x) -> str:
     return "-" if x is None else f"{x:.2f}"
 
 
+def _deg(x) -> str:
+    return "-" if x is None else f"{np.degrees(x):.0f}"
+
+
 def markdown(result: dict) -> str:
     """The table of a :func:`main` result."""
     lines = [f"`{result['command']}` (commit {result['commit']}; {result['seeds']} seeds a protocol, "
              f"change: > {VEL_TOL:g} m/s in vx or vy or > {YAW_TOL:g} rad/s in yaw rate)", "",
              "| frames | protocol (cell) | variant | runs: outcomes | steps | changed | velocity / yaw rate changed "
              "| changed when solved / fell back (fallback steps) | velocity change median / p90 / max (m/s) "
-             "| speed cut to < half |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| speed cut to < half | yaw-rate change median / p90 (deg/s) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
         where = r["protocol"] + (f" ({r['cell']})" if r.get("cell") else "")
         runs = (", ".join(f"{k} {v}" for k, v in sorted(r["outcomes"].items()))
@@ -207,7 +236,17 @@ def markdown(result: dict) -> str:
             f"| {r['frames']} | {where} | {r['variant']} | {runs} | {r['steps']} | {_pct(r['changed'])} "
             f"| {_pct(r['velocity_changed'])} / {_pct(r['yaw_changed'])} "
             f"| {_pct(r['changed_solved'])} / {_pct(r['changed_fallback'])} ({r['fallback_steps']}) "
-            f"| {_ms(r['dv_median'])} / {_ms(r['dv_p90'])} / {_ms(r['dv_max'])} | {_pct(r['speed_halved'])} |")
+            f"| {_ms(r['dv_median'])} / {_ms(r['dv_p90'])} / {_ms(r['dv_max'])} | {_pct(r['speed_halved'])} "
+            f"| {_deg(r.get('dr_median'))} / {_deg(r.get('dr_p90'))} |")
+    from catchme.mpc.safety import RULES
+    lines += ["", "Share of all steps each rule acted on (`catchme.mpc.safety.acting_rules`; several may act on a step):",
+              "", "| frames | protocol (cell) | variant | " + " | ".join(RULES) + " |",
+              "|---|---|---|" + "---|" * len(RULES)]
+    for r in result["rows"]:
+        where = r["protocol"] + (f" ({r['cell']})" if r.get("cell") else "")
+        ru = r.get("rules") or {}
+        lines.append(f"| {r['frames']} | {where} | {r['variant']} | "
+                     + " | ".join(_pct(ru.get(k)) for k in RULES) + " |")
     return "\n".join(lines) + "\n"
 
 
