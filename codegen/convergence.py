@@ -32,24 +32,25 @@ HELD_OUT = (("seed 11, the sample's runs", "first", 600, 11), ("seed 11, the oth
 N_FIT_RUNS = 10
 
 
-def frame_sets(recordings, sets) -> dict:
+def frame_sets(recordings, sets, settings=None) -> dict:
     """label -> (parameter vectors per sequence, the C step's NOT_CONVERGED
-    rate); ``recordings()`` gives a fresh list of recorded runs in order."""
+    rate); ``recordings()`` gives a fresh list of recorded runs in order;
+    ``settings``: the MPC's (None: the defaults)."""
     out = {}
     for label, which, n, seed in sets:
         runs = recordings()
         runs = runs[:N_FIT_RUNS] if which == "first" else runs[N_FIT_RUNS:]
-        out[label] = recorded_params(iter(runs), n, seed)
+        out[label] = recorded_params(iter(runs), n, seed, settings)
     return out
 
 
-def recorded_params(recordings, n_steps: int, seed: int) -> tuple[list, float]:
+def recorded_params(recordings, n_steps: int, seed: int, settings=None) -> tuple[list, float]:
     """Parameter vectors of the C step on recorded sequences (one array per
     sequence) and the C step's own NOT_CONVERGED rate on them; ``recordings``
     as ``step_bench.recorded_inputs`` takes them."""
     from catchme.codegen import step, step_bench
     seqs = step_bench.recorded_inputs(recordings, n_steps, seed=seed)
-    pol = step.CMpcStepPolicy()
+    pol = step.CMpcStepPolicy(settings)
     params, st = [], []
     for seq in seqs:
         pol.reset()
@@ -63,11 +64,12 @@ def recorded_params(recordings, n_steps: int, seed: int) -> tuple[list, float]:
     return params, float(((solver & 4) != 0).mean())
 
 
-def model_rates(params: list, rho: tuple, iters: int, alpha: float = 1.7, viol_tol: float = 1e-2) -> dict:
+def model_rates(params: list, rho: tuple, iters: int, alpha: float = 1.7, viol_tol: float = 1e-2,
+                settings=None) -> dict:
     """NOT_CONVERGED rate and command error (vs OSQP 1e-9) of the float32 model."""
     from catchme.codegen.admm import Admm, osqp_reference
     from catchme.codegen.mpc_source import mpc_problem
-    pr = mpc_problem()
+    pr = mpc_problem(settings)
     ref = osqp_reference(pr.P, pr.A)
     adm = Admm.setup(pr.P, pr.A, pr.rho_rows(*rho), iters)
     adm.alpha = alpha
@@ -87,7 +89,7 @@ def model_rates(params: list, rho: tuple, iters: int, alpha: float = 1.7, viol_t
 
 #: where the search started: the candidate of the session before (a grid on the
 #: bench's 300 steps), itself from RHO_ISSUE14
-START = (0.05, {"box": 3.16, "slack": 31.6, "budget": 10.0, "obstacle": 7.0, "view": 10.0})
+START = (0.05, {"box": 3.16, "slack": 31.6, "budget": 10.0, "obstacle": 7.0, "view": 10.0, "velocity": 7.0})
 
 
 def search(sets: list, iters: int = 22, start=START, rounds: int = 3,
@@ -122,9 +124,10 @@ def search(sets: list, iters: int = 22, start=START, rounds: int = 3,
     return base, mult
 
 
-def main(recordings, iters: int = 22) -> int:
-    """Print the tables; ``recordings()`` gives a fresh list of recorded runs in order."""
-    sets = frame_sets(recordings, (*FIT, *HELD_OUT))
+def main(recordings, iters: int = 22, settings=None) -> int:
+    """Print the tables; ``recordings()`` gives a fresh list of recorded runs in order;
+    ``settings``: the MPC's (None: the defaults)."""
+    sets = frame_sets(recordings, (*FIT, *HELD_OUT), settings)
     held = {label for label, *_ in HELD_OUT}
     print("C step (host build, the shipped solver: RHO, 22 iterations), NOT_CONVERGED:")
     print("\n| frame set | in the search's sample | steps | NOT_CONVERGED |\n|---|---|---:|---:|")
@@ -134,7 +137,7 @@ def main(recordings, iters: int = 22) -> int:
     print("\n| rho | set | NOT_CONVERGED | command error p50 / p95 / max |\n|---|---|---:|---|")
     for name, rho in (("RHO", RHO), ("RHO_ISSUE14", RHO_ISSUE14)):
         for label, (params, _) in sets.items():
-            r = model_rates(params, rho, iters)
+            r = model_rates(params, rho, iters, settings=settings)
             print(f"| {name} | {label} | {100 * r['not_converged']:.1f} % | "
                   f"{r['err_p50']:.2g} / {r['err_p95']:.2g} / {r['err_max']:.2g} |", flush=True)
     return 0

@@ -13,6 +13,7 @@ import casadi as ca
 import numpy as np
 
 from catchme.codegen.qpproblem import QpProblem
+from catchme.mpc.packing import VEL_BOUND_CAP
 from catchme.policy.avoidance import N_SEGMENTS
 
 
@@ -23,13 +24,13 @@ from catchme.policy.avoidance import N_SEGMENTS
 # was then scaled by 0.7 (0.1 -> 0.07) and alpha raised to 1.7 (admm.Admm)
 # at 22 iterations: below OSQP's generated float code's command error at median,
 # p95 and max on the recorded and on held-out flights (docs/codegen.md, issue 14).
-RHO = (0.05, {"box": 3.223, "slack": 13.43, "budget": 8.5, "obstacle": 7.0, "view": 10.0})
+RHO = (0.05, {"box": 3.223, "slack": 13.43, "budget": 8.5, "obstacle": 7.0, "view": 10.0, "velocity": 7.0})
 #: the per-row rho shipped before issue 23 (the comparisons of docs/codegen.md
 #: measured before it used it); RHO above is a coordinate search
 #: (``catchme.codegen.convergence.search``) for the fewest NOT_CONVERGED steps
 #: on recorded frame sets of the first ten runs, checked on the other nineteen
 #: (docs/codegen.md, "A bound, not a sample")
-RHO_ISSUE14 = (0.07, {"box": 3.16, "slack": 31.6, "budget": 3.16, "obstacle": 1.0, "view": 10.0})
+RHO_ISSUE14 = (0.07, {"box": 3.16, "slack": 31.6, "budget": 3.16, "obstacle": 1.0, "view": 10.0, "velocity": 7.0})
 
 
 def _ranges(settings, params: dict) -> dict:
@@ -47,6 +48,8 @@ def _ranges(settings, params: dict) -> dict:
         "view_on": (0.0, 1.0, 0.0),
         "ref0": (-math.pi, math.pi, 0.0),
         "ref_rate": (-2 * settings.yaw.omega_max, 2 * settings.yaw.omega_max, 0.0),
+        "vel_bound": (0.0, VEL_BOUND_CAP, VEL_BOUND_CAP),
+        "yaw_lim": (0.0, s.max_yaw_rate, s.max_yaw_rate),
     }
 
 
@@ -83,6 +86,10 @@ def mpc_problem(settings=None) -> QpProblem:
         out[:, sl["view_on"]] = (rng.uniform(size=(k, 1)) < 0.6).astype(float)
         out[:, sl["ref0"]] = rng.uniform(-0.4, 0.4, (k, 1))
         out[:, sl["ref_rate"]] = rng.uniform(-3, 3, (k, 1))
+        out[:, sl["vel_bound"]] = np.where(rng.uniform(size=(k, N_SEGMENTS)) < 0.2,
+                                           rng.uniform(0.0, 1.5, (k, N_SEGMENTS)), VEL_BOUND_CAP)
+        out[:, sl["yaw_lim"]] = np.where(rng.uniform(size=(k, 1)) < 0.3, rng.uniform(1.57, m.max_yaw_rate, (k, 1)),
+                                         m.max_yaw_rate)
         return out
 
     return QpProblem("mpc", P, A, pack, lo_p, hi_p, nom, sample, 3, dict(qp.layout(s).rows), RHO)

@@ -61,7 +61,9 @@ _MPC_FIELDS = {
     "n_directions": ("model", "n_directions"),
     "margin": ("constraints", "margin"), "margin_moving": ("constraints", "margin_moving"),
     "moving_sector": ("constraints", "moving_sector"), "range_cap": ("constraints", "range_cap"),
-    "blind_free": ("constraints", "blind_free"),
+    "blind_free": ("constraints", "blind_free"), "layer_rows": ("constraints", "layer_rows"),
+    "layer_tighten": ("constraints", "layer_tighten"), "layer_near": ("constraints", "layer_near"),
+    "layer_near_speed": ("constraints", "layer_near_speed"), "layer_speed_margin": ("constraints", "layer_speed_margin"),
     "omega_max": ("yaw", "omega_max"), "bearing_alpha": ("yaw", "bearing_alpha"),
     "omega_filter": ("yaw", "omega_filter"), "avoid_yaw_rate": ("yaw", "avoid_yaw_rate"),
     "escape_threshold": ("escape", "threshold"), "escape_static_threshold": ("escape", "static_threshold"),
@@ -260,6 +262,11 @@ def _bearing_table() -> str:
     return "static const float catchme_bearing[4][8] = {" + ", ".join(rows) + "};"
 
 
+def _vel_bound_cap() -> float:
+    from catchme.mpc.packing import VEL_BOUND_CAP
+    return VEL_BOUND_CAP
+
+
 def mpc_config_values(mpc, heuristic, variant: str = "full") -> dict:
     """Every constant of ``catchme_mpc_config.h`` from the ``MpcSettings``
     ``mpc`` and the perception's ``HeuristicSettings`` ``heuristic``."""
@@ -286,7 +293,12 @@ def mpc_config_values(mpc, heuristic, variant: str = "full") -> dict:
         "CATCHME_MPC_NP": str(N_PARAMS), "CATCHME_MPC_NDIR": str(nd), "CATCHME_MPC_GROUP": str(grp),
         **{f"CATCHME_MPC_P_{k.upper()}": str(sl[n].start) for k, n in
            (("v", "v"), ("r", "r"), ("uprev", "u_prev"), ("poc", "poc"), ("free", "free"), ("margin", "margin"),
-            ("closing", "closing"), ("view_on", "view_on"), ("ref0", "ref0"), ("ref_rate", "ref_rate"))},
+            ("closing", "closing"), ("view_on", "view_on"), ("ref0", "ref0"), ("ref_rate", "ref_rate"),
+            ("vel_bound", "vel_bound"), ("yaw_lim", "yaw_lim"))},
+        "CATCHME_MPC_VEL_BOUND_CAP": _f(_vel_bound_cap()),
+        "CATCHME_MPC_LAYER_ROWS": b(g("layer_rows")), "CATCHME_MPC_LAYER_TIGHTEN": _f(g("layer_tighten")),
+        "CATCHME_MPC_LAYER_NEAR": str(int(g("layer_near"))), "CATCHME_MPC_LAYER_NEAR_SPEED": _f(g("layer_near_speed")),
+        "CATCHME_MPC_LAYER_SPEED_MARGIN": _f(g("layer_speed_margin")),
         "CATCHME_MPC_TAU_V": _f(g("tau_v")), "CATCHME_MPC_TAU_YAW": _f(g("tau_yaw")),
         "CATCHME_MPC_MAX_SPEED": _f(g("max_speed")), "CATCHME_MPC_MAX_YAW_RATE": _f(g("max_yaw_rate")),
         "CATCHME_MPC_SEARCH_YAW_RATE": _f(heuristic.machine.search_yaw_rate),

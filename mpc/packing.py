@@ -17,6 +17,8 @@ from catchme.mpc.settings import MpcSettings
 from catchme.policy.avoidance import N_SEGMENTS, SEGMENT_ANGLES
 
 _SL = param_slices()
+#: m/s: a velocity row bounded here cannot bind (above any planar command).
+VEL_BOUND_CAP = 3.0
 
 
 def _finite(x, default=0.0, lo=-np.inf, hi=np.inf) -> np.ndarray:
@@ -89,7 +91,8 @@ def object_terms(tracked_pos, tracked_vel, v_drone, settings: MpcSettings):
 
 
 def pack(settings: MpcSettings, v, r, u_prev, smoothed, blind, free, tracked_pos=None, tracked_vel=None,
-         view_on=False, ref0=0.0, ref_rate=0.0, weights=None, seg_closing=None) -> np.ndarray:
+         view_on=False, ref0=0.0, ref_rate=0.0, weights=None, seg_closing=None, vel_bound=None,
+         yaw_lim=None) -> np.ndarray:
     """The parameter vector (``catchme.mpc.qp.PARAMS`` layout), every entry finite.
 
     Parameters
@@ -138,4 +141,8 @@ def pack(settings: MpcSettings, v, r, u_prev, smoothed, blind, free, tracked_pos
     p[_SL["view_on"]] = 1.0 if view_on else 0.0
     p[_SL["ref0"]] = wrap(_finite([ref0])[0])
     p[_SL["ref_rate"]] = _finite([ref_rate], 0.0, -s.yaw.omega_max, s.yaw.omega_max)
+    vb = None if vel_bound is None else _finite(vel_bound, VEL_BOUND_CAP, 0.0, VEL_BOUND_CAP)
+    p[_SL["vel_bound"]] = VEL_BOUND_CAP if vb is None or vb.size != N_SEGMENTS else vb
+    yl = s.model.max_yaw_rate if yaw_lim is None else yaw_lim
+    p[_SL["yaw_lim"]] = _finite([yl], s.model.max_yaw_rate, 0.0, s.model.max_yaw_rate)
     return p

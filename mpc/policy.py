@@ -9,8 +9,8 @@ import numpy as np
 
 from catchme.mpc.model import NU
 from catchme.mpc.escape import escape_weights, segment_closing, ttc_threat
-from catchme.mpc.packing import pack, wrap
-from catchme.mpc.safety import SafetyLayer, seen_free
+from catchme.mpc.packing import VEL_BOUND_CAP, pack, wrap
+from catchme.mpc.safety import SafetyLayer, body_velocity, qp_bounds, seen_free
 from catchme.mpc.settings import MpcSettings
 from catchme.mpc.solver import OsqpSolver, SolveResult
 from catchme.mpc.wedges import WedgeKeeper, WedgeSettings, closing_bearing
@@ -123,6 +123,7 @@ class MpcPolicy:
         self._escape_yaw = 0.0
         self._free_prev: np.ndarray | None = None
         self._closing = np.zeros(N_SEGMENTS)
+        self._want_world = np.zeros(2)
         self.command = Command()
         self.command_before_safety: Command | None = None
         self.perception: Perception | None = None
@@ -194,6 +195,12 @@ class MpcPolicy:
         a = SEGMENT_ANGLES[self._escape] + self._escape_yaw - yaw
         return int(np.floor((a % (2 * math.pi)) / (2 * math.pi / N_SEGMENTS))) % N_SEGMENTS
 
+    def _expected(self, yaw: float) -> np.ndarray:
+        """The last command the MPC asked for (before the layer), in the current body frame."""
+        w = self._want_world
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        return np.array([cy * w[0] + sy * w[1], -sy * w[0] + cy * w[1]])
+
     def _bounded(self, cmd: Command) -> Command:
         """Planar speed scaled to at most ``max_speed``, yaw rate clipped; hover if non-finite."""
         m = self.settings.model
@@ -247,9 +254,21 @@ class MpcPolicy:
                 ref0, ref_rate = keep, 0.0
         d = self.decision = self.decider.step(p.smoothed, p.blind)  # the fallback; ends FOCUS (as flown)
         self.perceiver.end_frame(d.avoiding)
+        # the safety layer (mpc/safety.py) remembers this frame where the zones look (not the
+        # perception's segments); with constraints.layer_rows its bounds are the QP's first rows
+        seen = seen_free(p.frames, s.perception_rows)
+        self.safety.remember(seen, yaw, self._v_world, elapsed)
+        vel_bound, yaw_lim = None, None
+        if s.constraints.layer_rows and self.variant != "focus":  # focus: no translation, the layer idle
+            want = self._expected(yaw)
+            c = s.constraints
+            speed = max(math.hypot(*want), math.hypot(self.command.vx, self.command.vy)) + c.layer_speed_margin
+            vel_bound, yaw_lim = qp_bounds(seen, self.safety.memory, yaw, s.safety, body_velocity(self._v_world, yaw),
+                                           want, speed, c.layer_tighten, VEL_BOUND_CAP, c.layer_near,
+                                           c.layer_near_speed)
         self.params = pack(s, v, r, self.command.as_array(), p.smoothed, p.blind, free,
                            None if tr is None else tr.position, None if tr is None else tr.velocity,
-                           view_on, ref0, ref_rate, weights)
+                           view_on, ref0, ref_rate, weights, vel_bound=vel_bound, yaw_lim=yaw_lim)
         try:
             res = self.solver.solve(self.params)
         except Exception as e:  # noqa: BLE001 - a plug-in solver's failure is a fallback, not a crash
@@ -267,10 +286,11 @@ class MpcPolicy:
         if self.variant == "focus":
             cmd = Command(0.0, 0.0, cmd.yaw_rate)
         cmd = self._bounded(cmd)
-        # the safety layer (mpc/safety.py), on the MPC's command and the fallback alike
-        free = seen_free(p.frames, s.perception_rows)  # where the zones look, not the perception's segments
+        # the safety layer's command (mpc/safety.py), on the MPC's command and the fallback alike
         self.command_before_safety = cmd
-        cmd = Command(*map(float, self.safety.filter(cmd.as_array(), free, yaw, self._v_world, elapsed)))
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        self._want_world = np.array([cy * cmd.vx - sy * cmd.vy, sy * cmd.vx + cy * cmd.vy])
+        cmd = Command(*map(float, self.safety.command(cmd.as_array(), seen, yaw, self._v_world)))
         self.perception, self.result, self.command = p, res, cmd
         return cmd
 

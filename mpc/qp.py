@@ -8,7 +8,11 @@ pose the same QP with fixed matrices. docs/mpc.md has the equations.
 Decision ``z = (u_0, ..., u_{N-1}, s_obs, s_view)``: 3N commands and two slacks.
 Rows, in order: command box (3N), slacks >= 0 (2), actuation budget (8 per
 budget step), obstacle half-spaces (n_directions per obstacle step), view
-(2 per view step).
+(2 per view step), and with ``constraints.layer_rows`` the safety layer's
+bounds on the first command (``velocity``: 32 rows ``n_j . u_0 - s_obs <=
+vel_bound_j``, one per segment direction; the first yaw rate's box row then
+takes ``+-yaw_lim``): what ``catchme.mpc.safety.qp_bounds`` computes from the
+layer's own constraints, so the layer's output is the QP's.
 """
 from __future__ import annotations
 
@@ -33,6 +37,8 @@ PARAMS = {
     "view_on": 1,    # 1: view rows active (an object in focus), 0: rows at +-inf
     "ref0": 1,       # yaw reference now (rad): the object's bearing from its sensor centre
     "ref_rate": 1,   # yaw reference rate (rad/s): object's angular velocity / search rate
+    "vel_bound": N_SEGMENTS,  # per segment direction, bound on the first command's speed toward it (m/s)
+    "yaw_lim": 1,    # bound on the first command's |yaw rate| (rad/s)
 }
 
 
@@ -67,7 +73,8 @@ def layout(settings: MpcSettings) -> QpLayout:
     m = settings.model
     n = NU * m.horizon + 2
     sizes = {"box": NU * m.horizon, "slack": 2, "budget": 8 * len(m.budget_steps),
-             "obstacle": m.n_directions * len(m.obstacle_steps), "view": 2 * len(m.view_steps)}
+             "obstacle": m.n_directions * len(m.obstacle_steps), "view": 2 * len(m.view_steps),
+             "velocity": N_SEGMENTS if settings.constraints.layer_rows else 0}
     rows, i = {}, 0
     for k, v in sizes.items():
         rows[k] = slice(i, i + v)
@@ -128,9 +135,14 @@ def build(settings: MpcSettings | None = None) -> ca.Function:
     # Constraints: rows g, lower and upper bounds lb, ub.
     g, lb, ub = [], [], []
     umax = [s.max_speed, s.max_speed, s.max_yaw_rate]
+    rows_on = settings.constraints.layer_rows
     for k in range(nn):
         for i in range(NU):
-            g.append(U[NU * k + i]); lb.append(-umax[i]); ub.append(umax[i])  # noqa: E702
+            g.append(U[NU * k + i])
+            if rows_on and k == 0 and i == 2:  # the layer's yaw-rate bound at the speed it expects
+                lb.append(-P["yaw_lim"][0]); ub.append(P["yaw_lim"][0])  # noqa: E702
+            else:
+                lb.append(-umax[i]); ub.append(umax[i])  # noqa: E702
     g += [s_obs, s_view]; lb += [0, 0]; ub += [inf, inf]  # noqa: E702
     amax_dv = s.max_accel * s.tau_v  # |a| <= a_max  <=>  |u - v| <= a_max tau_v
     for k in s.budget_steps:
@@ -155,6 +167,12 @@ def build(settings: MpcSettings | None = None) -> ca.Function:
         g.append(xs[k][PSI] - s_view)  # psi_k <= ref_k + h + s_view
         lb.append(-inf)
         ub.append(ca.if_else(on, ref(k) + settings.constraints.half_view, inf))
+    if rows_on:  # the layer's half-planes on the first command, softened by the obstacle slack
+        u0 = u_at(0)
+        for j in range(N_SEGMENTS):
+            g.append(np.cos(SEGMENT_ANGLES[j]) * u0[0] + np.sin(SEGMENT_ANGLES[j]) * u0[1] - s_obs)
+            lb.append(-inf)
+            ub.append(P["vel_bound"][j])
     g = ca.vertcat(*g)
     assert g.shape[0] == lay.m
     Hs = ca.hessian(J, z)[0]

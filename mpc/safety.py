@@ -502,6 +502,101 @@ def acting_rules(cmd, free, memory: SafetyMemory, yaw: float, settings: SafetySe
     return out
 
 
+def wedge_cuts(j: int, want, blind, near: int) -> list:
+    """The rows (segment indices) that cut the uncovered blind runs near ``want``.
+
+    ``want`` (2,) is in segment ``j``. A run of contiguous ``blind``
+    segments within ``near`` segments of ``j`` is cut from ``want``'s side:
+    the seen centre ray beside it on that side is kept, and the row whose
+    normal is that ray turned a quarter turn toward the run is returned. When
+    ``j`` is in the run, the side is :func:`look_ahead`'s: the seen ray with
+    the larger projection of ``want`` (the first seen segment either way).
+    """
+    q = N_SEGMENTS // 4
+    cuts = []
+    for side in (1, -1):  # the run beside j (or holding it) on each side
+        if blind[j]:
+            continue
+        for step in range(1, near + 1):
+            k = (j + side * step) % N_SEGMENTS
+            if blind[k]:  # the run starts here: keep the seen ray next to it on j's side
+                ray = (k - side) % N_SEGMENTS
+                cuts.append((ray + side * q) % N_SEGMENTS)
+                break
+    if blind[j]:
+        best = None
+        for side in (1, -1):
+            for step in range(1, q + 1):
+                k = (j + side * step) % N_SEGMENTS
+                if blind[k]:
+                    continue
+                a = want[0] * math.cos(SEGMENT_ANGLES[k]) + want[1] * math.sin(SEGMENT_ANGLES[k])
+                if best is None or a > best[0]:
+                    best = (a, k, side)
+                break
+        if best is not None:
+            _, k, side = best
+            cuts.append((k - side * q) % N_SEGMENTS)
+    return cuts
+
+
+def qp_bounds(free, memory: SafetyMemory, yaw: float, settings: SafetySettings, v_body=None, want=None,
+              speed: float = 0.0, tighten: float = 0.01, cap: float = 3.0, near: int = 3,
+              near_speed: float = 0.8):
+    """The layer's rules as bounds of the MPC's QP on its first command.
+
+    The QP has one row per segment direction, ``n_j . u <= c_j`` (``n_j``
+    at ``SEGMENT_ANGLES[j]``), and a bound on ``|yaw rate|``. Every
+    half-plane of :func:`constraints` (braking term included) is implied by
+    these rows: a point on a segment's centre ray bounds that row by its
+    ``b``; a point between two centre rays ``n_k``, ``n_k+1`` (a remembered
+    one) bounds both by ``b / (alpha + beta)``, where ``n = alpha n_k + beta
+    n_k+1`` (alpha, beta >= 0; so ``u . n <= (alpha + beta) c <= b``).
+    :func:`look_ahead` is not convex (the slow disc or the seen rays): when
+    ``want`` (the command the MPC is expected to ask for, body frame) is
+    faster than ``near_speed blind_speed`` toward an uncovered blind segment
+    or within ``near`` segments of one, the blind run is cut from want's side
+    (:func:`wedge_cuts`): the seen centre ray beside it is kept and the row
+    whose normal is that ray turned a quarter turn toward the run is bounded
+    by ``blind_speed sin(half a segment)``, so a command in the run is at
+    most ``blind_speed`` and one on the ray is free (the half-plane beyond
+    the ray is given up: the price of a convex set). The yaw bound is the
+    layer's at ``speed`` (the planar speed expected). Each velocity bound is
+    ``tighten`` below the layer's (at least 0), at most ``cap``.
+
+    Returns
+    -------
+    vel_bound : numpy.ndarray, shape (32,)
+    yaw_lim : float
+    """
+    st = settings
+    c = np.full(N_SEGMENTS, float(cap))
+    if not st.enabled:
+        return c, st.yaw_rate_max
+    n, b, blind = constraints(free, memory, yaw, st, v_body, with_blind=True)
+    n_exact = int(np.isfinite(_clean_free(free, st)).sum() + blind.sum())  # this frame's and the virtual points
+    ang = np.mod(np.arctan2(n[:n_exact, 1], n[:n_exact, 0]), 2 * np.pi)
+    np.minimum.at(c, np.floor(ang / SEGMENT_WIDTH).astype(int) % N_SEGMENTS, b[:n_exact])
+    cs, sn = np.cos(SEGMENT_ANGLES), np.sin(SEGMENT_ANGLES)
+    sin_w = math.sin(SEGMENT_WIDTH)
+    nx, ny, bm = n[n_exact:, 0], n[n_exact:, 1], b[n_exact:]  # remembered points: the two centre rays about each
+    seg = _segment(nx, ny)
+    k0 = np.where(cs[seg] * ny - sn[seg] * nx >= 0.0, seg, (seg - 1) % N_SEGMENTS)
+    k1 = (k0 + 1) % N_SEGMENTS
+    ab = ((nx * sn[k1] - ny * cs[k1]) + (cs[k0] * ny - sn[k0] * nx)) / sin_w  # alpha + beta
+    bb = bm / np.maximum(ab, 1.0)
+    np.minimum.at(c, k0, bb)
+    np.minimum.at(c, k1, bb)
+    wv = _clean_velocity(want)
+    if math.hypot(*wv) > near_speed * st.blind_speed and blind.any() and not blind.all():
+        for m in wedge_cuts(int(_segment(wv[0], wv[1])), wv, blind, near):
+            c[m] = min(c[m], st.blind_speed * math.sin(SEGMENT_WIDTH / 2))
+    c = np.clip(c - tighten, 0.0, cap)
+    sp = float(speed) if math.isfinite(speed) else 0.0
+    wy = min(max((sp - st.yaw_slow_speed) / (st.yaw_fast_speed - st.yaw_slow_speed), 0.0), 1.0)
+    return c, st.yaw_rate_max + wy * (st.yaw_rate_fast - st.yaw_rate_max)
+
+
 def body_velocity(v_world, yaw: float) -> np.ndarray:
     """World-axes velocity -> body frame at ``yaw`` (garbage -> 0)."""
     v = _clean_velocity(v_world)
@@ -541,11 +636,20 @@ class SafetyLayer:
         ``v_world`` is the open-loop world velocity estimate (m/s) the drone
         flew at since the last frame, ``elapsed`` that time (s).
         """
+        self.remember(free, yaw, v_world, elapsed)
+        return self.command(cmd, free, yaw, v_world)
+
+    def remember(self, free, yaw: float, v_world, elapsed: float) -> None:
+        """:func:`update_memory` with this frame (the first half of :meth:`filter`)."""
         v = np.array(v_world, dtype=float).ravel()[:2]
         el = float(elapsed) if math.isfinite(elapsed) and elapsed > 0 else 0.0
         with np.errstate(invalid="ignore", over="ignore"):  # non-finite shifts count as 0 (update_memory)
             shift = v * el if v.size == 2 else np.zeros(2)
         self.memory = update_memory(self.memory, free, yaw, shift, el, self.settings)
+
+    def command(self, cmd, free, yaw: float, v_world):
+        """The safe command on the memory as :meth:`remember` left it (the second half of :meth:`filter`)."""
+        v = np.array(v_world, dtype=float).ravel()[:2]
         vb = body_velocity(v, yaw)
         out, self.active = safe_command(cmd, free, self.memory, yaw, self.settings, vb)
         self.activations += int(self.active)

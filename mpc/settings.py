@@ -149,6 +149,21 @@ class ConstraintSettings(_Part):
     half_view : float
         Bearing error (rad) from the sensor's centre the view rows allow
         before their slack pays.
+    layer_rows : bool
+        The safety layer's bounds as rows of the QP on the first command
+        (``catchme.mpc.safety.qp_bounds``; docs/mpc.md, "Safety layer"): the
+        layer then acts as a backstop only.
+    layer_tighten : float
+        m/s by which those rows are tighter than the layer's bounds (the
+        solver's tolerance: a command on a row is inside the layer's).
+    layer_near : int
+        A blind run within this many segments of the last command's
+        direction is cut (``catchme.mpc.safety.wedge_cuts``).
+    layer_near_speed : float
+        ... when that command is faster than this times ``safety.blind_speed``.
+    layer_speed_margin : float
+        m/s added to the last command's speed for the yaw-rate row (the
+        layer bounds the yaw rate by the speed it is given).
     """
 
     _where: ClassVar[str] = "MpcSettings.constraints"
@@ -159,10 +174,16 @@ class ConstraintSettings(_Part):
     range_cap: float = 4.0
     blind_free: float = 1.5
     half_view: float = math.radians(15.0)
+    layer_rows: bool = False
+    layer_tighten: float = 0.01
+    layer_near: int = 3
+    layer_near_speed: float = 0.8
+    layer_speed_margin: float = 0.2
 
     def _check(self) -> None:
         self._positive("range_cap")
-        for name in ("margin", "margin_moving", "moving_sector", "blind_free", "half_view"):
+        for name in ("margin", "margin_moving", "moving_sector", "blind_free", "half_view", "layer_tighten",
+                     "layer_near", "layer_near_speed", "layer_speed_margin"):
             if getattr(self, name) < 0:
                 self._fail(name, "must be >= 0")
 

@@ -31,7 +31,7 @@ def test_settings_are_read_by_part(tmp_path):
 
 @pytest.mark.parametrize("argv, match", [
     (["codegen", "--settings", "MISSING", "--out", "OUT"], "no such file"),
-    (["codegen", "bench", "--settings", "S"], "goes with 'write' or 'app'"),
+    (["codegen", "bench", "--settings", "S"], "goes with 'write', 'app' or 'bench --convergence'"),
     (["codegen", "app", "--backend", "thesis", "--settings", "S", "--out", "OUT"], "use --backend mpc"),
     (["codegen", "--settings", "S"], "--out DIR is required"),
 ])
@@ -92,3 +92,22 @@ def test_cli_settings_writes_and_checks(tmp_path, capsys):
     assert (tmp_path / "o" / "solver" / "cmqp_gen.c").is_file() and (tmp_path / "o" / "app" / "Makefile").is_file()
     assert "| flash B (step, solver and guard objects) |" in out and "instructions mean" in out
     assert "the safety layer's command at its loops' bounds" in out
+
+
+def test_cli_convergence_settings_file_is_checked(tmp_path, capsys):
+    """``bench --convergence --settings FILE``: a bad file fails in one line before any replay."""
+    from catchme.eval.cli import main
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[constraints]\nlayer_rows = 3\n")
+    assert main(["codegen", "bench", "--convergence", "--settings", str(bad)]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "layer_rows" in err[0]
+
+
+def test_layer_rows_preset_loads():
+    from pathlib import Path
+
+    from catchme.codegen import budget
+    import catchme.mpc
+    s = budget.load_settings(Path(catchme.mpc.__file__).parent / "presets" / "layer_rows.toml")
+    assert s.constraints.layer_rows is True

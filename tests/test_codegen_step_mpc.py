@@ -167,3 +167,48 @@ def test_float32_yaw_control_moves_the_python_policy_only_slightly():
     e = mpc_shadow_errors("maze", control=True)
     assert len(e) > 100 and e.max() < 1e-3
 
+
+
+# --- the layer's bounds as QP rows (constraints.layer_rows) -----------------------------
+
+def _layer_rows():
+    from catchme.mpc import MpcSettings
+    return MpcSettings().replace(constraints={"layer_rows": True})
+
+
+def test_layer_rows_config_reaches_the_c():
+    from catchme.codegen.step import mpc_config_values, mpc_heuristic_settings
+    on, off = _layer_rows(), _mpc()
+    assert mpc_config_values(on, mpc_heuristic_settings(on))["CATCHME_MPC_LAYER_ROWS"] == "1"
+    assert mpc_config_values(off, mpc_heuristic_settings(off))["CATCHME_MPC_LAYER_ROWS"] == "0"
+
+
+@pytest.mark.parametrize("variant", ["full", "avoid"])
+def test_layer_rows_random_sequences_match_python(variant):
+    """With the rows on, the C computes the same bounds (catchme_safety_qp_bounds against
+    mpc.safety.qp_bounds: the parameter vector) and the same command as the Python policy."""
+    from catchme.mpc.packing import VEL_BOUND_CAP
+    from catchme.mpc.qp import param_slices
+    s = _layer_rows()
+    rows = mpc_replay(random_steps(n=200), variant, settings=s)
+    e = np.array([r[0] for r in rows])
+    pe = np.array([r[1] for r in rows])
+    assert (e <= TOL).mean() >= 0.99 and np.percentile(pe, 99) <= TOL
+    assert sum(r[2] != r[3] for r in rows) == 0
+    # the rows bind somewhere: some bound below the cap (else the test would check nothing)
+    c = step.CMpcStepPolicy(s, variant)
+    seq = random_steps(n=40)[0]
+    low = 0
+    for frames, yaw, t in seq:
+        c.step(frames, yaw, t)
+        low += int(np.any(c.params[param_slices()["vel_bound"]] < VEL_BOUND_CAP - 0.5))
+    assert low > 0
+
+
+def test_layer_rows_recorded_sequences_match_python():
+    if not have_recordings():
+        pytest.skip("real recordings not found: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")
+    rows = mpc_replay(recorded_steps(limit=3), "avoid", settings=_layer_rows())
+    e = np.array([r[0] for r in rows])
+    assert len(e) > 200 and (e <= TOL).mean() >= 0.99
+    assert sum(r[2] != r[3] for r in rows) == 0

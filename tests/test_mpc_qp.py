@@ -30,6 +30,7 @@ def test_shape_and_sizes():
     lay = layout(S)
     assert lay.n == 3 * S.model.horizon + 2 == 32
     assert lay.m == 3 * S.model.horizon + 2 + 8 * 3 + 16 * 2 + 2 * 5 == 98
+    assert layout(S.replace(constraints={"layer_rows": True})).m == 98 + 32  # + the layer's rows
     P, q, A, lo, up = build(S)(np.zeros(N_PARAMS))
     assert P.shape == (lay.n, lay.n) and A.shape == (lay.m, lay.n)
     assert q.shape == (lay.n, 1) and lo.shape == up.shape == (lay.m, 1)
@@ -125,3 +126,23 @@ def test_warm_start_gives_same_answer_as_cold(seed):
         zw = warm.solve(p).z
         zc = OsqpSolver(S).solve(p).z
         np.testing.assert_allclose(zw[:3], zc[:3], atol=1e-2)  # OSQP tolerance, not exact
+
+
+def test_layer_rows_take_their_bounds_from_the_parameters():
+    """With constraints.layer_rows, row j of the velocity block is n_j . u_0 - s_obs <= vel_bound_j
+    and u_0's yaw-rate box row is +-yaw_lim; without, neither exists (the yaw row's box is +-max)."""
+    from catchme.mpc.qp import param_slices
+    from catchme.policy.avoidance import SEGMENT_ANGLES
+    on = S.replace(constraints={"layer_rows": True})
+    lay, sl = layout(on), param_slices()
+    p = np.zeros(N_PARAMS)
+    p[sl["vel_bound"]] = np.linspace(0.1, 3.0, 32)
+    p[sl["yaw_lim"]] = 1.25
+    _, _, A, lo, up = (np.array(v) for v in build(on)(p))
+    rows = lay.rows["velocity"]
+    assert np.allclose(up[rows].ravel(), p[sl["vel_bound"]])
+    assert np.allclose(A[rows, 0], np.cos(SEGMENT_ANGLES)) and np.allclose(A[rows, 1], np.sin(SEGMENT_ANGLES))
+    assert np.allclose(A[rows, lay.n - 2], -1.0) and np.allclose(A[rows, 3:lay.n - 2], 0.0)
+    assert up[2, 0] == pytest.approx(1.25) and lo[2, 0] == pytest.approx(-1.25)
+    _, _, _, lo0, up0 = (np.array(v) for v in build(S)(p))
+    assert up0[2, 0] == pytest.approx(S.model.max_yaw_rate)

@@ -673,3 +673,104 @@ def test_acting_rules_match_the_layer_changing():
             assert any(r.values())
         if np.max(np.abs(out - cmd)) < 1e-9:
             assert not any(r.values())
+
+
+# --- qp_bounds: the layer's rules as rows of the QP -----------------------------------------
+
+def _qp_case(rng):
+    from catchme.mpc import safety as sf
+    st = sf.SafetySettings()
+    mem = sf.SafetyMemory.empty(st)
+    for k in range(4):  # a few remembered frames at other yaws and shifts
+        f = rng.uniform(0.4, 3.0, 32)
+        f[rng.random(32) < 0.3] = np.nan
+        mem = sf.update_memory(mem, f, rng.uniform(-1, 1), rng.uniform(-0.05, 0.05, 2), 1 / 15, st)
+    free = rng.uniform(0.4, 3.0, 32)
+    free[rng.random(32) < 0.4] = np.nan
+    return st, mem, free, rng.uniform(-1, 1), rng.uniform(-1.2, 1.2, 2)
+
+
+def _in_rows(c, n_rows=None):
+    """Random commands inside the rows n_j . u <= c_j."""
+    from catchme.policy.avoidance import SEGMENT_ANGLES
+    n = np.stack([np.cos(SEGMENT_ANGLES), np.sin(SEGMENT_ANGLES)], axis=1)
+    u = np.random.default_rng(9).uniform(-2.2, 2.2, (4000, 2))
+    a = u @ n.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.min(np.where(a > 0, c / a, np.inf), axis=1)
+    u = u * np.minimum(scale, 1.0)[:, None]  # onto the rows' polygon (its boundary, mostly) or inside
+    return u[np.all(u @ n.T <= c + 1e-12, axis=1) & (np.hypot(u[:, 0], u[:, 1]) > 0.05)]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_qp_bounds_imply_every_half_plane_of_the_layer(seed):
+    """A command inside the QP's rows satisfies every bound of the layer
+    (constraints, braking term included): the layer's projection leaves it alone."""
+    from catchme.mpc import safety as sf
+    st, mem, free, yaw, v = _qp_case(np.random.default_rng(seed))
+    c, _ = sf.qp_bounds(free, mem, yaw, st, v, tighten=0.0)
+    n, b = sf.constraints(free, mem, yaw, st, v)
+    u = _in_rows(c)
+    assert len(u) > 20
+    assert np.all(u @ n.T <= b + 1e-9)
+
+
+def test_qp_bounds_without_memory_are_the_frame_bounds():
+    from catchme.mpc import safety as sf
+    st = sf.SafetySettings()
+    free = np.full(32, 2.0)
+    free[0] = 0.6
+    c, _ = sf.qp_bounds(free, sf.SafetyMemory.empty(st), 0.0, st, None, tighten=0.01, cap=3.0)
+    b = sf.allowed_speed(free, st)
+    assert np.allclose(c, np.clip(b - 0.01, 0, 3.0))
+    assert c[0] < c[1]
+
+
+def test_qp_bounds_disabled_and_yaw_limit():
+    from catchme.mpc import safety as sf
+    st = sf.SafetySettings()
+    mem, free = sf.SafetyMemory.empty(st), np.full(32, 0.3)
+    c, y = sf.qp_bounds(free, mem, 0.0, sf.SafetySettings(enabled=False), None, cap=3.0)
+    assert np.all(c == 3.0) and y == st.yaw_rate_max
+    for speed, want in ((0.2, st.yaw_rate_max), (0.75, 0.5 * (st.yaw_rate_max + st.yaw_rate_fast)),
+                        (1.4, st.yaw_rate_fast), (math.nan, st.yaw_rate_max)):
+        assert sf.qp_bounds(free, mem, 0.0, st, None, speed=speed)[1] == pytest.approx(want)
+
+
+def test_wedge_cuts_keep_the_ray_and_slow_the_wedge():
+    """A fast command near an uncovered blind run: the cut row keeps the seen
+    ray beside the run free and holds the run to blind_speed (look_ahead
+    then leaves a command inside the rows alone)."""
+    from catchme.mpc import safety as sf
+    from catchme.policy.avoidance import SEGMENT_ANGLES
+    st = sf.SafetySettings()
+    free = np.full(32, 4.0)
+    free[2:6] = np.nan  # a blind run 22.5-67.5 deg, nothing remembered
+    mem = sf.SafetyMemory.empty(st)
+    a = SEGMENT_ANGLES[1]  # want along the seen segment just below the run
+    want = 1.2 * np.array([math.cos(a), math.sin(a)])
+    c, _ = sf.qp_bounds(free, mem, 0.0, st, None, want=want, tighten=0.0)
+    assert sf.wedge_cuts(1, want, ~np.isfinite(free), 3) == [9]  # ray 1 turned a quarter turn toward the run
+    assert c[9] == pytest.approx(st.blind_speed * math.sin(math.pi / 32))
+    u = _in_rows(c)
+    _, _, blind = sf.constraints(free, mem, 0.0, st, None, with_blind=True)
+    assert len(u) > 20
+    for x in u:
+        assert np.allclose(sf.look_ahead(x, blind, st), x)
+    assert np.all(np.cos(SEGMENT_ANGLES[1]) * 1.2 * np.array([1.0]) <= c[1])  # the ray itself is free at 1.2 m/s
+    # slow, or far from the run: no cut
+    c0, _ = sf.qp_bounds(free, mem, 0.0, st, None, want=0.3 * want / 1.2, tighten=0.0)
+    assert c0[9] > 1.0
+    b = SEGMENT_ANGLES[16]
+    assert sf.wedge_cuts(16, 1.2 * np.array([math.cos(b), math.sin(b)]), ~np.isfinite(free), 3) == []
+
+
+def test_wedge_cuts_inside_the_run_take_look_aheads_side():
+    from catchme.mpc import safety as sf
+    from catchme.policy.avoidance import SEGMENT_ANGLES
+    blind = np.zeros(32, bool)
+    blind[2:6] = True
+    for j, ray, side in ((2, 1, -1), (5, 6, 1)):  # nearer edge's ray
+        a = SEGMENT_ANGLES[j]
+        cuts = sf.wedge_cuts(j, np.array([math.cos(a), math.sin(a)]), blind, 3)
+        assert cuts == [(ray - side * 8) % 32]

@@ -146,3 +146,12 @@ def test_replayed_records_rules():
     from catchme.mpc.safety import RULES
     assert set(r["rules"]) == set(RULES) and all(0.0 <= v <= 1.0 for v in r["rules"].values())
     assert r["changed"] == 0.0 or any(v > 0 for v in r["rules"].values())
+
+
+def test_layer_rows_make_the_layer_act_less():
+    """The avoid-wall cell (a wall behind the drone): the layer changes the
+    MPC's command on some steps; with its bounds as QP rows, on fewer."""
+    off = S.simulated(_cell(), "avoid", [0])
+    on = S.simulated(_cell(), "avoid", [0], make_policy=lambda v: S._default_policy(v, True))
+    assert off["changed"] > 0.05
+    assert on["changed"] < 0.5 * off["changed"]

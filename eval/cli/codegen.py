@@ -17,16 +17,22 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _action(args: argparse.Namespace) -> int:
+    if args.action == "bench" and args.convergence:
+        from catchme.codegen import budget, convergence
+        from catchme.eval.data import recordings as R
+        mpc = None
+        if args.settings:  # the MPC's settings of a TOML file (budget.load_settings)
+            try:
+                mpc = budget.load_settings(args.settings)
+            except budget.SettingsError as e:
+                return _fail(str(e).splitlines()[0])
+        if R.data_root() is None:
+            return _fail("the recordings are needed: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")
+        return convergence.main(lambda: [R.load_run(n) for n in R.list_runs()], settings=mpc)
     if args.settings:
         return _with_settings(args)
     if args.backend is None:
         args.backend = "thesis"
-    if args.action == "bench" and args.convergence:
-        from catchme.codegen import convergence
-        from catchme.eval.data import recordings as R
-        if R.data_root() is None:
-            return _fail("the recordings are needed: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")
-        return convergence.main(lambda: [R.load_run(n) for n in R.list_runs()])
     if args.action == "bench":  # the JSON path, checked before minutes of builds and QEMU runs
         from catchme.eval.errors import UserError
 
@@ -77,7 +83,7 @@ def _with_settings(args: argparse.Namespace) -> int:
     from catchme.codegen import budget, build
     from catchme.eval.data import recordings as R
     if args.action == "bench":
-        return _fail("--settings goes with 'write' or 'app' (it runs the budget check itself)")
+        return _fail("--settings goes with 'write', 'app' or 'bench --convergence' (it runs the budget check itself)")
     if args.backend == "thesis":
         return _fail("--settings are the MPC's: use --backend mpc (or leave --backend out)")
     if not args.out:
@@ -164,7 +170,8 @@ def register(subparsers) -> None:
                    help="bench --step: which recorded stretches are replayed (default 3, the documented set)")
     p.add_argument("--convergence", action="store_true",
                    help="bench: how often the MPC step's solver ends NOT_CONVERGED on recorded frames (host build), "
-                   "and the float32 model with the shipped and a candidate per-row rho (docs/onboard.md)")
+                   "and the float32 model with the shipped and a candidate per-row rho (docs/onboard.md); "
+                   "with --settings FILE for those MPC settings")
     p.add_argument("--json", default="codegen-bench.json", help="bench: JSON output path")
     p.add_argument("--workdir", help="bench: keep the builds here (default: a temporary directory)")
     p.add_argument("--opt", choices=("Os", "O2", "both"), default="both",

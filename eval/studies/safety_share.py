@@ -34,7 +34,10 @@ layer sees the recorded scene, not one its command made.
 
 Run::
 
-    python -m catchme.eval.studies.safety_share [--seeds N] [--no-recorded] [--out DIR]
+    python -m catchme.eval.studies.safety_share [--seeds N] [--no-recorded] [--layer-rows] [--out DIR]
+
+(``--layer-rows``: the MPC with ``constraints.layer_rows``, the layer's
+bounds as rows of its QP; off by default)
 
 which prints the markdown table and writes ``DIR/safety_share.json`` and
 ``DIR/safety_share.md`` (default ``out/safety-share``).
@@ -66,9 +69,9 @@ VEL_TOL = 1e-3
 YAW_TOL = 1e-3
 
 
-def _default_policy(variant: str):
-    from catchme.mpc import MpcPolicy
-    pol = MpcPolicy(variant=variant)
+def _default_policy(variant: str, layer_rows: bool = False):
+    from catchme.mpc import MpcPolicy, MpcSettings
+    pol = MpcPolicy(MpcSettings().replace(constraints={"layer_rows": layer_rows}), variant=variant)
     pol.safety.explain = True  # diagnostics()["safety_rules"]: which rules acted
     return pol
 
@@ -259,6 +262,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-recorded", action="store_true", help="skip the recorded frames")
     ap.add_argument("--recorded-limit", type=int, default=None,
                     help="the first K recorded sequences only (default: all)")
+    ap.add_argument("--layer-rows", action="store_true",
+                    help="the MPC with constraints.layer_rows (the layer's bounds as QP rows; off by default)")
     ap.add_argument("--out", type=Path, default=Path("out/safety-share"), help="output folder (default out/safety-share)")
     a = ap.parse_args(argv)
     if a.seeds < 1:
@@ -268,19 +273,22 @@ def main(argv=None) -> int:
     from catchme.eval.studies.step_equivalence import have_recordings, recorded_steps
     t0 = time.time()
 
+    def make(variant):
+        return _default_policy(variant, a.layer_rows)
+
     def log(msg):
         print(f"[{time.time() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
 
     rows = []
     for proto, variant, cell in PROTOCOLS:
-        r = simulated(harness_scenario(proto, variant, cell), variant, range(a.seeds))
+        r = simulated(harness_scenario(proto, variant, cell), variant, range(a.seeds), make_policy=make)
         rows.append({"frames": "simulated", "protocol": proto, "cell": cell, "variant": variant, **r})
         log(f"{proto}: {r['steps']} steps, changed {_pct(r['changed'])}")
     if not a.no_recorded:
         if have_recordings():
             seqs = recorded_steps(limit=a.recorded_limit)
             for variant in RECORDED_VARIANTS:
-                r = replayed(seqs, variant)
+                r = replayed(seqs, variant, make_policy=make)
                 rows.append({"frames": "recorded", "protocol": "VL53L5CX recordings", "cell": None,
                              "variant": variant, **r})
                 log(f"recorded {variant}: {r['steps']} steps, changed {_pct(r['changed'])}")
@@ -289,8 +297,10 @@ def main(argv=None) -> int:
     cmd = f"python -m catchme.eval.studies.safety_share --seeds {a.seeds}"
     cmd += " --no-recorded" if a.no_recorded else ""
     cmd += f" --recorded-limit {a.recorded_limit}" if a.recorded_limit is not None else ""
+    cmd += " --layer-rows" if a.layer_rows else ""
     cmd += f" --out {a.out}"
-    result = {"command": cmd, "commit": _commit(), "seeds": a.seeds, "vel_tol": VEL_TOL, "yaw_tol": YAW_TOL,
+    result = {"command": cmd, "commit": _commit(), "seeds": a.seeds, "layer_rows": a.layer_rows,
+              "vel_tol": VEL_TOL, "yaw_tol": YAW_TOL,
               "rows": rows, "wall_s": round(time.time() - t0, 1)}
     a.out.mkdir(parents=True, exist_ok=True)
     (a.out / "safety_share.json").write_text(json.dumps(result, indent=1, default=str))

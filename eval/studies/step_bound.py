@@ -8,12 +8,17 @@ Prints, on QEMU's STM32F405 at -Os with the firmware's flags:
   returns at once), so the second is the step's worst without the layer's
   command;
 - the safety layer's command at its loops' bounds (``codegen.safety_bench``:
-  a full memory whose every point is in reach in a blind segment);
+  a full memory whose every point is in reach in a blind segment), and the
+  layer's bounds for the QP (``catchme_safety_qp_bounds``) on that memory
+  (with the layer disabled the step skips them: they are added here);
 - their sum: the step's worst case with every part at its worst at once, an
   upper estimate (the parts' worst inputs need not be one input) set
   against the 250 k budget::
 
-    python -m catchme.eval.studies.step_bound [--instances 300]
+    python -m catchme.eval.studies.step_bound [--instances 300] [--layer-rows]
+
+``--layer-rows``: the MPC with ``constraints.layer_rows`` (the layer's
+bounds as rows of its QP; off by default).
 """
 from __future__ import annotations
 
@@ -27,25 +32,29 @@ def main(argv=None) -> int:
     from catchme.mpc import MpcSettings
     ap = argparse.ArgumentParser(prog="python -m catchme.eval.studies.step_bound")
     ap.add_argument("--instances", type=int, default=300)
+    ap.add_argument("--layer-rows", action="store_true", help="constraints.layer_rows on (off by default)")
     a = ap.parse_args(argv)
+    shipped = MpcSettings().replace(constraints={"layer_rows": True}) if a.layer_rows else MpcSettings()
     if R.data_root() is None:
         print("the recordings are needed: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights",
               file=sys.stderr)
         return 1
     rows = {}
-    for label, mpc in (("as shipped", MpcSettings()), ("safety layer disabled", MpcSettings(safety={"enabled": False}))):
+    for label, mpc in (("as shipped", shipped), ("safety layer disabled", shipped.replace(safety={"enabled": False}))):
         res = step_bench.run(n_steps=a.instances, opts=("-Os",), backend="mpc", mpc=mpc,
                              recordings=(R.load_run(n) for n in R.list_runs()))
         rows[label] = r = res["rows"][0]
         print(f"step, {label}: mean {r['instr_mean']:.0f}, worst recorded {r['instr_worst']:.0f}, "
               f"worst adversarial {r['instr_worst_adversarial']:.0f} ({res['steps']} steps)", flush=True)
-    sb = safety_bench.worst()
+    sb = safety_bench.worst(shipped)
     print(f"safety layer at its bounds ({sb['cases']} cases): command {sb['command_worst']:.0f} "
-          f"(case d, turn, v, u = {sb['case']}), update {sb['update_worst']:.0f}")
+          f"(case d, turn, v, u = {sb['case']}), update {sb['update_worst']:.0f}, "
+          f"QP bounds {sb['bounds_worst']:.0f}")
     off = rows["safety layer disabled"]
     base = max(off["instr_worst"], off["instr_worst_adversarial"])
-    total = base + sb["command_worst"]
-    print(f"sum: {base:.0f} + {sb['command_worst']:.0f} = {total:.0f} against 250000: "
+    extra = sb["bounds_worst"] if shipped.constraints.layer_rows else 0.0
+    total = base + sb["command_worst"] + extra
+    print(f"sum: {base:.0f} + {sb['command_worst']:.0f} + {extra:.0f} = {total:.0f} against 250000: "
           f"{'fits' if total <= 250000 else 'does NOT fit'}")
     return 0
 

@@ -37,6 +37,7 @@ static struct {
     float escape_yaw;
     int has_free_prev;
     float free_prev[NSEG], closing[NSEG];
+    float want_world[2];      /* the last command before the safety layer, world axes */
 } M;
 static struct { /* catchme_mpc_set_flown: what was flown, for the next step only */
     int valid;
@@ -391,6 +392,32 @@ uint32_t catchme_mpc_step(const catchme_percept_t *pc, float yaw, float t, float
     params[CATCHME_MPC_P_VIEW_ON] = view_on ? 1.0f : 0.0f;
     params[CATCHME_MPC_P_REF0] = wrapf(fin(ref0, 0.0f, -HUGE_VALF, HUGE_VALF));
     params[CATCHME_MPC_P_REF_RATE] = fin(ref_rate, 0.0f, -CATCHME_MPC_OMEGA_MAX, CATCHME_MPC_OMEGA_MAX);
+    { /* the safety layer remembers this frame; with constraints.layer_rows its bounds are the QP's rows */
+        float c[NSEG], yaw_lim = CATCHME_MPC_MAX_YAW_RATE;
+        for (k = 0; k < NSEG; k++)
+            c[k] = CATCHME_MPC_VEL_BOUND_CAP;
+#if CATCHME_MPC_SAFETY
+        float el = isfinite(elapsed) && elapsed > 0.0f ? elapsed : 0.0f;
+        catchme_safety_update(&catchme_mpc_safety, &safety_mem, pc->seen_free, yaw, M.v_world[0] * el,
+                              M.v_world[1] * el, el);
+#if CATCHME_MPC_LAYER_ROWS && !CATCHME_MPC_FOCUS /* focus: no translation, the layer idle */
+        {
+            float cy = cosf(yaw), sy = sinf(yaw), want[2], speed, su;
+            want[0] = cy * M.want_world[0] + sy * M.want_world[1];
+            want[1] = -sy * M.want_world[0] + cy * M.want_world[1];
+            speed = sqrtf(want[0] * want[0] + want[1] * want[1]);
+            su = sqrtf(M.cmd[0] * M.cmd[0] + M.cmd[1] * M.cmd[1]);
+            speed = (speed > su ? speed : su) + CATCHME_MPC_LAYER_SPEED_MARGIN;
+            catchme_safety_qp_bounds(&catchme_mpc_safety, &safety_mem, pc->seen_free, yaw, vb, want, speed,
+                                     CATCHME_MPC_LAYER_TIGHTEN, CATCHME_MPC_VEL_BOUND_CAP, CATCHME_MPC_LAYER_NEAR,
+                                     CATCHME_MPC_LAYER_NEAR_SPEED, c, &yaw_lim);
+        }
+#endif
+#endif
+        for (k = 0; k < NSEG; k++)
+            params[CATCHME_MPC_P_VEL_BOUND + k] = fin(c[k], CATCHME_MPC_VEL_BOUND_CAP, 0.0f, CATCHME_MPC_VEL_BOUND_CAP);
+        params[CATCHME_MPC_P_YAW_LIM] = fin(yaw_lim, CATCHME_MPC_MAX_YAW_RATE, 0.0f, CATCHME_MPC_MAX_YAW_RATE);
+    }
 
     st = cmqp_solve_params(params, x);
     status |= ((uint32_t)st & 0x3Fu) << CATCHME_MPC_SOLVER_SHIFT;
@@ -420,14 +447,17 @@ uint32_t catchme_mpc_step(const catchme_percept_t *pc, float yaw, float t, float
     out[0] = vx;
     out[1] = vy;
     out[2] = wz;
+    { /* the command before the layer, world axes: what the MPC is expected to ask for next */
+        float cy = cosf(yaw), sy = sinf(yaw);
+        M.want_world[0] = cy * vx - sy * vy;
+        M.want_world[1] = sy * vx + cy * vy;
+    }
 #if CATCHME_MPC_SAFETY
-    { /* SafetyLayer.filter: remember this frame (shifted by the open-loop velocity), then bound */
-        float in[3], el = isfinite(elapsed) && elapsed > 0.0f ? elapsed : 0.0f;
+    { /* SafetyLayer.command on the memory updated before the solve */
+        float in[3];
         in[0] = vx;
         in[1] = vy;
         in[2] = wz;
-        catchme_safety_update(&catchme_mpc_safety, &safety_mem, pc->seen_free, yaw, M.v_world[0] * el,
-                              M.v_world[1] * el, el);
         if (catchme_safety_command(&catchme_mpc_safety, &safety_mem, pc->seen_free, yaw, vb, in, out))
             status |= CATCHME_MPC_SAFETY_ACTIVE;
     }

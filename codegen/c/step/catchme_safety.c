@@ -315,3 +315,116 @@ int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_saf
     }
     return active;
 }
+
+/* mpc.safety.wedge_cuts, applied: the rows that cut the blind runs near want
+ * (in segment j) get at most lim. */
+static void wedge_cuts(const uint8_t blind[NSEG], int j, const float want[2], int near, float lim, float c[NSEG])
+{
+    int q = NSEG / 4;
+    if (!blind[j]) {
+        for (int side = 1; side >= -1; side -= 2)
+            for (int step = 1; step <= NSEG; step++) { /* at most near */
+                int k = ((j + side * step) % NSEG + NSEG) % NSEG;
+                if (step > near) break;
+                if (blind[k]) {
+                    int m = (((k - side + side * q) % NSEG) + NSEG) % NSEG;
+                    if (lim < c[m]) c[m] = lim;
+                    break;
+                }
+            }
+        return;
+    }
+    {
+        int best_k = -1, best_side = 0;
+        float best_a = 0.0f;
+        for (int side = 1; side >= -1; side -= 2)
+            for (int step = 1; step <= NSEG / 4; step++) {
+                int k = ((j + side * step) % NSEG + NSEG) % NSEG;
+                float a;
+                if (blind[k]) continue;
+                a = want[0] * seg_cos[k] + want[1] * seg_sin[k];
+                if (best_k < 0 || a > best_a) {
+                    best_a = a;
+                    best_k = k;
+                    best_side = side;
+                }
+                break;
+            }
+        if (best_k >= 0) {
+            int m = (((best_k - best_side * q) % NSEG) + NSEG) % NSEG;
+            if (lim < c[m]) c[m] = lim;
+        }
+    }
+}
+
+void catchme_safety_qp_bounds(const catchme_safety_config_t *cfg, const catchme_safety_memory_t *mem,
+                              const float free[NSEG], float yaw, const float v_body[2], const float want[2],
+                              float speed, float tighten, float cap, int near, float near_speed, float c[NSEG],
+                              float *yaw_lim)
+{
+    float f[NSEG], v[2], wv[2], cy, sy, w, reach, sin_w, wy, sp;
+    uint8_t covered[NSEG], blind[NSEG];
+    int nk = frames_of(cfg), n_blind = 0;
+    for (int j = 0; j < NSEG; j++) c[j] = cap;
+    *yaw_lim = cfg->yaw_rate_max;
+    if (!cfg->enabled) return;
+    for (int i = 0; i < 2; i++) {
+        v[i] = finitef_(v_body[i]) ? clampf_(v_body[i], -5.0f, 5.0f) : 0.0f;
+        wv[i] = finitef_(want[i]) ? clampf_(want[i], -5.0f, 5.0f) : 0.0f;
+    }
+    if (!finitef_(yaw)) yaw = 0.0f;
+    seg_trig(cfg);
+    cy = cosf(yaw);
+    sy = sinf(yaw);
+    sin_w = edge_cos[NSEG / 4 - 1]; /* sin(w) = cos(pi/2 - w) */
+    clean_free(cfg, free, f);
+    for (int j = 0; j < NSEG; j++) covered[j] = 0;
+    for (int k = 0; k < nk; k++) { /* covered: as catchme_safety_command */
+        if (!finitef_(mem->age[k])) continue;
+        for (uint32_t bits = mem->seen[k]; bits != 0u; bits &= bits - 1u) {
+            int jj = __builtin_ctz(bits);
+            float mx = mem->x[k][jj] - mem->sx[k], my = mem->y[k][jj] - mem->sy[k];
+            int seg = segment_of(cy * mx + sy * my, -sy * mx + cy * my);
+            if (!finitef_(f[seg])) covered[seg] = 1;
+        }
+    }
+    for (int j = 0; j < NSEG; j++) { /* this frame's and the virtual points: on the centre rays */
+        float b;
+        blind[j] = (uint8_t)(!finitef_(f[j]) && !covered[j]);
+        n_blind += blind[j];
+        if (!finitef_(f[j]) && covered[j]) continue;
+        b = bound(cfg, finitef_(f[j]) ? f[j] : cfg->blind_free, seg_cos[j], seg_sin[j], v);
+        if (b < c[j]) c[j] = b;
+    }
+    /* A remembered point beyond reach bounds no row below cap: there the law
+     * allows more than w >= |v| (no braking term) and w >= cap / cos(w_seg)
+     * >= cap (alpha + beta); 1e-3 relative to spare for rounding. */
+    w = fmaxf(cap / edge_cos[1], sqrtf(v[0] * v[0] + v[1] * v[1]));
+    reach = 1.001f * (cfg->margin + w * cfg->reaction_time + w * w / (2.0f * cfg->brake_accel)) + 1e-4f;
+    for (int k = 0; k < nk; k++) {
+        if (!finitef_(mem->age[k])) continue;
+        for (uint32_t bits = mem->seen[k]; bits != 0u; bits &= bits - 1u) {
+            int jj = __builtin_ctz(bits), seg, k0, k1;
+            float mx = mem->x[k][jj] - mem->sx[k], my = mem->y[k][jj] - mem->sy[k];
+            float bx = cy * mx + sy * my, by = -sy * mx + cy * my, d, nx, ny, b, ab;
+            seg = segment_of(bx, by);
+            if (finitef_(f[seg]) || mx * mx + my * my >= reach * reach) continue;
+            d = sqrtf(bx * bx + by * by);
+            nx = bx / (d > 1e-9f ? d : 1e-9f);
+            ny = by / (d > 1e-9f ? d : 1e-9f);
+            b = bound(cfg, d, nx, ny, v);
+            k0 = seg_cos[seg] * ny - seg_sin[seg] * nx >= 0.0f ? seg : (seg + NSEG - 1) % NSEG;
+            k1 = (k0 + 1) % NSEG;
+            ab = ((nx * seg_sin[k1] - ny * seg_cos[k1]) + (seg_cos[k0] * ny - seg_sin[k0] * nx)) / sin_w;
+            b = b / (ab > 1.0f ? ab : 1.0f);
+            if (b < c[k0]) c[k0] = b;
+            if (b < c[k1]) c[k1] = b;
+        }
+    }
+    if (sqrtf(wv[0] * wv[0] + wv[1] * wv[1]) > near_speed * cfg->blind_speed && n_blind > 0 && n_blind < NSEG)
+        wedge_cuts(blind, segment_of(wv[0], wv[1]), wv, near, cfg->blind_speed * sinf(0.5f * TWO_PI / (float)NSEG), c);
+    for (int j = 0; j < NSEG; j++) c[j] = clampf_(c[j] - tighten, 0.0f, cap);
+    sp = finitef_(speed) ? speed : 0.0f;
+    wy = clampf_((sp - cfg->yaw_slow_speed) / (cfg->yaw_fast_speed - cfg->yaw_slow_speed), 0.0f, 1.0f);
+    *yaw_lim = cfg->yaw_rate_max + wy * (cfg->yaw_rate_fast - cfg->yaw_rate_max);
+}

@@ -85,4 +85,15 @@ int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_saf
                            const float free[CATCHME_SAFETY_SEGMENTS], float yaw, const float v_body[2],
                            const float cmd_in[3], float cmd_out[3]);
 
+/* The layer's rules as bounds of the MPC's QP on its first command
+ * (mpc.safety.qp_bounds): per segment direction j, c[j] bounds n_j . u
+ * (m/s, in [0, cap]); *yaw_lim the |yaw rate| (rad/s) at planar speed
+ * `speed`. want: the command the MPC is expected to ask for (body frame);
+ * blind runs within `near` segments of it are cut when it is faster than
+ * near_speed * blind_speed. The memory must be updated with this frame first. */
+void catchme_safety_qp_bounds(const catchme_safety_config_t *cfg, const catchme_safety_memory_t *mem,
+                              const float free[CATCHME_SAFETY_SEGMENTS], float yaw, const float v_body[2],
+                              const float want[2], float speed, float tighten, float cap, int near,
+                              float near_speed, float c[CATCHME_SAFETY_SEGMENTS], float *yaw_lim);
+
 #endif

@@ -4,7 +4,9 @@
  * turns by case_turn rad a frame (CASE_PERIOD s apart), then ask for the safe command with every
  * segment blind now (every remembered point in reach is projected on), a
  * velocity of case_v and a command of case_u m/s; print the SysTick ticks of
- * the slowest update and of the command. */
+ * the slowest update, of the command and of the QP's bounds
+ * (catchme_safety_qp_bounds, the command as the expected one, at the
+ * BOUNDS_* arguments the MPC step passes). */
 #include <math.h>
 #include "catchme_safety.h"
 #include "semihost.h"
@@ -47,6 +49,14 @@ int main(void) {
     catchme_safety_command(&safety_cfg, &mem, blind, case_turn[c] * 14.0f, v, cmd, out);
     t1 = ticks_now();
     report('c', t1 - t0);
+    {
+      float c_row[CATCHME_SAFETY_SEGMENTS], yaw_lim;
+      t0 = ticks_now();
+      catchme_safety_qp_bounds(&safety_cfg, &mem, blind, case_turn[c] * 14.0f, v, cmd, case_u[c], BOUNDS_TIGHTEN,
+                               BOUNDS_CAP, BOUNDS_NEAR, BOUNDS_NEAR_SPEED, c_row, &yaw_lim);
+      t1 = ticks_now();
+      report('b', t1 - t0);
+    }
   }
   sh_write0("done ok\n");
   return 0;
