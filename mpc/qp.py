@@ -5,12 +5,15 @@ the parameters p (what the drone knows at a frame, see ``PARAMS``) enter only
 q, l and u, so OSQP's embedded 'vectors' mode and the C solver of issue 6 can
 pose the same QP with fixed matrices. docs/mpc.md has the equations.
 
-Decision ``z = (u_0, ..., u_{N-1}, s_obs, s_view)``: 3N commands and two slacks.
+Decision ``z = (u_0, ..., u_{N-1}, s_obs, s_view)``: 3N commands and two slacks
+(with ``constraints.layer_rows``, ``z = (u_0, ..., u_{N-1}, s_vel, s_obs, s_view)``:
+the layer's rows have a slack of their own, so one the obstacle rows need does
+not loosen them).
 Rows, in order: command box (3N), slacks >= 0 (2), actuation budget (8 per
 budget step), obstacle half-spaces (n_directions per obstacle step), view
 (2 per view step), and with ``constraints.layer_rows`` the safety layer's
-bounds on the first command (``velocity``: 32 rows ``n_j . u_0 - s_obs <=
-vel_bound_j``, one per segment direction; the first yaw rate's box row then
+bounds on the first command (``velocity``: 32 rows ``n_j . u_0 - s_vel <=
+vel_bound_j``, and ``s_vel >= 0`` among the slack rows, one per segment direction; the first yaw rate's box row then
 takes ``+-yaw_lim``): what ``catchme.mpc.safety.qp_bounds`` computes from the
 layer's own constraints, so the layer's output is the QP's.
 """
@@ -71,8 +74,9 @@ class QpLayout:
 
 def layout(settings: MpcSettings) -> QpLayout:
     m = settings.model
-    n = NU * m.horizon + 2
-    sizes = {"box": NU * m.horizon, "slack": 2, "budget": 8 * len(m.budget_steps),
+    rows_on = settings.constraints.layer_rows
+    n = NU * m.horizon + 2 + int(rows_on)
+    sizes = {"box": NU * m.horizon, "slack": 2 + int(rows_on), "budget": 8 * len(m.budget_steps),
              "obstacle": m.n_directions * len(m.obstacle_steps), "view": 2 * len(m.view_steps),
              "velocity": N_SEGMENTS if settings.constraints.layer_rows else 0}
     rows, i = {}, 0
@@ -98,7 +102,8 @@ def build(settings: MpcSettings | None = None) -> ca.Function:
     sl = param_slices()
     P = {k: p[v] for k, v in sl.items()}
     U = z[: NU * nn]
-    s_obs, s_view = z[NU * nn], z[NU * nn + 1]
+    s_obs, s_view = z[lay.n - 2], z[lay.n - 1]
+    s_vel = z[NU * nn] if settings.constraints.layer_rows else None
     x0 = ca.vertcat(0, 0, P["v"][0], P["v"][1], 0, P["r"])
 
     def state(k):
@@ -130,12 +135,14 @@ def build(settings: MpcSettings | None = None) -> ca.Function:
     for k in range(1, nn + 1):
         J += w.w_poc / nn * (g_poc[0] * xs[k][PX] + g_poc[1] * xs[k][PY])
     J += w.w_slack_obs * s_obs + w.w_slack_obs2 * s_obs ** 2
+    if s_vel is not None:  # the layer's rows: weighted as the obstacle slack
+        J += w.w_slack_obs * s_vel + w.w_slack_obs2 * s_vel ** 2
     J += w.w_slack_view * s_view + w.w_slack_view2 * s_view ** 2
 
     # Constraints: rows g, lower and upper bounds lb, ub.
     g, lb, ub = [], [], []
     umax = [s.max_speed, s.max_speed, s.max_yaw_rate]
-    rows_on = settings.constraints.layer_rows
+    rows_on = s_vel is not None
     for k in range(nn):
         for i in range(NU):
             g.append(U[NU * k + i])
@@ -143,6 +150,8 @@ def build(settings: MpcSettings | None = None) -> ca.Function:
                 lb.append(-P["yaw_lim"][0]); ub.append(P["yaw_lim"][0])  # noqa: E702
             else:
                 lb.append(-umax[i]); ub.append(umax[i])  # noqa: E702
+    if s_vel is not None:
+        g.append(s_vel); lb.append(0); ub.append(inf)  # noqa: E702
     g += [s_obs, s_view]; lb += [0, 0]; ub += [inf, inf]  # noqa: E702
     amax_dv = s.max_accel * s.tau_v  # |a| <= a_max  <=>  |u - v| <= a_max tau_v
     for k in s.budget_steps:
@@ -167,10 +176,10 @@ def build(settings: MpcSettings | None = None) -> ca.Function:
         g.append(xs[k][PSI] - s_view)  # psi_k <= ref_k + h + s_view
         lb.append(-inf)
         ub.append(ca.if_else(on, ref(k) + settings.constraints.half_view, inf))
-    if rows_on:  # the layer's half-planes on the first command, softened by the obstacle slack
+    if rows_on:  # the layer's half-planes on the first command, softened by their own slack
         u0 = u_at(0)
         for j in range(N_SEGMENTS):
-            g.append(np.cos(SEGMENT_ANGLES[j]) * u0[0] + np.sin(SEGMENT_ANGLES[j]) * u0[1] - s_obs)
+            g.append(np.cos(SEGMENT_ANGLES[j]) * u0[0] + np.sin(SEGMENT_ANGLES[j]) * u0[1] - s_vel)
             lb.append(-inf)
             ub.append(P["vel_bound"][j])
     g = ca.vertcat(*g)

@@ -30,7 +30,8 @@ def test_shape_and_sizes():
     lay = layout(S)
     assert lay.n == 3 * S.model.horizon + 2 == 32
     assert lay.m == 3 * S.model.horizon + 2 + 8 * 3 + 16 * 2 + 2 * 5 == 98
-    assert layout(S.replace(constraints={"layer_rows": True})).m == 98 + 32  # + the layer's rows
+    on = layout(S.replace(constraints={"layer_rows": True}))
+    assert on.m == 98 + 1 + 32 and on.n == 33  # + the layer's rows and their slack
     P, q, A, lo, up = build(S)(np.zeros(N_PARAMS))
     assert P.shape == (lay.n, lay.n) and A.shape == (lay.m, lay.n)
     assert q.shape == (lay.n, 1) and lo.shape == up.shape == (lay.m, 1)
@@ -142,7 +143,9 @@ def test_layer_rows_take_their_bounds_from_the_parameters():
     rows = lay.rows["velocity"]
     assert np.allclose(up[rows].ravel(), p[sl["vel_bound"]])
     assert np.allclose(A[rows, 0], np.cos(SEGMENT_ANGLES)) and np.allclose(A[rows, 1], np.sin(SEGMENT_ANGLES))
-    assert np.allclose(A[rows, lay.n - 2], -1.0) and np.allclose(A[rows, 3:lay.n - 2], 0.0)
+    s_vel = 3 * on.model.horizon
+    assert np.allclose(A[rows, s_vel], -1.0) and np.allclose(A[rows, 3:s_vel], 0.0)
+    assert np.allclose(A[rows, s_vel + 1:], 0.0)  # not the obstacle slack: its own
     assert up[2, 0] == pytest.approx(1.25) and lo[2, 0] == pytest.approx(-1.25)
     _, _, _, lo0, up0 = (np.array(v) for v in build(S)(p))
     assert up0[2, 0] == pytest.approx(S.model.max_yaw_rate)
