@@ -392,32 +392,33 @@ uint32_t catchme_mpc_step(const catchme_percept_t *pc, float yaw, float t, float
     params[CATCHME_MPC_P_VIEW_ON] = view_on ? 1.0f : 0.0f;
     params[CATCHME_MPC_P_REF0] = wrapf(fin(ref0, 0.0f, -HUGE_VALF, HUGE_VALF));
     params[CATCHME_MPC_P_REF_RATE] = fin(ref_rate, 0.0f, -CATCHME_MPC_OMEGA_MAX, CATCHME_MPC_OMEGA_MAX);
-    { /* the safety layer remembers this frame; with constraints.layer_rows its bounds are the QP's rows */
-        float c[NSEG], yaw_lim = CATCHME_MPC_MAX_YAW_RATE;
-        for (k = 0; k < NSEG; k++)
-            c[k] = CATCHME_MPC_VEL_BOUND_CAP;
 #if CATCHME_MPC_SAFETY
+    { /* the safety layer remembers this frame (SafetyLayer.remember) */
         float el = isfinite(elapsed) && elapsed > 0.0f ? elapsed : 0.0f;
         catchme_safety_update(&catchme_mpc_safety, &safety_mem, pc->seen_free, yaw, M.v_world[0] * el,
                               M.v_world[1] * el, el);
-#if CATCHME_MPC_LAYER_ROWS && !CATCHME_MPC_FOCUS /* focus: no translation, the layer idle */
-        {
-            float cy = cosf(yaw), sy = sinf(yaw), want[2], speed, su;
-            want[0] = cy * M.want_world[0] + sy * M.want_world[1];
-            want[1] = -sy * M.want_world[0] + cy * M.want_world[1];
-            speed = sqrtf(want[0] * want[0] + want[1] * want[1]);
-            su = sqrtf(M.cmd[0] * M.cmd[0] + M.cmd[1] * M.cmd[1]);
-            speed = (speed > su ? speed : su) + CATCHME_MPC_LAYER_SPEED_MARGIN;
-            catchme_safety_qp_bounds(&catchme_mpc_safety, &safety_mem, pc->seen_free, yaw, vb, want, speed,
-                                     CATCHME_MPC_LAYER_TIGHTEN, CATCHME_MPC_VEL_BOUND_CAP, CATCHME_MPC_LAYER_NEAR,
-                                     CATCHME_MPC_LAYER_NEAR_SPEED, c, &yaw_lim);
-        }
+    }
 #endif
-#endif
+#if CATCHME_MPC_SAFETY && CATCHME_MPC_LAYER_ROWS && !CATCHME_MPC_FOCUS
+    { /* constraints.layer_rows: the layer's bounds are the QP's rows (focus: no translation, the layer idle) */
+        float c[NSEG], yaw_lim, cy = cosf(yaw), sy = sinf(yaw), want[2], speed, su;
+        want[0] = cy * M.want_world[0] + sy * M.want_world[1];
+        want[1] = -sy * M.want_world[0] + cy * M.want_world[1];
+        speed = sqrtf(want[0] * want[0] + want[1] * want[1]);
+        su = sqrtf(M.cmd[0] * M.cmd[0] + M.cmd[1] * M.cmd[1]);
+        speed = (speed > su ? speed : su) + CATCHME_MPC_LAYER_SPEED_MARGIN;
+        catchme_safety_qp_bounds(&catchme_mpc_safety, &safety_mem, pc->seen_free, yaw, vb, want, speed,
+                                 CATCHME_MPC_LAYER_TIGHTEN, CATCHME_MPC_VEL_BOUND_CAP, CATCHME_MPC_LAYER_NEAR,
+                                 CATCHME_MPC_LAYER_NEAR_SPEED, c, &yaw_lim);
         for (k = 0; k < NSEG; k++)
             params[CATCHME_MPC_P_VEL_BOUND + k] = fin(c[k], CATCHME_MPC_VEL_BOUND_CAP, 0.0f, CATCHME_MPC_VEL_BOUND_CAP);
         params[CATCHME_MPC_P_YAW_LIM] = fin(yaw_lim, CATCHME_MPC_MAX_YAW_RATE, 0.0f, CATCHME_MPC_MAX_YAW_RATE);
     }
+#else
+    for (k = 0; k < NSEG; k++) /* no layer rows: the caps (unused by the QP) */
+        params[CATCHME_MPC_P_VEL_BOUND + k] = CATCHME_MPC_VEL_BOUND_CAP;
+    params[CATCHME_MPC_P_YAW_LIM] = CATCHME_MPC_MAX_YAW_RATE;
+#endif
 
     st = cmqp_solve_params(params, x);
     status |= ((uint32_t)st & 0x3Fu) << CATCHME_MPC_SOLVER_SHIFT;
@@ -447,11 +448,13 @@ uint32_t catchme_mpc_step(const catchme_percept_t *pc, float yaw, float t, float
     out[0] = vx;
     out[1] = vy;
     out[2] = wz;
+#if CATCHME_MPC_LAYER_ROWS
     { /* the command before the layer, world axes: what the MPC is expected to ask for next */
         float cy = cosf(yaw), sy = sinf(yaw);
         M.want_world[0] = cy * vx - sy * vy;
         M.want_world[1] = sy * vx + cy * vy;
     }
+#endif
 #if CATCHME_MPC_SAFETY
     { /* SafetyLayer.command on the memory updated before the solve */
         float in[3];
