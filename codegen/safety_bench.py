@@ -74,7 +74,7 @@ def worst(mpc=None, cases=GRID, workdir=None) -> dict:
         bnd = [int(x.split()[1]) / target.TICKS_PER_INSTRUCTION for x in out if x.startswith("b ")]
         k = int(np.argmax(cmd))
         return {"update_worst": max(upd), "command_worst": cmd[k], "case": cases[k], "cases": len(cases),
-                "bounds_worst": max(bnd)}
+                "bounds_worst": max(bnd) if bnd else 0.0}
     finally:
         if tmp is not None:
             tmp.cleanup()

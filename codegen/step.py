@@ -368,8 +368,13 @@ def safety_header(text: str, mpc) -> str:
     from catchme.policy.avoidance import N_SEGMENTS
     safety = getattr(mpc, "safety", None)
     n = int(safety.memory_frames) if safety is not None else 1
+    try:
+        rows = bool(mpc_field(mpc, "layer_rows")) and safety is not None
+    except AttributeError:
+        rows = False
     lines = [f"#define CATCHME_SAFETY_MAX_FRAMES {n} /* SafetySettings.memory_frames (generated) */",
-             f"#define CATCHME_SAFETY_SEGMENTS {N_SEGMENTS} /* catchme.policy.avoidance.N_SEGMENTS (generated) */"]
+             f"#define CATCHME_SAFETY_SEGMENTS {N_SEGMENTS} /* catchme.policy.avoidance.N_SEGMENTS (generated) */",
+             f"#define CATCHME_SAFETY_QP_BOUNDS {int(rows)} /* MpcSettings.constraints.layer_rows (generated) */"]
     if safety is not None:  # the trigonometry of the config's segment angles, in flash
         ang = np.asarray(safety.c_constants()["seg_angle"], dtype=float)
         edges = np.arange(len(ang) // 4 + 1) * (2 * math.pi / len(ang))

@@ -316,6 +316,7 @@ int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_saf
     return active;
 }
 
+#if defined(CATCHME_SAFETY_QP_BOUNDS) && CATCHME_SAFETY_QP_BOUNDS /* only with constraints.layer_rows */
 /* mpc.safety.wedge_cuts, applied: the rows that cut the blind runs near want
  * (in segment j) get at most lim. */
 static void wedge_cuts(const uint8_t blind[NSEG], int j, const float want[2], int near, float lim, float c[NSEG])
@@ -428,3 +429,4 @@ void catchme_safety_qp_bounds(const catchme_safety_config_t *cfg, const catchme_
     wy = clampf_((sp - cfg->yaw_slow_speed) / (cfg->yaw_fast_speed - cfg->yaw_slow_speed), 0.0f, 1.0f);
     *yaw_lim = cfg->yaw_rate_max + wy * (cfg->yaw_rate_fast - cfg->yaw_rate_max);
 }
+#endif

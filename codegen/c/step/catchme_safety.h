@@ -85,6 +85,7 @@ int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_saf
                            const float free[CATCHME_SAFETY_SEGMENTS], float yaw, const float v_body[2],
                            const float cmd_in[3], float cmd_out[3]);
 
+#if defined(CATCHME_SAFETY_QP_BOUNDS) && CATCHME_SAFETY_QP_BOUNDS
 /* The layer's rules as bounds of the MPC's QP on its first command
  * (mpc.safety.qp_bounds): per segment direction j, c[j] bounds n_j . u
  * (m/s, in [0, cap]); *yaw_lim the |yaw rate| (rad/s) at planar speed
@@ -95,5 +96,6 @@ void catchme_safety_qp_bounds(const catchme_safety_config_t *cfg, const catchme_
                               const float free[CATCHME_SAFETY_SEGMENTS], float yaw, const float v_body[2],
                               const float want[2], float speed, float tighten, float cap, int near,
                               float near_speed, float c[CATCHME_SAFETY_SEGMENTS], float *yaw_lim);
+#endif /* CATCHME_SAFETY_QP_BOUNDS: only with constraints.layer_rows */
 
 #endif

@@ -49,6 +49,7 @@ int main(void) {
     catchme_safety_command(&safety_cfg, &mem, blind, case_turn[c] * 14.0f, v, cmd, out);
     t1 = ticks_now();
     report('c', t1 - t0);
+#if CATCHME_SAFETY_QP_BOUNDS
     {
       float c_row[CATCHME_SAFETY_SEGMENTS], yaw_lim;
       t0 = ticks_now();
@@ -57,6 +58,7 @@ int main(void) {
       t1 = ticks_now();
       report('b', t1 - t0);
     }
+#endif
   }
   sh_write0("done ok\n");
   return 0;
