@@ -68,6 +68,8 @@ def mpc_problem(settings=None) -> QpProblem:
     rng_tab = getattr(qp, "PARAM_RANGES", None) or _ranges(s, qp.PARAMS)
     lo_p, hi_p, nom = (np.empty(n_p) for _ in range(3))
     for name, sl in qp.param_slices().items():
+        if sl.stop > n_p:  # the layer rows' entries, only with constraints.layer_rows (qp.n_params)
+            continue
         a, b, c = rng_tab[name]
         lo_p[sl], hi_p[sl], nom[sl] = a, b, c
     sl = qp.param_slices()
@@ -86,6 +88,8 @@ def mpc_problem(settings=None) -> QpProblem:
         out[:, sl["view_on"]] = (rng.uniform(size=(k, 1)) < 0.6).astype(float)
         out[:, sl["ref0"]] = rng.uniform(-0.4, 0.4, (k, 1))
         out[:, sl["ref_rate"]] = rng.uniform(-3, 3, (k, 1))
+        if n_p <= sl["vel_bound"].start:
+            return out
         out[:, sl["vel_bound"]] = np.where(rng.uniform(size=(k, N_SEGMENTS)) < 0.2,
                                            rng.uniform(0.0, 1.5, (k, N_SEGMENTS)), VEL_BOUND_CAP)
         out[:, sl["yaw_lim"]] = np.where(rng.uniform(size=(k, 1)) < 0.3, rng.uniform(1.57, m.max_yaw_rate, (k, 1)),

@@ -262,6 +262,16 @@ def _bearing_table() -> str:
     return "static const float catchme_bearing[4][8] = {" + ", ".join(rows) + "};"
 
 
+def _n_params(mpc) -> int:
+    """``catchme.mpc.qp.n_params`` of an ``MpcSettings``, flat or split (``mpc_field``)."""
+    from catchme.mpc.qp import LAYER_PARAMS, N_PARAMS, PARAMS
+    try:
+        rows = bool(mpc_field(mpc, "layer_rows"))
+    except AttributeError:
+        rows = False
+    return N_PARAMS if rows else N_PARAMS - sum(PARAMS[k] for k in LAYER_PARAMS)
+
+
 def _vel_bound_cap() -> float:
     from catchme.mpc.packing import VEL_BOUND_CAP
     return VEL_BOUND_CAP
@@ -270,7 +280,7 @@ def _vel_bound_cap() -> float:
 def mpc_config_values(mpc, heuristic, variant: str = "full") -> dict:
     """Every constant of ``catchme_mpc_config.h`` from the ``MpcSettings``
     ``mpc`` and the perception's ``HeuristicSettings`` ``heuristic``."""
-    from catchme.mpc.qp import N_PARAMS, param_slices
+    from catchme.mpc.qp import param_slices
     from catchme.policy import avoidance as av
     from catchme.policy.avoidance import N_SEGMENTS, SEGMENT_ANGLES
     from catchme.policy.frames import SENSOR_ANGLES
@@ -290,7 +300,7 @@ def mpc_config_values(mpc, heuristic, variant: str = "full") -> dict:
     vals = {
         "CATCHME_MPC_AVOID": b(variant == "avoid"), "CATCHME_MPC_FOCUS": b(variant == "focus"),
         "CATCHME_MPC_NSEG": str(N_SEGMENTS),
-        "CATCHME_MPC_NP": str(N_PARAMS), "CATCHME_MPC_NDIR": str(nd), "CATCHME_MPC_GROUP": str(grp),
+        "CATCHME_MPC_NP": str(_n_params(mpc)), "CATCHME_MPC_NDIR": str(nd), "CATCHME_MPC_GROUP": str(grp),
         **{f"CATCHME_MPC_P_{k.upper()}": str(sl[n].start) for k, n in
            (("v", "v"), ("r", "r"), ("uprev", "u_prev"), ("poc", "poc"), ("free", "free"), ("margin", "margin"),
             ("closing", "closing"), ("view_on", "view_on"), ("ref0", "ref0"), ("ref_rate", "ref_rate"),
@@ -626,10 +636,9 @@ class CMpcStepPolicy(CStepPolicy):
     @property
     def params(self) -> np.ndarray:
         """The last step's QP parameter vector (``MpcPolicy.params``' layout)."""
-        from catchme.mpc.qp import N_PARAMS
         f = self._lib.catchme_mpc_params
         f.restype = _FRAMES
-        return np.ctypeslib.as_array(f(), (N_PARAMS,)).astype(float)
+        return np.ctypeslib.as_array(f(), (_n_params(self.mpc_settings),)).astype(float)
 
     def diagnostics(self) -> dict:
         from catchme.codegen.policy_solver import STATUS_FLAGS as SOLVER_FLAGS

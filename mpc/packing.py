@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from catchme.mpc.qp import N_PARAMS, direction_angles, param_slices
+from catchme.mpc.qp import N_PARAMS, direction_angles, n_params, param_slices
 from catchme.mpc.settings import MpcSettings
 from catchme.policy.avoidance import N_SEGMENTS, SEGMENT_ANGLES
 
@@ -93,7 +93,8 @@ def object_terms(tracked_pos, tracked_vel, v_drone, settings: MpcSettings):
 def pack(settings: MpcSettings, v, r, u_prev, smoothed, blind, free, tracked_pos=None, tracked_vel=None,
          view_on=False, ref0=0.0, ref_rate=0.0, weights=None, seg_closing=None, vel_bound=None,
          yaw_lim=None) -> np.ndarray:
-    """The parameter vector (``catchme.mpc.qp.PARAMS`` layout), every entry finite.
+    """The parameter vector (``catchme.mpc.qp.PARAMS`` layout, ``qp.n_params(settings)``
+    long), every entry finite.
 
     Parameters
     ----------
@@ -145,4 +146,4 @@ def pack(settings: MpcSettings, v, r, u_prev, smoothed, blind, free, tracked_pos
     p[_SL["vel_bound"]] = VEL_BOUND_CAP if vb is None or vb.size != N_SEGMENTS else vb
     yl = s.model.max_yaw_rate if yaw_lim is None else yaw_lim
     p[_SL["yaw_lim"]] = _finite([yl], s.model.max_yaw_rate, 0.0, s.model.max_yaw_rate)
-    return p
+    return p[:n_params(s)]  # without the layer's rows, not their entries

@@ -55,6 +55,17 @@ def param_slices() -> dict[str, slice]:
 
 
 N_PARAMS = sum(PARAMS.values())
+#: The parameters only the safety layer's rows read (``constraints.layer_rows``), last in the vector.
+LAYER_PARAMS = ("vel_bound", "yaw_lim")
+
+
+def n_params(settings: MpcSettings) -> int:
+    """The parameter vector's length for ``settings``: without the layer's
+    rows it stops before their parameters (:data:`LAYER_PARAMS`), so the QP,
+    its generated solver and the C packing are those of the 89 entries."""
+    if settings.constraints.layer_rows:
+        return N_PARAMS
+    return N_PARAMS - sum(PARAMS[k] for k in LAYER_PARAMS)
 
 
 def direction_angles(settings: MpcSettings) -> np.ndarray:
@@ -98,9 +109,9 @@ def build(settings: MpcSettings | None = None) -> ca.Function:
     lay = layout(settings)
     nn, inf = s.horizon, settings.solver.inf_bound
     z = ca.SX.sym("z", lay.n)
-    p = ca.SX.sym("p", N_PARAMS)
+    p = ca.SX.sym("p", n_params(settings))
     sl = param_slices()
-    P = {k: p[v] for k, v in sl.items()}
+    P = {k: p[v] for k, v in sl.items() if v.stop <= n_params(settings)}
     U = z[: NU * nn]
     s_obs, s_view = z[lay.n - 2], z[lay.n - 1]
     s_vel = z[NU * nn] if settings.constraints.layer_rows else None

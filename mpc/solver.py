@@ -10,7 +10,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from catchme.mpc.qp import N_PARAMS, build, layout
+from catchme.mpc.qp import build, layout, n_params
 from catchme.mpc.settings import MpcSettings
 
 
@@ -18,7 +18,7 @@ from catchme.mpc.settings import MpcSettings
 def qp_function(settings: MpcSettings):
     """The CasADi QP Function and its constant P, A (numpy, dense), cached per settings."""
     f = build(settings)
-    P, _, A, _, _ = f(np.zeros(N_PARAMS))
+    P, _, A, _, _ = f(np.zeros(n_params(settings)))
     return f, np.array(P), np.array(A)
 
 
@@ -54,7 +54,7 @@ class OsqpSolver:
         _, P, A = qp_function(s)
         self.P, self.A = P, A
         self.layout = layout(s)
-        q0, l0, u0 = qp_vectors(s, np.zeros(N_PARAMS))
+        q0, l0, u0 = qp_vectors(s, np.zeros(n_params(s)))
         self.prob = osqp.OSQP()
         self.prob.setup(sp.triu(sp.csc_matrix(P)).tocsc(), q0, sp.csc_matrix(A), l0, u0,
                         polishing=False, warm_starting=True, verbose=False, max_iter=o.osqp_max_iter,

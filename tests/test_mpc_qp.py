@@ -3,7 +3,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from catchme.mpc import MpcSettings, N_PARAMS, OsqpSolver, build, kkt_residuals, layout, pack, qp_function, qp_vectors
+from catchme.mpc import MpcSettings, N_PARAMS, OsqpSolver, n_params, build, kkt_residuals, layout, pack, qp_function, qp_vectors
 from catchme.mpc.qp import param_slices
 from catchme.policy.avoidance import BLIND
 
@@ -32,7 +32,8 @@ def test_shape_and_sizes():
     assert lay.m == 3 * S.model.horizon + 2 + 8 * 3 + 16 * 2 + 2 * 5 == 98
     on = layout(S.replace(constraints={"layer_rows": True}))
     assert on.m == 98 + 1 + 32 and on.n == 33  # + the layer's rows and their slack
-    P, q, A, lo, up = build(S)(np.zeros(N_PARAMS))
+    P, q, A, lo, up = build(S)(np.zeros(n_params(S)))
+    assert n_params(S) == 89 and n_params(S.replace(constraints={"layer_rows": True})) == N_PARAMS == 122
     assert P.shape == (lay.n, lay.n) and A.shape == (lay.m, lay.n)
     assert q.shape == (lay.n, 1) and lo.shape == up.shape == (lay.m, 1)
     assert S.model.horizon >= 10
@@ -40,7 +41,7 @@ def test_shape_and_sizes():
 
 def test_matrices_do_not_depend_on_parameters():
     f = build(S)
-    p = ca.SX.sym("p", N_PARAMS)
+    p = ca.SX.sym("p", n_params(S))
     P, q, A, lo, up = f(p)
     assert not ca.depends_on(P, p) and not ca.depends_on(A, p)
     assert ca.depends_on(q, p) and ca.depends_on(up, p)
@@ -147,5 +148,5 @@ def test_layer_rows_take_their_bounds_from_the_parameters():
     assert np.allclose(A[rows, s_vel], -1.0) and np.allclose(A[rows, 3:s_vel], 0.0)
     assert np.allclose(A[rows, s_vel + 1:], 0.0)  # not the obstacle slack: its own
     assert up[2, 0] == pytest.approx(1.25) and lo[2, 0] == pytest.approx(-1.25)
-    _, _, _, lo0, up0 = (np.array(v) for v in build(S)(p))
+    _, _, _, lo0, up0 = (np.array(v) for v in build(S)(p[:n_params(S)]))
     assert up0[2, 0] == pytest.approx(S.model.max_yaw_rate)

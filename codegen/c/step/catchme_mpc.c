@@ -414,11 +414,11 @@ uint32_t catchme_mpc_step(const catchme_percept_t *pc, float yaw, float t, float
             params[CATCHME_MPC_P_VEL_BOUND + k] = fin(c[k], CATCHME_MPC_VEL_BOUND_CAP, 0.0f, CATCHME_MPC_VEL_BOUND_CAP);
         params[CATCHME_MPC_P_YAW_LIM] = fin(yaw_lim, CATCHME_MPC_MAX_YAW_RATE, 0.0f, CATCHME_MPC_MAX_YAW_RATE);
     }
-#else
-    for (k = 0; k < NSEG; k++) /* no layer rows: the caps (unused by the QP) */
+#elif CATCHME_MPC_LAYER_ROWS /* the rows without a layer, or in focus: at their caps */
+    for (k = 0; k < NSEG; k++)
         params[CATCHME_MPC_P_VEL_BOUND + k] = CATCHME_MPC_VEL_BOUND_CAP;
     params[CATCHME_MPC_P_YAW_LIM] = CATCHME_MPC_MAX_YAW_RATE;
-#endif
+#endif /* no rows: the parameter vector stops before their entries (mpc.qp.n_params) */
 
     st = cmqp_solve_params(params, x);
     status |= ((uint32_t)st & 0x3Fu) << CATCHME_MPC_SOLVER_SHIFT;
