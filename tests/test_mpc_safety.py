@@ -411,15 +411,18 @@ def test_c_twin_equals_the_python_on_recorded_inputs(clib):
 
     cell = next(c for c in PROTOCOLS["walls"].make_cells("mpc") if c.cell == "pillars-lead")
     sc = simhook.scenario_for(replace(cell, params={**cell.params, "duration": 4.0}))
-    pol, steps = MpcPolicy(), []
-    inner = pol.safety.filter
+    pol, steps, seen = MpcPolicy(), [], []
+    remember, command = pol.safety.remember, pol.safety.command
 
-    def recording(cmd, free, yaw, v_world, elapsed):
-        steps.append((np.array(free, float), float(yaw), np.array(v_world, float), float(elapsed),
-                      np.array(cmd, float)))
-        return inner(cmd, free, yaw, v_world, elapsed)
+    def recording_remember(free, yaw, v_world, elapsed):  # the policy remembers before its solve
+        seen.append((np.array(free, float), float(yaw), np.array(v_world, float), float(elapsed)))
+        return remember(free, yaw, v_world, elapsed)
 
-    pol.safety.filter = recording
+    def recording_command(cmd, free, yaw, v_world):  # ... and asks for the command after it
+        steps.append((*seen[-1], np.array(cmd, float)))
+        return command(cmd, free, yaw, v_world)
+
+    pol.safety.remember, pol.safety.command = recording_remember, recording_command
     run_episode(sc, pol, seed=7, log_frames=False)
     assert len(steps) > 50 and any(np.isfinite(f).sum() > 8 for f, *_ in steps)
     assert _run_both(clib, steps) < 1e-5
