@@ -61,7 +61,9 @@ _MPC_FIELDS = {
     "n_directions": ("model", "n_directions"),
     "margin": ("constraints", "margin"), "margin_moving": ("constraints", "margin_moving"),
     "moving_sector": ("constraints", "moving_sector"), "range_cap": ("constraints", "range_cap"),
-    "blind_free": ("constraints", "blind_free"),
+    "blind_free": ("constraints", "blind_free"), "layer_rows": ("constraints", "layer_rows"),
+    "layer_tighten": ("constraints", "layer_tighten"), "layer_near": ("constraints", "layer_near"),
+    "layer_near_speed": ("constraints", "layer_near_speed"), "layer_speed_margin": ("constraints", "layer_speed_margin"),
     "omega_max": ("yaw", "omega_max"), "bearing_alpha": ("yaw", "bearing_alpha"),
     "omega_filter": ("yaw", "omega_filter"), "avoid_yaw_rate": ("yaw", "avoid_yaw_rate"),
     "escape_threshold": ("escape", "threshold"), "escape_static_threshold": ("escape", "static_threshold"),
@@ -260,10 +262,25 @@ def _bearing_table() -> str:
     return "static const float catchme_bearing[4][8] = {" + ", ".join(rows) + "};"
 
 
+def _n_params(mpc) -> int:
+    """``catchme.mpc.qp.n_params`` of an ``MpcSettings``, flat or split (``mpc_field``)."""
+    from catchme.mpc.qp import LAYER_PARAMS, N_PARAMS, PARAMS
+    try:
+        rows = bool(mpc_field(mpc, "layer_rows"))
+    except AttributeError:
+        rows = False
+    return N_PARAMS if rows else N_PARAMS - sum(PARAMS[k] for k in LAYER_PARAMS)
+
+
+def _vel_bound_cap() -> float:
+    from catchme.mpc.packing import VEL_BOUND_CAP
+    return VEL_BOUND_CAP
+
+
 def mpc_config_values(mpc, heuristic, variant: str = "full") -> dict:
     """Every constant of ``catchme_mpc_config.h`` from the ``MpcSettings``
     ``mpc`` and the perception's ``HeuristicSettings`` ``heuristic``."""
-    from catchme.mpc.qp import N_PARAMS, param_slices
+    from catchme.mpc.qp import param_slices
     from catchme.policy import avoidance as av
     from catchme.policy.avoidance import N_SEGMENTS, SEGMENT_ANGLES
     from catchme.policy.frames import SENSOR_ANGLES
@@ -283,10 +300,15 @@ def mpc_config_values(mpc, heuristic, variant: str = "full") -> dict:
     vals = {
         "CATCHME_MPC_AVOID": b(variant == "avoid"), "CATCHME_MPC_FOCUS": b(variant == "focus"),
         "CATCHME_MPC_NSEG": str(N_SEGMENTS),
-        "CATCHME_MPC_NP": str(N_PARAMS), "CATCHME_MPC_NDIR": str(nd), "CATCHME_MPC_GROUP": str(grp),
+        "CATCHME_MPC_NP": str(_n_params(mpc)), "CATCHME_MPC_NDIR": str(nd), "CATCHME_MPC_GROUP": str(grp),
         **{f"CATCHME_MPC_P_{k.upper()}": str(sl[n].start) for k, n in
            (("v", "v"), ("r", "r"), ("uprev", "u_prev"), ("poc", "poc"), ("free", "free"), ("margin", "margin"),
-            ("closing", "closing"), ("view_on", "view_on"), ("ref0", "ref0"), ("ref_rate", "ref_rate"))},
+            ("closing", "closing"), ("view_on", "view_on"), ("ref0", "ref0"), ("ref_rate", "ref_rate"),
+            ("vel_bound", "vel_bound"), ("yaw_lim", "yaw_lim"))},
+        "CATCHME_MPC_VEL_BOUND_CAP": _f(_vel_bound_cap()),
+        "CATCHME_MPC_LAYER_ROWS": b(g("layer_rows")), "CATCHME_MPC_LAYER_TIGHTEN": _f(g("layer_tighten")),
+        "CATCHME_MPC_LAYER_NEAR": str(int(g("layer_near"))), "CATCHME_MPC_LAYER_NEAR_SPEED": _f(g("layer_near_speed")),
+        "CATCHME_MPC_LAYER_SPEED_MARGIN": _f(g("layer_speed_margin")),
         "CATCHME_MPC_TAU_V": _f(g("tau_v")), "CATCHME_MPC_TAU_YAW": _f(g("tau_yaw")),
         "CATCHME_MPC_MAX_SPEED": _f(g("max_speed")), "CATCHME_MPC_MAX_YAW_RATE": _f(g("max_yaw_rate")),
         "CATCHME_MPC_SEARCH_YAW_RATE": _f(heuristic.machine.search_yaw_rate),
@@ -356,8 +378,13 @@ def safety_header(text: str, mpc) -> str:
     from catchme.policy.avoidance import N_SEGMENTS
     safety = getattr(mpc, "safety", None)
     n = int(safety.memory_frames) if safety is not None else 1
+    try:
+        rows = bool(mpc_field(mpc, "layer_rows")) and safety is not None
+    except AttributeError:
+        rows = False
     lines = [f"#define CATCHME_SAFETY_MAX_FRAMES {n} /* SafetySettings.memory_frames (generated) */",
-             f"#define CATCHME_SAFETY_SEGMENTS {N_SEGMENTS} /* catchme.policy.avoidance.N_SEGMENTS (generated) */"]
+             f"#define CATCHME_SAFETY_SEGMENTS {N_SEGMENTS} /* catchme.policy.avoidance.N_SEGMENTS (generated) */",
+             f"#define CATCHME_SAFETY_QP_BOUNDS {int(rows)} /* MpcSettings.constraints.layer_rows (generated) */"]
     if safety is not None:  # the trigonometry of the config's segment angles, in flash
         ang = np.asarray(safety.c_constants()["seg_angle"], dtype=float)
         edges = np.arange(len(ang) // 4 + 1) * (2 * math.pi / len(ang))
@@ -609,10 +636,9 @@ class CMpcStepPolicy(CStepPolicy):
     @property
     def params(self) -> np.ndarray:
         """The last step's QP parameter vector (``MpcPolicy.params``' layout)."""
-        from catchme.mpc.qp import N_PARAMS
         f = self._lib.catchme_mpc_params
         f.restype = _FRAMES
-        return np.ctypeslib.as_array(f(), (N_PARAMS,)).astype(float)
+        return np.ctypeslib.as_array(f(), (_n_params(self.mpc_settings),)).astype(float)
 
     def diagnostics(self) -> dict:
         from catchme.codegen.policy_solver import STATUS_FLAGS as SOLVER_FLAGS

@@ -411,15 +411,18 @@ def test_c_twin_equals_the_python_on_recorded_inputs(clib):
 
     cell = next(c for c in PROTOCOLS["walls"].make_cells("mpc") if c.cell == "pillars-lead")
     sc = simhook.scenario_for(replace(cell, params={**cell.params, "duration": 4.0}))
-    pol, steps = MpcPolicy(), []
-    inner = pol.safety.filter
+    pol, steps, seen = MpcPolicy(), [], []
+    remember, command = pol.safety.remember, pol.safety.command
 
-    def recording(cmd, free, yaw, v_world, elapsed):
-        steps.append((np.array(free, float), float(yaw), np.array(v_world, float), float(elapsed),
-                      np.array(cmd, float)))
-        return inner(cmd, free, yaw, v_world, elapsed)
+    def recording_remember(free, yaw, v_world, elapsed):  # the policy remembers before its solve
+        seen.append((np.array(free, float), float(yaw), np.array(v_world, float), float(elapsed)))
+        return remember(free, yaw, v_world, elapsed)
 
-    pol.safety.filter = recording
+    def recording_command(cmd, free, yaw, v_world):  # ... and asks for the command after it
+        steps.append((*seen[-1], np.array(cmd, float)))
+        return command(cmd, free, yaw, v_world)
+
+    pol.safety.remember, pol.safety.command = recording_remember, recording_command
     run_episode(sc, pol, seed=7, log_frames=False)
     assert len(steps) > 50 and any(np.isfinite(f).sum() > 8 for f, *_ in steps)
     assert _run_both(clib, steps) < 1e-5
@@ -585,3 +588,192 @@ def test_pillars_the_layer_once_flew_into_are_avoided(cell_id, seed):
     cell = replace(cell, params={**cell.params, "duration": 5.0})
     tr = run_episode(simhook.scenario_for(cell), MpcPolicy(), seed, log_frames=False)
     assert tr.outcome != "crash_wall"
+
+
+# --- acting_rules: which rule acts ------------------------------------------------------
+
+def _rules_case(free, cmd, v_body=None, memory=None):
+    from catchme.mpc import safety as sf
+    st = sf.SafetySettings()
+    mem = memory if memory is not None else sf.update_memory(sf.SafetyMemory.empty(st), free, 0.0, (0, 0), 1 / 15, st)
+    return sf.acting_rules(cmd, free, mem, 0.0, st, v_body)
+
+
+def _free_all(d):
+    f = np.full(32, float(d))
+    return f
+
+
+def test_acting_rules_none_when_command_is_safe():
+    r = _rules_case(_free_all(4.0), (0.3, 0.0, 0.5))
+    assert not any(r.values())
+
+
+def test_acting_rules_frame_point():
+    f = _free_all(4.0)
+    f[0] = 0.5  # a wall 0.5 m ahead: allowed speed toward it ~0.5 m/s
+    r = _rules_case(f, (1.2, 0.0, 0.0))
+    assert r["frame"] and not r["memory"] and not r["blind_point"] and not r["yaw"]
+
+
+def test_acting_rules_braking_term_only():
+    from catchme.mpc import safety as sf
+    f = _free_all(4.0)
+    f[0] = 1.0
+    b = float(sf.allowed_speed(1.0, sf.SafetySettings()))
+    # a command just under the law's bound, the drone already much faster toward the wall
+    r = _rules_case(f, (b - 0.01, 0.0, 0.0), v_body=(b + 0.5, 0.0))
+    assert r["braking"] and not r["frame"]
+    assert not _rules_case(f, (b - 0.01, 0.0, 0.0))["braking"]
+
+
+def test_acting_rules_blind_point_and_look_ahead():
+    f = _free_all(4.0)
+    f[4] = np.nan  # segment 4 (45-56 deg) blind, nothing remembered there
+    from catchme.mpc import safety as sf
+    from catchme.policy.avoidance import SEGMENT_ANGLES
+    st = sf.SafetySettings()
+    mem = sf.SafetyMemory.empty(st)  # empty memory: the blind segment is uncovered
+    a = SEGMENT_ANGLES[4]
+    r = sf.acting_rules((1.45 * np.cos(a), 1.45 * np.sin(a), 0.0), f, mem, 0.0, st)
+    assert r["blind_point"] and r["look_ahead"]
+    r = sf.acting_rules((0.4 * np.cos(a), 0.4 * np.sin(a), 0.0), f, mem, 0.0, st)
+    assert not r["look_ahead"] and not r["blind_point"]
+
+
+def test_acting_rules_memory_point():
+    from catchme.mpc import safety as sf
+    st = sf.SafetySettings()
+    f = _free_all(4.0)
+    f[0] = 0.5
+    mem = sf.update_memory(sf.SafetyMemory.empty(st), f, 0.0, (0, 0), 1 / 15, st)
+    now = _free_all(4.0)
+    now[0] = np.nan  # the wall ahead is remembered, not seen now
+    r = sf.acting_rules((1.2, 0.0, 0.0), now, mem, 0.0, st)
+    assert r["memory"] and not r["frame"] and not r["blind_point"]
+
+
+def test_acting_rules_yaw_at_speed():
+    r = _rules_case(_free_all(4.0), (1.2, 0.0, 3.0))
+    assert r["yaw"] and not r["frame"]
+
+
+def test_acting_rules_match_the_layer_changing():
+    """On random cases, some rule acts whenever safe_command changes the
+    command by more than the tolerance, and none when it leaves it alone."""
+    from catchme.mpc import safety as sf
+    st = sf.SafetySettings()
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        f = rng.uniform(0.2, 4.0, 32)
+        f[rng.random(32) < 0.2] = np.nan
+        mem = sf.update_memory(sf.SafetyMemory.empty(st), rng.uniform(0.2, 4.0, 32), 0.0, (0, 0), 1 / 15, st)
+        cmd = np.array([*rng.uniform(-1.5, 1.5, 2), rng.uniform(-3.5, 3.5)])
+        v = rng.uniform(-1.5, 1.5, 2)
+        out, _ = sf.safe_command(cmd, f, mem, 0.0, st, v)
+        r = sf.acting_rules(cmd, f, mem, 0.0, st, v)
+        if np.max(np.abs(out - cmd)) > 2e-3:
+            assert any(r.values())
+        if np.max(np.abs(out - cmd)) < 1e-9:
+            assert not any(r.values())
+
+
+# --- qp_bounds: the layer's rules as rows of the QP -----------------------------------------
+
+def _qp_case(rng):
+    from catchme.mpc import safety as sf
+    st = sf.SafetySettings()
+    mem = sf.SafetyMemory.empty(st)
+    for k in range(4):  # a few remembered frames at other yaws and shifts
+        f = rng.uniform(0.4, 3.0, 32)
+        f[rng.random(32) < 0.3] = np.nan
+        mem = sf.update_memory(mem, f, rng.uniform(-1, 1), rng.uniform(-0.05, 0.05, 2), 1 / 15, st)
+    free = rng.uniform(0.4, 3.0, 32)
+    free[rng.random(32) < 0.4] = np.nan
+    return st, mem, free, rng.uniform(-1, 1), rng.uniform(-1.2, 1.2, 2)
+
+
+def _in_rows(c, n_rows=None):
+    """Random commands inside the rows n_j . u <= c_j."""
+    from catchme.policy.avoidance import SEGMENT_ANGLES
+    n = np.stack([np.cos(SEGMENT_ANGLES), np.sin(SEGMENT_ANGLES)], axis=1)
+    u = np.random.default_rng(9).uniform(-2.2, 2.2, (4000, 2))
+    a = u @ n.T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.min(np.where(a > 0, c / a, np.inf), axis=1)
+    u = u * np.minimum(scale, 1.0)[:, None]  # onto the rows' polygon (its boundary, mostly) or inside
+    return u[np.all(u @ n.T <= c + 1e-12, axis=1) & (np.hypot(u[:, 0], u[:, 1]) > 0.05)]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_qp_bounds_imply_every_half_plane_of_the_layer(seed):
+    """A command inside the QP's rows satisfies every bound of the layer
+    (constraints, braking term included): the layer's projection leaves it alone."""
+    from catchme.mpc import safety as sf
+    st, mem, free, yaw, v = _qp_case(np.random.default_rng(seed))
+    c, _ = sf.qp_bounds(free, mem, yaw, st, v, tighten=0.0)
+    n, b = sf.constraints(free, mem, yaw, st, v)
+    u = _in_rows(c)
+    assert len(u) > 20
+    assert np.all(u @ n.T <= b + 1e-9)
+
+
+def test_qp_bounds_without_memory_are_the_frame_bounds():
+    from catchme.mpc import safety as sf
+    st = sf.SafetySettings()
+    free = np.full(32, 2.0)
+    free[0] = 0.6
+    c, _ = sf.qp_bounds(free, sf.SafetyMemory.empty(st), 0.0, st, None, tighten=0.01, cap=3.0)
+    b = sf.allowed_speed(free, st)
+    assert np.allclose(c, np.clip(b - 0.01, 0, 3.0))
+    assert c[0] < c[1]
+
+
+def test_qp_bounds_disabled_and_yaw_limit():
+    from catchme.mpc import safety as sf
+    st = sf.SafetySettings()
+    mem, free = sf.SafetyMemory.empty(st), np.full(32, 0.3)
+    c, y = sf.qp_bounds(free, mem, 0.0, sf.SafetySettings(enabled=False), None, cap=3.0)
+    assert np.all(c == 3.0) and y == st.yaw_rate_max
+    for speed, want in ((0.2, st.yaw_rate_max), (0.75, 0.5 * (st.yaw_rate_max + st.yaw_rate_fast)),
+                        (1.4, st.yaw_rate_fast), (math.nan, st.yaw_rate_max)):
+        assert sf.qp_bounds(free, mem, 0.0, st, None, speed=speed)[1] == pytest.approx(want)
+
+
+def test_wedge_cuts_keep_the_ray_and_slow_the_wedge():
+    """A fast command near an uncovered blind run: the cut row keeps the seen
+    ray beside the run free and holds the run to blind_speed (look_ahead
+    then leaves a command inside the rows alone)."""
+    from catchme.mpc import safety as sf
+    from catchme.policy.avoidance import SEGMENT_ANGLES
+    st = sf.SafetySettings()
+    free = np.full(32, 4.0)
+    free[2:6] = np.nan  # a blind run 22.5-67.5 deg, nothing remembered
+    mem = sf.SafetyMemory.empty(st)
+    a = SEGMENT_ANGLES[1]  # want along the seen segment just below the run
+    want = 1.2 * np.array([math.cos(a), math.sin(a)])
+    c, _ = sf.qp_bounds(free, mem, 0.0, st, None, want=want, tighten=0.0)
+    assert sf.wedge_cuts(1, want, ~np.isfinite(free), 3) == [9]  # ray 1 turned a quarter turn toward the run
+    assert c[9] == pytest.approx(st.blind_speed * math.sin(math.pi / 32))
+    u = _in_rows(c)
+    _, _, blind = sf.constraints(free, mem, 0.0, st, None, with_blind=True)
+    assert len(u) > 20
+    for x in u:
+        assert np.allclose(sf.look_ahead(x, blind, st), x)
+    assert np.all(np.cos(SEGMENT_ANGLES[1]) * 1.2 * np.array([1.0]) <= c[1])  # the ray itself is free at 1.2 m/s
+    # slow, or far from the run: no cut
+    c0, _ = sf.qp_bounds(free, mem, 0.0, st, None, want=0.3 * want / 1.2, tighten=0.0)
+    assert c0[9] > 1.0
+    b = SEGMENT_ANGLES[16]
+    assert sf.wedge_cuts(16, 1.2 * np.array([math.cos(b), math.sin(b)]), ~np.isfinite(free), 3) == []
+
+
+def test_wedge_cuts_inside_the_run_take_look_aheads_side():
+    from catchme.mpc import safety as sf
+    from catchme.policy.avoidance import SEGMENT_ANGLES
+    blind = np.zeros(32, bool)
+    blind[2:6] = True
+    for j, ray, side in ((2, 1, -1), (5, 6, 1)):  # nearer edge's ray
+        a = SEGMENT_ANGLES[j]
+        cuts = sf.wedge_cuts(j, np.array([math.cos(a), math.sin(a)]), blind, 3)
+        assert cuts == [(ray - side * 8) % 32]
