@@ -57,7 +57,14 @@ def _thesis_variant(cell: Cell) -> str:
 _MPC_FOR_THESIS = {"avoid": "avoid", "focus": "focus"}
 
 
-def _mpc(variant: str | None, solver: str = "osqp", perception: str = "as_flown") -> PolicyEntry:
+def _mpc(variant: str | None, solver: str = "osqp", perception: str = "as_flown",
+         layer_rows: bool = False) -> PolicyEntry:
+    def _settings():
+        from catchme.mpc import MpcSettings
+
+        s = MpcSettings()
+        return s.replace(constraints={"layer_rows": True}) if layer_rows else s
+
     def build(cell: Cell):
         from catchme import mpc
 
@@ -65,19 +72,18 @@ def _mpc(variant: str | None, solver: str = "osqp", perception: str = "as_flown"
         if solver == "c":  # eval drives codegen: build the C solver here and pass it in
             from catchme.codegen.policy_solver import CSolverAdapter
 
-            settings = mpc.MpcSettings()
+            settings = _settings()
             return mpc.MpcPolicy(settings, variant=v, solver=CSolverAdapter(settings), perception=perception)
-        return mpc.MpcPolicy(variant=v, perception=perception)
+        return mpc.MpcPolicy(_settings(), variant=v, perception=perception)
 
     def settings(cell: Cell) -> dict:  # building the QP takes a second: state what it would hold
-        from catchme.mpc import MpcSettings
-
-        return {"settings": _plain(dataclasses.asdict(MpcSettings())), "solver": solver, "perception": perception,
+        return {"settings": _plain(dataclasses.asdict(_settings())), "solver": solver, "perception": perception,
                 "variant": variant or _MPC_FOR_THESIS.get(_thesis_variant(cell), "full")}
 
     mods = MPC + (("catchme.codegen.policy_solver",) if solver == "c" else ())
     what = f"{variant} variant" if variant else "the variant matching the thesis's policy"
-    extra = (", embedded C solver" if solver == "c" else "") + (", prose perception" if perception != "as_flown" else "")
+    extra = ((", embedded C solver" if solver == "c" else "") + (", prose perception" if perception != "as_flown" else "")
+             + (", the safety layer's rules as QP constraints (constraints.layer_rows)" if layer_rows else ""))
     return PolicyEntry(build, mods, f"the PoC-histogram MPC, {what}" + extra, settings=settings,
                        sources=C_SOURCES if solver == "c" else ())
 
@@ -91,6 +97,7 @@ mpc = _mpc(None)
 mpc_full, mpc_avoid, mpc_focus = (_mpc(v) for v in ("full", "avoid", "focus"))
 mpc_c = _mpc(None, solver="c")
 mpc_written = _mpc(None, perception="as_written")
+mpc_rows = _mpc(None, layer_rows=True)
 
 
 def _thesis_c() -> PolicyEntry:

@@ -179,6 +179,6 @@ def _plain(obj):
 SHIPPED = {name: f"catchme.eval.harness.builders:{name.replace('-', '_')}" for name in (
     "search", "focus", "avoid", "full", "search-written", "focus-written", "avoid-written", "full-written",
     "search-python", "focus-python", "avoid-python", "full-python",
-    "mpc", "mpc-full", "mpc-avoid", "mpc-focus", "mpc-c", "mpc-written", "thesis-c", "mpc-c-step")}
+    "mpc", "mpc-full", "mpc-avoid", "mpc-focus", "mpc-c", "mpc-written", "mpc-rows", "thesis-c", "mpc-c-step")}
 for _name, _ref in SHIPPED.items():
     register_policy(_name, _ref)
