@@ -205,3 +205,24 @@ def test_all_error_protocol_is_not_measured(toy_table):
     assert s["avoid-wall"]["verdict"] == NOT_MEASURED and s["avoid-wall"]["consistent"] is None
     assert s["avoid-stop"]["verdict"] != NOT_MEASURED
     assert "not measured" in "\n".join(_crash_md(s["avoid-wall"]))
+
+
+@pytest.mark.parametrize("at", [2.0, 3.0])
+@pytest.mark.parametrize("p", [0.5, 0.1])
+def test_a_single_crash_gives_an_answer_not_an_error(at, p):
+    """One crash in 180 runs (20 per speed step), none elsewhere (an MPC
+    avoid-wall sweep): a flat or step fit whose start sits on its profile's
+    boundary gives an interval from there, or no estimate, never a failed
+    root search."""
+    import math
+
+    import numpy as np
+
+    from catchme.eval.harness import crashspeed as cs
+
+    speeds = np.repeat(np.arange(1.0, 3.01, 0.25), 20)
+    crashed = np.zeros(speeds.size, bool)
+    crashed[int(np.flatnonzero(speeds == at)[0])] = True
+    c = cs.crash_speed(speeds.tolist(), crashed.tolist(), p)
+    assert math.isnan(c.speed) or c.speed >= 1.0
+    assert all(math.isnan(e) or e >= 1.0 for e in c.profile)

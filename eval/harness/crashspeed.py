@@ -294,6 +294,8 @@ def _endpoint(gap, s0, sign, edge, width):
         max(s0, edge) + width * 1.6**i if sign > 0 else min(s0, edge) - width * 1.6**i for i in range(60)]
     for far in trials:
         if gap(far) > 0:
+            if gap(inside) >= 0:  # a step fit's s0 can sit on the boundary itself
+                return float(inside)
             return float(optimize.brentq(gap, *sorted((inside, far)), xtol=1e-6))
         inside = far
     return sign * math.inf
