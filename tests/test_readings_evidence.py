@@ -149,8 +149,10 @@ def test_smoke_on_real_data(tmp_path):
     for n in R.FOCUS_LOGS:
         assert 0.8 <= real[n]["focus"]["front_share"] <= 0.95
         assert 0.6 <= real[n]["focus"]["rate_corr"] <= 0.8
-    for n in ("general1", "test1", "test2"):
+    for n in ("general1", "test2"):
         assert 0.15 <= real[n]["chase"]["away_within_1m_p50"] <= 0.4
+    # test1's person is within 1 m only in the last 3 s, the landing by hand (LANDING_S)
+    assert real["test1"]["chase"]["away_within_1m_p50"] is None
     assert R.main(["--runs", "1", "--avoid-runs", "1", "--out", str(tmp_path)]) == 0
     text = (tmp_path / "evidence.md").read_text()
     assert "focus yaw1 (replayed)" in text and "avoid-through" in text
@@ -169,3 +171,14 @@ def test_approach_stats(sep, approaches, share, per_min):
     assert out["approaches"] == approaches
     assert out["contact_share"] == share
     assert out["contacts_per_min"] == pytest.approx(per_min)
+
+
+@pytest.mark.skipif(F.data_root() is None, reason="thesis flight logs not found (set CATCHME_SHARED)")
+def test_the_landing_by_hand_is_not_a_chase_contact():
+    """test2 ends with the person taking the drone by hand: a contact in the
+    last 3 s of flight, left out of the chase statistics (LANDING_S)."""
+    f = F.load_run("test2")
+    with_landing = R.chase_stats(R.from_flight(f))
+    without = R.chase_stats(R.from_flight(f, landing_s=R.LANDING_S))
+    assert with_landing["contacts_per_min"] > 0 and without["contacts_per_min"] == 0
+    assert R.real_rows()["test2"]["chase"]["contacts_per_min"] == 0

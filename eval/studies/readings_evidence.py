@@ -85,6 +85,8 @@ MOVING = 0.1
 MIN_TRACK_S = 2.0
 #: Fewest tracked samples for a correlation or a quantile.
 MIN_SAMPLES = 10
+#: Seconds of flight left out at the end of a chase log (the landing by hand).
+LANDING_S = 3.0
 #: Real runs per protocol.
 FOCUS_LOGS = ("yaw1", "yaw2")
 CHASE_LOGS = {"open-space": ("general1", "test1", "test2"), "maze": ("maze1",)}
@@ -206,16 +208,21 @@ def make_track(t, drone_xy, heading, person_t, person_xy, grid: float = GRID,
     return Track(g, d[:, :2], d[:, 2], p)
 
 
-def from_flight(flight, offset_deg: float | None = None, airborne_z: float = 0.5) -> Track:
+def from_flight(flight, offset_deg: float | None = None, airborne_z: float = 0.5,
+                landing_s: float = 0.0) -> Track:
     """The :class:`Track` of a :class:`catchme.eval.data.flights.Flight`: airborne drone
-    samples (z > ``airborne_z``), heading = Vicon yaw + ``offset_deg`` (default
+    samples (z > ``airborne_z``), the last ``landing_s`` seconds of flight left
+    out, heading = Vicon yaw + ``offset_deg`` (default
     :data:`catchme.eval.data.flights.YAW_OFFSET_DEG`), the helmet."""
     from catchme.eval.data import flights as F
     if flight.helmet is None:
         raise EvidenceError(f"{flight.name}: no helmet track")
     off = math.radians(F.YAW_OFFSET_DEG if offset_deg is None else offset_deg)
     d, h = flight.drone, flight.helmet
-    xy = np.where((d.pos[:, 2] > airborne_z)[:, None], d.pos[:, :2], np.nan)
+    air = d.pos[:, 2] > airborne_z
+    if landing_s > 0 and air.any():
+        air &= d.t < d.t[np.flatnonzero(air)[-1]] - landing_s
+    xy = np.where(air[:, None], d.pos[:, :2], np.nan)
     return make_track(d.t, xy, d.yaw() + off, h.t, h.pos[:, :2], max_gap=d.max_gap)
 
 
@@ -493,7 +500,9 @@ def real_rows(root=None) -> dict:
                                               for s in (-9.0, 9.0)]}
     for proto, names in CHASE_LOGS.items():
         for n in names:
-            tr = from_flight(F.load_run(n, root))
+            # Without the landing: test1 and test2 end with the person taking the
+            # drone by hand (catchme.eval.studies.people_fit.LANDING_S).
+            tr = from_flight(F.load_run(n, root), landing_s=LANDING_S)
             out[n] = {"protocol": proto, "chase": chase_stats(tr), "search": search_signature(tr)}
     return out
 
