@@ -385,8 +385,9 @@ class Chaser(Person):
         1.5 m away and closed in bursts, docs/simulator.md); 0 (the default)
         gives a chaser that always presses on.
     reach : (low, high)
-        The closest the person comes (m, centre to the drone as seen): within
-        it they stand facing the drone, lunge or not. Drawn uniform in
+        The closest the person comes (m, centre to the drone as seen): they
+        brake to stop there and, within it, stand facing the drone, lunge or
+        not. Drawn uniform in
         [low, high] for each approach (each time the drone, as seen, comes
         within :data:`APPROACH` m after being beyond it). The chase logs'
         people never walked into the drone, not even into a still one turning

@@ -85,8 +85,9 @@ MOVING = 0.1
 MIN_TRACK_S = 2.0
 #: Fewest tracked samples for a correlation or a quantile.
 MIN_SAMPLES = 10
-#: Seconds of flight left out at the end of a chase log (the landing by hand).
-LANDING_S = 3.0
+#: Seconds of flight left out at the end of a chase log (the landing by hand),
+#: as the chasers' reach fit leaves them out.
+from catchme.eval.studies.people_fit import LANDING_S  # noqa: E402
 #: Real runs per protocol.
 FOCUS_LOGS = ("yaw1", "yaw2")
 CHASE_LOGS = {"open-space": ("general1", "test1", "test2"), "maze": ("maze1",)}
@@ -501,7 +502,7 @@ def real_rows(root=None) -> dict:
     for proto, names in CHASE_LOGS.items():
         for n in names:
             # Without the landing: test1 and test2 end with the person taking the
-            # drone by hand (catchme.eval.studies.people_fit.LANDING_S).
+            # drone by hand (LANDING_S).
             tr = from_flight(F.load_run(n, root), landing_s=LANDING_S)
             out[n] = {"protocol": proto, "chase": chase_stats(tr), "search": search_signature(tr)}
     return out
