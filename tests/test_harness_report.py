@@ -58,3 +58,15 @@ def test_report_files(toy, tmp_path):
         "avoid_crash_vs_speed.png", "focus_focus-python_vs_radius.png", "maze_avoid_flight_times.png"}
     data = json.loads((tmp_path / "summary.json").read_text())
     assert len(data["protocols"]) == 10 and np.isfinite(data["protocols"][0]["cells"][0]["rate"])
+
+
+def test_report_names_its_rows_provenance_in_one_line():
+    """The report's provenance is one line (code versions with row counts); the
+    per-group tree digests stay in summary.json, not in the prose."""
+    from catchme.eval.harness.report import _trees_md
+
+    trees = {("maze", "avoid"): {"tree": "a" * 16, "code_versions": {"abc1234": 100}},
+             ("cage", "avoid"): {"tree": "b" * 16, "code_versions": {"abc1234": 40, "def5678": 60}}}
+    md = [l for l in _trees_md(trees) if l]
+    assert len(md) == 1 and md[0].startswith("Provenance: rows computed at `abc1234` (140 rows), `def5678` (60 rows);")
+    assert "a" * 16 not in md[0]

@@ -292,15 +292,17 @@ def _flight_md(s) -> list[str]:
 
 
 def _trees_md(trees: dict) -> list[str]:
-    """Where the rows came from: per (protocol, policy) its tree digest and the
-    code versions (git name, exact for dirty trees) that computed its rows."""
-    md = ["Rows by source tree (the digest covers the code, scenario, calibration and policy "
-          "settings they depend on; see eval/harness/README.md):", "",
-          "| protocol | policy | tree | computed by (rows) |", "|---|---|---|---|"]
-    for (pid, pol), t in trees.items():
-        vers = ", ".join(f"`{v}` ({n})" for v, n in sorted(t["code_versions"].items()))
-        md.append(f"| {pid} | {pol} | `{t['tree']}` | {vers} |")
-    return md + [""]
+    """Where the rows came from, in one provenance line: the code versions (git
+    name, exact for dirty trees) that computed them, with their row counts. The
+    per (protocol, policy) tree digests are in summary.json (``trees``)."""
+    counts: dict = {}
+    for t in trees.values():
+        for v, n in t["code_versions"].items():
+            counts[v] = counts.get(v, 0) + n
+    vers = ", ".join(f"`{v}` ({n} rows)" for v, n in sorted(counts.items()))
+    return [f"Provenance: rows computed at {vers}; each protocol and policy's source-tree digest (the code, "
+            "scenario, calibration and policy settings its rows depend on; eval/harness/README.md) is in "
+            "summary.json's `trees`.", ""]
 
 
 def _throughput_md(t: dict | None) -> list[str]:

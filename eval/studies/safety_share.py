@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -204,11 +203,10 @@ def replayed(sequences, variant: str, make_policy=_default_policy) -> dict:
 
 
 def _commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                              cwd=Path(__file__).resolve().parent, timeout=5).stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
+    """The checkout's short commit (as the evidence study records it)."""
+    from catchme.eval.studies.readings_evidence import _commit as commit
+
+    return commit()
 
 
 def _pct(x) -> str:
