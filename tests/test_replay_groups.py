@@ -131,7 +131,7 @@ def _sc(extra=""):
 
 def test_scenario_velocity_starts_the_drone_moving():
     assert _sc().velocity == (0.0, 0.0)
-    sc = _sc("velocity = [0.5, -0.2]")
+    sc = _sc("velocity = [0.5, -0.2]\n[flight]\ndrift_sd = 0.0")  # no hover wander: the start alone
     traj = run_episode(sc, Silent(), 0, log_frames=False)
     assert traj.velocity[0] == pytest.approx((0.5, -0.2), abs=0.01)
     assert traj.pose[0, 0] > 0 and traj.pose[0, 1] < 0

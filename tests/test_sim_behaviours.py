@@ -251,11 +251,12 @@ def people_digest(sc, seed, steps=600):
     # avoid-* and focus fitted to the thesis's flights (issue 12: approach profile;
     # speed, wander, walk-in); the crowd rows still pin the default behaviours.
     # avoid-*: the speed is the thesis's run-in measure (run_in), avoid-stop and
-    # avoid-wall stop at a speed-dependent, per-run farthest point (stop_slope, stop_sd).
-    ("avoid-stop", False, "82ca0119f6f57b10"),
-    ("avoid-through", False, "24784f1452cef8a9"),
+    # avoid-wall stop at a speed-dependent, per-run farthest point (stop_slope, stop_sd);
+    # all three walk at the drone where it is until 2 m away (aim_until).
+    ("avoid-stop", False, "314410593b8a529c"),
+    ("avoid-through", False, "4b1b8c52b692886e"),
     # avoid-wall: drone and person 0.2 m further from the wall (1.0 m, eval/studies/wall_hold.py)
-    ("avoid-wall", False, "68c710538fe72597"),
+    ("avoid-wall", False, "405fe1b22ee4ec45"),
     ("focus", False, "5d649fcaa6e32bfe"),
     ("focus", True, "e5f2b5b49cf6e723"),
     ("detection", False, "624ea33ddfcae9c6"),

@@ -23,6 +23,12 @@ Chain, from the firmware's PID controller (thesis-notes sections 1 and 4):
    reversal of the commanded rate takes time.
 6. Commander watchdog: a setpoint older than 0.5 s is replaced by "level"
    (tilt 0, yaw rate 0: the drone coasts); older than 2 s the motors stop.
+7. Hover wander: the velocity loop holds the *estimated* velocity at the
+   setpoint, and the estimate's bias wanders, so the drone's true velocity
+   is the loop's plus a drift, an Ornstein-Uhlenbeck process per world axis
+   (``drift_sd``, ``drift_tau``; :func:`drift_step`), fitted to the thesis's
+   avoid-stop hovers (:mod:`catchme.eval.studies.hover_fit`). The runner adds
+   it to the position; nothing in the drone knows it.
 
 The tilt is kept in the world frame (toward +x, +y): the attitude loop's body
 frame rotates with yaw, a second-order effect the velocity loop corrects.
@@ -54,6 +60,8 @@ class FlightParams:
     watchdog_level: float = 0.5  # s, firmware COMMANDER_WDT_TIMEOUT_STABILIZE
     watchdog_stop: float = 2.0  # s, firmware COMMANDER_WDT_TIMEOUT_SHUTDOWN
     dt: float = 0.01  # s, physics step (100 Hz, the firmware's position loop)
+    drift_sd: float = 0.021  # m/s per axis, hover wander: fitted on avoid-stop (studies.hover_fit); 0 turns it off
+    drift_tau: float = 5.0  # s, its time constant: fitted on avoid-stop (studies.hover_fit)
 
 
 # Uncertain parameters drawn per run, uniform in these ranges (choice: about
@@ -170,6 +178,19 @@ def step(s: FlightState, p: FlightParams, cmd, fresh: bool) -> FlightState:
     rate = min(max(want, s.yaw_rate - dr), s.yaw_rate + dr)
     yaw = s.yaw + rate * dt
     return FlightState(x, y, s.z, vx, vy, tx, ty, ix, iy, yaw, rate, yaw_sp, age)
+
+
+def drift_step(b, p: FlightParams, xi):
+    """Advance the hover drift ``b`` (world (bx, by), m/s) by ``p.dt``: an exact
+    Ornstein-Uhlenbeck step, ``xi`` two standard normal draws.
+
+    Returns
+    -------
+    tuple of float
+    """
+    a = math.exp(-p.dt / p.drift_tau)
+    q = math.sqrt(1.0 - a * a) * p.drift_sd
+    return (a * b[0] + q * float(xi[0]), a * b[1] + q * float(xi[1]))
 
 
 def motors_stopped(s: FlightState, p: FlightParams) -> bool:

@@ -182,6 +182,15 @@ class Approach(Person):
         when ``run_in`` is set). 0 (default): every run at ``stop_offset``.
     stop_ref : float
         The speed (m/s) at which the mean stop point is ``stop_offset``.
+    aim_until : float
+        Walk at the drone where it is, not where it started: the line is
+        re-aimed at the drone every step while it is farther than this (m),
+        then fixed, so ``target`` is the drone's position at that moment.
+        The thesis's stop points are measured past the hover point the drone
+        held when the person came within 2 m
+        (:func:`catchme.eval.studies.people_fit.fit_approach`), and the
+        hovering drone wanders (``FlightParams.drift_sd``). 0 (default): the
+        line is fixed at the start.
     run_in : [far, near] or None
         The thesis's speed measure: with it, ``speed`` is the walker's mean
         speed over the stretch from ``far`` to ``near`` metres before
@@ -197,10 +206,10 @@ class Approach(Person):
     OPTIONS = {"start": "vec2", "target": "vec2", "speed": "num", "t_start": "range",
                "through": "bool", "ramp_time": "num", "peak_margin": "num", "brake_time": "num",
                "stop_offset": "real", "stop_slope": "real", "stop_sd": "num", "stop_ref": "num",
-               "run_in": "vec2"}
+               "run_in": "vec2", "aim_until": "num"}
     DEFAULTS = {"target": None, "speed": 1.5, "t_start": (0.0, 0.0), "through": False,
                 "ramp_time": 0.0, "peak_margin": 0.0, "brake_time": 0.0, "stop_offset": 0.0,
-                "stop_slope": 0.0, "stop_sd": 0.0, "stop_ref": 0.0, "run_in": None}
+                "stop_slope": 0.0, "stop_sd": 0.0, "stop_ref": 0.0, "run_in": None, "aim_until": 0.0}
 
     @classmethod
     def check_options(cls, options):
@@ -226,10 +235,10 @@ class Approach(Person):
                                brake_time=o["brake_time"], stop_offset=mean_stop)
         return cls(o["start"], target, peak, t_start, o["through"], params, scenario.world,
                    ramp_time=o["ramp_time"], peak_margin=o["peak_margin"], brake_time=o["brake_time"],
-                   stop_offset=stop)
+                   stop_offset=stop, aim_until=o["aim_until"])
 
     def __init__(self, start, target, speed, t_start, through, params, world,
-                 ramp_time=0.0, brake_time=0.0, stop_offset=0.0, peak_margin=0.0):
+                 ramp_time=0.0, brake_time=0.0, stop_offset=0.0, peak_margin=0.0, aim_until=0.0):
         d = np.subtract(target, start)
         super().__init__(start, math.atan2(d[1], d[0]), params, world)
         self.target = np.asarray(target, float)
@@ -242,8 +251,16 @@ class Approach(Person):
         self.ramp_time = min(float(ramp_time), cap)
         self.brake = self.v / float(brake_time) if brake_time > 0 else self.p.accel
         self.stop_offset = float(stop_offset)
+        self.aim_until = float(aim_until)
 
     def desired(self, t, drone_xy):
+        if self.aim_until > 0.0:
+            dx, dy = drone_xy[0] - self.x, drone_xy[1] - self.y
+            if math.hypot(dx, dy) > self.aim_until:
+                self.target = np.array(drone_xy, float)
+                self.dir = math.atan2(dy, dx)
+            else:
+                self.aim_until = 0.0  # fixed from here on
         if t < self.t_start:
             return self.dir, 0.0
         v = self.v

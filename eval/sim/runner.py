@@ -171,7 +171,9 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     Trajectory
     """
     sc = scenario
-    r_par, r_sen, r_ppl = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3))
+    # Four streams; spawn(4)'s first three are spawn(3)'s, so the hover drift's
+    # own stream leaves every other draw as it was.
+    r_par, r_sen, r_ppl, r_drift = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(4))
     fp = fm.sample_params(sc.flight, r_par, sc.randomise)
     latency = float(r_par.uniform(*sc.latency_range))
     yaw0 = sc.yaw if sc.yaw_range is None else float(r_par.uniform(*sc.yaw_range))
@@ -198,6 +200,10 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
         s = led_state(s, lead, 0.0)
     dt = fp.dt
     n = int(round(sc.duration / dt))
+    drifting = fp.drift_sd > 0.0
+    if drifting:  # stationary start, then one exact OU step per physics step
+        xi = r_drift.standard_normal((n + 1, 2))
+        bxy = (fp.drift_sd * float(xi[n, 0]), fp.drift_sd * float(xi[n, 1]))
     period = 1.0 / sp.rate
     next_capture = 0.0
     pending = []
@@ -255,11 +261,14 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
         led = lead is not None and t + dt <= lead[-1, 0] + 1e-9
         if led:
             s = led_state(s, lead, t + dt)
+        elif drifting:
+            bxy = fm.drift_step(bxy, fp, xi[k])
+            s = s._replace(x=s.x + bxy[0] * dt, y=s.y + bxy[1] * dt)
         for p in people:
             p.step(t, dt, (s.x, s.y))
         ts.append(t + dt)
         poses.append((s.x, s.y, s.z, s.yaw, s.tx, s.ty))
-        vels.append((s.vx, s.vy))
+        vels.append((s.vx + bxy[0], s.vy + bxy[1]) if drifting and not led else (s.vx, s.vy))
         ppl.append([p.xy for p in people])
         if led:
             continue  # the recording is what happened: no collisions while led

@@ -242,7 +242,7 @@ def parse(data: dict, source: str = "") -> Scenario:
         if key == "latency":
             latency = rnd.num_or_range(key, None, lo=0.0, hi=1.0)
         elif key in {f.name for f in fields(FlightParams)}:
-            randomise[key] = rnd.num_or_range(key, None, lo=0.0)
+            randomise[key] = rnd.num_or_range(key, None, *_BOUNDS.get(key, (0.0, math.inf)))
         else:
             rnd.get(key, None)
             raise ScenarioError(f"randomise.{key}: unknown field (flight parameters or latency)")
@@ -480,6 +480,10 @@ def behaviour_sources(scenario: Scenario) -> list:
     return sorted(files)
 
 
+#: Ranges of the parameters whose out-of-range values make no model (the others are free).
+_BOUNDS = {"drift_sd": (0.0, 1.0), "drift_tau": (0.01, 1e4)}
+
+
 def _params(t: _Table, cls, kinds):
     vals = {}
     names = {f.name: f for f in fields(cls)}
@@ -490,6 +494,8 @@ def _params(t: _Table, cls, kinds):
             vals[key] = t.text(key)
         elif key == "subrays":
             vals[key] = int(t.num(key, lo=1, hi=9))
+        elif key in _BOUNDS:
+            vals[key] = t.num(key, lo=_BOUNDS[key][0], hi=_BOUNDS[key][1])
         else:
             vals[key] = t.num(key)
     t.done()

@@ -10,7 +10,9 @@ behind the drone at several distances, for each reading of the heuristic,
 and for each run the drift is measured: how far the drone is from its start
 when the person first comes within :data:`NEAR` m. The shipped scenario's
 distance is the nearest at which the as-flown drone holds (drift under
-:data:`HELD` m on every seed).
+:data:`HELD` m on every seed). The hover's own wander
+(``FlightParams.drift_sd``) is off here (:func:`still_air`): the study
+measures what the policy does near a wall, not the wander every hover has.
 
 Run ``python -m catchme.eval.studies.wall_hold`` (``--seeds N``).
 """
@@ -42,6 +44,11 @@ def drift_before(traj, near: float = NEAR) -> float:
     return float(math.hypot(traj.pose[k, 0] - traj.pose[0, 0], traj.pose[k, 1] - traj.pose[0, 1]))
 
 
+def still_air(scenario):
+    """The scenario without the hover's wander (``drift_sd`` 0)."""
+    return replace(scenario, flight=replace(scenario.flight, drift_sd=0.0))
+
+
 def at_distance(scenario, distance: float):
     """The scenario with the drone ``distance`` m in front of the room's wall
     behind it (the +x wall: the shipped drone faces -x toward the person)."""
@@ -57,7 +64,7 @@ def rows(seeds: int = 5, distances=DISTANCES, readings=READINGS) -> list[dict]:
     base = harness_scenario("avoid-wall", "avoid", CELL)
     out = []
     for dist in distances:
-        sc = at_distance(base, dist)
+        sc = still_air(at_distance(base, dist))
         for r in readings:
             drifts, outcomes = [], []
             for seed in range(seeds):
