@@ -89,3 +89,64 @@ def test_reach_fit_from_the_logs():
 def test_fit_reach_needs_the_held_in_runs():
     with pytest.raises(ValueError, match="held-in"):
         pf.fit_reach([])
+
+
+# ------------------------------------------------------------------ at_reach = "pass", hold_off = "circle"
+
+def passer(reach=(0.7, 0.7), x=-3.0, y=0.0, **kw):
+    return Chaser((x, y), 0.5, 0.8, 2.0, 0.0, np.random.default_rng(0), PersonParams(reaction=0.0), OPEN,
+                  None, commit_distance=0.5, standoff=kw.pop("standoff", 0.0), reach=reach, at_reach="pass", **kw)
+
+
+def test_a_passing_chaser_walks_past_a_still_drone_and_comes_back():
+    """Beside a drone that never moves (one turning in SEARCH): it never stands,
+    never comes nearer than its reach less the turn, and comes back again and again."""
+    p = passer(y=0.05)
+    sep, speed = [], []
+    for k in range(3000):  # 30 s
+        p.step(k * 0.01, 0.01, (0.0, 0.0))
+        sep.append(np.hypot(p.x, p.y))
+        speed.append(p.speed)
+    sep, speed = np.array(sep), np.array(speed)
+    close = sep < 1.0
+    assert close.any() and sep.min() > 0.45
+    assert np.mean(speed[close] < 0.1) < 0.1  # walking, not standing, within 1 m
+    approaches = np.count_nonzero(np.diff(close.astype(int)) == 1)
+    assert approaches >= 3
+
+
+def test_a_standing_chaser_stands_at_reach_beside_the_same_drone():
+    p = chaser((0.7, 0.7), -3.0)
+    for k in range(1500):
+        p.step(k * 0.01, 0.01, (0.0, 0.0))
+    assert p.speed == 0.0
+
+
+def test_holding_off_walks_round_the_drone_when_asked():
+    for mode, moving in (("stand", False), ("circle", True)):
+        p = Chaser((-2.0, 0.0), 0.5, 0.8, 2.0, 0.0, np.random.default_rng(0), PersonParams(reaction=0.0), OPEN,
+                   None, commit_distance=0.5, standoff=2.5, hold_off=mode)
+        p.v, p.next_draw = 0.3, 99.0  # a draw below the mean: holding off
+        heading, speed = p.desired(0.0, (0.0, 0.0))
+        assert (speed > 0) == moving
+        if moving:
+            assert abs(np.cos(heading)) < 1e-9  # square to the drone
+
+
+@pytest.mark.parametrize("key, value", [("at_reach", "run"), ("hold_off", "dance")])
+def test_unknown_chaser_modes_are_named(key, value):
+    import copy
+    import tomllib
+
+    from catchme.eval.sim.scenario import SCENARIO_DIR, ScenarioError, parse
+    d = tomllib.loads((SCENARIO_DIR / "open-space.toml").read_text())
+    d = copy.deepcopy(d)
+    d["people"][0][key] = value
+    with pytest.raises(ScenarioError, match=rf"people\[0\]: {key} = '{value}': expected one of"):
+        parse(d)
+
+
+def test_shipped_chasers_pass_and_circle():
+    for name in ("open-space", "maze", "cage"):
+        o = load(name).people[0].options
+        assert (o["at_reach"], o["hold_off"]) == ("pass", "circle"), name

@@ -308,6 +308,18 @@ def test_chase_stats_of_a_known_track():
     assert st["closing_p"][3] == pytest.approx(0.5, abs=0.01)
     assert (st["sep_p"][0], st["sep_p"][2]) == pytest.approx((1.0, 2.0), abs=0.01)
     assert st["frac_close"] == [0.0, 0.0]
+    assert st["close_speed_p50"] is None and st["close_still"] is None  # never within 1 m
+
+
+def test_chase_stats_of_a_person_standing_close():
+    """Walking at 0.5 m/s from 2 m to 0.5 m (3 s), then standing 3 s: within 1 m
+    the person walks 1 s and stands 3 s."""
+    t = np.arange(0.0, 6.0, 0.01)
+    x = np.where(t < 3, -2.0 + 0.5 * t, -0.5)
+    person = np.column_stack([x, np.zeros_like(x)])
+    st = pf.chase_stats([pf.track_from_arrays(t, person, np.zeros_like(person))])
+    assert st["close_still"] == pytest.approx(0.75, abs=0.03)
+    assert st["close_speed_p50"] == pytest.approx(0.0, abs=1e-6)
 
 
 @needs_logs
@@ -331,7 +343,8 @@ def test_chase_speeds_of_a_known_walk():
     assert got == pytest.approx({"mean_speed": 0.4, "peak_speed": 1.0}, abs=0.02)
 
 
-STATS = {"sep_p": [1.0, 1.5, 2.5, 3.0], "closing_p": [-0.5, 0.0, 0.5, 1.0], "frac_close": [0.2, 0.03]}
+STATS = {"sep_p": [1.0, 1.5, 2.5, 3.0], "closing_p": [-0.5, 0.0, 0.5, 1.0], "frac_close": [0.2, 0.03],
+         "speed_p": [0.05, 0.5, 0.8, 1.1]}
 
 
 @pytest.mark.parametrize("change, want", [
@@ -339,11 +352,13 @@ STATS = {"sep_p": [1.0, 1.5, 2.5, 3.0], "closing_p": [-0.5, 0.0, 0.5, 1.0], "fra
     ({"sep_p": [2.0, 1.5, 2.5, 3.0]}, 1.0),  # p10 twice the target
     ({"closing_p": [-0.5, 0.3, 0.5, 1.0]}, 1.0),  # median closing one scale off
     ({"frac_close": [0.1, 0.03]}, 1.0),  # time within 1 m one scale off
-    ({"sep_p": [1.0, 1.5, 2.5, 9.0], "closing_p": [-0.5, 0.0, 0.5, 5.0], "frac_close": [0.2, 0.5]}, 0.0),
+    ({"speed_p": [0.05, 1.0, 0.8, 1.1]}, 1.0),  # median speed twice the target
+    ({"sep_p": [1.0, 1.5, 2.5, 9.0], "closing_p": [-0.5, 0.0, 0.5, 5.0], "frac_close": [0.2, 0.5],
+      "speed_p": [0.0, 0.5, 2.0, 3.0]}, 0.0),
 ])
 def test_chase_error_weighs_what_it_says(change, want):
-    """Only the 10/50/90th percentiles of separation and closing speed and the
-    time within 1 m count, each in its documented unit."""
+    """Only the 10/50/90th percentiles of separation and closing speed, the
+    time within 1 m and the median speed count, each in its documented unit."""
     assert pf.chase_error({**STATS, **change}, STATS) == pytest.approx(want)
 
 

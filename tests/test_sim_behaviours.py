@@ -245,9 +245,10 @@ def people_digest(sc, seed, steps=600):
     ("open-space", False, "3da0dcc21a859b69"),
     ("open-space", True, "3da0dcc21a859b69"),
     ("maze", False, "19252414bca65ce1"),
-    # cage: the chaser stops at arm's length (reach, fitted to the chase logs)
-    ("cage", False, "53a271b8160ae9cb"),
-    ("cage", True, "2fef4046703efa57"),
+    # cage: the chaser comes no nearer than arm's length (reach, fitted to the
+    # chase logs) and walks on past (at_reach "pass"), holding off it circles
+    ("cage", False, "8295760d66f4552a"),
+    ("cage", True, "358aeb9d2c7cfffe"),
     # avoid-* and focus fitted to the thesis's flights (issue 12: approach profile;
     # speed, wander, walk-in); the crowd rows still pin the default behaviours.
     # avoid-*: the speed is the thesis's run-in measure (run_in), avoid-stop and

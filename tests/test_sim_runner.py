@@ -106,12 +106,16 @@ def no_reach(sc):
     return replace(sc, people=(replace(p, options={**p.options, "reach": (0.0, 0.0)}), *sc.people[1:]))
 
 
-def test_chaser_with_reach_stands_off_a_hovering_drone():
-    """The shipped chaser stops at arm's length (reach 0.66-0.90 m as seen) from a drone that does not move."""
+def test_chaser_with_reach_passes_a_hovering_drone():
+    """The shipped chaser comes no nearer than about its reach (0.66-0.90 m as
+    seen) to a drone that does not move, and walks past it, never standing within 1 m."""
     sc = short("open-space", 20.0)
     tr = run_episode(sc, Const(), seed=5)
     sep = np.hypot(*(tr.people[:, 0, :] - tr.pose[:, :2]).T)
-    assert tr.outcome == "survived" and 0.6 < sep[-1] < 0.95 and sep.min() > 0.55
+    speed = np.hypot(*np.diff(tr.people[:, 0, :], axis=0).T) / 0.01
+    close = sep[1:] < 1.0
+    assert tr.outcome == "survived" and sep.min() > 0.5 and close.mean() > 0.1
+    assert np.mean(speed[close] < 0.1) < 0.05
 
 
 def test_chaser_limits_and_catch():

@@ -31,8 +31,9 @@ ENTRY_POINT_GROUP = "catchme.behaviours"
 #: Option kinds: "num" a number >= 0; "real" any finite number; "range" a
 #: number or [low, high] (drawn per run by the behaviour); "vec2" [x, y]; "bool";
 #: "path" a file name, relative ones taken from the scenario file's folder
-#: (the behaviour gets it absolute).
-OPTION_KINDS = ("num", "real", "range", "vec2", "bool", "path")
+#: (the behaviour gets it absolute); "text" a string (a mode's name: the
+#: behaviour's ``check_options`` says which).
+OPTION_KINDS = ("num", "real", "range", "vec2", "bool", "path", "text")
 #: Person fields every behaviour has (PersonParams; turn rate in degrees in files).
 BODY_FIELDS = ("radius", "height", "accel", "turn_rate_deg", "reaction")
 

@@ -254,7 +254,7 @@ class Approach(Person):
         self.aim_until = float(aim_until)
 
     def desired(self, t, drone_xy):
-        if self.aim_until > 0.0:
+        if self.aim_until > 0.0 and drone_xy is not None:
             dx, dy = drone_xy[0] - self.x, drone_xy[1] - self.y
             if math.hypot(dx, dy) > self.aim_until:
                 self.target = np.array(drone_xy, float)
@@ -410,12 +410,29 @@ class Chaser(Person):
         people never walked into the drone, not even into a still one turning
         in SEARCH (docs/simulator.md). (0, 0) (the default): no limit, the
         chaser walks into the drone.
+    at_reach : {"stand", "pass"}
+        What the person does at arm's length. "stand" (the default): brake to
+        stop there and stand facing the drone. "pass": walk on past it at the
+        drawn speed, turned square to it on the side they are already going,
+        for the time it takes to walk twice ``commit_distance`` (at least
+        1 m), then re-acquire: the chase logs' people within 1 m of the
+        drone moved at a median 0.57-0.80 m/s and were slower than 0.1 m/s
+        in 0-1 % of that time, also beside a drone turning still in SEARCH
+        (general1 at 4.7-6.5 s; docs/simulator.md).
+    hold_off : {"stand", "circle"}
+        What the person does within ``standoff`` while the speed draw is
+        below ``mean_speed``. "stand" (the default): stand facing the drone.
+        "circle": walk around it at the drawn speed, square to it, the way
+        they are already turning.
     """
 
     OPTIONS = {"start": "vec2", "mean_speed": "num", "peak_speed": "num", "speed_period": "num",
-               "t_start": "range", "commit_distance": "num", "standoff": "num", "reach": "range"}
+               "t_start": "range", "commit_distance": "num", "standoff": "num", "reach": "range",
+               "at_reach": "text", "hold_off": "text"}
     DEFAULTS = {"mean_speed": 1.5, "peak_speed": 2.0, "speed_period": 2.0, "t_start": (0.0, 0.0),
-                "commit_distance": 1.0, "standoff": 0.0, "reach": (0.0, 0.0)}
+                "commit_distance": 1.0, "standoff": 0.0, "reach": (0.0, 0.0), "at_reach": "stand",
+                "hold_off": "stand"}
+    MODES = {"at_reach": ("stand", "pass"), "hold_off": ("stand", "circle")}
     #: An approach starts when the drone, as seen, comes within this distance (m).
     APPROACH = 1.0
 
@@ -426,11 +443,20 @@ class Chaser(Person):
             shared["grid_planner"] = GridPlanner(scenario.world, clearance=params.radius + 0.05)
         return cls(o["start"], o["mean_speed"], o["peak_speed"], o["speed_period"],
                    rng.uniform(*o["t_start"]), rng, params, scenario.world, shared["grid_planner"],
-                   o["commit_distance"], o["standoff"], reach=o["reach"])
+                   o["commit_distance"], o["standoff"], reach=o["reach"], at_reach=o["at_reach"],
+                   hold_off=o["hold_off"])
+
+    @classmethod
+    def check_options(cls, options):
+        """Refuse an unknown ``at_reach`` or ``hold_off`` at load time."""
+        for key, allowed in cls.MODES.items():
+            v = options.get(key, cls.DEFAULTS[key])
+            if v not in allowed:
+                raise ValueError(f"{key} = {v!r}: expected one of {', '.join(allowed)}")
 
     def __init__(self, start, mean_speed, peak_speed, speed_period, t_start, rng,
                  params, world, planner: GridPlanner | None, commit_distance: float = 1.0,
-                 standoff: float = 0.0, reach=(0.0, 0.0)):
+                 standoff: float = 0.0, reach=(0.0, 0.0), at_reach: str = "stand", hold_off: str = "stand"):
         super().__init__(start, 0.0, params, world)
         self.mean, self.peak = float(mean_speed), float(max(peak_speed, mean_speed))
         self.period = float(speed_period)
@@ -446,6 +472,12 @@ class Chaser(Person):
         self.commit_heading, self.commit_until = 0.0, -1.0
         self.reach_range = (float(reach[0]), float(reach[1]))
         self.reach, self.approaching = self.reach_range[0], False
+        self.passes = at_reach == "pass"
+        self.circles = hold_off == "circle"
+
+    def _square(self, bearing: float) -> float:
+        """The heading square to the drone at ``bearing``, on the side the person is already going."""
+        return bearing + math.copysign(math.pi / 2, _wrap(self.heading - bearing) or 1.0)
 
     def desired(self, t, drone_xy):
         self.history.append((t, drone_xy[0], drone_xy[1]))
@@ -467,13 +499,24 @@ class Chaser(Person):
                 # A draw only where there is a range: a fixed reach keeps the stream.
                 self.reach = float(self.rng.uniform(lo, hi)) if hi > lo else lo
             self.approaching = dist < self.APPROACH
-            if dist < self.reach:
-                self.commit_until = -1.0
-                return math.atan2(gy - self.y, gx - self.x), 0.0  # at arm's length, facing it
-            # Brake so as to stop at arm's length (v = sqrt(2 a d)), lunge or not.
-            cap = math.sqrt(2.0 * self.p.accel * (dist - self.reach))
-            if cap < self.v:
-                return (self.commit_heading if t < self.commit_until else math.atan2(gy - self.y, gx - self.x)), cap
+            if self.passes:
+                if t < self.commit_until:
+                    return self.commit_heading, self.v  # walking on past it
+                b = math.atan2(gy - self.y, gx - self.x)
+                if dist < self.reach:
+                    self.commit_heading = self._square(b)
+                    self.commit_until = t + max(2 * self.commit_distance, 1.0) / max(self.v, 0.1)
+                    return self.commit_heading, self.v
+                if dist < self.APPROACH and not crosses(self.x, self.y, gx, gy, self.segs):
+                    return b, self.v  # straight at it, no lunge: the pass is the lunge
+            else:
+                if dist < self.reach:
+                    self.commit_until = -1.0
+                    return math.atan2(gy - self.y, gx - self.x), 0.0  # at arm's length, facing it
+                # Brake so as to stop at arm's length (v = sqrt(2 a d)), lunge or not.
+                cap = math.sqrt(2.0 * self.p.accel * (dist - self.reach))
+                if cap < self.v:
+                    return (self.commit_heading if t < self.commit_until else math.atan2(gy - self.y, gx - self.x)), cap
         if t < self.commit_until:
             return self.commit_heading, self.v
         if dist < self.commit_distance and not crosses(self.x, self.y, gx, gy, self.segs):
@@ -481,7 +524,10 @@ class Chaser(Person):
             self.commit_until = t + 2 * self.commit_distance / max(self.v, 0.1)
             return self.commit_heading, self.v
         if dist < self.standoff and self.v < self.mean and not crosses(self.x, self.y, gx, gy, self.segs):
-            return math.atan2(gy - self.y, gx - self.x), 0.0  # holding off, facing the drone
+            b = math.atan2(gy - self.y, gx - self.x)
+            if self.circles:
+                return self._square(b), self.v  # holding off, walking round it
+            return b, 0.0  # holding off, facing the drone
         if self.planner is not None and t >= self.replan_at:
             # Re-plan at 10 Hz (a choice): people do not re-think every 10 ms.
             blocked = crosses(self.x, self.y, goal[0], goal[1], self.segs)

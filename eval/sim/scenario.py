@@ -442,6 +442,8 @@ def _person(t: _Table, base: Path) -> PersonSpec:
             opts[key] = t.num(key)
         elif kind == "path":
             opts[key] = str((base / t.text(key)).resolve())  # an absolute one stays as it is
+        elif kind == "text":
+            opts[key] = t.text(key)
         else:
             opts[key] = t.num(key, lo=0.0)
     check = getattr(cls, "check_options", None)

@@ -609,6 +609,8 @@ CHASE_HELD_IN = ("general1", "maze1")
 CHASE_HELD_OUT = ("test1", "test2")
 #: Distances below which the person counts as close (m).
 CLOSE = (1.0, 0.5)
+#: A person slower than this (m/s) stands.
+STILL = 0.1
 
 
 def chase_stats(tracks) -> dict:
@@ -620,26 +622,31 @@ def chase_stats(tracks) -> dict:
         ``tracked_s``; percentiles 10/50/90/99 of the person's horizontal speed
         (``speed_p``), of the separation (``sep_p``) and of the closing speed
         (``closing_p``, m/s, minus the rate of change of the separation);
-        ``frac_close`` (share of the time within each of :data:`CLOSE`) and
-        ``close_bout_s`` (median length of the stretches within 1 m, s).
+        ``frac_close`` (share of the time within each of :data:`CLOSE`),
+        ``close_bout_s`` (median length of the stretches within 1 m, s), and
+        the person within 1 m: ``close_speed_p50`` (median speed, m/s) and
+        ``close_still`` (share of that time slower than :data:`STILL`).
     """
-    v, d, c, bouts = [], [], [], []
+    v, d, c, bouts, vc = [], [], [], [], []
     for tr in tracks:
         dist = tr.dist
         v.append(np.hypot(*np.diff(tr.person, axis=0).T) / DT)
         c.append(-np.diff(dist) / DT)
         d.append(dist)
+        vc.append(v[-1][np.nan_to_num(dist[1:], nan=np.inf) < CLOSE[0]])
         close = np.nan_to_num(dist, nan=np.inf) < CLOSE[0]
         edges = np.flatnonzero(np.diff(np.concatenate([[0], close.astype(int), [0]])))
         bouts += list((edges[1::2] - edges[::2]) * DT)
-    v, d, c = (np.concatenate(x) for x in (v, d, c))
-    v, d, c = v[np.isfinite(v)], d[np.isfinite(d)], c[np.isfinite(c)]
+    v, d, c, vc = (np.concatenate(x) for x in (v, d, c, vc))
+    v, d, c, vc = v[np.isfinite(v)], d[np.isfinite(d)], c[np.isfinite(c)], vc[np.isfinite(vc)]
     q = (10, 50, 90, 99)
     return {"tracked_s": float(d.size * DT),
             "speed_p": np.percentile(v, q).tolist(), "sep_p": np.percentile(d, q).tolist(),
             "closing_p": np.percentile(c, q).tolist(),
             "frac_close": [float(np.mean(d < x)) for x in CLOSE],
-            "close_bout_s": float(np.median(bouts)) if bouts else 0.0}
+            "close_bout_s": float(np.median(bouts)) if bouts else 0.0,
+            "close_speed_p50": float(np.median(vc)) if vc.size else None,
+            "close_still": float(np.mean(vc < STILL)) if vc.size else None}
 
 
 def trajectory_track(tr, person: int = 0) -> Track:
@@ -738,12 +745,15 @@ def chase_error(sim: dict, target: dict) -> float:
     """Mismatch of two :func:`chase_stats`: squared relative error of the
     separation's 10/50/90th percentiles, plus the closing speed's 10/50/90th
     percentiles in units of :data:`CHASE_CLOSING_SCALE` m/s, plus the share of
-    time within 1 m in units of :data:`CHASE_CLOSE_SCALE`. Speeds are fixed by
-    :func:`chase_speeds`, so they are not matched here; no outcome enters."""
+    time within 1 m in units of :data:`CHASE_CLOSE_SCALE`, plus the squared
+    relative error of the person's median speed: the speed options are fixed
+    by :func:`chase_speeds` (mean and spread of the draws), but how much of the
+    time the person stands is the behaviour's. No outcome enters."""
     sep = sum((s / t - 1) ** 2 for s, t in zip(sim["sep_p"][:3], target["sep_p"][:3]))
     clo = sum(((s - t) / CHASE_CLOSING_SCALE) ** 2 for s, t in zip(sim["closing_p"][:3], target["closing_p"][:3]))
     near = ((sim["frac_close"][0] - target["frac_close"][0]) / CHASE_CLOSE_SCALE) ** 2
-    return float(sep + clo + near)
+    walk = (sim["speed_p"][1] / target["speed_p"][1] - 1) ** 2
+    return float(sep + clo + near + walk)
 
 
 def fit_chase(flights, simulate) -> dict:
