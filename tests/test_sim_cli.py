@@ -32,7 +32,7 @@ def test_sim_bad_scenario_exit_code(tmp_path, capsys):
     assert 'duration: expected a number, got "long"' in capsys.readouterr().err
 
 
-CUSTOM = {"chaser_reaction": 0.3, "chaser_commit_distance": 0.5}
+CUSTOM = {"chaser_reaction": 0.8, "chaser_commit_distance": 0.5}
 
 
 @pytest.mark.parametrize("which", ["packaged", "none", "custom"])

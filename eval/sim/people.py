@@ -416,8 +416,8 @@ class Chaser(Person):
         drawn speed, turned square to it on the side they are already going,
         for the time it takes to walk twice ``commit_distance`` (at least
         1 m), then re-acquire: the chase logs' people within 1 m of the
-        drone moved at a median 0.57-0.80 m/s and were slower than 0.1 m/s
-        in 0-1 % of that time, also beside a drone turning still in SEARCH
+        drone moved at a median 0.56-0.75 m/s and were slower than 0.1 m/s
+        in 0-2.9 % of that time, also beside a drone turning still in SEARCH
         (general1 at 4.7-6.5 s; docs/simulator.md).
     hold_off : {"stand", "circle"}
         What the person does within ``standoff`` while the speed draw is
