@@ -6,8 +6,9 @@ copy of the safety layer (``step.safety_header``: memory sized by
 settings' constants, and times, over a grid of cases (point distance, turn
 per frame, velocity, command), the slowest ``catchme_safety_update`` and the
 ``catchme_safety_command`` of a full memory whose every point is in a blind
-segment: the layer's work at its loops' bounds (every slot, every segment,
-``sweeps`` passes that all move, and the final one), and the QP's bounds
+segment: the layer's work at its loops' bounds (every slot, every segment a
+zone looks into, ``sweeps`` passes that all move up to the cap of
+``projections`` visits, and the final scaling), and the QP's bounds
 from the same memory (``catchme_safety_qp_bounds``: every remembered point
 in reach).
 """

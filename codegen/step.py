@@ -360,13 +360,22 @@ def _safety_values(mpc) -> dict:
         if isinstance(v, (list, tuple)):
             fmt = _f if k == "seg_angle" else (lambda x: str(int(x)))
             items.append(f".{k} = {{{', '.join(fmt(x) for x in v)}}}")
-        elif k in ("enabled", "memory_frames", "sweeps"):
+        elif k in ("enabled", "memory_frames", "sweeps", "projections"):
             items.append(f".{k} = {int(v)}")
         else:
             items.append(f".{k} = {_f(v)}")
     return {"CATCHME_MPC_SAFETY": "1",
             "catchme_mpc_safety": "static const catchme_safety_config_t catchme_mpc_safety = {"
                                   + ", ".join(items) + "};"}
+
+
+def looked_defines() -> list:
+    """``CATCHME_SAFETY_LOOKED`` (bit j: segment j, ``catchme.mpc.safety.LOOKED``)
+    and ``CATCHME_SAFETY_LOOKED_COUNT`` as ``#define`` lines."""
+    from catchme.mpc.safety import LOOKED
+    mask = sum(1 << j for j in np.flatnonzero(LOOKED))
+    return [f"#define CATCHME_SAFETY_LOOKED 0x{mask:08X}u /* catchme.mpc.safety.LOOKED (generated) */",
+            f"#define CATCHME_SAFETY_LOOKED_COUNT {int(LOOKED.sum())} /* its bits */"]
 
 
 def safety_header(text: str, mpc) -> str:
@@ -384,7 +393,8 @@ def safety_header(text: str, mpc) -> str:
         rows = False
     lines = [f"#define CATCHME_SAFETY_MAX_FRAMES {n} /* SafetySettings.memory_frames (generated) */",
              f"#define CATCHME_SAFETY_SEGMENTS {N_SEGMENTS} /* catchme.policy.avoidance.N_SEGMENTS (generated) */",
-             f"#define CATCHME_SAFETY_QP_BOUNDS {int(rows)} /* MpcSettings.constraints.layer_rows (generated) */"]
+             f"#define CATCHME_SAFETY_QP_BOUNDS {int(rows)} /* MpcSettings.constraints.layer_rows (generated) */",
+             *looked_defines()]
     if safety is not None:  # the trigonometry of the config's segment angles, in flash
         ang = np.asarray(safety.c_constants()["seg_angle"], dtype=float)
         edges = np.arange(len(ang) // 4 + 1) * (2 * math.pi / len(ang))

@@ -24,7 +24,8 @@ the zones truly look (:func:`seen_free`: two columns per 11.25 deg segment,
 the 45 deg wedges between the sensors blind), whatever geometry the policy's
 perception reads. The command is moved into the
 intersection of these half-planes by cyclic projection (motion along a wall
-is left alone); faster than ``blind_speed`` toward a blind segment it is
+is left alone; at most ``projections`` half-planes visited a step, a bound on
+the work); faster than ``blind_speed`` toward a blind segment it is
 turned to the nearest seen or remembered one, or slowed (:func:`look_ahead`:
 a pillar that fits inside a wedge is seen only at the wedge's edge, too late
 at speed); then it is scaled toward zero until every bound holds: zero is
@@ -48,6 +49,14 @@ from catchme.policy.avoidance import N_SEGMENTS, SEGMENT_ANGLES, SEGMENT_WIDTH
 
 #: Ring slots the C twin has room for (CATCHME_SAFETY_MAX_FRAMES).
 MAX_FRAMES = 16
+#: The segments a zone looks into (``catchme.policy.avoidance.COLUMN_SEGMENT``;
+#: :func:`seen_free` is NaN elsewhere): the memory keeps only their points, so
+#: a slot holds at most ``LOOKED.sum()`` (16) and the C twin's work is bounded
+#: by that (docs/codegen.md, "A bound, not a sample").
+LOOKED = ~av.BLIND
+#: The most half-planes the sweeps may visit a step (SafetySettings.projections):
+#: 16 sweeps of the largest table (CATCHME_SAFETY_MAX_PROJECTIONS).
+MAX_PROJECTIONS = 16 * (N_SEGMENTS + MAX_FRAMES * int(LOOKED.sum()))
 #: m/s by which a bound may be exceeded after the projection (float32 rounding;
 #: without it a command left on a zero bound by the projection scaled to zero).
 TOLERANCE = 1e-4
@@ -105,6 +114,15 @@ class SafetySettings:
         s, away from float32 ties with the C twin).
     sweeps : int
         4 passes of cyclic projection before the final scaling.
+    projections : int
+        448: the sweeps visit at most this many half-planes a step in all
+        (each visit costs the same whether it moves the command or not), then
+        stop: the C twin's work is bounded by it (docs/codegen.md, "A bound,
+        not a sample"; 448 is two sweeps of the largest table, 32 points of
+        this frame's or virtual and 12 x 16 remembered ones in reach). The final
+        scaling still visits every half-plane, so every bound holds whatever
+        the cap leaves unprojected: a command the sweeps did not finish is
+        slowed along its direction rather than slid along a wall.
     velocity_gain : float
         3.0, k of the braking term: in the law's linear part (v_allow ~ s/T)
         a command ``(1 + k) s / T - k v`` closes the loop with time constant
@@ -132,6 +150,7 @@ class SafetySettings:
     memory_time: float = 0.75
     memory_frames: int = 12
     sweeps: int = 4
+    projections: int = 448
     velocity_gain: float = 3.0
     yaw_slow_speed: float = 0.5
     yaw_fast_speed: float = 1.0
@@ -154,6 +173,8 @@ class SafetySettings:
             raise ValueError(f"SafetySettings.memory_frames: 1..{MAX_FRAMES}, got {self.memory_frames}")
         if not 1 <= self.sweeps <= 16:
             raise ValueError(f"SafetySettings.sweeps: 1..16, got {self.sweeps}")
+        if not 1 <= self.projections <= MAX_PROJECTIONS:
+            raise ValueError(f"SafetySettings.projections: 1..{MAX_PROJECTIONS}, got {self.projections}")
         if not 0 <= self.yaw_slow_speed < self.yaw_fast_speed:
             raise ValueError("SafetySettings.yaw_slow_speed: must be >= 0 and below yaw_fast_speed")
 
@@ -166,6 +187,7 @@ class SafetySettings:
         """The C twin's ``catchme_safety_config_t`` fields, in its order
         (codegen/c/step/catchme_safety.h): what a generator writes."""
         return {"enabled": int(self.enabled), "memory_frames": self.memory_frames, "sweeps": self.sweeps,
+                "projections": self.projections,
                 "margin": self.margin, "reaction_time": self.reaction_time, "brake_accel": self.brake_accel,
                 "range_cap": self.range_cap, "blind_free": self.blind_free, "blind_speed": self.blind_speed,
                 "memory_time": self.memory_time,
@@ -275,7 +297,7 @@ def update_memory(memory: SafetyMemory, free, yaw: float, shift, elapsed: float,
     ang = SEGMENT_ANGLES + yaw
     new = np.stack([f * np.cos(ang), f * np.sin(ang)], axis=1)
     slot = int(np.argmax(age.min(axis=1)))  # the oldest frame's slot (an empty one first: inf)
-    ok = np.isfinite(f)
+    ok = np.isfinite(f) & LOOKED  # only where a zone looks (LOOKED)
     xy = memory.xy.copy()
     xy[slot] = np.where(ok[:, None], new, 0.0)
     shift[slot] = 0.0
@@ -288,8 +310,20 @@ def _segment(x, y):
     return np.floor(np.mod(np.arctan2(y, x), 2 * np.pi) / SEGMENT_WIDTH).astype(int) % N_SEGMENTS
 
 
+def reach(u, v_body, settings: SafetySettings) -> float:
+    """The distance (m) from which a point cannot bind the command ``u`` (2,)
+    at the velocity estimate ``v_body`` (2,; cleaned): there the law allows
+    more than ``w = max(|u|, |v|)``, so the braking term is off and ``u . n
+    <= |u| <= b`` (projections never lengthen the command); 1e-3 relative to
+    spare for float32 rounding (the C twin's table leaves such points out)."""
+    s = settings
+    v = _clean_velocity(v_body)
+    w = max(math.hypot(u[0], u[1]), math.hypot(v[0], v[1]))
+    return 1.001 * (s.margin + w * s.reaction_time + w * w / (2.0 * s.brake_accel)) + 1e-4
+
+
 def constraints(free, memory: SafetyMemory, yaw: float, settings: SafetySettings, v_body=None,
-                with_blind: bool = False):
+                with_blind: bool = False, within: float | None = None):
     """The half-planes ``u . n <= b`` on the body-frame velocity command.
 
     A segment seen in this frame is bounded by this frame's point (the
@@ -303,7 +337,10 @@ def constraints(free, memory: SafetyMemory, yaw: float, settings: SafetySettings
     memory slot by slot, segment by segment.
 
     ``v_body`` (2,), the body-frame velocity estimate, adds the braking
-    term (module docstring); None leaves it out.
+    term (module docstring); None leaves it out. ``within`` (m): only the
+    remembered points nearer than it (world-axes distance, as the C twin
+    tests it) are returned, the table :func:`safe_command` projects on
+    (:func:`reach`; the others still cover their segments).
 
     Returns
     -------
@@ -336,6 +373,8 @@ def constraints(free, memory: SafetyMemory, yaw: float, settings: SafetySettings
     ang = np.concatenate([SEGMENT_ANGLES[seen], SEGMENT_ANGLES[has_v]])
     n = np.stack([np.cos(ang), np.sin(ang)], axis=1)
     d = np.concatenate([f[seen], virt[has_v]])
+    if within is not None:
+        use = use & (mx * mx + my * my < within * within)
     dm = np.hypot(bx, by)[use]
     nm = np.stack([bx[use], by[use]], axis=1) / np.maximum(dm, 1e-9)[:, None]
     n = np.concatenate([n, nm])
@@ -399,6 +438,29 @@ def _clean_velocity(v_body) -> np.ndarray:
     return np.where(np.isfinite(v), np.clip(v, -5.0, 5.0), 0.0) if v.size == 2 else np.zeros(2)
 
 
+def _table(c, free, memory, yaw, settings, v_body):
+    """The half-planes :func:`safe_command` projects on (those that can bind ``c``) and the blind mask."""
+    v = _clean_velocity(v_body)
+    return constraints(free, memory, yaw, settings, v, with_blind=True, within=reach(c[:2], v, settings))
+
+
+def sweep(u, n, b, settings: SafetySettings) -> np.ndarray:
+    """Cyclic projection of ``u`` (2,) onto each violated half-plane ``n_i . u
+    <= b_i`` in order, ``settings.sweeps`` times, visiting at most
+    ``settings.projections`` half-planes in all (the C twin's bound)."""
+    u = np.array(u, dtype=float)
+    left = settings.projections
+    for _ in range(settings.sweeps):
+        for i in range(len(b)):
+            if left == 0:
+                return u
+            left -= 1
+            e = u[0] * n[i, 0] + u[1] * n[i, 1] - b[i]
+            if e > 0.0:
+                u = u - e * n[i]
+    return u
+
+
 def safe_command(cmd, free, memory: SafetyMemory, yaw: float, settings: SafetySettings, v_body=None):
     """The command made safe: every bound of :func:`constraints` holds.
 
@@ -427,13 +489,8 @@ def safe_command(cmd, free, memory: SafetyMemory, yaw: float, settings: SafetySe
     c = np.where(np.isfinite(c), c, 0.0) if c.size == 3 else np.zeros(3)
     if not settings.enabled:
         return c, False
-    n, b, blind = constraints(free, memory, yaw, settings, v_body, with_blind=True)
-    u = c[:2].copy()
-    for _ in range(settings.sweeps):  # cyclic projection onto each violated half-plane
-        for i in range(len(b)):
-            e = u[0] * n[i, 0] + u[1] * n[i, 1] - b[i]
-            if e > 0.0:
-                u = u - e * n[i]
+    n, b, blind = _table(c, free, memory, yaw, settings, v_body)
+    u = sweep(c[:2], n, b, settings)  # cyclic projection onto each violated half-plane
     u = look_ahead(u, blind, settings)  # then out of the blind wedges at speed (the scaling keeps direction)
     scale = 1.0  # then shrink toward zero, which satisfies every bound
     for i in range(len(b)):  # (to TOLERANCE: a projection leaves u on a bound up to rounding)
@@ -491,12 +548,8 @@ def acting_rules(cmd, free, memory: SafetyMemory, yaw: float, settings: SafetySe
         out[g] = bool(np.any(over_law[group == g]))
     out["braking"] = bool(np.any((a > b_brake + tol) & ~over_law))
     full, _ = safe_command(c, free, memory, yaw, settings, v_body)
-    u = c[:2].copy()
-    for _ in range(settings.sweeps):  # safe_command's projection, then its look-ahead
-        for i in range(len(b_brake)):
-            e = u @ n[i] - b_brake[i]
-            if e > 0.0:
-                u = u - e * n[i]
+    nt, bt, _ = _table(c, free, memory, yaw, settings, v_body)
+    u = sweep(c[:2], nt, bt, settings)  # safe_command's projection, then its look-ahead
     out["look_ahead"] = bool(np.hypot(*(look_ahead(u, blind, settings) - u)) > tol)
     out["yaw"] = bool(abs(full[2] - c[2]) > tol)
     return out

@@ -7,10 +7,10 @@ BOUND a compile-time constant (literals and upper-case macros) and the body
 never writes ``i``; every other loop is listed in :data:`DATA_DEPENDENT` with
 the argument for its bound, and the list must stay exact (a new loop, or one
 whose header changed, fails until its bound is argued here). Bounded is not
-within budget: the safety layer at its loops' bounds (``codegen.safety_bench``)
-costs 216 k instructions alone, the step's adversarial steps
-(``step_bench.adversarial``) reach 248.6 k (docs/codegen.md, "A bound, not a
-sample").
+within budget: the last tests measure the safety layer at its loops' bounds
+(``codegen.safety_bench``; its sweeps capped by ``SafetySettings.projections``)
+and hold the sum of the step's parts to 250 k instructions (docs/codegen.md,
+"A bound, not a sample").
 """
 import re
 from pathlib import Path
@@ -29,18 +29,27 @@ DATA_DEPENDENT = {
         "popcount64: each round clears the lowest set bit of a 64-bit word: at most 64 rounds",
     ("catchme_step.c", "for (uint32_t bits = (uint32_t)(valid[k] >> (8 * r)) & 0xFFu; bits != 0u; bits &= bits - 1u)"):
         "the set bits of an 8-bit row mask, one cleared a round: at most 8 rounds",
-    ("catchme_safety.c", "for (uint32_t bits = use[k]; bits != 0u; bits &= bits - 1u)"):
-        "the set bits of a 32-bit segment mask (NSEG <= 32), one cleared a round: at most NSEG rounds",
-    ("catchme_safety.c", "for (uint32_t bits = mem->seen[k]; bits != 0u; bits &= bits - 1u)"):
-        "as above: at most NSEG rounds",
+    ("catchme_safety.c", "for (uint32_t bits = mem->seen[k] & LOOKED; bits != 0u; bits &= bits - 1u)"):
+        "the set bits of a slot's mask within CATCHME_SAFETY_LOOKED, one cleared a round: at most "
+        "CATCHME_SAFETY_LOOKED_COUNT (16) rounds, so at most that many table entries a slot",
+    ("catchme_safety.c", "for (int i = 0; i < n0 && *left > 0; i++, (*left)--)"):
+        "n0 <= NSEG (one entry a segment: this frame's point or the virtual one); *left, the projections "
+        "cap, falls by one a round",
+    ("catchme_safety.c", "for (int i = NSEG; i < NSEG + nm && *left > 0; i++, (*left)--)"):
+        "nm <= nk * CATCHME_SAFETY_LOOKED_COUNT (one entry a remembered point, see above); *left falls by one a round",
+    ("catchme_safety.c", "for (int i = 0; i < n0; i++)"):
+        "n0 <= NSEG, as above: the final scaling visits every entry once",
+    ("catchme_safety.c", "for (int i = NSEG; i < NSEG + nm; i++)"):
+        "nm <= nk * CATCHME_SAFETY_LOOKED_COUNT, as above",
     ("catchme_safety.c", "for (int step = q / 2; step > 0; step /= 2)"):
         "halving from q / 2 (q = NSEG / 4): log2(NSEG / 4) rounds",
     ("catchme_safety.c", "for (int side = 1; side >= -1; side -= 2)"):
         "side 1 then -1: 2 rounds",
     ("catchme_safety.c", "for (int k = 0; k < nk; k++)"):
         "nk = frames_of(cfg), clamped to 1..CATCHME_SAFETY_MAX_FRAMES",
-    ("catchme_safety.c", "for (int s = 0; s < sweeps && moved; s++)"):
-        "sweeps is cfg->sweeps clamped to 1..16 (the settings' sweeps, generated)",
+    ("catchme_safety.c", "for (int s = 0; s < sweeps && moved && left > 0; s++)"):
+        "sweeps is cfg->sweeps clamped to 1..16 (the settings' sweeps, generated); in all the sweeps visit "
+        "at most left = cfg->projections clamped to 1..CATCHME_SAFETY_MAX_PROJECTIONS entries",
     ("cmqp.c", "for (k = 0; k < n_iters; ++k)"):
         "n_iters is CMQP_ITERS or what cmqp_set_iters allows, clamped to 1..CMQP_MAX_ITERS "
         "(= CMQP_ITERS unless the build defines it; the firmware's and QEMU's builds do not); "
@@ -161,20 +170,46 @@ def test_no_goto_or_heap(path):
 
 
 @pytest.mark.slow
-def test_the_safety_layers_worst_case_is_measured_at_its_bounds():
+def test_the_safety_layers_worst_case_is_set_by_its_cap():
     """codegen.safety_bench runs the layer at its loops' bounds on QEMU: a
-    full memory, every point in reach in a blind segment. Its command then
-    costs far more than a recorded step's layer (docs/codegen.md: the sum of
-    the parts does not fit the budget; this test measures, it does not hold
-    the layer to a bound it does not have)."""
+    full memory (16 points a slot, where the zones look), every point in
+    reach in a blind segment, sweeps that all move. The cap on the sweeps'
+    projections (SafetySettings.projections) sets what the sweeps cost: half
+    the cap saves about 20 instructions a visit, no cap (the sweeps' full
+    4 x 224 visits) costs more; a memory out of reach costs least."""
     from catchme.codegen import build, safety_bench
+    from catchme.mpc import MpcSettings
     if not build.have_arm():
         pytest.skip("arm-none-eabi-gcc or qemu-system-arm missing")
     near, far = (0.15, 0.45, 1.5, 1.5), (3.9, 0.45, 0.0, 0.0)  # in reach of everything / of nothing
-    r = safety_bench.worst(cases=(near,))
-    r_far = safety_bench.worst(cases=(far,))
+    cap = MpcSettings().safety.projections
+
+    def cost(case, projections=cap):
+        return safety_bench.worst(MpcSettings().replace(safety={"projections": projections}), cases=(case,))
+    r, r_far = cost(near), cost(far)
     assert r["case"] == near and r["update_worst"] < 5_000
-    assert r["command_worst"] > 3 * r_far["command_worst"] > 0  # measured 216 k against 47 k
+    half, uncapped = cost(near, cap // 2)["command_worst"], cost(near, 4 * 224)["command_worst"]
+    per_visit = (r["command_worst"] - half) / (cap - cap // 2)
+    assert 10 < per_visit < 40  # measured 20
+    assert r_far["command_worst"] < half < r["command_worst"] < uncapped - 4_000
+
+
+@pytest.mark.slow
+def test_the_steps_bound_fits_the_budget():
+    """The step bound by its parts (python -m catchme.eval.studies.step_bound):
+    the step's worst without the layer's command on the bench's recorded and
+    adversarial steps, plus the layer's command at its loops' bounds, is at
+    most 250 k instructions at -Os."""
+    from catchme.codegen import build
+    from catchme.eval.data import recordings as R
+    from catchme.eval.studies import step_bound
+    from catchme.mpc import MpcSettings
+    if not build.have_arm():
+        pytest.skip("arm-none-eabi-gcc or qemu-system-arm missing")
+    if R.data_root() is None:
+        pytest.skip("the recordings are needed")
+    p = step_bound.parts(MpcSettings(), 300, log=lambda _: None)
+    assert p["extra"] == 0.0 and p["total"] <= step_bound.BUDGET, p["total"]
 
 
 def test_reset_forgets_everything_the_step_carries():

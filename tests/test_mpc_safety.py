@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from catchme.mpc.safety import MAX_FRAMES, TOLERANCE, SafetyLayer, SafetyMemory, SafetySettings, allowed_speed, body_velocity, constraints, look_ahead, safe_command, seen_free, update_memory
+from catchme.codegen import step
+from catchme.mpc.safety import LOOKED, MAX_FRAMES, MAX_PROJECTIONS, TOLERANCE, SafetyLayer, SafetyMemory, SafetySettings, allowed_speed, body_velocity, constraints, look_ahead, safe_command, seen_free, sweep, update_memory
 from catchme.policy.avoidance import BLIND, N_SEGMENTS, SEGMENT_ANGLES
 from catchme.policy.frames import FRAME_PERIOD
 
@@ -276,6 +277,7 @@ def test_garbage_never_gives_a_non_finite_command(free, cmd):
 @pytest.mark.parametrize("field,value,match", [
     ("margin", -0.1, "margin: must be >= 0"), ("brake_accel", 0.0, "brake_accel: must be positive"),
     ("memory_frames", MAX_FRAMES + 1, "memory_frames: 1..16"), ("sweeps", 0, "sweeps: 1..16"),
+    ("projections", 0, "projections: 1.."), ("projections", MAX_PROJECTIONS + 1, "projections: 1.."),
     ("latency", math.nan, "latency: must be finite"), ("yaw_fast_speed", 0.5, "yaw_slow_speed"),
 ])
 def test_settings_are_checked(field, value, match):
@@ -299,11 +301,73 @@ def test_every_bound_holds_on_random_inputs():
         assert math.hypot(out[0], out[1]) <= math.hypot(cmd[0], cmd[1]) + 1e-9
 
 
+# ------------------------------------------------------- the bound on the work
+
+
+def test_the_memory_keeps_only_points_where_a_zone_looks():
+    """A reading in a segment no zone looks into (seen_free never gives one)
+    bounds this frame's command but is not remembered: a slot holds at most
+    LOOKED.sum() = 16 points, the C twin's bound."""
+    assert LOOKED.sum() == 16 and np.array_equal(LOOKED, ~BLIND)
+    free = np.full(N_SEGMENTS, 0.6)
+    mem = update_memory(SafetyMemory.empty(S), free, 0.0, (0.0, 0.0), DT, S)
+    assert np.array_equal(np.isfinite(mem.age).any(axis=0), LOOKED)
+    j = int(np.flatnonzero(~LOOKED)[0])
+    a = SEGMENT_ANGLES[j]
+    out, active = safe_command([1.5 * math.cos(a), 1.5 * math.sin(a), 0.0], free, mem, 0.0, S)
+    assert active and out[0] * math.cos(a) + out[1] * math.sin(a) <= allowed_speed(0.6, S) + TOLERANCE
+
+
+def _half_planes(k, seed=3):
+    rng = np.random.default_rng(seed)
+    ang = rng.uniform(-0.6, 0.6, k)
+    return np.stack([np.cos(ang), np.sin(ang)], axis=1), rng.uniform(0.0, 0.6, k)
+
+
+@pytest.mark.parametrize("cap", [1, 7, 39, 40, 41, 100, 159, 160, 1000])
+def test_the_sweeps_visit_at_most_projections_half_planes(cap):
+    """SafetySettings.projections caps the half-planes the sweeps visit a
+    step: the result is that of cyclic projection over the first ``cap``
+    entries of sweeps x the table, in order."""
+    n, b = _half_planes(40)
+    u0 = np.array([2.0, 0.4])
+    order = [i for _ in range(S.sweeps) for i in range(len(b))][:cap]
+    u = u0.copy()
+    for i in order:
+        e = u @ n[i] - b[i]
+        if e > 0.0:
+            u = u - e * n[i]
+    np.testing.assert_allclose(sweep(u0, n, b, replace(S, projections=cap)), u, atol=1e-15)
+
+
+def test_a_cut_sweep_changes_the_command_and_every_bound_still_holds():
+    """With the sweeps cut short (projections 1) the command differs from the
+    uncut one on some random steps (the cap acts), and the final scaling
+    still meets every half-plane of constraints on every step: what the cap
+    leaves unprojected is slowed along its direction, never let through."""
+    rng = np.random.default_rng(8)
+    cut, full = SafetyLayer(replace(S, projections=1)), SafetyLayer(replace(S, projections=MAX_PROJECTIONS))
+    differ = 0
+    for _ in range(300):
+        free = np.where(rng.random(32) < 0.2, np.inf, rng.uniform(0.0, 2.0, 32))
+        free[rng.random(32) < 0.3] = np.nan
+        yaw = rng.uniform(-4, 4)
+        cmd = rng.uniform(-2.0, 2.0, 3) * [1, 1, 3.5]
+        v = rng.uniform(-1.5, 1.5, 2)
+        out, ref = cut.filter(cmd, free, yaw, v, DT), full.filter(cmd, free, yaw, v, DT)
+        n, b = constraints(free, cut.memory, yaw, cut.settings, body_velocity(v, yaw))
+        assert np.all(n @ out[:2] <= b + TOLERANCE + 1e-12)
+        assert math.hypot(out[0], out[1]) <= math.hypot(cmd[0], cmd[1]) + 1e-9
+        differ += not np.allclose(out, ref, atol=1e-6)
+    assert differ > 10
+
+
 # ------------------------------------------------------------------ the C twin
 
 
 class _Cfg(ctypes.Structure):
     _fields_ = [("enabled", ctypes.c_int32), ("memory_frames", ctypes.c_int32), ("sweeps", ctypes.c_int32),
+                ("projections", ctypes.c_int32),
                 *[(k, ctypes.c_float) for k in ("margin", "reaction_time", "brake_accel", "range_cap",
                                                  "blind_free", "blind_speed", "memory_time", "velocity_gain", "yaw_slow_speed",
                                                  "yaw_fast_speed", "yaw_rate_max", "yaw_rate_fast")],
@@ -327,8 +391,9 @@ def clib(tmp_path_factory):
         pytest.skip("no gcc")
     src = ROOT / "codegen" / "c" / "step" / "catchme_safety.c"
     so = tmp_path_factory.mktemp("safety") / "libsafety.so"
-    # the segment count comes from Python, as the step's generated copy of the header has it
-    subprocess.run(["gcc", *CFLAGS, f"-DCATCHME_SAFETY_SEGMENTS={N_SEGMENTS}", "-shared", "-fPIC", str(src),
+    # the segment count and the looked-into segments come from Python, as the step's generated header has them
+    looked = [re.sub(r"#define (\w+) (\S+).*", r"-D\1=\2", line) for line in step.looked_defines()]
+    subprocess.run(["gcc", *CFLAGS, f"-DCATCHME_SAFETY_SEGMENTS={N_SEGMENTS}", *looked, "-shared", "-fPIC", str(src),
                     "-o", str(so), "-lm"], check=True)
     lib = ctypes.CDLL(str(so))
     lib.catchme_safety_update.argtypes = [ctypes.POINTER(_Cfg), ctypes.POINTER(_Mem), F32] + [ctypes.c_float] * 4
@@ -426,6 +491,25 @@ def test_c_twin_equals_the_python_on_recorded_inputs(clib):
     run_episode(sc, pol, seed=7, log_frames=False)
     assert len(steps) > 50 and any(np.isfinite(f).sum() > 8 for f, *_ in steps)
     assert _run_both(clib, steps) < 1e-5
+
+
+def test_c_twin_respects_the_projections_cap(clib):
+    """The C twin with the sweeps capped at 5 half-planes equals the Python
+    with the same cap, and on these steps the cap acts (the Python without
+    it differs), so a C that ignored the cap would fail here."""
+    rng = np.random.default_rng(12)
+    steps, yaw = [], 0.0
+    for _ in range(80):
+        free = rng.uniform(0.0, 2.0, 32)
+        free[rng.random(32) < 0.15] = np.inf
+        free[BLIND] = np.nan
+        yaw += rng.uniform(-0.4, 0.4)
+        steps.append((free, yaw, rng.uniform(-1.5, 1.5, 2), DT, rng.uniform(-2.0, 2.0, 3) * [1, 1, 3.5]))
+    capped = replace(S, projections=5)
+    assert _run_both(clib, steps, capped) < 1e-5
+    a, b = SafetyLayer(capped), SafetyLayer(S)
+    assert any(not np.allclose(a.filter(c, f, y, v, e), b.filter(c, f, y, v, e), atol=1e-4)
+               for f, y, v, e, c in steps)
 
 
 def test_c_twin_tolerance_is_the_python_one():

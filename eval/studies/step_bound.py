@@ -8,7 +8,8 @@ Prints, on QEMU's STM32F405 at -Os with the firmware's flags:
   returns at once), so the second is the step's worst without the layer's
   command;
 - the safety layer's command at its loops' bounds (``codegen.safety_bench``:
-  a full memory whose every point is in reach in a blind segment), and the
+  a full memory whose every point is in reach in a blind segment, the
+  sweeps' projections at their cap ``SafetySettings.projections``), and the
   layer's bounds for the QP (``catchme_safety_qp_bounds``) on that memory
   (with the layer disabled the step skips them: they are added here);
 - their sum: the step's worst case with every part at its worst at once, an
@@ -26,8 +27,35 @@ import argparse
 import sys
 
 
-def main(argv=None) -> int:
+BUDGET = 250_000
+
+
+def parts(mpc, instances: int = 300, log=print) -> dict:
+    """The parts and their sum for the MPC settings ``mpc`` (needs the
+    recordings, the ARM toolchain and QEMU): ``rows`` (label -> the step
+    bench's -Os row, as shipped and with the layer disabled), ``safety``
+    (``safety_bench.worst``), ``base`` (the step's worst without the layer's
+    command), ``extra`` (the QP bounds with ``layer_rows``), ``total``."""
     from catchme.codegen import safety_bench, step_bench
+    from catchme.eval.data import recordings as R
+    rows = {}
+    for label, m in (("as shipped", mpc), ("safety layer disabled", mpc.replace(safety={"enabled": False}))):
+        res = step_bench.run(n_steps=instances, opts=("-Os",), backend="mpc", mpc=m,
+                             recordings=(R.load_run(n) for n in R.list_runs()))
+        rows[label] = r = res["rows"][0]
+        log(f"step, {label}: mean {r['instr_mean']:.0f}, worst recorded {r['instr_worst']:.0f}, "
+            f"worst adversarial {r['instr_worst_adversarial']:.0f} ({res['steps']} steps)")
+    sb = safety_bench.worst(mpc)
+    log(f"safety layer at its bounds ({sb['cases']} cases): command {sb['command_worst']:.0f} "
+        f"(case d, turn, v, u = {sb['case']}), update {sb['update_worst']:.0f}, "
+        f"QP bounds {sb['bounds_worst']:.0f}")
+    off = rows["safety layer disabled"]
+    base = max(off["instr_worst"], off["instr_worst_adversarial"])
+    extra = sb["bounds_worst"] if mpc.constraints.layer_rows else 0.0
+    return {"rows": rows, "safety": sb, "base": base, "extra": extra, "total": base + sb["command_worst"] + extra}
+
+
+def main(argv=None) -> int:
     from catchme.eval.data import recordings as R
     from catchme.mpc import MpcSettings
     ap = argparse.ArgumentParser(prog="python -m catchme.eval.studies.step_bound")
@@ -39,23 +67,10 @@ def main(argv=None) -> int:
         print("the recordings are needed: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights",
               file=sys.stderr)
         return 1
-    rows = {}
-    for label, mpc in (("as shipped", shipped), ("safety layer disabled", shipped.replace(safety={"enabled": False}))):
-        res = step_bench.run(n_steps=a.instances, opts=("-Os",), backend="mpc", mpc=mpc,
-                             recordings=(R.load_run(n) for n in R.list_runs()))
-        rows[label] = r = res["rows"][0]
-        print(f"step, {label}: mean {r['instr_mean']:.0f}, worst recorded {r['instr_worst']:.0f}, "
-              f"worst adversarial {r['instr_worst_adversarial']:.0f} ({res['steps']} steps)", flush=True)
-    sb = safety_bench.worst(shipped)
-    print(f"safety layer at its bounds ({sb['cases']} cases): command {sb['command_worst']:.0f} "
-          f"(case d, turn, v, u = {sb['case']}), update {sb['update_worst']:.0f}, "
-          f"QP bounds {sb['bounds_worst']:.0f}")
-    off = rows["safety layer disabled"]
-    base = max(off["instr_worst"], off["instr_worst_adversarial"])
-    extra = sb["bounds_worst"] if shipped.constraints.layer_rows else 0.0
-    total = base + sb["command_worst"] + extra
-    print(f"sum: {base:.0f} + {sb['command_worst']:.0f} + {extra:.0f} = {total:.0f} against 250000: "
-          f"{'fits' if total <= 250000 else 'does NOT fit'}")
+    p = parts(shipped, a.instances, log=lambda m: print(m, flush=True))
+    total = p["total"]
+    print(f"sum: {p['base']:.0f} + {p['safety']['command_worst']:.0f} + {p['extra']:.0f} = {total:.0f} "
+          f"against {BUDGET}: {'fits' if total <= BUDGET else 'does NOT fit'}")
     return 0
 
 

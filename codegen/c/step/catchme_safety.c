@@ -4,6 +4,7 @@
 #include <math.h>
 
 #define NSEG CATCHME_SAFETY_SEGMENTS
+#define LOOKED ((uint32_t)(CATCHME_SAFETY_LOOKED))
 #define TWO_PI 6.28318530717958647692f
 #if NSEG % 4 != 0 || ((NSEG / 4) & (NSEG / 4 - 1)) != 0 || NSEG > 32
 #error "segment_of turns by quarters; use[] holds a slot's segments in 32 bits"
@@ -143,7 +144,7 @@ void catchme_safety_update(const catchme_safety_config_t *cfg, catchme_safety_me
     mem->sy[slot] = 0.0f;
     mem->seen[slot] = 0u;
     for (int j = 0; j < NSEG; j++) {
-        if (finitef_(f[j])) {
+        if (finitef_(f[j]) && ((LOOKED >> j) & 1u)) { /* only where a zone looks: at most LOOKED_COUNT a slot */
             /* the direction seg_angle + yaw */
             mem->x[slot][j] = f[j] * (seg_cos[j] * cy - seg_sin[j] * sy);
             mem->y[slot][j] = f[j] * (seg_sin[j] * cy + seg_cos[j] * sy);
@@ -177,38 +178,31 @@ static void shrink(const float u[2], float nx, float ny, float b, float *scale)
     }
 }
 
-/* One pass over the constraints in mpc.safety.constraints' order: this
- * frame's points, virtual points (b_seg: either's bound, segment by
- * segment), memory (slot by slot; bit j of use[k]: point (k, j) is
- * remembered and its segment is unknown now). mode 0 projects and returns
- * how many projections moved u, mode 1 computes the final scale. */
-static int pass(const catchme_safety_config_t *cfg, const catchme_safety_memory_t *mem, const float f[NSEG],
-                const uint8_t covered[NSEG], const float b_seg[NSEG], const uint32_t use[], float cy, float sy,
-                const float v[2], int mode, float u[2], float *scale)
+/* The step's half-planes u . n <= b in mpc.safety.constraints' order (this
+ * frame's points, virtual points, memory slot by slot): computed once a step
+ * (each remembered point's normal and bound cost a square root, divisions
+ * and the braking law), then every pass reads them. */
+_Static_assert(__builtin_popcount(CATCHME_SAFETY_LOOKED) == CATCHME_SAFETY_LOOKED_COUNT,
+               "CATCHME_SAFETY_LOOKED_COUNT is the number of bits of CATCHME_SAFETY_LOOKED");
+static float tab_nx[CATCHME_SAFETY_TABLE], tab_ny[CATCHME_SAFETY_TABLE], tab_b[CATCHME_SAFETY_TABLE];
+
+/* One sweep of cyclic projection over the table (the first n0 entries, then
+ * nm from NSEG on), visiting at most *left entries (each visit counts it
+ * down: mpc.safety.sweep); how many projections moved u. */
+static int sweep(int n0, int nm, float u[2], int *left)
 {
-    int nk = frames_of(cfg), moved = 0;
-    for (int j = 0; j < NSEG; j++) {
-        if (!finitef_(f[j])) continue;
-        if (mode == 0) moved += project(u, seg_cos[j], seg_sin[j], b_seg[j]);
-        else shrink(u, seg_cos[j], seg_sin[j], b_seg[j], scale);
-    }
-    for (int j = 0; j < NSEG; j++) {
-        if (finitef_(f[j]) || covered[j]) continue;
-        if (mode == 0) moved += project(u, seg_cos[j], seg_sin[j], b_seg[j]);
-        else shrink(u, seg_cos[j], seg_sin[j], b_seg[j], scale);
-    }
-    for (int k = 0; k < nk; k++)
-        for (uint32_t bits = use[k]; bits != 0u; bits &= bits - 1u) { /* the set bits, lowest first */
-            int j = __builtin_ctz(bits);
-            float mx = mem->x[k][j] - mem->sx[k], my = mem->y[k][j] - mem->sy[k];
-            float bx = cy * mx + sy * my, by = -sy * mx + cy * my;
-            float d = sqrtf(bx * bx + by * by), nx, ny;
-            nx = bx / (d > 1e-9f ? d : 1e-9f);
-            ny = by / (d > 1e-9f ? d : 1e-9f);
-            if (mode == 0) moved += project(u, nx, ny, bound(cfg, d, nx, ny, v));
-            else shrink(u, nx, ny, bound(cfg, d, nx, ny, v), scale);
-        }
+    int moved = 0;
+    for (int i = 0; i < n0 && *left > 0; i++, (*left)--) moved += project(u, tab_nx[i], tab_ny[i], tab_b[i]);
+    for (int i = NSEG; i < NSEG + nm && *left > 0; i++, (*left)--)
+        moved += project(u, tab_nx[i], tab_ny[i], tab_b[i]);
     return moved;
+}
+
+/* The final scale over the whole table (no cap: every bound holds after it). */
+static void final_scale(int n0, int nm, const float u[2], float *scale)
+{
+    for (int i = 0; i < n0; i++) shrink(u, tab_nx[i], tab_ny[i], tab_b[i], scale);
+    for (int i = NSEG; i < NSEG + nm; i++) shrink(u, tab_nx[i], tab_ny[i], tab_b[i], scale);
 }
 
 /* mpc.safety.look_ahead: faster than blind_speed toward a segment unknown
@@ -255,11 +249,11 @@ int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_saf
 {
     float c[3], f[NSEG], u[2], v[2], scale = 1.0f;
     uint8_t covered[NSEG];
-    uint32_t use[CATCHME_SAFETY_MAX_FRAMES];
-    float b_seg[NSEG];
-    float cy, sy, speed, w, r_lim, reach;
+    float cy, sy, speed, w, r_lim, reach2;
     int nk = frames_of(cfg), sweeps = cfg->sweeps < 1 ? 1 : (cfg->sweeps > 16 ? 16 : cfg->sweeps);
-    int active = 0, moved = 1;
+    int left = cfg->projections < 1 ? 1
+               : (cfg->projections > CATCHME_SAFETY_MAX_PROJECTIONS ? CATCHME_SAFETY_MAX_PROJECTIONS : cfg->projections);
+    int active = 0, moved = 1, n0 = 0, nm = 0;
     for (int i = 0; i < 3; i++) c[i] = finitef_(cmd_in[i]) ? cmd_in[i] : 0.0f;
     for (int i = 0; i < 2; i++) v[i] = finitef_(v_body[i]) ? clampf_(v_body[i], -5.0f, 5.0f) : 0.0f;
     if (!cfg->enabled) {
@@ -273,34 +267,54 @@ int catchme_safety_command(const catchme_safety_config_t *cfg, const catchme_saf
     clean_free(cfg, free, f);
     /* A point at least reach away cannot bind: there the law allows more
      * than w = max(|u|, |v|), so the braking term is off and u . n <= |u| <=
-     * b; projections never lengthen u. Such points stay out of the passes
+     * b; projections never lengthen u. Such points stay out of the table
      * (their projections would not move u), with 1e-3 relative to spare for
      * rounding. */
     w = fmaxf(sqrtf(c[0] * c[0] + c[1] * c[1]), sqrtf(v[0] * v[0] + v[1] * v[1]));
-    reach = 1.001f * (cfg->margin + w * cfg->reaction_time + w * w / (2.0f * cfg->brake_accel)) + 1e-4f;
+    reach2 = 1.001f * (cfg->margin + w * cfg->reaction_time + w * w / (2.0f * cfg->brake_accel)) + 1e-4f;
+    reach2 *= reach2;
     for (int j = 0; j < NSEG; j++) covered[j] = 0;
-    for (int k = 0; k < nk; k++) { /* each remembered point's segment, once per step */
-        use[k] = 0u;
+    for (int k = 0; k < nk; k++) { /* each remembered point's segment; those in reach into the table */
         if (!finitef_(mem->age[k])) continue;
-        for (uint32_t bits = mem->seen[k]; bits != 0u; bits &= bits - 1u) {
+        for (uint32_t bits = mem->seen[k] & LOOKED; bits != 0u; bits &= bits - 1u) {
             int j = __builtin_ctz(bits), seg;
             float mx = mem->x[k][j] - mem->sx[k], my = mem->y[k][j] - mem->sy[k];
-            seg = segment_of(cy * mx + sy * my, -sy * mx + cy * my);
-            if (!finitef_(f[seg])) {
-                covered[seg] = 1;
-                if (mx * mx + my * my < reach * reach) use[k] |= 1u << j;
-            }
+            float bx = cy * mx + sy * my, by = -sy * mx + cy * my, d, nx, ny;
+            seg = segment_of(bx, by);
+            if (finitef_(f[seg])) continue; /* seen now: this frame's point outranks it */
+            covered[seg] = 1;
+            if (!(mx * mx + my * my < reach2)) continue;
+            d = sqrtf(bx * bx + by * by);
+            nx = bx / (d > 1e-9f ? d : 1e-9f);
+            ny = by / (d > 1e-9f ? d : 1e-9f);
+            tab_nx[NSEG + nm] = nx;
+            tab_ny[NSEG + nm] = ny;
+            tab_b[NSEG + nm] = bound(cfg, d, nx, ny, v);
+            nm++;
         }
     }
-    for (int j = 0; j < NSEG; j++) /* the bounds of this frame's and the virtual points: the same every pass */
-        b_seg[j] = bound(cfg, finitef_(f[j]) ? f[j] : cfg->blind_free, seg_cos[j], seg_sin[j], v);
+    for (int j = 0; j < NSEG; j++) { /* this frame's points */
+        if (!finitef_(f[j])) continue;
+        tab_nx[n0] = seg_cos[j];
+        tab_ny[n0] = seg_sin[j];
+        tab_b[n0++] = bound(cfg, f[j], seg_cos[j], seg_sin[j], v);
+    }
+    for (int j = 0; j < NSEG; j++) { /* the virtual points of the unknown segments nothing remembered covers */
+        if (finitef_(f[j]) || covered[j]) continue;
+        tab_nx[n0] = seg_cos[j];
+        tab_ny[n0] = seg_sin[j];
+        tab_b[n0++] = bound(cfg, cfg->blind_free, seg_cos[j], seg_sin[j], v);
+    }
     u[0] = c[0];
     u[1] = c[1];
-    /* a sweep that moves nothing leaves u on the safe side of every bound:
-     * the further sweeps and the final scaling would change nothing either */
-    for (int s = 0; s < sweeps && moved; s++) moved = pass(cfg, mem, f, covered, b_seg, use, cy, sy, v, 0, u, &scale);
+    /* a whole sweep that moves nothing leaves u on the safe side of every
+     * bound: the further sweeps and the final scaling would change nothing
+     * either. The sweeps visit at most `left` entries in all (the cap on the
+     * work); one the cap cut short proves nothing, so the scaling follows. */
+    for (int s = 0; s < sweeps && moved && left > 0; s++) moved = sweep(n0, nm, u, &left);
+    if (left == 0) moved = 1;
     if (look_ahead(cfg, f, covered, u)) moved = 1; /* then out of the blind wedges at speed */
-    if (moved) pass(cfg, mem, f, covered, b_seg, use, cy, sy, v, 1, u, &scale);
+    if (moved) final_scale(n0, nm, u, &scale);
     u[0] *= scale;
     u[1] *= scale;
     speed = sqrtf(u[0] * u[0] + u[1] * u[1]);
@@ -382,7 +396,7 @@ void catchme_safety_qp_bounds(const catchme_safety_config_t *cfg, const catchme_
     for (int j = 0; j < NSEG; j++) covered[j] = 0;
     for (int k = 0; k < nk; k++) { /* covered: as catchme_safety_command */
         if (!finitef_(mem->age[k])) continue;
-        for (uint32_t bits = mem->seen[k]; bits != 0u; bits &= bits - 1u) {
+        for (uint32_t bits = mem->seen[k] & LOOKED; bits != 0u; bits &= bits - 1u) {
             int jj = __builtin_ctz(bits);
             float mx = mem->x[k][jj] - mem->sx[k], my = mem->y[k][jj] - mem->sy[k];
             int seg = segment_of(cy * mx + sy * my, -sy * mx + cy * my);
@@ -404,7 +418,7 @@ void catchme_safety_qp_bounds(const catchme_safety_config_t *cfg, const catchme_
     reach = 1.001f * (cfg->margin + w * cfg->reaction_time + w * w / (2.0f * cfg->brake_accel)) + 1e-4f;
     for (int k = 0; k < nk; k++) {
         if (!finitef_(mem->age[k])) continue;
-        for (uint32_t bits = mem->seen[k]; bits != 0u; bits &= bits - 1u) {
+        for (uint32_t bits = mem->seen[k] & LOOKED; bits != 0u; bits &= bits - 1u) {
             int jj = __builtin_ctz(bits), seg, k0, k1;
             float mx = mem->x[k][jj] - mem->sx[k], my = mem->y[k][jj] - mem->sy[k];
             float bx = cy * mx + sy * my, by = -sy * mx + cy * my, d, nx, ny, b, ab;

@@ -8,7 +8,10 @@
  * docs/mpc.md, section "Safety layer".
  *
  * No heap, no I/O, bounded loops (at most CATCHME_SAFETY_MAX_FRAMES x
- * CATCHME_SAFETY_SEGMENTS remembered points, sweeps <= 16). Every constant is in the config struct,
+ * CATCHME_SAFETY_LOOKED_COUNT remembered points, sweeps <= 16 visiting at most
+ * `projections` half-planes in all, a final scaling over every one). The
+ * half-planes are computed once a step into a static table
+ * (CATCHME_SAFETY_TABLE entries of 12 B). Every constant is in the config struct,
  * filled from mpc.safety.SafetySettings.c_constants() (a generator writes
  * it; tests/test_mpc_safety.py fills it through ctypes): no number in here
  * is a tuning value.
@@ -32,12 +35,24 @@
 #ifndef CATCHME_SAFETY_SEGMENTS
 #error "CATCHME_SAFETY_SEGMENTS undefined: generate the header (codegen/step.py) or pass -D"
 #endif
+/* The segments a zone looks into (bit j: segment j; mpc.safety.LOOKED, from
+ * catchme.policy.avoidance.COLUMN_SEGMENT) and their number: the memory keeps
+ * only their points. Generated with the segment count, or passed with -D. */
+#if !defined(CATCHME_SAFETY_LOOKED) || !defined(CATCHME_SAFETY_LOOKED_COUNT)
+#error "CATCHME_SAFETY_LOOKED(_COUNT) undefined: generate the header (codegen/step.py) or pass -D"
+#endif
 #define CATCHME_SAFETY_TOLERANCE 1e-4f /* m/s, mpc.safety.TOLERANCE */
+/* the command's per-step table of half-planes: this frame's and the virtual
+ * points (at most one a segment), then the remembered points in reach */
+#define CATCHME_SAFETY_TABLE (CATCHME_SAFETY_SEGMENTS + CATCHME_SAFETY_MAX_FRAMES * CATCHME_SAFETY_LOOKED_COUNT)
+/* the most the projections cap may allow: 16 sweeps of that table */
+#define CATCHME_SAFETY_MAX_PROJECTIONS (16 * CATCHME_SAFETY_TABLE)
 
 typedef struct {
     int32_t enabled;        /* 0: pass the command through */
     int32_t memory_frames;  /* ring slots in use, 1..CATCHME_SAFETY_MAX_FRAMES */
     int32_t sweeps;         /* cyclic projection passes, 1..16 */
+    int32_t projections;    /* half-planes the passes visit a step at most, 1..CATCHME_SAFETY_MAX_PROJECTIONS */
     float margin;           /* m kept from every point */
     float reaction_time;    /* s, latency + braking lag (T of the braking law) */
     float brake_accel;      /* m/s^2 (a of the braking law) */
