@@ -142,3 +142,13 @@ def main(recordings, iters: int = 22, settings=None) -> int:
                   f"{r['err_p50']:.2g} / {r['err_p95']:.2g} / {r['err_max']:.2g} |", flush=True)
     return 0
 
+
+def iteration_rates(recordings, iters=(22, 24, 26, 28, 30), settings=None) -> dict:
+    """The float32 model's NOT_CONVERGED rate with ``RHO`` per frame set at each
+    iteration count of ``iters``, on the C step's parameter vectors (as
+    :func:`main` gets them): what more iterations would buy, at about 6 k
+    instructions each on the STM32F405 (docs/codegen.md;
+    ``python -m catchme.eval.studies.step_bound --iterations 22 24 ...``)."""
+    sets = frame_sets(recordings, (*FIT, *HELD_OUT), settings)
+    return {it: {label: model_rates(p, RHO, it, settings=settings)["not_converged"] for label, (p, _) in sets.items()}
+            for it in iters}

@@ -461,6 +461,27 @@ def sweep(u, n, b, settings: SafetySettings) -> np.ndarray:
     return u
 
 
+def sweep_visits(cmd, free, memory: SafetyMemory, yaw: float, settings: SafetySettings, v_body=None) -> tuple:
+    """(table size, visits): the half-planes :func:`safe_command` projects
+    ``cmd`` on, and how many the sweeps visit without the cap until a whole
+    sweep moves nothing (the C twin's early stop); the cap acts when the
+    visits exceed ``settings.projections``."""
+    c = np.array(cmd, dtype=float).ravel()
+    c = np.where(np.isfinite(c), c, 0.0) if c.size == 3 else np.zeros(3)
+    n, b, _ = _table(c, free, memory, yaw, settings, v_body)
+    u, visits = c[:2].copy(), 0
+    for _ in range(settings.sweeps):
+        moved = False
+        for i in range(len(b)):
+            visits += 1
+            e = u[0] * n[i, 0] + u[1] * n[i, 1] - b[i]
+            if e > 0.0:
+                u, moved = u - e * n[i], True
+        if not moved:
+            break
+    return len(b), visits
+
+
 def safe_command(cmd, free, memory: SafetyMemory, yaw: float, settings: SafetySettings, v_body=None):
     """The command made safe: every bound of :func:`constraints` holds.
 

@@ -175,7 +175,7 @@ def test_the_safety_layers_worst_case_is_set_by_its_cap():
     full memory (16 points a slot, where the zones look), every point in
     reach in a blind segment, sweeps that all move. The cap on the sweeps'
     projections (SafetySettings.projections) sets what the sweeps cost: half
-    the cap saves about 20 instructions a visit, no cap (the sweeps' full
+    the cap saves about 24 instructions a visit, no cap (the sweeps' full
     4 x 224 visits) costs more; a memory out of reach costs least."""
     from catchme.codegen import build, safety_bench
     from catchme.mpc import MpcSettings
@@ -190,7 +190,7 @@ def test_the_safety_layers_worst_case_is_set_by_its_cap():
     assert r["case"] == near and r["update_worst"] < 5_000
     half, uncapped = cost(near, cap // 2)["command_worst"], cost(near, 4 * 224)["command_worst"]
     per_visit = (r["command_worst"] - half) / (cap - cap // 2)
-    assert 10 < per_visit < 40  # measured 20
+    assert 10 < per_visit < 40  # measured 24
     assert r_far["command_worst"] < half < r["command_worst"] < uncapped - 4_000
 
 

@@ -340,6 +340,20 @@ def test_the_sweeps_visit_at_most_projections_half_planes(cap):
     np.testing.assert_allclose(sweep(u0, n, b, replace(S, projections=cap)), u, atol=1e-15)
 
 
+def test_sweep_visits_counts_until_a_sweep_moves_nothing():
+    """mpc.safety.sweep_visits (the study of how much of the cap flights use):
+    a command into a wall ahead moves in the first sweep and not in the
+    second, so the sweeps visit the table twice; a command away from it once."""
+    from catchme.mpc.safety import sweep_visits
+    free = _wall_ahead(0.5)
+    mem = update_memory(SafetyMemory.empty(S), free, 0.0, (0.0, 0.0), DT, S)
+    size, visits = sweep_visits([1.5, 0.0, 0.0], free, mem, 0.0, S)
+    assert size == N_SEGMENTS  # 16 seen segments and 16 virtual points; the remembered ones lie in seen segments
+    assert visits == 2 * size
+    _, away = sweep_visits([-0.3, 0.0, 0.0], free, mem, 0.0, S)
+    assert away == size
+
+
 def test_a_cut_sweep_changes_the_command_and_every_bound_still_holds():
     """With the sweeps cut short (projections 1) the command differs from the
     uncut one on some random steps (the cap acts), and the final scaling

@@ -20,6 +20,22 @@ Prints, on QEMU's STM32F405 at -Os with the firmware's flags:
 
 ``--layer-rows``: the MPC with ``constraints.layer_rows`` (the layer's
 bounds as rows of its QP; off by default).
+
+``--cap-use`` prints instead how much of the sweeps' cap
+(``SafetySettings.projections``) the Python MPC's layer uses in the walls
+protocol's twelve MPC cells (10 s each, seed 7): per step the table's size
+(this frame's, virtual and remembered points in reach) and the visits the
+sweeps make without the cap (``mpc.safety.sweep_visits``), max and p99, and
+the steps where the cap acts::
+
+    python -m catchme.eval.studies.step_bound --cap-use
+
+``--iterations N [N ...]`` prints instead the solver's float32 model's
+NOT_CONVERGED rate with ``RHO`` per recorded frame set at each iteration
+count (``codegen.convergence.iteration_rates``): what iterations beyond the
+bound's spare would buy::
+
+    python -m catchme.eval.studies.step_bound --iterations 22 24 26 28 30 32
 """
 from __future__ import annotations
 
@@ -55,13 +71,63 @@ def parts(mpc, instances: int = 300, log=print) -> dict:
     return {"rows": rows, "safety": sb, "base": base, "extra": extra, "total": base + sb["command_worst"] + extra}
 
 
+def cap_use(duration: float = 10.0, seed: int = 7) -> dict:
+    """Table sizes and uncapped visits of the layer's sweeps per step in the
+    walls protocol's MPC cells (``--cap-use``)."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from catchme.eval.harness import simhook
+    from catchme.eval.harness.protocols import PROTOCOLS
+    from catchme.eval.sim import run_episode
+    from catchme.mpc import MpcPolicy
+    from catchme.mpc.safety import body_velocity, sweep_visits
+    rows, cells = [], PROTOCOLS["walls"].make_cells("mpc")
+    for cell in cells:
+        pol = MpcPolicy()
+        command = pol.safety.command
+
+        def recording(cmd, free, yaw, v_world, pol=pol, command=command):  # the layer's inputs, then its command
+            rows.append(sweep_visits(cmd, free, pol.safety.memory, yaw, pol.safety.settings,
+                                     body_velocity(v_world, yaw)))
+            return command(cmd, free, yaw, v_world)
+        pol.safety.command = recording
+        run_episode(simhook.scenario_for(replace(cell, params={**cell.params, "duration": duration})), pol,
+                    seed=seed, log_frames=False)
+    a = np.array(rows)
+    cap = MpcPolicy().settings.safety.projections
+    return {"cells": len(cells), "steps": len(a), "table_max": int(a[:, 0].max()),
+            "table_p99": float(np.percentile(a[:, 0], 99)), "visits_max": int(a[:, 1].max()),
+            "visits_p99": float(np.percentile(a[:, 1], 99)), "cap": cap, "over_cap": int((a[:, 1] > cap).sum())}
+
+
 def main(argv=None) -> int:
     from catchme.eval.data import recordings as R
     from catchme.mpc import MpcSettings
     ap = argparse.ArgumentParser(prog="python -m catchme.eval.studies.step_bound")
     ap.add_argument("--instances", type=int, default=300)
     ap.add_argument("--layer-rows", action="store_true", help="constraints.layer_rows on (off by default)")
+    ap.add_argument("--cap-use", action="store_true", help="how much of the sweeps' cap the layer uses in flight")
+    ap.add_argument("--iterations", type=int, nargs="+", help="the model's NOT_CONVERGED rate at these counts")
     a = ap.parse_args(argv)
+    if a.iterations:
+        from catchme.codegen import convergence
+        from catchme.eval.data import recordings as R
+        table = convergence.iteration_rates(lambda: [R.load_run(n) for n in R.list_runs()], tuple(a.iterations))
+        labels = list(next(iter(table.values())))
+        held = {label for label, *_ in convergence.HELD_OUT}
+        print("| iterations | " + " | ".join(f"{lb}{' (held out)' if lb in held else ''}" for lb in labels) + " |")
+        print("|---:|" + "---:|" * len(labels))
+        for it, row in table.items():
+            print(f"| {it} | " + " | ".join(f"{100 * row[lb]:.1f} %" for lb in labels) + " |")
+        return 0
+    if a.cap_use:
+        r = cap_use()
+        print(f"{r['steps']} steps of {r['cells']} cells: table max {r['table_max']} (p99 {r['table_p99']:.0f}), "
+              f"uncapped visits max {r['visits_max']} (p99 {r['visits_p99']:.0f}); "
+              f"steps over the cap of {r['cap']}: {r['over_cap']}")
+        return 0
     shipped = MpcSettings().replace(constraints={"layer_rows": True}) if a.layer_rows else MpcSettings()
     if R.data_root() is None:
         print("the recordings are needed: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights",
