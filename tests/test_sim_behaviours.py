@@ -258,8 +258,9 @@ def people_digest(sc, seed, steps=600):
     ("avoid-through", False, "4b1b8c52b692886e"),
     # avoid-wall: drone and person 0.2 m further from the wall (1.0 m, eval/studies/wall_hold.py)
     ("avoid-wall", False, "405fe1b22ee4ec45"),
-    ("focus", False, "5d649fcaa6e32bfe"),
-    ("focus", True, "e5f2b5b49cf6e723"),
+    # focus: the walker circles the drone where it is (follow), the digest's drone path moves
+    ("focus", False, "27c1793ba7914f60"),
+    ("focus", True, "66bfc0ca40e4cf5d"),
     ("detection", False, "624ea33ddfcae9c6"),
     ("crowd", False, "2c462d96aea34428"),
     ("crowd", True, "414c0ba5b256fbea"),

@@ -123,3 +123,15 @@ def test_the_shipped_wander_is_the_avoid_stop_fit_and_holds_out_of_sample():
     held = {n: st for g, runs in groups.items() if g != hf.FIT_GROUP for n, st in runs.items()}
     assert len(held) >= 10
     assert hf.check(p, held)["ks_p"] > 0.05
+
+
+def test_a_following_circle_keeps_its_radius_about_a_wandering_drone():
+    from catchme.eval.sim.people import Circle
+    for follow, near in ((True, True), (False, False)):
+        c = Circle((0.0, 0.0), 1.0, 1.0, 0.0, 1e9, np.random.default_rng(0), PersonParams(), OPEN, follow=follow)
+        d = []
+        for k in range(2000):  # 20 s, the drone wandering 0.4 m off
+            drone = (0.4 * math.sin(0.1 * k * 0.01), 0.0)
+            c.step(k * 0.01, 0.01, drone)
+            d.append(math.hypot(c.x - drone[0], c.y - drone[1]))
+        assert (np.abs(np.array(d[500:]) - 1.0).max() < 0.1) == near

@@ -91,7 +91,7 @@ def test_circler_keeps_radius_and_reverses():
     o = {**sc.people[0].options, "radius_sd_frac": 0.0, "start_offset": 0.0}
     sc = replace(sc, people=(replace(sc.people[0], options=o),))
     tr = run_episode(sc, Const(), seed=4)
-    p = tr.people[:, 0, :] - tr.pose[:1, :2]
+    p = tr.people[:, 0, :] - tr.pose[:, :2]  # about the drone where it is (follow)
     r = np.hypot(p[:, 0], p[:, 1])
     assert np.abs(r[200:] - 2.0).max() < 0.15
     ang = np.unwrap(np.arctan2(p[:, 1], p[:, 0]))

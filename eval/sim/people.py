@@ -303,6 +303,12 @@ class Circle(Person):
     start_offset : float
         Start this far outside the circle (m) and walk in, as the focus runs
         begin (yaw2: 2.9 m for a 1.9 m circle). 0 (default): start on it.
+    follow : bool
+        Circle the drone where it is: the centre is the drone's position at
+        every step (the hovering drone wanders, ``FlightParams.drift_sd``;
+        the focus fit's radius and its wander are distances from the drone,
+        :func:`catchme.eval.studies.people_fit.fit_focus`). False (default):
+        the centre stays where it started.
 
     The wander options are fitted to the thesis's focus runs by
     :func:`catchme.eval.studies.people_fit.fit_focus` (docs/simulator.md).
@@ -310,9 +316,9 @@ class Circle(Person):
 
     OPTIONS = {"centre": "vec2", "circle_radius": "num", "speed": "num", "angle_deg": "range",
                "reversal_interval": "num", "radius_sd_frac": "num", "radius_tau": "num",
-               "start_offset": "num"}
+               "start_offset": "num", "follow": "bool"}
     DEFAULTS = {"centre": None, "speed": 2.0, "angle_deg": (0.0, 360.0), "reversal_interval": 4.0,
-                "radius_sd_frac": 0.0, "radius_tau": 2.0, "start_offset": 0.0}
+                "radius_sd_frac": 0.0, "radius_tau": 2.0, "start_offset": 0.0, "follow": False}
 
     @classmethod
     def build(cls, o, params, scenario, rng, shared):
@@ -321,10 +327,10 @@ class Circle(Person):
         return cls(o["centre"] or scenario.start, o["circle_radius"], o["speed"], ang,
                    o["reversal_interval"], rng, params, scenario.world,
                    radius_sd_frac=o["radius_sd_frac"], radius_tau=o["radius_tau"],
-                   start_offset=o["start_offset"])
+                   start_offset=o["start_offset"], follow=o["follow"])
 
     def __init__(self, centre, radius, speed, angle, reversal_interval, rng, params, world,
-                 radius_sd_frac=0.0, radius_tau=2.0, start_offset=0.0):
+                 radius_sd_frac=0.0, radius_tau=2.0, start_offset=0.0, follow=False):
         c = np.asarray(centre, float)
         start = c + (radius + start_offset) * np.array([math.cos(angle), math.sin(angle)])
         super().__init__(start, angle + math.pi / 2, params, world)
@@ -336,6 +342,7 @@ class Circle(Person):
         self.wander_sd = float(radius_sd_frac) * self.r
         self.tau = max(float(radius_tau), 1e-3)
         self.r_aim, self.t_aim = self.r, 0.0
+        self.follow = bool(follow)
 
     def _aimed_radius(self, t):
         """The radius aimed at, advanced to ``t`` (exact OU update; no draw without wander)."""
@@ -348,6 +355,8 @@ class Circle(Person):
         return self.r_aim
 
     def desired(self, t, drone_xy):
+        if self.follow and drone_xy is not None:
+            self.c = np.asarray(drone_xy, float)
         if t >= self.next_rev:
             self.sense = -self.sense
             self.next_rev = t + float(self.rng.exponential(self.mean_rev))

@@ -26,11 +26,16 @@ def _variant(sc) -> str:
     return sc.variant if sc.variant in VARIANTS else "full"
 
 
-def record(flights=FLIGHTS, solver="osqp", settings=None):
-    """Fly ``flights`` with the MPC; return (params (k, 89), episode (k,), commands (k, 3))."""
+def record(flights=FLIGHTS, solver="osqp", settings=None, edit=None):
+    """Fly ``flights`` with the MPC; return (params (k, 89), episode (k,), commands (k, 3)).
+
+    ``edit(scenario) -> scenario``, if given, changes each scenario first
+    (a test that must keep flying one flight while the shipped files move on)."""
     out, ep, cmd = [], [], []
     for i, (name, seed) in enumerate(flights):
         sc = scenario.load(str(SCENARIOS / f"{name}.toml"))
+        if edit is not None:
+            sc = edit(sc)
         pol = MpcPolicy(settings, variant=_variant(sc), solver=solver)
         tr = run_episode(sc, pol, seed, log_frames=False)
         rows = [(d["params"], c) for d, c in zip(tr.diagnostics, tr.commands) if d["params"] is not None]
