@@ -299,9 +299,13 @@ def dependencies(cell: Cell) -> dict:
     policy's modules, the file that builds the policy, the policy's further
     sources and plug-in files), the scenario files and the behaviours they
     name; ``calibration``: the values applied; ``policy``: the policy's
-    settings.
+    settings; ``sensor_cast``: which cast of the deck runs here, with the
+    compiled one's source digest, compiler and flags
+    (:func:`catchme.eval.sim.native.describe`), so rows of one path are never
+    reused for the other.
     """
     from catchme.eval.sim import calibration as cal
+    from catchme.eval.sim import native
     from catchme.eval.sim.scenario import behaviour_sources
 
     entry = policies.entry_for(cell)
@@ -318,7 +322,7 @@ def dependencies(cell: Cell) -> dict:
     if ":" in score_of(cell):
         files += source_files(score)
     return {"sources": source_digest(files), "calibration": cal.values(), "policy": entry.settings_for(cell),
-            "score": score_of(cell)}
+            "score": score_of(cell), "sensor_cast": native.describe()}
 
 
 def _protocol_scenarios(cell: Cell) -> list:
@@ -359,7 +363,8 @@ def simulator_episode(cell: Cell, seed: int) -> dict:
 
     pol = TimedPolicy(policy_for(cell))
     tr = run_episode(scenario_for(cell), pol, seed, log_frames=False)
-    return {**outcome_from(tr, cell), "compute_time_per_step": pol.mean_step, "fallbacks": fallbacks(tr)}
+    return {**outcome_from(tr, cell), "compute_time_per_step": pol.mean_step, "fallbacks": fallbacks(tr),
+            "sensor_cast": tr.sensor_cast}
 
 
 def fallbacks(trajectory) -> int | None:

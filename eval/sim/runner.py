@@ -67,6 +67,9 @@ class Trajectory:
         ``inf`` without people.
     crash_point : tuple or None
         Drone (x, y) at the crash.
+    sensor_cast : str
+        The deck's cast that ran: ``"native"`` (compiled) or ``"numpy"``
+        (:mod:`catchme.eval.sim.native`; the same frames either way).
     """
 
     scenario: str
@@ -85,6 +88,7 @@ class Trajectory:
     flight_time: float = 0.0
     min_separation: float = math.inf
     crash_point: tuple | None = None
+    sensor_cast: str = "numpy"
 
     def summary(self) -> dict:
         """JSON-ready digest of the run."""
@@ -94,6 +98,7 @@ class Trajectory:
             "min_separation": self.min_separation if math.isfinite(self.min_separation) else None,
             "crash_point": self.crash_point, "params": self.params,
             "events": [list(e) for e in self.events], "n_frames": int(len(self.frame_t)),
+            "sensor_cast": self.sensor_cast,
         }
 
 
@@ -297,5 +302,5 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
         frame_t=np.array(f_t), frames=np.array(f_sets, np.float32).reshape(-1, 4, 8, 8),
         commands=np.array(cmds, float).reshape(-1, 3), diagnostics=diags, events=events,
         outcome=outcome, flight_time=float(flight_time), min_separation=float(min_sep),
-        crash_point=None if crash is None else tuple(map(float, crash)),
+        crash_point=None if crash is None else tuple(map(float, crash)), sensor_cast=deck.cast_path,
     )

@@ -28,12 +28,14 @@ tests in tests/test_sim_validate.py fail if either drifts.
 """
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from catchme.policy.frames import FRAME_RATE, N_COLS, N_ROWS, SENSOR_ANGLES, ZONE_ANGLE
+from catchme.eval.sim import native as _native
 from catchme.eval.sim.world import CEILING, FLOOR, NONE, PERSON, WALL, World
 
 WHITE = 0.88  # reflectance of the datasheet's white target
@@ -97,10 +99,22 @@ class ToFDeck:
     ----------
     params : SensorParams
         Sensor-model parameters.
+    native : bool or None
+        Cast with the compiled library (:mod:`catchme.eval.sim.native`, the
+        same frames to the last bit): True requires it, False casts with
+        numpy, None (default) follows ``CATCHME_SIM_NATIVE`` (unset: compiled
+        where a C compiler works). ``cast_path`` says which runs.
     """
 
-    def __init__(self, params: SensorParams):
+    def __init__(self, params: SensorParams, native: bool | None = None):
         self.p = params
+        if native is None:
+            self.cast_path = _native.path()
+        elif native:
+            _native.library()  # NativeUnavailable (one line) when it cannot be built
+            self.cast_path = _native.NATIVE
+        else:
+            self.cast_path = _native.NUMPY
         local = zone_directions(params.subrays)  # (8, 8, S, 3)
         c, s = np.cos(SENSOR_ANGLES), np.sin(SENSOR_ANGLES)
         rot = np.zeros((4, 3, 3))
@@ -179,6 +193,35 @@ class ToFDeck:
 
     def ideal_full(self, world: World, pose, people=None):
         """As :meth:`ideal`, plus a (4, 8, 8) mask of zones reporting a person."""
+        if self.cast_path == _native.NATIVE:
+            return self._ideal_native(world, pose, people)
+        return self._ideal_numpy(world, pose, people)
+
+    def _ideal_native(self, world: World, pose, people=None):
+        """:meth:`_ideal_numpy` in C (tofcast.c): the rotation and the room's
+        tables as numpy computes them, the rest compiled, operation for operation."""
+        nat = self._room(world).native(self)
+        x, y, z, yaw, tx, ty = pose
+        r = attitude_matrix(yaw, tx, ty)
+        np.matmul(self.rays, r.T, out=nat.dirs)
+        org4 = np.matmul(self.body_origins, r.T, out=nat.org4)
+        org4 += (x, y, z)
+        nat.r[...] = r
+        if people is None or not len(people):
+            pp, n_pp, cols = None, 0, 0
+        else:
+            pp = np.ascontiguousarray(people, dtype=float)
+            n_pp, cols = pp.shape
+            pp = pp.__array_interface__["data"][0]
+        if nat.frame(nat.cfg, nat.a_dirs, nat.a_org4, nat.a_r, pp, n_pp, cols, None, 0, *nat.a_out):
+            # a face within 1e-9 m of its reach: world.cast's own numpy arithmetic decides
+            keep = np.ascontiguousarray(self._room(world).within_reach(org4), dtype=np.int64)
+            nat.frame(nat.cfg, nat.a_dirs, nat.a_org4, nat.a_r, pp, n_pp, cols,
+                      keep.__array_interface__["data"][0], len(keep), *nat.a_out)
+        return nat.dist.copy(), nat.lim.copy(), nat.person.copy()
+
+    def _ideal_numpy(self, world: World, pose, people=None):
+        """:meth:`ideal_full` with numpy: the reference of the compiled cast."""
         lambert = self.p.incidence == "lambert"
         # Reflectance of each ray's target (a person's: person_reflectance).
         t, cls, refl, cosi = self._cast(world, pose, people, lambert)
@@ -444,6 +487,7 @@ class _Room:
     last "none"."""
 
     def __init__(self, world: World, reach):
+        self.world_planes = (world.floor, world.ceiling)
         self.floor_reach = reach(world.floor_reflectance)
         self.ceiling_reach = None if world.ceiling is None else reach(world.ceiling_reflectance)
         seg = np.asarray(world.seg, float).reshape(-1, 2, 2)
@@ -470,6 +514,13 @@ class _Room:
         self.refl = np.concatenate([[world.floor_reflectance, world.ceiling_reflectance], wr,
                                     np.asarray(world.top_reflectance, float).reshape(-1), [np.nan]])
         self._tables = {}
+        self._native = None
+
+    def native(self, deck: "ToFDeck") -> "_NativeRoom":
+        """This room's configuration of the compiled cast for ``deck`` (made once)."""
+        if self._native is None:
+            self._native = _NativeRoom(self, deck)
+        return self._native
 
     def within_reach(self, origins):
         """Indices of the faces that :func:`catchme.eval.sim.world.cast` keeps
@@ -504,6 +555,55 @@ class _Room:
                 np.concatenate([self.cls[:-1], np.full(n_parts, PERSON), self.cls[-1:]]),
                 np.concatenate([self.refl[:-1], np.full(n_parts, float(person_reflectance)), self.refl[-1:]]))
         return self._tables[key]
+
+
+class _NativeRoom:
+    """The compiled cast's configuration (tofcast.c ``tof_cfg``) for one room
+    and deck, its buffers, and their addresses (the arrays stay alive here)."""
+
+    def __init__(self, room: _Room, deck: ToFDeck):
+        p = deck.p
+        if p.incidence not in ("lambert", "none"):
+            raise ValueError(f"sensor.incidence: expected 'lambert' or 'none', got {p.incidence!r}")
+        if p.depth_mode not in ("perpendicular", "slant"):
+            raise ValueError(f"sensor.depth_mode: expected 'perpendicular' or 'slant', got {p.depth_mode!r}")
+        lib = _native.library()
+        self.frame = lib.tof_frame
+        c64 = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
+        n_rays = deck.n_sub * N_ROWS * N_COLS
+        self.keep_alive = arrays = {
+            "axis_cos4": c64(deck.axis_cos4), "fan_dirs": c64(deck.fan_dirs), "seg": c64(room.seg),
+            "px": c64(room.px), "py": c64(room.py), "ex": c64(room.ex), "ey": c64(room.ey), "ee": c64(room.ee),
+            "wall_reach": c64(room.wall_reach), "zlo": c64(room.zlo), "zhi": c64(room.zhi), "el": c64(room.el),
+            "tops": c64(room.tops), "top_cos": c64(room.top_cos), "top_sin": c64(room.top_sin),
+            "top_radius": c64(room.top_radius), "refl": c64(room.refl[:-1]),
+            "t": np.empty(n_rays), "cosi": np.empty(n_rays), "dx": np.empty(n_rays), "dy": np.empty(n_rays),
+            "dz": np.empty(n_rays), "win": np.empty(n_rays, np.int32),
+            "keep": np.empty(max(room.n_walls, 1), np.int64)}
+        world_floor, world_ceiling = room.world_planes
+        cfg = _native.Config(
+            n_sub=deck.n_sub, lambert=int(p.incidence == "lambert"), perpendicular=int(p.depth_mode == "perpendicular"),
+            has_ceiling=int(world_ceiling is not None), n_walls=room.n_walls, n_tops=room.n_tops,
+            n_static=room.n_static, pad=0, range_white=float(p.range_white), min_range=float(p.min_range),
+            person_mix_min=float(p.person_mix_min), person_reflectance=float(p.person_reflectance),
+            floor=float(world_floor), ceiling=float(world_ceiling) if world_ceiling is not None else 0.0,
+            floor_reach=float(room.floor_reach),
+            ceiling_reach=float(room.ceiling_reach) if room.ceiling_reach is not None else 0.0,
+            # above every range limit: the largest reflectance, a cosine a little above 1, rounding
+            far=float(p.range_white) * math.sqrt(max(1.0, float(np.nanmax(room.refl[:-1], initial=0.0)),
+                                                     float(p.person_reflectance)) * 1.001 / WHITE) * 1.001 + 1e-6,
+            **{k: v.__array_interface__["data"][0] for k, v in arrays.items()})
+        self.cfg = ctypes.byref(cfg)
+        self._cfg = cfg
+        self.dirs = np.empty_like(deck.rays)
+        self.org4 = np.empty((4, 3))
+        self.r = np.empty((3, 3))
+        self.dist = np.empty((4, N_ROWS, N_COLS))
+        self.lim = np.empty((4, N_ROWS, N_COLS))
+        self.person = np.empty((4, N_ROWS, N_COLS), bool)
+        addr = lambda a: a.__array_interface__["data"][0]  # noqa: E731
+        self.a_dirs, self.a_org4, self.a_r = addr(self.dirs), addr(self.org4), addr(self.r)
+        self.a_out = (addr(self.dist), addr(self.lim), addr(self.person))
 
 
 def corrupt(d, limit, p: SensorParams, rng: np.random.Generator, person=None):

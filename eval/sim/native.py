@@ -1,0 +1,161 @@
+"""The compiled cast of the ToF deck (tofcast.c), built at run time.
+
+:func:`library` compiles ``tofcast.c`` with the host C compiler into a shared
+library kept in a user cache folder, keyed by the source's digest, the
+compiler and its flags (``-O2 -ffp-contract=off``: no fused multiply-add, so
+every product and sum rounds as numpy's do), and loads it with ctypes. The
+frames it casts are the numpy path's to the last bit (tests/test_sim_native.py).
+
+Which path runs (:func:`path`): ``CATCHME_SIM_NATIVE=0`` forces the numpy path,
+``1`` requires the compiled one (an error when it cannot be built); unset,
+the compiled path runs where a compiler works and the numpy path elsewhere.
+The compiler is ``$CC`` if set, else ``cc`` or ``gcc``; the cache folder is
+``$CATCHME_SIM_CACHE``, else ``$XDG_CACHE_HOME/catchme/sim``, else
+``~/.cache/catchme/sim``.
+"""
+from __future__ import annotations
+
+import ctypes
+import functools
+import hashlib
+import os
+import shlex
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+SOURCE = Path(__file__).with_name("tofcast.c")
+FLAGS = ("-O2", "-ffp-contract=off", "-fno-fast-math", "-fno-math-errno", "-fPIC", "-shared", "-std=c99")
+ENV = "CATCHME_SIM_NATIVE"
+NATIVE, NUMPY = "native", "numpy"
+_D = ctypes.POINTER(ctypes.c_double)
+
+
+class NativeUnavailable(RuntimeError):
+    """The compiled cast cannot be built or loaded (the reason in one line)."""
+
+
+class Config(ctypes.Structure):
+    """tofcast.c's ``tof_cfg``."""
+
+    _fields_ = [(n, ctypes.c_int32) for n in ("n_sub", "lambert", "perpendicular", "has_ceiling",
+                                               "n_walls", "n_tops", "n_static", "pad")] + \
+               [(n, ctypes.c_double) for n in ("range_white", "min_range", "person_mix_min", "person_reflectance",
+                                                "floor", "ceiling", "floor_reach", "ceiling_reach", "far")] + \
+               [(n, ctypes.c_void_p) for n in ("axis_cos4", "fan_dirs", "seg", "px", "py", "ex", "ey", "ee",
+                                                "wall_reach", "zlo", "zhi", "el", "tops", "top_cos", "top_sin",
+                                                "top_radius", "refl", "t", "cosi", "dx", "dy", "dz", "win", "keep")]
+
+
+def requested() -> str | None:
+    """``CATCHME_SIM_NATIVE`` read: NATIVE (``1``), NUMPY (``0``) or None (unset: auto)."""
+    v = os.environ.get(ENV, "").strip().lower()
+    if v in ("", "auto"):
+        return None
+    if v in ("0", "no", "false", "off", "numpy"):
+        return NUMPY
+    if v in ("1", "yes", "true", "on", "native"):
+        return NATIVE
+    raise NativeUnavailable(f"{ENV}={v!r}: expected 0 (numpy), 1 (compiled) or unset (compiled where it builds)")
+
+
+def compiler() -> list[str] | None:
+    """The C compiler's command (``$CC``, else ``cc`` or ``gcc`` on PATH), or None."""
+    cc = os.environ.get("CC", "").strip()
+    if cc:
+        return shlex.split(cc)
+    for name in ("cc", "gcc"):
+        if shutil.which(name):
+            return [name]
+    return None
+
+
+def cache_root() -> Path:
+    """Where the built libraries are kept (see module docstring)."""
+    env = os.environ.get("CATCHME_SIM_CACHE")
+    if env:
+        return Path(env)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "catchme" / "sim"
+
+
+def digest(cc: list[str]) -> str:
+    """The key of a build: the source's bytes, the compiler and its flags."""
+    h = hashlib.sha256(SOURCE.read_bytes())
+    h.update("\0".join([*cc, *FLAGS]).encode())
+    return h.hexdigest()[:16]
+
+
+def build(cc: list[str], folder: Path | None = None) -> Path:
+    """The shared library for ``cc``, built once per :func:`digest` (renamed into place)."""
+    out = Path(folder or cache_root()) / f"tofcast-{digest(cc)}.so"
+    if out.is_file():
+        return out
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix="tofcast-", suffix=".so", dir=out.parent)
+    os.close(fd)
+    try:
+        try:
+            p = subprocess.run([*cc, *FLAGS, "-o", tmp, str(SOURCE), "-lm"], capture_output=True, text=True,
+                               timeout=120)
+        except (OSError, subprocess.SubprocessError) as e:
+            raise NativeUnavailable(f"{' '.join(cc)}: {e}") from None
+        if p.returncode:
+            lines = [x for x in (p.stderr or p.stdout).strip().splitlines() if x.strip()]
+            err = [x for x in lines if "error" in x] or lines
+            raise NativeUnavailable(f"{' '.join(cc)} failed on {SOURCE.name}: {err[0] if err else p.returncode}")
+        os.replace(tmp, out)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return out
+
+
+@functools.lru_cache(maxsize=None)
+def _load(cc: tuple, folder: str | None):
+    lib = ctypes.CDLL(str(build(list(cc), Path(folder) if folder else None)))
+    if lib.tof_version() != 1:
+        raise NativeUnavailable("tofcast library of another version")
+    f = lib.tof_frame
+    f.restype = ctypes.c_int
+    f.argtypes = [ctypes.POINTER(Config)] + [ctypes.c_void_p] * 4 + [ctypes.c_int32] * 2 + \
+                 [ctypes.c_void_p, ctypes.c_int32] + [ctypes.c_void_p] * 3
+    return lib
+
+
+def library():
+    """The loaded library; raises :class:`NativeUnavailable` (one line) when it cannot be built."""
+    cc = compiler()
+    if cc is None:
+        raise NativeUnavailable("no C compiler (set CC, or put cc or gcc on PATH)")
+    folder = os.environ.get("CATCHME_SIM_CACHE")
+    try:
+        return _load(tuple(cc), folder)
+    except OSError as e:
+        raise NativeUnavailable(f"loading the built tofcast library: {e}") from None
+
+
+def path() -> str:
+    """The cast that runs here: NATIVE or NUMPY (see module docstring)."""
+    want = requested()
+    if want == NUMPY:
+        return NUMPY
+    try:
+        library()
+    except NativeUnavailable:
+        if want == NATIVE:
+            raise
+        return NUMPY
+    return NATIVE
+
+
+def describe() -> dict:
+    """What the rows of a run depend on in the cast: the path and, for the
+    compiled one, the source's digest, the compiler and its flags."""
+    p = path()
+    if p == NUMPY:
+        return {"path": NUMPY}
+    cc = compiler()
+    return {"path": NATIVE, "source": hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:16],
+            "compiler": " ".join(cc), "flags": " ".join(FLAGS)}
