@@ -22,6 +22,7 @@ come from the ``MpcSettings`` object (:func:`mpc_config_header`).
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import math
 import os
@@ -564,21 +565,29 @@ class CStepPolicy:
         self.status = 0
 
     def step(self, frames, yaw, t):
-        from catchme.mpc.packing import wrap  # (a non-finite yaw stays non-finite: the C keeps its last one)
-        from catchme.policy.types import Command
-        arr = None
-        try:
-            a = np.asarray(frames, dtype=np.float32) if frames is not None else None
-            if a is not None and a.shape == (4, 8, 8):
-                arr = np.ascontiguousarray(a)
-        except (TypeError, ValueError):
+        if type(frames) is np.ndarray and frames.shape == (4, 8, 8) and frames.dtype.kind in "fiub":
+            # the simulator's frames: cast into this policy's float32 buffer (as np.asarray would)
+            buf = self.__dict__.get("_in")
+            if buf is None:
+                buf = self._in = np.empty((4, 8, 8), np.float32)
+                self._in_ptr = buf.ctypes.data_as(_FRAMES)
+            np.copyto(buf, frames, casting="unsafe")
+            ptr = self._in_ptr
+        else:
             arr = None
-        ptr = arr.ctypes.data_as(_FRAMES) if arr is not None else None
-        yaw = wrap(_to_float(yaw))  # as the firmware's stateEstimate.yaw: float32 then keeps 2e-7 rad
-        t = _to_float(t)
-        c = self._lib.catchme_step(ptr, yaw, t)
+            try:
+                a = np.asarray(frames, dtype=np.float32) if frames is not None else None
+                if a is not None and a.shape == (4, 8, 8):
+                    arr = np.ascontiguousarray(a)
+            except (TypeError, ValueError):
+                arr = None
+            ptr = arr.ctypes.data_as(_FRAMES) if arr is not None else None
+        # as the firmware's stateEstimate.yaw: float32 then keeps 2e-7 rad; catchme.mpc.packing.wrap's
+        # arithmetic (a non-finite yaw stays non-finite: the C keeps its last one)
+        yaw = (_to_float(yaw) + math.pi) % (2 * math.pi) - math.pi
+        c = self._lib.catchme_step(ptr, yaw, _to_float(t))
         self.status = int(c.status)
-        return Command(float(c.vx), float(c.vy), float(c.yaw_rate))
+        return _command()(float(c.vx), float(c.vy), float(c.yaw_rate))
 
     def diagnostics(self) -> dict:
         """The last step's status bits, by name."""
@@ -647,6 +656,13 @@ class CMpcStepPolicy(CStepPolicy):
         d.update({"fallback": bool(self.status & 64), "fallbacks": self.fallbacks, "safety_active": bool(self.status & 128),
                   "solve_status": "solved" if st == 0 else ", ".join(v for k, v in SOLVER_FLAGS.items() if st & k)})
         return d
+
+
+@functools.lru_cache(maxsize=1)
+def _command():
+    """``catchme.policy.types.Command``, imported once (not at this module's import)."""
+    from catchme.policy.types import Command
+    return Command
 
 
 def _to_float(x) -> float:

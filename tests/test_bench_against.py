@@ -132,6 +132,18 @@ def test_tiny_run_against_head(tmp_path):
     assert not Path(doc["against_catchme"]).exists()  # the export is gone
     assert doc["ratio_q25"] <= doc["ratio_median"] <= doc["ratio_q75"]
     assert doc["ratio_ci_low"] <= doc["ratio_median"] <= doc["ratio_ci_high"]
+    assert doc["sensor_cast"] in ("native", "numpy") and doc["against_sensor_cast"]
+
+
+@needs_git
+def test_c_step_against_head_flies_the_same_runs(tmp_path):
+    """--policy thesis-c on both sides (the worker builds the C step itself)."""
+    dest = tmp_path / "c.json"
+    assert cli.main(["bench", "sim", "--policy", "thesis-c", "--runs", "1", "--duration", "4", "--no-profile",
+                     "--against", "HEAD", "--json", str(dest)]) == 0
+    doc = json.loads(dest.read_text())
+    assert doc["policy"] == "thesis-c" and doc["identical_runs"] == 1
+    assert doc["per_pair"][0]["this"]["frames"] >= 5
 
 
 @needs_git

@@ -60,6 +60,23 @@ def test_bench_sim_profile_shares_and_runs(tmp_path):
     assert len({r["frames"] for r in doc["per_run"]}) == 1 and doc["per_run"][0]["frames"] >= 14  # 1.4 s at 15 Hz
 
 
+def test_bench_sim_flies_the_c_step(tmp_path):
+    """--policy thesis-c: the heuristic's step in C, profiled under its own name."""
+    dest = tmp_path / "c.json"
+    assert cli.main(["bench", "sim", "--policy", "thesis-c", "--runs", "1", "--duration", "5",
+                     "--json", str(dest)]) == 0
+    doc = json.loads(dest.read_text())
+    assert doc["policy"] == "thesis-c" and doc["sensor_cast"] in ("native", "numpy")
+    assert "share policy (CStepPolicy.step)" in doc and doc["per_run"][0]["frames"] >= 14
+
+
+def test_bench_sim_c_step_refuses_the_prose_reading(capsys):
+    assert cli.main(["bench", "sim", "--policy", "thesis-c", "--preset", "as_written", "--runs", "1",
+                     "--duration", "1", "--no-profile"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "thesis-c" in err and "as_written" in err and len(err.splitlines()) == 1
+
+
 @pytest.mark.parametrize("argv", [["bench"], ["bench", "policy", "--steps", "0"], ["bench", "mpc", "--repeats", "-1"],
                                   ["bench", "sim", "--duration", "0"], ["bench", "nope"]])
 def test_bench_bad_arguments_exit_2(argv):

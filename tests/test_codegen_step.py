@@ -167,6 +167,22 @@ def test_two_live_policies_do_not_share_state():
     assert ref == mixed
 
 
+def test_array_frames_step_as_any_other_input():
+    """The simulator's (4, 8, 8) arrays go through the policy's float32 buffer:
+    the same commands and statuses as the same frames given as nested lists."""
+    fast, ref = step.CStepPolicy(), step.CStepPolicy()
+    got, want = [], []
+    for seq in random_steps(seed=6, n=300):
+        fast.reset()
+        ref.reset()
+        for frames, yaw, t in seq:
+            a = np.asarray(frames, dtype=float) * (1 + 3e-8)  # doubles between float32s: the cast rounds
+            got.append((fast.step(a, yaw, t), fast.status))
+            want.append((ref.step(a.tolist(), yaw, t), ref.status))
+    assert len(got) >= 300 and got == want
+    assert len({c for c, _ in got}) > 10  # the sequence moves the policy
+
+
 # --- equivalence with the Python policy --------------------------------------------
 
 @pytest.mark.slow

@@ -9,7 +9,8 @@
   residuals; ``--sim`` adds simulator episodes' instances.
 - ``sim``: simulated seconds per wall-clock (and per CPU) second of a 120 s
   open-space chase with the heuristic as flown (``--policy``, ``--preset``:
-  ``catchme sim``'s) on one core, and where the time goes; ``--against REV``
+  ``catchme sim``'s; ``thesis-c`` the step in C) on one core, which cast of
+  the deck ran (``sensor_cast``), and where the time goes; ``--against REV``
   flies the same seeds with git revision REV in turn (this tree, REV, this
   tree, ...) and reports the median of the per-seed ratios with its spread.
 
@@ -381,8 +382,11 @@ def _sim(args) -> int:
     def build():
         return make_policy(args.policy, sc.variant, args.preset)
 
+    from catchme.eval.sim import native
+
     figures = {"scenario": args.scenario, "policy": args.policy, "preset": args.preset,
-               "duration_s": sc.duration, "subrays": sc.sensor.subrays, "runs": args.runs}
+               "duration_s": sc.duration, "subrays": sc.sensor.subrays, "runs": args.runs,
+               "sensor_cast": native.path()}
     details: dict = {}
     if args.against is not None:
         from catchme.eval.harness.simbench import SimOptions, compare
@@ -394,7 +398,8 @@ def _sim(args) -> int:
         print(f"this tree / {res['against'][:7]}: median ratio {res['ratio_median']:.3f} per CPU second "
               f"(IQR {res['ratio_q25']:.3f}-{res['ratio_q75']:.3f}, 95 % bootstrap interval of the median "
               f"{res['ratio_ci_low']:.3f}-{res['ratio_ci_high']:.3f}; {res['pairs']} pairs, "
-              f"{res['identical_runs']} flown identically)")
+              f"{res['identical_runs']} flown identically; sensor cast {res['sensor_cast']} here, "
+              f"{res['against_sensor_cast']} there)")
     else:
         runs, ratios, cpu_ratios = [], [], []
         for seed in range(args.runs):

@@ -22,7 +22,7 @@ from catchme.eval.errors import UserError
 #: not import the simulator (numpy); tests/test_sim_cli.py checks they agree.
 DEFAULT_SCENARIO = "open-space"
 
-POLICIES = ("heuristic", "hover", "mpc")
+POLICIES = ("heuristic", "hover", "mpc", "thesis-c")
 
 
 class HoverPolicy:
@@ -40,10 +40,18 @@ PRESETS = ("as_flown", "as_written")
 def make_policy(name: str, variant: str, preset: str = "as_flown"):
     """The policy called ``name``: ``heuristic`` in the scenario's variant with
     the ``preset`` settings (the C app as flown, or the prose reading),
-    ``hover``, or ``mpc`` (``mpc.MpcPolicy``, variant ``avoid`` for the avoid
-    variant, else ``full``)."""
+    ``hover``, ``mpc`` (``mpc.MpcPolicy``, variant ``avoid`` for the avoid
+    variant, else ``full``), or ``thesis-c`` (the heuristic's whole step in C,
+    ``codegen.step.CStepPolicy``, built for the host: as flown only)."""
     if name == "hover":
         return HoverPolicy()
+    if name == "thesis-c":
+        import catchme.policy as policy
+        from catchme.codegen.step import CStepPolicy
+        try:
+            return CStepPolicy(getattr(policy.HeuristicSettings, preset)(), variant)
+        except ValueError as e:  # a reading the C lacks
+            raise UserError(f"--policy thesis-c --preset {preset}: {e}") from None
     if name == "mpc":
         import catchme.mpc as mpc
         return mpc.MpcPolicy(variant="avoid" if variant == "avoid" else "full")

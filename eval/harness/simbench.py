@@ -134,6 +134,10 @@ if opt["duration"] is not None:
     sc = replace(sc, duration=opt["duration"])
 variant = opt["variant"] or sc.variant
 def build():
+    if opt["policy"] == "thesis-c":  # the C step, also where make_policy does not name it
+        from catchme.codegen.step import CStepPolicy
+        from catchme.policy import HeuristicSettings
+        return CStepPolicy(getattr(HeuristicSettings, opt["preset"])(), variant)
     try:
         return make_policy(opt["policy"], variant, opt["preset"])
     except TypeError:  # a revision before presets
@@ -150,7 +154,8 @@ for line in sys.stdin:
     for a in (tr.pose, tr.commands):
         h.update(a.tobytes())
     print(json.dumps({"seed": seed, "wall_s": wall, "cpu_s": cpu, "duration_s": sc.duration,
-                      "frames": len(tr.frame_t), "outcome": tr.outcome, "digest": h.hexdigest()[:16]}),
+                      "frames": len(tr.frame_t), "outcome": tr.outcome, "digest": h.hexdigest()[:16],
+                      "sensor_cast": getattr(tr, "sensor_cast", "numpy")}),
           flush=True)
 '''
 
@@ -160,7 +165,9 @@ class SimOptions:
     """What both sides fly: ``catchme bench sim``'s options.
 
     ``policy`` and ``preset`` are ``catchme sim``'s (``heuristic``, ``hover``,
-    ``mpc``; ``as_flown``, ``as_written``); ``variant`` None is the scenario's.
+    ``mpc``, ``thesis-c``; ``as_flown``, ``as_written``); ``variant`` None is
+    the scenario's. The worker builds ``thesis-c`` (``codegen.step.CStepPolicy``)
+    itself, so a revision whose ``make_policy`` lacks the name flies it too.
     """
 
     scenario: str = "open-space"
@@ -316,13 +323,17 @@ def ratio_summary(ratios, boot: int = 2000, seed: int = 0, level: float = 0.95) 
 
 def summarise(pairs: list[tuple[dict, dict]]) -> dict:
     """Each side's median simulated seconds per CPU second, the paired ratio
-    statistics (:func:`ratio_summary`) and how many pairs flew identically."""
+    statistics (:func:`ratio_summary`), the deck's cast each side ran
+    (``sensor_cast``, ``against_sensor_cast``: ``native`` or ``numpy``) and how
+    many pairs flew identically."""
     a = [per_cpu(x) for x, _ in pairs]
     b = [per_cpu(y) for _, y in pairs]
     out = {"realtime_per_cpu_median": float(np.median(a)), "against_realtime_per_cpu_median": float(np.median(b)),
            "realtime_median": float(np.median([x["duration_s"] / x["wall_s"] for x, _ in pairs])),
            "against_realtime_median": float(np.median([y["duration_s"] / y["wall_s"] for _, y in pairs]))}
     out.update(ratio_summary([p / q for p, q in zip(a, b)]))
+    for key, side in (("sensor_cast", 0), ("against_sensor_cast", 1)):  # the deck's cast each side ran
+        out[key] = ",".join(sorted({p[side].get("sensor_cast", "numpy") for p in pairs}))
     out["identical_runs"] = sum(x.get("digest") == y.get("digest") and x.get("outcome") == y.get("outcome")
                                 for x, y in pairs)
     return out
