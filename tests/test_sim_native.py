@@ -41,6 +41,30 @@ def test_native_cast_equals_numpy(room_kind, body, setting):
     assert (seen["person"] > 0) == (body != "none")
 
 
+NOISE = {
+    "defaults": {},
+    "noisy, people drop near": {"noise_abs": 0.02, "noise_rel": 0.05, "person_near_drop": 0.4, "near_drop": 0.9},
+    "sharp limit, many dropouts": {"limit_width": 1e-12, "p_dropout": 0.5, "min_range": 0.4, "near_range": 0.0},
+}
+
+
+@pytest.mark.parametrize("noise", NOISE)
+def test_native_noise_equals_numpy(noise):
+    """measure: the compiled half of corrupt gives numpy's noisy frames, draw for draw."""
+    world, xs, ys = room("boxes")
+    fast, ref = _decks(replace(SensorParams(), **NOISE[noise]))
+    rng = np.random.default_rng(zlib.crc32(noise.encode()))
+    r1, r2 = np.random.default_rng(11), np.random.default_rng(11)
+    valid = 0
+    for pose in poses(rng, xs, ys, 20):
+        ppl = people("walker", rng, pose)
+        got, want = fast.measure(world, pose, ppl, r1), ref.measure(world, pose, ppl, r2)
+        assert got.shape == want.shape and got.dtype == want.dtype
+        assert np.array_equal(got, want, equal_nan=True), f"noisy frame differs at pose {pose}"
+        valid += int(np.isfinite(got).sum())
+    assert valid and r1.random() == r2.random()  # the streams stay aligned
+
+
 def test_native_comparison_can_fail():
     """A change far below any model effect shows: the compiled frame at a pose
     1e-9 m off is not the numpy one."""

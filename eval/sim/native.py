@@ -115,12 +115,16 @@ def build(cc: list[str], folder: Path | None = None) -> Path:
 @functools.lru_cache(maxsize=None)
 def _load(cc: tuple, folder: str | None):
     lib = ctypes.CDLL(str(build(list(cc), Path(folder) if folder else None)))
-    if lib.tof_version() != 1:
+    if lib.tof_version() != 2:
         raise NativeUnavailable("tofcast library of another version")
     f = lib.tof_frame
     f.restype = ctypes.c_int
     f.argtypes = [ctypes.POINTER(Config)] + [ctypes.c_void_p] * 4 + [ctypes.c_int32] * 2 + \
                  [ctypes.c_void_p, ctypes.c_int32] + [ctypes.c_void_p] * 3
+    lib.tof_noise_arg.restype = None
+    lib.tof_noise_arg.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int32]
+    lib.tof_noise.restype = None
+    lib.tof_noise.argtypes = [ctypes.c_void_p] * 8 + [ctypes.c_int32]
     return lib
 
 

@@ -200,6 +200,11 @@ class ToFDeck:
     def _ideal_native(self, world: World, pose, people=None):
         """:meth:`_ideal_numpy` in C (tofcast.c): the rotation and the room's
         tables as numpy computes them, the rest compiled, operation for operation."""
+        nat = self._cast_native(world, pose, people)
+        return nat.dist.copy(), nat.lim.copy(), nat.person.copy()
+
+    def _cast_native(self, world: World, pose, people) -> "_NativeRoom":
+        """Cast into the compiled room's buffers (``dist``, ``lim``, ``person``)."""
         nat = self._room(world).native(self)
         x, y, z, yaw, tx, ty = pose
         r = attitude_matrix(yaw, tx, ty)
@@ -218,7 +223,7 @@ class ToFDeck:
             keep = np.ascontiguousarray(self._room(world).within_reach(org4), dtype=np.int64)
             nat.frame(nat.cfg, nat.a_dirs, nat.a_org4, nat.a_r, pp, n_pp, cols,
                       keep.__array_interface__["data"][0], len(keep), *nat.a_out)
-        return nat.dist.copy(), nat.lim.copy(), nat.person.copy()
+        return nat
 
     def _ideal_numpy(self, world: World, pose, people=None):
         """:meth:`ideal_full` with numpy: the reference of the compiled cast."""
@@ -419,8 +424,23 @@ class ToFDeck:
         numpy.ndarray
             Shape (4, 8, 8), m.
         """
+        if self.cast_path == _native.NATIVE:
+            return self._measure_native(world, pose, people, rng)
         d, lim, person = self.ideal_full(world, pose, people)
         return corrupt(d, lim, self.p, rng, person)
+
+    def _measure_native(self, world: World, pose, people, rng: np.random.Generator):
+        """:meth:`measure` with the compiled cast and :func:`corrupt`'s arithmetic
+        in C around numpy's exp (the same draws, the same frame to the last bit)."""
+        nat = self._cast_native(world, pose, people)
+        noise, u = _noise_draws(rng, nat.dist.shape)
+        lib = nat.lib
+        lib.tof_noise_arg(nat.k_arg, nat.a_out[0], nat.a_out[1], nat.a_exp, 4 * N_ROWS * N_COLS)
+        np.exp(nat.exp, out=nat.exp)
+        out = np.empty((4, N_ROWS, N_COLS))
+        addr = lambda a: a.__array_interface__["data"][0]  # noqa: E731
+        lib.tof_noise(nat.k_noise, *nat.a_out, addr(noise), addr(u), nat.a_exp, addr(out), 4 * N_ROWS * N_COLS)
+        return out
 
     def skip(self, rng: np.random.Generator):
         """Draw from ``rng`` what :meth:`measure` draws, for a frame nobody
@@ -567,7 +587,7 @@ class _NativeRoom:
             raise ValueError(f"sensor.incidence: expected 'lambert' or 'none', got {p.incidence!r}")
         if p.depth_mode not in ("perpendicular", "slant"):
             raise ValueError(f"sensor.depth_mode: expected 'perpendicular' or 'slant', got {p.depth_mode!r}")
-        lib = _native.library()
+        self.lib = lib = _native.library()
         self.frame = lib.tof_frame
         c64 = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
         n_rays = deck.n_sub * N_ROWS * N_COLS
@@ -604,6 +624,13 @@ class _NativeRoom:
         addr = lambda a: a.__array_interface__["data"][0]  # noqa: E731
         self.a_dirs, self.a_org4, self.a_r = addr(self.dirs), addr(self.org4), addr(self.r)
         self.a_out = (addr(self.dist), addr(self.lim), addr(self.person))
+        # corrupt's constants, as it computes them (tofcast.c tof_noise_arg, tof_noise)
+        self.k = (np.array([0.5 * p.limit_width, max(p.limit_width / 4, 1e-9)]),
+                  np.array([p.noise_abs, p.noise_rel, p.near_drop, p.person_near_drop, p.near_range,
+                            max(p.near_range, 1e-9), 1 - p.p_dropout, p.min_range], float))
+        self.k_arg, self.k_noise = addr(self.k[0]), addr(self.k[1])
+        self.exp = np.empty((4, N_ROWS, N_COLS))
+        self.a_exp = addr(self.exp)
 
 
 def corrupt(d, limit, p: SensorParams, rng: np.random.Generator, person=None):

@@ -47,7 +47,11 @@ int tof_frame(const tof_cfg *c, const double *dirs, const double *org4, const do
               const double *pp, int32_t n_pp, int32_t pp_cols, const int64_t *keep, int32_t n_keep,
               double *dist, double *lim, uint8_t *person);
 
-int tof_version(void) { return 1; }
+void tof_noise_arg(const double *k, const double *d, const double *limit, double *arg, int32_t n);
+void tof_noise(const double *k, const double *d, const double *limit, const uint8_t *person,
+               const double *noise, const double *u, const double *e, double *out, int32_t n);
+
+int tof_version(void) { return 2; }
 
 /* sensor.py _Room.within_reach, in floats: the kept faces' count, or -1 when
  * a face lies within 1e-9 m of its limit (Python then decides). */
@@ -308,4 +312,37 @@ int tof_frame(const tof_cfg *c, const double *dirs, const double *org4, const do
         }
     }
     return 0;
+}
+
+/* sensor.py corrupt and valid_probability, in two halves around numpy's exp
+ * (whose rounding is numpy's own): first the exponent's argument,
+ * -clip(z, -50, 50) with z = (limit - width / 2 - d) / max(width / 4, 1e-9);
+ * k = (width / 2, max(width / 4, 1e-9)). NaN passes as np.maximum passes it. */
+void tof_noise_arg(const double *k, const double *d, const double *limit, double *arg, int32_t n)
+{
+    for (int32_t i = 0; i < n; i++) {
+        double z = (limit[i] - k[0] - d[i]) / k[1];
+        z = z < -50.0 ? -50.0 : z;
+        z = z > 50.0 ? 50.0 : z;
+        arg[i] = -z;
+    }
+}
+
+/* Then the noisy frame: e = exp(arg); k = (noise_abs, noise_rel, near_drop,
+ * person_near_drop, near_range, max(near_range, 1e-9), 1 - p_dropout,
+ * min_range); noise and u: the frame's draws. */
+void tof_noise(const double *k, const double *d, const double *limit, const uint8_t *person,
+               const double *noise, const double *u, const double *e, double *out, int32_t n)
+{
+    for (int32_t i = 0; i < n; i++) {
+        const double di = d[i];
+        const double o = di + noise[i] * (k[0] + k[1] * di);
+        const double far = 1 / (1 + e[i]);
+        double x = (k[4] - di) / k[5];
+        x = x < 0.0 ? 0.0 : x;
+        x = x > 1.0 ? 1.0 : x;
+        const double near = (person[i] ? k[3] : k[2]) * x;
+        const double pv = di <= limit[i] ? k[6] * (1 - near) * far : 0.0;
+        out[i] = (isfinite(di) && u[i] < pv && o > k[7]) ? o : NAN;
+    }
 }
