@@ -70,6 +70,14 @@ def test_bench_sim_flies_the_c_step(tmp_path):
     assert "share policy (CStepPolicy.step)" in doc and doc["per_run"][0]["frames"] >= 14
 
 
+def test_bench_sim_flies_the_mpc_c_step(tmp_path):
+    dest = tmp_path / "m.json"
+    assert cli.main(["bench", "sim", "--policy", "mpc-c-step", "--runs", "1", "--duration", "5",
+                     "--json", str(dest)]) == 0
+    doc = json.loads(dest.read_text())
+    assert doc["policy"] == "mpc-c-step" and "share policy (CMpcStepPolicy.step)" in doc
+
+
 def test_bench_sim_c_step_refuses_the_prose_reading(capsys):
     assert cli.main(["bench", "sim", "--policy", "thesis-c", "--preset", "as_written", "--runs", "1",
                      "--duration", "1", "--no-profile"]) == 2

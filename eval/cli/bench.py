@@ -346,7 +346,9 @@ def _parts(pol) -> dict:
     out = {}
     for label, where in _PARTS.items():
         if label.startswith("policy "):
-            label, where = f"policy ({type(pol).__name__}.step)", (os.sep + os.path.basename(code.co_filename), "step")
+            # its own step only (by line: a subclass's step calls its base's in the same file)
+            label, where = (f"policy ({type(pol).__name__}.step)",
+                            (os.sep + os.path.basename(code.co_filename), "step", code.co_firstlineno))
         out[label] = where
     return out
 
@@ -425,8 +427,9 @@ def _sim(args) -> int:
         prof.disable()
         st = pstats.Stats(prof)
         total = max(v[3] for v in st.stats.values())  # cumulative time of run_episode
-        for label, (mod, func) in _parts(pol).items():
-            cum = sum(v[3] for (fn, _, fu), v in st.stats.items() if fn.endswith(mod) and fu == func)
+        for label, (mod, func, *line) in _parts(pol).items():
+            cum = sum(v[3] for (fn, ln, fu), v in st.stats.items()
+                      if fn.endswith(mod) and fu == func and (not line or ln == line[0]))
             figures[f"share {label}"] = 100 * cum / total
     try:
         import os

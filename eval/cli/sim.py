@@ -22,7 +22,7 @@ from catchme.eval.errors import UserError
 #: not import the simulator (numpy); tests/test_sim_cli.py checks they agree.
 DEFAULT_SCENARIO = "open-space"
 
-POLICIES = ("heuristic", "hover", "mpc", "thesis-c")
+POLICIES = ("heuristic", "hover", "mpc", "thesis-c", "mpc-c-step")
 
 
 class HoverPolicy:
@@ -41,8 +41,10 @@ def make_policy(name: str, variant: str, preset: str = "as_flown"):
     """The policy called ``name``: ``heuristic`` in the scenario's variant with
     the ``preset`` settings (the C app as flown, or the prose reading),
     ``hover``, ``mpc`` (``mpc.MpcPolicy``, variant ``avoid`` for the avoid
-    variant, else ``full``), or ``thesis-c`` (the heuristic's whole step in C,
-    ``codegen.step.CStepPolicy``, built for the host: as flown only)."""
+    variant, else ``full``), ``thesis-c`` (the heuristic's whole step in C,
+    ``codegen.step.CStepPolicy``, built for the host: as flown only) or
+    ``mpc-c-step`` (the MPC's whole step in C with the generated solver,
+    ``codegen.step.CMpcStepPolicy``, in ``mpc``'s variant)."""
     if name == "hover":
         return HoverPolicy()
     if name == "thesis-c":
@@ -52,6 +54,10 @@ def make_policy(name: str, variant: str, preset: str = "as_flown"):
             return CStepPolicy(getattr(policy.HeuristicSettings, preset)(), variant)
         except ValueError as e:  # a reading the C lacks
             raise UserError(f"--policy thesis-c --preset {preset}: {e}") from None
+    if name == "mpc-c-step":
+        import catchme.mpc as mpc
+        from catchme.codegen.step import CMpcStepPolicy
+        return CMpcStepPolicy(mpc.MpcSettings(), "avoid" if variant == "avoid" else "full")
     if name == "mpc":
         import catchme.mpc as mpc
         return mpc.MpcPolicy(variant="avoid" if variant == "avoid" else "full")

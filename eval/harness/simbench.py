@@ -138,6 +138,10 @@ def build():
         from catchme.codegen.step import CStepPolicy
         from catchme.policy import HeuristicSettings
         return CStepPolicy(getattr(HeuristicSettings, opt["preset"])(), variant)
+    if opt["policy"] == "mpc-c-step":
+        from catchme import mpc
+        from catchme.codegen.step import CMpcStepPolicy
+        return CMpcStepPolicy(mpc.MpcSettings(), "avoid" if variant == "avoid" else "full")
     try:
         return make_policy(opt["policy"], variant, opt["preset"])
     except TypeError:  # a revision before presets
@@ -165,9 +169,10 @@ class SimOptions:
     """What both sides fly: ``catchme bench sim``'s options.
 
     ``policy`` and ``preset`` are ``catchme sim``'s (``heuristic``, ``hover``,
-    ``mpc``, ``thesis-c``; ``as_flown``, ``as_written``); ``variant`` None is
-    the scenario's. The worker builds ``thesis-c`` (``codegen.step.CStepPolicy``)
-    itself, so a revision whose ``make_policy`` lacks the name flies it too.
+    ``mpc``, ``thesis-c``, ``mpc-c-step``; ``as_flown``, ``as_written``);
+    ``variant`` None is the scenario's. The worker builds ``thesis-c`` and
+    ``mpc-c-step`` (``codegen.step.CStepPolicy``, ``CMpcStepPolicy``) itself,
+    so a revision whose ``make_policy`` lacks the names flies them too.
     """
 
     scenario: str = "open-space"
