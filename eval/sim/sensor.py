@@ -210,7 +210,9 @@ class ToFDeck:
         r = attitude_matrix(yaw, tx, ty)
         np.matmul(self.rays, r.T, out=nat.dirs)
         org4 = np.matmul(self.body_origins, r.T, out=nat.org4)
-        org4 += (x, y, z)
+        xyz = nat.xyz
+        xyz[0], xyz[1], xyz[2] = x, y, z
+        org4 += xyz
         nat.r[...] = r
         if people is None or not len(people):
             pp, n_pp, cols = None, 0, 0
@@ -433,14 +435,14 @@ class ToFDeck:
         """:meth:`measure` with the compiled cast and :func:`corrupt`'s arithmetic
         in C around numpy's exp (the same draws, the same frame to the last bit)."""
         nat = self._cast_native(world, pose, people)
-        noise, u = _noise_draws(rng, nat.dist.shape)
+        # _noise_draws's draws, into the room's buffers (the same values: the generator fills them alike)
+        rng.standard_normal(out=nat.noise)
+        rng.random(out=nat.u)
         lib = nat.lib
         lib.tof_noise_arg(nat.k_arg, nat.a_out[0], nat.a_out[1], nat.a_exp, 4 * N_ROWS * N_COLS)
         np.exp(nat.exp, out=nat.exp)
-        out = np.empty((4, N_ROWS, N_COLS))
-        addr = lambda a: a.__array_interface__["data"][0]  # noqa: E731
-        lib.tof_noise(nat.k_noise, *nat.a_out, addr(noise), addr(u), nat.a_exp, addr(out), 4 * N_ROWS * N_COLS)
-        return out
+        lib.tof_noise(nat.k_noise, *nat.a_out, nat.a_noise, nat.a_u, nat.a_exp, nat.a_noisy, 4 * N_ROWS * N_COLS)
+        return nat.noisy.copy()
 
     def skip(self, rng: np.random.Generator):
         """Draw from ``rng`` what :meth:`measure` draws, for a frame nobody
@@ -617,6 +619,7 @@ class _NativeRoom:
         self._cfg = cfg
         self.dirs = np.empty_like(deck.rays)
         self.org4 = np.empty((4, 3))
+        self.xyz = np.empty(3)
         self.r = np.empty((3, 3))
         self.dist = np.empty((4, N_ROWS, N_COLS))
         self.lim = np.empty((4, N_ROWS, N_COLS))
@@ -630,7 +633,9 @@ class _NativeRoom:
                             max(p.near_range, 1e-9), 1 - p.p_dropout, p.min_range], float))
         self.k_arg, self.k_noise = addr(self.k[0]), addr(self.k[1])
         self.exp = np.empty((4, N_ROWS, N_COLS))
-        self.a_exp = addr(self.exp)
+        self.noise, self.u, self.noisy = (np.empty((4, N_ROWS, N_COLS)) for _ in range(3))
+        self.a_exp, self.a_noise, self.a_u, self.a_noisy = (addr(a) for a in (self.exp, self.noise, self.u,
+                                                                                self.noisy))
 
 
 def corrupt(d, limit, p: SensorParams, rng: np.random.Generator, person=None):
@@ -716,9 +721,14 @@ def attitude_matrix(yaw, tilt_x, tilt_y):
         Shape (3, 3).
     """
     cy, sy = np.cos(yaw), np.sin(yaw)
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
     ca, sa = np.cos(tilt_x), np.sin(tilt_x)
-    ry = np.array([[ca, 0, sa], [0, 1, 0], [-sa, 0, ca]])  # z toward +x
     cb, sb = np.cos(tilt_y), np.sin(tilt_y)
-    rx = np.array([[1, 0, 0], [0, cb, sb], [0, -sb, cb]])  # z toward +y
+    # Filled in place (cheaper than building each from nested lists; the same values)
+    rz, ry, rx = _EYE3.copy(), _EYE3.copy(), _EYE3.copy()
+    rz[0, 0], rz[0, 1], rz[1, 0], rz[1, 1] = cy, -sy, sy, cy
+    ry[0, 0], ry[0, 2], ry[2, 0], ry[2, 2] = ca, sa, -sa, ca  # z toward +x
+    rx[1, 1], rx[1, 2], rx[2, 1], rx[2, 2] = cb, sb, -sb, cb  # z toward +y
     return ry @ rx @ rz
+
+
+_EYE3 = np.eye(3)
