@@ -105,6 +105,31 @@ def test_face_at_its_reach_takes_pythons_test(monkeypatch):
         assert np.array_equal(g, w, equal_nan=True)
 
 
+def test_depths_at_their_range_limit_agree():
+    """Rays whose depth is their range limit to the last bits (the compiled
+    cast decides far-off depths by bounds and these by numpy's arithmetic):
+    range_white is set so that a face's ray lands on its limit, then nudged
+    by an ulp either way."""
+    world, _, _ = room("open")
+    pose = (2.0, 3.0, 1.1, 0.3, 0.04, -0.03)
+    base = SensorParams()
+    probe = ToFDeck(base, native=False)
+    t, cls, refl, cosi = probe._cast(world, pose, None, True)
+    depth = t * probe.axis_cos4
+    k = np.flatnonzero((cls.ravel() == 0) & np.isfinite(depth.ravel()))  # rays on a face (WALL)
+    assert len(k) > 10
+    decided = 0
+    for i in k[:: max(1, len(k) // 6)]:
+        rw = float(depth.ravel()[i] / np.sqrt(refl.ravel()[i] * cosi.ravel()[i] / 0.88))
+        for r in (np.nextafter(rw, 0), rw, np.nextafter(rw, 10)):
+            fast, ref = _decks(replace(base, range_white=float(r)))
+            got, want = fast.ideal_full(world, pose), ref.ideal_full(world, pose)
+            for g, w in zip(got, want):
+                assert np.array_equal(g, w, equal_nan=True), f"range_white {r!r}"
+            decided += int(np.isfinite(got[0]).sum())
+    assert decided
+
+
 @pytest.fixture
 def no_compiler(monkeypatch, tmp_path):
     """No working compiler and an empty cache."""

@@ -44,7 +44,7 @@ class Config(ctypes.Structure):
                [(n, ctypes.c_double) for n in ("range_white", "min_range", "person_mix_min", "person_reflectance",
                                                 "floor", "ceiling", "floor_reach", "ceiling_reach", "far")] + \
                [(n, ctypes.c_void_p) for n in ("axis_cos4", "fan_dirs", "seg", "px", "py", "ex", "ey", "ee",
-                                                "wall_reach", "zlo", "zhi", "el", "tops", "top_cos", "top_sin",
+                                                "wall_reach", "zlo", "zhi", "el", "inv_el", "tops", "top_cos", "top_sin",
                                                 "top_radius", "refl", "t", "cosi", "dx", "dy", "dz", "win", "keep")]
 
 
@@ -115,7 +115,7 @@ def build(cc: list[str], folder: Path | None = None) -> Path:
 @functools.lru_cache(maxsize=None)
 def _load(cc: tuple, folder: str | None):
     lib = ctypes.CDLL(str(build(list(cc), Path(folder) if folder else None)))
-    if lib.tof_version() != 2:
+    if lib.tof_version() != 3:
         raise NativeUnavailable("tofcast library of another version")
     f = lib.tof_frame
     f.restype = ctypes.c_int

@@ -597,6 +597,7 @@ class _NativeRoom:
             "axis_cos4": c64(deck.axis_cos4), "fan_dirs": c64(deck.fan_dirs), "seg": c64(room.seg),
             "px": c64(room.px), "py": c64(room.py), "ex": c64(room.ex), "ey": c64(room.ey), "ee": c64(room.ee),
             "wall_reach": c64(room.wall_reach), "zlo": c64(room.zlo), "zhi": c64(room.zhi), "el": c64(room.el),
+            "inv_el": c64(1.0 / room.el),
             "tops": c64(room.tops), "top_cos": c64(room.top_cos), "top_sin": c64(room.top_sin),
             "top_radius": c64(room.top_radius), "refl": c64(room.refl[:-1]),
             "t": np.empty(n_rays), "cosi": np.empty(n_rays), "dx": np.empty(n_rays), "dy": np.empty(n_rays),

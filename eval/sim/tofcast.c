@@ -32,6 +32,7 @@ typedef struct {
     const double *fan_dirs;   /* (20, 3): the 4 axes, then 4 x 4 corners */
     const double *seg;        /* (W, 2, 2) */
     const double *px, *py, *ex, *ey, *ee, *wall_reach, *zlo, *zhi, *el; /* (W,) */
+    const double *inv_el;     /* (W,): 1 / el, for bounds only */
     const double *tops;       /* (T, 6): cx, cy, hx, hy, yaw, z */
     const double *top_cos, *top_sin, *top_radius; /* (T,) */
     const double *refl;       /* (n_static,): floor, ceiling, faces, tops */
@@ -51,7 +52,7 @@ void tof_noise_arg(const double *k, const double *d, const double *limit, double
 void tof_noise(const double *k, const double *d, const double *limit, const uint8_t *person,
                const double *noise, const double *u, const double *e, double *out, int32_t n);
 
-int tof_version(void) { return 2; }
+int tof_version(void) { return 3; }
 
 /* sensor.py _Room.within_reach, in floats: the kept faces' count, or -1 when
  * a face lies within 1e-9 m of its limit (Python then decides). */
@@ -120,6 +121,18 @@ static int seen_circle(double fx, double fy, double radius, double nrm[3][2])
     for (int h = 0; h < 3; h++)
         if (fx * nrm[h][0] + fy * nrm[h][1] > radius + 1e-9) return 0;
     return 1;
+}
+
+/* ideal_full's range limit of a ray's target w (its incidence cosine cos,
+ * a face's not yet over the face's length), numpy's arithmetic. */
+static double range_limit(const tof_cfg *c, int w, double cos, int first_top)
+{
+    double refl = w < c->n_static ? c->refl[w] : c->person_reflectance;
+    if (c->lambert) {
+        const double cw = (w >= 2 && w < first_top) ? cos / c->el[w - 2] : cos;
+        refl = refl * cw;
+    }
+    return c->range_white * sqrt(refl / WHITE);
 }
 
 /* One frame set: dist, lim (4, 64) doubles and person (4, 64) bytes, as
@@ -196,6 +209,9 @@ int tof_frame(const tof_cfg *c, const double *dirs, const double *org4, const do
                 den -= ddy * ex;
                 /* a quotient of opposite signs, or of a zero, is never > 1e-9 */
                 if (!(aw > 0 ? den > 0 : (aw < 0 && den < 0))) continue;
+                /* the quotient above the ray's hit so far by far more than its
+                 * rounding: not nearer (no division needed to know) */
+                if (fabs(aw) > fabs(den) * t[i] * (1 + 1e-12)) continue;
                 const double tw = aw / den;
                 /* A face that is not nearer than the ray's hit so far changes
                  * nothing (the merge keeps the earlier target on a tie). */
@@ -259,9 +275,13 @@ int tof_frame(const tof_cfg *c, const double *dirs, const double *org4, const do
                 }
             }
         }
-        /* ideal_full: reflectance, range limit, depth, range tests; a depth
-         * beyond every limit (far) is out of range whatever the target */
+        /* ideal_full: reflectance, range limit, depth, range tests. A depth
+         * beyond every limit (far) is out of range whatever the target; a depth
+         * whose square is clear of the limit's square by far more than their
+         * rounding (1e-9 of it) is decided without the limit; the others, and
+         * each zone's reported ray below, take the limit as numpy computes it. */
         const double *axc = c->axis_cos4 + (ptrdiff_t)k * R;
+        const double K = c->range_white * c->range_white / WHITE;
         const int first_part = c->n_static;
         for (int i = 0; i < R; i++) {
             double tt = t[i];
@@ -271,14 +291,14 @@ int tof_frame(const tof_cfg *c, const double *dirs, const double *org4, const do
                 continue;
             }
             const int w = win[i];
-            double refl = w < first_part ? c->refl[w] : c->person_reflectance;
-            if (c->lambert) {
-                const double cw = (w >= 2 && w < first_top) ? cosi[i] / c->el[w - 2] : cosi[i];
-                refl = refl * cw;
-            }
-            const double limit = c->range_white * sqrt(refl / WHITE);
-            t[i] = (tt <= limit && tt >= c->min_range) ? tt : INFINITY;
-            cosi[i] = limit; /* the limit, from here on */
+            double ra = w < first_part ? c->refl[w] : c->person_reflectance;
+            if (c->lambert) ra *= (w >= 2 && w < first_top) ? cosi[i] * c->inv_el[w - 2] : cosi[i];
+            const double q = ra * K, t2 = tt * tt;
+            int in;
+            if (t2 < q * (1 - 1e-9)) in = 1;
+            else if (t2 > q * (1 + 1e-9)) in = 0;
+            else in = tt <= range_limit(c, w, cosi[i], first_top);
+            t[i] = (in && tt >= c->min_range) ? tt : INFINITY;
         }
         if (c->person_mix_min > 0) {
             for (int z = 0; z < ZONES; z++) {
@@ -306,7 +326,7 @@ int tof_frame(const tof_cfg *c, const double *dirs, const double *org4, const do
                 person[o] = 0;
             } else {
                 dist[o] = t[best];
-                lim[o] = cosi[best];
+                lim[o] = range_limit(c, win[best], cosi[best], first_top);
                 person[o] = win[best] >= c->n_static;
             }
         }
