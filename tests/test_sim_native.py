@@ -157,6 +157,17 @@ def test_a_failing_compiler_falls_back(monkeypatch, tmp_path):
     assert not list((tmp_path / "cache").glob("*.so"))
 
 
+def test_an_unwritable_cache_falls_back(monkeypatch, tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("CATCHME_SIM_CACHE", str(blocker / "cache"))
+    monkeypatch.delenv("CATCHME_SIM_NATIVE", raising=False)
+    assert native.path() == "numpy"
+    monkeypatch.setenv("CATCHME_SIM_NATIVE", "1")
+    with pytest.raises(native.NativeUnavailable, match="build cache"):
+        native.path()
+
+
 def test_the_setting_forces_the_path(monkeypatch):
     monkeypatch.setenv("CATCHME_SIM_NATIVE", "0")
     assert native.path() == "numpy" and ToFDeck(SensorParams()).cast_path == "numpy"

@@ -25,6 +25,8 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+from catchme.eval.errors import UserError
+
 SOURCE = Path(__file__).with_name("tofcast.c")
 FLAGS = ("-O2", "-ffp-contract=off", "-fno-fast-math", "-fno-math-errno", "-fPIC", "-shared", "-std=c99")
 ENV = "CATCHME_SIM_NATIVE"
@@ -32,8 +34,9 @@ NATIVE, NUMPY = "native", "numpy"
 _D = ctypes.POINTER(ctypes.c_double)
 
 
-class NativeUnavailable(RuntimeError):
-    """The compiled cast cannot be built or loaded (the reason in one line)."""
+class NativeUnavailable(UserError, RuntimeError):
+    """The compiled cast cannot be built or loaded, or ``CATCHME_SIM_NATIVE``
+    is not a setting (the reason in one line; a command prints it as such)."""
 
 
 class Config(ctypes.Structure):
@@ -92,8 +95,11 @@ def build(cc: list[str], folder: Path | None = None) -> Path:
     out = Path(folder or cache_root()) / f"tofcast-{digest(cc)}.so"
     if out.is_file():
         return out
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="tofcast-", suffix=".so", dir=out.parent)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix="tofcast-", suffix=".so", dir=out.parent)
+    except OSError as e:
+        raise NativeUnavailable(f"the build cache {out.parent}: {e.strerror or e}") from None
     os.close(fd)
     try:
         try:
