@@ -212,3 +212,23 @@ def test_the_record_and_the_rows_say_which_cast_ran(monkeypatch):
     assert np.array_equal(fly["1"].pose, fly["0"].pose)
     assert deps["1"]["path"] == "native" and deps["0"] == {"path": "numpy"}
     assert deps["1"]["source"] and "-ffp-contract=off" in deps["1"]["flags"]
+
+
+def test_editing_the_c_source_changes_the_rows_tree(monkeypatch, tmp_path):
+    """tofcast.c is no Python module of the run's import closure: its digest
+    reaches each cell's tree through the sensor_cast entry."""
+    from catchme.eval.harness import simhook
+    from catchme.eval.harness.protocols import all_cells
+    from catchme.eval.harness.runner import cell_tree
+
+    monkeypatch.setenv("CATCHME_SIM_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delenv("CATCHME_SIM_NATIVE", raising=False)
+    cell = all_cells(["open-space"])[0]
+    before = simhook.dependencies(cell)
+    edited = tmp_path / "tofcast.c"
+    edited.write_text(native.SOURCE.read_text() + "\n/* an edit */\n")
+    monkeypatch.setattr(native, "SOURCE", edited)
+    after = simhook.dependencies(cell)
+    assert before["sensor_cast"]["path"] == after["sensor_cast"]["path"] == "native"
+    assert before["sensor_cast"]["source"] != after["sensor_cast"]["source"]
+    assert cell_tree(cell, before, {}, "sim") != cell_tree(cell, after, {}, "sim")
