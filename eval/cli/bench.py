@@ -9,7 +9,8 @@
   residuals; ``--sim`` adds simulator episodes' instances.
 - ``sim``: simulated seconds per wall-clock (and per CPU) second of a 120 s
   open-space chase with the heuristic as flown (``--policy``, ``--preset``:
-  ``catchme sim``'s) on one core, and where the time goes; ``--against REV``
+  ``catchme sim``'s; ``thesis-c`` the step in C) on one core, which cast of
+  the deck ran (``sensor_cast``), and where the time goes; ``--against REV``
   flies the same seeds with git revision REV in turn (this tree, REV, this
   tree, ...) and reports the median of the per-seed ratios with its spread.
 
@@ -345,7 +346,9 @@ def _parts(pol) -> dict:
     out = {}
     for label, where in _PARTS.items():
         if label.startswith("policy "):
-            label, where = f"policy ({type(pol).__name__}.step)", (os.sep + os.path.basename(code.co_filename), "step")
+            # its own step only (by line: a subclass's step calls its base's in the same file)
+            label, where = (f"policy ({type(pol).__name__}.step)",
+                            (os.sep + os.path.basename(code.co_filename), "step", code.co_firstlineno))
         out[label] = where
     return out
 
@@ -381,8 +384,11 @@ def _sim(args) -> int:
     def build():
         return make_policy(args.policy, sc.variant, args.preset)
 
+    from catchme.eval.sim import native
+
     figures = {"scenario": args.scenario, "policy": args.policy, "preset": args.preset,
-               "duration_s": sc.duration, "subrays": sc.sensor.subrays, "runs": args.runs}
+               "duration_s": sc.duration, "subrays": sc.sensor.subrays, "runs": args.runs,
+               "sensor_cast": native.path()}
     details: dict = {}
     if args.against is not None:
         from catchme.eval.harness.simbench import SimOptions, compare
@@ -394,7 +400,8 @@ def _sim(args) -> int:
         print(f"this tree / {res['against'][:7]}: median ratio {res['ratio_median']:.3f} per CPU second "
               f"(IQR {res['ratio_q25']:.3f}-{res['ratio_q75']:.3f}, 95 % bootstrap interval of the median "
               f"{res['ratio_ci_low']:.3f}-{res['ratio_ci_high']:.3f}; {res['pairs']} pairs, "
-              f"{res['identical_runs']} flown identically)")
+              f"{res['identical_runs']} flown identically; sensor cast {res['sensor_cast']} here, "
+              f"{res['against_sensor_cast']} there)")
     else:
         runs, ratios, cpu_ratios = [], [], []
         for seed in range(args.runs):
@@ -420,8 +427,9 @@ def _sim(args) -> int:
         prof.disable()
         st = pstats.Stats(prof)
         total = max(v[3] for v in st.stats.values())  # cumulative time of run_episode
-        for label, (mod, func) in _parts(pol).items():
-            cum = sum(v[3] for (fn, _, fu), v in st.stats.items() if fn.endswith(mod) and fu == func)
+        for label, (mod, func, *line) in _parts(pol).items():
+            cum = sum(v[3] for (fn, ln, fu), v in st.stats.items()
+                      if fn.endswith(mod) and fu == func and (not line or ln == line[0]))
             figures[f"share {label}"] = 100 * cum / total
     try:
         import os

@@ -28,12 +28,14 @@ tests in tests/test_sim_validate.py fail if either drifts.
 """
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from catchme.policy.frames import FRAME_RATE, N_COLS, N_ROWS, SENSOR_ANGLES, ZONE_ANGLE
+from catchme.eval.sim import native as _native
 from catchme.eval.sim.world import CEILING, FLOOR, NONE, PERSON, WALL, World
 
 WHITE = 0.88  # reflectance of the datasheet's white target
@@ -97,10 +99,22 @@ class ToFDeck:
     ----------
     params : SensorParams
         Sensor-model parameters.
+    native : bool or None
+        Cast with the compiled library (:mod:`catchme.eval.sim.native`, the
+        same frames to the last bit): True requires it, False casts with
+        numpy, None (default) follows ``CATCHME_SIM_NATIVE`` (unset: compiled
+        where a C compiler works). ``cast_path`` says which runs.
     """
 
-    def __init__(self, params: SensorParams):
+    def __init__(self, params: SensorParams, native: bool | None = None):
         self.p = params
+        if native is None:
+            self.cast_path = _native.path()
+        elif native:
+            _native.library()  # NativeUnavailable (one line) when it cannot be built
+            self.cast_path = _native.NATIVE
+        else:
+            self.cast_path = _native.NUMPY
         local = zone_directions(params.subrays)  # (8, 8, S, 3)
         c, s = np.cos(SENSOR_ANGLES), np.sin(SENSOR_ANGLES)
         rot = np.zeros((4, 3, 3))
@@ -179,6 +193,42 @@ class ToFDeck:
 
     def ideal_full(self, world: World, pose, people=None):
         """As :meth:`ideal`, plus a (4, 8, 8) mask of zones reporting a person."""
+        if self.cast_path == _native.NATIVE:
+            return self._ideal_native(world, pose, people)
+        return self._ideal_numpy(world, pose, people)
+
+    def _ideal_native(self, world: World, pose, people=None):
+        """:meth:`_ideal_numpy` in C (tofcast.c): the rotation and the room's
+        tables as numpy computes them, the rest compiled, operation for operation."""
+        nat = self._cast_native(world, pose, people)
+        return nat.dist.copy(), nat.lim.copy(), nat.person.copy()
+
+    def _cast_native(self, world: World, pose, people) -> "_NativeRoom":
+        """Cast into the compiled room's buffers (``dist``, ``lim``, ``person``)."""
+        nat = self._room(world).native(self)
+        x, y, z, yaw, tx, ty = pose
+        r = attitude_matrix(yaw, tx, ty)
+        np.matmul(self.rays, r.T, out=nat.dirs)
+        org4 = np.matmul(self.body_origins, r.T, out=nat.org4)
+        xyz = nat.xyz
+        xyz[0], xyz[1], xyz[2] = x, y, z
+        org4 += xyz
+        nat.r[...] = r
+        if people is None or not len(people):
+            pp, n_pp, cols = None, 0, 0
+        else:
+            pp = np.ascontiguousarray(people, dtype=float)
+            n_pp, cols = pp.shape
+            pp = pp.__array_interface__["data"][0]
+        if nat.frame(nat.cfg, nat.a_dirs, nat.a_org4, nat.a_r, pp, n_pp, cols, None, 0, *nat.a_out):
+            # a face within 1e-9 m of its reach: world.cast's own numpy arithmetic decides
+            keep = np.ascontiguousarray(self._room(world).within_reach(org4), dtype=np.int64)
+            nat.frame(nat.cfg, nat.a_dirs, nat.a_org4, nat.a_r, pp, n_pp, cols,
+                      keep.__array_interface__["data"][0], len(keep), *nat.a_out)
+        return nat
+
+    def _ideal_numpy(self, world: World, pose, people=None):
+        """:meth:`ideal_full` with numpy: the reference of the compiled cast."""
         lambert = self.p.incidence == "lambert"
         # Reflectance of each ray's target (a person's: person_reflectance).
         t, cls, refl, cosi = self._cast(world, pose, people, lambert)
@@ -376,8 +426,23 @@ class ToFDeck:
         numpy.ndarray
             Shape (4, 8, 8), m.
         """
+        if self.cast_path == _native.NATIVE:
+            return self._measure_native(world, pose, people, rng)
         d, lim, person = self.ideal_full(world, pose, people)
         return corrupt(d, lim, self.p, rng, person)
+
+    def _measure_native(self, world: World, pose, people, rng: np.random.Generator):
+        """:meth:`measure` with the compiled cast and :func:`corrupt`'s arithmetic
+        in C around numpy's exp (the same draws, the same frame to the last bit)."""
+        nat = self._cast_native(world, pose, people)
+        # _noise_draws's draws, into the room's buffers (the same values: the generator fills them alike)
+        rng.standard_normal(out=nat.noise)
+        rng.random(out=nat.u)
+        lib = nat.lib
+        lib.tof_noise_arg(nat.k_arg, nat.a_out[0], nat.a_out[1], nat.a_exp, 4 * N_ROWS * N_COLS)
+        np.exp(nat.exp, out=nat.exp)
+        lib.tof_noise(nat.k_noise, *nat.a_out, nat.a_noise, nat.a_u, nat.a_exp, nat.a_noisy, 4 * N_ROWS * N_COLS)
+        return nat.noisy.copy()
 
     def skip(self, rng: np.random.Generator):
         """Draw from ``rng`` what :meth:`measure` draws, for a frame nobody
@@ -444,6 +509,7 @@ class _Room:
     last "none"."""
 
     def __init__(self, world: World, reach):
+        self.world_planes = (world.floor, world.ceiling)
         self.floor_reach = reach(world.floor_reflectance)
         self.ceiling_reach = None if world.ceiling is None else reach(world.ceiling_reflectance)
         seg = np.asarray(world.seg, float).reshape(-1, 2, 2)
@@ -470,6 +536,13 @@ class _Room:
         self.refl = np.concatenate([[world.floor_reflectance, world.ceiling_reflectance], wr,
                                     np.asarray(world.top_reflectance, float).reshape(-1), [np.nan]])
         self._tables = {}
+        self._native = None
+
+    def native(self, deck: "ToFDeck") -> "_NativeRoom":
+        """This room's configuration of the compiled cast for ``deck`` (made once)."""
+        if self._native is None:
+            self._native = _NativeRoom(self, deck)
+        return self._native
 
     def within_reach(self, origins):
         """Indices of the faces that :func:`catchme.eval.sim.world.cast` keeps
@@ -504,6 +577,66 @@ class _Room:
                 np.concatenate([self.cls[:-1], np.full(n_parts, PERSON), self.cls[-1:]]),
                 np.concatenate([self.refl[:-1], np.full(n_parts, float(person_reflectance)), self.refl[-1:]]))
         return self._tables[key]
+
+
+class _NativeRoom:
+    """The compiled cast's configuration (tofcast.c ``tof_cfg``) for one room
+    and deck, its buffers, and their addresses (the arrays stay alive here)."""
+
+    def __init__(self, room: _Room, deck: ToFDeck):
+        p = deck.p
+        if p.incidence not in ("lambert", "none"):
+            raise ValueError(f"sensor.incidence: expected 'lambert' or 'none', got {p.incidence!r}")
+        if p.depth_mode not in ("perpendicular", "slant"):
+            raise ValueError(f"sensor.depth_mode: expected 'perpendicular' or 'slant', got {p.depth_mode!r}")
+        self.lib = lib = _native.library()
+        self.frame = lib.tof_frame
+        c64 = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
+        n_rays = deck.n_sub * N_ROWS * N_COLS
+        self.keep_alive = arrays = {
+            "axis_cos4": c64(deck.axis_cos4), "fan_dirs": c64(deck.fan_dirs), "seg": c64(room.seg),
+            "px": c64(room.px), "py": c64(room.py), "ex": c64(room.ex), "ey": c64(room.ey), "ee": c64(room.ee),
+            "wall_reach": c64(room.wall_reach), "zlo": c64(room.zlo), "zhi": c64(room.zhi), "el": c64(room.el),
+            "inv_el": c64(1.0 / room.el),
+            "tops": c64(room.tops), "top_cos": c64(room.top_cos), "top_sin": c64(room.top_sin),
+            "top_radius": c64(room.top_radius), "refl": c64(room.refl[:-1]),
+            "t": np.empty(n_rays), "cosi": np.empty(n_rays), "dx": np.empty(n_rays), "dy": np.empty(n_rays),
+            "dz": np.empty(n_rays), "win": np.empty(n_rays, np.int32),
+            "keep": np.empty(max(room.n_walls, 1), np.int64)}
+        world_floor, world_ceiling = room.world_planes
+        cfg = _native.Config(
+            n_sub=deck.n_sub, lambert=int(p.incidence == "lambert"), perpendicular=int(p.depth_mode == "perpendicular"),
+            has_ceiling=int(world_ceiling is not None), n_walls=room.n_walls, n_tops=room.n_tops,
+            n_static=room.n_static, pad=0, range_white=float(p.range_white), min_range=float(p.min_range),
+            person_mix_min=float(p.person_mix_min), person_reflectance=float(p.person_reflectance),
+            floor=float(world_floor), ceiling=float(world_ceiling) if world_ceiling is not None else 0.0,
+            floor_reach=float(room.floor_reach),
+            ceiling_reach=float(room.ceiling_reach) if room.ceiling_reach is not None else 0.0,
+            # above every range limit: the largest reflectance, a cosine a little above 1, rounding
+            far=float(p.range_white) * math.sqrt(max(1.0, float(np.nanmax(room.refl[:-1], initial=0.0)),
+                                                     float(p.person_reflectance)) * 1.001 / WHITE) * 1.001 + 1e-6,
+            **{k: v.__array_interface__["data"][0] for k, v in arrays.items()})
+        self.cfg = ctypes.byref(cfg)
+        self._cfg = cfg
+        self.dirs = np.empty_like(deck.rays)
+        self.org4 = np.empty((4, 3))
+        self.xyz = np.empty(3)
+        self.r = np.empty((3, 3))
+        self.dist = np.empty((4, N_ROWS, N_COLS))
+        self.lim = np.empty((4, N_ROWS, N_COLS))
+        self.person = np.empty((4, N_ROWS, N_COLS), bool)
+        addr = lambda a: a.__array_interface__["data"][0]  # noqa: E731
+        self.a_dirs, self.a_org4, self.a_r = addr(self.dirs), addr(self.org4), addr(self.r)
+        self.a_out = (addr(self.dist), addr(self.lim), addr(self.person))
+        # corrupt's constants, as it computes them (tofcast.c tof_noise_arg, tof_noise)
+        self.k = (np.array([0.5 * p.limit_width, max(p.limit_width / 4, 1e-9)]),
+                  np.array([p.noise_abs, p.noise_rel, p.near_drop, p.person_near_drop, p.near_range,
+                            max(p.near_range, 1e-9), 1 - p.p_dropout, p.min_range], float))
+        self.k_arg, self.k_noise = addr(self.k[0]), addr(self.k[1])
+        self.exp = np.empty((4, N_ROWS, N_COLS))
+        self.noise, self.u, self.noisy = (np.empty((4, N_ROWS, N_COLS)) for _ in range(3))
+        self.a_exp, self.a_noise, self.a_u, self.a_noisy = (addr(a) for a in (self.exp, self.noise, self.u,
+                                                                                self.noisy))
 
 
 def corrupt(d, limit, p: SensorParams, rng: np.random.Generator, person=None):
@@ -589,9 +722,14 @@ def attitude_matrix(yaw, tilt_x, tilt_y):
         Shape (3, 3).
     """
     cy, sy = np.cos(yaw), np.sin(yaw)
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
     ca, sa = np.cos(tilt_x), np.sin(tilt_x)
-    ry = np.array([[ca, 0, sa], [0, 1, 0], [-sa, 0, ca]])  # z toward +x
     cb, sb = np.cos(tilt_y), np.sin(tilt_y)
-    rx = np.array([[1, 0, 0], [0, cb, sb], [0, -sb, cb]])  # z toward +y
+    # Filled in place (cheaper than building each from nested lists; the same values)
+    rz, ry, rx = _EYE3.copy(), _EYE3.copy(), _EYE3.copy()
+    rz[0, 0], rz[0, 1], rz[1, 0], rz[1, 1] = cy, -sy, sy, cy
+    ry[0, 0], ry[0, 2], ry[2, 0], ry[2, 2] = ca, sa, -sa, ca  # z toward +x
+    rx[1, 1], rx[1, 2], rx[2, 1], rx[2, 2] = cb, sb, -sb, cb  # z toward +y
     return ry @ rx @ rz
+
+
+_EYE3 = np.eye(3)
