@@ -640,8 +640,9 @@ def test_the_fallback_is_filtered_too():
 
 @pytest.mark.slow
 def test_the_mpc_without_the_layer_hits_a_wall_in_a_room_and_with_it_does_not():
-    """A seed of the walls protocol (pillars-chase; found among the harness's
-    runs without the layer) where the MPC flies into a wall within 2.2 s."""
+    """A seed of the walls protocol (pillars-chase, the harness's run 3: the
+    first of its seeds where the MPC without the layer flies into a wall
+    within 4 s, at 3.07 s) where the MPC with it does not."""
     from catchme.eval.harness.protocols import PROTOCOLS
     from catchme.eval.harness import simhook
     from catchme.eval.sim import run_episode
@@ -651,7 +652,7 @@ def test_the_mpc_without_the_layer_hits_a_wall_in_a_room_and_with_it_does_not():
     cell = next(c for c in PROTOCOLS["walls"].make_cells("mpc") if c.cell == "pillars-chase")
     cell = replace(cell, params={**cell.params, "duration": 4.0})
     sc = simhook.scenario_for(cell)
-    seed = 8686442003861284485
+    seed = 5113513437702790844
     off = run_episode(sc, MpcPolicy(MpcSettings().replace(safety={"enabled": False})), seed, log_frames=False)
     on = run_episode(sc, MpcPolicy(), seed, log_frames=False)
     assert off.outcome == "crash_wall"

@@ -3,8 +3,7 @@
 A Crazyflie told to hold still does not: its velocity estimate has a slowly
 changing bias and the velocity loop jitters, so its position wanders. The
 thesis's logs show it on every run before the person comes within
-:data:`NEAR` m (velocity sd 0.01-0.03 m/s, a per-run mean velocity of
-0.01-0.04 m/s; displacements of 0.01-0.16 m in 3-5 s).
+:data:`NEAR` m (:func:`check` gives each run's displacement).
 
 Model, per world axis, independent: the drone's velocity is the flight
 model's plus a drift ``b``, an Ornstein-Uhlenbeck process of sd ``drift_sd``
