@@ -70,3 +70,16 @@ def test_report_names_its_rows_provenance_in_one_line():
     md = [l for l in _trees_md(trees) if l]
     assert len(md) == 1 and md[0].startswith("Provenance: rows computed at `abc1234` (140 rows), `def5678` (60 rows);")
     assert "a" * 16 not in md[0]
+
+
+def test_summary_json_states_the_code_versions_once(tmp_path):
+    """summary.json names each code version once, with its rows; each group keeps only its tree digest."""
+    from catchme.eval.harness.report import write_report
+
+    trees = {("maze", "avoid"): {"tree": "a" * 16, "code_versions": {"abc1234": 100}},
+             ("cage", "avoid"): {"tree": "b" * 16, "code_versions": {"abc1234": 40, "def5678": 60}}}
+    write_report([], tmp_path, trees=trees)
+    data = json.loads((tmp_path / "summary.json").read_text())
+    assert data["code_versions"] == {"abc1234": 140, "def5678": 60}
+    assert data["trees"] == [{"protocol": "maze", "policy": "avoid", "tree": "a" * 16},
+                             {"protocol": "cage", "policy": "avoid", "tree": "b" * 16}]

@@ -1,7 +1,6 @@
 """The hover's wander: the flight model's drift step, the runner's use of it,
 the walker that aims at the drone where it hovers, and the fit
 (catchme.eval.sim.flight.drift_step, catchme.eval.studies.hover_fit)."""
-import copy
 import math
 import tomllib
 from dataclasses import replace

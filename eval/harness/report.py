@@ -291,15 +291,19 @@ def _flight_md(s) -> list[str]:
     return md
 
 
-def _trees_md(trees: dict) -> list[str]:
-    """Where the rows came from, in one provenance line: the code versions (git
-    name, exact for dirty trees) that computed them, with their row counts. The
-    per (protocol, policy) tree digests are in summary.json (``trees``)."""
+def _code_versions(trees: dict) -> dict:
+    """The code versions (git name, exact for dirty trees) that computed the rows, with their row counts."""
     counts: dict = {}
     for t in trees.values():
         for v, n in t["code_versions"].items():
             counts[v] = counts.get(v, 0) + n
-    vers = ", ".join(f"`{v}` ({n} rows)" for v, n in sorted(counts.items()))
+    return dict(sorted(counts.items()))
+
+
+def _trees_md(trees: dict) -> list[str]:
+    """Where the rows came from, in one provenance line (:func:`_code_versions`).
+    The per (protocol, policy) tree digests are in summary.json (``trees``)."""
+    vers = ", ".join(f"`{v}` ({n} rows)" for v, n in _code_versions(trees).items())
     return [f"Provenance: rows computed at {vers}; each protocol and policy's source-tree digest (the code, "
             "scenario, calibration and policy settings its rows depend on; eval/harness/README.md) is in "
             "summary.json's `trees`.", ""]
@@ -369,8 +373,11 @@ def write_report(summaries: list[dict], out_dir, comparisons: list[dict] = (), m
                       f"{c.get('mcnemar_p', float('nan')):.3g} | {tr} | {wp} |")
     path = out / "report.md"
     path.write_text("\n".join(md) + "\n")
-    tree_list = [{"protocol": k[0], "policy": k[1], **v} for k, v in (trees or {}).items()]
-    (out / "summary.json").write_text(json.dumps(jsonable({"protocols": summaries, "comparisons": list(comparisons),
+    # The code versions once for the whole file (as the report's provenance
+    # line); per (protocol, policy) only the tree digest, which is what differs.
+    tree_list = [{"protocol": k[0], "policy": k[1], "tree": v["tree"]} for k, v in (trees or {}).items()]
+    (out / "summary.json").write_text(json.dumps(jsonable({"code_versions": _code_versions(trees or {}),
+                                                           "protocols": summaries, "comparisons": list(comparisons),
                                                            "trees": tree_list}), indent=1, allow_nan=False))
     return path
 

@@ -424,7 +424,7 @@ class Chaser(Person):
         stop there and stand facing the drone. "pass": walk on past it at the
         drawn speed, turned square to it on the side they are already going,
         for the time it takes to walk twice ``commit_distance`` (at least
-        1 m), then re-acquire: the chase logs' people within 1 m of the
+        1 m; a choice), then re-acquire: the chase logs' people within 1 m of the
         drone moved at a median 0.56-0.75 m/s and were slower than 0.1 m/s
         in 0-2.9 % of that time, also beside a drone turning still in SEARCH
         (general1 at 4.7-6.5 s; docs/simulator.md).
@@ -432,7 +432,8 @@ class Chaser(Person):
         What the person does within ``standoff`` while the speed draw is
         below ``mean_speed``. "stand" (the default): stand facing the drone.
         "circle": walk around it at the drawn speed, square to it, the way
-        they are already turning.
+        they are already turning (a choice: the logs do not resolve how
+        people hold off).
     """
 
     OPTIONS = {"start": "vec2", "mean_speed": "num", "peak_speed": "num", "speed_period": "num",

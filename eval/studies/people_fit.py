@@ -609,7 +609,7 @@ CHASE_HELD_IN = ("general1", "maze1")
 CHASE_HELD_OUT = ("test1", "test2")
 #: Distances below which the person counts as close (m).
 CLOSE = (1.0, 0.5)
-#: A person slower than this (m/s) stands.
+#: A person slower than this (m/s) stands (a choice).
 STILL = 0.1
 
 
