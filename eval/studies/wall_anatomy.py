@@ -22,7 +22,8 @@ Two parts, both for one long protocol (``open-space`` by default):
    drawn per run, so a rotated room is as likely).
 
 ``python -m catchme.eval.studies.wall_anatomy [PROTOCOL] --runs 30`` (about a
-minute for the open space on one core).
+minute for the open space on one core); ``--start-offset DX DY`` flies the
+same runs with the starts moved (the room placed otherwise round them).
 """
 from __future__ import annotations
 
@@ -69,9 +70,13 @@ def crash_row(tr, box, run: int) -> dict:
             **(last_decision(tr) or {})}
 
 
-def crashes(protocol: str, runs: int) -> tuple[list[dict], int, dict]:
+def crashes(protocol: str, runs: int, offset=(0.0, 0.0)) -> tuple[list[dict], float, dict]:
     """Wall-crash rows of the protocol's first cell over ``runs`` seeds, the
-    run count, and the outcome counts."""
+    share of the possible flight time flown, and the outcome counts.
+    ``offset`` (m) moves the drone's and the people's starts together (the
+    room placed otherwise round the start)."""
+    from dataclasses import replace
+
     from catchme.eval.harness import simhook
     from catchme.eval.harness.protocols import PROTOCOLS
     from catchme.eval.harness.seeds import run_seed
@@ -81,14 +86,21 @@ def crashes(protocol: str, runs: int) -> tuple[list[dict], int, dict]:
     cell = PROTOCOLS[protocol].make_cells()[0]
     vals = calibration.values()
     sc = simhook.scenario_for(cell, vals)
+    dx, dy = map(float, offset)
+    if dx or dy:
+        sc = replace(sc, start=(sc.start[0] + dx, sc.start[1] + dy),
+                     people=tuple(replace(p, options={**p.options, "start": (p.options["start"][0] + dx,
+                                                                            p.options["start"][1] + dy)})
+                                  for p in sc.people))
     box = tuple(map(float, sc.world.bounds))
-    rows, outcomes = [], {}
+    rows, outcomes, flown = [], {}, 0.0
     for i in range(runs):
         tr = run_episode(sc, simhook.policy_for(cell), run_seed(20230601, cell, i))
         outcomes[tr.outcome] = outcomes.get(tr.outcome, 0) + 1
+        flown += tr.flight_time
         if tr.outcome == "crash_wall":
             rows.append(crash_row(tr, box, i))
-    return rows, runs, outcomes
+    return rows, flown / (runs * sc.duration), outcomes
 
 
 def excursions(group_names, runs=None) -> list[dict]:
@@ -110,9 +122,9 @@ def excursions(group_names, runs=None) -> list[dict]:
     return out
 
 
-def room_allowance(protocol: str) -> dict:
-    """The simulated room from the drone's start to each wall of its bounding
-    box, less the drone's radius (m), along -x, +x, -y, +y."""
+def room_allowance(protocol: str, offset=(0.0, 0.0)) -> dict:
+    """The simulated room from the drone's start (moved by ``offset``) to each
+    wall of its bounding box, less the drone's radius (m), along -x, +x, -y, +y."""
     from catchme.eval.harness import simhook
     from catchme.eval.harness.protocols import PROTOCOLS
     from catchme.eval.sim import calibration
@@ -120,14 +132,16 @@ def room_allowance(protocol: str) -> dict:
     cell = PROTOCOLS[protocol].make_cells()[0]
     sc = simhook.scenario_for(cell, calibration.values())
     xmin, ymin, xmax, ymax = map(float, sc.world.bounds)
-    x0, y0 = map(float, sc.start[:2])
+    x0, y0 = float(sc.start[0]) + offset[0], float(sc.start[1]) + offset[1]
     r = sc.drone_radius
     return {"-x": x0 - xmin - r, "+x": xmax - x0 - r, "-y": y0 - ymin - r, "+y": ymax - y0 - r}
 
 
-def report(protocol: str, runs: int) -> list[str]:
-    rows, n, outcomes = crashes(protocol, runs)
-    lines = [f"{protocol}: {n} runs, outcomes " + ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items())), ""]
+def report(protocol: str, runs: int, offset=(0.0, 0.0)) -> list[str]:
+    rows, share, outcomes = crashes(protocol, runs, offset)
+    moved = f", starts moved by ({offset[0]:+g}, {offset[1]:+g}) m" if any(offset) else ""
+    lines = [f"{protocol}{moved}: {runs} runs, {share:.1%} of the flight time flown; outcomes "
+             + ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items())), ""]
     if rows:
         lines += ["| run | crash at (s) | nearest corner (m) | person (m) | segment flown | kept | "
                   "its PoC | the new choice's PoC | frames kept before |", "|---|---|---|---|---|---|---|---|---|"]
@@ -149,7 +163,7 @@ def report(protocol: str, runs: int) -> list[str]:
             ex, why = [], str(e).splitlines()[0]
         else:
             why = "no log of the group found"
-        allow = room_allowance(protocol)
+        allow = room_allowance(protocol, offset)
         lines += ["", "| log | -x (m) | +x (m) | -y (m) | +y (m) | beyond the simulated room |",
                   "|---|---|---|---|---|---|",
                   "| simulated room (start to wall, less the drone's radius) | "
@@ -167,12 +181,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("protocol", nargs="?", default="open-space")
     ap.add_argument("--runs", type=int, default=30)
+    ap.add_argument("--start-offset", type=float, nargs=2, default=(0.0, 0.0), metavar=("DX", "DY"),
+                    help="move the drone's and the people's starts by DX, DY (m): the room placed otherwise")
     a = ap.parse_args(argv)
     from catchme.eval.harness.protocols import PROTOCOLS
 
     if a.protocol not in PROTOCOLS:
         ap.error(f"unknown protocol {a.protocol!r}; one of {', '.join(sorted(PROTOCOLS))}")
-    print("\n".join(report(a.protocol, a.runs)))
+    print("\n".join(report(a.protocol, a.runs, tuple(a.start_offset))))
     return 0
 
 
