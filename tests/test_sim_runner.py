@@ -141,12 +141,12 @@ def test_chaser_goes_around_maze_walls():
 def test_planner_shortest_path_around_wall():
     sc = load("maze")
     g = GridPlanner(sc.world, clearance=0.26)
-    f = g.field(sc.start)  # west outer corridor (0.69, 3.45); the maze of 1cdbe0f
-    i, j = g.index((6.21, 3.45))  # east outer corridor, the chaser's start
-    # Around the inner square through the outer ring: more than the straight 5.52 m and
-    # its corner cuts, at most the ring's centre line 2.76 + 5.52 + 2.76 m.
-    assert 8.5 < f[i, j] <= 11.04
-    assert not g.free[g.index((1.38, 3.45))]
+    f = g.field((0.775, 3.575))  # west ring corridor, beside the west block's middle
+    i, j = g.index((3.155, 3.575))  # the passage, across the block
+    # Round one end of the 4.05 m block (about 6.0 m with the clearance), not
+    # the straight 2.38 m through it; at most along the ring's centre lines.
+    assert 5.5 < f[i, j] <= 7.5
+    assert not g.free[g.index((1.55, 3.575))]  # on the west block's west wall
 
 
 def test_start_yaw_drawn_per_run():

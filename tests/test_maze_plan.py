@@ -1,0 +1,59 @@
+"""catchme.eval.studies.maze_plan: the plan's geometry on hand-made points, and
+the shipped maze against the log it comes from."""
+import numpy as np
+import pytest
+
+from catchme.eval.data import flights as F
+from catchme.eval.sim import load
+from catchme.eval.studies import maze_plan as M
+
+needs_data = pytest.mark.skipif(F.data_root() is None, reason="the thesis's Vicon logs are absent "
+                                "(shared/data/thesis-flights or CATCHME_SHARED)")
+
+LEGS = {"west": -2.0, "east": 2.0, "south": -2.0, "north": 2.0}
+
+
+def test_theta_plan_blocks_and_outer():
+    p = M.theta_plan(LEGS, 0.0, 1.0)
+    assert p["outer"] == (-2.5, -2.5, 2.5, 2.5)
+    assert p["blocks"] == [(-1.5, -1.5, -0.5, 1.5), (0.5, -1.5, 1.5, 1.5)]
+
+
+@pytest.mark.parametrize("xy, r, bad", [
+    ((-2.0, 0.0), 0.1, 0),    # on the west leg
+    ((0.0, 0.0), 0.1, 0),     # in the passage
+    ((-1.0, 0.0), 0.1, 1),    # inside the west block
+    ((-0.45, 0.0), 0.1, 1),   # within r of the west block's edge
+    ((2.45, 0.0), 0.1, 1),    # within r of the outer wall
+])
+def test_violations(xy, r, bad):
+    assert M.violations(M.theta_plan(LEGS, 0.0, 1.0), np.array([xy]), r) == bad
+
+
+def test_segment_violations():
+    walls = np.array([[0.0, 0.0, 1.0, 0.0]])
+    pts = np.array([[0.5, 0.05], [0.5, 0.5], [1.05, 0.0], [-0.2, 0.0]])
+    assert M.segment_violations(walls, pts, 0.1) == 2
+
+
+def test_legs_are_medians_near_the_extremes():
+    pts = np.array([[-2.0, 0.0], [-1.9, 1.0], [2.0, 0.1], [1.95, -0.5], [0.0, -2.0], [0.1, 2.0]])
+    lg = M.legs(pts)
+    assert lg["west"] == pytest.approx(-1.95) and lg["east"] == pytest.approx(1.975)
+
+
+@needs_data
+def test_shipped_maze_is_the_fit_and_holds_the_log():
+    res = M.fit()
+    rect, _, walls = M.walls_room_frame(res)
+    sc = load("maze")
+    assert list(map(float, sc.world.bounds)) == pytest.approx(rect, abs=0.006)
+    seg = np.asarray(sc.world.seg, float).reshape(-1, 4)
+    for w in walls:
+        assert np.min(np.abs(seg - np.array(w)).max(axis=1)) < 0.006, w
+    c = M.check_scenario("maze", res)
+    assert c == {"drone": 0, "helmet": 0}
+    # the narrowest width: one step narrower puts a logged point in a wall
+    D, H, _, _ = M.tracks()
+    narrower = M.theta_plan(res["legs"], res["passage_x"], res["width"] - M.WIDTH_STEP)
+    assert M.violations(narrower, D, M.DRONE_RADIUS) + M.violations(narrower, H, 0.21) > 0
