@@ -53,7 +53,20 @@ def test_shipped_maze_is_the_fit_and_holds_the_log():
         assert np.min(np.abs(seg - np.array(w)).max(axis=1)) < 0.006, w
     c = M.check_scenario("maze", res)
     assert c == {"drone": 0, "helmet": 0}
+    assert res["width"] == pytest.approx(1.55) and res["corridor"] == M.CORRIDOR
     # the narrowest width: one step narrower puts a logged point in a wall
     D, H, _, _ = M.tracks()
     narrower = M.theta_plan(res["legs"], res["passage_x"], res["width"] - M.WIDTH_STEP)
     assert M.violations(narrower, D, M.DRONE_RADIUS) + M.violations(narrower, H, 0.21) > 0
+
+
+def test_motion_loss_and_table():
+    real = {"speed": {"p50": 0.5, "p90": 1.0}, "moving_share": 0.8}
+    assert M.motion_loss(real, {("speed", "p50"): 0.5, ("speed", "p90"): 1.0, ("moving_share", None): 0.8}) == 0
+    assert M.motion_loss(real, {("speed", "p50"): 0.6, ("speed", "p90"): 1.0,
+                                ("moving_share", None): 0.8}) == pytest.approx(0.04)
+    keys = ["speed/p50", "speed/p90", "moving_share", "separation/p5", "separation/p50", "separation/p90",
+            "away_within_1m_p50", "close_share", "behind"]
+    row = dict.fromkeys(keys, 0.5)
+    sw = {"real": row, "widths": {1.6: {**row, "loss": 0.2}, 2.0: {**row, "loss": 0.1}}}
+    assert M.sweep_table(sw)[-1].startswith("Least motion loss: 2.00 m")

@@ -245,7 +245,7 @@ def people_digest(sc, seed, steps=600):
     ("open-space", False, "3da0dcc21a859b69"),
     ("open-space", True, "3da0dcc21a859b69"),
     # maze: the plan its log allows (eval/studies/maze_plan.py), both starts maze1's
-    ("maze", False, "d0ccd0be2d37a6bd"),
+    ("maze", False, "068f965117f70623"),
     # cage: the chaser comes no nearer than arm's length (reach, fitted to the
     # chase logs) and walks on past (at_reach "pass"), holding off it circles
     ("cage", False, "8295760d66f4552a"),

@@ -141,12 +141,12 @@ def test_chaser_goes_around_maze_walls():
 def test_planner_shortest_path_around_wall():
     sc = load("maze")
     g = GridPlanner(sc.world, clearance=0.26)
-    f = g.field((0.775, 3.575))  # west ring corridor, beside the west block's middle
-    i, j = g.index((3.155, 3.575))  # the passage, across the block
-    # Round one end of the 4.05 m block (about 6.0 m with the clearance), not
+    f = g.field((1.0, 3.8))  # west ring corridor, beside the west block's middle
+    i, j = g.index((3.38, 3.8))  # the passage, across the block
+    # Round one end of the 3.6 m block (about 5.3 m with the clearance), not
     # the straight 2.38 m through it; at most along the ring's centre lines.
-    assert 5.5 < f[i, j] <= 7.5
-    assert not g.free[g.index((1.55, 3.575))]  # on the west block's west wall
+    assert 4.8 < f[i, j] <= 6.5
+    assert not g.free[g.index((2.0, 3.8))]  # on the west block's west wall
 
 
 def test_start_yaw_drawn_per_run():

@@ -17,6 +17,16 @@ times never enter.
 fitted plan and of any scenario given with ``--check FILE`` (its walls put in
 the Vicon frame by the ring's centre), and with ``--toml`` the walls as
 ``maze.toml`` writes them.
+
+The log bounds the width from below only (the blocks vanish at 2.39 m).
+``--widths 1.55,1.7,...`` flies the harness's maze cell (the heuristic as
+flown, ``--runs`` seeds of 120 s, a caught drone flying on, as the evidence
+table flies it) in the plan at each width and sets the drone's own motion
+beside maze1's (:data:`FIT_STATS`: its speed's median and 90th percentile
+and its moving share; loss :func:`motion_loss`), then the statistics that
+involve the person, which the width is not chosen by (:data:`CHECK_STATS`,
+and the share of time the person is behind the moving drone,
+:mod:`catchme.eval.studies.chase_side`).
 """
 from __future__ import annotations
 
@@ -31,6 +41,9 @@ LOG = "maze1"
 LEG_BAND = 0.6
 #: Corridor widths tried (m).
 WIDTH_STEP = 0.05
+#: The shipped corridor width (m): the least motion loss of
+#: ``--widths 1.55,1.7,1.85,2.0,2.15 --runs 20`` (the log's narrowest is 1.55).
+CORRIDOR = 2.0
 DRONE_RADIUS = 0.07
 #: Airborne = above this height (m).
 AIRBORNE_Z = 0.4
@@ -97,7 +110,9 @@ def segment_violations(walls, xy, r) -> int:
 
 
 def fit(root=None) -> dict:
-    """The plan's parameters from the log, and its check."""
+    """The plan's parameters from the log: the legs, the passage, the narrowest
+    width holding every logged point (``width``), and the plan at
+    :data:`CORRIDOR` (``plan``)."""
     D, H, Ht, start = tracks(root)
     lg = legs(D)
     xc = passage(H, Ht, lg)
@@ -107,8 +122,8 @@ def fit(root=None) -> dict:
               and violations(theta_plan(lg, xc, v), H, PERSON_RADIUS) == 0), None)
     if w is None:
         raise ValueError(f"{LOG}: no corridor width up to {widths[-1]} m holds the log")
-    plan = theta_plan(lg, xc, w)
-    return {"legs": lg, "passage_x": xc, "width": w, "plan": plan, "drone_start": [float(v) for v in start],
+    plan = theta_plan(lg, xc, CORRIDOR)
+    return {"legs": lg, "passage_x": xc, "width": w, "corridor": CORRIDOR, "plan": plan, "drone_start": [float(v) for v in start],
             "helmet_first": [float(v) for v in H[0]], "points": {"drone": len(D), "helmet": len(H)}}
 
 
@@ -140,10 +155,106 @@ def check_scenario(path, res, root=None) -> dict:
     return {"drone": segment_violations(segs, D, DRONE_RADIUS), "helmet": segment_violations(segs, H, PERSON_RADIUS)}
 
 
+#: The drone's own motion: what the width is chosen by.
+FIT_STATS = (("speed", "p50"), ("speed", "p90"), ("moving_share", None))
+#: The statistics with the person in them: checks the width is not chosen by.
+CHECK_STATS = (("separation", "p5"), ("separation", "p50"), ("separation", "p90"),
+               ("away_within_1m_p50", None), ("close_share", None))
+
+
+def _stat(row, key):
+    k, q = key
+    v = row.get(k)
+    return (v or {}).get(q) if q else v
+
+
+def motion_loss(real: dict, sim_medians: dict) -> float:
+    """Sum over :data:`FIT_STATS` of the squared relative error of the
+    simulated median against the real value."""
+    return float(sum(((sim_medians[k] - _stat(real, k)) / _stat(real, k)) ** 2 for k in FIT_STATS))
+
+
+def plan_scenario(res, width: float, folder) -> "Path":
+    """The shipped maze.toml with its room, walls and starts from the plan at ``width``."""
+    from pathlib import Path
+
+    from catchme.eval.harness.simhook import scenario_path
+
+    r = dict(res, width=width, plan=theta_plan(res["legs"], res["passage_x"], width))
+    rect, off, walls = walls_room_frame(r)
+    text = scenario_path("maze").read_text()
+    a, b = text.index("[room]"), text.index("[drone]")
+    room = (f"[room]\nrectangle = {rect}\nceiling = 3.0\nwalls = [\n" + "".join(f"  {w},\n" for w in walls)
+            + "]\n\n")
+    text = text[:a] + room + text[b:]
+    starts = iter([res["drone_start"], res["helmet_first"]])
+    lines = []
+    for line in text.splitlines():
+        if line.startswith("start = ["):
+            x, y = next(starts)
+            line = f"start = [{x + off[0]:.2f}, {y + off[1]:.2f}]"
+        lines.append(line)
+    path = Path(folder) / f"maze-w{width:.2f}.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def width_sweep(widths, runs: int, res, root=None) -> dict:
+    """Per width: the median over ``runs`` seeds of every fit and check
+    statistic, the person-behind share, and the motion loss."""
+    import tempfile
+    from dataclasses import replace
+
+    from catchme.eval.harness import simhook
+    from catchme.eval.harness.protocols import PROTOCOLS
+    from catchme.eval.harness.seeds import run_seed
+    from catchme.eval.sim import calibration, run_episode
+    from catchme.eval.studies import chase_side
+    from catchme.eval.studies import readings_evidence as ev
+    from catchme.eval.data import flights
+
+    real = ev.chase_stats(ev.from_flight(flights.load_run(LOG, root), landing_s=ev.LANDING_S))
+    real_behind = chase_side.real(LOG, root)[0]
+    cell0 = PROTOCOLS["maze"].make_cells()[0]
+    folder = tempfile.mkdtemp(prefix="catchme-maze-")
+    out = {"real": {**{"/".join(filter(None, k)): _stat(real, k) for k in FIT_STATS + CHECK_STATS},
+                    "behind": real_behind}, "widths": {}}
+    for w in widths:
+        cell = replace(cell0, scenario=str(plan_scenario(res, w, folder)))
+        sc = simhook.scenario_for(cell, calibration.values())
+        rows, behind = [], []
+        for i in range(runs):
+            traj = run_episode(sc, simhook.policy_for(cell), run_seed(20230601, cell0, i), log_frames=False,
+                               stop_on_crash=False)
+            rows.append(ev.chase_stats(ev.from_trajectory(traj)))
+            k = slice(0, None, 5)
+            behind.append(chase_side.behind_share(traj.t[k], traj.pose[k, :2], traj.people[k, 0])[0])
+        med = {k: float(np.median([v for v in (_stat(r, k) for r in rows) if v is not None]))
+               for k in FIT_STATS + CHECK_STATS}
+        out["widths"][float(w)] = {**{"/".join(filter(None, k)): v for k, v in med.items()},
+                                   "behind": float(np.nanmedian(behind)), "loss": motion_loss(real, med)}
+    return out
+
+
+def sweep_table(sw) -> list[str]:
+    keys = ["/".join(filter(None, k)) for k in FIT_STATS] + ["loss"] + \
+        ["/".join(filter(None, k)) for k in CHECK_STATS] + ["behind"]
+    lines = ["| corridor (m) | " + " | ".join(keys) + " |", "|---|" + "---|" * len(keys),
+             "| maze1 (real) | " + " | ".join("-" if k == "loss" else f"{sw['real'][k]:.2f}" for k in keys) + " |"]
+    for w, row in sw["widths"].items():
+        lines.append(f"| {w:.2f} | " + " | ".join(f"{row[k]:.2f}" if k != "loss" else f"{row[k]:.3f}"
+                                                  for k in keys) + " |")
+    best = min(sw["widths"], key=lambda w: sw["widths"][w]["loss"])
+    lines += ["", f"Least motion loss: {best:.2f} m (fitted on {', '.join(keys[:3])}; the rest are checks)."]
+    return lines
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", metavar="FILE", help="also check a scenario's walls against the log")
     ap.add_argument("--toml", action="store_true", help="print the plan's [room] walls in the room frame")
+    ap.add_argument("--widths", help="comma-separated corridor widths (m) to fly the maze cell at")
+    ap.add_argument("--runs", type=int, default=10, help="seeds per width (with --widths)")
     a = ap.parse_args(argv)
     from catchme.eval.data import flights
 
@@ -155,7 +266,7 @@ def main(argv=None) -> int:
           f"{lg['north']:.2f} m; passage x {res['passage_x']:.2f} m; narrowest corridor holding every logged "
           f"point {res['width']:.2f} m ({res['points']['drone']} drone, {res['points']['helmet']} helmet points)")
     rect, off, walls = walls_room_frame(res)
-    print(f"room {rect[2]:.2f} x {rect[3]:.2f} m; Vicon -> room offset ({off[0]:.2f}, {off[1]:.2f}); drone's first "
+    print(f"shipped corridors {res['corridor']:.2f} m: room {rect[2]:.2f} x {rect[3]:.2f} m; Vicon -> room offset ({off[0]:.2f}, {off[1]:.2f}); drone's first "
           f"airborne point ({res['drone_start'][0] + off[0]:.2f}, {res['drone_start'][1] + off[1]:.2f}), helmet's "
           f"first ({res['helmet_first'][0] + off[0]:.2f}, {res['helmet_first'][1] + off[1]:.2f}) in the room frame")
     if a.check:
@@ -164,6 +275,15 @@ def main(argv=None) -> int:
     if a.toml:
         print(f"rectangle = {rect}")
         print("walls = [\n" + "".join(f"  {w},\n" for w in walls) + "]")
+    if a.widths:
+        try:
+            widths = [float(x) for x in a.widths.split(",")]
+        except ValueError:
+            ap.error("--widths takes comma-separated numbers")
+        top = (lg["east"] - lg["west"]) / 2
+        if any(not res["width"] - 1e-9 <= w < top for w in widths):
+            ap.error(f"--widths: each in [{res['width']:.2f}, {top:.2f}) m (the log's narrowest, the blocks' end)")
+        print("\n".join(sweep_table(width_sweep(widths, a.runs, res))))
     return 0
 
 
