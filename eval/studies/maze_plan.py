@@ -199,9 +199,11 @@ def plan_scenario(res, width: float, folder) -> "Path":
     return path
 
 
-def width_sweep(widths, runs: int, res, root=None) -> dict:
+def width_sweep(widths, runs: int, res, root=None, outcome: bool = False) -> dict:
     """Per width: the median over ``runs`` seeds of every fit and check
-    statistic, the person-behind share, and the motion loss."""
+    statistic, the person-behind share, and the motion loss; with
+    ``outcome``, also the harness's score of the same seeds flown to their
+    end (share of the possible flight time), which the fit never sees."""
     import tempfile
     from dataclasses import replace
 
@@ -233,6 +235,10 @@ def width_sweep(widths, runs: int, res, root=None) -> dict:
                for k in FIT_STATS + CHECK_STATS}
         out["widths"][float(w)] = {**{"/".join(filter(None, k)): v for k, v in med.items()},
                                    "behind": float(np.nanmedian(behind)), "loss": motion_loss(real, med)}
+        if outcome:
+            flown = sum(run_episode(sc, simhook.policy_for(cell), run_seed(20230601, cell0, i),
+                                    log_frames=False).flight_time for i in range(runs))
+            out["widths"][float(w)]["flight_time_share"] = flown / (runs * sc.duration)
     return out
 
 
@@ -246,6 +252,10 @@ def sweep_table(sw) -> list[str]:
                                                   for k in keys) + " |")
     best = min(sw["widths"], key=lambda w: sw["widths"][w]["loss"])
     lines += ["", f"Least motion loss: {best:.2f} m (fitted on {', '.join(keys[:3])}; the rest are checks)."]
+    if all("flight_time_share" in r for r in sw["widths"].values()):
+        lines += ["", "Outcome (not a fit statistic): share of the possible flight time, the same seeds flown "
+                  "to their end: " + ", ".join(f"{w:.2f} m {r['flight_time_share']:.1%}"
+                                               for w, r in sw["widths"].items()) + "."]
     return lines
 
 
@@ -255,6 +265,8 @@ def main(argv=None) -> int:
     ap.add_argument("--toml", action="store_true", help="print the plan's [room] walls in the room frame")
     ap.add_argument("--widths", help="comma-separated corridor widths (m) to fly the maze cell at")
     ap.add_argument("--runs", type=int, default=10, help="seeds per width (with --widths)")
+    ap.add_argument("--outcome", action="store_true",
+                    help="with --widths, also the harness's flight-time share per width (not used by the fit)")
     a = ap.parse_args(argv)
     from catchme.eval.data import flights
 
@@ -283,7 +295,7 @@ def main(argv=None) -> int:
         top = (lg["east"] - lg["west"]) / 2
         if any(not res["width"] - 1e-9 <= w < top for w in widths):
             ap.error(f"--widths: each in [{res['width']:.2f}, {top:.2f}) m (the log's narrowest, the blocks' end)")
-        print("\n".join(sweep_table(width_sweep(widths, a.runs, res))))
+        print("\n".join(sweep_table(width_sweep(widths, a.runs, res, outcome=a.outcome))))
     return 0
 
 
