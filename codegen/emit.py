@@ -146,7 +146,8 @@ def generate(spec: SolverSpec, folder: str | Path, adm: Admm | None = None) -> d
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     adm = adm or spec.admm()
-    sizes = sxgen.generate(adm, spec.problem.pack, folder)
+    sides = sxgen.infinite_sides(safety.input_ranges(spec.problem))  # clamps the z-update can skip
+    sizes = sxgen.generate(adm, spec.problem.pack, folder, sides)
     write_data(adm, spec, sizes, folder)
     for f in ("cmqp.h", "cmqp.c"):
         shutil.copy(C_DIR / f, folder / f)

@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
+from catchme.codegen import safety
 from catchme.codegen.admm import Admm
 
 GEN_NAME = "cmqp_gen"
@@ -33,15 +34,49 @@ def sparse_dm(M: np.ndarray, rel: float = 1e-9) -> ca.DM:
     return ca.DM(spy, S.data.tolist())
 
 
+def column_factors(sub: np.ndarray, tol: float = 1e-12) -> tuple[np.ndarray, np.ndarray] | None:
+    """``sub = L R`` with each column of ``sub`` a multiple of one column of
+    ``L``, so R has one nonzero per column (None when no column repeats a
+    direction). L's columns: each direction's column of largest norm, scaled
+    to a largest entry of 1; R: each column's multiple of it. Exact up to
+    rounding (columns within ``tol`` relative of parallel share a direction)."""
+    k, s = sub.shape
+    dirs, coef, which = [], np.zeros(s), np.zeros(s, int)
+    for c in np.argsort(-np.linalg.norm(sub, axis=0), kind="stable"):
+        v = sub[:, c]
+        for g, d in enumerate(dirs):
+            a = float(d @ v)  # d has unit norm
+            if np.abs(v - a * d).max() <= tol * np.abs(v).max():
+                which[c], coef[c] = g, a
+                break
+        else:
+            which[c], coef[c] = len(dirs), float(np.linalg.norm(v))
+            dirs.append(v / coef[c])
+    if len(dirs) == s:
+        return None
+    L = np.stack(dirs, axis=1)
+    top = L[np.abs(L).argmax(axis=0), np.arange(L.shape[1])]
+    L = L / top
+    R = np.zeros((len(dirs), s))
+    R[which, np.arange(s)] = coef * top[which]
+    return L, R
+
+
 def factor_rows(M: np.ndarray, rel: float = 1e-9) -> tuple[list, np.ndarray]:
     """Low-rank groups of the rows of ``M`` and the rest.
 
-    Rows with the same nonzero columns form a group; a group of rank r (k rows,
-    s columns) is ``L R`` (SVD, L k x r, R r x s) when ``r s + k r < k s``:
-    the obstacle rows of a step are 16 directions of one predicted position
-    (rank 3 with the slack), the budget rows 8 sign patterns of 3 terms.
-    Returns ``[(rows, cols, L, R), ...]`` and the remaining rows of M (the
-    factored ones zeroed). Products through it cost about half the multiply-adds.
+    Rows with the same nonzero columns form a group (k rows, s columns); it
+    is ``L R`` when that costs fewer multiply-adds than the group itself:
+    with columns along few directions (``column_factors``: the obstacle rows
+    of a step are 16 directions of one predicted position, the x commands'
+    columns all along the cosines, the y commands' along the sines, the
+    slack's; the budget rows 8 sign patterns of 3 terms; a view step's two
+    rows share the yaw and differ in the slack's sign), R has one nonzero
+    per column: ``g k + s`` for g directions; else by SVD (rank r: ``r (k +
+    s)``; its entries below ``rel`` of the largest dropped, the round-off of
+    structural zeros). Returns ``[(rows, cols, L, R), ...]`` and the
+    remaining rows of M (the factored ones zeroed). Products through it cost
+    about a third of the multiply-adds.
     """
     M = np.where(np.abs(M) > rel * np.abs(M).max(), M, 0.0)
     groups: dict = {}
@@ -52,12 +87,19 @@ def factor_rows(M: np.ndarray, rel: float = 1e-9) -> tuple[list, np.ndarray]:
         if len(rows) < 2 or not cols:
             continue
         sub = M[np.ix_(rows, cols)]
+        k, n = sub.shape
+        best, cost = None, k * n
+        cf = column_factors(sub)
+        if cf is not None and cf[0].size + n < cost:
+            best, cost = cf, cf[0].size + n
         U, sv, Vt = np.linalg.svd(sub, full_matrices=False)
         r = int((sv > 1e-9 * sv[0]).sum())
-        k, n = sub.shape
-        if r * n + k * r < k * n:
+        if r * n + k * r < cost:
             L, R = U[:, :r] * sv[:r], Vt[:r]
-            out.append((list(rows), list(cols), L, R))
+            L, R = (np.where(np.abs(F) > rel * np.abs(F).max(), F, 0.0) for F in (L, R))
+            best = L, R
+        if best is not None:
+            out.append((list(rows), list(cols), *best))
             rest[rows] = 0.0
     return out, rest
 
@@ -68,11 +110,11 @@ def matvec(M: np.ndarray, v, transpose: bool = False):
     out = ca.mtimes(sparse_dm(rest.T if transpose else rest), v)
     for rows, cols, L, R in groups:
         if transpose:  # M' v += R' (L' v[rows]) on cols
-            w = ca.mtimes(ca.DM(R.T), ca.mtimes(ca.DM(L.T), v[rows]))
+            w = ca.mtimes(sparse_dm(R.T), ca.mtimes(sparse_dm(L.T), v[rows]))
             for j, c in enumerate(cols):
                 out[c] += w[j]
         else:
-            w = ca.mtimes(ca.DM(L), ca.mtimes(ca.DM(R), v[cols]))
+            w = ca.mtimes(sparse_dm(L), ca.mtimes(sparse_dm(R), v[cols]))
             for j, r in enumerate(rows):
                 out[r] += w[j]
     return out
@@ -98,7 +140,25 @@ def row_chunks(M: np.ndarray, size: int = UPD_ROWS) -> list:
     return out
 
 
-def iteration(adm: Admm) -> list:
+def clamp(v, lo, hi, lo_inf=None, hi_inf=None):
+    """``min(max(v, lo), hi)`` per entry, without the side ``lo_inf`` /
+    ``hi_inf`` (boolean masks, or None) says is always infinite: the C's
+    sanitised bound there is always -+CMQP_INF, and a finite v is within it."""
+    out = []
+    for i in range(v.shape[0]):
+        e = v[i] if lo_inf is not None and lo_inf[i] else ca.fmax(v[i], lo[i])
+        out.append(e if hi_inf is not None and hi_inf[i] else ca.fmin(e, hi[i]))
+    return ca.vertcat(*out)
+
+
+def infinite_sides(ranges: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Rows whose lower (upper) bound is -inf (+inf) over the whole parameter
+    box, from ``safety.input_ranges``: the C's sanitising makes them
+    -CMQP_INF (+CMQP_INF) whatever the input (the range is that one value)."""
+    return np.asarray(ranges["l_hi"]) <= -safety.INF_THRESH, np.asarray(ranges["u_lo"]) >= safety.INF_THRESH
+
+
+def iteration(adm: Admm, inf_sides=None) -> list:
     """One ADMM iteration as SX stages, scaled variables.
 
     ``cmqp_iter_rhs: (x, z, y, qs) -> sigma x - qs + As'(rho z - y)``,
@@ -109,9 +169,11 @@ def iteration(adm: Admm) -> list:
     and xt in the work array. One straight-line function of everything keeps
     the shared inputs and constants live across all of it: a 1.2 KB spill
     frame at -Os. Blocks re-read their inputs; their frames are small and do
-    not nest.
+    not nest. ``inf_sides``: (lower, upper) masks of the rows' bounds that are
+    always infinite (``infinite_sides``): the z-update skips their clamp.
     """
     m, n = adm.As.shape
+    lo_inf, hi_inf = inf_sides if inf_sides is not None else (np.zeros(m, bool), np.zeros(m, bool))
     x, qs, rhs_in, xt = (ca.SX.sym(s, n) for s in ("x", "qs", "rhs", "xt"))
     z, y = ca.SX.sym("z", m), ca.SX.sym("y", m)
     rho = np.broadcast_to(np.asarray(adm.rho, dtype=float), (m,))
@@ -127,7 +189,7 @@ def iteration(adm: Admm) -> list:
         rk, ik = rho[r0:r1], 1 / rho[r0:r1]
         rk, ik = (float(rk[0]), float(ik[0])) if np.all(rk == rk[0]) else (ca.DM(rk), ca.DM(ik))
         zr = al * matvec(adm.As[r0:r1], xt) + (1 - al) * zk
-        zn = ca.fmin(ca.fmax(zr + yk * ik, lk), uk)
+        zn = clamp(zr + yk * ik, lk, uk, lo_inf[r0:r1], hi_inf[r0:r1])
         funcs.append(ca.Function(f"cmqp_iter_upd{k}", [xt, zk, yk, lk, uk], [zn, yk + rk * (zr - zn)]))
     return funcs
 
@@ -159,13 +221,19 @@ int cmqp_iter(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi
 ITER_H = "int cmqp_iter(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);\n"
 
 
-def violation(adm: Admm) -> ca.Function:
-    """``cmqp_viol: (xs, ls, us) -> max_i max(l_i - a_i'x, a_i'x - u_i, 0)``."""
+def violation(adm: Admm, inf_sides=None) -> ca.Function:
+    """``cmqp_viol: (xs, ls, us) -> max_i max(l_i - a_i'x, a_i'x - u_i, 0)``
+    (a side ``inf_sides`` says is always infinite left out)."""
     m, n = adm.As.shape
+    lo_inf, hi_inf = inf_sides if inf_sides is not None else (np.zeros(m, bool), np.zeros(m, bool))
     xs, ls, us = ca.SX.sym("xs", n), ca.SX.sym("ls", m), ca.SX.sym("us", m)
     ax = matvec(adm.As, xs)
     e_inv = ca.DM(1 / adm.E)
-    v = ca.fmax(ca.fmax(ls - ax, ax - us), 0) * e_inv
+    sides = []
+    for i in range(m):
+        d = [t for t, inf in ((ls[i] - ax[i], lo_inf[i]), (ax[i] - us[i], hi_inf[i])) if not inf]
+        sides.append(ca.fmax(ca.fmax(d[0], d[1]), 0) if len(d) == 2 else ca.fmax(d[0], 0) if d else ca.SX(0))
+    v = ca.vertcat(*sides) * e_inv
     out = v[0]
     for i in range(1, m):
         out = ca.fmax(out, v[i])
@@ -238,12 +306,13 @@ def work_sizes(header: str) -> dict:
     return out
 
 
-def generate(adm: Admm, pack: ca.Function, folder: Path) -> dict:
+def generate(adm: Admm, pack: ca.Function, folder: Path, inf_sides=None) -> dict:
     """Write ``cmqp_gen.c``/``.h`` into ``folder``; return the work sizes
-    the C really uses (``cmqp_iter`` plus the generated functions')."""
+    the C really uses (``cmqp_iter`` plus the generated functions').
+    ``inf_sides``: as ``iteration`` takes it."""
     pack = pack.expand() if not pack.is_a("SXFunction") else pack
     pack = ca.Function("cmqp_pack", [pack.sx_in(0)], pack.call([pack.sx_in(0)]), ["p"], ["q", "l", "u"])
-    funcs = [*iteration(adm), violation(adm), pack]
+    funcs = [*iteration(adm, inf_sides), violation(adm, inf_sides), pack]
     cg = ca.CodeGenerator(GEN_NAME, {"casadi_real": "float", "casadi_int": "int", "with_header": True})
     for f in funcs:
         cg.add(f)
