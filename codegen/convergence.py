@@ -22,7 +22,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from catchme.codegen.emit import SolverSpec
 from catchme.codegen.mpc_source import RHO, RHO_ISSUE14
+
+#: the shipped solver's iteration count (``emit.SolverSpec.iters``)
+ITERS = SolverSpec.iters
 
 #: the search's sample: (label, first or other runs, steps, seed)
 FIT = (("bench, seed 3", "first", 300, 3), ("seed 12", "first", 600, 12), ("seed 13", "first", 600, 13))
@@ -124,12 +128,12 @@ def search(sets: list, iters: int = 22, start=START, rounds: int = 3,
     return base, mult
 
 
-def main(recordings, iters: int = 22, settings=None) -> int:
+def main(recordings, iters: int = ITERS, settings=None) -> int:
     """Print the tables; ``recordings()`` gives a fresh list of recorded runs in order;
     ``settings``: the MPC's (None: the defaults)."""
     sets = frame_sets(recordings, (*FIT, *HELD_OUT), settings)
     held = {label for label, *_ in HELD_OUT}
-    print("C step (host build, the shipped solver: RHO, 22 iterations), NOT_CONVERGED:")
+    print(f"C step (host build, the shipped solver: RHO, {ITERS} iterations), NOT_CONVERGED:")
     print("\n| frame set | in the search's sample | steps | NOT_CONVERGED |\n|---|---|---:|---:|")
     for label, (params, rate) in sets.items():
         print(f"| {label} | {'no' if label in held else 'yes'} | {sum(len(p) for p in params)} | {100 * rate:.1f} % |")

@@ -29,10 +29,11 @@ class SolverSpec:
     ----------
     problem : QpProblem
     iters : int
-        Default fixed iteration count (``CMQP_ITERS``). 22: with the MPC's
-        rho and alpha 1.7, the command error on recorded flights is below
-        OSQP's generated float code's at median, p95 and max, at 136 k
-        instructions worst at -Os (docs/codegen.md, issue 14).
+        Default fixed iteration count (``CMQP_ITERS``). 26: as many as the
+        MPC step's bound of 250 k instructions at -Os holds (an iteration
+        costs 4.4 k; docs/codegen.md, "A bound, not a sample"); 22 already
+        put the command error on recorded flights below OSQP's generated
+        float code's at median, p95 and max (issue 14).
     rho : float, array or None
         ADMM step (a scalar or one per row); None: the problem's per-row rho
         (``QpProblem.rho``) if it has one, else tuned offline (``admm.tune_rho``).
@@ -51,7 +52,7 @@ class SolverSpec:
     """
 
     problem: QpProblem
-    iters: int = 22
+    iters: int = 26
     rho: float | None = None
     bound_max: float = 1e6
     viol_tol: float = 1e-2
@@ -105,6 +106,23 @@ def hard_limits(pr: QpProblem, n_samples: int = 200) -> tuple[np.ndarray, np.nda
     return lo, hi
 
 
+def jump_weights(pr: QpProblem) -> np.ndarray:
+    """``cmqp_p_width_inv``: 1 / (p_hi - p_lo) per parameter (0 for a fixed
+    one), the weights of ``cmqp_solve_params``' move from its last call."""
+    w = np.asarray(pr.p_hi, float) - np.asarray(pr.p_lo, float)
+    return np.where(w > 0, 1 / np.where(w > 0, w, 1.0), 0.0)
+
+
+def parameter_jump(pr: QpProblem, p0, p1) -> float:
+    """Mean move from ``p0`` to ``p1`` (both within the ranges) in range
+    widths, as ``cmqp_solve_params`` compares with ``CMQP_JUMP_MAX``."""
+    return float(np.mean(np.abs(np.asarray(p1, float) - np.asarray(p0, float)) * jump_weights(pr)))
+
+
+#: ``CMQP_JUMP_MAX`` (cmqp.h): a mean move above it starts the call cold
+JUMP_MAX = 0.2
+
+
 def write_data(adm: Admm, spec: SolverSpec, sizes: dict, folder: Path) -> None:
     pr = spec.problem
     box = box_rows(pr.A)
@@ -123,7 +141,8 @@ def write_data(adm: Admm, spec: SolverSpec, sizes: dict, folder: Path) -> None:
          f"/* rho {rho_text(adm.rho)}, sigma {adm.sigma:g}, alpha {adm.alpha:g} */"]
     for name, t in (("cmqp_qscale", "float"), ("cmqp_rowscale", "float"), ("cmqp_xscale", "float"),
                     ("cmqp_rho", "float"), ("cmqp_rho_inv", "float"), ("cmqp_box_row", "int"), ("cmqp_box_var", "int"), ("cmqp_box_scale", "float"),
-                    ("cmqp_xlo", "float"), ("cmqp_xhi", "float"), ("cmqp_p_lo", "float"), ("cmqp_p_hi", "float"), ("cmqp_p_nominal", "float")):
+                    ("cmqp_xlo", "float"), ("cmqp_xhi", "float"), ("cmqp_p_lo", "float"), ("cmqp_p_hi", "float"), ("cmqp_p_nominal", "float"),
+                    ("cmqp_p_width_inv", "float")):
         h.append(f"extern const {t} {name}[];")
     h += safe_def + [f"extern const float {name}[];" for name in safe_arr]
     h.append("#endif\n")
@@ -137,6 +156,7 @@ def write_data(adm: Admm, spec: SolverSpec, sizes: dict, folder: Path) -> None:
          _arr("cmqp_xlo", "float", xlo), _arr("cmqp_xhi", "float", xhi),
          _arr("cmqp_p_lo", "float", pr.p_lo), _arr("cmqp_p_hi", "float", pr.p_hi),
          _arr("cmqp_p_nominal", "float", pr.p_nominal),
+         _arr("cmqp_p_width_inv", "float", jump_weights(pr)),
          *[_arr(name, "float", v) for name, v in safe_arr.items()]]
     (folder / "cmqp_data.c").write_text("".join(c))
 

@@ -291,3 +291,45 @@ def test_no_import_cycle():
     code = ("import sys, catchme.codegen.mpc_source, catchme.codegen.qpproblem; "
             "assert 'catchme.codegen.problem' not in sys.modules, 'mpc_source imports problem'")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def _moved(pr, p, f):
+    """``p`` moved by ``f`` of every parameter's range width, each toward its farther bound."""
+    w = pr.p_hi - pr.p_lo
+    up = (pr.p_hi - p) >= (p - pr.p_lo)
+    return np.where(w > 0, np.where(up, p + f * w, p - f * w), p)
+
+
+def test_the_jump_bound_is_the_headers():
+    from pathlib import Path
+
+    from catchme.codegen.emit import C_DIR, JUMP_MAX
+    assert f"#define CMQP_JUMP_MAX {JUMP_MAX}f" in Path(C_DIR / "cmqp.h").read_text()
+
+
+def test_recorded_steps_move_less_than_the_jump_bound(mpc):
+    """Consecutive recorded parameter vectors never trip the cold start
+    (docs/codegen.md: at most 0.131 on the six recorded frame sets)."""
+    from catchme.codegen.emit import JUMP_MAX, parameter_jump
+    pr, _, _, params, _, _ = mpc
+    moves = [parameter_jump(pr, params[i - 1], params[i]) for i in range(1, len(params))]
+    assert max(moves) < JUMP_MAX, max(moves)
+
+
+@pytest.mark.parametrize("f, cold", [(0.0, False), (0.15, False), (0.19, False), (0.21, True), (0.4, True)])
+def test_a_parameter_vector_far_from_the_last_starts_cold(mpc, f, cold):
+    """cmqp_solve_params starts cold (32) when the mean move from the last
+    call's parameter vector, in range widths, is above CMQP_JUMP_MAX (0.2),
+    after a converged call (status 0: no other rule restarts)."""
+    from catchme.codegen.emit import parameter_jump
+    pr, cs, _, params, _, _ = mpc
+    for i in range(100, len(params)):
+        cs.reset()
+        cs.solve_params(params[i - 1])
+        _, st0 = cs.solve_params(params[i])
+        if st0 == 0:
+            break
+    p = _moved(pr, params[i], f)
+    assert abs(parameter_jump(pr, params[i], p) - f) < 1e-9 * (1 + f) or f == 0.0
+    _, st = cs.solve_params(p)
+    assert bool(st & COLD) == cold, st

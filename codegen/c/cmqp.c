@@ -16,6 +16,8 @@ static float qs[CMQP_N], ls[CMQP_M], us[CMQP_M];
 static float qlu[CMQP_N + 2 * CMQP_M]; /* pack's output */
 static float last_viol, last_dual;
 static int stale; /* the last call's iterates do not warm-start a valid QP: start cold */
+static float p_prev[CMQP_NP > 0 ? CMQP_NP : 1]; /* cmqp_solve_params' last parameter vector (after clamping) */
+static int have_prev;
 static const float *arg[CMQP_SZ_ARG];
 static float *res[CMQP_SZ_RES];
 static int iw[CMQP_SZ_IW + 1];
@@ -28,6 +30,7 @@ void cmqp_reset(void) {
   __builtin_memset(ws, 0, sizeof ws); /* both buffers: +0.0f is all-zero bits */
   cur = 0;
   stale = 0;
+  have_prev = 0;
 }
 
 /* The loop's bound by construction: never more than CMQP_MAX_ITERS (cmqp.h). */
@@ -171,15 +174,21 @@ int cmqp_solve(const float *q, const float *l, const float *u, float *x) {
 int cmqp_solve_params(const float *p, float *x) {
   static float ps[CMQP_NP > 0 ? CMQP_NP : 1];
   int i, status = CMQP_OK;
+  float jump = 0.0f;
   for (i = 0; i < CMQP_NP; ++i) {
     float v = p[i];
     if (v != v) { status |= CMQP_INPUT_FIXED; v = cmqp_p_nominal[i]; }
     if (v < cmqp_p_lo[i] || v > cmqp_p_hi[i]) { status |= CMQP_INPUT_FIXED; v = clampf(v, cmqp_p_lo[i], cmqp_p_hi[i]); }
     ps[i] = v;
+    jump += absf(v - p_prev[i]) * cmqp_p_width_inv[i]; /* the move from the last call, in range widths */
+    p_prev[i] = v;
   }
+  /* A warm start from a QP far from this one lags (CMQP_JUMP_MAX): start cold. */
+  if (have_prev && !(jump <= CMQP_JUMP_MAX * (float)CMQP_NP)) stale = 1;
   arg[0] = ps; res[0] = qlu; res[1] = qlu + CMQP_N; res[2] = qlu + CMQP_N + CMQP_M;
   cmqp_pack(arg, res, iw, w, 0);
   status |= cmqp_solve(qlu, qlu + CMQP_N, qlu + CMQP_N + CMQP_M, x);
   if (status & CMQP_STALE_AFTER) stale = 1; /* a clamped parameter counts as a flagged call */
+  have_prev = 1; /* after the solve: its cold start (cmqp_reset) clears it */
   return status;
 }

@@ -56,6 +56,12 @@
  * violated, extreme parameter vectors at least 0.15; docs/codegen.md). */
 #define CMQP_STALE_AFTER (CMQP_INPUT_FIXED | CMQP_BOUNDS_CROSSED | CMQP_RESET)
 #define CMQP_STALE_VIOL (10.0f * CMQP_VIOL_TOL)
+/* cmqp_solve_params also starts cold when the parameter vector moved from
+ * the last call's by more than CMQP_JUMP_MAX of the parameters' ranges
+ * (cmqp_p_lo..cmqp_p_hi) on average: the recorded flights' steps move at most
+ * 0.131, an extreme vector and a recorded one differ by at least 0.32
+ * (docs/codegen.md). */
+#define CMQP_JUMP_MAX 0.2f
 
 /* Solve for q (CMQP_N), l, u (CMQP_M); writes x (CMQP_N). Returns the status. */
 int cmqp_solve(const float *q, const float *l, const float *u, float *x);
