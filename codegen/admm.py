@@ -99,6 +99,18 @@ class Admm:
         us = np.where(u >= INF_THRESH, INF, self.E * u)
         return self.c * self.D * q, ls, us
 
+    def shifted(self, warm, xmap: np.ndarray, rowmap: np.ndarray):
+        """A warm start (x, z, y), scaled, with entry i of x taken from entry
+        ``xmap[i]`` and entry i of z and y from row ``rowmap[i]``, in the
+        original units (x = D xs, z = zs / E, y = E ys / c), so a variable or
+        row keeps its value when its scaling differs from the one it takes it from."""
+        x, z, y = (np.asarray(w) for w in warm)
+        t = x.dtype
+        xs = x[xmap] * (self.D[xmap] / self.D)
+        zs = z[rowmap] * (self.E / self.E[rowmap])
+        ys = y[rowmap] * (self.E[rowmap] / self.E)
+        return xs.astype(t), zs.astype(t), ys.astype(t)
+
     def run(self, q, l, u, iters=None, warm=None, dtype=np.float64, tol=None):
         """Run the iteration; return (x, (x, z, y) scaled state for a warm start).
 

@@ -69,11 +69,13 @@ def recorded_params(recordings, n_steps: int, seed: int, settings=None) -> tuple
 
 
 def model_rates(params: list, rho: tuple, iters: int, alpha: float = 1.7, viol_tol: float = 1e-2,
-                settings=None) -> dict:
-    """NOT_CONVERGED rate and command error (vs OSQP 1e-9) of the float32 model."""
+                settings=None, shift: bool = False) -> dict:
+    """NOT_CONVERGED rate and command error (vs OSQP 1e-9) of the float32 model;
+    ``shift``: each warm start time-shifted first (``mpc_source.shift_maps``)."""
     from catchme.codegen.admm import Admm, osqp_reference
-    from catchme.codegen.mpc_source import mpc_problem
+    from catchme.codegen.mpc_source import mpc_problem, shift_maps
     pr = mpc_problem(settings)
+    maps = shift_maps(settings) if shift else None
     ref = osqp_reference(pr.P, pr.A)
     adm = Admm.setup(pr.P, pr.A, pr.rho_rows(*rho), iters)
     adm.alpha = alpha
@@ -82,6 +84,8 @@ def model_rates(params: list, rho: tuple, iters: int, alpha: float = 1.7, viol_t
         warm = None
         for p in ps:
             q, l, u = (np.array(v).ravel() for v in pr.pack(p))
+            if maps is not None and warm is not None:
+                warm = adm.shifted(warm, *maps)
             x, warm = adm.run(q, l, u, warm=warm, dtype=np.float32)
             ax = pr.A @ x
             nc += np.maximum(np.maximum(l - ax, ax - u), 0).max() > viol_tol
@@ -147,12 +151,14 @@ def main(recordings, iters: int = ITERS, settings=None) -> int:
     return 0
 
 
-def iteration_rates(recordings, iters=(22, 24, 26, 28, 30), settings=None) -> dict:
+def iteration_rates(recordings, iters=(22, 24, 26, 28, 30), settings=None, shift: bool = False) -> dict:
     """The float32 model's NOT_CONVERGED rate with ``RHO`` per frame set at each
     iteration count of ``iters``, on the C step's parameter vectors (as
-    :func:`main` gets them): what more iterations would buy, at about 6 k
+    :func:`main` gets them): what more iterations would buy, at about 4.4 k
     instructions each on the STM32F405 (docs/codegen.md;
-    ``python -m catchme.eval.studies.step_bound --iterations 22 24 ...``)."""
+    ``python -m catchme.eval.studies.step_bound --iterations 22 24 ...``);
+    ``shift``: with the time-shifted warm start (``model_rates``)."""
     sets = frame_sets(recordings, (*FIT, *HELD_OUT), settings)
-    return {it: {label: model_rates(p, RHO, it, settings=settings)["not_converged"] for label, (p, _) in sets.items()}
+    return {it: {label: model_rates(p, RHO, it, settings=settings, shift=shift)["not_converged"]
+                 for label, (p, _) in sets.items()}
             for it in iters}

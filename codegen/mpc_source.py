@@ -33,6 +33,36 @@ RHO = (0.05, {"box": 3.223, "slack": 13.43, "budget": 8.5, "obstacle": 7.0, "vie
 RHO_ISSUE14 = (0.07, {"box": 3.16, "slack": 31.6, "budget": 3.16, "obstacle": 1.0, "view": 10.0, "velocity": 7.0})
 
 
+def shift_maps(settings=None) -> tuple[np.ndarray, np.ndarray]:
+    """The MPC's time-shifted warm start as index maps ``(xmap, rowmap)``
+    (``admm.Admm.shifted``): command k takes command k + 1 (the last one
+    repeated), the slacks keep theirs; a command's box rows follow it, a
+    budget step's rows take the next step's when that step has budget rows
+    too (else they keep theirs); the obstacle and view rows keep theirs (their
+    steps are not consecutive, 5 and 10, 2 to 10 by two). What
+    ``convergence.model_rates(shift=True)`` measures: no better than the warm
+    start as it is (docs/codegen.md, "NOT_CONVERGED on recorded frames").
+    """
+    from catchme.mpc import qp
+    from catchme.mpc.model import NU
+    from catchme.mpc.settings import MpcSettings
+
+    s = settings or MpcSettings()
+    lay, nn = qp.layout(s), s.model.horizon
+    xmap = np.arange(lay.n)
+    for k in range(nn):
+        xmap[NU * k: NU * (k + 1)] = np.arange(NU) + NU * min(k + 1, nn - 1)
+    rowmap = np.arange(lay.m)
+    box = lay.rows["box"]
+    rowmap[box] = box.start + xmap[: NU * nn]
+    steps, b0 = list(s.model.budget_steps), lay.rows["budget"].start
+    for i, k in enumerate(steps):
+        if k + 1 in steps:
+            j = steps.index(k + 1)
+            rowmap[b0 + 8 * i: b0 + 8 * (i + 1)] = np.arange(8) + b0 + 8 * j
+    return xmap, rowmap
+
+
 def _ranges(settings, params: dict) -> dict:
     """name -> (lo, hi, nominal), per entry broadcast."""
     s, cap = settings.model, settings.constraints.range_cap

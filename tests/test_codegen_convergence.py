@@ -37,3 +37,43 @@ def test_the_c_step_converges_on_most_bench_steps(bench_set):
     _, c_rate = bench_set
     assert c_rate < 0.05, c_rate
 
+
+#: (index, the index it takes its value from) in the MPC's time-shifted warm
+#: start (horizon 10: commands 0-29, slacks 30-31; rows: box 0-29, slacks
+#: 30-31, budget steps 0, 1, 2 at 32, 40, 48, obstacle 56-87, view 88-97)
+XMAP = [(0, 3), (2, 5), (3, 6), (26, 29), (27, 27), (29, 29), (30, 30), (31, 31)]
+ROWMAP = [(0, 3), (26, 29), (27, 27), (29, 29), (30, 30), (31, 31), (32, 40), (39, 47), (40, 48), (47, 55),
+          (48, 48), (55, 55), (56, 56), (87, 87), (88, 88), (97, 97)]
+
+
+@pytest.mark.parametrize("which, i, src", [("x", *e) for e in XMAP] + [("rows", *e) for e in ROWMAP])
+def test_shift_maps_take_the_next_stage(which, i, src):
+    from catchme.codegen.mpc_source import shift_maps
+    xmap, rowmap = shift_maps()
+    assert (xmap if which == "x" else rowmap)[i] == src
+
+
+def test_shifted_keeps_the_values_in_original_units():
+    from catchme.codegen.admm import Admm
+    from catchme.codegen.mpc_source import mpc_problem, shift_maps
+    pr = mpc_problem()
+    adm = Admm.setup(pr.P, pr.A, pr.rho_rows(*RHO), 22)
+    xmap, rowmap = shift_maps()
+    rng = np.random.default_rng(0)
+    warm = tuple(rng.normal(size=k) for k in (pr.n, pr.m, pr.m))
+    xs, zs, ys = adm.shifted(warm, xmap, rowmap)
+    x, z, y = warm
+    assert np.allclose(adm.D * xs, (adm.D * x)[xmap])
+    assert np.allclose(zs / adm.E, (z / adm.E)[rowmap])
+    assert np.allclose(adm.E * ys, (adm.E * y)[rowmap])
+
+
+def test_the_shifted_warm_start_does_not_help(bench_set):
+    """The time-shift acts (other iterates) but converges no more often on the
+    bench's steps: the warm start's x enters only through sigma x (1e-6), and
+    the obstacle and view rows, where a shift would matter, have no next step."""
+    params, _ = bench_set
+    plain = convergence.model_rates(params, RHO, convergence.ITERS)
+    shifted = convergence.model_rates(params, RHO, convergence.ITERS, shift=True)
+    assert shifted["err_p95"] != plain["err_p95"]
+    assert shifted["not_converged"] >= plain["not_converged"]

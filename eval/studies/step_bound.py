@@ -36,6 +36,11 @@ count (``codegen.convergence.iteration_rates``): what iterations beyond the
 bound's spare would buy::
 
     python -m catchme.eval.studies.step_bound --iterations 22 24 26 28 30 32
+
+with ``--shift``, the same with the model's warm start time-shifted
+(``codegen.mpc_source.shift_maps``)::
+
+    python -m catchme.eval.studies.step_bound --iterations 22 26 --shift
 """
 from __future__ import annotations
 
@@ -110,11 +115,14 @@ def main(argv=None) -> int:
     ap.add_argument("--layer-rows", action="store_true", help="constraints.layer_rows on (off by default)")
     ap.add_argument("--cap-use", action="store_true", help="how much of the sweeps' cap the layer uses in flight")
     ap.add_argument("--iterations", type=int, nargs="+", help="the model's NOT_CONVERGED rate at these counts")
+    ap.add_argument("--shift", action="store_true",
+                    help="with --iterations: the model with the time-shifted warm start (mpc_source.shift_maps)")
     a = ap.parse_args(argv)
     if a.iterations:
         from catchme.codegen import convergence
         from catchme.eval.data import recordings as R
-        table = convergence.iteration_rates(lambda: [R.load_run(n) for n in R.list_runs()], tuple(a.iterations))
+        table = convergence.iteration_rates(lambda: [R.load_run(n) for n in R.list_runs()], tuple(a.iterations),
+                                             shift=a.shift)
         labels = list(next(iter(table.values())))
         held = {label for label, *_ in convergence.HELD_OUT}
         print("| iterations | " + " | ".join(f"{lb}{' (held out)' if lb in held else ''}" for lb in labels) + " |")
