@@ -132,6 +132,35 @@ def search(sets: list, iters: int = 22, start=START, rounds: int = 3,
     return base, mult
 
 
+def parameter_moves(sets: dict, settings=None, n_extreme: int = 300, seed: int = 0) -> dict:
+    """What ``cmqp_solve_params``' cold start on a jump (``CMQP_JUMP_MAX``,
+    ``emit.JUMP_MAX``) compares, the mean move in range widths
+    (``emit.parameter_jump``): its largest between consecutive recorded steps
+    of each set (label -> move), and (``"extreme"``) its smallest from
+    ``n_extreme`` in-range extreme vectors (box corners, uniform in the box,
+    a recorded step plus 3 range widths of noise clamped into the box, in
+    turn) to a recorded step drawn at random."""
+    from catchme.codegen.emit import parameter_jump
+    from catchme.codegen.mpc_source import mpc_problem
+    pr = mpc_problem(settings)
+    out = {label: max(parameter_jump(pr, s[i - 1], s[i]) for s in params for i in range(1, len(s)))
+           for label, (params, _) in sets.items()}
+    rec = np.vstack([s for params, _ in sets.values() for s in params])
+    rng, w = np.random.default_rng(seed), pr.p_hi - pr.p_lo
+    moves = []
+    for k in range(n_extreme):
+        r = rec[rng.integers(len(rec))]
+        if k % 3 == 0:
+            p = np.where(rng.uniform(size=pr.n_p) < 0.5, pr.p_lo, pr.p_hi)
+        elif k % 3 == 1:
+            p = rng.uniform(pr.p_lo, pr.p_hi)
+        else:
+            p = np.clip(rec[rng.integers(len(rec))] + rng.normal(0, 3, pr.n_p) * w, pr.p_lo, pr.p_hi)
+        moves.append(parameter_jump(pr, p, r))
+    out["extreme"] = min(moves)
+    return out
+
+
 def main(recordings, iters: int = ITERS, settings=None) -> int:
     """Print the tables; ``recordings()`` gives a fresh list of recorded runs in order;
     ``settings``: the MPC's (None: the defaults)."""
@@ -141,6 +170,11 @@ def main(recordings, iters: int = ITERS, settings=None) -> int:
     print("\n| frame set | in the search's sample | steps | NOT_CONVERGED |\n|---|---|---:|---:|")
     for label, (params, rate) in sets.items():
         print(f"| {label} | {'no' if label in held else 'yes'} | {sum(len(p) for p in params)} | {100 * rate:.1f} % |")
+    from catchme.codegen.emit import JUMP_MAX
+    mv = parameter_moves(sets, settings)
+    print(f"\nMean parameter move in range widths (the cold start's, above {JUMP_MAX}): largest between "
+          "consecutive steps " + ", ".join(f"{lb} {mv[lb]:.3f}" for lb in sets)
+          + f"; smallest from 300 extreme vectors to a recorded step {mv['extreme']:.3f}")
     print("\nThe solver's float32 model on the same parameter vectors:")
     print("\n| rho | set | NOT_CONVERGED | command error p50 / p95 / max |\n|---|---|---:|---|")
     for name, rho in (("RHO", RHO), ("RHO_ISSUE14", RHO_ISSUE14)):

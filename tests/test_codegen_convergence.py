@@ -77,3 +77,9 @@ def test_the_shifted_warm_start_does_not_help(bench_set):
     shifted = convergence.model_rates(params, RHO, convergence.ITERS, shift=True)
     assert shifted["err_p95"] != plain["err_p95"]
     assert shifted["not_converged"] >= plain["not_converged"]
+
+
+def test_the_jump_bound_separates_recorded_steps_from_extreme_vectors(bench_set):
+    from catchme.codegen.emit import JUMP_MAX
+    mv = convergence.parameter_moves({"bench": bench_set}, n_extreme=60)
+    assert mv["bench"] < JUMP_MAX < mv["extreme"], mv

@@ -58,9 +58,9 @@
 #define CMQP_STALE_VIOL (10.0f * CMQP_VIOL_TOL)
 /* cmqp_solve_params also starts cold when the parameter vector moved from
  * the last call's by more than CMQP_JUMP_MAX of the parameters' ranges
- * (cmqp_p_lo..cmqp_p_hi) on average: the recorded flights' steps move at most
- * 0.131, an extreme vector and a recorded one differ by at least 0.32
- * (docs/codegen.md). */
+ * (cmqp_p_lo..cmqp_p_hi) on average: the recorded frame sets' steps move at
+ * most 0.131, extreme vectors in range 0.339 or more from a recorded one
+ * (catchme codegen bench --convergence; docs/codegen.md). */
 #define CMQP_JUMP_MAX 0.2f
 
 /* Solve for q (CMQP_N), l, u (CMQP_M); writes x (CMQP_N). Returns the status. */
