@@ -53,7 +53,9 @@ def test_agrees_with_osqp_on_1000_instances(setup):
         xo, st_o = ref(q[i], l[i], u[i])
         assert st_o == 1
         x, st = (cs.solve_params(params[i]) if i % 2 else cs.solve(q[i], l[i], u[i]))
-        assert st == 0
+        # unrelated instances: cmqp_solve_params may start cold on the jump
+        # from the last parameter vector (32, information only); no other flag
+        assert st in (0, 32)
         errs.append(np.abs(x - xo).max())
     cs.set_iters(25)
     assert max(errs) < TOL_OSQP, f"worst {max(errs):.2e}"
