@@ -68,7 +68,8 @@ int cmqp_solve(const float *q, const float *l, const float *u, float *x);
 
 /* Same from the parameter vector p (CMQP_NP): p is clamped to its range
  * (flagged CMQP_INPUT_FIXED), a NaN parameter takes its nominal value; then
- * (q, l, u) = pack(p). */
+ * (q, l, u) = pack(p). Starts cold (CMQP_COLD_START) when p moved from the
+ * last call's by more than CMQP_JUMP_MAX (above). */
 int cmqp_solve_params(const float *p, float *x);
 
 /* Cold start the next solve. */
