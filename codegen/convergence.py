@@ -22,7 +22,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from catchme.codegen.emit import SolverSpec
 from catchme.codegen.mpc_source import RHO, RHO_ISSUE14
+
+#: the shipped solver's iteration count (``emit.SolverSpec.iters``)
+ITERS = SolverSpec.iters
 
 #: the search's sample: (label, first or other runs, steps, seed)
 FIT = (("bench, seed 3", "first", 300, 3), ("seed 12", "first", 600, 12), ("seed 13", "first", 600, 13))
@@ -65,11 +69,13 @@ def recorded_params(recordings, n_steps: int, seed: int, settings=None) -> tuple
 
 
 def model_rates(params: list, rho: tuple, iters: int, alpha: float = 1.7, viol_tol: float = 1e-2,
-                settings=None) -> dict:
-    """NOT_CONVERGED rate and command error (vs OSQP 1e-9) of the float32 model."""
+                settings=None, shift: bool = False) -> dict:
+    """NOT_CONVERGED rate and command error (vs OSQP 1e-9) of the float32 model;
+    ``shift``: each warm start time-shifted first (``mpc_source.shift_maps``)."""
     from catchme.codegen.admm import Admm, osqp_reference
-    from catchme.codegen.mpc_source import mpc_problem
+    from catchme.codegen.mpc_source import mpc_problem, shift_maps
     pr = mpc_problem(settings)
+    maps = shift_maps(settings) if shift else None
     ref = osqp_reference(pr.P, pr.A)
     adm = Admm.setup(pr.P, pr.A, pr.rho_rows(*rho), iters)
     adm.alpha = alpha
@@ -78,6 +84,8 @@ def model_rates(params: list, rho: tuple, iters: int, alpha: float = 1.7, viol_t
         warm = None
         for p in ps:
             q, l, u = (np.array(v).ravel() for v in pr.pack(p))
+            if maps is not None and warm is not None:
+                warm = adm.shifted(warm, *maps)
             x, warm = adm.run(q, l, u, warm=warm, dtype=np.float32)
             ax = pr.A @ x
             nc += np.maximum(np.maximum(l - ax, ax - u), 0).max() > viol_tol
@@ -124,15 +132,49 @@ def search(sets: list, iters: int = 22, start=START, rounds: int = 3,
     return base, mult
 
 
-def main(recordings, iters: int = 22, settings=None) -> int:
+def parameter_moves(sets: dict, settings=None, n_extreme: int = 300, seed: int = 0) -> dict:
+    """What ``cmqp_solve_params``' cold start on a jump (``CMQP_JUMP_MAX``,
+    ``emit.JUMP_MAX``) compares, the mean move in range widths
+    (``emit.parameter_jump``): its largest between consecutive recorded steps
+    of each set (label -> move), and (``"extreme"``) its smallest from
+    ``n_extreme`` in-range extreme vectors (box corners, uniform in the box,
+    a recorded step plus 3 range widths of noise clamped into the box, in
+    turn) to a recorded step drawn at random."""
+    from catchme.codegen.emit import parameter_jump
+    from catchme.codegen.mpc_source import mpc_problem
+    pr = mpc_problem(settings)
+    out = {label: max(parameter_jump(pr, s[i - 1], s[i]) for s in params for i in range(1, len(s)))
+           for label, (params, _) in sets.items()}
+    rec = np.vstack([s for params, _ in sets.values() for s in params])
+    rng, w = np.random.default_rng(seed), pr.p_hi - pr.p_lo
+    moves = []
+    for k in range(n_extreme):
+        r = rec[rng.integers(len(rec))]
+        if k % 3 == 0:
+            p = np.where(rng.uniform(size=pr.n_p) < 0.5, pr.p_lo, pr.p_hi)
+        elif k % 3 == 1:
+            p = rng.uniform(pr.p_lo, pr.p_hi)
+        else:
+            p = np.clip(rec[rng.integers(len(rec))] + rng.normal(0, 3, pr.n_p) * w, pr.p_lo, pr.p_hi)
+        moves.append(parameter_jump(pr, p, r))
+    out["extreme"] = min(moves)
+    return out
+
+
+def main(recordings, iters: int = ITERS, settings=None) -> int:
     """Print the tables; ``recordings()`` gives a fresh list of recorded runs in order;
     ``settings``: the MPC's (None: the defaults)."""
     sets = frame_sets(recordings, (*FIT, *HELD_OUT), settings)
     held = {label for label, *_ in HELD_OUT}
-    print("C step (host build, the shipped solver: RHO, 22 iterations), NOT_CONVERGED:")
+    print(f"C step (host build, the shipped solver: RHO, {ITERS} iterations), NOT_CONVERGED:")
     print("\n| frame set | in the search's sample | steps | NOT_CONVERGED |\n|---|---|---:|---:|")
     for label, (params, rate) in sets.items():
         print(f"| {label} | {'no' if label in held else 'yes'} | {sum(len(p) for p in params)} | {100 * rate:.1f} % |")
+    from catchme.codegen.emit import JUMP_MAX
+    mv = parameter_moves(sets, settings)
+    print(f"\nMean parameter move in range widths (the cold start's, above {JUMP_MAX}): largest between "
+          "consecutive steps " + ", ".join(f"{lb} {mv[lb]:.3f}" for lb in sets)
+          + f"; smallest from 300 extreme vectors to a recorded step {mv['extreme']:.3f}")
     print("\nThe solver's float32 model on the same parameter vectors:")
     print("\n| rho | set | NOT_CONVERGED | command error p50 / p95 / max |\n|---|---|---:|---|")
     for name, rho in (("RHO", RHO), ("RHO_ISSUE14", RHO_ISSUE14)):
@@ -143,12 +185,14 @@ def main(recordings, iters: int = 22, settings=None) -> int:
     return 0
 
 
-def iteration_rates(recordings, iters=(22, 24, 26, 28, 30), settings=None) -> dict:
+def iteration_rates(recordings, iters=(22, 24, 26, 28, 30), settings=None, shift: bool = False) -> dict:
     """The float32 model's NOT_CONVERGED rate with ``RHO`` per frame set at each
     iteration count of ``iters``, on the C step's parameter vectors (as
-    :func:`main` gets them): what more iterations would buy, at about 6 k
+    :func:`main` gets them): what more iterations would buy, at about 4.4 k
     instructions each on the STM32F405 (docs/codegen.md;
-    ``python -m catchme.eval.studies.step_bound --iterations 22 24 ...``)."""
+    ``python -m catchme.eval.studies.step_bound --iterations 22 24 ...``);
+    ``shift``: with the time-shifted warm start (``model_rates``)."""
     sets = frame_sets(recordings, (*FIT, *HELD_OUT), settings)
-    return {it: {label: model_rates(p, RHO, it, settings=settings)["not_converged"] for label, (p, _) in sets.items()}
+    return {it: {label: model_rates(p, RHO, it, settings=settings, shift=shift)["not_converged"]
+                 for label, (p, _) in sets.items()}
             for it in iters}

@@ -56,13 +56,20 @@
  * violated, extreme parameter vectors at least 0.15; docs/codegen.md). */
 #define CMQP_STALE_AFTER (CMQP_INPUT_FIXED | CMQP_BOUNDS_CROSSED | CMQP_RESET)
 #define CMQP_STALE_VIOL (10.0f * CMQP_VIOL_TOL)
+/* cmqp_solve_params also starts cold when the parameter vector moved from
+ * the last call's by more than CMQP_JUMP_MAX of the parameters' ranges
+ * (cmqp_p_lo..cmqp_p_hi) on average: the recorded frame sets' steps move at
+ * most 0.131, extreme vectors in range 0.339 or more from a recorded one
+ * (catchme codegen bench --convergence; docs/codegen.md). */
+#define CMQP_JUMP_MAX 0.2f
 
 /* Solve for q (CMQP_N), l, u (CMQP_M); writes x (CMQP_N). Returns the status. */
 int cmqp_solve(const float *q, const float *l, const float *u, float *x);
 
 /* Same from the parameter vector p (CMQP_NP): p is clamped to its range
  * (flagged CMQP_INPUT_FIXED), a NaN parameter takes its nominal value; then
- * (q, l, u) = pack(p). */
+ * (q, l, u) = pack(p). Starts cold (CMQP_COLD_START) when p moved from the
+ * last call's by more than CMQP_JUMP_MAX (above). */
 int cmqp_solve_params(const float *p, float *x);
 
 /* Cold start the next solve. */
