@@ -30,26 +30,16 @@ TOL = 0.05
 
 @pytest.fixture(scope="module")
 def mpc(tmp_path_factory):
-    """The MPC's solver, a second copy that always starts cold, and a recorded focus flight.
-
-    The flight is the focus scenario with its walker circling the drone's
-    start (``follow`` off), the flight these findings were made on. With the
-    shipped walker circling the drone where it wanders, this sequence finds
-    an unflagged warm-start error of 0.0502 against a cold solve's 0.0001
-    (TOL 0.05): a known gap, docs/codegen.md "Correct or flagged"."""
-    from dataclasses import replace
-
+    """The MPC's solver, a second copy that always starts cold, and a recorded
+    focus flight (the shipped scenario: its walker circles the drone where its
+    hover wanders)."""
     from catchme.codegen.mpc_source import mpc_problem
     from catchme.eval.studies.codegen_flights import record
-
-    def fixed_centre(sc):
-        p = sc.people[0]
-        return replace(sc, people=(replace(p, options={**p.options, "follow": False}), *sc.people[1:]))
 
     pr = mpc_problem()
     folder = tmp_path_factory.mktemp("cmqp_status")
     cs = CSolver(SolverSpec(pr), folder=folder)
-    params = record((("focus", 0),), edit=fixed_centre)[0]
+    params = record((("focus", 0),))[0]
     ref = osqp_reference(pr.P, pr.A)
     q, l, u = pr.vectors(params)
     xs = np.array([ref(q[i], l[i], u[i])[0] for i in range(len(q))])
