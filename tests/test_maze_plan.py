@@ -70,3 +70,16 @@ def test_motion_loss_and_table():
     row = dict.fromkeys(keys, 0.5)
     sw = {"real": row, "widths": {1.6: {**row, "loss": 0.2}, 2.0: {**row, "loss": 0.1}}}
     assert M.sweep_table(sw)[-1].startswith("Least motion loss: 2.00 m")
+
+
+@needs_data
+def test_maze_windows_fly_in_the_plan():
+    from catchme.eval.studies import replay_groups as rg
+
+    room = rg.default_room("maze")
+    assert len(room["walls"]) == 8
+    assert rg.default_room("chase") == rg.default_room()  # the Vicon area
+    res = M.fit()
+    plan = {"outer": tuple(room["rectangle"]), "blocks": res["plan"]["blocks"]}
+    D, H, _, _ = M.tracks()
+    assert M.violations(plan, D, M.DRONE_RADIUS) == 0 and M.violations(plan, H, 0.21) == 0

@@ -184,7 +184,7 @@ def run(args) -> int:
         elif g == "focus":
             path = rg.focus_scenario(f, folder, room_file)
         else:
-            path = rg.write_window(obj, room_file or rg.default_room(), folder)
+            path = rg.write_window(obj, room_file or rg.default_room(g), folder)
         try:
             sc = load(path)
         except ScenarioError as e:  # e.g. the drone's start outside the given room
@@ -289,8 +289,10 @@ def _f(x, fmt="{:.2f}"):
 def markdown(result) -> str:
     """Per group: the summary per preset, then the per-run (per-window) table, each
     cell the recorded value, then the simulated one per preset."""
-    room = result["room_file"] or result["room"]
-    lines = [f"Replay of the thesis's runs (`{result['command']}`); room {room}, "
+    room = (f"room {result['room_file']}" if result["room_file"] else
+            "rooms: the avoidance runs' from their logs, the maze's plan from maze1 "
+            "(catchme.eval.studies.maze_plan), else the 7 x 7 m Vicon area")
+    lines = [f"Replay of the thesis's runs (`{result['command']}`); {room}, "
              f"front sensor at Vicon yaw + {result['yaw_offset_deg']} deg. Nothing is fitted here.", ""]
     for g, v in result["groups"].items():
         lines += [f"## {g}", ""]

@@ -140,6 +140,17 @@ def walls_room_frame(res) -> tuple[list, tuple, list]:
     return rect, off, walls
 
 
+def vicon_room(res) -> dict:
+    """The plan as a ``[room]`` table in the Vicon frame (rectangle, ceiling
+    3 m, the blocks' walls), for replaying maze1's windows."""
+    ox0, oy0, ox1, oy1 = res["plan"]["outer"]
+    walls = []
+    for bx0, by0, bx1, by1 in res["plan"]["blocks"]:
+        x0, y0, x1, y1 = (round(float(v), 3) for v in (bx0, by0, bx1, by1))
+        walls += [[x0, y0, x1, y0], [x1, y0, x1, y1], [x1, y1, x0, y1], [x0, y1, x0, y0]]
+    return {"rectangle": [round(float(v), 3) for v in (ox0, oy0, ox1, oy1)], "ceiling": 3.0, "walls": walls}
+
+
 def check_scenario(path, res, root=None) -> dict:
     """Logged points in a scenario's walls, its ring's centre put on the log's
     (the room's centre on the legs' centre)."""

@@ -31,9 +31,10 @@ flights replay`` flies:
 The policy starts every window fresh (SEARCH, no memory), whatever state the
 real drone's state machine was in: the window's first second shows the
 simulated drone's own reaction, not a continuation of the real one's.
-Rooms: the 7 x 7 m Vicon area unless a room file is given
-(:func:`catchme.eval.sim.scenario.read_room`); maze1's walls in the Vicon frame are
-not known to the project, so its windows fly in the open area by default.
+Rooms: unless a room file is given (:func:`catchme.eval.sim.scenario.read_room`),
+the maze's windows fly in the plan maze1 allows (the shipped maze's,
+:mod:`catchme.eval.studies.maze_plan`, in the Vicon frame), the others in the
+7 x 7 m Vicon area.
 """
 from __future__ import annotations
 
@@ -70,8 +71,15 @@ class ReplayInputError(UserError, ValueError):
     """A flight or window the replay cannot use; the message names it."""
 
 
-def default_room() -> dict:
-    """The 7 x 7 m Vicon area centred on the origin (thesis 5.7), as a ``[room]`` table."""
+def default_room(group: str | None = None, root=None) -> dict:
+    """The room a group's windows fly in, as a ``[room]`` table: for ``maze``
+    the plan maze1 allows (:func:`catchme.eval.studies.maze_plan.vicon_room`,
+    the shipped maze's, in the Vicon frame), else the 7 x 7 m Vicon area
+    centred on the origin (thesis 5.7)."""
+    if group == "maze":
+        from catchme.eval.studies import maze_plan
+
+        return maze_plan.vicon_room(maze_plan.fit(root))
     return {"rectangle": [-ROOM_HALF, -ROOM_HALF, ROOM_HALF, ROOM_HALF], "ceiling": 3.0}
 
 
