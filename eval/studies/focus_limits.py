@@ -44,7 +44,7 @@ def cell_counts(radius: float, speed: float, runs: int) -> Counter:
     out = Counter()
     for i in range(runs):
         tr = run_episode(sc, simhook.policy_for(cell), run_seed(20230601, cell, i))
-        r = simhook._focus(tr)
+        r = simhook.outcome_from(tr, cell)
         out[r["outcome"] + (f" ({r['lost_by']})" if r.get("lost_by") else "")] += 1
     return out
 

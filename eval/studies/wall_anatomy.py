@@ -6,7 +6,7 @@ Two parts, both for one long protocol (``open-space`` by default):
 1. **The crashes.** The harness's first ``--runs`` seeds of the protocol's
    first cell (the protocol's thesis reading, the harness's calibration).
    For every wall crash: where (distance to the nearest corner of the room's
-   bounding box), the person's distance, and the last decision: the segment
+   bounding box: the outer corners, not a maze's inner ones), the person's distance, and the last decision: the segment
    flown, whether the regularisation *kept* it (flown segment != the
    decision's new choice), its smoothed PoC and the new choice's. The C app's
    regularisation (avoidance.c ``regularization``) keeps the remembered
@@ -16,7 +16,8 @@ Two parts, both for one long protocol (``open-space`` by default):
 2. **The room against the logs.** For each Vicon log of the protocol's group
    (``catchme.eval.data.flights``), the drone's farthest airborne excursion
    from its first airborne point along -x, +x, -y, +y, beside the simulated
-   room's room from the drone's start to each wall less the drone's radius.
+   room's extent from the drone's start to each wall of its bounding box,
+   less the drone's radius (for the maze, its outer walls only).
    A log that goes farther than the room allows flew where the simulated
    drone meets a wall (Vicon's axes taken as the room's; the start yaw is
    drawn per run, so a rotated room is as likely).
