@@ -59,6 +59,7 @@ def test_summarise_pairs_this_tree_over_the_revision():
     assert s["realtime_per_cpu_median"] == 20.0 and s["against_realtime_per_cpu_median"] == 10.0
     assert s["ratio_median"] == 2.0 and s["ratio_min"] == 1.0 and s["ratio_max"] == 4.0
     assert s["identical_runs"] == 2 and s["pairs"] == 3
+    assert s["flight_loop"] == s["against_flight_loop"] == "python"  # runs that do not say: the Python steps
 
 
 @needs_git
@@ -133,6 +134,7 @@ def test_tiny_run_against_head(tmp_path):
     assert doc["ratio_q25"] <= doc["ratio_median"] <= doc["ratio_q75"]
     assert doc["ratio_ci_low"] <= doc["ratio_median"] <= doc["ratio_ci_high"]
     assert doc["sensor_cast"] in ("native", "numpy") and doc["against_sensor_cast"]
+    assert doc["flight_loop"] in ("native", "python") and doc["against_flight_loop"]
 
 
 @needs_git

@@ -332,6 +332,7 @@ _PARTS = {"sensor (ToFDeck.measure)": ("sensor.py", "measure"),
           "policy (HeuristicPolicy.step)": ("heuristic.py", "step"),
           "people (Person.step)": ("people.py", "step"),
           "flight model (flight.step)": ("flight.py", "step"),
+          "flight model, compiled (flightloop.c)": ("runner.py", "_fly_stretch"),
           "collision checks (nearest_distance)": ("world.py", "nearest_distance")}
 
 
@@ -388,7 +389,7 @@ def _sim(args) -> int:
 
     figures = {"scenario": args.scenario, "policy": args.policy, "preset": args.preset,
                "duration_s": sc.duration, "subrays": sc.sensor.subrays, "runs": args.runs,
-               "sensor_cast": native.path()}
+               "sensor_cast": native.path(), "flight_loop": native.flight_path()}
     details: dict = {}
     if args.against is not None:
         from catchme.eval.harness.simbench import SimOptions, compare
@@ -401,7 +402,8 @@ def _sim(args) -> int:
               f"(IQR {res['ratio_q25']:.3f}-{res['ratio_q75']:.3f}, 95 % bootstrap interval of the median "
               f"{res['ratio_ci_low']:.3f}-{res['ratio_ci_high']:.3f}; {res['pairs']} pairs, "
               f"{res['identical_runs']} flown identically; sensor cast {res['sensor_cast']} here, "
-              f"{res['against_sensor_cast']} there)")
+              f"{res['against_sensor_cast']} there; flight loop {res['flight_loop']} here, "
+              f"{res['against_flight_loop']} there)")
     else:
         runs, ratios, cpu_ratios = [], [], []
         for seed in range(args.runs):

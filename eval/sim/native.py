@@ -29,8 +29,12 @@ from catchme.eval.errors import UserError
 
 SOURCE = Path(__file__).with_name("tofcast.c")
 FLAGS = ("-O2", "-ffp-contract=off", "-fno-fast-math", "-fno-math-errno", "-fPIC", "-shared", "-std=c99")
+#: The flight model's loop (flightloop.c): the cast's flags, and libm's own
+#: cos, sin and tan calls (no builtins: no sincos pairing), as Python's math.
+FLIGHT_SOURCE = Path(__file__).with_name("flightloop.c")
+FLIGHT_FLAGS = FLAGS + ("-fno-builtin",)
 ENV = "CATCHME_SIM_NATIVE"
-NATIVE, NUMPY = "native", "numpy"
+NATIVE, NUMPY, PYTHON = "native", "numpy", "python"
 _D = ctypes.POINTER(ctypes.c_double)
 
 
@@ -83,34 +87,40 @@ def cache_root() -> Path:
     return (Path(xdg) if xdg else Path.home() / ".cache") / "catchme" / "sim"
 
 
-def digest(cc: list[str]) -> str:
-    """The key of a build: the source's bytes, the compiler and its flags."""
-    h = hashlib.sha256(SOURCE.read_bytes())
-    h.update("\0".join([*cc, *FLAGS]).encode())
+def digest(cc: list[str], source: Path | None = None, flags: tuple | None = None) -> str:
+    """The key of a build: the source's bytes, the compiler and its flags
+    (``SOURCE`` and ``FLAGS`` unless given)."""
+    h = hashlib.sha256(Path(source or SOURCE).read_bytes())
+    h.update("\0".join([*cc, *(FLAGS if flags is None else flags)]).encode())
     return h.hexdigest()[:16]
 
 
-def build(cc: list[str], folder: Path | None = None) -> Path:
-    """The shared library for ``cc``, built once per :func:`digest` (renamed into place)."""
-    out = Path(folder or cache_root()) / f"tofcast-{digest(cc)}.so"
+def build(cc: list[str], folder: Path | None = None, source: Path | None = None,
+          flags: tuple | None = None) -> Path:
+    """The shared library of ``source`` (``SOURCE`` unless given) for ``cc``,
+    built once per :func:`digest` (renamed into place)."""
+    source = Path(source or SOURCE)
+    flags = FLAGS if flags is None else flags
+    stem = source.stem
+    out = Path(folder or cache_root()) / f"{stem}-{digest(cc, source, flags)}.so"
     if out.is_file():
         return out
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix="tofcast-", suffix=".so", dir=out.parent)
+        fd, tmp = tempfile.mkstemp(prefix=f"{stem}-", suffix=".so", dir=out.parent)
     except OSError as e:
         raise NativeUnavailable(f"the build cache {out.parent}: {e.strerror or e}") from None
     os.close(fd)
     try:
         try:
-            p = subprocess.run([*cc, *FLAGS, "-o", tmp, str(SOURCE), "-lm"], capture_output=True, text=True,
+            p = subprocess.run([*cc, *flags, "-o", tmp, str(source), "-lm"], capture_output=True, text=True,
                                timeout=120)
         except (OSError, subprocess.SubprocessError) as e:
             raise NativeUnavailable(f"{' '.join(cc)}: {e}") from None
         if p.returncode:
             lines = [x for x in (p.stderr or p.stdout).strip().splitlines() if x.strip()]
             err = [x for x in lines if "error" in x] or lines
-            raise NativeUnavailable(f"{' '.join(cc)} failed on {SOURCE.name}: {err[0] if err else p.returncode}")
+            raise NativeUnavailable(f"{' '.join(cc)} failed on {source.name}: {err[0] if err else p.returncode}")
         os.replace(tmp, out)
     finally:
         if os.path.exists(tmp):
@@ -144,6 +154,55 @@ def library():
         return _load(tuple(cc), folder)
     except OSError as e:
         raise NativeUnavailable(f"loading the built tofcast library: {e}") from None
+
+
+class FlightParams(ctypes.Structure):
+    """flightloop.c's ``fl_params``."""
+
+    _fields_ = [(n, ctypes.c_double) for n in (
+        "dt", "watchdog_level", "watchdog_stop", "ilim", "kp", "ki", "tilt_max", "deg_to_rad", "k_att", "g",
+        "drag", "tau_yaw", "yaw_rate_max", "dr", "drift_a", "drift_q", "drone_radius")] + \
+        [("drifting", ctypes.c_int32), ("n_walls", ctypes.c_int32)]
+
+
+@functools.lru_cache(maxsize=None)
+def _load_flight(cc: tuple, folder: str | None, source: str, flags: tuple):
+    lib = ctypes.CDLL(str(build(list(cc), Path(folder) if folder else None, Path(source), flags)))
+    if lib.fl_version() != 1:
+        raise NativeUnavailable("flightloop library of another version")
+    f = lib.fl_run
+    f.restype = None
+    f.argtypes = [ctypes.POINTER(FlightParams), ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int32, ctypes.c_int32] + \
+        [ctypes.c_void_p] * 6
+    return lib
+
+
+def flight_library():
+    """The loaded flight loop (flightloop.c); raises :class:`NativeUnavailable`
+    (one line) when it cannot be built."""
+    cc = compiler()
+    if cc is None:
+        raise NativeUnavailable("no C compiler (set CC, or put cc or gcc on PATH)")
+    try:
+        return _load_flight(tuple(cc), os.environ.get("CATCHME_SIM_CACHE"), str(FLIGHT_SOURCE), FLIGHT_FLAGS)
+    except OSError as e:
+        raise NativeUnavailable(f"loading the built flightloop library: {e}") from None
+
+
+def flight_path() -> str:
+    """The flight loop that runs here: NATIVE (flightloop.c) or PYTHON (the
+    steps of :mod:`catchme.eval.sim.flight`, the reference); the same setting
+    as the cast's (see module docstring)."""
+    want = requested()
+    if want == NUMPY:
+        return PYTHON
+    try:
+        flight_library()
+    except NativeUnavailable:
+        if want == NATIVE:
+            raise
+        return PYTHON
+    return NATIVE
 
 
 def path() -> str:

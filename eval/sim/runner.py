@@ -14,12 +14,14 @@ whole trajectory bit for bit (for a deterministic policy).
 """
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
 from catchme.eval.sim import flight as fm
+from catchme.eval.sim import native as _native
 from catchme.eval.sim.behaviours import behaviour_class
 from catchme.eval.sim.scenario import Scenario
 from catchme.eval.sim.sensor import ToFDeck
@@ -70,6 +72,10 @@ class Trajectory:
     sensor_cast : str
         The deck's cast that ran: ``"native"`` (compiled) or ``"numpy"``
         (:mod:`catchme.eval.sim.native`; the same frames either way).
+    flight_loop : str
+        The physics steps that ran: ``"native"`` (``flightloop.c``) or
+        ``"python"`` (:func:`catchme.eval.sim.flight.step`; the same
+        trajectory either way).
     """
 
     scenario: str
@@ -89,6 +95,7 @@ class Trajectory:
     min_separation: float = math.inf
     crash_point: tuple | None = None
     sensor_cast: str = "numpy"
+    flight_loop: str = "python"
 
     def summary(self) -> dict:
         """JSON-ready digest of the run."""
@@ -98,7 +105,7 @@ class Trajectory:
             "min_separation": self.min_separation if math.isfinite(self.min_separation) else None,
             "crash_point": self.crash_point, "params": self.params,
             "events": [list(e) for e in self.events], "n_frames": int(len(self.frame_t)),
-            "sensor_cast": self.sensor_cast,
+            "sensor_cast": self.sensor_cast, "flight_loop": self.flight_loop,
         }
 
 
@@ -146,8 +153,151 @@ def _start_focus(policy, sc, yaw0: float, people) -> tuple:
     return (0.0, "start_state", f"focus on sensor {sensor}")
 
 
+def _fly_stretch(run, *args):
+    """One call of flightloop.c's ``fl_run`` (a function of its own, so that
+    a profile shows the compiled flight loop's time)."""
+    run(*args)
+
+
+def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, world, policy, r_sen, diag_fn,
+                events, log_frames, stop_on_crash, progress, xi, bxy):
+    """:func:`run_episode`'s loop with the compiled flight loop (flightloop.c).
+
+    The held command changes only when a frame reaches the policy, so the
+    drone flies each stretch from one capture or arrival to the next in one
+    call, and the people then step along its poses in Python, step by step,
+    as the reference loop steps them (their behaviours are Python, plug-ins
+    included). The frames, commands, draws and tests are the reference
+    loop's, in its order; the flight loop also tests every step's wall
+    distance and watchdog, which the reference decides the same way.
+    """
+    lib = _native.flight_library()
+    drifting = xi is not None
+    prm = _native.FlightParams(
+        dt=dt, watchdog_level=fp.watchdog_level, watchdog_stop=fp.watchdog_stop,
+        ilim=fp.i_limit / max(fp.ki, 1e-9), kp=fp.kp, ki=fp.ki, tilt_max=fp.tilt_max,
+        deg_to_rad=math.radians(1.0), k_att=1.0 - math.exp(-dt / fp.tau_att), g=fm.G, drag=fp.drag,
+        tau_yaw=fp.tau_yaw, yaw_rate_max=fp.yaw_rate_max, dr=fp.yaw_accel_max * dt,
+        drift_a=0.0, drift_q=0.0, drone_radius=sc.drone_radius, drifting=int(drifting), n_walls=len(wall_seg))
+    if drifting:  # flight.drift_step's factors, as it works them out
+        a = math.exp(-fp.dt / fp.drift_tau)
+        prm.drift_a, prm.drift_q = a, math.sqrt(1.0 - a * a) * fp.drift_sd
+    st = np.array(s, dtype=float)
+    bxy_a = np.array(bxy if drifting else (0.0, 0.0), dtype=float)
+    xi_a = np.ascontiguousarray(xi if drifting else np.zeros((1, 2)), dtype=float)
+    walls = np.ascontiguousarray(np.asarray(wall_seg, dtype=float).reshape(-1, 4))
+    pose = np.empty((n, 6))
+    vel = np.empty((n, 2))
+    flags = np.zeros(n, np.uint8)
+    cmd_a = np.zeros(3)
+    run, p_prm = lib.fl_run, ctypes.byref(prm)
+    p_st, p_cmd, p_bxy, p_walls = st.ctypes.data, cmd_a.ctypes.data, bxy_a.ctypes.data, walls.ctypes.data
+    p_xi, p_pose, p_vel, p_flags = xi_a.ctypes.data, pose.ctypes.data, vel.ctypes.data, flags.ctypes.data
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=n, unit="step", desc=sc.name, mininterval=0.5)
+    hold = sc.hold
+    next_capture = 0.0
+    pending = []
+    cmd, fresh = (0.0, 0.0, 0.0), False
+    ppl, f_t, f_sets, cmds, diags = [], [], [], [], []
+    outcome, crash, crash_time, min_sep = "survived", None, None, math.inf
+    alive = True  # outcome == "survived"
+    last_state = None
+    cur = (s.x, s.y, s.z, s.yaw, s.tx, s.ty)  # the pose before step k
+    pair = list(zip(people, cap))
+    k, m = 0, n
+    while k < n:
+        t = k * dt
+        if t >= next_capture - 1e-9:
+            cyl = np.concatenate([p.parts() for p in people]) if people else None
+            pending.append((t + latency, cur, cyl))
+            next_capture += period
+        while pending and pending[0][0] <= t + 1e-9:
+            _, fpose, cyl = pending.pop(0)
+            if t < hold:
+                deck.skip(r_sen)
+                cmd, fresh = (0.0, 0.0, 0.0), True
+                continue
+            frames = deck.measure(world, fpose, cyl, r_sen)
+            c = _as_command(policy.step(frames, cur[3], t))
+            if c is None:
+                pass
+            elif all(math.isfinite(x) for x in c):
+                cmd, fresh = c, True
+            else:
+                events.append((t, "bad_command", repr(c)))
+                c = None
+            f_t.append(t)
+            if log_frames:
+                f_sets.append(frames.astype(np.float32))
+            cmds.append((np.nan,) * 3 if c is None else cmd)
+            if callable(diag_fn):
+                diags.append(dict(diag_fn()))
+                state = diags[-1].get("state")
+                if state is not None and state != last_state:
+                    events.append((t, "policy_state", str(state)))
+                    last_state = state
+        # The stretch ends before the next step that captures a frame or
+        # receives one (the reference loop's tests, on each step's own time).
+        e = max(k + 1, int((next_capture - 1e-9) / dt) - 2)
+        while e < n and not (e * dt >= next_capture - 1e-9):
+            e += 1
+        if pending:
+            due = pending[0][0]
+            a = max(k + 1, int((due - 1e-9) / dt) - 2)
+            while a < e and not (due <= a * dt + 1e-9):
+                a += 1
+            e = min(e, a)
+        e = min(e, n)
+        cmd_a[0], cmd_a[1], cmd_a[2] = cmd
+        _fly_stretch(run, p_prm, p_st, p_cmd, 1 if fresh else 0, e - k, p_bxy, p_xi + 16 * k, p_walls,
+                     p_pose + 48 * k, p_vel + 16 * k, p_flags + k)
+        fresh = False
+        rows = pose[k:e, :2].tolist()
+        fl = flags[k:e].tolist()
+        j = k - 1
+        for (x, y), f in zip(rows, fl):
+            j += 1
+            if people:
+                tj = j * dt
+                xy = (x, y)
+                for p in people:
+                    p.step(tj, dt, xy)
+                ppl.append([p.xy for p in people])
+                for p, r in pair:
+                    d = math.hypot(x - p.x, y - p.y)
+                    sep = d - p.p.radius
+                    if sep < min_sep:  # min(min_sep, sep)
+                        min_sep = sep
+                    if d < r and alive:
+                        outcome, alive = "caught", False
+            else:
+                ppl.append([])
+            if alive and f:
+                outcome, alive = ("crash_wall" if f & 1 else "motors_stopped"), False
+            if not alive and crash is None:
+                crash = (x, y)
+                crash_time = j * dt + dt
+                events.append((crash_time, outcome, f"drone at ({x:.2f}, {y:.2f})"))
+                if stop_on_crash:
+                    m = j + 1
+                    break
+        if bar is not None:
+            bar.update(e - k)
+        if m < n:
+            break
+        cur = tuple(pose[e - 1].tolist())
+        k = e
+    if bar is not None:
+        bar.close()
+    return f_t, f_sets, cmds, diags, ppl, outcome, crash, crash_time, min_sep, pose[:m].copy(), vel[:m].copy()
+
+
 def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
-                log_frames: bool = True, stop_on_crash: bool = True) -> Trajectory:
+                log_frames: bool = True, stop_on_crash: bool = True,
+                native_loop: bool | None = None) -> Trajectory:
     """Fly one episode.
 
     Parameters
@@ -170,6 +320,15 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
         End at the first crash (the thesis's rule). False flies on to the end
         (benchmarks); the outcome, flight time and crash point stay those of
         the first crash, and later contacts are not logged as events.
+    native_loop : bool or None
+        Fly the physics steps between frames with the compiled flight loop
+        (:mod:`catchme.eval.sim.native`, ``flightloop.c``; the same trajectory
+        to the last bit): True requires it, False steps
+        :func:`catchme.eval.sim.flight.step` in Python (the reference), None
+        (default) follows ``CATCHME_SIM_NATIVE`` (unset: compiled where a C
+        compiler works), and a scenario led along a recording
+        (``lead_track``) takes the Python steps. ``Trajectory.flight_loop``
+        says which ran.
 
     Returns
     -------
@@ -220,85 +379,101 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     outcome, crash, min_sep = "survived", None, math.inf
     clear, clear_x, clear_y = -math.inf, 0.0, 0.0  # the last wall distance measured, and where
     last_state = None
-    steps = range(n)
-    if progress:
-        from tqdm import tqdm
-        steps = tqdm(steps, unit="step", desc=sc.name, mininterval=0.5)
-    t = 0.0
-    for k in steps:
-        t = k * dt
-        if t >= next_capture - 1e-9:
-            # The scene as captured; it is cast when the frame arrives (in
-            # capture order, so the noise draws keep theirs).
-            cyl = np.concatenate([p.parts() for p in people]) if people else None
-            pending.append((t + latency, (s.x, s.y, s.z, s.yaw, s.tx, s.ty), cyl))
-            next_capture += period
-        while pending and pending[0][0] <= t + 1e-9:
-            _, pose, cyl = pending.pop(0)
-            if t < sc.hold:
-                # The C app hovers START_TIME after take-off before its pipeline
-                # runs (c-app/test_tof.c appMain, `hovering`): the policy sees
-                # no frame and the commander holds the hover setpoint.
-                deck.skip(r_sen)
-                cmd, fresh = (0.0, 0.0, 0.0), True
-                continue
-            frames = deck.measure(world, pose, cyl, r_sen)
-            c = _as_command(policy.step(frames, s.yaw, t))
-            if c is None:
-                pass  # no setpoint sent: the held one ages toward the watchdog
-            elif all(math.isfinite(x) for x in c):
-                cmd, fresh = c, True
-            else:
-                events.append((t, "bad_command", repr(c)))
-                c = None
-            f_t.append(t)
-            if log_frames:
-                f_sets.append(frames.astype(np.float32))
-            cmds.append((np.nan,) * 3 if c is None else cmd)
-            if callable(diag_fn):
-                diags.append(dict(diag_fn()))
-                state = diags[-1].get("state")
-                if state is not None and state != last_state:
-                    events.append((t, "policy_state", str(state)))
-                    last_state = state
-        s = fm.step(s, fp, cmd, fresh)
-        fresh = False
-        led = lead is not None and t + dt <= lead[-1, 0] + 1e-9
-        if led:
-            s = led_state(s, lead, t + dt)
-        elif drifting:
-            bxy = fm.drift_step(bxy, fp, xi[k])
-            s = s._replace(x=s.x + bxy[0] * dt, y=s.y + bxy[1] * dt)
-        for p in people:
-            p.step(t, dt, (s.x, s.y))
-        ts.append(t + dt)
-        poses.append((s.x, s.y, s.z, s.yaw, s.tx, s.ty))
-        vels.append((s.vx + bxy[0], s.vy + bxy[1]) if drifting and not led else (s.vx, s.vy))
-        ppl.append([p.xy for p in people])
-        if led:
-            continue  # the recording is what happened: no collisions while led
-        # Collisions, after the step.
-        for p, r in zip(people, cap):
-            d = math.hypot(s.x - p.x, s.y - p.y)
-            min_sep = min(min_sep, d - p.p.radius)
-            if d < r and outcome == "survived":
-                outcome = "caught"
-        if outcome == "survived" and wall_seg:
-            # The distance to the walls falls by at most the path flown since
-            # it was last measured: measured again only when that could reach
-            # the drone's radius.
-            if clear - math.hypot(s.x - clear_x, s.y - clear_y) < sc.drone_radius + 1e-9:
-                clear, clear_x, clear_y = nearest_distance(s.x, s.y, wall_seg), s.x, s.y
-                if clear < sc.drone_radius:
-                    outcome = "crash_wall"
-        if outcome == "survived" and fm.motors_stopped(s, fp):
-            outcome = "motors_stopped"
-        if outcome != "survived" and crash is None:
-            crash = (s.x, s.y)
-            crash_time = t + dt
-            events.append((crash_time, outcome, f"drone at ({s.x:.2f}, {s.y:.2f})"))
-            if stop_on_crash:
-                break
+    loop = _native.flight_path() if native_loop is None else (_native.NATIVE if native_loop else _native.PYTHON)
+    if loop == _native.NATIVE and native_loop is None and lead is not None:
+        loop = _native.PYTHON  # led along a recording: the Python steps
+    elif loop == _native.NATIVE:
+        if lead is not None:
+            raise ValueError("the compiled flight loop does not fly a lead track (native_loop=False)")
+        _native.flight_library()  # NativeUnavailable (one line) when it cannot be built
+    if loop == _native.NATIVE:
+        fast = _fly_native(
+            sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, world, policy, r_sen, diag_fn,
+            events, log_frames, stop_on_crash, progress, xi if drifting else None, bxy if drifting else None)
+        f_t, f_sets, cmds, diags, ppl, outcome, crash, crash_time, min_sep, pose, vel = fast
+        ts = np.arange(len(pose), dtype=float) * dt + dt
+    else:
+        steps = range(n)
+        if progress:
+            from tqdm import tqdm
+            steps = tqdm(steps, unit="step", desc=sc.name, mininterval=0.5)
+        t = 0.0
+        for k in steps:
+            t = k * dt
+            if t >= next_capture - 1e-9:
+                # The scene as captured; it is cast when the frame arrives (in
+                # capture order, so the noise draws keep theirs).
+                cyl = np.concatenate([p.parts() for p in people]) if people else None
+                pending.append((t + latency, (s.x, s.y, s.z, s.yaw, s.tx, s.ty), cyl))
+                next_capture += period
+            while pending and pending[0][0] <= t + 1e-9:
+                _, pose, cyl = pending.pop(0)
+                if t < sc.hold:
+                    # The C app hovers START_TIME after take-off before its pipeline
+                    # runs (c-app/test_tof.c appMain, `hovering`): the policy sees
+                    # no frame and the commander holds the hover setpoint.
+                    deck.skip(r_sen)
+                    cmd, fresh = (0.0, 0.0, 0.0), True
+                    continue
+                frames = deck.measure(world, pose, cyl, r_sen)
+                c = _as_command(policy.step(frames, s.yaw, t))
+                if c is None:
+                    pass  # no setpoint sent: the held one ages toward the watchdog
+                elif all(math.isfinite(x) for x in c):
+                    cmd, fresh = c, True
+                else:
+                    events.append((t, "bad_command", repr(c)))
+                    c = None
+                f_t.append(t)
+                if log_frames:
+                    f_sets.append(frames.astype(np.float32))
+                cmds.append((np.nan,) * 3 if c is None else cmd)
+                if callable(diag_fn):
+                    diags.append(dict(diag_fn()))
+                    state = diags[-1].get("state")
+                    if state is not None and state != last_state:
+                        events.append((t, "policy_state", str(state)))
+                        last_state = state
+            s = fm.step(s, fp, cmd, fresh)
+            fresh = False
+            led = lead is not None and t + dt <= lead[-1, 0] + 1e-9
+            if led:
+                s = led_state(s, lead, t + dt)
+            elif drifting:
+                bxy = fm.drift_step(bxy, fp, xi[k])
+                s = s._replace(x=s.x + bxy[0] * dt, y=s.y + bxy[1] * dt)
+            for p in people:
+                p.step(t, dt, (s.x, s.y))
+            ts.append(t + dt)
+            poses.append((s.x, s.y, s.z, s.yaw, s.tx, s.ty))
+            vels.append((s.vx + bxy[0], s.vy + bxy[1]) if drifting and not led else (s.vx, s.vy))
+            ppl.append([p.xy for p in people])
+            if led:
+                continue  # the recording is what happened: no collisions while led
+            # Collisions, after the step.
+            for p, r in zip(people, cap):
+                d = math.hypot(s.x - p.x, s.y - p.y)
+                min_sep = min(min_sep, d - p.p.radius)
+                if d < r and outcome == "survived":
+                    outcome = "caught"
+            if outcome == "survived" and wall_seg:
+                # The distance to the walls falls by at most the path flown since
+                # it was last measured: measured again only when that could reach
+                # the drone's radius.
+                if clear - math.hypot(s.x - clear_x, s.y - clear_y) < sc.drone_radius + 1e-9:
+                    clear, clear_x, clear_y = nearest_distance(s.x, s.y, wall_seg), s.x, s.y
+                    if clear < sc.drone_radius:
+                        outcome = "crash_wall"
+            if outcome == "survived" and fm.motors_stopped(s, fp):
+                outcome = "motors_stopped"
+            if outcome != "survived" and crash is None:
+                crash = (s.x, s.y)
+                crash_time = t + dt
+                events.append((crash_time, outcome, f"drone at ({s.x:.2f}, {s.y:.2f})"))
+                if stop_on_crash:
+                    break
+        ts = np.array(ts)
+        pose, vel = np.array(poses).reshape(-1, 6), np.array(vels).reshape(-1, 2)
     flight_time = sc.duration if crash is None else crash_time
     params = {k: getattr(fp, k) for k in sorted(sc.randomise)}
     params["latency"] = latency
@@ -306,10 +481,11 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     n_ppl = len(people)
     return Trajectory(
         scenario=sc.name, seed=int(seed), params=params,
-        t=np.array(ts), pose=np.array(poses).reshape(-1, 6), velocity=np.array(vels).reshape(-1, 2),
+        t=ts, pose=pose, velocity=vel,
         people=np.array(ppl, float).reshape(len(ts), n_ppl, 2),
         frame_t=np.array(f_t), frames=np.array(f_sets, np.float32).reshape(-1, 4, 8, 8),
         commands=np.array(cmds, float).reshape(-1, 3), diagnostics=diags, events=events,
         outcome=outcome, flight_time=float(flight_time), min_separation=float(min_sep),
         crash_point=None if crash is None else tuple(map(float, crash)), sensor_cast=deck.cast_path,
+        flight_loop=loop,
     )
