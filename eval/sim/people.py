@@ -22,6 +22,8 @@ from catchme.eval.sim.planner import GridPlanner
 from catchme.eval.sim.world import World, crosses, nearest_distance, segment_list
 
 
+_PI, _TWO_PI, _HALF_PI = math.pi, 2 * math.pi, math.pi / 2
+
 #: The simulated person's body radius (m), thesis-notes 4 (shoulder width
 #: 355-465 mm): ``PersonParams.radius``'s default and the harness's view test.
 PERSON_RADIUS = 0.21
@@ -97,16 +99,29 @@ class Person:
 
     def step(self, t, dt, drone_xy):
         """Advance by ``dt`` toward the behaviour's desired heading and speed."""
+        # Written out for speed: each conditional is the builtin min, max or
+        # _wrap it replaces (min(a, b) is a unless b < a, max(a, b) a unless
+        # b > a), operation for operation.
         want_heading, want_speed = self.desired(t, drone_xy)
-        err = _wrap(want_heading - self.heading)
+        heading = self.heading
+        err = (want_heading - heading + _PI) % _TWO_PI - _PI
         # Sharp turns need slowing: people do not turn on the spot at speed.
-        want_speed *= max(0.0, math.cos(min(abs(err), math.pi / 2)))
-        lim = self.p.turn_rate * dt
-        self.heading = _wrap(self.heading + min(max(err, -lim), lim))
-        dv = self.p.accel * dt
-        self.speed = min(max(want_speed, self.speed - dv), self.speed + dv)
-        nx = self.x + self.speed * math.cos(self.heading) * dt
-        ny = self.y + self.speed * math.sin(self.heading) * dt
+        a = abs(err)
+        c = math.cos(_HALF_PI if _HALF_PI < a else a)
+        want_speed *= c if c > 0.0 else 0.0
+        p = self.p
+        lim = p.turn_rate * dt
+        turn = -lim if -lim > err else err
+        heading = (heading + (lim if lim < turn else turn) + _PI) % _TWO_PI - _PI
+        self.heading = heading
+        dv = p.accel * dt
+        speed = self.speed
+        lo, hi = speed - dv, speed + dv
+        speed = lo if lo > want_speed else want_speed
+        speed = hi if hi < speed else speed
+        self.speed = speed
+        nx = self.x + speed * math.cos(heading) * dt
+        ny = self.y + speed * math.sin(heading) * dt
         self.x, self.y = self._respect_walls(nx, ny)
 
     #: (x, y, distance to the nearest wall) where last measured; a speed shortcut only.
@@ -490,19 +505,22 @@ class Chaser(Person):
         return bearing + math.copysign(math.pi / 2, _wrap(self.heading - bearing) or 1.0)
 
     def desired(self, t, drone_xy):
-        self.history.append((t, drone_xy[0], drone_xy[1]))
+        hist = self.history
+        hist.append((t, drone_xy[0], drone_xy[1]))
         # What the person reacts to: the drone as it was `reaction` ago.
-        while len(self.history) > 1 and self.history[1][0] <= t - self.p.reaction:
-            self.history.pop(0)
-        _, gx, gy = self.history[0]
+        since = t - self.p.reaction
+        while len(hist) > 1 and hist[1][0] <= since:
+            hist.pop(0)
+        _, gx, gy = hist[0]
         if t >= self.next_draw:
             lo = max(2 * self.mean - self.peak, 0.0)
             self.v = float(self.rng.uniform(lo, self.peak))
             self.next_draw = t + self.period
         if t < self.t_start:
             return self.heading, 0.0
+        x, y = self.x, self.y  # not moved here: step() moves the person
         goal = (gx, gy)
-        dist = math.hypot(gx - self.x, gy - self.y)
+        dist = math.hypot(gx - x, gy - y)
         if self.reach_range[1] > 0.0:
             if dist < self.APPROACH and not self.approaching:
                 lo, hi = self.reach_range
@@ -512,40 +530,40 @@ class Chaser(Person):
             if self.passes:
                 if t < self.commit_until:
                     return self.commit_heading, self.v  # walking on past it
-                b = math.atan2(gy - self.y, gx - self.x)
+                b = math.atan2(gy - y, gx - x)
                 if dist < self.reach:
                     self.commit_heading = self._square(b)
                     self.commit_until = t + max(2 * self.commit_distance, 1.0) / max(self.v, 0.1)
                     return self.commit_heading, self.v
-                if dist < self.APPROACH and not crosses(self.x, self.y, gx, gy, self.segs):
+                if dist < self.APPROACH and not crosses(x, y, gx, gy, self.segs):
                     return b, self.v  # straight at it, no lunge: the pass is the lunge
             else:
                 if dist < self.reach:
                     self.commit_until = -1.0
-                    return math.atan2(gy - self.y, gx - self.x), 0.0  # at arm's length, facing it
+                    return math.atan2(gy - y, gx - x), 0.0  # at arm's length, facing it
                 # Brake so as to stop at arm's length (v = sqrt(2 a d)), lunge or not.
                 cap = math.sqrt(2.0 * self.p.accel * (dist - self.reach))
                 if cap < self.v:
-                    return (self.commit_heading if t < self.commit_until else math.atan2(gy - self.y, gx - self.x)), cap
+                    return (self.commit_heading if t < self.commit_until else math.atan2(gy - y, gx - x)), cap
         if t < self.commit_until:
             return self.commit_heading, self.v
-        if dist < self.commit_distance and not crosses(self.x, self.y, gx, gy, self.segs):
-            self.commit_heading = math.atan2(gy - self.y, gx - self.x)
+        if dist < self.commit_distance and not crosses(x, y, gx, gy, self.segs):
+            self.commit_heading = math.atan2(gy - y, gx - x)
             self.commit_until = t + 2 * self.commit_distance / max(self.v, 0.1)
             return self.commit_heading, self.v
-        if dist < self.standoff and self.v < self.mean and not crosses(self.x, self.y, gx, gy, self.segs):
-            b = math.atan2(gy - self.y, gx - self.x)
+        if dist < self.standoff and self.v < self.mean and not crosses(x, y, gx, gy, self.segs):
+            b = math.atan2(gy - y, gx - x)
             if self.circles:
                 return self._square(b), self.v  # holding off, walking round it
             return b, 0.0  # holding off, facing the drone
         if self.planner is not None and t >= self.replan_at:
             # Re-plan at 10 Hz (a choice): people do not re-think every 10 ms.
-            blocked = crosses(self.x, self.y, goal[0], goal[1], self.segs)
+            blocked = crosses(x, y, goal[0], goal[1], self.segs)
             self.wp = self.planner.waypoint(self.xy, goal) if blocked else None
             self.replan_at = t + 0.1
         if self.wp is not None:
             goal = self.wp
-        return math.atan2(goal[1] - self.y, goal[0] - self.x), self.v
+        return math.atan2(goal[1] - y, goal[0] - x), self.v
 
 
 
