@@ -27,9 +27,18 @@ typedef struct {
     double dt, watchdog_level, watchdog_stop, ilim, kp, ki, tilt_max, deg_to_rad, k_att, g, drag,
         tau_yaw, yaw_rate_max, dr, drift_a, drift_q, drone_radius;
     int32_t drifting, n_walls;
+    /* The run's arrays: the state (in/out), the drift (in/out), the drift's
+     * normals (two a step), the walls (x0 y0 x1 y1), and per step the pose
+     * (x y z yaw tx ty), the true velocity (the loop's plus the drift) and
+     * the flags (1: within the drone's radius of a wall, 2: motors stopped
+     * by the watchdog). */
+    double *st, *bxy;
+    const double *xi, *walls;
+    double *pose, *vel;
+    uint8_t *flags;
 } fl_params;
 
-int fl_version(void) { return 1; }
+int fl_version(void) { return 2; }
 
 /* world.nearest_distance over segments (x0, y0, x1, y1). */
 static double nearest(double x, double y, const double *seg, int n) {
@@ -48,15 +57,16 @@ static double nearest(double x, double y, const double *seg, int n) {
     return sqrt(best);
 }
 
-/* Fly n_steps from state st (updated in place) under cmd (vx, vy, yaw_rate),
- * fresh for the first step only. Drift: bxy (in/out), xi the steps' two
- * standard normals each. Per step k: pose[6k..] (x y z yaw tx ty), vel[2k..]
- * (the true velocity: the loop's plus the drift), flags[k] (1: within the
- * drone's radius of a wall, 2: motors stopped by the watchdog). */
-void fl_run(const fl_params *p, double *st, const double *cmd, int32_t fresh, int32_t n_steps,
-            double *bxy, const double *xi, const double *walls, double *pose, double *vel,
-            uint8_t *flags) {
+/* Fly steps k0 .. k0 + n_steps - 1 from the state (updated in place) under
+ * the body-frame command (c0, c1, c2) = (vx, vy, yaw_rate), fresh for the
+ * first step only; the steps' rows of pose, vel and flags are written. */
+void fl_run(const fl_params *p, int32_t k0, int32_t n_steps, int32_t fresh, double c0, double c1, double c2) {
     const double dt = p->dt;
+    const double cmd[3] = {c0, c1, c2};
+    double *st = p->st, *bxy = p->bxy;
+    const double *xi = p->xi + 2 * (long)k0, *walls = p->walls;
+    double *pose = p->pose + 6 * (long)k0, *vel = p->vel + 2 * (long)k0;
+    uint8_t *flags = p->flags + k0;
     double x = st[SX], y = st[SY], z = st[SZ], vx = st[SVX], vy = st[SVY], tx = st[STX], ty = st[STY];
     double ix = st[SIX], iy = st[SIY], yaw = st[SYAW], yrate = st[SRATE], ysp = st[SYSP], age = st[SAGE];
     double bx = bxy[0], by = bxy[1];

@@ -162,18 +162,18 @@ class FlightParams(ctypes.Structure):
     _fields_ = [(n, ctypes.c_double) for n in (
         "dt", "watchdog_level", "watchdog_stop", "ilim", "kp", "ki", "tilt_max", "deg_to_rad", "k_att", "g",
         "drag", "tau_yaw", "yaw_rate_max", "dr", "drift_a", "drift_q", "drone_radius")] + \
-        [("drifting", ctypes.c_int32), ("n_walls", ctypes.c_int32)]
+        [("drifting", ctypes.c_int32), ("n_walls", ctypes.c_int32)] + \
+        [(n, ctypes.c_void_p) for n in ("st", "bxy", "xi", "walls", "pose", "vel", "flags")]
 
 
 @functools.lru_cache(maxsize=None)
 def _load_flight(cc: tuple, folder: str | None, source: str, flags: tuple):
     lib = ctypes.CDLL(str(build(list(cc), Path(folder) if folder else None, Path(source), flags)))
-    if lib.fl_version() != 1:
+    if lib.fl_version() != 2:
         raise NativeUnavailable("flightloop library of another version")
     f = lib.fl_run
     f.restype = None
-    f.argtypes = [ctypes.POINTER(FlightParams), ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int32, ctypes.c_int32] + \
-        [ctypes.c_void_p] * 6
+    f.argtypes = [ctypes.POINTER(FlightParams)] + [ctypes.c_int32] * 3 + [ctypes.c_double] * 3
     return lib
 
 

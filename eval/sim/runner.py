@@ -153,10 +153,10 @@ def _start_focus(policy, sc, yaw0: float, people) -> tuple:
     return (0.0, "start_state", f"focus on sensor {sensor}")
 
 
-def _fly_stretch(run, *args):
+def _fly_stretch(run, prm, k, steps, fresh, vx, vy, rate):
     """One call of flightloop.c's ``fl_run`` (a function of its own, so that
     a profile shows the compiled flight loop's time)."""
-    run(*args)
+    run(prm, k, steps, fresh, vx, vy, rate)
 
 
 def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, world, policy, r_sen, diag_fn,
@@ -189,10 +189,9 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
     pose = np.empty((n, 6))
     vel = np.empty((n, 2))
     flags = np.zeros(n, np.uint8)
-    cmd_a = np.zeros(3)
+    prm.st, prm.bxy, prm.xi, prm.walls = st.ctypes.data, bxy_a.ctypes.data, xi_a.ctypes.data, walls.ctypes.data
+    prm.pose, prm.vel, prm.flags = pose.ctypes.data, vel.ctypes.data, flags.ctypes.data
     run, p_prm = lib.fl_run, ctypes.byref(prm)
-    p_st, p_cmd, p_bxy, p_walls = st.ctypes.data, cmd_a.ctypes.data, bxy_a.ctypes.data, walls.ctypes.data
-    p_xi, p_pose, p_vel, p_flags = xi_a.ctypes.data, pose.ctypes.data, vel.ctypes.data, flags.ctypes.data
     bar = None
     if progress:
         from tqdm import tqdm
@@ -207,6 +206,9 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
     last_state = None
     cur = (s.x, s.y, s.z, s.yaw, s.tx, s.ty)  # the pose before step k
     pair = list(zip(people, cap))
+    solo = people[0] if len(people) == 1 else None
+    solo_step, solo_cap = (solo.step, cap[0]) if solo is not None else (None, None)
+    hypot, ppl_append = math.hypot, ppl.append
     k, m = 0, n
     while k < n:
         t = k * dt
@@ -251,30 +253,36 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
                 a += 1
             e = min(e, a)
         e = min(e, n)
-        cmd_a[0], cmd_a[1], cmd_a[2] = cmd
-        _fly_stretch(run, p_prm, p_st, p_cmd, 1 if fresh else 0, e - k, p_bxy, p_xi + 16 * k, p_walls,
-                     p_pose + 48 * k, p_vel + 16 * k, p_flags + k)
+        _fly_stretch(run, p_prm, k, e - k, 1 if fresh else 0, *cmd)
         fresh = False
         rows = pose[k:e, :2].tolist()
         fl = flags[k:e].tolist()
         j = k - 1
         for (x, y), f in zip(rows, fl):
             j += 1
-            if people:
+            if solo is not None:  # one person: the loop below, written out
+                solo_step(j * dt, dt, (x, y))
+                ppl_append([solo.xy])
+                d = hypot(x - solo.x, y - solo.y)
+                sep = d - solo.p.radius
+                if sep < min_sep:  # min(min_sep, sep)
+                    min_sep = sep
+                if d < solo_cap and alive:
+                    outcome, alive = "caught", False
+            elif people:
                 tj = j * dt
-                xy = (x, y)
                 for p in people:
-                    p.step(tj, dt, xy)
-                ppl.append([p.xy for p in people])
+                    p.step(tj, dt, (x, y))
+                ppl_append([p.xy for p in people])
                 for p, r in pair:
-                    d = math.hypot(x - p.x, y - p.y)
+                    d = hypot(x - p.x, y - p.y)
                     sep = d - p.p.radius
-                    if sep < min_sep:  # min(min_sep, sep)
+                    if sep < min_sep:
                         min_sep = sep
                     if d < r and alive:
                         outcome, alive = "caught", False
             else:
-                ppl.append([])
+                ppl_append([])
             if alive and f:
                 outcome, alive = ("crash_wall" if f & 1 else "motors_stopped"), False
             if not alive and crash is None:
