@@ -146,3 +146,19 @@ def test_builds_are_cached_by_source_compiler_and_flags(tmp_path):
     assert key != native.digest(cc)  # not the cast's library
     assert {"-ffp-contract=off", "-fno-builtin"} <= set(native.FLIGHT_FLAGS)
     assert native.digest(cc, native.FLIGHT_SOURCE, native.FLIGHT_FLAGS + ("-O0",)) != key
+
+
+@pytest.mark.parametrize("latency, rate", [
+    (0.0, 15.0),  # a frame reaches the policy at the step it is captured
+    (0.05, 15.0),  # a whole number of steps
+    (0.2, 15.0),  # several frames on the way
+    (0.033, 7.0),
+    (0.013, 100.0),  # a frame every physics step
+    (0.004, 150.0),  # faster than the physics clock: a capture a step at most
+])
+def test_the_frame_schedule_is_the_references(latency, rate):
+    sc = load("open-space")
+    sc = replace(sc, duration=sc.hold + 2.0, latency_range=(latency, latency),
+                 sensor=replace(sc.sensor, rate=rate))
+    fast, ref = _both(sc, lambda: make_policy("heuristic", sc.variant), 3)
+    _assert_same(fast, ref)

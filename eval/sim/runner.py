@@ -159,15 +159,42 @@ def _fly_stretch(run, prm, k, steps, fresh, vx, vy, rate):
     run(prm, k, steps, fresh, vx, vy, rate)
 
 
+def _schedule(n, dt, period, latency):
+    """The steps (below ``n``) at which the reference loop captures a frame,
+    and the distinct steps at which frames reach the policy, by its own tests
+    (``k * dt >= next_capture - 1e-9``, ``capture + latency <= k * dt +
+    1e-9``): they depend on the clock alone."""
+    caps, arrivals = [], []
+    nc, k = 0.0, 0
+    while k < n:
+        k = max(k, int((nc - 1e-9) / dt) - 2)  # at most a step or two short of the first
+        while k < n and not (k * dt >= nc - 1e-9):
+            k += 1
+        if k >= n:
+            break
+        caps.append(k)
+        due = k * dt + latency
+        a = max(k, int((due - 1e-9) / dt) - 2)
+        while a < n and not (due <= a * dt + 1e-9):
+            a += 1
+        if a < n and (not arrivals or arrivals[-1] != a):
+            arrivals.append(a)
+        nc += period
+        k += 1
+    return caps, arrivals
+
+
 def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, world, policy, r_sen, diag_fn,
                 events, log_frames, stop_on_crash, progress, xi, bxy):
     """:func:`run_episode`'s loop with the compiled flight loop (flightloop.c).
 
-    The held command changes only when a frame reaches the policy, so the
-    drone flies each stretch from one capture or arrival to the next in one
-    call, and the people then step along its poses in Python, step by step,
-    as the reference loop steps them (their behaviours are Python, plug-ins
-    included). The frames, commands, draws and tests are the reference
+    The held command changes only when a frame reaches the policy, and when
+    frames are captured and arrive depends on the clock alone
+    (:func:`_schedule`), so the drone flies each stretch from one step where
+    frames arrive to the next in one call, and the people then step along
+    its poses in Python, step by step, as the reference loop steps them
+    (their behaviours are Python, plug-ins included), the frames captured
+    at their steps on the way. The frames, commands, draws and tests are the reference
     loop's, in its order; the flight loop also tests every step's wall
     distance and watchdog, which the reference decides the same way.
     """
@@ -197,7 +224,10 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
         from tqdm import tqdm
         bar = tqdm(total=n, unit="step", desc=sc.name, mininterval=0.5)
     hold = sc.hold
-    next_capture = 0.0
+    caps, arrivals = _schedule(n, dt, period, latency)
+    ends = iter(arrivals[1:] + [n] if arrivals and arrivals[0] == 0 else arrivals + [n])
+    caps.append(n)  # a sentinel: no capture at or after the end
+    ci, next_cap = 0, caps[0]
     pending = []
     cmd, fresh = (0.0, 0.0, 0.0), False
     ppl, f_t, f_sets, cmds, diags = [], [], [], [], []
@@ -211,11 +241,15 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
     hypot, ppl_append = math.hypot, ppl.append
     k, m = 0, n
     while k < n:
+        # A stretch from one step where frames arrive to the next (the command
+        # changes only there): the reference loop's top of step k first.
+        e = next(ends)
         t = k * dt
-        if t >= next_capture - 1e-9:
+        if next_cap == k:
             cyl = np.concatenate([p.parts() for p in people]) if people else None
             pending.append((t + latency, cur, cyl))
-            next_capture += period
+            ci += 1
+            next_cap = caps[ci]
         while pending and pending[0][0] <= t + 1e-9:
             _, fpose, cyl = pending.pop(0)
             if t < hold:
@@ -241,18 +275,6 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
                 if state is not None and state != last_state:
                     events.append((t, "policy_state", str(state)))
                     last_state = state
-        # The stretch ends before the next step that captures a frame or
-        # receives one (the reference loop's tests, on each step's own time).
-        e = max(k + 1, int((next_capture - 1e-9) / dt) - 2)
-        while e < n and not (e * dt >= next_capture - 1e-9):
-            e += 1
-        if pending:
-            due = pending[0][0]
-            a = max(k + 1, int((due - 1e-9) / dt) - 2)
-            while a < e and not (due <= a * dt + 1e-9):
-                a += 1
-            e = min(e, a)
-        e = min(e, n)
         _fly_stretch(run, p_prm, k, e - k, 1 if fresh else 0, *cmd)
         fresh = False
         rows = pose[k:e, :2].tolist()
@@ -260,6 +282,11 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
         j = k - 1
         for (x, y), f in zip(rows, fl):
             j += 1
+            if j == next_cap:  # a capture within the stretch: the pose before step j, the people now
+                cyl = np.concatenate([p.parts() for p in people]) if people else None
+                pending.append((j * dt + latency, tuple(pose[j - 1].tolist()), cyl))
+                ci += 1
+                next_cap = caps[ci]
             if solo is not None:  # one person: the loop below, written out
                 solo_step(j * dt, dt, (x, y))
                 ppl_append([solo.xy])
