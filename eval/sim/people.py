@@ -134,7 +134,8 @@ class Person:
         # Farther from every wall than the radius all along the step (the
         # distance last measured less the way from there): the tests below pass.
         ax, ay, clear = self._clear
-        if clear - max(math.hypot(self.x - ax, self.y - ay), math.hypot(nx - ax, ny - ay)) > self.p.radius + 1e-9:
+        h0, h1 = math.hypot(self.x - ax, self.y - ay), math.hypot(nx - ax, ny - ay)
+        if clear - (h1 if h1 > h0 else h0) > self.p.radius + 1e-9:  # max(h0, h1)
             return nx, ny
         if crosses(self.x, self.y, nx, ny, segs):
             self.speed = 0.0  # never step through a wall

@@ -289,7 +289,7 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
                 next_cap = caps[ci]
             if solo is not None:  # one person: the loop below, written out
                 solo_step(j * dt, dt, (x, y))
-                ppl_append([solo.xy])
+                ppl_append(solo.xy)
                 d = hypot(x - solo.x, y - solo.y)
                 sep = d - solo.p.radius
                 if sep < min_sep:  # min(min_sep, sep)
@@ -327,6 +327,7 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
         k = e
     if bar is not None:
         bar.close()
+    ppl = np.array(ppl, float).reshape(len(ppl), len(people), 2)  # a person's rows without their list: faster
     return f_t, f_sets, cmds, diags, ppl, outcome, crash, crash_time, min_sep, pose[:m].copy(), vel[:m].copy()
 
 
