@@ -1,6 +1,7 @@
 """The compiled flight loop (eval/sim/flightloop.c, ``run_episode(...,
 native_loop=True)``) against the Python steps of catchme.eval.sim.flight (the
-reference): the same trajectory to the last bit on shipped scenarios (pose,
+reference): the same trajectory to the last bit on shipped scenarios (one
+person or three, a plug-in behaviour among them; pose,
 velocity, people, frames, commands, diagnostics, events, outcome); and which
 loop runs where no compiler works or the setting chooses."""
 import math
@@ -43,7 +44,7 @@ def _both(sc, policy, seed, stop_on_crash=True):
 
 
 @pytest.mark.parametrize("seed", [0, 1])
-@pytest.mark.parametrize("scenario", ["open-space", "maze", "cage", "avoid-stop", "focus"])
+@pytest.mark.parametrize("scenario", ["open-space", "maze", "cage", "avoid-stop", "focus", "doorway"])
 def test_the_compiled_loop_flies_the_reference_trajectory(scenario, seed):
     sc = load(scenario)
     sc = replace(sc, duration=min(sc.hold + 6.0, sc.duration))
