@@ -163,3 +163,11 @@ def test_the_frame_schedule_is_the_references(latency, rate):
                  sensor=replace(sc.sensor, rate=rate))
     fast, ref = _both(sc, lambda: make_policy("heuristic", sc.variant), 3)
     _assert_same(fast, ref)
+
+
+def test_a_zero_yaw_lag_raises_as_the_reference_does():
+    sc = load("open-space")
+    sc = replace(sc, duration=1.0, flight=replace(sc.flight, tau_yaw=0.0), randomise={})
+    for nl in (True, False):
+        with pytest.raises(ZeroDivisionError):
+            run_episode(sc, Steady((0.0, 0.0, 0.0)), 0, native_loop=nl)

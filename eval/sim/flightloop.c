@@ -64,7 +64,7 @@ void fl_run(const fl_params *p, int32_t k0, int32_t n_steps, int32_t fresh, doub
     const double dt = p->dt;
     const double cmd[3] = {c0, c1, c2};
     double *st = p->st, *bxy = p->bxy;
-    const double *xi = p->xi + 2 * (long)k0, *walls = p->walls;
+    const double *xi = p->drifting ? p->xi + 2 * (long)k0 : 0, *walls = p->walls;
     double *pose = p->pose + 6 * (long)k0, *vel = p->vel + 2 * (long)k0;
     uint8_t *flags = p->flags + k0;
     double x = st[SX], y = st[SY], z = st[SZ], vx = st[SVX], vy = st[SVY], tx = st[STX], ty = st[STY];

@@ -199,6 +199,8 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
     distance and watchdog, which the reference decides the same way.
     """
     lib = _native.flight_library()
+    if fp.tau_yaw == 0:  # flight.step divides by it at the first step; the C would not raise
+        raise ZeroDivisionError("float division by zero")
     drifting = xi is not None
     prm = _native.FlightParams(
         dt=dt, watchdog_level=fp.watchdog_level, watchdog_stop=fp.watchdog_stop,
