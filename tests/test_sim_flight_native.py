@@ -171,3 +171,20 @@ def test_a_zero_yaw_lag_raises_as_the_reference_does():
     for nl in (True, False):
         with pytest.raises(ZeroDivisionError):
             run_episode(sc, Steady((0.0, 0.0, 0.0)), 0, native_loop=nl)
+
+
+def test_editing_the_flight_loop_changes_the_rows_tree(monkeypatch, tmp_path):
+    """flightloop.c is no Python module of the run's import closure: its text
+    is among each cell's sources."""
+    from catchme.eval.harness import simhook
+    from catchme.eval.harness.protocols import all_cells
+    from catchme.eval.harness.runner import cell_tree
+
+    cell = all_cells(["open-space"])[0]
+    before = simhook.dependencies(cell)
+    edited = tmp_path / "flightloop.c"
+    edited.write_text(native.FLIGHT_SOURCE.read_text() + "\n/* an edit */\n")
+    monkeypatch.setattr(native, "FLIGHT_SOURCE", edited)
+    after = simhook.dependencies(cell)
+    assert before["sources"] != after["sources"]
+    assert cell_tree(cell, before, {}, "sim") != cell_tree(cell, after, {}, "sim")

@@ -1,10 +1,18 @@
-"""The compiled cast of the ToF deck (tofcast.c), built at run time.
+"""The compiled cast of the ToF deck (tofcast.c) and the compiled flight loop
+(flightloop.c), built at run time.
 
 :func:`library` compiles ``tofcast.c`` with the host C compiler into a shared
 library kept in a user cache folder, keyed by the source's digest, the
 compiler and its flags (``-O2 -ffp-contract=off``: no fused multiply-add, so
 every product and sum rounds as numpy's do), and loads it with ctypes. The
 frames it casts are the numpy path's to the last bit (tests/test_sim_native.py).
+
+:func:`flight_library` builds ``flightloop.c`` the same way (its own
+library, with ``-fno-builtin`` as well: libm's cos, sin and tan, as Python's
+math calls them), the flight model's physics steps between two frames that
+:func:`catchme.eval.sim.runner.run_episode` flies; the trajectory is the
+Python steps' to the last bit (tests/test_sim_flight_native.py), and
+:func:`flight_path` follows the same setting as the cast.
 
 Which path runs (:func:`path`): ``CATCHME_SIM_NATIVE=0`` forces the numpy path,
 ``1`` requires the compiled one (an error when it cannot be built); unset,

@@ -194,9 +194,9 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
     frames arrive to the next in one call, and the people then step along
     its poses in Python, step by step, as the reference loop steps them
     (their behaviours are Python, plug-ins included), the frames captured
-    at their steps on the way. The frames, commands, draws and tests are the reference
-    loop's, in its order; the flight loop also tests every step's wall
-    distance and watchdog, which the reference decides the same way.
+    at their steps on the way. The frames, commands, draws and tests are the
+    reference loop's, in its order; the flight loop also tests every step's
+    wall distance and watchdog, which the reference decides the same way.
     """
     lib = _native.flight_library()
     if fp.tau_yaw == 0:  # flight.step divides by it at the first step; the C would not raise
