@@ -188,3 +188,15 @@ def test_editing_the_flight_loop_changes_the_rows_tree(monkeypatch, tmp_path):
     after = simhook.dependencies(cell)
     assert before["sources"] != after["sources"]
     assert cell_tree(cell, before, {}, "sim") != cell_tree(cell, after, {}, "sim")
+
+
+def test_a_replayed_person(tmp_path):
+    """The ``replay`` behaviour (a recorded track) steps along the compiled loop's poses as along the Python one's."""
+    (tmp_path / "walk.csv").write_text("t,x,y\n0.0,-2.0,0.0\n2.0,0.0,0.0\n4.0,0.5,1.5\n")
+    path = tmp_path / "s.toml"
+    path.write_text('duration = 5.0\n[room]\nrectangle = [-5.0, -5.0, 5.0, 5.0]\n[drone]\nstart = [1.0, 1.0]\n'
+                    '[[people]]\nbehaviour = "replay"\ntrack = "walk.csv"\n')
+    sc = load(path)
+    fast, ref = _both(sc, lambda: make_policy("heuristic", sc.variant), 0, stop_on_crash=False)
+    _assert_same(fast, ref)
+    assert np.ptp(fast.people[..., 0]) > 1.0
