@@ -276,6 +276,11 @@ _WALL_RUNS = ((1.28, False), (1.63, True), (1.23, False), (1.63, False), (1.91, 
 # thesis's order. Avoid-through (its logs do not match the thesis's list) and
 # avoid-wall (no logs): the thesis's speeds times the avoid-stop median ratio.
 SPEED_FACTOR = 0.793
+#: The same script's bias over whole chase logs (general1, test1, test2, maze1:
+#: logged-time / script-style mean helmet speed, median; `python -m
+#: catchme.eval.studies.speed_scale`, checked against the logs by
+#: tests/test_speed_scale.py): the samples come farther apart the longer a log runs.
+CHASE_SPEED_FACTOR = 0.516
 _STOP_CORRECTED = (1.154, 1.319, 0.804, 1.605, 1.947, 1.598, 1.544, 1.475, 1.429, 1.893, 1.750)
 
 
@@ -398,9 +403,14 @@ for _p in (
                            "pursuer_peak_speed": round(3.0 * SPEED_FACTOR, 2)}},
         thesis={"default": FlightTimeResult((60.0, 60.0, 10.0, 34.0, 45.0, 60.0, 60.0,
                                              55.0, 45.0, 60.0), 60.0)},
-        # a faster chaser (docs/history/comparison-third-round/cage-3ms.md); the id "v3.0" fixes its seeds
+        # a faster chaser (docs/history/comparison-third-round/cage-3ms.md); the id "v3.0" fixes its seeds;
+        # "chase-scale": the thesis's 2.5 / 3.0 m/s on the script's bias over whole chase logs
+        # (CHASE_SPEED_FACTOR) instead of the approach windows' (SPEED_FACTOR): the other reading
         extra_cells={"v3.0": {"room": (3.0, 3.0), "duration": 60.0, "pursuer_speed": 3.0,
-                              "pursuer_peak_speed": 3.5}},
+                              "pursuer_peak_speed": 3.5},
+                     "chase-scale": {"room": (3.0, 3.0), "duration": 60.0,
+                                     "pursuer_speed": round(2.5 * CHASE_SPEED_FACTOR, 2),
+                                     "pursuer_peak_speed": round(3.0 * CHASE_SPEED_FACTOR, 2)}},
     ),
 ):
     register_protocol(_p)
