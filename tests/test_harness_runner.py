@@ -144,3 +144,17 @@ def test_directory_lock_refuses_a_live_owner_and_takes_over_a_dead_one(tmp_path)
     assert sweep(tmp_path, runs=1).computed == 6 and not (tmp_path / ".lock").exists()
     with DirectoryLock(tmp_path):
         assert (tmp_path / ".lock").read_text() == str(os.getpid())
+
+
+def test_longest_cells_are_submitted_first():
+    from types import SimpleNamespace
+
+    from catchme.eval.harness.runner import _longest_first
+
+    def chunk(name, duration=None):
+        params = {} if duration is None else {"duration": duration}
+        return [SimpleNamespace(cell=SimpleNamespace(key=(name,), params=params))]
+
+    chunks = [chunk("a", 30.0), chunk("b"), chunk("c", 120.0), chunk("d", 120.0), chunk("e", 60.0)]
+    order = [c[0].cell.key[0] for c in _longest_first(chunks)]
+    assert order == ["c", "d", "e", "a", "b"]  # stable among equals; no duration = a short approach

@@ -191,6 +191,19 @@ def _chunks(specs: list[ep.RunSpec], size: int) -> list[list[ep.RunSpec]]:
     return out
 
 
+#: Simulated seconds assumed for a run whose cell gives no ``duration`` (the
+#: single approaches: their scenarios fly 8 s).
+_SHORT_RUN_S = 8.0
+
+
+def _longest_first(chunks: list[list[ep.RunSpec]]) -> list[list[ep.RunSpec]]:
+    """The chunks in submission order: the cells with the longest runs first
+    (stable: canonical order among equals), so the pool does not end on one
+    worker flying a long cell's last chunk while the other idles. The order
+    changes no row: every run has its own seed."""
+    return sorted(chunks, key=lambda c: -float(c[0].cell.params.get("duration", _SHORT_RUN_S)))
+
+
 def run_sweep(cells: list[Cell], episode: str | Callable, out_dir, sweep: SweepSettings = SweepSettings(),
               executor: Executor | str | None = None, command: list[str] | None = None) -> SweepResult:
     """Run (or finish) a sweep and return its rows.
@@ -235,7 +248,7 @@ def _sweep(cells, episode, out_dir, sweep, executor, command):
     stale, retried = _retire(store, specs, sweep.retry_errors)
     done = store.done_keys()
     todo = [s for s in specs if _key(s) not in done]
-    chunks = _chunks(todo, max(1, sweep.chunk_size))
+    chunks = _longest_first(_chunks(todo, max(1, sweep.chunk_size)))
     computed, simulated, tput = 0, 0.0, None
     if chunks:
         owned = not isinstance(executor, Executor)
