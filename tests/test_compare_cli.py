@@ -27,7 +27,7 @@ def out(tmp_path_factory):
     ([], ["focus", "avoid-wall", "cage"]),
     (["--thesis-range"], ["focus", "avoid-wall", "cage"]),
     (["--per-cell", "focus"], ["focus r3.0", "focus r2.0", "focus r1.0", "focus r0.5"]),
-    (["--per-cell", "cage"], ["cage default", "cage v3.0"]),
+    (["--per-cell", "cage"], ["cage default", "cage v3.0", "cage chase-scale"]),
     (["--per-cell", "cage", "--thesis-range"], ["cage default"]),
 ])
 def test_compare_prints_and_writes_the_headline(out, tmp_path, capsys, flags, protocols):

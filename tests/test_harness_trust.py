@@ -312,8 +312,8 @@ def test_extra_cells_are_not_pooled_into_the_thesis_figure(tmp_path, capsys):
     assert cli.main(["reproduce", "--episode", "toy", "--protocol", "cage", "--extended", "--runs", "6",
                      "--out", str(tmp_path), "--json"]) == 0
     [cage] = json.loads(capsys.readouterr().out)["protocols"]
-    assert len(cage["times"]) == 6 and [c["cell"] for c in cage["extra_cells"]] == ["v3.0"]
-    assert cage["extra_cells"][0]["n"] == 6 and cage["extra_cells"][0]["verdict"] == "no thesis reference"
+    assert len(cage["times"]) == 6 and [c["cell"] for c in cage["extra_cells"]] == ["v3.0", "chase-scale"]
+    assert all(c["n"] == 6 and c["verdict"] == "no thesis reference" for c in cage["extra_cells"])
 
 
 def test_read_only_out_is_one_line(tmp_path, frozen, capsys):
