@@ -67,3 +67,12 @@ def study_cached(fn, *args, modules=(), data=None):
 def study_cache():
     """:func:`study_cached`, for module fixtures."""
     return study_cached
+
+
+@pytest.fixture
+def no_compiler(monkeypatch, tmp_path):
+    """The simulator's C libraries with no working compiler and an empty cache
+    (tests/test_sim_native.py, tests/test_sim_flight_native.py)."""
+    monkeypatch.setenv("CATCHME_SIM_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    monkeypatch.delenv("CATCHME_SIM_NATIVE", raising=False)

@@ -87,13 +87,6 @@ def test_a_run_without_people_or_drift():
     _assert_same(fast, ref)
 
 
-@pytest.fixture
-def no_compiler(monkeypatch, tmp_path):
-    monkeypatch.setenv("CATCHME_SIM_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
-    monkeypatch.delenv("CATCHME_SIM_NATIVE", raising=False)
-
-
 def test_without_a_compiler_the_python_steps_run(no_compiler):
     assert native.flight_path() == "python"
     sc = replace(load("open-space"), duration=1.0)

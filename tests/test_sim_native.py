@@ -130,14 +130,6 @@ def test_depths_at_their_range_limit_agree():
     assert decided
 
 
-@pytest.fixture
-def no_compiler(monkeypatch, tmp_path):
-    """No working compiler and an empty cache."""
-    monkeypatch.setenv("CATCHME_SIM_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
-    monkeypatch.delenv("CATCHME_SIM_NATIVE", raising=False)
-
-
 def test_without_a_compiler_the_numpy_path_runs(no_compiler):
     assert native.path() == "numpy"
     assert ToFDeck(SensorParams()).cast_path == "numpy"

@@ -153,6 +153,43 @@ def _start_focus(policy, sc, yaw0: float, people) -> tuple:
     return (0.0, "start_state", f"focus on sensor {sensor}")
 
 
+class _Answers:
+    """The policy's answers to the frames that reach it, as both flight loops
+    log them: each frame's time, the frame set (with ``log_frames``), the
+    command (NaN when none was sent), the diagnostics, and in ``events`` a
+    bad command and each change of the policy's state."""
+
+    def __init__(self, policy, events: list, log_frames: bool):
+        self.policy, self.events, self.log_frames = policy, events, log_frames
+        self.diag_fn = getattr(policy, "diagnostics", None)
+        self.t, self.frames, self.cmds, self.diags = [], [], [], []
+        self.last_state = None
+
+    def answer(self, frames, yaw: float, t: float, cmd: tuple) -> tuple:
+        """Step the policy on ``frames``: (the command to hold, whether it is a
+        new setpoint); ``cmd``, the held one, stays when none or a bad one came."""
+        c = _as_command(self.policy.step(frames, yaw, t))
+        new = False
+        if c is None:
+            pass  # no setpoint sent: the held one ages toward the watchdog
+        elif all(math.isfinite(x) for x in c):
+            cmd, new = c, True
+        else:
+            self.events.append((t, "bad_command", repr(c)))
+            c = None
+        self.t.append(t)
+        if self.log_frames:
+            self.frames.append(frames.astype(np.float32))
+        self.cmds.append((np.nan,) * 3 if c is None else cmd)
+        if callable(self.diag_fn):
+            self.diags.append(dict(self.diag_fn()))
+            state = self.diags[-1].get("state")
+            if state is not None and state != self.last_state:
+                self.events.append((t, "policy_state", str(state)))
+                self.last_state = state
+        return cmd, new
+
+
 def _fly_stretch(run, prm, k, steps, fresh, vx, vy, rate):
     """One call of flightloop.c's ``fl_run`` (a function of its own, so that
     a profile shows the compiled flight loop's time)."""
@@ -184,8 +221,8 @@ def _schedule(n, dt, period, latency):
     return caps, arrivals
 
 
-def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, world, policy, r_sen, diag_fn,
-                events, log_frames, stop_on_crash, progress, xi, bxy):
+def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, world, answers, r_sen,
+                events, stop_on_crash, progress, xi, bxy):
     """:func:`run_episode`'s loop with the compiled flight loop (flightloop.c).
 
     The held command changes only when a frame reaches the policy, and when
@@ -232,10 +269,9 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
     ci, next_cap = 0, caps[0]
     pending = []
     cmd, fresh = (0.0, 0.0, 0.0), False
-    ppl, f_t, f_sets, cmds, diags = [], [], [], [], []
+    ppl = []
     outcome, crash, crash_time, min_sep = "survived", None, None, math.inf
     alive = True  # outcome == "survived"
-    last_state = None
     cur = (s.x, s.y, s.z, s.yaw, s.tx, s.ty)  # the pose before step k
     pair = list(zip(people, cap))
     solo = people[0] if len(people) == 1 else None
@@ -258,25 +294,8 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
                 deck.skip(r_sen)
                 cmd, fresh = (0.0, 0.0, 0.0), True
                 continue
-            frames = deck.measure(world, fpose, cyl, r_sen)
-            c = _as_command(policy.step(frames, cur[3], t))
-            if c is None:
-                pass
-            elif all(math.isfinite(x) for x in c):
-                cmd, fresh = c, True
-            else:
-                events.append((t, "bad_command", repr(c)))
-                c = None
-            f_t.append(t)
-            if log_frames:
-                f_sets.append(frames.astype(np.float32))
-            cmds.append((np.nan,) * 3 if c is None else cmd)
-            if callable(diag_fn):
-                diags.append(dict(diag_fn()))
-                state = diags[-1].get("state")
-                if state is not None and state != last_state:
-                    events.append((t, "policy_state", str(state)))
-                    last_state = state
+            cmd, new = answers.answer(deck.measure(world, fpose, cyl, r_sen), cur[3], t, cmd)
+            fresh = fresh or new
         _fly_stretch(run, p_prm, k, e - k, 1 if fresh else 0, *cmd)
         fresh = False
         rows = pose[k:e, :2].tolist()
@@ -330,7 +349,7 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
     if bar is not None:
         bar.close()
     ppl = np.array(ppl, float).reshape(len(ppl), len(people), 2)  # a person's rows without their list: faster
-    return f_t, f_sets, cmds, diags, ppl, outcome, crash, crash_time, min_sep, pose[:m].copy(), vel[:m].copy()
+    return ppl, outcome, crash, crash_time, min_sep, pose[:m].copy(), vel[:m].copy()
 
 
 def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
@@ -385,7 +404,6 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     if hasattr(policy, "reset"):
         policy.reset()
     start_event = _start_focus(policy, sc, yaw0, people) if sc.start_state == "focus" else None
-    diag_fn = getattr(policy, "diagnostics", None)
     world = sc.world
     walls_at_height = (world.zlo <= sc.height) & (world.zhi >= sc.height)
     wall_seg = segment_list(world.seg[walls_at_height])
@@ -411,12 +429,12 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
     pending = []
     cmd, fresh = (0.0, 0.0, 0.0), False
     ts, poses, vels, ppl = [], [], [], []
-    f_t, f_sets, cmds, diags, events = [], [], [], [], []
+    events = []
     if start_event is not None:
         events.append(start_event)
+    answers = _Answers(policy, events, log_frames)
     outcome, crash, min_sep = "survived", None, math.inf
     clear, clear_x, clear_y = -math.inf, 0.0, 0.0  # the last wall distance measured, and where
-    last_state = None
     loop = _native.flight_path() if native_loop is None else (_native.NATIVE if native_loop else _native.PYTHON)
     if loop == _native.NATIVE and native_loop is None and lead is not None:
         loop = _native.PYTHON  # led along a recording: the Python steps
@@ -426,9 +444,9 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
         _native.flight_library()  # NativeUnavailable (one line) when it cannot be built
     if loop == _native.NATIVE:
         fast = _fly_native(
-            sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, world, policy, r_sen, diag_fn,
-            events, log_frames, stop_on_crash, progress, xi if drifting else None, bxy if drifting else None)
-        f_t, f_sets, cmds, diags, ppl, outcome, crash, crash_time, min_sep, pose, vel = fast
+            sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, world, answers, r_sen,
+            events, stop_on_crash, progress, xi if drifting else None, bxy if drifting else None)
+        ppl, outcome, crash, crash_time, min_sep, pose, vel = fast
         ts = np.arange(len(pose), dtype=float) * dt + dt
     else:
         steps = range(n)
@@ -453,25 +471,8 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
                     deck.skip(r_sen)
                     cmd, fresh = (0.0, 0.0, 0.0), True
                     continue
-                frames = deck.measure(world, pose, cyl, r_sen)
-                c = _as_command(policy.step(frames, s.yaw, t))
-                if c is None:
-                    pass  # no setpoint sent: the held one ages toward the watchdog
-                elif all(math.isfinite(x) for x in c):
-                    cmd, fresh = c, True
-                else:
-                    events.append((t, "bad_command", repr(c)))
-                    c = None
-                f_t.append(t)
-                if log_frames:
-                    f_sets.append(frames.astype(np.float32))
-                cmds.append((np.nan,) * 3 if c is None else cmd)
-                if callable(diag_fn):
-                    diags.append(dict(diag_fn()))
-                    state = diags[-1].get("state")
-                    if state is not None and state != last_state:
-                        events.append((t, "policy_state", str(state)))
-                        last_state = state
+                cmd, new = answers.answer(deck.measure(world, pose, cyl, r_sen), s.yaw, t, cmd)
+                fresh = fresh or new
             s = fm.step(s, fp, cmd, fresh)
             fresh = False
             led = lead is not None and t + dt <= lead[-1, 0] + 1e-9
@@ -521,8 +522,8 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
         scenario=sc.name, seed=int(seed), params=params,
         t=ts, pose=pose, velocity=vel,
         people=np.array(ppl, float).reshape(len(ts), n_ppl, 2),
-        frame_t=np.array(f_t), frames=np.array(f_sets, np.float32).reshape(-1, 4, 8, 8),
-        commands=np.array(cmds, float).reshape(-1, 3), diagnostics=diags, events=events,
+        frame_t=np.array(answers.t), frames=np.array(answers.frames, np.float32).reshape(-1, 4, 8, 8),
+        commands=np.array(answers.cmds, float).reshape(-1, 3), diagnostics=answers.diags, events=events,
         outcome=outcome, flight_time=float(flight_time), min_separation=float(min_sep),
         crash_point=None if crash is None else tuple(map(float, crash)), sensor_cast=deck.cast_path,
         flight_loop=loop,
