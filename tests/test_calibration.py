@@ -37,6 +37,17 @@ def test_lateral_accel_caps_the_circle_speed():
     assert scenario_for(cells["r3.0"], {"circle_lateral_accel": 2.0}).people[0].options["speed"] == 2.0
 
 
+def test_shipped_focus_cells_walk_a_tight_circle_slower():
+    """The shipped cap slows only the 0.5 m circle: sqrt(0.5 m/s^2 * 0.5 m) = 0.5 m/s;
+    1 m and wider keep the logs' 0.78 m/s or less than the cap allows."""
+    vals = cal.values()
+    cells = {c.cell: c for c in PROTOCOLS["focus"].make_cells()}
+    speed = {k: scenario_for(c, vals).people[0].options["speed"] for k, c in cells.items()}
+    assert speed["r0.5"] == pytest.approx(math.sqrt(vals["circle_lateral_accel"] * 0.5))
+    assert speed["r0.5"] < speed["r1.0"] <= vals["circle_speed"]
+    assert speed["r2.0"] == speed["r3.0"] == vals["circle_speed"]
+
+
 def test_commit_distance_reaches_the_chaser():
     sc = scenario_for(PROTOCOLS["maze"].make_cells()[0], {"chaser_commit_distance": 2.0})
     assert sc.people[0].options["commit_distance"] == 2.0

@@ -55,6 +55,7 @@ def test_circle_stats_recover_a_known_walker(speed, radius, start, every, gap):
     assert st["dist_mean"] == pytest.approx(radius, abs=0.02)
     assert st["start_dist"] == pytest.approx(start, abs=0.05)
     assert st["dist_sd"] < 0.05
+    assert st["lateral_accel_median"] == pytest.approx(speed ** 2 / radius, rel=0.06)
     circling = 30.0 - (start - radius) / speed
     lost = 0 if gap is None else 1  # a reversal inside the gap is not seen
     assert st["reversals"] in range(int(circling // every) - 1 - lost, int(circling // every) + 1)
@@ -184,6 +185,9 @@ def test_focus_fit_is_what_ships(focus_fit):
     vals = calibration.values()
     assert vals["circle_speed"] == pytest.approx(opts["speed"])
     assert vals["circle_reversal_interval"] == pytest.approx(opts["reversal_interval"])
+    assert vals["circle_lateral_accel"] == pytest.approx(focus_fit["lateral_accel_cap"])
+    assert focus_fit["lateral_accel_cap"] == pytest.approx(
+        max(r["lateral_accel_median"] for r in focus_fit["runs"].values()), abs=0.005)
     fit, held = focus_fit["fit"], focus_fit["pooled"]
     for key, rel in (("dist_sd_frac", 0.2), ("dist_tau", 0.25), ("speed_median", 0.05),
                      ("start_offset", 0.1), ("reversal_interval", 0.2)):

@@ -161,9 +161,11 @@ def circle_stats(tracks) -> dict:
         circling), ``dist_sd_frac`` (sd / mean), ``dist_tau`` (s, correlation
         time of the distance), ``speed_median``, ``speed_mean`` (m/s, horizontal),
         ``reversals``, ``tracked_s`` and ``reversal_interval`` (s, tracked time
-        per reversal; tracked time if none).
+        per reversal; tracked time if none), ``lateral_accel_median`` (m/s^2,
+        the median of speed^2 / distance over the circling steps: the
+        centripetal acceleration the walker held).
     """
-    starts, means, segs, speeds = [], [], [], []
+    starts, means, segs, speeds, lateral = [], [], [], [], []
     revs, tracked = 0, 0.0
     for tr in tracks:
         r = tr.dist
@@ -179,6 +181,9 @@ def circle_stats(tracks) -> dict:
             tracked += (sl.stop - sl.start) * DT
         v = _speed(circ)
         speeds.append(v[np.isfinite(v)])
+        d = circ.dist
+        a = v ** 2 / (0.5 * (d[1:] + d[:-1]))  # per step, at the step's mean distance
+        lateral.append(a[np.isfinite(a)])
     dev = np.concatenate(segs)
     spd = np.concatenate(speeds)
     acf = _acf(segs, int(ACF_MAX_LAG / DT))
@@ -189,6 +194,7 @@ def circle_stats(tracks) -> dict:
         "dist_mean": mean, "dist_sd": float(dev.std()), "dist_sd_frac": float(dev.std() / mean),
         "dist_tau": _timescale(acf), "acf": acf.tolist(),
         "speed_median": float(np.median(spd)), "speed_mean": float(spd.mean()),
+        "lateral_accel_median": float(np.median(np.concatenate(lateral))),
         "reversals": revs, "tracked_s": tracked,
         "reversal_interval": tracked / max(revs, 1),
     }
@@ -242,11 +248,15 @@ def fit_focus(flights) -> dict:
     :func:`simulate_circle`, 20 seeds x 30 s) match the pooled runs': the
     smallest relative error. The distance in the logs is to the hovering drone,
     which itself wanders (sd 0.1-0.17 m), so the wander absorbs the drone's too.
+    ``lateral_accel_cap`` is the largest run's ``lateral_accel_median``: the
+    hardest turn a logged walker kept up, the calibration's
+    ``circle_lateral_accel`` (a tighter circle is walked slower).
 
     Returns
     -------
     dict
         ``options`` (for a ``circle`` person), ``runs`` (stats per run),
+        ``lateral_accel_cap`` (m/s^2),
         ``pooled`` (the held-in stats), ``fit`` (the simulated walker's stats),
         ``held_in``, ``held_out`` (run names).
     """
@@ -270,7 +280,11 @@ def fit_focus(flights) -> dict:
     opts = {"speed": base["speed"], "reversal_interval": float(rev), "radius_sd_frac": float(sd),
             "radius_tau": float(tau), "start_offset": base["start_offset"]}
     fit = circle_stats(simulate_circle({**base, **opts}, FOCUS_SEEDS))
+    # No logged walker circled harder than this: the walker's speed on a
+    # tighter circle is capped by it (calibration ``circle_lateral_accel``).
+    cap = max(r["lateral_accel_median"] for r in runs.values())
     return {"options": opts, "circle_radius_simulated": base["circle_radius"], "runs": runs,
+            "lateral_accel_cap": round(cap, 2),
             "pooled": pooled, "fit": fit, "held_in": sorted(tracks), "held_out": []}
 
 
