@@ -6,10 +6,12 @@ A person walking a circle of radius ``r`` at ``v`` sweeps ``v / r`` rad/s
 round the drone; the focus PID's output is clamped at 80 deg/s (focus.c
 ``yaw_controller``, focus.py ``yaw_controller``; ``focus.yaw_limit``), so
 above that rate no tuning keeps the person in front. The focus scenario's
-walker circles at the focus logs' 0.78 m/s at every radius (the logs circle
-at 1.6-2.3 m only: they cannot say how fast a person circles at 0.5 m).
-This study flies the focus protocol's cells (the harness's seeds and
-calibration, the protocol's reading) with the walker's speed set in turn,
+walker circles at the focus logs' 0.78 m/s, slower where that would turn it
+harder than the logs' walkers did (the calibration's ``circle_lateral_accel``:
+0.5 m/s on the 0.5 m circle); the logs circle at 1.6-2.3 m only, so they
+cannot say how fast a person circles at 0.5 m. This study flies the focus
+protocol's cells (the harness's seeds and calibration, the protocol's
+reading) with the walker's speed set in turn (the cap left out),
 and scores them as the harness does (:func:`catchme.eval.harness.simhook`'s
 focus rule: kept, or lost by SEARCH or by view).
 
@@ -26,21 +28,31 @@ from collections import Counter
 YAW_CLAMP_DEG = 80.0
 
 
-def cell_counts(radius: float, speed: float, runs: int) -> Counter:
-    """Harness outcomes of ``runs`` seeds of the focus cell at ``radius`` with
-    the walker at ``speed`` (m/s)."""
+def cell_scenario(radius: float, speed: float):
+    """The focus cell at ``radius`` (m) and its scenario with the walker at
+    exactly ``speed`` (m/s): the calibration's turn cap
+    (``circle_lateral_accel``), which would slow a tight circle's walker below
+    ``speed``, is left out."""
     from catchme.eval.harness import simhook
     from catchme.eval.harness.protocols import PROTOCOLS
-    from catchme.eval.harness.seeds import run_seed
     from catchme.eval.sim import calibration
-    from catchme.eval.sim.runner import run_episode
 
     cells = {c.params["radius"]: c for c in PROTOCOLS["focus"].make_cells()}
     if radius not in cells:
         raise ValueError(f"radius {radius:g} m: the focus protocol has {', '.join(f'{r:g}' for r in sorted(cells))}")
-    cell = cells[radius]
-    vals = {**calibration.values(), "circle_speed": float(speed)}
-    sc = simhook.scenario_for(cell, vals)
+    vals = {k: v for k, v in calibration.values().items() if k != "circle_lateral_accel"}
+    vals["circle_speed"] = float(speed)
+    return cells[radius], simhook.scenario_for(cells[radius], vals)
+
+
+def cell_counts(radius: float, speed: float, runs: int) -> Counter:
+    """Harness outcomes of ``runs`` seeds of the focus cell at ``radius`` with
+    the walker at ``speed`` (m/s)."""
+    from catchme.eval.harness import simhook
+    from catchme.eval.harness.seeds import run_seed
+    from catchme.eval.sim.runner import run_episode
+
+    cell, sc = cell_scenario(radius, speed)
     out = Counter()
     for i in range(runs):
         tr = run_episode(sc, simhook.policy_for(cell), run_seed(20230601, cell, i))

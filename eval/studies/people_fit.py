@@ -163,7 +163,8 @@ def circle_stats(tracks) -> dict:
         ``reversals``, ``tracked_s`` and ``reversal_interval`` (s, tracked time
         per reversal; tracked time if none), ``lateral_accel_median`` (m/s^2,
         the median of speed^2 / distance over the circling steps: the
-        centripetal acceleration the walker held).
+        centripetal acceleration the walker held) and ``lateral_accel_p90``
+        (its 90th percentile).
     """
     starts, means, segs, speeds, lateral = [], [], [], [], []
     revs, tracked = 0, 0.0
@@ -195,6 +196,7 @@ def circle_stats(tracks) -> dict:
         "dist_tau": _timescale(acf), "acf": acf.tolist(),
         "speed_median": float(np.median(spd)), "speed_mean": float(spd.mean()),
         "lateral_accel_median": float(np.median(np.concatenate(lateral))),
+        "lateral_accel_p90": float(np.percentile(np.concatenate(lateral), 90)),
         "reversals": revs, "tracked_s": tracked,
         "reversal_interval": tracked / max(revs, 1),
     }
