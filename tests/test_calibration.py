@@ -38,8 +38,8 @@ def test_lateral_accel_caps_the_circle_speed():
 
 
 def test_shipped_focus_cells_walk_a_tight_circle_slower():
-    """The shipped cap slows only the 0.5 m circle: sqrt(0.5 m/s^2 * 0.5 m) = 0.5 m/s;
-    1 m and wider keep the logs' 0.78 m/s or less than the cap allows."""
+    """The shipped cap slows the tight circles only: sqrt(0.5 m/s^2 * 0.5 m) = 0.5 m/s
+    on the 0.5 m one, 0.71 m/s on the 1 m one; 2 m and 3 m keep the logs' 0.78 m/s."""
     vals = cal.values()
     cells = {c.cell: c for c in PROTOCOLS["focus"].make_cells()}
     speed = {k: scenario_for(c, vals).people[0].options["speed"] for k, c in cells.items()}

@@ -25,8 +25,8 @@ judged alike: crashed = any simulated outcome other than ``survived`` up to
 out-of-sample twice: the walker never saw an outcome, and nothing here is
 fitted.
 
-``python -m catchme.eval.studies.walker_check --seeds 0,1,2`` (about a
-minute).
+``python -m catchme.eval.studies.walker_check --seeds 0,1,2`` (about 15 s on
+one core).
 """
 from __future__ import annotations
 
