@@ -23,7 +23,7 @@ from catchme.policy.settings import HeuristicSettings
 from catchme.policy.types import Command, Perception, State
 
 VARIANTS = ("full", "avoid", "focus")
-PERCEPTIONS = ("as_flown", "as_written")
+PERCEPTIONS = ("as_flown", "as_python_controller", "as_written")
 
 
 class MpcPolicy:
@@ -43,12 +43,14 @@ class MpcPolicy:
         For the perception and decision stages, the search rotation rate and
         the fallback. Default: the reading named by ``perception`` with
         ``histogram={"rows": settings.perception_rows}``.
-    perception : {"as_flown", "as_written"}
+    perception : {"as_flown", "as_python_controller", "as_written"}
         Which reading of the heuristic's stages the default
         ``heuristic_settings`` take: ``HeuristicSettings.as_flown`` (the C app
-        of the thesis's flights; like for like with the ``thesis`` policies)
-        or ``HeuristicSettings.as_written`` (the prose reading, the MPC's
-        perception before issue 13).
+        of the thesis's flights; like for like with the ``thesis`` policies),
+        ``HeuristicSettings.as_python_controller`` (the Python controller's
+        histogram and decision, the reading the ``thesis`` label flies in the
+        focus protocol) or ``HeuristicSettings.as_written`` (the prose
+        reading, the MPC's perception before issue 13).
     solver : "osqp" or object
         ``"osqp"``: ``OsqpSolver(settings)``. An object: anything with
         ``solve(params) -> SolveResult``, e.g. the generated embedded C
@@ -90,7 +92,7 @@ class MpcPolicy:
         if perception not in PERCEPTIONS:
             raise ValueError(f"MpcPolicy: perception must be one of {PERCEPTIONS}, got {perception!r}")
         self.variant, self.perception_reading = variant, perception
-        reading = HeuristicSettings.as_flown if perception == "as_flown" else HeuristicSettings.as_written
+        reading = getattr(HeuristicSettings, perception)
         rows = tuple(self.settings.perception_rows)
         self.heuristic_settings = heuristic_settings or reading(histogram={"rows": rows})
         self.perceiver = Perceiver(self.heuristic_settings, detect=variant != "avoid")

@@ -62,6 +62,24 @@ def test_unknown_policy_and_lazy_mpc():
     assert hasattr(pol, "step")
 
 
+@pytest.mark.parametrize("protocol, reading", [("focus", "as_python_controller"), ("open-space", "as_flown"),
+                                               ("avoid-stop", "as_flown")])
+def test_mpc_flies_the_protocols_reading(protocol, reading):
+    """Like for like: the harness's MPC perceives and leaves FOCUS as the
+    ``thesis`` policy of the protocol does; ``mpc-written`` keeps the prose's."""
+    from catchme.eval.harness.policies import entry_for
+    from catchme.policy import HeuristicSettings
+
+    cell = PROTOCOLS[protocol].make_cells()[0].with_policy("mpc")
+    assert PROTOCOLS[protocol].reading == reading
+    assert entry_for(cell).settings_for(cell)["perception"] == reading
+    pol = simhook.policy_for(cell)
+    rows = tuple(pol.settings.perception_rows)
+    assert pol.heuristic_settings == getattr(HeuristicSettings, reading)(histogram={"rows": rows})
+    assert simhook.policy_for(cell.with_policy("mpc-written")).perception_reading == "as_written"
+    assert entry_for(cell.with_policy("mpc-c")).settings_for(cell)["perception"] == "as_flown"  # the C step's
+
+
 def _episode(cell, seed):
     tr = run_episode(simhook.scenario_for(cell), simhook.policy_for(cell), seed, log_frames=False)
     return tr, simhook.outcome_from(tr, cell)

@@ -6,7 +6,7 @@ import pytest
 
 from catchme.eval.studies.scenes import focus_scene, in_view_fraction
 from catchme.mpc import MpcPolicy, MpcSettings, pack
-from catchme.policy import HeuristicPolicy
+from catchme.policy import HeuristicPolicy, HeuristicSettings
 from catchme.policy.avoidance import BLIND
 from catchme.policy.frames import FRAME_PERIOD
 
@@ -109,10 +109,13 @@ def test_as_flown_perception_never_detects_in_the_synthetic_focus_scene(radius):
     assert np.any(focus_scene(MpcPolicy(variant="focus", perception="as_written"), radius)["focus"])
 
 
-@pytest.mark.parametrize("perception, exit_rule", [("as_flown", "quiet"), ("as_written", "lost")])
+@pytest.mark.parametrize("perception, exit_rule", [("as_flown", "quiet"), ("as_python_controller", "quiet"),
+                                                   ("as_written", "lost")])
 def test_perception_readings(perception, exit_rule):
     pol = MpcPolicy(perception=perception)
     assert pol.heuristic_settings.machine.focus_exit.value == exit_rule
     assert pol.heuristic_settings.histogram.rows == pol.settings.perception_rows
+    want = getattr(HeuristicSettings, perception)(histogram={"rows": tuple(pol.settings.perception_rows)})
+    assert pol.heuristic_settings == want
     with pytest.raises(ValueError, match="perception must be one of"):
         MpcPolicy(perception="as_guessed")

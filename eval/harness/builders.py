@@ -57,8 +57,18 @@ def _thesis_variant(cell: Cell) -> str:
 _MPC_FOR_THESIS = {"avoid": "avoid", "focus": "focus"}
 
 
-def _mpc(variant: str | None, solver: str = "osqp", perception: str = "as_flown",
+def _protocol_reading(cell: Cell) -> str:
+    """The heuristic reading the ``thesis`` label flies in the cell's protocol
+    (as flown for a cell outside the registry)."""
+    from .protocols import PROTOCOLS
+
+    return PROTOCOLS[cell.protocol].reading if cell.protocol in PROTOCOLS else "as_flown"
+
+
+def _mpc(variant: str | None, solver: str = "osqp", perception: str | None = None,
          layer_rows: bool = False) -> PolicyEntry:
+    """``perception`` None: the protocol's reading (:func:`_protocol_reading`),
+    so the MPC's perception and FOCUS exit are the ``thesis`` policy's there."""
     def _settings():
         from catchme.mpc import MpcSettings
 
@@ -69,20 +79,24 @@ def _mpc(variant: str | None, solver: str = "osqp", perception: str = "as_flown"
         from catchme import mpc
 
         v = variant or _MPC_FOR_THESIS.get(_thesis_variant(cell), "full")
+        reading = perception or _protocol_reading(cell)
         if solver == "c":  # eval drives codegen: build the C solver here and pass it in
             from catchme.codegen.policy_solver import CSolverAdapter
 
             settings = _settings()
-            return mpc.MpcPolicy(settings, variant=v, solver=CSolverAdapter(settings), perception=perception)
-        return mpc.MpcPolicy(_settings(), variant=v, perception=perception)
+            return mpc.MpcPolicy(settings, variant=v, solver=CSolverAdapter(settings), perception=reading)
+        return mpc.MpcPolicy(_settings(), variant=v, perception=reading)
 
     def settings(cell: Cell) -> dict:  # building the QP takes a second: state what it would hold
-        return {"settings": _plain(dataclasses.asdict(_settings())), "solver": solver, "perception": perception,
+        return {"settings": _plain(dataclasses.asdict(_settings())), "solver": solver,
+                "perception": perception or _protocol_reading(cell),
                 "variant": variant or _MPC_FOR_THESIS.get(_thesis_variant(cell), "full")}
 
     mods = MPC + (("catchme.codegen.policy_solver",) if solver == "c" else ())
     what = f"{variant} variant" if variant else "the variant matching the thesis's policy"
-    extra = ((", embedded C solver" if solver == "c" else "") + (", prose perception" if perception != "as_flown" else "")
+    extra = ((", embedded C solver" if solver == "c" else "")
+             + {"as_written": ", prose perception", "as_flown": ", as-flown perception",
+                None: ", the protocol's perception reading"}.get(perception, f", {perception} perception")
              + (", the safety layer's rules as QP constraints (constraints.layer_rows)" if layer_rows else ""))
     return PolicyEntry(build, mods, f"the PoC-histogram MPC, {what}" + extra, settings=settings,
                        sources=C_SOURCES if solver == "c" else ())
@@ -95,7 +109,7 @@ search_written, focus_written, avoid_written, full_written = (
     _heuristic(v, "as_written") for v in ("search", "focus", "avoid", "full"))
 mpc = _mpc(None)
 mpc_full, mpc_avoid, mpc_focus = (_mpc(v) for v in ("full", "avoid", "focus"))
-mpc_c = _mpc(None, solver="c")
+mpc_c = _mpc(None, solver="c", perception="as_flown")  # the C step's perception: mpc-c-step's companion
 mpc_written = _mpc(None, perception="as_written")
 mpc_rows = _mpc(None, layer_rows=True)
 
