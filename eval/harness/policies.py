@@ -15,10 +15,11 @@ run from its cell, so no state leaks between runs. Shipped names:
     the reading the focus protocol's ``thesis`` flies (its ``reading``);
 ``mpc-full``, ``mpc-avoid``, ``mpc-focus``
     ``catchme.mpc.MpcPolicy`` in that variant; ``mpc`` picks the variant nearest the
-    thesis's policy of the protocol (``cell.variant``). The MPC's perception and decision stages are those of the reading the
-    ``thesis`` label flies in the protocol (its ``reading``: the C app as
-    flown, the Python controller's in the focus protocol), like for like with
-    the heuristic's above;
+    thesis's policy of the protocol (``cell.variant``). Their perception and
+    decision stages are those of the reading the ``thesis`` label flies in
+    the protocol (its ``reading``: the C app as flown, the Python
+    controller's in the focus protocol), like for like with the heuristic's
+    above;
 ``mpc-c``
     ``mpc`` with the generated embedded C solver (``codegen``), passed in,
     and the as-flown perception in every protocol (the C step's, so it pairs
