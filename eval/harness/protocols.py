@@ -348,7 +348,8 @@ for _p in (
     ),
     Protocol(
         "focus", "A person circles the drone at a fixed radius with sudden reversals (the thesis: ~2 m/s; "
-                 "simulated at the focus logs' 0.78 m/s, docs/calibration.md).",
+                 "simulated at the focus logs' 0.78 m/s, slower where that would turn the walker harder than the "
+                 "logs' walkers turned: 0.71 m/s at 1 m, 0.50 m/s at 0.5 m; docs/calibration.md).",
         Metric.BINARY, (_FOCUS,),
         cells={f"r{r:.1f}": {"radius": r, "speed": 2.0} for r in (3.0, 2.0, 1.0, 0.5)},
         thesis={"r3.0": BinaryResult(0, 5), "r2.0": BinaryResult(5, 5),
