@@ -72,12 +72,21 @@ def test_tables_count_crashes_per_group():
     rec = {"crashed": True, "reaction_distance": 0.6, "escape_angle_deg": -20.0}
     ok = {"crashed": False, "reaction_distance": 0.7, "escape_angle_deg": -25.0}
     bad = {"crashed": True, "reaction_distance": 0.5, "escape_angle_deg": None}
-    rows = [{"run": "a", "group": "avoid-stop", "speed": 1.0, "recorded": rec, "replay": [ok, bad], "walker": [bad, bad]},
-            {"run": "b", "group": "avoid-stop", "speed": 1.5, "recorded": ok, "replay": [ok, ok], "walker": [ok, ok]}]
+    rows = [{"run": "a", "group": "avoid-stop", "speed": 1.0, "recorded": rec, "replay": [ok, bad], "walker": [bad, bad],
+             "cell": [ok, bad]},
+            {"run": "b", "group": "avoid-stop", "speed": 1.5, "recorded": ok, "replay": [ok, ok], "walker": [ok, ok],
+             "cell": [bad, bad]}]
     (line,) = [x for x in W.summary_table(rows) if x.startswith("| avoid-stop")]
-    assert "| 2 (1.00-1.50) | 1 of 2 | 1 of 4 | 2 of 4 |" in line
+    assert "| 2 (1.00-1.50) | 1 of 2 | 1 of 4 | 2 of 4 | 3 of 4 |" in line
     per_run = W.run_table(rows)
-    assert any(x.startswith("| a | 1.00 | crashed | 1 of 2 | 2 of 2 |") for x in per_run)
+    assert any(x.startswith("| a | 1.00 | crashed | 1 of 2 | 2 of 2 |") and x.endswith("| 1 of 2 |") for x in per_run)
+
+
+def test_cell_scenario_is_the_harness_cell_at_the_runs_speed():
+    sc = W.cell_scenario("avoid-through", 1.11)
+    assert sc.duration == W.DURATION
+    assert sc.people[0].options["speed"] == pytest.approx(1.11)
+    assert sc.people[0].options["through"] is True
 
 
 @pytest.mark.slow

@@ -18,7 +18,12 @@ place of the recorded person:
   harness's cells are on);
 - the room widened only as far as the start needs (0.5 m round it).
 
-Both fly the heuristic as flown (variant ``avoid``) on the same seeds and are
+A third flight puts the same walker, at the same speed, in the harness's own
+cell (``catchme.eval.harness.simhook.scenario_for``: the shipped scenario's
+room, hover point, heading and deck tilt), flown :data:`DURATION` s instead of
+the cell's own length, so that the room's part is seen.
+
+All fly the heuristic as flown (variant ``avoid``) on the same seeds and are
 judged alike: crashed = any simulated outcome other than ``survived`` up to
 :data:`catchme.eval.studies.flight_replay.TAIL` s after the drone's reaction
 (for the replay that is its window's end). So the walker's outcomes are
@@ -107,9 +112,25 @@ def judged(traj, helmet, end=None) -> dict:
             "escape_angle_deg": m["escape_angle_deg"]}
 
 
+def cell_scenario(group: str, speed: float, duration: float = DURATION):
+    """The harness's first cell of protocol ``group`` with its walker at
+    ``speed`` (m/s, the run-in measure), calibrated as the harness flies it,
+    flown ``duration`` s."""
+    from dataclasses import replace
+
+    from catchme.eval.harness import simhook
+    from catchme.eval.harness.protocols import PROTOCOLS
+    from catchme.eval.sim import calibration
+
+    cell = PROTOCOLS[group].make_cells()[0]
+    cell = replace(cell, params={**cell.params, "approach_speed": float(speed)})
+    return replace(simhook.scenario_for(cell, calibration.values()), duration=float(duration))
+
+
 def check(seeds=(0, 1, 2), root=None, progress=None) -> list[dict]:
     """One row per recorded run: recorded outcome and metrics, then per seed the
-    replay's and the synthetic walker's."""
+    replay's, the synthetic walker's in the replay's geometry, and the same
+    walker's in the harness's cell (``cell``)."""
     from catchme.eval.data import flights
     from catchme.eval.sim import load, run_episode
     from catchme.eval.studies import flight_replay as fr
@@ -132,7 +153,8 @@ def check(seeds=(0, 1, 2), root=None, progress=None) -> list[dict]:
         syn.write_text(synthetic_text(replay.read_text(), r.hover, r.helmet[0, 1:3], speed, options[r.group], rect))
         sc_rep, sc_syn = load(replay), load(syn)
         rec = fr.recorded_metrics(r)
-        row = {"run": n, "group": r.group, "speed": speed, "recorded": rec, "replay": [], "walker": []}
+        sc_cell = cell_scenario(r.group, speed)
+        row = {"run": n, "group": r.group, "speed": speed, "recorded": rec, "replay": [], "walker": [], "cell": []}
         for s in seeds:
             pol = HeuristicPolicy(HeuristicSettings.as_flown(), Variant("avoid"))
             tr = run_episode(sc_rep, pol, s, log_frames=False)
@@ -140,6 +162,9 @@ def check(seeds=(0, 1, 2), root=None, progress=None) -> list[dict]:
             pol = HeuristicPolicy(HeuristicSettings.as_flown(), Variant("avoid"))
             tr = run_episode(sc_syn, pol, s, log_frames=False)
             row["walker"].append(judged(tr, np.column_stack([tr.t, np.asarray(tr.people)[:, 0, :]])))
+            pol = HeuristicPolicy(HeuristicSettings.as_flown(), Variant("avoid"))
+            tr = run_episode(sc_cell, pol, s, log_frames=False)
+            row["cell"].append(judged(tr, np.column_stack([tr.t, np.asarray(tr.people)[:, 0, :]])))
         rows.append(row)
         if progress:
             progress(n)
@@ -159,33 +184,39 @@ def summary_table(rows) -> list[str]:
     """Markdown, one line per group: runs, crashes and median reaction distance
     and escape angle, recorded / replayed / the walker."""
     lines = ["| group | runs (speeds, m/s) | crashed: recorded | replay (flights) | walker (flights) | "
-             "median reaction distance (m): recorded / replay / walker | median escape angle (deg): "
-             "recorded / replay / walker |", "|---|---|---|---|---|---|---|"]
+             "walker in the harness's cell (flights) | "
+             "median reaction distance (m): recorded / replay / walker / cell | median escape angle (deg): "
+             "recorded / replay / walker / cell |", "|---|---|---|---|---|---|---|---|"]
     for g in dict.fromkeys(r["group"] for r in rows):
         rs = [r for r in rows if r["group"] == g]
         sp = [r["speed"] for r in rs]
         rep = [x for r in rs for x in r["replay"]]
         syn = [x for r in rs for x in r["walker"]]
+        cel = [x for r in rs for x in r.get("cell", [])]
         lines.append(
             f"| {g} | {len(rs)} ({min(sp):.2f}-{max(sp):.2f}) | {sum(r['recorded']['crashed'] for r in rs)} of {len(rs)} | "
             f"{sum(x['crashed'] for x in rep)} of {len(rep)} | {sum(x['crashed'] for x in syn)} of {len(syn)} | "
+            f"{sum(x['crashed'] for x in cel)} of {len(cel)} | "
             f"{_f(_median([r['recorded']['reaction_distance'] for r in rs]))} / "
-            f"{_f(_median([x['reaction_distance'] for x in rep]))} / {_f(_median([x['reaction_distance'] for x in syn]))} | "
+            f"{_f(_median([x['reaction_distance'] for x in rep]))} / {_f(_median([x['reaction_distance'] for x in syn]))} / "
+            f"{_f(_median([x['reaction_distance'] for x in cel]))} | "
             f"{_f(_median([r['recorded']['escape_angle_deg'] for r in rs]), '{:+.0f}')} / "
             f"{_f(_median([x['escape_angle_deg'] for x in rep]), '{:+.0f}')} / "
-            f"{_f(_median([x['escape_angle_deg'] for x in syn]), '{:+.0f}')} |")
+            f"{_f(_median([x['escape_angle_deg'] for x in syn]), '{:+.0f}')} / "
+            f"{_f(_median([x['escape_angle_deg'] for x in cel]), '{:+.0f}')} |")
     return lines
 
 
 def run_table(rows) -> list[str]:
     """Markdown, one line per run: speed, recorded outcome, crashes over the seeds."""
-    lines = ["| run | speed (m/s) | recorded | replay crashed | walker crashed | walker reaction distance (m) |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| run | speed (m/s) | recorded | replay crashed | walker crashed | walker reaction distance (m) | "
+             "walker in the harness's cell crashed |", "|---|---|---|---|---|---|---|"]
     for r in sorted(rows, key=lambda r: (r["group"], r["speed"])):
         k = len(r["replay"])
         lines.append(f"| {r['run']} | {r['speed']:.2f} | {'crashed' if r['recorded']['crashed'] else 'avoided'} | "
                      f"{sum(x['crashed'] for x in r['replay'])} of {k} | {sum(x['crashed'] for x in r['walker'])} of {k} | "
-                     f"{_f(_median([x['reaction_distance'] for x in r['walker']]))} |")
+                     f"{_f(_median([x['reaction_distance'] for x in r['walker']]))} | "
+                     f"{sum(x['crashed'] for x in r.get('cell', []))} of {len(r.get('cell', []))} |")
     return lines
 
 
