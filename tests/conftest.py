@@ -76,3 +76,13 @@ def no_compiler(monkeypatch, tmp_path):
     monkeypatch.setenv("CATCHME_SIM_CACHE", str(tmp_path / "cache"))
     monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
     monkeypatch.delenv("CATCHME_SIM_NATIVE", raising=False)
+
+
+@pytest.fixture
+def failing_compiler(monkeypatch, tmp_path):
+    """The simulator's C libraries with a compiler that runs and builds
+    nothing (``false``), an empty cache and no setting; the cache folder."""
+    monkeypatch.setenv("CATCHME_SIM_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", "false")
+    monkeypatch.delenv("CATCHME_SIM_NATIVE", raising=False)
+    return tmp_path / "cache"

@@ -109,10 +109,7 @@ def test_the_setting_chooses_the_loop(monkeypatch):
         native.flight_path()
 
 
-def test_a_failing_compiler_falls_back(monkeypatch, tmp_path):
-    monkeypatch.setenv("CATCHME_SIM_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setenv("CC", "false")  # runs, builds nothing
-    monkeypatch.delenv("CATCHME_SIM_NATIVE", raising=False)
+def test_a_failing_compiler_falls_back(monkeypatch, failing_compiler):
     assert native.flight_path() == "python"
     monkeypatch.setenv("CATCHME_SIM_NATIVE", "1")
     with pytest.raises(native.NativeUnavailable, match="false failed on flightloop.c"):

@@ -138,15 +138,12 @@ def test_without_a_compiler_the_numpy_path_runs(no_compiler):
         ToFDeck(SensorParams(), native=True)
 
 
-def test_a_failing_compiler_falls_back(monkeypatch, tmp_path):
-    monkeypatch.setenv("CATCHME_SIM_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setenv("CC", "false")  # runs, builds nothing
-    monkeypatch.delenv("CATCHME_SIM_NATIVE", raising=False)
+def test_a_failing_compiler_falls_back(monkeypatch, failing_compiler):
     assert native.path() == "numpy"
     monkeypatch.setenv("CATCHME_SIM_NATIVE", "1")
     with pytest.raises(native.NativeUnavailable, match="false failed"):
         native.path()
-    assert not list((tmp_path / "cache").glob("*.so"))
+    assert not list(failing_compiler.glob("*.so"))
 
 
 def test_an_unwritable_cache_falls_back(monkeypatch, tmp_path):
