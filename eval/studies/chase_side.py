@@ -4,9 +4,10 @@ Within :data:`NEAR` m of a drone moving faster than :data:`MOVING` m/s, the
 share of time the person is behind the drone's motion (the drone's velocity
 and the line from the drone to the person more than 90 deg apart), on the
 Vicon chase logs and on simulated runs of a long protocol, computed the same
-way on one 0.05 s clock (real: never across a tracking gap above
-:data:`MAX_GAP` s, the last :data:`LANDING_S` s left out, as
-:mod:`catchme.eval.studies.readings_evidence` does). A drone flown at its
+way on one 0.05 s clock (real: the evidence table's track,
+:func:`catchme.eval.studies.readings_evidence.from_flight`, never across a
+tracking gap, the drone airborne above :data:`AIRBORNE_Z` m, the last
+``LANDING_S`` s of flight left out). A drone flown at its
 chaser has a low share; one chased from behind a high one.
 
 ``python -m catchme.eval.studies.chase_side --protocol maze,open-space --runs 10``
@@ -21,8 +22,6 @@ LOGS = ("general1", "test1", "test2", "maze1")
 NEAR = 2.0
 MOVING = 0.2
 CLOCK = 0.05
-MAX_GAP = 0.3
-LANDING_S = 3.0
 AIRBORNE_Z = 0.4
 
 
@@ -42,26 +41,14 @@ def behind_share(t, drone_xy, person_xy, near=NEAR, moving=MOVING) -> tuple[floa
     return float(np.mean(cos < 0.0)), int(m.sum())
 
 
-def _on_clock(t_src, pos, t):
-    xy = np.column_stack([np.interp(t, t_src, pos[:, 0]), np.interp(t, t_src, pos[:, 1])])
-    k = np.clip(np.searchsorted(t_src, t), 1, len(t_src) - 1)
-    return xy, (t_src[k] - t_src[k - 1])
-
-
 def real(name: str, root=None) -> tuple[float, int]:
-    """:func:`behind_share` of one Vicon chase log."""
+    """:func:`behind_share` of one Vicon chase log, on the evidence table's track."""
     from catchme.eval.data import flights
+    from catchme.eval.studies import readings_evidence as ev
 
-    f = flights.load_run(name, root)
-    d, h = f.drone, f.helmet
-    okd = np.isfinite(d.pos).all(axis=1) & (d.pos[:, 2] > AIRBORNE_Z)
-    okh = np.isfinite(h.pos).all(axis=1)
-    td, th = d.t[okd], h.t[okh]
-    t = np.arange(max(td[0], th[0]), min(td[-1], th[-1]) - LANDING_S, CLOCK)
-    D, gd = _on_clock(td, d.pos[okd, :2], t)
-    P, gp = _on_clock(th, h.pos[okh, :2], t)
-    ok = (gd < MAX_GAP) & (gp < MAX_GAP)
-    return behind_share(t[ok], D[ok], P[ok])
+    tr = ev.from_flight(flights.load_run(name, root), airborne_z=AIRBORNE_Z, landing_s=ev.LANDING_S)
+    ok = np.isfinite(tr.drone).all(axis=1) & np.isfinite(tr.person).all(axis=1)
+    return behind_share(tr.t[ok], tr.drone[ok], tr.person[ok])
 
 
 def simulated(protocol: str, runs: int) -> list[tuple[float, int]]:
