@@ -5,9 +5,11 @@ its builds and a ctypes policy for the simulator.
 ``HeuristicSettings`` object the Python policy runs (every number, the segment
 map, the focus-error table and the flight directions are computed here by the
 Python stages' own functions), so no constant is copied by hand. The C
-implements the rules of ``HeuristicSettings.as_flown()``; settings that pick a
-different rule (another enum choice, a prose-reading switch) are refused with
-a one-line ``ValueError`` naming the field.
+implements the rules of ``HeuristicSettings.as_flown()`` and those of
+``as_python_controller()`` (its smoothing and regularisation memory; the C
+computes its float64 in float32); settings that pick another rule (another
+enum choice, a prose-reading switch) are refused with a one-line
+``ValueError`` naming the field.
 
 ``CStepPolicy`` flies the host build through ctypes with the interface of
 ``policy.HeuristicPolicy`` (``step(frames, yaw, t) -> Command``, ``reset``).
@@ -107,23 +109,27 @@ def _setting(settings, path: str):
 
 
 def _rules():
-    """Field path -> the value the C's rules need (as_flown's rule choices;
-    ``clustering.row_wrap`` either way, the C implements both)."""
+    """Field path -> the values the C's rules implement: as_flown's rule
+    choices, and for the smoothing, the regularisation memory and the
+    arithmetic also the Python controller's (``as_python_controller()``, whose
+    float64 the C computes in float32); ``clustering.row_wrap`` either way."""
     from catchme.policy.settings import HeuristicSettings as H
-    f = H.as_flown()
+    f, py = H.as_flown(), H.as_python_controller()
     paths = ("clustering.center_rule", "clustering.angled_wall_test", "detector.kind", "machine.focus_exit",
              "machine.focus_gated", "focus.anti_windup", "focus.stale_last_error", "single_precision",
              "histogram.segment_combine", "histogram.smoothing_kind", "decision.min_rule", "regularisation.rule",
              "regularisation.memory", "machine.avoid_in_search", "decision.blind_in_max")
-    return {p: _setting(f, p) for p in paths}
+    both = ("single_precision", "histogram.smoothing_kind", "regularisation.memory")
+    return {p: (_setting(f, p),) + ((_setting(py, p),) if p in both else ()) for p in paths}
 
 
 def check_supported(settings) -> None:
     """Raise ValueError (one line) if ``settings`` picks a rule the C lacks."""
     for path, want in _rules().items():
-        if _setting(settings, path) != want:
+        if _setting(settings, path) not in want:
             raise ValueError(f"HeuristicSettings.{path}={_setting(settings, path)!r}: the C step implements "
-                             f"the as-flown rules only ({want!r}); start from HeuristicSettings.as_flown()")
+                             f"{' or '.join(repr(w) for w in want)} only; start from HeuristicSettings.as_flown() "
+                             "or as_python_controller()")
     for path in ("clustering.invalid_distance", "clustering.seed_cap", "detector.priority"):
         if _setting(settings, path) is None:
             raise ValueError(f"HeuristicSettings.{path}=None: the C step needs a value (as_flown has one)")
@@ -159,6 +165,7 @@ def config_values(settings, variant: str = "full", mpc=None) -> dict:
     from catchme.policy.avoidance import N_SEGMENTS
     from catchme.policy.frames import FRAME_PERIOD
     from catchme.policy.poc_histogram import C_SENSOR_ORDER, segment_map
+    from catchme.policy.settings import RegularisationMemory, SmoothingKind
 
     check_supported(settings)
     if variant not in VARIANTS:
@@ -217,6 +224,8 @@ def config_values(settings, variant: str = "full", mpc=None) -> dict:
         "CATCHME_COLUMN_MIN_VALID": str(s.histogram.column_min_valid),
         "CATCHME_COLUMN_DEFAULT_POC": _f(s.histogram.column_default_poc),
         "CATCHME_BLIND_POC": _f(s.histogram.blind_poc), "CATCHME_REACH": str(s.histogram.smoothing_reach),
+        "CATCHME_EMPTY_IS_BLIND": str(int(s.histogram.smoothing_kind is SmoothingKind.PYTHON_CONTROLLER)),
+        "CATCHME_REG_AFTER_ACTIVE": str(int(s.regularisation.memory is RegularisationMemory.AFTER_ACTIVE)),
         "CATCHME_POC_THRESHOLD": _f(s.decision.threshold),
         "CATCHME_ACT_MIN_ON": str(int(s.decision.activation_min_below is not None)),
         "CATCHME_ACT_MIN_BELOW": _f(s.decision.activation_min_below or 0.0),
@@ -532,6 +541,8 @@ def _acquire(lib: Path):
         dll.catchme_step.restype = _Cmd
         dll.catchme_step.argtypes = [_FRAMES, ctypes.c_float, ctypes.c_float]
         dll.catchme_reset.restype = None
+        dll.catchme_start_focus.restype = ctypes.c_int
+        dll.catchme_start_focus.argtypes = [ctypes.c_int]
         slot = [dll, True]
         pool.append(slot)
         return slot
@@ -573,6 +584,16 @@ class CStepPolicy:
     def reset(self) -> None:
         self._lib.catchme_reset()
         self.status = 0
+
+    def start_focus(self, sensor: int) -> None:
+        """Begin the next flight in FOCUS on ``sensor`` (0-3); call after
+        :meth:`reset` (``HeuristicPolicy.start_focus``, C ``catchme_start_focus``)."""
+        if self.variant == "avoid":
+            raise ValueError("this variant never leaves SEARCH: it cannot start in FOCUS")
+        if sensor not in range(4):
+            raise ValueError(f"sensor must be 0-3 (front, left, back, right), got {sensor!r}")
+        if not self._lib.catchme_start_focus(int(sensor)):  # pragma: no cover - the checks above are the C's
+            raise RuntimeError(f"catchme_start_focus({sensor}) refused")
 
     def step(self, frames, yaw, t):
         if type(frames) is np.ndarray and frames.shape == (4, 8, 8) and frames.dtype.kind in "fiub":

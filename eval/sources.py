@@ -83,13 +83,43 @@ def executed_modules(roots) -> list[str]:
     return sorted(seen)
 
 
+def _stamp(paths) -> tuple:
+    """The modification times and sizes of ``paths`` (files and the folders
+    they are in: a file added or removed changes its folder's), to know
+    whether a walk still holds."""
+    out = []
+    for p in paths:
+        try:
+            st = p.stat()
+            out.append((st.st_mtime_ns, st.st_size))
+        except OSError:
+            out.append(None)
+    return tuple(out)
+
+
+#: (root, roots) -> (files, the paths watched, their stamps): a sweep asks once per cell
+_WALKS: dict = {}
+
+
 def executed_files(roots) -> list[Path]:
     """The source files of :func:`executed_modules` and the data files
-    (:data:`DATA_SUFFIXES`) in their folders, sorted."""
+    (:data:`DATA_SUFFIXES`) in their folders, sorted.
+
+    The walk is remembered per ``roots`` and reused only while no file it
+    found and no folder they are in has changed since (their modification
+    times), so an edit between two sweeps of one session is always seen."""
+    key = (str(ROOT),) + tuple(str(r) for r in roots)
+    hit = _WALKS.get(key)
+    if hit is not None and _stamp(hit[1]) == hit[2]:
+        return list(hit[0])
     files = {module_file(m) for m in executed_modules(roots)}
-    for folder in {f.parent for f in files} - {ROOT}:  # the root holds pyproject.toml, not run data
+    folders = {f.parent for f in files}
+    for folder in folders - {ROOT}:  # the root holds pyproject.toml, not run data
         files.update(p for p in folder.iterdir() if p.suffix in DATA_SUFFIXES and p.is_file())
-    return sorted(files)
+    out = sorted(files)
+    watched = tuple(out) + tuple(sorted(folders))
+    _WALKS[key] = (tuple(out), watched, _stamp(watched))
+    return out
 
 
 def source_files(obj) -> list:

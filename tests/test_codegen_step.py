@@ -1,7 +1,7 @@
 """The whole heuristic step in C (codegen/c/step, codegen/step.py): generated
 constants, warning-free builds under the firmware's flags, the input guard, and
-step-by-step equivalence with ``HeuristicPolicy(as_flown)`` on random and
-recorded frame sequences (the inputs and replays are
+step-by-step equivalence with ``HeuristicPolicy`` (as flown, and the Python
+controller's rules) on random and recorded frame sequences (the inputs and replays are
 ``catchme.eval.studies.step_equivalence``'s, which prints the full figures)."""
 from __future__ import annotations
 
@@ -17,10 +17,10 @@ from hypothesis import strategies as st
 from catchme.codegen import build, step
 from catchme.eval.studies.step_equivalence import TOL, have_recordings, heuristic_replay, random_steps, recorded_steps
 from catchme.mpc import MpcSettings
-from catchme.policy import HeuristicSettings
+from catchme.policy import HeuristicPolicy, HeuristicSettings, Variant
 from catchme.policy.avoidance import N_SEGMENTS
 from catchme.policy.frames import FRAME_PERIOD, SENSOR_ANGLES
-from catchme.policy.settings import CenterRule, MinRule, SmoothingKind
+from catchme.policy.settings import CenterRule, MinRule, RegularisationMemory, SmoothingKind
 
 AS_FLOWN = HeuristicSettings.as_flown()
 _GUARDED = step.CStepPolicy()  # one instance over all examples: its state carries across them
@@ -67,10 +67,11 @@ def test_regularisation_bound_above_one_stays_above_one():
 
 
 @pytest.mark.parametrize("changes, match", [
-    ({"clustering": {"center_rule": CenterRule.SPAN}}, r"clustering\.center_rule.*as-flown rules only"),
-    ({"decision": {"min_rule": MinRule.OPPOSITE_THREAT}}, r"decision\.min_rule.*as-flown"),
-    ({"histogram": {"smoothing_kind": SmoothingKind.MEAN_WITH_MAX}}, r"histogram\.smoothing_kind"),
-    ({"single_precision": False}, "single_precision"),
+    ({"clustering": {"center_rule": CenterRule.SPAN}}, r"clustering\.center_rule.*implements <CenterRule"),
+    ({"decision": {"min_rule": MinRule.OPPOSITE_THREAT}}, r"decision\.min_rule"),
+    ({"histogram": {"smoothing_kind": SmoothingKind.MEAN_WITH_MAX}},
+     r"histogram\.smoothing_kind.*C_APP.*or.*PYTHON_CONTROLLER"),
+    ({"regularisation": {"memory": RegularisationMemory.FLOWN}}, r"regularisation\.memory"),
     ({"clustering": {"seed_cap": None}}, r"clustering\.seed_cap=None"),
 ])
 def test_unsupported_rules_are_refused(changes, match):
@@ -84,8 +85,18 @@ def test_unknown_variant_is_refused():
 
 
 def test_the_prose_reading_is_refused():
-    with pytest.raises(ValueError, match="as-flown rules only"):
+    with pytest.raises(ValueError, match="as_flown.*or as_python_controller"):
         step.config_header(HeuristicSettings.as_written())
+
+
+@pytest.mark.parametrize("settings, blind, after", [
+    (AS_FLOWN, "0", "0"),
+    (HeuristicSettings.as_python_controller(), "1", "1"),
+    (AS_FLOWN.replace(regularisation={"memory": RegularisationMemory.AFTER_ACTIVE}), "0", "1"),
+])
+def test_python_controller_rules_are_switched_in_the_config(settings, blind, after):
+    v = step.config_values(settings)
+    assert (v["CATCHME_EMPTY_IS_BLIND"], v["CATCHME_REG_AFTER_ACTIVE"]) == (blind, after)
 
 
 # --- builds ---------------------------------------------------------------------
@@ -206,3 +217,67 @@ def test_recorded_sequences_match_python():
     assert len(err) > 1000
     assert within >= 0.99, f"{within:.4f} within {TOL}"
 
+
+
+#: The Python controller's rules in float32 (the C's arithmetic): what the C twin must equal.
+PY32 = HeuristicSettings.as_python_controller(single_precision=True)
+
+
+@pytest.mark.parametrize("variant", ["full", "focus"])
+def test_python_controller_rules_match_python_on_random_sequences(variant):
+    err, states = heuristic_replay(random_steps(n=600), variant, PY32)
+    assert (err.max(axis=1) <= TOL).all(), f"largest {err.max():.3g}"
+    assert all(p == c for p, c in states)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("settings", [PY32, HeuristicSettings.as_python_controller()], ids=["float32", "float64"])
+def test_python_controller_rules_match_python_on_recorded_sequences(settings):
+    """The rules exactly (float32 on both sides); the reading as the Python
+    controller computes it (float64) within 1e-3 on 99.9 % of the steps."""
+    if not have_recordings():
+        pytest.skip("real recordings not found: set CATCHME_DATA or provide ../shared/data/matrix-tof-flights")
+    err, states = heuristic_replay(recorded_steps(), "full", settings)
+    within = (err.max(axis=1) <= TOL).mean()
+    assert len(err) > 1000 and all(p == c for p, c in states)
+    assert within == 1.0 if settings is PY32 else within >= 0.999, f"{within:.5f} within {TOL}"
+
+
+def test_each_python_controller_rule_is_needed():
+    """The C with only one of the two rules switched fails the twin test: neither is dead code."""
+    seqs = random_steps(n=600)
+    for changes in ({"regularisation": {"memory": RegularisationMemory.EVERY_FRAME}},
+                    {"histogram": {"smoothing_kind": SmoothingKind.C_APP}}):
+        py = HeuristicPolicy(PY32, Variant.FULL)
+        c = step.CStepPolicy(PY32.replace(**changes), "full")
+        worst = 0.0
+        for seq in seqs:
+            py.reset()
+            c.reset()
+            for frames, yaw, t in seq:
+                a, b = py.step(frames, yaw, t), c.step(frames, yaw, t)
+                worst = max(worst, abs(a.vx - b.vx), abs(a.vy - b.vy))
+        assert worst > TOL, f"{changes}: the C without the rule still matches"
+
+
+@pytest.mark.parametrize("settings", [AS_FLOWN, PY32], ids=["as_flown", "python_controller"])
+@pytest.mark.parametrize("sensor", [0, 2])
+def test_start_focus_matches_python(settings, sensor):
+    py, c = HeuristicPolicy(settings, Variant.FOCUS_ONLY), step.CStepPolicy(settings, "focus")
+    for seq in random_steps(n=300)[:4]:
+        py.reset()
+        c.reset()
+        py.start_focus(sensor)
+        c.start_focus(sensor)
+        for i, (frames, yaw, t) in enumerate(seq):
+            a, b = py.step(frames, yaw, t), c.step(frames, yaw, t)
+            assert abs(a.yaw_rate - b.yaw_rate) <= TOL
+            assert py.state.value == c.diagnostics()["state"]
+            if i == 0:
+                assert c.diagnostics()["state"] == "focus" and c.diagnostics()["moving_sensor"] == sensor
+
+
+@pytest.mark.parametrize("variant, sensor, match", [("avoid", 0, "never leaves SEARCH"), ("focus", 4, "0-3")])
+def test_start_focus_refuses_what_python_refuses(variant, sensor, match):
+    with pytest.raises(ValueError, match=match):
+        step.CStepPolicy(AS_FLOWN, variant).start_focus(sensor)

@@ -25,14 +25,19 @@ def test_simulated_sequences_match_python(protocol):
     assert (e <= 1e-3).mean() >= 0.99, f"{(e <= 1e-3).mean():.4f} within 1e-3 over {len(e)} steps"
 
 
-@pytest.mark.parametrize("protocol, variant", [("focus", "focus"), ("avoid-stop", "avoid"), ("open-space", "full")])
-def test_thesis_c_is_registered_per_protocol_variant(protocol, variant):
+@pytest.mark.parametrize("protocol, variant, reading", [("focus", "focus", "as_python_controller"),
+                                                         ("avoid-stop", "avoid", "as_flown"),
+                                                         ("open-space", "full", "as_flown")])
+def test_thesis_c_is_registered_per_protocol_variant(protocol, variant, reading):
+    """``thesis-c`` flies what the ``thesis`` label flies: the protocol's variant in its reading."""
     from catchme.eval.harness import PROTOCOLS
     from catchme.eval.harness.policies import build_policy
+    from catchme.policy import HeuristicSettings
 
     cell = PROTOCOLS[protocol].make_cells("thesis-c")[0]
     pol = build_policy(cell)
     assert isinstance(pol, CStepPolicy) and pol.variant == variant
+    assert PROTOCOLS[protocol].reading == reading and pol.settings == getattr(HeuristicSettings, reading)()
     cmd = pol.step(np.full((4, 8, 8), math.nan), 0.0, 0.1)
     assert (cmd.vx, cmd.vy) == (0.0, 0.0)
 
@@ -61,3 +66,32 @@ def test_paired_outcomes_needs_rows(tmp_path):
     with pytest.raises(ValueError, match="no result rows"):
         paired_outcomes(tmp_path)
 
+
+
+@pytest.mark.slow
+def test_c_step_sweep_gives_the_python_rows_outcomes(tmp_path):
+    """Issue 22 point 3 on a small sweep: ``thesis-c`` (the step in C) and
+    ``thesis`` (Python) fly the short protocols' cells, on the same seeds, to
+    the same outcome and flight time; the full check is ``catchme reproduce
+    --policy thesis --policy thesis-c`` with ``python -m catchme.codegen.step``."""
+    from catchme.codegen.step import paired_outcomes
+    from catchme.eval.harness import PROTOCOLS, SweepSettings, run_sweep
+    from catchme.eval.harness.protocols import Cell
+
+    def short(cell, duration):
+        return Cell(cell.protocol, cell.cell, cell.policy, {**cell.params, "duration": duration},
+                    scenario=cell.scenario, score=cell.score, variant=cell.variant)
+
+    cells = []
+    for proto, ids, duration in (("focus", ("r1.0", "r2.0"), 8.0), ("avoid-stop", ("v1.50", "v2.50"), 8.0),
+                                 ("detection", ("default",), None)):
+        for policy in (None, "thesis-c"):
+            cells += [c if duration is None else short(c, duration)
+                      for c in PROTOCOLS[proto].make_cells(policy) if c.cell in ids]
+    res = run_sweep(cells, "sim", tmp_path, SweepSettings(runs=3, progress=False), executor="serial")
+    assert res.computed == 3 * len(cells)
+    pairs = paired_outcomes(tmp_path)
+    assert set(pairs) == {"focus", "avoid-stop", "detection"}
+    for proto, r in pairs.items():
+        assert r["pairs"] > 0 and r["errored"] == 0, (proto, r)
+        assert r["outcome_differs"] == 0 and r["max_flight_time_diff"] == 0.0, (proto, r["differing"])

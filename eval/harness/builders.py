@@ -118,11 +118,11 @@ def _thesis_c() -> PolicyEntry:
     def build(cell: Cell):
         from catchme.codegen.step import CStepPolicy
 
-        return CStepPolicy(_heuristic_settings(cell), _thesis_variant(cell))
+        return CStepPolicy(_heuristic_settings(cell, _protocol_reading(cell)), _thesis_variant(cell))
 
-    return PolicyEntry(build, HEURISTIC + ("catchme.codegen.step",), "the thesis's heuristic as flown, the whole step in C "
-                       "(codegen/c/step through ctypes), the variant the thesis ran per protocol",
-                       sources=C_SOURCES)
+    return PolicyEntry(build, HEURISTIC + ("catchme.codegen.step",), "the thesis's heuristic, the whole step in C "
+                       "(codegen/c/step through ctypes): the variant and reading the thesis label flies per "
+                       "protocol (as flown; the Python controller's in focus, in float32)", sources=C_SOURCES)
 
 
 thesis_c = _thesis_c()

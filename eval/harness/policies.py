@@ -27,8 +27,10 @@ run from its cell, so no state leaks between runs. Shipped names:
 ``mpc-written``
     ``mpc`` with the prose reading's perception (``perception="as_written"``).
 ``thesis-c``
-    the thesis's variant of each protocol, as flown, the whole step in C
-    (``catchme.codegen.step.CStepPolicy``: codegen/c/step built for the host).
+    the ``thesis`` label's policy of each protocol (its variant, in its
+    ``reading``), the whole step in C (``catchme.codegen.step.CStepPolicy``:
+    codegen/c/step built for the host; float32 where the Python controller's
+    reading computes in float64).
 ``mpc-c-step``
     ``mpc-c``'s variant, the whole step in C with the MPC back-end
     (``catchme.codegen.step.CMpcStepPolicy``).

@@ -70,6 +70,12 @@ typedef struct {
  * any mode in which it did not (the app does: catchme_guard_step_reset). */
 void catchme_reset(void);
 
+/* Begin in FOCUS on sensor (0 front .. 3 right), as a detection would, for a
+ * flight whose detection happened before it starts (after catchme_reset).
+ * Returns 0 (nothing changed) for a sensor outside 0-3 or the avoid-only
+ * variant, which never leaves SEARCH. */
+int catchme_start_focus(int sensor);
+
 /* Tell the next catchme_step what was flown (one step only; NULL, or not
  * called: the open-loop observer of the Python reference, which integrates the
  * step's own commands). A non-finite velocity or yaw rate: that step falls
