@@ -708,11 +708,14 @@ def paired_outcomes(results_dir, c_policy: str = "thesis-c") -> dict:
     seed) with the other policy's of a ``catchme reproduce`` results folder:
     pairs, errored pairs (either run an error), differing outcomes and
     successes among the others (split into Python-only and C-only successes,
-    the McNemar counts) and the largest flight-time difference (s).
-    ``python -m catchme.codegen.step DIR [C_POLICY]`` prints it."""
+    the McNemar counts, and McNemar's exact p), the largest flight-time
+    difference (s) and the Wilcoxon signed-rank p of the paired flight times
+    (1 when no pair differs). ``python -m catchme.codegen.step DIR [C_POLICY]``
+    prints it."""
     import glob
 
     import pandas as pd
+    from scipy.stats import binomtest, wilcoxon
     files = glob.glob(str(Path(results_dir) / "**" / "*.parquet"), recursive=True)
     if not files:
         raise ValueError(f"{results_dir}: no result rows (*.parquet); give a catchme reproduce --out folder")
@@ -724,10 +727,14 @@ def paired_outcomes(results_dir, c_policy: str = "thesis-c") -> dict:
         g = g0[(g0.outcome_c != "error") & (g0.outcome_py != "error")]
         diff = g[g.outcome_c != g.outcome_py]
         sc, sp = g.success_c.astype(bool), g.success_py.astype(bool)
+        py_only, c_only = int((sp & ~sc).sum()), int((sc & ~sp).sum())
+        dt = (g.flight_time_c - g.flight_time_py).to_numpy(float)
+        dt = dt[np.isfinite(dt)]
         out[proto] = {"pairs": len(g0), "errored": len(g0) - len(g), "outcome_differs": len(diff),
-                      "success_differs": int((sc != sp).sum()),
-                      "python_only": int((sp & ~sc).sum()), "c_only": int((sc & ~sp).sum()),
-                      "max_flight_time_diff": float((g.flight_time_c - g.flight_time_py).abs().max()),
+                      "success_differs": int((sc != sp).sum()), "python_only": py_only, "c_only": c_only,
+                      "mcnemar_p": float(binomtest(py_only, py_only + c_only).pvalue) if py_only + c_only else 1.0,
+                      "max_flight_time_diff": float(np.abs(dt).max()) if len(dt) else 0.0,
+                      "flight_time_p": float(wilcoxon(dt).pvalue) if np.any(dt != 0) else 1.0,
                       "differing": [f"{cell} seed {seed}: {a} (Python) vs {b} (C)" for cell, seed, a, b in
                                     zip(diff.cell, diff.seed, diff.outcome_py, diff.outcome_c)]}
     return out

@@ -59,6 +59,22 @@ def test_paired_outcomes_counts_differences(tmp_path, c_outcomes, differs):
     pd.DataFrame(rows).to_parquet(tmp_path / "chunks" / "part.parquet")
     res = paired_outcomes(tmp_path)["maze"]
     assert res["pairs"] == 2 and res["outcome_differs"] == differs == len(res["differing"])
+    assert res["mcnemar_p"] == 1.0  # at most one discordant pair
+    assert 0.0 < res["flight_time_p"] <= 1.0 and (differs or res["flight_time_p"] == 1.0)  # two pairs: no power
+
+
+def test_paired_outcomes_tests_flag_a_systematic_difference(tmp_path):
+    import pandas as pd
+
+    from catchme.codegen.step import paired_outcomes
+    rows = [{"protocol": "maze", "cell": "default", "seed": s, "policy": pol, "outcome": o,
+             "success": o == "survived", "flight_time": 60.0 if o == "survived" else 10.0 + s % 7}
+            for s in range(40) for pol, o in (("avoid", "survived"), ("thesis-c", "crashed" if s < 30 else "survived"))]
+    (tmp_path / "chunks").mkdir()
+    pd.DataFrame(rows).to_parquet(tmp_path / "chunks" / "part.parquet")
+    res = paired_outcomes(tmp_path)["maze"]
+    assert (res["python_only"], res["c_only"]) == (30, 0)
+    assert res["mcnemar_p"] < 1e-6 and res["flight_time_p"] < 1e-4
 
 
 def test_paired_outcomes_needs_rows(tmp_path):
