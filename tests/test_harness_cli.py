@@ -46,3 +46,38 @@ def test_report_of_some_policies_only(tmp_path, capsys):
     assert cli.main(["report", str(tmp_path / "run"), "--policy", "mpc-c", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip()
     assert "'mpc-c' is not a policy of this sweep" in err and len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize("step, builds, flies, says", [
+    ("python", None, "thesis", ""),
+    ("auto", None, "thesis-c", "flies its step in C"),
+    ("c", None, "thesis-c", "flies its step in C"),
+    ("auto", "FileNotFoundError: gcc", "thesis", "flies the Python policy: the C step does not build here"),
+])
+def test_step_picks_what_flies_the_thesis_label(monkeypatch, step, builds, flies, says):
+    from catchme.eval.cli import reproduce
+
+    monkeypatch.setattr(reproduce, "c_step_builds", lambda: builds)
+    out, note = reproduce.with_step([("thesis", ""), ("mpc", "")], step)
+    assert out == [(flies, ""), ("mpc", "")]
+    assert (says in note) if says else note == ""
+
+
+def test_step_c_without_a_compiler_is_one_line(tmp_path, capsys, monkeypatch):
+    from catchme.eval.cli import reproduce
+
+    monkeypatch.setattr(reproduce, "c_step_builds", lambda: "FileNotFoundError: gcc")
+    code = cli.main(["reproduce", "--quick", "--protocol", "detection", "--step", "c", "--out", str(tmp_path)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "--step c: the C step does not build here" in err[0]
+
+
+def test_c_step_builds_names_a_failing_compiler(monkeypatch, tmp_path):
+    from catchme.codegen import build
+    from catchme.eval.cli import reproduce
+
+    def fail(*a, **k):
+        raise FileNotFoundError("[Errno 2] No such file or directory: 'gcc'")
+    monkeypatch.setattr(build, "host_library", fail)
+    monkeypatch.setattr("catchme.codegen.step.cache_root", lambda: tmp_path)
+    assert reproduce.c_step_builds().startswith("FileNotFoundError: [Errno 2]")

@@ -296,6 +296,19 @@ def test_each_row_says_whether_the_full_reproduction_agrees(verdict, episode, fu
     assert _full(s) == full
 
 
+@pytest.mark.parametrize("protocol, verdict, full", [
+    ("cage", "inconsistent", "same (100 runs of the Python rows)"),
+    ("focus", "inconsistent", "**differs**: consistent (400 runs of the Python rows)"),  # focus-python's rows
+    ("not-a-protocol", "consistent", "-"),
+])
+def test_the_c_twin_is_set_beside_the_python_rows(protocol, verdict, full):
+    from catchme.eval.harness.reference import annotate
+    from catchme.eval.harness.report import _full
+
+    [s] = annotate([{"protocol": protocol, "policy": "thesis-c", "verdict": verdict}])
+    assert _full(s) == full
+
+
 @pytest.mark.parametrize("pair, text", [
     ((1.0, 1.0), "(no interval: every run gave the same)"),
     ((0.25, 0.5), "[25.0 %, 50.0 %]"),

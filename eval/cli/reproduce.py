@@ -36,6 +36,9 @@ MASTER_SEED = 20230601
 MAX_RUNS = 100_000
 #: Distinct error messages printed per protocol and policy (the report has all).
 ERROR_LINES = 3
+#: ``--step``: what flies the ``thesis`` label (its C twin's registered name: :data:`C_TWIN`).
+STEPS = ("python", "c", "auto")
+C_TWIN = "thesis-c"
 
 
 def register(subparsers) -> None:
@@ -59,6 +62,10 @@ def register(subparsers) -> None:
                    metavar="N", help=f"runs per cell, at most {MAX_RUNS} (default: 100, 20 per speed step)")
     p.add_argument("--quick", action="store_true",
                    help=f"{QUICK_RUNS} runs per cell, {QUICK_SPEED_RUNS} per speed step")
+    p.add_argument("--step", choices=STEPS, default=None,
+                   help="what flies the 'thesis' label: python (the reference), c (its generated C step, "
+                        "codegen/c/step; rows named thesis-c), auto (C where the host compiler builds it, else "
+                        "Python); default auto with --quick, else python")
     p.add_argument("--out", type=out_dir, default=Path("out/reproduce"), metavar="DIR",
                    help="output directory (default %(default)s)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -174,6 +181,37 @@ def check_plugins(cells) -> None:
             raise UserError(str(e)) from None
 
 
+def c_step_builds() -> str | None:
+    """None when the C step builds on this host (its library is then cached
+    for the workers), else the reason in one line."""
+    try:
+        from catchme.codegen.step import build_host
+        from catchme.policy import HeuristicSettings
+
+        build_host(HeuristicSettings.as_flown(), "full")
+    except Exception as e:  # no compiler, a failing one: the reason, once
+        return f"{type(e).__name__}: {str(e).strip().splitlines()[0] if str(e).strip() else 'no detail'}"
+    return None
+
+
+def with_step(policies, step: str) -> tuple[list, str]:
+    """``policies`` with the ``thesis`` label flown by its C twin
+    (:data:`C_TWIN`) for ``step`` ``c``, or for ``auto`` where it builds, and
+    a line saying which one flies ("" when nothing changed)."""
+    from catchme.eval.errors import UserError
+
+    if step == "python" or not any(label == THESIS for label, _ in policies):
+        return policies, ""
+    why = c_step_builds()
+    if why is not None:
+        if step == "c":
+            raise UserError(f"--step c: the C step does not build here ({why}); use --step python")
+        return policies, f"the thesis label flies the Python policy: the C step does not build here ({why})"
+    return ([(C_TWIN if label == THESIS else label, ref) for label, ref in policies],
+            f"the thesis label flies its step in C ({C_TWIN} rows, codegen/c/step; --step python for the "
+            "Python reference)")
+
+
 def run(args) -> int:
     from catchme.eval.errors import EXIT_FAILED, Interrupted, UserError
     from catchme.eval.harness import SweepSettings, run_sweep
@@ -181,7 +219,11 @@ def run(args) -> int:
     from catchme.eval.harness.store import DirectoryBusy, ManifestMismatch
     from catchme.eval.registry import RegistryError
 
-    policies = parse_policies(args.policy)
+    policies, note = parse_policies(args.policy), ""
+    if args.episode == "sim":  # the other episode functions do not fly the policies' steps
+        policies, note = with_step(policies, args.step or ("auto" if args.quick else "python"))
+    elif args.step == "c":
+        raise UserError(f"--step c: only the simulator (--episode sim) flies the C step, not {args.episode!r}")
     protocols = protocols_for(args)
     cells = plan_cells(protocols, policies, args.extended)
     try:
@@ -213,6 +255,8 @@ def run(args) -> int:
     out = Path(args.out)
     sweep = SweepSettings(master_seed=args.master_seed, runs=_runs(args, protocols), progress=not args.json,
                           retry_errors=not args.keep_errors)
+    if note and not args.json:
+        print(note, flush=True)
     t0 = time.perf_counter()
     try:
         res = run_sweep(cells, args.episode, out / "results", sweep, executor=executor,
@@ -305,8 +349,10 @@ def verdict_exit(summaries, failed_code: int, quiet: bool = False, quick: bool =
             same = [s for s in ref if s["full_reproduction"]["matches"]]
             differ = [f"{s['protocol']} ({s['policy']}) {s['verdict']} here, {s['full_reproduction']['verdict']} there"
                       for s in ref if not s["full_reproduction"]["matches"]]
-            print(f"verdicts as in the committed full reproduction (docs/reproduction/report.md): {len(same)} of "
-                  f"{len(ref)}" + (f"; differ: {'; '.join(differ)}" if differ else ""))
+            twin = " (the C step's rows against the Python rows')" if any(
+                s["full_reproduction"].get("python_twin") for s in ref) else ""
+            print(f"verdicts as in the committed full reproduction (docs/reproduction/report.md){twin}: "
+                  f"{len(same)} of {len(ref)}" + (f"; differ: {'; '.join(differ)}" if differ else ""))
         if quick:
             print(f"quick mode: {QUICK_RUNS} runs per cell ({QUICK_SPEED_RUNS} per speed step), little power; "
                   "the report lists the cell sizes")

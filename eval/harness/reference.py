@@ -37,15 +37,33 @@ EPISODE = "simulator_episode"
 
 def annotate(summaries: list[dict], episode: str = EPISODE, path=FULL) -> list[dict]:
     """Add ``full_reproduction`` to each summary: ``{"verdict", "runs",
-    "matches"}`` of the same (protocol, policy) in the committed full
-    reproduction, or None when it has no such row or the sweep ran another
-    episode function than the simulator (``episode``, as the manifest names
-    it). Returns ``summaries``."""
+    "matches", "python_twin"}`` of the same (protocol, policy) in the
+    committed full reproduction (for ``thesis-c``, the C twin, the Python
+    ``thesis`` rows': ``python_twin`` True), or None when it has no such row
+    or the sweep ran another episode function than the simulator
+    (``episode``, as the manifest names it). Returns ``summaries``."""
     ref = committed(path) if str(episode).endswith(EPISODE) else {}
     for s in summaries:
-        r = ref.get((s["protocol"], s["policy"]))
-        s["full_reproduction"] = None if r is None else {**r, "matches": r["verdict"] == s["verdict"]}
+        twin = s["policy"] == C_TWIN
+        r = ref.get((s["protocol"], _reference_policy(s["protocol"]) if twin else s["policy"]))
+        s["full_reproduction"] = (None if r is None else
+                                  {**r, "matches": r["verdict"] == s["verdict"], "python_twin": twin})
     return summaries
+
+
+#: The C twin of the ``thesis`` label (registered name): its rows are set beside the Python reference's.
+C_TWIN = "thesis-c"
+
+
+def _reference_policy(protocol: str) -> str | None:
+    """The registered name the ``thesis`` label flies in ``protocol`` (its
+    first variant in its reading), None outside the registry."""
+    from .protocols import PROTOCOLS
+
+    if protocol not in PROTOCOLS:
+        return None
+    names = PROTOCOLS[protocol].thesis_policies
+    return names[0] if names else None
 
 
 def cell_sizes(s: dict) -> list[int]:

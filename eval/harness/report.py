@@ -66,7 +66,9 @@ def _full(s: dict) -> str:
     r = s.get("full_reproduction")
     if not r:
         return "-"
-    return f"same ({r['runs']} runs)" if r["matches"] else f"**differs**: {r['verdict']} ({r['runs']} runs)"
+    of = " of the Python rows" if r.get("python_twin") else ""
+    return (f"same ({r['runs']} runs{of})" if r["matches"]
+            else f"**differs**: {r['verdict']} ({r['runs']} runs{of})")
 
 
 def _quick_md(summaries, manifest) -> list[str]:

@@ -7,9 +7,12 @@ back-ends, on random, recorded and simulated frame sequences::
     python -m catchme.eval.studies.step_equivalence --sim              # heuristic shadow flights only
     python -m catchme.eval.studies.step_equivalence --mpc              # MPC: C solver, then against OSQP
     python -m catchme.eval.studies.step_equivalence --mpc --sim        # MPC shadow flights only
+    python -m catchme.eval.studies.step_equivalence --reading as_python_controller   # the focus protocol's reading
 
 Heuristic: ``catchme.codegen.step.CStepPolicy`` against
-``HeuristicPolicy(as_flown)``. MPC: ``CMpcStepPolicy`` against the live
+``HeuristicPolicy(as_flown)``, or (``--reading``) the Python controller's
+reading, in its own float64 (``as_python_controller``) or in the C's float32
+(``as_python_controller_f32``: the rules alone). MPC: ``CMpcStepPolicy`` against the live
 ``MpcPolicy`` with the same perception settings
 (``catchme.codegen.step.mpc_heuristic_settings``) and the same generated C
 solver (``CSolverAdapter``; or OSQP), so a difference is the C glue's.
@@ -35,6 +38,9 @@ from catchme.policy.frames import FRAME_PERIOD
 #: Command agreement (m/s, rad/s): a step is within when its largest error is at most this.
 TOL = 1e-3
 AS_FLOWN = HeuristicSettings.as_flown()
+#: ``--reading``: the heuristic's settings the C twin is set against.
+READINGS = {"as_flown": AS_FLOWN, "as_python_controller": HeuristicSettings.as_python_controller(),
+            "as_python_controller_f32": HeuristicSettings.as_python_controller(single_precision=True)}
 #: The protocols of the shadow flights (each one's first cell).
 PROTOCOLS = ("detection", "focus", "avoid-stop", "avoid-through", "avoid-wall", "open-space", "maze", "cage")
 SETS = ("random", "recorded", "sim")
@@ -125,7 +131,7 @@ def heuristic_replay(sequences, variant: str = "full", settings: HeuristicSettin
     variant : str
         ``full``, ``search``, ``focus`` or ``avoid``.
     settings : HeuristicSettings
-        The as-flown rules (the C step refuses others).
+        A reading the C step implements (as flown, the Python controller's; it refuses others).
 
     Returns
     -------
@@ -271,7 +277,8 @@ def _first_cell_scenario(protocol: str, variant: str, duration: float):
     return dataclasses.replace(sc, duration=min(sc.duration, duration))
 
 
-def heuristic_shadow_errors(protocol: str, seeds=range(2), duration: float = 40.0) -> np.ndarray:
+def heuristic_shadow_errors(protocol: str, seeds=range(2), duration: float = 40.0,
+                            settings: HeuristicSettings = AS_FLOWN) -> np.ndarray:
     """Per-step command differences, heuristic C step vs Python, in shadow flights.
 
     Parameters
@@ -283,6 +290,8 @@ def heuristic_shadow_errors(protocol: str, seeds=range(2), duration: float = 40.
         One episode per seed.
     duration : float
         At most this many seconds per episode.
+    settings : HeuristicSettings
+        Both sides' (a reading the C implements).
 
     Returns
     -------
@@ -297,7 +306,7 @@ def heuristic_shadow_errors(protocol: str, seeds=range(2), duration: float = 40.
     sc = _first_cell_scenario(protocol, variant, duration)
     errors = []
     for seed in seeds:
-        sh = Shadow(HeuristicPolicy(AS_FLOWN, Variant(variant)), step.CStepPolicy(AS_FLOWN, variant))
+        sh = Shadow(HeuristicPolicy(settings, Variant(variant)), step.CStepPolicy(settings, variant))
         run_episode(sc, sh, seed, log_frames=False, stop_on_crash=False)
         errors += sh.errors
     return np.array(errors)
@@ -355,7 +364,7 @@ def _sequences(sets, n, limit):
 
 
 def heuristic_figures(sets=SETS, n: int = 3000, limit: int | None = None, protocols=PROTOCOLS,
-                      seeds=range(5), duration: float = 60.0):
+                      seeds=range(5), duration: float = 60.0, settings: HeuristicSettings = AS_FLOWN):
     """The heuristic back-end's equivalence figures, line by line.
 
     Parameters
@@ -369,6 +378,8 @@ def heuristic_figures(sets=SETS, n: int = 3000, limit: int | None = None, protoc
         Recorded sequences (``recorded_steps``); None: all.
     protocols, seeds, duration
         The shadow flights (``heuristic_shadow_errors``).
+    settings : HeuristicSettings
+        The reading both sides fly.
 
     Yields
     ------
@@ -381,7 +392,7 @@ def heuristic_figures(sets=SETS, n: int = 3000, limit: int | None = None, protoc
         for v in ("full", "search", "focus", "avoid"):
             if not seqs:
                 continue
-            err, states = heuristic_replay(seqs, v)
+            err, states = heuristic_replay(seqs, v, settings)
             e = err.max(axis=1)
             yield (f"{name:8s} {v:6s} steps {len(e):6d}  within 1e-3 {(e <= TOL).mean():.5f}  "
                    f"beyond {(e > TOL).sum()}  max {e.max():.2e}  "
@@ -389,7 +400,7 @@ def heuristic_figures(sets=SETS, n: int = 3000, limit: int | None = None, protoc
                    f"state differs {sum(p != c for p, c in states)}")
     if "sim" in sets:
         for proto in protocols:
-            e = heuristic_shadow_errors(proto, seeds, duration)
+            e = heuristic_shadow_errors(proto, seeds, duration, settings)
             yield (f"{proto:14s} steps {len(e):6d}  within 1e-3 {(e <= TOL).mean():.5f}  beyond {(e > TOL).sum()}  "
                    f"max {e.max():.2e}")
 
@@ -444,6 +455,9 @@ def main(argv=None) -> int:
         prog="python -m catchme.eval.studies.step_equivalence",
         description="The C step against the Python policy, step by step (docs/codegen.md figures).")
     ap.add_argument("--mpc", action="store_true", help="the MPC back-end (default: the heuristic)")
+    ap.add_argument("--reading", choices=READINGS, default="as_flown",
+                    help="the heuristic's reading on both sides (default as_flown; as_python_controller is the "
+                         "focus protocol's, as_python_controller_f32 its rules in the C's float32)")
     ap.add_argument("--sets", nargs="+", choices=SETS, default=list(SETS),
                     help="which sequences (default: all; recorded is empty without the recordings)")
     ap.add_argument("--sim", action="store_true", help="the simulated sequences only (--sets sim)")
@@ -463,8 +477,10 @@ def main(argv=None) -> int:
               "no recorded lines", file=sys.stderr)
     seeds = range((2 if a.mpc else 5) if a.seeds is None else a.seeds)
     duration = (40.0 if a.mpc else 60.0) if a.duration is None else a.duration
-    figures = mpc_figures if a.mpc else heuristic_figures
-    lines = figures(sets, a.n, a.limit, a.protocols, seeds, duration)
+    if a.mpc:
+        lines = mpc_figures(sets, a.n, a.limit, a.protocols, seeds, duration)
+    else:
+        lines = heuristic_figures(sets, a.n, a.limit, a.protocols, seeds, duration, READINGS[a.reading])
     for line in lines:
         print(line, flush=True)
     return 0
