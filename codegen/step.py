@@ -517,6 +517,8 @@ class _Cmd(ctypes.Structure):
 
 
 _FRAMES = ctypes.POINTER(ctypes.c_float)
+#: CStepPolicy.diagnostics by status word (the heuristic back-end's bits only)
+_DIAGNOSTICS: dict = {}
 _POOL: dict[str, list] = {}  # library path -> [(CDLL, in use)], one static state per copy
 _LOCK = threading.Lock()
 
@@ -621,13 +623,15 @@ class CStepPolicy:
         return _command()(float(c.vx), float(c.vy), float(c.yaw_rate))
 
     def diagnostics(self) -> dict:
-        """The last step's status bits, by name."""
-        sensor = ((self.status >> 8) & 7) - 1
-        return {"status": self.status,
-                "status_flags": [n for b, n in STATUS_FLAGS.items() if self.status & b],
-                "state": "focus" if self.status & 1 else "search",
-                "moving_sensor": None if sensor < 0 else sensor,
+        """The last step's status bits, by name (a fresh dict each call)."""
+        d = _DIAGNOSTICS.get(self.status)
+        if d is None:  # worked out once per status value: the simulator asks every frame
+            sensor = ((self.status >> 8) & 7) - 1
+            d = _DIAGNOSTICS[self.status] = {
+                "status": self.status, "status_flags": tuple(n for b, n in STATUS_FLAGS.items() if self.status & b),
+                "state": "focus" if self.status & 1 else "search", "moving_sensor": None if sensor < 0 else sensor,
                 "just_detected": bool(self.status & 2)}
+        return {**d, "status_flags": list(d["status_flags"])}
 
 
 class CMpcStepPolicy(CStepPolicy):

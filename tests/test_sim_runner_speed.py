@@ -109,3 +109,49 @@ def test_people_walk_the_same_without_the_wall_shortcut(monkeypatch, scenario, s
     assert np.array_equal(fast.people, ref.people) and np.array_equal(fast.pose, ref.pose)
     assert fast.outcome == ref.outcome
     assert np.ptp(fast.people[..., 0]) > 0.5  # somebody walked
+
+
+class _Collects:
+    """A hover that notes whether the garbage collector runs while it is stepped."""
+
+    def __init__(self):
+        self.gc_on = []
+
+    def step(self, frames, yaw, t):
+        import gc
+        self.gc_on.append(gc.isenabled())
+        return (0.0, 0.0, 0.0)
+
+
+class _Raises:
+    def step(self, frames, yaw, t):
+        raise RuntimeError("a policy's bug")
+
+
+@pytest.mark.parametrize("enabled", [True, False])
+def test_the_collector_pauses_for_an_episode_and_comes_back_as_it_was(enabled):
+    import gc
+    sc = replace(load("avoid-stop"), duration=1.5)
+    pol = _Collects()
+    was = gc.isenabled()
+    try:
+        (gc.enable if enabled else gc.disable)()
+        run_episode(sc, pol, 0)
+        assert gc.isenabled() is enabled
+        with pytest.raises(RuntimeError, match="a policy's bug"):  # an episode that raises leaves it as it was too
+            run_episode(sc, _Raises(), 0)
+        assert gc.isenabled() is enabled
+    finally:
+        (gc.enable if was else gc.disable)()
+    assert pol.gc_on and not any(pol.gc_on)
+
+
+def test_c_step_diagnostics_are_a_fresh_dict_per_call():
+    from catchme.codegen.step import CStepPolicy
+    p = CStepPolicy()
+    p.step(np.full((4, 8, 8), 2.0), 0.0, 0.1)
+    a = p.diagnostics()
+    a["status_flags"].append("mine")
+    a["state"] = "mine"
+    b = p.diagnostics()
+    assert b["state"] != "mine" and "mine" not in b["status_flags"] and b["status"] == p.status

@@ -15,6 +15,7 @@ whole trajectory bit for bit (for a deterministic policy).
 from __future__ import annotations
 
 import ctypes
+import gc
 import math
 from dataclasses import asdict, dataclass, field, replace
 
@@ -172,7 +173,7 @@ class _Answers:
         new = False
         if c is None:
             pass  # no setpoint sent: the held one ages toward the watchdog
-        elif all(math.isfinite(x) for x in c):
+        elif math.isfinite(c[0]) and math.isfinite(c[1]) and math.isfinite(c[2]):  # all(...) of the three
             cmd, new = c, True
         else:
             self.events.append((t, "bad_command", repr(c)))
@@ -355,6 +356,21 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
 def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
                 log_frames: bool = True, stop_on_crash: bool = True,
                 native_loop: bool | None = None) -> Trajectory:
+    """Fly one episode (:func:`_run_episode`, with Python's cyclic garbage
+    collector paused: a flight's tuples and floats form no cycles, and its
+    passes over them cost a few per cent of the episode; it runs again after)."""
+    paused = gc.isenabled()
+    gc.disable()
+    try:
+        return _run_episode(scenario, policy, seed, progress, log_frames, stop_on_crash, native_loop)
+    finally:
+        if paused:
+            gc.enable()
+
+
+def _run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
+                 log_frames: bool = True, stop_on_crash: bool = True,
+                 native_loop: bool | None = None) -> Trajectory:
     """Fly one episode.
 
     Parameters
