@@ -83,3 +83,19 @@ def test_summary_json_states_the_code_versions_once(tmp_path):
     assert data["code_versions"] == {"abc1234": 140, "def5678": 60}
     assert data["trees"] == [{"protocol": "maze", "policy": "avoid", "tree": "a" * 16},
                              {"protocol": "cage", "policy": "avoid", "tree": "b" * 16}]
+
+
+def test_time_per_protocol_sums_each_runs_wall_time(tmp_path):
+    import pyarrow as pa
+
+    from catchme.eval.harness.report import _run_times_md, run_times
+    t = pa.table({"protocol": ["maze", "focus", "maze"], "policy": ["avoid", "focus", "avoid"],
+                  "wall_time": [1.5, 2.0, 2.5]})
+    times = run_times(t)
+    assert times == {("maze", "avoid"): (2, 4.0), ("focus", "focus"): (1, 2.0)}
+    md = _run_times_md(times, 2, [("focus", "focus"), ("maze", "avoid")])
+    assert md[4:6] == ["| focus | focus | 1 | 2.0 | 1.0 |", "| maze | avoid | 2 | 4.0 | 2.0 |"]
+    assert run_times(pa.table({"protocol": ["maze"], "policy": ["avoid"]})) == {} and _run_times_md({}, 2) == []
+    write_report([], tmp_path, times={("cage", "avoid"): (1, 0.25)})
+    assert "| cage | avoid | 1 | 0.2 | 0.2 |" in (tmp_path / "report.md").read_text()
+    assert "0.25" not in (tmp_path / "summary.json").read_text()  # timings stay out of the summary

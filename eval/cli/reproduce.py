@@ -297,7 +297,7 @@ def render(table, out: Path, protocols, policies, manifest_path: Path):
 
     from catchme.eval.harness.analysis import compare_policies, summarise
     from catchme.eval.harness.reference import annotate
-    from catchme.eval.harness.report import write_report
+    from catchme.eval.harness.report import run_times, write_report
     from catchme.eval.harness.store import check_trees
 
     trees = check_trees(table)
@@ -315,7 +315,8 @@ def render(table, out: Path, protocols, policies, manifest_path: Path):
                 c = compare_policies(table, p.id, names[0], other)
                 comparisons.append({**c, "label_a": typed.get((p.id, c["a"]), c["a"]),
                                     "label_b": typed.get((p.id, c["b"]), c["b"])})
-    return summaries, comparisons, write_report(summaries, out, comparisons, manifest or None, trees=trees)
+    return summaries, comparisons, write_report(summaries, out, comparisons, manifest or None, trees=trees,
+                                                times=run_times(table))
 
 
 def record_plan(manifest_path: Path, protocols, policies, quick: bool = False) -> None:

@@ -321,13 +321,44 @@ def _throughput_md(t: dict | None) -> list[str]:
             f"({t['runs_per_s']:.3g} runs/s in all). Timings are the machine's, not the code's.", ""]
 
 
+def run_times(table) -> dict:
+    """``{(protocol, policy): (runs, seconds)}``: each run's wall time (the
+    ``wall_time`` column), summed; empty without that column."""
+    if table is None or "wall_time" not in table.column_names:
+        return {}
+    out: dict = {}
+    for pid, pol, w in zip(table.column("protocol").to_pylist(), table.column("policy").to_pylist(),
+                           table.column("wall_time").to_pylist()):
+        n, t = out.get((pid, pol), (0, 0.0))
+        out[(pid, pol)] = (n + 1, t + (w or 0.0))
+    return out
+
+
+def _run_times_md(times: dict, workers, order=()) -> list[str]:
+    """The time per protocol and policy: its runs' wall times summed, and that
+    sum over the workers (what it adds to the sweep's wall time when they all
+    run it side by side)."""
+    if not times:
+        return []
+    w = workers or 1
+    lines = [f"Run time per protocol (each run's wall time, summed; over {w} worker(s)):", "",
+             "| protocol | policy | runs | summed (s) | over the workers (s) |", "|---|---|---|---|---|"]
+    keys = [k for k in order if k in times] + [k for k in times if k not in order]
+    lines += [f"| {pid} | {pol} | {times[pid, pol][0]} | {times[pid, pol][1]:.1f} | {times[pid, pol][1] / w:.1f} |"
+              for pid, pol in keys]
+    return lines + [""]
+
+
 def write_report(summaries: list[dict], out_dir, comparisons: list[dict] = (), manifest: dict | None = None,
-                 title: str = "Reproduction of the thesis's tests", trees: dict | None = None) -> Path:
+                 title: str = "Reproduction of the thesis's tests", trees: dict | None = None,
+                 times: dict | None = None) -> Path:
     """Write ``report.md``, ``summary.json`` and ``figures/*.png`` into ``out_dir``.
 
     ``trees`` (:func:`catchme.eval.harness.store.check_trees` of the rows) names the
     exact source tree of every (protocol, policy); the report takes the code's
     name from the rows, never from the tree that happens to render it.
+    ``times`` (:func:`run_times` of the rows): the time per protocol, in the
+    report only (timings are the machine's: summary.json stays free of them).
     """
     out = Path(out_dir)
     (out / "figures").mkdir(parents=True, exist_ok=True)
@@ -336,6 +367,9 @@ def write_report(summaries: list[dict], out_dir, comparisons: list[dict] = (), m
     if manifest:
         md += [f"Episode function `{manifest.get('episode')}`, master seed {manifest.get('master_seed')}.", ""]
         md += _throughput_md(manifest.get("throughput"))
+    if times:
+        md += _run_times_md(times, ((manifest or {}).get("throughput") or {}).get("workers"),
+                            [(x["protocol"], x["policy"]) for x in summaries])
     if trees:
         md += _trees_md(trees)
     if manifest and manifest.get("quick"):
