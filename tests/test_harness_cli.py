@@ -81,3 +81,14 @@ def test_c_step_builds_names_a_failing_compiler(monkeypatch, tmp_path):
     monkeypatch.setattr(build, "host_library", fail)
     monkeypatch.setattr("catchme.codegen.step.cache_root", lambda: tmp_path)
     assert reproduce.c_step_builds().startswith("FileNotFoundError: [Errno 2]")
+
+
+def test_step_keeps_an_asked_for_pair_of_python_and_c(monkeypatch):
+    from catchme.eval.cli import reproduce
+    from catchme.eval.errors import UserError
+
+    monkeypatch.setattr(reproduce, "c_step_builds", lambda: None)
+    pair = [("thesis", ""), ("thesis-c", "")]
+    assert reproduce.with_step(pair, "auto") == (pair, "")
+    with pytest.raises(UserError, match="fly it twice"):
+        reproduce.with_step(pair, "c")

@@ -202,6 +202,11 @@ def with_step(policies, step: str) -> tuple[list, str]:
 
     if step == "python" or not any(label == THESIS for label, _ in policies):
         return policies, ""
+    if any(label == C_TWIN for label, _ in policies):  # both asked for: the pair C against Python
+        if step == "c":
+            raise UserError(f"--step c with --policy {C_TWIN}: the thesis label would fly it twice; "
+                            "drop one, or use --step python to pair them")
+        return policies, ""
     why = c_step_builds()
     if why is not None:
         if step == "c":
