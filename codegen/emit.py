@@ -52,7 +52,7 @@ class SolverSpec:
     """
 
     problem: QpProblem
-    iters: int = 26
+    iters: int = 30
     rho: float | None = None
     bound_max: float = 1e6
     viol_tol: float = 1e-2
@@ -140,7 +140,7 @@ def write_data(adm: Admm, spec: SolverSpec, sizes: dict, folder: Path) -> None:
          f"#define CMQP_SZ_IW {sizes['sz_iw']}", f"#define CMQP_SZ_W {sizes['sz_w']}",
          f"/* rho {rho_text(adm.rho)}, sigma {adm.sigma:g}, alpha {adm.alpha:g} */"]
     for name, t in (("cmqp_qscale", "float"), ("cmqp_rowscale", "float"), ("cmqp_xscale", "float"),
-                    ("cmqp_rho", "float"), ("cmqp_rho_inv", "float"), ("cmqp_box_row", "int"), ("cmqp_box_var", "int"), ("cmqp_box_scale", "float"),
+                    ("cmqp_rho", "float"), ("cmqp_box_row", "int"), ("cmqp_box_var", "int"), ("cmqp_box_scale", "float"),
                     ("cmqp_xlo", "float"), ("cmqp_xhi", "float"), ("cmqp_p_lo", "float"), ("cmqp_p_hi", "float"), ("cmqp_p_nominal", "float"),
                     ("cmqp_p_width_inv", "float")):
         h.append(f"extern const {t} {name}[];")
@@ -150,7 +150,7 @@ def write_data(adm: Admm, spec: SolverSpec, sizes: dict, folder: Path) -> None:
     c = ['#include "cmqp_data.h"\n',
          _arr("cmqp_qscale", "float", adm.c * adm.D), _arr("cmqp_rowscale", "float", adm.E),
          _arr("cmqp_xscale", "float", adm.D),
-         _arr("cmqp_rho", "float", adm.rho), _arr("cmqp_rho_inv", "float", 1 / adm.rho),
+         _arr("cmqp_rho", "float", adm.rho),
          _arr("cmqp_box_row", "int", [b[0] for b in box]), _arr("cmqp_box_var", "int", [b[1] for b in box]),
          _arr("cmqp_box_scale", "float", [1 / adm.As[r, j] for r, j, _ in box]),  # scaled: 1 / (E_r A_rj D_j)
          _arr("cmqp_xlo", "float", xlo), _arr("cmqp_xhi", "float", xhi),

@@ -9,7 +9,7 @@ limits and the dual-residual bound's coefficients, all computed offline.
   the half-width), so the hull covers every piece a sample hits. A side
   that can be infinite gets +-INF. The C clamps (and flags) anything else.
 - **Warm-start limits** (``cmqp_ws_max``): per entry of the scaled state
-  (x, z, y), ``WS_FACTOR`` times the largest magnitude of the converged
+  (x, z, w = y / rho), ``WS_FACTOR`` times the largest magnitude of the converged
   solutions of sampled QPs, plus ``WS_FLOOR`` of its kind's largest. A warm
   start beyond them (or not finite) is discarded: the call starts cold.
 - **Dual residual bound** (``cmqp_rd_*``): with ``dx, dz, dy`` the last
@@ -91,11 +91,12 @@ def _solutions(pr: QpProblem, ps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def warm_limits(adm, pr: QpProblem, n: int = 200, seed: int = 0) -> np.ndarray:
-    """``cmqp_ws_max``: the largest plausible |entry| of the scaled (x, z, y)."""
+    """``cmqp_ws_max``: the largest plausible |entry| of the scaled (x, z, w),
+    w = y / rho (the C's scaled dual)."""
     xs, ys = _solutions(pr, _box_samples(pr, n, seed))
     sx = np.abs(xs / adm.D).max(axis=0)
     sz = np.abs(xs @ pr.A.T * adm.E).max(axis=0)
-    sy = np.abs(adm.c * ys / adm.E).max(axis=0)
+    sy = np.abs(adm.c * ys / adm.E).max(axis=0) / adm.rho
     return np.concatenate([WS_FACTOR * v + WS_FLOOR * v.max() for v in (sx, sz, sy)])
 
 

@@ -120,8 +120,8 @@ def matvec(M: np.ndarray, v, transpose: bool = False):
     return out
 
 
-KKT_ROWS = 8   # rows of K^-1 per generated function (see ``iteration``)
-UPD_ROWS = 16  # at most this many rows of As per update function, whole row groups
+KKT_ROWS = 32   # rows of K^-1 per generated function (see ``iteration``): all of them, one call
+UPD_ROWS = 10  # at most this many rows of As per update function, whole row groups
 
 
 def row_chunks(M: np.ndarray, size: int = UPD_ROWS) -> list:
@@ -159,14 +159,19 @@ def infinite_sides(ranges: dict) -> tuple[np.ndarray, np.ndarray]:
 
 
 def iteration(adm: Admm, inf_sides=None) -> list:
-    """One ADMM iteration as SX stages, scaled variables.
+    """One ADMM iteration as SX stages, scaled variables, the dual scaled
+    per row (w = y / rho) and alpha folded into the constants.
 
-    ``cmqp_iter_rhs: (x, z, y, qs) -> sigma x - qs + As'(rho z - y)``,
-    ``cmqp_iter_kkt<k>: rhs -> rows of K^-1 rhs`` (8 at a time),
-    ``cmqp_iter_x: (xt, x) -> x+`` and
-    ``cmqp_iter_upd<k>: (xt, z, y, ls, us) -> (z+, y+)`` on a range of rows
-    (``row_chunks``); ``cmqp_iter`` (``iter_c``) calls them in turn with rhs
-    and xt in the work array. One straight-line function of everything keeps
+    ``cmqp_iter_rhs: (x, z, w, qs) -> sigma x - qs + (R As)'(z - w)``,
+    ``cmqp_iter_kkt<k>: rhs -> rows of alpha K^-1 rhs`` (``KKT_ROWS`` at a
+    time: the relaxed xt, alpha xt),
+    ``cmqp_iter_x: (alpha xt, x) -> alpha xt + (1 - alpha) x`` and
+    ``cmqp_iter_upd<k>: (alpha xt, z, w, ls, us) -> (z+, w+)`` on a range of
+    rows (``row_chunks``): ``zr = As (alpha xt) + (1 - alpha) z``, ``z+ =
+    clamp(zr + w)``, ``w+ = w + zr - z+``. The same iterates as ``admm.Admm.run``'s
+    (``y = R w``) with fewer products: R and alpha are in the literals of R As,
+    alpha K^-1 and As. ``cmqp_iter`` (``iter_c``) calls them in turn with rhs
+    and alpha xt in the work array. One straight-line function of everything keeps
     the shared inputs and constants live across all of it: a 1.2 KB spill
     frame at -Os. Blocks re-read their inputs; their frames are small and do
     not nest. ``inf_sides``: (lower, upper) masks of the rows' bounds that are
@@ -175,28 +180,26 @@ def iteration(adm: Admm, inf_sides=None) -> list:
     m, n = adm.As.shape
     lo_inf, hi_inf = inf_sides if inf_sides is not None else (np.zeros(m, bool), np.zeros(m, bool))
     x, qs, rhs_in, xt = (ca.SX.sym(s, n) for s in ("x", "qs", "rhs", "xt"))
-    z, y = ca.SX.sym("z", m), ca.SX.sym("y", m)
+    z, w = ca.SX.sym("z", m), ca.SX.sym("w", m)
     rho = np.broadcast_to(np.asarray(adm.rho, dtype=float), (m,))
     al = adm.alpha
-    rhs = adm.sigma * x - qs + matvec(adm.As, ca.DM(rho) * z - y, transpose=True)
-    Kinv = sparse_dm(adm.Kinv)
-    funcs = [ca.Function("cmqp_iter_rhs", [x, z, y, qs], [rhs])]
+    rhs = adm.sigma * x - qs + matvec(rho[:, None] * adm.As, z - w, transpose=True)
+    Kinv = sparse_dm(al * adm.Kinv)
+    funcs = [ca.Function("cmqp_iter_rhs", [x, z, w, qs], [rhs])]
     funcs += [ca.Function(f"cmqp_iter_kkt{k}", [rhs_in], [ca.mtimes(Kinv[i:min(i + KKT_ROWS, n), :], rhs_in)])
               for k, i in enumerate(range(0, n, KKT_ROWS))]
-    funcs.append(ca.Function("cmqp_iter_x", [xt, x], [al * xt + (1 - al) * x]))
+    funcs.append(ca.Function("cmqp_iter_x", [xt, x], [xt + (1 - al) * x]))
     for k, (r0, r1) in enumerate(row_chunks(adm.As)):
-        zk, yk, lk, uk = (ca.SX.sym(s, r1 - r0) for s in ("z", "y", "ls", "us"))
-        rk, ik = rho[r0:r1], 1 / rho[r0:r1]
-        rk, ik = (float(rk[0]), float(ik[0])) if np.all(rk == rk[0]) else (ca.DM(rk), ca.DM(ik))
-        zr = al * matvec(adm.As[r0:r1], xt) + (1 - al) * zk
-        zn = clamp(zr + yk * ik, lk, uk, lo_inf[r0:r1], hi_inf[r0:r1])
-        funcs.append(ca.Function(f"cmqp_iter_upd{k}", [xt, zk, yk, lk, uk], [zn, yk + rk * (zr - zn)]))
+        zk, wk, lk, uk = (ca.SX.sym(s, r1 - r0) for s in ("z", "w", "ls", "us"))
+        zr = matvec(adm.As[r0:r1], xt) + (1 - al) * zk
+        zn = clamp(zr + wk, lk, uk, lo_inf[r0:r1], hi_inf[r0:r1])
+        funcs.append(ca.Function(f"cmqp_iter_upd{k}", [xt, zk, wk, lk, uk], [zn, wk + (zr - zn)]))
     return funcs
 
 
 def iter_c(adm: Admm) -> str:
-    """``cmqp_iter(arg = {x, z, y, qs, ls, us}, res = {x+, z+, y+}, iw, w)``:
-    the stages of ``iteration`` in turn; ``w`` holds rhs and xt (2 n floats),
+    """``cmqp_iter(arg = {x, z, w, qs, ls, us}, res = {x+, z+, w+}, iw, w)``:
+    the stages of ``iteration`` in turn; ``w`` holds rhs and alpha xt (2 n floats),
     then the stages' own work."""
     n = adm.As.shape[1]
     wk = f"iw, w + {2 * n}, mem)) return 1;\n"

@@ -20,7 +20,7 @@ def bench_set():
 
 
 def test_the_shipped_iterations_are_the_ones_measured():
-    assert convergence.ITERS == SolverSpec.iters == 26
+    assert convergence.ITERS == SolverSpec.iters == 30
 
 
 def test_the_model_converges_more_often_at_the_shipped_count(bench_set):
@@ -68,15 +68,17 @@ def test_shifted_keeps_the_values_in_original_units():
     assert np.allclose(adm.E * ys, (adm.E * y)[rowmap])
 
 
-def test_the_shifted_warm_start_does_not_help(bench_set):
-    """The time-shift acts (other iterates) but converges no more often on the
-    bench's steps: the warm start's x enters only through sigma x (1e-6), and
-    the obstacle and view rows, where a shift would matter, have no next step."""
+def test_the_shifted_warm_start_changes_little(bench_set):
+    """The time-shift acts (other iterates) but moves the bench's NOT_CONVERGED
+    rate by less than a point (measured: 1.7 against 2.0 %; on the six sets
+    lower on two, higher on two, docs/codegen.md): the warm start's x enters
+    only through sigma x (1e-6), and the obstacle and view rows, where a shift
+    would matter, have no next step."""
     params, _ = bench_set
     plain = convergence.model_rates(params, RHO, convergence.ITERS)
     shifted = convergence.model_rates(params, RHO, convergence.ITERS, shift=True)
     assert shifted["err_p95"] != plain["err_p95"]
-    assert shifted["not_converged"] >= plain["not_converged"]
+    assert abs(shifted["not_converged"] - plain["not_converged"]) < 0.01
 
 
 def test_the_jump_bound_separates_recorded_steps_from_extreme_vectors(bench_set):

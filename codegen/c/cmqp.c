@@ -6,7 +6,7 @@
 #define CMQP_INF_THRESH 1e20f  /* |bound| >= this is infinite */
 #define CMQP_FLT_MAX 3.402823466e38f
 
-/* Warm-start state, scaled: two buffers of (x, z, y), used in turn. */
+/* Warm-start state, scaled: two buffers of (x, z, w), w = y / rho per row, used in turn. */
 static float ws[2][CMQP_N + 2 * CMQP_M];
 static int cur;
 static int n_iters = CMQP_ITERS;
@@ -41,15 +41,15 @@ void cmqp_set_tol(float t) { tol = t > 0.0f ? t : 0.0f; } /* NaN -> 0: off */
 int cmqp_last_iters(void) { return last_iters; }
 
 /* Termination test between two consecutive iterates (scaled): the change of
- * y over rho (the primal residual of the relaxed step) and rho times the
+ * w = y / rho (the primal residual of the relaxed step) and rho times the
  * change of z (a bound on the dual residual's terms), both at most tol. */
 static int converged(const float *s1, const float *s0) {
   int i;
   for (i = 0; i < CMQP_M; ++i) {
-    float dz = s1[CMQP_N + i] - s0[CMQP_N + i], dy = s1[CMQP_N + CMQP_M + i] - s0[CMQP_N + CMQP_M + i];
+    float dz = s1[CMQP_N + i] - s0[CMQP_N + i], dw = s1[CMQP_N + CMQP_M + i] - s0[CMQP_N + CMQP_M + i];
     dz = (dz < 0.0f ? -dz : dz) * cmqp_rho[i];
-    dy = (dy < 0.0f ? -dy : dy) * cmqp_rho_inv[i];
-    if (!(dz <= tol && dy <= tol)) return 0;
+    dw = dw < 0.0f ? -dw : dw;
+    if (!(dz <= tol && dw <= tol)) return 0;
   }
   return 1;
 }
@@ -58,7 +58,9 @@ float cmqp_last_violation(void) { return last_viol; }
 
 float cmqp_last_dual_residual(void) { return last_dual; }
 
-static float absf(float v) { return v < 0.0f ? -v : v; }
+/* |v|: one vabs on the M4F (a compare and a select otherwise); only compared
+ * or summed here, where -0 and +0 act alike. */
+static float absf(float v) { return __builtin_fabsf(v); }
 
 /* One bound: NaN -> dropped, +-1e20 and beyond -> infinite, then clamped to
  * its documented range [lo, hi] (+-CMQP_INF where it may be infinite). */
@@ -76,8 +78,8 @@ static float dual_residual(const float *s1, const float *s0) {
   int i;
   float wmax = 0.0f, dxmax = 0.0f, r = 0.0f;
   for (i = 0; i < CMQP_M; ++i) {
-    float w = cmqp_rho[i] * (s0[CMQP_N + i] - s1[CMQP_N + i])
-              + (CMQP_ALPHA - 1.0f) * (s1[CMQP_N + CMQP_M + i] - s0[CMQP_N + CMQP_M + i]);
+    float w = cmqp_rho[i] * ((s0[CMQP_N + i] - s1[CMQP_N + i])
+                             + (CMQP_ALPHA - 1.0f) * (s1[CMQP_N + CMQP_M + i] - s0[CMQP_N + CMQP_M + i]));
     w = absf(w);
     if (w > wmax) wmax = w;
   }
@@ -140,8 +142,9 @@ int cmqp_solve(const float *q, const float *l, const float *u, float *x) {
   implausible = 0;
   for (i = 0; i < CMQP_N + 2 * CMQP_M; ++i) {  /* blown up (or NaN): reset; beyond the limits: next call cold */
     float a = absf(s[i]);
+    if (a <= cmqp_ws_max[i]) continue; /* cmqp_ws_max < CMQP_INF: the usual case, one test */
     if (!(a <= CMQP_INF)) break;
-    if (a > cmqp_ws_max[i]) implausible = 1;
+    implausible = 1;
   }
   if (i < CMQP_N + 2 * CMQP_M) { status |= CMQP_RESET; cmqp_reset(); s = ws[cur]; }
   last_dual = dual_residual(s, ws[cur ^ 1]);

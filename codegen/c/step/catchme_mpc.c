@@ -64,8 +64,12 @@ void catchme_mpc_reset(void)
 
 static float clip(float v, float lo, float hi) { return v < lo ? lo : v > hi ? hi : v; }
 
-/* _finite: non-finite -> d, then clipped. */
-static float fin(float v, float d, float lo, float hi) { return clip(isfinite(v) ? v : d, lo, hi); }
+/* _finite: non-finite -> d, then clipped (inlined: a few instructions, called
+ * some 80 times a step). */
+static inline __attribute__((always_inline)) float fin(float v, float d, float lo, float hi)
+{
+    return clip(isfinite(v) ? v : d, lo, hi);
+}
 
 /* packing.wrap: [-pi, pi), Python's modulo. */
 static float wrapf(float a)

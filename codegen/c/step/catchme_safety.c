@@ -77,8 +77,11 @@ static void seg_trig(const catchme_safety_config_t *cfg)
 
 /* floor(mod(atan2(by, bx), 2 pi) / (2 pi / NSEG)) without atan2f: a half
  * turn and a quarter turn are exact, then a search over the quadrant's
- * boundaries m w (cross-product signs, sin(m w) = cos((NSEG/4 - m) w)). */
-static int segment_of(float bx, float by)
+ * boundaries m w (cross-product signs, sin(m w) = cos((NSEG/4 - m) w)).
+ * Inlined and its search unrolled: it runs once a remembered point (the
+ * layer's largest loop), where a call and the loop's counting cost about
+ * as much as the search. */
+static inline __attribute__((always_inline)) int segment_of(float bx, float by)
 {
     int seg = 0, q = NSEG / 4, m = 0;
     if (bx == 0.0f && by == 0.0f) return 0; /* atan2(0, 0) = 0 */
@@ -95,6 +98,7 @@ static int segment_of(float bx, float by)
         by = -t;
         seg += q;
     }
+#pragma GCC unroll 8
     for (int step = q / 2; step > 0; step /= 2) /* the last boundary at or below the angle, by halves */
         if (by * edge_cos[m + step] - bx * edge_cos[q - m - step] >= 0.0f) m += step;
     return seg + m;
