@@ -88,7 +88,7 @@ def _arm_rows(pr, work: Path, params, q, l, u, hx, hp, ref, opt: str) -> dict:
     return rows
 
 
-def run(problem: str = "mpc", iters: int = 26, n: int = 200, seed: int = 0, workdir=None,
+def run(problem: str = "mpc", iters: int = 30, n: int = 200, seed: int = 0, workdir=None,
         recorded=None, tol: float = 0.0, opts: tuple = OPTS) -> dict:
     """Build everything in ``workdir`` (a temporary directory if None); return the table.
 

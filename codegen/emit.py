@@ -29,9 +29,9 @@ class SolverSpec:
     ----------
     problem : QpProblem
     iters : int
-        Default fixed iteration count (``CMQP_ITERS``). 26: as many as the
-        MPC step's bound of 250 k instructions at -Os holds (an iteration
-        costs 4.4 k; docs/codegen.md, "A bound, not a sample"); 22 already
+        Default fixed iteration count (``CMQP_ITERS``). 30: as many as the
+        MPC step's bound of 250 k instructions at -Os holds (docs/codegen.md,
+        "A bound, not a sample"; 31 would not fit); 22 already
         put the command error on recorded flights below OSQP's generated
         float code's at median, p95 and max (issue 14).
     rho : float, array or None

@@ -23,6 +23,17 @@ def test_the_shipped_iterations_are_the_ones_measured():
     assert convergence.ITERS == SolverSpec.iters == 30
 
 
+def test_the_cli_and_the_bench_default_to_the_shipped_count():
+    import argparse
+    import inspect
+    from catchme.codegen import bench
+    from catchme.eval.cli import codegen as cli
+    ap = argparse.ArgumentParser()
+    cli.register(ap.add_subparsers())
+    assert ap.parse_args(["codegen"]).iters == SolverSpec.iters
+    assert inspect.signature(bench.run).parameters["iters"].default == SolverSpec.iters
+
+
 def test_the_model_converges_more_often_at_the_shipped_count(bench_set):
     """The float32 model on the C step's vectors: at the shipped count, below
     5 % of the steps and at least a point below its rate at 22 iterations

@@ -153,8 +153,8 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=out_dir, help="folder for the generated C (made if missing)")
     p.add_argument("--problem", choices=("mpc", "test"), default="mpc",
                    help="the MPC's QP (default; an error if mpc/ fails to build it) or the documented test QP")
-    p.add_argument("--iters", type=at_most(positive_int, 100000, "ADMM iterations per solve"), default=26,
-                   help="ADMM iteration bound, >= 1 (default 26, the shipped solver's)")
+    p.add_argument("--iters", type=at_most(positive_int, 100000, "ADMM iterations per solve"), default=30,
+                   help="ADMM iteration bound, >= 1 (default 30, the shipped solver's: emit.SolverSpec.iters)")
     p.add_argument("--tol", type=nonneg_float, default=0.0,
                    help="early-termination tolerance, tested every 5 iterations (default 0: off)")
     p.add_argument("--recorded", metavar="NPZ",

@@ -40,7 +40,7 @@ bound's spare would buy::
 with ``--shift``, the same with the model's warm start time-shifted
 (``codegen.mpc_source.shift_maps``)::
 
-    python -m catchme.eval.studies.step_bound --iterations 22 26 --shift
+    python -m catchme.eval.studies.step_bound --iterations 26 30 --shift
 """
 from __future__ import annotations
 
