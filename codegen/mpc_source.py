@@ -40,8 +40,9 @@ def shift_maps(settings=None) -> tuple[np.ndarray, np.ndarray]:
     budget step's rows take the next step's when that step has budget rows
     too (else they keep theirs); the obstacle and view rows keep theirs (their
     steps are not consecutive, 5 and 10, 2 to 10 by two). What
-    ``convergence.model_rates(shift=True)`` measures: no better than the warm
-    start as it is (docs/codegen.md, "NOT_CONVERGED on recorded frames").
+    ``convergence.model_rates(shift=True)`` measures: within a few tenths of a
+    point of the warm start as it is, either way (docs/codegen.md,
+    "NOT_CONVERGED on recorded frames").
     """
     from catchme.mpc import qp
     from catchme.mpc.model import NU
