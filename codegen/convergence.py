@@ -188,7 +188,7 @@ def main(recordings, iters: int = ITERS, settings=None) -> int:
 def iteration_rates(recordings, iters=(22, 24, 26, 28, 30), settings=None, shift: bool = False) -> dict:
     """The float32 model's NOT_CONVERGED rate with ``RHO`` per frame set at each
     iteration count of ``iters``, on the C step's parameter vectors (as
-    :func:`main` gets them): what more iterations would buy, at about 4.4 k
+    :func:`main` gets them): what more iterations would buy, at about 4.1 k
     instructions each on the STM32F405 (docs/codegen.md;
     ``python -m catchme.eval.studies.step_bound --iterations 22 24 ...``);
     ``shift``: with the time-shifted warm start (``model_rates``)."""

@@ -37,7 +37,8 @@ static float allowed_speed(const catchme_safety_config_t *cfg, float d)
 }
 
 /* The bound toward a point at distance d along (nx, ny), with the braking term. */
-static float bound(const catchme_safety_config_t *cfg, float d, float nx, float ny, const float v[2])
+static inline __attribute__((always_inline)) float bound(const catchme_safety_config_t *cfg, float d, float nx, float ny,
+                                                         const float v[2])
 {
     float b = allowed_speed(cfg, d);
     float over = v[0] * nx + v[1] * ny - b;
