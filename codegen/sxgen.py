@@ -168,8 +168,8 @@ def iteration(adm: Admm, inf_sides=None) -> list:
     ``cmqp_iter_x: (alpha xt, x) -> alpha xt + (1 - alpha) x`` and
     ``cmqp_iter_upd<k>: (alpha xt, z, w, ls, us) -> (z+, w+)`` on a range of
     rows (``row_chunks``): ``zr = As (alpha xt) + (1 - alpha) z``, ``z+ =
-    clamp(zr + w)``, ``w+ = w + zr - z+``. The same iterates as ``admm.Admm.run``'s
-    (``y = R w``) with fewer products: R and alpha are in the literals of R As,
+    clamp(zr + w)``, ``w+ = w + zr - z+``. The iterates of ``admm.Admm.run``
+    (``y = R w``) up to rounding, with fewer products: R and alpha are in the literals of R As,
     alpha K^-1 and As. ``cmqp_iter`` (``iter_c``) calls them in turn with rhs
     and alpha xt in the work array. One straight-line function of everything keeps
     the shared inputs and constants live across all of it: a 1.2 KB spill
