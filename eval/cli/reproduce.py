@@ -36,9 +36,9 @@ MASTER_SEED = 20230601
 MAX_RUNS = 100_000
 #: Distinct error messages printed per protocol and policy (the report has all).
 ERROR_LINES = 3
-#: ``--step``: what flies the ``thesis`` label (its C twin's registered name: :data:`C_TWIN`).
+#: ``--step``: what flies the ``thesis`` label (python, or its C twin:
+#: ``catchme.eval.harness.reference.C_TWIN``).
 STEPS = ("python", "c", "auto")
-C_TWIN = "thesis-c"
 
 
 def register(subparsers) -> None:
@@ -182,8 +182,8 @@ def check_plugins(cells) -> None:
 
 
 def c_step_builds() -> str | None:
-    """None when the C step builds on this host (its library is then cached
-    for the workers), else the reason in one line."""
+    """None when the C step builds on this host (one build, the as-flown full
+    variant: the host compiler works), else the reason in one line."""
     try:
         from catchme.codegen.step import build_host
         from catchme.policy import HeuristicSettings
@@ -196,9 +196,10 @@ def c_step_builds() -> str | None:
 
 def with_step(policies, step: str) -> tuple[list, str]:
     """``policies`` with the ``thesis`` label flown by its C twin
-    (:data:`C_TWIN`) for ``step`` ``c``, or for ``auto`` where it builds, and
-    a line saying which one flies ("" when nothing changed)."""
+    (``reference.C_TWIN``) for ``step`` ``c``, or for ``auto`` where it
+    builds, and a line saying which one flies ("" when nothing changed)."""
     from catchme.eval.errors import UserError
+    from catchme.eval.harness.reference import C_TWIN
 
     if step == "python" or not any(label == THESIS for label, _ in policies):
         return policies, ""
