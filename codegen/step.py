@@ -30,6 +30,7 @@ import math
 import os
 import re
 import shutil
+import struct
 import tempfile
 import threading
 from pathlib import Path
@@ -561,6 +562,16 @@ class CStepPolicy:
         ``full``, ``search``, ``focus`` or ``avoid`` (as ``HeuristicPolicy``).
     cache_dir : path, optional
         Where builds are kept (default :func:`cache_root`).
+    as_sent : bool
+        Return the yaw rate as the app sends it to the firmware: the hover
+        setpoint's ``attitudeRate.yaw``, deg/s in float32
+        (``codegen/c/app/catchme_guard.c``: ``yaw_rate * RAD2DEG``), back in
+        rad/s for a flight model with ``math.radians`` (float64, the unit of
+        the Python policy's commands). The search turn then is the thesis
+        app's 25 deg/s (``c-app/mapping.c``), exactly what the Python policy
+        commands, where the step's own float32 rad/s is 2.2e-9 rad/s off
+        it. False (default): the step's own output. The simulator's
+        ``thesis-c`` flies with True.
 
     Notes
     -----
@@ -568,10 +579,13 @@ class CStepPolicy:
     shape is the C's NULL (all invalid). ``status`` holds the last step's bits.
     """
 
-    def __init__(self, settings=None, variant="full", cache_dir=None):
+    as_sent = False  # CMpcStepPolicy: the step's own rad/s
+
+    def __init__(self, settings=None, variant="full", cache_dir=None, as_sent=False):
         from catchme.policy.settings import HeuristicSettings
         self.settings = settings or HeuristicSettings.as_flown()
         self.variant = getattr(variant, "value", variant)
+        self.as_sent = bool(as_sent)
         self.library = build_host(self.settings, self.variant, cache_dir)
         self._slot = _acquire(self.library)
         self._lib = self._slot[0]
@@ -620,7 +634,10 @@ class CStepPolicy:
         yaw = (_to_float(yaw) + math.pi) % (2 * math.pi) - math.pi
         c = self._lib.catchme_step(ptr, yaw, _to_float(t))
         self.status = int(c.status)
-        return _command()(float(c.vx), float(c.vy), float(c.yaw_rate))
+        rate = float(c.yaw_rate)
+        if self.as_sent:  # float32 * float32 is exact in float64: one rounding to float32 is the C's product
+            rate = math.radians(_F32.unpack(_F32.pack(rate * APP_RAD2DEG))[0])
+        return _command()(float(c.vx), float(c.vy), rate)
 
     def diagnostics(self) -> dict:
         """The last step's status bits, by name (a fresh dict each call)."""
@@ -698,6 +715,11 @@ def _command():
     """``catchme.policy.types.Command``, imported once (not at this module's import)."""
     from catchme.policy.types import Command
     return Command
+
+
+#: The app's rad/s to deg/s factor, float32 (codegen/c/app/catchme_guard.c ``RAD2DEG``).
+APP_RAD2DEG = float(np.float32(57.29577951))
+_F32 = struct.Struct("f")
 
 
 def _to_float(x) -> float:

@@ -281,3 +281,26 @@ def test_start_focus_matches_python(settings, sensor):
 def test_start_focus_refuses_what_python_refuses(variant, sensor, match):
     with pytest.raises(ValueError, match=match):
         step.CStepPolicy(AS_FLOWN, variant).start_focus(sensor)
+
+
+def test_as_sent_is_the_apps_setpoint_in_radians():
+    """``as_sent``: the yaw rate as catchme_guard.c sends it (rad/s * RAD2DEG in
+    float32), then math.radians; SEARCH's turn is then the Python policy's
+    radians(25) exactly, which the step's own float32 rad/s is not."""
+    text = (Path(step.__file__).parent / "c" / "app" / "catchme_guard.c").read_text()
+    literal = re.search(r"#define RAD2DEG ([0-9.]+)f", text).group(1)
+    assert step.APP_RAD2DEG == float(np.float32(literal))
+    blind = np.full((4, 8, 8), np.nan)
+    own, sent = step.CStepPolicy(), step.CStepPolicy(as_sent=True)
+    a, b = own.step(blind, 0.0, 0.0), sent.step(blind, 0.0, 0.0)
+    py = HeuristicPolicy(HeuristicSettings.as_flown()).step(blind, 0.0, 0.0)
+    assert own.diagnostics()["state"] == "search" and b.yaw_rate == py.yaw_rate == math.radians(25.0)
+    assert a.yaw_rate == float(np.float32(math.radians(25.0))) != py.yaw_rate
+    assert (a.vx, a.vy) == (b.vx, b.vy)
+    rng = np.random.default_rng(5)
+    frames = [np.where(rng.random((4, 8, 8)) < 0.8, rng.uniform(0.2, 4.0, (4, 8, 8)), np.nan) for _ in range(300)]
+    own.reset(), sent.reset()
+    for k, f in enumerate(frames):
+        a, b = own.step(f, 0.01 * k, k / 15), sent.step(f, 0.01 * k, k / 15)
+        want = math.radians(float(np.float32(a.yaw_rate) * np.float32(step.APP_RAD2DEG)))
+        assert b.yaw_rate == want and abs(b.yaw_rate - a.yaw_rate) <= 1e-6 * max(abs(a.yaw_rate), 1e-3)

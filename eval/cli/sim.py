@@ -51,7 +51,7 @@ def make_policy(name: str, variant: str, preset: str = "as_flown"):
         import catchme.policy as policy
         from catchme.codegen.step import CStepPolicy
         try:
-            return CStepPolicy(getattr(policy.HeuristicSettings, preset)(), variant)
+            return CStepPolicy(getattr(policy.HeuristicSettings, preset)(), variant, as_sent=True)
         except ValueError as e:  # a reading the C lacks
             raise UserError(f"--policy thesis-c --preset {preset}: {e}") from None
     if name == "mpc-c-step":

@@ -118,7 +118,8 @@ def _thesis_c() -> PolicyEntry:
     def build(cell: Cell):
         from catchme.codegen.step import CStepPolicy
 
-        return CStepPolicy(_heuristic_settings(cell, _protocol_reading(cell)), _thesis_variant(cell))
+        # the yaw rate as the app sends it (the hover setpoint's deg/s): the search turn the Python flies
+        return CStepPolicy(_heuristic_settings(cell, _protocol_reading(cell)), _thesis_variant(cell), as_sent=True)
 
     return PolicyEntry(build, HEURISTIC + ("catchme.codegen.step",), "the thesis's heuristic, the whole step in C "
                        "(codegen/c/step through ctypes): the variant and reading the thesis label flies per "

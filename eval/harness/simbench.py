@@ -137,7 +137,12 @@ def build():
     if opt["policy"] == "thesis-c":  # the C step, also where make_policy does not name it
         from catchme.codegen.step import CStepPolicy
         from catchme.policy import HeuristicSettings
-        return CStepPolicy(getattr(HeuristicSettings, opt["preset"])(), variant)
+        try:  # as the harness flies it; a revision before as_sent flies the step's own rad/s
+            return CStepPolicy(getattr(HeuristicSettings, opt["preset"])(), variant, as_sent=True)
+        except TypeError as e:
+            if "as_sent" not in str(e):
+                raise
+            return CStepPolicy(getattr(HeuristicSettings, opt["preset"])(), variant)
     if opt["policy"] == "mpc-c-step":
         from catchme import mpc
         from catchme.codegen.step import CMpcStepPolicy
