@@ -55,7 +55,7 @@ def test_bench_sim_profile_shares_and_runs(tmp_path):
     assert cli.main(["bench", "sim", "--runs", "2", "--duration", "5", "--json", str(dest)]) == 0
     doc = json.loads(dest.read_text())
     shares = [v for k, v in doc.items() if k.startswith("share ")]
-    assert len(shares) == 6 and all(0 <= s <= 100 for s in shares) and sum(shares) <= 100 + 1e-6
+    assert len(shares) == 7 and all(0 <= s <= 100 for s in shares) and sum(shares) <= 100 + 1e-6
     assert [r["seed"] for r in doc["per_run"]] == [0, 1]
     assert len({r["frames"] for r in doc["per_run"]}) == 1 and doc["per_run"][0]["frames"] >= 14  # 1.4 s at 15 Hz
 
@@ -69,6 +69,7 @@ def test_bench_sim_flies_the_c_step(tmp_path):
     assert doc["policy"] == "thesis-c" and doc["sensor_cast"] in ("native", "numpy")
     assert "share policy (CStepPolicy.step)" in doc and doc["per_run"][0]["frames"] >= 14
     assert doc["flight_loop"] in ("native", "python") and "share flight model, compiled (flightloop.c)" in doc
+    assert doc["people_loop"] in ("native", "python") and "share people, compiled (peoplestep.c)" in doc
 
 
 def test_bench_sim_flies_the_mpc_c_step(tmp_path):

@@ -331,6 +331,7 @@ def _mpc(args) -> int:
 _PARTS = {"sensor (ToFDeck.measure)": ("sensor.py", "measure"),
           "policy (HeuristicPolicy.step)": ("heuristic.py", "step"),
           "people (Person.step)": ("people.py", "step"),
+          "people, compiled (peoplestep.c)": ("people_native.py", "run"),
           "flight model (flight.step)": ("flight.py", "step"),
           "flight model, compiled (flightloop.c)": ("runner.py", "_fly_stretch"),
           "collision checks (nearest_distance)": ("world.py", "nearest_distance")}
@@ -403,7 +404,7 @@ def _sim(args) -> int:
               f"{res['ratio_ci_low']:.3f}-{res['ratio_ci_high']:.3f}; {res['pairs']} pairs, "
               f"{res['identical_runs']} flown identically; sensor cast {res['sensor_cast']} here, "
               f"{res['against_sensor_cast']} there; flight loop {res['flight_loop']} here, "
-              f"{res['against_flight_loop']} there)")
+              f"{res['against_flight_loop']} there; people {res['people_loop']} here, {res['against_people_loop']} there)")
     else:
         runs, ratios, cpu_ratios = [], [], []
         for seed in range(args.runs):
@@ -414,10 +415,11 @@ def _sim(args) -> int:
             ratios.append(sc.duration / wall)
             cpu_ratios.append(sc.duration / cpu)
             runs.append({"seed": seed, "wall_s": wall, "cpu_s": cpu, "frames": len(tr.frame_t),
-                         "first_outcome": tr.outcome})
+                         "first_outcome": tr.outcome, "people_loop": tr.people_loop})
             print(f"seed {seed}: {sc.duration:.0f} s simulated in {wall:.2f} s wall ({cpu:.2f} s CPU) = "
                   f"{ratios[-1]:.0f}x real time ({cpu_ratios[-1]:.0f}x per CPU second; "
                   f"{len(tr.frame_t)} frames, first outcome {tr.outcome})")
+        figures["people_loop"] = ",".join(sorted({r["people_loop"] for r in runs}))
         figures.update({"realtime_median": statistics.median(ratios),
                         "realtime_per_cpu_median": statistics.median(cpu_ratios)})
         details["per_run"] = runs

@@ -165,7 +165,8 @@ for line in sys.stdin:
     print(json.dumps({"seed": seed, "wall_s": wall, "cpu_s": cpu, "duration_s": sc.duration,
                       "frames": len(tr.frame_t), "outcome": tr.outcome, "digest": h.hexdigest()[:16],
                       "sensor_cast": getattr(tr, "sensor_cast", "numpy"),
-                      "flight_loop": getattr(tr, "flight_loop", "python")}),
+                      "flight_loop": getattr(tr, "flight_loop", "python"),
+                      "people_loop": getattr(tr, "people_loop", "python")}),
           flush=True)
 '''
 
@@ -337,7 +338,8 @@ def summarise(pairs: list[tuple[dict, dict]]) -> dict:
     statistics (:func:`ratio_summary`), the deck's cast each side ran
     (``sensor_cast``, ``against_sensor_cast``: ``native`` or ``numpy``), the
     flight loop (``flight_loop``, ``against_flight_loop``: ``native`` or
-    ``python``) and how many pairs flew identically."""
+    ``python``), the people's steps (``people_loop``, ``against_people_loop``)
+    and how many pairs flew identically."""
     a = [per_cpu(x) for x, _ in pairs]
     b = [per_cpu(y) for _, y in pairs]
     out = {"realtime_per_cpu_median": float(np.median(a)), "against_realtime_per_cpu_median": float(np.median(b)),
@@ -348,6 +350,8 @@ def summarise(pairs: list[tuple[dict, dict]]) -> dict:
         out[key] = ",".join(sorted({p[side].get("sensor_cast", "numpy") for p in pairs}))
     for key, side in (("flight_loop", 0), ("against_flight_loop", 1)):  # and the flight loop
         out[key] = ",".join(sorted({p[side].get("flight_loop", "python") for p in pairs}))
+    for key, side in (("people_loop", 0), ("against_people_loop", 1)):  # and the people's steps
+        out[key] = ",".join(sorted({p[side].get("people_loop", "python") for p in pairs}))
     out["identical_runs"] = sum(x.get("digest") == y.get("digest") and x.get("outcome") == y.get("outcome")
                                 for x, y in pairs)
     return out

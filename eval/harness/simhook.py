@@ -298,8 +298,9 @@ def dependencies(cell: Cell) -> dict:
     (:func:`catchme.eval.sources.executed_files` of this hook and of the
     policy's modules, the file that builds the policy, the policy's further
     sources and plug-in files), the scenario files and the behaviours they
-    name, and the compiled flight loop's source (``flightloop.c``: it flies
-    the rows the Python steps fly, so only its text keys them);
+    name, and the compiled flight loop's and chasers' sources
+    (``flightloop.c``, ``peoplestep.c``: they fly the rows the Python steps
+    fly, so only their text keys them);
     ``calibration``: the values applied; ``policy``: the policy's
     settings; ``sensor_cast``: which cast of the deck runs here, with the
     compiled one's source digest, compiler and flags
@@ -320,7 +321,7 @@ def dependencies(cell: Cell) -> dict:
         files += source_files(entry.build)  # a user's PolicyEntry: the script or package that builds it
     path = scenario_path(cell.scenario or cell.protocol)
     files += [path, *behaviour_sources(base_scenario(cell)), *_protocol_scenarios(cell)]
-    files.append(native.FLIGHT_SOURCE)  # the compiled flight loop: no Python module, the same rows either way
+    files += [native.FLIGHT_SOURCE, native.PEOPLE_SOURCE]  # compiled loops: no Python module, the same rows either way
     score = SCORES.resolve(score_of(cell))
     if ":" in score_of(cell):
         files += source_files(score)

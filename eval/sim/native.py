@@ -41,6 +41,8 @@ FLAGS = ("-O2", "-ffp-contract=off", "-fno-fast-math", "-fno-math-errno", "-fPIC
 #: cos, sin and tan calls (no builtins: no sincos pairing), as Python's math.
 FLIGHT_SOURCE = Path(__file__).with_name("flightloop.c")
 FLIGHT_FLAGS = FLAGS + ("-fno-builtin",)
+#: The shipped chasers' steps (peoplestep.c), built with the flight loop's flags.
+PEOPLE_SOURCE = Path(__file__).with_name("peoplestep.c")
 ENV = "CATCHME_SIM_NATIVE"
 NATIVE, NUMPY, PYTHON = "native", "numpy", "python"
 _D = ctypes.POINTER(ctypes.c_double)
@@ -139,12 +141,14 @@ def build(cc: list[str], folder: Path | None = None, source: Path | None = None,
 @functools.lru_cache(maxsize=None)
 def _load(cc: tuple, folder: str | None):
     lib = ctypes.CDLL(str(build(list(cc), Path(folder) if folder else None)))
-    if lib.tof_version() != 3:
+    if lib.tof_version() != 4:
         raise NativeUnavailable("tofcast library of another version")
     f = lib.tof_frame
     f.restype = ctypes.c_int
     f.argtypes = [ctypes.POINTER(Config)] + [ctypes.c_void_p] * 4 + [ctypes.c_int32] * 2 + \
                  [ctypes.c_void_p, ctypes.c_int32] + [ctypes.c_void_p] * 3
+    lib.tof_pose.restype = None
+    lib.tof_pose.argtypes = [ctypes.c_double] * 9 + [ctypes.c_void_p, ctypes.c_int32] + [ctypes.c_void_p] * 4
     lib.tof_noise_arg.restype = None
     lib.tof_noise_arg.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int32]
     lib.tof_noise.restype = None
@@ -197,6 +201,84 @@ def flight_library():
         raise NativeUnavailable(f"loading the built flightloop library: {e}") from None
 
 
+class Person(ctypes.Structure):
+    """peoplestep.c's ``pp_person``."""
+
+    _fields_ = [(n, ctypes.c_double) for n in (
+        "x", "y", "heading", "speed", "gait_x", "gait_y", "gait_phase", "clear_x", "clear_y", "clear",
+        "radius", "height", "accel", "turn_rate", "reaction", "torso_radius", "hip", "knee", "leg_radius",
+        "leg_apart", "arm_radius", "arm_apart", "arm_low", "shoulder", "arm_swing", "step_length",
+        "mean", "peak", "period", "t_start", "next_draw", "v", "wp_x", "wp_y", "replan_at", "commit_distance",
+        "standoff", "commit_heading", "commit_until", "reach_lo", "reach_hi", "reach", "approach", "capture")] + \
+        [(n, ctypes.c_int32) for n in ("walker", "has_wp", "approaching", "passes", "circles", "has_planner",
+                                        "h_cap", "h_head", "h_len", "pad")] + \
+        [(n, ctypes.c_void_p) for n in ("ht", "hx", "hy")]
+
+
+UNIFORM = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_int32, ctypes.c_double, ctypes.c_double)
+WAYPOINT = ctypes.CFUNCTYPE(ctypes.c_int32, ctypes.c_int32, ctypes.c_double, ctypes.c_double, ctypes.c_double,
+                            ctypes.c_double, _D)
+
+
+class PeopleParams(ctypes.Structure):
+    """peoplestep.c's ``pp_params``."""
+
+    _fields_ = [(n, ctypes.c_double) for n in ("dt", "min_sep", "crash_x", "crash_y")] + \
+        [(n, ctypes.c_int32) for n in ("n_people", "n_walls", "n_parts", "stop_on_crash", "outcome", "crashed",
+                                        "crash_step", "error")] + \
+        [("walls", ctypes.c_void_p), ("people", ctypes.POINTER(Person)), ("uniform", UNIFORM),
+         ("waypoint", WAYPOINT), ("ppl", ctypes.c_void_p), ("parts", ctypes.c_void_p), ("cap_steps", ctypes.c_void_p)]
+
+
+def _hypot_agrees(lib) -> bool:
+    """Whether peoplestep.c's hypot is this interpreter's ``math.hypot`` on a
+    fixed set of pairs (other Pythons compute it otherwise): room-sized
+    differences, magnitudes from 1e-300 to 1e300, zeros, signs."""
+    import math
+
+    import numpy as np
+
+    rng = np.random.default_rng(20261224)
+    n = 4096
+    a = np.concatenate([rng.uniform(-8, 8, n), rng.standard_normal(n) * 10.0 ** rng.integers(-300, 300, n),
+                        [0.0, -0.0, 3.0, 0.0, 1e-300, -2.5]])
+    b = np.concatenate([rng.uniform(-8, 8, n), rng.standard_normal(n) * 10.0 ** rng.integers(-300, 300, n),
+                        [0.0, 4.0, -0.0, -0.0, 1e300, 2.5]])
+    out = np.empty_like(a)
+    lib.pp_hypot(a.ctypes.data, b.ctypes.data, out.ctypes.data, len(a))
+    ref = np.array([math.hypot(x, y) for x, y in zip(a.tolist(), b.tolist())])
+    return bool((out.view(np.int64) == ref.view(np.int64)).all())
+
+
+@functools.lru_cache(maxsize=None)
+def _load_people(cc: tuple, folder: str | None, source: str, flags: tuple):
+    lib = ctypes.CDLL(str(build(list(cc), Path(folder) if folder else None, Path(source), flags)))
+    if lib.pp_version() != 1:
+        raise NativeUnavailable("peoplestep library of another version")
+    lib.pp_hypot.restype = None
+    lib.pp_hypot.argtypes = [ctypes.c_void_p] * 3 + [ctypes.c_int32]
+    if not _hypot_agrees(lib):
+        raise NativeUnavailable("peoplestep.c's hypot is not this Python's math.hypot")
+    lib.pp_parts.restype = None
+    lib.pp_parts.argtypes = [ctypes.POINTER(PeopleParams), ctypes.c_void_p]
+    lib.pp_run.restype = ctypes.c_int32
+    lib.pp_run.argtypes = [ctypes.POINTER(PeopleParams), ctypes.c_int32, ctypes.c_int32] + [ctypes.c_void_p] * 4
+    return lib
+
+
+def people_library():
+    """The loaded people's steps (peoplestep.c); raises :class:`NativeUnavailable`
+    (one line) when it cannot be built, or when its hypot is not this
+    interpreter's ``math.hypot``."""
+    cc = compiler()
+    if cc is None:
+        raise NativeUnavailable("no C compiler (set CC, or put cc or gcc on PATH)")
+    try:
+        return _load_people(tuple(cc), os.environ.get("CATCHME_SIM_CACHE"), str(PEOPLE_SOURCE), FLIGHT_FLAGS)
+    except OSError as e:
+        raise NativeUnavailable(f"loading the built peoplestep library: {e}") from None
+
+
 def flight_path() -> str:
     """The flight loop that runs here: NATIVE (flightloop.c) or PYTHON (the
     steps of :mod:`catchme.eval.sim.flight`, the reference); the same setting
@@ -206,6 +288,22 @@ def flight_path() -> str:
         return PYTHON
     try:
         flight_library()
+    except NativeUnavailable:
+        if want == NATIVE:
+            raise
+        return PYTHON
+    return NATIVE
+
+
+def people_path() -> str:
+    """Where the shipped chasers step: NATIVE (peoplestep.c) or PYTHON (the
+    reference); the same setting as the cast's (see module docstring), and
+    PYTHON where this interpreter's ``math.hypot`` is not the library's."""
+    want = requested()
+    if want == NUMPY:
+        return PYTHON
+    try:
+        people_library()
     except NativeUnavailable:
         if want == NATIVE:
             raise

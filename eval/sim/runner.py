@@ -24,6 +24,7 @@ import numpy as np
 from catchme.eval.sim import flight as fm
 from catchme.eval.sim import native as _native
 from catchme.eval.sim.behaviours import behaviour_class
+from catchme.eval.sim.people_native import CompiledPeople, eligible
 from catchme.eval.sim.scenario import Scenario
 from catchme.eval.sim.sensor import ToFDeck
 from catchme.eval.sim.world import nearest_distance, segment_list
@@ -77,6 +78,11 @@ class Trajectory:
         The physics steps that ran: ``"native"`` (``flightloop.c``) or
         ``"python"`` (:func:`catchme.eval.sim.flight.step`; the same
         trajectory either way).
+    people_loop : str
+        The people's steps that ran: ``"native"`` (``peoplestep.c``, with
+        the compiled flight loop, for runs whose people are all plain
+        chasers; :mod:`catchme.eval.sim.people_native`) or ``"python"``
+        (their own ``step``; the same trajectory either way).
     """
 
     scenario: str
@@ -97,6 +103,7 @@ class Trajectory:
     crash_point: tuple | None = None
     sensor_cast: str = "numpy"
     flight_loop: str = "python"
+    people_loop: str = "python"
 
     def summary(self) -> dict:
         """JSON-ready digest of the run."""
@@ -107,6 +114,7 @@ class Trajectory:
             "crash_point": self.crash_point, "params": self.params,
             "events": [list(e) for e in self.events], "n_frames": int(len(self.frame_t)),
             "sensor_cast": self.sensor_cast, "flight_loop": self.flight_loop,
+            "people_loop": self.people_loop,
         }
 
 
@@ -223,7 +231,7 @@ def _schedule(n, dt, period, latency):
 
 
 def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, world, answers, r_sen,
-                events, stop_on_crash, progress, xi, bxy):
+                events, stop_on_crash, progress, xi, bxy, native_people=False):
     """:func:`run_episode`'s loop with the compiled flight loop (flightloop.c).
 
     The held command changes only when a frame reaches the policy, and when
@@ -265,8 +273,14 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
         bar = tqdm(total=n, unit="step", desc=sc.name, mininterval=0.5)
     hold = sc.hold
     caps, arrivals = _schedule(n, dt, period, latency)
-    ends = iter(arrivals[1:] + [n] if arrivals and arrivals[0] == 0 else arrivals + [n])
+    stops = arrivals[1:] + [n] if arrivals and arrivals[0] == 0 else arrivals + [n]
+    ends = iter(stops)
     caps.append(n)  # a sentinel: no capture at or after the end
+    compiled = None
+    if native_people:
+        longest = max(b - a for a, b in zip([0] + stops[:-1], stops))
+        compiled = CompiledPeople(people, cap, dt, n, stop_on_crash, longest)
+        caps_c = np.array(caps, np.int32)
     ci, next_cap = 0, caps[0]
     pending = []
     cmd, fresh = (0.0, 0.0, 0.0), False
@@ -285,7 +299,10 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
         e = next(ends)
         t = k * dt
         if next_cap == k:
-            cyl = np.concatenate([p.parts() for p in people]) if people else None
+            if compiled is not None:
+                cyl = compiled.parts()
+            else:
+                cyl = np.concatenate([p.parts() for p in people]) if people else None
             pending.append((t + latency, cur, cyl))
             ci += 1
             next_cap = caps[ci]
@@ -299,8 +316,22 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
             fresh = fresh or new
         _fly_stretch(run, p_prm, k, e - k, 1 if fresh else 0, *cmd)
         fresh = False
-        rows = pose[k:e, :2].tolist()
-        fl = flags[k:e].tolist()
+        if compiled is not None:  # the people's steps and the tests in C (people_native)
+            grabs, ci = compiled.run(k, e - k, pose, flags, caps_c, ci)
+            for j, cyl in grabs:
+                pending.append((j * dt + latency, tuple(pose[j - 1].tolist()), cyl))
+            next_cap = caps[ci]
+            j = compiled.params.crash_step
+            if j >= 0:
+                q = compiled.params
+                outcome, crash, crash_time = OUTCOMES[q.outcome], (q.crash_x, q.crash_y), j * dt + dt
+                events.append((crash_time, outcome, f"drone at ({q.crash_x:.2f}, {q.crash_y:.2f})"))
+                if stop_on_crash:
+                    m = j + 1
+            rows = ()
+        else:
+            rows = pose[k:e, :2].tolist()
+        fl = flags[k:e].tolist() if rows else ()
         j = k - 1
         for (x, y), f in zip(rows, fl):
             j += 1
@@ -349,20 +380,24 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
         k = e
     if bar is not None:
         bar.close()
-    ppl = np.array(ppl, float).reshape(len(ppl), len(people), 2)  # a person's rows without their list: faster
-    return ppl, outcome, crash, crash_time, min_sep, pose[:m].copy(), vel[:m].copy()
+    if compiled is not None:
+        ppl, min_sep = compiled.ppl[:m], compiled.params.min_sep
+    else:
+        ppl = np.array(ppl, float).reshape(len(ppl), len(people), 2)  # a person's rows without their list: faster
+    return ppl, outcome, crash, crash_time, min_sep, pose[:m].copy(), vel[:m].copy(), compiled is not None
 
 
 def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
                 log_frames: bool = True, stop_on_crash: bool = True,
-                native_loop: bool | None = None) -> Trajectory:
+                native_loop: bool | None = None, native_people: bool | None = None) -> Trajectory:
     """Fly one episode (:func:`_run_episode`, with Python's cyclic garbage
     collector paused: a flight's tuples and floats form no cycles, and its
     passes over them cost a few per cent of the episode; it runs again after)."""
     paused = gc.isenabled()
     gc.disable()
     try:
-        return _run_episode(scenario, policy, seed, progress, log_frames, stop_on_crash, native_loop)
+        return _run_episode(scenario, policy, seed, progress, log_frames, stop_on_crash, native_loop,
+                            native_people)
     finally:
         if paused:
             gc.enable()
@@ -370,7 +405,7 @@ def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
 
 def _run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
                  log_frames: bool = True, stop_on_crash: bool = True,
-                 native_loop: bool | None = None) -> Trajectory:
+                 native_loop: bool | None = None, native_people: bool | None = None) -> Trajectory:
     """Fly one episode.
 
     Parameters
@@ -402,6 +437,12 @@ def _run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
         compiler works), and a scenario led along a recording
         (``lead_track``) takes the Python steps. ``Trajectory.flight_loop``
         says which ran.
+    native_people : bool or None
+        With the compiled flight loop, step a run's people in C when they
+        are all plain chasers (:mod:`catchme.eval.sim.people_native`; the
+        same trajectory to the last bit): True requires the library, False
+        steps them in Python (the reference), None (default) follows
+        ``CATCHME_SIM_NATIVE``. ``Trajectory.people_loop`` says which ran.
 
     Returns
     -------
@@ -458,11 +499,19 @@ def _run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
         if lead is not None:
             raise ValueError("the compiled flight loop does not fly a lead track (native_loop=False)")
         _native.flight_library()  # NativeUnavailable (one line) when it cannot be built
+    people_loop = _native.PYTHON
+    if loop == _native.NATIVE and eligible(people):
+        if native_people is None:
+            people_loop = _native.people_path()
+        elif native_people:
+            _native.people_library()  # NativeUnavailable (one line) when it cannot be built or its hypot differs
+            people_loop = _native.NATIVE
     if loop == _native.NATIVE:
         fast = _fly_native(
             sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, world, answers, r_sen,
-            events, stop_on_crash, progress, xi if drifting else None, bxy if drifting else None)
-        ppl, outcome, crash, crash_time, min_sep, pose, vel = fast
+            events, stop_on_crash, progress, xi if drifting else None, bxy if drifting else None,
+            native_people=people_loop == _native.NATIVE)
+        ppl, outcome, crash, crash_time, min_sep, pose, vel, _ = fast
         ts = np.arange(len(pose), dtype=float) * dt + dt
     else:
         steps = range(n)
@@ -542,5 +591,5 @@ def _run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
         commands=np.array(answers.cmds, float).reshape(-1, 3), diagnostics=answers.diags, events=events,
         outcome=outcome, flight_time=float(flight_time), min_separation=float(min_sep),
         crash_point=None if crash is None else tuple(map(float, crash)), sensor_cast=deck.cast_path,
-        flight_loop=loop,
+        flight_loop=loop, people_loop=people_loop,
     )

@@ -207,13 +207,12 @@ class ToFDeck:
         """Cast into the compiled room's buffers (``dist``, ``lim``, ``person``)."""
         nat = self._room(world).native(self)
         x, y, z, yaw, tx, ty = pose
-        r = attitude_matrix(yaw, tx, ty)
-        np.matmul(self.rays, r.T, out=nat.dirs)
-        org4 = np.matmul(self.body_origins, r.T, out=nat.org4)
-        xyz = nat.xyz
-        xyz[0], xyz[1], xyz[2] = x, y, z
-        org4 += xyz
-        nat.r[...] = r
+        if nat.pose_in_c:  # the products below, checked to the bit against them (_NativeRoom)
+            nat.pose(math.cos(yaw), math.sin(yaw), math.cos(tx), math.sin(tx), math.cos(ty), math.sin(ty),
+                     x, y, z, nat.a_rays, nat.n_rays, nat.a_body, nat.a_r, nat.a_dirs, nat.a_org4)
+            org4 = nat.org4
+        else:
+            org4 = self._pose_numpy(nat, pose)
         if people is None or not len(people):
             pp, n_pp, cols = None, 0, 0
         else:
@@ -226,6 +225,19 @@ class ToFDeck:
             nat.frame(nat.cfg, nat.a_dirs, nat.a_org4, nat.a_r, pp, n_pp, cols,
                       keep.__array_interface__["data"][0], len(keep), *nat.a_out)
         return nat
+
+    def _pose_numpy(self, nat, pose):
+        """The attitude matrix, the rays and the origins at ``pose`` into the
+        compiled room's buffers, with numpy's products; the origins."""
+        x, y, z, yaw, tx, ty = pose
+        r = attitude_matrix(yaw, tx, ty)
+        np.matmul(self.rays, r.T, out=nat.dirs)
+        org4 = np.matmul(self.body_origins, r.T, out=nat.org4)
+        xyz = nat.xyz
+        xyz[0], xyz[1], xyz[2] = x, y, z
+        org4 += xyz
+        nat.r[...] = r
+        return org4
 
     def _ideal_numpy(self, world: World, pose, people=None):
         """:meth:`ideal_full` with numpy: the reference of the compiled cast."""
@@ -579,6 +591,10 @@ class _Room:
         return self._tables[key]
 
 
+#: Whether tof_pose is numpy's products here, per deck geometry (_NativeRoom._pose_agrees).
+_POSE_AGREES: dict = {}
+
+
 class _NativeRoom:
     """The compiled cast's configuration (tofcast.c ``tof_cfg``) for one room
     and deck, its buffers, and their addresses (the arrays stay alive here)."""
@@ -627,6 +643,13 @@ class _NativeRoom:
         self.person = np.empty((4, N_ROWS, N_COLS), bool)
         addr = lambda a: a.__array_interface__["data"][0]  # noqa: E731
         self.a_dirs, self.a_org4, self.a_r = addr(self.dirs), addr(self.org4), addr(self.r)
+        self.rays, self.body = np.ascontiguousarray(deck.rays, float), np.ascontiguousarray(deck.body_origins, float)
+        self.a_rays, self.a_body, self.n_rays = addr(self.rays), addr(self.body), len(self.rays)
+        self.pose = lib.tof_pose
+        key = (self.rays.shape, hash(self.rays.tobytes()), hash(self.body.tobytes()))
+        if key not in _POSE_AGREES:  # once per deck geometry and process
+            _POSE_AGREES[key] = self._pose_agrees(deck)
+        self.pose_in_c = _POSE_AGREES[key]
         self.a_out = (addr(self.dist), addr(self.lim), addr(self.person))
         # corrupt's constants, as it computes them (tofcast.c tof_noise_arg, tof_noise)
         self.k = (np.array([0.5 * p.limit_width, max(p.limit_width / 4, 1e-9)]),
@@ -637,6 +660,25 @@ class _NativeRoom:
         self.noise, self.u, self.noisy = (np.empty((4, N_ROWS, N_COLS)) for _ in range(3))
         self.a_exp, self.a_noise, self.a_u, self.a_noisy = (addr(a) for a in (self.exp, self.noise, self.u,
                                                                                 self.noisy))
+
+    def _pose_agrees(self, deck) -> bool:
+        """Whether tof_pose gives numpy's attitude matrix, rays and origins to the
+        bit here (its products are this machine's BLAS's, its cosines math's) on
+        64 poses of a fixed draw, the level and the right angles among them."""
+        rng = np.random.default_rng(20261224)
+        poses = [(1.0, 2.0, 0.7, 0.0, 0.0, 0.0), (-3.0, 0.5, 1.2, math.pi / 2, 0.0, 0.0),
+                 (0.0, 0.0, 0.0, -math.pi, 0.1, -0.1)]
+        poses += [tuple(rng.uniform(-10, 10, 3)) + (rng.uniform(-4, 4),) + tuple(rng.uniform(-0.6, 0.6, 2))
+                  for _ in range(61)]
+        for pose in poses:
+            deck._pose_numpy(self, pose)
+            want = (self.r.tobytes(), self.dirs.tobytes(), self.org4.tobytes())
+            x, y, z, yaw, tx, ty = map(float, pose)
+            self.pose(math.cos(yaw), math.sin(yaw), math.cos(tx), math.sin(tx), math.cos(ty), math.sin(ty),
+                      x, y, z, self.a_rays, self.n_rays, self.a_body, self.a_r, self.a_dirs, self.a_org4)
+            if (self.r.tobytes(), self.dirs.tobytes(), self.org4.tobytes()) != want:
+                return False
+        return True
 
 
 def corrupt(d, limit, p: SensorParams, rng: np.random.Generator, person=None):

@@ -4,8 +4,11 @@
  *
  * Built at run time by catchme.eval.sim.native (-O2 -ffp-contract=off: no
  * fused multiply-add, every product and sum rounded as numpy rounds it).
- * What stays in Python: the attitude matrix and the rotated rays and origins
- * (numpy's matrix products, whose BLAS may round otherwise), the static room
+ * The attitude matrix and the rotated rays and origins (tof_pose) are
+ * numpy's matrix products as this machine's BLAS rounds them, each entry a
+ * chain of fused multiply-adds (explicit fma() calls): ToFDeck uses them only
+ * after checking them against numpy's to the bit, else numpy's products run.
+ * What stays in Python: the cosines and sines of the attitude, the static room
  * tables (numpy's cos and sin), the faces' reach test where a face lies within
  * 1e-9 m of its limit (tof_frame returns 1 and is called again with the
  * faces Python chose), and the noise (corrupt).
@@ -48,11 +51,74 @@ int tof_frame(const tof_cfg *c, const double *dirs, const double *org4, const do
               const double *pp, int32_t n_pp, int32_t pp_cols, const int64_t *keep, int32_t n_keep,
               double *dist, double *lim, uint8_t *person);
 
+void tof_pose(double cy, double sy, double ca, double sa, double cb, double sb, double x, double y, double z,
+              const double *rays, int32_t n_rays, const double *body, double *r, double *dirs, double *org4);
 void tof_noise_arg(const double *k, const double *d, const double *limit, double *arg, int32_t n);
 void tof_noise(const double *k, const double *d, const double *limit, const uint8_t *person,
                const double *noise, const double *u, const double *e, double *out, int32_t n);
 
-int tof_version(void) { return 3; }
+int tof_version(void) { return 4; }
+
+/* numpy's (n, 3) @ (3, 3) product a @ b.T (b: the right factor's columns as
+ * rows), as the BLAS kernel here computes it: fma(a2, b2, fma(a1, b1, a0 *
+ * b0)) per entry. fma() is exact on every machine; where the CPU has the
+ * instruction, the kernel is built for it (a libm call per entry costs more
+ * than the cast). */
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+#define FMA_KERNEL 1
+__attribute__((target("fma"))) static void mul_t_fma(const double *a, int32_t n, const double *b, double *out)
+{
+    for (int32_t i = 0; i < n; i++) {
+        const double *ai = a + 3 * i;
+        for (int j = 0; j < 3; j++) {
+            const double *bj = b + 3 * j;
+            out[3 * i + j] = fma(ai[2], bj[2], fma(ai[1], bj[1], ai[0] * bj[0]));
+        }
+    }
+}
+#endif
+
+static void mul_t(const double *a, int32_t n, const double *b, double *out)
+{
+#ifdef FMA_KERNEL
+    if (__builtin_cpu_supports("fma")) {
+        mul_t_fma(a, n, b, out);
+        return;
+    }
+#endif
+    for (int32_t i = 0; i < n; i++) {
+        const double *ai = a + 3 * i;
+        for (int j = 0; j < 3; j++) {
+            const double *bj = b + 3 * j;
+            out[3 * i + j] = fma(ai[2], bj[2], fma(ai[1], bj[1], ai[0] * bj[0]));
+        }
+    }
+}
+
+/* sensor.attitude_matrix (ry @ rx @ rz from the cosines and sines), then
+ * rays @ r.T into dirs and body @ r.T + (x, y, z) into org4 (_cast_native). */
+void tof_pose(double cy, double sy, double ca, double sa, double cb, double sb, double x, double y, double z,
+              const double *rays, int32_t n_rays, const double *body, double *r, double *dirs, double *org4)
+{
+    const double rz[9] = {cy, -sy, 0.0, sy, cy, 0.0, 0.0, 0.0, 1.0};
+    const double ry[9] = {ca, 0.0, sa, 0.0, 1.0, 0.0, -sa, 0.0, ca};
+    const double rx[9] = {1.0, 0.0, 0.0, 0.0, cb, sb, 0.0, -sb, cb};
+    double m[9], rxt[9], rzt[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            rxt[3 * j + i] = rx[3 * i + j];
+            rzt[3 * j + i] = rz[3 * i + j];
+        }
+    mul_t(ry, 3, rxt, m); /* ry @ rx */
+    mul_t(m, 3, rzt, r);  /* (ry @ rx) @ rz */
+    mul_t(rays, n_rays, r, dirs);
+    mul_t(body, 4, r, org4);
+    for (int i = 0; i < 4; i++) {
+        org4[3 * i] += x;
+        org4[3 * i + 1] += y;
+        org4[3 * i + 2] += z;
+    }
+}
 
 /* sensor.py _Room.within_reach, in floats: the kept faces' count, or -1 when
  * a face lies within 1e-9 m of its limit (Python then decides). */

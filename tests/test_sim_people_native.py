@@ -1,0 +1,235 @@
+"""The chasers stepped in C (eval/sim/peoplestep.c, catchme.eval.sim.people_native)
+against their Python steps (the reference): the same trajectory to the last
+bit on the shipped chase rooms and on rooms that use every option (two
+chasers sharing one generator, the planner, fixed and drawn reaches, stand
+and pass, circle and stand hold-offs, lunges, walker bodies); CPython's
+hypot; the compiled pose of the deck's rays; and which steps run where."""
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from catchme.eval.cli.sim import make_policy
+from catchme.eval.sim import load, native, run_episode
+from catchme.eval.sim.body import BodyKind, BodyParams
+
+from test_sim_flight_native import ARRAYS, FIELDS, _same
+
+try:
+    native.people_library()
+    HAVE = True
+except native.NativeUnavailable as e:  # no compiler, or another Python's hypot
+    HAVE, WHY = False, str(e)
+
+needs_lib = pytest.mark.skipif(not HAVE, reason="peoplestep.c does not build or its hypot is not this Python's")
+
+
+def _both(sc, seed, policy="heuristic", stop_on_crash=True):
+    out = []
+    for people in (True, False):
+        out.append(run_episode(sc, make_policy(policy, sc.variant), seed, stop_on_crash=stop_on_crash,
+                               native_loop=True, native_people=people))
+    return out
+
+
+def _assert_same(fast, ref):
+    assert (fast.people_loop, ref.people_loop) == ("native", "python")
+    for name in ARRAYS + FIELDS:
+        assert _same(getattr(fast, name), getattr(ref, name)), f"{name} differs"
+
+
+def _walkers(sc):
+    return replace(sc, people=tuple(replace(p, params=replace(p.params, body=BodyParams(kind=BodyKind.WALKER)))
+                                    for p in sc.people))
+
+
+@needs_lib
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("scenario", ["open-space", "maze", "cage"])
+def test_the_shipped_chases_fly_the_reference(scenario, seed):
+    sc = load(scenario)
+    sc = replace(sc, duration=min(40.0, sc.duration))
+    fast, ref = _both(sc, seed, policy="thesis-c" if seed == 2 else "heuristic")
+    _assert_same(fast, ref)
+    assert np.ptp(fast.people[..., 0]) > 0.3  # somebody walked
+
+
+ROOM = """
+name = "two-chasers"
+variant = "full"
+duration = 40.0
+[room]
+rectangle = [0.0, 0.0, 7.46, 7.6]
+ceiling = 3.0
+walls = [[2.0, 2.0, 2.38, 2.0], [2.38, 2.0, 2.38, 5.6], [2.38, 5.6, 2.0, 5.6], [2.0, 5.6, 2.0, 2.0],
+         [4.38, 2.0, 5.46, 2.0], [5.46, 2.0, 5.46, 5.6], [5.46, 5.6, 4.38, 5.6], [4.38, 5.6, 4.38, 2.0]]
+[drone]
+start = [3.28, 4.62]
+yaw_deg = [0.0, 360.0]
+height = 0.72
+hold = 1.0
+[[people]]
+behaviour = "chase"
+start = [2.70, 1.42]
+mean_speed = 1.2
+peak_speed = 1.8
+speed_period = 1.5
+t_start = [0.5, 1.5]
+{first}
+[[people]]
+behaviour = "chase"
+start = [6.5, 6.8]
+mean_speed = 0.9
+peak_speed = 1.1
+reaction = 0.45
+{second}
+"""
+
+OPTIONS = {
+    "pass, circle; stand, fixed reach": ('reach = [0.6, 0.95]\nat_reach = "pass"\nhold_off = "circle"\nstandoff = 1.5',
+                                         'reach = [0.7, 0.7]\ncommit_distance = 1.2'),
+    "lunges, standoff": ("commit_distance = 1.0\nstandoff = 2.0", 'standoff = 1.6\nhold_off = "circle"'),
+    "pure pursuers": ("commit_distance = 0.0", "commit_distance = 0.0"),
+}
+
+
+@needs_lib
+@pytest.mark.parametrize("walkers", [False, True])
+@pytest.mark.parametrize("options", sorted(OPTIONS))
+@pytest.mark.parametrize("seed", [0, 3])
+def test_every_option_flies_the_reference(tmp_path, options, walkers, seed):
+    first, second = OPTIONS[options]
+    path = tmp_path / "room.toml"
+    path.write_text(ROOM.format(first=first, second=second))
+    sc = load(path)
+    if walkers:
+        sc = _walkers(sc)
+    for stop in (True, False):
+        fast, ref = _both(sc, seed, stop_on_crash=stop)
+        _assert_same(fast, ref)
+
+
+@needs_lib
+def test_a_catch_and_a_crash_end_as_the_reference():
+    class Still:
+        def step(self, frames, yaw, t):
+            return (0.0, 0.0, 0.0)
+
+    class Into:
+        def step(self, frames, yaw, t):
+            return (0.8, 0.0, 0.0)
+
+    sc = replace(load("cage"), duration=60.0)
+    for pol, want in ((Still, "caught"), (Into, "crash_wall")):
+        for stop in (True, False):
+            fast, ref = [run_episode(sc, pol(), 1, stop_on_crash=stop, native_loop=True, native_people=p)
+                         for p in (True, False)]
+            _assert_same(fast, ref)
+            assert fast.outcome == want
+
+
+@needs_lib
+def test_hypot_is_this_pythons():
+    """peoplestep.c's hypot is math.hypot, bit for bit, on pairs of every
+    magnitude the simulator meets and far beyond (above 1e-300; below, the
+    subnormal range, it is not checked: room coordinates' differences never
+    fall there)."""
+    lib = native.people_library()
+    rng = np.random.default_rng(7)
+    n = 200_000
+    sets = [rng.uniform(-10, 10, (2, n)), rng.uniform(-1e-6, 1e-6, (2, n)),
+            rng.standard_normal((2, n)) * 10.0 ** rng.integers(-300, 300, (2, n)),
+            np.stack([rng.uniform(-10, 10, n), np.zeros(n)])]
+    for a, b in sets:
+        a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+        out = np.empty(n)
+        lib.pp_hypot(a.ctypes.data, b.ctypes.data, out.ctypes.data, n)
+        ref = np.array([math.hypot(x, y) for x, y in zip(a.tolist(), b.tolist())])
+        assert (out.view(np.int64) == ref.view(np.int64)).all()
+
+
+@needs_lib
+def test_a_planner_error_is_raised_not_swallowed(monkeypatch):
+    from catchme.eval.sim.planner import GridPlanner
+
+    def boom(self, start, goal):
+        raise RuntimeError("planner broke")
+
+    monkeypatch.setattr(GridPlanner, "waypoint", boom)
+    sc = replace(load("maze"), duration=60.0)
+    with pytest.raises(RuntimeError, match="planner broke"):
+        for seed in range(4):  # the planner is asked once the drone is out of sight
+            run_episode(sc, make_policy("heuristic", sc.variant), seed, native_loop=True, native_people=True)
+
+
+def test_which_steps_run(monkeypatch):
+    sc = replace(load("open-space"), duration=5.0)
+    pol = lambda: make_policy("heuristic", sc.variant)  # noqa: E731
+    assert run_episode(sc, pol(), 0, native_loop=False).people_loop == "python"
+    assert run_episode(sc, pol(), 0, native_loop=True, native_people=False).people_loop == "python"
+    circle = replace(load("focus"), duration=5.0)  # a circler: Python steps
+    assert run_episode(circle, make_policy("heuristic", circle.variant), 0, native_loop=True).people_loop == "python"
+    monkeypatch.setenv(native.ENV, "0")
+    assert run_episode(sc, pol(), 0).people_loop == "python"
+    if HAVE:
+        monkeypatch.delenv(native.ENV)
+        tr = run_episode(sc, pol(), 0)
+        assert tr.people_loop == "native" and tr.summary()["people_loop"] == "native"
+        lead = replace(load("doorway"), duration=5.0)  # a plug-in among the people: Python steps
+        assert run_episode(lead, make_policy("heuristic", lead.variant), 0).people_loop == "python"
+
+
+def test_a_python_with_another_hypot_steps_in_python(monkeypatch):
+    monkeypatch.setattr(native, "_hypot_agrees", lambda lib: False)
+    native._load_people.cache_clear()
+    try:
+        with pytest.raises(native.NativeUnavailable, match="hypot"):
+            native.people_library()
+        assert native.people_path() == native.PYTHON
+        sc = replace(load("open-space"), duration=5.0)
+        assert run_episode(sc, make_policy("heuristic", sc.variant), 0).people_loop == "python"
+    finally:
+        native._load_people.cache_clear()
+
+
+def test_the_compiled_pose_is_numpys_or_not_used():
+    """The deck's rays rotated in C (tofcast.c tof_pose) are numpy's to the bit
+    where they are used, and with numpy's products forced the frames are the same."""
+    from catchme.eval.sim.sensor import ToFDeck
+
+    try:
+        native.library()
+    except native.NativeUnavailable:
+        pytest.skip("the compiled cast does not build here")
+    sc = load("open-space")
+    deck = ToFDeck(sc.sensor)
+    nat = deck._room(sc.world).native(deck)
+    if not nat.pose_in_c:
+        pytest.skip("here tof_pose is not numpy's products: numpy's run (the check at the deck's set-up)")
+    rng = np.random.default_rng(3)
+    people = np.array([[4.5, 3.6, 0.21, 0.0, 1.75]])
+    for _ in range(50):
+        pose = tuple(rng.uniform(1, 6, 2)) + (rng.uniform(0.3, 1.5), rng.uniform(-4, 4)) + \
+            tuple(rng.uniform(-0.5, 0.5, 2))
+        out = []
+        for in_c in (True, False):
+            nat.pose_in_c = in_c
+            cast = deck._cast_native(sc.world, pose, people)
+            out.append([x.tobytes() for x in (cast.dist, cast.lim, cast.person, nat.dirs, nat.org4, nat.r)])
+        assert out[0] == out[1]
+
+
+def test_a_pose_check_that_fails_leaves_numpys_products(monkeypatch):
+    from catchme.eval.sim import sensor as sensor_mod
+    from catchme.eval.sim.sensor import ToFDeck
+
+    try:
+        native.library()
+    except native.NativeUnavailable:
+        pytest.skip("the compiled cast does not build here")
+    monkeypatch.setattr(sensor_mod, "_POSE_AGREES", {})
+    monkeypatch.setattr(sensor_mod._NativeRoom, "_pose_agrees", lambda self, deck: False)
+    sc = load("open-space")
+    deck = ToFDeck(sc.sensor)
+    assert deck._room(sc.world).native(deck).pose_in_c is False
