@@ -1,9 +1,11 @@
-"""The chasers stepped in C (eval/sim/peoplestep.c, catchme.eval.sim.people_native)
+"""The people stepped in C (eval/sim/peoplestep.c, catchme.eval.sim.people_native)
 against their Python steps (the reference): the same trajectory to the last
-bit on the shipped chase rooms and on rooms that use every option (two
-chasers sharing one generator, the planner, fixed and drawn reaches, stand
-and pass, circle and stand hold-offs, lunges, walker bodies); CPython's
-hypot; the compiled pose of the deck's rays; and which steps run where."""
+bit on the shipped rooms (chasers, walkers, circlers) and on rooms that use
+every option (two chasers sharing one generator, the planner, fixed and drawn
+reaches, stand and pass, circle and stand hold-offs, lunges; walkers that
+stop, ramp, brake, re-aim, run in or walk through; circlers that wander,
+follow and walk in; walker bodies); CPython's hypot; the compiled pose of
+the deck's rays; and which steps run where."""
 import math
 from dataclasses import replace
 
@@ -110,6 +112,98 @@ def test_every_option_flies_the_reference(tmp_path, options, walkers, seed):
         _assert_same(fast, ref)
 
 
+WALKERS = """
+name = "walkers"
+variant = "full"
+duration = 30.0
+[room]
+rectangle = [0.0, 0.0, 6.0, 6.0]
+ceiling = 3.0
+walls = [[3.5, 0.5, 3.5, 1.5]]
+[drone]
+start = [3.0, 3.0]
+yaw_deg = [0.0, 360.0]
+height = 0.7
+hold = 1.0
+[[people]]
+behaviour = "approach"
+start = [0.6, 3.0]
+speed = 1.4
+t_start = [1.0, 3.0]
+{first}
+[[people]]
+behaviour = "approach"
+start = [5.5, 5.5]
+target = [0.5, 0.5]
+speed = 1.0
+{second}
+"""
+
+WALKER_OPTIONS = {
+    "stop, ramp, brake; through": ("ramp_time = 1.0\nbrake_time = 0.8\nstop_offset = 0.3\nstop_sd = 0.2\n"
+                                   "stop_slope = 0.1\naim_until = 2.0", "through = true"),
+    "run-in, margin; stop short": ("run_in = [2.0, 0.5]\nramp_time = 1.5\npeak_margin = 0.5",
+                                   "stop_offset = -0.5\nt_start = 4.0"),
+}
+
+CIRCLER = """
+name = "circler"
+variant = "full"
+duration = 40.0
+[room]
+rectangle = [0.0, 0.0, 7.0, 7.0]
+ceiling = 3.0
+[drone]
+start = [3.5, 3.5]
+yaw_deg = [0.0, 360.0]
+height = 0.7
+hold = 1.0
+[[people]]
+behaviour = "circle"
+circle_radius = 1.5
+speed = 1.1
+reversal_interval = 2.0
+{first}
+[[people]]
+behaviour = "approach"
+start = [0.5, 0.5]
+speed = 0.6
+t_start = 20.0
+"""
+
+CIRCLER_OPTIONS = {"wander, follow, walk in": "radius_sd_frac = 0.15\nradius_tau = 1.0\nstart_offset = 1.0\nfollow = true",
+                   "fixed": "radius_sd_frac = 0.0", "wander, fixed centre": "radius_sd_frac = 0.3\ncentre = [3.0, 3.2]"}
+
+
+@needs_lib
+@pytest.mark.parametrize("walkers", [False, True])
+@pytest.mark.parametrize("room, options", [("w", k) for k in sorted(WALKER_OPTIONS)] +
+                         [("c", k) for k in sorted(CIRCLER_OPTIONS)])
+@pytest.mark.parametrize("seed", [1, 4])
+def test_walkers_and_circlers_fly_the_reference(tmp_path, room, options, walkers, seed):
+    path = tmp_path / "room.toml"
+    if room == "w":
+        first, second = WALKER_OPTIONS[options]
+        path.write_text(WALKERS.format(first=first, second=second))
+    else:
+        path.write_text(CIRCLER.format(first=CIRCLER_OPTIONS[options]))
+    sc = load(path)
+    if walkers:
+        sc = _walkers(sc)
+    for stop in (True, False):
+        fast, ref = _both(sc, seed, stop_on_crash=stop)
+        _assert_same(fast, ref)
+
+
+@needs_lib
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("scenario", ["focus", "avoid-stop", "avoid-through", "avoid-wall", "detection"])
+def test_the_shipped_walkers_and_circlers_fly_the_reference(scenario, seed):
+    sc = load(scenario)
+    fast, ref = _both(sc, seed, policy="thesis-c" if seed else "heuristic")
+    _assert_same(fast, ref)
+
+
 @needs_lib
 def test_a_catch_and_a_crash_end_as_the_reference():
     class Still:
@@ -168,8 +262,6 @@ def test_which_steps_run(monkeypatch):
     pol = lambda: make_policy("heuristic", sc.variant)  # noqa: E731
     assert run_episode(sc, pol(), 0, native_loop=False).people_loop == "python"
     assert run_episode(sc, pol(), 0, native_loop=True, native_people=False).people_loop == "python"
-    circle = replace(load("focus"), duration=5.0)  # a circler: Python steps
-    assert run_episode(circle, make_policy("heuristic", circle.variant), 0, native_loop=True).people_loop == "python"
     monkeypatch.setenv(native.ENV, "0")
     assert run_episode(sc, pol(), 0).people_loop == "python"
     if HAVE:
@@ -178,6 +270,30 @@ def test_which_steps_run(monkeypatch):
         assert tr.people_loop == "native" and tr.summary()["people_loop"] == "native"
         lead = replace(load("doorway"), duration=5.0)  # a plug-in among the people: Python steps
         assert run_episode(lead, make_policy("heuristic", lead.variant), 0).people_loop == "python"
+        for name in ("focus", "avoid-stop", "maze"):
+            s = replace(load(name), duration=5.0)
+            assert run_episode(s, make_policy("heuristic", s.variant), 0).people_loop == "native"
+
+
+def test_mixes_whose_draws_would_interleave_step_in_python():
+    from catchme.eval.sim.people import Approach, Chaser, Circle
+    from catchme.eval.sim.people_native import eligible
+
+    def fake(cls):
+        p = object.__new__(cls)
+        p.segs = []
+        return p
+
+    assert eligible([fake(Chaser), fake(Approach), fake(Chaser)])
+    assert eligible([fake(Circle), fake(Approach)])
+    assert not eligible([fake(Circle), fake(Chaser)])  # a chaser's draws follow the drone, a circler's the clock
+    assert not eligible([fake(Circle), fake(Circle)])
+    assert not eligible([])
+
+    class Sub(Chaser):
+        pass
+
+    assert not eligible([fake(Sub)])
 
 
 def test_a_python_with_another_hypot_steps_in_python(monkeypatch):

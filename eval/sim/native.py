@@ -41,7 +41,7 @@ FLAGS = ("-O2", "-ffp-contract=off", "-fno-fast-math", "-fno-math-errno", "-fPIC
 #: cos, sin and tan calls (no builtins: no sincos pairing), as Python's math.
 FLIGHT_SOURCE = Path(__file__).with_name("flightloop.c")
 FLIGHT_FLAGS = FLAGS + ("-fno-builtin",)
-#: The shipped chasers' steps (peoplestep.c), built with the flight loop's flags.
+#: The shipped people's steps (peoplestep.c), built with the flight loop's flags.
 PEOPLE_SOURCE = Path(__file__).with_name("peoplestep.c")
 ENV = "CATCHME_SIM_NATIVE"
 NATIVE, NUMPY, PYTHON = "native", "numpy", "python"
@@ -209,10 +209,13 @@ class Person(ctypes.Structure):
         "radius", "height", "accel", "turn_rate", "reaction", "torso_radius", "hip", "knee", "leg_radius",
         "leg_apart", "arm_radius", "arm_apart", "arm_low", "shoulder", "arm_swing", "step_length",
         "mean", "peak", "period", "t_start", "next_draw", "v", "wp_x", "wp_y", "replan_at", "commit_distance",
-        "standoff", "commit_heading", "commit_until", "reach_lo", "reach_hi", "reach", "approach", "capture")] + \
-        [(n, ctypes.c_int32) for n in ("walker", "has_wp", "approaching", "passes", "circles", "has_planner",
-                                        "h_cap", "h_head", "h_len", "pad")] + \
-        [(n, ctypes.c_void_p) for n in ("ht", "hx", "hy")]
+        "standoff", "commit_heading", "commit_until", "reach_lo", "reach_hi", "reach", "approach", "capture",
+        "target_x", "target_y", "dir", "ramp_time", "brake", "stop_offset", "aim_until",
+        "cx", "cy", "circle_r", "sense", "mean_rev", "next_rev", "wander_sd", "tau", "r_aim", "t_aim")] + \
+        [(n, ctypes.c_int32) for n in ("kind", "walker", "has_wp", "approaching", "passes", "circles", "has_planner",
+                                        "h_cap", "h_head", "h_len", "through", "follow", "n_exp", "i_exp", "n_norm",
+                                        "i_norm")] + \
+        [(n, ctypes.c_void_p) for n in ("ht", "hx", "hy", "exps", "norms")]
 
 
 UNIFORM = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_int32, ctypes.c_double, ctypes.c_double)
@@ -250,15 +253,35 @@ def _hypot_agrees(lib) -> bool:
     return bool((out.view(np.int64) == ref.view(np.int64)).all())
 
 
+def _dot_agrees(lib) -> bool:
+    """Whether peoplestep.c's two-term dot product is numpy's ``np.dot`` of two
+    2-vectors here (a BLAS may fuse its multiply-adds): the walkers'
+    distance to their stop point. False: walkers step in Python."""
+    import math
+
+    import numpy as np
+
+    rng = np.random.default_rng(20261224)
+    n = 512
+    a0, a1, h = rng.uniform(-10, 10, n), rng.uniform(-10, 10, n), rng.uniform(-4, 4, n)
+    out = np.empty(n)
+    lib.pp_dot(a0.ctypes.data, a1.ctypes.data, h.ctypes.data, out.ctypes.data, n)
+    ref = [float(np.dot(np.array([x, y]), (math.cos(t), math.sin(t)))) for x, y, t in zip(a0, a1, h)]
+    return bool((out.view(np.int64) == np.array(ref).view(np.int64)).all())
+
+
 @functools.lru_cache(maxsize=None)
 def _load_people(cc: tuple, folder: str | None, source: str, flags: tuple):
     lib = ctypes.CDLL(str(build(list(cc), Path(folder) if folder else None, Path(source), flags)))
-    if lib.pp_version() != 1:
+    if lib.pp_version() != 2:
         raise NativeUnavailable("peoplestep library of another version")
     lib.pp_hypot.restype = None
     lib.pp_hypot.argtypes = [ctypes.c_void_p] * 3 + [ctypes.c_int32]
     if not _hypot_agrees(lib):
         raise NativeUnavailable("peoplestep.c's hypot is not this Python's math.hypot")
+    lib.pp_dot.restype = None
+    lib.pp_dot.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int32]
+    lib.dot_agrees = _dot_agrees(lib)
     lib.pp_parts.restype = None
     lib.pp_parts.argtypes = [ctypes.POINTER(PeopleParams), ctypes.c_void_p]
     lib.pp_run.restype = ctypes.c_int32

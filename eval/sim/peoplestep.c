@@ -1,10 +1,12 @@
-/* The shipped chasers' steps between two frames, in C.
+/* The shipped people's steps between two frames, in C.
  *
  * catchme.eval.sim.people.Person.step, Person._respect_walls, Person.parts
- * (body.parts, body.gait_phase) and Chaser.desired, and the runner's
+ * (body.parts, body.gait_phase), Chaser.desired, Approach.desired (and
+ * people._free_ahead), Circle.desired and Circle.step, and the runner's
  * separation, catch and crash tests, operation for operation as the Python
- * computes them, for the people of a run that are all Chaser (the class
- * itself, not a subclass): the runner calls pp_run once per stretch of
+ * computes them, for the people of a run that are all of these classes (the
+ * classes themselves, not subclasses; catchme.eval.sim.people_native says
+ * which mixes): the runner calls pp_run once per stretch of
  * physics steps that flightloop.c flew, and pp_parts for the capture at a
  * stretch's first step.
  *
@@ -30,6 +32,8 @@ static const double PI = 3.141592653589793, TWO_PI = 6.283185307179586, HALF_PI 
 
 /* A chaser (Person's kinematics, PersonParams, BodyParams, Chaser's state)
  * and its history of the drone as seen (a ring of h_cap entries). */
+enum { CHASER, APPROACH, CIRCLE };
+
 typedef struct {
     double x, y, heading, speed;
     double gait_x, gait_y, gait_phase;          /* Person._gait */
@@ -39,8 +43,14 @@ typedef struct {
         arm_swing, step_length;
     double mean, peak, period, t_start, next_draw, v, wp_x, wp_y, replan_at, commit_distance, standoff,
         commit_heading, commit_until, reach_lo, reach_hi, reach, approach, capture;
-    int32_t walker, has_wp, approaching, passes, circles, has_planner, h_cap, h_head, h_len, pad;
+    /* Approach (v: its speed; t_start) */
+    double target_x, target_y, dir, ramp_time, brake, stop_offset, aim_until;
+    /* Circle (v: its speed) */
+    double cx, cy, circle_r, sense, mean_rev, next_rev, wander_sd, tau, r_aim, t_aim;
+    int32_t kind, walker, has_wp, approaching, passes, circles, has_planner, h_cap, h_head, h_len;
+    int32_t through, follow, n_exp, i_exp, n_norm, i_norm;
     double *ht, *hx, *hy;
+    const double *exps, *norms; /* a circler's draws, in turn */
 } pp_person;
 
 /* Draws and waypoints from Python (the run's generator, the shared planner):
@@ -64,7 +74,7 @@ typedef struct {
     int32_t *cap_steps;                        /* per capture within a stretch: its step */
 } pp_params;
 
-int pp_version(void) { return 1; }
+int pp_version(void) { return 2; }
 
 /* Python's float % (CPython float_rem), w != 0. */
 static double PYMOD(double v, double w) {
@@ -130,6 +140,12 @@ double py_hypot(double a, double b) {
 /* n hypots, for the runner's check against math.hypot. */
 void pp_hypot(const double *a, const double *b, double *out, int32_t n) {
     for (int32_t i = 0; i < n; i++) out[i] = py_hypot(a[i], b[i]);
+}
+
+/* n dot products a . (cos h, sin h) as Approach.desired forms them, for the
+ * runner's check against numpy's dot. */
+void pp_dot(const double *a0, const double *a1, const double *h, double *out, int32_t n) {
+    for (int32_t i = 0; i < n; i++) out[i] = a0[i] * cos(h[i]) + a1[i] * sin(h[i]);
 }
 
 static double wrap(double a) { return PYMOD(a + PI, TWO_PI) - PI; }
@@ -278,6 +294,69 @@ static void desired(const pp_params *q, int32_t i, pp_person *p, double t, doubl
     out[1] = p->v;
 }
 
+/* people._free_ahead: the floor-plan distance along heading to the first wall. */
+static double free_ahead(const pp_params *q, double x, double y, double heading) {
+    if (q->n_walls == 0) return INFINITY;
+    double d0 = cos(heading), d1 = sin(heading), best = INFINITY;
+    for (int i = 0; i < q->n_walls; i++) {
+        const double *sg = q->walls + 4 * i;
+        double e0 = sg[2] - sg[0], e1 = sg[3] - sg[1];
+        double den = d0 * e1 - d1 * e0;
+        double w0 = sg[0] - x, w1 = sg[1] - y;
+        double u = (w0 * e1 - w1 * e0) / den;
+        double s = (w0 * d1 - w1 * d0) / den;
+        double v = (u > 0 && s >= 0 && s <= 1) ? u : INFINITY;
+        if (v < best) best = v;
+    }
+    return best;
+}
+
+/* Approach.desired: (heading, speed) into out. */
+static void approach_desired(const pp_params *q, pp_person *p, double t, double dx, double dy, double *out) {
+    if (p->aim_until > 0.0) {
+        double ex = dx - p->x, ey = dy - p->y;
+        if (py_hypot(ex, ey) > p->aim_until) {
+            p->target_x = dx;
+            p->target_y = dy;
+            p->dir = atan2(ey, ex);
+        } else {
+            p->aim_until = 0.0;
+        }
+    }
+    if (t < p->t_start) { out[0] = p->dir; out[1] = 0.0; return; }
+    double v = p->v;
+    if (p->ramp_time > 0) v = PYMIN(v, p->v * (t - p->t_start) / p->ramp_time);
+    double ahead;
+    if (p->through) {
+        ahead = free_ahead(q, p->x, p->y, p->dir) - p->radius - 0.05;
+    } else {
+        ahead = (p->target_x - p->x) * cos(p->dir) + (p->target_y - p->y) * sin(p->dir); /* np.dot of two */
+        ahead += p->stop_offset;
+    }
+    out[0] = p->dir;
+    out[1] = PYMIN(v, sqrt(2 * p->brake * PYMAX(ahead, 0.0)));
+}
+
+/* Circle.desired: (heading, speed) into out. */
+static void circle_desired(pp_person *p, double t, double dx, double dy, double *out) {
+    if (p->follow) { p->cx = dx; p->cy = dy; }
+    if (t >= p->next_rev) {
+        p->sense = -p->sense;
+        p->next_rev = t + (p->i_exp < p->n_exp ? p->exps[p->i_exp++] : NAN);
+    }
+    double ang = atan2(p->y - p->cy, p->x - p->cx);
+    if (p->wander_sd > 0.0 && t > p->t_aim) { /* Circle._aimed_radius */
+        double a = exp(-(t - p->t_aim) / p->tau);
+        double z = p->i_norm < p->n_norm ? p->norms[p->i_norm++] : NAN;
+        p->r_aim = p->circle_r + a * (p->r_aim - p->circle_r) + p->wander_sd * sqrt(1.0 - a * a) * z;
+        p->r_aim = PYMAX(p->r_aim, 0.5 * p->circle_r);
+        p->t_aim = t;
+    }
+    double rad_err = py_hypot(p->x - p->cx, p->y - p->cy) - p->r_aim;
+    out[0] = ang + p->sense * (HALF_PI + atan(2.0 * rad_err));
+    out[1] = p->v;
+}
+
 /* Person._respect_walls: the position after the step into (nx, ny). */
 static void respect_walls(const pp_params *q, pp_person *p, double *nxp, double *nyp) {
     const double *segs = q->walls;
@@ -326,10 +405,35 @@ static void respect_walls(const pp_params *q, pp_person *p, double *nxp, double 
     *nyp = ny;
 }
 
-/* Person.step with Chaser.desired */
+static void want_of(const pp_params *q, int32_t i, pp_person *p, double t, double dx, double dy, double *want) {
+    if (p->kind == CHASER)
+        desired(q, i, p, t, dx, dy, want);
+    else if (p->kind == APPROACH)
+        approach_desired(q, p, t, dx, dy, want);
+    else
+        circle_desired(p, t, dx, dy, want);
+}
+
+/* Person.step (and Circle.step's reversal on the spot) */
 static void person_step(const pp_params *q, int32_t i, pp_person *p, double t, double dt, double dx, double dy) {
     double want[2];
-    desired(q, i, p, t, dx, dy, want);
+    want_of(q, i, p, t, dx, dy, want);
+    if (p->kind == CIRCLE) {
+        if (fabs(wrap(want[0] - p->heading)) > HALF_PI) { /* a stop-and-go on the spot */
+            p->speed -= p->accel * dt;
+            if (p->speed <= 0) {
+                p->speed = 0.0;
+                p->heading = want[0];
+            }
+            double nx = p->x + p->speed * cos(p->heading) * dt;
+            double ny = p->y + p->speed * sin(p->heading) * dt;
+            respect_walls(q, p, &nx, &ny);
+            p->x = nx;
+            p->y = ny;
+            return;
+        }
+        want_of(q, i, p, t, dx, dy, want); /* super().step asks desired again */
+    }
     double heading = p->heading, want_speed = want[1];
     double err = PYMOD(want[0] - heading + PI, TWO_PI) - PI;
     double a = fabs(err);

@@ -199,6 +199,14 @@ class _Answers:
         return cmd, new
 
 
+def _people_lib_or_none():
+    """The people's library when it loads here, else None (:func:`eligible` decides then)."""
+    try:
+        return _native.people_library()
+    except _native.NativeUnavailable:
+        return None
+
+
 def _fly_stretch(run, prm, k, steps, fresh, vx, vy, rate):
     """One call of flightloop.c's ``fl_run`` (a function of its own, so that
     a profile shows the compiled flight loop's time)."""
@@ -500,7 +508,7 @@ def _run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
             raise ValueError("the compiled flight loop does not fly a lead track (native_loop=False)")
         _native.flight_library()  # NativeUnavailable (one line) when it cannot be built
     people_loop = _native.PYTHON
-    if loop == _native.NATIVE and eligible(people):
+    if loop == _native.NATIVE and eligible(people, _people_lib_or_none()):
         if native_people is None:
             people_loop = _native.people_path()
         elif native_people:
