@@ -154,3 +154,34 @@ def test_unreachable_scheduler_is_a_user_error_within_the_timeout():
         DaskExecutor("tcp://127.0.0.1:1")
     assert time.monotonic() - t0 < CONNECT_TIMEOUT + 1.0  # a deadline, not a speed goal
     assert issubclass(SchedulerUnreachable, UserError)
+
+
+def _loaded(name):
+    import sys
+
+    return name in sys.modules
+
+
+def test_preloaded_workers_start_at_once_with_their_modules():
+    """``preload``: the workers start with the executor and import the modules
+    (one that does not import is skipped: the task needing it says why)."""
+    from catchme.eval.harness.executors import LocalExecutor
+
+    ex = LocalExecutor(2, preload=("catchme.eval.sim.people_native", "no_such_module_here"))
+    try:
+        assert len(ex._pool._processes) == 2  # started before any task of ours
+        futs = [ex.submit(_loaded, "catchme.eval.sim.people_native") for _ in range(4)]
+        assert all(f.result() for f in futs)
+    finally:
+        ex.close()
+
+
+def test_on_submitted_is_called_once_the_runs_are_out(tmp_path):
+    calls = []
+    cells = CELLS[:1]
+    run_sweep(cells, "toy", tmp_path, SweepSettings(runs=4, progress=False), executor="serial",
+              on_submitted=lambda: calls.append(1))
+    assert calls == [1]
+    run_sweep(cells, "toy", tmp_path, SweepSettings(runs=4, progress=False), executor="serial",
+              on_submitted=lambda: calls.append(2))  # every run reused: nothing submitted
+    assert calls == [1]

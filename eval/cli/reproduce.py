@@ -13,7 +13,9 @@ no valid run (the report says "not measured"); 2 for a mistake in the command.
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -255,7 +257,8 @@ def run(args) -> int:
     from catchme.eval.harness import make_executor
 
     try:
-        executor = make_executor(args.scheduler) if args.scheduler else make_executor("local", args.workers)
+        executor = make_executor(args.scheduler) if args.scheduler else \
+            make_executor("local", args.workers, preload=worker_modules(cells, resolve(args.episode)))
     except (OSError, TimeoutError) as e:
         raise UserError(str(e)) from None
     out = Path(args.out)
@@ -264,9 +267,11 @@ def run(args) -> int:
     if note and not args.json:
         print(note, flush=True)
     t0 = time.perf_counter()
-    try:
+    try:  # the report's imports (statistics, plots) while the workers fly: the driver only waits then
         res = run_sweep(cells, args.episode, out / "results", sweep, executor=executor,
-                        command=getattr(args, "_argv", None) or sys.argv)
+                        command=getattr(args, "_argv", None) or sys.argv,
+                        on_submitted=lambda: threading.Thread(target=_import_all, args=(REPORT_MODULES,), daemon=True,
+                                                              name="catchme-report-imports").start())
     except (DirectoryBusy, ManifestMismatch, RegistryError) as e:
         raise UserError(str(e)) from None
     except PermissionError as e:
@@ -294,6 +299,33 @@ def run(args) -> int:
         print(f"{res.table.num_rows} runs ({res.computed} new, {res.reused} reused{extra}) in {wall:.1f} s; "
               f"report: {path}")
     return verdict_exit(summaries, EXIT_FAILED, quiet=args.json, quick=args.quick and args.runs is None)
+
+
+#: What :func:`render` imports.
+REPORT_MODULES = ("catchme.eval.harness.analysis", "catchme.eval.harness.report",
+                  "statsmodels.discrete.discrete_model", "matplotlib.pyplot")
+
+
+def _import_all(names) -> None:
+    for name in names:
+        try:
+            importlib.import_module(name)
+        except Exception:  # noqa: BLE001 - render imports it again and says why
+            pass
+
+
+def worker_modules(cells, episode) -> tuple:
+    """The modules a sweep's workers import: the episode function's and each
+    cell's policy modules (a sim sweep's)."""
+    names = [getattr(episode, "__module__", None)]
+    try:
+        from catchme.eval.harness import policies
+
+        for cell in cells:
+            names += list(policies.entry_for(cell).modules)
+    except (LookupError, ValueError, AttributeError):  # a policy the registry lacks: its episode says so
+        pass
+    return tuple(dict.fromkeys(n for n in names if n))
 
 
 def render(table, out: Path, protocols, policies, manifest_path: Path):

@@ -221,11 +221,12 @@ def crash_pattern(speeds, crashed, alpha: float = 0.05, n_permutations: int = 20
 
 def _logit_fit(v, y):
     """Unconstrained logistic MLE ``(b0, b1)``, its covariance and log-likelihood."""
-    import statsmodels.api as sm
+    from statsmodels.discrete.discrete_model import Logit  # not statsmodels.api: a third of the import
+    from statsmodels.tools.tools import add_constant
 
     with warnings.catch_warnings():  # near-separated fits warn; the caller checks the slope
         warnings.simplefilter("ignore")
-        fit = sm.Logit(y, sm.add_constant(v, has_constant="add")).fit(disp=0, maxiter=200)
+        fit = Logit(y, add_constant(v, has_constant="add")).fit(disp=0, maxiter=200)
     return np.asarray(fit.params), np.asarray(fit.cov_params()), float(fit.llf)
 
 

@@ -21,6 +21,7 @@ driver's to handle (:meth:`Executor.abort` then stops them at once).
 from __future__ import annotations
 
 import concurrent.futures as cf
+import importlib
 import multiprocessing
 import os
 import signal
@@ -115,18 +116,25 @@ class LocalExecutor(Executor):
     ----------
     max_workers : int, optional
         Worker processes; default all cores (``os.cpu_count()``).
+    preload : sequence of str
+        Modules each worker imports as it starts. With any, the workers start
+        now (one empty task each), so they import while the driver plans the
+        sweep instead of after its first task arrives.
     """
 
     kind = "local"
 
-    def __init__(self, max_workers: int | None = None):
+    def __init__(self, max_workers: int | None = None, preload=()):
         if max_workers is not None and max_workers < 1:
             raise ValueError(f"max_workers must be >= 1 (or None: all cores), got {max_workers}")
         self.max_workers = max_workers or os.cpu_count() or 1
         # forkserver: no inherited threads/locks from the driver (tqdm, dask).
         ctx = multiprocessing.get_context("forkserver")
         self._pool = cf.ProcessPoolExecutor(self.max_workers, mp_context=ctx,
-                                            initializer=_worker_init, initargs=(os.getpid(),))
+                                            initializer=_worker_init, initargs=(os.getpid(), tuple(preload)))
+        if preload:
+            for _ in range(self.max_workers):  # the pool starts a worker per waiting task, up to max_workers
+                self._pool.submit(_nothing)
 
     def submit(self, fn, *args):
         return self._pool.submit(fn, *args)
@@ -159,8 +167,14 @@ class LocalExecutor(Executor):
         return self.max_workers
 
 
-def _worker_init(driver_pid: int) -> None:
-    """Pool-worker initializer: ignore Ctrl-C and exit when the driver dies.
+def _nothing() -> None:
+    """A task that only starts a worker."""
+
+
+def _worker_init(driver_pid: int, preload=()) -> None:
+    """Pool-worker initializer: ignore Ctrl-C and exit when the driver dies;
+    import the ``preload`` modules (a module that fails to import here fails
+    again, with its message, in the task that needs it).
 
     With the forkserver context the worker's parent is the fork server, and
     the fork server waits for its workers, so neither notices a SIGKILLed
@@ -177,6 +191,11 @@ def _worker_init(driver_pid: int) -> None:
     parent = os.getppid()
     threading.Thread(target=_watch, args=(driver_pid, parent), daemon=True,
                      name="catchme-driver-watch").start()
+    for name in preload:
+        try:
+            importlib.import_module(name)
+        except Exception:  # noqa: BLE001 - the task that needs it says why
+            pass
 
 
 def _watch(driver_pid: int, parent: int) -> None:
@@ -261,7 +280,7 @@ def _connect(distributed, address: str):
             "start it with `dask scheduler` or drop --scheduler") from None
 
 
-def make_executor(spec=None, max_workers: int | None = None) -> Executor:
+def make_executor(spec=None, max_workers: int | None = None, preload=()) -> Executor:
     """An executor from a spec.
 
     Parameters
@@ -271,11 +290,13 @@ def make_executor(spec=None, max_workers: int | None = None) -> Executor:
         any other string: Dask scheduler address; an executor is returned as is.
     max_workers : int, optional
         Pool size for the local executor.
+    preload : sequence of str
+        Modules the local executor's workers import as they start (:class:`LocalExecutor`).
     """
     if isinstance(spec, Executor):
         return spec
     if spec is None or spec == "local":
-        return LocalExecutor(max_workers)
+        return LocalExecutor(max_workers, preload)
     if spec == "serial":
         return SerialExecutor()
     return DaskExecutor(spec)

@@ -205,7 +205,8 @@ def _longest_first(chunks: list[list[ep.RunSpec]]) -> list[list[ep.RunSpec]]:
 
 
 def run_sweep(cells: list[Cell], episode: str | Callable, out_dir, sweep: SweepSettings = SweepSettings(),
-              executor: Executor | str | None = None, command: list[str] | None = None) -> SweepResult:
+              executor: Executor | str | None = None, command: list[str] | None = None,
+              on_submitted: Callable[[], None] | None = None) -> SweepResult:
     """Run (or finish) a sweep and return its rows.
 
     Parameters
@@ -222,6 +223,9 @@ def run_sweep(cells: list[Cell], episode: str | Callable, out_dir, sweep: SweepS
         See :func:`catchme.eval.harness.executors.make_executor` (default: local pool).
     command : list of str, optional
         Command line recorded in the manifest (default ``sys.argv``).
+    on_submitted : callable, optional
+        Called once the runs are submitted, when the driver has only to wait
+        for them (``catchme reproduce`` imports its report's modules then).
 
     Returns
     -------
@@ -230,11 +234,11 @@ def run_sweep(cells: list[Cell], episode: str | Callable, out_dir, sweep: SweepS
     t0 = time.perf_counter()
     with DirectoryLock(out_dir):
         table, computed, total, problems, stale, retried, tput = _sweep(cells, episode, out_dir, sweep, executor,
-                                                                        command)
+                                                                        command, on_submitted)
     return SweepResult(table, computed, total - computed, problems, time.perf_counter() - t0, stale, retried, tput)
 
 
-def _sweep(cells, episode, out_dir, sweep, executor, command):
+def _sweep(cells, episode, out_dir, sweep, executor, command, on_submitted=None):
     fn = ep.resolve(episode)
     name = ep.episode_name(fn)
     version = code_version()
@@ -257,6 +261,8 @@ def _sweep(cells, episode, out_dir, sweep, executor, command):
         workers = ex.workers()
         t_start = time.perf_counter()
         futures = [ex.submit(ep.run_chunk, episode, c) for c in chunks]
+        if on_submitted is not None:
+            on_submitted()
         bar = tqdm(total=len(todo), disable=not sweep.progress, unit="run", desc="episodes")
         finished = False
         try:

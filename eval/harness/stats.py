@@ -116,10 +116,12 @@ class Interval:
 
 
 def _bootstrap(data, statistic, seed, n_resamples, alpha, paired) -> Interval:
+    """``statistic(*data, axis=-1)``: all resamples at once (scipy's own
+    resamples, so the interval of a statistic reduced one resample at a time)."""
     est = float(statistic(*data))
     if all(np.ptp(d) == 0 for d in data) or len(data[0]) < 2:
         return Interval(est, est, est)  # no variability to resample
-    res = stats.bootstrap(data, statistic, paired=paired, vectorized=False, n_resamples=n_resamples,
+    res = stats.bootstrap(data, statistic, paired=paired, vectorized=True, n_resamples=n_resamples,
                           confidence_level=1 - alpha, method="percentile",
                           rng=np.random.default_rng(seed))
     return Interval(est, float(res.confidence_interval.low), float(res.confidence_interval.high))
@@ -130,7 +132,7 @@ def flight_time_ratio(times, possible, alpha: float = 0.05, n_resamples: int = 2
     """The thesis's long-test metric, total flight time over total possible
     time, with a percentile bootstrap interval over flights."""
     t, p = np.asarray(times, float), np.broadcast_to(np.asarray(possible, float), np.shape(times))
-    return _bootstrap((t, np.array(p)), lambda t, p: np.sum(t) / np.sum(p), seed, n_resamples, alpha,
+    return _bootstrap((t, np.array(p)), lambda t, p, axis=-1: np.sum(t, axis=axis) / np.sum(p, axis=axis), seed, n_resamples, alpha,
                       paired=True)
 
 
@@ -157,7 +159,7 @@ def compare_flight_times(sim_times, sim_possible, ref_times, ref_possible, alpha
     """Compare simulated flight times with the thesis's flights."""
     fs = np.asarray(sim_times, float) / np.asarray(sim_possible, float)
     fr = np.asarray(ref_times, float) / np.asarray(ref_possible, float)
-    diff = _bootstrap((fs, fr), lambda a, b: np.mean(a) - np.mean(b), seed, n_resamples, alpha,
+    diff = _bootstrap((fs, fr), lambda a, b, axis=-1: np.mean(a, axis=axis) - np.mean(b, axis=axis), seed, n_resamples, alpha,
                       paired=False)
     if np.ptp(np.r_[fs, fr]) == 0:
         return FlightTimeComparison(diff, 1.0)
@@ -191,7 +193,7 @@ def paired_flight_times(times_a, times_b, alpha: float = 0.05, n_resamples: int 
     a, b = np.asarray(times_a, float), np.asarray(times_b, float)
     if a.shape != b.shape:
         raise ValueError("paired flight times must have the same length")
-    ratio = _bootstrap((a, b), lambda a, b: np.sum(a) / np.sum(b), seed, n_resamples, alpha, paired=True)
+    ratio = _bootstrap((a, b), lambda a, b, axis=-1: np.sum(a, axis=axis) / np.sum(b, axis=axis), seed, n_resamples, alpha, paired=True)
     return PairedFlightTimes(ratio, signed_rank_p(a, b), len(a))
 
 
