@@ -1,0 +1,33 @@
+"""python -m catchme.eval.studies.same_rows: two folders' runs, identical or not."""
+import pytest
+
+from catchme.eval.harness import SweepSettings, all_cells, run_sweep
+from catchme.eval.studies import same_rows
+
+CELLS = all_cells(["detection", "avoid-wall"])
+
+
+@pytest.fixture(scope="module")
+def folders(tmp_path_factory):
+    a, b, c = (tmp_path_factory.mktemp(n) for n in "abc")
+    for d, seed in ((a, 0), (b, 0), (c, 1)):
+        run_sweep(CELLS, "toy", d / "results", SweepSettings(runs=3, progress=False, master_seed=seed),
+                  executor="serial")
+    return a, b, c
+
+
+def test_the_same_seeds_give_identical_runs(folders, capsys):
+    a, b, _ = folders
+    assert same_rows.main([str(a), str(b)]) == 0
+    assert "0 differ, 0 in one folder only" in capsys.readouterr().out
+
+
+def test_other_seeds_are_told_apart(folders, capsys):
+    a, _, c = folders
+    assert same_rows.main([str(a), str(c)]) == 1
+    assert "in one folder only" in capsys.readouterr().out
+
+
+def test_a_folder_without_rows_is_one_line(tmp_path, capsys):
+    assert same_rows.main([str(tmp_path), str(tmp_path)]) == 2
+    assert "no result rows" in capsys.readouterr().err
