@@ -3,7 +3,7 @@
 
 :func:`library` compiles ``tofcast.c`` with the host C compiler into a shared
 library kept in a user cache folder, keyed by the source's digest, the
-compiler and its flags (``-O2 -ffp-contract=off``: no fused multiply-add, so
+compiler and its flags (``-O3 -ffp-contract=off``: no fused multiply-add, so
 every product and sum rounds as numpy's do), and loads it with ctypes. The
 frames it casts are the numpy path's to the last bit (tests/test_sim_native.py).
 
@@ -36,7 +36,7 @@ from pathlib import Path
 from catchme.eval.errors import UserError
 
 SOURCE = Path(__file__).with_name("tofcast.c")
-FLAGS = ("-O2", "-ffp-contract=off", "-fno-fast-math", "-fno-math-errno", "-fPIC", "-shared", "-std=c99")
+FLAGS = ("-O3", "-ffp-contract=off", "-fno-fast-math", "-fno-math-errno", "-fPIC", "-shared", "-std=c99")
 #: The flight model's loop (flightloop.c): the cast's flags, and libm's own
 #: cos, sin and tan calls (no builtins: no sincos pairing), as Python's math.
 FLIGHT_SOURCE = Path(__file__).with_name("flightloop.c")

@@ -174,6 +174,7 @@ class CompiledPeople:
         q.ppl, q.parts, q.cap_steps = self.ppl.ctypes.data, self.parts_buf.ctypes.data, self.cap_steps.ctypes.data
         self._p = ctypes.byref(q)
         self._ci = ctypes.c_int32(0)
+        self._args = None
 
     def _draw(self, i, lo, hi):
         try:
@@ -207,10 +208,17 @@ class CompiledPeople:
 
     def run(self, k: int, steps: int, pose: np.ndarray, flags: np.ndarray, caps: np.ndarray, ci: int):
         """Steps ``k .. k + steps - 1``: returns the captures' (step, parts)
-        and the next capture's index in ``caps``."""
+        and the next capture's index in ``caps``. ``pose``, ``flags`` and
+        ``caps`` are the run's arrays, the same at every call."""
+        args = self._args
+        if args is None or args[0] is not pose:  # their addresses, once a run
+            args = self._args = (pose, pose.ctypes.data, flags.ctypes.data, caps.ctypes.data,
+                                 ctypes.addressof(self._ci), (flags, caps))
         self._ci.value = ci
-        nc = self.lib.pp_run(self._p, k, steps, pose.ctypes.data, flags.ctypes.data, caps.ctypes.data,
-                             ctypes.addressof(self._ci))
-        self._check()
-        grabs = [(int(self.cap_steps[c]), self.parts_buf[c].copy()) for c in range(nc)]
-        return grabs, self._ci.value
+        nc = self.lib.pp_run(self._p, k, steps, args[1], args[2], args[3], args[4])
+        if self.errors or self.params.error:
+            self._check()
+        if not nc:
+            return (), self._ci.value
+        cap_steps, parts = self.cap_steps.tolist(), self.parts_buf
+        return [(cap_steps[c], parts[c].copy()) for c in range(nc)], self._ci.value
