@@ -31,3 +31,11 @@ def test_other_seeds_are_told_apart(folders, capsys):
 def test_a_folder_without_rows_is_one_line(tmp_path, capsys):
     assert same_rows.main([str(tmp_path), str(tmp_path)]) == 2
     assert "no result rows" in capsys.readouterr().err
+
+
+def test_which_cast_ran_is_provenance_not_flight():
+    row = {"outcome": "kept", "flight_time": 30.0, "min_separation": 0.5, "params": "{}", "error": None}
+    a = same_rows._flight({**row, "extra": '{"acquire_time": 0.3, "sensor_cast": "numpy"}'})
+    b = same_rows._flight({**row, "extra": '{"sensor_cast": "native", "acquire_time": 0.3}'})
+    c = same_rows._flight({**row, "extra": '{"acquire_time": 0.4, "sensor_cast": "native"}'})
+    assert a == b != c

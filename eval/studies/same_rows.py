@@ -2,7 +2,8 @@
 (protocol, cell, policy, seed) of either, the same outcome, flight time,
 separation, diagnostics (``extra``), parameters and error, to the last bit.
 What a run's rows may differ in by design is left out: the timing columns,
-and the provenance (code version, source-tree digest, settings hash).
+and the provenance (code version, source-tree digest, settings hash, and
+which cast of the deck ran, ``extra``'s ``sensor_cast``).
 
 The evidence that a faster path flies what the reference flew: the quick
 reproduction at two revisions, or with two settings, then
@@ -16,12 +17,25 @@ from __future__ import annotations
 
 import argparse
 import glob
+import json
 import sys
 from pathlib import Path
 
 #: What a run's row says about the flight (the rest is provenance and timing).
 FLIGHT = ("outcome", "flight_time", "min_separation", "extra", "params", "error")
 KEY = ("protocol", "cell", "policy", "seed")
+#: ``extra`` entries that say which path ran, not what it flew.
+PATH_RECORDS = ("sensor_cast",)
+
+
+def _flight(row: dict) -> tuple:
+    extra = row.get("extra")
+    if isinstance(extra, str) and extra.startswith("{"):
+        d = json.loads(extra)
+        for k in PATH_RECORDS:
+            d.pop(k, None)
+        extra = json.dumps(d, sort_keys=True)
+    return tuple(extra if k == "extra" else row.get(k) for k in FLIGHT)
 
 
 def runs(folder) -> dict:
@@ -39,7 +53,7 @@ def runs(folder) -> dict:
     if not files:
         raise FileNotFoundError(f"{folder}: no result rows (give a catchme reproduce --out folder)")
     rows = comparable_rows(pa.concat_tables([pq.read_table(f) for f in files], promote_options="default"))
-    return {tuple(r.get(k) for k in KEY): tuple(r.get(k) for k in FLIGHT) for r in rows}
+    return {tuple(r.get(k) for k in KEY): _flight(r) for r in rows}
 
 
 def compare(a, b) -> dict:
