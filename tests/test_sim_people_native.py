@@ -326,7 +326,7 @@ def test_the_compiled_pose_is_numpys_or_not_used():
     rng = np.random.default_rng(3)
     people = np.array([[4.5, 3.6, 0.21, 0.0, 1.75]])
     for _ in range(50):
-        pose = tuple(rng.uniform(1, 6, 2)) + (rng.uniform(0.3, 1.5), rng.uniform(-4, 4)) + \
+        pose = tuple(rng.uniform(1, 6, 2)) + (rng.uniform(0.3, 1.5), rng.uniform(-60, 60)) + \
             tuple(rng.uniform(-0.5, 0.5, 2))
         out = []
         for in_c in (True, False):

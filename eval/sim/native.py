@@ -1,5 +1,6 @@
-"""The compiled cast of the ToF deck (tofcast.c) and the compiled flight loop
-(flightloop.c), built at run time.
+"""The compiled cast of the ToF deck (tofcast.c), the compiled flight loop
+(flightloop.c) and the shipped people's compiled steps (peoplestep.c),
+built at run time.
 
 :func:`library` compiles ``tofcast.c`` with the host C compiler into a shared
 library kept in a user cache folder, keyed by the source's digest, the
@@ -12,7 +13,11 @@ library, with ``-fno-builtin`` as well: libm's cos, sin and tan, as Python's
 math calls them), the flight model's physics steps between two frames that
 :func:`catchme.eval.sim.runner.run_episode` flies; the trajectory is the
 Python steps' to the last bit (tests/test_sim_flight_native.py), and
-:func:`flight_path` follows the same setting as the cast.
+:func:`flight_path` follows the same setting as the cast. :func:`people_library`
+builds ``peoplestep.c`` with the flight loop's flags and loads it only where
+its copy of CPython's ``math.hypot`` is this interpreter's
+(catchme.eval.sim.people_native; tests/test_sim_people_native.py);
+:func:`people_path` follows the same setting.
 
 Which path runs (:func:`path`): ``CATCHME_SIM_NATIVE=0`` forces the numpy path,
 ``1`` requires the compiled one (an error when it cannot be built); unset,
@@ -319,7 +324,7 @@ def flight_path() -> str:
 
 
 def people_path() -> str:
-    """Where the shipped chasers step: NATIVE (peoplestep.c) or PYTHON (the
+    """Where the shipped people step: NATIVE (peoplestep.c) or PYTHON (the
     reference); the same setting as the cast's (see module docstring), and
     PYTHON where this interpreter's ``math.hypot`` is not the library's."""
     want = requested()

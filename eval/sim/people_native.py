@@ -31,8 +31,9 @@ _KINDS = {Chaser: 0, Approach: 1, Circle: 2}  # peoplestep.c's CHASER, APPROACH,
 
 
 def eligible(people, lib=None) -> bool:
-    """Whether these people step in C (see module docstring); ``lib`` the
-    loaded library, for its dot product's check (None: walkers need it)."""
+    """Whether these people step in C (see module docstring); ``lib``: the
+    loaded library, whose dot product's check decides for walkers (None
+    where it does not load: then nothing steps in C, whatever this says)."""
     if not people or any(type(p) not in _KINDS for p in people):
         return False
     kinds = [type(p) for p in people]
@@ -156,7 +157,7 @@ class CompiledPeople:
         self.lib = _native.people_library()
         self.people = people
         made = [_person(p, float(c), dt, n) for p, c in zip(people, capture)]
-        self._rings = [r for _, r in made]
+        self._keep = [k for _, k in made]  # the arrays the structs point into
         self._structs = (_native.Person * len(people))(*(s for s, _ in made))
         self.n_parts = sum(9 if p.p.body.kind is BodyKind.WALKER else 1 for p in people)  # body.parts' rows
         self.walls = np.ascontiguousarray(np.asarray(people[0].segs, float).reshape(-1, 4))

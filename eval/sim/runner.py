@@ -80,8 +80,8 @@ class Trajectory:
         trajectory either way).
     people_loop : str
         The people's steps that ran: ``"native"`` (``peoplestep.c``, with
-        the compiled flight loop, for runs whose people are all plain
-        chasers; :mod:`catchme.eval.sim.people_native`) or ``"python"``
+        the compiled flight loop, for runs of the shipped chasers, walkers
+        and circlers; :mod:`catchme.eval.sim.people_native`) or ``"python"``
         (their own ``step``; the same trajectory either way).
     """
 
@@ -392,7 +392,7 @@ def _fly_native(sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, 
         ppl, min_sep = compiled.ppl[:m], compiled.params.min_sep
     else:
         ppl = np.array(ppl, float).reshape(len(ppl), len(people), 2)  # a person's rows without their list: faster
-    return ppl, outcome, crash, crash_time, min_sep, pose[:m].copy(), vel[:m].copy(), compiled is not None
+    return ppl, outcome, crash, crash_time, min_sep, pose[:m].copy(), vel[:m].copy()
 
 
 def run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
@@ -447,10 +447,12 @@ def _run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
         says which ran.
     native_people : bool or None
         With the compiled flight loop, step a run's people in C when they
-        are all plain chasers (:mod:`catchme.eval.sim.people_native`; the
-        same trajectory to the last bit): True requires the library, False
-        steps them in Python (the reference), None (default) follows
-        ``CATCHME_SIM_NATIVE``. ``Trajectory.people_loop`` says which ran.
+        are the shipped chasers, walkers and circlers it can step
+        (:func:`catchme.eval.sim.people_native.eligible`; the same
+        trajectory to the last bit): True requires the library for them,
+        False steps them in Python (the reference), None (default) follows
+        ``CATCHME_SIM_NATIVE``. Other people step in Python whatever this
+        says. ``Trajectory.people_loop`` says which ran.
 
     Returns
     -------
@@ -519,7 +521,7 @@ def _run_episode(scenario: Scenario, policy, seed: int, progress: bool = False,
             sc, fp, s, n, dt, latency, period, people, cap, wall_seg, deck, world, answers, r_sen,
             events, stop_on_crash, progress, xi if drifting else None, bxy if drifting else None,
             native_people=people_loop == _native.NATIVE)
-        ppl, outcome, crash, crash_time, min_sep, pose, vel, _ = fast
+        ppl, outcome, crash, crash_time, min_sep, pose, vel = fast
         ts = np.arange(len(pose), dtype=float) * dt + dt
     else:
         steps = range(n)

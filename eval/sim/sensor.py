@@ -664,11 +664,12 @@ class _NativeRoom:
     def _pose_agrees(self, deck) -> bool:
         """Whether tof_pose gives numpy's attitude matrix, rays and origins to the
         bit here (its products are this machine's BLAS's, its cosines math's) on
-        64 poses of a fixed draw, the level and the right angles among them."""
+        64 poses of a fixed draw, the level and the right angles among them
+        (the yaw unwrapped as a flight turns it: a 120 s search spins 52 rad)."""
         rng = np.random.default_rng(20261224)
         poses = [(1.0, 2.0, 0.7, 0.0, 0.0, 0.0), (-3.0, 0.5, 1.2, math.pi / 2, 0.0, 0.0),
                  (0.0, 0.0, 0.0, -math.pi, 0.1, -0.1)]
-        poses += [tuple(rng.uniform(-10, 10, 3)) + (rng.uniform(-4, 4),) + tuple(rng.uniform(-0.6, 0.6, 2))
+        poses += [tuple(rng.uniform(-10, 10, 3)) + (rng.uniform(-80, 80),) + tuple(rng.uniform(-0.6, 0.6, 2))
                   for _ in range(61)]
         for pose in poses:
             deck._pose_numpy(self, pose)
