@@ -172,12 +172,39 @@ def test_editing_the_flight_loop_changes_the_rows_tree(monkeypatch, tmp_path):
 
     cell = all_cells(["open-space"])[0]
     before = simhook.dependencies(cell)
+    for h in native.local_headers(native.FLIGHT_SOURCE):
+        (tmp_path / h.name).write_text(h.read_text())
     edited = tmp_path / "flightloop.c"
     edited.write_text(native.FLIGHT_SOURCE.read_text() + "\n/* an edit */\n")
     monkeypatch.setattr(native, "FLIGHT_SOURCE", edited)
     after = simhook.dependencies(cell)
     assert before["sources"] != after["sources"]
     assert cell_tree(cell, before, {}, "sim") != cell_tree(cell, after, {}, "sim")
+
+
+def test_editing_the_shared_header_changes_the_builds_and_the_rows_tree(monkeypatch, tmp_path):
+    """simworld.h (the wall helpers flightloop.c and peoplestep.c include) keys
+    both libraries' builds and the rows, as their own text does."""
+    from catchme.eval.harness import simhook
+    from catchme.eval.harness.protocols import all_cells
+
+    cc = native.compiler() or ["cc"]
+    assert [h.name for h in native.local_headers(native.FLIGHT_SOURCE)] == ["simworld.h"]
+    assert [h.name for h in native.local_headers(native.PEOPLE_SOURCE)] == ["simworld.h"]
+    cell = all_cells(["open-space"])[0]
+    before = simhook.dependencies(cell)
+    for src in (native.FLIGHT_SOURCE, native.PEOPLE_SOURCE):
+        (tmp_path / src.name).write_text(src.read_text())
+    header = tmp_path / "simworld.h"
+    header.write_text((native.FLIGHT_SOURCE.with_name("simworld.h")).read_text())
+    monkeypatch.setattr(native, "FLIGHT_SOURCE", tmp_path / "flightloop.c")
+    monkeypatch.setattr(native, "PEOPLE_SOURCE", tmp_path / "peoplestep.c")
+    same = simhook.dependencies(cell)
+    key = native.digest(cc, native.FLIGHT_SOURCE, native.FLIGHT_FLAGS)
+    header.write_text(header.read_text() + "\n/* an edit */\n")
+    assert native.digest(cc, native.FLIGHT_SOURCE, native.FLIGHT_FLAGS) != key
+    assert same["sources"] != simhook.dependencies(cell)["sources"]
+    assert before["sources"] != simhook.dependencies(cell)["sources"]
 
 
 def test_a_replayed_person(tmp_path):

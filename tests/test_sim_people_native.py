@@ -57,21 +57,29 @@ def test_the_shipped_chases_fly_the_reference(scenario, seed):
     assert np.ptp(fast.people[..., 0]) > 0.3  # somebody walked
 
 
-ROOM = """
-name = "two-chasers"
+def _room(path, name, duration, rect, walls, start, people) -> object:
+    """A scenario file with the drone hovering ``hold`` 1 s at ``start`` and
+    ``people`` (their [[people]] tables), loaded."""
+    path.write_text(f"""name = "{name}"
 variant = "full"
-duration = 40.0
+duration = {duration}
 [room]
-rectangle = [0.0, 0.0, 7.46, 7.6]
+rectangle = {rect}
 ceiling = 3.0
-walls = [[2.0, 2.0, 2.38, 2.0], [2.38, 2.0, 2.38, 5.6], [2.38, 5.6, 2.0, 5.6], [2.0, 5.6, 2.0, 2.0],
-         [4.38, 2.0, 5.46, 2.0], [5.46, 2.0, 5.46, 5.6], [5.46, 5.6, 4.38, 5.6], [4.38, 5.6, 4.38, 2.0]]
+walls = {walls}
 [drone]
-start = [3.28, 4.62]
+start = {start}
 yaw_deg = [0.0, 360.0]
 height = 0.72
 hold = 1.0
-[[people]]
+{people}""")
+    return load(path)
+
+
+MAZE_WALLS = ("[[2.0, 2.0, 2.38, 2.0], [2.38, 2.0, 2.38, 5.6], [2.38, 5.6, 2.0, 5.6], [2.0, 5.6, 2.0, 2.0], "
+              "[4.38, 2.0, 5.46, 2.0], [5.46, 2.0, 5.46, 5.6], [5.46, 5.6, 4.38, 5.6], [4.38, 5.6, 4.38, 2.0]]")
+
+CHASERS = """[[people]]
 behaviour = "chase"
 start = [2.70, 1.42]
 mean_speed = 1.2
@@ -102,9 +110,8 @@ OPTIONS = {
 @pytest.mark.parametrize("seed", [0, 3])
 def test_every_option_flies_the_reference(tmp_path, options, walkers, seed):
     first, second = OPTIONS[options]
-    path = tmp_path / "room.toml"
-    path.write_text(ROOM.format(first=first, second=second))
-    sc = load(path)
+    sc = _room(tmp_path / "room.toml", "two-chasers", 40.0, "[0.0, 0.0, 7.46, 7.6]", MAZE_WALLS, "[3.28, 4.62]",
+               CHASERS.format(first=first, second=second))
     if walkers:
         sc = _walkers(sc)
     for stop in (True, False):
@@ -112,20 +119,7 @@ def test_every_option_flies_the_reference(tmp_path, options, walkers, seed):
         _assert_same(fast, ref)
 
 
-WALKERS = """
-name = "walkers"
-variant = "full"
-duration = 30.0
-[room]
-rectangle = [0.0, 0.0, 6.0, 6.0]
-ceiling = 3.0
-walls = [[3.5, 0.5, 3.5, 1.5]]
-[drone]
-start = [3.0, 3.0]
-yaw_deg = [0.0, 360.0]
-height = 0.7
-hold = 1.0
-[[people]]
+WALKERS = """[[people]]
 behaviour = "approach"
 start = [0.6, 3.0]
 speed = 1.4
@@ -146,19 +140,7 @@ WALKER_OPTIONS = {
                                    "stop_offset = -0.5\nt_start = 4.0"),
 }
 
-CIRCLER = """
-name = "circler"
-variant = "full"
-duration = 40.0
-[room]
-rectangle = [0.0, 0.0, 7.0, 7.0]
-ceiling = 3.0
-[drone]
-start = [3.5, 3.5]
-yaw_deg = [0.0, 360.0]
-height = 0.7
-hold = 1.0
-[[people]]
+CIRCLER = """[[people]]
 behaviour = "circle"
 circle_radius = 1.5
 speed = 1.1
@@ -184,10 +166,11 @@ def test_walkers_and_circlers_fly_the_reference(tmp_path, room, options, walkers
     path = tmp_path / "room.toml"
     if room == "w":
         first, second = WALKER_OPTIONS[options]
-        path.write_text(WALKERS.format(first=first, second=second))
+        sc = _room(path, "walkers", 30.0, "[0.0, 0.0, 6.0, 6.0]", "[[3.5, 0.5, 3.5, 1.5]]", "[3.0, 3.0]",
+                   WALKERS.format(first=first, second=second))
     else:
-        path.write_text(CIRCLER.format(first=CIRCLER_OPTIONS[options]))
-    sc = load(path)
+        sc = _room(path, "circler", 40.0, "[0.0, 0.0, 7.0, 7.0]", "[]", "[3.5, 3.5]",
+                   CIRCLER.format(first=CIRCLER_OPTIONS[options]))
     if walkers:
         sc = _walkers(sc)
     for stop in (True, False):

@@ -321,7 +321,8 @@ def dependencies(cell: Cell) -> dict:
         files += source_files(entry.build)  # a user's PolicyEntry: the script or package that builds it
     path = scenario_path(cell.scenario or cell.protocol)
     files += [path, *behaviour_sources(base_scenario(cell)), *_protocol_scenarios(cell)]
-    files += [native.FLIGHT_SOURCE, native.PEOPLE_SOURCE]  # compiled loops: no Python module, the same rows either way
+    for src in (native.FLIGHT_SOURCE, native.PEOPLE_SOURCE):  # compiled loops: no Python module, the same rows either way
+        files += [src, *native.local_headers(src)]
     score = SCORES.resolve(score_of(cell))
     if ":" in score_of(cell):
         files += source_files(score)

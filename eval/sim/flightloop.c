@@ -16,6 +16,8 @@
 #include <math.h>
 #include <stdint.h>
 
+#include "simworld.h" /* nearest: world.nearest_distance */
+
 #define PYMIN(a, b) ((b) < (a) ? (b) : (a))
 #define PYMAX(a, b) ((b) > (a) ? (b) : (a))
 
@@ -39,23 +41,6 @@ typedef struct {
 } fl_params;
 
 int fl_version(void) { return 2; }
-
-/* world.nearest_distance over segments (x0, y0, x1, y1). */
-static double nearest(double x, double y, const double *seg, int n) {
-    double best = INFINITY;
-    for (int i = 0; i < n; i++) {
-        const double *q = seg + 4 * i;
-        double ex = q[2] - q[0], ey = q[3] - q[1];
-        double wx = x - q[0], wy = y - q[1];
-        double ee = ex * ex + ey * ey;
-        double s = ee > 1e-12 ? (wx * ex + wy * ey) / ee : 0.0;
-        s = s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
-        double dx = wx - s * ex, dy = wy - s * ey;
-        double d = dx * dx + dy * dy;
-        if (d < best) best = d;
-    }
-    return sqrt(best);
-}
 
 /* Fly steps k0 .. k0 + n_steps - 1 from the state (updated in place) under
  * the body-frame command (c0, c1, c2) = (vx, vy, yaw_rate), fresh for the

@@ -32,6 +32,7 @@ import ctypes
 import functools
 import hashlib
 import os
+import re
 import shlex
 import shutil
 import subprocess
@@ -102,10 +103,18 @@ def cache_root() -> Path:
     return (Path(xdg) if xdg else Path.home() / ".cache") / "catchme" / "sim"
 
 
+def local_headers(source: Path) -> list[Path]:
+    """The headers ``source`` includes from its own folder (``#include "x.h"``)."""
+    text = Path(source).read_text()
+    return [Path(source).with_name(m) for m in re.findall(r'^\s*#\s*include\s+"([^"]+)"', text, re.M)]
+
+
 def digest(cc: list[str], source: Path | None = None, flags: tuple | None = None) -> str:
-    """The key of a build: the source's bytes, the compiler and its flags
-    (``SOURCE`` and ``FLAGS`` unless given)."""
+    """The key of a build: the source's bytes and its local headers', the
+    compiler and its flags (``SOURCE`` and ``FLAGS`` unless given)."""
     h = hashlib.sha256(Path(source or SOURCE).read_bytes())
+    for header in local_headers(Path(source or SOURCE)):
+        h.update(header.read_bytes())
     h.update("\0".join([*cc, *(FLAGS if flags is None else flags)]).encode())
     return h.hexdigest()[:16]
 
@@ -194,16 +203,22 @@ def _load_flight(cc: tuple, folder: str | None, source: str, flags: tuple):
     return lib
 
 
-def flight_library():
-    """The loaded flight loop (flightloop.c); raises :class:`NativeUnavailable`
-    (one line) when it cannot be built."""
+def _built(load, source: Path, flags: tuple):
+    """``load(cc, cache, source, flags)``'s library for this host's compiler;
+    :class:`NativeUnavailable` (one line) when there is none or it fails."""
     cc = compiler()
     if cc is None:
         raise NativeUnavailable("no C compiler (set CC, or put cc or gcc on PATH)")
     try:
-        return _load_flight(tuple(cc), os.environ.get("CATCHME_SIM_CACHE"), str(FLIGHT_SOURCE), FLIGHT_FLAGS)
+        return load(tuple(cc), os.environ.get("CATCHME_SIM_CACHE"), str(source), flags)
     except OSError as e:
-        raise NativeUnavailable(f"loading the built flightloop library: {e}") from None
+        raise NativeUnavailable(f"loading the built {Path(source).stem} library: {e}") from None
+
+
+def flight_library():
+    """The loaded flight loop (flightloop.c); raises :class:`NativeUnavailable`
+    (one line) when it cannot be built."""
+    return _built(_load_flight, FLIGHT_SOURCE, FLIGHT_FLAGS)
 
 
 class Person(ctypes.Structure):
@@ -298,59 +313,41 @@ def people_library():
     """The loaded people's steps (peoplestep.c); raises :class:`NativeUnavailable`
     (one line) when it cannot be built, or when its hypot is not this
     interpreter's ``math.hypot``."""
-    cc = compiler()
-    if cc is None:
-        raise NativeUnavailable("no C compiler (set CC, or put cc or gcc on PATH)")
+    return _built(_load_people, PEOPLE_SOURCE, FLIGHT_FLAGS)
+
+
+def _which(load, native: str, other: str) -> str:
+    """``native`` where ``load()`` loads its library and the setting allows
+    it, else ``other``; the setting ``1`` (NATIVE) makes a failure an error."""
+    want = requested()
+    if want == NUMPY:
+        return other
     try:
-        return _load_people(tuple(cc), os.environ.get("CATCHME_SIM_CACHE"), str(PEOPLE_SOURCE), FLIGHT_FLAGS)
-    except OSError as e:
-        raise NativeUnavailable(f"loading the built peoplestep library: {e}") from None
+        load()
+    except NativeUnavailable:
+        if want == NATIVE:
+            raise
+        return other
+    return native
 
 
 def flight_path() -> str:
     """The flight loop that runs here: NATIVE (flightloop.c) or PYTHON (the
     steps of :mod:`catchme.eval.sim.flight`, the reference); the same setting
     as the cast's (see module docstring)."""
-    want = requested()
-    if want == NUMPY:
-        return PYTHON
-    try:
-        flight_library()
-    except NativeUnavailable:
-        if want == NATIVE:
-            raise
-        return PYTHON
-    return NATIVE
+    return _which(flight_library, NATIVE, PYTHON)
 
 
 def people_path() -> str:
     """Where the shipped people step: NATIVE (peoplestep.c) or PYTHON (the
     reference); the same setting as the cast's (see module docstring), and
     PYTHON where this interpreter's ``math.hypot`` is not the library's."""
-    want = requested()
-    if want == NUMPY:
-        return PYTHON
-    try:
-        people_library()
-    except NativeUnavailable:
-        if want == NATIVE:
-            raise
-        return PYTHON
-    return NATIVE
+    return _which(people_library, NATIVE, PYTHON)
 
 
 def path() -> str:
     """The cast that runs here: NATIVE or NUMPY (see module docstring)."""
-    want = requested()
-    if want == NUMPY:
-        return NUMPY
-    try:
-        library()
-    except NativeUnavailable:
-        if want == NATIVE:
-            raise
-        return NUMPY
-    return NATIVE
+    return _which(library, NATIVE, NUMPY)
 
 
 def describe() -> dict:

@@ -25,6 +25,8 @@
 #include <math.h>
 #include <stdint.h>
 
+#include "simworld.h" /* nearest: world.nearest_distance */
+
 #define PYMIN(a, b) ((b) < (a) ? (b) : (a))
 #define PYMAX(a, b) ((b) > (a) ? (b) : (a))
 
@@ -149,23 +151,6 @@ void pp_dot(const double *a0, const double *a1, const double *h, double *out, in
 }
 
 static double wrap(double a) { return PYMOD(a + PI, TWO_PI) - PI; }
-
-/* world.nearest_distance */
-static double nearest(double x, double y, const double *seg, int n) {
-    double best = INFINITY;
-    for (int i = 0; i < n; i++) {
-        const double *q = seg + 4 * i;
-        double ex = q[2] - q[0], ey = q[3] - q[1];
-        double wx = x - q[0], wy = y - q[1];
-        double ee = ex * ex + ey * ey;
-        double s = ee > 1e-12 ? (wx * ex + wy * ey) / ee : 0.0;
-        s = s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
-        double dx = wx - s * ex, dy = wy - s * ey;
-        double d = dx * dx + dy * dy;
-        if (d < best) best = d;
-    }
-    return sqrt(best);
-}
 
 /* world.crosses */
 static int crosses(double ax, double ay, double bx, double by, const double *seg, int n) {
