@@ -18,8 +18,11 @@
  * argument unless the second is strictly smaller or larger), and
  * math.hypot, which is not libm's hypot but CPython's vector_norm (py_hypot;
  * the runner checks it against this interpreter's math.hypot before it uses
- * the library, catchme.eval.sim.native.people_library). The random draws
- * (rng.uniform) and the planner's waypoints stay Python: callbacks.
+ * the library, catchme.eval.sim.native.people_library). A chaser's random
+ * draws (rng.uniform) and the planner's waypoints stay Python: callbacks. A
+ * circler's draws (its reversal intervals' exponentials, its radius
+ * wander's normals) follow the clock alone: Python draws them before the
+ * run, in the order the Python steps would, and the C takes them in turn.
  */
 #include <float.h>
 #include <math.h>
@@ -32,9 +35,11 @@
 
 static const double PI = 3.141592653589793, TWO_PI = 6.283185307179586, HALF_PI = 1.5707963267948966;
 
-/* A chaser (Person's kinematics, PersonParams, BodyParams, Chaser's state)
- * and its history of the drone as seen (a ring of h_cap entries). */
 enum { CHASER, APPROACH, CIRCLE };
+
+/* A person (Person's kinematics, PersonParams, BodyParams, and its kind's
+ * state: a chaser's, with its history of the drone as seen in a ring of
+ * h_cap entries; a walker's; a circler's, with its draws). */
 
 typedef struct {
     double x, y, heading, speed;
