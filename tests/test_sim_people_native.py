@@ -21,8 +21,8 @@ from test_sim_flight_native import ARRAYS, FIELDS, _same
 try:
     native.people_library()
     HAVE = True
-except native.NativeUnavailable as e:  # no compiler, or another Python's hypot
-    HAVE, WHY = False, str(e)
+except native.NativeUnavailable:  # no compiler, or another Python's hypot
+    HAVE = False
 
 needs_lib = pytest.mark.skipif(not HAVE, reason="peoplestep.c does not build or its hypot is not this Python's")
 
